@@ -1,0 +1,30 @@
+# make run   -- set up (first time) and run the main job
+# make test  -- set up (first time) and run every test
+# make bench -- throughput and timing benchmarks
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: setup run test bench lint clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/ctrlgen thesis
+	$(BIN)/ctrlgen simulate --plot report
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check generator sil tests
+
+clean:
+	rm -rf $(VENV) report build *.egg-info

@@ -1,0 +1,107 @@
+"""Command line: ``ctrlgen design | thesis | simulate | plan | generate | sil``.
+
+Bad input (config, options) prints one line ``ctrlgen: error: ...`` naming the field and exits
+with status 2; nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .config import load_config
+from .errors import ConfigError, DesignError, PlanError
+from .jsonio import dumps
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="ctrlgen", description="Thesis controllers for the ECP 210 and fixed-point C for them.")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    def cmd(name: str, help_: str, config: bool = True) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_, description=help_)
+        if config:
+            p.add_argument("--config", type=Path, help="TOML configuration (default: the thesis designs)")
+        p.add_argument("--json", action="store_true", help="machine-readable output")
+        return p
+
+    cmd("design", "the four float designs")
+    cmd("thesis", "every printed number of the thesis beside the reproduced value", config=False)
+    sim = cmd("simulate", "float closed-loop simulation of the thesis scenario")
+    sim.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots into DIR")
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _run(args)
+    except (ConfigError, DesignError, PlanError) as exc:
+        print(f"ctrlgen: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.command == "thesis":
+        from .thesis import format_table, reproduction_table
+
+        rows = reproduction_table()
+        sys.stdout.write(dumps([r.to_json() for r in rows]) if args.json else format_table(rows))
+        return 0 if all(r.match for r in rows) else 1
+
+    from .design import design_all, design_to_json
+
+    design = design_all(load_config(args.config))
+    if args.command == "design":
+        sys.stdout.write(dumps(design_to_json(design)) if args.json else _design_text(design))
+        return 0
+    if args.command == "simulate":
+        from sil.plots import plot_all
+        from sil.simulate import simulate_all
+
+        runs = simulate_all(design)
+        if args.plot:
+            plot_all({k: tr for k, (tr, _) in runs.items()}, args.plot)
+        metrics = {k: m for k, (_, m) in runs.items()}
+        sys.stdout.write(dumps(metrics) if args.json else _metrics_text(metrics))
+        return 0
+    raise AssertionError(args.command)
+
+
+def _fmt_poles(poles) -> str:
+    return ", ".join(f"{p.real:.4f}{p.imag:+.4f}i" if abs(p.imag) > 1e-12 else f"{p.real:.4f}" for p in poles if p.imag >= -1e-12)
+
+
+def _design_text(d) -> str:
+    p = d.plant
+    lines = [
+        f"plant: Kp = {p.Kp:.5g}, a = {p.a:.6g}, omega_p = {p.omega_p:.6g}, zeta_p = {p.zeta_p:.5g}, b = {p.b:.5g}; h = {d.h:g} s",
+        f"PI:  Kc = {d.pi.Kc:.4f}, Ti = {d.pi.Ti:.4f}, alpha = {d.pi.alpha:.4f}, beta = {d.pi.beta:g}, Smax = {d.pi.Smax:.3f}",
+        f"     closed-loop poles: {_fmt_poles(d.pi.closed_loop_poles)}",
+        f"PID: Kc = {d.pid.Kc:g}, Td = {d.pid.Td:.4f}, Ti = {d.pid.Ti:.4f}, N = {d.pid.N:g}, Kc_max = {d.pid.Kc_max:.4f}, Smax = {d.pid.Smax:.3f}",
+        f"     closed-loop poles: {_fmt_poles(d.pid.closed_loop_poles)}",
+        f"ZOH state feedback: L = {d.zoh_lqg.L.round(4).tolist()[0]}",
+        f"     controller poles: {_fmt_poles(d.zoh_lqg.controller_poles)}",
+        f"     observer poles:   {_fmt_poles(d.zoh_lqg.observer_poles)}",
+        f"PFOH state feedback ({d.pfoh_lqg.estimator_model} estimator model): L = {d.pfoh_lqg.L.round(4).tolist()[0]}, l_u = {d.pfoh_lqg.l_u:.4f}, s = {d.pfoh_lqg.s:.4f}",
+        f"     controller poles: {_fmt_poles(d.pfoh_lqg.controller_poles)}",
+        f"     observer poles:   {_fmt_poles(d.pfoh_lqg.observer_poles)}",
+        f"     estimator error:  {_fmt_poles(d.pfoh_lqg.estimator_error_poles)}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _metrics_text(metrics: dict[str, dict[str, float]]) -> str:
+    cols = ["overshoot", "settling_time", "peak_u", "load_peak", "load_recovery", "noise_u"]
+    heads = ["overshoot %", "settle 2% s", "peak |u|", "load peak", "recovery s", "noise u"]
+    w = max(len(k) for k in metrics)
+    lines = [" " * w + "  " + "  ".join(f"{h:>11}" for h in heads)]
+    for name, m in metrics.items():
+        lines.append(f"{name:<{w}}  " + "  ".join(f"{m.get(c, float('nan')):>11.4g}" for c in cols))
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,141 @@
+"""The design stage: config -> the four float designs, and their JSON form."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .config import Config
+from .pfoh_lqg import PFOHLQGDesign, design_pfoh_lqg
+from .pi import PIDesign, design_pi
+from .pid import PIDDesign, design_pid
+from .plant import Plant, two_mass_plant
+from .poles import as_pairs
+from .sampling import PFOH, ZOH, pfoh, zoh
+from .zoh_lqg import ZOHLQGDesign, design_zoh_lqg
+
+CONTROLLERS = ("pi", "pid", "zoh_lqg", "pfoh_lqg")
+
+
+@dataclass(frozen=True)
+class Design:
+    """All designs for one configuration."""
+
+    config: Config
+    plant: Plant
+    h: float
+    zoh: ZOH
+    pfoh: PFOH
+    pi: PIDesign
+    pid: PIDDesign
+    zoh_lqg: ZOHLQGDesign
+    pfoh_lqg: PFOHLQGDesign
+
+
+def design_all(cfg: Config) -> Design:
+    """Run every design of the thesis for ``cfg``."""
+    plant = two_mass_plant(cfg.plant)
+    h = cfg.sampling.h
+    return Design(
+        config=cfg,
+        plant=plant,
+        h=h,
+        zoh=zoh(plant.A, plant.B, h),
+        pfoh=pfoh(plant.A, plant.B, h),
+        pi=design_pi(plant, cfg.pi, h),
+        pid=design_pid(plant, cfg.pid, h),
+        zoh_lqg=design_zoh_lqg(plant, cfg.lqg, h),
+        pfoh_lqg=design_pfoh_lqg(plant, cfg.lqg, cfg.pfoh, h),
+    )
+
+
+def _m(x: np.ndarray) -> Any:
+    return np.asarray(x, dtype=float).tolist()
+
+
+def design_to_json(d: Design) -> dict[str, Any]:
+    """The designs as plain values (matrices as nested lists, poles as [re, im] pairs).
+
+    Pass the result through :func:`generator.jsonio.dumps` (inf becomes "inf")."""
+    p, zl, pl = d.plant, d.zoh_lqg, d.pfoh_lqg
+    return {
+        "config": d.config.to_dict(),
+        "plant": {
+            "A": _m(p.A),
+            "B": _m(p.B),
+            "C": _m(p.C),
+            "Kp": p.Kp,
+            "a": p.a,
+            "omega_p": p.omega_p,
+            "zeta_p": p.zeta_p,
+            "b": p.b,
+        },
+        "h": d.h,
+        "zoh": {"Phi": _m(d.zoh.Phi), "Gamma": _m(d.zoh.Gamma)},
+        "pfoh": {"Phi": _m(d.pfoh.Phi), "Gamma": _m(d.pfoh.Gamma), "Gamma1": _m(d.pfoh.Gamma1)},
+        "pi": {
+            "zeta": d.pi.zeta,
+            "alpha": d.pi.alpha,
+            "Kc": d.pi.Kc,
+            "Ti": d.pi.Ti,
+            "z_c": d.pi.z_c,
+            "beta": d.pi.beta,
+            "closed_loop_poles": as_pairs(d.pi.closed_loop_poles),
+            "Smax": d.pi.Smax,
+            "w_Smax": d.pi.w_Smax,
+            "h": d.pi.h,
+            "Tt": d.pi.Tt,
+        },
+        "pid": {
+            "Kc": d.pid.Kc,
+            "Td": d.pid.Td,
+            "Ti": d.pid.Ti,
+            "N": d.pid.N,
+            "beta": d.pid.beta,
+            "gamma": d.pid.gamma,
+            "closed_loop_poles": as_pairs(d.pid.closed_loop_poles),
+            "Kc_max": d.pid.Kc_max,
+            "Smax": d.pid.Smax,
+            "w_Smax": d.pid.w_Smax,
+            "h": d.pid.h,
+            "Tt": d.pid.Tt,
+        },
+        "zoh_lqg": {
+            "Q1": _m(zl.cost.Q1),
+            "Q12": _m(zl.cost.Q12),
+            "Q2": _m(zl.cost.Q2),
+            "L": _m(zl.L),
+            "Phi_z": _m(zl.Phi_z),
+            "Gamma_z": _m(zl.Gamma_z),
+            "R1": _m(zl.R1),
+            "R2": _m(zl.R2),
+            "K": _m(zl.K),
+            "controller_poles": as_pairs(zl.controller_poles),
+            "observer_poles": as_pairs(zl.observer_poles),
+            "A_m": _m(zl.ref.A_m),
+            "B_m": _m(zl.ref.B_m),
+            "Phi_m": _m(zl.ref.Phi_m),
+            "Gamma_m": _m(zl.ref.Gamma_m),
+            "C_m": _m(zl.ref.C_m),
+            "D_m": zl.ref.D_m,
+        },
+        "pfoh_lqg": {
+            "L": _m(pl.L),
+            "l_u": pl.l_u,
+            "s": pl.s,
+            "W": _m(pl.W),
+            "estimator_model": pl.estimator_model,
+            "F": _m(pl.F),
+            "G": _m(pl.G),
+            "Kx": _m(pl.Kx),
+            "Kxi": _m(pl.Kxi),
+            "Phi_E": _m(pl.Phi_E),
+            "Gamma_E": _m(pl.Gamma_E),
+            "controller_poles": as_pairs(pl.controller_poles),
+            "lq_optimal_poles": as_pairs(pl.lq_optimal_poles),
+            "observer_poles": as_pairs(pl.observer_poles),
+            "estimator_error_poles": as_pairs(pl.estimator_error_poles),
+        },
+    }

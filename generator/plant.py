@@ -1,0 +1,121 @@
+"""The ECP Model 210 two-mass-spring plant (thesis chapter 2).
+
+States are the thesis's scaled ones, x = [y1, sqrt(m1/k) y1', y2, sqrt(m2/k) y2'], and the
+input is the thesis's u with B = [0, 1/sqrt(m1), 0, 0] (physically u = F / sqrt(k); see the
+errata). The transfer function to y2 is Kp / (s (s + a) (s^2 + 2 zeta_p omega_p s + omega_p^2)),
+and its parameters are computed from the model, never taken from the rounded print.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import PlantConfig
+from .errors import DesignError
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Continuous-time plant and the parameters of its transfer function to y2.
+
+    Attributes
+    ----------
+    A, B, C : ndarray
+        4x4, 4x1, 2x4 state-space matrices (outputs y1, y2).
+    Kp, a, omega_p, zeta_p : float
+        G_p(s) = Kp / (s (s + a) (s^2 + 2 zeta_p omega_p s + omega_p^2)).
+    b : float
+        Kp / omega_p^2, the gain of the simplified model b / (s (s + a)) (thesis 3.1).
+    c1, c2 : float
+        sqrt(m1/k), sqrt(m2/k): the velocity scalings (used by the feedforward model).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Kp: float
+    a: float
+    omega_p: float
+    zeta_p: float
+    b: float
+    c1: float
+    c2: float
+
+    @property
+    def C2(self) -> np.ndarray:
+        """Row of C that measures y2 (1x4)."""
+        return self.C[1:2, :]
+
+    def denominator(self) -> np.ndarray:
+        """Coefficients of s (s + a) (s^2 + 2 zeta_p omega_p s + omega_p^2), highest first."""
+        quad = [1.0, 2.0 * self.zeta_p * self.omega_p, self.omega_p**2]
+        return np.polymul(np.polymul([1.0, 0.0], [1.0, self.a]), quad)
+
+
+def two_mass_plant(p: PlantConfig) -> Plant:
+    """Build the plant from physical parameters.
+
+    Parameters
+    ----------
+    p : PlantConfig
+        k, m1, m2, c1, c2 (all positive).
+
+    Returns
+    -------
+    Plant
+
+    References
+    ----------
+    Thesis 2.2 (state equations and transfer function).
+    """
+    w1 = np.sqrt(p.k / p.m1)
+    w2 = np.sqrt(p.k / p.m2)
+    A = np.array(
+        [
+            [0.0, w1, 0.0, 0.0],
+            [-w1, -p.c1 / p.m1, w1, 0.0],
+            [0.0, 0.0, 0.0, w2],
+            [w2, 0.0, -w2, -p.c2 / p.m2],
+        ]
+    )
+    B = np.array([[0.0], [1.0 / np.sqrt(p.m1)], [0.0], [0.0]])
+    C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    # Relative degree 4 from u to y2, so the numerator is the constant Markov parameter.
+    Kp = float((C[1] @ np.linalg.matrix_power(A, 3) @ B)[0])
+    # [1, 0, 1, 0] spans the kernel of A (rigid-body mode): det(sI - A) = s * cubic(s).
+    cubic = np.poly(A)[:-1]
+    roots = np.roots(cubic)
+    a, omega_p, zeta_p = _split_poles(roots)
+    return Plant(
+        A=A,
+        B=B,
+        C=C,
+        Kp=Kp,
+        a=a,
+        omega_p=omega_p,
+        zeta_p=zeta_p,
+        b=Kp / omega_p**2,
+        c1=float(np.sqrt(p.m1 / p.k)),
+        c2=float(np.sqrt(p.m2 / p.k)),
+    )
+
+
+def _split_poles(roots: np.ndarray) -> tuple[float, float, float]:
+    """Split the three non-zero poles into -a and a quadratic (omega_p, zeta_p).
+
+    With a complex pair, -a is the real pole. With three real poles (an overdamped plant) the
+    slowest one is -a and the other two form the quadratic (zeta_p > 1).
+    """
+    if np.any(roots.real >= 0.0):
+        raise DesignError("plant: the non-rigid-body poles must be stable (check plant.c1, plant.c2)")
+    imag = np.abs(roots.imag)
+    if imag.max() > 1e-9 * np.abs(roots).max():
+        real = roots[np.argmin(imag)].real
+        pair = roots[np.argmax(imag)]
+        omega = float(abs(pair))
+        return float(-real), omega, float(-pair.real / omega)
+    r = np.sort(roots.real)[::-1]  # slowest first
+    omega = float(np.sqrt(r[1] * r[2]))
+    return float(-r[0]), omega, float(-(r[1] + r[2]) / (2.0 * omega))

@@ -1,0 +1,73 @@
+"""PNG plots like the thesis's figures: positions y1, y2 on top, the control signal below.
+
+Files are written to a temporary name and renamed, so a failed run leaves no partial PNG.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .loop import Trace  # noqa: E402
+
+TITLES = {
+    "pi": "PI (3.1), sampled",
+    "pid": "PID (3.2), sampled",
+    "zoh_lqg": "State feedback, ZOH (4.3)",
+    "pfoh_lqg": "State feedback, PFOH (4.4)",
+    "pi_continuous": "PI (3.1), continuous",
+    "pid_continuous": "PID (3.2), continuous",
+}
+
+
+def _save(fig, path: Path) -> None:
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def plot_run(traces: dict[str, Trace], path: Path, title: str) -> None:
+    """Overlay one or more runs: y1 and y2 (top), u (bottom)."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for label, tr in traces.items():
+        l1 = ax1.plot(tr.t_fine, tr.y_fine[:, 0], lw=1.0, label=f"y1 {label}")[0]
+        ax1.plot(tr.t_fine, tr.y_fine[:, 1], lw=1.0, ls="--", color=l1.get_color(), label=f"y2 {label}")
+        ax2.plot(tr.t_fine, tr.u_fine, lw=0.8, color=l1.get_color(), label=f"u {label}")
+    ax1.set_ylabel("position")
+    ax1.set_title(title)
+    ax1.grid(True, alpha=0.3)
+    ax1.legend(fontsize=7, ncol=2)
+    ax2.set_ylabel("u")
+    ax2.set_xlabel("t (s)")
+    ax2.grid(True, alpha=0.3)
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_all(runs: dict[str, Trace], out: Path) -> list[Path]:
+    """One figure per run plus the thesis's comparisons (Fig. 4.4-4.6 and 5.1)."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, tr in runs.items():
+        p = out / f"{name}.png"
+        plot_run({name: tr}, p, TITLES.get(name, name))
+        written.append(p)
+    pairs = {
+        "compare_zoh_pfoh.png": ("ZOH vs PFOH state feedback", ("zoh_lqg", "pfoh_lqg")),
+        "compare_load.png": ("PI, PID and ZOH state feedback", ("pi", "pid", "zoh_lqg")),
+        "compare_pi_continuous.png": ("PI: sampled vs continuous", ("pi", "pi_continuous")),
+        "compare_pid_continuous.png": ("PID: sampled vs continuous", ("pid", "pid_continuous")),
+    }
+    for fname, (title, names) in pairs.items():
+        if all(n in runs for n in names):
+            p = out / fname
+            plot_run({n: runs[n] for n in names}, p, title)
+            written.append(p)
+    return written

@@ -1,0 +1,99 @@
+"""Exogenous signals of a closed-loop run: reference, load disturbance, measurement noise.
+
+The thesis scenario (all chapters): unit reference step at t = 0, load disturbance -0.1 on the
+plant input from t = 20 s, measurement noise 0.01 sin(20 (t - 40)) on both measured positions
+from t = 40 s, to t = 60 s.
+
+References and disturbances are piecewise constant (lists of steps, at any time: a step inside
+a sampling interval is simulated exactly). Noise is either that sinusoid or, for random
+scenarios, a table of values per sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Signals of one run.
+
+    Attributes
+    ----------
+    t_end : float
+        Length of the run (s).
+    r_steps, d_steps : tuple of (time, value)
+        The reference and the load disturbance take ``value`` from ``time`` on (0 before the
+        first step).
+    noise_amp, noise_freq, noise_start : float
+        Measurement noise noise_amp sin(noise_freq (t - noise_start)) on y1 and y2 from
+        noise_start on.
+    noise_table : ndarray or None
+        If given, K x 2 noise values at the sample instants (used instead of the sinusoid).
+    name : str
+    """
+
+    t_end: float = 60.0
+    r_steps: tuple[tuple[float, float], ...] = ((0.0, 1.0),)
+    d_steps: tuple[tuple[float, float], ...] = ((20.0, -0.1),)
+    noise_amp: float = 0.01
+    noise_freq: float = 20.0
+    noise_start: float = 40.0
+    noise_table: np.ndarray | None = field(default=None, compare=False)
+    name: str = "thesis"
+
+    def r(self, t: np.ndarray | float) -> np.ndarray:
+        return _piecewise(self.r_steps, t)
+
+    def d(self, t: np.ndarray | float) -> np.ndarray:
+        return _piecewise(self.d_steps, t)
+
+    def noise(self, t: np.ndarray, k: np.ndarray | None = None) -> np.ndarray:
+        """Noise on [y1, y2] at times t (len(t) x 2); ``k`` are sample indices for tables."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.noise_table is not None:
+            return self.noise_table[np.asarray(k)]
+        v = np.where(t >= self.noise_start, self.noise_amp * np.sin(self.noise_freq * (t - self.noise_start)), 0.0)
+        return np.column_stack([v, v])
+
+    def noise_rate(self, t: np.ndarray) -> np.ndarray:
+        """Time derivative of the sinusoidal noise (for the continuous PID with N = inf)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        return np.where(
+            t >= self.noise_start,
+            self.noise_amp * self.noise_freq * np.cos(self.noise_freq * (t - self.noise_start)),
+            0.0,
+        )
+
+    def events(self) -> list[float]:
+        """Times where r or d jump (segment boundaries for exact simulation)."""
+        return sorted({t for t, _ in self.r_steps + self.d_steps if 0.0 < t < self.t_end})
+
+
+def _piecewise(steps: tuple[tuple[float, float], ...], t: np.ndarray | float) -> np.ndarray:
+    t = np.asarray(t, dtype=float)
+    out = np.zeros_like(t)
+    for time, value in sorted(steps):
+        out = np.where(t >= time, value, out)
+    return out
+
+
+THESIS = Scenario()
+
+
+def random_scenario(seed: int, t_end: float, h: float, r_max: float, d_max: float, n_max: float) -> Scenario:
+    """Seeded scenario within the declared bounds: reference and disturbance steps at random
+    sample instants (the signal class the fixed-point ranges are proven for), noise uniform in
+    [-n_max, n_max] at every sample."""
+    rng = np.random.default_rng(seed)
+    k = int(round(t_end / h))
+    n_r = max(1, int(t_end / 5.0))
+    r_t = np.sort(rng.integers(0, k, n_r)) * h
+    r_t[0] = 0.0
+    r_steps = tuple((float(t), float(v)) for t, v in zip(r_t, rng.uniform(-r_max, r_max, n_r)))
+    n_d = max(1, int(t_end / 7.0))
+    d_steps = tuple((float(t), float(v)) for t, v in zip(np.sort(rng.integers(0, k, n_d)) * h, rng.uniform(-d_max, d_max, n_d)))
+    table = rng.uniform(-n_max, n_max, size=(k + 1, 2))
+    return Scenario(t_end=t_end, r_steps=r_steps, d_steps=d_steps, noise_table=table, name=f"random-{seed}")
