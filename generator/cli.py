@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .config import load_config
+from .design import CONTROLLERS
 from .errors import ConfigError, DesignError, PlanError
 from .jsonio import dumps
 
@@ -31,11 +32,33 @@ def _parser() -> argparse.ArgumentParser:
     cmd("thesis", "every printed number of the thesis beside the reproduced value", config=False)
     sim = cmd("simulate", "float closed-loop simulation of the thesis scenario")
     sim.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots into DIR")
+    plan = cmd("plan", "fixed-point plan: formats, integer coefficients, proven ranges and error bounds")
+    plan.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
+    plan.add_argument("--word", type=int, choices=(16, 32), help="word length (default: the config's fixed.word)")
+    plan.add_argument(
+        "--max-error-u",
+        type=_positive_float,
+        metavar="X",
+        help="report which word length keeps the error on u (rounding plus coefficients) below X",
+    )
     return ap
 
 
+def _positive_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (x > 0 and x < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return x
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # usage errors: argparse has printed one line, status 2
+        return int(exc.code or 0)
     try:
         return _run(args)
     except (ConfigError, DesignError, PlanError) as exc:
@@ -67,7 +90,63 @@ def _run(args: argparse.Namespace) -> int:
         metrics = {k: m for k, (_, m) in runs.items()}
         sys.stdout.write(dumps(metrics) if args.json else _metrics_text(metrics))
         return 0
+    if args.command == "plan":
+        return _plan(design, args)
     raise AssertionError(args.command)
+
+
+def _plan(design, args: argparse.Namespace) -> int:
+    from sil.simulate import plan_evidence
+
+    from .plan import make_plan, plan_to_json
+    from .plan_report import format_evidence, format_plan
+
+    names = [args.controller] if args.controller else list(CONTROLLERS)
+    if args.max_error_u is not None:
+        return _max_error(design, names, args)
+    results, text = {}, []
+    for name in names:
+        plan = make_plan(design, name, word=args.word)
+        evidence = plan_evidence(design, plan)
+        peaks = evidence[0]["peaks"]
+        results[name] = plan_to_json(plan, peaks) | {"evidence": [{k: v for k, v in e.items() if k != "peaks"} for e in evidence]}
+        text.append(format_plan(plan, peaks) + format_evidence(plan, evidence))
+    sys.stdout.write(dumps(results) if args.json else "\n".join(text))
+    return 0
+
+
+def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
+    from .plan import make_plan
+
+    X = args.max_error_u
+    rows, ok_all = {}, True
+    for name in names:
+        per_word = {}
+        for word in (16, 32):
+            try:
+                plan = make_plan(design, name, word=word)
+                total = plan.error_bound["u"] + plan.coefficient_error_bound["u"]
+                per_word[word] = {
+                    "error_bound_u": plan.error_bound["u"],
+                    "coefficient_error_bound_u": plan.coefficient_error_bound["u"],
+                    "total": total,
+                    "meets": total <= X,
+                }
+            except PlanError as exc:
+                per_word[word] = {"error": str(exc), "meets": False}
+        meeting = [w for w in (16, 32) if per_word[w]["meets"]]
+        rows[name] = {"max_error_u": X, "words": per_word, "smallest_word": meeting[0] if meeting else None}
+        ok_all &= bool(meeting)
+    if args.json:
+        sys.stdout.write(dumps(rows))
+    else:
+        for name, r in rows.items():
+            parts = []
+            for w, info in r["words"].items():
+                parts.append(f"{w}-bit: " + (f"|error on u| <= {info['total']:.3g}" if "total" in info else info["error"]))
+            verdict = f"{r['smallest_word']}-bit words meet it" if r["smallest_word"] else "no word length meets it"
+            sys.stdout.write(f"{name}: max error on u {X:g}: {verdict} ({'; '.join(parts)})\n")
+    return 0 if ok_all else 1
 
 
 def _fmt_poles(poles) -> str:

@@ -98,8 +98,8 @@ class SignalsConfig:
     r_max: float = 1.0
     d_max: float = 0.1
     n_max: float = 0.01
-    u_min: float = -5.0
-    u_max: float = 5.0
+    u_min: float = -10.0
+    u_max: float = 10.0
 
 
 @dataclass(frozen=True)

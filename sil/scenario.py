@@ -32,6 +32,9 @@ class Scenario:
         noise_start on.
     noise_table : ndarray or None
         If given, K x 2 noise values at the sample instants (used instead of the sinusoid).
+    r_table, d_table : ndarray or None
+        If given, per-sample values of r and d (d held over each period), with period
+        ``table_h``; they replace the step lists.
     name : str
     """
 
@@ -42,13 +45,20 @@ class Scenario:
     noise_freq: float = 20.0
     noise_start: float = 40.0
     noise_table: np.ndarray | None = field(default=None, compare=False)
+    r_table: np.ndarray | None = field(default=None, compare=False)
+    d_table: np.ndarray | None = field(default=None, compare=False)
+    table_h: float = 0.0
     name: str = "thesis"
 
+    def _table(self, table: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+        k = np.floor(np.asarray(t, dtype=float) / self.table_h + 1e-9).astype(int)
+        return table[np.clip(k, 0, len(table) - 1)]
+
     def r(self, t: np.ndarray | float) -> np.ndarray:
-        return _piecewise(self.r_steps, t)
+        return self._table(self.r_table, t) if self.r_table is not None else _piecewise(self.r_steps, t)
 
     def d(self, t: np.ndarray | float) -> np.ndarray:
-        return _piecewise(self.d_steps, t)
+        return self._table(self.d_table, t) if self.d_table is not None else _piecewise(self.d_steps, t)
 
     def noise(self, t: np.ndarray, k: np.ndarray | None = None) -> np.ndarray:
         """Noise on [y1, y2] at times t (len(t) x 2); ``k`` are sample indices for tables."""
@@ -68,8 +78,9 @@ class Scenario:
         )
 
     def events(self) -> list[float]:
-        """Times where r or d jump (segment boundaries for exact simulation)."""
-        return sorted({t for t, _ in self.r_steps + self.d_steps if 0.0 < t < self.t_end})
+        """Times where r or d jump inside a period (segment boundaries for exact simulation)."""
+        steps = (() if self.r_table is not None else self.r_steps) + (() if self.d_table is not None else self.d_steps)
+        return sorted({t for t, _ in steps if 0.0 < t < self.t_end})
 
 
 def _piecewise(steps: tuple[tuple[float, float], ...], t: np.ndarray | float) -> np.ndarray:
@@ -97,3 +108,30 @@ def random_scenario(seed: int, t_end: float, h: float, r_max: float, d_max: floa
     d_steps = tuple((float(t), float(v)) for t, v in zip(np.sort(rng.integers(0, k, n_d)) * h, rng.uniform(-d_max, d_max, n_d)))
     table = rng.uniform(-n_max, n_max, size=(k + 1, 2))
     return Scenario(t_end=t_end, r_steps=r_steps, d_steps=d_steps, noise_table=table, name=f"random-{seed}")
+
+
+def worst_case(model, output: str, steps: int, h: float, bounds: dict[str, float], name: str = "") -> Scenario:
+    """Exogenous sequences that drive ``output`` of a closed-loop model (generator.linear) to
+    its worst case at the last sample: each input at its bound, with the sign of the impulse
+    response from that input (reversed in time)."""
+    from generator.l1 import impulse_response
+
+    k = model.out(output)
+    ex = [model.inp(n) for n in model.exogenous]
+    hr = impulse_response(model.A, model.B[:, ex], model.C[k : k + 1], model.D[k : k + 1, ex], steps)[:, 0, :]
+    sign = np.sign(hr[::-1])  # input at time j multiplies h_{steps-1-j}
+    cols = {n: sign[:, i] for i, n in enumerate(model.exogenous)}
+    r = bounds["r_max"] * cols["r"]
+    d = bounds["d_max"] * cols["d"]
+    n1 = bounds["n_max"] * cols.get("n_y1", np.zeros(steps))
+    n2 = bounds["n_max"] * cols.get("n_y2", cols.get("n_y", np.zeros(steps)))
+    return Scenario(
+        t_end=(steps - 1) * h,
+        r_steps=(),
+        d_steps=(),
+        noise_table=np.column_stack([n1, n2]),
+        r_table=r,
+        d_table=d,
+        table_h=h,
+        name=name or f"worst-{output}",
+    )

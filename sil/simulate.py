@@ -77,3 +77,73 @@ def simulate_all(d: Design, scenario: Scenario = THESIS) -> dict[str, tuple[Trac
     runs["pi_continuous"] = simulate_continuous(d, "pi", scenario)
     runs["pid_continuous"] = simulate_continuous(d, "pid", scenario)
     return {name: (tr, scenario_metrics(tr, scenario)) for name, tr in runs.items()}
+
+
+def simulate_plan(d: Design, plan, scenario: Scenario = THESIS, substeps: int = 1):
+    """The bit-true integer controller of ``plan`` in closed loop: (trace, bit-true model)."""
+    from generator.bittrue import BitTrue
+
+    spec = loop_spec(d, plan.controller)
+    bt = BitTrue(plan)
+    tr = run_loop(d.plant, bt, scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps)
+    return tr, bt
+
+
+def compare_plan(d: Design, plan, scenario: Scenario = THESIS) -> dict:
+    """Bit-true controller vs the float program with the same (quantized) coefficients and vs
+    the ideal float program, each in its own closed loop on ``scenario``.
+
+    Returns the largest differences on u, y1, y2 at the samples, the bit-true peaks and the
+    saturation and limit counts.
+    """
+    from generator.realization import FloatProgram
+
+    spec = loop_spec(d, plan.controller)
+    fixed, bt = simulate_plan(d, plan, scenario)
+
+    def run(program):
+        return run_loop(
+            d.plant, FloatProgram(program), scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=1
+        )
+
+    quant, ideal = run(plan.quantized_program()), run(plan.program)
+
+    def diff(a: Trace, b: Trace) -> dict[str, float]:
+        return {
+            "u": float(abs(a.u - b.u).max()),
+            "y1": float(abs(a.y[:, 0] - b.y[:, 0]).max()),
+            "y2": float(abs(a.y[:, 1] - b.y[:, 1]).max()),
+        }
+
+    return {
+        "scenario": scenario.name,
+        "steps": len(fixed.t),
+        "fixed_vs_quantized": diff(fixed, quant),
+        "fixed_vs_ideal": diff(fixed, ideal),
+        "peaks": bt.peaks_real(),
+        "saturations": dict(bt.saturations),
+        "clamps": dict(bt.clamps),
+        "traces": (fixed, quant, ideal),
+    }
+
+
+def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
+    """compare_plan on the thesis scenario and on the worst-case sequences for u and y2."""
+    from generator.linear import loop_model
+
+    from .scenario import worst_case
+
+    model = loop_model(plan.quantized_program(), d.plant)
+    spec = loop_spec(d, plan.controller)
+    scenarios = [THESIS] + [
+        worst_case(model, out, steps, spec.h, plan.bounds, name=f"worst-{label}")
+        for out, label in ((plan.u_var, "u"), ("plant_y2", "y2"))
+    ]
+    out = []
+    for sc in scenarios:
+        c = compare_plan(d, plan, sc)
+        fixed = c.pop("traces")[0]
+        c["peak_u"] = float(abs(fixed.u).max())
+        c["peak_y2"] = float(abs(fixed.y[:, 1]).max())
+        out.append(c)
+    return out

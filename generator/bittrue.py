@@ -1,0 +1,106 @@
+"""Bit-true model: the plan's integer program run exactly on Python integers.
+
+Every partial sum is checked against the accumulator's range (Python integers do not
+overflow, so an out-of-range value is a bug in the plan, and raises
+:class:`AccumulatorOverflow`). Saturations to a word and engagements of the output limits are
+counted per variable. Semantics: :mod:`generator.fixedpoint`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .fixedpoint import saturate
+from .plan import Plan
+
+
+class AccumulatorOverflow(ArithmeticError):
+    """A partial sum left the accumulator's range: the plan's proof is wrong."""
+
+
+class BitTrue:
+    """The integer controller of ``plan``.
+
+    ``step_int(inputs)`` takes and returns integers; ``step(r, y)`` converts real inputs with
+    :meth:`Format.to_int` (nearest, halves up, saturated) and returns the real value of the
+    output "u", like the C wrapper of the SIL.
+    """
+
+    def __init__(self, plan: Plan):
+        self.plan = plan
+        p = plan.program
+        self.names = list(p.variables)
+        index = {v: k for k, v in enumerate(self.names)}
+        self.inputs = [index[v] for v in p.inputs]
+        self.states = [index[s] for s in p.states]
+        self.nexts = [index[p.next_of(s)] for s in p.states]
+        a = plan.arith
+        self.word, self.acc_lo, self.acc_hi = a.word, -(1 << (a.acc - 1)), (1 << (a.acc - 1)) - 1
+        self.ops = [
+            (index[pa.target], tuple((t.coef, index[t.var]) for t in pa.terms), pa.shift, pa.clamp) for pa in plan.assigns
+        ]
+        self.in_formats = [plan.formats[v] for v in p.inputs]
+        self.outputs = {f: index[v] for f, v in p.outputs}
+        self.u_frac = plan.formats[plan.u_var].frac
+        self.saturations = {v: 0 for v in self.names}
+        self.clamps = {v: 0 for v in self.names}
+        self.peak = np.zeros(len(self.names), dtype=np.int64)
+        self.reset()
+
+    def reset(self) -> None:
+        self.v = [0] * len(self.names)
+
+    def state_ints(self) -> list[int]:
+        return [self.v[k] for k in self.states]
+
+    def step_int(self, inputs: list[int]) -> list[int]:
+        """One step; returns all variable values (states already advanced)."""
+        v = self.v
+        w = self.word
+        for k, x in zip(self.inputs, inputs):
+            v[k] = x
+        lo, hi = self.acc_lo, self.acc_hi
+        for target, terms, shift, clamp in self.ops:
+            acc = 0
+            for c, j in terms:
+                acc += c * v[j]
+                if acc < lo or acc > hi:
+                    raise AccumulatorOverflow(f"{self.names[target]}: partial sum {acc} outside int{self.plan.arith.acc}")
+            if shift > 0:
+                acc += 1 << (shift - 1)
+                if acc > hi:
+                    raise AccumulatorOverflow(f"{self.names[target]}: rounding constant overflows")
+                acc >>= shift
+            elif shift < 0:
+                acc <<= -shift
+                if acc < lo or acc > hi:
+                    raise AccumulatorOverflow(f"{self.names[target]}: left shift overflows")
+            acc, sat = saturate(acc, w)
+            if sat:
+                self.saturations[self.names[target]] += 1
+            if clamp is not None:
+                if acc < clamp[0]:
+                    acc = clamp[0]
+                    self.clamps[self.names[target]] += 1
+                elif acc > clamp[1]:
+                    acc = clamp[1]
+                    self.clamps[self.names[target]] += 1
+            v[target] = acc
+        values = list(v)
+        np.maximum(self.peak, np.abs(np.array(values, dtype=np.int64)), out=self.peak)
+        for s, n in zip(self.states, self.nexts):
+            v[s] = v[n]
+        return values
+
+    def step(self, r: float, y) -> float:
+        meas = np.atleast_1d(np.asarray(y, dtype=float))
+        ints = [f.to_int(x) for f, x in zip(self.in_formats, [float(r), *meas])]
+        self.last = self.step_int(ints)
+        return self.last[self.outputs["u"]] * 2.0**-self.u_frac
+
+    def output(self, field: str) -> int:
+        return self.last[self.outputs[field]]
+
+    def peaks_real(self) -> dict[str, float]:
+        """Largest |value| seen per variable, in real units."""
+        return {v: float(self.peak[k]) * self.plan.formats[v].lsb for k, v in enumerate(self.names)}

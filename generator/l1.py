@@ -1,0 +1,105 @@
+"""l1 norms of impulse responses (worst-case peak gains) with a proven bound on the tail.
+
+For x_{k+1} = A x_k + B w_k, z_k = C x_k + D w_k the impulse response is h_0 = D,
+h_m = C A^{m-1} B; for |w_j| <= W_j, sup_k |z_i,k| <= sum_j W_j sum_m |h_m[i, j]|.
+
+Tail. With rho0 between the spectral radius of A and 1, P solves the Lyapunov equation
+(A/rho0)' P (A/rho0) - P = -I, so A' P A = rho0^2 (P - I) <= rho0^2 (1 - 1/lambda_max(P)) P.
+The tightest rho with A' P A <= rho^2 P (the largest generalised eigenvalue of (A' P A, P))
+is used; rho < 1 and ||A x||_P <= rho ||x||_P. Then for m >= M
+
+    |c' A^m b| <= ||P^-1/2 c||_2 rho^(m-M) ||A^M b||_P,
+
+and the tail sum_{m>=M} |c' A^m b| <= ||P^-1/2 c||_2 ||A^M b||_P / (1 - rho). The returned
+value is the truncated sum plus this tail bound, times (1 + 1e-9), plus 1e-11 times the row's
+largest gain, for the floating-point rounding of the computation itself; so it is an upper
+bound of the infinite sum.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import cholesky, solve_discrete_lyapunov
+
+from .errors import PlanError
+
+SAFETY = 1.0 + 1e-9
+SAFETY_ABS = 1e-11
+
+
+def contraction(A: np.ndarray) -> tuple[np.ndarray, float]:
+    """A positive definite P and rho < 1 with A' P A <= rho^2 P."""
+    sr = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+    if sr >= 1.0:
+        raise PlanError(f"closed loop not stable (spectral radius {sr:.9f})")
+    rho0 = sr + 0.5 * (1.0 - sr)
+    At = A / rho0
+    P = solve_discrete_lyapunov(At.T, np.eye(A.shape[0]))
+    P = 0.5 * (P + P.T)
+    # The smallest rho with A' P A <= rho^2 P: the largest generalised eigenvalue of
+    # (A' P A, P), computed as an ordinary symmetric one (P = Lc Lc'). It is at most
+    # rho0^2 (1 - 1/lambda_max(P)) < 1 by construction; a hair of slack covers rounding.
+    Lc = cholesky(P, lower=True)
+    Li = np.linalg.inv(Lc)
+    M = Li @ A.T @ P @ A @ Li.T
+    rho = float(np.sqrt(max(0.0, np.linalg.eigvalsh(0.5 * (M + M.T)).max()))) * (1.0 + 1e-12) + 1e-15
+    if rho >= 1.0:
+        raise PlanError(f"closed loop too close to instability for a contraction bound (rho {rho:.12f})")
+    return P, float(rho)
+
+
+def l1_gains(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, rel_tol: float = 1e-7, max_steps: int = 4_000_000
+) -> np.ndarray:
+    """Upper bounds of sum_m |h_m[i, j]| for every output i and input j.
+
+    The sum is extended until the proven tail is below ``rel_tol`` times the sum (or 1e-15
+    absolutely), then the tail bound is added.
+    """
+    n = A.shape[0]
+    G = np.abs(D).astype(float)
+    if n == 0:
+        return _with_rounding(G)
+    P, rho = contraction(A)
+    Lc = cholesky(P, lower=True)  # P = Lc Lc'
+    # ||P^-1/2 c|| = ||Lc^-1 c||, ||x||_P = ||Lc' x||
+    cnorm = np.linalg.norm(np.linalg.solve(Lc, C.T), axis=0)  # per output
+    # The impulse response is summed a block of K samples at a time:
+    # [C; C A; ...; C A^(K-1)] A^m B in one product.
+    K = 256
+    blocks = [C]
+    for _ in range(K - 1):
+        blocks.append(blocks[-1] @ A)
+    Cpow = np.vstack(blocks)
+    AK = np.linalg.matrix_power(A, K)
+    X = B.astype(float).copy()  # A^m B
+    m = 0
+    while m < max_steps:
+        G += np.abs(Cpow @ X).reshape(K, C.shape[0], -1).sum(axis=0)
+        X = AK @ X
+        m += K
+        xnorm = np.linalg.norm(Lc.T @ X, axis=0)  # ||A^m B_j||_P
+        tail = np.outer(cnorm, xnorm) / (1.0 - rho)
+        if np.all(tail <= np.maximum(rel_tol * G, 1e-15)):
+            return _with_rounding(G + tail)
+    raise PlanError(
+        f"l1 norm did not converge in {max_steps} samples (closed loop too slow: spectral radius {max(abs(np.linalg.eigvals(A))):.9f})"
+    )
+
+
+def _with_rounding(G: np.ndarray) -> np.ndarray:
+    """Cover the floating-point error of the computed responses: relative to each entry, and
+    absolute relative to the row's largest gain (entries that are zero in exact arithmetic,
+    like a cancelled mode, come out as rounding noise)."""
+    return G * SAFETY + SAFETY_ABS * G.max(axis=1, keepdims=True)
+
+
+def impulse_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, steps: int) -> np.ndarray:
+    """h_0 .. h_{steps-1}, shape (steps, outputs, inputs)."""
+    out = np.zeros((steps, C.shape[0], B.shape[1]))
+    out[0] = D
+    X = B.astype(float).copy()
+    for m in range(1, steps):
+        out[m] = C @ X
+        X = A @ X
+    return out

@@ -1,0 +1,425 @@
+"""The fixed-point plan: formats, integer coefficients, proven ranges and error bounds.
+
+Input: a design and a controller name. Output: a :class:`Plan` that fixes every binary point
+and integer of the generated C and of the bit-true model (semantics in
+:mod:`generator.fixedpoint`).
+
+Ranges. The MSB of every variable comes from its worst-case peak over all exogenous sequences
+with |r| <= r_max, |d| <= d_max (held over each period), |n| <= n_max on every measurement:
+the l1 norm of the closed loop's impulse response (:mod:`generator.l1`, with a proven tail).
+The ranges are then recomputed on the loop with the quantized coefficients, plus the
+rounding errors (each at most half an LSB of its target, or of an input's format) as further
+bounded inputs; a variable whose proven range exceeds its word range divided by 2^margin_bits
+gets one more integer bit and the plan is redone, until every variable fits. A controller
+output with limits has the range of its limits (the clamp guarantees it). The ranges are
+proven while the output limits are inactive, which ``linear_guarantee`` checks: the proven
+range of the unlimited output lies inside the limits.
+
+Error bounds. With the same loop, the l1 gains from the rounding errors to u, y1, y2 bound
+|integer controller - float controller with the same quantized coefficients|. The effect of
+the quantization of the coefficients is bounded separately by the l1 norm of the difference
+between the quantized and the ideal closed loops, from the exogenous inputs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .design import Design
+from .errors import PlanError
+from .fixedpoint import ARITH, Arith, Format, quantize_coefficient
+from .l1 import l1_gains
+from .linear import LoopModel, error_inputs, loop_model
+from .realization import Assign, Program, realize
+
+MAX_ITERATIONS = 24
+
+
+@dataclass(frozen=True)
+class PlannedTerm:
+    """One product C * V: coefficient integer ``coef`` with ``frac`` fraction bits."""
+
+    var: str
+    coef: int
+    frac: int
+    ideal: float
+    source: str
+
+    @property
+    def real(self) -> float:
+        return math.ldexp(self.coef, -self.frac)
+
+    @property
+    def rel_error(self) -> float:
+        return abs(self.real - self.ideal) / abs(self.ideal)
+
+
+@dataclass(frozen=True)
+class PlannedAssign:
+    """target := sat(round(sum C_j V_j / 2^shift)) with the accumulator at ``acc_frac``."""
+
+    target: str
+    acc_frac: int
+    shift: int
+    terms: tuple[PlannedTerm, ...]
+    dropped: tuple[PlannedTerm, ...]
+    clamp: tuple[int, int] | None
+    acc_bound: int
+    exact: bool
+    comment: str
+
+    @property
+    def round_const(self) -> int:
+        return 1 << (self.shift - 1) if self.shift > 0 else 0
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Everything the C templates and the bit-true model print or run.
+
+    Attributes
+    ----------
+    controller : str
+    arith : Arith
+        Word, accumulator and coefficient widths.
+    margin_bits : int
+    program : Program
+        The ideal (float-coefficient) program.
+    formats : dict
+        Variable -> Format.
+    assigns : tuple of PlannedAssign
+    guaranteed : dict
+        Proven bound of |v| (real units) with quantized coefficients and rounding.
+    ideal_range : dict
+        Bound of |v| for the ideal float loop (no rounding).
+    error_bound, coefficient_error_bound : dict
+        Keys "u", "y1", "y2" (real units).
+    ideal_poles, quantized_poles : ndarray
+        Closed-loop poles (log(z)/h) with ideal and quantized coefficients.
+    linear_guarantee : bool
+        The unlimited output stays inside the limits for every declared input, so the output
+        clamp never engages and the linear analysis holds.
+    bounds : dict
+        The declared signal bounds used.
+    """
+
+    controller: str
+    arith: Arith
+    margin_bits: int
+    program: Program
+    formats: dict[str, Format]
+    assigns: tuple[PlannedAssign, ...]
+    guaranteed: dict[str, float]
+    ideal_range: dict[str, float]
+    error_bound: dict[str, float]
+    coefficient_error_bound: dict[str, float]
+    ideal_poles: np.ndarray
+    quantized_poles: np.ndarray
+    linear_guarantee: bool
+    bounds: dict[str, float]
+    u_var: str
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def word(self) -> int:
+        return self.arith.word
+
+    def quantized_program(self) -> Program:
+        """The program with each coefficient replaced by the real value of its integer."""
+        return _quantized_program(self.program, self.assigns)
+
+    def lsb(self, var: str) -> float:
+        return self.formats[var].lsb
+
+    def assign(self, target: str) -> PlannedAssign:
+        for a in self.assigns:
+            if a.target == target:
+                return a
+        raise KeyError(target)
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def _int_bits_for(bound: float, margin: int) -> int:
+    """Integer bits m with 2^m >= bound * 2^margin (the word's max is 2^m - LSB)."""
+    if bound <= 0.0:
+        return -8
+    return math.ceil(math.log2(bound)) + margin
+
+
+def _format(arith: Arith, int_bits: int) -> Format:
+    return Format(word=arith.word, frac=arith.word - 1 - int_bits)
+
+
+def _groups(p: Program, clamped: set[str]) -> dict[str, str]:
+    """Variables that must share a format: a state and its next value, a copy and its source
+    (so copies are exact). Returns var -> representative."""
+    parent = {v: v for v in p.variables}
+
+    def find(v: str) -> str:
+        while parent[v] != v:
+            parent[v] = parent[parent[v]]
+            v = parent[v]
+        return v
+
+    def union(a: str, b: str) -> None:
+        parent[find(a)] = find(b)
+
+    for s in p.states:
+        union(s, p.next_of(s))
+    for a in p.assigns:
+        if a.clamp is None and len(a.terms) == 1 and a.terms[0].coef == 1.0:
+            src = a.terms[0].var
+            # a copy of a clamped variable is bounded by the limits, like its source
+            if src in clamped or find(src) != find(a.target):
+                union(a.target, src)
+    return {v: find(v) for v in p.variables}
+
+
+def plan_assign(a: Assign, formats: dict[str, Format], arith: Arith) -> PlannedAssign:
+    """Pick the largest accumulator binary point F that keeps every coefficient inside the
+    coefficient word and every accumulator value (any word inputs) inside the accumulator."""
+    ft = formats[a.target].frac
+    amp = 1 << (arith.word - 1)
+    mags = [(abs(t.coef), formats[t.var].frac) for t in a.terms]
+    F = min(f + math.floor(math.log2(arith.coef_max / c)) for c, f in mags)
+    total = sum(c * 2.0**-f for c, f in mags)
+    F = min(F, math.floor(math.log2(arith.acc_max / (amp * total))))
+    while True:
+        terms = tuple(
+            PlannedTerm(t.var, quantize_coefficient(t.coef, F - formats[t.var].frac), F - formats[t.var].frac, t.coef, t.source)
+            for t in a.terms
+        )
+        shift = F - ft
+        bound = sum(abs(t.coef) for t in terms) * amp + (1 << (shift - 1) if shift > 0 else 0)
+        if shift < 0:
+            bound <<= -shift
+        if all(abs(t.coef) <= arith.coef_max for t in terms) and bound <= arith.acc_max:
+            break
+        F -= 1
+    kept = tuple(t for t in terms if t.coef != 0)
+    dropped = tuple(t for t in terms if t.coef == 0)
+    exact = shift <= 0 or all(t.coef % (1 << shift) == 0 for t in kept)
+    clamp = None
+    if a.clamp is not None:
+        lo, hi = a.clamp
+        clamp = (math.ceil(lo * 2.0**ft), math.floor(hi * 2.0**ft))
+        if clamp[0] < -amp or clamp[1] > amp - 1:
+            raise PlanError(f"{a.target}: limits {a.clamp} do not fit {formats[a.target].q}")
+    return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment)
+
+
+def _quantized_program(p: Program, assigns: tuple[PlannedAssign, ...]) -> Program:
+    coefs = {}
+    for a, pa in zip(p.assigns, assigns):
+        real = {(t.var, t.source): t.real for t in pa.terms} | {(t.var, t.source): 0.0 for t in pa.dropped}
+        for j, t in enumerate(a.terms):
+            coefs[(a.target, j)] = real[(t.var, t.source)]
+    return p.with_coefficients(coefs)
+
+
+def _weights(model: LoopModel, bounds: dict[str, float]) -> np.ndarray:
+    w = np.zeros(len(model.inputs))
+    for k, name in enumerate(model.inputs):
+        if name == "r":
+            w[k] = bounds["r_max"]
+        elif name == "d":
+            w[k] = bounds["d_max"]
+        elif name.startswith("n_"):
+            w[k] = bounds["n_max"]
+    return w
+
+
+def _error_weights(p: Program, model: LoopModel, formats: dict[str, Format], assigns: tuple[PlannedAssign, ...]) -> np.ndarray:
+    e = np.zeros(len(model.inputs))
+    exact = {a.target: a.exact for a in assigns}
+    for name in error_inputs(p):
+        var = name[2:]
+        if name.startswith("q_") or not exact[var]:
+            e[model.inp(name)] = 0.5 * formats[var].lsb
+    return e
+
+
+def _difference_l1(q: LoopModel, i: LoopModel) -> np.ndarray:
+    """l1 gains of (quantized loop - ideal loop) from every input (same input order)."""
+    nq, ni = q.A.shape[0], i.A.shape[0]
+    A = np.zeros((nq + ni, nq + ni))
+    A[:nq, :nq], A[nq:, nq:] = q.A, i.A
+    B = np.vstack([q.B, i.B])
+    C = np.hstack([q.C, -i.C])
+    return l1_gains(A, B, C, q.D - i.D)
+
+
+def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: int | None = None) -> Plan:
+    """Plan ``controller`` of design ``d`` (word and margin default to the config's [fixed]).
+
+    Raises
+    ------
+    PlanError
+        The quantized closed loop is unstable, or a variable cannot be made to fit its word.
+    """
+    cfg = d.config
+    word = word or cfg.fixed.word
+    margin = cfg.fixed.margin_bits if margin_bits is None else margin_bits
+    arith = ARITH[word]
+    label = f"{controller} ({word}-bit)"
+    p = realize(d, controller)
+    s = cfg.signals
+    bounds = {"r_max": s.r_max, "d_max": s.d_max, "n_max": s.n_max, "u_min": s.u_min, "u_max": s.u_max}
+    limit_mag = max(-s.u_min, s.u_max)
+    clamped = {a.target for a in p.assigns if a.clamp is not None}
+    groups = _groups(p, clamped)
+    limited = {v for v in p.variables if groups[v] in {groups[c] for c in clamped}}
+
+    ideal = loop_model(p, d.plant)
+    W = _weights(ideal, bounds)
+    G_ideal = l1_gains(ideal.A, ideal.B, ideal.C, ideal.D)
+    ideal_range = {v: float(G_ideal[k] @ W) for k, v in enumerate(ideal.outputs)}
+    u_var = dict(p.outputs)["u"]
+    linear_guarantee = all(ideal_range[c] <= min(-s.u_min, s.u_max) for c in clamped)
+
+    def need(v: str, rng: dict[str, float]) -> int:
+        members = [x for x in p.variables if groups[x] == groups[v]]
+        if v in limited:
+            return _int_bits_for(limit_mag, 0)
+        return _int_bits_for(max(rng[x] for x in members), margin)
+
+    int_bits = {v: need(v, ideal_range) for v in p.variables}
+    for _ in range(MAX_ITERATIONS):
+        formats = {v: _format(arith, int_bits[v]) for v in p.variables}
+        assigns = tuple(plan_assign(a, formats, arith) for a in p.assigns)
+        qprog = _quantized_program(p, assigns)
+        qmodel = loop_model(qprog, d.plant)
+        radius = float(np.max(np.abs(np.linalg.eigvals(qmodel.A))))
+        if radius >= 1.0:
+            raise PlanError(f"plan {label}: the quantized closed loop is unstable (largest |z| = {radius:.6f})")
+        Gq = l1_gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
+        E = _error_weights(p, qmodel, formats, assigns)
+        guaranteed = {v: float(Gq[k] @ (W + E)) for k, v in enumerate(qmodel.outputs)}
+        grown = False
+        for v in p.variables:
+            if v in limited:
+                continue
+            if guaranteed[v] * 2.0**margin > formats[v].max_real:
+                for x in p.variables:
+                    if groups[x] == groups[v]:
+                        int_bits[x] = int_bits[v] + 1
+                grown = True
+        if not grown:
+            break
+    else:
+        worst = max((v for v in p.variables if v not in limited), key=lambda v: guaranteed[v] / formats[v].max_real)
+        raise PlanError(
+            f"plan {label}: {worst} cannot fit its word: its proven range grows with its own rounding "
+            f"({guaranteed[worst]:.4g} at {formats[worst].q})"
+        )
+    err_rows = {"u": qmodel.out(u_var), "y1": qmodel.out("plant_y1"), "y2": qmodel.out("plant_y2")}
+    Ew = E.copy()
+    error_bound = {z: float(Gq[k] @ Ew) for z, k in err_rows.items()}
+    Gd = _difference_l1(qmodel, ideal)
+    coef_bound = {z: float(Gd[k] @ W) for z, k in err_rows.items()}
+    notes = []
+    if not linear_guarantee:
+        worst_u = max(ideal_range[c] for c in clamped)
+        notes.append(
+            f"the unlimited output can reach {worst_u:.4g} for the declared signals, beyond the limits "
+            f"[{s.u_min:g}, {s.u_max:g}]: the ranges are proven only while the limits are inactive"
+        )
+    for a in assigns:
+        for t in a.dropped:
+            notes.append(f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped")
+    return Plan(
+        controller=controller,
+        arith=arith,
+        margin_bits=margin,
+        program=p,
+        formats=formats,
+        assigns=assigns,
+        guaranteed={v: guaranteed[v] for v in p.variables}
+        | {"plant_y1": guaranteed["plant_y1"], "plant_y2": guaranteed["plant_y2"]},
+        ideal_range=ideal_range,
+        error_bound=error_bound,
+        coefficient_error_bound=coef_bound,
+        ideal_poles=ideal.poles(p.h),
+        quantized_poles=qmodel.poles(p.h),
+        linear_guarantee=linear_guarantee,
+        bounds=bounds,
+        u_var=u_var,
+        notes=tuple(notes),
+    )
+
+
+def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[str, Any]:
+    """The plan as plain values; ``simulated`` adds simulated peaks per variable."""
+    from .poles import as_pairs
+
+    sim = simulated or {}
+    u_lsb = plan.formats[plan.u_var].lsb
+    kinds = {v: "input" for v in plan.program.inputs} | {v: "state" for v in plan.program.states}
+    return {
+        "controller": plan.controller,
+        "word": plan.word,
+        "acc_bits": plan.arith.acc,
+        "coef_bits": plan.arith.coef,
+        "margin_bits": plan.margin_bits,
+        "h": plan.program.h,
+        "linear_guarantee": plan.linear_guarantee,
+        "bounds": plan.bounds,
+        "variables": [
+            {
+                "name": v,
+                "kind": kinds.get(v, "temp"),
+                "word": f.word,
+                "frac_bits": f.frac,
+                "q": f.q,
+                "lsb": f.lsb,
+                "max_real": f.max_real,
+                "guaranteed_max": plan.guaranteed[v],
+                "ideal_max": plan.ideal_range[v],
+                "simulated_max": sim.get(v),
+                "headroom_bits": math.log2(f.max_real / plan.guaranteed[v]) if plan.guaranteed[v] > 0 else None,
+            }
+            for v, f in plan.formats.items()
+        ],
+        "assigns": [
+            {
+                "target": a.target,
+                "acc_frac_bits": a.acc_frac,
+                "shift": a.shift,
+                "exact": a.exact,
+                "clamp": list(a.clamp) if a.clamp else None,
+                "acc_bound": a.acc_bound,
+                "acc_headroom_bits": math.log2(plan.arith.acc_max / a.acc_bound),
+                "comment": a.comment,
+                "terms": [
+                    {
+                        "var": t.var,
+                        "coef": t.coef,
+                        "coef_frac_bits": t.frac,
+                        "real": t.real,
+                        "ideal": t.ideal,
+                        "rel_error": t.rel_error,
+                        "source": t.source,
+                    }
+                    for t in a.terms
+                ],
+                "dropped": [{"var": t.var, "ideal": t.ideal, "source": t.source} for t in a.dropped],
+            }
+            for a in plan.assigns
+        ],
+        "error_bound_u": plan.error_bound["u"],
+        "error_bound_y1": plan.error_bound["y1"],
+        "error_bound_y2": plan.error_bound["y2"],
+        "error_bound_u_lsb": plan.error_bound["u"] / u_lsb,
+        "coefficient_error_bound_u": plan.coefficient_error_bound["u"],
+        "coefficient_error_bound_y1": plan.coefficient_error_bound["y1"],
+        "coefficient_error_bound_y2": plan.coefficient_error_bound["y2"],
+        "ideal_poles": as_pairs(plan.ideal_poles),
+        "quantized_poles": as_pairs(plan.quantized_poles),
+        "notes": list(plan.notes),
+    }

@@ -1,0 +1,78 @@
+"""Text report of a fixed-point plan (``ctrlgen plan``)."""
+
+from __future__ import annotations
+
+import math
+
+from .plan import Plan
+
+
+def _g(x: float | None, spec: str = ".4g") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
+    sim = simulated or {}
+    a = plan.arith
+    p = plan.program
+    u_lsb = plan.formats[plan.u_var].lsb
+    out = [
+        f"== {plan.controller}: {a.word}-bit words, int{a.acc} accumulator, int{a.coef} coefficients, "
+        f"margin {plan.margin_bits} bit(s), h = {p.h:g} s",
+        f"declared signals: |r| <= {plan.bounds['r_max']:g}, |d| <= {plan.bounds['d_max']:g}, |n| <= {plan.bounds['n_max']:g}, "
+        f"u in [{plan.bounds['u_min']:g}, {plan.bounds['u_max']:g}]; limits never engage: {'yes' if plan.linear_guarantee else 'NO'}",
+        "",
+        f"  {'variable':<12} {'format':<8} {'LSB':>9} {'guaranteed':>11} {'simulated':>11} {'headroom':>9}",
+    ]
+    for v, f in plan.formats.items():
+        g = plan.guaranteed[v]
+        head = math.log2(f.max_real / g) if g > 0 else float("inf")
+        out.append(f"  {v:<12} {f.q:<8} {f.lsb:>9.3g} {g:>11.5g} {_g(sim.get(v), '>11.5g'):>11} {head:>7.2f} b")
+    out += ["", f"  {'target':<12} {'acc':>4} {'shift':>5}  {'term':<24} {'integer':>12} {'real value':>15} {'rel. error':>10}"]
+    for pa in plan.assigns:
+        first = True
+        for t in pa.terms:
+            lead = f"  {pa.target:<12} Q.{pa.acc_frac:<2} {pa.shift:>5}" if first else " " * 26
+            out.append(f"{lead}  {t.var + ' * ' + t.source:<36.36} {t.coef:>12d} {t.real:>15.9g} {t.rel_error:>10.2g}")
+            first = False
+        for t in pa.dropped:
+            out.append(" " * 26 + f"  {t.var + ' * ' + t.source:<36.36} {'dropped':>12} {t.ideal:>15.9g} {1.0:>10.2g}")
+    worst = min(plan.assigns, key=lambda x: math.log2(a.acc_max / x.acc_bound))
+    out += [
+        "",
+        f"accumulator headroom: at least {math.log2(a.acc_max / worst.acc_bound):.2f} bits ({worst.target}), "
+        f"for any values of the words",
+        f"error bound |fixed - float, same coefficients|: u {plan.error_bound['u']:.4g} ({plan.error_bound['u'] / u_lsb:.1f} LSB of u), "
+        f"y1 {plan.error_bound['y1']:.4g}, y2 {plan.error_bound['y2']:.4g}",
+        f"coefficient quantization |float quantized - float ideal|: u {plan.coefficient_error_bound['u']:.4g}, "
+        f"y1 {plan.coefficient_error_bound['y1']:.4g}, y2 {plan.coefficient_error_bound['y2']:.4g}",
+        "closed-loop poles (ideal -> quantized):",
+    ]
+    for pi, pq in zip(plan.ideal_poles, plan.quantized_poles):
+        if pi.imag >= -1e-12:
+            out.append(f"    {pi.real:>10.5f}{pi.imag:+.5f}i -> {pq.real:>10.5f}{pq.imag:+.5f}i")
+    for n in plan.notes:
+        out.append(f"note: {n}")
+    return "\n".join(out) + "\n"
+
+
+def format_evidence(plan: Plan, evidence: list[dict]) -> str:
+    """Observed |bit-true - float| beside the proven bounds, per scenario."""
+    eb = plan.error_bound
+    tot = {z: eb[z] + plan.coefficient_error_bound[z] for z in eb}
+    out = [
+        "evidence, bit-true in closed loop with the exact plant (observed at every sample; bound/observed):",
+        f"  {'scenario':<10} {'steps':>6} {'|du| vs same coef':>22} {'|dy2| vs same coef':>22} {'|du| vs ideal':>20} {'saturations':>11} {'peak u':>8}",
+    ]
+    for e in evidence:
+        q, i = e["fixed_vs_quantized"], e["fixed_vs_ideal"]
+
+        def cell(obs: float, bound: float) -> str:
+            ratio = bound / obs if obs > 0 else float("inf")
+            return f"{obs:.3g} ({ratio:.1f}x)"
+
+        out.append(
+            f"  {e['scenario']:<10} {e['steps']:>6} {cell(q['u'], eb['u']):>22} {cell(q['y2'], eb['y2']):>22} "
+            f"{cell(i['u'], tot['u']):>20} {sum(e['saturations'].values()):>11} {e['peak_u']:>8.4g}"
+        )
+    return "\n".join(out) + "\n"

@@ -1,0 +1,439 @@
+"""Realization: each controller's sampling step as an ordered program of assignments
+
+    target := clamp?(sum_j c_j * v_j)
+
+over named variables: inputs, states, temporaries (a state's next value is a temporary named
+``<state>_next``), with float coefficients and zero terms dropped. At the end of a step every
+state takes its next value. The program run in float64 (:func:`run_float`) is the float
+reference of the fixed-point controller: one meaning, shared by the plan, the bit-true model
+and the C templates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .design import Design
+from .reference import PIDCoefficients, pi_coefficients, pid_coefficients_of
+
+
+@dataclass(frozen=True)
+class Term:
+    """c * var; ``source`` says where c comes from (e.g. "Phi_E[0][1]")."""
+
+    coef: float
+    var: str
+    source: str
+
+
+@dataclass(frozen=True)
+class Assign:
+    target: str
+    terms: tuple[Term, ...]
+    clamp: tuple[float, float] | None = None
+    comment: str = ""
+
+
+@dataclass(frozen=True)
+class Program:
+    """One controller step.
+
+    Attributes
+    ----------
+    controller : str
+    inputs : tuple of str
+        In order: the reference ``r`` first, then the measurements.
+    states : tuple of str
+    assigns : tuple of Assign
+    outputs : tuple of (field, var)
+        Output struct fields and the variables they carry.
+    hold : (str, str)
+        Variables holding the plant input at the start and the end of the coming period
+        (equal for a zero-order hold; (u_k, u_{k+1}) for the PFOH ramp).
+    h : float
+        Sampling period.
+    describe : dict
+        One line per variable (units, meaning) for reports and headers.
+    """
+
+    controller: str
+    inputs: tuple[str, ...]
+    states: tuple[str, ...]
+    assigns: tuple[Assign, ...]
+    outputs: tuple[tuple[str, str], ...]
+    hold: tuple[str, str]
+    h: float
+    describe: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def measures(self) -> tuple[str, ...]:
+        return self.inputs[1:]
+
+    @property
+    def temps(self) -> tuple[str, ...]:
+        return tuple(a.target for a in self.assigns)
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        return self.inputs + self.states + self.temps
+
+    def next_of(self, state: str) -> str:
+        return f"{state}_next"
+
+    def state_of(self, var: str) -> str | None:
+        """The state whose next value ``var`` holds (None for other variables)."""
+        return var[: -len("_next")] if var.endswith("_next") and var[: -len("_next")] in self.states else None
+
+    def assign_of(self, target: str) -> Assign:
+        for a in self.assigns:
+            if a.target == target:
+                return a
+        raise KeyError(target)
+
+    def with_coefficients(self, coefs: dict[tuple[str, int], float]) -> Program:
+        """The same program with some coefficients replaced ((target, term index) -> value)."""
+        new = []
+        for a in self.assigns:
+            terms = tuple(replace(t, coef=coefs.get((a.target, j), t.coef)) for j, t in enumerate(a.terms))
+            new.append(replace(a, terms=terms))
+        return replace(self, assigns=tuple(new))
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "controller": self.controller,
+            "h": self.h,
+            "inputs": list(self.inputs),
+            "states": list(self.states),
+            "outputs": [list(o) for o in self.outputs],
+            "hold": list(self.hold),
+            "assigns": [
+                {
+                    "target": a.target,
+                    "clamp": list(a.clamp) if a.clamp else None,
+                    "comment": a.comment,
+                    "terms": [{"coef": t.coef, "var": t.var, "source": t.source} for t in a.terms],
+                }
+                for a in self.assigns
+            ],
+        }
+
+
+def _terms(*pairs: tuple[float, str, str]) -> tuple[Term, ...]:
+    """Terms with zero coefficients dropped."""
+    return tuple(Term(float(c), v, s) for c, v, s in pairs if c != 0.0)
+
+
+def check_program(p: Program) -> None:
+    """Every term reads a variable defined before it; every state has a next value."""
+    known = set(p.inputs) | set(p.states)
+    for a in p.assigns:
+        for t in a.terms:
+            if t.var not in known:
+                raise ValueError(f"{p.controller}: {a.target} reads {t.var} before it is assigned")
+        if a.target in known:
+            raise ValueError(f"{p.controller}: {a.target} assigned twice")
+        known.add(a.target)
+    for s in p.states:
+        if p.next_of(s) not in known:
+            raise ValueError(f"{p.controller}: state {s} has no next value")
+    for _, v in p.outputs:
+        if v not in known:
+            raise ValueError(f"{p.controller}: output {v} undefined")
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def _pid_program(name: str, c: PIDCoefficients, h: float, limits: tuple[float, float]) -> Program:
+    """PI/PID (reference.PIDReference) as assignments.
+
+    D_next := ad D + bd gamma (r - r_old) - bd (y - y_old)
+    v      := K beta r - K y + I + D_next
+    u      := clamp(v)
+    I_next := I + bi (r - y) + ao (u - v)
+    With ad = 0 (N = inf, or a PI) D is not a state and is folded into v.
+    """
+    has_d = c.bd != 0.0
+    d_state = has_d and c.ad != 0.0
+    has_r_old = has_d and c.gamma != 0.0
+    states = ["I"] + (["D"] if d_state else []) + (["y_old"] if has_d else []) + (["r_old"] if has_r_old else [])
+    assigns = []
+    bdg = c.bd * c.gamma
+    d_terms = _terms(
+        (c.ad, "D", "ad"),
+        (bdg, "r", "bd*gamma"),
+        (-bdg, "r_old", "-bd*gamma"),
+        (-c.bd, "y", "-bd"),
+        (c.bd, "y_old", "bd"),
+    )
+    if d_state:
+        assigns.append(Assign("D_next", d_terms, comment="D = ad D + bd ((gamma r - y) - (gamma r_old - y_old))"))
+        v_terms = _terms((c.K * c.beta, "r", "K*beta"), (-c.K, "y", "-K"), (1.0, "I", "1"), (1.0, "D_next", "1"))
+        v_comment = "v = K (beta r - y) + I + D"
+    else:
+        # D = bd ((gamma r - y) - (gamma r_old - y_old)) folded into v (one rounding less).
+        v_terms = _terms(
+            (c.K * c.beta + bdg, "r", "K*beta + bd*gamma"),
+            (-bdg, "r_old", "-bd*gamma"),
+            (-(c.K + c.bd), "y", "-(K + bd)"),
+            (c.bd, "y_old", "bd"),
+            (1.0, "I", "1"),
+        )
+        v_comment = (
+            "v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old))" if has_d else "v = K (beta r - y) + I"
+        )
+    assigns.append(Assign("v", v_terms, comment=v_comment))
+    assigns.append(Assign("u", _terms((1.0, "v", "1")), clamp=limits, comment="u = sat(v, u_min, u_max)"))
+    assigns.append(
+        Assign(
+            "I_next",
+            _terms((1.0, "I", "1"), (c.bi, "r", "bi"), (-c.bi, "y", "-bi"), (c.ao, "u", "ao"), (-c.ao, "v", "-ao")),
+            comment="I = I + bi (r - y) + ao (u - v)   (tracking anti-windup)",
+        )
+    )
+    if has_d:
+        assigns.append(Assign("y_old_next", _terms((1.0, "y", "1")), comment="y_old = y"))
+    if has_r_old:
+        assigns.append(Assign("r_old_next", _terms((1.0, "r", "1")), comment="r_old = r"))
+    describe = {
+        "r": "reference for y2",
+        "y": "measured y2",
+        "I": "integral part",
+        "D": "derivative part",
+        "y_old": "previous y",
+        "r_old": "previous r",
+        "v": "unlimited control signal",
+        "u": "control signal (held over the period)",
+    }
+    return Program(
+        controller=name,
+        inputs=("r", "y"),
+        states=tuple(states),
+        assigns=tuple(assigns),
+        outputs=(("u", "u"),),
+        hold=("u", "u"),
+        h=h,
+        describe=describe,
+    )
+
+
+def _zoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
+    """ZOH state feedback (reference.ZOHLQGReference) as assignments.
+
+    u          := clamp(D_m r + (C_m + L) x^m - L xhat - xihat)
+    zhat_next  := (Phi_z - K C_z) zhat + Gamma_z u + K y
+    xm_next    := Phi_m x^m + Gamma_m r
+    """
+    z = d.zoh_lqg
+    zs = ["xhat_0", "xhat_1", "xhat_2", "xhat_3", "xi"]
+    xm = [f"xm_{i}" for i in range(4)]
+    ys = ["y1", "y2"]
+    L, Cm = z.L[0], z.ref.C_m[0]
+    u_terms = _terms(
+        (z.ref.D_m, "r", "D_m"),
+        *[(Cm[j] + L[j], xm[j], f"C_m[{j}] + L[{j}]") for j in range(4)],
+        *[(-L[j], zs[j], f"-L[{j}]") for j in range(4)],
+        (-1.0, "xi", "-1"),
+    )
+    assigns = [Assign("u", u_terms, clamp=limits, comment="u = u_ff + L (x^m - xhat) - xihat,  u_ff = C_m x^m + D_m r")]
+    F = z.Phi_z - z.K @ z.C_z
+    for i, s in enumerate(zs):
+        terms = _terms(
+            *[(F[i, j], zs[j], f"Phi_z[{i}][{j}] - (K C_z)[{i}][{j}]") for j in range(5)],
+            (z.Gamma_z[i, 0], "u", f"Gamma_z[{i}]"),
+            *[(z.K[i, l], ys[l], f"K[{i}][{l}]") for l in range(2)],
+        )
+        assigns.append(Assign(f"{s}_next", terms, comment="zhat = Phi_z zhat + Gamma_z u + K (y - C_z zhat)" if i == 0 else ""))
+    assigns += _reference_model_assigns(z.ref.Phi_m, z.ref.Gamma_m)
+    describe = {
+        "r": "reference",
+        "y1": "measured y1",
+        "y2": "measured y2",
+        "u": "control signal (held over the period)",
+        "xi": "disturbance estimate",
+    }
+    describe |= {s: f"estimate of x{i + 1}" for i, s in enumerate(zs[:4])} | {
+        m: f"reference model x{i + 1}m" for i, m in enumerate(xm)
+    }
+    return Program(
+        controller="zoh_lqg",
+        inputs=("r", "y1", "y2"),
+        states=tuple(zs + xm),
+        assigns=tuple(assigns),
+        outputs=(("u", "u"),),
+        hold=("u", "u"),
+        h=d.h,
+        describe=describe,
+    )
+
+
+def _reference_model_assigns(Phi_m: np.ndarray, Gamma_m: np.ndarray) -> list[Assign]:
+    xm = [f"xm_{i}" for i in range(4)]
+    out = []
+    for i in range(4):
+        terms = _terms(*[(Phi_m[i, j], xm[j], f"Phi_m[{i}][{j}]") for j in range(4)], (Gamma_m[i, 0], "r", f"Gamma_m[{i}]"))
+        out.append(Assign(f"xm_{i}_next", terms, comment="x^m = Phi_m x^m + Gamma_m r" if i == 0 else ""))
+    return out
+
+
+def _pfoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
+    """PFOH state feedback (reference.PFOHLQGReference) as assignments.
+
+    uff        := C_m x^m + D_m r
+    zp         := Phi_E zhat + Gamma_E [y1, y2, u, ufb, uff, x^m]     (zp = [xp; xi_next])
+    ufb_next   := s ufb + s h L x^m - s h L xp
+    v          := uff + ufb_next - xi_next
+    u_next     := clamp(v)
+    xhat_next  := xp + Gamma1/h (u_next - v)       (zero unless u_next is limited)
+    ufb_next   is corrected the same way: ufb_c := ufb_next + (u_next - v)
+    du         := (u_next - u) / M                 (ramp increment per DAC update)
+    """
+    pl = d.pfoh_lqg
+    xh = [f"xhat_{i}" for i in range(4)]
+    xm = [f"xm_{i}" for i in range(4)]
+    zs = xh + ["xi"]
+    M = d.config.pfoh.dac_updates
+    Cm, L, s, h = pl.ref.C_m[0], pl.L[0], pl.s, pl.h
+    assigns = [
+        Assign(
+            "uff",
+            _terms(*[(Cm[j], xm[j], f"C_m[{j}]") for j in range(4)], (pl.ref.D_m, "r", "D_m")),
+            comment="u_ff = C_m x^m + D_m r",
+        )
+    ]
+    gin = ["y1", "y2", "u_k", "ufb", "uff"] + xm
+    gname = ["y1", "y2", "u", "u_fb", "u_ff"] + [f"x^m{j + 1}" for j in range(4)]
+    for i in range(5):
+        target = f"xp_{i}" if i < 4 else "xi_next"
+        terms = _terms(
+            *[(pl.Phi_E[i, j], zs[j], f"Phi_E[{i}][{j}]") for j in range(5)],
+            *[(pl.Gamma_E[i, j], gin[j], f"Gamma_E[{i}][{j}] ({gname[j]})") for j in range(9)],
+        )
+        assigns.append(
+            Assign(
+                target, terms, comment="[xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m]" if i == 0 else ""
+            )
+        )
+    xp = [f"xp_{i}" for i in range(4)]
+    assigns.append(
+        Assign(
+            "ufb_lin",
+            _terms(
+                (s, "ufb", "s"),
+                *[(s * h * L[j], xm[j], f"s h L[{j}]") for j in range(4)],
+                *[(-s * h * L[j], xp[j], f"-s h L[{j}]") for j in range(4)],
+            ),
+            comment="u_fb = s u_fb + s h L (x^m - xhat_next)",
+        )
+    )
+    assigns.append(
+        Assign(
+            "v", _terms((1.0, "uff", "1"), (1.0, "ufb_lin", "1"), (-1.0, "xi_next", "-1")), comment="v = u_ff + u_fb - xihat_next"
+        )
+    )
+    assigns.append(Assign("u_next", _terms((1.0, "v", "1")), clamp=limits, comment="u_next = sat(v, u_min, u_max)"))
+    for i in range(4):
+        g = pl.Gamma1[i, 0] / h
+        assigns.append(
+            Assign(
+                f"xhat_{i}_next",
+                _terms((1.0, xp[i], "1"), (g, "u_next", f"Gamma1[{i}]/h"), (-g, "v", f"-Gamma1[{i}]/h")),
+                comment="xhat_next += Gamma1/h (u_next - v): the applied u_next if it was limited" if i == 0 else "",
+            )
+        )
+    assigns.append(
+        Assign(
+            "ufb_next",
+            _terms((1.0, "ufb_lin", "1"), (1.0, "u_next", "1"), (-1.0, "v", "-1")),
+            comment="u_fb += u_next - v (limited u_next)",
+        )
+    )
+    assigns += _reference_model_assigns(pl.ref.Phi_m, pl.ref.Gamma_m)
+    assigns.append(Assign("u_k_next", _terms((1.0, "u_next", "1")), comment="u = u_next (start of the next ramp)"))
+    assigns.append(
+        Assign(
+            "du",
+            _terms((1.0 / M, "u_next", f"1/{M}"), (-1.0 / M, "u_k", f"-1/{M}")),
+            comment=f"du = (u_next - u) / {M}: ramp increment per DAC update",
+        )
+    )
+    describe = {
+        "r": "reference",
+        "y1": "measured y1",
+        "y2": "measured y2",
+        "xi": "disturbance estimate",
+        "u_k": "u_k: start of the current ramp",
+        "ufb": "feedback part u_fb",
+        "uff": "feedforward part u_ff",
+        "u_next": "u_{k+1}: end of the ramp over the coming period",
+        "du": f"ramp increment per DAC update ({M} per period)",
+        "v": "unlimited u_{k+1}",
+    }
+    describe |= {x: f"estimate of x{i + 1}" for i, x in enumerate(xh)} | {
+        m: f"reference model x{i + 1}m" for i, m in enumerate(xm)
+    }
+    return Program(
+        controller="pfoh_lqg",
+        inputs=("r", "y1", "y2"),
+        states=tuple(xh + ["xi", "u_k", "ufb"] + xm),
+        assigns=tuple(assigns),
+        outputs=(("u", "u_next"), ("u_start", "u_k"), ("du", "du")),
+        hold=("u_k", "u_next"),
+        h=d.h,
+        describe=describe,
+    )
+
+
+def realize(d: Design, controller: str) -> Program:
+    """The program of ``controller`` ("pi", "pid", "zoh_lqg", "pfoh_lqg")."""
+    limits = (d.config.signals.u_min, d.config.signals.u_max)
+    if controller == "pi":
+        p = _pid_program("pi", pi_coefficients(d.pi), d.pi.h, limits)
+    elif controller == "pid":
+        p = _pid_program("pid", pid_coefficients_of(d.pid), d.pid.h, limits)
+    elif controller == "zoh_lqg":
+        p = _zoh_lqg_program(d, limits)
+    elif controller == "pfoh_lqg":
+        p = _pfoh_lqg_program(d, limits)
+    else:
+        raise ValueError(f"unknown controller {controller!r}")
+    check_program(p)
+    return p
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def run_float(p: Program, state: dict[str, float], inputs: dict[str, float]) -> tuple[dict[str, float], dict[str, float]]:
+    """One step in float64. Returns (all variable values, next state)."""
+    vals = dict(state)
+    vals.update(inputs)
+    for a in p.assigns:
+        acc = 0.0
+        for t in a.terms:
+            acc += t.coef * vals[t.var]
+        if a.clamp is not None:
+            acc = min(max(acc, a.clamp[0]), a.clamp[1])
+        vals[a.target] = acc
+    return vals, {s: vals[p.next_of(s)] for s in p.states}
+
+
+class FloatProgram:
+    """A program as a controller object: ``step(r, y) -> output 'u'`` (sil.loop protocol)."""
+
+    def __init__(self, p: Program):
+        self.p = p
+        self.reset()
+
+    def reset(self) -> None:
+        self.state = {s: 0.0 for s in self.p.states}
+        self.values: dict[str, float] = {}
+
+    def step(self, r: float, y) -> float:
+        meas = np.atleast_1d(np.asarray(y, dtype=float))
+        inputs = {"r": float(r)} | {name: float(v) for name, v in zip(self.p.measures, meas)}
+        self.values, self.state = run_float(self.p, self.state, inputs)
+        return self.values[dict(self.p.outputs)["u"]]

@@ -1,0 +1,226 @@
+"""The fixed-point plan: proven ranges, proven error bounds, and checks that can fail."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from generator.bittrue import BitTrue
+from generator.cli import main
+from generator.config import Config
+from generator.design import CONTROLLERS, design_all
+from generator.errors import PlanError
+from generator.fixedpoint import Format
+from generator.l1 import impulse_response, l1_gains
+from generator.linear import loop_model
+from generator.plan import make_plan, plan_assign
+from sil.scenario import THESIS, Scenario, worst_case
+from sil.simulate import compare_plan, loop_spec, simulate_plan
+
+WORDS = (32, 16)
+CASES = [(n, w) for w in WORDS for n in CONTROLLERS]
+
+
+@pytest.fixture(scope="module")
+def plans(nominal):
+    return {(n, w): make_plan(nominal, n, w) for n, w in CASES}
+
+
+def _within_bounds(plan, c):
+    for z in ("u", "y1", "y2"):
+        assert c["fixed_vs_quantized"][z] <= plan.error_bound[z], z
+        assert c["fixed_vs_ideal"][z] <= plan.error_bound[z] + plan.coefficient_error_bound[z], z
+    assert not any(c["saturations"].values())
+    assert not any(c["clamps"].values())
+
+
+@pytest.mark.parametrize("name, word", CASES)
+def test_thesis_scenario_within_bounds(nominal, plans, name, word):
+    plan = plans[(name, word)]
+    assert plan.linear_guarantee
+    c = compare_plan(nominal, plan, THESIS)
+    _within_bounds(plan, c)
+    # the simulated peaks lie inside the proven ranges
+    for v, peak in c["peaks"].items():
+        assert peak <= plan.guaranteed[v] + plan.formats[v].lsb, v
+
+
+@pytest.mark.parametrize("name, word", CASES)
+@pytest.mark.parametrize("output", ["u", "plant_y2"])
+def test_worst_case_sequences_reach_the_proven_range(nominal, plans, name, word, output):
+    plan = plans[(name, word)]
+    out = plan.u_var if output == "u" else output
+    model = loop_model(plan.quantized_program(), nominal.plant)
+    sc = worst_case(model, out, 1500, loop_spec(nominal, name).h, plan.bounds)
+    c = compare_plan(nominal, plan, sc)
+    _within_bounds(plan, c)
+    fixed = c["traces"][0]
+    reached = abs(fixed.u[-1]) if output == "u" else abs(fixed.y[-1, 1])
+    z = "u" if output == "u" else "y2"
+    # the l1 bound is tight: the sign sequence attains the ideal loop's bound, up to the
+    # tail, the coefficient quantization and the rounding
+    slack = plan.error_bound[z] + plan.coefficient_error_bound[z]
+    assert 0.999 * plan.ideal_range[out] - slack <= reached <= plan.guaranteed[out]
+
+
+def test_32_bit_quantized_poles_equal_the_ideal_ones(plans):
+    for n in CONTROLLERS:
+        p = plans[(n, 32)]
+        h = p.program.h
+        zq, zi = np.exp(p.quantized_poles * h), np.exp(p.ideal_poles * h)
+        # the reference model's double poles (s = -alpha, -beta) split like sqrt(coefficient error)
+        assert max(np.abs(zq - z).min() for z in zi) < 2e-5
+
+
+def test_error_bounds_shrink_with_the_word(plans):
+    for n in CONTROLLERS:
+        assert plans[(n, 32)].error_bound["u"] < 1e-3 * plans[(n, 16)].error_bound["u"]
+
+
+@pytest.mark.parametrize("name, word", CASES)
+def test_accumulators_fit_for_any_word_inputs(plans, name, word):
+    """Most negative and most positive integers on every input, in every pattern: no partial
+    sum leaves the accumulator (the proof is for any word values) and u stays in its limits."""
+    plan = plans[(name, word)]
+    a = plan.arith
+    bt = BitTrue(plan)
+    u = plan.assign(plan.u_var)
+    rng = np.random.default_rng(3)
+    for _ in range(400):
+        ins = [int(x) for x in rng.choice([a.word_min, a.word_max, 0, -1], size=len(plan.program.inputs))]
+        vals = bt.step_int(ins)
+        assert u.clamp[0] <= vals[bt.names.index(plan.u_var)] <= u.clamp[1]
+    for pa in plan.assigns:
+        assert pa.acc_bound <= a.acc_max
+
+
+def test_output_saturates_at_both_limits(nominal, plans):
+    """Inputs far outside the declared bounds: u sits exactly on its integer limits."""
+    plan = plans[("pid", 32)]
+    bt = BitTrue(plan)
+    lo, hi = plan.assign("u").clamp
+    vals = bt.step_int([plan.arith.word_max, plan.arith.word_min])
+    assert vals[bt.names.index("u")] == hi
+    for _ in range(3):
+        vals = bt.step_int([plan.arith.word_min, plan.arith.word_max])
+    assert vals[bt.names.index("u")] == lo
+    assert bt.clamps["u"] >= 2
+
+
+def _random_scenario(draw_r, draw_d, draw_n, h, bounds):
+    n = len(draw_r)
+    return Scenario(
+        t_end=(n - 1) * h,
+        r_steps=(),
+        d_steps=(),
+        r_table=bounds["r_max"] * np.array(draw_r),
+        d_table=bounds["d_max"] * np.array(draw_d),
+        noise_table=bounds["n_max"] * np.array(draw_n),
+        table_h=h,
+        name="hypothesis",
+    )
+
+
+unit = st.sampled_from([-1.0, 1.0]) | st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@pytest.mark.parametrize("name, word", CASES)
+def test_random_sequences_within_bounds_never_overflow(nominal, plans, name, word):
+    plan = plans[(name, word)]
+    h = loop_spec(nominal, name).h
+    steps = 150
+
+    @settings(
+        max_examples=12,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.large_base_example, HealthCheck.too_slow],
+    )
+    @given(
+        st.lists(unit, min_size=steps, max_size=steps),
+        st.lists(unit, min_size=steps, max_size=steps),
+        st.lists(st.tuples(unit, unit), min_size=steps, max_size=steps),
+    )
+    def check(r, d, n):
+        c = compare_plan(nominal, plan, _random_scenario(r, d, n, h, plan.bounds))  # raises on overflow
+        _within_bounds(plan, c)
+
+    check()
+
+
+def _narrowed(plan, var):
+    """The plan with ``var`` (and its state partner) one bit narrower; coefficients re-planned."""
+    names = {var, var[: -len("_next")] if var.endswith("_next") else var + "_next"} & set(plan.formats)
+    formats = dict(plan.formats) | {v: Format(plan.word, plan.formats[v].frac + 1) for v in names}
+    assigns = tuple(plan_assign(a, formats, plan.arith) for a in plan.program.assigns)
+    return dataclasses.replace(plan, formats=formats, assigns=assigns)
+
+
+@pytest.mark.parametrize("name, var", [("pi", "I"), ("zoh_lqg", "xi"), ("pfoh_lqg", "xhat_1")])
+def test_one_bit_too_narrow_is_caught(nominal, name, var):
+    """With no margin, a variable one bit narrower than planned saturates on its worst case."""
+    plan = make_plan(nominal, name, 32, margin_bits=0)
+    model = loop_model(plan.quantized_program(), nominal.plant)
+    sc = worst_case(model, var, 1500, loop_spec(nominal, name).h, plan.bounds)
+    _, ok = simulate_plan(nominal, plan, sc)
+    assert not any(ok.saturations.values())
+    _, broken = simulate_plan(nominal, _narrowed(plan, var), sc)
+    assert sum(broken.saturations.values()) > 0
+
+
+def test_a_bound_without_the_tail_is_caught(nominal):
+    """l1 truncated after 100 samples (no tail term) is exceeded by the worst-case sequence;
+    the bound with the proven tail is not."""
+    plan = make_plan(nominal, "pi", 32)
+    model = loop_model(plan.quantized_program(), nominal.plant)
+    k = model.out("plant_y2")
+    ex = [model.inp(n) for n in model.exogenous]
+    W = np.array([plan.bounds["r_max"], plan.bounds["d_max"], plan.bounds["n_max"]])
+    hr = impulse_response(model.A, model.B[:, ex], model.C[k : k + 1], model.D[k : k + 1, ex], 100)
+    truncated = float(np.abs(hr).sum(axis=0)[0] @ W)
+    proven = float(l1_gains(model.A, model.B[:, ex], model.C[k : k + 1], model.D[k : k + 1, ex])[0] @ W)
+    sc = worst_case(model, "plant_y2", 1500, nominal.pi.h, plan.bounds)
+    tr, _ = simulate_plan(nominal, plan, sc)
+    reached = abs(tr.y[-1, 1])
+    assert reached > truncated * 1.01
+    assert reached <= proven
+
+
+def test_l1_tail_bound_against_a_long_sum(nominal):
+    plan = make_plan(nominal, "pfoh_lqg", 32)
+    m = loop_model(plan.program, nominal.plant)
+    g = l1_gains(m.A, m.B, m.C, m.D)
+    long = np.abs(impulse_response(m.A, m.B, m.C, m.D, 20000)).sum(axis=0)
+    assert np.all(g >= long)
+    assert np.all(g <= long * (1 + 1e-6) + 1e-10 * long.max(axis=1, keepdims=True))
+
+
+def test_unstable_quantized_loop_is_refused():
+    d = design_all(Config().with_(pi={"zeta": 0.02}, sampling={"h": 0.002}))
+    make_plan(d, "pi", 32)
+    with pytest.raises(PlanError, match=r"pi \(16-bit\).*unstable"):
+        make_plan(d, "pi", 16)
+
+
+def test_plan_cli_json(capsys):
+    assert main(["plan", "--controller", "pid", "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)["pid"]
+    for key in ("variables", "error_bound_u", "error_bound_y2", "coefficient_error_bound_u", "ideal_poles", "quantized_poles"):
+        assert key in j
+    v = {x["name"]: x for x in j["variables"]}
+    assert {"name", "word", "frac_bits", "guaranteed_max", "simulated_max"} <= set(v["u"])
+    assert v["I"]["simulated_max"] <= v["I"]["guaranteed_max"]
+    thesis = j["evidence"][0]
+    assert thesis["scenario"] == "thesis" and thesis["fixed_vs_quantized"]["u"] <= j["error_bound_u"]
+
+
+def test_plan_cli_max_error(capsys):
+    assert main(["plan", "--max-error-u", "0.001", "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert all(r["smallest_word"] == 32 for r in j.values())
+    assert main(["plan", "--controller", "pi", "--max-error-u", "1e-12"]) == 1
+    assert "no word length meets" in capsys.readouterr().out
+    assert main(["plan", "--max-error-u", "-3"]) == 2
