@@ -76,6 +76,14 @@ class PlannedAssign:
     def round_const(self) -> int:
         return 1 << (self.shift - 1) if self.shift > 0 else 0
 
+    @property
+    def copy_of(self) -> str | None:
+        """The source variable if this assignment is an exact copy (one term C = 2^shift):
+        the C then assigns the word directly (same result, no multiply)."""
+        if len(self.terms) == 1 and self.shift >= 0 and self.terms[0].coef == 1 << self.shift:
+            return self.terms[0].var
+        return None
+
 
 @dataclass(frozen=True)
 class Plan:

@@ -176,9 +176,9 @@ def _pid_program(name: str, c: PIDCoefficients, h: float, limits: tuple[float, f
     else:
         # D = bd ((gamma r - y) - (gamma r_old - y_old)) folded into v (one rounding less).
         v_terms = _terms(
-            (c.K * c.beta + bdg, "r", "K*beta + bd*gamma"),
+            (c.K * c.beta + bdg, "r", "K*beta + bd*gamma" if has_d else "K*beta"),
             (-bdg, "r_old", "-bd*gamma"),
-            (-(c.K + c.bd), "y", "-(K + bd)"),
+            (-(c.K + c.bd), "y", "-(K + bd)" if has_d else "-K"),
             (c.bd, "y_old", "bd"),
             (1.0, "I", "1"),
         )

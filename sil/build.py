@@ -1,0 +1,117 @@
+"""Compile a rendered controller and load it with cffi (API mode, out of line).
+
+Every build gets its own temporary folder and a unique module name. The controller source is
+compiled on its own with the strict flags (``-std=c99 -pedantic -Wall -Wextra -Wconversion
+-Werror``) by gcc, and checked by clang when it is installed; the cffi wrapper (which includes
+Python.h) is compiled separately with ordinary flags and linked with it. The cdef comes from the
+same plan as the header. On failure the folder is kept and named in the error.
+"""
+
+from __future__ import annotations
+
+import importlib.machinery
+import importlib.util
+import shutil
+import subprocess
+import sysconfig
+import tempfile
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+from cffi import FFI
+
+from generator.design import Design
+from generator.plan import Plan
+from generator.render import HELPER_HEADER, Rendered, render, render_harness, render_helper
+
+STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror"]
+SANITIZE = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]
+
+
+class BuildError(RuntimeError):
+    """A compiler failed; the message names the command, its output and the build folder."""
+
+
+@dataclass
+class Built:
+    ffi: FFI
+    lib: object
+    prefix: str
+    folder: Path
+    plan: Plan
+    module: str
+
+
+def _run(cmd: list[str], folder: Path) -> None:
+    res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise BuildError(f"{' '.join(cmd)} failed in {folder}:\n{res.stdout}{res.stderr}")
+
+
+def compilers() -> list[str]:
+    """C compilers the strict build uses: gcc, and clang when present."""
+    return [cc for cc in ("gcc", "clang") if shutil.which(cc)]
+
+
+def write_sources(d: Design, plan: Plan, folder: Path, source_dir: Path | None = None) -> Rendered:
+    """Write the controller's files into ``folder`` (rendered now, or copied from
+    ``source_dir`` such as generated/int32)."""
+    r = render(d, plan)
+    names = [HELPER_HEADER, *r.files]
+    if source_dir is not None:
+        for n in names:
+            shutil.copyfile(source_dir / n, folder / n)
+    else:
+        (folder / HELPER_HEADER).write_text(render_helper())
+        for n, text in r.files.items():
+            (folder / n).write_text(text)
+    return r
+
+
+def build(d: Design, plan: Plan, *, source_dir: Path | None = None, sanitize: bool = False, keep: bool = False) -> Built:
+    """Compile ``plan``'s controller (and the SIL harness) and import it.
+
+    Parameters
+    ----------
+    source_dir : Path, optional
+        Take the controller's .h/.c from here (e.g. generated/int32) instead of rendering.
+    sanitize : bool
+        Build controller and harness with UBSan (-fsanitize=undefined -fno-sanitize-recover=all
+        -fno-wrapv); a report aborts the process, so run such builds in a subprocess.
+    """
+    folder = Path(tempfile.mkdtemp(prefix=f"ctrlgen-{plan.controller}{plan.word}-"))
+    rendered = write_sources(d, plan, folder, source_dir)
+    prefix = rendered.prefix
+    harness, harness_cdef = render_harness(d, plan)
+    (folder / "sil_harness.c").write_text(harness)
+    module = f"_ctrlgen_{prefix}_{uuid.uuid4().hex[:10]}"
+    extra = SANITIZE if sanitize else []
+    for cc in compilers():
+        out = f"{prefix}.{cc}.o"
+        _run([cc, *STRICT, "-O2", "-fPIC", *extra, "-c", f"{prefix}.c", "-o", out], folder)
+    _run(
+        ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", *extra, "-c", "sil_harness.c", "-o", "sil_harness.o"],
+        folder,
+    )
+    ffi = FFI()
+    ffi.cdef(rendered.cdef + harness_cdef)
+    ffi.set_source(module, f'#include "{prefix}.h"', compiler_verbose=False)
+    ffi.emit_c_code(str(folder / f"{module}.c"))
+    include = sysconfig.get_paths()["include"]
+    _run(["gcc", "-O2", "-fPIC", f"-I{include}", "-I.", *extra, "-c", f"{module}.c", "-o", f"{module}.o"], folder)
+    so = folder / f"{module}{sysconfig.get_config_var('EXT_SUFFIX')}"
+    _run(["gcc", "-shared", *extra, f"{module}.o", f"{prefix}.gcc.o", "sil_harness.o", "-lm", "-o", so.name], folder)
+    spec = importlib.util.spec_from_file_location(module, so, loader=importlib.machinery.ExtensionFileLoader(module, str(so)))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    if not keep:
+        shutil.rmtree(folder, ignore_errors=True)
+    return Built(ffi=mod.ffi, lib=mod.lib, prefix=prefix, folder=folder, plan=plan, module=module)
+
+
+def compile_cxx(folder: Path, prefix: str) -> None:
+    """Check that the header compiles as C++ (g++ -std=c++11, warnings as errors)."""
+    src = folder / f"{prefix}_check.cpp"
+    src.write_text(f'#include "{prefix}.h"\nint main() {{ {prefix}_state st; {prefix}_init(&st); return 0; }}\n')
+    _run(["g++", "-std=c++11", "-pedantic", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", src.name], folder)

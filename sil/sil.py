@@ -1,0 +1,209 @@
+"""Software in the loop: the compiled C controller against the exact sampled plant.
+
+1. The C harness (compiled with the controller) runs the closed loop: the plant in double
+   precision at the sample instants, x_{k+1} = Phi x_k + g_start u_start + g_end u_end
+   + g_du du + w_k, with w_k the exact sampled effect of the load disturbance (a step inside a
+   period included). It records the integer inputs, outputs and states at every sample.
+2. The bit-true model replays the recorded integer inputs: every output and every state must
+   be equal, integer for integer.
+3. The float program with the plan's coefficients, and the ideal float program, run in their
+   own closed loops; |C - float| on u, y1, y2 must stay within the plan's bounds.
+4. The intersample (continuous) response of the C run gives the scenario metrics.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from generator.bittrue import BitTrue
+from generator.design import Design
+from generator.plan import Plan
+from generator.realization import FloatProgram
+from generator.sampling import pfoh
+
+from .build import Built
+from .loop import Trace, run_loop
+from .metrics import scenario_metrics
+from .scenario import Scenario
+from .simulate import loop_spec
+
+
+@dataclass
+class CRun:
+    """Arrays recorded by the harness (K samples)."""
+
+    ins: np.ndarray
+    outs: np.ndarray
+    states: np.ndarray
+    xs: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    seconds: float
+
+
+def hold_terms(d: Design, plan: Plan, hold: str, dac_updates: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(g_start, g_end, g_du) of x_{k+1} = Phi x + g_start u_start + g_end u_end + g_du du."""
+    h = plan.program.h
+    s = pfoh(d.plant.A, d.plant.B, h)
+    G, G1 = s.Gamma[:, 0], s.Gamma1[:, 0]
+    zero = np.zeros(4)
+    if hold == "zoh":
+        return G, zero, zero
+    if hold == "foh":
+        return G - G1 / h, G1 / h, zero
+    if hold == "staircase":
+        tau = h / dac_updates
+        slot = pfoh(d.plant.A, d.plant.B, tau)
+        g_du = sum(
+            j * (pfoh(d.plant.A, d.plant.B, (dac_updates - 1 - j) * tau).Phi @ slot.Gamma[:, 0]) for j in range(dac_updates)
+        )
+        return G, zero, np.asarray(g_du)
+    raise ValueError(f"unknown hold {hold!r}")
+
+
+def disturbance_effect(d: Design, h: float, scenario: Scenario, K: int) -> np.ndarray:
+    """w_k = integral over period k of e^{A(h-s)} B d(kh + s) ds, exact for steps anywhere."""
+    A, B = d.plant.A, d.plant.B
+    s = pfoh(A, B, h)
+    t = np.arange(K) * h
+    w = np.outer(scenario.d(t), s.Gamma[:, 0])
+    for e in scenario.events():
+        k = int(np.floor(e / h + 1e-12))
+        if k >= K or abs(e - t[k]) < 1e-12:
+            continue  # on a sample instant: already covered
+        cuts = [0.0] + sorted(x - t[k] for x in scenario.events() if t[k] < x < t[k] + h) + [h]
+        acc = np.zeros(4)
+        for a, b in zip(cuts, cuts[1:]):
+            seg = pfoh(A, B, b - a).Gamma[:, 0] * float(scenario.d(t[k] + a))
+            acc = pfoh(A, B, b - a).Phi @ acc + seg
+        w[k] = acc
+    return w
+
+
+def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, dac_updates: int | None = None) -> CRun:
+    """The C controller in closed loop with the plant, inside the harness."""
+    plan = built.plan
+    spec = loop_spec(d, plan.controller)
+    hold = hold or spec.hold
+    dac = dac_updates or d.config.pfoh.dac_updates
+    h = spec.h
+    K = int(round(scenario.t_end / h)) + 1
+    t = np.arange(K) * h
+    g_s, g_e, g_du = hold_terms(d, plan, hold, dac)
+    s = pfoh(d.plant.A, d.plant.B, h)
+    Phi = np.ascontiguousarray(s.Phi, dtype=float).ravel()
+    Cy = np.ascontiguousarray(d.plant.C, dtype=float).ravel()
+    r = np.ascontiguousarray(scenario.r(t), dtype=float)
+    w = np.ascontiguousarray(disturbance_effect(d, h, scenario, K), dtype=float).ravel()
+    noise = np.ascontiguousarray(scenario.noise(t, np.arange(K)), dtype=float).ravel()
+    p = plan.program
+    itype = np.int32 if plan.word == 32 else np.int16
+    ins = np.zeros(K * len(p.inputs), dtype=itype)
+    outs = np.zeros(K * len(p.outputs), dtype=itype)
+    states = np.zeros(K * len(p.states), dtype=itype)
+    xs = np.zeros(K * 4)
+    ffi = built.ffi
+    ct = f"int{plan.word}_t[]"
+    run = getattr(built.lib, f"{built.prefix}_sil_run")
+    args = [
+        ffi.from_buffer("double[]", a)
+        for a in (Phi, Cy, np.ascontiguousarray(g_s), np.ascontiguousarray(g_e), np.ascontiguousarray(g_du), r, w, noise)
+    ]
+    bufs = [ffi.from_buffer(ct, a) for a in (ins, outs, states)] + [ffi.from_buffer("double[]", xs)]
+    t0 = time.perf_counter()
+    run(K, *args, *bufs)
+    seconds = time.perf_counter() - t0
+    outs = outs.reshape(K, -1)
+    u_frac = plan.formats[plan.u_var].frac
+    u_col = [f for f, _ in p.outputs].index("u")
+    xs = xs.reshape(K, 4)
+    return CRun(
+        ins=ins.reshape(K, -1),
+        outs=outs,
+        states=states.reshape(K, -1),
+        xs=xs,
+        u=outs[:, u_col].astype(float) * 2.0**-u_frac,
+        y=xs @ d.plant.C.T,
+        seconds=seconds,
+    )
+
+
+def bittrue_replay(plan: Plan, run: CRun) -> tuple[int, BitTrue]:
+    """Replay the recorded integer inputs through the bit-true model. Returns the largest
+    |C - bit-true| over all outputs and states at all samples (0 when equal) and the model
+    (with its saturation counts)."""
+    bt = BitTrue(plan)
+    out_idx = [bt.names.index(v) for _, v in plan.program.outputs]
+    worst = 0
+    for k in range(len(run.ins)):
+        vals = bt.step_int([int(x) for x in run.ins[k]])
+        worst = max(worst, max(abs(int(a) - vals[i]) for a, i in zip(run.outs[k], out_idx)))
+        worst = max(worst, max(abs(int(a) - b) for a, b in zip(run.states[k], bt.state_ints())))
+    return worst, bt
+
+
+class _Replay:
+    """Controller that returns recorded outputs (to get the C run's intersample response)."""
+
+    def __init__(self, u: np.ndarray):
+        self.u, self.k = u, 0
+
+    def step(self, r, y) -> float:
+        self.k += 1
+        return float(self.u[self.k - 1])
+
+
+def sil_check(d: Design, built: Built, scenario: Scenario, substeps: int = 8) -> dict:
+    """All SIL checks of one controller on one scenario; the result is JSON-ready."""
+    plan = built.plan
+    spec = loop_spec(d, plan.controller)
+    run = run_c(built, d, scenario)
+    bits, bt = bittrue_replay(plan, run)
+
+    def float_loop(program) -> Trace:
+        return run_loop(
+            d.plant, FloatProgram(program), scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=1
+        )
+
+    quant, ideal = float_loop(plan.quantized_program()), float_loop(plan.program)
+    fine = run_loop(d.plant, _Replay(run.u), scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps)
+
+    def err(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.abs(a - b).max())
+
+    eb, cb = plan.error_bound, plan.coefficient_error_bound
+    result = {
+        "controller": plan.controller,
+        "word": plan.word,
+        "scenario": scenario.name,
+        "steps": len(run.u),
+        "max_abs_diff_bittrue": bits,
+        "max_abs_err_u": err(run.u, quant.u),
+        "error_bound_u": eb["u"],
+        "max_abs_err_y1": err(run.y[:, 0], quant.y[:, 0]),
+        "error_bound_y1": eb["y1"],
+        "max_abs_err_y2": err(run.y[:, 1], quant.y[:, 1]),
+        "error_bound_y2": eb["y2"],
+        "max_abs_err_u_ideal": err(run.u, ideal.u),
+        "bound_u_ideal": eb["u"] + cb["u"],
+        "max_abs_err_y2_ideal": err(run.y[:, 1], ideal.y[:, 1]),
+        "bound_y2_ideal": eb["y2"] + cb["y2"],
+        "saturations": sum(bt.saturations.values()),
+        "saturated_variables": sorted(v for v, n in bt.saturations.items() if n),
+        "limit_clamps": sum(bt.clamps.values()),
+        "c_seconds": run.seconds,
+        "metrics": scenario_metrics(fine, scenario) if scenario.name == "thesis" else {},
+    }
+    result["within_bounds"] = (
+        bits == 0
+        and result["max_abs_err_u"] <= eb["u"]
+        and result["max_abs_err_y1"] <= eb["y1"]
+        and result["max_abs_err_y2"] <= eb["y2"]
+        and result["max_abs_err_u_ideal"] <= result["bound_u_ideal"]
+        and result["max_abs_err_y2_ideal"] <= result["bound_y2_ideal"]
+    )
+    result["_traces"] = {"fixed": fine, "float": ideal}
+    return result
