@@ -17,10 +17,10 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/ctrlgen thesis
-	$(BIN)/ctrlgen simulate --plot report
+	$(BIN)/ctrlgen run
 
 test: $(STAMP)
+	$(BIN)/ctrlgen generate --check
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

@@ -41,6 +41,24 @@ def _parser() -> argparse.ArgumentParser:
         metavar="X",
         help="report which word length keeps the error on u (rounding plus coefficients) below X",
     )
+    gen = cmd("generate", "render the C of every controller at both word lengths into a folder")
+    gen.add_argument("--out", type=Path, default=Path("generated"), help="output folder (default: generated)")
+    gen.add_argument("--check", action="store_true", help="exit 1 if the folder differs from what would be generated")
+    sil = cmd("sil", "software in the loop: compile the C, run it against the exact sampled plant")
+    sil.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
+    sil.add_argument("--word", type=int, choices=(16, 32), help="word length (default: the config's fixed.word)")
+    sil.add_argument("--scenario", default="thesis", help="'thesis' (default) or 'random:SEED'")
+    sil.add_argument(
+        "--from",
+        dest="source",
+        type=Path,
+        metavar="DIR",
+        help="use the C in DIR (written by ctrlgen generate) instead of rendering it",
+    )
+    sil.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots (float vs fixed point) into DIR")
+    run = cmd("run", "the main job: design, plan, generate, compile and SIL for every controller at 32 and 16 bits")
+    run.add_argument("--out", type=Path, default=Path("generated"), help="generated C folder (default: generated)")
+    run.add_argument("--report", type=Path, default=Path("report"), help="summary and plots (default: report)")
     return ap
 
 
@@ -92,7 +110,95 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     if args.command == "plan":
         return _plan(design, args)
+    if args.command == "generate":
+        return _generate(design, args)
+    if args.command == "sil":
+        return _sil(design, args)
+    if args.command == "run":
+        from sil.report import main_job
+
+        rows, text = main_job(design.config, args.out, args.report)
+        sys.stdout.write(dumps(rows) if args.json else text)
+        return 0 if all(r["within_bounds"] for r in rows) else 1
     raise AssertionError(args.command)
+
+
+def _generate(design, args: argparse.Namespace) -> int:
+    from .generate import generate_files, stale_files, write_tree
+
+    files, _ = generate_files(design.config, design)
+    if args.check:
+        problems = stale_files(files, args.out)
+        for p in problems:
+            print(f"ctrlgen generate --check: {p}", file=sys.stderr)
+        if args.json:
+            sys.stdout.write(dumps({"stale": problems}))
+        return 1 if problems else 0
+    write_tree(files, args.out)
+    if args.json:
+        sys.stdout.write(dumps({"written": sorted(files)}))
+    else:
+        print(f"wrote {len(files)} files into {args.out}")
+    return 0
+
+
+def _scenario(text: str, h: float, signals):
+    from sil.scenario import THESIS, random_scenario
+
+    if text == "thesis":
+        return THESIS
+    if text.startswith("random:") and text[7:].isdigit():
+        return random_scenario(int(text[7:]), 60.0, h, signals.r_max, signals.d_max, signals.n_max)
+    raise ConfigError(f"--scenario must be 'thesis' or 'random:SEED', got {text!r}")
+
+
+def _sil(design, args: argparse.Namespace) -> int:
+    from sil.build import build
+    from sil.plots import plot_run
+    from sil.sil import sil_check
+
+    from .generate import WORD_DIRS, plan_digest
+    from .plan import make_plan
+
+    names = [args.controller] if args.controller else list(CONTROLLERS)
+    word = args.word or design.config.fixed.word
+    results, lines = {}, []
+    manifest = None
+    if args.source is not None:
+        mf = args.source / "manifest.json"
+        if not mf.is_file():
+            raise ConfigError(f"--from {args.source}: no manifest.json (not written by ctrlgen generate)")
+        import json
+
+        manifest = json.loads(mf.read_text())
+    for name in names:
+        plan = make_plan(design, name, word=word)
+        src = None
+        if manifest is not None:
+            entry = manifest["controllers"].get(f"{name}{word}")
+            if entry is None or entry["plan_sha256"] != plan_digest(plan):
+                raise ConfigError(
+                    f"--from {args.source}: {name}{word} was generated from another config (plan digest differs); pass the same --config"
+                )
+            src = args.source / WORD_DIRS[word]
+        scenario = _scenario(args.scenario, plan.program.h, design.config.signals)
+        res = sil_check(design, build(design, plan, source_dir=src), scenario)
+        traces = res.pop("_traces")
+        if args.plot:
+            args.plot.mkdir(parents=True, exist_ok=True)
+            plot_run(
+                {"float": traces["float"], f"fixed {word}-bit": traces["fixed"]},
+                args.plot / f"sil_{name}{word}.png",
+                f"{name}{word}: float vs generated C ({scenario.name})",
+            )
+        results[name] = res
+        lines.append(
+            f"{name}{word} {scenario.name}: {res['steps']} steps, bit-true diff {res['max_abs_diff_bittrue']}, "
+            f"|du| {res['max_abs_err_u']:.3g} <= {res['error_bound_u']:.3g}, |dy2| {res['max_abs_err_y2']:.3g} <= {res['error_bound_y2']:.3g}, "
+            f"saturations {res['saturations']}: {'ok' if res['within_bounds'] else 'FAILED'}"
+        )
+    sys.stdout.write(dumps(results) if args.json else "\n".join(lines) + "\n")
+    return 0 if all(r["within_bounds"] for r in results.values()) else 1
 
 
 def _plan(design, args: argparse.Namespace) -> int:

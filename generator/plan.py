@@ -180,6 +180,8 @@ def _groups(p: Program, clamped: set[str]) -> dict[str, str]:
 
     for s in p.states:
         union(s, p.next_of(s))
+    for a, b in p.same_format:
+        union(a, b)
     for a in p.assigns:
         if a.clamp is None and len(a.terms) == 1 and a.terms[0].coef == 1.0:
             src = a.terms[0].var

@@ -67,6 +67,8 @@ class Program:
     hold: tuple[str, str]
     h: float
     describe: dict[str, str] = field(default_factory=dict)
+    same_format: tuple[tuple[str, str], ...] = ()
+    """Pairs of variables that must share a format (besides states and copies)."""
 
     @property
     def measures(self) -> tuple[str, ...]:
@@ -109,6 +111,7 @@ class Program:
             "states": list(self.states),
             "outputs": [list(o) for o in self.outputs],
             "hold": list(self.hold),
+            "same_format": [list(x) for x in self.same_format],
             "assigns": [
                 {
                     "target": a.target,
@@ -384,6 +387,8 @@ def _pfoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
         hold=("u_k", "u_next"),
         h=d.h,
         describe=describe,
+        # du in u's format, so that firmware forms u_start + j du with one integer add
+        same_format=(("du", "u_next"),),
     )
 
 

@@ -18,3 +18,23 @@ def thesis_runs(nominal):
     from sil.simulate import simulate_all
 
     return simulate_all(nominal)
+
+
+@pytest.fixture(scope="session")
+def plans32_16(nominal):
+    from generator.design import CONTROLLERS
+    from generator.plan import make_plan
+
+    return {(n, w): make_plan(nominal, n, w) for w in (32, 16) for n in CONTROLLERS}
+
+
+@pytest.fixture(scope="session")
+def built(nominal, plans32_16):
+    """Every controller compiled once (the C keeps no global state, so sharing is safe)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from sil.build import build
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        mods = list(pool.map(lambda k: build(nominal, plans32_16[k]), plans32_16))
+    return dict(zip(plans32_16, mods))

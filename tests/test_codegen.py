@@ -1,0 +1,218 @@
+"""Text tests of the generated C, the generated/ tree, and compilation checks."""
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from generator.cli import main
+from generator.config import Config
+from generator.design import CONTROLLERS, design_all
+from generator.errors import ConfigError
+from generator.generate import generate_files, stale_files, write_tree
+from generator.plan import make_plan
+from generator.render import render
+from sil.build import STRICT, compile_cxx, write_sources
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERATED = ROOT / "generated"
+SOURCES = sorted(GENERATED.glob("int*/*.[ch]"))
+CONTROLLER_C = [p for p in SOURCES if p.suffix == ".c"]
+
+
+def strip_comments(text: str) -> str:
+    return re.sub(r"/\*.*?\*/", lambda m: "\n" * m.group(0).count("\n"), text, flags=re.S)
+
+
+def test_generated_tree_is_fresh_and_reproducible(nominal):
+    files, _ = generate_files(Config(), nominal)
+    assert stale_files(files, GENERATED) == []
+    again, _ = generate_files(Config(), design_all(Config()))
+    assert again == files  # two renders, byte for byte
+
+
+def test_generate_check_cli(tmp_path, capsys):
+    assert main(["generate", "--check"]) == 0
+    copy = tmp_path / "g"
+    shutil.copytree(GENERATED, copy)
+    assert main(["generate", "--check", "--out", str(copy)]) == 0
+    (copy / "int16" / "pi16.c").write_text((copy / "int16" / "pi16.c").read_text() + "\n")
+    (copy / "int32" / "stray.c").write_text("")
+    assert main(["generate", "--check", "--out", str(copy)]) == 1
+    err = capsys.readouterr().err
+    assert "changed int16/pi16.c" in err and "extra int32/stray.c" in err
+
+
+def test_write_tree_is_all_or_nothing(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    files = {"manifest.json": "{}\n", "int32/a.c": "a\n", "int32/b.c": "b\n"}
+    write_tree(files, out)
+    calls = {"n": 0}
+    real = Path.write_text
+
+    def flaky(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise OSError("disk full")
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(Path, "write_text", flaky)
+    with pytest.raises(OSError):
+        write_tree({"manifest.json": "{}\n", "int32/a.c": "A\n", "int32/b.c": "B\n"}, out)
+    monkeypatch.undo()
+    assert (out / "int32/a.c").read_text() == "a\n" and (out / "int32/b.c").read_text() == "b\n"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    foreign = tmp_path / "src"
+    foreign.mkdir()
+    (foreign / "main.c").write_text("int main(void) { return 0; }\n")
+    with pytest.raises(ConfigError, match="not written by ctrlgen"):
+        write_tree(files, foreign)
+
+
+def test_sources_exist_for_every_controller():
+    names = {p.name for p in SOURCES}
+    for w in (32, 16):
+        for n in CONTROLLERS:
+            assert {f"{n}{w}.c", f"{n}{w}.h"} <= names
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.name)
+def test_no_float_allocation_io_or_timestamps(path):
+    code = strip_comments(path.read_text())
+    for token in ("float", "double", "malloc", "calloc", "realloc", "free", "printf", "stdio.h", "stdlib.h", "math.h", "goto"):
+        assert not re.search(rf"\b{re.escape(token)}\b", code), token
+    assert not re.search(r"\d{4}-\d{2}-\d{2}|\d{2}:\d{2}:\d{2}", path.read_text())
+
+
+def _functions(code: str) -> dict[str, str]:
+    """Function name -> body: top-level `name(params) {` blocks of comment-free code."""
+    out = {}
+    pos = 0
+    pattern = re.compile(r"\b([A-Za-z_]\w*)\s*\([^;{)]*\)\s*\{")
+    while (m := pattern.search(code, pos)) is not None:
+        depth, i = 1, m.end()
+        while depth:
+            depth += {"{": 1, "}": -1}.get(code[i], 0)
+            i += 1
+        out[m.group(1)] = code[m.end() : i - 1]
+        pos = i  # skip the body: nested blocks (if, for) are not functions
+    return out
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.name)
+def test_no_recursion(path):
+    code = strip_comments(path.read_text() + (path.parent / "ctrlgen_fixed.h").read_text())
+    funcs = _functions(code)
+    graph = {f: {g for g in funcs if re.search(rf"\b{g}\s*\(", body)} for f, body in funcs.items()}
+    seen, done = set(), set()
+
+    def visit(f):
+        assert f not in seen - done, f"recursion through {f}"
+        if f in done:
+            return
+        seen.add(f)
+        for g in graph[f]:
+            visit(g)
+        done.add(f)
+
+    for f in graph:
+        visit(f)
+    assert funcs  # the check looked at something
+
+
+@pytest.mark.parametrize("path", CONTROLLER_C, ids=lambda p: p.name)
+def test_every_integer_constant_is_commented(path):
+    lines = path.read_text().splitlines()
+    code = strip_comments(path.read_text()).splitlines()
+    n = 0
+    for raw, line in zip(lines, code):
+        for tok in re.findall(r"(?<![\w.])\d+[uU]?(?![\w.])", line):
+            n += 1
+            assert "/*" in raw, f"{path.name}: constant {tok} without a comment: {raw.strip()}"
+    assert n > 0
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.name)
+def test_every_symbol_is_prefixed(path):
+    prefix = path.stem if path.stem != "ctrlgen_fixed" else "ctrlgen"
+    code = strip_comments(path.read_text())
+    for name in re.findall(r"#\s*define\s+(\w+)", code):
+        assert name.startswith((prefix.upper() + "_", "CTRLGEN_")), name
+    for name in re.findall(r"}\s*(\w+)\s*;", code):  # typedef struct { } name;
+        assert name.startswith(prefix + "_"), name
+    for name in _functions(code):
+        assert name.startswith((prefix + "_", "ctrlgen_")), name
+
+
+def test_objects_define_only_prefixed_text_and_no_data(built):
+    """nm: no mutable globals (no data/bss symbols), no library calls, every symbol prefixed."""
+    if not shutil.which("nm"):
+        pytest.skip("nm not available")
+    for (name, word), b in built.items():
+        folder = Path(__import__("tempfile").mkdtemp())
+        write_sources(design_all(Config()), b.plan, folder)
+        obj = folder / "x.o"
+        subprocess.run(["gcc", *STRICT, "-O2", "-c", f"{b.prefix}.c", "-o", str(obj)], cwd=folder, check=True)
+        syms = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout.split("\n")
+        kinds = [line.split() for line in syms if line.strip()]
+        assert not [k for k in kinds if k[0] == "U" or (len(k) == 2 and k[0] == "U")], f"{b.prefix} calls a library"
+        defined = [k for k in kinds if len(k) == 3]
+        assert not [k for k in defined if k[1] in "DdBbCGgSs"], f"{b.prefix} has mutable data: {defined}"
+        assert all(k[2].startswith(b.prefix + "_") for k in defined if k[1] == "T"), defined
+        shutil.rmtree(folder)
+
+
+def test_headers_compile_as_cxx(tmp_path, nominal):
+    if not shutil.which("g++"):
+        pytest.skip("g++ not available")
+    for n in CONTROLLERS:
+        for w in (32, 16):
+            folder = tmp_path / f"{n}{w}"
+            folder.mkdir()
+            r = write_sources(nominal, make_plan(nominal, n, w), folder)
+            compile_cxx(folder, r.prefix)
+
+
+def test_clang_strict_build_when_present(tmp_path, nominal):
+    if not shutil.which("clang"):
+        pytest.skip("clang not installed")
+    for n in CONTROLLERS:
+        r = write_sources(nominal, make_plan(nominal, n, 16), tmp_path)
+        subprocess.run(
+            [
+                "clang",
+                *STRICT,
+                "-Weverything",
+                "-Wno-padded",
+                "-Wno-declaration-after-statement",
+                "-Wno-unsafe-buffer-usage",
+                "-c",
+                f"{r.prefix}.c",
+                "-o",
+                "x.o",
+            ],
+            cwd=tmp_path,
+            check=True,
+        )
+
+
+def test_cdef_matches_the_header(built):
+    for (name, word), b in built.items():
+        h = render(design_all(Config()), b.plan).files[f"{b.prefix}.h"]
+        for struct in ("in", "out", "state"):
+            fields = re.search(rf"typedef struct \{{([^}}]*)\}} {b.prefix}_{struct};", h).group(1)
+            names = re.findall(r"int\d+_t (\w+);", fields)
+            assert b.ffi.sizeof(f"{b.prefix}_{struct}") == len(names) * word // 8
+            for f in names:
+                assert f in dict(b.ffi.typeof(f"{b.prefix}_{struct}").fields)
+
+
+def test_header_documents_formats_bounds_and_scaling():
+    h = (GENERATED / "int32" / "pfoh_lqg32.h").read_text()
+    assert "Scaling and overflow" in h and "|u - u_float| <=" in h
+    assert re.search(r"input  y1\s+Q\d+\.\d+\s+\|x\| <= [\d.]+", h)
+    assert "pfoh_lqg32_ramp" in h and "Phi_E" in (GENERATED / "int32" / "pfoh_lqg32.c").read_text()
+    c = (GENERATED / "int32" / "pfoh_lqg32.c").read_text()
+    assert re.search(r"INT32_C\(-?\d+\) \* st->xhat_0 /\* Phi_E\[0\]\[0\] = -?\d\.\d+", c)

@@ -1,0 +1,165 @@
+"""SIL: the compiled C against the exact sampled plant, bit-true and within the bounds."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from generator.cli import main
+from generator.config import Config
+from generator.design import CONTROLLERS, design_all
+from generator.plan import make_plan
+from sil.build import build
+from sil.scenario import THESIS, random_scenario
+from sil.sil import run_c, sil_check
+from sil.simulate import simulate_float
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = [(n, w) for w in (32, 16) for n in CONTROLLERS]
+
+
+@pytest.mark.parametrize("name, word", CASES)
+def test_thesis_scenario(nominal, built, name, word):
+    r = sil_check(nominal, built[(name, word)], THESIS)
+    assert r["max_abs_diff_bittrue"] == 0
+    assert r["saturations"] == 0 and r["limit_clamps"] == 0
+    assert r["max_abs_err_u"] <= r["error_bound_u"]
+    assert r["max_abs_err_y1"] <= r["error_bound_y1"]
+    assert r["max_abs_err_y2"] <= r["error_bound_y2"]
+    assert r["max_abs_err_u_ideal"] <= r["bound_u_ideal"]
+    assert r["within_bounds"]
+
+
+@pytest.mark.parametrize("name, word", CASES)
+@pytest.mark.parametrize("seed", [11, 12])
+def test_random_scenarios_within_declared_bounds(nominal, built, name, word, seed):
+    b = built[(name, word)]
+    s = nominal.config.signals
+    sc = random_scenario(seed, 30.0, b.plan.program.h, s.r_max, s.d_max, s.n_max)
+    r = sil_check(nominal, b, sc)
+    assert r["max_abs_diff_bittrue"] == 0 and r["saturations"] == 0
+    assert r["within_bounds"]
+
+
+def test_sil_metrics_match_the_float_simulation(nominal, built):
+    """At 32 bits the C controller reproduces the float design's scenario metrics."""
+    for name in CONTROLLERS:
+        r = sil_check(nominal, built[(name, 32)], THESIS)
+        from sil.metrics import scenario_metrics
+
+        f = scenario_metrics(simulate_float(nominal, name, THESIS), THESIS)
+        for k in ("overshoot", "load_peak", "noise_u"):
+            assert r["metrics"][k] == pytest.approx(f[k], rel=1e-4, abs=1e-6), (name, k)
+
+
+def test_pfoh_staircase_approaches_the_ideal_hold(nominal):
+    """The PFOH C driven through M DAC updates per period (with the C's own du) converges to the
+    ideal first-order hold as M grows."""
+    ideal = simulate_float(nominal, "pfoh_lqg", THESIS).y[:, 1]
+    errs = []
+    for m in (1, 4, 16):
+        d = design_all(Config().with_(pfoh={"dac_updates": m}))
+        b = build(d, make_plan(d, "pfoh_lqg", 32))
+        run = run_c(b, d, THESIS, hold="staircase", dac_updates=m)
+        errs.append(float(np.abs(run.y[:, 1] - ideal).max()))
+    assert errs[0] > 2 * errs[1] > 4 * errs[2]
+
+
+def test_ramp_helper_ends_at_u_next(built):
+    b = built[("pfoh_lqg", 32)]
+    p, ffi, lib = b.prefix, b.ffi, b.lib
+    st, inp, out = ffi.new(f"{p}_state *"), ffi.new(f"{p}_in *"), ffi.new(f"{p}_out *")
+    lib.pfoh_lqg32_init(st)
+    m = 8
+    f = b.plan.formats
+    inp.r = f["r"].to_int(1.0)
+    for k in range(50):
+        inp.y1 = inp.y2 = f["y1"].to_int(0.01 * k)
+        lib.pfoh_lqg32_step(st, inp, out)
+        assert lib.pfoh_lqg32_ramp(out, 0) == out.u_start
+        assert abs(lib.pfoh_lqg32_ramp(out, m) - out.u) <= m  # m roundings of du, each <= 1/2 LSB
+    # any j: the sum saturates instead of overflowing
+    assert out.du != 0
+    assert lib.pfoh_lqg32_ramp(out, 2**32 - 1) == (2**31 - 1 if out.du > 0 else -(2**31))
+
+
+def test_other_plant_generates_c_that_passes_sil(tmp_path):
+    cfg = tmp_path / "other.toml"
+    cfg.write_text("[plant]\nk = 320.0\nm1 = 1.6\nm2 = 1.1\nc1 = 1.5\nc2 = 0.9\n[sampling]\nh = 0.015\n[pid]\nKc = 0.3\n")
+    out = tmp_path / "gen"
+    assert main(["generate", "--config", str(cfg), "--out", str(out)]) == 0
+    assert main(["generate", "--config", str(cfg), "--out", str(out), "--check"]) == 0
+    for word in ("32", "16"):
+        res = subprocess.run(
+            [sys.executable, "-m", "generator.cli", "sil", "--config", str(cfg), "--from", str(out), "--word", word, "--json"],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+        )
+        assert res.returncode == 0, res.stderr + res.stdout
+        j = json.loads(res.stdout)
+        assert set(j) == set(CONTROLLERS)
+        assert all(r["max_abs_diff_bittrue"] == 0 and r["within_bounds"] for r in j.values())
+    # the default config does not match these sources: refused with a clear error
+    assert main(["sil", "--from", str(out), "--controller", "pi"]) == 2
+
+
+def test_sil_cli_json(capsys):
+    assert main(["sil", "--controller", "zoh_lqg", "--word", "16", "--json", "--scenario", "random:3"]) == 0
+    r = json.loads(capsys.readouterr().out)["zoh_lqg"]
+    for key in (
+        "steps",
+        "max_abs_diff_bittrue",
+        "max_abs_err_u",
+        "error_bound_u",
+        "max_abs_err_y2",
+        "error_bound_y2",
+        "saturations",
+        "metrics",
+    ):
+        assert key in r
+    assert r["max_abs_diff_bittrue"] == 0
+    assert main(["sil", "--scenario", "bogus"]) == 2
+
+
+def test_sanitizer_run_is_clean():
+    res = subprocess.run([sys.executable, "-m", "sil.sanitize"], capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "runtime error" not in res.stderr
+    rep = json.loads(res.stdout)
+    assert len(rep) == 8
+    for r in rep.values():
+        assert r["bittrue_diff"] == 0 and r["outputs_outside_limits"] == 0 and r["bittrue_mismatches"] == 0
+        assert r["saturations"] > 0  # the extremes did drive the words into saturation
+
+
+BROKEN = """
+import dataclasses, sys
+from generator.config import Config
+from generator.design import design_all
+from generator.plan import make_plan
+from sil.build import build
+d = design_all(Config())
+plan = make_plan(d, "zoh_lqg", 32)
+a = plan.assigns[0]
+big = tuple(dataclasses.replace(t, coef=plan.arith.coef_max) for t in a.terms)
+plan = dataclasses.replace(plan, assigns=(dataclasses.replace(a, terms=big),) + plan.assigns[1:])
+b = build(d, plan, sanitize=True)
+st, inp, out = b.ffi.new("zoh_lqg32_state *"), b.ffi.new("zoh_lqg32_in *"), b.ffi.new("zoh_lqg32_out *")
+b.lib.zoh_lqg32_init(st)
+inp.r = inp.y1 = inp.y2 = 2**31 - 1
+for _ in range(100):
+    b.lib.zoh_lqg32_step(st, inp, out)
+print("no report")
+"""
+
+
+def test_sanitizer_catches_an_accumulator_overflow():
+    """A plan whose accumulator can overflow (all coefficients at the int32 maximum) is
+    reported by UBSan: the sanitizer run can fail."""
+    res = subprocess.run([sys.executable, "-c", BROKEN], capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode != 0
+    assert "signed integer overflow" in res.stderr
