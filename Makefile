@@ -28,3 +28,6 @@ lint: $(STAMP)
 
 clean:
 	rm -rf $(VENV) report build *.egg-info
+
+bench: $(STAMP)
+	$(BIN)/python -m sil.bench

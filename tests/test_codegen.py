@@ -146,13 +146,14 @@ def test_every_symbol_is_prefixed(path):
         assert name.startswith((prefix + "_", "ctrlgen_")), name
 
 
-def test_objects_define_only_prefixed_text_and_no_data(built):
+def test_objects_define_only_prefixed_text_and_no_data(built, nominal, tmp_path):
     """nm: no mutable globals (no data/bss symbols), no library calls, every symbol prefixed."""
     if not shutil.which("nm"):
         pytest.skip("nm not available")
-    for (name, word), b in built.items():
-        folder = Path(__import__("tempfile").mkdtemp())
-        write_sources(design_all(Config()), b.plan, folder)
+    for b in built.values():
+        folder = tmp_path / b.prefix
+        folder.mkdir()
+        write_sources(nominal, b.plan, folder)
         obj = folder / "x.o"
         subprocess.run(["gcc", *STRICT, "-O2", "-c", f"{b.prefix}.c", "-o", str(obj)], cwd=folder, check=True)
         syms = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout.split("\n")
@@ -161,7 +162,6 @@ def test_objects_define_only_prefixed_text_and_no_data(built):
         defined = [k for k in kinds if len(k) == 3]
         assert not [k for k in defined if k[1] in "DdBbCGgSs"], f"{b.prefix} has mutable data: {defined}"
         assert all(k[2].startswith(b.prefix + "_") for k in defined if k[1] == "T"), defined
-        shutil.rmtree(folder)
 
 
 def test_headers_compile_as_cxx(tmp_path, nominal):
@@ -198,9 +198,9 @@ def test_clang_strict_build_when_present(tmp_path, nominal):
         )
 
 
-def test_cdef_matches_the_header(built):
-    for (name, word), b in built.items():
-        h = render(design_all(Config()), b.plan).files[f"{b.prefix}.h"]
+def test_cdef_matches_the_header(built, nominal):
+    for (_, word), b in built.items():
+        h = render(nominal, b.plan).files[f"{b.prefix}.h"]
         for struct in ("in", "out", "state"):
             fields = re.search(rf"typedef struct \{{([^}}]*)\}} {b.prefix}_{struct};", h).group(1)
             names = re.findall(r"int\d+_t (\w+);", fields)

@@ -1,0 +1,120 @@
+"""Benchmarks (``make bench``): every number beside a baseline measured in the same run.
+
+* SIL throughput: closed-loop steps per second with the C controller in the harness, and the
+  same closed loop with the float reference program (Python) -- the baseline.
+* The main job (``ctrlgen run``, without setup) in a subprocess, against the float simulation
+  of the thesis scenario (``ctrlgen simulate``) as its baseline, and its peak memory against
+  that of the baseline process.
+* Per controller: bytes of state and of code (.text, host gcc -O2), and the bytes of state the
+  float reference keeps (8 per double).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from generator.config import Config
+from generator.design import CONTROLLERS, design_all
+from generator.plan import make_plan
+from generator.realization import FloatProgram
+
+from .build import STRICT, build, write_sources
+from .loop import run_loop
+from .scenario import THESIS
+from .sil import run_c
+from .simulate import loop_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _best(fn, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _child(cmd: list[str]) -> tuple[float, int]:
+    """Wall time and peak RSS (KiB) of a command."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"bench: {' '.join(cmd)} failed")
+    return time.perf_counter() - t0, usage.ru_maxrss
+
+
+def _text_bytes(obj: Path) -> int:
+    out = subprocess.run(["size", str(obj)], capture_output=True, text=True, check=True).stdout.splitlines()[1].split()
+    return int(out[0])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sil.bench")
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    d = design_all(Config())
+    print("SIL throughput, thesis scenario (closed-loop steps per second; best of", args.repeats, "runs)")
+    print(f"  {'controller':<12} {'C harness':>12} {'float ref':>12} {'ratio':>8}   target >= 100,000 with C")
+    worst = float("inf")
+    sizes = []
+    for word in (32, 16):
+        for name in CONTROLLERS:
+            plan = make_plan(d, name, word)
+            b = build(d, plan)
+            spec = loop_spec(d, name)
+            steps = int(round(THESIS.t_end / spec.h)) + 1
+            t_c = _best(lambda b=b: run_c(b, d, THESIS), args.repeats)
+            t_f = _best(
+                lambda plan=plan, spec=spec: run_loop(
+                    d.plant,
+                    FloatProgram(plan.program),
+                    THESIS,
+                    spec.h,
+                    measure_both=spec.measure_both,
+                    hold=spec.hold,
+                    substeps=1,
+                ),
+                max(1, args.repeats // 2),
+            )
+            c_rate, f_rate = steps / t_c, steps / t_f
+            worst = min(worst, c_rate)
+            print(f"  {b.prefix:<12} {c_rate:>12,.0f} {f_rate:>12,.0f} {c_rate / f_rate:>7.0f}x")
+            with tempfile.TemporaryDirectory() as tmp:
+                write_sources(d, plan, Path(tmp))
+                obj = Path(tmp) / "x.o"
+                subprocess.run(["gcc", *STRICT, "-O2", "-c", f"{b.prefix}.c", "-o", str(obj)], cwd=tmp, check=True)
+                text = _text_bytes(obj) if shutil.which("size") else -1
+            sizes.append((b.prefix, b.ffi.sizeof(f"{b.prefix}_state"), 8 * len(plan.program.states), text))
+    print(f"  slowest C loop: {worst:,.0f} steps/s = {worst / 1e5:.0f}x the 100,000 target")
+    print()
+    print("Memory per controller (bytes)")
+    print(f"  {'controller':<12} {'C state':>8} {'float state':>12} {'ratio':>6} {'C code (.text, x86-64 -O2)':>28}")
+    for prefix, st, fl, text in sizes:
+        print(f"  {prefix:<12} {st:>8} {fl:>12} {st / fl:>6.2f} {text:>28}")
+    print()
+    exe = str(Path(sys.executable).with_name("ctrlgen"))
+    with tempfile.TemporaryDirectory() as tmp:
+        base_t, base_rss = _child(
+            [exe, "simulate", "--json"] if os.path.exists(exe) else [sys.executable, "-m", "generator.cli", "simulate", "--json"]
+        )
+        job_t, job_rss = _child([exe, "run", "--out", str(ROOT / "generated"), "--report", str(Path(tmp) / "report"), "--json"])
+    print("Main job without setup (ctrlgen run: design, plan, generate, compile, SIL, plots for 8 controllers)")
+    print(f"  main job {job_t:6.2f} s, peak RSS {job_rss / 1024:6.1f} MiB")
+    print(f"  baseline {base_t:6.2f} s, peak RSS {base_rss / 1024:6.1f} MiB  (ctrlgen simulate: float thesis scenario, 6 loops)")
+    print(f"  ratio    {job_t / base_t:6.2f} x time, {job_rss / base_rss:.2f} x memory; target < 20 s: {job_t / 20:.2f} of it")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
