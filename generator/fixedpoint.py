@@ -95,15 +95,17 @@ class Format:
     def to_int(self, x: float) -> int:
         """Nearest integer (halves up), saturated to the word: the conversion into the format.
 
-        x 2^frac is exact in binary floating point, and so is adding 1/2 below 2^52; beyond
-        that the value saturates anyway.
+        x 2^frac is exact in binary floating point, and so is its fractional part below 2^52
+        (floor(y + 0.5) would not be: 0.49999999999999994 + 0.5 rounds to 1); beyond 2^52
+        the value saturates anyway.
         """
         if math.isnan(x):
             raise ValueError("cannot convert NaN to fixed point")
         y = math.ldexp(x, self.frac)
         if abs(y) >= 2.0**52:
             return saturate(1 << 62 if y > 0 else -(1 << 62), self.word)[0]
-        return saturate(math.floor(y + 0.5), self.word)[0]
+        f = math.floor(y)
+        return saturate(f + (1 if y - f >= 0.5 else 0), self.word)[0]
 
     def to_real(self, v: int) -> float:
         return v * 2.0**-self.frac

@@ -30,8 +30,8 @@ SAFETY_ABS = 1e-11
 def contraction(A: np.ndarray) -> tuple[np.ndarray, float]:
     """A positive definite P and rho < 1 with A' P A <= rho^2 P."""
     sr = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
-    if sr >= 1.0:
-        raise PlanError(f"closed loop not stable (spectral radius {sr:.9f})")
+    if sr >= 1.0 - 1e-10:
+        raise PlanError(f"closed loop not (robustly) stable: spectral radius {sr:.12f}")
     rho0 = sr + 0.5 * (1.0 - sr)
     At = A / rho0
     P = solve_discrete_lyapunov(At.T, np.eye(A.shape[0]))
@@ -39,10 +39,15 @@ def contraction(A: np.ndarray) -> tuple[np.ndarray, float]:
     # The smallest rho with A' P A <= rho^2 P: the largest generalised eigenvalue of
     # (A' P A, P), computed as an ordinary symmetric one (P = Lc Lc'). It is at most
     # rho0^2 (1 - 1/lambda_max(P)) < 1 by construction; a hair of slack covers rounding.
-    Lc = cholesky(P, lower=True)
+    try:
+        Lc = cholesky(P, lower=True)
+    except np.linalg.LinAlgError:
+        raise PlanError(f"closed loop too close to instability for a contraction bound (spectral radius {sr:.12f})") from None
     Li = np.linalg.inv(Lc)
     M = Li @ A.T @ P @ A @ Li.T
-    rho = float(np.sqrt(max(0.0, np.linalg.eigvalsh(0.5 * (M + M.T)).max()))) * (1.0 + 1e-12) + 1e-15
+    # slack for the rounding in forming M, which grows like eps cond(P)
+    slack = 1e-12 * float(np.linalg.cond(P))
+    rho = float(np.sqrt(max(0.0, np.linalg.eigvalsh(0.5 * (M + M.T)).max()))) * (1.0 + slack) + 1e-15
     if rho >= 1.0:
         raise PlanError(f"closed loop too close to instability for a contraction bound (rho {rho:.12f})")
     return P, float(rho)

@@ -5,12 +5,17 @@ and integer of the generated C and of the bit-true model (semantics in
 :mod:`generator.fixedpoint`).
 
 Ranges. The MSB of every variable comes from its worst-case peak over all exogenous sequences
-with |r| <= r_max, |d| <= d_max (held over each period), |n| <= n_max on every measurement:
+with |r| <= r_max, |d| <= d_max (held over each period: a step inside a period, like the
+thesis's load at 20 s, is not strictly in this class; its sampled effect differs from that of
+a held value by O(h^2) and the margin bits cover it), |n| <= n_max on every measurement:
 the l1 norm of the closed loop's impulse response (:mod:`generator.l1`, with a proven tail).
 The ranges are then recomputed on the loop with the quantized coefficients, plus the
 rounding errors (each at most half an LSB of its target, or of an input's format) as further
 bounded inputs; a variable whose proven range exceeds its word range divided by 2^margin_bits
-gets one more integer bit and the plan is redone, until every variable fits. A controller
+gets one more integer bit and the plan is redone, until every variable fits. No target's MSB
+lies more than coef - 2 bits below the largest of its terms (an exact cancellation in the
+float loop is not one in fixed point), and a coefficient may round to 0 only if its term
+could never move the target by half an LSB. A controller
 output with limits has the range of its limits (the clamp guarantees it). The ranges are
 proven while the output limits are inactive, which ``linear_guarantee`` checks: the proven
 range of the unlimited output lies inside the limits.
@@ -18,7 +23,8 @@ range of the unlimited output lies inside the limits.
 Error bounds. With the same loop, the l1 gains from the rounding errors to u, y1, y2 bound
 |integer controller - float controller with the same quantized coefficients|. The effect of
 the quantization of the coefficients is bounded separately by the l1 norm of the difference
-between the quantized and the ideal closed loops, from the exogenous inputs.
+between the quantized and the ideal closed loops, from the exogenous inputs. For the PFOH the
+bounds are for the ideal ramp; the DAC staircase of the generated ramp() is measured by the SIL.
 """
 
 from __future__ import annotations
@@ -153,11 +159,15 @@ class Plan:
 # ---------------------------------------------------------------------------------------
 
 
-def _int_bits_for(bound: float, margin: int) -> int:
-    """Integer bits m with 2^m >= bound * 2^margin (the word's max is 2^m - LSB)."""
-    if bound <= 0.0:
-        return -8
-    return math.ceil(math.log2(bound)) + margin
+def _int_bits_for(bound: float, margin: int, arith: Arith) -> int:
+    """Smallest integer bits m whose word maximum (2^m - LSB) covers bound * 2^margin."""
+    target = bound * 2.0**margin
+    if target <= 0.0:
+        return -(arith.word - 2)
+    m = math.ceil(math.log2(target))
+    while _format(arith, m).max_real < target:
+        m += 1
+    return m
 
 
 def _format(arith: Arith, int_bits: int) -> Format:
@@ -191,6 +201,27 @@ def _groups(p: Program, clamped: set[str]) -> dict[str, str]:
     return {v: find(v) for v in p.variables}
 
 
+def _floor_ranges(p: Program, int_bits: dict[str, int], groups: dict[str, str], limited: set[str], arith: Arith) -> None:
+    """Raise the MSB of a target that lies more than coef - 2 bits below its largest term
+    (|c_j| 2^m_j). A range that small comes from an exact cancellation (e.g. a disturbance
+    estimate when no disturbance is declared), which fixed point does not reproduce; with the
+    floor the target's own coefficients (its integrator's 1, say) stay representable."""
+    for _ in range(len(p.assigns) + 1):
+        changed = False
+        for a in p.assigns:
+            if a.target in limited:
+                continue
+            top = max(math.log2(abs(t.coef)) + int_bits[t.var] for t in a.terms)
+            low = math.ceil(top) - (arith.coef - 2)
+            if int_bits[a.target] < low:
+                for v in p.variables:
+                    if groups[v] == groups[a.target]:
+                        int_bits[v] = max(int_bits[v], low)
+                changed = True
+        if not changed:
+            return
+
+
 def plan_assign(a: Assign, formats: dict[str, Format], arith: Arith) -> PlannedAssign:
     """Pick the largest accumulator binary point F that keeps every coefficient inside the
     coefficient word and every accumulator value (any word inputs) inside the accumulator."""
@@ -222,6 +253,22 @@ def plan_assign(a: Assign, formats: dict[str, Format], arith: Arith) -> PlannedA
         if clamp[0] < -amp or clamp[1] > amp - 1:
             raise PlanError(f"{a.target}: limits {a.clamp} do not fit {formats[a.target].q}")
     return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment)
+
+
+def _check_dropped(
+    label: str, assigns: tuple[PlannedAssign, ...], formats: dict[str, Format], guaranteed: dict[str, float]
+) -> None:
+    """A coefficient may round to 0 only if its term could never move the target by more than
+    half an LSB; otherwise the arithmetic cannot represent the controller."""
+    for a in assigns:
+        for t in a.dropped:
+            reach = abs(t.ideal) * max(guaranteed[t.var], formats[t.var].lsb)
+            if reach > 0.5 * formats[a.target].lsb:
+                raise PlanError(
+                    f"plan {label}: {a.target}: the term {t.source} * {t.var} (up to {reach:.3g}) rounds to 0, "
+                    f"more than half an LSB of {a.target} ({formats[a.target].q}); the terms of this assignment span "
+                    f"more than the {formats[a.target].word}-bit coefficients can hold"
+                )
 
 
 def _quantized_program(p: Program, assigns: tuple[PlannedAssign, ...]) -> Program:
@@ -291,23 +338,30 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
     G_ideal = l1_gains(ideal.A, ideal.B, ideal.C, ideal.D)
     ideal_range = {v: float(G_ideal[k] @ W) for k, v in enumerate(ideal.outputs)}
     u_var = dict(p.outputs)["u"]
-    linear_guarantee = all(ideal_range[c] <= min(-s.u_min, s.u_max) for c in clamped)
 
     def need(v: str, rng: dict[str, float]) -> int:
         members = [x for x in p.variables if groups[x] == groups[v]]
         if v in limited:
-            return _int_bits_for(limit_mag, 0)
-        return _int_bits_for(max(rng[x] for x in members), margin)
+            return _int_bits_for(limit_mag, 0, arith)
+        return _int_bits_for(max(rng[x] for x in members), margin, arith)
 
     int_bits = {v: need(v, ideal_range) for v in p.variables}
+    _floor_ranges(p, int_bits, groups, limited, arith)
     for _ in range(MAX_ITERATIONS):
         formats = {v: _format(arith, int_bits[v]) for v in p.variables}
         assigns = tuple(plan_assign(a, formats, arith) for a in p.assigns)
         qprog = _quantized_program(p, assigns)
         qmodel = loop_model(qprog, d.plant)
         radius = float(np.max(np.abs(np.linalg.eigvals(qmodel.A))))
-        if radius >= 1.0:
-            raise PlanError(f"plan {label}: the quantized closed loop is unstable (largest |z| = {radius:.6f})")
+        if radius >= 1.0 - 1e-10:
+            top = max(ideal_range[v] for v in p.variables)
+            idle = sorted(v for v in p.states if ideal_range[v] < 1e-6 * top)
+            hint = (
+                f"; not excited by the declared signals (range ~0): {', '.join(idle)}; declare signals.d_max or signals.n_max > 0"
+                if idle
+                else ""
+            )
+            raise PlanError(f"plan {label}: the quantized closed loop is unstable (largest |z| = {radius:.12f}){hint}")
         Gq = l1_gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
         E = _error_weights(p, qmodel, formats, assigns)
         guaranteed = {v: float(Gq[k] @ (W + E)) for k, v in enumerate(qmodel.outputs)}
@@ -328,6 +382,9 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
             f"plan {label}: {worst} cannot fit its word: its proven range grows with its own rounding "
             f"({guaranteed[worst]:.4g} at {formats[worst].q})"
         )
+    # the unlimited output of the deployed (quantized, rounding) loop inside the limits
+    linear_guarantee = all(guaranteed[c] <= min(-s.u_min, s.u_max) for c in clamped)
+    _check_dropped(label, assigns, formats, guaranteed)
     err_rows = {"u": qmodel.out(u_var), "y1": qmodel.out("plant_y1"), "y2": qmodel.out("plant_y2")}
     Ew = E.copy()
     error_bound = {z: float(Gq[k] @ Ew) for z, k in err_rows.items()}
@@ -335,7 +392,7 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
     coef_bound = {z: float(Gd[k] @ W) for z, k in err_rows.items()}
     notes = []
     if not linear_guarantee:
-        worst_u = max(ideal_range[c] for c in clamped)
+        worst_u = max(guaranteed[c] for c in clamped)
         notes.append(
             f"the unlimited output can reach {worst_u:.4g} for the declared signals, beyond the limits "
             f"[{s.u_min:g}, {s.u_max:g}]: the ranges are proven only while the limits are inactive"

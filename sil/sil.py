@@ -1,9 +1,9 @@
 """Software in the loop: the compiled C controller against the exact sampled plant.
 
 1. The C harness (compiled with the controller) runs the closed loop: the plant in double
-   precision at the sample instants, x_{k+1} = Phi x_k + g_start u_start + g_end u_end
-   + g_du du + w_k, with w_k the exact sampled effect of the load disturbance (a step inside a
-   period included). It records the integer inputs, outputs and states at every sample.
+   precision at the sample instants, x_{k+1} = Phi x_k + g_start u_start + g_end u_end + w_k
+   (or, through a DAC, the sum over the slots of the controller's staircase), with w_k the
+   exact sampled effect of the load disturbance (a step inside a period included). It records the integer inputs, outputs and states at every sample.
 2. The bit-true model replays the recorded integer inputs: every output and every state must
    be equal, integer for integer.
 3. The float program with the plan's coefficients, and the ideal float program, run in their
@@ -45,22 +45,26 @@ class CRun:
 
 
 def hold_terms(d: Design, plan: Plan, hold: str, dac_updates: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(g_start, g_end, g_du) of x_{k+1} = Phi x + g_start u_start + g_end u_end + g_du du."""
+    """(g_start, g_end, g_slot) of the plant update over one period.
+
+    zoh:       x_{k+1} = Phi x + Gamma u
+    foh:       x_{k+1} = Phi x + (Gamma - Gamma1/h) u_start + Gamma1/h u_end
+    staircase: x_{k+1} = Phi x + sum_j Phi((M-1-j) h/M) Gamma(h/M) ramp(j)   (M DAC slots)
+    """
     h = plan.program.h
-    s = pfoh(d.plant.A, d.plant.B, h)
+    A, B = d.plant.A, d.plant.B
+    s = pfoh(A, B, h)
     G, G1 = s.Gamma[:, 0], s.Gamma1[:, 0]
     zero = np.zeros(4)
     if hold == "zoh":
-        return G, zero, zero
+        return G, zero, np.zeros((0, 4))
     if hold == "foh":
-        return G - G1 / h, G1 / h, zero
+        return G - G1 / h, G1 / h, np.zeros((0, 4))
     if hold == "staircase":
         tau = h / dac_updates
-        slot = pfoh(d.plant.A, d.plant.B, tau)
-        g_du = sum(
-            j * (pfoh(d.plant.A, d.plant.B, (dac_updates - 1 - j) * tau).Phi @ slot.Gamma[:, 0]) for j in range(dac_updates)
-        )
-        return G, zero, np.asarray(g_du)
+        g = pfoh(A, B, tau).Gamma[:, 0]
+        slots = np.array([pfoh(A, B, (dac_updates - 1 - j) * tau).Phi @ g for j in range(dac_updates)])
+        return zero, zero, slots
     raise ValueError(f"unknown hold {hold!r}")
 
 
@@ -92,7 +96,7 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
     h = spec.h
     K = int(round(scenario.t_end / h)) + 1
     t = np.arange(K) * h
-    g_s, g_e, g_du = hold_terms(d, plan, hold, dac)
+    g_s, g_e, g_slot = hold_terms(d, plan, hold, dac)
     s = pfoh(d.plant.A, d.plant.B, h)
     Phi = np.ascontiguousarray(s.Phi, dtype=float).ravel()
     Cy = np.ascontiguousarray(d.plant.C, dtype=float).ravel()
@@ -108,13 +112,13 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
     ffi = built.ffi
     ct = f"int{plan.word}_t[]"
     run = getattr(built.lib, f"{built.prefix}_sil_run")
-    args = [
-        ffi.from_buffer("double[]", a)
-        for a in (Phi, Cy, np.ascontiguousarray(g_s), np.ascontiguousarray(g_e), np.ascontiguousarray(g_du), r, w, noise)
-    ]
+    slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, 4))).ravel()
+    args = [ffi.from_buffer("double[]", a) for a in (Phi, Cy, np.ascontiguousarray(g_s), np.ascontiguousarray(g_e))]
+    args += [len(g_slot)] + [ffi.from_buffer("double[]", a) for a in (slot_arr, r, w, noise)]
     bufs = [ffi.from_buffer(ct, a) for a in (ins, outs, states)] + [ffi.from_buffer("double[]", xs)]
     t0 = time.perf_counter()
-    run(K, *args, *bufs)
+    if run(K, *args, *bufs) != K:
+        raise ValueError(f"{built.prefix}: the harness refused hold {hold!r}")
     seconds = time.perf_counter() - t0
     outs = outs.reshape(K, -1)
     u_frac = plan.formats[plan.u_var].frac

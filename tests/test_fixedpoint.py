@@ -59,3 +59,10 @@ def test_coefficient_quantization_is_nearest_and_symmetric(c, frac):
     q = quantize_coefficient(c, frac)
     assert abs(Fraction(q, 2**frac) - Fraction(c)) <= Fraction(1, 2 ** (frac + 1))
     assert quantize_coefficient(-c, frac) == -q
+
+
+def test_conversion_just_below_a_half_rounds_down():
+    """floor(x + 0.5) would give 1 here (0.49999999999999994 + 0.5 rounds to 1.0)."""
+    f = Format(word=32, frac=0)
+    assert f.to_int(0.49999999999999994) == 0
+    assert f.to_int(0.5) == 1 and f.to_int(-0.5) == 0 and f.to_int(-0.50000000000000011) == -1

@@ -224,3 +224,47 @@ def test_plan_cli_max_error(capsys):
     assert main(["plan", "--controller", "pi", "--max-error-u", "1e-12"]) == 1
     assert "no word length meets" in capsys.readouterr().out
     assert main(["plan", "--max-error-u", "-3"]) == 2
+
+
+@pytest.mark.parametrize("limit", [4.0, 8.0, 16.0])
+def test_power_of_two_limits_fit_their_format(limit):
+    d = design_all(Config().with_(signals={"u_min": -limit, "u_max": limit}))
+    for name in CONTROLLERS:
+        p = make_plan(d, name, 32)
+        f = p.formats[p.u_var]
+        lo, hi = p.assign(p.u_var).clamp
+        assert f.to_real(hi) == limit and f.to_real(lo) == -limit
+
+
+def test_linear_guarantee_uses_the_deployed_loop(nominal):
+    """A limit between the ideal loop's peak and the quantized, rounding loop's peak: the
+    clamp can engage, and the plan says so."""
+    p = make_plan(nominal, "pid", 16)
+    assert p.ideal_range["u"] < p.guaranteed["u"]
+    tight = (p.ideal_range["u"] + p.guaranteed["u"]) / 2
+    q = make_plan(design_all(Config().with_(signals={"u_max": tight})), "pid", 16)
+    assert not q.linear_guarantee
+    assert any("limits are inactive" in n for n in q.notes)
+
+
+def test_signals_that_excite_nothing_are_refused_clearly():
+    d = design_all(Config().with_(signals={"d_max": 0.0, "n_max": 0.0}))
+    with pytest.raises(PlanError, match=r"xi.*declare signals\.d_max or signals\.n_max"):
+        make_plan(d, "zoh_lqg", 32)
+    d = design_all(Config().with_(signals={"d_max": 0.0, "n_max": 0.0}, sampling={"h": 0.005}))
+    with pytest.raises(PlanError):  # marginally stable: a PlanError, never a LinAlgError
+        make_plan(d, "zoh_lqg", 32)
+
+
+def test_a_live_term_that_rounds_to_zero_is_refused(nominal):
+    from generator.plan import PlannedTerm, _check_dropped
+
+    plan = make_plan(nominal, "pi", 16)
+    a = plan.assign("I_next")
+    dead = PlannedTerm("r", 0, a.acc_frac - plan.formats["r"].frac, 1e-3, "tiny")
+    broken = dataclasses.replace(a, dropped=(dead,))
+    _check_dropped(
+        "pi (16-bit)", (dataclasses.replace(a, dropped=(dataclasses.replace(dead, ideal=1e-9),)),), plan.formats, plan.guaranteed
+    )
+    with pytest.raises(PlanError, match="I_next: the term tiny"):
+        _check_dropped("pi (16-bit)", (broken,), plan.formats, plan.guaranteed)

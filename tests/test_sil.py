@@ -56,8 +56,8 @@ def test_sil_metrics_match_the_float_simulation(nominal, built):
 
 
 def test_pfoh_staircase_approaches_the_ideal_hold(nominal):
-    """The PFOH C driven through M DAC updates per period (with the C's own du) converges to the
-    ideal first-order hold as M grows."""
+    """The PFOH C driven through M DAC updates per period (its own midpoint staircase) converges
+    to the ideal first-order hold like 1/M^2 as M grows."""
     ideal = simulate_float(nominal, "pfoh_lqg", THESIS).y[:, 1]
     errs = []
     for m in (1, 4, 16):
@@ -65,10 +65,10 @@ def test_pfoh_staircase_approaches_the_ideal_hold(nominal):
         b = build(d, make_plan(d, "pfoh_lqg", 32))
         run = run_c(b, d, THESIS, hold="staircase", dac_updates=m)
         errs.append(float(np.abs(run.y[:, 1] - ideal).max()))
-    assert errs[0] > 2 * errs[1] > 4 * errs[2]
+    assert errs[0] > 12 * errs[1] > 144 * errs[2]  # 16 per factor 4 in M
 
 
-def test_ramp_helper_ends_at_u_next(built):
+def test_ramp_helper_is_the_midpoint_staircase(built):
     b = built[("pfoh_lqg", 32)]
     p, ffi, lib = b.prefix, b.ffi, b.lib
     st, inp, out = ffi.new(f"{p}_state *"), ffi.new(f"{p}_in *"), ffi.new(f"{p}_out *")
@@ -79,11 +79,14 @@ def test_ramp_helper_ends_at_u_next(built):
     for k in range(50):
         inp.y1 = inp.y2 = f["y1"].to_int(0.01 * k)
         lib.pfoh_lqg32_step(st, inp, out)
-        assert lib.pfoh_lqg32_ramp(out, 0) == out.u_start
-        assert abs(lib.pfoh_lqg32_ramp(out, m) - out.u) <= m  # m roundings of du, each <= 1/2 LSB
-    # any j: the sum saturates instead of overflowing
+        for j in range(m):
+            assert lib.pfoh_lqg32_ramp(out, j) == out.u_start + ((2 * j + 1) * out.du) // 2
+        # the slots' mean is the ramp's mean: (u_start + u_next) / 2, up to the rounding of du
+        mean = sum(lib.pfoh_lqg32_ramp(out, j) for j in range(m)) / m
+        assert abs(mean - (out.u_start + out.u) / 2) <= m / 2 + 1
     assert out.du != 0
-    assert lib.pfoh_lqg32_ramp(out, 2**32 - 1) == (2**31 - 1 if out.du > 0 else -(2**31))
+    # j beyond the slots is taken as the last + 1: no overflow for any j
+    assert lib.pfoh_lqg32_ramp(out, 2**32 - 1) == lib.pfoh_lqg32_ramp(out, m)
 
 
 def test_other_plant_generates_c_that_passes_sil(tmp_path):
@@ -163,3 +166,17 @@ def test_sanitizer_catches_an_accumulator_overflow():
     res = subprocess.run([sys.executable, "-c", BROKEN], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode != 0
     assert "signed integer overflow" in res.stderr
+
+
+def test_harness_converts_inputs_like_the_python_model(nominal, built):
+    """The integer inputs the C saw are exactly Format.to_int of the plant's outputs plus noise."""
+    b = built[("zoh_lqg", 16)]
+    s = nominal.config.signals
+    sc = random_scenario(4, 10.0, nominal.h, s.r_max, s.d_max, s.n_max)
+    run = run_c(b, nominal, sc)
+    f = b.plan.formats
+    t = np.arange(len(run.u)) * nominal.h
+    noise = sc.noise(t, np.arange(len(t)))
+    for k in range(len(t)):
+        y = run.xs[k] @ nominal.plant.C.T + noise[k]
+        assert list(run.ins[k]) == [f["r"].to_int(float(sc.r(t[k]))), f["y1"].to_int(float(y[0])), f["y2"].to_int(float(y[1]))]

@@ -18,7 +18,10 @@
  *   at t = kh: fill in with r_k, y1_k, y2_k and call pfoh_lqg32_step(&st, &in, &out).
  *   out.u is u_{k+1}, the end of the ramp over [kh, kh + h]; the ramp starts at out.u_start
  *   (= u_k, the previous out.u). Drive the actuator with 8 DAC updates per period:
- *   at t = kh + j h/8, j = 0..7, write pfoh_lqg32_ramp(&out, j) = u_start + j du.
+ *   at t = kh + j h/8, j = 0..7, write pfoh_lqg32_ramp(&out, j) = u_start + (j + 1/2) du,
+ *   the ramp's mean over that slot (a midpoint staircase: its deviation from the ramp has zero
+ *   mean on every slot, so its effect on the plant falls like 1/M^2, not 1/M).
+ *   The error bounds above are for the ideal ramp; `ctrlgen sil` measures the staircase.
  *
  * Scaling and overflow
  *   Signals are int32_t words in Qm.n formats: n fraction bits, real = integer / 2^n
@@ -113,13 +116,18 @@ void pfoh_lqg32_reset(pfoh_lqg32_state *st);
  */
 void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_out *out);
 
+/** DAC updates per period the ramp increment du is computed for. */
+#define PFOH_LQG32_DAC_UPDATES 8u /* [pfoh] dac_updates = 8 */
+
 /**
- * Value of the first-order hold for DAC update j of the current period: u_start + j du,
- * in the format of u, saturated (the sum cannot overflow its accumulator for any j).
+ * Value of the first-order hold for DAC update j = 0..PFOH_LQG32_DAC_UPDATES - 1 of the current
+ * period: u_start + (j + 1/2) du, rounded down to the format of u and saturated. Larger j are
+ * taken as PFOH_LQG32_DAC_UPDATES, so the sum cannot overflow its accumulator for any j.
  */
 static inline int32_t pfoh_lqg32_ramp(const pfoh_lqg32_out *out, uint32_t j)
 {
-    return ctrlgen_sat_i32((int64_t)out->u_start + (int64_t)j * out->du);
+    const int64_t slot = (int64_t)(j < PFOH_LQG32_DAC_UPDATES ? j : PFOH_LQG32_DAC_UPDATES);
+    return ctrlgen_sat_i32((int64_t)out->u_start + ctrlgen_asr_i64((2 * slot + 1) * (int64_t)out->du, 1u));
 }
 
 #ifdef __cplusplus
