@@ -31,3 +31,8 @@ clean:
 
 bench: $(STAMP)
 	$(BIN)/python -m sil.bench
+
+# target-setup -- cross toolchains and emulators for tests/test_target.py and python -m sil.target (Debian, as root)
+.PHONY: target-setup
+target-setup:
+	apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-avr avr-libc simavr

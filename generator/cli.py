@@ -82,6 +82,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, DesignError, PlanError) as exc:
         print(f"ctrlgen: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # an unwritable --out or --plot folder, say
+        print(f"ctrlgen: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:  # sil.build.BuildError: the compiler's own message follows
+        print(f"ctrlgen: error: {exc}", file=sys.stderr)
+        return 1
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -225,6 +225,11 @@ def render(d: Design, plan: Plan) -> Rendered:
     return Rendered(prefix=p, files=files, cdef=env.get_template("cdef.h.j2").render(ctx))
 
 
+def render_template(name: str, **ctx: Any) -> str:
+    """Any template of templates/ (e.g. the test programs of sil.target)."""
+    return _environment().get_template(name).render(**ctx)
+
+
 def render_helper() -> str:
     return _environment().get_template(f"{HELPER_HEADER}.j2").render(version=ctrlgen_version())
 

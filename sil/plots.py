@@ -51,6 +51,32 @@ def plot_run(traces: dict[str, Trace], path: Path, title: str) -> None:
     _save(fig, path)
 
 
+WINDOWS = ((0.0, 5.0, "reference step"), (19.8, 23.0, "load -0.1 at 20 s"), (40.0, 42.0, "noise from 40 s"))
+
+
+def plot_windows(traces: dict[str, Trace], path: Path, title: str, windows=WINDOWS) -> None:
+    """The thesis's Fig. 4.4-4.6 layout: the reference step, the load step and the noise, each
+    zoomed; positions on top, u below."""
+    fig, axes = plt.subplots(2, len(windows), figsize=(12, 6), sharex="col")
+    for col, (t0, t1, label) in enumerate(windows):
+        top, bottom = axes[0, col], axes[1, col]
+        for name, tr in traces.items():
+            sel = (tr.t_fine >= t0) & (tr.t_fine <= t1)
+            l1 = top.plot(tr.t_fine[sel], tr.y_fine[sel, 0], lw=1.0, label=f"y1 {name}")[0]
+            top.plot(tr.t_fine[sel], tr.y_fine[sel, 1], lw=1.0, ls="--", color=l1.get_color(), label=f"y2 {name}")
+            bottom.plot(tr.t_fine[sel], tr.u_fine[sel], lw=0.8, color=l1.get_color(), label=f"u {name}")
+        top.set_title(label, fontsize=9)
+        bottom.set_xlabel("t (s)")
+        for ax in (top, bottom):
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel("position")
+    axes[1, 0].set_ylabel("u")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    _save(fig, path)
+
+
 def plot_all(runs: dict[str, Trace], out: Path) -> list[Path]:
     """One figure per run plus the thesis's comparisons (Fig. 4.4-4.6 and 5.1)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -70,4 +96,7 @@ def plot_all(runs: dict[str, Trace], out: Path) -> list[Path]:
             p = out / fname
             plot_run({n: runs[n] for n in names}, p, title)
             written.append(p)
+            z = out / fname.replace(".png", "_zoom.png")
+            plot_windows({n: runs[n] for n in names}, z, title)
+            written.append(z)
     return written

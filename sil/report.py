@@ -15,7 +15,7 @@ from generator.generate import WORD_DIRS, generate_files, stale_files, write_tre
 from generator.jsonio import dumps
 
 from .build import build
-from .plots import plot_run
+from .plots import plot_run, plot_windows
 from .scenario import THESIS
 from .sil import sil_check
 

@@ -95,7 +95,8 @@ void zoh_lqg32_reset(zoh_lqg32_state *st);
 
 /**
  * One sampling step: read the inputs of sample k, write the outputs, advance the state.
- * No allocation, no floating point, no library calls; constant execution time.
+ * No allocation, no floating point, no library calls, no loops: straight-line code whose
+ * only branches are in the saturation and limit helpers (the time varies by a few percent).
  *
  * Scaling and overflow: see the file comment. Inputs may be any int32_t values; outside
  * the declared bounds the words saturate and u stays inside its limits, nothing wraps.
