@@ -104,3 +104,11 @@ class BitTrue:
     def peaks_real(self) -> dict[str, float]:
         """Largest |value| seen per variable, in real units."""
         return {v: float(self.peak[k]) * self.plan.formats[v].lsb for k, v in enumerate(self.names)}
+
+
+def ramp_value(u_start: int, du: int, j: int, dac_updates: int, word: int, limits: tuple[int, int]) -> int:
+    """The PFOH's <prefix>_ramp(out, j), bit-true: the midpoint staircase
+    clamp(sat(u_start + floor((2 min(j, M - 1) + 1) du / 2)), u_min, u_max)."""
+    slot = min(j, dac_updates - 1)
+    v = saturate(u_start + (((2 * slot + 1) * du) >> 1), word)[0]
+    return max(limits[0], min(limits[1], v))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -17,8 +18,15 @@ from .errors import ConfigError, DesignError, PlanError
 from .jsonio import dumps
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line (the usage text is in --help)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ctrlgen", description="Thesis controllers for the ECP 210 and fixed-point C for them.")
+    ap = _Parser(prog="ctrlgen", description="Thesis controllers for the ECP 210 and fixed-point C for them.")
     sub = ap.add_subparsers(dest="command", required=True)
 
     def cmd(name: str, help_: str, config: bool = True) -> argparse.ArgumentParser:
@@ -78,7 +86,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # usage errors: argparse has printed one line, status 2
         return int(exc.code or 0)
     try:
-        return _run(args)
+        with warnings.catch_warnings():
+            # numerical warnings of the libraries; the designs and plans check their results
+            warnings.simplefilter("ignore")
+            return _run(args)
     except (ConfigError, DesignError, PlanError) as exc:
         print(f"ctrlgen: error: {exc}", file=sys.stderr)
         return 2
@@ -159,11 +170,13 @@ def _scenario(text: str, h: float, signals):
 
 
 def _sil(design, args: argparse.Namespace) -> int:
+    import hashlib
+
     from sil.build import build
     from sil.plots import plot_run
     from sil.sil import sil_check
 
-    from .generate import WORD_DIRS, plan_digest
+    from .generate import WORD_DIRS, plan_digest, read_manifest
     from .plan import make_plan
 
     names = [args.controller] if args.controller else list(CONTROLLERS)
@@ -171,18 +184,17 @@ def _sil(design, args: argparse.Namespace) -> int:
     results, lines = {}, []
     manifest = None
     if args.source is not None:
-        mf = args.source / "manifest.json"
-        if not mf.is_file():
-            raise ConfigError(f"--from {args.source}: no manifest.json (not written by ctrlgen generate)")
-        import json
-
-        manifest = json.loads(mf.read_text())
+        manifest = read_manifest(args.source)
+        for rel, digest in manifest["files"].items():
+            f = args.source / rel
+            if not f.is_file() or hashlib.sha256(f.read_bytes()).hexdigest() != digest:
+                raise ConfigError(f"--from {args.source}: {rel} differs from its manifest (edited or missing)")
     for name in names:
         plan = make_plan(design, name, word=word)
         src = None
         if manifest is not None:
             entry = manifest["controllers"].get(f"{name}{word}")
-            if entry is None or entry["plan_sha256"] != plan_digest(plan):
+            if not isinstance(entry, dict) or entry.get("plan_sha256") != plan_digest(plan):
                 raise ConfigError(
                     f"--from {args.source}: {name}{word} was generated from another config (plan digest differs); pass the same --config"
                 )

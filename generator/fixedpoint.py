@@ -101,6 +101,8 @@ class Format:
         """
         if math.isnan(x):
             raise ValueError("cannot convert NaN to fixed point")
+        if abs(x) >= math.ldexp(1.0, 52 - self.frac):  # before ldexp, which could overflow
+            return saturate(1 << 62 if x > 0 else -(1 << 62), self.word)[0]
         y = math.ldexp(x, self.frac)
         if abs(y) >= 2.0**52:
             return saturate(1 << 62 if y > 0 else -(1 << 62), self.word)[0]

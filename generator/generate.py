@@ -84,13 +84,13 @@ def generate_files(
 
 
 def stale_files(files: dict[str, str], out: Path) -> list[str]:
-    """Paths that differ from ``files`` in ``out`` (missing, changed or extra)."""
+    """Paths that differ from ``files`` in ``out``, byte for byte (missing, changed or extra)."""
     problems = []
     for rel, text in sorted(files.items()):
         p = out / rel
         if not p.is_file():
             problems.append(f"missing {rel}")
-        elif p.read_text(encoding="utf-8") != text:
+        elif p.read_bytes() != text.encode("utf-8"):
             problems.append(f"changed {rel}")
     if out.is_dir():
         for p in sorted(out.rglob("*")):
@@ -99,21 +99,60 @@ def stale_files(files: dict[str, str], out: Path) -> list[str]:
     return problems
 
 
+def read_manifest(folder: Path) -> dict:
+    """The manifest of a folder written by ``ctrlgen generate``.
+
+    Raises
+    ------
+    ConfigError
+        No manifest.json, not JSON, or not one of ctrlgen's.
+    """
+    path = folder / "manifest.json"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{folder}: no manifest.json (not written by ctrlgen generate)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"{path}: not a ctrlgen manifest ({exc})") from None
+    ok = (
+        isinstance(data, dict)
+        and str(data.get("generator", "")).startswith("ctrlgen ")
+        and isinstance(data.get("files"), dict)
+        and isinstance(data.get("controllers"), dict)
+    )
+    if not ok:
+        raise ConfigError(f"{path}: not a ctrlgen manifest (needs generator, files, controllers)")
+    return data
+
+
+def _ours(out: Path) -> bool:
+    """True if every file in ``out`` is listed by its ctrlgen manifest."""
+    try:
+        listed = set(read_manifest(out)["files"]) | {"manifest.json"}
+    except ConfigError:
+        return False
+    return all(p.relative_to(out).as_posix() in listed for p in out.rglob("*") if not p.is_dir())
+
+
 def write_tree(files: dict[str, str], out: Path) -> None:
     """Write the tree into a temporary sibling, then swap it in: never half-written.
 
-    Refuses to replace a non-empty folder that ctrlgen did not write (no manifest.json).
+    Refuses to replace a folder holding anything ctrlgen did not write (every file must be
+    listed by the folder's manifest), so it cannot delete a user's files.
     """
     out = out.resolve()
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / "manifest.json").is_file())):
-        raise ConfigError(f"--out {out}: exists and was not written by ctrlgen (no manifest.json); choose another folder")
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not _ours(out))):
+        raise ConfigError(f"--out {out}: exists and holds files ctrlgen did not write; choose another folder")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it 0700
     try:
         for rel, text in files.items():
             p = tmp / rel
             p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_text(text, encoding="utf-8")
+            p.write_bytes(text.encode("utf-8"))
         if out.exists():
             old = out.with_name(f".{out.name}.old")
             shutil.rmtree(old, ignore_errors=True)

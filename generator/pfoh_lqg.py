@@ -28,7 +28,7 @@ from .plant import Plant
 from .poles import eig_poles
 from .riccati import kalman_predictor, lq_gain
 from .sampling import SampledCost, pfoh, sample_cost, zoh
-from .zoh_lqg import continuous_cost
+from .zoh_lqg import check_stable, continuous_cost
 
 
 @dataclass(frozen=True)
@@ -174,6 +174,7 @@ def design_pfoh_lqg(plant: Plant, cfg: LQGConfig, pcfg: PFOHConfig, h: float) ->
     Kx, Kxi = K[:4], K[4:5]
     Phi_E, Gamma_E = estimator_matrices(Phi, Gamma, Gamma1, W, plant.C, L, Kx, Kxi, s, h)
     err = np.block([[Phi - Kx @ plant.C, Gamma], [-Kxi @ plant.C, np.eye(1)]])
+    check_stable(implemented_loop(Phi, Gamma, Gamma1, W, L, l_u, s, h), err)
     return PFOHLQGDesign(
         h=h,
         Phi=Phi,

@@ -333,16 +333,24 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
     groups = _groups(p, clamped)
     limited = {v for v in p.variables if groups[v] in {groups[c] for c in clamped}}
 
+    def gains(A, B, C, D):
+        try:
+            return l1_gains(A, B, C, D)
+        except PlanError as exc:
+            raise PlanError(f"plan {label}: {exc}") from None
+
     ideal = loop_model(p, d.plant)
     W = _weights(ideal, bounds)
-    G_ideal = l1_gains(ideal.A, ideal.B, ideal.C, ideal.D)
+    G_ideal = gains(ideal.A, ideal.B, ideal.C, ideal.D)
     ideal_range = {v: float(G_ideal[k] @ W) for k, v in enumerate(ideal.outputs)}
     u_var = dict(p.outputs)["u"]
+
+    bounded = dict(p.bounded)
 
     def need(v: str, rng: dict[str, float]) -> int:
         members = [x for x in p.variables if groups[x] == groups[v]]
         if v in limited:
-            return _int_bits_for(limit_mag, 0, arith)
+            return _int_bits_for(max([limit_mag] + [bounded[x] for x in members if x in bounded]), 0, arith)
         return _int_bits_for(max(rng[x] for x in members), margin, arith)
 
     int_bits = {v: need(v, ideal_range) for v in p.variables}
@@ -362,7 +370,7 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
                 else ""
             )
             raise PlanError(f"plan {label}: the quantized closed loop is unstable (largest |z| = {radius:.12f}){hint}")
-        Gq = l1_gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
+        Gq = gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
         E = _error_weights(p, qmodel, formats, assigns)
         guaranteed = {v: float(Gq[k] @ (W + E)) for k, v in enumerate(qmodel.outputs)}
         grown = False
@@ -388,7 +396,10 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
     err_rows = {"u": qmodel.out(u_var), "y1": qmodel.out("plant_y1"), "y2": qmodel.out("plant_y2")}
     Ew = E.copy()
     error_bound = {z: float(Gq[k] @ Ew) for z, k in err_rows.items()}
-    Gd = _difference_l1(qmodel, ideal)
+    try:
+        Gd = _difference_l1(qmodel, ideal)
+    except PlanError as exc:
+        raise PlanError(f"plan {label}: {exc}") from None
     coef_bound = {z: float(Gd[k] @ W) for z, k in err_rows.items()}
     notes = []
     if not linear_guarantee:

@@ -14,8 +14,13 @@ def sort_poles(s: np.ndarray) -> np.ndarray:
 
 
 def discrete_to_continuous(z: np.ndarray, h: float) -> np.ndarray:
-    """Continuous-time equivalents s = log(z) / h of discrete poles, sorted."""
-    return sort_poles(np.log(np.asarray(z, dtype=complex)) / h)
+    """Continuous-time equivalents s = log(z) / h of discrete poles, sorted; a pole at z = 0
+    (a one-step delay, as a backward difference has) has none and is reported as -inf."""
+    z = np.asarray(z, dtype=complex)
+    s = np.full(z.shape, complex(-np.inf, 0.0))
+    nz = np.abs(z) > 0.0
+    s[nz] = np.log(z[nz]) / h
+    return sort_poles(s)
 
 
 def eig_poles(M: np.ndarray, h: float) -> np.ndarray:

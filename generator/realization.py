@@ -69,6 +69,8 @@ class Program:
     describe: dict[str, str] = field(default_factory=dict)
     same_format: tuple[tuple[str, str], ...] = ()
     """Pairs of variables that must share a format (besides states and copies)."""
+    bounded: tuple[tuple[str, float], ...] = ()
+    """Variables with a bound that holds whatever the loop does (du from the limits of u)."""
 
     @property
     def measures(self) -> tuple[str, ...]:
@@ -112,6 +114,7 @@ class Program:
             "outputs": [list(o) for o in self.outputs],
             "hold": list(self.hold),
             "same_format": [list(x) for x in self.same_format],
+            "bounded": [list(x) for x in self.bounded],
             "assigns": [
                 {
                     "target": a.target,
@@ -387,8 +390,10 @@ def _pfoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
         hold=("u_k", "u_next"),
         h=d.h,
         describe=describe,
-        # du in u's format, so that firmware forms u_start + j du with one integer add
+        # du in u's format, so that firmware forms u_start + j du with one integer add;
+        # u_next and u_k lie within the limits, so |du| <= (u_max - u_min) / M
         same_format=(("du", "u_next"),),
+        bounded=(("du", (limits[1] - limits[0]) / M),),
     )
 
 

@@ -209,6 +209,8 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "acc_headroom": _g(min(math.log2(a.acc_max / x.acc_bound) for x in plan.assigns), 3),
         "quantized_poles": _poles(plan.quantized_poles),
         "dac_updates": d.config.pfoh.dac_updates,
+        "u_clamp": list(plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)),
+        "u_q": u_f.q,
         "notes": list(plan.notes),
     }
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import LQGConfig
+from .errors import DesignError
 from .feedforward import ReferenceModel, reference_model
 from .plant import Plant
 from .poles import eig_poles
@@ -82,6 +83,15 @@ def disturbance_model(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     return Az, Bz, Bv, Cz
 
 
+def check_stable(loop: np.ndarray, observer: np.ndarray) -> None:
+    """The LQ loop and the observer must be asymptotically stable (a weight or a noise model
+    that leaves a mode unobserved, like Q1c = 0, does not give that)."""
+    if np.max(np.abs(np.linalg.eigvals(loop))) >= 1.0 - 1e-12:
+        raise DesignError("lqg: the LQ loop is not stable: lqg.Q1c must weight the positions (the rigid-body mode)")
+    if np.max(np.abs(np.linalg.eigvals(observer))) >= 1.0 - 1e-12:
+        raise DesignError("lqg: the observer is not stable: check lqg.sigma_v and lqg.sigma_e")
+
+
 def design_zoh_lqg(plant: Plant, cfg: LQGConfig, h: float) -> ZOHLQGDesign:
     """Thesis 4.3 nominal structure for the given weights and noise parameters.
 
@@ -99,6 +109,7 @@ def design_zoh_lqg(plant: Plant, cfg: LQGConfig, h: float) -> ZOHLQGDesign:
     R2 = cfg.sigma_e * np.eye(2)
     K, _ = kalman_predictor(sz.Phi, Cz, R1, R2)
     ref = reference_model(plant, cfg.alpha, cfg.beta, h)
+    check_stable(s.Phi - s.Gamma @ L, sz.Phi - K @ Cz)
     return ZOHLQGDesign(
         h=h,
         Phi=s.Phi,

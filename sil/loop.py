@@ -9,12 +9,12 @@ Holds
 -----
 ``zoh``        u(t) = out_k on [kh, kh + h)                          (PI, PID, ZOH state feedback)
 ``foh``        u(t) ramps from out_{k-1} to out_k over [kh, kh + h]  (PFOH: out_k = u_{k+1})
-``staircase``  u(t) = out_{k-1} + j du on the j-th of M DAC slots     (PFOH realised by a DAC)
+``staircase``  u(t) = out_{k-1} + (j + 1/2) du on the j-th of M DAC slots, du = (out_k - out_{k-1})/M
+               (PFOH through a DAC: the midpoint staircase of the generated ramp())
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -60,7 +60,6 @@ def run_loop(
     hold: str = "zoh",
     substeps: int = 8,
     dac_updates: int = 8,
-    ramp_step: Callable[[float, float], float] | None = None,
 ) -> Trace:
     """Simulate ``controller`` against the exact plant for ``scenario``.
 
@@ -73,9 +72,6 @@ def run_loop(
         Intersample output points per period.
     dac_updates : int
         DAC slots per period for the staircase hold.
-    ramp_step : callable, optional
-        For the staircase: (u_start, u_end) -> increment per DAC update (default
-        (u_end - u_start) / dac_updates; the SIL passes the C controller's own).
     """
     if hold not in HOLDS:
         raise ValueError(f"hold must be one of {HOLDS}")
@@ -106,9 +102,7 @@ def run_loop(
             y_f.append(y[k])
             u_f.append(out if hold == "zoh" else u_prev)
             break
-        du = 0.0
-        if hold == "staircase":
-            du = ramp_step(u_prev, out) if ramp_step else (out - u_prev) / dac_updates
+        du = (out - u_prev) / dac_updates if hold == "staircase" else 0.0
         inner = [e - tk for e in events if tk + 1e-12 < e < tk + h - 1e-12]
         cuts = sorted(set(grid) | set(inner)) + [h]
         a = 0.0
@@ -141,5 +135,5 @@ def _hold_values(hold: str, a: float, b: float, h: float, u0: float, u1: float, 
     if hold == "foh":
         return u0 + (u1 - u0) * a / h, u0 + (u1 - u0) * b / h
     j = min(int(((a + b) / 2.0) / (h / m)), m - 1)
-    v = u0 + j * du
+    v = u0 + (j + 0.5) * du
     return v, v

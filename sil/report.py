@@ -3,7 +3,6 @@ lengths, one summary table, and plots of float vs fixed point in ``report/``."""
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -15,7 +14,7 @@ from generator.generate import WORD_DIRS, generate_files, stale_files, write_tre
 from generator.jsonio import dumps
 
 from .build import build
-from .plots import plot_run, plot_windows
+from .plots import plot_run
 from .scenario import THESIS
 from .sil import sil_check
 
@@ -86,7 +85,3 @@ def format_summary(rows: list[dict]) -> str:
             f"{r['max_abs_err_y2']:>10.3g} {r['error_bound_y2']:>10.3g} {m['overshoot']:>8.3g}% {m['load_peak']:>9.4g} {m['noise_u']:>8.4g} {r['code_lines']:>5d}"
         )
     return "\n".join(lines) + "\n"
-
-
-def load_manifest(folder: Path) -> dict:
-    return json.loads((folder / "manifest.json").read_text())

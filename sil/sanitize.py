@@ -4,7 +4,8 @@ Builds every controller at both word lengths with -fsanitize=undefined
 -fno-sanitize-recover=all -fno-wrapv (Python's own build flags carry -fwrapv, which would hide
 signed overflow; here the controller, the harness and the wrapper are compiled with ours),
 runs the thesis scenario in SIL, then drives every input with the extremes of its integer
-range (most negative, most positive, zero, -1, in every pattern) for many steps.
+range (most negative, most positive, zero, -1, in every pattern) for many steps, calling the
+PFOH's ramp() for the DAC slots and for j far beyond them at every step.
 Any undefined behaviour aborts the process with a report on stderr. Prints a JSON summary;
 exits 1 if an output left its limits or a state wrapped instead of saturating.
 """
@@ -25,7 +26,7 @@ from .scenario import THESIS
 from .sil import bittrue_replay, run_c
 
 
-def extremes(built, plan, steps: int = 64) -> dict:
+def extremes(built, plan, dac_updates: int, steps: int = 64) -> dict:
     """Every pattern of {min, max, 0, -1} on the inputs, each held for ``steps`` steps; the C
     must equal the bit-true model (which saturates) at every step and keep u in its limits."""
     from generator.bittrue import BitTrue
@@ -41,6 +42,9 @@ def extremes(built, plan, steps: int = 64) -> dict:
     lo, hi = plan.assign(plan.u_var).clamp
     values = (a.word_min, a.word_max, 0, -1)
     names = plan.program.inputs
+    ramp = getattr(lib, f"{p}_ramp", None)
+    jmax = (1 << 16) - 1 if plan.word == 16 else (1 << 32) - 1
+    slots = [0, 1, dac_updates - 1, dac_updates, dac_updates + 1, jmax] if ramp is not None else []
     bad = mismatch = 0
     n = 0
     for pattern in itertools.product(values, repeat=len(names)):
@@ -51,6 +55,8 @@ def extremes(built, plan, steps: int = 64) -> dict:
             vals = bt.step_int(list(pattern))
             n += 1
             bad += not lo <= out.u <= hi
+            for j in slots:  # the ramp too: any j, any outputs, never outside the limits
+                bad += not lo <= ramp(out, j) <= hi
             c_state = [getattr(st, s) for s in plan.program.states]
             mismatch += c_state != bt.state_ints() or [getattr(out, f) for f in out_fields] != [vals[i] for i in out_idx]
     return {
@@ -74,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             b = build(d, plan, sanitize=True)
             run = run_c(b, d, THESIS)
             diff, _ = bittrue_replay(plan, run)
-            ext = extremes(b, plan)
+            ext = extremes(b, plan, d.config.pfoh.dac_updates)
             report[b.prefix] = {"thesis_steps": len(run.u), "bittrue_diff": diff} | ext
             ok &= diff == 0 and ext["outputs_outside_limits"] == 0 and ext["bittrue_mismatches"] == 0
     sys.stdout.write(dumps(report))

@@ -22,7 +22,7 @@ Targets
    in hex (and, for PFOH, <prefix>_ramp for every DAC slot and two larger j). The controller
    object is the strictly compiled one from step 1. The emulator's output is compared integer
    for integer with :class:`generator.bittrue.BitTrue` on the same inputs (and the ramp with
-   the formula its header documents: sat(u_start + floor((2 min(j, M) + 1) du / 2))).
+   the formula its header documents: clamp(sat(u_start + floor((2 min(j, M - 1) + 1) du / 2)), u_min, u_max), generator.bittrue.ramp_value).
 
 Before running, the plan digests and file hashes in ``generated/manifest.json`` are checked
 against the current plans, so a stale ``generated/`` is reported as such, not as a mismatch.
@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from functools import cache, lru_cache
 from pathlib import Path
 
-from generator.bittrue import BitTrue
+from generator.bittrue import BitTrue, ramp_value
 from generator.config import Config
 from generator.design import CONTROLLERS, Design, design_all
 from generator.generate import WORD_DIRS, plan_digest
@@ -285,14 +285,6 @@ def ramp_slots(plan: Plan, dac_updates: int) -> list[int]:
     return [*range(dac_updates), dac_updates, (1 << plan.word) - 1]
 
 
-def ramp_model(u_start: int, du: int, j: int, dac_updates: int, word: int) -> int:
-    """<prefix>_ramp as its header documents it: sat(u_start + floor((2 min(j, M) + 1) du / 2))."""
-    slot = min(j, dac_updates)
-    v = u_start + (((2 * slot + 1) * du) >> 1)
-    lo, hi = -(1 << (word - 1)), (1 << (word - 1)) - 1
-    return max(lo, min(hi, v))
-
-
 @dataclass
 class Trace:
     init: list[int]
@@ -312,12 +304,16 @@ def expected_trace(plan: Plan, rows: list[list[int]], dac_updates: int) -> Trace
         rec = {"o": [vals[i] for i in out_idx], "s": bt.state_ints()}
         if pfoh:
             o = dict(zip(out_fields, rec["o"]))
-            rec["q"] = [ramp_model(o["u_start"], o["du"], j, dac_updates, plan.word) for j in ramp_slots(plan, dac_updates)]
+            limits = plan.assign(plan.u_var).clamp
+            rec["q"] = [
+                ramp_value(o["u_start"], o["du"], j, dac_updates, plan.word, limits) for j in ramp_slots(plan, dac_updates)
+            ]
         steps.append(rec)
     return Trace(init=init, steps=steps)
 
 
 # --------------------------------------------------------------------------- test program
+
 
 def c_int(v: int, word: int) -> str:
     """A C constant of the word type (the minimum written so that it has no wider type)."""

@@ -1,5 +1,7 @@
 """Text tests of the generated C, the generated/ tree, and compilation checks."""
 
+import json
+import os
 import re
 import shutil
 import subprocess
@@ -45,12 +47,18 @@ def test_generate_check_cli(tmp_path, capsys):
     assert "changed int16/pi16.c" in err and "extra int32/stray.c" in err
 
 
+def _tree(a: str, b: str) -> dict[str, str]:
+    body = {"int32/a.c": a, "int32/b.c": b}
+    manifest = {"generator": "ctrlgen test", "controllers": {}, "files": dict.fromkeys(body, "")}
+    return body | {"manifest.json": json.dumps(manifest) + "\n"}
+
+
 def test_write_tree_is_all_or_nothing(tmp_path, monkeypatch):
     out = tmp_path / "out"
-    files = {"manifest.json": "{}\n", "int32/a.c": "a\n", "int32/b.c": "b\n"}
+    files = _tree("a\n", "b\n")
     write_tree(files, out)
     calls = {"n": 0}
-    real = Path.write_text
+    real = Path.write_bytes
 
     def flaky(self, *a, **k):
         calls["n"] += 1
@@ -58,17 +66,40 @@ def test_write_tree_is_all_or_nothing(tmp_path, monkeypatch):
             raise OSError("disk full")
         return real(self, *a, **k)
 
-    monkeypatch.setattr(Path, "write_text", flaky)
+    monkeypatch.setattr(Path, "write_bytes", flaky)
     with pytest.raises(OSError):
-        write_tree({"manifest.json": "{}\n", "int32/a.c": "A\n", "int32/b.c": "B\n"}, out)
+        write_tree(_tree("A\n", "B\n"), out)
     monkeypatch.undo()
     assert (out / "int32/a.c").read_text() == "a\n" and (out / "int32/b.c").read_text() == "b\n"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
     foreign = tmp_path / "src"
     foreign.mkdir()
     (foreign / "main.c").write_text("int main(void) { return 0; }\n")
-    with pytest.raises(ConfigError, match="not written by ctrlgen"):
+    with pytest.raises(ConfigError, match="ctrlgen did not write"):
         write_tree(files, foreign)
+    # a ctrlgen manifest beside a file it does not list: still refused, nothing deleted
+    (out / "NOTES.txt").write_text("mine\n")
+    with pytest.raises(ConfigError, match="ctrlgen did not write"):
+        write_tree(files, out)
+    assert (out / "NOTES.txt").read_text() == "mine\n"
+
+
+def test_written_tree_follows_the_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        write_tree(_tree("a\n", "b\n"), tmp_path / "g")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "g").stat().st_mode & 0o777 == 0o755
+
+
+def test_check_is_byte_for_byte(tmp_path):
+    copy = tmp_path / "g"
+    shutil.copytree(GENERATED, copy)
+    f = copy / "int32" / "pid32.c"
+    f.write_bytes(f.read_bytes().replace(b"\n", b"\r\n"))
+    (copy / "int16" / "pi16.h").write_bytes(b"\xff\xfe not utf-8")
+    assert main(["generate", "--check", "--out", str(copy)]) == 1
 
 
 def test_sources_exist_for_every_controller():

@@ -75,3 +75,21 @@ def test_cli_unreadable_and_invalid_toml(tmp_path, capsys):
     assert main(["design", "--config", str(p)]) == 2
     err = capsys.readouterr().err
     assert "cannot read" in err and "not valid TOML" in err
+
+
+def test_cli_non_utf8_config_and_usage_errors_are_one_line(tmp_path, capsys):
+    p = tmp_path / "latin1.toml"
+    p.write_bytes(b"[plant]\n# m\xe4ss\nk = 175.0\n")
+    assert main(["design", "--config", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not UTF-8" in err
+    assert main(["plan", "--word", "24"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--word" in err
+
+
+def test_a_weight_that_leaves_the_rigid_body_free_is_refused(tmp_path, capsys):
+    p = tmp_path / "q0.toml"
+    p.write_text("[lqg]\nQ1c = [0, 0, 0, 0]\n")
+    assert main(["design", "--config", str(p)]) == 2
+    assert "lqg.Q1c" in capsys.readouterr().err

@@ -66,3 +66,9 @@ def test_conversion_just_below_a_half_rounds_down():
     f = Format(word=32, frac=0)
     assert f.to_int(0.49999999999999994) == 0
     assert f.to_int(0.5) == 1 and f.to_int(-0.5) == 0 and f.to_int(-0.50000000000000011) == -1
+
+
+def test_conversion_of_huge_and_infinite_values_saturates():
+    f = Format(word=32, frac=29)
+    assert f.to_int(1e300) == 2**31 - 1 and f.to_int(-1e300) == -(2**31)
+    assert f.to_int(float("inf")) == 2**31 - 1 and f.to_int(float("-inf")) == -(2**31)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from generator.bittrue import ramp_value
 from generator.cli import main
 from generator.config import Config
 from generator.design import CONTROLLERS, design_all
@@ -79,14 +80,35 @@ def test_ramp_helper_is_the_midpoint_staircase(built):
     for k in range(50):
         inp.y1 = inp.y2 = f["y1"].to_int(0.01 * k)
         lib.pfoh_lqg32_step(st, inp, out)
+        lo, hi = b.plan.assign("u_next").clamp
         for j in range(m):
-            assert lib.pfoh_lqg32_ramp(out, j) == out.u_start + ((2 * j + 1) * out.du) // 2
+            assert lib.pfoh_lqg32_ramp(out, j) == ramp_value(out.u_start, out.du, j, m, 32, (lo, hi))
+            assert lib.pfoh_lqg32_ramp(out, j) == min(hi, max(lo, out.u_start + ((2 * j + 1) * out.du) // 2))
         # the slots' mean is the ramp's mean: (u_start + u_next) / 2, up to the rounding of du
         mean = sum(lib.pfoh_lqg32_ramp(out, j) for j in range(m)) / m
         assert abs(mean - (out.u_start + out.u) / 2) <= m / 2 + 1
     assert out.du != 0
-    # j beyond the slots is taken as the last + 1: no overflow for any j
-    assert lib.pfoh_lqg32_ramp(out, 2**32 - 1) == lib.pfoh_lqg32_ramp(out, m)
+    # a late j is taken as the last slot: no overflow for any j, never past the ramp's end
+    assert lib.pfoh_lqg32_ramp(out, 2**32 - 1) == lib.pfoh_lqg32_ramp(out, m) == lib.pfoh_lqg32_ramp(out, m - 1)
+
+
+def test_ramp_stays_inside_the_limits(nominal):
+    """Swings between the limits with few DAC slots: the rounding of du cannot step past them."""
+    for m in (1, 3, 8):
+        d = design_all(Config().with_(pfoh={"dac_updates": m}))
+        plan = make_plan(d, "pfoh_lqg", 16)
+        b = build(d, plan)
+        lo, hi = plan.assign("u_next").clamp
+        f = plan.formats
+        st, inp, out = b.ffi.new("pfoh_lqg16_state *"), b.ffi.new("pfoh_lqg16_in *"), b.ffi.new("pfoh_lqg16_out *")
+        b.lib.pfoh_lqg16_init(st)
+        for k in range(400):
+            inp.r = f["r"].to_int(3.0 if (k // 40) % 2 else -3.0)  # beyond r_max: u swings limit to limit
+            inp.y1 = inp.y2 = 0
+            b.lib.pfoh_lqg16_step(st, inp, out)
+            for j in range(m + 2):
+                assert lo <= b.lib.pfoh_lqg16_ramp(out, j) <= hi
+        assert out.du != 32767 and out.du != -32768  # du never saturates: its format holds (u_max - u_min)/M
 
 
 def test_other_plant_generates_c_that_passes_sil(tmp_path):
@@ -144,6 +166,7 @@ import dataclasses, sys
 from generator.config import Config
 from generator.design import design_all
 from generator.plan import make_plan
+from generator.bittrue import ramp_value
 from sil.build import build
 d = design_all(Config())
 plan = make_plan(d, "zoh_lqg", 32)
@@ -180,3 +203,32 @@ def test_harness_converts_inputs_like_the_python_model(nominal, built):
     for k in range(len(t)):
         y = run.xs[k] @ nominal.plant.C.T + noise[k]
         assert list(run.ins[k]) == [f["r"].to_int(float(sc.r(t[k]))), f["y1"].to_int(float(y[0])), f["y2"].to_int(float(y[1]))]
+
+
+def test_sil_from_a_damaged_folder_is_refused(tmp_path, capsys):
+    import shutil
+
+    src = ROOT / "generated"
+    for damage, expect in (
+        (lambda d: (d / "manifest.json").write_text("{"), "not a ctrlgen manifest"),
+        (lambda d: (d / "manifest.json").write_text("[]"), "not a ctrlgen manifest"),
+        (lambda d: (d / "int32" / "pi32.c").write_text("/* edited */\n"), "differs from its manifest"),
+    ):
+        d = tmp_path / f"g{len(list(tmp_path.iterdir()))}"
+        shutil.copytree(src, d)
+        damage(d)
+        assert main(["sil", "--from", str(d), "--controller", "pi"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and expect in err
+
+
+def test_header_says_when_the_limits_can_engage(tmp_path):
+    cfg = Config().with_(signals={"u_min": -1.0, "u_max": 1.0})
+    d = design_all(cfg)
+    from generator.render import render
+
+    plan = make_plan(d, "zoh_lqg", 32)
+    assert not plan.linear_guarantee
+    h = render(d, plan).files["zoh_lqg32.h"]
+    assert "the output clamp can engage" in h and "no longer hold" in h
+    assert "the output limits never engage" in (ROOT / "generated" / "int32" / "zoh_lqg32.h").read_text()

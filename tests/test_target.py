@@ -13,7 +13,7 @@ import shutil
 
 import pytest
 
-from generator.bittrue import BitTrue
+from generator.bittrue import BitTrue, ramp_value
 from generator.design import CONTROLLERS
 from generator.render import prefix_for
 from sil import target as T
@@ -95,12 +95,13 @@ def test_comparison_reports_a_single_wrong_integer():
     assert T.compare(plan, want, list(want.init), got[:2])[1] == 2  # a missing step counts
 
 
-def test_ramp_model_clamps_j_and_saturates():
-    assert T.ramp_model(100, 10, 0, 8, 16) == 105
-    assert T.ramp_model(100, 10, 7, 8, 16) == 175
-    assert T.ramp_model(100, 10, 65535, 8, 16) == T.ramp_model(100, 10, 8, 8, 16) == 185
-    assert T.ramp_model(100, -3, 0, 8, 16) == 98  # floor(-3 / 2) = -2
-    assert T.ramp_model(32000, 32767, 8, 8, 16) == 32767
+def test_ramp_model_takes_late_slots_as_the_last_and_clamps():
+    lim = (-20480, 20480)
+    assert ramp_value(100, 10, 0, 8, 16, lim) == 105
+    assert ramp_value(100, 10, 7, 8, 16, lim) == 175
+    assert ramp_value(100, 10, 65535, 8, 16, lim) == ramp_value(100, 10, 8, 8, 16, lim) == 175  # the last slot
+    assert ramp_value(100, -3, 0, 8, 16, lim) == 98  # floor(-3 / 2) = -2
+    assert ramp_value(20000, 32767, 7, 8, 16, lim) == 20480  # clamped to u_max
 
 
 @pytest.mark.parametrize("tname, name, word", RUNS)

@@ -21,7 +21,7 @@
  *   at t = kh + j h/8, j = 0..7, write pfoh_lqg32_ramp(&out, j) = u_start + (j + 1/2) du,
  *   the ramp's mean over that slot (a midpoint staircase: its deviation from the ramp has zero
  *   mean on every slot, so its effect on the plant falls like 1/M^2, not 1/M).
- *   The error bounds above are for the ideal ramp; `ctrlgen sil` measures the staircase.
+ *   The error bounds in this header are for the ideal ramp; `ctrlgen sil` measures the staircase.
  *
  * Scaling and overflow
  *   Signals are int32_t words in Qm.n formats: n fraction bits, real = integer / 2^n
@@ -34,9 +34,9 @@
  *   halves round up; the result saturates to int32_t, and u is clamped to
  *   [-10, 10].
  *   For inputs within the declared bounds |r| <= 1, |d| <= 0.1 (load disturbance on the
- *   plant input, held over a period) and |n| <= 0.01 (noise on each measurement), no
- *   variable saturates: the ranges below are proven by the l1 norm of the closed loop with the
- *   exact sampled plant, rounding included, and the output limits never engage.
+ *   plant input, held over a period) and |n| <= 0.01 (noise on each measurement):
+ *   no variable saturates and the output limits never engage; the ranges below are proven by
+ *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
  *   |u - u_float| <= 1.251e-06 (167.9 LSB of u), |y1 - y1_float| <= 1.979e-07,
  *   |y2 - y2_float| <= 2.031e-07. Quantizing the coefficients moves u by at most 3.342e-07 and
@@ -109,7 +109,7 @@ void pfoh_lqg32_reset(pfoh_lqg32_state *st);
 
 /**
  * One sampling step: read the inputs of sample k, write the outputs, advance the state.
- * No allocation, no floating point, no library calls, no loops: straight-line code whose
+ * No allocation, no floating point, no C library calls, no loops: straight-line code whose
  * only branches are in the saturation and limit helpers (the time varies by a few percent).
  *
  * Scaling and overflow: see the file comment. Inputs may be any int32_t values; outside
@@ -122,13 +122,15 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
 
 /**
  * Value of the first-order hold for DAC update j = 0..PFOH_LQG32_DAC_UPDATES - 1 of the current
- * period: u_start + (j + 1/2) du, rounded down to the format of u and saturated. Larger j are
- * taken as PFOH_LQG32_DAC_UPDATES, so the sum cannot overflow its accumulator for any j.
+ * period: u_start + (j + 1/2) du, rounded down to the format of u, then limited to
+ * [u_min, u_max] (the rounding of du could otherwise step past a limit by up to M/2 LSB).
+ * A late call with j >= PFOH_LQG32_DAC_UPDATES returns the last slot's value; no j can overflow.
  */
 static inline int32_t pfoh_lqg32_ramp(const pfoh_lqg32_out *out, uint32_t j)
 {
-    const int64_t slot = (int64_t)(j < PFOH_LQG32_DAC_UPDATES ? j : PFOH_LQG32_DAC_UPDATES);
-    return ctrlgen_sat_i32((int64_t)out->u_start + ctrlgen_asr_i64((2 * slot + 1) * (int64_t)out->du, 1u));
+    const int64_t slot = (int64_t)(j < PFOH_LQG32_DAC_UPDATES ? j : PFOH_LQG32_DAC_UPDATES - 1u);
+    const int32_t v = ctrlgen_sat_i32((int64_t)out->u_start + ctrlgen_asr_i64((2 * slot + 1) * (int64_t)out->du, 1u));
+    return ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* [-10, 10] in Q4.27 */
 }
 
 #ifdef __cplusplus

@@ -27,9 +27,9 @@
  *   halves round up; the result saturates to int32_t, and u is clamped to
  *   [-10, 10].
  *   For inputs within the declared bounds |r| <= 1, |d| <= 0.1 (load disturbance on the
- *   plant input, held over a period) and |n| <= 0.01 (noise on each measurement), no
- *   variable saturates: the ranges below are proven by the l1 norm of the closed loop with the
- *   exact sampled plant, rounding included, and the output limits never engage.
+ *   plant input, held over a period) and |n| <= 0.01 (noise on each measurement):
+ *   no variable saturates and the output limits never engage; the ranges below are proven by
+ *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
  *   |u - u_float| <= 4.342e-08 (5.828 LSB of u), |y1 - y1_float| <= 1.303e-07,
  *   |y2 - y2_float| <= 1.306e-07. Quantizing the coefficients moves u by at most 1.836e-08 and
@@ -76,7 +76,7 @@ void pi32_reset(pi32_state *st);
 
 /**
  * One sampling step: read the inputs of sample k, write the outputs, advance the state.
- * No allocation, no floating point, no library calls, no loops: straight-line code whose
+ * No allocation, no floating point, no C library calls, no loops: straight-line code whose
  * only branches are in the saturation and limit helpers (the time varies by a few percent).
  *
  * Scaling and overflow: see the file comment. Inputs may be any int32_t values; outside
