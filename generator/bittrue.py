@@ -3,7 +3,8 @@
 Every partial sum is checked against the accumulator's range (Python integers do not
 overflow, so an out-of-range value is a bug in the plan, and raises
 :class:`AccumulatorOverflow`). Saturations to a word and engagements of the output limits are
-counted per variable. Semantics: :mod:`generator.fixedpoint`.
+counted per variable (for a limited target, a value beyond the limits counts as the latter,
+even if it also left the word). Semantics: :mod:`generator.fixedpoint`.
 """
 
 from __future__ import annotations
@@ -76,15 +77,17 @@ class BitTrue:
                 if acc < lo or acc > hi:
                     raise AccumulatorOverflow(f"{self.names[target]}: left shift overflows")
             acc, sat = saturate(acc, w)
-            if sat:
-                self.saturations[self.names[target]] += 1
             if clamp is not None:
+                # the limits lie inside the word, so saturating first changes nothing: a value
+                # beyond them counts as an engagement of the limits, not as a saturation
                 if acc < clamp[0]:
                     acc = clamp[0]
                     self.clamps[self.names[target]] += 1
                 elif acc > clamp[1]:
                     acc = clamp[1]
                     self.clamps[self.names[target]] += 1
+            elif sat:
+                self.saturations[self.names[target]] += 1
             v[target] = acc
         values = list(v)
         np.maximum(self.peak, np.abs(np.array(values, dtype=np.int64)), out=self.peak)

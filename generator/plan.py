@@ -137,6 +137,8 @@ class Plan:
     bounds: dict[str, float]
     u_var: str
     notes: tuple[str, ...] = field(default=())
+    limited_regime: dict[str, float] = field(default_factory=dict)
+    """Ranges held with the output limits engaged (only where the limits can engage)."""
 
     @property
     def word(self) -> int:
@@ -255,20 +257,62 @@ def plan_assign(a: Assign, formats: dict[str, Format], arith: Arith) -> PlannedA
     return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment)
 
 
+def _limited_regime(p: Program, guaranteed: dict[str, float], limited: set[str], limit_mag: float) -> dict[str, float]:
+    """Ranges that must hold while the output limits are engaged, for the variables that the
+    program bounds by a sum (``Program.sum_bounds``: the PFOH's u_fb, |u_fb| <= |u| + |u_ff| +
+    |xihat| whatever the limits do) and for what one step computes from them (|sum c_j v_j| <=
+    sum |c_j| |v_j|). Without them u_fb, the anti-windup state, would saturate when u is held
+    at a limit, and the estimator would lose track of the applied u."""
+    out: dict[str, float] = {}
+    for var, parts in p.sum_bounds:
+        bound = sum(limit_mag if x in limited else guaranteed[x] for x in parts)
+        state = p.state_of(var)
+        for v in (var, state) if state else (var,):
+            out[v] = max(guaranteed[v], bound)
+    for a in p.assigns:
+        if a.target in limited or not any(t.var in out for t in a.terms):
+            continue
+        reach = sum(abs(t.coef) * (out.get(t.var) or (limit_mag if t.var in limited else guaranteed[t.var])) for t in a.terms)
+        if reach > guaranteed[a.target] and a.target not in out:
+            out[a.target] = reach
+    return out
+
+
 def _check_dropped(
     label: str, assigns: tuple[PlannedAssign, ...], formats: dict[str, Format], guaranteed: dict[str, float]
-) -> None:
+) -> list[str]:
     """A coefficient may round to 0 only if its term could never move the target by more than
-    half an LSB; otherwise the arithmetic cannot represent the controller."""
+    half an LSB; otherwise the arithmetic cannot represent the controller (PlanError).
+
+    A pair c u - c v with u := clamp(v), like the PFOH's correction for a limited u, is zero
+    while the limit is inactive (up to the rounding of u); losing it only loses the correction.
+    Such losses are returned as notes.
+    """
+    copies = {pa.target: pa.terms[0].var for pa in assigns if pa.clamp is not None and len(pa.terms) == 1}
+    notes = []
     for a in assigns:
-        for t in a.dropped:
+        half = 0.5 * formats[a.target].lsb
+        paired: set[int] = set()
+        for i, t in enumerate(a.dropped):
+            for k, t2 in enumerate(a.dropped):
+                if k != i and t2.ideal == -t.ideal and copies.get(t.var) == t2.var:
+                    reach = abs(t.ideal) * 0.5 * formats[t.var].lsb
+                    if reach <= half:
+                        paired |= {i, k}
+                        notes.append(
+                            f"{a.target}: the correction {t.source} (u_limited - u) rounds to 0: with the limit engaged it is lost"
+                        )
+        for i, t in enumerate(a.dropped):
+            if i in paired:
+                continue
             reach = abs(t.ideal) * max(guaranteed[t.var], formats[t.var].lsb)
-            if reach > 0.5 * formats[a.target].lsb:
+            if reach > half:
                 raise PlanError(
                     f"plan {label}: {a.target}: the term {t.source} * {t.var} (up to {reach:.3g}) rounds to 0, "
                     f"more than half an LSB of {a.target} ({formats[a.target].q}); the terms of this assignment span "
                     f"more than the {formats[a.target].word}-bit coefficients can hold"
                 )
+    return notes
 
 
 def _quantized_program(p: Program, assigns: tuple[PlannedAssign, ...]) -> Program:
@@ -346,11 +390,16 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
     u_var = dict(p.outputs)["u"]
 
     bounded = dict(p.bounded)
+    # the unlimited value a limit is applied to (v in u := clamp(v)) shares u's format; it
+    # keeps its own range too, so that the corrections by (u - v) stay exact when u is limited
+    sources = {a.terms[0].var for a in p.assigns if a.clamp is not None and len(a.terms) == 1}
 
     def need(v: str, rng: dict[str, float]) -> int:
         members = [x for x in p.variables if groups[x] == groups[v]]
         if v in limited:
-            return _int_bits_for(max([limit_mag] + [bounded[x] for x in members if x in bounded]), 0, arith)
+            fixed = _int_bits_for(max([limit_mag] + [bounded[x] for x in members if x in bounded]), 0, arith)
+            free = [rng[x] for x in members if x in sources]
+            return max([fixed] + [_int_bits_for(g, margin, arith) for g in free])
         return _int_bits_for(max(rng[x] for x in members), margin, arith)
 
     int_bits = {v: need(v, ideal_range) for v in p.variables}
@@ -373,11 +422,13 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
         Gq = gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
         E = _error_weights(p, qmodel, formats, assigns)
         guaranteed = {v: float(Gq[k] @ (W + E)) for k, v in enumerate(qmodel.outputs)}
+        linear_now = all(guaranteed[c] <= min(-s.u_min, s.u_max) for c in clamped)
+        limited_regime = {} if linear_now else _limited_regime(p, guaranteed, limited, limit_mag)
         grown = False
         for v in p.variables:
             if v in limited:
                 continue
-            if guaranteed[v] * 2.0**margin > formats[v].max_real:
+            if max(guaranteed[v], limited_regime.get(v, 0.0)) * 2.0**margin > formats[v].max_real:
                 for x in p.variables:
                     if groups[x] == groups[v]:
                         int_bits[x] = int_bits[v] + 1
@@ -391,8 +442,8 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
             f"({guaranteed[worst]:.4g} at {formats[worst].q})"
         )
     # the unlimited output of the deployed (quantized, rounding) loop inside the limits
-    linear_guarantee = all(guaranteed[c] <= min(-s.u_min, s.u_max) for c in clamped)
-    _check_dropped(label, assigns, formats, guaranteed)
+    linear_guarantee = linear_now
+    lost = _check_dropped(label, assigns, formats, guaranteed)
     err_rows = {"u": qmodel.out(u_var), "y1": qmodel.out("plant_y1"), "y2": qmodel.out("plant_y2")}
     Ew = E.copy()
     error_bound = {z: float(Gq[k] @ Ew) for z, k in err_rows.items()}
@@ -407,10 +458,12 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
         notes.append(
             f"the unlimited output can reach {worst_u:.4g} for the declared signals, beyond the limits "
             f"[{s.u_min:g}, {s.u_max:g}]: the ranges are proven only while the limits are inactive"
+            + (f"; {', '.join(sorted(limited_regime))} are sized for the limited regime too" if limited_regime else "")
         )
     for a in assigns:
         for t in a.dropped:
             notes.append(f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped")
+    notes += lost
     return Plan(
         controller=controller,
         arith=arith,
@@ -429,6 +482,7 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
         bounds=bounds,
         u_var=u_var,
         notes=tuple(notes),
+        limited_regime=limited_regime,
     )
 
 
@@ -460,6 +514,7 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
                 "guaranteed_max": plan.guaranteed[v],
                 "ideal_max": plan.ideal_range[v],
                 "simulated_max": sim.get(v),
+                "limited_regime_max": plan.limited_regime.get(v),
                 "headroom_bits": math.log2(f.max_real / plan.guaranteed[v]) if plan.guaranteed[v] > 0 else None,
             }
             for v, f in plan.formats.items()

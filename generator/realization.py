@@ -71,6 +71,8 @@ class Program:
     """Pairs of variables that must share a format (besides states and copies)."""
     bounded: tuple[tuple[str, float], ...] = ()
     """Variables with a bound that holds whatever the loop does (du from the limits of u)."""
+    sum_bounds: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    """|var| <= sum |parts| whatever the output limits do (the PFOH's u_fb)."""
 
     @property
     def measures(self) -> tuple[str, ...]:
@@ -115,6 +117,7 @@ class Program:
             "hold": list(self.hold),
             "same_format": [list(x) for x in self.same_format],
             "bounded": [list(x) for x in self.bounded],
+            "sum_bounds": [[v, list(parts)] for v, parts in self.sum_bounds],
             "assigns": [
                 {
                     "target": a.target,
@@ -223,6 +226,8 @@ def _pid_program(name: str, c: PIDCoefficients, h: float, limits: tuple[float, f
         hold=("u", "u"),
         h=h,
         describe=describe,
+        # u := clamp(v) exact, so ao (u - v) is exactly 0 while the limits are inactive
+        same_format=(("u", "v"),),
     )
 
 
@@ -391,9 +396,12 @@ def _pfoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
         h=d.h,
         describe=describe,
         # du in u's format, so that firmware forms u_start + j du with one integer add;
-        # u_next and u_k lie within the limits, so |du| <= (u_max - u_min) / M
-        same_format=(("du", "u_next"),),
+        # u_next and u_k lie within the limits, so |du| <= (u_max - u_min) / M. u_next := clamp(v)
+        # exact, so the corrections by (u_next - v) are exactly 0 while the limits are inactive.
+        same_format=(("du", "u_next"), ("v", "u_next")),
         bounded=(("du", (limits[1] - limits[0]) / M),),
+        # u_fb_next = u_next - u_ff + xi_next exactly (v = u_ff + ufb_lin - xi_next)
+        sum_bounds=(("ufb_next", ("u_next", "uff", "xi_next")),),
     )
 
 

@@ -199,7 +199,8 @@ def test_l1_tail_bound_against_a_long_sum(nominal):
 
 
 def test_unstable_quantized_loop_is_refused():
-    d = design_all(Config().with_(pi={"zeta": 0.02}, sampling={"h": 0.002}))
+    # a PI tuned to a damping of 0.016 sampled at 2 ms: stable in float and at 32 bits
+    d = design_all(Config().with_(pi={"zeta": 0.016}, sampling={"h": 0.002}))
     make_plan(d, "pi", 32)
     with pytest.raises(PlanError, match=r"pi \(16-bit\).*unstable"):
         make_plan(d, "pi", 16)

@@ -232,3 +232,17 @@ def test_header_says_when_the_limits_can_engage(tmp_path):
     h = render(d, plan).files["zoh_lqg32.h"]
     assert "the output clamp can engage" in h and "no longer hold" in h
     assert "the output limits never engage" in (ROOT / "generated" / "int32" / "zoh_lqg32.h").read_text()
+
+
+def test_pfoh_anti_windup_state_does_not_saturate_at_the_limits(tmp_path):
+    """Tight, asymmetric limits that engage often: u_fb is sized for the limited regime
+    (|u_fb| <= |u| + |u_ff| + |xihat|), nothing saturates and the C stays with the float design."""
+    d = design_all(Config().with_(signals={"u_min": -0.3, "u_max": 2.0}))
+    for word in (32, 16):
+        plan = make_plan(d, "pfoh_lqg", word)
+        assert not plan.linear_guarantee and "ufb_next" in plan.limited_regime
+        s = d.config.signals
+        sc = random_scenario(7, 60.0, d.h, s.r_max, s.d_max, s.n_max)
+        r = sil_check(d, build(d, plan), sc)
+        assert r["limit_clamps"] > 0 and r["saturations"] == 0 and r["max_abs_diff_bittrue"] == 0
+        assert r["max_abs_err_u_ideal"] <= r["bound_u_ideal"]

@@ -57,6 +57,7 @@
  *   Note: xhat_2_next: coefficient Gamma1[2]/h = 1.51e-06 rounds to 0 and is dropped.
  *   Note: xhat_2_next: coefficient -Gamma1[2]/h = -1.51e-06 rounds to 0 and is dropped.
  *   Note: xm_2_next: coefficient Gamma_m[2] = 1.41e-06 rounds to 0 and is dropped.
+ *   Note: xhat_2_next: the correction Gamma1[2]/h (u_limited - u) rounds to 0: with the limit engaged it is lost.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference

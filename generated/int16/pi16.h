@@ -31,16 +31,16 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.002847 (5.83 LSB of u), |y1 - y1_float| <= 0.00854,
- *   |y2 - y2_float| <= 0.008555. Quantizing the coefficients moves u by at most 0.0006651 and
- *   y2 by at most 0.00177 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -0.6409, -0.3151+0.5632i, -0.6568+11.4125i.
+ *   |u - u_float| <= 0.002723 (5.577 LSB of u), |y1 - y1_float| <= 0.008072,
+ *   |y2 - y2_float| <= 0.008086. Quantizing the coefficients moves u by at most 0.0009712 and
+ *   y2 by at most 0.00257 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -0.6410, -0.3149+0.5632i, -0.6568+11.4125i.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference for y2
- *   input  y        Q3.12   |x| <= 2.66401   measured y2
- *   output u        Q4.11   |x| <= 1.1494    control signal (held over the period)
- *   state  I        Q0.15   |x| <= 0.473756  integral part
+ *   input  y        Q3.12   |x| <= 2.66453   measured y2
+ *   output u        Q4.11   |x| <= 1.14956   control signal (held over the period)
+ *   state  I        Q0.15   |x| <= 0.474083  integral part
  */
 #ifndef PI16_H
 #define PI16_H

@@ -24,18 +24,17 @@ void pi32_step(pi32_state *st, const pi32_in *in, pi32_out *out)
     acc = (int64_t)INT32_C(714181708) * in->r /* K*beta = 0.33256677351891994 (2^-31; ideal 0.3325667736792765) */
         + (int64_t)INT32_C(-1428363417) * in->y /* -K = -0.3325667737517506 (2^-32; ideal -0.3325667736792765) */
         + (int64_t)INT32_C(536870912) * st->I; /* 1 = 1.0 (2^-29; ideal 1.0) */
-    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(4294967296), 33u)); /* 2^-60 -> Q4.27: add 4294967296 (half an LSB), shift right 33 */
 
     /* u = sat(v, u_min, u_max) */
-    acc = (int64_t)INT32_C(1073741824) * v; /* 1 = 1.0 (2^-30; ideal 1.0) */
-    const int32_t u = ctrlgen_clamp_i32(ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(2147483648), 32u)), INT32_C(-1342177280), INT32_C(1342177280)); /* 2^-59 -> Q4.27: add 2147483648 (half an LSB), shift right 32; limits [-10.0, 10.0] in Q4.27 */
+    const int32_t u = ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
     acc = (int64_t)INT32_C(1073741824) * st->I /* 1 = 1.0 (2^-30; ideal 1.0) */
         + (int64_t)INT32_C(12568012) * in->r /* bi = 0.0029262183234095573 (2^-32; ideal 0.00292621838435971) */
         + (int64_t)INT32_C(-25136025) * in->y /* -bi = -0.002926218439824879 (2^-33; ideal -0.00292621838435971) */
         + (int64_t)INT32_C(151163775) * u /* ao = 0.008798889757599682 (2^-34; ideal 0.008798889774784659) */
-        + (int64_t)INT32_C(-37790944) * v; /* -ao = -0.008798889815807343 (2^-32; ideal -0.008798889774784659) */
+        + (int64_t)INT32_C(-151163775) * v; /* -ao = -0.008798889757599682 (2^-34; ideal -0.008798889774784659) */
     const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-61 -> Q0.31: add 536870912 (half an LSB), shift right 30 */
 
     out->u = u;

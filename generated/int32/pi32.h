@@ -31,9 +31,9 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 4.342e-08 (5.828 LSB of u), |y1 - y1_float| <= 1.303e-07,
- *   |y2 - y2_float| <= 1.306e-07. Quantizing the coefficients moves u by at most 1.836e-08 and
- *   y2 by at most 6.9e-08 from the ideal design.
+ *   |u - u_float| <= 4.153e-08 (5.574 LSB of u), |y1 - y1_float| <= 1.232e-07,
+ *   |y2 - y2_float| <= 1.234e-07. Quantizing the coefficients moves u by at most 1.903e-08 and
+ *   y2 by at most 7.33e-08 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -0.6403, -0.3153+0.5629i, -0.6568+11.4125i.
  *
  * Formats and guaranteed ranges (real units)
