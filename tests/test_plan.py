@@ -258,7 +258,8 @@ def test_signals_that_excite_nothing_are_refused_clearly():
 
 
 def test_a_live_term_that_rounds_to_zero_is_refused(nominal):
-    from generator.plan import PlannedTerm, _check_dropped
+    from generator.plan import PlannedTerm
+    from generator.scaling import check_dropped as _check_dropped
 
     plan = make_plan(nominal, "pi", 16)
     a = plan.assign("I_next")

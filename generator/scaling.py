@@ -1,0 +1,222 @@
+"""Scaling rules of the fixed-point plan: formats from ranges, the variables that share a
+format, the accumulator binary point and integer coefficients of one assignment, and the
+checks on what quantization may drop. :func:`generator.plan.make_plan` applies them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .errors import PlanError
+from .fixedpoint import Arith, Format, quantize_coefficient
+from .realization import Assign, Program
+
+
+@dataclass(frozen=True)
+class PlannedTerm:
+    """One product C * V: coefficient integer ``coef`` with ``frac`` fraction bits."""
+
+    var: str
+    coef: int
+    frac: int
+    ideal: float
+    source: str
+
+    @property
+    def real(self) -> float:
+        return math.ldexp(self.coef, -self.frac)
+
+    @property
+    def rel_error(self) -> float:
+        return abs(self.real - self.ideal) / abs(self.ideal)
+
+
+@dataclass(frozen=True)
+class PlannedAssign:
+    """target := sat(round(sum C_j V_j / 2^shift)) with the accumulator at ``acc_frac``."""
+
+    target: str
+    acc_frac: int
+    shift: int
+    terms: tuple[PlannedTerm, ...]
+    dropped: tuple[PlannedTerm, ...]
+    clamp: tuple[int, int] | None
+    acc_bound: int
+    exact: bool
+    comment: str
+
+    @property
+    def round_const(self) -> int:
+        return 1 << (self.shift - 1) if self.shift > 0 else 0
+
+    @property
+    def copy_of(self) -> str | None:
+        """The source variable if this assignment is an exact copy (one term C = 2^shift):
+        the C then assigns the word directly (same result, no multiply)."""
+        if len(self.terms) == 1 and self.shift >= 0 and self.terms[0].coef == 1 << self.shift:
+            return self.terms[0].var
+        return None
+
+
+def int_bits_for(bound: float, margin: int, arith: Arith) -> int:
+    """Smallest integer bits m whose word maximum (2^m - LSB) covers bound * 2^margin."""
+    target = bound * 2.0**margin
+    if target <= 0.0:
+        return -(arith.word - 2)
+    m = math.ceil(math.log2(target))
+    while format_for(arith, m).max_real < target:
+        m += 1
+    return m
+
+
+def format_for(arith: Arith, int_bits: int) -> Format:
+    return Format(word=arith.word, frac=arith.word - 1 - int_bits)
+
+
+def share_groups(p: Program, clamped: set[str]) -> dict[str, str]:
+    """Variables that must share a format: a state and its next value, a copy and its source
+    (so copies are exact). Returns var -> representative."""
+    parent = {v: v for v in p.variables}
+
+    def find(v: str) -> str:
+        while parent[v] != v:
+            parent[v] = parent[parent[v]]
+            v = parent[v]
+        return v
+
+    def union(a: str, b: str) -> None:
+        parent[find(a)] = find(b)
+
+    for s in p.states:
+        union(s, p.next_of(s))
+    for a, b in p.same_format:
+        union(a, b)
+    for a in p.assigns:
+        if a.clamp is None and len(a.terms) == 1 and a.terms[0].coef == 1.0:
+            src = a.terms[0].var
+            # a copy of a clamped variable is bounded by the limits, like its source
+            if src in clamped or find(src) != find(a.target):
+                union(a.target, src)
+    return {v: find(v) for v in p.variables}
+
+
+def floor_ranges(p: Program, int_bits: dict[str, int], groups: dict[str, str], limited: set[str], arith: Arith) -> None:
+    """Raise the MSB of a target that lies more than coef - 2 bits below its largest term
+    (|c_j| 2^m_j). A range that small comes from an exact cancellation (e.g. a disturbance
+    estimate when no disturbance is declared), which fixed point does not reproduce; with the
+    floor the target's own coefficients (its integrator's 1, say) stay representable."""
+    for _ in range(len(p.assigns) + 1):
+        changed = False
+        for a in p.assigns:
+            if a.target in limited:
+                continue
+            top = max(math.log2(abs(t.coef)) + int_bits[t.var] for t in a.terms)
+            low = math.ceil(top) - (arith.coef - 2)
+            if int_bits[a.target] < low:
+                for v in p.variables:
+                    if groups[v] == groups[a.target]:
+                        int_bits[v] = max(int_bits[v], low)
+                changed = True
+        if not changed:
+            return
+
+
+def plan_assign(a: Assign, formats: dict[str, Format], arith: Arith) -> PlannedAssign:
+    """Pick the largest accumulator binary point F that keeps every coefficient inside the
+    coefficient word and every accumulator value (any word inputs) inside the accumulator."""
+    ft = formats[a.target].frac
+    amp = 1 << (arith.word - 1)
+    mags = [(abs(t.coef), formats[t.var].frac) for t in a.terms]
+    F = min(f + math.floor(math.log2(arith.coef_max / c)) for c, f in mags)
+    total = sum(c * 2.0**-f for c, f in mags)
+    F = min(F, math.floor(math.log2(arith.acc_max / (amp * total))))
+    while True:
+        terms = tuple(
+            PlannedTerm(t.var, quantize_coefficient(t.coef, F - formats[t.var].frac), F - formats[t.var].frac, t.coef, t.source)
+            for t in a.terms
+        )
+        shift = F - ft
+        bound = sum(abs(t.coef) for t in terms) * amp + (1 << (shift - 1) if shift > 0 else 0)
+        if shift < 0:
+            bound <<= -shift
+        if all(abs(t.coef) <= arith.coef_max for t in terms) and bound <= arith.acc_max:
+            break
+        F -= 1
+    kept = tuple(t for t in terms if t.coef != 0)
+    dropped = tuple(t for t in terms if t.coef == 0)
+    exact = shift <= 0 or all(t.coef % (1 << shift) == 0 for t in kept)
+    clamp = None
+    if a.clamp is not None:
+        lo, hi = a.clamp
+        clamp = (math.ceil(lo * 2.0**ft), math.floor(hi * 2.0**ft))
+        if clamp[0] < -amp or clamp[1] > amp - 1:
+            raise PlanError(f"{a.target}: limits {a.clamp} do not fit {formats[a.target].q}")
+    return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment)
+
+
+def limited_regime(p: Program, guaranteed: dict[str, float], limited: set[str], limit_mag: float) -> dict[str, float]:
+    """Ranges that must hold while the output limits are engaged, for the variables that the
+    program bounds by a sum (``Program.sum_bounds``: the PFOH's u_fb, |u_fb| <= |u| + |u_ff| +
+    |xihat| whatever the limits do) and for what one step computes from them (|sum c_j v_j| <=
+    sum |c_j| |v_j|). Without them u_fb, the anti-windup state, would saturate when u is held
+    at a limit, and the estimator would lose track of the applied u."""
+    out: dict[str, float] = {}
+    for var, parts in p.sum_bounds:
+        bound = sum(limit_mag if x in limited else guaranteed[x] for x in parts)
+        state = p.state_of(var)
+        for v in (var, state) if state else (var,):
+            out[v] = max(guaranteed[v], bound)
+    for a in p.assigns:
+        if a.target in limited or not any(t.var in out for t in a.terms):
+            continue
+        reach = sum(abs(t.coef) * (out.get(t.var) or (limit_mag if t.var in limited else guaranteed[t.var])) for t in a.terms)
+        if reach > guaranteed[a.target] and a.target not in out:
+            out[a.target] = reach
+    return out
+
+
+def check_dropped(
+    label: str, assigns: tuple[PlannedAssign, ...], formats: dict[str, Format], guaranteed: dict[str, float]
+) -> list[str]:
+    """A coefficient may round to 0 only if its term could never move the target by more than
+    half an LSB; otherwise the arithmetic cannot represent the controller (PlanError).
+
+    A pair c u - c v with u := clamp(v), like the PFOH's correction for a limited u, is zero
+    while the limit is inactive (up to the rounding of u); losing it only loses the correction.
+    Such losses are returned as notes.
+    """
+    copies = {pa.target: pa.terms[0].var for pa in assigns if pa.clamp is not None and len(pa.terms) == 1}
+    notes = []
+    for a in assigns:
+        half = 0.5 * formats[a.target].lsb
+        paired: set[int] = set()
+        for i, t in enumerate(a.dropped):
+            for k, t2 in enumerate(a.dropped):
+                if k != i and t2.ideal == -t.ideal and copies.get(t.var) == t2.var:
+                    reach = abs(t.ideal) * 0.5 * formats[t.var].lsb
+                    if reach <= half:
+                        paired |= {i, k}
+                        notes.append(
+                            f"{a.target}: the correction {t.source} (u_limited - u) rounds to 0: with the limit engaged it is lost"
+                        )
+        for i, t in enumerate(a.dropped):
+            if i in paired:
+                continue
+            reach = abs(t.ideal) * max(guaranteed[t.var], formats[t.var].lsb)
+            if reach > half:
+                raise PlanError(
+                    f"plan {label}: {a.target}: the term {t.source} * {t.var} (up to {reach:.3g}) rounds to 0, "
+                    f"more than half an LSB of {a.target} ({formats[a.target].q}); the terms of this assignment span "
+                    f"more than the {formats[a.target].word}-bit coefficients can hold"
+                )
+    return notes
+
+
+def quantized_program(p: Program, assigns: tuple[PlannedAssign, ...]) -> Program:
+    coefs = {}
+    for a, pa in zip(p.assigns, assigns):
+        real = {(t.var, t.source): t.real for t in pa.terms} | {(t.var, t.source): 0.0 for t in pa.dropped}
+        for j, t in enumerate(a.terms):
+            coefs[(a.target, j)] = real[(t.var, t.source)]
+    return p.with_coefficients(coefs)
