@@ -1,7 +1,8 @@
 """Benchmarks (``make bench``): every number beside a baseline measured in the same run.
 
-* SIL throughput: closed-loop steps per second with the C controller in the harness, and the
-  same closed loop with the float reference program (Python) -- the baseline.
+* SIL throughput: closed-loop steps per second with the C controller in the harness (the loop
+  alone, and with the Python-side setup of a run), and the same closed loop with the float
+  reference program (Python) -- the baseline.
 * The main job (``ctrlgen run``, without setup) in a subprocess, against the float simulation
   of the thesis scenario (``ctrlgen simulate``) as its baseline, and its peak memory against
   that of the baseline process.
@@ -65,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     d = design_all(Config())
     print("SIL throughput, thesis scenario (closed-loop steps per second; best of", args.repeats, "runs)")
-    print(f"  {'controller':<12} {'C harness':>12} {'float ref':>12} {'ratio':>8}   target >= 100,000 with C")
+    print(f"  {'controller':<12} {'C loop':>12} {'C + setup':>12} {'float ref':>12} {'ratio':>8}   target >= 100,000 with C")
     worst = float("inf")
     sizes = []
     for word in (32, 16):
@@ -74,7 +75,9 @@ def main(argv: list[str] | None = None) -> int:
             b = build(d, plan)
             spec = loop_spec(d, name)
             steps = int(round(THESIS.t_end / spec.h)) + 1
-            t_c = _best(lambda b=b: run_c(b, d, THESIS), args.repeats)
+            runs = []
+            t_e2e = _best(lambda b=b, runs=runs: runs.append(run_c(b, d, THESIS)), args.repeats)
+            t_c = min(r.seconds for r in runs)  # the closed loop itself, inside the harness
             t_f = _best(
                 lambda plan=plan, spec=spec: run_loop(
                     d.plant,
@@ -87,16 +90,18 @@ def main(argv: list[str] | None = None) -> int:
                 ),
                 max(1, args.repeats // 2),
             )
-            c_rate, f_rate = steps / t_c, steps / t_f
-            worst = min(worst, c_rate)
-            print(f"  {b.prefix:<12} {c_rate:>12,.0f} {f_rate:>12,.0f} {c_rate / f_rate:>7.0f}x")
+            c_rate, e_rate, f_rate = steps / t_c, steps / t_e2e, steps / t_f
+            worst = min(worst, e_rate)
+            print(f"  {b.prefix:<12} {c_rate:>12,.0f} {e_rate:>12,.0f} {f_rate:>12,.0f} {e_rate / f_rate:>7.0f}x")
             with tempfile.TemporaryDirectory() as tmp:
                 write_sources(d, plan, Path(tmp))
                 obj = Path(tmp) / "x.o"
                 subprocess.run(["gcc", *STRICT, "-O2", "-c", f"{b.prefix}.c", "-o", str(obj)], cwd=tmp, check=True)
                 text = _text_bytes(obj) if shutil.which("size") else -1
             sizes.append((b.prefix, b.ffi.sizeof(f"{b.prefix}_state"), 8 * len(plan.program.states), text))
-    print(f"  slowest C loop: {worst:,.0f} steps/s = {worst / 1e5:.0f}x the 100,000 target")
+    print("  C loop: the harness's closed loop alone; C + setup: with the Python side (plant sampling,")
+    print("  disturbance, arrays); ratio: C + setup against the float reference loop, same scenario")
+    print(f"  slowest C + setup: {worst:,.0f} steps/s = {worst / 1e5:.1f}x the 100,000 target")
     print()
     print("Memory per controller (bytes)")
     print(f"  {'controller':<12} {'C state':>8} {'float state':>12} {'ratio':>6} {'C code (.text, x86-64 -O2)':>28}")
