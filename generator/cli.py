@@ -214,6 +214,8 @@ def _sil(design, args: argparse.Namespace) -> int:
             f"{name}{word} {scenario.name}: {res['steps']} steps, bit-true diff {res['max_abs_diff_bittrue']}, "
             f"|du| {res['max_abs_err_u']:.3g} <= {res['error_bound_u']:.3g}, |dy2| {res['max_abs_err_y2']:.3g} <= {res['error_bound_y2']:.3g}, "
             f"saturations {res['saturations']}: {'ok' if res['within_bounds'] else 'FAILED'}"
+            + ("" if res["declared_signals"] else " (the scenario exceeds the declared [signals]: the bounds are not promised)")
+            + (f"; {res['inputs_clipped']} inputs clipped to the word" if res["inputs_clipped"] else "")
         )
     sys.stdout.write(dumps(results) if args.json else "\n".join(lines) + "\n")
     return 0 if all(r["within_bounds"] for r in results.values()) else 1

@@ -10,11 +10,13 @@ The closed-loop poles and the sensitivity peak are then computed with the full p
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .config import PIConfig
+from .discrete_pid import pid_coefficients, sampled_poles
 from .errors import DesignError
 from .plant import Plant
 from .poles import peak_gain, poly_poles
@@ -36,6 +38,8 @@ class PIDesign:
         Peak of |S(jw)| and its frequency (rad/s).
     h, Tt : float
         Controller sampling period and anti-windup tracking time.
+    sampled_poles : ndarray
+        Poles (log(z)/h) of the discrete PI with the ZOH-sampled plant.
     """
 
     zeta: float
@@ -49,6 +53,7 @@ class PIDesign:
     w_Smax: float
     h: float
     Tt: float
+    sampled_poles: np.ndarray
 
 
 def design_pi(plant: Plant, cfg: PIConfig, h: float) -> PIDesign:
@@ -68,6 +73,12 @@ def design_pi(plant: Plant, cfg: PIConfig, h: float) -> PIDesign:
         raise DesignError(f"pi: closed loop unstable for pi.zeta = {cfg.zeta!r}")
     Smax, w = peak_gain(den, char)
     h_c = cfg.h if cfg.h is not None else h
+    Tt = cfg.Tt if cfg.Tt is not None else Ti
+    sampled, radius = sampled_poles(plant, pid_coefficients(Kc, Ti, 0.0, math.inf, cfg.beta, 0.0, h_c, Tt), h_c)
+    if radius >= 1.0:
+        raise DesignError(
+            f"pi: the loop sampled at h = {h_c:g} s is unstable (largest |z| = {radius:.6f}): shorten the period (pi.h)"
+        )
     return PIDesign(
         zeta=cfg.zeta,
         alpha=alpha,
@@ -79,7 +90,8 @@ def design_pi(plant: Plant, cfg: PIConfig, h: float) -> PIDesign:
         Smax=Smax,
         w_Smax=w,
         h=h_c,
-        Tt=cfg.Tt if cfg.Tt is not None else Ti,
+        Tt=Tt,
+        sampled_poles=sampled,
     )
 
 

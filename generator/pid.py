@@ -17,6 +17,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .config import PIDConfig
+from .discrete_pid import pid_coefficients, sampled_poles
 from .errors import DesignError
 from .plant import Plant
 from .poles import peak_gain, poly_poles
@@ -41,6 +42,8 @@ class PIDDesign:
         Peak of |S(jw)| and its frequency.
     h, Tt : float
         Controller sampling period and anti-windup tracking time.
+    sampled_poles : ndarray
+        Poles (log(z)/h) of the discrete PID with the ZOH-sampled plant.
     """
 
     Kc: float
@@ -55,6 +58,7 @@ class PIDDesign:
     w_Smax: float
     h: float
     Tt: float
+    sampled_poles: np.ndarray
 
 
 def cancelling_ti(a: float, Td: float, N: float) -> float:
@@ -128,6 +132,13 @@ def design_pid(plant: Plant, cfg: PIDConfig, h: float) -> PIDDesign:
         raise DesignError(f"pid: closed loop unstable: pid.Kc = {cfg.Kc!r} exceeds Kc_max = {Kc_max:.4g}")
     Smax, w = peak_gain(den, char)
     h_c = cfg.h if cfg.h is not None else h
+    Tt = cfg.Tt if cfg.Tt is not None else math.sqrt(Ti * Td)
+    sampled, radius = sampled_poles(plant, pid_coefficients(cfg.Kc, Ti, Td, cfg.N, cfg.beta, cfg.gamma, h_c, Tt), h_c)
+    if radius >= 1.0:
+        raise DesignError(
+            f"pid: the loop sampled at h = {h_c:g} s is unstable (largest |z| = {radius:.6f}) although the continuous one "
+            f"is stable: lower pid.Kc or the period (pid.h)"
+        )
     return PIDDesign(
         Kc=cfg.Kc,
         Td=Td,
@@ -140,5 +151,6 @@ def design_pid(plant: Plant, cfg: PIDConfig, h: float) -> PIDDesign:
         Smax=Smax,
         w_Smax=w,
         h=h_c,
-        Tt=cfg.Tt if cfg.Tt is not None else math.sqrt(Ti * Td),
+        Tt=Tt,
+        sampled_poles=sampled,
     )

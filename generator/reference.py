@@ -19,10 +19,10 @@ estimators are told, so saturation does not corrupt the estimates.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from .discrete_pid import PIDCoefficients, pid_coefficients
 from .pfoh_lqg import PFOHLQGDesign
 from .pi import PIDesign
 from .pid import PIDDesign
@@ -31,32 +31,6 @@ from .zoh_lqg import ZOHLQGDesign
 
 def clamp(v: float, lo: float, hi: float) -> float:
     return lo if v < lo else hi if v > hi else v
-
-
-@dataclass(frozen=True)
-class PIDCoefficients:
-    """Discrete PID coefficients (PI: Td = 0, so ad = bd = 0)."""
-
-    K: float
-    beta: float
-    gamma: float
-    bi: float
-    ad: float
-    bd: float
-    ao: float
-
-
-def pid_coefficients(
-    Kc: float, Ti: float, Td: float, N: float, beta: float, gamma: float, h: float, Tt: float
-) -> PIDCoefficients:
-    if Td == 0.0:
-        ad = bd = 0.0
-    elif math.isinf(N):
-        ad, bd = 0.0, Kc * Td / h
-    else:
-        ad = Td / (Td + N * h)
-        bd = Kc * N * ad
-    return PIDCoefficients(K=Kc, beta=beta, gamma=gamma, bi=Kc * h / Ti, ad=ad, bd=bd, ao=h / Tt)
 
 
 def pi_coefficients(d: PIDesign) -> PIDCoefficients:

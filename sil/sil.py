@@ -179,6 +179,15 @@ def sil_check(d: Design, built: Built, scenario: Scenario, substeps: int = 8) ->
         return float(np.abs(a - b).max())
 
     eb, cb = plan.error_bound, plan.coefficient_error_bound
+    a = plan.arith
+    t = np.arange(len(run.u)) * spec.h
+    b = plan.bounds
+    tiny = 1.0 + 1e-12
+    declared = (
+        float(np.abs(scenario.r(t)).max()) <= b["r_max"] * tiny
+        and float(np.abs(scenario.d(t)).max()) <= b["d_max"] * tiny
+        and float(np.abs(scenario.noise(t, np.arange(len(t)))).max()) <= b["n_max"] * tiny
+    )
     result = {
         "controller": plan.controller,
         "word": plan.word,
@@ -195,6 +204,8 @@ def sil_check(d: Design, built: Built, scenario: Scenario, substeps: int = 8) ->
         "bound_u_ideal": eb["u"] + cb["u"],
         "max_abs_err_y2_ideal": err(run.y[:, 1], ideal.y[:, 1]),
         "bound_y2_ideal": eb["y2"] + cb["y2"],
+        "declared_signals": declared,
+        "inputs_clipped": int(np.count_nonzero((run.ins == a.word_min) | (run.ins == a.word_max))),
         "saturations": sum(bt.saturations.values()),
         "saturated_variables": sorted(v for v, n in bt.saturations.items() if n),
         "limit_clamps": sum(bt.clamps.values()),

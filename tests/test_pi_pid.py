@@ -100,3 +100,36 @@ def test_unstable_or_impossible_pid_is_refused(plant):
         design_pid(plant, PIDConfig(Kc=3.5), H)
     with pytest.raises(DesignError, match="pid.Td_a"):
         design_pid(plant, PIDConfig(Td_a=1.2), H)
+
+
+def test_sampled_loop_poles_agree_with_the_realized_program(plant):
+    """Two constructions of the sampled PID loop: the design's own state matrix and the
+    closed loop built from the controller program (generator.linear)."""
+    from generator.config import Config
+    from generator.design import design_all
+    from generator.discrete_pid import sampled_loop
+    from generator.linear import loop_model
+    from generator.realization import realize
+    from generator.reference import pid_coefficients_of
+
+    for pid in ({}, {"N": 10.0}, {"Kc": 1.0, "Td_a": 0.5, "N": 10.0}):
+        d = design_all(Config().with_(pid=pid))
+        c = pid_coefficients_of(d.pid)
+        z_design = np.linalg.eigvals(sampled_loop(d.plant, c, d.pid.h))
+        assert np.allclose(np.sort(np.abs(z_design[np.abs(z_design) > 1e-6])), np.sort(np.abs(np.exp(d.pid.sampled_poles[np.isfinite(d.pid.sampled_poles)] * d.pid.h))))
+        z_program = np.linalg.eigvals(loop_model(realize(d, "pid"), d.plant).A)
+        big = lambda z: np.sort_complex(z[np.abs(z) > 1e-6])  # noqa: E731 (delay states at z = 0 differ)
+        assert np.allclose(big(z_design), big(z_program), atol=1e-9)
+
+
+def test_a_gain_too_high_for_the_sampling_period_is_refused():
+    from generator.config import Config
+    from generator.design import design_all
+
+    # a heavier, more damped plant: Kc = 10.5 is stable in continuous time, not at h = 0.0395 s
+    plant = {"k": 157.1, "m1": 4.163, "m2": 1.895, "c1": 6.318, "c2": 8.419}
+    cfg = Config().with_(plant=plant, pid={"Kc": 10.5, "Td_a": 0.1205, "N": 30.0})
+    d = design_all(cfg.with_(sampling={"h": 0.02}))
+    assert 10.5 < d.pid.Kc_max
+    with pytest.raises(DesignError, match=r"pid: the loop sampled at h = 0.0395 s is unstable.*pid.Kc"):
+        design_all(cfg.with_(sampling={"h": 0.0395}))

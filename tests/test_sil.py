@@ -246,3 +246,16 @@ def test_pfoh_anti_windup_state_does_not_saturate_at_the_limits(tmp_path):
         r = sil_check(d, build(d, plan), sc)
         assert r["limit_clamps"] > 0 and r["saturations"] == 0 and r["max_abs_diff_bittrue"] == 0
         assert r["max_abs_err_u_ideal"] <= r["bound_u_ideal"]
+
+
+def test_sil_says_when_a_scenario_exceeds_the_declared_signals(capsys):
+    assert main(["sil", "--controller", "pi", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["pi"]["declared_signals"] is True
+    cfg = ROOT / "tests" / "data_r_half.toml"
+    try:
+        cfg.write_text("[signals]\nr_max = 0.5\n")
+        main(["sil", "--config", str(cfg), "--controller", "zoh_lqg", "--word", "16"])
+        out = capsys.readouterr().out
+        assert "exceeds the declared [signals]" in out
+    finally:
+        cfg.unlink()
