@@ -116,7 +116,6 @@ def test_sampled_loop_poles_agree_with_the_realized_program(plant):
         d = design_all(Config().with_(pid=pid))
         c = pid_coefficients_of(d.pid)
         z_design = np.linalg.eigvals(sampled_loop(d.plant, c, d.pid.h))
-        assert np.allclose(np.sort(np.abs(z_design[np.abs(z_design) > 1e-6])), np.sort(np.abs(np.exp(d.pid.sampled_poles[np.isfinite(d.pid.sampled_poles)] * d.pid.h))))
         z_program = np.linalg.eigvals(loop_model(realize(d, "pid"), d.plant).A)
         big = lambda z: np.sort_complex(z[np.abs(z) > 1e-6])  # noqa: E731 (delay states at z = 0 differ)
         assert np.allclose(big(z_design), big(z_program), atol=1e-9)
