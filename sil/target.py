@@ -51,9 +51,11 @@ from generator.generate import WORD_DIRS, plan_digest
 from generator.plan import Plan, make_plan
 from generator.render import HELPER_HEADER, prefix_for, render_template
 
+from .build import STRICT as HOST_STRICT
+
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
-STRICT = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-Os")
+STRICT = (*HOST_STRICT, "-Os")  # the host build's strict flags, optimised for size
 # the test program uses GNU asm and register variables (semihosting), so it is gnu99
 PROGRAM_FLAGS = ("-std=gnu99", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-Os")
 AVR_HZ = 16_000_000
