@@ -101,9 +101,6 @@ class BitTrue:
         self.last = self.step_int(ints)
         return self.last[self.outputs["u"]] * 2.0**-self.u_frac
 
-    def output(self, field: str) -> int:
-        return self.last[self.outputs[field]]
-
     def peaks_real(self) -> dict[str, float]:
         """Largest |value| seen per variable, in real units."""
         return {v: float(self.peak[k]) * self.plan.formats[v].lsb for k, v in enumerate(self.names)}

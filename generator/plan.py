@@ -116,9 +116,6 @@ class Plan:
         """The program with each coefficient replaced by the real value of its integer."""
         return quantized_program(self.program, self.assigns)
 
-    def lsb(self, var: str) -> float:
-        return self.formats[var].lsb
-
     def assign(self, target: str) -> PlannedAssign:
         for a in self.assigns:
             if a.target == target:

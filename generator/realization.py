@@ -93,12 +93,6 @@ class Program:
         """The state whose next value ``var`` holds (None for other variables)."""
         return var[: -len("_next")] if var.endswith("_next") and var[: -len("_next")] in self.states else None
 
-    def assign_of(self, target: str) -> Assign:
-        for a in self.assigns:
-            if a.target == target:
-                return a
-        raise KeyError(target)
-
     def with_coefficients(self, coefs: dict[tuple[str, int], float]) -> Program:
         """The same program with some coefficients replaced ((target, term index) -> value)."""
         new = []

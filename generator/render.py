@@ -8,7 +8,7 @@ context renders the header, the source and the cffi cdef, so they cannot disagre
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -111,11 +111,12 @@ def _design_lines(d: Design, controller: str) -> list[str]:
 
 @dataclass(frozen=True)
 class Rendered:
-    """The files of one controller: name -> text."""
+    """The files of one controller (name -> text), its cdef, and the context they came from."""
 
     prefix: str
     files: dict[str, str]
     cdef: str
+    context: dict[str, Any] = field(default_factory=dict, compare=False)
 
 
 def context(d: Design, plan: Plan) -> dict[str, Any]:
@@ -224,7 +225,7 @@ def render(d: Design, plan: Plan) -> Rendered:
         f"{p}.h": env.get_template(f"{plan.controller}.h.j2").render(ctx),
         f"{p}.c": env.get_template(f"{plan.controller}.c.j2").render(ctx),
     }
-    return Rendered(prefix=p, files=files, cdef=env.get_template("cdef.h.j2").render(ctx))
+    return Rendered(prefix=p, files=files, cdef=env.get_template("cdef.h.j2").render(ctx), context=ctx)
 
 
 def render_template(name: str, **ctx: Any) -> str:
@@ -236,7 +237,8 @@ def render_helper() -> str:
     return _environment().get_template(f"{HELPER_HEADER}.j2").render(version=ctrlgen_version())
 
 
-def render_harness(d: Design, plan: Plan) -> tuple[str, str]:
-    """The SIL harness (test code, never part of generated/) for ``plan``: (source, cdef)."""
-    env, ctx = _environment(), context(d, plan)
+def render_harness(rendered: Rendered) -> tuple[str, str]:
+    """The SIL harness (test code, never part of generated/) for a rendered controller, from
+    the same context: (source, cdef)."""
+    env, ctx = _environment(), rendered.context
     return env.get_template("sil_harness.c.j2").render(ctx), env.get_template("sil_harness.cdef.j2").render(ctx)

@@ -24,13 +24,11 @@ from pathlib import Path
 from generator.config import Config
 from generator.design import CONTROLLERS, design_all
 from generator.plan import make_plan
-from generator.realization import FloatProgram
 
 from .build import STRICT, build, write_sources
-from .loop import run_loop
 from .scenario import THESIS
 from .sil import run_c
-from .simulate import loop_spec
+from .simulate import loop_spec, simulate_program
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -78,18 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             runs = []
             t_e2e = _best(lambda b=b, runs=runs: runs.append(run_c(b, d, THESIS)), args.repeats)
             t_c = min(r.seconds for r in runs)  # the closed loop itself, inside the harness
-            t_f = _best(
-                lambda plan=plan, spec=spec: run_loop(
-                    d.plant,
-                    FloatProgram(plan.program),
-                    THESIS,
-                    spec.h,
-                    measure_both=spec.measure_both,
-                    hold=spec.hold,
-                    substeps=1,
-                ),
-                max(1, args.repeats // 2),
-            )
+            t_f = _best(lambda plan=plan, name=name: simulate_program(d, name, plan.program, THESIS), max(1, args.repeats // 2))
             c_rate, e_rate, f_rate = steps / t_c, steps / t_e2e, steps / t_f
             worst = min(worst, e_rate)
             print(f"  {b.prefix:<12} {c_rate:>12,.0f} {e_rate:>12,.0f} {f_rate:>12,.0f} {e_rate / f_rate:>7.0f}x")

@@ -83,7 +83,7 @@ def build(d: Design, plan: Plan, *, source_dir: Path | None = None, sanitize: bo
     folder = Path(tempfile.mkdtemp(prefix=f"ctrlgen-{plan.controller}{plan.word}-"))
     rendered = write_sources(d, plan, folder, source_dir)
     prefix = rendered.prefix
-    harness, harness_cdef = render_harness(d, plan)
+    harness, harness_cdef = render_harness(rendered)
     (folder / "sil_harness.c").write_text(harness)
     module = f"_ctrlgen_{prefix}_{uuid.uuid4().hex[:10]}"
     extra = SANITIZE if sanitize else []

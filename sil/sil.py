@@ -21,14 +21,12 @@ import numpy as np
 from generator.bittrue import BitTrue
 from generator.design import Design
 from generator.plan import Plan
-from generator.realization import FloatProgram
 from generator.sampling import pfoh
 
 from .build import Built
-from .loop import Trace, run_loop
 from .metrics import scenario_metrics
 from .scenario import Scenario
-from .simulate import loop_spec
+from .simulate import loop_spec, simulate_program, simulate_with
 
 
 @dataclass
@@ -81,8 +79,8 @@ def disturbance_effect(d: Design, h: float, scenario: Scenario, K: int) -> np.nd
         cuts = [0.0] + sorted(x - t[k] for x in scenario.events() if t[k] < x < t[k] + h) + [h]
         acc = np.zeros(4)
         for a, b in zip(cuts, cuts[1:]):
-            seg = pfoh(A, B, b - a).Gamma[:, 0] * float(scenario.d(t[k] + a))
-            acc = pfoh(A, B, b - a).Phi @ acc + seg
+            piece = pfoh(A, B, b - a)
+            acc = piece.Phi @ acc + piece.Gamma[:, 0] * float(scenario.d(t[k] + a))
         w[k] = acc
     return w
 
@@ -167,13 +165,10 @@ def sil_check(d: Design, built: Built, scenario: Scenario, substeps: int = 8) ->
     run = run_c(built, d, scenario)
     bits, bt = bittrue_replay(plan, run)
 
-    def float_loop(program) -> Trace:
-        return run_loop(
-            d.plant, FloatProgram(program), scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=1
-        )
-
-    quant, ideal = float_loop(plan.quantized_program()), float_loop(plan.program)
-    fine = run_loop(d.plant, _Replay(run.u), scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps)
+    # (a run's sample arrays do not depend on substeps; the ideal one is plotted too)
+    quant = simulate_program(d, plan.controller, plan.quantized_program(), scenario)
+    ideal = simulate_program(d, plan.controller, plan.program, scenario, substeps)
+    fine = simulate_with(d, plan.controller, _Replay(run.u), scenario, substeps)
 
     def err(a: np.ndarray, b: np.ndarray) -> float:
         return float(np.abs(a - b).max())

@@ -54,11 +54,21 @@ def float_controller(d: Design, name: str):
     raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
 
 
-def simulate_float(d: Design, name: str, scenario: Scenario = THESIS, substeps: int = 8) -> Trace:
+def simulate_with(d: Design, name: str, controller, scenario: Scenario = THESIS, substeps: int = 8) -> Trace:
+    """``controller`` in the closed loop of controller kind ``name`` (its measurements, hold, period)."""
     spec = loop_spec(d, name)
-    return run_loop(
-        d.plant, float_controller(d, name), scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps
-    )
+    return run_loop(d.plant, controller, scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps)
+
+
+def simulate_float(d: Design, name: str, scenario: Scenario = THESIS, substeps: int = 8) -> Trace:
+    return simulate_with(d, name, float_controller(d, name), scenario, substeps)
+
+
+def simulate_program(d: Design, name: str, program, scenario: Scenario = THESIS, substeps: int = 1) -> Trace:
+    """A realization's program, run in float64, in the closed loop."""
+    from generator.realization import FloatProgram
+
+    return simulate_with(d, name, FloatProgram(program), scenario, substeps)
 
 
 def simulate_continuous(d: Design, name: str, scenario: Scenario = THESIS) -> Trace:
@@ -83,10 +93,8 @@ def simulate_plan(d: Design, plan, scenario: Scenario = THESIS, substeps: int = 
     """The bit-true integer controller of ``plan`` in closed loop: (trace, bit-true model)."""
     from generator.bittrue import BitTrue
 
-    spec = loop_spec(d, plan.controller)
     bt = BitTrue(plan)
-    tr = run_loop(d.plant, bt, scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps)
-    return tr, bt
+    return simulate_with(d, plan.controller, bt, scenario, substeps), bt
 
 
 def compare_plan(d: Design, plan, scenario: Scenario = THESIS) -> dict:
@@ -96,17 +104,10 @@ def compare_plan(d: Design, plan, scenario: Scenario = THESIS) -> dict:
     Returns the largest differences on u, y1, y2 at the samples, the bit-true peaks and the
     saturation and limit counts.
     """
-    from generator.realization import FloatProgram
 
-    spec = loop_spec(d, plan.controller)
     fixed, bt = simulate_plan(d, plan, scenario)
-
-    def run(program):
-        return run_loop(
-            d.plant, FloatProgram(program), scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=1
-        )
-
-    quant, ideal = run(plan.quantized_program()), run(plan.program)
+    quant = simulate_program(d, plan.controller, plan.quantized_program(), scenario)
+    ideal = simulate_program(d, plan.controller, plan.program, scenario)
 
     def diff(a: Trace, b: Trace) -> dict[str, float]:
         return {
