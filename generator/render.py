@@ -57,12 +57,25 @@ def _r(x: float) -> str:
     return "inf" if math.isinf(x) else repr(float(x))
 
 
+def _ideal(x: float) -> str:
+    """A design value as text: 10 significant digits, so that the last-ulp differences between
+    numpy/scipy builds do not change the generated C (the integers are what is exact)."""
+    return _g(x, 10)
+
+
 def _g(x: float, digits: int = 6) -> str:
     return "inf" if math.isinf(x) else f"{x:.{digits}g}"
 
 
-def _poles(poles) -> str:
-    return ", ".join(f"{p.real:.4f}{p.imag:+.4f}i" if abs(p.imag) > 1e-9 else f"{p.real:.4f}" for p in poles if p.imag >= -1e-9)
+def _poles(poles, h: float | None = None) -> str:
+    """Poles (log(z)/h) as text. With ``h``, poles with |z| < 1e-6 are counted rather than
+    printed: log of a near-zero eigenvalue is rounding noise (it differs between BLAS builds)."""
+    fast = [p for p in poles if h is not None and p.real * h < math.log(1e-6)]
+    shown = [p for p in poles if p not in fast and p.imag >= -1e-9]
+    text = [f"{p.real:.4f}{p.imag:+.4f}i" if abs(p.imag) > 1e-9 else f"{p.real:.4f}" for p in shown]
+    if fast:
+        text.append(f"{len(fast)} at |z| < 1e-6")
+    return ", ".join(text)
 
 
 def _design_lines(d: Design, controller: str) -> list[str]:
@@ -152,9 +165,9 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
                 {
                     "coef": t.coef,
                     "operand": operand(t.var),
-                    "comment": f"{t.source} = {_r(t.real)} (2^-{t.frac}; ideal {_r(t.ideal)})"
+                    "comment": f"{t.source} = {_r(t.real)} (2^-{t.frac}; ideal {_ideal(t.ideal)})"
                     if t.frac >= 0
-                    else f"{t.source} = {_r(t.real)} (2^{-t.frac}; ideal {_r(t.ideal)})",
+                    else f"{t.source} = {_r(t.real)} (2^{-t.frac}; ideal {_ideal(t.ideal)})",
                 }
             )
         assigns.append(
@@ -163,7 +176,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
                 "q": tf.q,
                 "comment": pa.comment,
                 "terms": terms,
-                "dropped": [f"{t.source} = {_r(t.ideal)} * {t.var} (rounds to 0)" for t in pa.dropped],
+                "dropped": [f"{t.source} = {_ideal(t.ideal)} * {t.var} (rounds to 0)" for t in pa.dropped],
                 "shift": pa.shift,
                 "round": pa.round_const,
                 "acc_frac": pa.acc_frac,
@@ -208,7 +221,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "coef_u": _g(plan.coefficient_error_bound["u"], 4),
         "coef_y2": _g(plan.coefficient_error_bound["y2"], 4),
         "acc_headroom": _g(min(math.log2(a.acc_max / x.acc_bound) for x in plan.assigns), 3),
-        "quantized_poles": _poles(plan.quantized_poles),
+        "quantized_poles": _poles(plan.quantized_poles, d.config.sampling.h),
         "dac_updates": d.config.pfoh.dac_updates,
         "u_clamp": list(plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)),
         "u_q": u_f.q,

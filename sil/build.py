@@ -9,6 +9,7 @@ same plan as the header. On failure the folder is kept and named in the error.
 
 from __future__ import annotations
 
+import functools
 import importlib.machinery
 import importlib.util
 import shutil
@@ -47,6 +48,22 @@ def _run(cmd: list[str], folder: Path) -> None:
     res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
     if res.returncode != 0:
         raise BuildError(f"{' '.join(cmd)} failed in {folder}:\n{res.stdout}{res.stderr}")
+
+
+# Warnings newer clangs know and that do not apply to generated C (array indexing is the
+# point of the estimator rows); each is passed only where the compiler accepts it.
+CLANG_OPTIONAL = ["-Wno-unsafe-buffer-usage"]
+
+
+@functools.cache
+def clang_optional_flags(cc: str) -> tuple[str, ...]:
+    """The flags of CLANG_OPTIONAL that ``cc`` accepts (probed once per compiler)."""
+    ok = []
+    for flag in CLANG_OPTIONAL:
+        res = subprocess.run([cc, "-Werror", flag, "-x", "c", "-fsyntax-only", "-"], input="", capture_output=True, text=True)
+        if res.returncode == 0:
+            ok.append(flag)
+    return tuple(ok)
 
 
 def compilers() -> list[str]:

@@ -16,7 +16,7 @@ from generator.errors import ConfigError
 from generator.generate import generate_files, stale_files, write_tree
 from generator.plan import make_plan
 from generator.render import render
-from sil.build import STRICT, compile_cxx, write_sources
+from sil.build import STRICT, clang_optional_flags, compile_cxx, write_sources
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
@@ -218,7 +218,7 @@ def test_clang_strict_build_when_present(tmp_path, nominal):
                 "-Weverything",
                 "-Wno-padded",
                 "-Wno-declaration-after-statement",
-                "-Wno-unsafe-buffer-usage",
+                *clang_optional_flags("clang"),
                 "-c",
                 f"{r.prefix}.c",
                 "-o",

@@ -41,7 +41,7 @@
  *   |u - u_float| <= 0.0751 (153.8 LSB of u), |y1 - y1_float| <= 0.01172,
  *   |y2 - y2_float| <= 0.012. Quantizing the coefficients moves u by at most 0.02075 and
  *   y2 by at most 0.01336 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4829+1.1505i, -1.9469, -2.0523, -3.9426, -4.0573, -3.8470+9.0787i, -0.6928+11.4454i, -17.7009, -28.7785, -25.2825+45.4344i, -1421.1088.
+ *   Closed-loop poles with the quantized coefficients: -1.4829+1.1505i, -1.9469, -2.0523, -3.9426, -4.0573, -3.8470+9.0787i, -0.6928+11.4454i, -17.7009, -28.7785, -25.2825+45.4344i, 1 at |z| < 1e-6.
  *   Note: xp_2: coefficient Phi_E[2][4] = 6e-06 rounds to 0 and is dropped.
  *   Note: xp_2: coefficient Gamma_E[2][3] (u_fb) = 6.52e-07 rounds to 0 and is dropped.
  *   Note: xp_2: coefficient Gamma_E[2][4] (u_ff) = 1.49e-06 rounds to 0 and is dropped.

@@ -41,7 +41,7 @@
  *   |u - u_float| <= 1.251e-06 (167.9 LSB of u), |y1 - y1_float| <= 1.979e-07,
  *   |y2 - y2_float| <= 2.031e-07. Quantizing the coefficients moves u by at most 3.342e-07 and
  *   y2 by at most 7.064e-08 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4878+1.1387i, -1.9999, -2.0001, -3.9997, -4.0003, -3.8460+9.0827i, -0.6942+11.4476i, -17.6058, -28.8820, -25.2685+45.4434i, -1413.3312.
+ *   Closed-loop poles with the quantized coefficients: -1.4878+1.1387i, -1.9999, -2.0001, -3.9997, -4.0003, -3.8460+9.0827i, -0.6942+11.4476i, -17.6058, -28.8820, -25.2685+45.4434i, 1 at |z| < 1e-6.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.29   |x| <= 1         reference

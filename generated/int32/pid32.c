@@ -23,20 +23,20 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
     int64_t acc;
 
     /* v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old)) */
-    acc = (int64_t)INT32_C(-1076297614) * in->y /* -(K + bd) = -16.038084238767624 (2^-26; ideal -16.038084243751857) */
-        + (int64_t)INT32_C(915236341) * st->y_old /* bd = 13.63808424770832 (2^-26; ideal 13.638084243751859) */
-        + (int64_t)INT32_C(67108864) * st->I; /* 1 = 1.0 (2^-26; ideal 1.0) */
+    acc = (int64_t)INT32_C(-1076297614) * in->y /* -(K + bd) = -16.038084238767624 (2^-26; ideal -16.03808424) */
+        + (int64_t)INT32_C(915236341) * st->y_old /* bd = 13.63808424770832 (2^-26; ideal 13.63808424) */
+        + (int64_t)INT32_C(67108864) * st->I; /* 1 = 1.0 (2^-26; ideal 1) */
     const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-54 -> Q4.27: add 67108864 (half an LSB), shift right 27 */
 
     /* u = sat(v, u_min, u_max) */
     const int32_t u = ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
-    acc = (int64_t)INT32_C(1073741824) * st->I /* 1 = 1.0 (2^-30; ideal 1.0) */
-        + (int64_t)INT32_C(36279306) * in->r /* bi = 0.06757547333836555 (2^-29; ideal 0.06757547347034618) */
-        + (int64_t)INT32_C(-72558612) * in->y /* -bi = -0.06757547333836555 (2^-30; ideal -0.06757547347034618) */
-        + (int64_t)INT32_C(151163775) * u /* ao = 0.07039111806079745 (2^-31; ideal 0.07039111819827727) */
-        + (int64_t)INT32_C(-151163775) * v; /* -ao = -0.07039111806079745 (2^-31; ideal -0.07039111819827727) */
+    acc = (int64_t)INT32_C(1073741824) * st->I /* 1 = 1.0 (2^-30; ideal 1) */
+        + (int64_t)INT32_C(36279306) * in->r /* bi = 0.06757547333836555 (2^-29; ideal 0.06757547347) */
+        + (int64_t)INT32_C(-72558612) * in->y /* -bi = -0.06757547333836555 (2^-30; ideal -0.06757547347) */
+        + (int64_t)INT32_C(151163775) * u /* ao = 0.07039111806079745 (2^-31; ideal 0.0703911182) */
+        + (int64_t)INT32_C(-151163775) * v; /* -ao = -0.07039111806079745 (2^-31; ideal -0.0703911182) */
     const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-58 -> Q3.28: add 536870912 (half an LSB), shift right 30 */
 
     /* y_old = y */
