@@ -1,13 +1,16 @@
 """The generated C on embedded targets (``-m target``; skipped when a toolchain is missing).
 
-Cross builds of generated/ with the strict flags and -Os for a Cortex-M4 (arm-none-eabi-gcc) and an
-ATmega328P (avr-gcc, 16-bit int), .data and .bss zero; emulated runs on QEMU (mps2-an386) and
-simavr equal to the bit-true model integer for integer, at realistic inputs and at the integer
-extremes; and runs of deliberately broken copies of the C, to show that the check can fail.
+Cross builds of generated/ with the strict flags and -Os for a Cortex-M4 and a Cortex-M0+
+(arm-none-eabi-gcc) and an ATmega328P (avr-gcc, 16-bit int), .data and .bss zero; emulated runs
+on QEMU (mps2-an386, microbit) and simavr equal to the bit-true model integer for integer, at
+realistic inputs and at the integer extremes; runs of deliberately broken copies of the C, to
+show that the check can fail; and the instruction counts of the Cortex-M runs, checked
+against a second counting method, against known added instructions and between builds.
 """
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 
@@ -16,7 +19,11 @@ import pytest
 from generator.bittrue import BitTrue, ramp_value
 from generator.design import CONTROLLERS
 from generator.render import prefix_for
-from sil import target as T
+from sil import target as CLI
+from sil import target_cost as C
+from sil import target_run as R
+from sil import target_toolchain as T
+from sil import target_vectors as V
 
 pytestmark = pytest.mark.target
 
@@ -32,7 +39,7 @@ def need(target: T.Target, emulate: bool = False) -> None:
 
 @pytest.fixture(scope="module")
 def generated_problems():
-    return T.manifest_problems()
+    return V.manifest_problems()
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +47,9 @@ def sequences():
     """One input sequence per plan (the thesis closed loop is simulated once per controller)."""
     cache = {}
 
-    def get(name: str, word: int) -> T.Inputs:
+    def get(name: str, word: int) -> V.Inputs:
         if (name, word) not in cache:
-            cache[(name, word)] = T.input_sequence(T.nominal(), T.plan_for(name, word))
+            cache[(name, word)] = V.input_sequence(V.nominal(), V.plan_for(name, word))
         return cache[(name, word)]
 
     return get
@@ -61,7 +68,7 @@ def test_cross_compile_strict_with_no_data_or_bss(tname, word):
 
 @pytest.mark.parametrize("name, word", [("pid", 32), ("pfoh_lqg", 16)])
 def test_input_sequence_has_realistic_values_and_the_extremes(sequences, name, word):
-    plan = T.plan_for(name, word)
+    plan = V.plan_for(name, word)
     seq = sequences(name, word)
     a = plan.arith
     assert len(seq.rows) == sum(seq.parts.values())
@@ -83,16 +90,16 @@ def test_input_sequence_has_realistic_values_and_the_extremes(sequences, name, w
 
 
 def test_comparison_reports_a_single_wrong_integer():
-    plan = T.plan_for("zoh_lqg", 32)
+    plan = V.plan_for("zoh_lqg", 32)
     rows = [[0, 0, 0], [1 << 29, 12345, -6789], [-1, 0, 1]]
-    want = T.expected_trace(plan, rows, 8)
+    want = V.expected_trace(plan, rows, 8)
     got = [{k: list(v) for k, v in rec.items()} for rec in want.steps]
-    assert T.compare(plan, want, list(want.init), got) == (3, 0, None)
+    assert V.compare(plan, want, list(want.init), got) == (3, 0, None)
     got[1]["s"][2] += 1
-    matched, bad, first = T.compare(plan, want, list(want.init), got)
+    matched, bad, first = V.compare(plan, want, list(want.init), got)
     assert (matched, bad) == (2, 1)
     assert first.startswith(f"step 1 (s): {plan.program.states[2]}:")
-    assert T.compare(plan, want, list(want.init), got[:2])[1] == 2  # a missing step counts
+    assert V.compare(plan, want, list(want.init), got[:2])[1] == 2  # a missing step counts
 
 
 def test_ramp_model_takes_late_slots_as_the_last_and_clamps():
@@ -109,13 +116,17 @@ def test_emulated_run_is_bit_exact(generated_problems, sequences, tname, name, w
     target = T.TARGETS[tname]
     need(target, emulate=True)
     assert not generated_problems, f"generated/ does not match the current plans (run ctrlgen generate): {generated_problems}"
-    plan = T.plan_for(name, word)
-    r = T.run_emulated(target, T.nominal(), plan, inputs=sequences(name, word))
+    plan = V.plan_for(name, word)
+    r = R.run_emulated(target, V.nominal(), plan, inputs=sequences(name, word))
     assert r.steps == sum(r.parts.values())
     assert r.ok, f"{r.prefix} on {tname}: {r.mismatches} mismatching steps, first: {r.first_mismatch}"
     if tname == "atmega328p":
         # simavr counts cycles exactly: even the slowest step fits the period many times over at 16 MHz
-        assert 0 < r.best_cycles <= r.worst_cycles < 0.1 * plan.program.h * T.AVR_HZ
+        assert 0 < r.best_cycles <= r.worst_cycles < 0.1 * plan.program.h * R.AVR_HZ
+    else:
+        # every step counted (the run's calibration loops came out exact, or it would have raised)
+        assert len(r.instructions) == r.steps and min(r.instructions) >= C.products(plan)
+        assert r.stack_used >= r.stack[f"{r.prefix}_step"][0] - 8  # the frame, less alignment padding never written
 
 
 def _copy_generated(tmp_path, word):
@@ -134,7 +145,7 @@ def test_a_changed_coefficient_is_caught(tmp_path, sequences, tname):
     text, n = re.subn(r"INT32_C\((-?\d+)\) \*", lambda m: f"INT32_C({int(m.group(1)) + 1}) *", c.read_text(), count=1)
     assert n == 1
     c.write_text(text)
-    r = T.run_emulated(target, T.nominal(), T.plan_for("pid", 32), source_dir=folder, inputs=sequences("pid", 32))
+    r = R.run_emulated(target, V.nominal(), V.plan_for("pid", 32), source_dir=folder, inputs=sequences("pid", 32))
     assert not r.ok and r.mismatches > 0 and r.first_mismatch.startswith("step ")
 
 
@@ -149,17 +160,17 @@ def test_a_missing_widening_cast_is_caught_only_with_16_bit_int(tmp_path, sequen
     text = c.read_text()
     assert "(int32_t)INT16_C(" in text
     c.write_text(text.replace("(int32_t)INT16_C(", "INT16_C("))
-    r = T.run_emulated(target, T.nominal(), T.plan_for("pid", 16), source_dir=folder, inputs=sequences("pid", 16))
+    r = R.run_emulated(target, V.nominal(), V.plan_for("pid", 16), source_dir=folder, inputs=sequences("pid", 16))
     if tname == "atmega328p":
         assert r.mismatches > 0
     else:
-        assert r.ok
+        assert r.ok  # 32-bit int on the Cortex-M cores
 
 
 def test_cli_prints_the_table(capsys):
     if all(t.skip_reason() for t in T.TARGETS.values()):
         pytest.skip("no cross compiler installed (make target-setup)")
-    assert T.main(["--compile-only"]) == 0
+    assert CLI.main(["--compile-only"]) == 0
     out = capsys.readouterr().out
     assert out.splitlines()[0].split()[:2] == ["target", "controller"]
     for t in T.TARGETS.values():
@@ -167,3 +178,116 @@ def test_cli_prints_the_table(capsys):
             for w in t.words:
                 for n in CONTROLLERS:
                     assert re.search(rf"^{t.name}\s+{prefix_for(n, w)}\s+\d+\s+0\s+compile only", out, re.M), (t.name, n, w)
+
+
+# --------------------------------------------------------------------------- instruction counts
+
+CORTEX_M = [t for t in T.TARGETS if T.TARGETS[t].cortex_m]
+
+
+def _synthetic_ticks(instructions: int, per: float, overhead: int, jitter: int) -> int:
+    return round((instructions + overhead) * per) + jitter
+
+
+def test_instruction_counts_invert_the_icount_clock():
+    """SysTick ticks = (instructions + overhead) * ticks per instruction, +-1 tick: the
+    conversion returns the instructions exactly, and refuses a calibration that is not exact."""
+    per, overhead = 16.384, 9  # the microbit's 16 MHz SysTick at 1024 ns per instruction
+    cal = {n: _synthetic_ticks(V.calibration_instructions(n), per, overhead, (-1) ** n) for n in V.CALIBRATION_LOOPS}
+    steps = [1, 31, 518, 5307, 65535]
+    ticks = [_synthetic_ticks(n, per, overhead, j) for n, j in zip(steps, (1, -1, 0, 1, -1))]
+    assert V.instruction_counts(cal, ticks) == steps
+    off = {**cal, 100: cal[100] + round(per)}  # the loop of length 100 one instruction long
+    with pytest.raises(ValueError, match="length 100 timed as 202.0[0-9] instructions, executes 201"):
+        V.instruction_counts(off, ticks)
+    with pytest.raises(ValueError, match="ticks per instruction"):
+        V.instruction_counts({n: 5 for n in V.CALIBRATION_LOOPS}, ticks)  # a clock that does not count instructions
+    with pytest.raises(ValueError, match="not within 1/4"):
+        V.instruction_counts(cal, [round(100.5 * per)])
+
+
+def test_output_parser_reads_counts_and_calibration():
+    text = "i 00000000\nk 0 00000031\nk 000003e8 0000c84d\no fffffffe\ns 00000001\nc 000005c6 00000054\nEND\n"
+    out = V.parse_output(text, 32)
+    assert out.init == [0] and out.calibration == {0: 0x31, 1000: 0xC84D} and out.end
+    assert out.steps == [{"o": [-2], "s": [1], "c": [0x5C6, 0x54]}]
+
+
+def test_bound_counts_the_products_and_the_roundings_of_the_plan():
+    from dataclasses import replace
+
+    plan = V.plan_for("pid", 32)
+    sums = [a for a in plan.assigns if a.copy_of is None]
+    assert C.products(plan) == sum(len(a.terms) for a in sums) > 0
+    assert C.mac_bound(plan) == 2 * C.products(plan) + 7 * len(sums)
+    first = sums[0]
+    longer = replace(first, terms=first.terms + first.terms[:1])  # one product more
+    copy = next(a for a in plan.assigns if a.copy_of is not None)
+    grown = replace(plan, assigns=tuple(longer if a is first else a for a in plan.assigns) + (copy,))
+    assert C.products(grown) == C.products(plan) + 1
+    assert C.mac_bound(grown) == C.mac_bound(plan) + 2  # a copy costs nothing
+    assert C.mac_bound(V.plan_for("pid", 16)) == 2 * C.products(V.plan_for("pid", 16)) + 2 * 2
+
+
+@pytest.mark.parametrize("tname", CORTEX_M)
+def test_counts_agree_with_the_single_step_log_and_differ_between_levels(sequences, tname):
+    """Two independent counts of the same runs (SysTick under -icount; one log line per executed
+    instruction in single-step mode) agree step for step; -O2 and -Os code differ."""
+    target = T.TARGETS[tname]
+    need(target, emulate=True)
+    plan = V.plan_for("pid", 32)
+    short = sequences("pid", 32).sample(3, step=7)
+    means = {}
+    for opt in T.OPT_LEVELS:
+        run, traced = R.run_emulated(target, V.nominal(), plan, inputs=short, opt=opt, trace=True)
+        assert run.ok and len(traced) == run.steps == len(short.rows)
+        assert run.instructions == traced, (opt, run.instructions, traced)
+        means[opt] = sum(traced) / len(traced)
+    assert means["-O2"] != means["-Os"]
+
+
+def _step_shim(target: T.Target, prefix: str, folder) -> tuple[str, ...]:
+    """An object that runs 5 NOPs, then jumps to <prefix>_step (7 instructions), and the linker
+    option that makes every call of <prefix>_step go through it."""
+    src = folder / "shim.s"
+    src.write_text(
+        "    .syntax unified\n    .thumb\n    .text\n"
+        f"    .global __wrap_{prefix}_step\n    .thumb_func\n__wrap_{prefix}_step:\n"
+        + "    nop\n" * 5
+        + f"    ldr r3, =__real_{prefix}_step\n    bx r3\n    .ltorg\n"
+    )
+    T.run_tool([target.cc, *target.cflags, "-c", src.name, "-o", "shim.o"], folder)
+    return (str(folder / "shim.o"), f"-Wl,--wrap={prefix}_step")
+
+
+@pytest.mark.parametrize("tname", CORTEX_M)
+def test_seven_added_instructions_are_counted(tmp_path, sequences, tname):
+    target = T.TARGETS[tname]
+    need(target, emulate=True)
+    plan = V.plan_for("pfoh_lqg", 16)
+    short = sequences("pfoh_lqg", 16).sample(4)
+    plain = R.run_emulated(target, V.nominal(), plan, inputs=short)
+    shimmed = R.run_emulated(target, V.nominal(), plan, inputs=short, link_extra=_step_shim(target, plan_prefix(plan), tmp_path))
+    assert plain.ok and shimmed.ok
+    assert [b - a for a, b in zip(plain.instructions, shimmed.instructions)] == [7] * len(short.rows)
+
+
+def plan_prefix(plan) -> str:
+    return prefix_for(plan.controller, plan.word)
+
+
+def test_cost_command_prints_every_core_and_level(capsys):
+    if any(T.TARGETS[t].skip_reason(emulate=True) for t in CORTEX_M):
+        pytest.skip("; ".join(T.TARGETS[t].skip_reason(emulate=True) or "" for t in CORTEX_M))
+    assert CLI.main(["--cost", "--controllers", "pid16", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    rows = {(r["target"], r["opt"]): r for r in doc["rows"]}
+    assert set(rows) == set(C.CONFIGS) and doc["problems"] == [] and "-icount" in doc["method"]
+    plan = V.plan_for("pid", 16)
+    n = len(V.input_sequence(V.nominal(), plan).rows)
+    for r in rows.values():
+        i = r["instructions"]
+        assert r["controller"] == "pid16" and r["bit_exact"] == f"{n}/{n}"
+        assert 0 < i["min"] <= i["mean"] <= i["max"] and r["ratio"] == round(i["max"] / C.mac_bound(plan), 3)
+        assert r["products"] == C.products(plan) and r["step_text"] > 0 and r["stack_used"] > 0
+    assert CLI.main(["--cost", "--controllers", "pid17"]) == 2
