@@ -48,7 +48,7 @@ from generator.design import CONTROLLERS
 from generator.generate import WORD_DIRS
 from generator.render import prefix_for
 
-from .target_cost import COUNT_METHOD, cost_table, format_detail, format_summary
+from .target_cost import COUNT_METHOD, cost_table, format_detail, format_profile, format_summary
 from .target_run import AVR_HZ, TargetError, run_emulated
 from .target_toolchain import GENERATED, TARGETS, compile_sizes
 from .target_vectors import manifest_problems, nominal, plan_for
@@ -158,6 +158,9 @@ def cost_main(generated: Path, as_json: bool, controllers: list[str] | None, che
         if check_steps:
             n = sum(r.trace_checked for r in rows)
             print(f"count check: {n} steps ({check_steps} of each input part per build) counted alike by the single-step log.")
+            print()
+            print(f"Where the instructions go (single-step log, the same {check_steps} steps of each input part):")
+            print(format_profile(rows))
     print_problems(problems)
     return rows, problems
 

@@ -13,7 +13,7 @@ word: 2; saturate with one high-word test: 3), with a 32-bit accumulator (16-bit
 from __future__ import annotations
 
 import statistics
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from generator.design import CONTROLLERS
@@ -82,6 +82,7 @@ class CostRow:
     bound: int
     bit_exact: str  # "832/832" or "MISMATCH n: first difference"
     trace_checked: int = 0  # steps whose count the single-step log confirmed (cost_table's check_steps)
+    profile: dict[str, float] = field(default_factory=dict)  # function -> mean instructions per step (same steps)
 
     @property
     def ratio(self) -> float:
@@ -129,14 +130,18 @@ def measure(target: Target, name: str, word: int, opt: str, generated: Path = GE
     return cost_row(run, plan, inputs)
 
 
-def trace_check(target: Target, name: str, word: int, opt: str, inputs: Inputs, generated: Path = GENERATED) -> str | None:
-    """Count the steps of a short run both ways (SysTick under -icount, single-step log); a
-    description of the first disagreement, or None."""
+def trace_check(
+    target: Target, name: str, word: int, opt: str, inputs: Inputs, generated: Path = GENERATED
+) -> tuple[str | None, dict[str, float]]:
+    """Count the steps of a short run both ways (SysTick under -icount, single-step log): a
+    description of the first disagreement (or None), and the mean instructions per step in
+    each function (where the time goes)."""
     d, plan = nominal(), plan_for(name, word)
     run, traced = run_emulated(target, d, plan, generated / WORD_DIRS[word], inputs=inputs, opt=opt, trace=True)
-    if run.instructions != traced or not traced:
-        return f"{run.prefix} on {target.name} {opt}: counted {run.instructions}, single-step log {traced}"
-    return None
+    if run.instructions != traced.counts or not traced.counts:
+        return f"{run.prefix} on {target.name} {opt}: counted {run.instructions}, single-step log {traced.counts}", {}
+    steps = len(traced.counts)
+    return None, {f: k / steps for f, k in traced.by_function.items()}
 
 
 def cost_table(
@@ -166,7 +171,7 @@ def cost_table(
                     problems.append(f"{row.controller} on {tname} {opt}: {row.bit_exact}")
                 if check_steps:
                     sample = inputs.sample(check_steps)
-                    bad = trace_check(target, name, word, opt, sample, generated)
+                    bad, row.profile = trace_check(target, name, word, opt, sample, generated)
                     row.trace_checked = 0 if bad else len(sample.rows)
                     if bad:
                         problems.append(bad)
@@ -174,11 +179,13 @@ def cost_table(
     return rows, problems + sorted(skipped)
 
 
-def _grid(head: tuple[str, ...], body: list[tuple[str, ...]], right_from: int) -> str:
+def _grid(head: tuple[str, ...], body: list[tuple[str, ...]], right_from: int, right_to: int | None = None) -> str:
+    """A text table; columns right_from .. right_to - 1 right-aligned (numbers)."""
     widths = [max(len(x) for x in col) for col in zip(head, *body)]
+    right = range(right_from, len(head) if right_to is None else right_to)
 
     def fmt(cells):
-        return "  ".join(c.rjust(w) if i >= right_from else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
+        return "  ".join(c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
 
     return "\n".join([fmt(head), fmt(["-" * w for w in widths]), *(fmt(b) for b in body)])
 
@@ -216,4 +223,15 @@ def format_detail(rows: list[CostRow]) -> str:
         )
         for r in rows
     ]  # fmt: skip
-    return _grid(head, body, 3)
+    return _grid(head, body, 3, 10)
+
+
+def format_profile(rows: list[CostRow]) -> str:
+    """Where the instructions of a step go: per build, the functions' shares (single-step log)."""
+    body = []
+    for r in rows:
+        if r.profile:
+            total = sum(r.profile.values())
+            parts = ", ".join(f"{f} {k:.0f} ({100 * k / total:.0f} %)" for f, k in r.profile.items())
+            body.append((r.controller, TARGETS[r.target].label, r.opt, f"{total:.0f}", parts))
+    return _grid(("controller", "core", "opt", "per step", "instructions per step by function"), body, 3, 4) if body else ""

@@ -5,10 +5,12 @@ independent check of that count, from QEMU's single-step execution trace."""
 
 from __future__ import annotations
 
+import bisect
 import re
 import shutil
 import tempfile
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -128,16 +130,33 @@ def emulate(target: Target, elf: Path, timeout: float = 120.0) -> str:
 _TRACE_PC = re.compile(r"Trace \d+: \S+ \[[0-9a-f]+/([0-9a-f]+)/")
 
 
-def traced_step_counts(target: Target, elf: Path, prefix: str, timeout: float = 300.0) -> list[int]:
+@dataclass
+class StepTrace:
+    """The single-step log's view of the steps of a run."""
+
+    counts: list[int]  # instructions of every call of <prefix>_step
+    by_function: dict[str, int]  # instructions executed in each function, over all steps
+
+
+def traced_steps(target: Target, elf: Path, prefix: str, timeout: float = 300.0) -> StepTrace:
     """Instructions of every call of ``<prefix>_step`` counted from QEMU's execution log in
     single-step mode (``-singlestep -d exec,nochain``: one log line per executed instruction):
-    the lines from the step's entry up to the return into counted_step. A second, independent
-    count (no timer, no calibration) for checking :func:`instruction_counts`."""
+    the lines from the step's entry up to the return into counted_step, each attributed to the
+    function (ELF symbol) it lies in. A second, independent count (no timer, no calibration)
+    for checking :func:`instruction_counts`, and where the instructions go."""
     syms = symbols(target, elf)
     entry, back = syms[f"{prefix}_step"][0] & ~1, syms["counted_return"][0] & ~1
+    names: dict[int, list[str]] = {}
+    for name, (addr, _, kind) in syms.items():
+        if kind in "tT":
+            names.setdefault(addr & ~1, []).append(name)
+    funcs = sorted((addr, "=".join(sorted(ns))) for addr, ns in names.items())  # aliases: __aeabi_lmul=__muldi3
+    starts = [addr for addr, _ in funcs]
     log = elf.parent / "exec.log"
     run_tool(qemu_command(target, elf, "-singlestep", "-d", "exec,nochain", "-D", log.name), elf.parent, timeout)
-    counts, n = [], None
+    counts: list[int] = []
+    per_pc: Counter[int] = Counter()
+    n = None
     with log.open() as f:
         for line in f:
             m = _TRACE_PC.match(line)
@@ -151,8 +170,12 @@ def traced_step_counts(target: Target, elf: Path, prefix: str, timeout: float = 
                 n = None
             if n is not None:
                 n += 1
+                per_pc[pc] += 1
     log.unlink()
-    return counts
+    by_function: Counter[str] = Counter()
+    for pc, k in per_pc.items():
+        by_function[funcs[bisect.bisect_right(starts, pc) - 1][1]] += k
+    return StepTrace(counts=counts, by_function=dict(by_function.most_common()))
 
 
 def run_emulated(
@@ -165,10 +188,10 @@ def run_emulated(
     opt: str = DEFAULT_OPT,
     trace: bool = False,
     link_extra: tuple[str, ...] = (),
-) -> EmulatedRun | tuple[EmulatedRun, list[int]]:
+) -> EmulatedRun | tuple[EmulatedRun, StepTrace]:
     """Build ``plan``'s controller from ``source_dir`` (default generated/int<word>) into the
     test program, run it on the target's emulator and compare with the bit-true model. With
-    ``trace`` (Cortex-M) also returns the single-step trace's count of every step."""
+    ``trace`` (Cortex-M) also returns the single-step log's view of the steps."""
     t0 = time.perf_counter()
     source_dir = source_dir or GENERATED / WORD_DIRS[plan.word]
     inputs = inputs or input_sequence(d, plan)
@@ -176,14 +199,14 @@ def run_emulated(
     want = expected_trace(plan, inputs.rows, dac)
     prefix = prefix_for(plan.controller, plan.word)
     folder = Path(tempfile.mkdtemp(prefix=f"ctrlgen-{target.name}-{prefix}-"))
-    traced: list[int] = []
+    traced = StepTrace(counts=[], by_function={})
     try:
         elf, obj = build_program(target, plan, inputs.rows, dac, source_dir, folder, opt, link_extra)
         elf_text = object_size(target, elf)[0]
         text, stack, calls = function_sizes(target, obj), stack_usage(obj), library_calls(target, obj)
         printed = emulate(target, elf)
         if trace and target.cortex_m:
-            traced = traced_step_counts(target, elf, prefix)
+            traced = traced_steps(target, elf, prefix)
     finally:
         if not keep:
             shutil.rmtree(folder, ignore_errors=True)

@@ -240,9 +240,10 @@ def test_counts_agree_with_the_single_step_log_and_differ_between_levels(sequenc
     means = {}
     for opt in T.OPT_LEVELS:
         run, traced = R.run_emulated(target, V.nominal(), plan, inputs=short, opt=opt, trace=True)
-        assert run.ok and len(traced) == run.steps == len(short.rows)
-        assert run.instructions == traced, (opt, run.instructions, traced)
-        means[opt] = sum(traced) / len(traced)
+        assert run.ok and len(traced.counts) == run.steps == len(short.rows)
+        assert run.instructions == traced.counts, (opt, run.instructions, traced.counts)
+        assert sum(traced.by_function.values()) == sum(traced.counts) and f"{run.prefix}_step" in traced.by_function
+        means[opt] = sum(traced.counts) / len(traced.counts)
     assert means["-O2"] != means["-Os"]
 
 
@@ -291,3 +292,15 @@ def test_cost_command_prints_every_core_and_level(capsys):
         assert 0 < i["min"] <= i["mean"] <= i["max"] and r["ratio"] == round(i["max"] / C.mac_bound(plan), 3)
         assert r["products"] == C.products(plan) and r["step_text"] > 0 and r["stack_used"] > 0
     assert CLI.main(["--cost", "--controllers", "pid17"]) == 2
+
+
+def test_the_m0_board_refuses_cortex_m4_code(sequences):
+    """QEMU's microbit executes ARMv6-M only: the Thumb-2 of a Cortex-M4 build locks it up, so
+    the Cortex-M0+ counts are of ARMv6-M code on an ARMv6-M core."""
+    from dataclasses import replace
+
+    m0 = T.TARGETS["cortex-m0plus"]
+    need(m0, emulate=True)
+    wrong = replace(m0, cflags=T.TARGETS["cortex-m4"].cflags)
+    with pytest.raises(T.TargetError, match="Lockup|faulted"):
+        R.run_emulated(wrong, V.nominal(), V.plan_for("pid", 32), inputs=sequences("pid", 32).sample(2))
