@@ -48,7 +48,15 @@ from generator.design import CONTROLLERS
 from generator.generate import WORD_DIRS
 from generator.render import prefix_for
 
-from .target_cost import COUNT_METHOD, cost_table, format_detail, format_profile, format_summary
+from .target_cost import (
+    COUNT_METHOD,
+    cost_table,
+    format_detail,
+    format_profile,
+    format_recommended,
+    format_summary,
+    recommended_levels,
+)
 from .target_run import AVR_HZ, TargetError, run_emulated
 from .target_toolchain import GENERATED, TARGETS, compile_sizes
 from .target_vectors import manifest_problems, nominal, plan_for
@@ -138,13 +146,20 @@ def cost_main(generated: Path, as_json: bool, controllers: list[str] | None, che
         rows += r
         problems += [x for x in p if x not in problems]
     if as_json:
-        sys.stdout.write(
-            json.dumps({"method": COUNT_METHOD, "rows": [r.to_json() for r in rows], "problems": problems}, indent=2) + "\n"
-        )
+        rec = [
+            {"target": t, "word": w, "opt": best, "sums": sums}
+            for (t, w), (best, sums) in sorted(recommended_levels(rows).items())
+        ]
+        doc = {"method": COUNT_METHOD, "rows": [r.to_json() for r in rows], "recommended": rec, "problems": problems}
+        sys.stdout.write(json.dumps(doc, indent=2) + "\n")
         return rows, problems
     if rows:
         print("Executed instructions per step: min..max (mean) over the thesis scenario's closed-loop inputs and the extremes")
         print(format_summary(rows))
+        rec = format_recommended(rows)
+        if rec:
+            print("fewest instructions, per core and word length, at:")
+            print(rec)
         print()
         print(format_detail(rows))
         print()

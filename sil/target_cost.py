@@ -235,3 +235,25 @@ def format_profile(rows: list[CostRow]) -> str:
             parts = ", ".join(f"{f} {k:.0f} ({100 * k / total:.0f} %)" for f, k in r.profile.items())
             body.append((r.controller, TARGETS[r.target].label, r.opt, f"{total:.0f}", parts))
     return _grid(("controller", "core", "opt", "per step", "instructions per step by function"), body, 3, 4) if body else ""
+
+
+def recommended_levels(rows: list[CostRow]) -> dict[tuple[str, int], tuple[str, dict[str, float]]]:
+    """(core, word) -> (the level with the fewest mean instructions summed over the controllers,
+    those sums per level); only where every controller was measured at more than one level."""
+    means: dict[tuple[str, int], dict[str, dict[str, float]]] = {}
+    for r in rows:
+        means.setdefault((r.target, int(r.controller[-2:])), {}).setdefault(r.opt, {})[r.controller] = r.instructions.mean
+    out = {}
+    for key, per in means.items():
+        if len(per) > 1 and len({frozenset(m) for m in per.values()}) == 1:
+            sums = {opt: sum(m.values()) for opt, m in per.items()}
+            out[key] = (min(sums, key=lambda o: (sums[o], o != "-Os")), sums)  # a tie goes to the smaller code
+    return out
+
+
+def format_recommended(rows: list[CostRow]) -> str:
+    lines = []
+    for (tname, word), (best, per) in sorted(recommended_levels(rows).items()):
+        sums = ", ".join(f"{o} {s:.0f}" for o, s in sorted(per.items()))
+        lines.append(f"{TARGETS[tname].label} int{word}: {best} (mean instructions summed over the controllers: {sums})")
+    return "\n".join(lines)

@@ -304,3 +304,17 @@ def test_the_m0_board_refuses_cortex_m4_code(sequences):
     wrong = replace(m0, cflags=T.TARGETS["cortex-m4"].cflags)
     with pytest.raises(T.TargetError, match="Lockup|faulted"):
         R.run_emulated(wrong, V.nominal(), V.plan_for("pid", 32), inputs=sequences("pid", 32).sample(2))
+
+
+def test_recommended_level_sums_the_controllers_and_breaks_ties_for_size():
+    def row(controller, tname, opt, mean):
+        s = C.Stats(int(mean), mean, int(mean) + 1)
+        return C.CostRow(controller, tname, opt, s, {}, 1, 1, 1, "static", 1, [], 8, 30, "1/1")
+
+    rows = [row("pi32", "cortex-m4", "-O2", 30), row("pid32", "cortex-m4", "-O2", 60)]
+    rows += [row("pi32", "cortex-m4", "-Os", 31), row("pid32", "cortex-m4", "-Os", 50)]
+    rows += [row("pi16", "cortex-m4", "-O2", 26), row("pi16", "cortex-m4", "-Os", 26), row("pid16", "cortex-m4", "-Os", 9)]
+    rec = C.recommended_levels(rows)
+    assert rec[("cortex-m4", 32)] == ("-Os", {"-O2": 90, "-Os": 81})
+    assert ("cortex-m4", 16) not in rec  # pid16 was not measured at -O2: no fair sum
+    assert C.recommended_levels(rows[4:6])[("cortex-m4", 16)][0] == "-Os"  # a tie: the smaller code
