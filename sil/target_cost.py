@@ -26,10 +26,10 @@ from .target_vectors import Inputs, input_sequence, nominal, plan_for
 
 # (target, optimisation level) of the cost table, in its column order
 CONFIGS = (("cortex-m4", "-O2"), ("cortex-m4", "-Os"), ("cortex-m0plus", "-Os"), ("cortex-m0plus", "-O2"))
-ROUNDING_INSTRUCTIONS = {32: 7, 16: 2}
+ROUNDING_INSTRUCTIONS = {64: 7, 32: 2}  # by accumulator width (module doc)
 STAT_PARTS = ("realistic", "extremes")  # the min, mean, max of the table are over these inputs
 COUNT_METHOD = (
-    "executed instructions counted on QEMU 7 with -icount shift=10 (each instruction advances the virtual clock "
+    "executed instructions counted on QEMU with -icount shift=10 (each instruction advances the virtual clock "
     "by 1024 ns) from SysTick read in assembly right before and after the call; converted with a calibration "
     "loop of known length (2n+1 instructions, n up to 10000) timed in the same run, which must come out exact; "
     "cross-checked (tests, --check-count) against QEMU's single-step execution log (-singlestep -d exec,nochain, "
@@ -48,7 +48,7 @@ def rounded_assignments(plan: Plan) -> int:
 
 def mac_bound(plan: Plan) -> int:
     """Instructions of a step at the multiply-accumulate bound on the Cortex-M4 (module doc)."""
-    return 2 * products(plan) + ROUNDING_INSTRUCTIONS[plan.word] * rounded_assignments(plan)
+    return 2 * products(plan) + ROUNDING_INSTRUCTIONS[plan.arith.acc] * rounded_assignments(plan)
 
 
 @dataclass
