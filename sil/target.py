@@ -136,12 +136,10 @@ def print_problems(problems: list[str]) -> None:
 
 
 def cost_main(generated: Path, as_json: bool, controllers: list[str] | None, check_steps: int) -> tuple[list, list[str]]:
-    stale = manifest_problems(generated)
-    if stale:
-        return [], [f"generated/: {p}" for p in stale]
+    problems = [f"generated/: {p}" for p in manifest_problems(generated)]
     picked = [(n, w) for w in (32, 16) for n in CONTROLLERS if controllers is None or prefix_for(n, w) in controllers]
-    rows, problems = [], []
-    for n, w in picked:
+    rows = []
+    for n, w in picked if not problems else ():
         r, p = cost_table(generated, words=(w,), controllers=(n,), check_steps=check_steps)
         rows += r
         problems += [x for x in p if x not in problems]

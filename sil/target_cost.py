@@ -137,9 +137,10 @@ def trace_check(
     description of the first disagreement (or None), and the mean instructions per step in
     each function (where the time goes)."""
     d, plan = nominal(), plan_for(name, word)
-    run, traced = run_emulated(target, d, plan, generated / WORD_DIRS[word], inputs=inputs, opt=opt, trace=True)
-    if run.instructions != traced.counts or not traced.counts:
-        return f"{run.prefix} on {target.name} {opt}: counted {run.instructions}, single-step log {traced.counts}", {}
+    run = run_emulated(target, d, plan, generated / WORD_DIRS[word], inputs=inputs, opt=opt, trace=True)
+    traced = run.traced
+    if traced is None or not traced.counts or run.instructions != traced.counts:
+        return f"{run.prefix} on {target.name} {opt}: counted {run.instructions}, single-step log {traced}", {}
     steps = len(traced.counts)
     return None, {f: k / steps for f, k in traced.by_function.items()}
 

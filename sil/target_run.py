@@ -41,6 +41,14 @@ ICOUNT_SHIFT = 10  # QEMU -icount: 2^10 ns of virtual time per instruction (the 
 
 
 @dataclass
+class StepTrace:
+    """The single-step log's view of the steps of a run."""
+
+    counts: list[int]  # instructions of every call of <prefix>_step
+    by_function: dict[str, int]  # instructions executed in each function, over all steps
+
+
+@dataclass
 class EmulatedRun:
     target: str
     prefix: str
@@ -60,6 +68,7 @@ class EmulatedRun:
     stack: dict[str, tuple[int, str]] = field(default_factory=dict)  # -fstack-usage per function
     calls: list[str] = field(default_factory=list)  # library functions the controller calls
     stack_used: int | None = None  # Cortex-M: most stack bytes a step used, callees included (measured)
+    traced: StepTrace | None = None  # with run_emulated(trace=True): the single-step log's view
 
     @property
     def ok(self) -> bool:
@@ -130,14 +139,6 @@ def emulate(target: Target, elf: Path, timeout: float = 120.0) -> str:
 _TRACE_PC = re.compile(r"Trace \d+: \S+ \[[0-9a-f]+/([0-9a-f]+)/")
 
 
-@dataclass
-class StepTrace:
-    """The single-step log's view of the steps of a run."""
-
-    counts: list[int]  # instructions of every call of <prefix>_step
-    by_function: dict[str, int]  # instructions executed in each function, over all steps
-
-
 def traced_steps(target: Target, elf: Path, prefix: str, timeout: float = 300.0) -> StepTrace:
     """Instructions of every call of ``<prefix>_step`` counted from QEMU's execution log in
     single-step mode (``-singlestep -d exec,nochain``: one log line per executed instruction):
@@ -188,10 +189,10 @@ def run_emulated(
     opt: str = DEFAULT_OPT,
     trace: bool = False,
     link_extra: tuple[str, ...] = (),
-) -> EmulatedRun | tuple[EmulatedRun, StepTrace]:
+) -> EmulatedRun:
     """Build ``plan``'s controller from ``source_dir`` (default generated/int<word>) into the
     test program, run it on the target's emulator and compare with the bit-true model. With
-    ``trace`` (Cortex-M) also returns the single-step log's view of the steps."""
+    ``trace`` (Cortex-M) the program also runs in single-step mode (``EmulatedRun.traced``)."""
     t0 = time.perf_counter()
     source_dir = source_dir or GENERATED / WORD_DIRS[plan.word]
     inputs = inputs or input_sequence(d, plan)
@@ -199,7 +200,7 @@ def run_emulated(
     want = expected_trace(plan, inputs.rows, dac)
     prefix = prefix_for(plan.controller, plan.word)
     folder = Path(tempfile.mkdtemp(prefix=f"ctrlgen-{target.name}-{prefix}-"))
-    traced = StepTrace(counts=[], by_function={})
+    traced = None
     try:
         elf, obj = build_program(target, plan, inputs.rows, dac, source_dir, folder, opt, link_extra)
         elf_text = object_size(target, elf)[0]
@@ -246,5 +247,6 @@ def run_emulated(
         text=text,
         stack=stack,
         calls=calls,
+        traced=traced,
     )
-    return (run, traced) if trace else run
+    return run

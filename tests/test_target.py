@@ -239,7 +239,8 @@ def test_counts_agree_with_the_single_step_log_and_differ_between_levels(sequenc
     short = sequences("pid", 32).sample(3, step=7)
     means = {}
     for opt in T.OPT_LEVELS:
-        run, traced = R.run_emulated(target, V.nominal(), plan, inputs=short, opt=opt, trace=True)
+        run = R.run_emulated(target, V.nominal(), plan, inputs=short, opt=opt, trace=True)
+        traced = run.traced
         assert run.ok and len(traced.counts) == run.steps == len(short.rows)
         assert run.instructions == traced.counts, (opt, run.instructions, traced.counts)
         assert sum(traced.by_function.values()) == sum(traced.counts) and f"{run.prefix}_step" in traced.by_function
