@@ -82,7 +82,7 @@ class CostRow:
     bound: int
     bit_exact: str  # "832/832" or "MISMATCH n: first difference"
     trace_checked: int = 0  # steps whose count the single-step log confirmed (cost_table's check_steps)
-    profile: dict[str, float] = field(default_factory=dict)  # function -> mean instructions per step (same steps)
+    profile: dict[str, tuple[float, float]] = field(default_factory=dict)  # function -> (instructions, calls) per step
 
     @property
     def ratio(self) -> float:
@@ -132,17 +132,17 @@ def measure(target: Target, name: str, word: int, opt: str, generated: Path = GE
 
 def trace_check(
     target: Target, name: str, word: int, opt: str, inputs: Inputs, generated: Path = GENERATED
-) -> tuple[str | None, dict[str, float]]:
+) -> tuple[str | None, dict[str, tuple[float, float]]]:
     """Count the steps of a short run both ways (SysTick under -icount, single-step log): a
-    description of the first disagreement (or None), and the mean instructions per step in
-    each function (where the time goes)."""
+    description of the first disagreement (or None), and per function the mean instructions
+    and calls per step (where the time goes)."""
     d, plan = nominal(), plan_for(name, word)
     run = run_emulated(target, d, plan, generated / WORD_DIRS[word], inputs=inputs, opt=opt, trace=True)
     traced = run.traced
     if traced is None or not traced.counts or run.instructions != traced.counts:
         return f"{run.prefix} on {target.name} {opt}: counted {run.instructions}, single-step log {traced}", {}
     steps = len(traced.counts)
-    return None, {f: k / steps for f, k in traced.by_function.items()}
+    return None, {f: (k / steps, traced.entries.get(f, 0) / steps) for f, k in traced.by_function.items()}
 
 
 def cost_table(
@@ -232,8 +232,11 @@ def format_profile(rows: list[CostRow]) -> str:
     body = []
     for r in rows:
         if r.profile:
-            total = sum(r.profile.values())
-            parts = ", ".join(f"{f} {k:.0f} ({100 * k / total:.0f} %)" for f, k in r.profile.items())
+            total = sum(k for k, _ in r.profile.values())
+            parts = ", ".join(
+                f"{f} {k:.0f} ({100 * k / total:.0f} %, {c:.0f} call{'s' if round(c) != 1 else ''})"
+                for f, (k, c) in r.profile.items()
+            )
             body.append((r.controller, TARGETS[r.target].label, r.opt, f"{total:.0f}", parts))
     return _grid(("controller", "core", "opt", "per step", "instructions per step by function"), body, 3, 4) if body else ""
 

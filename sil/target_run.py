@@ -46,6 +46,7 @@ class StepTrace:
 
     counts: list[int]  # instructions of every call of <prefix>_step
     by_function: dict[str, int]  # instructions executed in each function, over all steps
+    entries: dict[str, int]  # executions of each function's first instruction (its calls), over all steps
 
 
 @dataclass
@@ -176,7 +177,8 @@ def traced_steps(target: Target, elf: Path, prefix: str, timeout: float = 300.0)
     by_function: Counter[str] = Counter()
     for pc, k in per_pc.items():
         by_function[funcs[bisect.bisect_right(starts, pc) - 1][1]] += k
-    return StepTrace(counts=counts, by_function=dict(by_function.most_common()))
+    entries = {name: per_pc[addr] for addr, name in funcs if name in by_function}
+    return StepTrace(counts=counts, by_function=dict(by_function.most_common()), entries=entries)
 
 
 def run_emulated(

@@ -243,7 +243,8 @@ def test_counts_agree_with_the_single_step_log_and_differ_between_levels(sequenc
         traced = run.traced
         assert run.ok and len(traced.counts) == run.steps == len(short.rows)
         assert run.instructions == traced.counts, (opt, run.instructions, traced.counts)
-        assert sum(traced.by_function.values()) == sum(traced.counts) and f"{run.prefix}_step" in traced.by_function
+        assert sum(traced.by_function.values()) == sum(traced.counts)
+        assert traced.entries[f"{run.prefix}_step"] == len(short.rows)  # one call per step
         means[opt] = sum(traced.counts) / len(traced.counts)
     assert means["-O2"] != means["-Os"]
 
