@@ -55,7 +55,11 @@ def _parser() -> argparse.ArgumentParser:
     sil = cmd("sil", "software in the loop: compile the C, run it against the exact sampled plant")
     sil.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
     sil.add_argument("--word", type=int, choices=(16, 32), help="word length (default: the config's fixed.word)")
-    sil.add_argument("--scenario", default="thesis", help="'thesis' (default) or 'random:SEED'")
+    sil.add_argument(
+        "--scenario",
+        default="thesis",
+        help="thesis (default), random:SEED, large_load, saturating_step, white_noise, or a .toml/.csv file",
+    )
     sil.add_argument(
         "--from",
         dest="source",
@@ -160,13 +164,9 @@ def _generate(design, args: argparse.Namespace) -> int:
 
 
 def _scenario(text: str, h: float, signals):
-    from sil.scenario import THESIS, random_scenario
+    from sil.scenario_file import resolve_scenario
 
-    if text == "thesis":
-        return THESIS
-    if text.startswith("random:") and text[7:].isdigit():
-        return random_scenario(int(text[7:]), 60.0, h, signals.r_max, signals.d_max, signals.n_max)
-    raise ConfigError(f"--scenario must be 'thesis' or 'random:SEED', got {text!r}")
+    return resolve_scenario(text, h, signals)
 
 
 def _sil(design, args: argparse.Namespace) -> int:

@@ -1,0 +1,291 @@
+"""Scenarios as data: TOML or CSV files, and the built-in library.
+
+TOML (every table optional; times in s, amplitudes in the signal's units)::
+
+    name = "my test"
+    t_end = 30.0
+    [[reference]]                      # steps and ramps, added up
+    kind = "step"                      # value from t on
+    t = 0.0
+    value = 1.0
+    [[reference]]
+    kind = "ramp"                      # slope (units/s) from t to t_stop, then held
+    t = 10.0
+    t_stop = 15.0
+    slope = -0.1
+    [[load]]                           # the load disturbance on the plant input, same kinds
+    kind = "step"
+    t = 20.0
+    value = -0.1
+    [[noise]]                          # measurement noise, added up; sensor "y1", "y2" or "both"
+    kind = "sine"                      # amplitude sin(frequency (t - t) + phase), frequency in rad/s
+    amplitude = 0.01
+    frequency = 20.0
+    t = 40.0
+    [[noise]]
+    kind = "white"                     # uniform in [-amplitude, amplitude] at each sample, seeded
+    amplitude = 0.01
+    seed = 1
+    [[noise]]
+    kind = "band"                      # white noise through a 2nd-order Butterworth low-pass at
+    amplitude = 0.01                   # cutoff (Hz), scaled to an rms of amplitude, seeded
+    cutoff = 2.0
+    seed = 2
+
+Load steps stay steps (simulated exactly inside a period); with a load ramp the load is held at
+its mean over each controller period. Noise matters only at the samples.
+
+CSV: a header row ``r,d,n1,n2`` and one row per controller period (d held over the period).
+
+Library (``builtin_scenario``): ``thesis``, ``random:SEED``, ``large_load`` (a load step of 80 %
+of the actuator's range, which the integral action can still reject), ``saturating_step`` (steps to
+r_max and, at 20 s, to -r_max: within the declared signals, it drives u into its limits when
+they lie below the loop's peak |u| -- with the thesis gains, u_max below about 3 --, so the C's
+anti-windup is compared with the float controller's), ``white_noise`` (the thesis's reference step with uniform white noise at n_max on
+both sensors).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from generator.errors import ConfigError
+
+from .scenario import THESIS, Scenario, random_scenario
+
+KINDS = {"reference": ("step", "ramp"), "load": ("step", "ramp"), "noise": ("sine", "white", "band")}
+_KEYS = {
+    "step": {"kind", "t", "value"},
+    "ramp": {"kind", "t", "t_stop", "slope"},
+    "sine": {"kind", "t", "t_stop", "amplitude", "frequency", "phase", "sensor"},
+    "white": {"kind", "t", "t_stop", "amplitude", "seed", "sensor"},
+    "band": {"kind", "t", "t_stop", "amplitude", "cutoff", "seed", "sensor"},
+}
+_REQUIRED = {"step": {"value"}, "ramp": {"t_stop", "slope"}, "sine": {"amplitude", "frequency"}, "white": {"amplitude"}, "band": {"amplitude", "cutoff"}}
+_TOP = {"name", "t_end", "reference", "load", "noise"}
+LIBRARY = ("thesis", "random:SEED", "large_load", "saturating_step", "white_noise")
+
+
+class ScenarioSpec:
+    """A validated scenario, built for a controller period with :meth:`build`."""
+
+    def __init__(self, name: str, t_end: float, reference: list[dict], load: list[dict], noise: list[dict], table=None):
+        self.name, self.t_end = name, t_end
+        self.reference, self.load, self.noise = reference, load, noise
+        self.table = table  # CSV: (rows x 4) array, one row per period
+
+    def build(self, h: float) -> Scenario:
+        if self.table is not None:
+            tab = self.table
+            return Scenario(
+                t_end=(len(tab) - 1) * h, r_steps=(), d_steps=(), r_table=tab[:, 0].copy(), d_table=tab[:, 1].copy(),
+                noise_table=tab[:, 2:4].copy(), table_h=h, name=self.name,
+            )
+        K = int(round(self.t_end / h)) + 1
+        t = np.arange(K) * h
+        noise = np.zeros((K, 2))
+        for item in self.noise:
+            noise += _noise(item, t, h)
+        r = sum((_piece(item, t) for item in self.reference), np.zeros(K))
+        if any(i["kind"] == "ramp" for i in self.load):
+            mid = t[:, None] + (np.arange(64) + 0.5) / 64 * h  # mean over each period
+            d = sum((_piece(i, mid) for i in self.load), np.zeros((K, 64))).mean(axis=1)
+            return Scenario(t_end=self.t_end, r_steps=(), d_steps=(), r_table=r, d_table=d, noise_table=noise, table_h=h, name=self.name)
+        d_steps = _cumulative_steps(self.load)
+        return Scenario(t_end=self.t_end, r_steps=(), d_steps=d_steps, r_table=r, noise_table=noise, table_h=h, name=self.name)
+
+
+def _piece(item: dict, t: np.ndarray) -> np.ndarray:
+    if item["kind"] == "step":
+        return np.where(t >= item["t"], item["value"], 0.0)
+    return item["slope"] * (np.clip(t, item["t"], item["t_stop"]) - item["t"])
+
+
+def _cumulative_steps(steps: list[dict]) -> tuple[tuple[float, float], ...]:
+    """Added-up steps as (time, level) pairs (the form of Scenario.d_steps)."""
+    out, level = [], 0.0
+    times = sorted({s["t"] for s in steps})
+    for time in times:
+        level += sum(s["value"] for s in steps if s["t"] == time)
+        out.append((time, level))
+    return tuple(out)
+
+
+def _noise(item: dict, t: np.ndarray, h: float) -> np.ndarray:
+    on = (t >= item["t"]) & (t <= item.get("t_stop", math.inf))
+    kind, amp = item["kind"], item["amplitude"]
+    if kind == "sine":
+        v = amp * np.sin(item["frequency"] * (t - item["t"]) + item.get("phase", 0.0))
+        cols = np.column_stack([v, v])
+    else:
+        rng = np.random.default_rng(item.get("seed", 0))
+        if kind == "white":
+            cols = rng.uniform(-amp, amp, size=(len(t), 2))
+        else:
+            from scipy.signal import butter, lfilter
+
+            wn = min(0.99, 2.0 * item["cutoff"] * h)  # fraction of Nyquist
+            b, a = butter(2, wn)
+            raw = lfilter(b, a, rng.standard_normal((len(t) + 200, 2)), axis=0)[200:]
+            cols = amp * raw / raw.std(axis=0)
+    sensor = item.get("sensor", "both")
+    mask = np.array([sensor in ("y1", "both"), sensor in ("y2", "both")], dtype=float)
+    return cols * on[:, None] * mask
+
+
+# ---------------------------------------------------------------------------------------
+# Validation: one line naming the file and the field.
+
+
+def _err(path: Path, field: str, msg: str) -> ConfigError:
+    return ConfigError(f"scenario {path}: {field} {msg}")
+
+
+def _num(path: Path, field: str, v: Any, lo: float | None = None, strict: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _err(path, field, f"must be a number, got {type(v).__name__} {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise _err(path, field, f"must be finite, got {x!r}")
+    if lo is not None and (x < lo or (strict and x <= lo)):
+        raise _err(path, field, f"must be {'>' if strict else '>='} {lo:g}, got {x!r}")
+    return x
+
+
+def _item(path: Path, section: str, i: int, raw: Any, t_end: float) -> dict:
+    where = f"{section}[{i}]"
+    if not isinstance(raw, dict):
+        raise _err(path, where, "must be a table ([[" + section + "]])")
+    kind = raw.get("kind")
+    if kind not in KINDS[section]:
+        raise _err(path, f"{where}.kind", f"must be one of {', '.join(map(repr, KINDS[section]))}, got {kind!r}")
+    for key in raw:
+        if key not in _KEYS[kind]:
+            raise _err(path, f"{where}.{key}", f"is not a key of a {kind} (known: {', '.join(sorted(_KEYS[kind]))})")
+    for key in _REQUIRED[kind]:
+        if key not in raw:
+            raise _err(path, f"{where}.{key}", "is missing")
+    out: dict[str, Any] = {"kind": kind, "t": _num(path, f"{where}.t", raw.get("t", 0.0), 0.0)}
+    if out["t"] > t_end:
+        raise _err(path, f"{where}.t", f"is after t_end ({t_end:g}), got {out['t']!r}")
+    for key in ("value", "slope", "frequency", "phase"):
+        if key in raw:
+            out[key] = _num(path, f"{where}.{key}", raw[key])
+    if "amplitude" in raw:
+        out["amplitude"] = _num(path, f"{where}.amplitude", raw["amplitude"], 0.0)
+    if "cutoff" in raw:
+        out["cutoff"] = _num(path, f"{where}.cutoff", raw["cutoff"], 0.0, strict=True)
+    if "t_stop" in raw:
+        out["t_stop"] = _num(path, f"{where}.t_stop", raw["t_stop"])
+        if out["t_stop"] < out["t"]:
+            raise _err(path, f"{where}.t_stop", f"must be >= t ({out['t']:g}), got {out['t_stop']!r}")
+    if "seed" in raw:
+        s = raw["seed"]
+        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+            raise _err(path, f"{where}.seed", f"must be a non-negative integer, got {s!r}")
+        out["seed"] = s
+    if "sensor" in raw:
+        if raw["sensor"] not in ("y1", "y2", "both"):
+            raise _err(path, f"{where}.sensor", f"must be 'y1', 'y2' or 'both', got {raw['sensor']!r}")
+        out["sensor"] = raw["sensor"]
+    return out
+
+
+def spec_from_dict(raw: dict, path: Path) -> ScenarioSpec:
+    for key in raw:
+        if key not in _TOP:
+            raise _err(path, key, f"is not a scenario key (known: {', '.join(sorted(_TOP))})")
+    name = raw.get("name", path.stem)
+    if not isinstance(name, str) or not name.strip():
+        raise _err(path, "name", f"must be a non-empty string, got {name!r}")
+    t_end = _num(path, "t_end", raw.get("t_end", 60.0), 0.0, strict=True)
+    if t_end > 1e5:
+        raise _err(path, "t_end", f"must be <= 1e5 s, got {t_end!r}")
+    parts = {}
+    for section in ("reference", "load", "noise"):
+        items = raw.get(section, [])
+        if not isinstance(items, list):
+            raise _err(path, section, f"must be an array of tables ([[{section}]])")
+        parts[section] = [_item(path, section, i, it, t_end) for i, it in enumerate(items)]
+    return ScenarioSpec(name, t_end, parts["reference"], parts["load"], parts["noise"])
+
+
+def _read_csv(path: Path, text: str) -> ScenarioSpec:
+    rows = list(csv.reader(text.splitlines()))
+    if not rows or [c.strip() for c in rows[0]] != ["r", "d", "n1", "n2"]:
+        raise _err(path, "header", f"must be the row r,d,n1,n2, got {','.join(rows[0]) if rows else 'an empty file'!r}")
+    data = []
+    for i, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        if len(row) != 4:
+            raise _err(path, f"line {i}", f"must have 4 values (r,d,n1,n2), got {len(row)}")
+        vals = []
+        for col, cell in zip(("r", "d", "n1", "n2"), row):
+            try:
+                x = float(cell)
+            except ValueError:
+                raise _err(path, f"line {i} column {col}", f"must be a number, got {cell.strip()!r}") from None
+            if not math.isfinite(x):
+                raise _err(path, f"line {i} column {col}", f"must be finite, got {cell.strip()!r}")
+            vals.append(x)
+        data.append(vals)
+    if len(data) < 2:
+        raise _err(path, "rows", f"need at least 2 rows of r,d,n1,n2, got {len(data)}")
+    return ScenarioSpec(path.stem, 0.0, [], [], [], table=np.array(data))
+
+
+def load_scenario_file(path: str | Path) -> ScenarioSpec:
+    """Read and validate a .toml or .csv scenario (ConfigError, one line, on any problem)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"scenario {p}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"scenario {p}: not UTF-8 text (byte {exc.start})") from None
+    if p.suffix.lower() == ".csv":
+        return _read_csv(p, text)
+    if p.suffix.lower() != ".toml":
+        raise ConfigError(f"scenario {p}: the file name must end in .toml or .csv")
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"scenario {p}: not valid TOML: {exc}") from None
+    return spec_from_dict(raw, p)
+
+
+def builtin_scenario(name: str, h: float, signals) -> Scenario | None:
+    """A library scenario for period ``h`` and the declared ``signals`` (None if unknown)."""
+    if name == "thesis":
+        return THESIS
+    if name.startswith("random:") and name[7:].isdigit():
+        return random_scenario(int(name[7:]), 60.0, h, signals.r_max, signals.d_max, signals.n_max)
+    reach = min(-signals.u_min, signals.u_max)
+    raw = {
+        "large_load": {"t_end": 40.0, "reference": [{"kind": "step", "t": 0.0, "value": signals.r_max}],
+                       "load": [{"kind": "step", "t": 10.0, "value": -0.8 * reach}]},
+        "saturating_step": {"t_end": 40.0, "reference": [{"kind": "step", "t": 0.0, "value": signals.r_max},
+                                                          {"kind": "step", "t": 20.0, "value": -2.0 * signals.r_max}]},
+        "white_noise": {"t_end": 30.0, "reference": [{"kind": "step", "t": 0.0, "value": signals.r_max}],
+                        "noise": [{"kind": "white", "t": 0.0, "amplitude": signals.n_max, "seed": 1}]},
+    }.get(name)
+    if raw is None:
+        return None
+    return spec_from_dict({"name": name, **raw}, Path(name)).build(h)
+
+
+def resolve_scenario(text: str, h: float, signals) -> Scenario:
+    """``--scenario`` value: a library name, or a .toml/.csv file."""
+    sc = builtin_scenario(text, h, signals)
+    if sc is not None:
+        return sc
+    if text.lower().endswith((".toml", ".csv")):
+        return load_scenario_file(text).build(h)
+    raise ConfigError(f"--scenario must be one of {', '.join(LIBRARY)} or a .toml/.csv file, got {text!r}")
