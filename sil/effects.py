@@ -1,0 +1,386 @@
+"""What the real plant does beyond the design model: options of the SIL plant, each off by default.
+
+* ``mismatch``: relative changes of k, m1, m2, c1, c2 of the simulated plant (the controller
+  stays designed on the nominal one): ``{"k": -0.2}`` is a spring 20 % softer.
+* ``bumpers``: position limits [lo, hi] of each mass (m) with an inelastic stop: on contact the
+  mass stops at the limit and stays there while the net force pushes it into the bumper; it
+  leaves when the free acceleration points away. The interval is split at the contact and the
+  release times (found by bisection on the exact propagation), so between them the simulation
+  stays exact; a contact inside one intersample piece that leaves again before its end is not
+  seen (pieces are h/substeps long).
+* ``counts_per_m``: encoder quantization of both measured positions, y -> round(y c) / c (of
+  the position plus the scenario's measurement noise).
+* ``delay``: computation delay as a fraction of h: the output computed at kh acts from kh + delay h
+  (the hold is shifted; the interval is split at the delay, so the simulation stays exact).
+* ``faults``: sensor faults on y1 or y2, each from ``t`` to ``t_stop``: ``stuck`` (the sensor
+  returns ``value``, or the value it read at ``t``), ``dropout`` (the last delivered value is
+  held), ``spike`` (``amplitude`` added at the samples listed in ``times``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from generator.config import PlantConfig
+from generator.errors import ConfigError
+from generator.plant import Plant, two_mass_plant
+from generator.sampling import pfoh
+
+from .loop import Trace
+from .lti import Propagator
+from .scenario import Scenario
+
+PARAMS = ("k", "m1", "m2", "c1", "c2")
+FAULT_KINDS = ("stuck", "dropout", "spike")
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    sensor: str  # "y1" or "y2"
+    kind: str  # "stuck", "dropout" or "spike"
+    t: float = 0.0
+    t_stop: float = math.inf
+    value: float | None = None  # stuck: the value returned (None: the reading at t)
+    amplitude: float = 0.0  # spike
+    times: tuple[float, ...] = ()  # spike: the sample times hit
+
+
+@dataclass(frozen=True)
+class PlantEffects:
+    mismatch: tuple[tuple[str, float], ...] = ()
+    bumpers: tuple[tuple[float, float], tuple[float, float]] | None = None
+    counts_per_m: float | None = None
+    delay: float = 0.0
+    faults: tuple[SensorFault, ...] = field(default=())
+
+    @property
+    def nominal(self) -> bool:
+        return self == PlantEffects()
+
+    def plant(self, nominal: PlantConfig) -> Plant:
+        """The simulated plant: the nominal parameters with the mismatch applied."""
+        rel = dict(self.mismatch)
+        return two_mass_plant(replace(nominal, **{k: getattr(nominal, k) * (1.0 + rel.get(k, 0.0)) for k in PARAMS}))
+
+
+# ---------------------------------------------------------------------------------------
+# Validation (one line naming the field).
+
+
+def _num(where: str, v: Any, lo: float | None = None, hi: float | None = None) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise ConfigError(f"{where} must be a finite number, got {v!r}")
+    x = float(v)
+    if (lo is not None and x < lo) or (hi is not None and x > hi):
+        raise ConfigError(f"{where} must be in [{lo:g}, {hi:g}], got {x!r}")
+    return x
+
+
+def _known(where: str, raw: dict, keys: tuple[str, ...]) -> None:
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{where} must be a table")
+    for k in raw:
+        if k not in keys:
+            raise ConfigError(f"{where}.{k} is not a known key (known: {', '.join(keys)})")
+
+
+def _fault(where: str, raw: Any) -> SensorFault:
+    _known(where, raw, ("sensor", "kind", "t", "t_stop", "value", "amplitude", "times"))
+    if raw.get("sensor") not in ("y1", "y2"):
+        raise ConfigError(f"{where}.sensor must be 'y1' or 'y2', got {raw.get('sensor')!r}")
+    if raw.get("kind") not in FAULT_KINDS:
+        raise ConfigError(f"{where}.kind must be one of {', '.join(FAULT_KINDS)}, got {raw.get('kind')!r}")
+    t = _num(f"{where}.t", raw.get("t", 0.0), 0.0)
+    t_stop = _num(f"{where}.t_stop", raw["t_stop"], t) if "t_stop" in raw else math.inf
+    value = _num(f"{where}.value", raw["value"]) if "value" in raw else None
+    amp = _num(f"{where}.amplitude", raw.get("amplitude", 0.0))
+    times = raw.get("times", [])
+    if not isinstance(times, list):
+        raise ConfigError(f"{where}.times must be a list of times")
+    times = tuple(_num(f"{where}.times[{i}]", x, 0.0) for i, x in enumerate(times))
+    if raw["kind"] == "spike" and not times:
+        raise ConfigError(f"{where}.times must list the spike times")
+    return SensorFault(raw["sensor"], raw["kind"], t, t_stop, value, amp, times)
+
+
+def effects_from_dict(raw: dict, where: str = "effects") -> PlantEffects:
+    """Validate ``{mismatch, bumpers, counts_per_m, delay, faults}``."""
+    _known(where, raw, ("mismatch", "bumpers", "counts_per_m", "delay", "faults"))
+    mm = raw.get("mismatch", {})
+    _known(f"{where}.mismatch", mm, PARAMS)
+    mismatch = tuple((k, _num(f"{where}.mismatch.{k}", mm[k], -0.9, 9.0)) for k in PARAMS if k in mm)
+    bumpers = None
+    if "bumpers" in raw:
+        b = raw["bumpers"]
+        if not (isinstance(b, list) and len(b) == 2 and all(isinstance(p, list) and len(p) == 2 for p in b)):
+            raise ConfigError(f"{where}.bumpers must be [[lo1, hi1], [lo2, hi2]] (m)")
+        pairs = []
+        for i, (lo, hi) in enumerate(b):
+            lo, hi = _num(f"{where}.bumpers[{i}][0]", lo), _num(f"{where}.bumpers[{i}][1]", hi)
+            if not lo < 0.0 < hi:
+                raise ConfigError(f"{where}.bumpers[{i}] must satisfy lo < 0 < hi (the start position), got [{lo!r}, {hi!r}]")
+            pairs.append((lo, hi))
+        bumpers = (pairs[0], pairs[1])
+    counts = _num(f"{where}.counts_per_m", raw["counts_per_m"], 1.0, 1e12) if "counts_per_m" in raw else None
+    delay = _num(f"{where}.delay", raw.get("delay", 0.0), 0.0, 1.0)
+    if delay == 1.0:
+        raise ConfigError(f"{where}.delay must be < 1 (a fraction of h), got 1.0")
+    faults = raw.get("faults", [])
+    if not isinstance(faults, list):
+        raise ConfigError(f"{where}.faults must be an array of tables")
+    return PlantEffects(mismatch, bumpers, counts, delay, tuple(_fault(f"{where}.faults[{i}]", f) for i, f in enumerate(faults)))
+
+
+# ---------------------------------------------------------------------------------------
+# Sensors
+
+
+class Sensors:
+    """Encoder quantization and sensor faults, applied to [y1, y2] + noise at each sample."""
+
+    def __init__(self, effects: PlantEffects):
+        self.e = effects
+        self.held = np.zeros(2)
+        self.stuck_at: dict[int, float] = {}
+
+    def read(self, t: float, y: np.ndarray, h: float) -> np.ndarray:
+        v = np.array(y, dtype=float)
+        if self.e.counts_per_m:
+            c = self.e.counts_per_m
+            v = np.floor(v * c + 0.5) / c
+        for n, f in enumerate(self.e.faults):
+            i = 0 if f.sensor == "y1" else 1
+            if not f.t - 1e-12 <= t < f.t_stop - 1e-12:
+                continue
+            if f.kind == "stuck":
+                v[i] = self.stuck_at.setdefault(n, f.value if f.value is not None else float(v[i]))
+            elif f.kind == "dropout":
+                v[i] = self.held[i]
+            elif any(abs(t - s) < h / 2 for s in f.times):
+                v[i] += f.amplitude
+        self.held = v.copy()
+        return v
+
+
+# ---------------------------------------------------------------------------------------
+# The plant between samples
+
+
+def _hold_at(hold: str, s: float, h: float, u0: float, u1: float, m: int) -> float:
+    """Hold output at time s in [0, h] of an interval whose hold runs from u0 to u1."""
+    if hold == "zoh":
+        return u1
+    if hold == "foh":
+        return u0 + (u1 - u0) * s / h
+    j = min(int(s / (h / m)), m - 1)
+    return u0 + (j + 0.5) * (u1 - u0) / m
+
+
+def input_pieces(hold: str, h: float, tau: float, outs: tuple[float, float, float], cuts: list[float], m: int):
+    """Pieces (a, b, u_a, u_b) of [0, h] on which the applied input is affine.
+
+    ``outs`` = (out_{k-2}, out_{k-1}, out_k); the output computed at kh acts from kh + tau, so on
+    [0, tau) the previous interval's hold continues.
+    """
+    bounds = {0.0, h} | {c for c in cuts if 0.0 < c < h}
+    if tau > 0.0:
+        bounds.add(tau)
+    if hold == "staircase":
+        bounds |= {tau + j * h / m for j in range(1, m) if tau + j * h / m < h}
+        bounds |= {tau + j * h / m - h for j in range(1, m) if tau + j * h / m > h}
+    pts = sorted(bounds)
+    pieces = []
+    for a, b in zip(pts, pts[1:]):
+        mid = 0.5 * (a + b)
+        if mid < tau:  # the previous interval's hold, at time s + h - tau of it
+            f = lambda s: _hold_at(hold, s + h - tau, h, outs[0], outs[1], m)  # noqa: E731
+        else:
+            f = lambda s: _hold_at(hold, s - tau, h, outs[1], outs[2], m)  # noqa: E731
+        if hold == "staircase":
+            pieces.append((a, b, f(mid), f(mid)))
+        else:
+            pieces.append((a, b, f(a) if hold == "foh" else f(mid), f(b) if hold == "foh" else f(mid)))
+    return pieces
+
+
+class Rail:
+    """The plant's state with the bumpers: free, or with masses stopped at a limit."""
+
+    def __init__(self, plant: Plant, bumpers):
+        self.plant, self.bumpers = plant, bumpers
+        self.x = np.zeros(4)
+        self.stuck: dict[int, float] = {}  # mass index -> limit it rests on
+        self._props: dict[frozenset, Propagator] = {}
+        self.contacts: list[tuple[float, int, float]] = []  # (time, mass, limit)
+        self.releases: list[tuple[float, int]] = []
+
+    def _system(self, stuck) -> tuple[np.ndarray, np.ndarray]:
+        A, B = self.plant.A.copy(), self.plant.B.copy()
+        for i in stuck:
+            A[2 * i : 2 * i + 2, :] = 0.0
+            B[2 * i : 2 * i + 2, :] = 0.0
+        return A, B
+
+    def _prop(self) -> Propagator:
+        key = frozenset(self.stuck)
+        if key not in self._props:
+            self._props[key] = Propagator(*self._system(key))
+        return self._props[key]
+
+    def _go(self, x, tau, ua, ub, exact_tau: bool = False):
+        if tau <= 0.0:
+            return x
+        if exact_tau:  # bisection lengths: not worth caching
+            A, B = self._system(frozenset(self.stuck))
+            s = pfoh(A, B, tau)
+            return s.Phi @ x + s.Gamma[:, 0] * ua + s.Gamma1[:, 0] / tau * (ub - ua)
+        return self._prop().step(x, tau, np.array([ua]), np.array([ub]))
+
+    def _violation(self, x, u) -> tuple[int, float] | None:
+        """A free mass beyond its limit, or a stopped mass whose free acceleration leaves it."""
+        for i, (lo, hi) in enumerate(self.bumpers):
+            if i in self.stuck:
+                acc = float((self.plant.A @ x + self.plant.B[:, 0] * u)[2 * i + 1])
+                if (acc < 0.0) if self.stuck[i] == hi else (acc > 0.0):
+                    return i, self.stuck[i]
+            elif x[2 * i] > hi + 1e-13 or x[2 * i] < lo - 1e-13:
+                return i, hi if x[2 * i] > hi else lo
+        return None
+
+    def advance(self, t0: float, tau: float, ua: float, ub: float) -> None:
+        """Integrate over [t0, t0 + tau] with the input (plant input incl. load) linear from ua to ub."""
+        if self.bumpers is None:
+            self.x = self._go(self.x, tau, ua, ub)
+            return
+        a, x = 0.0, self.x
+        for _ in range(64):  # contacts and releases within one piece
+            u_at = lambda s: ua + (ub - ua) * s / tau  # noqa: E731
+            xb = self._go(x, tau - a, u_at(a), ub)
+            if self._violation(xb, ub) is None:
+                x = xb
+                break
+            lo_s, hi_s = a, tau  # bisect the first time a violation appears
+            for _ in range(60):
+                mid = 0.5 * (lo_s + hi_s)
+                if self._violation(self._go(x, mid - a, u_at(a), u_at(mid), True), u_at(mid)) is None:
+                    lo_s = mid
+                else:
+                    hi_s = mid
+            x = self._go(x, hi_s - a, u_at(a), u_at(hi_s), True)
+            i, limit = self._violation(x, u_at(hi_s))
+            if i in self.stuck:
+                del self.stuck[i]
+                self.releases.append((t0 + hi_s, i))
+            else:
+                x = x.copy()
+                x[2 * i], x[2 * i + 1] = limit, 0.0
+                self.stuck[i] = limit
+                self.contacts.append((t0 + hi_s, i, limit))
+            a = hi_s
+        self.x = x
+
+
+def run_effects(
+    plant: Plant,
+    controller,
+    scenario: Scenario,
+    h: float,
+    effects: PlantEffects,
+    *,
+    measure_both: bool,
+    hold: str = "zoh",
+    substeps: int = 8,
+    dac_updates: int = 8,
+) -> tuple[Trace, Rail]:
+    """``controller`` against ``plant`` (already perturbed: PlantEffects.plant) with the effects.
+
+    With no effect active this is sil.loop.run_loop (same pieces, same arithmetic).
+    """
+    K = int(round(scenario.t_end / h)) + 1
+    t = np.arange(K) * h
+    r = scenario.r(t)
+    noise = scenario.noise(t, np.arange(K))
+    events = scenario.events()
+    grid = [j * h / substeps for j in range(1, substeps)]
+    rail = Rail(plant, effects.bumpers)
+    sensors = Sensors(effects)
+    tau = effects.delay * h
+    y, y_meas, u_out = np.zeros((K, 2)), np.zeros((K, 2)), np.zeros(K)
+    t_f, y_f, u_f = [], [], []
+    outs = (0.0, 0.0)
+    for k in range(K):
+        tk = t[k]
+        y[k] = plant.C @ rail.x
+        y_meas[k] = sensors.read(tk, y[k] + noise[k], h)
+        out = float(controller.step(float(r[k]), y_meas[k] if measure_both else y_meas[k, 1]))
+        u_out[k] = out
+        seq = (*outs, out)
+        if k == K - 1:
+            t_f.append(tk)
+            y_f.append(y[k])
+            u_f.append(input_pieces(hold, h, tau, seq, [], dac_updates)[0][2])
+            break
+        inner = [e - tk for e in events if tk + 1e-12 < e < tk + h - 1e-12]
+        for a, b, ua, ub in input_pieces(hold, h, tau, seq, grid + inner, dac_updates):
+            if a == 0.0 or any(abs(a - g) < 1e-15 for g in grid):
+                t_f.append(tk + a)
+                y_f.append(plant.C @ rail.x)
+                u_f.append(ua)
+            d = float(scenario.d(tk + a))
+            rail.advance(tk + a, b - a, ua + d, ub + d)
+        outs = seq[1:]
+    tr = Trace(t=t, r=r, y=y, y_meas=y_meas, u=u_out, t_fine=np.array(t_f), y_fine=np.array(y_f), u_fine=np.array(u_f))
+    return tr, rail
+
+
+# ---------------------------------------------------------------------------------------
+# The compiled C as a controller object
+
+
+class CStep:
+    """One compiled controller (sil.build.Built) called step by step; records its integers.
+
+    Inputs are converted like the harness (nearest, halves up, saturated); ``step`` returns
+    the real value of the output u.
+    """
+
+    def __init__(self, built):
+        self.b = built
+        plan = built.plan
+        self.ffi, self.lib, pre = built.ffi, built.lib, built.prefix
+        self.st = self.ffi.new(f"{pre}_state *")
+        self.inp = self.ffi.new(f"{pre}_in *")
+        self.out = self.ffi.new(f"{pre}_out *")
+        self._step = getattr(self.lib, f"{pre}_step")
+        getattr(self.lib, f"{pre}_init")(self.st)
+        self.formats = [plan.formats[v] for v in plan.program.inputs]
+        self.names = list(plan.program.inputs)
+        self.u_lsb = plan.formats[plan.u_var].lsb
+        self.ins: list[list[int]] = []
+        self.outs: list[list[int]] = []
+        self.fields = [f for f, _ in plan.program.outputs]
+
+    def step(self, r: float, y) -> float:
+        vals = [f.to_int(x) for f, x in zip(self.formats, [float(r), *np.atleast_1d(y)])]
+        for n, v in zip(self.names, vals):
+            setattr(self.inp, n, v)
+        self._step(self.st, self.inp, self.out)
+        self.ins.append(vals)
+        self.outs.append([getattr(self.out, f) for f in self.fields])
+        return self.out.u * self.u_lsb
+
+    def bittrue_diff(self) -> int:
+        """Largest |C - bit-true| over the outputs when the recorded inputs are replayed."""
+        from generator.bittrue import BitTrue
+
+        bt = BitTrue(self.b.plan)
+        idx = [bt.names.index(v) for _, v in self.b.plan.program.outputs]
+        worst = 0
+        for ins, outs in zip(self.ins, self.outs):
+            vals = bt.step_int(ins)
+            worst = max(worst, max(abs(o - vals[i]) for o, i in zip(outs, idx)))
+        return worst
