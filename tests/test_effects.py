@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from generator.config import Config
 from generator.errors import ConfigError
 from generator.l1 import impulse_response
 from generator.linear import loop_model
@@ -173,8 +172,8 @@ def test_mismatch_growth_rate_is_the_perturbed_loops_spectral_radius(nominal):
         if unstable:
             assert np.abs(tr.u).max() < 10.0  # limits never engaged: the loop stayed linear
             k1, k2 = int(20 / tr.t[1]), len(tr.t) - 1
-            env = lambda k: err[k - 60 : k].max()  # noqa: E731  (an envelope over ~2 oscillation periods)
-            assert np.log(env(k2) / env(k1)) / (k2 - k1) == pytest.approx(np.log(rho), rel=0.05)
+            e1, e2 = err[k1 - 60 : k1].max(), err[k2 - 60 : k2].max()  # envelopes over ~2 oscillations
+            assert np.log(e2 / e1) / (k2 - k1) == pytest.approx(np.log(rho), rel=0.05)
         else:
             assert err[-100:].max() < 1e-8
 
