@@ -7,6 +7,7 @@ with status 2; nothing is written.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -68,10 +69,23 @@ def _parser() -> argparse.ArgumentParser:
         help="use the C in DIR (written by ctrlgen generate) instead of rendering it",
     )
     sil.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots (float vs fixed point) into DIR")
+    camp = cmd("campaign", "run a campaign: controllers x words x scenarios x plant variants, with pass/fail criteria", config=False)
+    camp.add_argument("file", type=Path, help="campaign TOML")
+    camp.add_argument("--out", type=Path, help="results folder (default: campaign-<file stem>)")
+    camp.add_argument("--jobs", type=_positive_int, default=os.cpu_count() or 1, help="parallel processes (default: all cores)")
+    camp.add_argument("--replay", metavar="ID", help="re-run one run of the campaign (ids in results.jsonl and the summary)")
+    camp.add_argument("--plot", type=Path, metavar="DIR", help="with --replay: plot its trajectories beside the float run")
+    camp.add_argument("--quiet", action="store_true", help="no progress bar")
     run = cmd("run", "the main job: design, plan, generate, compile and SIL for every controller at 32 and 16 bits")
     run.add_argument("--out", type=Path, default=Path("generated"), help="generated C folder (default: generated)")
     run.add_argument("--report", type=Path, default=Path("report"), help="summary and plots (default: report)")
     return ap
+
+
+def _positive_int(text: str) -> int:
+    if not text.isdigit() or int(text) < 1 or int(text) > 256:
+        raise argparse.ArgumentTypeError(f"must be an integer in [1, 256], got {text!r}")
+    return int(text)
 
 
 def _positive_float(text: str) -> float:
@@ -113,6 +127,9 @@ def _run(args: argparse.Namespace) -> int:
         sys.stdout.write(dumps([r.to_json() for r in rows]) if args.json else format_table(rows))
         return 0 if all(r.match for r in rows) else 1
 
+    if args.command == "campaign":
+        return _campaign(args)
+
     from .design import design_all, design_to_json
 
     design = design_all(load_config(args.config))
@@ -142,6 +159,36 @@ def _run(args: argparse.Namespace) -> int:
         sys.stdout.write(dumps(rows) if args.json else text)
         return 0 if all(r["within_bounds"] for r in rows) else 1
     raise AssertionError(args.command)
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from sil.campaign import run_campaign
+    from sil.campaign_spec import load_campaign
+    from sil.campaign_summary import format_summary
+
+    c = load_campaign(args.file)
+    if args.replay:
+        from sil.campaign_replay import replay
+
+        rec = replay(c, args.replay, args.plot)
+        sys.stdout.write(dumps(rec))
+        return 0
+    out = args.out or Path(f"campaign-{args.file.stem}")
+    try:
+        s = run_campaign(c, out, args.jobs, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"ctrlgen: interrupted; the finished runs are in {out}/results.jsonl, rerun to resume", file=sys.stderr)
+        return 130
+    timing = s.pop("_timing")
+    if args.json:
+        sys.stdout.write(dumps(s))
+    else:
+        sys.stdout.write(format_summary(s))
+        if timing["steps"]:
+            rate = timing["steps"] / timing["seconds"] / timing["jobs"]
+            sys.stdout.write(f"{timing['steps']} closed-loop steps in {timing['seconds']:.1f} s on {timing['jobs']} processes: {rate:.3g} steps/s per process\n")
+        sys.stdout.write(f"summary, results and plots in {out}\n")
+    return 0
 
 
 def _generate(design, args: argparse.Namespace) -> int:

@@ -1,0 +1,160 @@
+"""``ctrlgen campaign FILE``: run a campaign into a folder, resumably, and summarise it.
+
+The folder holds ``campaign.json`` (the campaign's digest: a folder belongs to one campaign),
+``results.jsonl`` (one line per finished run, appended and flushed as each task finishes; a
+rerun skips the runs it holds, so an interrupted campaign loses at most the tasks in flight),
+``summary.json`` / ``summary.txt`` (computed from results.jsonl alone, in run order, so an
+interrupted and resumed campaign has the same summary as an uninterrupted one) and ``plots/``.
+A lock (``.lock``, flock) refuses a second campaign on the same folder while one runs.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import multiprocessing
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from generator.errors import ConfigError
+from generator.jsonio import dumps
+
+from .campaign_run import init_worker, run_ids, run_task, tasks
+from .campaign_spec import Campaign
+
+
+class Store:
+    """The output folder: lock, identity check, finished runs, appends."""
+
+    def __init__(self, out: Path, c: Campaign):
+        self.out = out
+        out.mkdir(parents=True, exist_ok=True)
+        self.results = out / "results.jsonl"
+        self._lock = open(out / ".lock", "a")
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._lock.close()
+            raise ConfigError(f"campaign: {out} is in use by another running campaign") from None
+        ident = out / "campaign.json"
+        if ident.exists():
+            try:
+                other = json.loads(ident.read_text()).get("digest")
+            except (ValueError, AttributeError):
+                other = None
+            if other != c.digest:
+                self.close()
+                raise ConfigError(f"campaign: {out} holds the results of another campaign (or an edited one); use another --out")
+        elif self.results.exists():
+            self.close()
+            raise ConfigError(f"campaign: {out}/results.jsonl exists but not campaign.json; use another --out")
+        else:
+            _write_atomic(ident, dumps({"name": c.name, "digest": c.digest}))
+        self.done = self._load()
+
+    def _load(self) -> dict[str, dict]:
+        """Finished runs; a last line cut by a kill is dropped (and truncated away)."""
+        if not self.results.exists():
+            return {}
+        data = self.results.read_bytes()
+        end = data.rfind(b"\n") + 1
+        if end < len(data):
+            with open(self.results, "r+b") as f:
+                f.truncate(end)
+        out = {}
+        for line in data[:end].splitlines():
+            rec = json.loads(line)
+            out[rec["id"]] = rec
+        return out
+
+    def append(self, records: list[dict]) -> None:
+        new = [r for r in records if r["id"] not in self.done]
+        if not new:
+            return
+        with open(self.results, "a", encoding="utf-8") as f:
+            f.write("".join(json.dumps(r, sort_keys=True) + "\n" for r in new))
+            f.flush()
+            os.fsync(f.fileno())
+        for r in new:
+            self.done[r["id"]] = r
+
+    def close(self) -> None:
+        self._lock.close()
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _quiet_worker(c: Campaign, lock_fd: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    os.close(lock_fd)  # the lock is the parent's: a worker orphaned by a kill must not hold it
+    init_worker(c)
+
+
+class Progress:
+    def __init__(self, total: int, done: int, stream=sys.stderr):
+        self.total, self.done, self.start, self.s = total, done, time.perf_counter(), stream
+        self.first = done
+        self.tty = stream.isatty()
+        self.last = -1
+
+    def update(self, n: int) -> None:
+        self.done += n
+        el = time.perf_counter() - self.start
+        rate = (self.done - self.first) / el if el > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else float("inf")
+        frac = self.done / self.total if self.total else 1.0
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        line = f"[{bar}] {self.done}/{self.total} runs, {el:.0f} s, ETA {eta:.0f} s"
+        if self.tty:
+            self.s.write("\r" + line)
+        elif int(frac * 10) != self.last:
+            self.s.write(line + "\n")
+        self.last = int(frac * 10)
+        self.s.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.s.write("\n")
+
+
+def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True) -> dict:
+    """Run what is missing, then summarise. Returns the summary."""
+    store = Store(out, c)
+    try:
+        todo = [t for t in tasks(c) if not all(i in store.done for i in run_ids(c, t))]
+        total = sum(len(run_ids(c, t)) for t in tasks(c))
+        bar = Progress(total, len(store.done)) if progress else None
+        t0 = time.perf_counter()
+        steps = 0
+        if todo:
+            ctx = multiprocessing.get_context("fork")
+            with ctx.Pool(jobs, initializer=_quiet_worker, initargs=(c, store._lock.fileno())) as pool:
+                try:
+                    for records in pool.imap_unordered(run_task, todo):
+                        store.append(records)
+                        steps += sum(r["steps"] for r in records)
+                        if bar:
+                            bar.update(len(records))
+                except KeyboardInterrupt:
+                    pool.terminate()
+                    if bar:
+                        bar.close()
+                    raise
+        if bar:
+            bar.close()
+        wall = time.perf_counter() - t0
+        from .campaign_summary import summarise, write_summary
+
+        summary = summarise(c, [store.done[i] for t in tasks(c) for i in run_ids(c, t)])
+        write_summary(c, summary, out)
+        summary["_timing"] = {"steps": steps, "seconds": wall, "jobs": jobs}
+        return summary
+    finally:
+        store.close()
