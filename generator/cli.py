@@ -76,6 +76,10 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--replay", metavar="ID", help="re-run one run of the campaign (ids in results.jsonl and the summary)")
     camp.add_argument("--plot", type=Path, metavar="DIR", help="with --replay: plot its trajectories beside the float run")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
+    rob = cmd("robust", "margins of the sampled loops and stability regions in (k, m2), float and fixed point")
+    rob.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
+    rob.add_argument("--grid", type=_positive_int, default=41, help="grid points per axis of the (k, m2) region (default 41)")
+    rob.add_argument("--plot", type=Path, metavar="DIR", help="write the rho = 1 contours into DIR")
     run = cmd("run", "the main job: design, plan, generate, compile and SIL for every controller at 32 and 16 bits")
     run.add_argument("--out", type=Path, default=Path("generated"), help="generated C folder (default: generated)")
     run.add_argument("--report", type=Path, default=Path("report"), help="summary and plots (default: report)")
@@ -152,6 +156,15 @@ def _run(args: argparse.Namespace) -> int:
         return _generate(design, args)
     if args.command == "sil":
         return _sil(design, args)
+    if args.command == "robust":
+        from sil.robust import format_robustness, plot_regions, robustness
+
+        r = robustness(design, [args.controller] if args.controller else list(CONTROLLERS), n=args.grid)
+        if args.plot:
+            args.plot.mkdir(parents=True, exist_ok=True)
+            plot_regions(r, args.plot / "stability_regions.png")
+        sys.stdout.write(dumps(r) if args.json else format_robustness(r))
+        return 0
     if args.command == "run":
         from sil.report import main_job
 

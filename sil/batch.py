@@ -101,7 +101,7 @@ def batch_float(program: Program, plants: list[Plant], r: np.ndarray, noise: np.
             acc = v[:, idx] @ c
             if target in clamps:
                 lo, hi = clamps[target]
-                np.clip(acc, lo, hi, out=acc)
+                np.minimum(np.maximum(acc, lo, out=acc), hi, out=acc)
             v[:, target] = acc
         u[:, k] = v[:, u_idx]
         x = np.einsum("nij,nj->ni", Phi, x) + gs * v[:, hs : hs + 1] + ge * v[:, he : he + 1] + w[:, k]
@@ -140,13 +140,17 @@ def batch_bittrue(plan: Plan, ins: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
                 acc = (acc + (1 << (shift - 1))) >> shift
             elif shift < 0:
                 acc = acc << -shift
-            sat = (acc < lo_w) | (acc > hi_w)
-            acc = np.clip(acc, lo_w, hi_w)
+            mn, mx = acc.min(), acc.max()  # most steps saturate nothing: test once
+            sat = None
+            if mn < lo_w or mx > hi_w:
+                sat = (acc < lo_w) | (acc > hi_w)
+                acc = np.minimum(np.maximum(acc, lo_w), hi_w)
+                mn, mx = acc.min(), acc.max()
             if clamp is not None:
-                out = (acc < clamp[0]) | (acc > clamp[1])
-                clamps += out
-                acc = np.clip(acc, clamp[0], clamp[1])
-            else:
+                if mn < clamp[0] or mx > clamp[1]:
+                    clamps += (acc < clamp[0]) | (acc > clamp[1])
+                    acc = np.minimum(np.maximum(acc, clamp[0]), clamp[1])
+            elif sat is not None:
                 sats += sat
             v[:, target] = acc
         outs[:, k] = v[:, oo]

@@ -95,6 +95,13 @@ def write_summary(c: Campaign, s: dict, out: Path) -> None:
             ax.legend(fontsize=7)
         fig.tight_layout()
         _save(fig, plots / f"dist_{m}.png")
+    from .campaign_replay import plot_run_of
+
+    for name in c.controllers:  # the worst run of each controller: largest |y2 - r|
+        runs = [r for r in recs_by if r["controller"] == name]
+        if runs:
+            w = max(runs, key=lambda r: (r["max_error"], r["id"]))
+            plot_run_of(c, name, w["word"], w["scenario"], w["variant"], plots / f"worst_{name}.png")
 
 
 def _records(out: Path) -> list[dict]:
