@@ -119,7 +119,7 @@ def run_task(task: tuple[str, str, int]) -> list[dict]:
                 "steps": len(tr["t"]),
             }
             rec |= _measure(d, name, word, sc, tr, traces["float"][n], i == 0 and base.nominal)
-            rec["pass"] = _criteria(c.criteria, rec, d.config.signals)
+            rec["pass"] = _criteria(c.criteria, rec)
             records.append(rec)
     return records
 
@@ -204,10 +204,11 @@ def _measure(d, name, word, sc, tr: dict, ref: dict, nominal: bool) -> dict:
     return out
 
 
-def _criteria(crit: dict, rec: dict, signals) -> dict:
+def _criteria(crit: dict, rec: dict) -> dict:
     """Pass (True) / fail (False) of each criterion that applies to the run."""
-    r_scale = signals.r_max
-    p = {"stable": bool(rec["rho"] < 1.0 and rec["final_error"] < 0.1 * r_scale)}
+    # stable: the eigenvalues of this plant's closed loop with these coefficients (what the run
+    # then does -- limits, saturations -- is what the other criteria judge)
+    p = {"stable": bool(rec["rho"] < 1.0)}
     for key, metric in (("overshoot_max", "overshoot"), ("settling_time_max", "settling_time"), ("load_peak_max", "load_peak")):
         if key in crit and metric in rec:
             p[metric] = bool(rec[metric] <= crit[key])

@@ -101,7 +101,9 @@ def write_summary(c: Campaign, s: dict, out: Path) -> None:
         runs = [r for r in recs_by if r["controller"] == name]
         if runs:
             w = max(runs, key=lambda r: (r["max_error"], r["id"]))
-            plot_run_of(c, name, w["word"], w["scenario"], w["variant"], plots / f"worst_{name}.png")
+            path = plots / f"worst_{w['id'].replace('/', '_')}.png"
+            if not path.exists():  # a finished campaign's worst run does not change
+                plot_run_of(c, name, w["word"], w["scenario"], w["variant"], path)
 
 
 def _records(out: Path) -> list[dict]:

@@ -97,8 +97,14 @@ class ScenarioSpec:
             mid = t[:, None] + (np.arange(64) + 0.5) / 64 * h  # mean over each period
             d = sum((_piece(i, mid) for i in self.load), np.zeros((K, 64))).mean(axis=1)
             return Scenario(t_end=self.t_end, r_steps=(), d_steps=(), r_table=r, d_table=d, noise_table=noise, table_h=h, name=self.name)
+        # steps stay steps (exact inside a period; the metrics know the step and load times)
         d_steps = _cumulative_steps(self.load)
-        return Scenario(t_end=self.t_end, r_steps=(), d_steps=d_steps, r_table=r, noise_table=noise, table_h=h, name=self.name)
+        noise_start = min((i["t"] for i in self.noise), default=self.t_end)
+        steps_only = all(i["kind"] == "step" for i in self.reference)
+        return Scenario(
+            t_end=self.t_end, r_steps=_cumulative_steps(self.reference) if steps_only else (), d_steps=d_steps,
+            r_table=None if steps_only else r, noise_table=noise, noise_start=noise_start, table_h=h, name=self.name,
+        )
 
 
 def _piece(item: dict, t: np.ndarray) -> np.ndarray:

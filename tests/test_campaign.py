@@ -21,10 +21,22 @@ from sil.effects import PlantEffects
 
 ROOT = Path(__file__).resolve().parent.parent
 
+SHORT = """
+t_end = 12.0
+[[reference]]
+kind = "step"
+value = 1.0
+[[load]]
+kind = "step"
+t = 6.0
+value = -0.1
+"""
+
 SMALL = """
 name = "small"
 controllers = ["pi", "zoh_lqg"]
 words = ["float", 16]
+scenarios = ["short.toml"]
 chunk = 4
 [plants]
 count = 8
@@ -40,6 +52,7 @@ def small(tmp_path_factory):
     d = tmp_path_factory.mktemp("camp")
     f = d / "small.toml"
     f.write_text(SMALL)
+    (d / "short.toml").write_text(SHORT)
     out = d / "out"
     assert main(["campaign", str(f), "--out", str(out), "--jobs", "2", "--quiet"]) == 0
     return f, out
@@ -73,7 +86,7 @@ def test_campaign_matrix_and_stability_from_eigenvalues(small, nominal):
     zoh = [r for r in recs if r["controller"] == "zoh_lqg" and r["word"] == "float"]
     assert any(not r["pass"]["stable"] for r in zoh)
     assert all(variants[r["variant"]]["k"] < 0 for r in zoh if not r["pass"]["stable"])
-    assert (out / "plots" / "dist_rho.png").stat().st_size > 0 and (out / "plots" / "worst_zoh_lqg.png").exists()
+    assert (out / "plots" / "dist_rho.png").stat().st_size > 0 and any((out / "plots").glob("worst_zoh_lqg_*.png"))
 
 
 def test_rerun_skips_everything_and_a_second_run_is_refused(small, capsys):
@@ -99,22 +112,23 @@ def test_rerun_skips_everything_and_a_second_run_is_refused(small, capsys):
 def test_replay_reproduces_the_stored_run(small, capsys):
     f, out = small
     recs = {json.loads(x)["id"]: json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()}
-    rid = "zoh_lqg/16/thesis/00003"
+    rid = "zoh_lqg/16/short.toml/00003"
     assert main(["campaign", str(f), "--replay", rid]) == 0
     r = json.loads(capsys.readouterr().out)
     for k in ("rho", "load_peak", "max_error", "peak_u"):
         assert r[k] == pytest.approx(recs[rid][k], rel=1e-9, abs=1e-12), k
     assert r["pass"] == recs[rid]["pass"]
-    assert main(["campaign", str(f), "--replay", "zoh_lqg/8/thesis/00003"]) == 2
+    assert main(["campaign", str(f), "--replay", "zoh_lqg/8/short.toml/00003"]) == 2
 
 
 KILL = """
 name = "kill"
-controllers = ["pi"]
-words = ["float", 16]
-chunk = 2
+controllers = ["pid"]
+words = ["float"]
+scenarios = ["short.toml"]
+chunk = 1
 [plants]
-count = 11
+count = 39
 seed = 3
 """
 
@@ -122,6 +136,7 @@ seed = 3
 def test_kill_and_rerun_gives_the_uninterrupted_summary(tmp_path):
     f = tmp_path / "kill.toml"
     f.write_text(KILL)
+    (tmp_path / "short.toml").write_text(SHORT)
     cmd = [sys.executable, "-m", "generator.cli", "campaign", str(f), "--jobs", "1", "--quiet", "--json"]
     full = tmp_path / "full"
     subprocess.run(cmd + ["--out", str(full)], check=True, cwd=ROOT, capture_output=True)
@@ -129,18 +144,18 @@ def test_kill_and_rerun_gives_the_uninterrupted_summary(tmp_path):
     proc = subprocess.Popen(cmd + ["--out", str(part)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     res = part / "results.jsonl"
     deadline = time.time() + 120
-    while time.time() < deadline and not (res.exists() and res.read_text().count("\n") >= 2):
+    while time.time() < deadline and not (res.exists() and res.read_text().count("\n") >= 3):
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     n_before = res.read_text().count("\n")
-    assert 2 <= n_before < 2 * 12  # interrupted with some, not all, runs done
+    assert 2 <= n_before < 40  # interrupted with some, not all, runs done
     with open(res, "a") as fh:  # as if the kill had cut a line in half
-        fh.write('{"id": "pi/16/thes')
+        fh.write('{"id": "pid/float/thes')
     subprocess.run(cmd + ["--out", str(part)], check=True, cwd=ROOT, capture_output=True)
     assert (part / "summary.json").read_text() == (full / "summary.json").read_text()
     lines = res.read_text().splitlines()
-    assert len(lines) == 2 * 12 and len({json.loads(x)["id"] for x in lines}) == 24
+    assert len(lines) == 40 and len({json.loads(x)["id"] for x in lines}) == 40
 
 
 @pytest.mark.parametrize(
