@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test bench lint clean
+.PHONY: setup run test bench bench-campaign lint clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,7 +32,13 @@ clean:
 bench: $(STAMP)
 	$(BIN)/python -m sil.bench
 
-# target-setup -- cross toolchains and emulators for tests/test_target.py and python -m sil.target (Debian, as root)
+# bench-campaign -- the 1,000-plant Monte Carlo x 4 controllers x {float, 32, 16} (a few minutes)
+bench-campaign: $(STAMP)
+	rm -rf build/bench-campaign
+	$(BIN)/ctrlgen campaign campaigns/monte_carlo.toml --out build/bench-campaign --jobs 2
+
+# target-setup -- cross toolchains and emulators for tests/test_target.py and python -m sil.target, and
+#                 Frama-C for tests/test_eva.py and python -m sil.eva (Debian, as root)
 .PHONY: target-setup
 target-setup:
-	apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-avr avr-libc simavr
+	apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-avr avr-libc simavr frama-c-base

@@ -1,0 +1,43 @@
+"""Frama-C Eva on every generated step function (arbitrary inputs and states, 32-bit and
+16-bit-int machine models): no alarm; deliberately broken copies each raise one."""
+
+from pathlib import Path
+
+import pytest
+
+from sil.eva import MACHDEPS, MUTATIONS, broken, controllers, expected_machdeps, frama_c, run_eva, struct_fields
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = controllers(ROOT / "generated")
+needs = pytest.mark.skipif(frama_c() is None, reason="frama-c is not installed (make target-setup installs frama-c-base)")
+
+
+def test_every_committed_controller_is_covered():
+    assert len(CASES) == 8 and {w for _, _, w in CASES} == {16, 32}
+
+
+def test_harness_reads_the_structs_of_the_header():
+    folder, prefix, _ = next(c for c in CASES if c[1].startswith("pfoh_lqg"))
+    f = struct_fields((folder / f"{prefix}.h").read_text(), prefix)
+    assert [n for _, n in f["in"]] == ["r", "y1", "y2"] and len(f["state"]) > 5 and "u" in [n for _, n in f["out"]]
+
+
+@pytest.mark.parametrize("folder, prefix, word", CASES, ids=[c[1] for c in CASES])
+def test_broken_copies_differ_where_intended(folder, prefix, word):
+    src = (folder / f"{prefix}.c").read_text()
+    for kind in MUTATIONS:
+        b = broken(src, prefix, kind)
+        assert b != src and b[: src.index(f"{prefix}_step(")] == src[: src.index(f"{prefix}_step(")], kind
+
+
+@needs
+@pytest.mark.parametrize("machdep", MACHDEPS)
+@pytest.mark.parametrize("folder, prefix, word", CASES, ids=[c[1] for c in CASES])
+def test_eva_no_alarm_and_every_broken_copy_caught(folder, prefix, word, machdep):
+    r = run_eva(folder, prefix, machdep)
+    assert r.alarms == 0, r.log[-3000:]
+    assert r.reached[0] > 0.8 * r.reached[1]  # the analysis went through the step
+    src = (folder / f"{prefix}.c").read_text()
+    for kind in MUTATIONS:
+        if machdep in expected_machdeps(word, kind):
+            assert run_eva(folder, prefix, machdep, broken(src, prefix, kind)).alarms > 0, kind
