@@ -63,8 +63,8 @@ def format_summary(s: dict) -> str:
                 f"{name:<10} {word:>5}  " + "  ".join(cells) + f"  {med.get('load_peak', float('nan')):>13.4g}  {med.get('overshoot', float('nan')):>13.4g}"
             )
     lines += ["", "worst runs (replay: ctrlgen campaign FILE --replay ID):"]
-    for name, ws in s["groups"].items():
-        for word, g in ws.items():
+    for ws in s["groups"].values():
+        for g in ws.values():
             for k, runs in g["worst"].items():
                 for r in runs[:1]:
                     params = ", ".join(f"{p} {100 * v:+.1f}%" for p, v in r["params"].items()) or "nominal"

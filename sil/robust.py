@@ -64,33 +64,63 @@ def loop_transfer(d: Design, name: str, p: Program | None = None):
     return -control.series(P, K)
 
 
-def margins(d: Design, name: str, p: Program | None = None) -> dict[str, float]:
+def margins(d: Design, name: str, p: Program | None = None, points: int = 20000) -> dict:
     """Margins over every crossover (the state feedback loops are conditionally stable: gain
-    may be lost as well as gained, and L crosses the unit circle more than once).
+    may be lost as well as gained).
 
-    gain_margin_up / _down: the smallest factor > 1 and the largest < 1 that make the loop
-    unstable (inf / 0 if none); phase_margin_deg: the smallest |phase distance| to -180 deg at
-    a gain crossover; delay_margin_s: the smallest delay whose added lag omega tau reaches -180
-    deg at a crossover; sensitivity_peak: 1 / min |1 + L|.
+    L(e^{jwh}) is evaluated by python-control on a log grid up to the Nyquist frequency, and
+    each crossing is refined by bisection. (python-control's stability_margins is not used: on
+    these loops, with an integrator and states the measurements do not reach, its polynomial
+    method falls back to frequency data and returned margins the closed-loop eigenvalues
+    contradict.)
+
+    gain_margin_up / _down: the smallest factor > 1 and the largest < 1 of the controller's
+    gain that make the loop unstable (inf / 0 if none); phase_margin_deg: the smallest |phase
+    distance| to -180 deg at a gain crossover; delay_margin_s: the smallest delay whose lag
+    omega tau brings a gain crossover to -180 deg; sensitivity_peak: max |1 / (1 + L)|.
     """
-    import warnings
-
+    p = p or realize(d, name)
     L = loop_transfer(d, name, p)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # python-control's note that it falls back to frequency data
-        gms, pms, sms, wpcs, wgcs, wms = (np.atleast_1d(x) for x in control.stability_margins(L, returnall=True))
-    gms = gms[np.isfinite(gms) & (gms > 0)]
-    up = gms[gms > 1.0]
-    down = gms[gms < 1.0]
-    ok = np.isfinite(pms) & (wgcs > 0)
-    lag = np.mod(pms[ok], 360.0)  # lag (deg) that brings each crossover to -180
+    h = p.h
+    f = lambda w: complex(L(np.exp(1j * w * h)))  # noqa: E731
+    w = np.logspace(-5, math.log10(math.pi / h), points)
+    Lw = np.asarray(L(np.exp(1j * w * h))).ravel()
+
+    def refine(g, a: float, b: float) -> float:
+        ga = g(a)
+        for _ in range(60):
+            m = 0.5 * (a + b)
+            if (g(m) > 0) == (ga > 0):
+                a = m
+            else:
+                b = m
+        return 0.5 * (a + b)
+
+    gms = []
+    for i in np.flatnonzero(np.sign(Lw.imag[:-1]) != np.sign(Lw.imag[1:])):
+        wc = refine(lambda x: f(x).imag, w[i], w[i + 1])
+        if f(wc).real < 0:
+            gms.append(-1.0 / f(wc).real)
+    if abs(Lw[-1].imag) < 1e-9 * abs(Lw[-1]) and Lw[-1].real < 0:  # crossing at the Nyquist frequency
+        gms.append(-1.0 / Lw[-1].real)
+    pms, wgs = [], []
+    mag = np.abs(Lw) - 1.0
+    for i in np.flatnonzero(np.sign(mag[:-1]) != np.sign(mag[1:])):
+        wc = refine(lambda x: abs(f(x)) - 1.0, w[i], w[i + 1])
+        pms.append((math.degrees(np.angle(f(wc))) + 180.0 + 180.0) % 360.0 - 180.0)
+        wgs.append(wc)
+    up = [g for g in gms if g > 1.0]
+    down = [g for g in gms if g < 1.0]
+    k = int(np.argmax(1.0 / np.abs(1.0 + Lw)))
+    fine = np.linspace(w[max(k - 1, 0)], w[min(k + 1, len(w) - 1)], 2001)
+    ms = float((1.0 / np.abs(1.0 + np.asarray(L(np.exp(1j * fine * h))).ravel())).max())
     return {
-        "gain_margin_up": float(up.min()) if up.size else math.inf,
-        "gain_margin_down": float(down.max()) if down.size else 0.0,
-        "phase_margin_deg": float(np.abs(pms[ok]).min()) if ok.any() else math.inf,
-        "delay_margin_s": float((np.radians(lag) / wgcs[ok]).min()) if ok.any() else math.inf,
-        "sensitivity_peak": float(1.0 / sms.min()),
-        "gain_crossovers_rad_s": sorted(float(w) for w in wgcs[ok]),
+        "gain_margin_up": min(up) if up else math.inf,
+        "gain_margin_down": max(down) if down else 0.0,
+        "phase_margin_deg": min(abs(x) for x in pms) if pms else math.inf,
+        "delay_margin_s": min(math.radians(x % 360.0) / wc for x, wc in zip(pms, wgs)) if pms else math.inf,
+        "sensitivity_peak": float(ms),
+        "gain_crossovers_rad_s": [float(x) for x in wgs],
     }
 
 
@@ -98,7 +128,7 @@ def _plant(d: Design, rel: dict[str, float]):
     return PlantEffects(mismatch=tuple(rel.items())).plant(d.config.plant)
 
 
-def stable_interval(radius: LoopRadius, d: Design, param: str, lo: float = -0.6, hi: float = 2.0, n: int = 161) -> tuple[float, float]:
+def stable_interval(radius: LoopRadius, d: Design, param: str, lo: float = -0.6, hi: float = 2.0, n: int = 66) -> tuple[float, float]:
     """Relative changes of ``param`` around 0 over which the loop stays stable (edges by bisection;
     the search range's end when no edge lies inside it)."""
     grid = np.linspace(lo, hi, n)
