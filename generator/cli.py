@@ -233,7 +233,6 @@ def _sil(design, args: argparse.Namespace) -> int:
     import hashlib
 
     from sil.build import build
-    from sil.plots import plot_run
     from sil.sil import sil_check
 
     from .generate import WORD_DIRS, plan_digest, read_manifest
@@ -260,15 +259,16 @@ def _sil(design, args: argparse.Namespace) -> int:
                 )
             src = args.source / WORD_DIRS[word]
         scenario = _scenario(args.scenario, plan.program.h, design.config.signals)
+        if scenario.effects is not None and not scenario.effects.nominal:
+            from sil.effects_sil import effects_check, effects_line
+
+            res = effects_check(design, build(design, plan, source_dir=src), scenario)
+            _sil_plot(args, res.pop("_traces"), name, word, scenario)
+            results[name] = res
+            lines.append(effects_line(res))
+            continue
         res = sil_check(design, build(design, plan, source_dir=src), scenario)
-        traces = res.pop("_traces")
-        if args.plot:
-            args.plot.mkdir(parents=True, exist_ok=True)
-            plot_run(
-                {"float": traces["float"], f"fixed {word}-bit": traces["fixed"]},
-                args.plot / f"sil_{name}{word}.png",
-                f"{name}{word}: float vs generated C ({scenario.name})",
-            )
+        _sil_plot(args, res.pop("_traces"), name, word, scenario)
         results[name] = res
         lines.append(
             f"{name}{word} {scenario.name}: {res['steps']} steps, bit-true diff {res['max_abs_diff_bittrue']}, "
@@ -279,6 +279,18 @@ def _sil(design, args: argparse.Namespace) -> int:
         )
     sys.stdout.write(dumps(results) if args.json else "\n".join(lines) + "\n")
     return 0 if all(r["within_bounds"] for r in results.values()) else 1
+
+
+def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scenario) -> None:
+    if args.plot:
+        from sil.plots import plot_run
+
+        args.plot.mkdir(parents=True, exist_ok=True)
+        plot_run(
+            {"float": traces["float"], f"fixed {word}-bit": traces["fixed"]},
+            args.plot / f"sil_{name}{word}.png",
+            f"{name}{word}: float vs generated C ({scenario.name})",
+        )
 
 
 def _plan(design, args: argparse.Namespace) -> int:

@@ -36,6 +36,7 @@ class Scenario:
         If given, per-sample values of r and d (d held over each period), with period
         ``table_h``; they replace the step lists.
     name : str
+    effects : sil.effects.PlantEffects or None
     """
 
     t_end: float = 60.0
@@ -49,6 +50,8 @@ class Scenario:
     d_table: np.ndarray | None = field(default=None, compare=False)
     table_h: float = 0.0
     name: str = "thesis"
+    effects: object | None = field(default=None, compare=False)
+    """sil.effects.PlantEffects of a scenario file's [effects] table (None: the ideal plant)."""
 
     def _table(self, table: np.ndarray, t: np.ndarray | float) -> np.ndarray:
         k = np.floor(np.asarray(t, dtype=float) / self.table_h + 1e-9).astype(int)

@@ -32,6 +32,13 @@ TOML (every table optional; times in s, amplitudes in the signal's units)::
     cutoff = 2.0
     seed = 2
 
+    [effects]                          # options of the SIL plant (sil.effects), all off by default
+    mismatch = {k = -0.1}              # the simulated plant's spring 10 % softer
+    bumpers = [[-0.05, 0.05], [-0.05, 0.05]]   # position limits of each mass (m)
+    counts_per_m = 20000.0             # encoder resolution
+    delay = 0.3                        # computation delay, fraction of h
+    faults = [{sensor = "y1", kind = "stuck", t = 5.0, t_stop = 6.0}]
+
 Load steps stay steps (simulated exactly inside a period); with a load ramp the load is held at
 its mean over each controller period. Noise matters only at the samples.
 
@@ -68,19 +75,24 @@ _KEYS = {
     "band": {"kind", "t", "t_stop", "amplitude", "cutoff", "seed", "sensor"},
 }
 _REQUIRED = {"step": {"value"}, "ramp": {"t_stop", "slope"}, "sine": {"amplitude", "frequency"}, "white": {"amplitude"}, "band": {"amplitude", "cutoff"}}
-_TOP = {"name", "t_end", "reference", "load", "noise"}
+_TOP = {"name", "t_end", "reference", "load", "noise", "effects"}
 LIBRARY = ("thesis", "random:SEED", "large_load", "saturating_step", "white_noise")
 
 
 class ScenarioSpec:
     """A validated scenario, built for a controller period with :meth:`build`."""
 
-    def __init__(self, name: str, t_end: float, reference: list[dict], load: list[dict], noise: list[dict], table=None):
-        self.name, self.t_end = name, t_end
+    def __init__(self, name: str, t_end: float, reference: list[dict], load: list[dict], noise: list[dict], table=None, effects=None):
+        self.name, self.t_end, self.effects = name, t_end, effects
         self.reference, self.load, self.noise = reference, load, noise
         self.table = table  # CSV: (rows x 4) array, one row per period
 
     def build(self, h: float) -> Scenario:
+        import dataclasses
+
+        return dataclasses.replace(self._build(h), effects=self.effects)
+
+    def _build(self, h: float) -> Scenario:
         if self.table is not None:
             tab = self.table
             return Scenario(
@@ -219,7 +231,15 @@ def spec_from_dict(raw: dict, path: Path) -> ScenarioSpec:
         if not isinstance(items, list):
             raise _err(path, section, f"must be an array of tables ([[{section}]])")
         parts[section] = [_item(path, section, i, it, t_end) for i, it in enumerate(items)]
-    return ScenarioSpec(name, t_end, parts["reference"], parts["load"], parts["noise"])
+    effects = None
+    if "effects" in raw:
+        from .effects import effects_from_dict
+
+        try:
+            effects = effects_from_dict(raw["effects"], "effects")
+        except ConfigError as exc:
+            raise ConfigError(f"scenario {path}: {exc}") from None
+    return ScenarioSpec(name, t_end, parts["reference"], parts["load"], parts["noise"], effects=effects)
 
 
 def _read_csv(path: Path, text: str) -> ScenarioSpec:

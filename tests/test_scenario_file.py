@@ -153,3 +153,17 @@ def test_saturating_step_anti_windup_matches_the_float_controller(tmp_path, caps
     for name, r in res.items():
         assert r["limit_clamps"] > 0, name
         assert r["within_bounds"] and r["max_abs_diff_bittrue"] == 0, name
+
+
+def test_scenario_effects_run_through_ctrlgen_sil(tmp_path, capsys):
+    """A scenario's [effects] table: the C is driven step by step against the plant with its
+    bumper, still equal to its bit-true model; the bumper stops mass 2 at 1.2."""
+    text = THESIS_TOML.replace("60.0", "12.0").replace("t = 20.0", "t = 8.0").replace("t = 40.0", "t = 10.0")
+    p = _write(tmp_path, "b.toml", text + "[effects]\nbumpers = [[-2.0, 2.0], [-2.0, 1.2]]\ndelay = 0.1\n")
+    assert main(["sil", "--controller", "pi", "--scenario", str(p), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)["pi"]
+    assert r["effects"] == ["bumpers", "delay 0.1 h"] and r["bumper_contacts"] >= 1
+    assert r["max_abs_diff_bittrue"] == 0 and r["max_abs_diff_u_float"] < 1e-6
+    bad = _write(tmp_path, "e.toml", "[effects]\ndelay = -1.0\n")
+    with pytest.raises(ConfigError, match=r"scenario .*e\.toml: effects\.delay"):
+        load_scenario_file(bad)
