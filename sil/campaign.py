@@ -53,7 +53,11 @@ class Store:
             raise ConfigError(f"campaign: {out}/results.jsonl exists but not campaign.json; use another --out")
         else:
             _write_atomic(ident, dumps({"name": c.name, "digest": c.digest}))
-        self.done = self._load()
+        try:
+            self.done = self._load()
+        except ConfigError:
+            self.close()
+            raise
 
     def _load(self) -> dict[str, dict]:
         """Finished runs; a last line cut by a kill is dropped (and truncated away)."""
@@ -65,9 +69,12 @@ class Store:
             with open(self.results, "r+b") as f:
                 f.truncate(end)
         out = {}
-        for line in data[:end].splitlines():
-            rec = json.loads(line)
-            out[rec["id"]] = rec
+        for n, line in enumerate(data[:end].splitlines(), start=1):
+            try:
+                rec = json.loads(line)
+                out[rec["id"]] = rec
+            except (ValueError, KeyError, TypeError):
+                raise ConfigError(f"campaign: {self.results} line {n} is not a run record (edited?); use another --out") from None
         return out
 
     def append(self, records: list[dict]) -> None:

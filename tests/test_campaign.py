@@ -188,3 +188,23 @@ def test_grid_variants(tmp_path):
     f.write_text("[plants]\nkind = 'grid'\nk = [-0.2, 0.0, 0.2]\nm2 = [-0.1, 0.1]\n")
     v = load_campaign(f).variants()
     assert v[0] == {} and len(v) == 7 and v[1] == {"k": -0.2, "m2": -0.1} and v[6] == {"k": 0.2, "m2": 0.1}
+
+
+def test_ctrl_c_stops_at_once_keeps_the_finished_runs_and_resumes(tmp_path):
+    f = tmp_path / "kill.toml"
+    f.write_text(KILL)
+    (tmp_path / "short.toml").write_text(SHORT)
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "generator.cli", "campaign", str(f), "--out", str(out), "--jobs", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    res = out / "results.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (res.exists() and res.read_text().count("\n") >= 3):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    done = res.read_text().count("\n")
+    if done < 40:  # interrupted before the end (else it finished first: nothing to test)
+        assert proc.returncode == 130 and "rerun to resume" in err and err.count("\n") == 1
+    assert main(["campaign", str(f), "--out", str(out), "--quiet", "--json"]) == 0
+    assert res.read_text().count("\n") == 40
