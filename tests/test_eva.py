@@ -37,6 +37,9 @@ def test_eva_no_alarm_and_every_broken_copy_caught(folder, prefix, word, machdep
     r = run_eva(folder, prefix, machdep)
     assert r.alarms == 0, r.log[-3000:]
     assert r.reached[0] > 0.8 * r.reached[1]  # the analysis went through the step
+    # the self-test on the machine model each word is meant for (python -m sil.eva runs both)
+    if machdep != ("x86_32" if word == 32 else "x86_16"):
+        return
     src = (folder / f"{prefix}.c").read_text()
     for kind in MUTATIONS:
         if machdep in expected_machdeps(word, kind):
