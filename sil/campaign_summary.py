@@ -86,10 +86,15 @@ def write_summary(c: Campaign, s: dict, out: Path) -> None:
     for m in ("rho", "load_peak", "overshoot", "peak_u"):
         fig, axes = plt.subplots(1, len(c.controllers), figsize=(4 * len(c.controllers), 3.2), squeeze=False)
         for ax, name in zip(axes[0], c.controllers):
-            for word in c.words:
-                vals = [r[m] for r in recs_by if r["controller"] == name and r["word"] == word and m in r and math.isfinite(r[m])]
+            per_word = {w: [r[m] for r in recs_by if r["controller"] == name and r["word"] == w and m in r and math.isfinite(r[m])] for w in c.words}
+            every = [v for vals in per_word.values() for v in vals]
+            bins = 40
+            if every and min(every) > 0 and max(every) > 50 * min(every):  # decades apart: log axis
+                bins = np.geomspace(min(every), max(every), 41)
+                ax.set_xscale("log")
+            for word, vals in per_word.items():
                 if vals:
-                    ax.hist(vals, bins=40, histtype="step", label=str(word))
+                    ax.hist(vals, bins=bins, histtype="step", label=str(word))
             ax.set_title(name, fontsize=9)
             ax.set_xlabel(m)
             ax.legend(fontsize=7)
