@@ -7,6 +7,7 @@ with status 2; nothing is written.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -55,7 +56,11 @@ def _parser() -> argparse.ArgumentParser:
     sil = cmd("sil", "software in the loop: compile the C, run it against the exact sampled plant")
     sil.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
     sil.add_argument("--word", type=int, choices=(16, 32), help="word length (default: the config's fixed.word)")
-    sil.add_argument("--scenario", default="thesis", help="'thesis' (default) or 'random:SEED'")
+    sil.add_argument(
+        "--scenario",
+        default="thesis",
+        help="thesis (default), random:SEED, large_load, saturating_step, white_noise, or a .toml/.csv file",
+    )
     sil.add_argument(
         "--from",
         dest="source",
@@ -64,10 +69,27 @@ def _parser() -> argparse.ArgumentParser:
         help="use the C in DIR (written by ctrlgen generate) instead of rendering it",
     )
     sil.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots (float vs fixed point) into DIR")
+    camp = cmd("campaign", "run a campaign: controllers x words x scenarios x plant variants, with pass/fail criteria", config=False)
+    camp.add_argument("file", type=Path, help="campaign TOML")
+    camp.add_argument("--out", type=Path, help="results folder (default: campaign-<file stem>)")
+    camp.add_argument("--jobs", type=_positive_int, default=os.cpu_count() or 1, help="parallel processes (default: all cores)")
+    camp.add_argument("--replay", metavar="ID", help="re-run one run of the campaign (ids in results.jsonl and the summary)")
+    camp.add_argument("--plot", type=Path, metavar="DIR", help="with --replay: plot its trajectories beside the float run")
+    camp.add_argument("--quiet", action="store_true", help="no progress bar")
+    rob = cmd("robust", "margins of the sampled loops and stability regions in (k, m2), float and fixed point")
+    rob.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
+    rob.add_argument("--grid", type=_positive_int, default=41, help="grid points per axis of the (k, m2) region (default 41)")
+    rob.add_argument("--plot", type=Path, metavar="DIR", help="write the rho = 1 contours into DIR")
     run = cmd("run", "the main job: design, plan, generate, compile and SIL for every controller at 32 and 16 bits")
     run.add_argument("--out", type=Path, default=Path("generated"), help="generated C folder (default: generated)")
     run.add_argument("--report", type=Path, default=Path("report"), help="summary and plots (default: report)")
     return ap
+
+
+def _positive_int(text: str) -> int:
+    if not text.isdigit() or int(text) < 1 or int(text) > 256:
+        raise argparse.ArgumentTypeError(f"must be an integer in [1, 256], got {text!r}")
+    return int(text)
 
 
 def _positive_float(text: str) -> float:
@@ -109,6 +131,9 @@ def _run(args: argparse.Namespace) -> int:
         sys.stdout.write(dumps([r.to_json() for r in rows]) if args.json else format_table(rows))
         return 0 if all(r.match for r in rows) else 1
 
+    if args.command == "campaign":
+        return _campaign(args)
+
     from .design import design_all, design_to_json
 
     design = design_all(load_config(args.config))
@@ -131,6 +156,15 @@ def _run(args: argparse.Namespace) -> int:
         return _generate(design, args)
     if args.command == "sil":
         return _sil(design, args)
+    if args.command == "robust":
+        from sil.robust import format_robustness, plot_regions, robustness
+
+        r = robustness(design, [args.controller] if args.controller else list(CONTROLLERS), n=args.grid)
+        if args.plot:
+            args.plot.mkdir(parents=True, exist_ok=True)
+            plot_regions(r, args.plot / "stability_regions.png")
+        sys.stdout.write(dumps(r) if args.json else format_robustness(r))
+        return 0
     if args.command == "run":
         from sil.report import main_job
 
@@ -138,6 +172,36 @@ def _run(args: argparse.Namespace) -> int:
         sys.stdout.write(dumps(rows) if args.json else text)
         return 0 if all(r["within_bounds"] for r in rows) else 1
     raise AssertionError(args.command)
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from sil.campaign import run_campaign
+    from sil.campaign_spec import load_campaign
+    from sil.campaign_summary import format_summary
+
+    c = load_campaign(args.file)
+    if args.replay:
+        from sil.campaign_replay import replay
+
+        rec = replay(c, args.replay, args.plot)
+        sys.stdout.write(dumps(rec))
+        return 0
+    out = args.out or Path(f"campaign-{args.file.stem}")
+    try:
+        s = run_campaign(c, out, args.jobs, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"ctrlgen: interrupted; the finished runs are in {out}/results.jsonl, rerun to resume", file=sys.stderr)
+        return 130
+    timing = s.pop("_timing")
+    if args.json:
+        sys.stdout.write(dumps(s))
+    else:
+        sys.stdout.write(format_summary(s))
+        if timing["steps"]:
+            rate = timing["steps"] / timing["seconds"] / timing["jobs"]
+            sys.stdout.write(f"{timing['steps']} closed-loop steps in {timing['seconds']:.1f} s on {timing['jobs']} processes: {rate:.3g} steps/s per process\n")
+        sys.stdout.write(f"summary, results and plots in {out}\n")
+    return 0
 
 
 def _generate(design, args: argparse.Namespace) -> int:
@@ -160,20 +224,15 @@ def _generate(design, args: argparse.Namespace) -> int:
 
 
 def _scenario(text: str, h: float, signals):
-    from sil.scenario import THESIS, random_scenario
+    from sil.scenario_file import resolve_scenario
 
-    if text == "thesis":
-        return THESIS
-    if text.startswith("random:") and text[7:].isdigit():
-        return random_scenario(int(text[7:]), 60.0, h, signals.r_max, signals.d_max, signals.n_max)
-    raise ConfigError(f"--scenario must be 'thesis' or 'random:SEED', got {text!r}")
+    return resolve_scenario(text, h, signals)
 
 
 def _sil(design, args: argparse.Namespace) -> int:
     import hashlib
 
     from sil.build import build
-    from sil.plots import plot_run
     from sil.sil import sil_check
 
     from .generate import WORD_DIRS, plan_digest, read_manifest
@@ -200,15 +259,16 @@ def _sil(design, args: argparse.Namespace) -> int:
                 )
             src = args.source / WORD_DIRS[word]
         scenario = _scenario(args.scenario, plan.program.h, design.config.signals)
+        if scenario.effects is not None and not scenario.effects.nominal:
+            from sil.effects_sil import effects_check, effects_line
+
+            res = effects_check(design, build(design, plan, source_dir=src), scenario)
+            _sil_plot(args, res.pop("_traces"), name, word, scenario)
+            results[name] = res
+            lines.append(effects_line(res))
+            continue
         res = sil_check(design, build(design, plan, source_dir=src), scenario)
-        traces = res.pop("_traces")
-        if args.plot:
-            args.plot.mkdir(parents=True, exist_ok=True)
-            plot_run(
-                {"float": traces["float"], f"fixed {word}-bit": traces["fixed"]},
-                args.plot / f"sil_{name}{word}.png",
-                f"{name}{word}: float vs generated C ({scenario.name})",
-            )
+        _sil_plot(args, res.pop("_traces"), name, word, scenario)
         results[name] = res
         lines.append(
             f"{name}{word} {scenario.name}: {res['steps']} steps, bit-true diff {res['max_abs_diff_bittrue']}, "
@@ -219,6 +279,18 @@ def _sil(design, args: argparse.Namespace) -> int:
         )
     sys.stdout.write(dumps(results) if args.json else "\n".join(lines) + "\n")
     return 0 if all(r["within_bounds"] for r in results.values()) else 1
+
+
+def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scenario) -> None:
+    if args.plot:
+        from sil.plots import plot_run
+
+        args.plot.mkdir(parents=True, exist_ok=True)
+        plot_run(
+            {"float": traces["float"], f"fixed {word}-bit": traces["fixed"]},
+            args.plot / f"sil_{name}{word}.png",
+            f"{name}{word}: float vs generated C ({scenario.name})",
+        )
 
 
 def _plan(design, args: argparse.Namespace) -> int:
