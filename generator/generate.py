@@ -16,15 +16,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 from .config import Config
 from .design import CONTROLLERS, Design, design_all
 from .errors import ConfigError
 from .jsonio import json_safe
+from .outdir import stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
 from .plan import Plan, make_plan
 from .render import HELPER_HEADER, ctrlgen_version, render, render_helper
 
@@ -84,19 +82,9 @@ def generate_files(
 
 
 def stale_files(files: dict[str, str], out: Path) -> list[str]:
-    """Paths that differ from ``files`` in ``out``, byte for byte (missing, changed or extra)."""
-    problems = []
-    for rel, text in sorted(files.items()):
-        p = out / rel
-        if not p.is_file():
-            problems.append(f"missing {rel}")
-        elif p.read_bytes() != text.encode("utf-8"):
-            problems.append(f"changed {rel}")
-    if out.is_dir():
-        for p in sorted(out.rglob("*")):
-            if p.is_file() and p.relative_to(out).as_posix() not in files:
-                problems.append(f"extra {p.relative_to(out).as_posix()}")
-    return problems
+    """Paths that differ from ``files`` in ``out``, byte for byte (missing, changed or extra,
+    empty folders and symbolic links included)."""
+    return stale_entries(files, out)
 
 
 def read_manifest(folder: Path) -> dict:
@@ -123,43 +111,3 @@ def read_manifest(folder: Path) -> dict:
     if not ok:
         raise ConfigError(f"{path}: not a ctrlgen manifest (needs generator, files, controllers)")
     return data
-
-
-def _ours(out: Path) -> bool:
-    """True if every file in ``out`` is listed by its ctrlgen manifest."""
-    try:
-        listed = set(read_manifest(out)["files"]) | {"manifest.json"}
-    except ConfigError:
-        return False
-    return all(p.relative_to(out).as_posix() in listed for p in out.rglob("*") if not p.is_dir())
-
-
-def write_tree(files: dict[str, str], out: Path) -> None:
-    """Write the tree into a temporary sibling, then swap it in: never half-written.
-
-    Refuses to replace a folder holding anything ctrlgen did not write (every file must be
-    listed by the folder's manifest), so it cannot delete a user's files.
-    """
-    out = out.resolve()
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not _ours(out))):
-        raise ConfigError(f"--out {out}: exists and holds files ctrlgen did not write; choose another folder")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it 0700
-    try:
-        for rel, text in files.items():
-            p = tmp / rel
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_bytes(text.encode("utf-8"))
-        if out.exists():
-            old = out.with_name(f".{out.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)

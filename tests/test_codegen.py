@@ -1,5 +1,6 @@
 """Text tests of the generated C, the generated/ tree, and compilation checks."""
 
+import hashlib
 import json
 import os
 import re
@@ -49,7 +50,8 @@ def test_generate_check_cli(tmp_path, capsys):
 
 def _tree(a: str, b: str) -> dict[str, str]:
     body = {"int32/a.c": a, "int32/b.c": b}
-    manifest = {"generator": "ctrlgen test", "controllers": {}, "files": dict.fromkeys(body, "")}
+    hashes = {k: hashlib.sha256(v.encode()).hexdigest() for k, v in body.items()}
+    manifest = {"generator": "ctrlgen test", "controllers": {}, "files": hashes}
     return body | {"manifest.json": json.dumps(manifest) + "\n"}
 
 
@@ -58,15 +60,14 @@ def test_write_tree_is_all_or_nothing(tmp_path, monkeypatch):
     files = _tree("a\n", "b\n")
     write_tree(files, out)
     calls = {"n": 0}
-    real = Path.write_bytes
 
-    def flaky(self, *a, **k):
+    def flaky(*a, **k):
         calls["n"] += 1
         if calls["n"] == 2:
             raise OSError("disk full")
-        return real(self, *a, **k)
+        return open(*a, **k)
 
-    monkeypatch.setattr(Path, "write_bytes", flaky)
+    monkeypatch.setattr("generator.outdir.open", flaky, raising=False)
     with pytest.raises(OSError):
         write_tree(_tree("A\n", "B\n"), out)
     monkeypatch.undo()
@@ -75,11 +76,11 @@ def test_write_tree_is_all_or_nothing(tmp_path, monkeypatch):
     foreign = tmp_path / "src"
     foreign.mkdir()
     (foreign / "main.c").write_text("int main(void) { return 0; }\n")
-    with pytest.raises(ConfigError, match="ctrlgen did not write"):
+    with pytest.raises(ConfigError, match="not written by ctrlgen"):
         write_tree(files, foreign)
     # a ctrlgen manifest beside a file it does not list: still refused, nothing deleted
     (out / "NOTES.txt").write_text("mine\n")
-    with pytest.raises(ConfigError, match="ctrlgen did not write"):
+    with pytest.raises(ConfigError, match="not written by ctrlgen"):
         write_tree(files, out)
     assert (out / "NOTES.txt").read_text() == "mine\n"
 
