@@ -12,9 +12,9 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from .config import load_config
+from .config import blame, load_config
 from .design import CONTROLLERS
-from .errors import ConfigError, DesignError, PlanError
+from .errors import NUMERIC_FAILURES, ConfigError, DesignError, PlanError, describe
 from .jsonio import dumps
 
 
@@ -85,23 +85,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # usage errors: argparse has printed one line, status 2
         return int(exc.code or 0)
+    state: dict = {}  # the loaded config, to name the keys behind a failure
     try:
         with warnings.catch_warnings():
             # numerical warnings of the libraries; the designs and plans check their results
             warnings.simplefilter("ignore")
-            return _run(args)
-    except (ConfigError, DesignError, PlanError) as exc:
-        print(f"ctrlgen: error: {exc}", file=sys.stderr)
-        return 2
+            return _run(args, state)
+    except ConfigError as exc:
+        return _fail(str(exc), 2)
+    except (DesignError, PlanError) as exc:
+        return _fail(blame(state.get("cfg"), str(exc)), 2)
     except OSError as exc:  # an unwritable --out or --plot folder, say
-        print(f"ctrlgen: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
+        return _fail(f"{exc.filename or ''}: {exc.strerror or exc}", 2)
+    except (*NUMERIC_FAILURES, MemoryError) as exc:  # outside the design and plan stages
+        return _fail(blame(state.get("cfg"), f"{args.command}: numeric failure ({describe(exc)})"), 2)
     except RuntimeError as exc:  # sil.build.BuildError: the compiler's own message follows
-        print(f"ctrlgen: error: {exc}", file=sys.stderr)
-        return 1
+        return _fail(str(exc), 1)
+    except KeyboardInterrupt:
+        return _fail("interrupted", 130)
 
 
-def _run(args: argparse.Namespace) -> int:
+def _fail(message: str, status: int) -> int:
+    print(f"ctrlgen: error: {message}", file=sys.stderr)
+    return status
+
+
+def _run(args: argparse.Namespace, state: dict) -> int:
     if args.command == "thesis":
         from .thesis import format_table, reproduction_table
 
@@ -111,7 +120,8 @@ def _run(args: argparse.Namespace) -> int:
 
     from .design import design_all, design_to_json
 
-    design = design_all(load_config(args.config))
+    state["cfg"] = load_config(args.config)
+    design = design_all(state["cfg"])
     if args.command == "design":
         sys.stdout.write(dumps(design_to_json(design)) if args.json else _design_text(design))
         return 0
@@ -164,9 +174,11 @@ def _scenario(text: str, h: float, signals):
 
     if text == "thesis":
         return THESIS
-    if text.startswith("random:") and text[7:].isdigit():
-        return random_scenario(int(text[7:]), 60.0, h, signals.r_max, signals.d_max, signals.n_max)
-    raise ConfigError(f"--scenario must be 'thesis' or 'random:SEED', got {text!r}")
+    seed = text[7:] if text.startswith("random:") else ""
+    if seed.isascii() and seed.isdigit() and len(seed) <= 20 and int(seed) < 2**64:
+        return random_scenario(int(seed), 60.0, h, signals.r_max, signals.d_max, signals.n_max)
+    shown = text if len(text) <= 40 else text[:37] + "..."
+    raise ConfigError(f"--scenario must be 'thesis' or 'random:SEED' with SEED a decimal integer in [0, 2^64), got {shown!r}")
 
 
 def _sil(design, args: argparse.Namespace) -> int:
@@ -181,6 +193,7 @@ def _sil(design, args: argparse.Namespace) -> int:
 
     names = [args.controller] if args.controller else list(CONTROLLERS)
     word = args.word or design.config.fixed.word
+    _scenario(args.scenario, design.h, design.config.signals)  # refuse a bad --scenario before any work
     results, lines = {}, []
     manifest = None
     if args.source is not None:

@@ -2,7 +2,8 @@
 
 Every key is optional; the defaults are the thesis's nominal designs (with the errata's
 m2 = 2.544 kg and h = 0.0274 s). Unknown keys, wrong types, non-finite values and values out
-of range raise :class:`ConfigError` with a one-line message naming ``section.key``.
+of range raise :class:`ConfigError` with a one-line message naming ``section.key`` and, for
+numbers, the accepted range.
 """
 
 from __future__ import annotations
@@ -137,6 +138,26 @@ class Config:
         return config_from_dict(_strip_none(raw))
 
 
+def changed_keys(cfg: Config) -> list[str]:
+    """'section.key = value' for every key that differs from the thesis default."""
+    out = []
+    default = Config().to_dict()
+    for section, body in cfg.to_dict().items():
+        for key, value in body.items():
+            if value != default[section][key]:
+                out.append(f"{section}.{key} = {show(value)}")
+    return out
+
+
+def blame(cfg: Config | None, message: str) -> str:
+    """``message``, followed by the changed config keys when it names none of them."""
+    changed = changed_keys(cfg) if cfg is not None else []
+    if not changed or any(c.split(" = ")[0] in message for c in changed):
+        return message
+    more = f", and {len(changed) - 4} more" if len(changed) > 4 else ""
+    return f"{message} (config: {', '.join(changed[:4])}{more}; other keys at the thesis defaults)"
+
+
 def _strip_none(raw: dict[str, Any]) -> dict[str, Any]:
     return {s: {k: v for k, v in d.items() if v is not None} for s, d in raw.items()}
 
@@ -145,45 +166,48 @@ def _strip_none(raw: dict[str, Any]) -> dict[str, Any]:
 # Validation. One rule per key; a rule returns the normalised value or raises.
 
 
+def show(value: Any) -> str:
+    """A value for a one-line message (an integer too long to print is described)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**30:
+        return f"an integer of {len(str(abs(value))) if abs(value).bit_length() < 10000 else 'over 3000'} digits"
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _number(key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"config: {key} must be a number, got {type(value).__name__} {value!r}")
-    return float(value)
+        raise ConfigError(f"config: {key} must be a number, got {type(value).__name__} {show(value)}")
+    try:
+        return float(value)
+    except OverflowError:  # an integer beyond the float range
+        return math.inf if value > 0 else -math.inf
 
 
-def _finite(key: str, value: Any) -> float:
-    x = _number(key, value)
-    if not math.isfinite(x):
-        raise ConfigError(f"config: {key} must be finite, got {x!r}")
-    return x
+def _in(lo: float, hi: float, *, zero: bool = False, inf: bool = False, signed: bool = False):
+    """A rule: a finite number in [lo, hi]; ``zero`` also accepts 0, ``inf`` +inf, and
+    ``signed`` -x for every accepted x. The ranges are where the designs and the fixed-point
+    plan are computed reliably in double precision; the message states them."""
+    span = f"[{lo:g}, {hi:g}]"
+    if signed:
+        span = f"[{-hi:g}, {-lo:g}] or {span}"
+    span += " or 0" if zero else ""
+    span += " or inf" if inf else ""
 
+    def rule(key: str, value: Any) -> float:
+        x = _number(key, value)
+        ok = lo <= (abs(x) if signed else x) <= hi or (zero and x == 0.0) or (inf and x == math.inf)
+        if not ok:
+            raise ConfigError(f"config: {key} = {show(value)}: must be in {span}")
+        return x
 
-def _positive(key: str, value: Any) -> float:
-    x = _finite(key, value)
-    if x <= 0.0:
-        raise ConfigError(f"config: {key} must be > 0, got {x!r}")
-    return x
-
-
-def _nonnegative(key: str, value: Any) -> float:
-    x = _finite(key, value)
-    if x < 0.0:
-        raise ConfigError(f"config: {key} must be >= 0, got {x!r}")
-    return x
-
-
-def _positive_or_inf(key: str, value: Any) -> float:
-    x = _number(key, value)
-    if math.isnan(x) or x <= 0.0:
-        raise ConfigError(f"config: {key} must be > 0 (inf allowed), got {x!r}")
-    return x
+    return rule
 
 
 def _integer(key: str, value: Any, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"config: {key} must be an integer, got {type(value).__name__} {value!r}")
+        raise ConfigError(f"config: {key} must be an integer, got {type(value).__name__} {show(value)}")
     if not lo <= value <= hi:
-        raise ConfigError(f"config: {key} must be in [{lo}, {hi}], got {value}")
+        raise ConfigError(f"config: {key} = {show(value)}: must be in [{lo}, {hi}]")
     return value
 
 
@@ -193,11 +217,11 @@ def _q1c(key: str, value: Any) -> tuple[tuple[float, ...], ...]:
     if all(isinstance(r, list) for r in value):
         if len(value) != 4 or any(len(r) != 4 for r in value):
             raise ConfigError(f"config: {key} must be 4x4, got {len(value)} rows")
-        m = [[_finite(f"{key}[{i}][{j}]", x) for j, x in enumerate(r)] for i, r in enumerate(value)]
+        m = [[_WEIGHT_ENTRY(f"{key}[{i}][{j}]", x) for j, x in enumerate(r)] for i, r in enumerate(value)]
     else:
         if len(value) != 4:
             raise ConfigError(f"config: {key} diagonal must have 4 entries, got {len(value)}")
-        d = [_nonnegative(f"{key}[{i}]", x) for i, x in enumerate(value)]
+        d = [_WEIGHT(f"{key}[{i}]", x) for i, x in enumerate(value)]
         m = [[d[i] if i == j else 0.0 for j in range(4)] for i in range(4)]
     import numpy as np  # local: keep config import light
 
@@ -212,53 +236,63 @@ def _q1c(key: str, value: Any) -> tuple[tuple[float, ...], ...]:
 def _vector4(key: str, value: Any) -> tuple[float, ...]:
     if not isinstance(value, list) or len(value) != 4:
         raise ConfigError(f"config: {key} must be a list of 4 numbers")
-    return tuple(_finite(f"{key}[{i}]", x) for i, x in enumerate(value))
+    return tuple(_WEIGHT_ENTRY(f"{key}[{i}]", x) for i, x in enumerate(value))
 
 
 def _choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in choices:
-        raise ConfigError(f"config: {key} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+        raise ConfigError(f"config: {key} must be one of {', '.join(map(repr, choices))}, got {show(value)}")
     return value
 
 
 def _word(key: str, value: Any) -> int:
     if isinstance(value, bool) or value not in (16, 32):
-        raise ConfigError(f"config: {key} must be 16 or 32, got {value!r}")
+        raise ConfigError(f"config: {key} must be 16 or 32, got {show(value)}")
     return int(value)
 
 
+# Ranges: physical parameters over six decades around the ECP 210, periods from 0.1 ms to 10 s,
+# gains, times and weights over about twelve decades; beyond them the double-precision designs
+# (matrix exponentials, Riccati equations, l1 norms) lose their meaning before they fail.
+_WEIGHT = _in(1e-6, 1e6, zero=True)
+_WEIGHT_ENTRY = _in(1e-6, 1e6, zero=True, signed=True)
+_PERIOD = _in(1e-4, 10.0)
+_TIME = _in(1e-6, 1e6)
+_GAIN = _in(1e-6, 1e6)
+_SETPOINT = _in(1e-6, 1e3, zero=True)
+
 _RULES: dict[str, dict[str, Any]] = {
-    "plant": {k: _positive for k in ("k", "m1", "m2", "c1", "c2")},
-    "sampling": {"h": _positive},
-    "pi": {"zeta": _positive, "beta": _nonnegative, "Tt": _positive, "h": _positive},
+    "plant": {"k": _in(1e-3, 1e6), "m1": _in(1e-3, 1e3), "m2": _in(1e-3, 1e3), "c1": _in(1e-6, 1e3), "c2": _in(1e-6, 1e3)},
+    "sampling": {"h": _PERIOD},
+    "pi": {"zeta": _in(1e-3, 1e3), "beta": _SETPOINT, "Tt": _TIME, "h": _PERIOD},
     "pid": {
-        "Kc": _positive,
-        "Td_a": _positive,
-        "N": _positive_or_inf,
-        "beta": _nonnegative,
-        "gamma": _nonnegative,
-        "Tt": _positive,
-        "h": _positive,
+        "Kc": _GAIN,
+        "Td_a": _in(1e-6, 1e3),
+        "N": _in(1e-3, 1e6, inf=True),
+        "beta": _SETPOINT,
+        "gamma": _SETPOINT,
+        "Tt": _TIME,
+        "h": _PERIOD,
     },
     "lqg": {
         "Q1c": _q1c,
         "Q12c": _vector4,
-        "Q2c": _positive,
-        "sigma_v": _positive,
-        "sigma_e": _positive,
-        "alpha": _positive,
-        "beta": _positive,
+        "Q2c": _in(1e-6, 1e6),
+        "sigma_v": _in(1e-6, 1e6),
+        "sigma_e": _in(1e-12, 1e6),
+        "alpha": _in(1e-3, 1e3),
+        "beta": _in(1e-3, 1e3),
     },
     "pfoh": {
         "estimator_model": lambda k, v: _choice(k, v, ("thesis", "rederived")),
         "dac_updates": lambda k, v: _integer(k, v, 1, 1024),
     },
     "signals": {
-        "r_max": _positive,
-        "d_max": _nonnegative,
-        "n_max": _nonnegative,
-        "u_min": _finite,
-        "u_max": _finite,
+        "r_max": _in(1e-6, 1e6),
+        "d_max": _in(1e-6, 1e6, zero=True),
+        "n_max": _in(1e-6, 1e6, zero=True),
+        "u_min": _in(-1e6, -1e-6),
+        "u_max": _in(1e-6, 1e6),
     },
     "fixed": {
         "word": _word,
@@ -301,19 +335,32 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
     return cfg
 
 
+MAX_CONFIG_BYTES = 1 << 20
+
+
 def load_config(path: str | Path | None) -> Config:
-    """Read a TOML file (``None``: the thesis defaults)."""
+    """Read a TOML file (``None``: the thesis defaults). Reads at most 1 MiB (a config is a
+    few hundred bytes; this keeps /dev/zero or a wrong file from exhausting memory)."""
     if path is None:
         return Config()
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        with open(p, "rb") as f:
+            data = f.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
         raise ConfigError(f"config: cannot read {p}: {exc.strerror}") from None
+    if len(data) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"config: {p} is larger than {MAX_CONFIG_BYTES} bytes: not a ctrlgen config")
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"config: {p} is not UTF-8 text (byte {exc.start})") from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config: {p} is not valid TOML: {exc}") from None
+        raise ConfigError(f"config: {p} is not valid TOML: {str(exc).splitlines()[0]}") from None
+    except RecursionError:
+        raise ConfigError(f"config: {p}: arrays or tables nested too deeply") from None
+    except ValueError as exc:  # an integer beyond Python's digit limit, say
+        raise ConfigError(f"config: {p}: a number too long to read ({str(exc).split(':')[0]})") from None
     return config_from_dict(raw)

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from .config import Config
+from .errors import DesignError, numeric_stage
 from .pfoh_lqg import PFOHLQGDesign, design_pfoh_lqg
 from .pi import PIDesign, design_pi
 from .pid import PIDDesign, design_pid
@@ -34,6 +35,7 @@ class Design:
     pfoh_lqg: PFOHLQGDesign
 
 
+@numeric_stage("design", DesignError)
 def design_all(cfg: Config) -> Design:
     """Run every design of the thesis for ``cfg``."""
     plant = two_mass_plant(cfg.plant)

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from .design import Design
-from .errors import PlanError
+from .errors import PlanError, numeric_stage
 from .fixedpoint import ARITH, Arith, Format
 from .l1 import l1_gains
 from .linear import LoopModel, error_inputs, loop_model
@@ -158,6 +158,7 @@ def _difference_l1(q: LoopModel, i: LoopModel) -> np.ndarray:
     return l1_gains(A, B, C, q.D - i.D)
 
 
+@numeric_stage("plan", PlanError)
 def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: int | None = None) -> Plan:
     """Plan ``controller`` of design ``d`` (word and margin default to the config's [fixed]).
 

@@ -156,6 +156,10 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
             "desc": prog.describe.get(v.removesuffix("_next"), ""),
         }
 
+    # a temporary whose every use rounds to 0 is still computed (the bit-true model does), and
+    # marked used so the strict build (-Wunused-variable -Werror) accepts it
+    used = {t.var for pa in plan.assigns for t in pa.terms} | {pa.copy_of for pa in plan.assigns}
+    used |= {v for _, v in prog.outputs} | {prog.next_of(s) for s in prog.states}
     assigns = []
     for pa in plan.assigns:
         tf = plan.formats[pa.target]
@@ -184,6 +188,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
                 "clamp_comment": f"[{_r(plan.bounds['u_min'])}, {_r(plan.bounds['u_max'])}] in {tf.q}" if pa.clamp else "",
                 "acc_bits": _g(math.log2(pa.acc_bound), 4),
                 "copy_from": operand(pa.copy_of) if pa.copy_of else None,
+                "unused": pa.target not in used,
             }
         )
     outputs = [fmt(var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]
