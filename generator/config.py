@@ -251,12 +251,12 @@ def _word(key: str, value: Any) -> int:
     return int(value)
 
 
-# Ranges: physical parameters over six decades around the ECP 210, periods from 0.1 ms to 10 s,
+# Ranges: physical parameters over six decades around the ECP 210, periods from 1 ms to 10 s,
 # gains, times and weights over about twelve decades; beyond them the double-precision designs
 # (matrix exponentials, Riccati equations, l1 norms) lose their meaning before they fail.
 _WEIGHT = _in(1e-6, 1e6, zero=True)
 _WEIGHT_ENTRY = _in(1e-6, 1e6, zero=True, signed=True)
-_PERIOD = _in(1e-4, 10.0)
+_PERIOD = _in(1e-3, 10.0)
 _TIME = _in(1e-6, 1e6)
 _GAIN = _in(1e-6, 1e6)
 _SETPOINT = _in(1e-6, 1e3, zero=True)
