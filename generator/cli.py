@@ -185,6 +185,7 @@ def _sil(design, args: argparse.Namespace) -> int:
     import hashlib
 
     from sil.build import build
+    from sil.child import SILError
     from sil.plots import plot_run
     from sil.sil import sil_check
 
@@ -213,7 +214,13 @@ def _sil(design, args: argparse.Namespace) -> int:
                 )
             src = args.source / WORD_DIRS[word]
         scenario = _scenario(args.scenario, plan.program.h, design.config.signals)
-        res = sil_check(design, build(design, plan, source_dir=src), scenario)
+        _progress(f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check")
+        try:
+            res = sil_check(design, build(design, plan, source_dir=src), scenario)
+        except SILError as exc:  # the C crashed, hung, exited or printed: the other controllers still run
+            print(f"ctrlgen: error: {exc}", file=sys.stderr)
+            results[name] = {"controller": name, "word": word, "scenario": scenario.name, "error": str(exc), "within_bounds": False}
+            continue
         traces = res.pop("_traces")
         if args.plot:
             args.plot.mkdir(parents=True, exist_ok=True)
@@ -230,8 +237,14 @@ def _sil(design, args: argparse.Namespace) -> int:
             + ("" if res["declared_signals"] else " (the scenario exceeds the declared [signals]: the bounds are not promised)")
             + (f"; {res['inputs_clipped']} inputs clipped to the word" if res["inputs_clipped"] else "")
         )
-    sys.stdout.write(dumps(results) if args.json else "\n".join(lines) + "\n")
+    sys.stdout.write(dumps(results) if args.json else "".join(f"{x}\n" for x in lines))
     return 0 if all(r["within_bounds"] for r in results.values()) else 1
+
+
+def _progress(text: str) -> None:
+    """A progress line on a terminal (never into a pipe or a log that is parsed)."""
+    if sys.stderr.isatty():
+        print(text, file=sys.stderr, flush=True)
 
 
 def _plan(design, args: argparse.Namespace) -> int:

@@ -4,7 +4,7 @@ Every build gets its own temporary folder and a unique module name. The controll
 compiled on its own with the strict flags (``-std=c99 -pedantic -Wall -Wextra -Wconversion
 -Werror``) by gcc, and checked by clang when it is installed; the cffi wrapper (which includes
 Python.h) is compiled separately with ordinary flags and linked with it. The cdef comes from the
-same plan as the header. On failure the folder is kept and named in the error.
+same plan as the header. The folder is removed after loading and on failure.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import importlib.machinery
 import importlib.util
+import os
 import shutil
 import subprocess
 import sysconfig
@@ -45,9 +46,12 @@ class Built:
 
 
 def _run(cmd: list[str], folder: Path) -> None:
-    res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
+    try:
+        res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
+    except FileNotFoundError:
+        raise BuildError(f"{cmd[0]} not found on PATH: the SIL build needs it") from None
     if res.returncode != 0:
-        raise BuildError(f"{' '.join(cmd)} failed in {folder}:\n{res.stdout}{res.stderr}")
+        raise BuildError(f"{' '.join(cmd)} failed:\n{res.stdout}{res.stderr}")
 
 
 # Warnings newer clangs know and that do not apply to generated C (array indexing is the
@@ -89,6 +93,9 @@ def write_sources(d: Design, plan: Plan, folder: Path, source_dir: Path | None =
 def build(d: Design, plan: Plan, *, source_dir: Path | None = None, sanitize: bool = False, keep: bool = False) -> Built:
     """Compile ``plan``'s controller (and the SIL harness) and import it.
 
+    The build folder is removed when the module is loaded, and on any failure (unless
+    ``keep``); folders left by a ctrlgen process that was killed are removed by the next build.
+
     Parameters
     ----------
     source_dir : Path, optional
@@ -97,7 +104,61 @@ def build(d: Design, plan: Plan, *, source_dir: Path | None = None, sanitize: bo
         Build controller and harness with UBSan (-fsanitize=undefined -fno-sanitize-recover=all
         -fno-wrapv); a report aborts the process, so run such builds in a subprocess.
     """
-    folder = Path(tempfile.mkdtemp(prefix=f"ctrlgen-{plan.controller}{plan.word}-"))
+    if shutil.which("gcc") is None:
+        raise BuildError("gcc not found on PATH: the SIL build needs it")
+    sweep_stale_folders()
+    folder = Path(tempfile.mkdtemp(prefix=f"{FOLDER_PREFIX}{os.getpid()}-{plan.controller}{plan.word}-"))
+    try:
+        built = _build_in(folder, d, plan, source_dir, sanitize)
+    except BaseException:
+        if not keep:
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
+    if not keep:
+        shutil.rmtree(folder, ignore_errors=True)
+    return built
+
+
+FOLDER_PREFIX = "ctrlgen-"
+
+
+def sweep_stale_folders() -> None:
+    """Remove build folders whose ctrlgen process no longer exists (killed mid-build). Only
+    folders of this user, named ctrlgen-PID-..., holding nothing but build files."""
+    root = Path(tempfile.gettempdir())
+    for p in root.glob(f"{FOLDER_PREFIX}*-*"):
+        pid = p.name[len(FOLDER_PREFIX) :].split("-", 1)[0]
+        if not pid.isdigit() or _alive(int(pid)) or p.is_symlink() or not p.is_dir():
+            continue
+        try:
+            if p.stat().st_uid != os.getuid() or any(not f.is_file() or f.is_symlink() or not _build_file(f.name) for f in p.iterdir()):
+                continue
+            shutil.rmtree(p)
+        except OSError:
+            continue
+
+
+def _build_file(name: str) -> bool:
+    stem = name.split(".", 1)[0]
+    return name.startswith(("_ctrlgen_", "sil_harness.", HELPER_HEADER)) or stem.rstrip("0123456789") in (
+        "pi",
+        "pid",
+        "zoh_lqg",
+        "pfoh_lqg",
+    ) or stem.endswith("_check")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _build_in(folder: Path, d: Design, plan: Plan, source_dir: Path | None, sanitize: bool) -> Built:
     rendered = write_sources(d, plan, folder, source_dir)
     prefix = rendered.prefix
     harness, harness_cdef = render_harness(rendered)
@@ -122,8 +183,6 @@ def build(d: Design, plan: Plan, *, source_dir: Path | None = None, sanitize: bo
     spec = importlib.util.spec_from_file_location(module, so, loader=importlib.machinery.ExtensionFileLoader(module, str(so)))
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    if not keep:
-        shutil.rmtree(folder, ignore_errors=True)
     return Built(ffi=mod.ffi, lib=mod.lib, prefix=prefix, folder=folder, plan=plan, module=module)
 
 

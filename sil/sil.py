@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +23,7 @@ from generator.plan import Plan
 from generator.sampling import pfoh
 
 from .build import Built
+from .child import run_isolated, shared_array
 from .metrics import scenario_metrics
 from .scenario import Scenario
 from .simulate import loop_spec, simulate_program, simulate_with
@@ -103,10 +103,12 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
     noise = np.ascontiguousarray(scenario.noise(t, np.arange(K)), dtype=float).ravel()
     p = plan.program
     itype = np.int32 if plan.word == 32 else np.int16
-    ins = np.zeros(K * len(p.inputs), dtype=itype)
-    outs = np.zeros(K * len(p.outputs), dtype=itype)
-    states = np.zeros(K * len(p.states), dtype=itype)
-    xs = np.zeros(K * 4)
+    # written by the harness in a child process (sil.child), so in shared memory
+    ins = shared_array(K * len(p.inputs), itype)
+    outs = shared_array(K * len(p.outputs), itype)
+    states = shared_array(K * len(p.states), itype)
+    xs = shared_array(K * 4, np.float64)
+    xs[:] = np.nan  # row k is written when step k starts: the step reached after a failure
     ffi = built.ffi
     ct = f"int{plan.word}_t[]"
     run = getattr(built.lib, f"{built.prefix}_sil_run")
@@ -114,10 +116,15 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
     args = [ffi.from_buffer("double[]", a) for a in (Phi, Cy, np.ascontiguousarray(g_s), np.ascontiguousarray(g_e))]
     args += [len(g_slot)] + [ffi.from_buffer("double[]", a) for a in (slot_arr, r, w, noise)]
     bufs = [ffi.from_buffer(ct, a) for a in (ins, outs, states)] + [ffi.from_buffer("double[]", xs)]
-    t0 = time.perf_counter()
-    if run(K, *args, *bufs) != K:
+    steps, seconds = run_isolated(
+        lambda: run(K, *args, *bufs),
+        label=built.prefix,
+        steps=K,
+        reached=lambda: int(np.count_nonzero(~np.isnan(xs[0::4]))),
+        h=h,
+    )
+    if steps != K:
         raise ValueError(f"{built.prefix}: the harness refused hold {hold!r}")
-    seconds = time.perf_counter() - t0
     outs = outs.reshape(K, -1)
     u_frac = plan.formats[plan.u_var].frac
     u_col = [f for f, _ in p.outputs].index("u")
