@@ -7,6 +7,9 @@ with status 2; nothing is written.
 from __future__ import annotations
 
 import argparse
+import codecs
+import io
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -26,7 +29,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .render import ctrlgen_version
+
     ap = _Parser(prog="ctrlgen", description="Thesis controllers for the ECP 210 and fixed-point C for them.")
+    ap.add_argument("--version", action="version", version=f"ctrlgen {ctrlgen_version()}")
     sub = ap.add_subparsers(dest="command", required=True)
 
     def cmd(name: str, help_: str, config: bool = True) -> argparse.ArgumentParser:
@@ -80,22 +86,64 @@ def _positive_float(text: str) -> float:
     return x
 
 
+# Characters of the output that a non-UTF-8 stdout (LC_ALL=C, PYTHONIOENCODING=ascii) cannot
+# encode, and their ASCII spelling.
+ASCII = {"\u00b1": "+/-", "\u00b2": "^2", "\u00b5": "u", "\u00d7": "x", "\u2264": "<=", "\u2265": ">=", "\u2212": "-"}
+
+
+def _ascii_fallback(exc: UnicodeError) -> tuple[str, int]:
+    bad = exc.object[exc.start : exc.end]  # type: ignore[attr-defined]
+    return "".join(ASCII.get(c, "?") for c in bad), exc.end  # type: ignore[attr-defined]
+
+
+codecs.register_error("ctrlgen-ascii", _ascii_fallback)
+
+
+def _streams() -> str | None:
+    """Make stdout and stderr safe to write: any encoding (ASCII spelling for what it lacks).
+    Returns why stdout cannot be used, if it cannot."""
+    for stream in (sys.stdout, sys.stderr):
+        if isinstance(stream, io.TextIOWrapper):
+            stream.reconfigure(errors="ctrlgen-ascii")
+    if sys.stdout is None or getattr(sys.stdout, "closed", False):
+        return "stdout is closed (redirect it to /dev/null to discard the output)"
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    closed = _streams()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv:  # a bare call: the usage, as for a usage error
+        if sys.stderr is not None:
+            sys.stderr.write(_parser().format_help())
+        return 2
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # usage errors: argparse has printed one line, status 2
         return int(exc.code or 0)
+    if closed:
+        return _fail(closed, 2)
+    if getattr(args, "max_error_u", None) is not None and args.word is not None:
+        return _fail("plan: --word cannot be combined with --max-error-u, which tries both word lengths", 2)
     state: dict = {}  # the loaded config, to name the keys behind a failure
+    real_stdout, sys.stdout = sys.stdout, _NamedStdout(sys.stdout)
     try:
         with warnings.catch_warnings():
             # numerical warnings of the libraries; the designs and plans check their results
             warnings.simplefilter("ignore")
-            return _run(args, state)
+            status = _run(args, state)
+        sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
+        return status
+    except BrokenPipeError:  # the reader went away (| head): nothing more to say
+        _discard_stdout(real_stdout)
+        return 1
     except ConfigError as exc:
         return _fail(str(exc), 2)
     except (DesignError, PlanError) as exc:
         return _fail(blame(state.get("cfg"), str(exc)), 2)
-    except OSError as exc:  # an unwritable --out or --plot folder, say
+    except OSError as exc:  # an unwritable --out or --plot folder, a full disk, say
+        if exc.filename == STDOUT:
+            _discard_stdout(real_stdout)
         return _fail(f"{exc.filename or ''}: {exc.strerror or exc}", 2)
     except (*NUMERIC_FAILURES, MemoryError) as exc:  # outside the design and plan stages
         return _fail(blame(state.get("cfg"), f"{args.command}: numeric failure ({describe(exc)})"), 2)
@@ -103,11 +151,53 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(str(exc), 1)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
+    finally:
+        sys.stdout = real_stdout
 
 
 def _fail(message: str, status: int) -> int:
-    print(f"ctrlgen: error: {message}", file=sys.stderr)
+    if sys.stderr is not None:
+        print(f"ctrlgen: error: {message}", file=sys.stderr)
     return status
+
+
+STDOUT = "<stdout>"
+
+
+class _NamedStdout:
+    """stdout whose write errors (a full disk, a closed pipe) name it, like a file's would."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, STDOUT) from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, STDOUT) from None
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+def _discard_stdout(stream) -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush stays silent."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, stream.fileno())
+        os.close(devnull)
+    except (OSError, AttributeError, ValueError, io.UnsupportedOperation):
+        pass
 
 
 def _run(args: argparse.Namespace, state: dict) -> int:

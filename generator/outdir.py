@@ -168,8 +168,11 @@ def _write_files(files: dict[str, str], tmp: Path) -> None:
     for rel in [MANIFEST, *sorted(set(files) - {MANIFEST})]:
         target = tmp / rel
         target.parent.mkdir(parents=True, exist_ok=True)
-        with open(tmp / PART, "wb") as f:
-            f.write(files[rel].encode("utf-8"))
+        try:
+            with open(tmp / PART, "wb") as f:
+                f.write(files[rel].encode("utf-8"))
+        except OSError as exc:  # a full disk: name the file (write and close do not)
+            raise OSError(exc.errno, exc.strerror, str(target)) from None
         os.rename(tmp / PART, target)
 
 
