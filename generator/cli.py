@@ -10,7 +10,9 @@ import argparse
 import codecs
 import io
 import os
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -127,6 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail("plan: --word cannot be combined with --max-error-u, which tries both word lengths", 2)
     state: dict = {}  # the loaded config, to name the keys behind a failure
     real_stdout, sys.stdout = sys.stdout, _NamedStdout(sys.stdout)
+    old_term = _on_sigterm(_terminated)
     try:
         with warnings.catch_warnings():
             # numerical warnings of the libraries; the designs and plans check their results
@@ -151,8 +154,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(str(exc), 1)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
+    except _Terminated:
+        return _fail("terminated", 143)
     finally:
         sys.stdout = real_stdout
+        _on_sigterm(old_term)
+
+
+class _Terminated(BaseException):
+    """SIGTERM: unwinds like Ctrl-C, so that children, build folders and temporary trees are
+    cleaned up on the way out."""
+
+
+def _terminated(signum, frame):
+    raise _Terminated
+
+
+def _on_sigterm(handler):
+    """Install ``handler`` for SIGTERM (main thread only); returns the previous one."""
+    if handler is None or threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, handler)
 
 
 def _fail(message: str, status: int) -> int:
