@@ -65,16 +65,18 @@ def test_every_key_any_number_validates_or_names_the_key(key, x):
 
 
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(key=st.sampled_from(KEYS), x=FLOATS, command=st.sampled_from(["design", "plan", "generate"]))
+@given(key=st.sampled_from(KEYS), x=FLOATS, command=st.sampled_from(["design", "plan", "generate", "sil"]))
 def test_commands_exit_0_or_2_naming_the_key(tmp_path_factory, capsys, key, x, command):
     section, name = key
     folder = tmp_path_factory.mktemp("c")
     cfg = folder / "c.toml"
     cfg.write_text(f"[{section}]\n{name} = {_value(name, x)}\n")
-    extra = {"plan": ["--controller", "pi"], "generate": ["--out", str(folder / "g")]}.get(command, [])
+    extra = {"plan": ["--controller", "pi"], "generate": ["--out", str(folder / "g")], "sil": ["--controller", "pi"]}.get(command, [])
     rc = main([command, "--config", str(cfg), *extra])
     err = capsys.readouterr().err
-    assert rc == 0 or (rc == 2 and one_line_naming(err, f"{section}.{name}")), (rc, err)
+    ok = rc == 0 or (rc == 2 and one_line_naming(err, f"{section}.{name}"))
+    # sil: a run outside the bounds exits 1 with its table on stdout, no error
+    assert ok or (command == "sil" and rc == 1 and err == ""), (rc, err)
 
 
 @pytest.mark.parametrize(
