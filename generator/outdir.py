@@ -147,6 +147,9 @@ def stale_entries(files: dict[str, str], out: Path) -> list[str]:
     for rel, kind in found.items():
         if rel not in files and not (kind == "dir" and rel in dirs):
             problems.append(f"extra {rel}" + (f" ({_KIND[kind]})" if kind != "file" else ""))
+    if not os.path.lexists(out) and out.parent.is_dir():
+        for p in _leftovers(Path(os.path.abspath(out)), OLD):
+            problems.append(f"interrupted: the previous tree waits in {p}; ctrlgen generate restores it")
     return problems
 
 

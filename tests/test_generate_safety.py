@@ -119,6 +119,7 @@ def test_killed_between_the_renames_the_next_run_restores_the_old_tree(tmp_path,
         assert _killed_at(monkeypatch, at, out)
         if not out.exists():
             break
+    assert any(p.startswith("interrupted: the previous tree waits in") for p in stale_files(NEW, out))  # --check says so
     outdir.recover(out)  # what every run does first
     assert snapshot(out) == OLD
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
