@@ -23,7 +23,7 @@ from generator.plan import Plan
 from generator.sampling import pfoh
 
 from .build import Built
-from .child import run_isolated, shared_array
+from .child import Out, call_isolated
 from .metrics import scenario_metrics
 from .scenario import Scenario
 from .simulate import loop_spec, simulate_program, simulate_with
@@ -103,27 +103,20 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
     noise = np.ascontiguousarray(scenario.noise(t, np.arange(K)), dtype=float).ravel()
     p = plan.program
     itype = np.int32 if plan.word == 32 else np.int16
-    # written by the harness in a child process (sil.child), so in shared memory
-    ins = shared_array(K * len(p.inputs), itype)
-    outs = shared_array(K * len(p.outputs), itype)
-    states = shared_array(K * len(p.states), itype)
-    xs = shared_array(K * 4, np.float64)
-    xs[:] = np.nan  # row k is written when step k starts: the step reached after a failure
-    ffi = built.ffi
-    ct = f"int{plan.word}_t[]"
-    run = getattr(built.lib, f"{built.prefix}_sil_run")
+    run = f"{built.prefix}_sil_run"
     slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, 4))).ravel()
-    args = [ffi.from_buffer("double[]", a) for a in (Phi, Cy, np.ascontiguousarray(g_s), np.ascontiguousarray(g_e))]
-    args += [len(g_slot)] + [ffi.from_buffer("double[]", a) for a in (slot_arr, r, w, noise)]
-    bufs = [ffi.from_buffer(ct, a) for a in (ins, outs, states)] + [ffi.from_buffer("double[]", xs)]
-    steps, seconds = run_isolated(
-        lambda: run(K, *args, *bufs),
-        label=built.prefix,
+    # the harness runs in a child process (sil.child); xs row k is written when step k starts,
+    # so the rows written tell the step reached after a failure
+    outputs = [Out(itype, K * len(p.inputs)), Out(itype, K * len(p.outputs)), Out(itype, K * len(p.states)), Out(np.float64, K * 4, np.nan)]
+    n, seconds, (ins, outs, states, xs) = call_isolated(
+        built,
+        run,
+        [K, Phi, Cy, np.ascontiguousarray(g_s, dtype=float), np.ascontiguousarray(g_e, dtype=float), len(g_slot), slot_arr, r, w, noise, *outputs],
         steps=K,
-        reached=lambda: int(np.count_nonzero(~np.isnan(xs[0::4]))),
         h=h,
+        reached=lambda o: int(np.count_nonzero(~np.isnan(o[3][0::4]))),
     )
-    if steps != K:
+    if n != K:
         raise ValueError(f"{built.prefix}: the harness refused hold {hold!r}")
     outs = outs.reshape(K, -1)
     u_frac = plan.formats[plan.u_var].frac
