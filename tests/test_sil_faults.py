@@ -108,3 +108,37 @@ def _dead_pid() -> int:
     p = subprocess.Popen(["true"])
     p.wait()
     return p.pid
+
+
+def test_ctrl_c_stops_the_run_and_its_child_cleanly(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    exe = Path(sys.executable).with_name("ctrlgen")
+    if not exe.exists():
+        pytest.skip("console script not installed")
+    d = _tampered(tmp_path, "loop")
+    tmp = tmp_path / "tmpdir"
+    tmp.mkdir()
+    proc = subprocess.Popen(
+        [exe, "sil", "--from", str(d), "--controller", "pi", "--word", "32"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=os.environ | {"TMPDIR": str(tmp)},
+    )
+    # wait until the worker runs the endless loop: the build folder is gone by then
+    for _ in range(600):
+        time.sleep(0.1)
+        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        if kids and not list(tmp.iterdir()):
+            break
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err == "ctrlgen: error: interrupted\n", err
+    assert list(tmp.iterdir()) == []
+    for pid in kids:
+        assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split(")")[1].split()[0]
