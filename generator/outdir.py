@@ -133,6 +133,8 @@ def _drop_nested(problems: list[str]) -> list[str]:
 def stale_entries(files: dict[str, str], out: Path) -> list[str]:
     """What differs between ``out`` and ``files`` (missing, changed or extra), byte for byte,
     symbolic links and empty folders included."""
+    if os.path.lexists(out) and not out.is_dir():
+        return [f"{out} is not a folder"]
     found = dict(walk(out)) if out.is_dir() else {}
     dirs = parent_dirs(files)
     problems = []
