@@ -265,7 +265,7 @@ def _run(args: argparse.Namespace, state: dict) -> int:
 def _generate(design, args: argparse.Namespace) -> int:
     from .generate import generate_files, stale_files, write_tree
 
-    files, _ = generate_files(design.config, design)
+    files, _ = generate_files(design.config, design, progress=_progress)
     if args.check:
         problems = stale_files(files, args.out)
         for p in problems:
@@ -370,6 +370,7 @@ def _plan(design, args: argparse.Namespace) -> int:
         return _max_error(design, names, args)
     results, text = {}, []
     for name in names:
+        _progress(f"plan {name}: formats and bounds, then the evidence runs")
         plan = make_plan(design, name, word=args.word)
         evidence = plan_evidence(design, plan)
         peaks = evidence[0]["peaks"]

@@ -48,9 +48,10 @@ def _sha(text: str) -> str:
 
 
 def generate_files(
-    cfg: Config, design: Design | None = None, plans: dict | None = None
+    cfg: Config, design: Design | None = None, plans: dict | None = None, progress=None
 ) -> tuple[dict[str, str], dict[tuple[str, int], Plan]]:
-    """All files of the generated tree (relative path -> text) and the plans they came from."""
+    """All files of the generated tree (relative path -> text) and the plans they came from.
+    ``progress(text)``, if given, hears of each plan before it is made."""
     d = design or design_all(cfg)
     plans = dict(plans or {})
     files: dict[str, str] = {}
@@ -58,6 +59,8 @@ def generate_files(
     for word, folder in WORD_DIRS.items():
         files[f"{folder}/{HELPER_HEADER}"] = render_helper()
         for name in CONTROLLERS:
+            if progress is not None and (name, word) not in plans:
+                progress(f"plan {name}{word} ({len(plans) + 1}/{len(CONTROLLERS) * len(WORD_DIRS)})")
             plan = plans.get((name, word)) or make_plan(d, name, word)
             plans[(name, word)] = plan
             r = render(d, plan)
