@@ -7,15 +7,19 @@ with status 2; nothing is written.
 from __future__ import annotations
 
 import argparse
+import codecs
+import io
 import os
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from .config import load_config
+from .config import blame, load_config
 from .design import CONTROLLERS
-from .errors import ConfigError, DesignError, PlanError
+from .errors import NUMERIC_FAILURES, ConfigError, DesignError, PlanError, describe
 from .jsonio import dumps
 
 
@@ -27,7 +31,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .render import ctrlgen_version
+
     ap = _Parser(prog="ctrlgen", description="Thesis controllers for the ECP 210 and fixed-point C for them.")
+    ap.add_argument("--version", action="version", version=f"ctrlgen {ctrlgen_version()}")
     sub = ap.add_subparsers(dest="command", required=True)
 
     def cmd(name: str, help_: str, config: bool = True) -> argparse.ArgumentParser:
@@ -102,28 +109,141 @@ def _positive_float(text: str) -> float:
     return x
 
 
+# Characters of the output that a non-UTF-8 stdout (LC_ALL=C, PYTHONIOENCODING=ascii) cannot
+# encode, and their ASCII spelling.
+ASCII = {"\u00b1": "+/-", "\u00b2": "^2", "\u00b5": "u", "\u00d7": "x", "\u2264": "<=", "\u2265": ">=", "\u2212": "-"}
+
+
+def _ascii_fallback(exc: UnicodeError) -> tuple[str, int]:
+    bad = exc.object[exc.start : exc.end]  # type: ignore[attr-defined]
+    return "".join(ASCII.get(c, "?") for c in bad), exc.end  # type: ignore[attr-defined]
+
+
+codecs.register_error("ctrlgen-ascii", _ascii_fallback)
+
+
+def _streams() -> str | None:
+    """Make stdout and stderr safe to write: any encoding (ASCII spelling for what it lacks).
+    Returns why stdout cannot be used, if it cannot."""
+    for stream in (sys.stdout, sys.stderr):
+        if isinstance(stream, io.TextIOWrapper):
+            stream.reconfigure(errors="ctrlgen-ascii")
+    if sys.stdout is None or getattr(sys.stdout, "closed", False):
+        return "stdout is closed (redirect it to /dev/null to discard the output)"
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    closed = _streams()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv:  # a bare call: the usage, as for a usage error
+        if sys.stderr is not None:
+            sys.stderr.write(_parser().format_help())
+        return 2
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # usage errors: argparse has printed one line, status 2
         return int(exc.code or 0)
+    if closed:
+        return _fail(closed, 2)
+    if getattr(args, "max_error_u", None) is not None and args.word is not None:
+        return _fail("plan: --word cannot be combined with --max-error-u, which tries both word lengths", 2)
+    state: dict = {}  # the loaded config, to name the keys behind a failure
+    real_stdout, sys.stdout = sys.stdout, _NamedStdout(sys.stdout)
+    old_term = _on_sigterm(_terminated)
     try:
         with warnings.catch_warnings():
             # numerical warnings of the libraries; the designs and plans check their results
             warnings.simplefilter("ignore")
-            return _run(args)
-    except (ConfigError, DesignError, PlanError) as exc:
-        print(f"ctrlgen: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:  # an unwritable --out or --plot folder, say
-        print(f"ctrlgen: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except RuntimeError as exc:  # sil.build.BuildError: the compiler's own message follows
-        print(f"ctrlgen: error: {exc}", file=sys.stderr)
+            status = _run(args, state)
+        sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
+        return status
+    except BrokenPipeError:  # the reader went away (| head): nothing more to say
+        _discard_stdout(real_stdout)
         return 1
+    except ConfigError as exc:
+        return _fail(str(exc), 2)
+    except (DesignError, PlanError) as exc:
+        return _fail(blame(state.get("cfg"), str(exc)), 2)
+    except OSError as exc:  # an unwritable --out or --plot folder, a full disk, say
+        if exc.filename == STDOUT:
+            _discard_stdout(real_stdout)
+        return _fail(f"{exc.filename or ''}: {exc.strerror or exc}", 2)
+    except (*NUMERIC_FAILURES, MemoryError) as exc:  # outside the design and plan stages
+        return _fail(blame(state.get("cfg"), f"{args.command}: numeric failure ({describe(exc)})"), 2)
+    except RuntimeError as exc:  # sil.build.BuildError: the compiler's own message follows
+        return _fail(str(exc), 1)
+    except KeyboardInterrupt:
+        return _fail("interrupted", 130)
+    except _Terminated:
+        return _fail("terminated", 143)
+    finally:
+        sys.stdout = real_stdout
+        _on_sigterm(old_term)
 
 
-def _run(args: argparse.Namespace) -> int:
+class _Terminated(BaseException):
+    """SIGTERM: unwinds like Ctrl-C, so that children, build folders and temporary trees are
+    cleaned up on the way out."""
+
+
+def _terminated(signum, frame):
+    raise _Terminated
+
+
+def _on_sigterm(handler):
+    """Install ``handler`` for SIGTERM (main thread only); returns the previous one."""
+    if handler is None or threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, handler)
+
+
+def _fail(message: str, status: int) -> int:
+    if sys.stderr is not None:
+        print(f"ctrlgen: error: {message}", file=sys.stderr)
+    return status
+
+
+STDOUT = "<stdout>"
+
+
+class _NamedStdout:
+    """stdout whose write errors (a full disk, a closed pipe) name it, like a file's would."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, STDOUT) from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, STDOUT) from None
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+def _discard_stdout(stream) -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush stays silent."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, stream.fileno())
+        os.close(devnull)
+    except (OSError, AttributeError, ValueError, io.UnsupportedOperation):
+        pass
+
+
+def _run(args: argparse.Namespace, state: dict) -> int:
     if args.command == "thesis":
         from .thesis import format_table, reproduction_table
 
@@ -136,7 +256,8 @@ def _run(args: argparse.Namespace) -> int:
 
     from .design import design_all, design_to_json
 
-    design = design_all(load_config(args.config))
+    state["cfg"] = load_config(args.config)
+    design = design_all(state["cfg"])
     if args.command == "design":
         sys.stdout.write(dumps(design_to_json(design)) if args.json else _design_text(design))
         return 0
@@ -207,7 +328,7 @@ def _campaign(args: argparse.Namespace) -> int:
 def _generate(design, args: argparse.Namespace) -> int:
     from .generate import generate_files, stale_files, write_tree
 
-    files, _ = generate_files(design.config, design)
+    files, _ = generate_files(design.config, design, progress=_progress)
     if args.check:
         problems = stale_files(files, args.out)
         for p in problems:
@@ -233,6 +354,7 @@ def _sil(design, args: argparse.Namespace) -> int:
     import hashlib
 
     from sil.build import build
+    from sil.child import SILError
     from sil.sil import sil_check
 
     from .generate import WORD_DIRS, plan_digest, read_manifest
@@ -240,6 +362,7 @@ def _sil(design, args: argparse.Namespace) -> int:
 
     names = [args.controller] if args.controller else list(CONTROLLERS)
     word = args.word or design.config.fixed.word
+    _scenario(args.scenario, design.h, design.config.signals)  # refuse a bad --scenario before any work
     results, lines = {}, []
     manifest = None
     if args.source is not None:
@@ -259,15 +382,21 @@ def _sil(design, args: argparse.Namespace) -> int:
                 )
             src = args.source / WORD_DIRS[word]
         scenario = _scenario(args.scenario, plan.program.h, design.config.signals)
-        if scenario.effects is not None and not scenario.effects.nominal:
-            from sil.effects_sil import effects_check, effects_line
+        _progress(f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check")
+        try:
+            if scenario.effects is not None and not scenario.effects.nominal:
+                from sil.effects_sil import effects_check, effects_line
 
-            res = effects_check(design, build(design, plan, source_dir=src), scenario)
-            _sil_plot(args, res.pop("_traces"), name, word, scenario)
-            results[name] = res
-            lines.append(effects_line(res))
+                res = effects_check(design, build(design, plan, source_dir=src), scenario)
+                _sil_plot(args, res.pop("_traces"), name, word, scenario)
+                results[name] = res
+                lines.append(effects_line(res))
+                continue
+            res = sil_check(design, build(design, plan, source_dir=src), scenario)
+        except SILError as exc:  # the C crashed, hung, exited or printed: the other controllers still run
+            print(f"ctrlgen: error: {exc}", file=sys.stderr)
+            results[name] = {"controller": name, "word": word, "scenario": scenario.name, "error": str(exc), "within_bounds": False}
             continue
-        res = sil_check(design, build(design, plan, source_dir=src), scenario)
         _sil_plot(args, res.pop("_traces"), name, word, scenario)
         results[name] = res
         lines.append(
@@ -277,7 +406,7 @@ def _sil(design, args: argparse.Namespace) -> int:
             + ("" if res["declared_signals"] else " (the scenario exceeds the declared [signals]: the bounds are not promised)")
             + (f"; {res['inputs_clipped']} inputs clipped to the word" if res["inputs_clipped"] else "")
         )
-    sys.stdout.write(dumps(results) if args.json else "\n".join(lines) + "\n")
+    sys.stdout.write(dumps(results) if args.json else "".join(f"{x}\n" for x in lines))
     return 0 if all(r["within_bounds"] for r in results.values()) else 1
 
 
@@ -293,6 +422,12 @@ def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scen
         )
 
 
+def _progress(text: str) -> None:
+    """A progress line on a terminal (never into a pipe or a log that is parsed)."""
+    if sys.stderr.isatty():
+        print(text, file=sys.stderr, flush=True)
+
+
 def _plan(design, args: argparse.Namespace) -> int:
     from sil.simulate import plan_evidence
 
@@ -304,6 +439,7 @@ def _plan(design, args: argparse.Namespace) -> int:
         return _max_error(design, names, args)
     results, text = {}, []
     for name in names:
+        _progress(f"plan {name}: formats and bounds, then the evidence runs")
         plan = make_plan(design, name, word=args.word)
         evidence = plan_evidence(design, plan)
         peaks = evidence[0]["peaks"]

@@ -291,8 +291,12 @@ def builtin_scenario(name: str, h: float, signals) -> Scenario | None:
     """A library scenario for period ``h`` and the declared ``signals`` (None if unknown)."""
     if name == "thesis":
         return THESIS
-    if name.startswith("random:") and name[7:].isdigit():
-        return random_scenario(int(name[7:]), 60.0, h, signals.r_max, signals.d_max, signals.n_max)
+    if name.startswith("random:"):
+        seed = name[7:]
+        if not (seed.isascii() and seed.isdigit() and len(seed) <= 20 and int(seed) < 2**64):
+            shown = name if len(name) <= 40 else name[:37] + "..."
+            raise ConfigError(f"--scenario random:SEED needs SEED a decimal integer in [0, 2^64), got {shown!r}")
+        return random_scenario(int(seed), 60.0, h, signals.r_max, signals.d_max, signals.n_max)
     reach = min(-signals.u_min, signals.u_max)
     raw = {
         "large_load": {"t_end": 40.0, "reference": [{"kind": "step", "t": 0.0, "value": signals.r_max}],

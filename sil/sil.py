@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +23,7 @@ from generator.plan import Plan
 from generator.sampling import pfoh
 
 from .build import Built
+from .child import Out, call_isolated
 from .metrics import scenario_metrics
 from .scenario import Scenario
 from .simulate import loop_spec, simulate_program, simulate_with
@@ -103,21 +103,21 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
     noise = np.ascontiguousarray(scenario.noise(t, np.arange(K)), dtype=float).ravel()
     p = plan.program
     itype = np.int32 if plan.word == 32 else np.int16
-    ins = np.zeros(K * len(p.inputs), dtype=itype)
-    outs = np.zeros(K * len(p.outputs), dtype=itype)
-    states = np.zeros(K * len(p.states), dtype=itype)
-    xs = np.zeros(K * 4)
-    ffi = built.ffi
-    ct = f"int{plan.word}_t[]"
-    run = getattr(built.lib, f"{built.prefix}_sil_run")
+    run = f"{built.prefix}_sil_run"
     slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, 4))).ravel()
-    args = [ffi.from_buffer("double[]", a) for a in (Phi, Cy, np.ascontiguousarray(g_s), np.ascontiguousarray(g_e))]
-    args += [len(g_slot)] + [ffi.from_buffer("double[]", a) for a in (slot_arr, r, w, noise)]
-    bufs = [ffi.from_buffer(ct, a) for a in (ins, outs, states)] + [ffi.from_buffer("double[]", xs)]
-    t0 = time.perf_counter()
-    if run(K, *args, *bufs) != K:
+    # the harness runs in a child process (sil.child); xs row k is written when step k starts,
+    # so the rows written tell the step reached after a failure
+    outputs = [Out(itype, K * len(p.inputs)), Out(itype, K * len(p.outputs)), Out(itype, K * len(p.states)), Out(np.float64, K * 4, np.nan)]
+    n, seconds, (ins, outs, states, xs) = call_isolated(
+        built,
+        run,
+        [K, Phi, Cy, np.ascontiguousarray(g_s, dtype=float), np.ascontiguousarray(g_e, dtype=float), len(g_slot), slot_arr, r, w, noise, *outputs],
+        steps=K,
+        h=h,
+        reached=lambda o: int(np.count_nonzero(~np.isnan(o[3][0::4]))),
+    )
+    if n != K:
         raise ValueError(f"{built.prefix}: the harness refused hold {hold!r}")
-    seconds = time.perf_counter() - t0
     outs = outs.reshape(K, -1)
     u_frac = plan.formats[plan.u_var].frac
     u_col = [f for f, _ in p.outputs].index("u")
