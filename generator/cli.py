@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -65,8 +66,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     sil.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots (float vs fixed point) into DIR")
     run = cmd("run", "the main job: design, plan, generate, compile and SIL for every controller at 32 and 16 bits")
-    run.add_argument("--out", type=Path, default=Path("generated"), help="generated C folder (default: generated)")
-    run.add_argument("--report", type=Path, default=Path("report"), help="summary and plots (default: report)")
+    run.add_argument("--out", type=Path, help="also write the generated C into this folder (default: a temporary one)")
+    run.add_argument("--report", type=Path, default=Path("report"), help="summary, plots and the review site (default: report)")
+    rep = cmd("report", "the review report: a static HTML site (index, one page per controller, thesis table and figures, diff)")
+    rep.add_argument("--out", type=Path, default=Path("report"), help="site folder (default: report)")
+    rep.add_argument("--generated", type=Path, default=Path("generated"), help="the generated tree the pages show (default: generated)")
+    rep.add_argument("--against", type=Path, metavar="DIR", help="diff the config's C against DIR (default: --generated)")
+    rep.add_argument("--target-json", type=Path, metavar="FILE", help="the output of python -m sil.target --cost --json")
     return ap
 
 
@@ -109,6 +115,8 @@ def _run(args: argparse.Namespace) -> int:
         sys.stdout.write(dumps([r.to_json() for r in rows]) if args.json else format_table(rows))
         return 0 if all(r.match for r in rows) else 1
 
+    if args.command == "report":
+        return _report(args)
     from .design import design_all, design_to_json
 
     design = design_all(load_config(args.config))
@@ -134,8 +142,12 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "run":
         from sil.report import main_job
 
-        rows, text = main_job(design.config, args.out, args.report)
+        from sil.review.site import build_report
+
+        with tempfile.TemporaryDirectory(prefix="ctrlgen-run-") as tmp:  # generated/ only when asked (--out)
+            rows, text = main_job(design.config, args.out or Path(tmp) / "generated", args.report)
         sys.stdout.write(dumps(rows) if args.json else text)
+        build_report(args.config, args.report, args.out or Path("generated"))
         return 0 if all(r["within_bounds"] for r in rows) else 1
     raise AssertionError(args.command)
 
@@ -143,11 +155,15 @@ def _run(args: argparse.Namespace) -> int:
 def _generate(design, args: argparse.Namespace) -> int:
     from .generate import generate_files, stale_files, write_tree
 
-    files, _ = generate_files(design.config, design)
+    files, plans = generate_files(design.config, design)
     if args.check:
         problems = stale_files(files, args.out)
         for p in problems:
             print(f"ctrlgen generate --check: {p}", file=sys.stderr)
+        if problems:
+            from sil.review.diff import diff_trees, format_diff
+
+            print(format_diff(diff_trees(files, args.out, design, {f"{n}{w}": p for (n, w), p in plans.items()})), end="", file=sys.stderr)
         if args.json:
             sys.stdout.write(dumps({"stale": problems}))
         return 1 if problems else 0
@@ -157,6 +173,15 @@ def _generate(design, args: argparse.Namespace) -> int:
     else:
         print(f"wrote {len(files)} files into {args.out}")
     return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    """Write the review site; exit 1 if a check of the index fails."""
+    from sil.review.site import build_report
+
+    meta = build_report(args.config, args.out, args.generated, args.against, args.target_json)
+    sys.stdout.write(dumps({k: meta[k] for k in ("commit", "diff_clean", "rows", "seconds")}) if args.json else f"report: {args.out / 'index.html'} ({meta['seconds']:.1f} s)\n")
+    return 0 if all(r.get("within_bounds", False) for r in meta["rows"]) and meta["thesis_rows_match"] else 1
 
 
 def _scenario(text: str, h: float, signals):

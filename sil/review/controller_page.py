@@ -1,0 +1,250 @@
+"""One page per controller and word length: design, plan, proofs, evidence, the generated C."""
+
+from __future__ import annotations
+
+import math
+import re
+
+from .ccode import highlight
+from .html import esc, num, table, verdict
+
+THESIS_REF = {
+    "pi": (
+        "3.1 PI control",
+        "C(s) = Kc (1 + 1/(s Ti)); Kc and Ti place the closed-loop poles for the damping zeta and speed alpha "
+        "of the reduced model b/(s (s + a)) (the oscillatory mode neglected); setpoint weight beta on r.",
+    ),
+    "pid": (
+        "3.2 PID control",
+        "C(s) = Kc (1 + 1/(s Ti) + s Td/(1 + s Td/N)); Ti = (a Td - N)/(a (a Td (N + 1) - N)), "
+        "1/(a (1 - a Td)) for N = inf, cancels the pole at s = -a; Td = Td_a/a.",
+    ),
+    "zoh_lqg": (
+        "4.3 State feedback, zero-order hold",
+        "u_k = u_ff + L (x^m_k - xhat_k) - xihat_k: LQ gain L of the Van Loan sampled cost (Q1c, Q2c), "
+        "Kalman predictor on the disturbance-augmented model (Phi_z, Gamma_z, K), reference model "
+        "(Phi_m, Gamma_m) and feedforward u_ff = C_m x^m + D_m r.",
+    ),
+    "pfoh_lqg": (
+        "4.4 State feedback, predictive first-order hold",
+        "u_{k+1} = s u_k + s h L (x^m_k - xhat_{k+1}) with the estimator [xhat; xihat]_{k+1} = "
+        "Phi_E [xhat; xihat]_k + Gamma_E [u; y]; the output is the end point of the ramp over the coming period.",
+    ),
+}
+
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_INDEX = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])+)")
+
+
+def design_value(design_json: dict, source: str):
+    """The design quantity a coefficient's source names, as (anchor key, value or None)."""
+    m = _INDEX.search(source)
+    if m and m.group(1) in design_json:
+        v = design_json[m.group(1)]
+        try:
+            for i in re.findall(r"\d+", m.group(2)):
+                v = v[int(i)]
+            if isinstance(v, list) and len(v) == 1:
+                v = v[0]
+            return m.group(1), (-v if source.strip().startswith("-") else v) if isinstance(v, (int, float)) else None
+        except (IndexError, TypeError):
+            return m.group(1), None
+    for name in _NAME.findall(source):
+        if name in design_json:
+            return name, None
+    return None, None
+
+
+def _design_section(name: str, dj: dict) -> str:
+    sec, eq = THESIS_REF.get(name, ("", ""))
+    rows = []
+    for k, v in dj.items():
+        rows.append([f'<span id="q-{esc(k)}">{esc(k)}</span>', f"<code>{esc(_short(v))}</code>"])
+    return (
+        f'<h2 id="design">Design (thesis {esc(sec)})</h2><p>{esc(eq)}</p>'
+        + table(["quantity", "value"], rows, left=2)
+    )
+
+
+def _short(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    return str(v)
+
+
+def _why(v: str, f, g: float, margin: int, limited: bool, limits) -> str:
+    if limited:
+        return f"holds the output limits [{limits[0]:g}, {limits[1]:g}] (the clamp guarantees the range)"
+    need = g * 2.0**margin
+    return (
+        f"proven |{v}| ≤ {g:.4g}; with {margin} margin bit(s) {need:.4g} must fit: "
+        f"{f.q} holds {f.max_real:.4g}, one integer bit fewer would hold {f.max_real / 2:.4g}"
+    )
+
+
+def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: dict) -> str:
+    limits = (plan.bounds["u_min"], plan.bounds["u_max"])
+    clamped = {a.target for a in plan.assigns if a.clamp is not None}
+    rows, ids = [], []
+    for vj in pj["variables"]:
+        v = vj["name"]
+        f = plan.formats[v]
+        g = vj["guaranteed_max"]
+        limited = v in clamped
+        rows.append(
+            [
+                esc(v),
+                esc(vj["kind"]),
+                esc(vj["q"]),
+                num(vj["lsb"], ".3g"),
+                num(g, ".5g"),
+                num(vj["ideal_max"], ".5g"),
+                num(peaks.get(v), ".5g"),
+                num(vj["headroom_bits"], ".2f"),
+                esc(plan.program.describe.get(v, "")),
+                esc(_why(v, f, g, plan.margin_bits, limited, limits)),
+            ]
+        )
+        ids.append(f"v-{v}")
+    out = [
+        '<h2 id="plan">Plan</h2>',
+        f"<p>{plan.word}-bit words, int{plan.arith.acc} accumulator, int{plan.arith.coef} coefficients, "
+        f"{plan.margin_bits} margin bit(s), h = {plan.program.h:g} s.</p>",
+        table(
+            ["variable", "kind", "format", "LSB", "proven |x|", "ideal loop |x|", "simulated |x| (thesis, bit-true)", "headroom (bits)", "meaning", "why this format"],
+            rows,
+            left=3,
+            ids=ids,
+        ),
+        "<h3>Assignments and coefficients</h3>",
+    ]
+    for aj, a in zip(pj["assigns"], plan.assigns):
+        lines = lines_of.get(a.target, [])
+        where = ", ".join(f'<a href="#{cpage}-L{n}">L{n}</a>' for n in lines) or "—"
+        trows, tids = [], []
+        for j, t in enumerate(a.terms):
+            key, dv = design_value(dj, t.source)
+            src = f'<a href="#q-{esc(key)}">{esc(t.source)}</a>' if key else esc(t.source)
+            trows.append(
+                [
+                    f'<a href="#v-{esc(t.var)}">{esc(t.var)}</a>',
+                    src,
+                    str(t.coef),
+                    str(t.frac),
+                    f"{t.real:.12g}",
+                    f"{t.ideal:.12g}",
+                    num(dv, ".12g") if dv is not None else "—",
+                    f"{t.rel_error:.2g}",
+                ]
+            )
+            tids.append(f"t-{a.target}-{j}")
+        for t in a.dropped:
+            trows.append([esc(t.var), esc(t.source), "dropped", "", "0", f"{t.ideal:.12g}", "—", "1"])
+            tids.append("")
+        clamp = f", clamped to [{a.clamp[0]}, {a.clamp[1]}]" if a.clamp else ""
+        out.append(
+            f'<h4 id="a-{esc(a.target)}">{esc(a.target)} := round(Σ C·V / 2^{a.shift}){clamp}</h4>'
+            f"<p>{esc(a.comment)} Accumulator at 2^-{a.acc_frac}, headroom {aj['acc_headroom_bits']:.2f} bits "
+            f"for any word values; {'exact (no rounding)' if a.exact else 'one rounding (half an LSB)'}. C lines: {where}</p>"
+            + table(["variable", "source (design quantity)", "integer", "frac bits", "real value", "ideal value", "design value", "rel. error"], trows, left=2, ids=tids)
+        )
+    return "\n".join(out)
+
+
+def _proofs_section(plan) -> str:
+    b = plan.bounds
+    eb, cb = plan.error_bound, plan.coefficient_error_bound
+    items = [
+        (
+            "Ranges",
+            f"Every variable's proven |x| is the l1 norm of the closed loop (exact sampled plant and this controller with the "
+            f"quantized coefficients) from the declared signals |r| ≤ {b['r_max']:g}, |d| ≤ {b['d_max']:g} (load held over a "
+            f"period), |n| ≤ {b['n_max']:g} on each measurement, and every rounding error as a further input of half an LSB; "
+            f"the tail of the impulse response is bounded by a Lyapunov contraction. Assumes the output limits stay inactive: "
+            + ("proven for the declared signals." if plan.linear_guarantee else "NOT guaranteed for the declared signals (see notes)."),
+        ),
+        (
+            "Accumulator",
+            "Σ |C_j| 2^(word-1) plus the rounding constant fits the accumulator for any word values of inputs and states: "
+            "no partial sum can overflow, whatever the loop does.",
+        ),
+        (
+            "Rounding error",
+            f"|C - float with the same coefficients| ≤ u {eb['u']:.4g}, y1 {eb['y1']:.4g}, y2 {eb['y2']:.4g}: l1 gains from the "
+            "rounding errors to u, y1, y2; covers every alignment of the roundings; assumes no saturation (proven above) and "
+            "inactive limits.",
+        ),
+        (
+            "Coefficient quantization",
+            f"|float quantized - float ideal| ≤ u {cb['u']:.4g}, y1 {cb['y1']:.4g}, y2 {cb['y2']:.4g}: l1 norm of the difference "
+            "of the two closed loops from the declared signals. The total against the ideal design is the sum of the two bounds.",
+        ),
+    ]
+    if plan.controller == "pfoh_lqg":
+        items.append(("PFOH hold", "The bounds are for the ideal ramp; the DAC staircase of ramp(j) is measured by the SIL (figure below)."))
+    body = "".join(f"<li><b>{esc(k)}.</b> {esc(v)}</li>" for k, v in items)
+    notes = "".join(f"<li>{esc(n)}</li>" for n in plan.notes)
+    return f'<h2 id="proofs">Proofs: what each bound covers and assumes</h2><ul>{body}</ul>' + (f"<h3>Notes</h3><ul>{notes}</ul>" if notes else "")
+
+
+def _evidence_section(ev, prefix: str, plots: dict[str, str], target_rows: list[dict]) -> str:
+    if ev is None:
+        return '<h2 id="evidence">Evidence</h2><p class="muted">No SIL result.</p>'
+    r = ev.result
+    rows = [
+        ["bit-true (C vs model, integers)", f"max |diff| {r['max_abs_diff_bittrue']} over {r['steps']} steps", verdict(r["max_abs_diff_bittrue"] == 0)],
+        ["|Δu| vs same coefficients", f"{r['max_abs_err_u']:.4g} ≤ {r['error_bound_u']:.4g}", verdict(r["max_abs_err_u"] <= r["error_bound_u"])],
+        ["|Δy1| vs same coefficients", f"{r['max_abs_err_y1']:.4g} ≤ {r['error_bound_y1']:.4g}", verdict(r["max_abs_err_y1"] <= r["error_bound_y1"])],
+        ["|Δy2| vs same coefficients", f"{r['max_abs_err_y2']:.4g} ≤ {r['error_bound_y2']:.4g}", verdict(r["max_abs_err_y2"] <= r["error_bound_y2"])],
+        ["|Δu| vs ideal design", f"{r['max_abs_err_u_ideal']:.4g} ≤ {r['bound_u_ideal']:.4g}", verdict(r["max_abs_err_u_ideal"] <= r["bound_u_ideal"])],
+        ["|Δy2| vs ideal design", f"{r['max_abs_err_y2_ideal']:.4g} ≤ {r['bound_y2_ideal']:.4g}", verdict(r["max_abs_err_y2_ideal"] <= r["bound_y2_ideal"])],
+        ["steady-state |r - y2| on [15, 20) s", f"C {ev.steady_error:.3g}, float {ev.steady_error_float:.3g}", ""],
+        ["saturations / limit clamps", f"{r['saturations']} / {r['limit_clamps']}", verdict(r["saturations"] == 0)],
+    ]
+    out = ['<h2 id="evidence">Evidence: the generated C in closed loop (thesis scenario)</h2>', table(["check", "observed", ""], rows, left=2)]
+    for label, src in plots.items():
+        out.append(f"<h3>{esc(label)}</h3><img src=\"{esc(src)}\" alt=\"{esc(label)}\">")
+    if target_rows:
+        keys = [k for k in ("target", "opt", "text", "step_text", "step_stack", "products", "ratio") if any(k in t for t in target_rows)]
+        trs = []
+        for t in target_rows:
+            ins = t.get("instructions") or {}
+            trs.append([esc(t.get(k, "")) for k in keys] + [esc(ins.get("min", "")), esc(num(ins.get("mean"), ".1f")), esc(ins.get("max", ""))])
+        out.append('<h3 id="target">Embedded targets (instructions per step)</h3>' + table(keys + ["min", "mean", "max"], trs, left=2))
+    return "\n".join(out)
+
+
+def controller_page(prefix: str, plan, pj: dict, dj: dict, c_texts: dict[str, str], ev, plots: dict[str, str], target_rows: list[dict], stale: list[str]) -> tuple[str, str]:
+    """(title, body) of the page."""
+    code_parts, lines_of_all = [], {}
+    for fname, text in c_texts.items():
+        pid = fname.replace(".", "-")
+        html_code, lines_of = highlight(text, plan if fname.endswith(".c") else None, pid)
+        if fname.endswith(".c"):
+            lines_of_all = lines_of
+            cpage = pid
+        code_parts.append(f'<h3 id="file-{pid}">generated/{esc(plan_dir(plan))}/{esc(fname)}</h3>{html_code}')
+    warn = "".join(f'<p class="bad">{esc(s)}</p>' for s in stale)
+    body = (
+        warn
+        + '<p><a href="#design">design</a> · <a href="#plan">plan</a> · <a href="#proofs">proofs</a> · '
+        + '<a href="#evidence">evidence</a> · <a href="#code">C</a></p>'
+        + _design_section(plan.controller, dj)
+        + _plan_section(plan, pj, ev.peaks if ev else {}, lines_of_all, cpage, dj)
+        + _proofs_section(plan)
+        + _evidence_section(ev, prefix, plots, target_rows)
+        + '<h2 id="code">Generated C</h2><p>Each line links (→) to its assignment; each underlined integer links to its '
+        + "coefficient, hover for its real and ideal value. The text is the file's, byte for byte.</p>"
+        + "".join(code_parts)
+    )
+    return f"{prefix}: {THESIS_REF.get(plan.controller, ('', ''))[0]}, {plan.word}-bit", body
+
+
+def plan_dir(plan) -> str:
+    return f"int{plan.word}"
+
+
+def headroom(plan) -> float:
+    return min(math.log2(plan.arith.acc_max / a.acc_bound) for a in plan.assigns)

@@ -1,0 +1,247 @@
+"""``ctrlgen report``: the review site (index, one page per controller and word length, the
+thesis table, the thesis's figures, the diff against a generated tree), static and
+self-contained: every page carries its CSS, every figure is an SVG beside it."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import os
+import subprocess
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from generator.config import load_config
+from generator.design import CONTROLLERS, design_all, design_to_json
+from generator.generate import generate_files, plan_digest
+from generator.jsonio import dumps, json_safe
+from generator.plan import plan_to_json
+from generator.render import ctrlgen_version, prefix_for
+
+from . import svg
+from .controller_page import THESIS_REF, controller_page
+from .diff import diff_trees
+from .diff_page import diff_page
+from .evidence import collect
+from .html import esc, num, page, table, verdict
+from .thesis_figs import float_runs, thesis_figures
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _sha_bytes(b: bytes) -> str:
+    return hashlib.sha256(b).hexdigest()
+
+
+def git_commit(root: Path = ROOT) -> str | None:
+    """HEAD of the checkout the code runs from (with '-dirty' for local changes), or None."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10)
+        return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _target_rows(target_json: Path | None) -> tuple[list[dict], str | None]:
+    if target_json is None:
+        return [], None
+    try:
+        doc = json.loads(target_json.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return [], f"{target_json}: not readable as JSON ({exc})"
+    rows = doc.get("rows") if isinstance(doc, dict) else None
+    return ([r for r in rows if isinstance(r, dict)] if isinstance(rows, list) else []), None
+
+
+NAV = [("index", "index.html"), ("thesis table", "thesis.html"), ("thesis figures", "figures.html"), ("diff", "diff.html")]
+
+
+def build_report(config: Path | None, out: Path, generated: Path = Path("generated"), against: Path | None = None, target_json: Path | None = None) -> dict:
+    """Write the site into ``out``; returns the index's summary (also ``out/report.json``)."""
+    t0 = time.perf_counter()
+    cfg = load_config(config)
+    d = design_all(cfg)
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+        runs_future = pool.submit(float_runs, d)  # the figures' float runs, beside the SIL
+        files, plans = generate_files(cfg, d)
+        fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
+        fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
+        evidence = collect(d, plans, generated, fresh)
+        runs = runs_future.result()
+    plots = out / "plots"
+    dj_all = design_to_json(d)
+    targets, target_problem = _target_rows(target_json)
+    summary_rows = []
+    prefixes = {job: prefix_for(*job) for job in plans}
+    for job in sorted(plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0]))):
+        name, word = job
+        plan, prefix, ev = plans[job], prefixes[job], evidence.get(job)
+        pj = plan_to_json(plan, ev.peaks if ev else None)
+        figs = {}
+        if ev is not None:
+            B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
+            svg.error_band(ev.fixed, ev.ideal, B, plots / f"err_{prefix}.svg", f"{prefix}: generated C minus the ideal float design, thesis scenario")
+            figs["fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band"] = f"plots/err_{prefix}.svg"
+            if ev.staircase is not None:
+                svg.staircase(*ev.staircase, plots / f"dac_{prefix}.svg", f"{prefix}: DAC staircase within each period (first periods after the step)")
+                figs["PFOH DAC staircase: ramp(j) of the generated C within each period"] = f"plots/dac_{prefix}.svg"
+        c_texts = {n: _c_text(files, generated, f"int{word}/{n}") for n in _c_names(job)}
+        stale = [] if job in fresh else [f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"]
+        trows = [t for t in targets if t.get("controller") == prefix]
+        title, body = controller_page(prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale)
+        _write(out / f"{prefix}.html", page(title, body, NAV))
+        summary_rows.append(_summary_row(job, prefix, plan, ev, trows))
+    from generator.thesis import reproduction_table
+
+    thesis_rows = reproduction_table(d)
+    _write(out / "thesis.html", page("Thesis reproduction table", _thesis_body(thesis_rows), NAV))
+    figs = thesis_figures(d, {prefixes[j]: e.fixed for j, e in evidence.items()}, plots, runs)
+    _write(out / "figures.html", page("The thesis's figures, reproduced", _figures_body(figs), NAV))
+    other = against or generated
+    pmap = {prefixes[j]: p for j, p in plans.items()}
+    td = diff_trees(files, other, d, pmap, label=str(other))
+    _write(out / "diff.html", page(f"Diff: this config's C against {other}", diff_page(td), NAV))
+    inputs = _inputs(config, files, target_json)
+    meta = {
+        "generator": f"ctrlgen {ctrlgen_version()}",
+        "commit": git_commit(),
+        "config_file": str(config) if config else None,
+        "config": json_safe(cfg.to_dict()),
+        "inputs": inputs,
+        "plans": {prefixes[j]: plan_digest(p) for j, p in plans.items()},
+        "thesis_rows_match": all(r.match for r in thesis_rows),
+        "diff_clean": td.clean,
+        "rows": summary_rows,
+    }
+    _write(out / "index.html", page("ctrlgen review report", _index_body(meta, target_problem), NAV))
+    meta["seconds"] = round(time.perf_counter() - t0, 2)
+    _write(out / "report.json", dumps(meta))
+    return meta
+
+
+def _c_names(job) -> list[str]:
+    p = prefix_for(*job)
+    return [f"{p}.h", f"{p}.c"]
+
+
+def _c_text(files: dict, generated: Path, rel: str) -> str:
+    p = generated / rel
+    if p.is_file() and p.read_bytes() == files[rel].encode():
+        return p.read_text(encoding="utf-8")
+    return files[rel]
+
+
+def _inputs(config, files, target_json) -> dict:
+    out = {}
+    if config is not None:
+        out[f"config {config}"] = _sha_bytes(Path(config).read_bytes())
+    else:
+        out["config"] = "defaults (the thesis designs)"
+    tdir = ROOT / "templates"
+    if tdir.is_dir():
+        for t in sorted(tdir.rglob("*.j2")):
+            out[f"templates/{t.relative_to(tdir).as_posix()}"] = _sha_bytes(t.read_bytes())
+    for rel, text in sorted(files.items()):
+        out[f"generated/{rel}"] = _sha_bytes(text.encode())
+    if target_json is not None and Path(target_json).is_file():
+        out[f"target table {target_json}"] = _sha_bytes(Path(target_json).read_bytes())
+    return out
+
+
+def _summary_row(job, prefix, plan, ev, trows) -> dict:
+    row = {
+        "controller": job[0],
+        "word": job[1],
+        "prefix": prefix,
+        "realization": getattr(plan, "realization", None) or getattr(plan.program, "realization", None) or "as planned",
+        "error_bound_u": plan.error_bound["u"],
+        "error_bound_y2": plan.error_bound["y2"],
+        "bound_u_ideal": plan.error_bound["u"] + plan.coefficient_error_bound["u"],
+        "linear_guarantee": plan.linear_guarantee,
+    }
+    if ev is not None:
+        r = ev.result
+        row |= {k: r[k] for k in ("max_abs_diff_bittrue", "max_abs_err_u", "max_abs_err_y2", "max_abs_err_u_ideal", "within_bounds", "saturations", "steps")}
+        row["steady_error"] = ev.steady_error
+    row["targets"] = [
+        {"target": t.get("target"), "opt": t.get("opt"), "mean": (t.get("instructions") or {}).get("mean"), "text": t.get("text")} for t in trows
+    ]
+    return row
+
+
+def _index_body(meta: dict, target_problem: str | None) -> str:
+    rows = []
+    for r in meta["rows"]:
+        tg = "<br>".join(f"{esc(t['target'])} {esc(t['opt'] or '')}: {num(t['mean'], '.0f')} instr., {esc(t['text'])} B" for t in r["targets"]) or '<span class="muted">—</span>'
+        ok = r.get("within_bounds")
+        rows.append(
+            [
+                f'<a href="{esc(r["prefix"])}.html">{esc(r["prefix"])}</a>',
+                esc(THESIS_REF.get(r["controller"], ("",))[0]),
+                str(r["word"]),
+                esc(r["realization"]),
+                num(r["error_bound_u"], ".3g"),
+                num(r.get("max_abs_err_u"), ".3g"),
+                num(r["bound_u_ideal"], ".3g"),
+                num(r.get("max_abs_err_u_ideal"), ".3g"),
+                num(r["error_bound_y2"], ".3g"),
+                num(r.get("max_abs_err_y2"), ".3g"),
+                num(r.get("steady_error"), ".3g"),
+                verdict(r.get("max_abs_diff_bittrue") == 0 if "max_abs_diff_bittrue" in r else None, "equal", "DIFFERS"),
+                verdict(r["linear_guarantee"], "inactive", "can engage"),
+                tg,
+                verdict(ok),
+            ]
+        )
+    head = ["controller", "thesis", "word", "realization", "bound |Δu| (same coef.)", "observed", "bound |Δu| vs ideal", "observed",
+            "bound |Δy2|", "observed", "steady-state |r-y2|", "bit-true", "limits", "targets (instructions/step, .text)", "checks"]
+    inputs = table(["input", "sha256"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["inputs"].items()], left=2)
+    plans = table(["plan", "digest (integer content)"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["plans"].items()], left=2)
+    tp = f'<p class="bad">{esc(target_problem)}</p>' if target_problem else ""
+    return (
+        f"<p>{esc(meta['generator'])}, commit <code>{esc(meta['commit'] or 'not a git checkout')}</code>; config "
+        f"{esc(meta['config_file'] or 'defaults (the thesis designs)')}. Thesis table: {verdict(meta['thesis_rows_match'], 'all rows match', 'MISMATCH')}; "
+        f"generated tree: {verdict(meta['diff_clean'], 'up to date', 'differs (see diff)')}.</p>{tp}"
+        "<h2>Controllers</h2><p>Errors of the generated C in closed loop with the exact plant on the thesis scenario, "
+        "against the float program with the same coefficients and against the ideal design.</p>"
+        + table(head, rows, left=4)
+        + f"<h2>Config</h2><pre>{esc(json.dumps(meta['config'], indent=1, sort_keys=True))}</pre>"
+        + "<h2>Inputs (digests; no dates)</h2>" + inputs + plans
+    )
+
+
+def _thesis_body(rows) -> str:
+    body = []
+    for r in rows:
+        j = r.to_json()
+        body.append(
+            [esc(j["quantity"]), esc(j["source"]), esc(j["printed"]), esc(j.get("corrected", "")), esc(j["reproduced"]),
+             verdict(j["match"], "match", "MISMATCH"), '<span class="bad">typo</span>' if j["typo"] else "", esc(j.get("note", ""))]
+        )
+    return "<p>Every number the thesis prints beside the value ctrlgen reproduces (at the printed precision).</p>" + table(
+        ["quantity", "section", "printed", "corrected", "reproduced", "", "typo", "note"], body, left=2
+    )
+
+
+def _figures_body(figs) -> str:
+    parts = ["<p>Chapters 3-5: every figure that shows a simulation or a frequency response (the root loci, Fig. 3.5 and 3.6, "
+             "and the block diagram, Fig. 4.1, are not among them). Float runs of the designs; where the figure's controller is "
+             "the nominal design the generated C's trajectories (32 and 16 bit, run against the exact plant) are overlaid dotted.</p>"]
+    parts.append("<ul>" + "".join(f'<li><a href="#fig-{esc(f.number)}">Fig. {esc(f.number)}</a>: {esc(f.caption)}</li>' for f in figs) + "</ul>")
+    for f in figs:
+        note = f'<p class="muted">{esc(f.note)}</p>' if f.note else ""
+        parts.append(f'<h2 id="fig-{esc(f.number)}">Fig. {esc(f.number)}</h2><p>{esc(f.caption)}</p>{note}<img src="plots/{esc(f.file)}" alt="Fig. {esc(f.number)}">')
+    return "\n".join(parts)

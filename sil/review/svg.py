@@ -1,0 +1,96 @@
+"""SVG figures for the report (matplotlib, reproducible bytes: no date, fixed hash salt)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+plt.rcParams.update({"svg.hashsalt": "ctrlgen", "svg.fonttype": "none", "font.size": 8, "axes.grid": True, "grid.alpha": 0.3})
+
+
+MAX_POINTS = 5000  # per drawn line: the SVG stays light for the browser
+
+
+def save(fig, path: Path) -> Path:
+    """Write to a temporary name, then rename: never a partial file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    fig.savefig(tmp, format="svg", metadata={"Date": None, "Creator": None})
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def error_band(fixed, ideal, bound: dict[str, float], path: Path, title: str) -> Path:
+    """fixed - float (the ideal design) for u, y1, y2 at the samples, with the proven bound
+    |fixed - ideal| <= rounding bound + coefficient bound drawn as a band."""
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+    series = {"u": (fixed.u, ideal.u), "y1": (fixed.y[:, 0], ideal.y[:, 0]), "y2": (fixed.y[:, 1], ideal.y[:, 1])}
+    for ax, (name, (a, b)) in zip(axes, series.items()):
+        e = np.asarray(a) - np.asarray(b)
+        B = bound[name]
+        ax.fill_between(fixed.t, -B, B, color="tab:green", alpha=0.15, lw=0, label=f"proven bound ±{B:.3g}")
+        ax.plot(fixed.t, e, lw=0.7, color="tab:blue", label=f"{name} fixed − float (max |·| {np.abs(e).max():.3g})")
+        ax.set_ylabel(f"Δ{name}")
+        ax.legend(fontsize=7, loc="upper right")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("t (s)")
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.15)
+    return save(fig, path)
+
+
+def trajectories(runs: dict[str, object], path: Path, title: str, window: tuple[float, float] | None = None, styles=None) -> Path:
+    """Positions y1 (full), y2 (dashed) on top, u below, for each labelled run; fixed-point
+    runs (label containing 'C') drawn thin and dotted on top of the float ones."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    for k, (label, tr) in enumerate(runs.items()):
+        t, y, u = tr.t_fine, tr.y_fine, tr.u_fine
+        if window:
+            sel = (t >= window[0]) & (t <= window[1])
+            t, y, u = t[sel], y[sel], u[sel]
+        step = max(1, len(t) // MAX_POINTS)
+        t, y, u = t[::step], y[::step], u[::step]
+        fixed = " C" in label
+        kw = {"lw": 0.8, "ls": ":", "color": "k"} if fixed else {"lw": 1.0, "color": f"C{k}"}
+        ax1.plot(t, y[:, 0], label=f"y1 {label}", **kw)
+        ax1.plot(t, y[:, 1], label=f"y2 {label}", **(kw | {"ls": ":" if fixed else "--"}))
+        ax2.plot(t, u, label=f"u {label}", **kw)
+    ax1.set_ylabel("position")
+    ax1.set_title(title)
+    ax1.legend(fontsize=6, ncol=2)
+    ax2.set_ylabel("u")
+    ax2.set_xlabel("t (s)")
+    ax2.legend(fontsize=6)
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.15)
+    return save(fig, path)
+
+
+def bode(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, title: str, ylabel: str) -> Path:
+    """Magnitude in dB over frequency (rad/s), one curve per label."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for label, (w, mag) in curves.items():
+        ax.semilogx(w, 20 * np.log10(np.abs(mag)), lw=1.0, label=label)
+    ax.set_xlabel("frequency (rad/s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.15)
+    return save(fig, path)
+
+
+def staircase(t_ramp, u_ramp, t_stairs, u_stairs, path: Path, title: str) -> Path:
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.plot(t_ramp, u_ramp, lw=1.0, label="ideal first-order hold (ramp between u_k and u_k+1)")
+    ax.step(t_stairs, u_stairs, where="post", lw=1.0, color="k", label="DAC staircase: generated C's ramp(j)")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("u")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.15)
+    return save(fig, path)
