@@ -12,6 +12,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q -e '.[browser]' || echo "playwright not installed: tests/test_report.py skips its browser test"
 	touch $(STAMP)
 
 setup: $(STAMP)

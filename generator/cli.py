@@ -141,7 +141,6 @@ def _run(args: argparse.Namespace) -> int:
         return _sil(design, args)
     if args.command == "run":
         from sil.report import main_job
-
         from sil.review.site import build_report
 
         with tempfile.TemporaryDirectory(prefix="ctrlgen-run-") as tmp:  # generated/ only when asked (--out)

@@ -102,7 +102,7 @@ def highlight(text: str, plan=None, page_id: str = "c") -> tuple[str, dict[str, 
         for cls, part in toks:
             esc = html.escape(part, quote=False)
             span = f'<span class="{cls}">{esc}</span>' if cls else esc
-            link = links.get(int(part)) if part.isdigit() else None
+            link = links.get(abs(int(part))) if part.lstrip("-").isdigit() else None
             if link is not None:
                 span = f'<a class="coef" href="{link.href}" title="{html.escape(link.title)}">{span}</a>'
             body.append(span)

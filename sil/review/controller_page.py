@@ -200,7 +200,7 @@ def _evidence_section(ev, prefix: str, plots: dict[str, str], target_rows: list[
         ["|Δy2| vs same coefficients", f"{r['max_abs_err_y2']:.4g} ≤ {r['error_bound_y2']:.4g}", verdict(r["max_abs_err_y2"] <= r["error_bound_y2"])],
         ["|Δu| vs ideal design", f"{r['max_abs_err_u_ideal']:.4g} ≤ {r['bound_u_ideal']:.4g}", verdict(r["max_abs_err_u_ideal"] <= r["bound_u_ideal"])],
         ["|Δy2| vs ideal design", f"{r['max_abs_err_y2_ideal']:.4g} ≤ {r['bound_y2_ideal']:.4g}", verdict(r["max_abs_err_y2_ideal"] <= r["bound_y2_ideal"])],
-        ["steady-state |r - y2| on [15, 20) s", f"C {ev.steady_error:.3g}, float {ev.steady_error_float:.3g}", ""],
+        ["max |r - y2| on [15, 20) s (steady state before the load)", f"C {ev.steady_error:.3g}, float {ev.steady_error_float:.3g}", ""],
         ["saturations / limit clamps", f"{r['saturations']} / {r['limit_clamps']}", verdict(r["saturations"] == 0)],
     ]
     out = ['<h2 id="evidence">Evidence: the generated C in closed loop (thesis scenario)</h2>', table(["check", "observed", ""], rows, left=2)]

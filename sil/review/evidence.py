@@ -4,8 +4,6 @@ and PFOH DAC staircase."""
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,31 +59,40 @@ def _staircase(built, run, plan, slots: int, periods: int = 10):
     return np.array(tr), np.array(ur), np.array(ts), np.array(us)
 
 
-def collect(d, plans: dict, generated: Path | None, fresh: set[tuple[str, int]]) -> dict[tuple[str, int], Evidence]:
-    """Build every plan's C (from ``generated`` where it is fresh, else rendered) and run it."""
+_CTX: dict = {}
+"""What the forked workers read (set before the pool starts; nothing is pickled on the way in)."""
+
+
+def _one(job) -> Evidence:
+    d, plans, generated, fresh = _CTX["args"]
+    plan = plans[job]
+    src = generated / f"int{job[1]}" if generated is not None and job in fresh else None
+    b = build(d, plan, source_dir=src)
+    res = sil_check(d, b, THESIS)
+    traces = res.pop("_traces")
+    run = run_c(b, d, THESIS)
+    _, bt = bittrue_replay(plan, run)
+    return Evidence(
+        result=res,
+        fixed=traces["fixed"],
+        ideal=traces["float"],
+        peaks=bt.peaks_real(),
+        steady_error=steady_error(traces["fixed"]),
+        steady_error_float=steady_error(traces["float"]),
+        staircase=_staircase(b, run, plan, d.config.pfoh.dac_updates),
+    )
+
+
+def prepare(d, plans: dict, generated: Path | None, fresh: set[tuple[str, int]]) -> None:
+    """What :func:`collect` runs; call it before forking the pool."""
+    _CTX["args"] = (d, plans, generated, fresh)
+
+
+def collect(pool=None) -> dict[tuple[str, int], Evidence]:
+    """Build every plan's C (from ``generated`` where it is fresh, else rendered) and run it,
+    one job per controller in the forked ``pool`` (or here)."""
+    plans = _CTX["args"][1]
     jobs = sorted(plans, key=lambda j: (-j[1], j[0]))
-
-    def make(job):
-        word = job[1]
-        src = generated / f"int{word}" if generated is not None and job in fresh else None
-        return build(d, plans[job], source_dir=src)
-
-    with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
-        built = dict(zip(jobs, pool.map(make, jobs)))
-    out = {}
-    for job in jobs:
-        b, plan = built[job], plans[job]
-        res = sil_check(d, b, THESIS)
-        traces = res.pop("_traces")
-        run = run_c(b, d, THESIS)
-        _, bt = bittrue_replay(plan, run)
-        out[job] = Evidence(
-            result=res,
-            fixed=traces["fixed"],
-            ideal=traces["float"],
-            peaks=bt.peaks_real(),
-            steady_error=steady_error(traces["fixed"]),
-            steady_error_float=steady_error(traces["float"]),
-            staircase=_staircase(b, run, plan, d.config.pfoh.dac_updates),
-        )
-    return out
+    if pool is None:
+        return {job: _one(job) for job in jobs}
+    return dict(zip(jobs, pool.map(_one, jobs)))

@@ -21,10 +21,11 @@ from generator.plan import plan_to_json
 from generator.render import ctrlgen_version, prefix_for
 
 from . import svg
+from .ccode import pygments_css
 from .controller_page import THESIS_REF, controller_page
 from .diff import diff_trees
 from .diff_page import diff_page
-from .evidence import collect
+from .evidence import collect, prepare
 from .html import esc, num, page, table, verdict
 from .thesis_figs import float_runs, thesis_figures
 
@@ -73,13 +74,14 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
     t0 = time.perf_counter()
     cfg = load_config(config)
     d = design_all(cfg)
-    ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
-        runs_future = pool.submit(float_runs, d)  # the figures' float runs, beside the SIL
-        files, plans = generate_files(cfg, d)
-        fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
-        fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
-        evidence = collect(d, plans, generated, fresh)
+    files, plans = generate_files(cfg, d)
+    fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
+    fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
+    prepare(d, plans, generated, fresh)
+    # SIL jobs and the figures' float runs in forked workers (the simulations are pure Python)
+    with ProcessPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)), mp_context=multiprocessing.get_context("fork")) as pool:
+        runs_future = pool.submit(float_runs, d)
+        evidence = collect(pool)
         runs = runs_future.result()
     plots = out / "plots"
     dj_all = design_to_json(d)
@@ -102,7 +104,7 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
         stale = [] if job in fresh else [f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"]
         trows = [t for t in targets if t.get("controller") == prefix]
         title, body = controller_page(prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale)
-        _write(out / f"{prefix}.html", page(title, body, NAV))
+        _write(out / f"{prefix}.html", page(title, body, NAV, pygments_css()))
         summary_rows.append(_summary_row(job, prefix, plan, ev, trows))
     from generator.thesis import reproduction_table
 
