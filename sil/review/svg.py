@@ -57,7 +57,7 @@ def trajectories(runs: dict[str, object], path: Path, title: str, window: tuple[
         step = max(1, len(t) // MAX_POINTS)
         t, y, u = t[::step], y[::step], u[::step]
         fixed = " C" in label
-        kw = {"lw": 0.8, "ls": ":", "color": "k"} if fixed else {"lw": 1.0, "color": f"C{k}"}
+        kw = {"lw": 0.8, "ls": ":", "color": "k" if "32" in label else "tab:gray"} if fixed else {"lw": 1.0, "color": f"C{k}"}
         ax1.plot(t, y[:, 0], label=f"y1 {label}", **kw)
         ax1.plot(t, y[:, 1], label=f"y2 {label}", **(kw | {"ls": ":" if fixed else "--"}))
         ax2.plot(t, u, label=f"u {label}", **kw)
