@@ -74,7 +74,9 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
     t0 = time.perf_counter()
     cfg = load_config(config)
     d = design_all(cfg)
+    phases = {"design": time.perf_counter() - t0}
     files, plans = generate_files(cfg, d)
+    phases["plans"] = time.perf_counter() - t0
     fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
     fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
     prepare(d, plans, generated, fresh)
@@ -82,7 +84,9 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
     with ProcessPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)), mp_context=multiprocessing.get_context("fork")) as pool:
         runs_future = pool.submit(float_runs, d)
         evidence = collect(pool)
+        phases["sil"] = time.perf_counter() - t0
         runs = runs_future.result()
+    phases["float runs"] = time.perf_counter() - t0
     plots = out / "plots"
     dj_all = design_to_json(d)
     targets, target_problem = _target_rows(target_json)
@@ -106,12 +110,14 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
         title, body = controller_page(prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale)
         _write(out / f"{prefix}.html", page(title, body, NAV, pygments_css()))
         summary_rows.append(_summary_row(job, prefix, plan, ev, trows))
+    phases["controller pages"] = time.perf_counter() - t0
     from generator.thesis import reproduction_table
 
     thesis_rows = reproduction_table(d)
     _write(out / "thesis.html", page("Thesis reproduction table", _thesis_body(thesis_rows), NAV))
     figs = thesis_figures(d, {prefixes[j]: e.fixed for j, e in evidence.items()}, plots, runs)
     _write(out / "figures.html", page("The thesis's figures, reproduced", _figures_body(figs), NAV))
+    phases["thesis figures"] = time.perf_counter() - t0
     other = against or generated
     pmap = {prefixes[j]: p for j, p in plans.items()}
     td = diff_trees(files, other, d, pmap, label=str(other))
@@ -130,6 +136,7 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
     }
     _write(out / "index.html", page("ctrlgen review report", _index_body(meta, target_problem), NAV))
     meta["seconds"] = round(time.perf_counter() - t0, 2)
+    meta["phases_done_at"] = {k: round(v, 2) for k, v in phases.items()}
     _write(out / "report.json", dumps(meta))
     return meta
 
