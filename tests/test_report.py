@@ -166,3 +166,15 @@ def test_site_in_headless_chromium(site):
     assert pages <= seen, pages - seen
     assert {"thesis.html", "figures.html", "diff.html"} <= seen
     assert len(list(shots.glob("*.png"))) == len([s for s in seen if s.endswith(".html")])
+
+
+def test_report_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
+    bad = tmp_path / "t.json"
+    bad.write_text("{not json")
+    out = tmp_path / "site"
+    assert main(["report", "--out", str(out), "--target-json", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ctrlgen: error: --target-json") and err.count("\n") == 1
+    assert main(["report", "--out", str(out), "--against", str(tmp_path / "nowhere")]) == 2
+    assert "--against" in capsys.readouterr().err
+    assert not out.exists()

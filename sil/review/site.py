@@ -11,10 +11,12 @@ import os
 import subprocess
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 from generator.config import load_config
 from generator.design import CONTROLLERS, design_all, design_to_json
+from generator.errors import ConfigError
 from generator.generate import generate_files, plan_digest
 from generator.jsonio import dumps, json_safe
 from generator.plan import plan_to_json
@@ -56,14 +58,18 @@ def _write(path: Path, text: str) -> None:
 
 
 def _target_rows(target_json: Path | None) -> tuple[list[dict], str | None]:
+    """The rows of ``python -m sil.target --cost --json`` and its problems (one line)."""
     if target_json is None:
         return [], None
     try:
         doc = json.loads(target_json.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        return [], f"{target_json}: not readable as JSON ({exc})"
+        raise ConfigError(f"--target-json {target_json}: not a readable JSON file ({exc})") from None
     rows = doc.get("rows") if isinstance(doc, dict) else None
-    return ([r for r in rows if isinstance(r, dict)] if isinstance(rows, list) else []), None
+    if not isinstance(rows, list):
+        raise ConfigError(f"--target-json {target_json}: no 'rows' list (expected the output of python -m sil.target --cost --json)")
+    problems = doc.get("problems") or []
+    return [r for r in rows if isinstance(r, dict)], "; ".join(map(str, problems)) or None
 
 
 NAV = [("index", "index.html"), ("thesis table", "thesis.html"), ("thesis figures", "figures.html"), ("diff", "diff.html")]
@@ -73,6 +79,9 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
     """Write the site into ``out``; returns the index's summary (also ``out/report.json``)."""
     t0 = time.perf_counter()
     cfg = load_config(config)
+    if against is not None and not against.is_dir():
+        raise ConfigError(f"--against {against}: not a folder")
+    targets, target_problem = _target_rows(target_json)  # bad input fails before anything is written
     d = design_all(cfg)
     phases = {"design": time.perf_counter() - t0}
     files, plans = generate_files(cfg, d)
@@ -81,17 +90,53 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
     fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
     prepare(d, plans, generated, fresh)
     # SIL jobs and the figures' float runs in forked workers (the simulations are pure Python)
-    with ProcessPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)), mp_context=multiprocessing.get_context("fork")) as pool:
-        runs_future = pool.submit(float_runs, d)
+    pool = ProcessPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)), mp_context=multiprocessing.get_context("fork"))
+    try:
+        runs_future = pool.submit(float_runs, d, False)
         evidence = collect(pool)
         phases["sil"] = time.perf_counter() - t0
-        runs = runs_future.result()
-    phases["float runs"] = time.perf_counter() - t0
+        # the nominal float runs: the SIL's ideal programs (the float reference of the C)
+        runs = runs_future.result() | {name: e.ideal for (name, word), e in evidence.items() if word == 32}
+        phases["float runs"] = time.perf_counter() - t0
+        plots = out / "plots"
+        prefixes = {job: prefix_for(*job) for job in plans}
+        # the thesis's figures drawn in a worker while the pages are written here
+        figs_future = pool.submit(thesis_figures, d, {prefixes[j]: e.fixed for j, e in evidence.items()}, plots, runs)
+        run = _Run(config, cfg, d, files, plans, prefixes, evidence, fresh, generated, against, target_json, targets, target_problem, phases, t0)
+        meta = _pages(out, run, figs_future)
+    finally:
+        pool.shutdown(cancel_futures=True)
+    return meta
+
+
+@dataclass
+class _Run:
+    """What the pages are made of."""
+
+    config: Path | None
+    cfg: object
+    d: object
+    files: dict
+    plans: dict
+    prefixes: dict
+    evidence: dict
+    fresh: set
+    generated: Path
+    against: Path | None
+    target_json: Path | None
+    targets: list
+    target_problem: str | None
+    phases: dict
+    t0: float
+
+
+def _pages(out: Path, run: _Run, figs_future) -> dict:
+    d, cfg, config, files, plans, prefixes = run.d, run.cfg, run.config, run.files, run.plans, run.prefixes
+    evidence, fresh, generated, against, phases = run.evidence, run.fresh, run.generated, run.against, run.phases
+    targets, target_problem, target_json, t0 = run.targets, run.target_problem, run.target_json, run.t0
     plots = out / "plots"
     dj_all = design_to_json(d)
-    targets, target_problem = _target_rows(target_json)
     summary_rows = []
-    prefixes = {job: prefix_for(*job) for job in plans}
     for job in sorted(plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0]))):
         name, word = job
         plan, prefix, ev = plans[job], prefixes[job], evidence.get(job)
@@ -115,7 +160,7 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
 
     thesis_rows = reproduction_table(d)
     _write(out / "thesis.html", page("Thesis reproduction table", _thesis_body(thesis_rows), NAV))
-    figs = thesis_figures(d, {prefixes[j]: e.fixed for j, e in evidence.items()}, plots, runs)
+    figs = figs_future.result()
     _write(out / "figures.html", page("The thesis's figures, reproduced", _figures_body(figs), NAV))
     phases["thesis figures"] = time.perf_counter() - t0
     other = against or generated

@@ -78,10 +78,11 @@ PID_CASES = {
 FAST_NOISE = Scenario(noise_freq=200.0, name="noise 200 rad/s")
 
 
-def float_runs(d) -> dict[str, object]:
-    """Every float run the figures draw (the slow part: worth a process of its own).
-    A run whose design is refused is a string saying why."""
-    runs: dict[str, object] = {n: simulate_with(d, n, float_controller(d, n), THESIS, SUBSTEPS) for n in CONTROLLERS}
+def float_runs(d, nominal: bool = True) -> dict[str, object]:
+    """Every float run the figures draw (the slow part: worth a process of its own); without
+    the nominal designs' runs if ``nominal`` is false (the SIL has them). A run whose design is
+    refused is a string saying why."""
+    runs: dict[str, object] = {n: simulate_with(d, n, float_controller(d, n), THESIS, SUBSTEPS) for n in CONTROLLERS} if nominal else {}
     for z in PI_ZETA:
         runs[f"pi zeta {z}"] = _pi_run(d, zeta=z)[0]
     for b in PI_BETA:
@@ -101,7 +102,10 @@ def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[
     """Write every figure into ``out``; ``fixed`` maps a prefix (pi32, ...) to the trace of
     its generated C on the thesis scenario; ``runs`` is :func:`float_runs` (computed here
     when absent)."""
-    runs = runs if runs is not None else float_runs(d)
+    runs = dict(runs) if runs is not None else float_runs(d)
+    for n in CONTROLLERS:
+        if n not in runs:
+            runs[n] = simulate_with(d, n, float_controller(d, n), THESIS, SUBSTEPS)
     figs: list[Figure] = []
     w = np.logspace(-2, 3, 400)
     P = _plant_frf(d, w)
