@@ -178,3 +178,21 @@ def test_report_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     assert main(["report", "--out", str(out), "--against", str(tmp_path / "nowhere")]) == 2
     assert "--against" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_highlighted_c_is_the_file_and_links_every_coefficient(plans32_16):
+    import html as html_mod
+
+    from generator.render import prefix_for
+    from sil.review.ccode import highlight
+
+    for (name, word), plan in plans32_16.items():
+        prefix = prefix_for(name, word)
+        text = (GENERATED / f"int{word}" / f"{prefix}.c").read_text()
+        page, lines_of = highlight(text, plan, "c")
+        assert html_mod.unescape(re.sub(r"<[^>]+>", "", page)) == text, prefix
+        linked = set(re.findall(r'class="coef" href="#(t-[^"]+)"', page))
+        for a in plan.assigns:
+            if a.copy_of is None:
+                assert {f"t-{a.target}-{j}" for j in range(len(a.terms))} <= linked, (prefix, a.target)
+            assert lines_of.get(a.target), (prefix, a.target)

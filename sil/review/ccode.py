@@ -12,7 +12,7 @@ from pygments.lexers import CLexer
 from pygments.token import STANDARD_TYPES, Token
 
 _DEF = re.compile(r"^\s*(?:const\s+)?u?int(?:8|16|32|64)_t\s+(\w+)\s*=")
-_COEF = re.compile(r"INT(?:8|16|32)_C\((-?\d+)\)")
+_COEF = re.compile(r"INT(?:8|16|32)_C\((-?\d+)\)(?:\s*\*\s*(?:st->|in->)?(\w+))?")
 
 
 @dataclass(frozen=True)
@@ -60,11 +60,12 @@ def coefficient_links(plan, lines: list[str], owner: dict[int, str]) -> dict[int
     out: dict[int, dict[int, Link]] = {}
     for n, text in enumerate(lines, 1):
         for m in _COEF.finditer(text):
-            value = int(m.group(1))
+            value, var = int(m.group(1)), m.group(2)
             hit = None
             a = by_target.get(owner.get(n, ""))
-            if a is not None:
-                hit = next(((a.target, j) for j, t in enumerate(a.terms) if t.coef == value), None)
+            if a is not None:  # the term of this assignment with this integer (and operand)
+                hits = [(a.target, j) for j, t in enumerate(a.terms) if t.coef == value]
+                hit = next((h for h in hits if a.terms[h[1]].var == var), hits[0] if hits else None)
             if hit is None and len(everywhere.get(value, [])) == 1:
                 hit = everywhere[value][0]
             if hit is None:
