@@ -1,6 +1,6 @@
 """The review report: diff of one changed LSB (terminal and page), the site in headless
 Chromium (console errors, links, reachability, the C of each page against generated/,
-screenshots), the thesis figures by number, the input digests."""
+screenshots, kept in report/screenshots/), the thesis figures by number, the input digests."""
 
 from __future__ import annotations
 
@@ -166,6 +166,10 @@ def test_site_in_headless_chromium(site):
     assert pages <= seen, pages - seen
     assert {"thesis.html", "figures.html", "diff.html"} <= seen
     assert len(list(shots.glob("*.png"))) == len([s for s in seen if s.endswith(".html")])
+    keep = GENERATED.parent / "report" / "screenshots"  # for the reviewer (report/ is not committed)
+    keep.mkdir(parents=True, exist_ok=True)
+    for png in shots.glob("*.png"):
+        shutil.copyfile(png, keep / png.name)
 
 
 def test_report_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
