@@ -38,7 +38,14 @@ class BitTrue:
         a = plan.arith
         self.word, self.acc_lo, self.acc_hi = a.word, -(1 << (a.acc - 1)), (1 << (a.acc - 1)) - 1
         self.ops = [
-            (index[pa.target], tuple((t.coef, index[t.var]) for t in pa.terms), pa.shift, pa.clamp) for pa in plan.assigns
+            (
+                index[pa.target],
+                tuple((t.coef, index[t.var]) for t in pa.terms),
+                pa.shift,
+                pa.clamp,
+                (index[pa.residue], index[p.next_of(pa.residue)]) if pa.residue else None,
+            )
+            for pa in plan.assigns
         ]
         self.in_formats = [plan.formats[v] for v in p.inputs]
         self.outputs = {f: index[v] for f, v in p.outputs}
@@ -61,12 +68,18 @@ class BitTrue:
         for k, x in zip(self.inputs, inputs):
             v[k] = x
         lo, hi = self.acc_lo, self.acc_hi
-        for target, terms, shift, clamp in self.ops:
+        for target, terms, shift, clamp, residue in self.ops:
             acc = 0
             for c, j in terms:
                 acc += c * v[j]
                 if acc < lo or acc > hi:
                     raise AccumulatorOverflow(f"{self.names[target]}: partial sum {acc} outside int{self.plan.arith.acc}")
+            if residue is not None:
+                # rounding-error feedback: add the last step's residue before rounding
+                acc += v[residue[0]]
+                if acc < lo or acc > hi:
+                    raise AccumulatorOverflow(f"{self.names[target]}: residue overflows the accumulator")
+                before = acc
             if shift > 0:
                 acc += 1 << (shift - 1)
                 if acc > hi:
@@ -89,6 +102,9 @@ class BitTrue:
             elif sat:
                 self.saturations[self.names[target]] += 1
             v[target] = acc
+            if residue is not None:
+                # what the rounding dropped, saturated to the word: before - acc 2^shift
+                v[residue[1]] = saturate(before - acc * (1 << shift), w)[0]
         values = list(v)
         np.maximum(self.peak, np.abs(np.array(values, dtype=np.int64)), out=self.peak)
         for s, n in zip(self.states, self.nexts):

@@ -67,6 +67,18 @@ class Arith:
 
 
 ARITH = {32: Arith(word=32, acc=64, coef=32), 16: Arith(word=16, acc=32, coef=16)}
+WORDS = range(12, 33)
+"""Word lengths the planner analyses; the generated C exists for 16 and 32 (``ARITH``)."""
+
+
+def arith_for(word: int) -> Arith:
+    """The arithmetic of ``word``-bit words: a double-width accumulator, word-width coefficients
+    (for 16 and 32 exactly the generated C's int32/int64 and int16/int32)."""
+    if word in ARITH:
+        return ARITH[word]
+    if word not in WORDS:
+        raise ValueError(f"word length {word} outside {WORDS.start}..{WORDS.stop - 1}")
+    return Arith(word=word, acc=2 * word, coef=word)
 
 
 @dataclass(frozen=True)

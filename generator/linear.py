@@ -11,7 +11,8 @@ X = [x; controller states], inputs w = [r, d, n per measurement, e per assignmen
 and outputs z = every program variable, then the plant's y1 and y2.
 
 ``e_<target>`` is the rounding error of an assignment and ``q_<input>`` the quantization of an
-input; the disturbance d is held constant over each period.
+input; the disturbance d is held constant over each period. An assignment with rounding-error
+feedback has a residue state (-e of the last step) added to its sum.
 """
 
 from __future__ import annotations
@@ -67,9 +68,15 @@ def program_rows(p: Program) -> dict[str, np.ndarray]:
     for k, i in enumerate(p.inputs):
         rows[i] = np.eye(n)[ns + k] + np.eye(n)[ns + ni + errs.index(f"q_{i}")]
     for a in p.assigns:
-        row = np.eye(n)[ns + ni + errs.index(f"e_{a.target}")].copy()
+        e = np.eye(n)[ns + ni + errs.index(f"e_{a.target}")]
+        row = e.copy()
         for t in a.terms:
             row = row + t.coef * rows[t.var]
+        if a.residue:
+            # rounding-error feedback: the residue of the last step (-e_{k-1}) is added before
+            # rounding, and this step's residue is -e_k: the error enters as e_k - e_{k-1}
+            row = row + rows[a.residue]
+            rows[p.next_of(a.residue)] = -e
         rows[a.target] = row
     return rows
 

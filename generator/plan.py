@@ -30,17 +30,19 @@ bounds are for the ideal ramp; the DAC staircase of the generated ramp() is meas
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from fractions import Fraction
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from .design import Design
 from .errors import PlanError
-from .fixedpoint import ARITH, Arith, Format
+from .fixedpoint import Arith, Format, arith_for
 from .l1 import l1_gains
 from .linear import LoopModel, error_inputs, loop_model
-from .realization import Program, realize
+from .realization import REALIZATIONS, Program, realize
+from .rest import OffsetProof, prove_offset_free, rest_vectors
 from .scaling import (
     PlannedAssign,
     PlannedTerm,
@@ -107,6 +109,25 @@ class Plan:
     notes: tuple[str, ...] = field(default=())
     limited_regime: dict[str, float] = field(default_factory=dict)
     """Ranges held with the output limits engaged (only where the limits can engage)."""
+    offset: OffsetProof | None = None
+    """The rest-point proof of the integers (:mod:`generator.rest`)."""
+    authority: dict[str, tuple[float, int]] = field(default_factory=dict)
+    """Variables that carry the control effort, sized for any load the output limits can
+    balance: var -> (range, integer bits this adds beyond the declared signals' range)."""
+    candidates: tuple[dict[str, Any], ...] = ()
+    """Every realization the plan evaluated, with its bounds (the chosen one included)."""
+
+    @property
+    def realization(self) -> str:
+        return self.program.realization
+
+    @property
+    def multiplies(self) -> int:
+        return sum(len(a.terms) for a in self.assigns if a.copy_of is None and not (len(a.terms) == 1 and a.clamp))
+
+    @property
+    def state_words(self) -> int:
+        return len(self.program.states)
 
     @property
     def word(self) -> int:
@@ -158,21 +179,11 @@ def _difference_l1(q: LoopModel, i: LoopModel) -> np.ndarray:
     return l1_gains(A, B, C, q.D - i.D)
 
 
-def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: int | None = None) -> Plan:
-    """Plan ``controller`` of design ``d`` (word and margin default to the config's [fixed]).
-
-    Raises
-    ------
-    PlanError
-        The quantized closed loop is unstable, or a variable cannot be made to fit its word.
-    """
-    cfg = d.config
-    word = word or cfg.fixed.word
-    margin = cfg.fixed.margin_bits if margin_bits is None else margin_bits
-    arith = ARITH[word]
-    label = f"{controller} ({word}-bit)"
-    p = realize(d, controller)
-    s = cfg.signals
+def _plan_program(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
+    """The plan of one realization ``p`` (see the module docstring)."""
+    controller, word = p.controller, arith.word
+    label = f"{controller} ({word}-bit, {p.realization})"
+    s = d.config.signals
     bounds = {"r_max": s.r_max, "d_max": s.d_max, "n_max": s.n_max, "u_min": s.u_min, "u_max": s.u_max}
     limit_mag = max(-s.u_min, s.u_max)
     clamped = {a.target for a in p.assigns if a.clamp is not None}
@@ -204,11 +215,21 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
             return max([fixed] + [int_bits_for(g, margin, arith) for g in free])
         return int_bits_for(max(rng[x] for x in members), margin, arith)
 
+    # the variables that carry the control effort (their rest value moves with u: integrators,
+    # disturbance estimates, the unlimited output) cover any load the limits can balance
+    effort = {v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} - limited
+    effort |= {v for v in p.variables if groups[v] in {groups[e] for e in effort}} - limited
+    W_auth = W.copy()
+    W_auth[ideal.inp("d")] = max(limit_mag, bounds["d_max"])
+    residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
     int_bits = {v: need(v, ideal_range) for v in p.variables}
     floor_ranges(p, int_bits, groups, limited, arith)
     for _ in range(MAX_ITERATIONS):
         formats = {v: format_for(arith, int_bits[v]) for v in p.variables}
-        assigns = tuple(plan_assign(a, formats, arith) for a in p.assigns)
+        assigns = tuple(plan_assign(a, formats, arith, p.rest) for a in p.assigns)
+        for pa in assigns:
+            if pa.residue:  # a residue is a word on its assignment's accumulator binary point
+                formats[pa.residue] = formats[p.next_of(pa.residue)] = Format(word=word, frac=pa.acc_frac)
         qprog = quantized_program(p, assigns)
         qmodel = loop_model(qprog, d.plant)
         radius = float(np.max(np.abs(np.linalg.eigvals(qmodel.A))))
@@ -224,13 +245,14 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
         Gq = gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
         E = _error_weights(p, qmodel, formats, assigns)
         guaranteed = {v: float(Gq[k] @ (W + E)) for k, v in enumerate(qmodel.outputs)}
+        auth = {v: float(Gq[qmodel.out(v)] @ (W_auth + E)) for v in effort}
         linear_now = all(guaranteed[c] <= min(-s.u_min, s.u_max) for c in clamped)
         regime = {} if linear_now else limited_regime(p, guaranteed, limited, limit_mag)
         grown = False
         for v in p.variables:
-            if v in limited:
+            if v in limited or v in residue_vars:
                 continue
-            if max(guaranteed[v], regime.get(v, 0.0)) * 2.0**margin > formats[v].max_real:
+            if max(guaranteed[v], regime.get(v, 0.0), auth.get(v, 0.0)) * 2.0**margin > formats[v].max_real:
                 for x in p.variables:
                     if groups[x] == groups[v]:
                         int_bits[x] = int_bits[v] + 1
@@ -238,7 +260,7 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
         if not grown:
             break
     else:
-        worst = max((v for v in p.variables if v not in limited), key=lambda v: guaranteed[v] / formats[v].max_real)
+        worst = max((v for v in p.variables if v not in limited | residue_vars), key=lambda v: guaranteed[v] / formats[v].max_real)
         raise PlanError(
             f"plan {label}: {worst} cannot fit its word: its proven range grows with its own rounding "
             f"({guaranteed[worst]:.4g} at {formats[worst].q})"
@@ -266,6 +288,11 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
         for t in a.dropped:
             notes.append(f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped")
     notes += lost
+    authority = {
+        v: (auth[v], max(0, formats[v].int_bits - int_bits_for(max(guaranteed[v], regime.get(v, 0.0)), margin, arith)))
+        for v in sorted(effort)
+    }
+    offset = _offset_proof(p, assigns, qmodel)
     return Plan(
         controller=controller,
         arith=arith,
@@ -285,7 +312,113 @@ def make_plan(d: Design, controller: str, word: int | None = None, margin_bits: 
         u_var=u_var,
         notes=tuple(notes),
         limited_regime=regime,
+        offset=offset,
+        authority=authority,
     )
+
+
+def _offset_proof(p: Program, assigns: tuple[PlannedAssign, ...], qmodel: LoopModel) -> OffsetProof:
+    """The exact rest-point check on the plan's integers, with the floating-point DC gains of the
+    quantized loop beside it (for the report)."""
+    coefs = {}
+    for a, pa in zip(p.assigns, assigns):
+        real = {(t.var, t.source): Fraction(t.coef) / Fraction(2) ** t.frac for t in pa.terms}
+        for j, t in enumerate(a.terms):
+            coefs[(a.target, j)] = real.get((t.var, t.source), Fraction(0))
+    n = qmodel.A.shape[0]
+    dc = qmodel.C @ np.linalg.solve(np.eye(n) - qmodel.A, qmodel.B) + qmodel.D
+    y2 = qmodel.out("plant_y2")
+    return prove_offset_free(p, coefs, float(dc[y2, qmodel.inp("r")]), float(dc[y2, qmodel.inp("d")]))
+
+
+def candidate_row(plan: Plan) -> dict[str, Any]:
+    """One realization's figures for the side-by-side table of ``ctrlgen plan``."""
+    eb, cb = plan.error_bound, plan.coefficient_error_bound
+    return {
+        "realization": plan.realization,
+        "offset_free": bool(plan.offset and plan.offset.offset_free),
+        "bound_u": eb["u"] + cb["u"],
+        "bound_y2": eb["y2"] + cb["y2"],
+        "rounding_bound_y2": eb["y2"],
+        "coefficient_bound_y2": cb["y2"],
+        "coefficient_bound_u": cb["u"],
+        "multiplies": plan.multiplies,
+        "state_words": plan.state_words,
+        "feedback": [a.target for a in plan.assigns if a.residue],
+    }
+
+
+def _score(plan: Plan) -> tuple:
+    """Offset-free first, then the smaller bound on y2 (against the ideal design), then on u,
+    then fewer multiplies."""
+    row = candidate_row(plan)
+    return (not row["offset_free"], row["bound_y2"], row["bound_u"], row["multiplies"])
+
+
+def _feedback_targets(d: Design, plan: Plan) -> tuple[str, ...]:
+    """Assignments where rounding-error feedback lowers the rounding's share of the bounds on
+    y2 and u. A residue only shapes its own error (e_k - e_{k-1}), so the contributions with
+    and without feedback are compared input by input, on the loop with feedback everywhere."""
+    p = plan.program
+    eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and 0 < pa.shift <= plan.word]
+    if not eligible:
+        return ()
+    m0 = loop_model(plan.quantized_program(), d.plant)
+    m1 = loop_model(quantized_program(p, plan.assigns).with_feedback(eligible), d.plant)
+    rows = [plan.u_var, "plant_y2"]
+
+    def gains(m):
+        sel = [m.out(r) for r in rows]
+        return l1_gains(m.A, m.B, m.C[sel], m.D[sel])
+
+    G0, G1 = gains(m0), gains(m1)
+    scale = np.array([1.0 / max(plan.error_bound["u"], 1e-300), 1.0 / max(plan.error_bound["y2"], 1e-300)])
+    return tuple(t for t in eligible if float(scale @ G1[:, m1.inp(f"e_{t}")]) < float(scale @ G0[:, m0.inp(f"e_{t}")]))
+
+
+def make_plan(
+    d: Design, controller: str, word: int | None = None, margin_bits: int | None = None, realization: str | None = None
+) -> Plan:
+    """Plan ``controller`` of design ``d`` (word and margin default to the config's [fixed]).
+
+    Every realization of :data:`generator.realization.REALIZATIONS` is planned and the best is
+    returned (offset-free first, then the smallest bound on y2 against the ideal design), with
+    all of them in ``candidates``; ``realization`` forces one.
+
+    Raises
+    ------
+    PlanError
+        The quantized closed loop is unstable, or a variable cannot be made to fit its word.
+    """
+    cfg = d.config
+    word = word or cfg.fixed.word
+    margin = cfg.fixed.margin_bits if margin_bits is None else margin_bits
+    try:
+        arith = arith_for(word)
+    except ValueError as exc:
+        raise PlanError(f"plan {controller}: {exc}") from None
+    names = REALIZATIONS if realization is None else (realization,)
+    plans: dict[str, Plan] = {}
+    errors: dict[str, str] = {}
+    for name in names:
+        try:
+            if name == "difference+feedback":
+                base = plans.get("difference") or _plan_program(d, realize(d, controller, "difference"), arith, margin)
+                p = base.program.with_feedback(_feedback_targets(d, base))
+                plans[name] = _plan_program(d, replace(p, realization=name), arith, margin)
+            else:
+                plans[name] = _plan_program(d, realize(d, controller, name), arith, margin)
+        except PlanError as exc:
+            if realization is not None:
+                raise
+            errors[name] = str(exc)
+    if not plans:
+        raise PlanError(next(iter(errors.values())))
+    best = min(plans.values(), key=_score)
+    rows = tuple(candidate_row(plans[n]) for n in names if n in plans) + tuple(
+        {"realization": n, "error": e} for n, e in errors.items()
+    )
+    return replace(best, candidates=rows)
 
 
 def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[str, Any]:

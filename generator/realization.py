@@ -35,6 +35,9 @@ class Assign:
     terms: tuple[Term, ...]
     clamp: tuple[float, float] | None = None
     comment: str = ""
+    residue: str | None = None
+    """Rounding-error feedback: the state holding this assignment's rounding residue, which
+    the next step adds back before rounding (so the rounding error enters as e_k - e_{k-1})."""
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,11 @@ class Program:
     """Variables with a bound that holds whatever the loop does (du from the limits of u)."""
     sum_bounds: tuple[tuple[str, tuple[str, ...]], ...] = ()
     """|var| <= sum |parts| whatever the output limits do (the PFOH's u_fb)."""
+    realization: str = "direct"
+    rest: tuple[tuple[tuple[str, int], ...], ...] = ()
+    """Rest-exact rounding (the difference realization): per rest direction (unit r, unit u),
+    the variables whose rest value is an integer, with that value. The plan rounds every
+    assignment so that these rest values satisfy it exactly (:func:`generator.rest.rest_vectors`)."""
 
     @property
     def measures(self) -> tuple[str, ...]:
@@ -80,7 +88,26 @@ class Program:
 
     @property
     def temps(self) -> tuple[str, ...]:
-        return tuple(a.target for a in self.assigns)
+        return tuple(a.target for a in self.assigns) + tuple(self.next_of(a.residue) for a in self.assigns if a.residue)
+
+    @property
+    def residues(self) -> dict[str, str]:
+        """Residue state -> the target whose rounding it feeds back."""
+        return {a.residue: a.target for a in self.assigns if a.residue}
+
+    def with_feedback(self, targets) -> Program:
+        """The same program with rounding-error feedback on ``targets``: one residue state each."""
+        chosen = set(targets)
+        new, extra, desc = [], [], dict(self.describe)
+        for a in self.assigns:
+            if a.target in chosen and a.residue is None:
+                res = f"{a.target.removesuffix('_next')}_res"
+                new.append(replace(a, residue=res))
+                extra.append(res)
+                desc[res] = f"rounding residue of {a.target} (fed back next step)"
+            else:
+                new.append(a)
+        return replace(self, assigns=tuple(new), states=self.states + tuple(extra), describe=desc)
 
     @property
     def variables(self) -> tuple[str, ...]:
@@ -112,11 +139,13 @@ class Program:
             "same_format": [list(x) for x in self.same_format],
             "bounded": [list(x) for x in self.bounded],
             "sum_bounds": [[v, list(parts)] for v, parts in self.sum_bounds],
+            "realization": self.realization,
             "assigns": [
                 {
                     "target": a.target,
                     "clamp": list(a.clamp) if a.clamp else None,
                     "comment": a.comment,
+                    "residue": a.residue,
                     "terms": [{"coef": t.coef, "var": t.var, "source": t.source} for t in a.terms],
                 }
                 for a in self.assigns
@@ -139,6 +168,8 @@ def check_program(p: Program) -> None:
         if a.target in known:
             raise ValueError(f"{p.controller}: {a.target} assigned twice")
         known.add(a.target)
+        if a.residue:
+            known.add(p.next_of(a.residue))
     for s in p.states:
         if p.next_of(s) not in known:
             raise ValueError(f"{p.controller}: state {s} has no next value")
@@ -225,7 +256,7 @@ def _pid_program(name: str, c: PIDCoefficients, h: float, limits: tuple[float, f
     )
 
 
-def _zoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
+def _zoh_lqg_program(d: Design, limits: tuple[float, float], delta: bool = False) -> Program:
     """ZOH state feedback (reference.ZOHLQGReference) as assignments.
 
     u          := clamp(D_m r + (C_m + L) x^m - L xhat - xihat)
@@ -252,7 +283,7 @@ def _zoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
             *[(z.K[i, l], ys[l], f"K[{i}][{l}]") for l in range(2)],
         )
         assigns.append(Assign(f"{s}_next", terms, comment="zhat = Phi_z zhat + Gamma_z u + K (y - C_z zhat)" if i == 0 else ""))
-    assigns += _reference_model_assigns(z.ref.Phi_m, z.ref.Gamma_m)
+    assigns += _reference_model_assigns(z.ref.Phi_m, z.ref.Gamma_m, delta)
     describe = {
         "r": "reference",
         "y1": "measured y1",
@@ -275,16 +306,27 @@ def _zoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
     )
 
 
-def _reference_model_assigns(Phi_m: np.ndarray, Gamma_m: np.ndarray) -> list[Assign]:
+def _reference_model_assigns(Phi_m: np.ndarray, Gamma_m: np.ndarray, delta: bool = False) -> list[Assign]:
+    """x^m = Phi_m x^m + Gamma_m r; with ``delta``, in increments: dxm := (Phi_m - I) x^m +
+    Gamma_m r, x^m += dxm. The model's poles lie near z = 1, so its coefficients are near the
+    identity; the small increments get their own, finer, binary point, and the identity is exact."""
     xm = [f"xm_{i}" for i in range(4)]
     out = []
+    if delta:
+        D = Phi_m - np.eye(4)
+        for i in range(4):
+            terms = _terms(*[(D[i, j], xm[j], f"Phi_m[{i}][{j}]" + (" - 1" if i == j else "")) for j in range(4)], (Gamma_m[i, 0], "r", f"Gamma_m[{i}]"))
+            out.append(Assign(f"dxm_{i}", terms, comment="dx^m = (Phi_m - I) x^m + Gamma_m r" if i == 0 else ""))
+        for i in range(4):
+            out.append(Assign(f"xm_{i}_next", _terms((1.0, xm[i], "1"), (1.0, f"dxm_{i}", "1")), comment="x^m += dx^m" if i == 0 else ""))
+        return out
     for i in range(4):
         terms = _terms(*[(Phi_m[i, j], xm[j], f"Phi_m[{i}][{j}]") for j in range(4)], (Gamma_m[i, 0], "r", f"Gamma_m[{i}]"))
         out.append(Assign(f"xm_{i}_next", terms, comment="x^m = Phi_m x^m + Gamma_m r" if i == 0 else ""))
     return out
 
 
-def _pfoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
+def _pfoh_lqg_program(d: Design, limits: tuple[float, float], delta: bool = False, split: bool = False) -> Program:
     """PFOH state feedback (reference.PFOHLQGReference) as assignments.
 
     uff        := C_m x^m + D_m r
@@ -311,11 +353,18 @@ def _pfoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
     ]
     gin = ["y1", "y2", "u_k", "ufb", "uff"] + xm
     gname = ["y1", "y2", "u", "u_fb", "u_ff"] + [f"x^m{j + 1}" for j in range(4)]
+    # split: the terms that are zero at rest and small (u_fb, u_ff, the reference velocities)
+    # in their own sum, so that their coefficients get a binary point of their own
+    small = (3, 4, 6, 8) if split else ()
     for i in range(5):
         target = f"xp_{i}" if i < 4 else "xi_next"
+        part = _terms(*[(pl.Gamma_E[i, j], gin[j], f"Gamma_E[{i}][{j}] ({gname[j]})") for j in small])
+        if part:
+            assigns.append(Assign(f"gs_{i}", part, comment="the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4" if i == 0 else ""))
         terms = _terms(
             *[(pl.Phi_E[i, j], zs[j], f"Phi_E[{i}][{j}]") for j in range(5)],
-            *[(pl.Gamma_E[i, j], gin[j], f"Gamma_E[{i}][{j}] ({gname[j]})") for j in range(9)],
+            *[(pl.Gamma_E[i, j], gin[j], f"Gamma_E[{i}][{j}] ({gname[j]})") for j in range(9) if j not in small],
+            *([(1.0, f"gs_{i}", "1")] if part else []),
         )
         assigns.append(
             Assign(
@@ -356,7 +405,7 @@ def _pfoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
             comment="u_fb += u_next - v (limited u_next)",
         )
     )
-    assigns += _reference_model_assigns(pl.ref.Phi_m, pl.ref.Gamma_m)
+    assigns += _reference_model_assigns(pl.ref.Phi_m, pl.ref.Gamma_m, delta)
     assigns.append(Assign("u_k_next", _terms((1.0, "u_next", "1")), comment="u = u_next (start of the next ramp)"))
     assigns.append(
         Assign(
@@ -399,20 +448,35 @@ def _pfoh_lqg_program(d: Design, limits: tuple[float, float]) -> Program:
     )
 
 
-def realize(d: Design, controller: str) -> Program:
-    """The program of ``controller`` ("pi", "pid", "zoh_lqg", "pfoh_lqg")."""
+REALIZATIONS = ("direct", "difference", "difference+feedback")
+"""direct: each coefficient rounded on its own. difference: every assignment rounded so that
+the rest point is exact (each term nonzero at rest enters as an exact difference, such as
+c (y1 - xhat_0): the integers of the terms that carry r, and of those that carry the load,
+sum exactly to the rest relation). difference+feedback: the same, plus rounding-error feedback
+on the assignments where it lowers the error bounds (chosen by the plan)."""
+
+
+def realize(d: Design, controller: str, realization: str = "direct") -> Program:
+    """The program of ``controller`` ("pi", "pid", "zoh_lqg", "pfoh_lqg") in ``realization``
+    (the feedback targets of "difference+feedback" are chosen by the plan)."""
+    if realization not in REALIZATIONS:
+        raise ValueError(f"unknown realization {realization!r} (known: {', '.join(REALIZATIONS)})")
     limits = (d.config.signals.u_min, d.config.signals.u_max)
     if controller == "pi":
         p = _pid_program("pi", pi_coefficients(d.pi), d.pi.h, limits)
     elif controller == "pid":
         p = _pid_program("pid", pid_coefficients_of(d.pid), d.pid.h, limits)
     elif controller == "zoh_lqg":
-        p = _zoh_lqg_program(d, limits)
+        p = _zoh_lqg_program(d, limits, realization != "direct")
     elif controller == "pfoh_lqg":
-        p = _pfoh_lqg_program(d, limits)
+        p = _pfoh_lqg_program(d, limits, realization != "direct", realization != "direct")
     else:
         raise ValueError(f"unknown controller {controller!r}")
     check_program(p)
+    if realization != "direct":
+        from .rest import rest_vectors
+
+        p = replace(p, realization=realization, rest=rest_vectors(p))
     return p
 
 
@@ -430,6 +494,8 @@ def run_float(p: Program, state: dict[str, float], inputs: dict[str, float]) -> 
         if a.clamp is not None:
             acc = min(max(acc, a.clamp[0]), a.clamp[1])
         vals[a.target] = acc
+        if a.residue:
+            vals[p.next_of(a.residue)] = 0.0  # nothing is rounded in float
     return vals, {s: vals[p.next_of(s)] for s in p.states}
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 from .errors import PlanError
 from .fixedpoint import Arith, Format, quantize_coefficient
@@ -45,6 +46,11 @@ class PlannedAssign:
     acc_bound: int
     exact: bool
     comment: str
+    residue: str | None = None
+    """Rounding-error feedback (see :class:`generator.realization.Assign`): the residue state,
+    a word on the accumulator's binary point, added to the sum before the rounding."""
+    pivots: tuple[str, ...] = ()
+    """Terms whose integer was set so that the rest relation holds exactly (difference form)."""
 
     @property
     def round_const(self) -> int:
@@ -122,9 +128,50 @@ def floor_ranges(p: Program, int_bits: dict[str, int], groups: dict[str, str], l
             return
 
 
-def plan_assign(a: Assign, formats: dict[str, Format], arith: Arith) -> PlannedAssign:
+def _rest_exact(terms: list[PlannedTerm], target: str, rest: tuple[tuple[tuple[str, int], ...], ...]) -> tuple[str, ...]:
+    """Set one integer per rest direction so that the rest values satisfy the assignment
+    exactly: sum_j c_j rho_j = rho_target with the quantized c_j. The pivot is a term with
+    rho = +-1 that no other direction uses, on the finest coefficient grid (smallest variable
+    fraction, so the others' grids divide it), the largest of those. Returns the pivots."""
+    dirs = [dict(r) for r in rest]
+    pivots = []
+    for k, rho in enumerate(dirs):
+        if target not in rho or any(t.var not in rho for t in terms):
+            continue
+        live = [i for i, t in enumerate(terms) if rho[t.var] != 0]
+        if not live:
+            continue
+        others = [d for m, d in enumerate(dirs) if m != k]
+        fmin = max(terms[i].frac for i in live)
+        cands = [
+            i
+            for i in live
+            if abs(rho[terms[i].var]) == 1 and terms[i].frac == fmin and all(d.get(terms[i].var, 1) == 0 for d in others)
+        ]
+        if not cands:
+            continue
+        p = max(cands, key=lambda i: abs(terms[i].ideal))
+        rest_sum = Fraction(rho[target]) - sum(
+            (Fraction(terms[i].coef, 1 << terms[i].frac) if terms[i].frac >= 0 else Fraction(terms[i].coef * (1 << -terms[i].frac)))
+            * rho[terms[i].var]
+            for i in live
+            if i != p
+        )
+        need = rest_sum * rho[terms[p].var] * (Fraction(1 << terms[p].frac) if terms[p].frac >= 0 else Fraction(1, 1 << -terms[p].frac))
+        if need.denominator != 1:
+            continue
+        t = terms[p]
+        terms[p] = PlannedTerm(t.var, int(need), t.frac, t.ideal, t.source)
+        pivots.append(t.var)
+    return tuple(pivots)
+
+
+def plan_assign(
+    a: Assign, formats: dict[str, Format], arith: Arith, rest: tuple[tuple[tuple[str, int], ...], ...] = ()
+) -> PlannedAssign:
     """Pick the largest accumulator binary point F that keeps every coefficient inside the
-    coefficient word and every accumulator value (any word inputs) inside the accumulator."""
+    coefficient word and every accumulator value (any word inputs) inside the accumulator.
+    With ``rest`` (the difference realization) the integers satisfy the rest relations exactly."""
     ft = formats[a.target].frac
     amp = 1 << (arith.word - 1)
     mags = [(abs(t.coef), formats[t.var].frac) for t in a.terms]
@@ -132,12 +179,15 @@ def plan_assign(a: Assign, formats: dict[str, Format], arith: Arith) -> PlannedA
     total = sum(c * 2.0**-f for c, f in mags)
     F = min(F, math.floor(math.log2(arith.acc_max / (amp * total))))
     while True:
-        terms = tuple(
+        terms_l = [
             PlannedTerm(t.var, quantize_coefficient(t.coef, F - formats[t.var].frac), F - formats[t.var].frac, t.coef, t.source)
             for t in a.terms
-        )
+        ]
+        pivots = _rest_exact(terms_l, a.target, rest) if rest else ()
+        terms = tuple(terms_l)
         shift = F - ft
-        bound = sum(abs(t.coef) for t in terms) * amp + (1 << (shift - 1) if shift > 0 else 0)
+        # a residue is a word added to the sum (|residue| <= 2^(shift-1) unless saturated)
+        bound = (sum(abs(t.coef) for t in terms) + (1 if a.residue else 0)) * amp + (1 << (shift - 1) if shift > 0 else 0)
         if shift < 0:
             bound <<= -shift
         if all(abs(t.coef) <= arith.coef_max for t in terms) and bound <= arith.acc_max:
@@ -152,7 +202,9 @@ def plan_assign(a: Assign, formats: dict[str, Format], arith: Arith) -> PlannedA
         clamp = (math.ceil(lo * 2.0**ft), math.floor(hi * 2.0**ft))
         if clamp[0] < -amp or clamp[1] > amp - 1:
             raise PlanError(f"{a.target}: limits {a.clamp} do not fit {formats[a.target].q}")
-    return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment)
+    if a.residue and (shift <= 0 or shift > arith.word or clamp is not None):
+        raise PlanError(f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word} bits (here {shift})")
+    return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment, a.residue, pivots)
 
 
 def limited_regime(p: Program, guaranteed: dict[str, float], limited: set[str], limit_mag: float) -> dict[str, float]:
@@ -201,7 +253,7 @@ def check_dropped(
                             f"{a.target}: the correction {t.source} (u_limited - u) rounds to 0: with the limit engaged it is lost"
                         )
         for i, t in enumerate(a.dropped):
-            if i in paired:
+            if i in paired or t.var in a.pivots:  # a pivot of 0: the rest relation says so exactly
                 continue
             reach = abs(t.ideal) * max(guaranteed[t.var], formats[t.var].lsb)
             if reach > half:
