@@ -16,6 +16,19 @@ from .config import load_config
 from .design import CONTROLLERS
 from .errors import ConfigError, DesignError, PlanError
 from .jsonio import dumps
+from .realization import REALIZATIONS
+
+
+def _plan_word(text: str) -> int:
+    from .fixedpoint import WORDS
+
+    try:
+        w = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if w not in WORDS:
+        raise argparse.ArgumentTypeError(f"{w} outside {WORDS.start}..{WORDS.stop - 1}")
+    return w
 
 
 class _Parser(argparse.ArgumentParser):
@@ -42,7 +55,13 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots into DIR")
     plan = cmd("plan", "fixed-point plan: formats, integer coefficients, proven ranges and error bounds")
     plan.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
-    plan.add_argument("--word", type=int, choices=(16, 32), help="word length (default: the config's fixed.word)")
+    plan.add_argument(
+        "--word",
+        type=_plan_word,
+        metavar="N",
+        help="word length 12..32 (default: the config's fixed.word; C is generated for 16 and 32)",
+    )
+    plan.add_argument("--realization", choices=REALIZATIONS, help="force a realization (default: the best candidate)")
     plan.add_argument(
         "--max-error-u",
         type=_positive_float,
@@ -232,7 +251,7 @@ def _plan(design, args: argparse.Namespace) -> int:
         return _max_error(design, names, args)
     results, text = {}, []
     for name in names:
-        plan = make_plan(design, name, word=args.word)
+        plan = make_plan(design, name, word=args.word, realization=args.realization)
         evidence = plan_evidence(design, plan)
         peaks = evidence[0]["peaks"]
         results[name] = plan_to_json(plan, peaks) | {"evidence": [{k: v for k, v in e.items() if k != "peaks"} for e in evidence]}
@@ -244,23 +263,27 @@ def _plan(design, args: argparse.Namespace) -> int:
 def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
     from .plan import make_plan
 
+    from .fixedpoint import WORDS
+
     X = args.max_error_u
+    words = [args.word] if args.word else list(WORDS)
     rows, ok_all = {}, True
     for name in names:
         per_word = {}
-        for word in (16, 32):
+        for word in words:
             try:
-                plan = make_plan(design, name, word=word)
+                plan = make_plan(design, name, word=word, realization=args.realization)
                 total = plan.error_bound["u"] + plan.coefficient_error_bound["u"]
                 per_word[word] = {
                     "error_bound_u": plan.error_bound["u"],
                     "coefficient_error_bound_u": plan.coefficient_error_bound["u"],
                     "total": total,
+                    "realization": plan.realization,
                     "meets": total <= X,
                 }
             except PlanError as exc:
                 per_word[word] = {"error": str(exc), "meets": False}
-        meeting = [w for w in (16, 32) if per_word[w]["meets"]]
+        meeting = [w for w in words if per_word[w]["meets"]]
         rows[name] = {"max_error_u": X, "words": per_word, "smallest_word": meeting[0] if meeting else None}
         ok_all &= bool(meeting)
     if args.json:
@@ -269,8 +292,15 @@ def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
         for name, r in rows.items():
             parts = []
             for w, info in r["words"].items():
+                if len(r["words"]) > 2 and w not in (16, 32, r["smallest_word"]):
+                    continue
                 parts.append(f"{w}-bit: " + (f"|error on u| <= {info['total']:.3g}" if "total" in info else info["error"]))
-            verdict = f"{r['smallest_word']}-bit words meet it" if r["smallest_word"] else "no word length meets it"
+            sw = r["smallest_word"]
+            verdict = (
+                f"{sw}-bit words meet it" + ("" if sw in (16, 32) else " (an analysis result: the C is int16/int32)")
+                if sw
+                else "no word length meets it"
+            )
             sys.stdout.write(f"{name}: max error on u {X:g}: {verdict} ({'; '.join(parts)})\n")
     return 0 if ok_all else 1
 

@@ -44,6 +44,7 @@ from .linear import LoopModel, error_inputs, loop_model
 from .realization import REALIZATIONS, Program, realize
 from .rest import OffsetProof, prove_offset_free, rest_vectors
 from .scaling import (
+    FeedbackError,
     PlannedAssign,
     PlannedTerm,
     check_dropped,
@@ -360,7 +361,8 @@ def _feedback_targets(d: Design, plan: Plan) -> tuple[str, ...]:
     y2 and u. A residue only shapes its own error (e_k - e_{k-1}), so the contributions with
     and without feedback are compared input by input, on the loop with feedback everywhere."""
     p = plan.program
-    eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and 0 < pa.shift <= plan.word]
+    # (shift <= word - 2: the residue adds a word to the sum, which can cost the shift a bit)
+    eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and 0 < pa.shift <= plan.word - 2]
     if not eligible:
         return ()
     m0 = loop_model(plan.quantized_program(), d.plant)
@@ -404,8 +406,14 @@ def make_plan(
         try:
             if name == "difference+feedback":
                 base = plans.get("difference") or _plan_program(d, realize(d, controller, "difference"), arith, margin)
-                p = base.program.with_feedback(_feedback_targets(d, base))
-                plans[name] = _plan_program(d, replace(p, realization=name), arith, margin)
+                targets = list(_feedback_targets(d, base))
+                while True:
+                    try:
+                        p = replace(base.program.with_feedback(targets), realization=name)
+                        plans[name] = _plan_program(d, p, arith, margin)
+                        break
+                    except FeedbackError as exc:  # its shift moved out of range: without it
+                        targets.remove(exc.target)
             else:
                 plans[name] = _plan_program(d, realize(d, controller, name), arith, margin)
         except PlanError as exc:
@@ -490,4 +498,12 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
         "ideal_poles": as_pairs(plan.ideal_poles),
         "quantized_poles": as_pairs(plan.quantized_poles),
         "notes": list(plan.notes),
+        "realization": plan.realization,
+        "offset_free": plan.offset.offset_free if plan.offset else None,
+        "offset_proof": plan.offset.text() if plan.offset else None,
+        "dc_gain_r_y2": plan.offset.dc_gain_r if plan.offset else None,
+        "dc_gain_d_y2": plan.offset.dc_gain_d if plan.offset else None,
+        "feedback": [a.target for a in plan.assigns if a.residue],
+        "authority": {v: {"range": r, "bits_cost": b} for v, (r, b) in plan.authority.items()},
+        "candidates": list(plan.candidates),
     }

@@ -48,12 +48,48 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
         f"y1 {plan.coefficient_error_bound['y1']:.4g}, y2 {plan.coefficient_error_bound['y2']:.4g}",
         "closed-loop poles (ideal -> quantized):",
     ]
-    for pi, pq in zip(plan.ideal_poles, plan.quantized_poles):
+    # (a residue state adds a pole at z = 0, log(0) = -inf: not a pole of the controller's dynamics)
+    finite = [x for x in plan.quantized_poles if math.isfinite(x.real)]
+    for pi, pq in zip(plan.ideal_poles, finite):
         if pi.imag >= -1e-12:
             out.append(f"    {pi.real:>10.5f}{pi.imag:+.5f}i -> {pq.real:>10.5f}{pq.imag:+.5f}i")
+    out += _realization_lines(plan)
     for n in plan.notes:
         out.append(f"note: {n}")
     return "\n".join(out) + "\n"
+
+
+def _realization_lines(plan: Plan) -> list[str]:
+    """The candidates side by side, the chosen one, the offset proof and the authority sizing."""
+    out = ["", f"realization: {plan.realization}" + (" (forced)" if len(plan.candidates) == 1 else " (the best candidate)")]
+    if plan.offset is not None:
+        o = plan.offset
+        out.append(f"rest point: {o.text()}; quantized loop DC gains r -> y2 {o.dc_gain_r:.12g}, load -> y2 {o.dc_gain_d:.3g}")
+    fb = [a.target for a in plan.assigns if a.residue]
+    if fb:
+        out.append(f"rounding-error feedback on {len(fb)} assignments: {', '.join(fb)}")
+    for v, (rng, bits) in plan.authority.items():
+        if not v.endswith("_next"):
+            out.append(
+                f"authority: {v} covers any load the limits can balance (|{v}| <= {rng:.4g}), "
+                f"{bits} bit(s) of precision beyond the declared signals' range"
+            )
+    out += [
+        "candidates (bounds against the ideal design):",
+        f"  {'realization':<20} {'offset-free':>11} {'bound u':>10} {'bound y2':>10} {'coef y2':>10} {'multiplies':>10} {'state words':>11}",
+    ]
+    for c in plan.candidates:
+        mark = "*" if c["realization"] == plan.realization else " "
+        if "error" in c:
+            out.append(f" {mark}{c['realization']:<20} {c['error']}")
+            continue
+        out.append(
+            f" {mark}{c['realization']:<20} {'yes' if c['offset_free'] else 'NO':>11} {c['bound_u']:>10.3g} {c['bound_y2']:>10.3g} "
+            f"{c['coefficient_bound_y2']:>10.3g} {c['multiplies']:>10d} {c['state_words']:>11d}"
+        )
+    if plan.word not in (16, 32):
+        out.append(f"({plan.word}-bit words: an analysis result; the generated C is int16 or int32)")
+    return out
 
 
 def format_evidence(plan: Plan, evidence: list[dict]) -> str:

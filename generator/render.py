@@ -183,7 +183,8 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
                 "clamp": list(pa.clamp) if pa.clamp else None,
                 "clamp_comment": f"[{_r(plan.bounds['u_min'])}, {_r(plan.bounds['u_max'])}] in {tf.q}" if pa.clamp else "",
                 "acc_bits": _g(math.log2(pa.acc_bound), 4),
-                "copy_from": operand(pa.copy_of) if pa.copy_of else None,
+                "copy_from": operand(pa.copy_of) if pa.copy_of and not pa.residue else None,
+                "residue": {"operand": operand(pa.residue), "next": prog.next_of(pa.residue)} if pa.residue else None,
             }
         )
     outputs = [fmt(var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]

@@ -14,6 +14,14 @@ from .fixedpoint import Arith, Format, quantize_coefficient
 from .realization import Assign, Program
 
 
+class FeedbackError(PlanError):
+    """Rounding-error feedback was asked for an assignment whose rounding cannot carry it."""
+
+    def __init__(self, target: str, message: str):
+        super().__init__(message)
+        self.target = target
+
+
 @dataclass(frozen=True)
 class PlannedTerm:
     """One product C * V: coefficient integer ``coef`` with ``frac`` fraction bits."""
@@ -203,7 +211,7 @@ def plan_assign(
         if clamp[0] < -amp or clamp[1] > amp - 1:
             raise PlanError(f"{a.target}: limits {a.clamp} do not fit {formats[a.target].q}")
     if a.residue and (shift <= 0 or shift > arith.word or clamp is not None):
-        raise PlanError(f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word} bits (here {shift})")
+        raise FeedbackError(a.target, f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word} bits (here {shift})")
     return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment, a.residue, pivots)
 
 
