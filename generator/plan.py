@@ -181,7 +181,15 @@ def _difference_l1(q: LoopModel, i: LoopModel) -> np.ndarray:
 
 
 def _plan_program(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
-    """The plan of one realization ``p`` (see the module docstring)."""
+    """The plan of one realization ``p`` (see the module docstring). A temporary whose every
+    use rounds to 0 is not computed at all (the plan is redone without it)."""
+    plan = _plan_once(d, p, arith, margin)
+    used = {t.var for a in plan.assigns for t in a.terms} | {v for _, v in p.outputs} | {p.next_of(s) for s in p.states}
+    dead = [a.target for a in p.assigns if a.target not in used]
+    return _plan_once(d, p.without(dead), arith, margin) if dead else plan
+
+
+def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
     controller, word = p.controller, arith.word
     label = f"{controller} ({word}-bit, {p.realization})"
     s = d.config.signals

@@ -95,6 +95,16 @@ class Program:
         """Residue state -> the target whose rounding it feeds back."""
         return {a.residue: a.target for a in self.assigns if a.residue}
 
+    def without(self, targets) -> Program:
+        """The program without the assignments of ``targets`` (temporaries) and the terms that
+        read them, and without their residue states."""
+        gone = set(targets)
+        res = {a.residue for a in self.assigns if a.target in gone and a.residue}
+        new = tuple(
+            replace(a, terms=tuple(t for t in a.terms if t.var not in gone)) for a in self.assigns if a.target not in gone
+        )
+        return replace(self, assigns=new, states=tuple(s for s in self.states if s not in res))
+
     def with_feedback(self, targets) -> Program:
         """The same program with rounding-error feedback on ``targets``: one residue state each."""
         chosen = set(targets)

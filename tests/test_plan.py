@@ -155,11 +155,14 @@ def _narrowed(plan, var):
     """The plan with ``var`` (and its state partner) one bit narrower; coefficients re-planned."""
     names = {var, var[: -len("_next")] if var.endswith("_next") else var + "_next"} & set(plan.formats)
     formats = dict(plan.formats) | {v: Format(plan.word, plan.formats[v].frac + 1) for v in names}
-    assigns = tuple(plan_assign(a, formats, plan.arith) for a in plan.program.assigns)
+    assigns = tuple(plan_assign(a, formats, plan.arith, plan.program.rest) for a in plan.program.assigns)
+    for pa in assigns:
+        if pa.residue:
+            formats[pa.residue] = formats[pa.residue + "_next"] = Format(plan.word, pa.acc_frac)
     return dataclasses.replace(plan, formats=formats, assigns=assigns)
 
 
-@pytest.mark.parametrize("name, var", [("pi", "I"), ("zoh_lqg", "xi"), ("pfoh_lqg", "xhat_1")])
+@pytest.mark.parametrize("name, var", [("zoh_lqg", "xhat_1"), ("pfoh_lqg", "xhat_1"), ("pfoh_lqg", "ufb")])
 def test_one_bit_too_narrow_is_caught(nominal, name, var):
     """With no margin, a variable one bit narrower than planned saturates on its worst case."""
     plan = make_plan(nominal, name, 32, margin_bits=0)
@@ -202,7 +205,7 @@ def test_unstable_quantized_loop_is_refused():
     # a PI tuned to a damping of 0.016 sampled at 2 ms: stable in float and at 32 bits
     d = design_all(Config().with_(pi={"zeta": 0.016}, sampling={"h": 0.002}))
     make_plan(d, "pi", 32)
-    with pytest.raises(PlanError, match=r"pi \(16-bit\).*unstable"):
+    with pytest.raises(PlanError, match=r"pi \(16-bit, direct\).*unstable"):
         make_plan(d, "pi", 16)
 
 

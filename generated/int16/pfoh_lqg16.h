@@ -29,7 +29,7 @@
  *   round(x * 2^n) saturated to int16_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int32_t (int16_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 0.133 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 0.0512 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int16_t, and u is clamped to
  *   [-10, 10].
@@ -38,45 +38,59 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.0751 (153.8 LSB of u), |y1 - y1_float| <= 0.01172,
- *   |y2 - y2_float| <= 0.012. Quantizing the coefficients moves u by at most 0.02075 and
- *   y2 by at most 0.01336 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4829+1.1505i, -1.9469, -2.0523, -3.9426, -4.0573, -3.8470+9.0787i, -0.6928+11.4454i, -17.7009, -28.7785, -25.2825+45.4344i, 1 at |z| < 1e-6.
- *   Note: xp_2: coefficient Phi_E[2][4] = 6e-06 rounds to 0 and is dropped.
- *   Note: xp_2: coefficient Gamma_E[2][3] (u_fb) = 6.52e-07 rounds to 0 and is dropped.
- *   Note: xp_2: coefficient Gamma_E[2][4] (u_ff) = 1.49e-06 rounds to 0 and is dropped.
+ *   |u - u_float| <= 0.07781 (159.4 LSB of u), |y1 - y1_float| <= 0.003113,
+ *   |y2 - y2_float| <= 0.003301. Quantizing the coefficients moves u by at most 0.01128 and
+ *   y2 by at most 0.001837 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -1.4911+1.1314i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8468+9.0822i, -0.6940+11.4448i, -17.6167, -28.8519, -25.2829+45.4405i, 19 at |z| < 1e-6.
  *   Note: xp_2: coefficient Gamma_E[2][5] (x^m1) = 5.35e-07 rounds to 0 and is dropped.
- *   Note: xp_2: coefficient Gamma_E[2][6] (x^m2) = 2.45e-06 rounds to 0 and is dropped.
  *   Note: xp_2: coefficient Gamma_E[2][7] (x^m3) = 6.06e-07 rounds to 0 and is dropped.
- *   Note: xp_2: coefficient Gamma_E[2][8] (x^m4) = 2.08e-06 rounds to 0 and is dropped.
- *   Note: xp_3: coefficient Gamma_E[3][3] (u_fb) = 1.43e-05 rounds to 0 and is dropped.
  *   Note: xp_3: coefficient Gamma_E[3][5] (x^m1) = 1.17e-05 rounds to 0 and is dropped.
- *   Note: xp_3: coefficient Gamma_E[3][6] (x^m2) = 5.36e-05 rounds to 0 and is dropped.
  *   Note: xp_3: coefficient Gamma_E[3][7] (x^m3) = 1.33e-05 rounds to 0 and is dropped.
- *   Note: xp_3: coefficient Gamma_E[3][8] (x^m4) = 4.56e-05 rounds to 0 and is dropped.
  *   Note: xhat_2_next: coefficient Gamma1[2]/h = 1.51e-06 rounds to 0 and is dropped.
  *   Note: xhat_2_next: coefficient -Gamma1[2]/h = -1.51e-06 rounds to 0 and is dropped.
- *   Note: xm_2_next: coefficient Gamma_m[2] = 1.41e-06 rounds to 0 and is dropped.
  *   Note: xhat_2_next: the correction Gamma1[2]/h (u_limited - u) rounds to 0: with the limit engaged it is lost.
+ *
+ * Realization: difference+feedback
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on: uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
+ *   xi covers any load the output limits can balance (|xi| <= 13.4; 3 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference
- *   input  y1       Q2.13   |x| <= 1.10425   measured y1
- *   input  y2       Q2.13   |x| <= 1.11346   measured y2
- *   output u        Q4.11   |x| <= 7.0111    
- *   output u_start  Q4.11   |x| <= 7.0111    u_k: start of the current ramp
- *   output du       Q4.11   |x| <= 1.09272   ramp increment per DAC update (8 per period)
- *   state  xhat_0   Q2.13   |x| <= 1.12611   estimate of x1
- *   state  xhat_1   Q1.14   |x| <= 0.718251  estimate of x2
- *   state  xhat_2   Q2.13   |x| <= 1.1055    estimate of x3
- *   state  xhat_3   Q1.14   |x| <= 0.581393  estimate of x4
- *   state  xi       Q3.12   |x| <= 3.47884   disturbance estimate
- *   state  u_k      Q4.11   |x| <= 7.0111    u_k: start of the current ramp
- *   state  ufb      Q1.14   |x| <= 0.945177  feedback part u_fb
- *   state  xm_0     Q2.13   |x| <= 1.00287   reference model x1m
- *   state  xm_1     Q-1.16  |x| <= 0.186224  reference model x2m
- *   state  xm_2     Q2.13   |x| <= 1.00413   reference model x3m
- *   state  xm_3     Q-1.16  |x| <= 0.142969  reference model x4m
+ *   input  y1       Q2.13   |x| <= 1.1077    measured y1
+ *   input  y2       Q2.13   |x| <= 1.11685   measured y2
+ *   output u        Q4.11   |x| <= 7.01542   
+ *   output u_start  Q4.11   |x| <= 7.01542   u_k: start of the current ramp
+ *   output du       Q4.11   |x| <= 1.09583   ramp increment per DAC update (8 per period)
+ *   state  xhat_0   Q2.13   |x| <= 1.12987   estimate of x1
+ *   state  xhat_1   Q1.14   |x| <= 0.715561  estimate of x2
+ *   state  xhat_2   Q2.13   |x| <= 1.10891   estimate of x3
+ *   state  xhat_3   Q1.14   |x| <= 0.577599  estimate of x4
+ *   state  xi       Q6.9    |x| <= 3.47046   disturbance estimate
+ *   state  u_k      Q4.11   |x| <= 7.01542   u_k: start of the current ramp
+ *   state  ufb      Q1.14   |x| <= 0.942039  feedback part u_fb
+ *   state  xm_0     Q2.13   |x| <= 1.00028   reference model x1m
+ *   state  xm_1     Q-1.16  |x| <= 0.185836  reference model x2m
+ *   state  xm_2     Q2.13   |x| <= 1.0004    reference model x3m
+ *   state  xm_3     Q-1.16  |x| <= 0.142433  reference model x4m
+ *   state  uff_res  Q-11.26 |x| <= 0.00012207 rounding residue of uff (fed back next step)
+ *   state  xp_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xp_0 (fed back next step)
+ *   state  gs_1_res Q-18.33 |x| <= 9.53686e-07 rounding residue of gs_1 (fed back next step)
+ *   state  xp_1_res Q-10.25 |x| <= 3.05176e-05 rounding residue of xp_1 (fed back next step)
+ *   state  gs_3_res Q-26.41 |x| <= 3.73651e-09 rounding residue of gs_3 (fed back next step)
+ *   state  xp_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xp_3 (fed back next step)
+ *   state  xi_res   Q-6.21  |x| <= 0.000976563 rounding residue of xi_next (fed back next step)
+ *   state  ufb_lin_res Q-12.27 |x| <= 3.05176e-05 rounding residue of ufb_lin (fed back next step)
+ *   state  v_res    Q-8.23  |x| <= 0.000244141 rounding residue of v (fed back next step)
+ *   state  xhat_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xhat_0_next (fed back next step)
+ *   state  xhat_1_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_1_next (fed back next step)
+ *   state  xhat_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_3_next (fed back next step)
+ *   state  dxm_1_res Q-18.33 |x| <= 9.53686e-07 rounding residue of dxm_1 (fed back next step)
+ *   state  dxm_3_res Q-17.32 |x| <= 4.76848e-07 rounding residue of dxm_3 (fed back next step)
+ *   state  xm_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xm_0_next (fed back next step)
+ *   state  xm_1_res Q-15.30 |x| <= 7.62941e-06 rounding residue of xm_1_next (fed back next step)
+ *   state  xm_2_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xm_2_next (fed back next step)
+ *   state  xm_3_res Q-15.30 |x| <= 7.62941e-06 rounding residue of xm_3_next (fed back next step)
  */
 #ifndef PFOH_LQG16_H
 #define PFOH_LQG16_H
@@ -108,13 +122,31 @@ typedef struct {
     int16_t xhat_1; /**< estimate of x2, Q1.14 */
     int16_t xhat_2; /**< estimate of x3, Q2.13 */
     int16_t xhat_3; /**< estimate of x4, Q1.14 */
-    int16_t xi; /**< disturbance estimate, Q3.12 */
+    int16_t xi; /**< disturbance estimate, Q6.9 */
     int16_t u_k; /**< u_k: start of the current ramp, Q4.11 */
     int16_t ufb; /**< feedback part u_fb, Q1.14 */
     int16_t xm_0; /**< reference model x1m, Q2.13 */
     int16_t xm_1; /**< reference model x2m, Q-1.16 */
     int16_t xm_2; /**< reference model x3m, Q2.13 */
     int16_t xm_3; /**< reference model x4m, Q-1.16 */
+    int16_t uff_res; /**< rounding residue of uff (fed back next step), Q-11.26 */
+    int16_t xp_0_res; /**< rounding residue of xp_0 (fed back next step), Q-12.27 */
+    int16_t gs_1_res; /**< rounding residue of gs_1 (fed back next step), Q-18.33 */
+    int16_t xp_1_res; /**< rounding residue of xp_1 (fed back next step), Q-10.25 */
+    int16_t gs_3_res; /**< rounding residue of gs_3 (fed back next step), Q-26.41 */
+    int16_t xp_3_res; /**< rounding residue of xp_3 (fed back next step), Q-13.28 */
+    int16_t xi_res; /**< rounding residue of xi_next (fed back next step), Q-6.21 */
+    int16_t ufb_lin_res; /**< rounding residue of ufb_lin (fed back next step), Q-12.27 */
+    int16_t v_res; /**< rounding residue of v (fed back next step), Q-8.23 */
+    int16_t xhat_0_res; /**< rounding residue of xhat_0_next (fed back next step), Q-12.27 */
+    int16_t xhat_1_res; /**< rounding residue of xhat_1_next (fed back next step), Q-13.28 */
+    int16_t xhat_3_res; /**< rounding residue of xhat_3_next (fed back next step), Q-13.28 */
+    int16_t dxm_1_res; /**< rounding residue of dxm_1 (fed back next step), Q-18.33 */
+    int16_t dxm_3_res; /**< rounding residue of dxm_3 (fed back next step), Q-17.32 */
+    int16_t xm_0_res; /**< rounding residue of xm_0_next (fed back next step), Q-12.27 */
+    int16_t xm_1_res; /**< rounding residue of xm_1_next (fed back next step), Q-15.30 */
+    int16_t xm_2_res; /**< rounding residue of xm_2_next (fed back next step), Q-12.27 */
+    int16_t xm_3_res; /**< rounding residue of xm_3_next (fed back next step), Q-15.30 */
 } pfoh_lqg16_state;
 
 /** Initialise the state: the plant at rest at the origin (the plan's initial condition). */

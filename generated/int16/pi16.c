@@ -7,6 +7,7 @@
 void pi16_reset(pi16_state *st)
 {
     st->I = 0; /* initial condition: 0 */
+    st->I_res = 0; /* initial condition: 0 */
 }
 
 void pi16_init(pi16_state *st)
@@ -21,22 +22,25 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
     int32_t acc;
 
     /* v = K (beta r - y) + I */
-    acc = (int32_t)INT16_C(10898) * in->r /* K*beta = 0.33258056640625 (2^-15; ideal 0.3325667737) */
-        + (int32_t)INT16_C(-21795) * in->y /* -K = -0.3325653076171875 (2^-16; ideal -0.3325667737) */
-        + (int32_t)INT16_C(8192) * st->I; /* 1 = 1.0 (2^-13; ideal 1) */
-    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(65536), 17u)); /* 2^-28 -> Q4.11: add 65536 (half an LSB), shift right 17 */
+    acc = (int32_t)INT16_C(341) * in->r /* K*beta = 0.3330078125 (2^-10; ideal 0.3325667737) */
+        + (int32_t)INT16_C(-682) * in->y /* -K = -0.3330078125 (2^-11; ideal -0.3325667737) */
+        + (int32_t)INT16_C(16384) * st->I; /* 1 = 1.0 (2^-14; ideal 1) */
+    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-23 -> Q4.11: add 2048 (half an LSB), shift right 12 */
 
     /* u = sat(v, u_min, u_max) */
     const int16_t u = ctrlgen_clamp_i16(v, INT16_C(-20480), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
     acc = (int32_t)INT16_C(16384) * st->I /* 1 = 1.0 (2^-14; ideal 1) */
-        + (int32_t)INT16_C(192) * in->r /* bi = 0.0029296875 (2^-16; ideal 0.002926218384) */
-        + (int32_t)INT16_C(-384) * in->y /* -bi = -0.0029296875 (2^-17; ideal -0.002926218384) */
-        + (int32_t)INT16_C(2307) * u /* ao = 0.008800506591796875 (2^-18; ideal 0.008798889775) */
-        + (int32_t)INT16_C(-2307) * v; /* -ao = -0.008800506591796875 (2^-18; ideal -0.008798889775) */
-    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-29 -> Q0.15: add 8192 (half an LSB), shift right 14 */
+        + (int32_t)INT16_C(3) * in->r /* bi = 0.0029296875 (2^-10; ideal 0.002926218384) */
+        + (int32_t)INT16_C(-6) * in->y /* -bi = -0.0029296875 (2^-11; ideal -0.002926218384) */
+        + (int32_t)INT16_C(36) * u /* ao = 0.0087890625 (2^-12; ideal 0.008798889775) */
+        + (int32_t)INT16_C(-36) * v; /* -ao = -0.0087890625 (2^-12; ideal -0.008798889775) */
+    acc += (int32_t)st->I_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-23 -> Q6.9: add 8192 (half an LSB), shift right 14 */
+    const int16_t I_res_next = ctrlgen_sat_i16(acc - (int32_t)I_next * INT32_C(16384)); /* residue, 2^-23: fed back next step */
 
     out->u = u;
     st->I = I_next;
+    st->I_res = I_res_next;
 }

@@ -23,7 +23,7 @@
  *   round(x * 2^n) saturated to int16_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int32_t (int16_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 0.357 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 0.0512 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int16_t, and u is clamped to
  *   [-10, 10].
@@ -32,27 +32,40 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.03967 (81.24 LSB of u), |y1 - y1_float| <= 0.007439,
- *   |y2 - y2_float| <= 0.007703. Quantizing the coefficients moves u by at most 0.006037 and
- *   y2 by at most 0.001268 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4860+1.1393i, -1.9469, -2.0523, -3.9426, -4.0573, -3.8836+9.0658i, -0.6974+11.4477i, -19.9485, -9.6974+18.9494i.
- *   Note: xhat_2_next: coefficient Phi_z[2][4] - (K C_z)[2][4] = 7.53e-06 rounds to 0 and is dropped.
- *   Note: xm_2_next: coefficient Gamma_m[2] = 1.41e-06 rounds to 0 and is dropped.
+ *   |u - u_float| <= 0.02932 (60.04 LSB of u), |y1 - y1_float| <= 0.002965,
+ *   |y2 - y2_float| <= 0.003107. Quantizing the coefficients moves u by at most 0.003209 and
+ *   y2 by at most 0.0005118 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -1.4863+1.1375i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8799+9.0697i, -0.6971+11.4474i, -20.0998, -9.6595+18.9059i, 10 at |z| < 1e-6.
+ *
+ * Realization: difference+feedback
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on: xhat_0_next, xhat_1_next, xhat_3_next, xi_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
+ *   xi covers any load the output limits can balance (|xi| <= 13.62; 3 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference
- *   input  y1       Q2.13   |x| <= 1.1702    measured y1
- *   input  y2       Q2.13   |x| <= 1.17545   measured y2
- *   output u        Q4.11   |x| <= 4.88142   control signal (held over the period)
- *   state  xhat_0   Q2.13   |x| <= 1.17921   estimate of x1
- *   state  xhat_1   Q1.14   |x| <= 0.631476  estimate of x2
- *   state  xhat_2   Q2.13   |x| <= 1.16991   estimate of x3
- *   state  xhat_3   Q1.14   |x| <= 0.591106  estimate of x4
- *   state  xi       Q2.13   |x| <= 1.27999   disturbance estimate
- *   state  xm_0     Q2.13   |x| <= 1.00287   reference model x1m
- *   state  xm_1     Q-1.16  |x| <= 0.186224  reference model x2m
- *   state  xm_2     Q2.13   |x| <= 1.00413   reference model x3m
- *   state  xm_3     Q-1.16  |x| <= 0.142969  reference model x4m
+ *   input  y1       Q2.13   |x| <= 1.16661   measured y1
+ *   input  y2       Q2.13   |x| <= 1.17174   measured y2
+ *   output u        Q4.11   |x| <= 4.87049   control signal (held over the period)
+ *   state  xhat_0   Q2.13   |x| <= 1.17579   estimate of x1
+ *   state  xhat_1   Q1.14   |x| <= 0.629634  estimate of x2
+ *   state  xhat_2   Q2.13   |x| <= 1.16631   estimate of x3
+ *   state  xhat_3   Q1.14   |x| <= 0.589172  estimate of x4
+ *   state  xi       Q5.10   |x| <= 1.27453   disturbance estimate
+ *   state  xm_0     Q2.13   |x| <= 1.00028   reference model x1m
+ *   state  xm_1     Q-1.16  |x| <= 0.185836  reference model x2m
+ *   state  xm_2     Q2.13   |x| <= 1.0004    reference model x3m
+ *   state  xm_3     Q-1.16  |x| <= 0.142433  reference model x4m
+ *   state  xhat_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xhat_0_next (fed back next step)
+ *   state  xhat_1_res Q-11.26 |x| <= 3.05176e-05 rounding residue of xhat_1_next (fed back next step)
+ *   state  xhat_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_3_next (fed back next step)
+ *   state  xi_res   Q-7.22  |x| <= 0.000488281 rounding residue of xi_next (fed back next step)
+ *   state  dxm_1_res Q-18.33 |x| <= 9.53686e-07 rounding residue of dxm_1 (fed back next step)
+ *   state  dxm_3_res Q-17.32 |x| <= 4.76848e-07 rounding residue of dxm_3 (fed back next step)
+ *   state  xm_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xm_0_next (fed back next step)
+ *   state  xm_1_res Q-15.30 |x| <= 7.62941e-06 rounding residue of xm_1_next (fed back next step)
+ *   state  xm_2_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xm_2_next (fed back next step)
+ *   state  xm_3_res Q-15.30 |x| <= 7.62941e-06 rounding residue of xm_3_next (fed back next step)
  */
 #ifndef ZOH_LQG16_H
 #define ZOH_LQG16_H
@@ -82,11 +95,21 @@ typedef struct {
     int16_t xhat_1; /**< estimate of x2, Q1.14 */
     int16_t xhat_2; /**< estimate of x3, Q2.13 */
     int16_t xhat_3; /**< estimate of x4, Q1.14 */
-    int16_t xi; /**< disturbance estimate, Q2.13 */
+    int16_t xi; /**< disturbance estimate, Q5.10 */
     int16_t xm_0; /**< reference model x1m, Q2.13 */
     int16_t xm_1; /**< reference model x2m, Q-1.16 */
     int16_t xm_2; /**< reference model x3m, Q2.13 */
     int16_t xm_3; /**< reference model x4m, Q-1.16 */
+    int16_t xhat_0_res; /**< rounding residue of xhat_0_next (fed back next step), Q-12.27 */
+    int16_t xhat_1_res; /**< rounding residue of xhat_1_next (fed back next step), Q-11.26 */
+    int16_t xhat_3_res; /**< rounding residue of xhat_3_next (fed back next step), Q-13.28 */
+    int16_t xi_res; /**< rounding residue of xi_next (fed back next step), Q-7.22 */
+    int16_t dxm_1_res; /**< rounding residue of dxm_1 (fed back next step), Q-18.33 */
+    int16_t dxm_3_res; /**< rounding residue of dxm_3 (fed back next step), Q-17.32 */
+    int16_t xm_0_res; /**< rounding residue of xm_0_next (fed back next step), Q-12.27 */
+    int16_t xm_1_res; /**< rounding residue of xm_1_next (fed back next step), Q-15.30 */
+    int16_t xm_2_res; /**< rounding residue of xm_2_next (fed back next step), Q-12.27 */
+    int16_t xm_3_res; /**< rounding residue of xm_3_next (fed back next step), Q-15.30 */
 } zoh_lqg16_state;
 
 /** Initialise the state: the plant at rest at the origin (the plan's initial condition). */

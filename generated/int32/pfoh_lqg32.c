@@ -17,6 +17,25 @@ void pfoh_lqg32_reset(pfoh_lqg32_state *st)
     st->xm_1 = 0; /* initial condition: 0 */
     st->xm_2 = 0; /* initial condition: 0 */
     st->xm_3 = 0; /* initial condition: 0 */
+    st->uff_res = 0; /* initial condition: 0 */
+    st->xp_0_res = 0; /* initial condition: 0 */
+    st->gs_1_res = 0; /* initial condition: 0 */
+    st->xp_1_res = 0; /* initial condition: 0 */
+    st->gs_3_res = 0; /* initial condition: 0 */
+    st->xp_3_res = 0; /* initial condition: 0 */
+    st->xi_res = 0; /* initial condition: 0 */
+    st->ufb_lin_res = 0; /* initial condition: 0 */
+    st->v_res = 0; /* initial condition: 0 */
+    st->xhat_0_res = 0; /* initial condition: 0 */
+    st->xhat_1_res = 0; /* initial condition: 0 */
+    st->xhat_2_res = 0; /* initial condition: 0 */
+    st->xhat_3_res = 0; /* initial condition: 0 */
+    st->dxm_1_res = 0; /* initial condition: 0 */
+    st->dxm_3_res = 0; /* initial condition: 0 */
+    st->xm_0_res = 0; /* initial condition: 0 */
+    st->xm_1_res = 0; /* initial condition: 0 */
+    st->xm_2_res = 0; /* initial condition: 0 */
+    st->xm_3_res = 0; /* initial condition: 0 */
 }
 
 void pfoh_lqg32_init(pfoh_lqg32_state *st)
@@ -34,79 +53,106 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     acc = (int64_t)INT32_C(-865693401) * st->xm_0 /* C_m[0] = -1.6124796140938997 (2^-29; ideal -1.612479614) */
         + (int64_t)INT32_C(-581807541) * st->xm_1 /* C_m[1] = -8.66960795223713 (2^-26; ideal -8.669607955) */
         + (int64_t)INT32_C(865693401) * in->r; /* D_m = 1.6124796140938997 (2^-29; ideal 1.612479614) */
+    acc += (int64_t)st->uff_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t uff = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-58 -> Q3.28: add 536870912 (half an LSB), shift right 30 */
+    const int32_t uff_res_next = ctrlgen_sat_i32(acc - (int64_t)uff * INT64_C(1073741824)); /* residue, 2^-58: fed back next step */
+
+    /* the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4 */
+    acc = (int64_t)INT32_C(139391384) * st->ufb /* Gamma_E[0][3] (u_fb) = 0.00025355145044159144 (2^-39; ideal 0.0002535514508) */
+        + (int64_t)INT32_C(1274441755) * uff /* Gamma_E[0][4] (u_ff) = 0.0005795490119453461 (2^-41; ideal 0.0005795490118) */
+        + (int64_t)INT32_C(130722635) * st->xm_1 /* Gamma_E[0][6] (x^m2) = 0.0009511323514743708 (2^-37; ideal 0.0009511323523) */
+        + (int64_t)INT32_C(111224721) * st->xm_3; /* Gamma_E[0][8] (x^m4) = 0.0008092663556453772 (2^-37; ideal 0.0008092663548) */
+    const int32_t gs_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-69 -> Q-7.38: add 1073741824 (half an LSB), shift right 31 */
 
     /* [xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m] */
     acc = (int64_t)INT32_C(-1014309528) * st->xhat_0 /* Phi_E[0][0] = -0.9446493610739708 (2^-30; ideal -0.9446493615) */
         + (int64_t)INT32_C(113322392) * st->xhat_1 /* Phi_E[0][1] = 0.211079403758049 (2^-29; ideal 0.211079404) */
         + (int64_t)INT32_C(63849263) * st->xhat_2 /* Phi_E[0][2] = 0.05946426000446081 (2^-30; ideal 0.0594642601) */
         + (int64_t)INT32_C(489292) * st->xhat_3 /* Phi_E[0][3] = 0.0009113773703575134 (2^-29; ideal 0.0009113775869) */
-        + (int64_t)INT32_C(2490383) * st->xi /* Phi_E[0][4] = 0.0011596749536693096 (2^-31; ideal 0.001159674793) */
+        + (int64_t)INT32_C(19923060) * st->xi /* Phi_E[0][4] = 0.001159674720838666 (2^-34; ideal 0.001159674793) */
         + (int64_t)INT32_C(2063030300) * in->y1 /* Gamma_E[0][0] (y1) = 1.921346690505743 (2^-30; ideal 1.92134669) */
         + (int64_t)INT32_C(-39304590) * in->y2 /* Gamma_E[0][1] (y2) = -0.03660525195300579 (2^-30; ideal -0.03660525184) */
         + (int64_t)INT32_C(4980765) * st->u_k /* Gamma_E[0][2] (u) = 0.001159674720838666 (2^-32; ideal 0.001159674793) */
-        + (int64_t)INT32_C(136124) * st->ufb /* Gamma_E[0][3] (u_fb) = 0.0002535507082939148 (2^-29; ideal 0.0002535514508) */
-        + (int64_t)INT32_C(1244572) * uff /* Gamma_E[0][4] (u_ff) = 0.0005795489996671677 (2^-31; ideal 0.0005795490118) */
         + (int64_t)INT32_C(223369) * st->xm_0 /* Gamma_E[0][5] (x^m1) = 0.00020802859216928482 (2^-30; ideal 0.0002080289398) */
-        + (int64_t)INT32_C(127659) * st->xm_1 /* Gamma_E[0][6] (x^m2) = 0.000951133668422699 (2^-27; ideal 0.0009511323523) */
         + (int64_t)INT32_C(253010) * st->xm_2 /* Gamma_E[0][7] (x^m3) = 0.00023563392460346222 (2^-30; ideal 0.000235634101) */
-        + (int64_t)INT32_C(108618) * st->xm_3; /* Gamma_E[0][8] (x^m4) = 0.0008092671632766724 (2^-27; ideal 0.0008092663548) */
+        + (int64_t)INT32_C(2097152) * gs_0; /* 1 = 1.0 (2^-21; ideal 1) */
+    acc += (int64_t)st->xp_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xp_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xp_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xp_0 * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+
+    acc = (int64_t)INT32_C(119945706) * st->ufb /* Gamma_E[1][3] (u_fb) = 0.0034908794914372265 (2^-35; ideal 0.003490879486) */
+        + (int64_t)INT32_C(1096651824) * uff /* Gamma_E[1][4] (u_ff) = 0.007979192188940942 (2^-37; ideal 0.00797919219) */
+        + (int64_t)INT32_C(112486283) * st->xm_1 /* Gamma_E[1][6] (x^m2) = 0.013095126836560667 (2^-33; ideal 0.01309512687) */
+        + (int64_t)INT32_C(95708409) * st->xm_3; /* Gamma_E[1][8] (x^m4) = 0.011141925235278904 (2^-33; ideal 0.01114192527) */
+    acc += (int64_t)st->gs_1_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t gs_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
+    const int32_t gs_1_res_next = ctrlgen_sat_i32(acc - (int64_t)gs_1 * INT64_C(1073741824)); /* residue, 2^-65: fed back next step */
 
     acc = (int64_t)INT32_C(-1389951954) * st->xhat_0 /* Phi_E[1][0] = -5.177974529564381 (2^-28; ideal -5.177974529) */
         + (int64_t)INT32_C(125314211) * st->xhat_1 /* Phi_E[1][1] = 0.9336636289954185 (2^-27; ideal 0.9336636316) */
         + (int64_t)INT32_C(102922075) * st->xhat_2 /* Phi_E[1][2] = 0.3834146074950695 (2^-28; ideal 0.3834146057) */
         + (int64_t)INT32_C(1667733) * st->xhat_3 /* Phi_E[1][3] = 0.012425579130649567 (2^-27; ideal 0.01242557781) */
-        + (int64_t)INT32_C(4205526) * st->xi /* Phi_E[1][4] = 0.00783340260386467 (2^-29; ideal 0.00783340184) */
+        + (int64_t)INT32_C(33644204) * st->xi /* Phi_E[1][4] = 0.007833401672542095 (2^-32; ideal 0.00783340184) */
         + (int64_t)INT32_C(1332832616) * in->y1 /* Gamma_E[1][0] (y1) = 4.965188413858414 (2^-28; ideal 4.965188416) */
         + (int64_t)INT32_C(-47442428) * in->y2 /* Gamma_E[1][1] (y2) = -0.17673681676387787 (2^-28; ideal -0.1767368159) */
         + (int64_t)INT32_C(8411051) * st->u_k /* Gamma_E[1][2] (u) = 0.007833401672542095 (2^-30; ideal 0.00783340184) */
-        + (int64_t)INT32_C(468538) * st->ufb /* Gamma_E[1][3] (u_fb) = 0.0034908801317214966 (2^-27; ideal 0.003490879486) */
-        + (int64_t)INT32_C(4283796) * uff /* Gamma_E[1][4] (u_ff) = 0.007979191839694977 (2^-29; ideal 0.00797919219) */
         + (int64_t)INT32_C(768834) * st->xm_0 /* Gamma_E[1][5] (x^m1) = 0.0028641298413276672 (2^-28; ideal 0.002864128586) */
-        + (int64_t)INT32_C(439400) * st->xm_1 /* Gamma_E[1][6] (x^m2) = 0.01309514045715332 (2^-25; ideal 0.01309512687) */
         + (int64_t)INT32_C(870857) * st->xm_2 /* Gamma_E[1][7] (x^m3) = 0.003244195133447647 (2^-28; ideal 0.003244194607) */
-        + (int64_t)INT32_C(373861) * st->xm_3; /* Gamma_E[1][8] (x^m4) = 0.011141926050186157 (2^-25; ideal 0.01114192527) */
+        + (int64_t)INT32_C(4194304) * gs_1; /* 1 = 1.0 (2^-22; ideal 1) */
+    acc += (int64_t)st->xp_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xp_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
+    const int32_t xp_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xp_1 * INT64_C(134217728)); /* residue, 2^-57: fed back next step */
+
+    acc = (int64_t)INT32_C(183526928) * st->ufb /* Gamma_E[2][3] (u_fb) = 6.520186275338347e-07 (2^-48; ideal 6.520186264e-07) */
+        + (int64_t)INT32_C(1677968700) * uff /* Gamma_E[2][4] (u_ff) = 1.4903355882722735e-06 (2^-50; ideal 1.490335588e-06) */
+        + (int64_t)INT32_C(172113389) * st->xm_1 /* Gamma_E[2][6] (x^m2) = 2.4458783656200467e-06 (2^-46; ideal 2.445878372e-06) */
+        + (int64_t)INT32_C(146441844) * st->xm_3; /* Gamma_E[2][8] (x^m4) = 2.0810637693102763e-06 (2^-46; ideal 2.081063766e-06) */
+    const int32_t gs_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-78 -> Q-16.47: add 1073741824 (half an LSB), shift right 31 */
 
     acc = (int64_t)INT32_C(-71684565) * st->xhat_0 /* Phi_E[2][0] = -0.03338072681799531 (2^-31; ideal -0.03338072675) */
         + (int64_t)INT32_C(1958075) * st->xhat_1 /* Phi_E[2][1] = 0.001823599450290203 (2^-30; ideal 0.001823599019) */
-        + (int64_t)INT32_C(1737840754) * st->xhat_2 /* Phi_E[2][2] = 0.8092451626434922 (2^-31; ideal 0.8092451627) */
+        + (int64_t)INT32_C(1737840755) * st->xhat_2 /* Phi_E[2][2] = 0.8092451631091535 (2^-31; ideal 0.8092451627) */
         + (int64_t)INT32_C(237124621) * st->xhat_3 /* Phi_E[2][3] = 0.22083951253443956 (2^-30; ideal 0.2208395126) */
-        + (int64_t)INT32_C(25756) * st->xi /* Phi_E[2][4] = 5.996786057949066e-06 (2^-32; ideal 5.996892005e-06) */
+        + (int64_t)INT32_C(206052) * st->xi /* Phi_E[2][4] = 5.996902473270893e-06 (2^-35; ideal 5.996892005e-06) */
         + (int64_t)INT32_C(125953024) * in->y1 /* Gamma_E[2][0] (y1) = 0.05865144729614258 (2^-31; ideal 0.0586514475) */
         + (int64_t)INT32_C(355371984) * in->y2 /* Gamma_E[2][1] (y2) = 0.16548297554254532 (2^-31; ideal 0.1654829756) */
         + (int64_t)INT32_C(51513) * st->u_k /* Gamma_E[2][2] (u) = 5.996902473270893e-06 (2^-33; ideal 5.996892005e-06) */
-        + (int64_t)INT32_C(700) * st->ufb /* Gamma_E[2][3] (u_fb) = 6.51925802230835e-07 (2^-30; ideal 6.520186264e-07) */
-        + (int64_t)INT32_C(6401) * uff /* Gamma_E[2][4] (u_ff) = 1.4903489500284195e-06 (2^-32; ideal 1.490335588e-06) */
         + (int64_t)INT32_C(1149) * st->xm_0 /* Gamma_E[2][5] (x^m1) = 5.350448191165924e-07 (2^-31; ideal 5.349555017e-07) */
-        + (int64_t)INT32_C(657) * st->xm_1 /* Gamma_E[2][6] (x^m2) = 2.4475157260894775e-06 (2^-28; ideal 2.445878372e-06) */
         + (int64_t)INT32_C(1301) * st->xm_2 /* Gamma_E[2][7] (x^m3) = 6.058253347873688e-07 (2^-31; ideal 6.05943379e-07) */
-        + (int64_t)INT32_C(559) * st->xm_3; /* Gamma_E[2][8] (x^m4) = 2.08243727684021e-06 (2^-28; ideal 2.081063766e-06) */
+        + (int64_t)INT32_C(8192) * gs_2; /* 1 = 1.0 (2^-13; ideal 1) */
     const int32_t xp_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
+
+    acc = (int64_t)INT32_C(125770136) * st->ufb /* Gamma_E[3][3] (u_fb) = 1.4298409041657578e-05 (2^-43; ideal 1.429840906e-05) */
+        + (int64_t)INT32_C(1149904019) * uff /* Gamma_E[3][4] (u_ff) = 3.268223790087177e-05 (2^-45; ideal 3.268223791e-05) */
+        + (int64_t)INT32_C(117948492) * st->xm_1 /* Gamma_E[3][6] (x^m2) = 5.3636764278053306e-05 (2^-41; ideal 5.363676443e-05) */
+        + (int64_t)INT32_C(100355903) * st->xm_3; /* Gamma_E[3][8] (x^m4) = 4.563658103506896e-05 (2^-41; ideal 4.563658121e-05) */
+    acc += (int64_t)st->gs_3_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t gs_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-73 -> Q-12.43: add 536870912 (half an LSB), shift right 30 */
+    const int32_t gs_3_res_next = ctrlgen_sat_i32(acc - (int64_t)gs_3 * INT64_C(1073741824)); /* residue, 2^-73: fed back next step */
 
     acc = (int64_t)INT32_C(-408904420) * st->xhat_0 /* Phi_E[3][0] = -0.19041095860302448 (2^-31; ideal -0.1904109585) */
         + (int64_t)INT32_C(25588110) * st->xhat_1 /* Phi_E[3][1] = 0.023830784484744072 (2^-30; ideal 0.02383078418) */
         + (int64_t)INT32_C(-505829059) * st->xhat_2 /* Phi_E[3][2] = -0.2355450107716024 (2^-31; ideal -0.2355450109) */
         + (int64_t)INT32_C(1004637564) * st->xhat_3 /* Phi_E[3][3] = 0.9356416426599026 (2^-30; ideal 0.935641643) */
-        + (int64_t)INT32_C(421955) * st->xi /* Phi_E[3][4] = 9.824405424296856e-05 (2^-32; ideal 9.824396046e-05) */
-        + (int64_t)INT32_C(879391064) * in->y1 /* Gamma_E[3][0] (y1) = 0.4094983749091625 (2^-31; ideal 0.4094983748) */
+        + (int64_t)INT32_C(3375636) * st->xi /* Phi_E[3][4] = 9.824393782764673e-05 (2^-35; ideal 9.824396046e-05) */
+        + (int64_t)INT32_C(879391063) * in->y1 /* Gamma_E[3][0] (y1) = 0.40949837444350123 (2^-31; ideal 0.4094983748) */
         + (int64_t)INT32_C(35288687) * in->y2 /* Gamma_E[3][1] (y2) = 0.016432575415819883 (2^-31; ideal 0.01643257538) */
         + (int64_t)INT32_C(843909) * st->u_k /* Gamma_E[3][2] (u) = 9.824393782764673e-05 (2^-33; ideal 9.824396046e-05) */
-        + (int64_t)INT32_C(15353) * st->ufb /* Gamma_E[3][3] (u_fb) = 1.4298595488071442e-05 (2^-30; ideal 1.429840906e-05) */
-        + (int64_t)INT32_C(140369) * uff /* Gamma_E[3][4] (u_ff) = 3.2682204619050026e-05 (2^-32; ideal 3.268223791e-05) */
         + (int64_t)INT32_C(25193) * st->xm_0 /* Gamma_E[3][5] (x^m1) = 1.1731404811143875e-05 (2^-31; ideal 1.173127926e-05) */
-        + (int64_t)INT32_C(14398) * st->xm_1 /* Gamma_E[3][6] (x^m2) = 5.363672971725464e-05 (2^-28; ideal 5.363676443e-05) */
         + (int64_t)INT32_C(28536) * st->xm_2 /* Gamma_E[3][7] (x^m3) = 1.3288110494613647e-05 (2^-31; ideal 1.328800428e-05) */
-        + (int64_t)INT32_C(12250) * st->xm_3; /* Gamma_E[3][8] (x^m4) = 4.563480615615845e-05 (2^-28; ideal 4.563658121e-05) */
+        + (int64_t)INT32_C(131072) * gs_3; /* 1 = 1.0 (2^-17; ideal 1) */
+    acc += (int64_t)st->xp_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xp_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xp_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xp_3 * INT64_C(1073741824)); /* residue, 2^-60: fed back next step */
 
     acc = (int64_t)INT32_C(-1710527901) * st->xhat_0 /* Phi_E[4][0] = -101.95540791749954 (2^-24; ideal -101.9554079) */
         + (int64_t)INT32_C(46017081) * st->xhat_2 /* Phi_E[4][2] = 2.742831766605377 (2^-24; ideal 2.742831768) */
-        + (int64_t)INT32_C(33554432) * st->xi /* Phi_E[4][4] = 1.0 (2^-25; ideal 1) */
+        + (int64_t)INT32_C(268435456) * st->xi /* Phi_E[4][4] = 1.0 (2^-28; ideal 1) */
         + (int64_t)INT32_C(1710527901) * in->y1 /* Gamma_E[4][0] (y1) = 101.95540791749954 (2^-24; ideal 101.9554079) */
         + (int64_t)INT32_C(-46017081) * in->y2; /* Gamma_E[4][1] (y2) = -2.742831766605377 (2^-24; ideal -2.742831768) */
-    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(16777216), 25u)); /* 2^-53 -> Q3.28: add 16777216 (half an LSB), shift right 25 */
+    acc += (int64_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-53 -> Q6.25: add 134217728 (half an LSB), shift right 28 */
+    const int32_t xi_res_next = ctrlgen_sat_i32(acc - (int64_t)xi_next * INT64_C(268435456)); /* residue, 2^-53: fed back next step */
 
     /* u_fb = s u_fb + s h L (x^m - xhat_next) */
     acc = (int64_t)INT32_C(234879874) * st->ufb /* s = 0.4374978579580784 (2^-29; ideal 0.4374978573) */
@@ -118,13 +164,17 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(-881090784) * xp_1 /* -s h L[1] = -1.641159474849701 (2^-29; ideal -1.641159476) */
         + (int64_t)INT32_C(-436563922) * xp_2 /* -s h L[2] = -0.40658183582127094 (2^-30; ideal -0.4065818356) */
         + (int64_t)INT32_C(-749671826) * xp_3; /* -s h L[3] = -1.396372590214014 (2^-29; ideal -1.39637259) */
+    acc += (int64_t)st->ufb_lin_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t ufb_lin = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(268435456), 29u)); /* 2^-59 -> Q1.30: add 268435456 (half an LSB), shift right 29 */
+    const int32_t ufb_lin_res_next = ctrlgen_sat_i32(acc - (int64_t)ufb_lin * INT64_C(536870912)); /* residue, 2^-59: fed back next step */
 
     /* v = u_ff + u_fb - xihat_next */
-    acc = (int64_t)INT32_C(1073741824) * uff /* 1 = 1.0 (2^-30; ideal 1) */
-        + (int64_t)INT32_C(268435456) * ufb_lin /* 1 = 1.0 (2^-28; ideal 1) */
+    acc = (int64_t)INT32_C(134217728) * uff /* 1 = 1.0 (2^-27; ideal 1) */
+        + (int64_t)INT32_C(33554432) * ufb_lin /* 1 = 1.0 (2^-25; ideal 1) */
         + (int64_t)INT32_C(-1073741824) * xi_next; /* -1 = -1.0 (2^-30; ideal -1) */
-    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-58 -> Q4.27: add 1073741824 (half an LSB), shift right 31 */
+    acc += (int64_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-55 -> Q4.27: add 134217728 (half an LSB), shift right 28 */
+    const int32_t v_res_next = ctrlgen_sat_i32(acc - (int64_t)v * INT64_C(268435456)); /* residue, 2^-55: fed back next step */
 
     /* u_next = sat(v, u_min, u_max) */
     const int32_t u_next = ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
@@ -133,22 +183,30 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     acc = (int64_t)INT32_C(1073741824) * xp_0 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(2522822) * u_next /* Gamma1[0]/h = 0.0005873902700841427 (2^-32; ideal 0.0005873903192) */
         + (int64_t)INT32_C(-2522822) * v; /* -Gamma1[0]/h = -0.0005873902700841427 (2^-32; ideal -0.0005873903192) */
+    acc += (int64_t)st->xhat_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_0_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * xp_1 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(69468096) * u_next /* Gamma1[1]/h = 0.008087150752544403 (2^-33; ideal 0.008087150787) */
         + (int64_t)INT32_C(-69468096) * v; /* -Gamma1[1]/h = -0.008087150752544403 (2^-33; ideal -0.008087150787) */
+    acc += (int64_t)st->xhat_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_1_next * INT64_C(1073741824)); /* residue, 2^-60: fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * xp_2 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(6488) * u_next /* Gamma1[2]/h = 1.5106052160263062e-06 (2^-32; ideal 1.510499852e-06) */
         + (int64_t)INT32_C(-6488) * v; /* -Gamma1[2]/h = -1.5106052160263062e-06 (2^-32; ideal -1.510499852e-06) */
+    acc += (int64_t)st->xhat_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_2_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_2_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * xp_3 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(284537) * u_next /* Gamma1[3]/h = 3.312446642667055e-05 (2^-33; ideal 3.312442911e-05) */
         + (int64_t)INT32_C(-284537) * v; /* -Gamma1[3]/h = -3.312446642667055e-05 (2^-33; ideal -3.312442911e-05) */
+    acc += (int64_t)st->xhat_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_3_next * INT64_C(1073741824)); /* residue, 2^-60: fed back next step */
 
     /* u_fb += u_next - v (limited u_next) */
     acc = (int64_t)INT32_C(134217728) * ufb_lin /* 1 = 1.0 (2^-27; ideal 1) */
@@ -156,30 +214,59 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(-1073741824) * v; /* -1 = -1.0 (2^-30; ideal -1) */
     const int32_t ufb_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
 
-    /* x^m = Phi_m x^m + Gamma_m r */
-    acc = (int64_t)INT32_C(2144374574) * st->xm_0 /* Phi_m[0][0] = 0.998552224598825 (2^-31; ideal 0.9985522245) */
-        + (int64_t)INT32_C(55145239) * st->xm_1 /* Phi_m[0][1] = 0.20543202385306358 (2^-28; ideal 0.2054320254) */
-        + (int64_t)INT32_C(3109074) * in->r; /* Gamma_m[0] = 0.0014477754011750221 (2^-31; ideal 0.001447775463) */
-    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
+    /* dx^m = (Phi_m - I) x^m + Gamma_m r */
+    acc = (int64_t)INT32_C(-99490372) * st->xm_0 /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
+        + (int64_t)INT32_C(1764647661) * st->xm_1 /* Phi_m[0][1] = 0.20543202536646277 (2^-33; ideal 0.2054320254) */
+        + (int64_t)INT32_C(99490372) * in->r; /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
+    const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = (int64_t)INT32_C(-225068205) * st->xm_0 /* Phi_m[1][0] = -0.01310069375904277 (2^-34; ideal -0.01310069373) */
-        + (int64_t)INT32_C(1921561289) * st->xm_1 /* Phi_m[1][1] = 0.8947967034764588 (2^-31; ideal 0.8947967033) */
-        + (int64_t)INT32_C(225068205) * in->r; /* Gamma_m[1] = 0.01310069375904277 (2^-34; ideal 0.01310069373) */
-    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-63 -> Q-1.32: add 1073741824 (half an LSB), shift right 31 */
+    acc = (int64_t)INT32_C(-900272818) * st->xm_0 /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
+        + (int64_t)INT32_C(-903689438) * st->xm_1 /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
+        + (int64_t)INT32_C(900272818) * in->r; /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
+    acc += (int64_t)st->dxm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
+    const int32_t dxm_1_res_next = ctrlgen_sat_i32(acc - (int64_t)dxm_1 * INT64_C(1073741824)); /* residue, 2^-65: fed back next step */
 
-    acc = (int64_t)INT32_C(11990151) * st->xm_0 /* Phi_m[2][0] = 0.005583349149674177 (2^-31; ideal 0.005583349342) */
-        + (int64_t)INT32_C(107426) * st->xm_1 /* Phi_m[2][1] = 0.0004001930356025696 (2^-28; ideal 0.0004001943397) */
-        + (int64_t)INT32_C(2135490474) * st->xm_2 /* Phi_m[2][2] = 0.9944152431562543 (2^-31; ideal 0.9944152431) */
-        + (int64_t)INT32_C(54670398) * st->xm_3 /* Phi_m[2][3] = 0.20366310328245163 (2^-28; ideal 0.203663104) */
-        + (int64_t)INT32_C(3023) * in->r; /* Gamma_m[2] = 1.4076940715312958e-06 (2^-31; ideal 1.407578818e-06) */
-    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
+    acc = (int64_t)INT32_C(383684845) * st->xm_0 /* Phi_m[2][0] = 0.005583349338849075 (2^-36; ideal 0.005583349342) */
+        + (int64_t)INT32_C(3437643) * st->xm_1 /* Phi_m[2][1] = 0.0004001943161711097 (2^-33; ideal 0.0004001943397) */
+        + (int64_t)INT32_C(-383781573) * st->xm_2 /* Phi_m[2][2] - 1 = -0.005584756916505285 (2^-36; ideal -0.00558475692) */
+        + (int64_t)INT32_C(1749452742) * st->xm_3 /* Phi_m[2][3] = 0.20366310398094356 (2^-33; ideal 0.203663104) */
+        + (int64_t)INT32_C(96728) * in->r; /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
+    const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = (int64_t)INT32_C(813406750) * st->xm_0 /* Phi_m[3][0] = 0.047346504288725555 (2^-34; ideal 0.04734650431) */
-        + (int64_t)INT32_C(11034881) * st->xm_1 /* Phi_m[3][1] = 0.005138516891747713 (2^-31; ideal 0.005138516745) */
-        + (int64_t)INT32_C(-813825422) * st->xm_2 /* Phi_m[3][2] = -0.04737087420653552 (2^-34; ideal -0.0473708742) */
-        + (int64_t)INT32_C(1713627179) * st->xm_3 /* Phi_m[3][3] = 0.7979698381386697 (2^-31; ideal 0.7979698382) */
-        + (int64_t)INT32_C(418671) * in->r; /* Gamma_m[3] = 2.4369859602302313e-05 (2^-34; ideal 2.436988835e-05) */
-    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-63 -> Q-1.32: add 1073741824 (half an LSB), shift right 31 */
+    acc = (int64_t)INT32_C(1626813501) * st->xm_0 /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
+        + (int64_t)INT32_C(22069761) * st->xm_1 /* Phi_m[3][1] = 0.0051385166589170694 (2^-32; ideal 0.005138516745) */
+        + (int64_t)INT32_C(-1627650844) * st->xm_2 /* Phi_m[3][2] = -0.04737087420653552 (2^-35; ideal -0.0473708742) */
+        + (int64_t)INT32_C(-867712938) * st->xm_3 /* Phi_m[3][3] - 1 = -0.20203016186133027 (2^-32; ideal -0.2020301618) */
+        + (int64_t)INT32_C(837343) * in->r; /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
+    acc += (int64_t)st->dxm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
+    const int32_t dxm_3_res_next = ctrlgen_sat_i32(acc - (int64_t)dxm_3 * INT64_C(268435456)); /* residue, 2^-64: fed back next step */
+
+    /* x^m += dx^m */
+    acc = (int64_t)INT32_C(1073741824) * st->xm_0 /* 1 = 1.0 (2^-30; ideal 1) */
+        + (int64_t)INT32_C(33554432) * dxm_0; /* 1 = 1.0 (2^-25; ideal 1) */
+    acc += (int64_t)st->xm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_0_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+
+    acc = (int64_t)INT32_C(1073741824) * st->xm_1 /* 1 = 1.0 (2^-30; ideal 1) */
+        + (int64_t)INT32_C(134217728) * dxm_1; /* 1 = 1.0 (2^-27; ideal 1) */
+    acc += (int64_t)st->xm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_1_next * INT64_C(1073741824)); /* residue, 2^-62: fed back next step */
+
+    acc = (int64_t)INT32_C(1073741824) * st->xm_2 /* 1 = 1.0 (2^-30; ideal 1) */
+        + (int64_t)INT32_C(33554432) * dxm_2; /* 1 = 1.0 (2^-25; ideal 1) */
+    acc += (int64_t)st->xm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_2_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_2_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+
+    acc = (int64_t)INT32_C(1073741824) * st->xm_3 /* 1 = 1.0 (2^-30; ideal 1) */
+        + (int64_t)INT32_C(67108864) * dxm_3; /* 1 = 1.0 (2^-26; ideal 1) */
+    acc += (int64_t)st->xm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_3_next * INT64_C(1073741824)); /* residue, 2^-62: fed back next step */
 
     /* u = u_next (start of the next ramp) */
     const int32_t u_k_next = u_next; /* exact copy (Q4.27) */
@@ -203,4 +290,23 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     st->xm_1 = xm_1_next;
     st->xm_2 = xm_2_next;
     st->xm_3 = xm_3_next;
+    st->uff_res = uff_res_next;
+    st->xp_0_res = xp_0_res_next;
+    st->gs_1_res = gs_1_res_next;
+    st->xp_1_res = xp_1_res_next;
+    st->gs_3_res = gs_3_res_next;
+    st->xp_3_res = xp_3_res_next;
+    st->xi_res = xi_res_next;
+    st->ufb_lin_res = ufb_lin_res_next;
+    st->v_res = v_res_next;
+    st->xhat_0_res = xhat_0_res_next;
+    st->xhat_1_res = xhat_1_res_next;
+    st->xhat_2_res = xhat_2_res_next;
+    st->xhat_3_res = xhat_3_res_next;
+    st->dxm_1_res = dxm_1_res_next;
+    st->dxm_3_res = dxm_3_res_next;
+    st->xm_0_res = xm_0_res_next;
+    st->xm_1_res = xm_1_res_next;
+    st->xm_2_res = xm_2_res_next;
+    st->xm_3_res = xm_3_res_next;
 }

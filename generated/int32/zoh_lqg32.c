@@ -15,6 +15,16 @@ void zoh_lqg32_reset(zoh_lqg32_state *st)
     st->xm_1 = 0; /* initial condition: 0 */
     st->xm_2 = 0; /* initial condition: 0 */
     st->xm_3 = 0; /* initial condition: 0 */
+    st->xhat_0_res = 0; /* initial condition: 0 */
+    st->xhat_1_res = 0; /* initial condition: 0 */
+    st->xhat_3_res = 0; /* initial condition: 0 */
+    st->xi_res = 0; /* initial condition: 0 */
+    st->dxm_1_res = 0; /* initial condition: 0 */
+    st->dxm_3_res = 0; /* initial condition: 0 */
+    st->xm_0_res = 0; /* initial condition: 0 */
+    st->xm_1_res = 0; /* initial condition: 0 */
+    st->xm_2_res = 0; /* initial condition: 0 */
+    st->xm_3_res = 0; /* initial condition: 0 */
 }
 
 void zoh_lqg32_init(zoh_lqg32_state *st)
@@ -30,44 +40,48 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     int64_t acc;
 
     /* u = u_ff + L (x^m - xhat) - xihat,  u_ff = C_m x^m + D_m r */
-    acc = (int64_t)INT32_C(432846700) * in->r /* D_m = 1.6124796122312546 (2^-28; ideal 1.612479614) */
-        + (int64_t)INT32_C(-253631205) * st->xm_0 /* C_m[0] + L[0] = -0.9448498673737049 (2^-28; ideal -0.9448498671) */
-        + (int64_t)INT32_C(-192159629) * st->xm_1 /* C_m[1] + L[1] = -5.726803213357925 (2^-25; ideal -5.726803204) */
-        + (int64_t)INT32_C(191237968) * st->xm_2 /* C_m[2] + L[2] = 0.71241694688797 (2^-28; ideal 0.7124169451) */
-        + (int64_t)INT32_C(83866263) * st->xm_3 /* C_m[3] + L[3] = 2.499409407377243 (2^-25; ideal 2.499409397) */
-        + (int64_t)INT32_C(-179215496) * st->xhat_0 /* -L[0] = -0.66762974858284 (2^-28; ideal -0.6676297469) */
-        + (int64_t)INT32_C(-394976568) * st->xhat_1 /* -L[1] = -2.942804753780365 (2^-27; ideal -2.942804752) */
-        + (int64_t)INT32_C(-191237968) * st->xhat_2 /* -L[2] = -0.71241694688797 (2^-28; ideal -0.7124169451) */
-        + (int64_t)INT32_C(-335465051) * st->xhat_3 /* -L[3] = -2.4994093999266624 (2^-27; ideal -2.499409397) */
-        + (int64_t)INT32_C(-268435456) * st->xi; /* -1 = -1.0 (2^-28; ideal -1) */
-    const int32_t u = ctrlgen_clamp_i32(ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)), INT32_C(-1342177280), INT32_C(1342177280)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30; limits [-10.0, 10.0] in Q4.27 */
+    acc = (int64_t)INT32_C(216423350) * in->r /* D_m = 1.6124796122312546 (2^-27; ideal 1.612479614) */
+        + (int64_t)INT32_C(-126815602) * st->xm_0 /* C_m[0] + L[0] = -0.9448498636484146 (2^-27; ideal -0.9448498671) */
+        + (int64_t)INT32_C(-96079814) * st->xm_1 /* C_m[1] + L[1] = -5.726803183555603 (2^-24; ideal -5.726803204) */
+        + (int64_t)INT32_C(95618984) * st->xm_2 /* C_m[2] + L[2] = 0.71241694688797 (2^-27; ideal 0.7124169451) */
+        + (int64_t)INT32_C(41933131) * st->xm_3 /* C_m[3] + L[3] = 2.4994093775749207 (2^-24; ideal 2.499409397) */
+        + (int64_t)INT32_C(-89607748) * st->xhat_0 /* -L[0] = -0.66762974858284 (2^-27; ideal -0.6676297469) */
+        + (int64_t)INT32_C(-197488284) * st->xhat_1 /* -L[1] = -2.942804753780365 (2^-26; ideal -2.942804752) */
+        + (int64_t)INT32_C(-95618984) * st->xhat_2 /* -L[2] = -0.71241694688797 (2^-27; ideal -0.7124169451) */
+        + (int64_t)INT32_C(-167732525) * st->xhat_3 /* -L[3] = -2.499409392476082 (2^-26; ideal -2.499409397) */
+        + (int64_t)INT32_C(-1073741824) * st->xi; /* -1 = -1.0 (2^-30; ideal -1) */
+    const int32_t u = ctrlgen_clamp_i32(ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(268435456), 29u)), INT32_C(-1342177280), INT32_C(1342177280)); /* 2^-56 -> Q4.27: add 268435456 (half an LSB), shift right 29; limits [-10.0, 10.0] in Q4.27 */
 
     /* zhat = Phi_z zhat + Gamma_z u + K (y - C_z zhat) */
     acc = (int64_t)INT32_C(-42795744) * st->xhat_0 /* Phi_z[0][0] - (K C_z)[0][0] = -0.03985664248466492 (2^-30; ideal -0.03985664274) */
         + (int64_t)INT32_C(113840225) * st->xhat_1 /* Phi_z[0][1] - (K C_z)[0][1] = 0.21204394288361073 (2^-29; ideal 0.2120439435) */
         + (int64_t)INT32_C(46140959) * st->xhat_2 /* Phi_z[0][2] - (K C_z)[0][2] = 0.042972116731107235 (2^-30; ideal 0.04297211673) */
         + (int64_t)INT32_C(936151) * st->xhat_3 /* Phi_z[0][3] - (K C_z)[0][3] = 0.0017437171190977097 (2^-29; ideal 0.001743717407) */
-        + (int64_t)INT32_C(1884356) * st->xi /* Phi_z[0][4] - (K C_z)[0][4] = 0.0017549432814121246 (2^-30; ideal 0.001754943044) */
+        + (int64_t)INT32_C(15074846) * st->xi /* Phi_z[0][4] - (K C_z)[0][4] = 0.001754943048581481 (2^-33; ideal 0.001754943044) */
         + (int64_t)INT32_C(7537423) * u /* Gamma_z[0] = 0.001754943048581481 (2^-32; ideal 0.001754943044) */
-        + (int64_t)INT32_C(1091716810) * in->y1 /* K[0][0] = 1.0167405102401972 (2^-30; ideal 1.01674051) */
+        + (int64_t)INT32_C(1091716809) * in->y1 /* K[0][0] = 1.0167405093088746 (2^-30; ideal 1.01674051) */
         + (int64_t)INT32_C(-21320200) * in->y2; /* K[0][1] = -0.019855983555316925 (2^-30; ideal -0.01985598388) */
+    acc += (int64_t)st->xhat_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_0_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
 
     acc = (int64_t)INT32_C(-1090994291) * st->xhat_0 /* Phi_z[1][0] - (K C_z)[1][0] = -2.032135223969817 (2^-29; ideal -2.032135223) */
         + (int64_t)INT32_C(254193169) * st->xhat_1 /* Phi_z[1][1] - (K C_z)[1][1] = 0.9469433464109898 (2^-28; ideal 0.946943347) */
         + (int64_t)INT32_C(193284483) * st->xhat_2 /* Phi_z[1][2] - (K C_z)[1][2] = 0.3600204046815634 (2^-29; ideal 0.3600204044) */
         + (int64_t)INT32_C(6411628) * st->xhat_3 /* Phi_z[1][3] - (K C_z)[1][3] = 0.023885175585746765 (2^-28; ideal 0.023885177) */
-        + (int64_t)INT32_C(8605512) * st->xi /* Phi_z[1][4] - (K C_z)[1][4] = 0.01602901518344879 (2^-29; ideal 0.01602901547) */
+        + (int64_t)INT32_C(68844098) * st->xi /* Phi_z[1][4] - (K C_z)[1][4] = 0.01602901564911008 (2^-32; ideal 0.01602901547) */
         + (int64_t)INT32_C(34422049) * u /* Gamma_z[1] = 0.01602901564911008 (2^-31; ideal 0.01602901547) */
         + (int64_t)INT32_C(978134434) * in->y1 /* K[1][0] = 1.8219173587858677 (2^-29; ideal 1.821917359) */
         + (int64_t)INT32_C(-80424626) * in->y2; /* K[1][1] = -0.1498025394976139 (2^-29; ideal -0.1498025402) */
+    acc += (int64_t)st->xhat_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-58 -> Q1.30: add 134217728 (half an LSB), shift right 28 */
+    const int32_t xhat_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_1_next * INT64_C(268435456)); /* residue, 2^-58: fed back next step */
 
     acc = (int64_t)INT32_C(-86123751) * st->xhat_0 /* Phi_z[2][0] - (K C_z)[2][0] = -0.040104496758431196 (2^-31; ideal -0.04010449666) */
         + (int64_t)INT32_C(1960738) * st->xhat_1 /* Phi_z[2][1] - (K C_z)[2][1] = 0.0018260795623064041 (2^-30; ideal 0.001826079374) */
-        + (int64_t)INT32_C(1740207308) * st->xhat_2 /* Phi_z[2][2] - (K C_z)[2][2] = 0.8103471752256155 (2^-31; ideal 0.8103471752) */
+        + (int64_t)INT32_C(1740207309) * st->xhat_2 /* Phi_z[2][2] - (K C_z)[2][2] = 0.8103471756912768 (2^-31; ideal 0.8103471752) */
         + (int64_t)INT32_C(237126919) * st->xhat_3 /* Phi_z[2][3] - (K C_z)[2][3] = 0.22084165271371603 (2^-30; ideal 0.220841653) */
-        + (int64_t)INT32_C(16166) * st->xi /* Phi_z[2][4] - (K C_z)[2][4] = 7.527880370616913e-06 (2^-31; ideal 7.527650303e-06) */
+        + (int64_t)INT32_C(129324) * st->xi /* Phi_z[2][4] - (K C_z)[2][4] = 7.527647539973259e-06 (2^-34; ideal 7.527650303e-06) */
         + (int64_t)INT32_C(64662) * u /* Gamma_z[2] = 7.527647539973259e-06 (2^-33; ideal 7.527650303e-06) */
         + (int64_t)INT32_C(140393240) * in->y1 /* K[2][0] = 0.06537569686770439 (2^-31; ideal 0.06537569709) */
         + (int64_t)INT32_C(353006850) * in->y2; /* K[2][1] = 0.16438162419945002 (2^-31; ideal 0.1643816243) */
@@ -77,43 +91,76 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(25646514) * st->xhat_1 /* Phi_z[3][1] - (K C_z)[3][1] = 0.023885177448391914 (2^-30; ideal 0.023885177) */
         + (int64_t)INT32_C(-509797640) * st->xhat_2 /* Phi_z[3][2] - (K C_z)[3][2] = -0.23739302530884743 (2^-31; ideal -0.2373930252) */
         + (int64_t)INT32_C(1004687963) * st->xhat_3 /* Phi_z[3][3] - (K C_z)[3][3] = 0.9356885803863406 (2^-30; ideal 0.9356885807) */
-        + (int64_t)INT32_C(283066) * st->xi /* Phi_z[3][4] - (K C_z)[3][4] = 0.00013181287795305252 (2^-31; ideal 0.0001318126461) */
+        + (int64_t)INT32_C(2264524) * st->xi /* Phi_z[3][4] - (K C_z)[3][4] = 0.00013181264512240887 (2^-34; ideal 0.0001318126461) */
         + (int64_t)INT32_C(1132262) * u /* Gamma_z[3] = 0.00013181264512240887 (2^-33; ideal 0.0001318126461) */
         + (int64_t)INT32_C(695927064) * in->y1 /* K[3][0] = 0.32406629249453545 (2^-31; ideal 0.3240662924) */
         + (int64_t)INT32_C(39288406) * in->y2; /* K[3][1] = 0.018295089714229107 (2^-31; ideal 0.0182950896) */
+    acc += (int64_t)st->xhat_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_3_next * INT64_C(1073741824)); /* residue, 2^-60: fed back next step */
 
     acc = (int64_t)INT32_C(-1037420135) * st->xhat_0 /* Phi_z[4][0] - (K C_z)[4][0] = -30.917529314756393 (2^-25; ideal -30.91752931) */
         + (int64_t)INT32_C(90845291) * st->xhat_2 /* Phi_z[4][2] - (K C_z)[4][2] = 2.7074006497859955 (2^-25; ideal 2.707400658) */
-        + (int64_t)INT32_C(33554432) * st->xi /* Phi_z[4][4] - (K C_z)[4][4] = 1.0 (2^-25; ideal 1) */
+        + (int64_t)INT32_C(268435456) * st->xi /* Phi_z[4][4] - (K C_z)[4][4] = 1.0 (2^-28; ideal 1) */
         + (int64_t)INT32_C(1037420135) * in->y1 /* K[4][0] = 30.917529314756393 (2^-25; ideal 30.91752931) */
         + (int64_t)INT32_C(-90845291) * in->y2; /* K[4][1] = -2.7074006497859955 (2^-25; ideal -2.707400658) */
-    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(16777216), 25u)); /* 2^-54 -> Q2.29: add 16777216 (half an LSB), shift right 25 */
+    acc += (int64_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-54 -> Q5.26: add 134217728 (half an LSB), shift right 28 */
+    const int32_t xi_res_next = ctrlgen_sat_i32(acc - (int64_t)xi_next * INT64_C(268435456)); /* residue, 2^-54: fed back next step */
 
-    /* x^m = Phi_m x^m + Gamma_m r */
-    acc = (int64_t)INT32_C(2144374574) * st->xm_0 /* Phi_m[0][0] = 0.998552224598825 (2^-31; ideal 0.9985522245) */
-        + (int64_t)INT32_C(55145239) * st->xm_1 /* Phi_m[0][1] = 0.20543202385306358 (2^-28; ideal 0.2054320254) */
-        + (int64_t)INT32_C(3109074) * in->r; /* Gamma_m[0] = 0.0014477754011750221 (2^-31; ideal 0.001447775463) */
-    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
+    /* dx^m = (Phi_m - I) x^m + Gamma_m r */
+    acc = (int64_t)INT32_C(-99490372) * st->xm_0 /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
+        + (int64_t)INT32_C(1764647661) * st->xm_1 /* Phi_m[0][1] = 0.20543202536646277 (2^-33; ideal 0.2054320254) */
+        + (int64_t)INT32_C(99490372) * in->r; /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
+    const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = (int64_t)INT32_C(-225068205) * st->xm_0 /* Phi_m[1][0] = -0.01310069375904277 (2^-34; ideal -0.01310069373) */
-        + (int64_t)INT32_C(1921561289) * st->xm_1 /* Phi_m[1][1] = 0.8947967034764588 (2^-31; ideal 0.8947967033) */
-        + (int64_t)INT32_C(225068205) * in->r; /* Gamma_m[1] = 0.01310069375904277 (2^-34; ideal 0.01310069373) */
-    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-63 -> Q-1.32: add 1073741824 (half an LSB), shift right 31 */
+    acc = (int64_t)INT32_C(-900272818) * st->xm_0 /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
+        + (int64_t)INT32_C(-903689438) * st->xm_1 /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
+        + (int64_t)INT32_C(900272818) * in->r; /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
+    acc += (int64_t)st->dxm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
+    const int32_t dxm_1_res_next = ctrlgen_sat_i32(acc - (int64_t)dxm_1 * INT64_C(1073741824)); /* residue, 2^-65: fed back next step */
 
-    acc = (int64_t)INT32_C(11990151) * st->xm_0 /* Phi_m[2][0] = 0.005583349149674177 (2^-31; ideal 0.005583349342) */
-        + (int64_t)INT32_C(107426) * st->xm_1 /* Phi_m[2][1] = 0.0004001930356025696 (2^-28; ideal 0.0004001943397) */
-        + (int64_t)INT32_C(2135490474) * st->xm_2 /* Phi_m[2][2] = 0.9944152431562543 (2^-31; ideal 0.9944152431) */
-        + (int64_t)INT32_C(54670398) * st->xm_3 /* Phi_m[2][3] = 0.20366310328245163 (2^-28; ideal 0.203663104) */
-        + (int64_t)INT32_C(3023) * in->r; /* Gamma_m[2] = 1.4076940715312958e-06 (2^-31; ideal 1.407578818e-06) */
-    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
+    acc = (int64_t)INT32_C(383684845) * st->xm_0 /* Phi_m[2][0] = 0.005583349338849075 (2^-36; ideal 0.005583349342) */
+        + (int64_t)INT32_C(3437643) * st->xm_1 /* Phi_m[2][1] = 0.0004001943161711097 (2^-33; ideal 0.0004001943397) */
+        + (int64_t)INT32_C(-383781573) * st->xm_2 /* Phi_m[2][2] - 1 = -0.005584756916505285 (2^-36; ideal -0.00558475692) */
+        + (int64_t)INT32_C(1749452742) * st->xm_3 /* Phi_m[2][3] = 0.20366310398094356 (2^-33; ideal 0.203663104) */
+        + (int64_t)INT32_C(96728) * in->r; /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
+    const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = (int64_t)INT32_C(813406750) * st->xm_0 /* Phi_m[3][0] = 0.047346504288725555 (2^-34; ideal 0.04734650431) */
-        + (int64_t)INT32_C(11034881) * st->xm_1 /* Phi_m[3][1] = 0.005138516891747713 (2^-31; ideal 0.005138516745) */
-        + (int64_t)INT32_C(-813825422) * st->xm_2 /* Phi_m[3][2] = -0.04737087420653552 (2^-34; ideal -0.0473708742) */
-        + (int64_t)INT32_C(1713627179) * st->xm_3 /* Phi_m[3][3] = 0.7979698381386697 (2^-31; ideal 0.7979698382) */
-        + (int64_t)INT32_C(418671) * in->r; /* Gamma_m[3] = 2.4369859602302313e-05 (2^-34; ideal 2.436988835e-05) */
-    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-63 -> Q-1.32: add 1073741824 (half an LSB), shift right 31 */
+    acc = (int64_t)INT32_C(1626813501) * st->xm_0 /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
+        + (int64_t)INT32_C(22069761) * st->xm_1 /* Phi_m[3][1] = 0.0051385166589170694 (2^-32; ideal 0.005138516745) */
+        + (int64_t)INT32_C(-1627650844) * st->xm_2 /* Phi_m[3][2] = -0.04737087420653552 (2^-35; ideal -0.0473708742) */
+        + (int64_t)INT32_C(-867712938) * st->xm_3 /* Phi_m[3][3] - 1 = -0.20203016186133027 (2^-32; ideal -0.2020301618) */
+        + (int64_t)INT32_C(837343) * in->r; /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
+    acc += (int64_t)st->dxm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
+    const int32_t dxm_3_res_next = ctrlgen_sat_i32(acc - (int64_t)dxm_3 * INT64_C(268435456)); /* residue, 2^-64: fed back next step */
+
+    /* x^m += dx^m */
+    acc = (int64_t)INT32_C(1073741824) * st->xm_0 /* 1 = 1.0 (2^-30; ideal 1) */
+        + (int64_t)INT32_C(33554432) * dxm_0; /* 1 = 1.0 (2^-25; ideal 1) */
+    acc += (int64_t)st->xm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_0_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+
+    acc = (int64_t)INT32_C(1073741824) * st->xm_1 /* 1 = 1.0 (2^-30; ideal 1) */
+        + (int64_t)INT32_C(134217728) * dxm_1; /* 1 = 1.0 (2^-27; ideal 1) */
+    acc += (int64_t)st->xm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_1_next * INT64_C(1073741824)); /* residue, 2^-62: fed back next step */
+
+    acc = (int64_t)INT32_C(1073741824) * st->xm_2 /* 1 = 1.0 (2^-30; ideal 1) */
+        + (int64_t)INT32_C(33554432) * dxm_2; /* 1 = 1.0 (2^-25; ideal 1) */
+    acc += (int64_t)st->xm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_2_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_2_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+
+    acc = (int64_t)INT32_C(1073741824) * st->xm_3 /* 1 = 1.0 (2^-30; ideal 1) */
+        + (int64_t)INT32_C(67108864) * dxm_3; /* 1 = 1.0 (2^-26; ideal 1) */
+    acc += (int64_t)st->xm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
+    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_3_next * INT64_C(1073741824)); /* residue, 2^-62: fed back next step */
 
     out->u = u;
     st->xhat_0 = xhat_0_next;
@@ -125,4 +172,14 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     st->xm_1 = xm_1_next;
     st->xm_2 = xm_2_next;
     st->xm_3 = xm_3_next;
+    st->xhat_0_res = xhat_0_res_next;
+    st->xhat_1_res = xhat_1_res_next;
+    st->xhat_3_res = xhat_3_res_next;
+    st->xi_res = xi_res_next;
+    st->dxm_1_res = dxm_1_res_next;
+    st->dxm_3_res = dxm_3_res_next;
+    st->xm_0_res = xm_0_res_next;
+    st->xm_1_res = xm_1_res_next;
+    st->xm_2_res = xm_2_res_next;
+    st->xm_3_res = xm_3_res_next;
 }
