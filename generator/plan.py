@@ -228,8 +228,6 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
     # disturbance estimates, the unlimited output) cover any load the limits can balance
     effort = {v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} - limited
     effort |= {v for v in p.variables if groups[v] in {groups[e] for e in effort}} - limited
-    W_auth = W.copy()
-    W_auth[ideal.inp("d")] = max(limit_mag, bounds["d_max"])
     residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
     int_bits = {v: need(v, ideal_range) for v in p.variables}
     floor_ranges(p, int_bits, groups, limited, arith)
@@ -254,18 +252,19 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         Gq = gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
         E = _error_weights(p, qmodel, formats, assigns)
         guaranteed = {v: float(Gq[k] @ (W + E)) for k, v in enumerate(qmodel.outputs)}
-        auth = {v: float(Gq[qmodel.out(v)] @ (W_auth + E)) for v in effort}
+        auth = _authority(qmodel, Gq, W, E, effort, max(limit_mag, bounds["d_max"]))
         linear_now = all(guaranteed[c] <= min(-s.u_min, s.u_max) for c in clamped)
         regime = {} if linear_now else limited_regime(p, guaranteed, limited, limit_mag)
-        grown = False
+        grown = set()  # one more bit per group and pass
         for v in p.variables:
-            if v in limited or v in residue_vars:
+            if v in limited or v in residue_vars or groups[v] in grown:
                 continue
             if max(guaranteed[v], regime.get(v, 0.0), auth.get(v, 0.0)) * 2.0**margin > formats[v].max_real:
+                wider = int_bits[v] + 1
                 for x in p.variables:
                     if groups[x] == groups[v]:
-                        int_bits[x] = int_bits[v] + 1
-                grown = True
+                        int_bits[x] = wider
+                grown.add(groups[v])
         if not grown:
             break
     else:
@@ -326,6 +325,32 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
     )
 
 
+def _authority(model: LoopModel, G: np.ndarray, W: np.ndarray, E: np.ndarray, effort: set[str], load: float) -> dict[str, float]:
+    """Ranges of the effort variables for a constant load of up to ``load`` (what the output
+    limits can balance) on top of the declared signals: |step response from d| * load plus the
+    l1 bound from everything else. The step response is summed until it has settled (its
+    remaining l1 tail below 1e-9 of its value, bounded as in :mod:`generator.l1`)."""
+    if not effort:
+        return {}
+    rows = [model.out(v) for v in effort]
+    kd = model.inp("d")
+    C, b = model.C[rows], model.B[:, kd]
+    s = model.D[rows, kd].astype(float).copy()
+    peak = np.abs(s)
+    x = b.copy()
+    for _ in range(200_000):
+        s = s + C @ x
+        peak = np.maximum(peak, np.abs(s))
+        x = model.A @ x
+        if np.linalg.norm(x) < 1e-12 * max(1.0, float(np.linalg.norm(b))):
+            break
+    W0 = W.copy()
+    W0[kd] = 0.0
+    rest = G[rows] @ (W0 + E)
+    # the tail after the loop is below 1e-12 |b| in state norm: covered by a relative hair
+    return {v: float(peak[i] * load * (1.0 + 1e-6) + rest[i]) for i, v in enumerate(effort)}
+
+
 def _offset_proof(p: Program, assigns: tuple[PlannedAssign, ...], qmodel: LoopModel) -> OffsetProof:
     """The exact rest-point check on the plan's integers, with the floating-point DC gains of the
     quantized loop beside it (for the report)."""
@@ -383,7 +408,16 @@ def _feedback_targets(d: Design, plan: Plan) -> tuple[str, ...]:
 
     G0, G1 = gains(m0), gains(m1)
     scale = np.array([1.0 / max(plan.error_bound["u"], 1e-300), 1.0 / max(plan.error_bound["y2"], 1e-300)])
-    return tuple(t for t in eligible if float(scale @ G1[:, m1.inp(f"e_{t}")]) < float(scale @ G0[:, m0.inp(f"e_{t}")]))
+    # a rounding that is constant at rest moves y2 by its DC gain; with feedback it cannot
+    y2 = m0.out("plant_y2")
+    dc = m0.C[y2] @ np.linalg.solve(np.eye(m0.A.shape[0]) - m0.A, m0.B) + m0.D[y2]
+    offset = {t: abs(float(dc[m0.inp(f"e_{t}")])) * 0.5 * plan.formats[t].lsb for t in eligible}
+    tiny = 1e-3 * plan.error_bound["y2"]
+    return tuple(
+        t
+        for t in eligible
+        if float(scale @ G1[:, m1.inp(f"e_{t}")]) < float(scale @ G0[:, m0.inp(f"e_{t}")]) or offset[t] > tiny
+    )
 
 
 def make_plan(

@@ -486,7 +486,13 @@ def realize(d: Design, controller: str, realization: str = "direct") -> Program:
     if realization != "direct":
         from .rest import rest_vectors
 
-        p = replace(p, realization=realization, rest=rest_vectors(p))
+        rest = rest_vectors(p)
+        # the positions (rest value r, independent of the load) share one format, so that
+        # their differences are exact and the rest point is one integer for all of them
+        rho_u = dict(rest[1]) if len(rest) > 1 else {}
+        pos = [v for v, x in (rest[0] if rest else ()) if x == 1 and rho_u.get(v) == 0]
+        pairs = tuple((a, b) for a, b in zip(pos, pos[1:]))
+        p = replace(p, realization=realization, rest=rest, same_format=p.same_format + pairs)
     return p
 
 

@@ -135,3 +135,14 @@ def worst_case(model, output: str, steps: int, h: float, bounds: dict[str, float
         table_h=h,
         name=name or f"worst-{output}",
     )
+
+
+def large_load(d: float) -> Scenario:
+    """The thesis scenario with a load ``d`` instead of -0.1 (beyond the declared d_max, within
+    what the output limits can balance) and no noise: the loop must settle where the float
+    loop does."""
+    return Scenario(d_steps=((20.0, d),), noise_amp=0.0, name=f"load{d:+g}")
+
+
+LARGE_LOADS = (large_load(-2.0), large_load(5.0))
+"""Loads the actuator (limits +-10) can reject: named large-load scenarios."""

@@ -40,7 +40,7 @@
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
  *   Rounding-error feedback (the residue of each rounding is added back next step) on: xhat_0_next, xhat_1_next, xhat_3_next, xi_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   xi covers any load the output limits can balance (|xi| <= 13.62; 3 bit(s) of precision beyond the declared signals' range).
+ *   xi covers any load the output limits can balance (|xi| <= 12.08; 3 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference
