@@ -100,3 +100,19 @@ def plot_all(runs: dict[str, Trace], out: Path) -> list[Path]:
             plot_windows({n: runs[n] for n in names}, z, title)
             written.append(z)
     return written
+
+
+def plot_difference(t, diffs: dict[str, tuple], path: Path, title: str) -> None:
+    """fixed - float per signal at the samples, with the proven bound as a band:
+    ``diffs`` maps a label ("u", "y2") to (difference array, bound)."""
+    fig, axes = plt.subplots(len(diffs), 1, figsize=(8, 2.6 * len(diffs)), sharex=True, squeeze=False)
+    for ax, (label, (diff, bound)) in zip(axes[:, 0], diffs.items()):
+        ax.fill_between(t, -bound, bound, color="0.85", label=f"proven bound +-{bound:.3g}")
+        ax.plot(t, diff, lw=0.8, label=f"{label} fixed - float (max {abs(diff).max():.3g})")
+        ax.set_ylabel(label)
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    _save(fig, path)

@@ -14,9 +14,42 @@ from generator.generate import WORD_DIRS, generate_files, stale_files, write_tre
 from generator.jsonio import dumps
 
 from .build import build
-from .plots import plot_run
-from .scenario import THESIS
-from .sil import sil_check
+from .metrics import scenario_metrics
+from .plots import plot_difference, plot_run
+from .scenario import LARGE_LOADS, THESIS, Scenario
+from .sil import run_c, sil_check
+from .simulate import simulate_float
+
+QUIET = Scenario(noise_amp=0.0, name="thesis-no-noise")
+"""The thesis scenario without noise: the steady state after the load step (50-60 s)."""
+
+
+def _float_runs(d) -> dict[tuple[str, str], object]:
+    """The float design's loops the fixed-point runs are compared with (per controller, scenario)."""
+    return {(n, sc.name): simulate_float(d, n, sc, substeps=1) for n in CONTROLLERS for sc in (QUIET,) + LARGE_LOADS}
+
+
+def behaviour(d, built, floats: dict, float_metrics: dict) -> dict:
+    """How the generated C behaves next to the float design: steady state after the load step,
+    final values under the large loads, the load peak beside the float one, the realization."""
+    plan = built.plan
+    name = plan.controller
+    quiet = run_c(built, d, QUIET)
+    fq = floats[(name, QUIET.name)]
+    late = fq.t >= 50.0
+    y_lsb = plan.formats[plan.program.measures[-1]].lsb
+    loads = {}
+    for sc in LARGE_LOADS:
+        run = run_c(built, d, sc)
+        loads[sc.name] = float(abs(run.y[-1, 1] - floats[(name, sc.name)].y[-1, 1]))
+    return {
+        "realization": plan.realization,
+        "offset_free": bool(plan.offset and plan.offset.offset_free),
+        "steady_state_err_y2": float(abs(quiet.y[late, 1] - fq.y[late, 1]).max()),
+        "y2_lsb": y_lsb,
+        "large_load_final_err": loads,
+        "float_load_peak": float_metrics[name]["load_peak"],
+    }
 
 
 def code_lines(path: Path) -> int:
@@ -52,10 +85,23 @@ def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str]:
         built = dict(zip(jobs, pool.map(lambda j: build(d, plans[j], source_dir=out / WORD_DIRS[j[1]]), jobs)))
     rows = []
     report.mkdir(parents=True, exist_ok=True)
+    floats = _float_runs(d)
+    float_metrics = {n: scenario_metrics(simulate_float(d, n, THESIS), THESIS) for n in CONTROLLERS}
     for job in jobs:
         b = built[job]
         res = sil_check(d, b, THESIS)
         traces = res.pop("_traces")
+        res |= behaviour(d, b, floats, float_metrics)
+        fx, fl = traces["fixed"], traces["float"]
+        plot_difference(
+            fx.t,
+            {
+                "u": (fx.u - fl.u, res["bound_u_ideal"]),
+                "y2": (fx.y[:, 1] - fl.y[:, 1], res["bound_y2_ideal"]),
+            },
+            report / f"diff_{b.prefix}.png",
+            f"{b.prefix} ({b.plan.realization}): generated C - ideal float design (thesis scenario)",
+        )
         folder = out / WORD_DIRS[job[1]]
         res["code_lines"] = code_lines(folder / f"{b.prefix}.c") + code_lines(folder / f"{b.prefix}.h")
         rows.append(res)
@@ -77,6 +123,7 @@ def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str]:
 def format_summary(rows: list[dict]) -> str:
     head = f"{'controller':<10} {'word':>4} {'bit-true':>8} {'max |du|':>10} {'bound':>10} {'ratio':>6} {'max |dy2|':>10} {'bound':>10} {'overshoot':>9} {'load peak':>9} {'noise u':>8} {'lines':>5}"
     lines = [head, "-" * len(head)]
+    lines2 = _behaviour_lines(rows)
     for r in rows:
         m = r["metrics"]
         ratio = r["error_bound_u"] / r["max_abs_err_u"] if r["max_abs_err_u"] > 0 else float("inf")
@@ -84,4 +131,27 @@ def format_summary(rows: list[dict]) -> str:
             f"{r['controller']:<10} {r['word']:>4} {r['max_abs_diff_bittrue']:>8d} {r['max_abs_err_u']:>10.3g} {r['error_bound_u']:>10.3g} {ratio:>6.1f} "
             f"{r['max_abs_err_y2']:>10.3g} {r['error_bound_y2']:>10.3g} {m['overshoot']:>8.3g}% {m['load_peak']:>9.4g} {m['noise_u']:>8.4g} {r['code_lines']:>5d}"
         )
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + [""] + lines2) + "\n"
+
+
+def _behaviour_lines(rows: list[dict]) -> list[str]:
+    """Against the float design: y2 after the load step (no noise, 50-60 s) in LSB of the y2
+    input, |y2 - y2 of the ideal design| with its bound, the load peak beside the float one,
+    the final y2 under the large loads, the realization."""
+    if not rows or "realization" not in rows[0]:
+        return []
+    loads = list(rows[0]["large_load_final_err"])
+    head = (
+        f"{'controller':<10} {'word':>4} {'realization':<20} {'offset-free':>11} {'steady |dy2|':>12} {'LSB':>5} "
+        f"{'|y2-ideal|':>10} {'bound':>9} {'load peak':>9} {'float':>9} "
+        + " ".join(f"{'final ' + n:>12}" for n in loads)
+    )
+    out = ["against the float design (steady: thesis scenario without noise, 50-60 s; final: |y2 - float| at 60 s):", head, "-" * len(head)]
+    for r in rows:
+        out.append(
+            f"{r['controller']:<10} {r['word']:>4} {r['realization']:<20} {'yes' if r['offset_free'] else 'NO':>11} "
+            f"{r['steady_state_err_y2']:>12.3g} {r['steady_state_err_y2'] / r['y2_lsb']:>5.2f} "
+            f"{r['max_abs_err_y2_ideal']:>10.3g} {r['bound_y2_ideal']:>9.3g} {r['metrics']['load_peak']:>9.4g} {r['float_load_peak']:>9.4g} "
+            + " ".join(f"{r['large_load_final_err'][n]:>12.3g}" for n in loads)
+        )
+    return out
