@@ -83,7 +83,7 @@ def test_cli_non_utf8_config_and_usage_errors_are_one_line(tmp_path, capsys):
     assert main(["design", "--config", str(p)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not UTF-8" in err
-    assert main(["plan", "--word", "24"]) == 2
+    assert main(["plan", "--word", "40"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--word" in err
 
