@@ -185,8 +185,21 @@ def _plan_program(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
     use rounds to 0 is not computed at all (the plan is redone without it)."""
     plan = _plan_once(d, p, arith, margin)
     used = {t.var for a in plan.assigns for t in a.terms} | {v for _, v in p.outputs} | {p.next_of(s) for s in p.states}
-    dead = [a.target for a in p.assigns if a.target not in used]
-    return _plan_once(d, p.without(dead), arith, margin) if dead else plan
+    dead = {a.target for a in p.assigns if a.target not in used and not a.residue}
+    if not dead:
+        return plan
+    # its value reaches nothing (every use has the integer 0), so removing it changes no
+    # other integer, range or bound
+    q = p.without(dead)
+    keep = set(q.variables) | {"plant_y1", "plant_y2"}
+    return replace(
+        plan,
+        program=q,
+        assigns=tuple(a for a in plan.assigns if a.target not in dead),
+        formats={v: f for v, f in plan.formats.items() if v in keep},
+        guaranteed={v: g for v, g in plan.guaranteed.items() if v in keep},
+        ideal_range={v: g for v, g in plan.ideal_range.items() if v in keep},
+    )
 
 
 def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
@@ -259,7 +272,8 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         for v in p.variables:
             if v in limited or v in residue_vars or groups[v] in grown:
                 continue
-            if max(guaranteed[v], regime.get(v, 0.0), auth.get(v, 0.0)) * 2.0**margin > formats[v].max_real:
+            # (the authority range is for loads at the limits themselves: no margin on top)
+            if max(max(guaranteed[v], regime.get(v, 0.0)) * 2.0**margin, auth.get(v, 0.0)) > formats[v].max_real:
                 wider = int_bits[v] + 1
                 for x in p.variables:
                     if groups[x] == groups[v]:
@@ -338,11 +352,18 @@ def _authority(model: LoopModel, G: np.ndarray, W: np.ndarray, E: np.ndarray, ef
     s = model.D[rows, kd].astype(float).copy()
     peak = np.abs(s)
     x = b.copy()
-    for _ in range(200_000):
-        s = s + C @ x
-        peak = np.maximum(peak, np.abs(s))
-        x = model.A @ x
-        if np.linalg.norm(x) < 1e-12 * max(1.0, float(np.linalg.norm(b))):
+    stop = 1e-12 * max(1.0, float(np.linalg.norm(b)))
+    K = 256  # a block of K samples per product, as in generator.l1
+    blocks = [C]
+    for _ in range(K - 1):
+        blocks.append(blocks[-1] @ model.A)
+    Cpow, AK = np.vstack(blocks), np.linalg.matrix_power(model.A, K)
+    for _ in range(200_000 // K):
+        sums = s + np.cumsum((Cpow @ x).reshape(K, len(rows)), axis=0)
+        peak = np.maximum(peak, np.abs(sums).max(axis=0))
+        s = sums[-1]
+        x = AK @ x
+        if np.linalg.norm(x) < stop:
             break
     W0 = W.copy()
     W0[kd] = 0.0

@@ -140,8 +140,15 @@ class OffsetProof:
 def prove_offset_free(p: Program, coefs: dict[tuple[str, int], Fraction], dc_gain_r: float, dc_gain_d: float) -> OffsetProof:
     """Exact rest-point check of program ``p`` with rational coefficients ``coefs``."""
     rows, params = _equations(p, coefs, Fraction(1))
-    ok = []
-    for k in range(2):
-        rhs = [Fraction(0)] * len(rows) + [Fraction(int(k == 0)), Fraction(int(k == 1))]
-        ok.append(_solvable(rows + params, rhs))
+    # both directions in one elimination: the right-hand sides are two extra columns
+    rows = rows + [params[0] | {"#r": Fraction(-1)}, params[1] | {"#u": Fraction(-1)}]
+    ok = [_solvable_for(rows, col) for col in ("#r", "#u")]
     return OffsetProof(reference=ok[0], load=ok[1], dc_gain_r=dc_gain_r, dc_gain_d=dc_gain_d)
+
+
+def _solvable_for(rows: list[dict[str, Fraction]], col: str) -> bool:
+    """Whether the homogeneous system in the variables and the parameter columns has a
+    solution with parameter ``col`` = 1 and the other parameters 0."""
+    fixed = [{c: Fraction(1)} for c in ("#r", "#u")]
+    rhs = [Fraction(0)] * len(rows) + [Fraction(int(c == col)) for c in ("#r", "#u")]
+    return _solvable(rows + fixed, rhs)

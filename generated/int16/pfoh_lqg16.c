@@ -68,7 +68,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(1729) * st->xhat_1 /* Phi_E[0][1] = 0.2110595703125 (2^-13; ideal 0.211079404) */
         + (int32_t)INT16_C(974) * st->xhat_2 /* Phi_E[0][2] = 0.0594482421875 (2^-14; ideal 0.0594642601) */
         + (int32_t)INT16_C(7) * st->xhat_3 /* Phi_E[0][3] = 0.0008544921875 (2^-13; ideal 0.0009113775869) */
-        + (int32_t)INT16_C(152) * st->xi /* Phi_E[0][4] = 0.00115966796875 (2^-17; ideal 0.001159674793) */
+        + (int32_t)INT16_C(76) * st->xi /* Phi_E[0][4] = 0.00115966796875 (2^-16; ideal 0.001159674793) */
         + (int32_t)INT16_C(31480) * in->y1 /* Gamma_E[0][0] (y1) = 1.92138671875 (2^-14; ideal 1.92134669) */
         + (int32_t)INT16_C(-600) * in->y2 /* Gamma_E[0][1] (y2) = -0.03662109375 (2^-14; ideal -0.03660525184) */
         + (int32_t)INT16_C(76) * st->u_k /* Gamma_E[0][2] (u) = 0.00115966796875 (2^-16; ideal 0.001159674793) */
@@ -91,7 +91,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(1912) * st->xhat_1 /* Phi_E[1][1] = 0.93359375 (2^-11; ideal 0.9336636316) */
         + (int32_t)INT16_C(1570) * st->xhat_2 /* Phi_E[1][2] = 0.38330078125 (2^-12; ideal 0.3834146057) */
         + (int32_t)INT16_C(25) * st->xhat_3 /* Phi_E[1][3] = 0.01220703125 (2^-11; ideal 0.01242557781) */
-        + (int32_t)INT16_C(256) * st->xi /* Phi_E[1][4] = 0.0078125 (2^-15; ideal 0.00783340184) */
+        + (int32_t)INT16_C(128) * st->xi /* Phi_E[1][4] = 0.0078125 (2^-14; ideal 0.00783340184) */
         + (int32_t)INT16_C(20337) * in->y1 /* Gamma_E[1][0] (y1) = 4.965087890625 (2^-12; ideal 4.965188416) */
         + (int32_t)INT16_C(-724) * in->y2 /* Gamma_E[1][1] (y2) = -0.1767578125 (2^-12; ideal -0.1767368159) */
         + (int32_t)INT16_C(128) * st->u_k /* Gamma_E[1][2] (u) = 0.0078125 (2^-14; ideal 0.00783340184) */
@@ -108,7 +108,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(30) * st->xhat_1 /* Phi_E[2][1] = 0.0018310546875 (2^-14; ideal 0.001823599019) */
         + (int32_t)INT16_C(26517) * st->xhat_2 /* Phi_E[2][2] = 0.809234619140625 (2^-15; ideal 0.8092451627) */
         + (int32_t)INT16_C(3618) * st->xhat_3 /* Phi_E[2][3] = 0.2208251953125 (2^-14; ideal 0.2208395126) */
-        + (int32_t)INT16_C(2) * st->xi /* Phi_E[2][4] = 7.62939453125e-06 (2^-18; ideal 5.996892005e-06) */
+        + (int32_t)INT16_C(1) * st->xi /* Phi_E[2][4] = 7.62939453125e-06 (2^-17; ideal 5.996892005e-06) */
         + (int32_t)INT16_C(1922) * in->y1 /* Gamma_E[2][0] (y1) = 0.05865478515625 (2^-15; ideal 0.0586514475) */
         + (int32_t)INT16_C(5423) * in->y2 /* Gamma_E[2][1] (y2) = 0.165496826171875 (2^-15; ideal 0.1654829756) */
         + (int32_t)INT16_C(1) * st->u_k; /* Gamma_E[2][2] (u) = 7.62939453125e-06 (2^-17; ideal 5.996892005e-06) */
@@ -128,7 +128,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(390) * st->xhat_1 /* Phi_E[3][1] = 0.0238037109375 (2^-14; ideal 0.02383078418) */
         + (int32_t)INT16_C(-7718) * st->xhat_2 /* Phi_E[3][2] = -0.23553466796875 (2^-15; ideal -0.2355450109) */
         + (int32_t)INT16_C(15330) * st->xhat_3 /* Phi_E[3][3] = 0.9356689453125 (2^-14; ideal 0.935641643) */
-        + (int32_t)INT16_C(26) * st->xi /* Phi_E[3][4] = 9.918212890625e-05 (2^-18; ideal 9.824396046e-05) */
+        + (int32_t)INT16_C(13) * st->xi /* Phi_E[3][4] = 9.918212890625e-05 (2^-17; ideal 9.824396046e-05) */
         + (int32_t)INT16_C(13419) * in->y1 /* Gamma_E[3][0] (y1) = 0.409515380859375 (2^-15; ideal 0.4094983748) */
         + (int32_t)INT16_C(538) * in->y2 /* Gamma_E[3][1] (y2) = 0.01641845703125 (2^-15; ideal 0.01643257538) */
         + (int32_t)INT16_C(13) * st->u_k /* Gamma_E[3][2] (u) = 9.918212890625e-05 (2^-17; ideal 9.824396046e-05) */
@@ -139,12 +139,12 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
 
     acc = (int32_t)INT16_C(-26101) * st->xhat_0 /* Phi_E[4][0] = -101.95703125 (2^-8; ideal -101.9554079) */
         + (int32_t)INT16_C(702) * st->xhat_2 /* Phi_E[4][2] = 2.7421875 (2^-8; ideal 2.742831768) */
-        + (int32_t)INT16_C(2048) * st->xi /* Phi_E[4][4] = 1.0 (2^-11; ideal 1) */
+        + (int32_t)INT16_C(1024) * st->xi /* Phi_E[4][4] = 1.0 (2^-10; ideal 1) */
         + (int32_t)INT16_C(26101) * in->y1 /* Gamma_E[4][0] (y1) = 101.95703125 (2^-8; ideal 101.9554079) */
         + (int32_t)INT16_C(-702) * in->y2; /* Gamma_E[4][1] (y2) = -2.7421875 (2^-8; ideal -2.742831768) */
     acc += (int32_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
-    const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-21 -> Q5.10: add 1024 (half an LSB), shift right 11 */
-    const int16_t xi_res_next = ctrlgen_sat_i16(acc - (int32_t)xi_next * INT32_C(2048)); /* residue, 2^-21: fed back next step */
+    const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(512), 10u)); /* 2^-21 -> Q4.11: add 512 (half an LSB), shift right 10 */
+    const int16_t xi_res_next = ctrlgen_sat_i16(acc - (int32_t)xi_next * INT32_C(1024)); /* residue, 2^-21: fed back next step */
 
     /* u_fb = s u_fb + s h L (x^m - xhat_next) */
     acc = (int32_t)INT16_C(3584) * st->ufb /* s = 0.4375 (2^-13; ideal 0.4374978573) */
@@ -161,12 +161,12 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     const int16_t ufb_lin_res_next = ctrlgen_sat_i16(acc - (int32_t)ufb_lin * INT32_C(8192)); /* residue, 2^-27: fed back next step */
 
     /* v = u_ff + u_fb - xihat_next */
-    acc = (int32_t)INT16_C(4096) * uff /* 1 = 1.0 (2^-12; ideal 1) */
-        + (int32_t)INT16_C(1024) * ufb_lin /* 1 = 1.0 (2^-10; ideal 1) */
+    acc = (int32_t)INT16_C(8192) * uff /* 1 = 1.0 (2^-13; ideal 1) */
+        + (int32_t)INT16_C(2048) * ufb_lin /* 1 = 1.0 (2^-11; ideal 1) */
         + (int32_t)INT16_C(-16384) * xi_next; /* -1 = -1.0 (2^-14; ideal -1) */
     acc += (int32_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
-    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(4096), 13u)); /* 2^-24 -> Q4.11: add 4096 (half an LSB), shift right 13 */
-    const int16_t v_res_next = ctrlgen_sat_i16(acc - (int32_t)v * INT32_C(8192)); /* residue, 2^-24: fed back next step */
+    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
+    const int16_t v_res_next = ctrlgen_sat_i16(acc - (int32_t)v * INT32_C(16384)); /* residue, 2^-25: fed back next step */
 
     /* u_next = sat(v, u_min, u_max) */
     const int16_t u_next = ctrlgen_clamp_i16(v, INT16_C(-20480), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */

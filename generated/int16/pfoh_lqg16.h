@@ -38,8 +38,8 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.07671 (157.1 LSB of u), |y1 - y1_float| <= 0.003015,
- *   |y2 - y2_float| <= 0.003194. Quantizing the coefficients moves u by at most 0.01128 and
+ *   |u - u_float| <= 0.07616 (156 LSB of u), |y1 - y1_float| <= 0.002967,
+ *   |y2 - y2_float| <= 0.00314. Quantizing the coefficients moves u by at most 0.01128 and
  *   y2 by at most 0.001837 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.4911+1.1314i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8468+9.0822i, -0.6940+11.4448i, -17.6167, -28.8519, -25.2829+45.4405i, 19 at |z| < 1e-6.
  *   Note: xp_2: coefficient Gamma_E[2][5] (x^m1) = 5.35e-07 rounds to 0 and is dropped.
@@ -53,22 +53,22 @@
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
  *   Rounding-error feedback (the residue of each rounding is added back next step) on: uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   xi covers any load the output limits can balance (|xi| <= 13.37; 2 bit(s) of precision beyond the declared signals' range).
+ *   xi covers any load the output limits can balance (|xi| <= 13.37; 1 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference
- *   input  y1       Q2.13   |x| <= 1.10761   measured y1
- *   input  y2       Q2.13   |x| <= 1.11675   measured y2
- *   output u        Q4.11   |x| <= 7.01432   
- *   output u_start  Q4.11   |x| <= 7.01432   u_k: start of the current ramp
- *   output du       Q4.11   |x| <= 1.09566   ramp increment per DAC update (8 per period)
- *   state  xhat_0   Q2.13   |x| <= 1.12978   estimate of x1
- *   state  xhat_1   Q1.14   |x| <= 0.715425  estimate of x2
- *   state  xhat_2   Q2.13   |x| <= 1.1088    estimate of x3
- *   state  xhat_3   Q1.14   |x| <= 0.577468  estimate of x4
- *   state  xi       Q5.10   |x| <= 3.46949   disturbance estimate
- *   state  u_k      Q4.11   |x| <= 7.01432   u_k: start of the current ramp
- *   state  ufb      Q1.14   |x| <= 0.941899  feedback part u_fb
+ *   input  y1       Q2.13   |x| <= 1.10756   measured y1
+ *   input  y2       Q2.13   |x| <= 1.11669   measured y2
+ *   output u        Q4.11   |x| <= 7.01377   
+ *   output u_start  Q4.11   |x| <= 7.01377   u_k: start of the current ramp
+ *   output du       Q4.11   |x| <= 1.09558   ramp increment per DAC update (8 per period)
+ *   state  xhat_0   Q2.13   |x| <= 1.12973   estimate of x1
+ *   state  xhat_1   Q1.14   |x| <= 0.715357  estimate of x2
+ *   state  xhat_2   Q2.13   |x| <= 1.10875   estimate of x3
+ *   state  xhat_3   Q1.14   |x| <= 0.577403  estimate of x4
+ *   state  xi       Q4.11   |x| <= 3.469     disturbance estimate
+ *   state  u_k      Q4.11   |x| <= 7.01377   u_k: start of the current ramp
+ *   state  ufb      Q1.14   |x| <= 0.941828  feedback part u_fb
  *   state  xm_0     Q2.13   |x| <= 1.00028   reference model x1m
  *   state  xm_1     Q-1.16  |x| <= 0.185836  reference model x2m
  *   state  xm_2     Q2.13   |x| <= 1.0004    reference model x3m
@@ -79,9 +79,9 @@
  *   state  xp_1_res Q-10.25 |x| <= 3.05176e-05 rounding residue of xp_1 (fed back next step)
  *   state  gs_3_res Q-26.41 |x| <= 3.73651e-09 rounding residue of gs_3 (fed back next step)
  *   state  xp_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xp_3 (fed back next step)
- *   state  xi_res   Q-6.21  |x| <= 0.000488281 rounding residue of xi_next (fed back next step)
+ *   state  xi_res   Q-6.21  |x| <= 0.000244141 rounding residue of xi_next (fed back next step)
  *   state  ufb_lin_res Q-12.27 |x| <= 3.05176e-05 rounding residue of ufb_lin (fed back next step)
- *   state  v_res    Q-9.24  |x| <= 0.000244141 rounding residue of v (fed back next step)
+ *   state  v_res    Q-10.25 |x| <= 0.000244141 rounding residue of v (fed back next step)
  *   state  xhat_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xhat_0_next (fed back next step)
  *   state  xhat_1_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_1_next (fed back next step)
  *   state  xhat_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_3_next (fed back next step)
@@ -122,7 +122,7 @@ typedef struct {
     int16_t xhat_1; /**< estimate of x2, Q1.14 */
     int16_t xhat_2; /**< estimate of x3, Q2.13 */
     int16_t xhat_3; /**< estimate of x4, Q1.14 */
-    int16_t xi; /**< disturbance estimate, Q5.10 */
+    int16_t xi; /**< disturbance estimate, Q4.11 */
     int16_t u_k; /**< u_k: start of the current ramp, Q4.11 */
     int16_t ufb; /**< feedback part u_fb, Q1.14 */
     int16_t xm_0; /**< reference model x1m, Q2.13 */
@@ -137,7 +137,7 @@ typedef struct {
     int16_t xp_3_res; /**< rounding residue of xp_3 (fed back next step), Q-13.28 */
     int16_t xi_res; /**< rounding residue of xi_next (fed back next step), Q-6.21 */
     int16_t ufb_lin_res; /**< rounding residue of ufb_lin (fed back next step), Q-12.27 */
-    int16_t v_res; /**< rounding residue of v (fed back next step), Q-9.24 */
+    int16_t v_res; /**< rounding residue of v (fed back next step), Q-10.25 */
     int16_t xhat_0_res; /**< rounding residue of xhat_0_next (fed back next step), Q-12.27 */
     int16_t xhat_1_res; /**< rounding residue of xhat_1_next (fed back next step), Q-13.28 */
     int16_t xhat_3_res; /**< rounding residue of xhat_3_next (fed back next step), Q-13.28 */

@@ -22,7 +22,7 @@
  *   round(x * 2^n) saturated to int16_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int32_t (int16_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 1.78 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 1.59 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int16_t, and u is clamped to
  *   [-10, 10].
@@ -31,22 +31,22 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.002467 (5.053 LSB of u), |y1 - y1_float| <= 0.00464,
- *   |y2 - y2_float| <= 0.004662. Quantizing the coefficients moves u by at most 0.001074 and
+ *   |u - u_float| <= 0.001721 (3.524 LSB of u), |y1 - y1_float| <= 0.003261,
+ *   |y2 - y2_float| <= 0.003275. Quantizing the coefficients moves u by at most 0.001074 and
  *   y2 by at most 0.002565 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -0.6412, -0.3148+0.5631i, -0.6568+11.4125i, 1 at |z| < 1e-6.
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
  *   Rounding-error feedback (the residue of each rounding is added back next step) on: I_next.
- *   I covers any load the output limits can balance (|I| <= 11.22; 5 bit(s) of precision beyond the declared signals' range).
+ *   I covers any load the output limits can balance (|I| <= 11.22; 4 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q3.12   |x| <= 1.00012   reference for y2
- *   input  y        Q3.12   |x| <= 2.66133   measured y2
- *   output u        Q4.11   |x| <= 1.14923   control signal (held over the period)
- *   state  I        Q5.10   |x| <= 0.47321   integral part
- *   state  I_res    Q-9.24  |x| <= 0.000488281 rounding residue of I_next (fed back next step)
+ *   input  y        Q3.12   |x| <= 2.65994   measured y2
+ *   output u        Q4.11   |x| <= 1.14848   control signal (held over the period)
+ *   state  I        Q4.11   |x| <= 0.472669  integral part
+ *   state  I_res    Q-10.25 |x| <= 0.000244141 rounding residue of I_next (fed back next step)
  */
 #ifndef PI16_H
 #define PI16_H
@@ -71,8 +71,8 @@ typedef struct {
 
 /** Controller state; set by pi16_init(), advanced by pi16_step(). */
 typedef struct {
-    int16_t I; /**< integral part, Q5.10 */
-    int16_t I_res; /**< rounding residue of I_next (fed back next step), Q-9.24 */
+    int16_t I; /**< integral part, Q4.11 */
+    int16_t I_res; /**< rounding residue of I_next (fed back next step), Q-10.25 */
 } pi16_state;
 
 /** Initialise the state: the plant at rest at the origin (the plan's initial condition). */

@@ -27,7 +27,7 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
     /* v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old)) */
     acc = (int32_t)INT16_C(-16423) * in->y /* -(K + bd) = -16.0380859375 (2^-10; ideal -16.03808424) */
         + (int32_t)INT16_C(13965) * st->y_old /* bd = 13.6376953125 (2^-10; ideal 13.63808424) */
-        + (int32_t)INT16_C(4096) * st->I; /* 1 = 1.0 (2^-12; ideal 1) */
+        + (int32_t)INT16_C(2048) * st->I; /* 1 = 1.0 (2^-11; ideal 1) */
     acc += (int32_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-22 -> Q4.11: add 1024 (half an LSB), shift right 11 */
     const int16_t v_res_next = ctrlgen_sat_i16(acc - (int32_t)v * INT32_C(2048)); /* residue, 2^-22: fed back next step */
@@ -37,13 +37,13 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
     acc = (int32_t)INT16_C(16384) * st->I /* 1 = 1.0 (2^-14; ideal 1) */
-        + (int32_t)INT16_C(277) * in->r /* bi = 0.067626953125 (2^-12; ideal 0.06757547347) */
-        + (int32_t)INT16_C(-277) * in->y /* -bi = -0.067626953125 (2^-12; ideal -0.06757547347) */
-        + (int32_t)INT16_C(577) * u /* ao = 0.0704345703125 (2^-13; ideal 0.0703911182) */
-        + (int32_t)INT16_C(-577) * v; /* -ao = -0.0704345703125 (2^-13; ideal -0.0703911182) */
+        + (int32_t)INT16_C(554) * in->r /* bi = 0.067626953125 (2^-13; ideal 0.06757547347) */
+        + (int32_t)INT16_C(-554) * in->y /* -bi = -0.067626953125 (2^-13; ideal -0.06757547347) */
+        + (int32_t)INT16_C(1153) * u /* ao = 0.07037353515625 (2^-14; ideal 0.0703911182) */
+        + (int32_t)INT16_C(-1153) * v; /* -ao = -0.07037353515625 (2^-14; ideal -0.0703911182) */
     acc += (int32_t)st->I_res; /* rounding-error feedback: what the last step's rounding dropped */
-    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-24 -> Q5.10: add 8192 (half an LSB), shift right 14 */
-    const int16_t I_res_next = ctrlgen_sat_i16(acc - (int32_t)I_next * INT32_C(16384)); /* residue, 2^-24: fed back next step */
+    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
+    const int16_t I_res_next = ctrlgen_sat_i16(acc - (int32_t)I_next * INT32_C(16384)); /* residue, 2^-25: fed back next step */
 
     /* y_old = y */
     const int16_t y_old_next = in->y; /* exact copy (Q3.12) */

@@ -22,7 +22,7 @@
  *   round(x * 2^n) saturated to int16_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int32_t (int16_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 0.926 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 1.01 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int16_t, and u is clamped to
  *   [-10, 10].
@@ -31,24 +31,24 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.009968 (20.41 LSB of u), |y1 - y1_float| <= 0.001543,
- *   |y2 - y2_float| <= 0.001726. Quantizing the coefficients moves u by at most 0.007165 and
+ *   |u - u_float| <= 0.008512 (17.43 LSB of u), |y1 - y1_float| <= 0.001176,
+ *   |y2 - y2_float| <= 0.001311. Quantizing the coefficients moves u by at most 0.007165 and
  *   y2 by at most 0.00312 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.3118, -0.4482+2.1902i, -0.2150+11.0824i, -334.0986, 2 at |z| < 1e-6.
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
  *   Rounding-error feedback (the residue of each rounding is added back next step) on: v, I_next.
- *   I covers any load the output limits can balance (|I| <= 15.22; 2 bit(s) of precision beyond the declared signals' range).
+ *   I covers any load the output limits can balance (|I| <= 15.22; 1 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q3.12   |x| <= 1.00012   reference for y2
- *   input  y        Q3.12   |x| <= 2.13272   measured y2
- *   output u        Q4.11   |x| <= 4.72212   control signal (held over the period)
- *   state  I        Q5.10   |x| <= 3.67657   integral part
- *   state  y_old    Q3.12   |x| <= 2.13272   previous y
+ *   input  y        Q3.12   |x| <= 2.13231   measured y2
+ *   output u        Q4.11   |x| <= 4.72066   control signal (held over the period)
+ *   state  I        Q4.11   |x| <= 3.67586   integral part
+ *   state  y_old    Q3.12   |x| <= 2.13231   previous y
  *   state  v_res    Q-7.22  |x| <= 0.000244141 rounding residue of v (fed back next step)
- *   state  I_res    Q-9.24  |x| <= 0.000488281 rounding residue of I_next (fed back next step)
+ *   state  I_res    Q-10.25 |x| <= 0.000244141 rounding residue of I_next (fed back next step)
  */
 #ifndef PID16_H
 #define PID16_H
@@ -73,10 +73,10 @@ typedef struct {
 
 /** Controller state; set by pid16_init(), advanced by pid16_step(). */
 typedef struct {
-    int16_t I; /**< integral part, Q5.10 */
+    int16_t I; /**< integral part, Q4.11 */
     int16_t y_old; /**< previous y, Q3.12 */
     int16_t v_res; /**< rounding residue of v (fed back next step), Q-7.22 */
-    int16_t I_res; /**< rounding residue of I_next (fed back next step), Q-9.24 */
+    int16_t I_res; /**< rounding residue of I_next (fed back next step), Q-10.25 */
 } pid16_state;
 
 /** Initialise the state: the plant at rest at the origin (the plan's initial condition). */

@@ -32,26 +32,26 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.02932 (60.04 LSB of u), |y1 - y1_float| <= 0.002965,
- *   |y2 - y2_float| <= 0.003107. Quantizing the coefficients moves u by at most 0.003209 and
- *   y2 by at most 0.0005118 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4863+1.1375i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8799+9.0697i, -0.6971+11.4474i, -20.0998, -9.6595+18.9059i, 10 at |z| < 1e-6.
+ *   |u - u_float| <= 0.02867 (58.71 LSB of u), |y1 - y1_float| <= 0.002891,
+ *   |y2 - y2_float| <= 0.003027. Quantizing the coefficients moves u by at most 0.003053 and
+ *   y2 by at most 0.0005175 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -1.4864+1.1375i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8799+9.0697i, -0.6970+11.4474i, -20.0998, -9.6595+18.9059i, 10 at |z| < 1e-6.
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
  *   Rounding-error feedback (the residue of each rounding is added back next step) on: xhat_0_next, xhat_1_next, xhat_3_next, xi_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   xi covers any load the output limits can balance (|xi| <= 12.08; 3 bit(s) of precision beyond the declared signals' range).
+ *   xi covers any load the output limits can balance (|xi| <= 12.08; 2 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference
- *   input  y1       Q2.13   |x| <= 1.16661   measured y1
- *   input  y2       Q2.13   |x| <= 1.17174   measured y2
- *   output u        Q4.11   |x| <= 4.87049   control signal (held over the period)
- *   state  xhat_0   Q2.13   |x| <= 1.17579   estimate of x1
- *   state  xhat_1   Q1.14   |x| <= 0.629634  estimate of x2
- *   state  xhat_2   Q2.13   |x| <= 1.16631   estimate of x3
- *   state  xhat_3   Q1.14   |x| <= 0.589172  estimate of x4
- *   state  xi       Q5.10   |x| <= 1.27453   disturbance estimate
+ *   input  y1       Q2.13   |x| <= 1.16653   measured y1
+ *   input  y2       Q2.13   |x| <= 1.17165   measured y2
+ *   output u        Q4.11   |x| <= 4.87038   control signal (held over the period)
+ *   state  xhat_0   Q2.13   |x| <= 1.17571   estimate of x1
+ *   state  xhat_1   Q1.14   |x| <= 0.629614  estimate of x2
+ *   state  xhat_2   Q2.13   |x| <= 1.16622   estimate of x3
+ *   state  xhat_3   Q1.14   |x| <= 0.589148  estimate of x4
+ *   state  xi       Q4.11   |x| <= 1.27398   disturbance estimate
  *   state  xm_0     Q2.13   |x| <= 1.00028   reference model x1m
  *   state  xm_1     Q-1.16  |x| <= 0.185836  reference model x2m
  *   state  xm_2     Q2.13   |x| <= 1.0004    reference model x3m
@@ -59,7 +59,7 @@
  *   state  xhat_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xhat_0_next (fed back next step)
  *   state  xhat_1_res Q-11.26 |x| <= 3.05176e-05 rounding residue of xhat_1_next (fed back next step)
  *   state  xhat_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_3_next (fed back next step)
- *   state  xi_res   Q-7.22  |x| <= 0.000488281 rounding residue of xi_next (fed back next step)
+ *   state  xi_res   Q-7.22  |x| <= 0.000244141 rounding residue of xi_next (fed back next step)
  *   state  dxm_1_res Q-18.33 |x| <= 9.53686e-07 rounding residue of dxm_1 (fed back next step)
  *   state  dxm_3_res Q-17.32 |x| <= 4.76848e-07 rounding residue of dxm_3 (fed back next step)
  *   state  xm_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xm_0_next (fed back next step)
@@ -95,7 +95,7 @@ typedef struct {
     int16_t xhat_1; /**< estimate of x2, Q1.14 */
     int16_t xhat_2; /**< estimate of x3, Q2.13 */
     int16_t xhat_3; /**< estimate of x4, Q1.14 */
-    int16_t xi; /**< disturbance estimate, Q5.10 */
+    int16_t xi; /**< disturbance estimate, Q4.11 */
     int16_t xm_0; /**< reference model x1m, Q2.13 */
     int16_t xm_1; /**< reference model x2m, Q-1.16 */
     int16_t xm_2; /**< reference model x3m, Q2.13 */

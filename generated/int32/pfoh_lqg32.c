@@ -69,7 +69,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(113322392) * st->xhat_1 /* Phi_E[0][1] = 0.211079403758049 (2^-29; ideal 0.211079404) */
         + (int64_t)INT32_C(63849263) * st->xhat_2 /* Phi_E[0][2] = 0.05946426000446081 (2^-30; ideal 0.0594642601) */
         + (int64_t)INT32_C(489292) * st->xhat_3 /* Phi_E[0][3] = 0.0009113773703575134 (2^-29; ideal 0.0009113775869) */
-        + (int64_t)INT32_C(9961530) * st->xi /* Phi_E[0][4] = 0.001159674720838666 (2^-33; ideal 0.001159674793) */
+        + (int64_t)INT32_C(4980765) * st->xi /* Phi_E[0][4] = 0.001159674720838666 (2^-32; ideal 0.001159674793) */
         + (int64_t)INT32_C(2063030300) * in->y1 /* Gamma_E[0][0] (y1) = 1.921346690505743 (2^-30; ideal 1.92134669) */
         + (int64_t)INT32_C(-39304590) * in->y2 /* Gamma_E[0][1] (y2) = -0.03660525195300579 (2^-30; ideal -0.03660525184) */
         + (int64_t)INT32_C(4980765) * st->u_k /* Gamma_E[0][2] (u) = 0.001159674720838666 (2^-32; ideal 0.001159674793) */
@@ -92,7 +92,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(125314211) * st->xhat_1 /* Phi_E[1][1] = 0.9336636289954185 (2^-27; ideal 0.9336636316) */
         + (int64_t)INT32_C(102922075) * st->xhat_2 /* Phi_E[1][2] = 0.3834146074950695 (2^-28; ideal 0.3834146057) */
         + (int64_t)INT32_C(1667733) * st->xhat_3 /* Phi_E[1][3] = 0.012425579130649567 (2^-27; ideal 0.01242557781) */
-        + (int64_t)INT32_C(16822102) * st->xi /* Phi_E[1][4] = 0.007833401672542095 (2^-31; ideal 0.00783340184) */
+        + (int64_t)INT32_C(8411051) * st->xi /* Phi_E[1][4] = 0.007833401672542095 (2^-30; ideal 0.00783340184) */
         + (int64_t)INT32_C(1332832616) * in->y1 /* Gamma_E[1][0] (y1) = 4.965188413858414 (2^-28; ideal 4.965188416) */
         + (int64_t)INT32_C(-47442428) * in->y2 /* Gamma_E[1][1] (y2) = -0.17673681676387787 (2^-28; ideal -0.1767368159) */
         + (int64_t)INT32_C(8411051) * st->u_k /* Gamma_E[1][2] (u) = 0.007833401672542095 (2^-30; ideal 0.00783340184) */
@@ -113,7 +113,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(1958075) * st->xhat_1 /* Phi_E[2][1] = 0.001823599450290203 (2^-30; ideal 0.001823599019) */
         + (int64_t)INT32_C(1737840755) * st->xhat_2 /* Phi_E[2][2] = 0.8092451631091535 (2^-31; ideal 0.8092451627) */
         + (int64_t)INT32_C(237124621) * st->xhat_3 /* Phi_E[2][3] = 0.22083951253443956 (2^-30; ideal 0.2208395126) */
-        + (int64_t)INT32_C(103026) * st->xi /* Phi_E[2][4] = 5.996902473270893e-06 (2^-34; ideal 5.996892005e-06) */
+        + (int64_t)INT32_C(51513) * st->xi /* Phi_E[2][4] = 5.996902473270893e-06 (2^-33; ideal 5.996892005e-06) */
         + (int64_t)INT32_C(125953024) * in->y1 /* Gamma_E[2][0] (y1) = 0.05865144729614258 (2^-31; ideal 0.0586514475) */
         + (int64_t)INT32_C(355371984) * in->y2 /* Gamma_E[2][1] (y2) = 0.16548297554254532 (2^-31; ideal 0.1654829756) */
         + (int64_t)INT32_C(51513) * st->u_k /* Gamma_E[2][2] (u) = 5.996902473270893e-06 (2^-33; ideal 5.996892005e-06) */
@@ -134,7 +134,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(25588110) * st->xhat_1 /* Phi_E[3][1] = 0.023830784484744072 (2^-30; ideal 0.02383078418) */
         + (int64_t)INT32_C(-505829059) * st->xhat_2 /* Phi_E[3][2] = -0.2355450107716024 (2^-31; ideal -0.2355450109) */
         + (int64_t)INT32_C(1004637564) * st->xhat_3 /* Phi_E[3][3] = 0.9356416426599026 (2^-30; ideal 0.935641643) */
-        + (int64_t)INT32_C(1687818) * st->xi /* Phi_E[3][4] = 9.824393782764673e-05 (2^-34; ideal 9.824396046e-05) */
+        + (int64_t)INT32_C(843909) * st->xi /* Phi_E[3][4] = 9.824393782764673e-05 (2^-33; ideal 9.824396046e-05) */
         + (int64_t)INT32_C(879391063) * in->y1 /* Gamma_E[3][0] (y1) = 0.40949837444350123 (2^-31; ideal 0.4094983748) */
         + (int64_t)INT32_C(35288687) * in->y2 /* Gamma_E[3][1] (y2) = 0.016432575415819883 (2^-31; ideal 0.01643257538) */
         + (int64_t)INT32_C(843909) * st->u_k /* Gamma_E[3][2] (u) = 9.824393782764673e-05 (2^-33; ideal 9.824396046e-05) */
@@ -147,12 +147,12 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
 
     acc = (int64_t)INT32_C(-1710527901) * st->xhat_0 /* Phi_E[4][0] = -101.95540791749954 (2^-24; ideal -101.9554079) */
         + (int64_t)INT32_C(46017081) * st->xhat_2 /* Phi_E[4][2] = 2.742831766605377 (2^-24; ideal 2.742831768) */
-        + (int64_t)INT32_C(134217728) * st->xi /* Phi_E[4][4] = 1.0 (2^-27; ideal 1) */
+        + (int64_t)INT32_C(67108864) * st->xi /* Phi_E[4][4] = 1.0 (2^-26; ideal 1) */
         + (int64_t)INT32_C(1710527901) * in->y1 /* Gamma_E[4][0] (y1) = 101.95540791749954 (2^-24; ideal 101.9554079) */
         + (int64_t)INT32_C(-46017081) * in->y2; /* Gamma_E[4][1] (y2) = -2.742831766605377 (2^-24; ideal -2.742831768) */
     acc += (int64_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
-    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-53 -> Q5.26: add 67108864 (half an LSB), shift right 27 */
-    const int32_t xi_res_next = ctrlgen_sat_i32(acc - (int64_t)xi_next * INT64_C(134217728)); /* residue, 2^-53: fed back next step */
+    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(33554432), 26u)); /* 2^-53 -> Q4.27: add 33554432 (half an LSB), shift right 26 */
+    const int32_t xi_res_next = ctrlgen_sat_i32(acc - (int64_t)xi_next * INT64_C(67108864)); /* residue, 2^-53: fed back next step */
 
     /* u_fb = s u_fb + s h L (x^m - xhat_next) */
     acc = (int64_t)INT32_C(234879874) * st->ufb /* s = 0.4374978579580784 (2^-29; ideal 0.4374978573) */
@@ -169,12 +169,12 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     const int32_t ufb_lin_res_next = ctrlgen_sat_i32(acc - (int64_t)ufb_lin * INT64_C(536870912)); /* residue, 2^-59: fed back next step */
 
     /* v = u_ff + u_fb - xihat_next */
-    acc = (int64_t)INT32_C(268435456) * uff /* 1 = 1.0 (2^-28; ideal 1) */
-        + (int64_t)INT32_C(67108864) * ufb_lin /* 1 = 1.0 (2^-26; ideal 1) */
+    acc = (int64_t)INT32_C(536870912) * uff /* 1 = 1.0 (2^-29; ideal 1) */
+        + (int64_t)INT32_C(134217728) * ufb_lin /* 1 = 1.0 (2^-27; ideal 1) */
         + (int64_t)INT32_C(-1073741824) * xi_next; /* -1 = -1.0 (2^-30; ideal -1) */
     acc += (int64_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
-    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(268435456), 29u)); /* 2^-56 -> Q4.27: add 268435456 (half an LSB), shift right 29 */
-    const int32_t v_res_next = ctrlgen_sat_i32(acc - (int64_t)v * INT64_C(536870912)); /* residue, 2^-56: fed back next step */
+    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
+    const int32_t v_res_next = ctrlgen_sat_i32(acc - (int64_t)v * INT64_C(1073741824)); /* residue, 2^-57: fed back next step */
 
     /* u_next = sat(v, u_min, u_max) */
     const int32_t u_next = ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */

@@ -38,15 +38,15 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 1.212e-06 (162.7 LSB of u), |y1 - y1_float| <= 5.016e-08,
- *   |y2 - y2_float| <= 5.332e-08. Quantizing the coefficients moves u by at most 9.852e-08 and
+ *   |u - u_float| <= 1.204e-06 (161.6 LSB of u), |y1 - y1_float| <= 4.941e-08,
+ *   |y2 - y2_float| <= 5.25e-08. Quantizing the coefficients moves u by at most 9.852e-08 and
  *   y2 by at most 2.712e-08 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.4878+1.1387i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8460+9.0827i, -0.6942+11.4476i, -17.6058, -28.8820, -25.2685+45.4434i, 20 at |z| < 1e-6.
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
  *   Rounding-error feedback (the residue of each rounding is added back next step) on: uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_2_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   xi covers any load the output limits can balance (|xi| <= 13.29; 2 bit(s) of precision beyond the declared signals' range).
+ *   xi covers any load the output limits can balance (|xi| <= 13.29; 1 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.29   |x| <= 1         reference
@@ -59,7 +59,7 @@
  *   state  xhat_1   Q1.30   |x| <= 0.709095  estimate of x2
  *   state  xhat_2   Q2.29   |x| <= 1.1053    estimate of x3
  *   state  xhat_3   Q1.30   |x| <= 0.573148  estimate of x4
- *   state  xi       Q5.26   |x| <= 3.39252   disturbance estimate
+ *   state  xi       Q4.27   |x| <= 3.39252   disturbance estimate
  *   state  u_k      Q4.27   |x| <= 6.93797   u_k: start of the current ramp
  *   state  ufb      Q1.30   |x| <= 0.934563  feedback part u_fb
  *   state  xm_0     Q2.29   |x| <= 1         reference model x1m
@@ -72,9 +72,9 @@
  *   state  xp_1_res Q-26.57 |x| <= 4.76861e-10 rounding residue of xp_1 (fed back next step)
  *   state  gs_3_res Q-42.73 |x| <= 1.12568e-11 rounding residue of gs_3 (fed back next step)
  *   state  xp_3_res Q-29.60 |x| <= 4.76861e-10 rounding residue of xp_3 (fed back next step)
- *   state  xi_res   Q-22.53 |x| <= 7.46178e-09 rounding residue of xi_next (fed back next step)
+ *   state  xi_res   Q-22.53 |x| <= 3.73649e-09 rounding residue of xi_next (fed back next step)
  *   state  ufb_lin_res Q-28.59 |x| <= 4.76861e-10 rounding residue of ufb_lin (fed back next step)
- *   state  v_res    Q-25.56 |x| <= 3.73649e-09 rounding residue of v (fed back next step)
+ *   state  v_res    Q-26.57 |x| <= 3.73649e-09 rounding residue of v (fed back next step)
  *   state  xhat_0_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xhat_0_next (fed back next step)
  *   state  xhat_1_res Q-29.60 |x| <= 4.76861e-10 rounding residue of xhat_1_next (fed back next step)
  *   state  xhat_2_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xhat_2_next (fed back next step)
@@ -116,7 +116,7 @@ typedef struct {
     int32_t xhat_1; /**< estimate of x2, Q1.30 */
     int32_t xhat_2; /**< estimate of x3, Q2.29 */
     int32_t xhat_3; /**< estimate of x4, Q1.30 */
-    int32_t xi; /**< disturbance estimate, Q5.26 */
+    int32_t xi; /**< disturbance estimate, Q4.27 */
     int32_t u_k; /**< u_k: start of the current ramp, Q4.27 */
     int32_t ufb; /**< feedback part u_fb, Q1.30 */
     int32_t xm_0; /**< reference model x1m, Q2.29 */
@@ -131,7 +131,7 @@ typedef struct {
     int32_t xp_3_res; /**< rounding residue of xp_3 (fed back next step), Q-29.60 */
     int32_t xi_res; /**< rounding residue of xi_next (fed back next step), Q-22.53 */
     int32_t ufb_lin_res; /**< rounding residue of ufb_lin (fed back next step), Q-28.59 */
-    int32_t v_res; /**< rounding residue of v (fed back next step), Q-25.56 */
+    int32_t v_res; /**< rounding residue of v (fed back next step), Q-26.57 */
     int32_t xhat_0_res; /**< rounding residue of xhat_0_next (fed back next step), Q-28.59 */
     int32_t xhat_1_res; /**< rounding residue of xhat_1_next (fed back next step), Q-29.60 */
     int32_t xhat_2_res; /**< rounding residue of xhat_2_next (fed back next step), Q-28.59 */

@@ -22,23 +22,23 @@ void pi32_step(pi32_state *st, const pi32_in *in, pi32_out *out)
     int64_t acc;
 
     /* v = K (beta r - y) + I */
-    acc = (int64_t)INT32_C(89272714) * in->r /* K*beta = 0.3325667753815651 (2^-28; ideal 0.3325667737) */
-        + (int64_t)INT32_C(-89272714) * in->y /* -K = -0.3325667753815651 (2^-28; ideal -0.3325667737) */
+    acc = (int64_t)INT32_C(178545427) * in->r /* K*beta = 0.33256677351891994 (2^-29; ideal 0.3325667737) */
+        + (int64_t)INT32_C(-178545427) * in->y /* -K = -0.33256677351891994 (2^-29; ideal -0.3325667737) */
         + (int64_t)INT32_C(1073741824) * st->I; /* 1 = 1.0 (2^-30; ideal 1) */
-    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(268435456), 29u)); /* 2^-56 -> Q4.27: add 268435456 (half an LSB), shift right 29 */
+    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
 
     /* u = sat(v, u_min, u_max) */
     const int32_t u = ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
     acc = (int64_t)INT32_C(1073741824) * st->I /* 1 = 1.0 (2^-30; ideal 1) */
-        + (int64_t)INT32_C(785501) * in->r /* bi = 0.002926219254732132 (2^-28; ideal 0.002926218384) */
-        + (int64_t)INT32_C(-785501) * in->y /* -bi = -0.002926219254732132 (2^-28; ideal -0.002926218384) */
-        + (int64_t)INT32_C(4723868) * u /* ao = 0.008798889815807343 (2^-29; ideal 0.008798889775) */
-        + (int64_t)INT32_C(-4723868) * v; /* -ao = -0.008798889815807343 (2^-29; ideal -0.008798889775) */
+        + (int64_t)INT32_C(1571002) * in->r /* bi = 0.002926219254732132 (2^-29; ideal 0.002926218384) */
+        + (int64_t)INT32_C(-1571002) * in->y /* -bi = -0.002926219254732132 (2^-29; ideal -0.002926218384) */
+        + (int64_t)INT32_C(9447736) * u /* ao = 0.008798889815807343 (2^-30; ideal 0.008798889775) */
+        + (int64_t)INT32_C(-9447736) * v; /* -ao = -0.008798889815807343 (2^-30; ideal -0.008798889775) */
     acc += (int64_t)st->I_res; /* rounding-error feedback: what the last step's rounding dropped */
-    const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-56 -> Q5.26: add 536870912 (half an LSB), shift right 30 */
-    const int32_t I_res_next = ctrlgen_sat_i32(acc - (int64_t)I_next * INT64_C(1073741824)); /* residue, 2^-56: fed back next step */
+    const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
+    const int32_t I_res_next = ctrlgen_sat_i32(acc - (int64_t)I_next * INT64_C(1073741824)); /* residue, 2^-57: fed back next step */
 
     out->u = u;
     st->I = I_next;

@@ -22,7 +22,7 @@
  *   round(x * 2^n) saturated to int32_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int64_t (int32_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 0.926 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 1.01 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int32_t, and u is clamped to
  *   [-10, 10].
@@ -31,24 +31,24 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 1.521e-07 (20.41 LSB of u), |y1 - y1_float| <= 2.354e-08,
- *   |y2 - y2_float| <= 2.632e-08. Quantizing the coefficients moves u by at most 4.972e-08 and
+ *   |u - u_float| <= 1.299e-07 (17.43 LSB of u), |y1 - y1_float| <= 1.794e-08,
+ *   |y2 - y2_float| <= 1.999e-08. Quantizing the coefficients moves u by at most 4.972e-08 and
  *   y2 by at most 2.044e-08 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.3112, -0.4485+2.1898i, -0.2149+11.0825i, -334.0976, 2 at |z| < 1e-6.
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
  *   Rounding-error feedback (the residue of each rounding is added back next step) on: v, I_next.
- *   I covers any load the output limits can balance (|I| <= 15.21; 2 bit(s) of precision beyond the declared signals' range).
+ *   I covers any load the output limits can balance (|I| <= 15.21; 1 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q3.28   |x| <= 1         reference for y2
  *   input  y        Q3.28   |x| <= 2.12864   measured y2
  *   output u        Q4.27   |x| <= 4.70724   control signal (held over the period)
- *   state  I        Q5.26   |x| <= 3.67024   integral part
+ *   state  I        Q4.27   |x| <= 3.67024   integral part
  *   state  y_old    Q3.28   |x| <= 2.12864   previous y
  *   state  v_res    Q-23.54 |x| <= 3.73639e-09 rounding residue of v (fed back next step)
- *   state  I_res    Q-25.56 |x| <= 7.46168e-09 rounding residue of I_next (fed back next step)
+ *   state  I_res    Q-26.57 |x| <= 3.73639e-09 rounding residue of I_next (fed back next step)
  */
 #ifndef PID32_H
 #define PID32_H
@@ -73,10 +73,10 @@ typedef struct {
 
 /** Controller state; set by pid32_init(), advanced by pid32_step(). */
 typedef struct {
-    int32_t I; /**< integral part, Q5.26 */
+    int32_t I; /**< integral part, Q4.27 */
     int32_t y_old; /**< previous y, Q3.28 */
     int32_t v_res; /**< rounding residue of v (fed back next step), Q-23.54 */
-    int32_t I_res; /**< rounding residue of I_next (fed back next step), Q-25.56 */
+    int32_t I_res; /**< rounding residue of I_next (fed back next step), Q-26.57 */
 } pid32_state;
 
 /** Initialise the state: the plant at rest at the origin (the plan's initial condition). */

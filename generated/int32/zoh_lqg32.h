@@ -32,15 +32,15 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 4.473e-07 (60.04 LSB of u), |y1 - y1_float| <= 4.522e-08,
- *   |y2 - y2_float| <= 4.738e-08. Quantizing the coefficients moves u by at most 4.943e-08 and
- *   y2 by at most 1.148e-08 from the ideal design.
+ *   |u - u_float| <= 4.374e-07 (58.7 LSB of u), |y1 - y1_float| <= 4.41e-08,
+ *   |y2 - y2_float| <= 4.617e-08. Quantizing the coefficients moves u by at most 5.14e-08 and
+ *   y2 by at most 1.094e-08 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.4882+1.1367i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8795+9.0700i, -0.6974+11.4475i, -20.0756, -9.6679+18.9098i, 10 at |z| < 1e-6.
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
  *   Rounding-error feedback (the residue of each rounding is added back next step) on: xhat_0_next, xhat_1_next, xhat_3_next, xi_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   xi covers any load the output limits can balance (|xi| <= 12.06; 3 bit(s) of precision beyond the declared signals' range).
+ *   xi covers any load the output limits can balance (|xi| <= 12.06; 2 bit(s) of precision beyond the declared signals' range).
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.29   |x| <= 1         reference
@@ -51,7 +51,7 @@
  *   state  xhat_1   Q1.30   |x| <= 0.625697  estimate of x2
  *   state  xhat_2   Q2.29   |x| <= 1.16268   estimate of x3
  *   state  xhat_3   Q1.30   |x| <= 0.58539   estimate of x4
- *   state  xi       Q5.26   |x| <= 1.25043   disturbance estimate
+ *   state  xi       Q4.27   |x| <= 1.25043   disturbance estimate
  *   state  xm_0     Q2.29   |x| <= 1         reference model x1m
  *   state  xm_1     Q-1.32  |x| <= 0.185784  reference model x2m
  *   state  xm_2     Q2.29   |x| <= 1         reference model x3m
@@ -59,7 +59,7 @@
  *   state  xhat_0_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xhat_0_next (fed back next step)
  *   state  xhat_1_res Q-27.58 |x| <= 4.76861e-10 rounding residue of xhat_1_next (fed back next step)
  *   state  xhat_3_res Q-29.60 |x| <= 4.76861e-10 rounding residue of xhat_3_next (fed back next step)
- *   state  xi_res   Q-23.54 |x| <= 7.46178e-09 rounding residue of xi_next (fed back next step)
+ *   state  xi_res   Q-23.54 |x| <= 3.73649e-09 rounding residue of xi_next (fed back next step)
  *   state  dxm_1_res Q-34.65 |x| <= 2.57519e-11 rounding residue of dxm_1 (fed back next step)
  *   state  dxm_3_res Q-33.64 |x| <= 1.8476e-11 rounding residue of dxm_3 (fed back next step)
  *   state  xm_0_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xm_0_next (fed back next step)
@@ -95,7 +95,7 @@ typedef struct {
     int32_t xhat_1; /**< estimate of x2, Q1.30 */
     int32_t xhat_2; /**< estimate of x3, Q2.29 */
     int32_t xhat_3; /**< estimate of x4, Q1.30 */
-    int32_t xi; /**< disturbance estimate, Q5.26 */
+    int32_t xi; /**< disturbance estimate, Q4.27 */
     int32_t xm_0; /**< reference model x1m, Q2.29 */
     int32_t xm_1; /**< reference model x2m, Q-1.32 */
     int32_t xm_2; /**< reference model x3m, Q2.29 */
