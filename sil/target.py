@@ -395,12 +395,12 @@ def parse_output(text: str, word: int) -> tuple[list[int], list[dict[str, list[i
         if m is None:
             continue  # the emulator's own messages
         tag, rest = m.group(1), line[1:].split()
-        if tag == "i":
-            init = [_signed(t, word) for t in rest]
+        if tag == "i":  # (long lists come in lines of at most 16 words)
+            init = (init or []) + [_signed(t, word) for t in rest]
         elif tag == "o":
             steps.append({"o": [_signed(t, word) for t in rest]})
         elif tag in "sq" and steps:
-            steps[-1][tag] = [_signed(t, word) for t in rest]
+            steps[-1][tag] = steps[-1].get(tag, []) + [_signed(t, word) for t in rest]
         elif tag == "t" and len(rest) == 3:
             ticks = tuple(int(x, 16) for x in rest)
     return init, steps, ticks, end

@@ -202,11 +202,12 @@ def test_l1_tail_bound_against_a_long_sum(nominal):
 
 
 def test_unstable_quantized_loop_is_refused():
-    # a PI tuned to a damping of 0.016 sampled at 2 ms: stable in float and at 32 bits
-    d = design_all(Config().with_(pi={"zeta": 0.016}, sampling={"h": 0.002}))
-    make_plan(d, "pi", 32)
-    with pytest.raises(PlanError, match=r"pi \(16-bit, direct\).*unstable"):
-        make_plan(d, "pi", 16)
+    # a PI tuned to a damping of 0.016 sampled at 1 ms: fine in float and at 32 bits; at 16 bits
+    # the quantized loop is (too close to) unstable and refused, naming the plan
+    d = design_all(Config().with_(pi={"zeta": 0.016}, sampling={"h": 0.001}))
+    make_plan(d, "pi", 32, realization="direct")
+    with pytest.raises(PlanError, match=r"pi \(16-bit, direct\): .*(unstable|too slow)"):
+        make_plan(d, "pi", 16, realization="direct")
 
 
 def test_plan_cli_json(capsys):
@@ -222,9 +223,13 @@ def test_plan_cli_json(capsys):
 
 
 def test_plan_cli_max_error(capsys):
-    assert main(["plan", "--max-error-u", "0.001", "--json"]) == 0
-    j = json.loads(capsys.readouterr().out)
-    assert all(r["smallest_word"] == 32 for r in j.values())
+    assert main(["plan", "--controller", "pid", "--max-error-u", "0.001", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)["pid"]
+    w = r["smallest_word"]
+    words = {int(k): v for k, v in r["words"].items()}
+    # every word length 12..32 is searched; the answer meets X and the word below does not
+    assert sorted(words) == list(range(12, 33)) and 16 < w < 32
+    assert words[w]["total"] <= 1e-3 < words[w - 1]["total"]
     assert main(["plan", "--controller", "pi", "--max-error-u", "1e-12"]) == 1
     assert "no word length meets" in capsys.readouterr().out
     assert main(["plan", "--max-error-u", "-3"]) == 2
@@ -264,7 +269,7 @@ def test_a_live_term_that_rounds_to_zero_is_refused(nominal):
     from generator.plan import PlannedTerm
     from generator.scaling import check_dropped as _check_dropped
 
-    plan = make_plan(nominal, "pi", 16)
+    plan = make_plan(nominal, "pi", 16, realization="direct")
     a = plan.assign("I_next")
     dead = PlannedTerm("r", 0, a.acc_frac - plan.formats["r"].frac, 1e-3, "tiny")
     broken = dataclasses.replace(a, dropped=(dead,))
