@@ -156,10 +156,6 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
             "desc": prog.describe.get(v.removesuffix("_next"), ""),
         }
 
-    # a temporary whose every use rounds to 0 is still computed (the bit-true model does), and
-    # marked used so the strict build (-Wunused-variable -Werror) accepts it
-    used = {t.var for pa in plan.assigns for t in pa.terms} | {pa.copy_of for pa in plan.assigns}
-    used |= {v for _, v in prog.outputs} | {prog.next_of(s) for s in prog.states}
     assigns = []
     for pa in plan.assigns:
         tf = plan.formats[pa.target]
@@ -187,8 +183,8 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
                 "clamp": list(pa.clamp) if pa.clamp else None,
                 "clamp_comment": f"[{_r(plan.bounds['u_min'])}, {_r(plan.bounds['u_max'])}] in {tf.q}" if pa.clamp else "",
                 "acc_bits": _g(math.log2(pa.acc_bound), 4),
-                "copy_from": operand(pa.copy_of) if pa.copy_of else None,
-                "unused": pa.target not in used,
+                "copy_from": operand(pa.copy_of) if pa.copy_of and not pa.residue else None,
+                "residue": {"operand": operand(pa.residue), "next": prog.next_of(pa.residue)} if pa.residue else None,
             }
         )
     outputs = [fmt(var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]
@@ -231,7 +227,25 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "u_clamp": list(plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)),
         "u_q": u_f.q,
         "notes": list(plan.notes),
+        "realization": plan.realization,
+        "realization_lines": _realization_lines(plan),
     }
+
+
+def _realization_lines(plan: Plan) -> list[str]:
+    lines = []
+    if plan.offset is not None:
+        lines.append(f"Rest point: {plan.offset.text()}.")
+    fb = [a.target for a in plan.assigns if a.residue]
+    if fb:
+        lines.append(f"Rounding-error feedback (the residue of each rounding is added back next step) on: {', '.join(fb)}.")
+    for v, (rng, bits) in plan.authority.items():
+        if not v.endswith("_next"):
+            lines.append(
+                f"{v} covers any load the output limits can balance (|{v}| <= {_g(rng, 4)}; "
+                f"{bits} bit(s) of precision beyond the declared signals' range)."
+            )
+    return lines
 
 
 def render(d: Design, plan: Plan) -> Rendered:

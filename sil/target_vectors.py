@@ -231,12 +231,12 @@ def parse_output(text: str, word: int) -> Output:
         if m is None:
             continue
         tag, rest = m.group(1), line[1:].split()
-        if tag == "i":
-            out.init = [_signed(t, word) for t in rest]
+        if tag == "i":  # long lists come in lines of at most 16 words (simavr splits longer ones)
+            out.init += [_signed(t, word) for t in rest]
         elif tag == "o":
             out.steps.append({"o": [_signed(t, word) for t in rest]})
         elif tag in "sq" and out.steps:
-            out.steps[-1][tag] = [_signed(t, word) for t in rest]
+            out.steps[-1][tag] = out.steps[-1].get(tag, []) + [_signed(t, word) for t in rest]
         elif tag == "c" and out.steps and len(rest) in (1, 2):
             out.steps[-1]["c"] = [int(x, 16) for x in rest]
         elif tag == "k" and len(rest) == 2:
