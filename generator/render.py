@@ -67,6 +67,16 @@ def _g(x: float, digits: int = 6) -> str:
     return "inf" if math.isinf(x) else f"{x:.{digits}g}"
 
 
+def _residue(pa, word: int, operand, prog) -> dict | None:
+    """The residue store of an assignment with rounding-error feedback. ctrlgen_res_i<w> covers
+    an unlimited target and a shift of 1..word-1 (what the plan gives it)."""
+    if not pa.residue:
+        return None
+    if pa.clamp is not None or not 1 <= pa.shift <= word - 1:
+        raise ValueError(f"{pa.target}: rounding-error feedback needs an unlimited target and a shift of 1..{word - 1}")
+    return {"operand": operand(pa.residue), "next": prog.next_of(pa.residue)}
+
+
 def _poles(poles, h: float | None = None) -> str:
     """Poles (log(z)/h) as text. With ``h``, poles with |z| < 1e-6 are counted rather than
     printed: log of a near-zero eigenvalue is rounding noise (it differs between BLAS builds)."""
@@ -184,7 +194,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
                 "clamp_comment": f"[{_r(plan.bounds['u_min'])}, {_r(plan.bounds['u_max'])}] in {tf.q}" if pa.clamp else "",
                 "acc_bits": _g(math.log2(pa.acc_bound), 4),
                 "copy_from": operand(pa.copy_of) if pa.copy_of and not pa.residue else None,
-                "residue": {"operand": operand(pa.residue), "next": prog.next_of(pa.residue)} if pa.residue else None,
+                "residue": _residue(pa, a.word, operand, prog),
             }
         )
     outputs = [fmt(var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]
@@ -205,6 +215,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "ACCINT": f"INT{acc}_C",
         "asr": f"ctrlgen_asr_i{acc}",
         "sat": f"ctrlgen_sat_i{w}",
+        "res": f"ctrlgen_res_i{w}",
         "clampf": f"ctrlgen_clamp_i{w}",
         "h": _r(prog.h),
         "design": _design_lines(d, plan.controller),

@@ -55,6 +55,37 @@ static inline int16_t ctrlgen_sat_i16(int32_t x)
     return (int16_t)x;
 }
 
+/**
+ * The rounding residue sat(acc - t 2^s) of t = sat(floor((acc + 2^(s-1)) / 2^s)), for
+ * 1 <= s <= 31, formed so that no intermediate can overflow (a static analyser sees it too):
+ * while t is not saturated the residue is the low s bits of acc + 2^(s-1), less 2^(s-1);
+ * a saturated t has the sign of acc, so acc - t 2^s moves towards 0.
+ */
+static inline int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
+{
+    const uint64_t half = (uint64_t)1 << (s - 1u);
+    if (t == INT32_MAX) {
+        return acc >= 0 ? ctrlgen_sat_i32(acc - (int64_t)INT32_MAX * (int64_t)((uint64_t)1 << s)) : (int32_t)INT32_MIN;
+    }
+    if (t == INT32_MIN) {
+        return acc <= 0 ? ctrlgen_sat_i32(acc + (int64_t)((uint64_t)1 << (31u + s))) : (int32_t)INT32_MAX;
+    }
+    return (int32_t)((int64_t)(((uint64_t)acc + half) & (((uint64_t)1 << s) - 1u)) - (int64_t)half);
+}
+
+/** ctrlgen_res_i32 for an int32 accumulator and an int16 target, 1 <= s <= 15. */
+static inline int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
+{
+    const uint32_t half = (uint32_t)1 << (s - 1u);
+    if (t == INT16_MAX) {
+        return acc >= 0 ? ctrlgen_sat_i16(acc - (int32_t)INT16_MAX * (int32_t)((uint32_t)1 << s)) : (int16_t)INT16_MIN;
+    }
+    if (t == INT16_MIN) {
+        return acc <= 0 ? ctrlgen_sat_i16(acc + (int32_t)((uint32_t)1 << (15u + s))) : (int16_t)INT16_MAX;
+    }
+    return (int16_t)((int32_t)(((uint32_t)acc + half) & (((uint32_t)1 << s) - 1u)) - (int32_t)half);
+}
+
 /** Limit x to [lo, hi] (controller output limits). */
 static inline int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 {

@@ -54,7 +54,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(13209) * in->r; /* D_m = 1.6124267578125 (2^-13; ideal 1.612479614) */
     acc += (int32_t)st->uff_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t uff = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-26 -> Q3.12: add 8192 (half an LSB), shift right 14 */
-    const int16_t uff_res_next = ctrlgen_sat_i16(acc - (int32_t)uff * INT32_C(16384)); /* residue, 2^-26: fed back next step */
+    const int16_t uff_res_next = ctrlgen_res_i16(acc, uff, 14u); /* residue, 2^-26: acc - uff 2^14, fed back next step */
 
     /* the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4 */
     acc = (int32_t)INT16_C(2127) * st->ufb /* Gamma_E[0][3] (u_fb) = 0.0002535581588745117 (2^-23; ideal 0.0002535514508) */
@@ -77,7 +77,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(32) * gs_0; /* 1 = 1.0 (2^-5; ideal 1) */
     acc += (int32_t)st->xp_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xp_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
-    const int16_t xp_0_res_next = ctrlgen_sat_i16(acc - (int32_t)xp_0 * INT32_C(16384)); /* residue, 2^-27: fed back next step */
+    const int16_t xp_0_res_next = ctrlgen_res_i16(acc, xp_0, 14u); /* residue, 2^-27: acc - xp_0 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(1830) * st->ufb /* Gamma_E[1][3] (u_fb) = 0.003490447998046875 (2^-19; ideal 0.003490879486) */
         + (int32_t)INT16_C(16734) * uff /* Gamma_E[1][4] (u_ff) = 0.007979393005371094 (2^-21; ideal 0.00797919219) */
@@ -85,7 +85,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(1460) * st->xm_3; /* Gamma_E[1][8] (x^m4) = 0.011138916015625 (2^-17; ideal 0.01114192527) */
     acc += (int32_t)st->gs_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t gs_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
-    const int16_t gs_1_res_next = ctrlgen_sat_i16(acc - (int32_t)gs_1 * INT32_C(16384)); /* residue, 2^-33: fed back next step */
+    const int16_t gs_1_res_next = ctrlgen_res_i16(acc, gs_1, 14u); /* residue, 2^-33: acc - gs_1 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(-21208) * st->xhat_0 /* Phi_E[1][0] = -5.177734375 (2^-12; ideal -5.177974529) */
         + (int32_t)INT16_C(1912) * st->xhat_1 /* Phi_E[1][1] = 0.93359375 (2^-11; ideal 0.9336636316) */
@@ -100,7 +100,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(64) * gs_1; /* 1 = 1.0 (2^-6; ideal 1) */
     acc += (int32_t)st->xp_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xp_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-25 -> Q1.14: add 1024 (half an LSB), shift right 11 */
-    const int16_t xp_1_res_next = ctrlgen_sat_i16(acc - (int32_t)xp_1 * INT32_C(2048)); /* residue, 2^-25: fed back next step */
+    const int16_t xp_1_res_next = ctrlgen_res_i16(acc, xp_1, 11u); /* residue, 2^-25: acc - xp_1 2^11, fed back next step */
 
     /* dropped: Gamma_E[2][5] (x^m1) = 5.349555017e-07 * xm_0 (rounds to 0) */
     /* dropped: Gamma_E[2][7] (x^m3) = 6.05943379e-07 * xm_2 (rounds to 0) */
@@ -120,7 +120,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(1531) * st->xm_3; /* Gamma_E[3][8] (x^m4) = 4.5627355575561523e-05 (2^-25; ideal 4.563658121e-05) */
     acc += (int32_t)st->gs_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t gs_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-41 -> Q-12.27: add 8192 (half an LSB), shift right 14 */
-    const int16_t gs_3_res_next = ctrlgen_sat_i16(acc - (int32_t)gs_3 * INT32_C(16384)); /* residue, 2^-41: fed back next step */
+    const int16_t gs_3_res_next = ctrlgen_res_i16(acc, gs_3, 14u); /* residue, 2^-41: acc - gs_3 2^14, fed back next step */
 
     /* dropped: Gamma_E[3][5] (x^m1) = 1.173127926e-05 * xm_0 (rounds to 0) */
     /* dropped: Gamma_E[3][7] (x^m3) = 1.328800428e-05 * xm_2 (rounds to 0) */
@@ -135,7 +135,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(2) * gs_3; /* 1 = 1.0 (2^-1; ideal 1) */
     acc += (int32_t)st->xp_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xp_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
-    const int16_t xp_3_res_next = ctrlgen_sat_i16(acc - (int32_t)xp_3 * INT32_C(16384)); /* residue, 2^-28: fed back next step */
+    const int16_t xp_3_res_next = ctrlgen_res_i16(acc, xp_3, 14u); /* residue, 2^-28: acc - xp_3 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(-26101) * st->xhat_0 /* Phi_E[4][0] = -101.95703125 (2^-8; ideal -101.9554079) */
         + (int32_t)INT16_C(702) * st->xhat_2 /* Phi_E[4][2] = 2.7421875 (2^-8; ideal 2.742831768) */
@@ -144,7 +144,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(-702) * in->y2; /* Gamma_E[4][1] (y2) = -2.7421875 (2^-8; ideal -2.742831768) */
     acc += (int32_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(512), 10u)); /* 2^-21 -> Q4.11: add 512 (half an LSB), shift right 10 */
-    const int16_t xi_res_next = ctrlgen_sat_i16(acc - (int32_t)xi_next * INT32_C(1024)); /* residue, 2^-21: fed back next step */
+    const int16_t xi_res_next = ctrlgen_res_i16(acc, xi_next, 10u); /* residue, 2^-21: acc - xi_next 2^10, fed back next step */
 
     /* u_fb = s u_fb + s h L (x^m - xhat_next) */
     acc = (int32_t)INT16_C(3584) * st->ufb /* s = 0.4375 (2^-13; ideal 0.4374978573) */
@@ -158,7 +158,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(-11439) * xp_3; /* -s h L[3] = -1.3963623046875 (2^-13; ideal -1.39637259) */
     acc += (int32_t)st->ufb_lin_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t ufb_lin = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(4096), 13u)); /* 2^-27 -> Q1.14: add 4096 (half an LSB), shift right 13 */
-    const int16_t ufb_lin_res_next = ctrlgen_sat_i16(acc - (int32_t)ufb_lin * INT32_C(8192)); /* residue, 2^-27: fed back next step */
+    const int16_t ufb_lin_res_next = ctrlgen_res_i16(acc, ufb_lin, 13u); /* residue, 2^-27: acc - ufb_lin 2^13, fed back next step */
 
     /* v = u_ff + u_fb - xihat_next */
     acc = (int32_t)INT16_C(8192) * uff /* 1 = 1.0 (2^-13; ideal 1) */
@@ -166,7 +166,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(-16384) * xi_next; /* -1 = -1.0 (2^-14; ideal -1) */
     acc += (int32_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
-    const int16_t v_res_next = ctrlgen_sat_i16(acc - (int32_t)v * INT32_C(16384)); /* residue, 2^-25: fed back next step */
+    const int16_t v_res_next = ctrlgen_res_i16(acc, v, 14u); /* residue, 2^-25: acc - v 2^14, fed back next step */
 
     /* u_next = sat(v, u_min, u_max) */
     const int16_t u_next = ctrlgen_clamp_i16(v, INT16_C(-20480), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
@@ -177,14 +177,14 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(-38) * v; /* -Gamma1[0]/h = -0.000579833984375 (2^-16; ideal -0.0005873903192) */
     acc += (int32_t)st->xhat_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
-    const int16_t xhat_0_res_next = ctrlgen_sat_i16(acc - (int32_t)xhat_0_next * INT32_C(16384)); /* residue, 2^-27: fed back next step */
+    const int16_t xhat_0_res_next = ctrlgen_res_i16(acc, xhat_0_next, 14u); /* residue, 2^-27: acc - xhat_0_next 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(16384) * xp_1 /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(1060) * u_next /* Gamma1[1]/h = 0.008087158203125 (2^-17; ideal 0.008087150787) */
         + (int32_t)INT16_C(-1060) * v; /* -Gamma1[1]/h = -0.008087158203125 (2^-17; ideal -0.008087150787) */
     acc += (int32_t)st->xhat_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
-    const int16_t xhat_1_res_next = ctrlgen_sat_i16(acc - (int32_t)xhat_1_next * INT32_C(16384)); /* residue, 2^-28: fed back next step */
+    const int16_t xhat_1_res_next = ctrlgen_res_i16(acc, xhat_1_next, 14u); /* residue, 2^-28: acc - xhat_1_next 2^14, fed back next step */
 
     const int16_t xhat_2_next = xp_2; /* exact copy (Q2.13) */
 
@@ -193,7 +193,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(-4) * v; /* -Gamma1[3]/h = -3.0517578125e-05 (2^-17; ideal -3.312442911e-05) */
     acc += (int32_t)st->xhat_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
-    const int16_t xhat_3_res_next = ctrlgen_sat_i16(acc - (int32_t)xhat_3_next * INT32_C(16384)); /* residue, 2^-28: fed back next step */
+    const int16_t xhat_3_res_next = ctrlgen_res_i16(acc, xhat_3_next, 14u); /* residue, 2^-28: acc - xhat_3_next 2^14, fed back next step */
 
     /* u_fb += u_next - v (limited u_next) */
     acc = (int32_t)INT16_C(2048) * ufb_lin /* 1 = 1.0 (2^-11; ideal 1) */
@@ -212,7 +212,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(13737) * in->r; /* Gamma_m[1] = 0.013100624084472656 (2^-20; ideal 0.01310069373) */
     acc += (int32_t)st->dxm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
-    const int16_t dxm_1_res_next = ctrlgen_sat_i16(acc - (int32_t)dxm_1 * INT32_C(16384)); /* residue, 2^-33: fed back next step */
+    const int16_t dxm_1_res_next = ctrlgen_res_i16(acc, dxm_1, 14u); /* residue, 2^-33: acc - dxm_1 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(5855) * st->xm_0 /* Phi_m[2][0] = 0.005583763122558594 (2^-20; ideal 0.005583349342) */
         + (int32_t)INT16_C(52) * st->xm_1 /* Phi_m[2][1] = 0.000396728515625 (2^-17; ideal 0.0004001943397) */
@@ -228,32 +228,32 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(13) * in->r; /* Gamma_m[3] = 2.47955322265625e-05 (2^-19; ideal 2.436988835e-05) */
     acc += (int32_t)st->dxm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t dxm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-32 -> Q-5.20: add 2048 (half an LSB), shift right 12 */
-    const int16_t dxm_3_res_next = ctrlgen_sat_i16(acc - (int32_t)dxm_3 * INT32_C(4096)); /* residue, 2^-32: fed back next step */
+    const int16_t dxm_3_res_next = ctrlgen_res_i16(acc, dxm_3, 12u); /* residue, 2^-32: acc - dxm_3 2^12, fed back next step */
 
     /* x^m += dx^m */
     acc = (int32_t)INT16_C(16384) * st->xm_0 /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(512) * dxm_0; /* 1 = 1.0 (2^-9; ideal 1) */
     acc += (int32_t)st->xm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xm_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
-    const int16_t xm_0_res_next = ctrlgen_sat_i16(acc - (int32_t)xm_0_next * INT32_C(16384)); /* residue, 2^-27: fed back next step */
+    const int16_t xm_0_res_next = ctrlgen_res_i16(acc, xm_0_next, 14u); /* residue, 2^-27: acc - xm_0_next 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(16384) * st->xm_1 /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(2048) * dxm_1; /* 1 = 1.0 (2^-11; ideal 1) */
     acc += (int32_t)st->xm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xm_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
-    const int16_t xm_1_res_next = ctrlgen_sat_i16(acc - (int32_t)xm_1_next * INT32_C(16384)); /* residue, 2^-30: fed back next step */
+    const int16_t xm_1_res_next = ctrlgen_res_i16(acc, xm_1_next, 14u); /* residue, 2^-30: acc - xm_1_next 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(16384) * st->xm_2 /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(512) * dxm_2; /* 1 = 1.0 (2^-9; ideal 1) */
     acc += (int32_t)st->xm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xm_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
-    const int16_t xm_2_res_next = ctrlgen_sat_i16(acc - (int32_t)xm_2_next * INT32_C(16384)); /* residue, 2^-27: fed back next step */
+    const int16_t xm_2_res_next = ctrlgen_res_i16(acc, xm_2_next, 14u); /* residue, 2^-27: acc - xm_2_next 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(16384) * st->xm_3 /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(1024) * dxm_3; /* 1 = 1.0 (2^-10; ideal 1) */
     acc += (int32_t)st->xm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xm_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
-    const int16_t xm_3_res_next = ctrlgen_sat_i16(acc - (int32_t)xm_3_next * INT32_C(16384)); /* residue, 2^-30: fed back next step */
+    const int16_t xm_3_res_next = ctrlgen_res_i16(acc, xm_3_next, 14u); /* residue, 2^-30: acc - xm_3_next 2^14, fed back next step */
 
     /* u = u_next (start of the next ramp) */
     const int16_t u_k_next = u_next; /* exact copy (Q4.11) */

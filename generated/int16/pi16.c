@@ -38,7 +38,7 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
         + (int32_t)INT16_C(-144) * v; /* -ao = -0.0087890625 (2^-14; ideal -0.008798889775) */
     acc += (int32_t)st->I_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
-    const int16_t I_res_next = ctrlgen_sat_i16(acc - (int32_t)I_next * INT32_C(16384)); /* residue, 2^-25: fed back next step */
+    const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - I_next 2^14, fed back next step */
 
     out->u = u;
     st->I = I_next;

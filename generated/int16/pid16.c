@@ -30,7 +30,7 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
         + (int32_t)INT16_C(2048) * st->I; /* 1 = 1.0 (2^-11; ideal 1) */
     acc += (int32_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-22 -> Q4.11: add 1024 (half an LSB), shift right 11 */
-    const int16_t v_res_next = ctrlgen_sat_i16(acc - (int32_t)v * INT32_C(2048)); /* residue, 2^-22: fed back next step */
+    const int16_t v_res_next = ctrlgen_res_i16(acc, v, 11u); /* residue, 2^-22: acc - v 2^11, fed back next step */
 
     /* u = sat(v, u_min, u_max) */
     const int16_t u = ctrlgen_clamp_i16(v, INT16_C(-20480), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
@@ -43,7 +43,7 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
         + (int32_t)INT16_C(-1153) * v; /* -ao = -0.07037353515625 (2^-14; ideal -0.0703911182) */
     acc += (int32_t)st->I_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
-    const int16_t I_res_next = ctrlgen_sat_i16(acc - (int32_t)I_next * INT32_C(16384)); /* residue, 2^-25: fed back next step */
+    const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - I_next 2^14, fed back next step */
 
     /* y_old = y */
     const int16_t y_old_next = in->y; /* exact copy (Q3.12) */

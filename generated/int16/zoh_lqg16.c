@@ -63,7 +63,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + (int32_t)INT16_C(-325) * in->y2; /* K[0][1] = -0.01983642578125 (2^-14; ideal -0.01985598388) */
     acc += (int32_t)st->xhat_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
-    const int16_t xhat_0_res_next = ctrlgen_sat_i16(acc - (int32_t)xhat_0_next * INT32_C(16384)); /* residue, 2^-27: fed back next step */
+    const int16_t xhat_0_res_next = ctrlgen_res_i16(acc, xhat_0_next, 14u); /* residue, 2^-27: acc - xhat_0_next 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(-16647) * st->xhat_0 /* Phi_z[1][0] - (K C_z)[1][0] = -2.0321044921875 (2^-13; ideal -2.032135223) */
         + (int32_t)INT16_C(3879) * st->xhat_1 /* Phi_z[1][1] - (K C_z)[1][1] = 0.947021484375 (2^-12; ideal 0.946943347) */
@@ -75,7 +75,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + (int32_t)INT16_C(-1227) * in->y2; /* K[1][1] = -0.1497802734375 (2^-13; ideal -0.1498025402) */
     acc += (int32_t)st->xhat_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-26 -> Q1.14: add 2048 (half an LSB), shift right 12 */
-    const int16_t xhat_1_res_next = ctrlgen_sat_i16(acc - (int32_t)xhat_1_next * INT32_C(4096)); /* residue, 2^-26: fed back next step */
+    const int16_t xhat_1_res_next = ctrlgen_res_i16(acc, xhat_1_next, 12u); /* residue, 2^-26: acc - xhat_1_next 2^12, fed back next step */
 
     acc = (int32_t)INT16_C(-1314) * st->xhat_0 /* Phi_z[2][0] - (K C_z)[2][0] = -0.04010009765625 (2^-15; ideal -0.04010449666) */
         + (int32_t)INT16_C(30) * st->xhat_1 /* Phi_z[2][1] - (K C_z)[2][1] = 0.0018310546875 (2^-14; ideal 0.001826079374) */
@@ -97,7 +97,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + (int32_t)INT16_C(599) * in->y2; /* K[3][1] = 0.018280029296875 (2^-15; ideal 0.0182950896) */
     acc += (int32_t)st->xhat_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
-    const int16_t xhat_3_res_next = ctrlgen_sat_i16(acc - (int32_t)xhat_3_next * INT32_C(16384)); /* residue, 2^-28: fed back next step */
+    const int16_t xhat_3_res_next = ctrlgen_res_i16(acc, xhat_3_next, 14u); /* residue, 2^-28: acc - xhat_3_next 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(-15830) * st->xhat_0 /* Phi_z[4][0] - (K C_z)[4][0] = -30.91796875 (2^-9; ideal -30.91752931) */
         + (int32_t)INT16_C(1386) * st->xhat_2 /* Phi_z[4][2] - (K C_z)[4][2] = 2.70703125 (2^-9; ideal 2.707400658) */
@@ -106,7 +106,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + (int32_t)INT16_C(-1386) * in->y2; /* K[4][1] = -2.70703125 (2^-9; ideal -2.707400658) */
     acc += (int32_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-22 -> Q4.11: add 1024 (half an LSB), shift right 11 */
-    const int16_t xi_res_next = ctrlgen_sat_i16(acc - (int32_t)xi_next * INT32_C(2048)); /* residue, 2^-22: fed back next step */
+    const int16_t xi_res_next = ctrlgen_res_i16(acc, xi_next, 11u); /* residue, 2^-22: acc - xi_next 2^11, fed back next step */
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     acc = (int32_t)INT16_C(-1518) * st->xm_0 /* Phi_m[0][0] - 1 = -0.0014476776123046875 (2^-20; ideal -0.001447775463) */
@@ -119,7 +119,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + (int32_t)INT16_C(13737) * in->r; /* Gamma_m[1] = 0.013100624084472656 (2^-20; ideal 0.01310069373) */
     acc += (int32_t)st->dxm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
-    const int16_t dxm_1_res_next = ctrlgen_sat_i16(acc - (int32_t)dxm_1 * INT32_C(16384)); /* residue, 2^-33: fed back next step */
+    const int16_t dxm_1_res_next = ctrlgen_res_i16(acc, dxm_1, 14u); /* residue, 2^-33: acc - dxm_1 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(5855) * st->xm_0 /* Phi_m[2][0] = 0.005583763122558594 (2^-20; ideal 0.005583349342) */
         + (int32_t)INT16_C(52) * st->xm_1 /* Phi_m[2][1] = 0.000396728515625 (2^-17; ideal 0.0004001943397) */
@@ -135,32 +135,32 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + (int32_t)INT16_C(13) * in->r; /* Gamma_m[3] = 2.47955322265625e-05 (2^-19; ideal 2.436988835e-05) */
     acc += (int32_t)st->dxm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t dxm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-32 -> Q-5.20: add 2048 (half an LSB), shift right 12 */
-    const int16_t dxm_3_res_next = ctrlgen_sat_i16(acc - (int32_t)dxm_3 * INT32_C(4096)); /* residue, 2^-32: fed back next step */
+    const int16_t dxm_3_res_next = ctrlgen_res_i16(acc, dxm_3, 12u); /* residue, 2^-32: acc - dxm_3 2^12, fed back next step */
 
     /* x^m += dx^m */
     acc = (int32_t)INT16_C(16384) * st->xm_0 /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(512) * dxm_0; /* 1 = 1.0 (2^-9; ideal 1) */
     acc += (int32_t)st->xm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xm_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
-    const int16_t xm_0_res_next = ctrlgen_sat_i16(acc - (int32_t)xm_0_next * INT32_C(16384)); /* residue, 2^-27: fed back next step */
+    const int16_t xm_0_res_next = ctrlgen_res_i16(acc, xm_0_next, 14u); /* residue, 2^-27: acc - xm_0_next 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(16384) * st->xm_1 /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(2048) * dxm_1; /* 1 = 1.0 (2^-11; ideal 1) */
     acc += (int32_t)st->xm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xm_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
-    const int16_t xm_1_res_next = ctrlgen_sat_i16(acc - (int32_t)xm_1_next * INT32_C(16384)); /* residue, 2^-30: fed back next step */
+    const int16_t xm_1_res_next = ctrlgen_res_i16(acc, xm_1_next, 14u); /* residue, 2^-30: acc - xm_1_next 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(16384) * st->xm_2 /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(512) * dxm_2; /* 1 = 1.0 (2^-9; ideal 1) */
     acc += (int32_t)st->xm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xm_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
-    const int16_t xm_2_res_next = ctrlgen_sat_i16(acc - (int32_t)xm_2_next * INT32_C(16384)); /* residue, 2^-27: fed back next step */
+    const int16_t xm_2_res_next = ctrlgen_res_i16(acc, xm_2_next, 14u); /* residue, 2^-27: acc - xm_2_next 2^14, fed back next step */
 
     acc = (int32_t)INT16_C(16384) * st->xm_3 /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(1024) * dxm_3; /* 1 = 1.0 (2^-10; ideal 1) */
     acc += (int32_t)st->xm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xm_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
-    const int16_t xm_3_res_next = ctrlgen_sat_i16(acc - (int32_t)xm_3_next * INT32_C(16384)); /* residue, 2^-30: fed back next step */
+    const int16_t xm_3_res_next = ctrlgen_res_i16(acc, xm_3_next, 14u); /* residue, 2^-30: acc - xm_3_next 2^14, fed back next step */
 
     out->u = u;
     st->xhat_0 = xhat_0_next;

@@ -55,7 +55,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(865693401) * in->r; /* D_m = 1.6124796140938997 (2^-29; ideal 1.612479614) */
     acc += (int64_t)st->uff_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t uff = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-58 -> Q3.28: add 536870912 (half an LSB), shift right 30 */
-    const int32_t uff_res_next = ctrlgen_sat_i32(acc - (int64_t)uff * INT64_C(1073741824)); /* residue, 2^-58: fed back next step */
+    const int32_t uff_res_next = ctrlgen_res_i32(acc, uff, 30u); /* residue, 2^-58: acc - uff 2^30, fed back next step */
 
     /* the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4 */
     acc = (int64_t)INT32_C(139391384) * st->ufb /* Gamma_E[0][3] (u_fb) = 0.00025355145044159144 (2^-39; ideal 0.0002535514508) */
@@ -78,7 +78,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(2097152) * gs_0; /* 1 = 1.0 (2^-21; ideal 1) */
     acc += (int64_t)st->xp_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xp_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xp_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xp_0 * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+    const int32_t xp_0_res_next = ctrlgen_res_i32(acc, xp_0, 30u); /* residue, 2^-59: acc - xp_0 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(119945706) * st->ufb /* Gamma_E[1][3] (u_fb) = 0.0034908794914372265 (2^-35; ideal 0.003490879486) */
         + (int64_t)INT32_C(1096651824) * uff /* Gamma_E[1][4] (u_ff) = 0.007979192188940942 (2^-37; ideal 0.00797919219) */
@@ -86,7 +86,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(95708409) * st->xm_3; /* Gamma_E[1][8] (x^m4) = 0.011141925235278904 (2^-33; ideal 0.01114192527) */
     acc += (int64_t)st->gs_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t gs_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
-    const int32_t gs_1_res_next = ctrlgen_sat_i32(acc - (int64_t)gs_1 * INT64_C(1073741824)); /* residue, 2^-65: fed back next step */
+    const int32_t gs_1_res_next = ctrlgen_res_i32(acc, gs_1, 30u); /* residue, 2^-65: acc - gs_1 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(-1389951954) * st->xhat_0 /* Phi_E[1][0] = -5.177974529564381 (2^-28; ideal -5.177974529) */
         + (int64_t)INT32_C(125314211) * st->xhat_1 /* Phi_E[1][1] = 0.9336636289954185 (2^-27; ideal 0.9336636316) */
@@ -101,7 +101,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(4194304) * gs_1; /* 1 = 1.0 (2^-22; ideal 1) */
     acc += (int64_t)st->xp_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xp_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
-    const int32_t xp_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xp_1 * INT64_C(134217728)); /* residue, 2^-57: fed back next step */
+    const int32_t xp_1_res_next = ctrlgen_res_i32(acc, xp_1, 27u); /* residue, 2^-57: acc - xp_1 2^27, fed back next step */
 
     acc = (int64_t)INT32_C(183526928) * st->ufb /* Gamma_E[2][3] (u_fb) = 6.520186275338347e-07 (2^-48; ideal 6.520186264e-07) */
         + (int64_t)INT32_C(1677968700) * uff /* Gamma_E[2][4] (u_ff) = 1.4903355882722735e-06 (2^-50; ideal 1.490335588e-06) */
@@ -128,7 +128,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(100355903) * st->xm_3; /* Gamma_E[3][8] (x^m4) = 4.563658103506896e-05 (2^-41; ideal 4.563658121e-05) */
     acc += (int64_t)st->gs_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t gs_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-73 -> Q-12.43: add 536870912 (half an LSB), shift right 30 */
-    const int32_t gs_3_res_next = ctrlgen_sat_i32(acc - (int64_t)gs_3 * INT64_C(1073741824)); /* residue, 2^-73: fed back next step */
+    const int32_t gs_3_res_next = ctrlgen_res_i32(acc, gs_3, 30u); /* residue, 2^-73: acc - gs_3 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(-408904420) * st->xhat_0 /* Phi_E[3][0] = -0.19041095860302448 (2^-31; ideal -0.1904109585) */
         + (int64_t)INT32_C(25588110) * st->xhat_1 /* Phi_E[3][1] = 0.023830784484744072 (2^-30; ideal 0.02383078418) */
@@ -143,7 +143,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(131072) * gs_3; /* 1 = 1.0 (2^-17; ideal 1) */
     acc += (int64_t)st->xp_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xp_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xp_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xp_3 * INT64_C(1073741824)); /* residue, 2^-60: fed back next step */
+    const int32_t xp_3_res_next = ctrlgen_res_i32(acc, xp_3, 30u); /* residue, 2^-60: acc - xp_3 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(-1710527901) * st->xhat_0 /* Phi_E[4][0] = -101.95540791749954 (2^-24; ideal -101.9554079) */
         + (int64_t)INT32_C(46017081) * st->xhat_2 /* Phi_E[4][2] = 2.742831766605377 (2^-24; ideal 2.742831768) */
@@ -152,7 +152,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(-46017081) * in->y2; /* Gamma_E[4][1] (y2) = -2.742831766605377 (2^-24; ideal -2.742831768) */
     acc += (int64_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(33554432), 26u)); /* 2^-53 -> Q4.27: add 33554432 (half an LSB), shift right 26 */
-    const int32_t xi_res_next = ctrlgen_sat_i32(acc - (int64_t)xi_next * INT64_C(67108864)); /* residue, 2^-53: fed back next step */
+    const int32_t xi_res_next = ctrlgen_res_i32(acc, xi_next, 26u); /* residue, 2^-53: acc - xi_next 2^26, fed back next step */
 
     /* u_fb = s u_fb + s h L (x^m - xhat_next) */
     acc = (int64_t)INT32_C(234879874) * st->ufb /* s = 0.4374978579580784 (2^-29; ideal 0.4374978573) */
@@ -166,7 +166,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(-749671826) * xp_3; /* -s h L[3] = -1.396372590214014 (2^-29; ideal -1.39637259) */
     acc += (int64_t)st->ufb_lin_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t ufb_lin = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(268435456), 29u)); /* 2^-59 -> Q1.30: add 268435456 (half an LSB), shift right 29 */
-    const int32_t ufb_lin_res_next = ctrlgen_sat_i32(acc - (int64_t)ufb_lin * INT64_C(536870912)); /* residue, 2^-59: fed back next step */
+    const int32_t ufb_lin_res_next = ctrlgen_res_i32(acc, ufb_lin, 29u); /* residue, 2^-59: acc - ufb_lin 2^29, fed back next step */
 
     /* v = u_ff + u_fb - xihat_next */
     acc = (int64_t)INT32_C(536870912) * uff /* 1 = 1.0 (2^-29; ideal 1) */
@@ -174,7 +174,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(-1073741824) * xi_next; /* -1 = -1.0 (2^-30; ideal -1) */
     acc += (int64_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
-    const int32_t v_res_next = ctrlgen_sat_i32(acc - (int64_t)v * INT64_C(1073741824)); /* residue, 2^-57: fed back next step */
+    const int32_t v_res_next = ctrlgen_res_i32(acc, v, 30u); /* residue, 2^-57: acc - v 2^30, fed back next step */
 
     /* u_next = sat(v, u_min, u_max) */
     const int32_t u_next = ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
@@ -185,28 +185,28 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(-2522822) * v; /* -Gamma1[0]/h = -0.0005873902700841427 (2^-32; ideal -0.0005873903192) */
     acc += (int64_t)st->xhat_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xhat_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_0_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+    const int32_t xhat_0_res_next = ctrlgen_res_i32(acc, xhat_0_next, 30u); /* residue, 2^-59: acc - xhat_0_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * xp_1 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(69468096) * u_next /* Gamma1[1]/h = 0.008087150752544403 (2^-33; ideal 0.008087150787) */
         + (int64_t)INT32_C(-69468096) * v; /* -Gamma1[1]/h = -0.008087150752544403 (2^-33; ideal -0.008087150787) */
     acc += (int64_t)st->xhat_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xhat_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_1_next * INT64_C(1073741824)); /* residue, 2^-60: fed back next step */
+    const int32_t xhat_1_res_next = ctrlgen_res_i32(acc, xhat_1_next, 30u); /* residue, 2^-60: acc - xhat_1_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * xp_2 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(6488) * u_next /* Gamma1[2]/h = 1.5106052160263062e-06 (2^-32; ideal 1.510499852e-06) */
         + (int64_t)INT32_C(-6488) * v; /* -Gamma1[2]/h = -1.5106052160263062e-06 (2^-32; ideal -1.510499852e-06) */
     acc += (int64_t)st->xhat_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xhat_2_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_2_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+    const int32_t xhat_2_res_next = ctrlgen_res_i32(acc, xhat_2_next, 30u); /* residue, 2^-59: acc - xhat_2_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * xp_3 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(284537) * u_next /* Gamma1[3]/h = 3.312446642667055e-05 (2^-33; ideal 3.312442911e-05) */
         + (int64_t)INT32_C(-284537) * v; /* -Gamma1[3]/h = -3.312446642667055e-05 (2^-33; ideal -3.312442911e-05) */
     acc += (int64_t)st->xhat_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xhat_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_3_next * INT64_C(1073741824)); /* residue, 2^-60: fed back next step */
+    const int32_t xhat_3_res_next = ctrlgen_res_i32(acc, xhat_3_next, 30u); /* residue, 2^-60: acc - xhat_3_next 2^30, fed back next step */
 
     /* u_fb += u_next - v (limited u_next) */
     acc = (int64_t)INT32_C(134217728) * ufb_lin /* 1 = 1.0 (2^-27; ideal 1) */
@@ -225,7 +225,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(900272818) * in->r; /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
     acc += (int64_t)st->dxm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
-    const int32_t dxm_1_res_next = ctrlgen_sat_i32(acc - (int64_t)dxm_1 * INT64_C(1073741824)); /* residue, 2^-65: fed back next step */
+    const int32_t dxm_1_res_next = ctrlgen_res_i32(acc, dxm_1, 30u); /* residue, 2^-65: acc - dxm_1 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(383684845) * st->xm_0 /* Phi_m[2][0] = 0.005583349338849075 (2^-36; ideal 0.005583349342) */
         + (int64_t)INT32_C(3437643) * st->xm_1 /* Phi_m[2][1] = 0.0004001943161711097 (2^-33; ideal 0.0004001943397) */
@@ -241,32 +241,32 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(837343) * in->r; /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
     acc += (int64_t)st->dxm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
-    const int32_t dxm_3_res_next = ctrlgen_sat_i32(acc - (int64_t)dxm_3 * INT64_C(268435456)); /* residue, 2^-64: fed back next step */
+    const int32_t dxm_3_res_next = ctrlgen_res_i32(acc, dxm_3, 28u); /* residue, 2^-64: acc - dxm_3 2^28, fed back next step */
 
     /* x^m += dx^m */
     acc = (int64_t)INT32_C(1073741824) * st->xm_0 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(33554432) * dxm_0; /* 1 = 1.0 (2^-25; ideal 1) */
     acc += (int64_t)st->xm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xm_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_0_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+    const int32_t xm_0_res_next = ctrlgen_res_i32(acc, xm_0_next, 30u); /* residue, 2^-59: acc - xm_0_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * st->xm_1 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(134217728) * dxm_1; /* 1 = 1.0 (2^-27; ideal 1) */
     acc += (int64_t)st->xm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xm_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_1_next * INT64_C(1073741824)); /* residue, 2^-62: fed back next step */
+    const int32_t xm_1_res_next = ctrlgen_res_i32(acc, xm_1_next, 30u); /* residue, 2^-62: acc - xm_1_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * st->xm_2 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(33554432) * dxm_2; /* 1 = 1.0 (2^-25; ideal 1) */
     acc += (int64_t)st->xm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xm_2_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_2_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+    const int32_t xm_2_res_next = ctrlgen_res_i32(acc, xm_2_next, 30u); /* residue, 2^-59: acc - xm_2_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * st->xm_3 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(67108864) * dxm_3; /* 1 = 1.0 (2^-26; ideal 1) */
     acc += (int64_t)st->xm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xm_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_3_next * INT64_C(1073741824)); /* residue, 2^-62: fed back next step */
+    const int32_t xm_3_res_next = ctrlgen_res_i32(acc, xm_3_next, 30u); /* residue, 2^-62: acc - xm_3_next 2^30, fed back next step */
 
     /* u = u_next (start of the next ramp) */
     const int32_t u_k_next = u_next; /* exact copy (Q4.27) */

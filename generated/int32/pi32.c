@@ -38,7 +38,7 @@ void pi32_step(pi32_state *st, const pi32_in *in, pi32_out *out)
         + (int64_t)INT32_C(-9447736) * v; /* -ao = -0.008798889815807343 (2^-30; ideal -0.008798889775) */
     acc += (int64_t)st->I_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
-    const int32_t I_res_next = ctrlgen_sat_i32(acc - (int64_t)I_next * INT64_C(1073741824)); /* residue, 2^-57: fed back next step */
+    const int32_t I_res_next = ctrlgen_res_i32(acc, I_next, 30u); /* residue, 2^-57: acc - I_next 2^30, fed back next step */
 
     out->u = u;
     st->I = I_next;

@@ -30,7 +30,7 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
         + (int64_t)INT32_C(134217728) * st->I; /* 1 = 1.0 (2^-27; ideal 1) */
     acc += (int64_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-54 -> Q4.27: add 67108864 (half an LSB), shift right 27 */
-    const int32_t v_res_next = ctrlgen_sat_i32(acc - (int64_t)v * INT64_C(134217728)); /* residue, 2^-54: fed back next step */
+    const int32_t v_res_next = ctrlgen_res_i32(acc, v, 27u); /* residue, 2^-54: acc - v 2^27, fed back next step */
 
     /* u = sat(v, u_min, u_max) */
     const int32_t u = ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
@@ -43,7 +43,7 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
         + (int64_t)INT32_C(-75581888) * v; /* -ao = -0.07039111852645874 (2^-30; ideal -0.0703911182) */
     acc += (int64_t)st->I_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
-    const int32_t I_res_next = ctrlgen_sat_i32(acc - (int64_t)I_next * INT64_C(1073741824)); /* residue, 2^-57: fed back next step */
+    const int32_t I_res_next = ctrlgen_res_i32(acc, I_next, 30u); /* residue, 2^-57: acc - I_next 2^30, fed back next step */
 
     /* y_old = y */
     const int32_t y_old_next = in->y; /* exact copy (Q3.28) */

@@ -63,7 +63,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(-21320200) * in->y2; /* K[0][1] = -0.019855983555316925 (2^-30; ideal -0.01985598388) */
     acc += (int64_t)st->xhat_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xhat_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_0_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+    const int32_t xhat_0_res_next = ctrlgen_res_i32(acc, xhat_0_next, 30u); /* residue, 2^-59: acc - xhat_0_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(-1090994291) * st->xhat_0 /* Phi_z[1][0] - (K C_z)[1][0] = -2.032135223969817 (2^-29; ideal -2.032135223) */
         + (int64_t)INT32_C(254193169) * st->xhat_1 /* Phi_z[1][1] - (K C_z)[1][1] = 0.9469433464109898 (2^-28; ideal 0.946943347) */
@@ -75,7 +75,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(-80424626) * in->y2; /* K[1][1] = -0.1498025394976139 (2^-29; ideal -0.1498025402) */
     acc += (int64_t)st->xhat_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-58 -> Q1.30: add 134217728 (half an LSB), shift right 28 */
-    const int32_t xhat_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_1_next * INT64_C(268435456)); /* residue, 2^-58: fed back next step */
+    const int32_t xhat_1_res_next = ctrlgen_res_i32(acc, xhat_1_next, 28u); /* residue, 2^-58: acc - xhat_1_next 2^28, fed back next step */
 
     acc = (int64_t)INT32_C(-86123751) * st->xhat_0 /* Phi_z[2][0] - (K C_z)[2][0] = -0.040104496758431196 (2^-31; ideal -0.04010449666) */
         + (int64_t)INT32_C(1960738) * st->xhat_1 /* Phi_z[2][1] - (K C_z)[2][1] = 0.0018260795623064041 (2^-30; ideal 0.001826079374) */
@@ -97,7 +97,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(39288406) * in->y2; /* K[3][1] = 0.018295089714229107 (2^-31; ideal 0.0182950896) */
     acc += (int64_t)st->xhat_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xhat_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xhat_3_next * INT64_C(1073741824)); /* residue, 2^-60: fed back next step */
+    const int32_t xhat_3_res_next = ctrlgen_res_i32(acc, xhat_3_next, 30u); /* residue, 2^-60: acc - xhat_3_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(-1037420135) * st->xhat_0 /* Phi_z[4][0] - (K C_z)[4][0] = -30.917529314756393 (2^-25; ideal -30.91752931) */
         + (int64_t)INT32_C(90845291) * st->xhat_2 /* Phi_z[4][2] - (K C_z)[4][2] = 2.7074006497859955 (2^-25; ideal 2.707400658) */
@@ -106,7 +106,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(-90845291) * in->y2; /* K[4][1] = -2.7074006497859955 (2^-25; ideal -2.707400658) */
     acc += (int64_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-54 -> Q4.27: add 67108864 (half an LSB), shift right 27 */
-    const int32_t xi_res_next = ctrlgen_sat_i32(acc - (int64_t)xi_next * INT64_C(134217728)); /* residue, 2^-54: fed back next step */
+    const int32_t xi_res_next = ctrlgen_res_i32(acc, xi_next, 27u); /* residue, 2^-54: acc - xi_next 2^27, fed back next step */
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     acc = (int64_t)INT32_C(-99490372) * st->xm_0 /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
@@ -119,7 +119,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(900272818) * in->r; /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
     acc += (int64_t)st->dxm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
-    const int32_t dxm_1_res_next = ctrlgen_sat_i32(acc - (int64_t)dxm_1 * INT64_C(1073741824)); /* residue, 2^-65: fed back next step */
+    const int32_t dxm_1_res_next = ctrlgen_res_i32(acc, dxm_1, 30u); /* residue, 2^-65: acc - dxm_1 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(383684845) * st->xm_0 /* Phi_m[2][0] = 0.005583349338849075 (2^-36; ideal 0.005583349342) */
         + (int64_t)INT32_C(3437643) * st->xm_1 /* Phi_m[2][1] = 0.0004001943161711097 (2^-33; ideal 0.0004001943397) */
@@ -135,32 +135,32 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(837343) * in->r; /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
     acc += (int64_t)st->dxm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
-    const int32_t dxm_3_res_next = ctrlgen_sat_i32(acc - (int64_t)dxm_3 * INT64_C(268435456)); /* residue, 2^-64: fed back next step */
+    const int32_t dxm_3_res_next = ctrlgen_res_i32(acc, dxm_3, 28u); /* residue, 2^-64: acc - dxm_3 2^28, fed back next step */
 
     /* x^m += dx^m */
     acc = (int64_t)INT32_C(1073741824) * st->xm_0 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(33554432) * dxm_0; /* 1 = 1.0 (2^-25; ideal 1) */
     acc += (int64_t)st->xm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xm_0_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_0_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+    const int32_t xm_0_res_next = ctrlgen_res_i32(acc, xm_0_next, 30u); /* residue, 2^-59: acc - xm_0_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * st->xm_1 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(134217728) * dxm_1; /* 1 = 1.0 (2^-27; ideal 1) */
     acc += (int64_t)st->xm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xm_1_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_1_next * INT64_C(1073741824)); /* residue, 2^-62: fed back next step */
+    const int32_t xm_1_res_next = ctrlgen_res_i32(acc, xm_1_next, 30u); /* residue, 2^-62: acc - xm_1_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * st->xm_2 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(33554432) * dxm_2; /* 1 = 1.0 (2^-25; ideal 1) */
     acc += (int64_t)st->xm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xm_2_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_2_next * INT64_C(1073741824)); /* residue, 2^-59: fed back next step */
+    const int32_t xm_2_res_next = ctrlgen_res_i32(acc, xm_2_next, 30u); /* residue, 2^-59: acc - xm_2_next 2^30, fed back next step */
 
     acc = (int64_t)INT32_C(1073741824) * st->xm_3 /* 1 = 1.0 (2^-30; ideal 1) */
         + (int64_t)INT32_C(67108864) * dxm_3; /* 1 = 1.0 (2^-26; ideal 1) */
     acc += (int64_t)st->xm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
-    const int32_t xm_3_res_next = ctrlgen_sat_i32(acc - (int64_t)xm_3_next * INT64_C(1073741824)); /* residue, 2^-62: fed back next step */
+    const int32_t xm_3_res_next = ctrlgen_res_i32(acc, xm_3_next, 30u); /* residue, 2^-62: acc - xm_3_next 2^30, fed back next step */
 
     out->u = u;
     st->xhat_0 = xhat_0_next;
