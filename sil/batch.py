@@ -118,7 +118,14 @@ def batch_bittrue(plan: Plan, ins: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     p = plan.program
     index = {v: k for k, v in enumerate(p.variables)}
     ops = [
-        (index[pa.target], np.array([index[t.var] for t in pa.terms], dtype=int), np.array([t.coef for t in pa.terms], dtype=np.int64), pa.shift, pa.clamp)
+        (
+            index[pa.target],
+            np.array([index[t.var] for t in pa.terms], dtype=int),
+            np.array([t.coef for t in pa.terms], dtype=np.int64),
+            pa.shift,
+            pa.clamp,
+            (index[pa.residue], index[p.next_of(pa.residue)]) if pa.residue else None,
+        )
         for pa in plan.assigns
     ]
     N, K, _ = ins.shape
@@ -134,8 +141,11 @@ def batch_bittrue(plan: Plan, ins: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     clamps = np.zeros(N, dtype=np.int64)
     for k in range(K):
         v[:, ii] = ins[:, k]
-        for target, idx, c, shift, clamp in ops:
+        for target, idx, c, shift, clamp, residue in ops:
             acc = v[:, idx] @ c
+            if residue is not None:  # rounding-error feedback, as in BitTrue
+                acc = acc + v[:, residue[0]]
+                before = acc
             if shift > 0:
                 acc = (acc + (1 << (shift - 1))) >> shift
             elif shift < 0:
@@ -153,6 +163,8 @@ def batch_bittrue(plan: Plan, ins: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
             elif sat is not None:
                 sats += sat
             v[:, target] = acc
+            if residue is not None:
+                v[:, residue[1]] = np.minimum(np.maximum(before - acc * (1 << shift), lo_w), hi_w)
         outs[:, k] = v[:, oo]
         v[:, st] = v[:, nx]
         states[:, k] = v[:, st]
