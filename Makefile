@@ -38,8 +38,9 @@ bench-campaign: $(STAMP)
 	rm -rf build/bench-campaign
 	$(BIN)/ctrlgen campaign campaigns/monte_carlo.toml --out build/bench-campaign --jobs 2
 
-# target-setup -- cross toolchains and emulators for tests/test_target.py and python -m sil.target, and
-#                 Frama-C for tests/test_eva.py and python -m sil.eva (Debian, as root)
+# target-setup -- cross toolchains and emulators for tests/test_target.py and python -m sil.target,
+#                 Frama-C for tests/test_eva.py and python -m sil.eva, clang for the second strict
+#                 build, Chromium for the review report's browser test (Debian, as root)
 .PHONY: target-setup
 target-setup:
-	apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-avr avr-libc simavr frama-c-base
+	apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-avr avr-libc simavr frama-c-base clang chromium
