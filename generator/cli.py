@@ -405,7 +405,9 @@ def _sil(design, args: argparse.Namespace) -> int:
 
     names = [args.controller] if args.controller else list(CONTROLLERS)
     word = args.word or design.config.fixed.word
-    _scenario(args.scenario, design.h, design.config.signals)  # refuse a bad --scenario before any work
+    # one scenario per controller period (a file is read once); built here first so that a bad
+    # --scenario is refused before any work
+    scenarios = {design.h: _scenario(args.scenario, design.h, design.config.signals)}
     results, lines = {}, []
     manifest = None
     if args.source is not None:
@@ -424,7 +426,10 @@ def _sil(design, args: argparse.Namespace) -> int:
                     f"--from {args.source}: {name}{word} was generated from another config (plan digest differs); pass the same --config"
                 )
             src = args.source / WORD_DIRS[word]
-        scenario = _scenario(args.scenario, plan.program.h, design.config.signals)
+        h = plan.program.h
+        if h not in scenarios:
+            scenarios[h] = _scenario(args.scenario, h, design.config.signals)
+        scenario = scenarios[h]
         _progress(f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check")
         try:
             if scenario.effects is not None and not scenario.effects.nominal:
