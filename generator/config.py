@@ -26,6 +26,32 @@ class PlantConfig:
     m2: float = 2.544
     c1: float = 3.12
     c2: float = 3.73
+    model: str = "two_mass"
+    """"two_mass" (the keys above) or "statespace" (the keys below: continuous A n x n, B n x 1
+    the control input, Bd n x 1 the load disturbance (default B), C p x n the measured outputs,
+    tracked the 0-based row of C that follows r (default the last))."""
+    A: tuple[tuple[float, ...], ...] | None = None
+    B: tuple[tuple[float, ...], ...] | None = None
+    Bd: tuple[tuple[float, ...], ...] | None = None
+    C: tuple[tuple[float, ...], ...] | None = None
+    tracked: int | None = None
+
+    @property
+    def outputs(self) -> int:
+        return 2 if self.C is None else len(self.C)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """One ``[[controller]]`` table: its name (the C prefix, with the word length appended), its
+    kind and the kind's keys (validated by :func:`generator.controller_config.controller_rules`)."""
+
+    name: str
+    kind: str
+    values: tuple[tuple[str, Any], ...] = ()
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return dict(self.values).get(key, default)
 
 
 @dataclass(frozen=True)
@@ -122,12 +148,23 @@ class Config:
     pfoh: PFOHConfig = field(default_factory=PFOHConfig)
     signals: SignalsConfig = field(default_factory=SignalsConfig)
     fixed: FixedConfig = field(default_factory=FixedConfig)
+    controllers: tuple[ControllerConfig, ...] = ()
+    """The ``[[controller]]`` tables; none: the four thesis controllers."""
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain, JSON-friendly form (inf stays a float; ``None`` means "default")."""
+        """Plain, JSON-friendly form (inf stays a float; ``None`` means "default"). The keys of
+        the other plant model, and an empty controller list, are left out."""
         out = asdict(self)
         out["lqg"]["Q1c"] = [list(r) for r in self.lqg.Q1c]
         out["lqg"]["Q12c"] = list(self.lqg.Q12c)
+        del out["controllers"]
+        matrices = ("A", "B", "Bd", "C", "tracked")
+        if self.plant.model == "two_mass":
+            out["plant"] = {k: v for k, v in out["plant"].items() if k not in matrices + ("model",)}
+        else:
+            out["plant"] = {"model": "statespace"} | {k: _lists(out["plant"][k]) for k in matrices}
+        if self.controllers:
+            out["controller"] = [{"name": c.name, "kind": c.kind} | {k: _lists(v) for k, v in c.values} for c in self.controllers]
         return out
 
     def with_(self, **sections: Any) -> Config:
@@ -138,13 +175,20 @@ class Config:
         return config_from_dict(_strip_none(raw))
 
 
+def _lists(v: Any) -> Any:
+    return [_lists(x) for x in v] if isinstance(v, (tuple, list)) else v
+
+
 def changed_keys(cfg: Config) -> list[str]:
     """'section.key = value' for every key that differs from the thesis default."""
     out = []
     default = Config().to_dict()
     for section, body in cfg.to_dict().items():
+        if section == "controller":
+            out += [f"controller.{c['name']} (kind {c['kind']})" for c in body]
+            continue
         for key, value in body.items():
-            if value != default[section][key]:
+            if value != default[section].get(key):
                 out.append(f"{section}.{key} = {show(value)}")
     return out
 
@@ -159,7 +203,7 @@ def blame(cfg: Config | None, message: str) -> str:
 
 
 def _strip_none(raw: dict[str, Any]) -> dict[str, Any]:
-    return {s: {k: v for k, v in d.items() if v is not None} for s, d in raw.items()}
+    return {s: {k: v for k, v in d.items() if v is not None} if isinstance(d, dict) else d for s, d in raw.items()}
 
 
 # ---------------------------------------------------------------------------------------
@@ -261,8 +305,23 @@ _TIME = _in(1e-6, 1e6)
 _GAIN = _in(1e-6, 1e6)
 _SETPOINT = _in(1e-6, 1e3, zero=True)
 
+_TWO_MASS_KEYS = ("k", "m1", "m2", "c1", "c2")
+_STATESPACE_KEYS = ("A", "B", "Bd", "C", "tracked")
+
 _RULES: dict[str, dict[str, Any]] = {
-    "plant": {"k": _in(1e-3, 1e6), "m1": _in(1e-3, 1e3), "m2": _in(1e-3, 1e3), "c1": _in(1e-6, 1e3), "c2": _in(1e-6, 1e3)},
+    "plant": {
+        "k": _in(1e-3, 1e6),
+        "m1": _in(1e-3, 1e3),
+        "m2": _in(1e-3, 1e3),
+        "c1": _in(1e-6, 1e3),
+        "c2": _in(1e-6, 1e3),
+        "model": lambda k, v: _choice(k, v, ("two_mass", "statespace")),
+        "A": lambda k, v: matrix(k, v),
+        "B": lambda k, v: matrix(k, v, column=True),
+        "Bd": lambda k, v: matrix(k, v, column=True),
+        "C": lambda k, v: matrix(k, v),
+        "tracked": lambda k, v: _integer(k, v, 0, 1000),
+    },
     "sampling": {"h": _PERIOD},
     "pi": {"zeta": _in(1e-3, 1e3), "beta": _SETPOINT, "Tt": _TIME, "h": _PERIOD},
     "pid": {
@@ -300,7 +359,54 @@ _RULES: dict[str, dict[str, Any]] = {
     },
 }
 
-_SECTION_TYPES = {f.name: f.default_factory for f in fields(Config)}  # type: ignore[misc]
+_SECTION_TYPES = {f.name: f.default_factory for f in fields(Config) if f.name != "controllers"}  # type: ignore[misc]
+
+_MATRIX_ENTRY = _in(1e-12, 1e9, zero=True, signed=True)
+
+
+def matrix(key: str, value: Any, *, column: bool = False) -> tuple[tuple[float, ...], ...]:
+    """A real matrix: a list of equally long rows of finite numbers (|x| in [1e-12, 1e9] or 0).
+    A flat list is one row, or with ``column`` one column."""
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"config: {key} must be a non-empty list of rows (a matrix)")
+    if not any(isinstance(r, list) for r in value):
+        value = [[x] for x in value] if column else [value]
+    if not all(isinstance(r, list) and r for r in value):
+        raise ConfigError(f"config: {key} must be a list of rows, each a non-empty list of numbers")
+    if any(len(r) != len(value[0]) for r in value):
+        raise ConfigError(f"config: {key}: rows of different lengths ({', '.join(str(len(r)) for r in value)})")
+    return tuple(tuple(_MATRIX_ENTRY(f"{key}[{i}][{j}]", x) for j, x in enumerate(r)) for i, r in enumerate(value))
+
+
+def shape_of(m: tuple[tuple[float, ...], ...] | None) -> tuple[int, int]:
+    return (len(m), len(m[0])) if m else (0, 0)
+
+
+def _check_plant(p: PlantConfig, given: set[str]) -> None:
+    """The keys of the chosen model only, and the shapes of a state-space plant."""
+    if p.model == "two_mass":
+        extra = sorted(given & set(_STATESPACE_KEYS))
+        if extra:
+            raise ConfigError(f'config: plant.{extra[0]} needs plant.model = "statespace"')
+        return
+    extra = sorted(given & set(_TWO_MASS_KEYS))
+    if extra:
+        raise ConfigError(f'config: plant.{extra[0]} belongs to plant.model = "two_mass" (a state-space plant takes A, B, Bd, C, tracked)')
+    for key in ("A", "B", "C"):
+        if key not in given:
+            raise ConfigError(f'config: plant.{key} is required with plant.model = "statespace"')
+    n, m = shape_of(p.A)
+    if n != m:
+        raise ConfigError(f"config: plant.A must be square, got {n}x{m}")
+    for key, want in (("B", (n, 1)), ("Bd", (n, 1))):
+        got = shape_of(getattr(p, key))
+        if key in given and got != want:
+            raise ConfigError(f"config: plant.{key} must be {n}x1 (A is {n}x{n}), got {got[0]}x{got[1]}")
+    rows, cols = shape_of(p.C)
+    if cols != n:
+        raise ConfigError(f"config: plant.C must have {n} columns (A is {n}x{n}), got {rows}x{cols}")
+    if p.tracked is not None and p.tracked >= rows:
+        raise ConfigError(f"config: plant.tracked = {p.tracked}: C has {rows} row(s) (0-based, at most {rows - 1})")
 
 
 def config_from_dict(raw: dict[str, Any]) -> Config:
@@ -315,8 +421,10 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
         raise ConfigError("config: the document must be a table")
     sections: dict[str, Any] = {}
     for name, body in raw.items():
+        if name == "controller":
+            continue
         if name not in _RULES:
-            raise ConfigError(f"config: unknown section [{name}] (known: {', '.join(_RULES)})")
+            raise ConfigError(f"config: unknown section [{name}] (known: {', '.join(_RULES)}, [[controller]])")
         if not isinstance(body, dict):
             raise ConfigError(f"config: [{name}] must be a table")
         values = {}
@@ -326,6 +434,12 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
                 raise ConfigError(f"config: unknown key {name}.{key} (known: {', '.join(_RULES[name])})")
             values[key] = rule(f"{name}.{key}", value)
         sections[name] = _SECTION_TYPES[name]().__class__(**values)
+        if name == "plant":
+            _check_plant(sections[name], set(values))
+    if "controller" in raw:
+        from .controller_config import controller_configs  # local: it needs the plant's shape
+
+        sections["controllers"] = controller_configs(raw["controller"], sections.get("plant", PlantConfig()))
     cfg = Config(**sections)
     s = cfg.signals
     if s.u_min >= s.u_max:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -12,45 +12,84 @@ from .errors import DesignError, numeric_stage
 from .pfoh_lqg import PFOHLQGDesign, design_pfoh_lqg
 from .pi import PIDesign, design_pi
 from .pid import PIDDesign, design_pid
-from .plant import Plant, two_mass_plant
+from .plant import Plant, statespace_plant, two_mass_plant
 from .poles import as_pairs
 from .sampling import PFOH, ZOH, pfoh, zoh
 from .zoh_lqg import ZOHLQGDesign, design_zoh_lqg
 
 CONTROLLERS = ("pi", "pid", "zoh_lqg", "pfoh_lqg")
+"""The thesis controllers (what a config without [[controller]] tables means)."""
+
+THESIS_KIND_OF = {"pi": "thesis_pi", "pid": "thesis_pid", "zoh_lqg": "zoh_lqg", "pfoh_lqg": "pfoh_lqg"}
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """One controller of a design: its name (the C prefix without the word length), its kind
+    (a key of :data:`generator.kinds.KINDS`), its period and the kind's design (None for the
+    thesis kinds, whose designs are the fields of :class:`Design`)."""
+
+    name: str
+    kind: str
+    h: float
+    params: Any = None
 
 
 @dataclass(frozen=True)
 class Design:
-    """All designs for one configuration."""
+    """All designs for one configuration. The thesis designs are None for a state-space plant."""
 
     config: Config
     plant: Plant
     h: float
     zoh: ZOH
     pfoh: PFOH
-    pi: PIDesign
-    pid: PIDDesign
-    zoh_lqg: ZOHLQGDesign
-    pfoh_lqg: PFOHLQGDesign
+    pi: PIDesign | None
+    pid: PIDDesign | None
+    zoh_lqg: ZOHLQGDesign | None
+    pfoh_lqg: PFOHLQGDesign | None
+    controllers: dict[str, ControllerEntry] = field(default_factory=dict)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The controllers, in config order."""
+        return tuple(self.controllers)
+
+    def entry(self, name: str) -> ControllerEntry:
+        try:
+            return self.controllers[name]
+        except KeyError:
+            raise ValueError(f"unknown controller {name!r} (known: {', '.join(self.controllers)})") from None
+
+
+def plant_of(cfg: Config) -> Plant:
+    p = cfg.plant
+    if p.model == "two_mass":
+        return two_mass_plant(p)
+    return statespace_plant(p.A, p.B, p.C, p.Bd, p.tracked)
 
 
 @numeric_stage("design", DesignError)
 def design_all(cfg: Config) -> Design:
-    """Run every design of the thesis for ``cfg``."""
-    plant = two_mass_plant(cfg.plant)
+    """Run every design of ``cfg``: the thesis designs on the two-mass plant, and the
+    controllers of the [[controller]] tables (default: the four thesis controllers)."""
+    from .kinds import design_entries  # local: the kinds read the Design
+
+    plant = plant_of(cfg)
     h = cfg.sampling.h
-    return Design(
+    thesis = plant.model == "two_mass"
+    d = Design(
         config=cfg,
         plant=plant,
         h=h,
         zoh=zoh(plant.A, plant.B, h),
         pfoh=pfoh(plant.A, plant.B, h),
-        pi=design_pi(plant, cfg.pi, h),
-        pid=design_pid(plant, cfg.pid, h),
-        zoh_lqg=design_zoh_lqg(plant, cfg.lqg, h),
-        pfoh_lqg=design_pfoh_lqg(plant, cfg.lqg, cfg.pfoh, h),
+        pi=design_pi(plant, cfg.pi, h) if thesis else None,
+        pid=design_pid(plant, cfg.pid, h) if thesis else None,
+        zoh_lqg=design_zoh_lqg(plant, cfg.lqg, h) if thesis else None,
+        pfoh_lqg=design_pfoh_lqg(plant, cfg.lqg, cfg.pfoh, h) if thesis else None,
     )
+    return design_entries(d)
 
 
 def _m(x: np.ndarray) -> Any:

@@ -8,7 +8,7 @@ controller states, the inputs and the rounding errors. Closing the loop with the
 (u_start = u_end for a zero-order hold; (u_k, u_{k+1}) for the PFOH ramp) and the
 measurements y = C x + n gives X_{k+1} = A X_k + B w_k, z_k = C X_k + D w_k with state
 X = [x; controller states], inputs w = [r, d, n per measurement, e per assignment, q per input]
-and outputs z = every program variable, then the plant's y1 and y2.
+and outputs z = every program variable, then the plant's outputs y1 .. yp (C x).
 
 ``e_<target>`` is the rounding error of an assignment and ``q_<input>`` the quantization of an
 input; the disturbance d is held constant over each period. An assignment with rounding-error
@@ -25,7 +25,16 @@ from .plant import Plant
 from .realization import Program
 from .sampling import pfoh
 
-MEASURED_ROW = {"y": 1, "y1": 0, "y2": 1}
+
+
+def measured_row(plant: Plant, name: str) -> int:
+    """Row of the plant's C a program input reads: ``y`` the tracked output, ``y<i>`` row i - 1."""
+    return plant.tracked if name == "y" else int(name[1:]) - 1
+
+
+def plant_outputs(plant: Plant) -> tuple[str, ...]:
+    """The loop model's names of the plant outputs: plant_y1 .. plant_yp."""
+    return tuple(f"plant_y{i + 1}" for i in range(plant.p))
 
 
 @dataclass(frozen=True)
@@ -84,6 +93,7 @@ def program_rows(p: Program) -> dict[str, np.ndarray]:
 def loop_model(p: Program, plant: Plant) -> LoopModel:
     """Closed loop of program ``p`` and ``plant`` sampled at ``p.h``."""
     s = pfoh(plant.A, plant.B, p.h)
+    n = plant.n
     ns, ni = len(p.states), len(p.inputs)
     errs = error_inputs(p)
     meas = p.measures
@@ -91,39 +101,40 @@ def loop_model(p: Program, plant: Plant) -> LoopModel:
     nw = len(inputs)
     rows = program_rows(p)
     names = p.variables
+    ys = plant_outputs(plant)
 
     def closed(row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(row over X = [x; xc], row over w) of a variable."""
-        cx = np.zeros(4 + ns)
+        cx = np.zeros(n + ns)
         dw = np.zeros(nw)
-        cx[4:] = row[:ns]
+        cx[n:] = row[:ns]
         for k, i in enumerate(p.inputs):
             c = row[ns + k]
             if i == "r":
                 dw[0] += c
             else:
-                cx[:4] += c * plant.C[MEASURED_ROW[i]]
+                cx[:n] += c * plant.C[measured_row(plant, i)]
                 dw[inputs.index(f"n_{i}")] += c
         dw[2 + len(meas) :] += row[ns + ni :]
         return cx, dw
 
-    Cz = np.zeros((len(names) + 2, 4 + ns))
-    Dz = np.zeros((len(names) + 2, nw))
+    Cz = np.zeros((len(names) + len(ys), n + ns))
+    Dz = np.zeros((len(names) + len(ys), nw))
     for k, v in enumerate(names):
         Cz[k], Dz[k] = closed(rows[v])
-    Cz[len(names) :, :4] = plant.C
-    A = np.zeros((4 + ns, 4 + ns))
-    B = np.zeros((4 + ns, nw))
+    Cz[len(names) :, :n] = plant.C
+    A = np.zeros((n + ns, n + ns))
+    B = np.zeros((n + ns, nw))
     start, end = p.hold
     if start == end:
-        gs, ge = s.Gamma[:, 0], np.zeros(4)
+        gs, ge = s.Gamma[:, 0], np.zeros(n)
     else:
         gs, ge = (s.Gamma - s.Gamma1 / p.h)[:, 0], (s.Gamma1 / p.h)[:, 0]
     cs, ds = closed(rows[start])
     ce, de = closed(rows[end])
-    A[:4] = np.pad(s.Phi, ((0, 0), (0, ns))) + np.outer(gs, cs) + np.outer(ge, ce)
-    B[:4] = np.outer(gs, ds) + np.outer(ge, de)
-    B[:4, 1] += s.Gamma[:, 0]
+    A[:n] = np.pad(s.Phi, ((0, 0), (0, ns))) + np.outer(gs, cs) + np.outer(ge, ce)
+    B[:n] = np.outer(gs, ds) + np.outer(ge, de)
+    B[:n, 1] += s.Gamma[:, 0] if plant.Bd is None else pfoh(plant.A, plant.Bd, p.h).Gamma[:, 0]
     for k, st in enumerate(p.states):
-        A[4 + k], B[4 + k] = closed(rows[p.next_of(st)])
-    return LoopModel(A=A, B=B, C=Cz, D=Dz, outputs=names + ("plant_y1", "plant_y2"), inputs=inputs)
+        A[n + k], B[n + k] = closed(rows[p.next_of(st)])
+    return LoopModel(A=A, B=B, C=Cz, D=Dz, outputs=names + ys, inputs=inputs)

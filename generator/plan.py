@@ -40,8 +40,8 @@ from .design import Design
 from .errors import PlanError, numeric_stage
 from .fixedpoint import Arith, Format, arith_for
 from .l1 import l1_gains
-from .linear import LoopModel, error_inputs, loop_model
-from .realization import REALIZATIONS, Program, realize
+from .linear import LoopModel, error_inputs, loop_model, plant_outputs
+from .realization import Program, realizations_for, realize
 from .rest import OffsetProof, prove_offset_free, rest_vectors
 from .scaling import (
     FeedbackError,
@@ -82,7 +82,7 @@ class Plan:
     ideal_range : dict
         Bound of |v| for the ideal float loop (no rounding).
     error_bound, coefficient_error_bound : dict
-        Keys "u", "y1", "y2" (real units).
+        Keys "u" and the plant outputs "y1" .. "yp" (real units; y1, y2 for the two-mass plant).
     ideal_poles, quantized_poles : ndarray
         Closed-loop poles (log(z)/h) with ideal and quantized coefficients.
     linear_guarantee : bool
@@ -117,6 +117,8 @@ class Plan:
     balance: var -> (range, integer bits this adds beyond the declared signals' range)."""
     candidates: tuple[dict[str, Any], ...] = ()
     """Every realization the plan evaluated, with its bounds (the chosen one included)."""
+    tracked: str = "y2"
+    """The plant output that follows r (a key of the error bounds: y1 .. yp)."""
 
     @property
     def realization(self) -> str:
@@ -191,7 +193,7 @@ def _plan_program(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
     # its value reaches nothing (every use has the integer 0), so removing it changes no
     # other integer, range or bound
     q = p.without(dead)
-    keep = set(q.variables) | {"plant_y1", "plant_y2"}
+    keep = set(q.variables) | {v for v in plan.guaranteed if v.startswith("plant_y")}
     return replace(
         plan,
         program=q,
@@ -239,7 +241,9 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
 
     # the variables that carry the control effort (their rest value moves with u: integrators,
     # disturbance estimates, the unlimited output) cover any load the limits can balance
-    effort = {v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} - limited
+    # (the rest model is the two-mass plant's: elsewhere no variable is sized for such loads)
+    rest_model = d.plant.model == "two_mass"
+    effort = {v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} - limited if rest_model else set()
     effort |= {v for v in p.variables if groups[v] in {groups[e] for e in effort}} - limited
     residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
     int_bits = {v: need(v, ideal_range) for v in p.variables}
@@ -290,7 +294,8 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
     # the unlimited output of the deployed (quantized, rounding) loop inside the limits
     linear_guarantee = linear_now
     lost = check_dropped(label, assigns, formats, guaranteed)
-    err_rows = {"u": qmodel.out(u_var), "y1": qmodel.out("plant_y1"), "y2": qmodel.out("plant_y2")}
+    ys = plant_outputs(d.plant)
+    err_rows = {"u": qmodel.out(u_var)} | {y.removeprefix("plant_"): qmodel.out(y) for y in ys}
     Ew = E.copy()
     error_bound = {z: float(Gq[k] @ Ew) for z, k in err_rows.items()}
     try:
@@ -314,7 +319,8 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         v: (auth[v], max(0, formats[v].int_bits - int_bits_for(max(guaranteed[v], regime.get(v, 0.0)), margin, arith)))
         for v in sorted(effort)
     }
-    offset = _offset_proof(p, assigns, qmodel)
+    tracked = f"y{d.plant.tracked + 1}"
+    offset = _offset_proof(p, assigns, qmodel) if rest_model else None
     return Plan(
         controller=controller,
         arith=arith,
@@ -322,8 +328,7 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         program=p,
         formats=formats,
         assigns=assigns,
-        guaranteed={v: guaranteed[v] for v in p.variables}
-        | {"plant_y1": guaranteed["plant_y1"], "plant_y2": guaranteed["plant_y2"]},
+        guaranteed={v: guaranteed[v] for v in p.variables + ys},
         ideal_range=ideal_range,
         error_bound=error_bound,
         coefficient_error_bound=coef_bound,
@@ -336,6 +341,7 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         limited_regime=regime,
         offset=offset,
         authority=authority,
+        tracked=tracked,
     )
 
 
@@ -387,15 +393,16 @@ def _offset_proof(p: Program, assigns: tuple[PlannedAssign, ...], qmodel: LoopMo
 
 
 def candidate_row(plan: Plan) -> dict[str, Any]:
-    """One realization's figures for the side-by-side table of ``ctrlgen plan``."""
-    eb, cb = plan.error_bound, plan.coefficient_error_bound
+    """One realization's figures for the side-by-side table of ``ctrlgen plan`` (``y2``: the
+    tracked output, y2 of the two-mass plant)."""
+    eb, cb, y = plan.error_bound, plan.coefficient_error_bound, plan.tracked
     return {
         "realization": plan.realization,
         "offset_free": bool(plan.offset and plan.offset.offset_free),
         "bound_u": eb["u"] + cb["u"],
-        "bound_y2": eb["y2"] + cb["y2"],
-        "rounding_bound_y2": eb["y2"],
-        "coefficient_bound_y2": cb["y2"],
+        "bound_y2": eb[y] + cb[y],
+        "rounding_bound_y2": eb[y],
+        "coefficient_bound_y2": cb[y],
         "coefficient_bound_u": cb["u"],
         "multiplies": plan.multiplies,
         "state_words": plan.state_words,
@@ -463,7 +470,10 @@ def make_plan(
         arith = arith_for(word)
     except ValueError as exc:
         raise PlanError(f"plan {controller}: {exc}") from None
-    names = REALIZATIONS if realization is None else (realization,)
+    available = realizations_for(d)
+    if realization is not None and realization not in available:
+        raise PlanError(f"plan {controller}: realization {realization!r} needs the two-mass plant's rest model (available: {', '.join(available)})")
+    names = available if realization is None else (realization,)
     plans: dict[str, Plan] = {}
     errors: dict[str, str] = {}
     for name in names:
@@ -553,12 +563,11 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
             for a in plan.assigns
         ],
         "error_bound_u": plan.error_bound["u"],
-        "error_bound_y1": plan.error_bound["y1"],
-        "error_bound_y2": plan.error_bound["y2"],
+        **{f"error_bound_{y}": e for y, e in plan.error_bound.items() if y != "u"},
         "error_bound_u_lsb": plan.error_bound["u"] / u_lsb,
         "coefficient_error_bound_u": plan.coefficient_error_bound["u"],
-        "coefficient_error_bound_y1": plan.coefficient_error_bound["y1"],
-        "coefficient_error_bound_y2": plan.coefficient_error_bound["y2"],
+        **{f"coefficient_error_bound_{y}": e for y, e in plan.coefficient_error_bound.items() if y != "u"},
+        "tracked": plan.tracked,
         "ideal_poles": as_pairs(plan.ideal_poles),
         "quantized_poles": as_pairs(plan.quantized_poles),
         "notes": list(plan.notes),

@@ -42,6 +42,24 @@ class Plant:
     b: float
     c1: float
     c2: float
+    model: str = "two_mass"
+    """"two_mass" (the ECP 210 above) or "statespace" (any A, B, Bd, C; Kp .. c2 are nan)."""
+    Bd: np.ndarray | None = None
+    """Input of the load disturbance (n x 1); None: the control input B."""
+    tracked: int = 1
+    """Row of C that follows the reference r (y2 for the ECP 210)."""
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def p(self) -> int:
+        return self.C.shape[0]
+
+    @property
+    def B_load(self) -> np.ndarray:
+        return self.B if self.Bd is None else self.Bd
 
     @property
     def C2(self) -> np.ndarray:
@@ -119,3 +137,26 @@ def _split_poles(roots: np.ndarray) -> tuple[float, float, float]:
     r = np.sort(roots.real)[::-1]  # slowest first
     omega = float(np.sqrt(r[1] * r[2]))
     return float(-r[0]), omega, float(-(r[1] + r[2]) / (2.0 * omega))
+
+
+def statespace_plant(A, B, C, Bd=None, tracked: int | None = None) -> Plant:
+    """A continuous plant x' = A x + B u + Bd d, y = C x (any n >= 1 states, p >= 1 outputs);
+    ``tracked`` (default the last row of C) is the output that follows r. The shapes are
+    checked by the config (and :mod:`generator.api`); here they are only converted."""
+    A, B, C = (np.array(m, dtype=float) for m in (A, B, C))
+    nan = float("nan")
+    return Plant(
+        A=A,
+        B=B.reshape(-1, 1),
+        C=C.reshape(-1, A.shape[0]),
+        Kp=nan,
+        a=nan,
+        omega_p=nan,
+        zeta_p=nan,
+        b=nan,
+        c1=nan,
+        c2=nan,
+        model="statespace",
+        Bd=None if Bd is None else np.array(Bd, dtype=float).reshape(-1, 1),
+        tracked=C.reshape(-1, A.shape[0]).shape[0] - 1 if tracked is None else int(tracked),
+    )

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .design import Design
-from .reference import PIDCoefficients, pi_coefficients, pid_coefficients_of
+from .reference import PIDCoefficients
 
 
 @dataclass(frozen=True)
@@ -466,22 +466,25 @@ sum exactly to the rest relation). difference+feedback: the same, plus rounding-
 on the assignments where it lowers the error bounds (chosen by the plan)."""
 
 
+def realizations_for(d: Design) -> tuple[str, ...]:
+    """The realizations of :data:`REALIZATIONS` that apply to the plant of ``d``: the rest
+    model of the difference forms (both positions at r, u = -d) is the two-mass plant's."""
+    return REALIZATIONS if d.plant.model == "two_mass" else ("direct",)
+
+
 def realize(d: Design, controller: str, realization: str = "direct") -> Program:
-    """The program of ``controller`` ("pi", "pid", "zoh_lqg", "pfoh_lqg") in ``realization``
-    (the feedback targets of "difference+feedback" are chosen by the plan)."""
+    """The program of ``controller`` (a name of ``d.controllers``: "pi", "pid", "zoh_lqg",
+    "pfoh_lqg" for the thesis) in ``realization`` (the feedback targets of
+    "difference+feedback" are chosen by the plan). The difference realizations need the
+    two-mass plant's rest model (:mod:`generator.rest`)."""
+    from .kinds import KINDS  # local: the kinds build on this module's programs
+
     if realization not in REALIZATIONS:
         raise ValueError(f"unknown realization {realization!r} (known: {', '.join(REALIZATIONS)})")
-    limits = (d.config.signals.u_min, d.config.signals.u_max)
-    if controller == "pi":
-        p = _pid_program("pi", pi_coefficients(d.pi), d.pi.h, limits)
-    elif controller == "pid":
-        p = _pid_program("pid", pid_coefficients_of(d.pid), d.pid.h, limits)
-    elif controller == "zoh_lqg":
-        p = _zoh_lqg_program(d, limits, realization != "direct")
-    elif controller == "pfoh_lqg":
-        p = _pfoh_lqg_program(d, limits, realization != "direct", realization != "direct")
-    else:
-        raise ValueError(f"unknown controller {controller!r}")
+    if realization not in realizations_for(d):
+        raise ValueError(f"realization {realization!r} needs the two-mass plant's rest model (here: {', '.join(realizations_for(d))})")
+    entry = d.entry(controller)
+    p = KINDS[entry.kind].program(d, entry, realization)
     check_program(p)
     if realization != "direct":
         from .rest import rest_vectors

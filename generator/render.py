@@ -14,20 +14,15 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
+import numpy as np
 
 from .design import Design
+from .kinds import kind_of
 from .plan import Plan
+from .poles import sort_poles
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 HELPER_HEADER = "ctrlgen_fixed.h"
-
-KIND_TITLES = {
-    "pi": "PI controller (thesis 3.1) with setpoint weighting and tracking anti-windup",
-    "pid": "PID controller (thesis 3.2) with setpoint weights, filtered derivative and tracking anti-windup",
-    "zoh_lqg": "ZOH state feedback (thesis 4.3): LQ gain, Kalman predictor with disturbance estimate, feedforward",
-    "pfoh_lqg": "PFOH state feedback (thesis 4.4): estimator from Phi_E and Gamma_E, first-order-hold output",
-}
-
 
 def ctrlgen_version() -> str:
     try:
@@ -88,48 +83,23 @@ def _poles(poles, h: float | None = None) -> str:
     return ", ".join(text)
 
 
-def _design_lines(d: Design, controller: str) -> list[str]:
+def _plant_lines(d: Design) -> list[str]:
     p = d.plant
-    lines = [
+    if p.model == "statespace":
+        load = "B (the control input)" if p.Bd is None else "Bd"
+        return [
+            f"plant: state space, {p.n} state(s), {p.p} output(s), y{p.tracked + 1} follows r; load disturbance on {load}",
+            f"       open-loop poles: {_poles(sort_poles(np.linalg.eigvals(p.A)))}",
+        ]
+    return [
         f"plant: ECP 210, k = {_g(d.config.plant.k)} N/m, m1 = {_g(d.config.plant.m1)} kg, m2 = {_g(d.config.plant.m2)} kg, "
         f"c1 = {_g(d.config.plant.c1)}, c2 = {_g(d.config.plant.c2)} N s/m",
         f"       Kp = {_g(p.Kp)}, a = {_g(p.a)}, omega_p = {_g(p.omega_p)} rad/s, zeta_p = {_g(p.zeta_p)}",
     ]
-    if controller == "pi":
-        pi = d.pi
-        lines += [
-            f"design: zeta = {_g(pi.zeta)}, alpha = {_g(pi.alpha)}, Kc = {_g(pi.Kc)}, Ti = {_g(pi.Ti)} s, beta = {_g(pi.beta)}",
-            f"        Tt = {_g(pi.Tt)} s (anti-windup), h = {_g(pi.h)} s, Smax = {_g(pi.Smax, 4)}",
-            f"continuous closed-loop poles: {_poles(pi.closed_loop_poles)}",
-        ]
-    elif controller == "pid":
-        q = d.pid
-        lines += [
-            f"design: Kc = {_g(q.Kc)}, Td = {_g(q.Td)} s, Ti = {_g(q.Ti)} s (cancels s = -a), N = {_g(q.N)}, "
-            f"beta = {_g(q.beta)}, gamma = {_g(q.gamma)}",
-            f"        Tt = {_g(q.Tt)} s (anti-windup), h = {_g(q.h)} s, Kc_max = {_g(q.Kc_max, 4)}, Smax = {_g(q.Smax, 4)}",
-            f"continuous closed-loop poles: {_poles(q.closed_loop_poles)}",
-        ]
-    elif controller == "zoh_lqg":
-        z, c = d.zoh_lqg, d.config.lqg
-        lines += [
-            f"design: Q2c = {_g(c.Q2c)}, Q1c diag = [{', '.join(_g(c.Q1c[i][i]) for i in range(4))}], "
-            f"sigma_v = {_g(c.sigma_v)}, sigma_e = {_g(c.sigma_e)}, alpha = {_g(c.alpha)}, beta = {_g(c.beta)}, h = {_g(z.h)} s",
-            f"        L = [{', '.join(_g(x) for x in z.L[0])}]",
-            f"controller poles: {_poles(z.controller_poles)}",
-            f"observer poles:   {_poles(z.observer_poles)}",
-        ]
-    else:
-        q, c = d.pfoh_lqg, d.config.lqg
-        lines += [
-            f"design: as the ZOH design (Q2c = {_g(c.Q2c)}, sigma_v = {_g(c.sigma_v)}, sigma_e = {_g(c.sigma_e)}, "
-            f"alpha = {_g(c.alpha)}, beta = {_g(c.beta)}), h = {_g(q.h)} s, estimator model: {q.estimator_model}",
-            f"        L = [{', '.join(_g(x) for x in q.L[0])}], l_u = {_g(q.l_u)}, s = {_g(q.s)}",
-            f"controller poles: {_poles(q.controller_poles)}",
-            f"observer poles:   {_poles(q.observer_poles)}",
-            f"estimator error:  {_poles(q.estimator_error_poles)}",
-        ]
-    return lines
+
+
+def _design_lines(d: Design, controller: str) -> list[str]:
+    return _plant_lines(d) + kind_of(d, controller).lines(d, d.entry(controller), _g, _poles)
 
 
 @dataclass(frozen=True)
@@ -205,7 +175,12 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "PREFIX": prefix.upper(),
         "helper": HELPER_HEADER,
         "controller": plan.controller,
-        "title": KIND_TITLES[plan.controller],
+        "title": kind_of(d, plan.controller).title,
+        "ramp": kind_of(d, plan.controller).ramp,
+        "n_plant": d.plant.n,
+        "p_plant": d.plant.p,
+        "tracked": d.plant.tracked,
+        "errors_y": [{"name": f"y{i + 1}", "bound": _g(plan.error_bound[f"y{i + 1}"], 4)} for i in range(d.plant.p)],
         "word": w,
         "acc": acc,
         "ctype": a.ctype,
@@ -228,10 +203,11 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "linear_guarantee": plan.linear_guarantee,
         "error_u": _g(plan.error_bound["u"], 4),
         "error_u_lsb": _g(plan.error_bound["u"] / u_f.lsb, 4),
-        "error_y1": _g(plan.error_bound["y1"], 4),
-        "error_y2": _g(plan.error_bound["y2"], 4),
+        "error_y1": _g(plan.error_bound.get("y1", math.nan), 4),
+        "error_y2": _g(plan.error_bound.get("y2", math.nan), 4),
         "coef_u": _g(plan.coefficient_error_bound["u"], 4),
-        "coef_y2": _g(plan.coefficient_error_bound["y2"], 4),
+        "coef_y2": _g(plan.coefficient_error_bound[plan.tracked], 4),
+        "tracked_y": plan.tracked,
         "acc_headroom": _g(min(math.log2(a.acc_max / x.acc_bound) for x in plan.assigns), 3),
         "quantized_poles": _poles(plan.quantized_poles, d.config.sampling.h),
         "dac_updates": d.config.pfoh.dac_updates,
@@ -264,9 +240,10 @@ def render(d: Design, plan: Plan) -> Rendered:
     env = _environment()
     ctx = context(d, plan)
     p = ctx["prefix"]
+    t = kind_of(d, plan.controller).template
     files = {
-        f"{p}.h": env.get_template(f"{plan.controller}.h.j2").render(ctx),
-        f"{p}.c": env.get_template(f"{plan.controller}.c.j2").render(ctx),
+        f"{p}.h": env.get_template(f"{t}.h.j2").render(ctx),
+        f"{p}.c": env.get_template(f"{t}.c.j2").render(ctx),
     }
     return Rendered(prefix=p, files=files, cdef=env.get_template("cdef.h.j2").render(ctx), context=ctx)
 

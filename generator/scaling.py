@@ -125,7 +125,10 @@ def floor_ranges(p: Program, int_bits: dict[str, int], groups: dict[str, str], l
         for a in p.assigns:
             if a.target in limited:
                 continue
-            top = max(math.log2(abs(t.coef)) + int_bits[t.var] for t in a.terms)
+            live = [math.log2(abs(t.coef)) + int_bits[t.var] for t in a.terms if t.coef != 0.0]
+            if not live:
+                continue
+            top = max(live)
             low = math.ceil(top) - (arith.coef - 2)
             if int_bits[a.target] < low:
                 for v in p.variables:
@@ -182,10 +185,14 @@ def plan_assign(
     With ``rest`` (the difference realization) the integers satisfy the rest relations exactly."""
     ft = formats[a.target].frac
     amp = 1 << (arith.word - 1)
-    mags = [(abs(t.coef), formats[t.var].frac) for t in a.terms]
-    F = min(f + math.floor(math.log2(arith.coef_max / c)) for c, f in mags)
-    total = sum(c * 2.0**-f for c, f in mags)
-    F = min(F, math.floor(math.log2(arith.acc_max / (amp * total))))
+    # a zero coefficient (a Term given with 0.0) places nothing: it is kept as a dropped term
+    mags = [(abs(t.coef), formats[t.var].frac) for t in a.terms if t.coef != 0.0]
+    if mags:
+        F = min(f + math.floor(math.log2(arith.coef_max / c)) for c, f in mags)
+        total = sum(c * 2.0**-f for c, f in mags)
+        F = min(F, math.floor(math.log2(arith.acc_max / (amp * total))))
+    else:  # nothing to sum: the target is 0, on its own binary point
+        F = ft
     while True:
         terms_l = [
             PlannedTerm(t.var, quantize_coefficient(t.coef, F - formats[t.var].frac), F - formats[t.var].frac, t.coef, t.source)

@@ -5,13 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from generator.design import CONTROLLERS, Design
-from generator.reference import (
-    PFOHLQGReference,
-    PIDReference,
-    ZOHLQGReference,
-    pi_coefficients,
-    pid_coefficients_of,
-)
+from generator.kinds import kind_of
 
 from .continuous import run_continuous
 from .loop import Trace, run_loop
@@ -29,29 +23,14 @@ class LoopSpec:
 
 
 def loop_spec(d: Design, name: str) -> LoopSpec:
-    if name == "pi":
-        return LoopSpec(False, "zoh", d.pi.h)
-    if name == "pid":
-        return LoopSpec(False, "zoh", d.pid.h)
-    if name == "zoh_lqg":
-        return LoopSpec(True, "zoh", d.h)
-    if name == "pfoh_lqg":
-        return LoopSpec(True, "foh", d.h)
-    raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
+    """How controller ``name`` meets the plant (from its kind; ``measure_both``: every plant output)."""
+    kind = kind_of(d, name)
+    return LoopSpec(kind.measure_all, kind.hold, d.entry(name).h)
 
 
 def float_controller(d: Design, name: str):
     """The float reference controller ``name`` of design ``d``, reset."""
-    s = d.config.signals
-    if name == "pi":
-        return PIDReference(pi_coefficients(d.pi), s.u_min, s.u_max)
-    if name == "pid":
-        return PIDReference(pid_coefficients_of(d.pid), s.u_min, s.u_max)
-    if name == "zoh_lqg":
-        return ZOHLQGReference(d.zoh_lqg, s.u_min, s.u_max)
-    if name == "pfoh_lqg":
-        return PFOHLQGReference(d.pfoh_lqg, s.u_min, s.u_max)
-    raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
+    return kind_of(d, name).reference(d, d.entry(name))
 
 
 def simulate_with(d: Design, name: str, controller, scenario: Scenario = THESIS, substeps: int = 8) -> Trace:
