@@ -19,7 +19,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .config import blame, load_config
-from .design import CONTROLLERS
 from .errors import NUMERIC_FAILURES, ConfigError, DesignError, PlanError, describe
 from .jsonio import dumps
 from .realization import REALIZATIONS
@@ -63,7 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     sim = cmd("simulate", "float closed-loop simulation of the thesis scenario")
     sim.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots into DIR")
     plan = cmd("plan", "fixed-point plan: formats, integer coefficients, proven ranges and error bounds")
-    plan.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
+    plan.add_argument("--controller", metavar="NAME", help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)")
     plan.add_argument(
         "--word",
         type=_plan_word,
@@ -81,7 +80,7 @@ def _parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", type=Path, default=Path("generated"), help="output folder (default: generated)")
     gen.add_argument("--check", action="store_true", help="exit 1 if the folder differs from what would be generated")
     sil = cmd("sil", "software in the loop: compile the C, run it against the exact sampled plant")
-    sil.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
+    sil.add_argument("--controller", metavar="NAME", help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)")
     sil.add_argument("--word", type=int, choices=(16, 32), help="word length (default: the config's fixed.word)")
     sil.add_argument(
         "--scenario",
@@ -104,7 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--plot", type=Path, metavar="DIR", help="with --replay: plot its trajectories beside the float run")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
     rob = cmd("robust", "margins of the sampled loops and stability regions in (k, m2), float and fixed point")
-    rob.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
+    rob.add_argument("--controller", metavar="NAME", help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)")
     rob.add_argument("--grid", type=_positive_int, default=41, help="grid points per axis of the (k, m2) region (default 41)")
     rob.add_argument("--plot", type=Path, metavar="DIR", help="write the rho = 1 contours into DIR")
     run = cmd("run", "the main job: design, plan, generate, compile and SIL for every controller at 32 and 16 bits")
@@ -307,7 +306,7 @@ def _run(args: argparse.Namespace, state: dict) -> int:
     if args.command == "robust":
         from sil.robust import format_robustness, plot_regions, robustness
 
-        r = robustness(design, [args.controller] if args.controller else list(CONTROLLERS), n=args.grid)
+        r = robustness(design, _names(design, args), n=args.grid)
         if args.plot:
             args.plot.mkdir(parents=True, exist_ok=True)
             plot_regions(r, args.plot / "stability_regions.png")
@@ -393,6 +392,15 @@ def _scenario(text: str, h: float, signals):
     return resolve_scenario(text, h, signals)
 
 
+def _names(design, args: argparse.Namespace) -> list[str]:
+    """The controllers a command works on: --controller, or every one of the design."""
+    if not args.controller:
+        return list(design.names)
+    if args.controller not in design.controllers:
+        raise ConfigError(f"--controller {args.controller}: not a controller of this config (known: {', '.join(design.names)})")
+    return [args.controller]
+
+
 def _sil(design, args: argparse.Namespace) -> int:
     import hashlib
 
@@ -403,7 +411,7 @@ def _sil(design, args: argparse.Namespace) -> int:
     from .generate import WORD_DIRS, plan_digest, read_manifest
     from .plan import make_plan
 
-    names = [args.controller] if args.controller else list(CONTROLLERS)
+    names = _names(design, args)
     word = args.word or design.config.fixed.word
     # one scenario per controller period (a file is read once); built here first so that a bad
     # --scenario is refused before any work
@@ -449,7 +457,7 @@ def _sil(design, args: argparse.Namespace) -> int:
         results[name] = res
         lines.append(
             f"{name}{word} {scenario.name}: {res['steps']} steps, bit-true diff {res['max_abs_diff_bittrue']}, "
-            f"|du| {res['max_abs_err_u']:.3g} <= {res['error_bound_u']:.3g}, |dy2| {res['max_abs_err_y2']:.3g} <= {res['error_bound_y2']:.3g}, "
+            f"|du| {res['max_abs_err_u']:.3g} <= {res['error_bound_u']:.3g}, |d{plan.tracked}| {res[f'max_abs_err_{plan.tracked}']:.3g} <= {res[f'error_bound_{plan.tracked}']:.3g}, "
             f"saturations {res['saturations']}: {'ok' if res['within_bounds'] else 'FAILED'}"
             + ("" if res["declared_signals"] else " (the scenario exceeds the declared [signals]: the bounds are not promised)")
             + (f"; {res['inputs_clipped']} inputs clipped to the word" if res["inputs_clipped"] else "")
@@ -482,7 +490,7 @@ def _plan(design, args: argparse.Namespace) -> int:
     from .plan import make_plan, plan_to_json
     from .plan_report import format_evidence, format_plan
 
-    names = [args.controller] if args.controller else list(CONTROLLERS)
+    names = _names(design, args)
     if args.max_error_u is not None:
         return _max_error(design, names, args)
     results, text = {}, []
@@ -546,7 +554,16 @@ def _fmt_poles(poles) -> str:
 
 
 def _design_text(d) -> str:
+    from .kinds import KINDS, closed_loop_poles
+
     p = d.plant
+    ours = [
+        f"{n} ({e.kind}): " + "; ".join(x.strip() for x in KINDS[e.kind].lines(d, e, lambda x, k=6: f"{x:.{k}g}", lambda s, h=None: _fmt_poles(s)))
+        + f"; closed-loop |z| max {max(abs(closed_loop_poles(d, n))):.6f}"
+        for n, e in d.controllers.items()
+    ] if d.config.controllers else []
+    if p.model == "statespace":
+        return "\n".join([f"plant: state space, {p.n} state(s), {p.p} output(s), y{p.tracked + 1} tracked; h = {d.h:g} s"] + ours) + "\n"
     lines = [
         f"plant: Kp = {p.Kp:.5g}, a = {p.a:.6g}, omega_p = {p.omega_p:.6g}, zeta_p = {p.zeta_p:.5g}, b = {p.b:.5g}; h = {d.h:g} s",
         f"PI:  Kc = {d.pi.Kc:.4f}, Ti = {d.pi.Ti:.4f}, alpha = {d.pi.alpha:.4f}, beta = {d.pi.beta:g}, Smax = {d.pi.Smax:.3f}",
@@ -561,7 +578,7 @@ def _design_text(d) -> str:
         f"     observer poles:   {_fmt_poles(d.pfoh_lqg.observer_poles)}",
         f"     estimator error:  {_fmt_poles(d.pfoh_lqg.estimator_error_poles)}",
     ]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + ours) + "\n"
 
 
 def _metrics_text(metrics: dict[str, dict[str, float]]) -> str:

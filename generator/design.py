@@ -99,9 +99,17 @@ def _m(x: np.ndarray) -> Any:
 def design_to_json(d: Design) -> dict[str, Any]:
     """The designs as plain values (matrices as nested lists, poles as [re, im] pairs).
 
-    Pass the result through :func:`generator.jsonio.dumps` (inf becomes "inf")."""
+    Pass the result through :func:`generator.jsonio.dumps` (inf becomes "inf"). A state-space
+    plant has no thesis designs: its plant matrices and the controllers are given."""
+    from .kinds import controllers_to_json  # local: the kinds read the Design
+
     p, zl, pl = d.plant, d.zoh_lqg, d.pfoh_lqg
-    return {
+    extra = {"controllers": controllers_to_json(d)} if d.config.controllers else {}
+    if p.model == "statespace":
+        load = None if p.Bd is None else _m(p.Bd)
+        plant = {"A": _m(p.A), "B": _m(p.B), "Bd": load, "C": _m(p.C), "tracked": p.tracked}
+        return {"config": d.config.to_dict(), "plant": plant, "h": d.h} | extra
+    return extra | {
         "config": d.config.to_dict(),
         "plant": {
             "A": _m(p.A),

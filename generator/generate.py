@@ -19,7 +19,7 @@ import json
 from pathlib import Path
 
 from .config import Config
-from .design import CONTROLLERS, Design, design_all
+from .design import Design, design_all
 from .errors import ConfigError
 from .jsonio import json_safe
 from .outdir import stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
@@ -58,9 +58,9 @@ def generate_files(
     controllers = {}
     for word, folder in WORD_DIRS.items():
         files[f"{folder}/{HELPER_HEADER}"] = render_helper()
-        for name in CONTROLLERS:
+        for name in d.names:
             if progress is not None and (name, word) not in plans:
-                progress(f"plan {name}{word} ({len(plans) + 1}/{len(CONTROLLERS) * len(WORD_DIRS)})")
+                progress(f"plan {name}{word} ({len(plans) + 1}/{len(d.names) * len(WORD_DIRS)})")
             plan = plans.get((name, word)) or make_plan(d, name, word)
             plans[(name, word)] = plan
             r = render(d, plan)
@@ -72,7 +72,7 @@ def generate_files(
                 "folder": folder,
                 "plan_sha256": plan_digest(plan),
                 "error_bound_u": float(f"{plan.error_bound['u']:.4g}"),
-                "error_bound_y2": float(f"{plan.error_bound['y2']:.4g}"),
+                "error_bound_y2" if plan.tracked == "y2" else f"error_bound_{plan.tracked}": float(f"{plan.error_bound[plan.tracked]:.4g}"),
             }
     manifest = {
         "generator": f"ctrlgen {ctrlgen_version()}",

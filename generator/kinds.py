@@ -9,8 +9,9 @@ templates. A new kind is one more :class:`Kind` in :data:`KINDS`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -300,3 +301,21 @@ def _unreachable_modes(d: Design, e: ControllerEntry, kind: Kind) -> str:
             which = "plant.C" if kind.measure_all else f"the tracked output (plant.C row {plant.tracked})"
             out.append(f"the plant mode z = {z:.4g} is not observable from {which}")
     return "; ".join(dict.fromkeys(out))
+
+
+def closed_loop_poles(d: Design, name: str) -> np.ndarray:
+    """Eigenvalues z of the closed loop of controller ``name`` (ideal coefficients, limits
+    inactive) with the exact sampled plant."""
+    from .linear import loop_model
+    from .realization import realize
+
+    return np.linalg.eigvals(loop_model(realize(d, name), d.plant).A)
+
+
+def controllers_to_json(d: Design) -> dict[str, Any]:
+    """Each controller's kind, period and closed-loop eigenvalues as [re, im] pairs."""
+    out = {}
+    for name, e in d.controllers.items():
+        z = sorted(closed_loop_poles(d, name), key=lambda x: (-abs(x), x.real, x.imag))
+        out[name] = {"kind": e.kind, "h": e.h, "closed_loop_z": [[float(x.real), float(x.imag)] for x in z]}
+    return out

@@ -26,7 +26,6 @@ from .realization import Program
 from .sampling import pfoh
 
 
-
 def measured_row(plant: Plant, name: str) -> int:
     """Row of the plant's C a program input reads: ``y`` the tracked output, ``y<i>`` row i - 1."""
     return plant.tracked if name == "y" else int(name[1:]) - 1

@@ -398,7 +398,7 @@ def candidate_row(plan: Plan) -> dict[str, Any]:
     eb, cb, y = plan.error_bound, plan.coefficient_error_bound, plan.tracked
     return {
         "realization": plan.realization,
-        "offset_free": bool(plan.offset and plan.offset.offset_free),
+        "offset_free": None if plan.offset is None else bool(plan.offset.offset_free),
         "bound_u": eb["u"] + cb["u"],
         "bound_y2": eb[y] + cb[y],
         "rounding_bound_y2": eb[y],

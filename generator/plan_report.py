@@ -43,9 +43,9 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
         f"accumulator headroom: at least {math.log2(a.acc_max / worst.acc_bound):.2f} bits ({worst.target}), "
         f"for any values of the words",
         f"error bound |fixed - float, same coefficients|: u {plan.error_bound['u']:.4g} ({plan.error_bound['u'] / u_lsb:.1f} LSB of u), "
-        f"y1 {plan.error_bound['y1']:.4g}, y2 {plan.error_bound['y2']:.4g}",
+        + ", ".join(f"{y} {v:.4g}" for y, v in plan.error_bound.items() if y != "u"),
         f"coefficient quantization |float quantized - float ideal|: u {plan.coefficient_error_bound['u']:.4g}, "
-        f"y1 {plan.coefficient_error_bound['y1']:.4g}, y2 {plan.coefficient_error_bound['y2']:.4g}",
+        + ", ".join(f"{y} {v:.4g}" for y, v in plan.coefficient_error_bound.items() if y != "u"),
         "closed-loop poles (ideal -> quantized):",
     ]
     # (a residue state adds a pole at z = 0, log(0) = -inf: not a pole of the controller's dynamics)
@@ -84,7 +84,7 @@ def _realization_lines(plan: Plan) -> list[str]:
             out.append(f" {mark}{c['realization']:<20} {c['error']}")
             continue
         out.append(
-            f" {mark}{c['realization']:<20} {'yes' if c['offset_free'] else 'NO':>11} {c['bound_u']:>10.3g} {c['bound_y2']:>10.3g} "
+            f" {mark}{c['realization']:<20} {'-' if c['offset_free'] is None else 'yes' if c['offset_free'] else 'NO':>11} {c['bound_u']:>10.3g} {c['bound_y2']:>10.3g} "
             f"{c['coefficient_bound_y2']:>10.3g} {c['multiplies']:>10d} {c['state_words']:>11d}"
         )
     if plan.word not in (16, 32):
@@ -108,7 +108,7 @@ def format_evidence(plan: Plan, evidence: list[dict]) -> str:
             return f"{obs:.3g} ({ratio:.1f}x)"
 
         out.append(
-            f"  {e['scenario']:<10} {e['steps']:>6} {cell(q['u'], eb['u']):>22} {cell(q['y2'], eb['y2']):>22} "
+            f"  {e['scenario']:<10} {e['steps']:>6} {cell(q['u'], eb['u']):>22} {cell(q[plan.tracked], eb[plan.tracked]):>22} "
             f"{cell(i['u'], tot['u']):>20} {sum(e['saturations'].values()):>11} {e['peak_u']:>8.4g}"
         )
     return "\n".join(out) + "\n"

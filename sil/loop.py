@@ -66,7 +66,8 @@ def run_loop(
     Parameters
     ----------
     measure_both : bool
-        True: the controller gets [y1, y2] (state feedback); False: y2 only (PI, PID).
+        True: the controller gets every plant output [y1 .. yp] (state feedback); False: the
+        tracked output only (PI, PID: y2 of the two-mass plant).
     hold : {"zoh", "foh", "staircase"}
     substeps : int
         Intersample output points per period.
@@ -75,18 +76,19 @@ def run_loop(
     """
     if hold not in HOLDS:
         raise ValueError(f"hold must be one of {HOLDS}")
-    prop = Propagator(plant.A, plant.B)
+    # a load on its own input (Bd) is a second input column; on B it adds to u
+    prop = Propagator(plant.A, plant.B if plant.Bd is None else np.hstack([plant.B, plant.Bd]))
     K = int(round(scenario.t_end / h)) + 1
     t = np.arange(K) * h
     r = scenario.r(t)
-    noise = scenario.noise(t, np.arange(K))
+    noise = output_noise(scenario, t, np.arange(K), plant.p)
     events = scenario.events()
     grid = [j * h / substeps for j in range(1, substeps)]
     if hold == "staircase":
         grid = sorted(set(grid) | {j * h / dac_updates for j in range(1, dac_updates)})
-    x = np.zeros(4)
-    y = np.zeros((K, 2))
-    y_meas = np.zeros((K, 2))
+    x = np.zeros(plant.n)
+    y = np.zeros((K, plant.p))
+    y_meas = np.zeros((K, plant.p))
     u_out = np.zeros(K)
     t_f, y_f, u_f = [], [], []
     u_prev = 0.0
@@ -94,7 +96,7 @@ def run_loop(
         tk = t[k]
         y[k] = plant.C @ x
         y_meas[k] = y[k] + noise[k]
-        meas = y_meas[k] if measure_both else y_meas[k, 1]
+        meas = y_meas[k] if measure_both else y_meas[k, plant.tracked]
         out = float(controller.step(float(r[k]), meas))
         u_out[k] = out
         if k == K - 1:
@@ -113,7 +115,10 @@ def run_loop(
                 y_f.append(plant.C @ x)
                 u_f.append(ua)
             d = float(scenario.d(tk + a))
-            x = prop.step(x, b - a, np.array([ua + d]), np.array([ub + d]))
+            if plant.Bd is None:
+                x = prop.step(x, b - a, np.array([ua + d]), np.array([ub + d]))
+            else:
+                x = prop.step(x, b - a, np.array([ua, d]), np.array([ub, d]))
             a = b
         u_prev = out
     return Trace(
@@ -126,6 +131,13 @@ def run_loop(
         y_fine=np.array(y_f),
         u_fine=np.array(u_f),
     )
+
+
+def output_noise(scenario: Scenario, t: np.ndarray, k: np.ndarray, p: int) -> np.ndarray:
+    """Measurement noise on each of the p plant outputs (len(t) x p). A scenario gives it for
+    the two-mass plant's [y1, y2]; another plant gets the y2 column on every output."""
+    n = scenario.noise(t, k)
+    return n if n.shape[1] == p else np.repeat(n[:, -1:], p, axis=1)
 
 
 def _hold_values(hold: str, a: float, b: float, h: float, u0: float, u1: float, du: float, m: int) -> tuple[float, float]:

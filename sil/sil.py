@@ -24,6 +24,7 @@ from generator.sampling import pfoh
 
 from .build import Built
 from .child import Out, call_isolated
+from .loop import output_noise
 from .metrics import scenario_metrics
 from .scenario import Scenario
 from .simulate import loop_spec, simulate_program, simulate_with
@@ -53,11 +54,11 @@ def hold_terms(d: Design, plan: Plan, hold: str, dac_updates: int) -> tuple[np.n
     A, B = d.plant.A, d.plant.B
     s = pfoh(A, B, h)
     G, G1 = s.Gamma[:, 0], s.Gamma1[:, 0]
-    zero = np.zeros(4)
+    zero = np.zeros(d.plant.n)
     if hold == "zoh":
-        return G, zero, np.zeros((0, 4))
+        return G, zero, np.zeros((0, d.plant.n))
     if hold == "foh":
-        return G - G1 / h, G1 / h, np.zeros((0, 4))
+        return G - G1 / h, G1 / h, np.zeros((0, d.plant.n))
     if hold == "staircase":
         tau = h / dac_updates
         g = pfoh(A, B, tau).Gamma[:, 0]
@@ -68,7 +69,7 @@ def hold_terms(d: Design, plan: Plan, hold: str, dac_updates: int) -> tuple[np.n
 
 def disturbance_effect(d: Design, h: float, scenario: Scenario, K: int) -> np.ndarray:
     """w_k = integral over period k of e^{A(h-s)} B d(kh + s) ds, exact for steps anywhere."""
-    A, B = d.plant.A, d.plant.B
+    A, B = d.plant.A, d.plant.B_load
     s = pfoh(A, B, h)
     t = np.arange(K) * h
     w = np.outer(scenario.d(t), s.Gamma[:, 0])
@@ -77,7 +78,7 @@ def disturbance_effect(d: Design, h: float, scenario: Scenario, K: int) -> np.nd
         if k >= K or abs(e - t[k]) < 1e-12:
             continue  # on a sample instant: already covered
         cuts = [0.0] + sorted(x - t[k] for x in scenario.events() if t[k] < x < t[k] + h) + [h]
-        acc = np.zeros(4)
+        acc = np.zeros(d.plant.n)
         for a, b in zip(cuts, cuts[1:]):
             piece = pfoh(A, B, b - a)
             acc = piece.Phi @ acc + piece.Gamma[:, 0] * float(scenario.d(t[k] + a))
@@ -100,28 +101,29 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
     Cy = np.ascontiguousarray(d.plant.C, dtype=float).ravel()
     r = np.ascontiguousarray(scenario.r(t), dtype=float)
     w = np.ascontiguousarray(disturbance_effect(d, h, scenario, K), dtype=float).ravel()
-    noise = np.ascontiguousarray(scenario.noise(t, np.arange(K)), dtype=float).ravel()
+    noise = np.ascontiguousarray(output_noise(scenario, t, np.arange(K), d.plant.p), dtype=float).ravel()
     p = plan.program
     itype = np.int32 if plan.word == 32 else np.int16
     run = f"{built.prefix}_sil_run"
-    slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, 4))).ravel()
+    n_x = d.plant.n
+    slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, n_x))).ravel()
     # the harness runs in a child process (sil.child); xs row k is written when step k starts,
     # so the rows written tell the step reached after a failure
-    outputs = [Out(itype, K * len(p.inputs)), Out(itype, K * len(p.outputs)), Out(itype, K * len(p.states)), Out(np.float64, K * 4, np.nan)]
+    outputs = [Out(itype, K * len(p.inputs)), Out(itype, K * len(p.outputs)), Out(itype, K * len(p.states)), Out(np.float64, K * n_x, np.nan)]
     n, seconds, (ins, outs, states, xs) = call_isolated(
         built,
         run,
         [K, Phi, Cy, np.ascontiguousarray(g_s, dtype=float), np.ascontiguousarray(g_e, dtype=float), len(g_slot), slot_arr, r, w, noise, *outputs],
         steps=K,
         h=h,
-        reached=lambda o: int(np.count_nonzero(~np.isnan(o[3][0::4]))),
+        reached=lambda o: int(np.count_nonzero(~np.isnan(o[3][0::n_x]))),
     )
     if n != K:
         raise ValueError(f"{built.prefix}: the harness refused hold {hold!r}")
     outs = outs.reshape(K, -1)
     u_frac = plan.formats[plan.u_var].frac
     u_col = [f for f, _ in p.outputs].index("u")
-    xs = xs.reshape(K, 4)
+    xs = xs.reshape(K, n_x)
     return CRun(
         ins=ins.reshape(K, -1),
         outs=outs,
@@ -183,6 +185,8 @@ def sil_check(d: Design, built: Built, scenario: Scenario, substeps: int = 8) ->
         and float(np.abs(scenario.d(t)).max()) <= b["d_max"] * tiny
         and float(np.abs(scenario.noise(t, np.arange(len(t)))).max()) <= b["n_max"] * tiny
     )
+    ys = [f"y{i + 1}" for i in range(d.plant.p)]
+    yt, it = plan.tracked, d.plant.tracked
     result = {
         "controller": plan.controller,
         "word": plan.word,
@@ -191,29 +195,29 @@ def sil_check(d: Design, built: Built, scenario: Scenario, substeps: int = 8) ->
         "max_abs_diff_bittrue": bits,
         "max_abs_err_u": err(run.u, quant.u),
         "error_bound_u": eb["u"],
-        "max_abs_err_y1": err(run.y[:, 0], quant.y[:, 0]),
-        "error_bound_y1": eb["y1"],
-        "max_abs_err_y2": err(run.y[:, 1], quant.y[:, 1]),
-        "error_bound_y2": eb["y2"],
+    }
+    for i, y in enumerate(ys):
+        result[f"max_abs_err_{y}"] = err(run.y[:, i], quant.y[:, i])
+        result[f"error_bound_{y}"] = eb[y]
+    result |= {
         "max_abs_err_u_ideal": err(run.u, ideal.u),
         "bound_u_ideal": eb["u"] + cb["u"],
-        "max_abs_err_y2_ideal": err(run.y[:, 1], ideal.y[:, 1]),
-        "bound_y2_ideal": eb["y2"] + cb["y2"],
+        f"max_abs_err_{yt}_ideal": err(run.y[:, it], ideal.y[:, it]),
+        f"bound_{yt}_ideal": eb[yt] + cb[yt],
         "declared_signals": declared,
         "inputs_clipped": int(np.count_nonzero((run.ins == a.word_min) | (run.ins == a.word_max))),
         "saturations": sum(bt.saturations.values()),
         "saturated_variables": sorted(v for v, n in bt.saturations.items() if n),
         "limit_clamps": sum(bt.clamps.values()),
         "c_seconds": run.seconds,
-        "metrics": scenario_metrics(fine, scenario) if scenario.name == "thesis" else {},
+        "metrics": scenario_metrics(fine, scenario) if scenario.name == "thesis" and d.plant.model == "two_mass" else {},
     }
     result["within_bounds"] = (
         bits == 0
         and result["max_abs_err_u"] <= eb["u"]
-        and result["max_abs_err_y1"] <= eb["y1"]
-        and result["max_abs_err_y2"] <= eb["y2"]
+        and all(result[f"max_abs_err_{y}"] <= eb[y] for y in ys)
         and result["max_abs_err_u_ideal"] <= result["bound_u_ideal"]
-        and result["max_abs_err_y2_ideal"] <= result["bound_y2_ideal"]
+        and result[f"max_abs_err_{yt}_ideal"] <= result[f"bound_{yt}_ideal"]
     )
     result["_traces"] = {"fixed": fine, "float": ideal}
     return result

@@ -89,11 +89,7 @@ def compare_plan(d: Design, plan, scenario: Scenario = THESIS) -> dict:
     ideal = simulate_program(d, plan.controller, plan.program, scenario)
 
     def diff(a: Trace, b: Trace) -> dict[str, float]:
-        return {
-            "u": float(abs(a.u - b.u).max()),
-            "y1": float(abs(a.y[:, 0] - b.y[:, 0]).max()),
-            "y2": float(abs(a.y[:, 1] - b.y[:, 1]).max()),
-        }
+        return {"u": float(abs(a.u - b.u).max())} | {f"y{i + 1}": float(abs(a.y[:, i] - b.y[:, i]).max()) for i in range(a.y.shape[1])}
 
     return {
         "scenario": scenario.name,
@@ -117,13 +113,13 @@ def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
     spec = loop_spec(d, plan.controller)
     scenarios = [THESIS] + [
         worst_case(model, out, steps, spec.h, plan.bounds, name=f"worst-{label}")
-        for out, label in ((plan.u_var, "u"), ("plant_y2", "y2"))
+        for out, label in ((plan.u_var, "u"), (f"plant_{plan.tracked}", plan.tracked))
     ]
     out = []
     for sc in scenarios:
         c = compare_plan(d, plan, sc)
         fixed = c.pop("traces")[0]
         c["peak_u"] = float(abs(fixed.u).max())
-        c["peak_y2"] = float(abs(fixed.y[:, 1]).max())
+        c["peak_y2"] = float(abs(fixed.y[:, d.plant.tracked]).max())
         out.append(c)
     return out
