@@ -189,14 +189,15 @@ def changed_keys(cfg: Config) -> list[str]:
             continue
         for key, value in body.items():
             if value != default[section].get(key):
-                out.append(f"{section}.{key} = {show(value)}")
+                is_matrix = isinstance(value, list) and value and isinstance(value[0], list)
+                out.append(f"{section}.{key} ({len(value)}x{len(value[0])})" if is_matrix else f"{section}.{key} = {show(value)}")
     return out
 
 
 def blame(cfg: Config | None, message: str) -> str:
     """``message``, followed by the changed config keys when it names none of them."""
     changed = changed_keys(cfg) if cfg is not None else []
-    if not changed or any(c.split(" = ")[0] in message for c in changed):
+    if not changed or any(c.split(" ")[0] in message for c in changed):
         return message
     more = f", and {len(changed) - 4} more" if len(changed) > 4 else ""
     return f"{message} (config: {', '.join(changed[:4])}{more}; other keys at the thesis defaults)"
