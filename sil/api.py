@@ -1,0 +1,21 @@
+"""Python API of the SIL stage: compile a plan's C and run it against the exact sampled plant
+(the checks of ``ctrlgen sil``; the design and plan side is :mod:`generator.api`)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from generator.design import Design
+from generator.plan import Plan
+
+from .build import build
+from .scenario_file import resolve_scenario
+from .sil import sil_check
+
+
+def sil(d: Design, p: Plan, scenario: str = "thesis") -> dict[str, Any]:
+    """SIL of plan ``p`` on ``scenario`` (the names of ``ctrlgen sil --scenario``): C ==
+    bit-true (``max_abs_diff_bittrue`` 0), |C - float| against the plan's bounds
+    (``within_bounds``), and the traces under ``_traces``."""
+    sc = resolve_scenario(scenario, p.program.h, d.config.signals)
+    return sil_check(d, build(d, p), sc)
