@@ -26,7 +26,7 @@ def motor() -> control.StateSpace:
     return control.ss([[0.0, 1.0], [0.0, -2.0]], [[0.0], [4.0]], [[1.0, 0.0]], [[0.0]])
 
 
-def three_mass(k: float = 50.0, c: float = 0.2) -> control.StateSpace:
+def three_mass(k: float = 20.0, c: float = 0.2) -> control.StateSpace:
     """x = [p1, v1, p2, v2, p3, v3]; force u on mass 1; y = [p1, p3]."""
     A = np.zeros((6, 6))
     for i in range(3):

@@ -1,0 +1,179 @@
+"""Plants that are not the two-mass system, from a TOML config alone: design, plan, generate,
+compile and SIL at 16 and 32 bits; closed-loop eigenvalues against python-control's."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+
+import lti_examples as ex
+from generator.cli import main
+from generator.config import config_from_dict, load_config
+from generator.design import design_all
+from generator.discrete_pid import pid_coefficients
+from generator.errors import ConfigError
+
+CTRLGEN = str(Path(sys.executable).parent / "ctrlgen")
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+SHORT = EXAMPLES / "short_scenario.toml"
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([CTRLGEN, *args], capture_output=True, text=True, timeout=600)
+
+
+def _match(z1: np.ndarray, z2: np.ndarray) -> float:
+    """Largest distance between two eigenvalue sets, paired greedily (same count)."""
+    assert len(z1) == len(z2)
+    rest, worst = list(z2), 0.0
+    for z in z1:
+        k = int(np.argmin([abs(z - w) for w in rest]))
+        worst = max(worst, abs(z - rest.pop(k)))
+    return worst
+
+
+def _nonzero(z: np.ndarray) -> np.ndarray:
+    return np.array([x for x in z if abs(x) > 1e-9])
+
+
+def test_examples_are_the_python_control_designs():
+    for name, make in ex.CONFIGS.items():
+        assert (EXAMPLES / name).read_text() == "# written by tests/lti_examples.py (python-control designs)\n" + make()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("example", sorted(ex.CONFIGS))
+def test_config_alone_through_generate_and_sil(example, tmp_path, capsys):
+    cfg = EXAMPLES / example
+    out = tmp_path / "gen"
+    assert main(["generate", "--config", str(cfg), "--out", str(out)]) == 0
+    d = design_all(load_config(cfg))
+    (name,) = d.names
+    for word in (16, 32):
+        assert (out / f"int{word}" / f"{name}{word}.c").is_file()
+        capsys.readouterr()
+        status = main(["sil", "--config", str(cfg), "--word", str(word), "--from", str(out), "--scenario", str(SHORT), "--json"])
+        captured = capsys.readouterr()
+        assert status == 0, captured.err
+        res = json.loads(captured.out)[name]
+        assert res["max_abs_diff_bittrue"] == 0
+        assert res["within_bounds"] is True
+        assert res["declared_signals"] is True
+        assert res["saturations"] == 0
+        y = f"y{d.plant.tracked + 1}"
+        assert 0.0 < res[f"max_abs_err_{y}"] <= res[f"error_bound_{y}"]
+
+
+def test_closed_loop_eigenvalues_match_python_control():
+    r = _run("design", "--config", str(EXAMPLES / "maglev_observer.toml"), "--json")
+    assert r.returncode == 0, r.stderr
+    ours = np.array([complex(a, b) for a, b in json.loads(r.stdout)["controllers"]["maglev_obs"]["closed_loop_z"]])
+    plant, _ = ex.maglev()
+    k = ex.maglev_observer()
+    z = _statespace_loop(plant, k, 0.01)
+    assert _match(ours, z) < 1e-9
+    assert max(abs(z)) < 1.0 < max(abs(np.linalg.eigvals(plant.A)))  # open-loop unstable, closed-loop stable
+    d = design_all(load_config(EXAMPLES / "three_mass_lqg.toml"))
+    from generator.kinds import closed_loop_poles
+
+    assert _match(closed_loop_poles(d, "mass3_lqg"), _statespace_loop(ex.three_mass(), ex.three_mass_lqg(), 0.02)) < 1e-9
+
+
+def _statespace_loop(plant, k, h) -> np.ndarray:
+    """python-control's closed loop of the sampled plant with a controller [r, y, u_applied] -> u
+    (limits inactive: the applied u is u, substituted)."""
+    Pd = control.c2d(plant, h, "zoh")
+    p = plant.noutputs
+    A, B, C, D = (np.asarray(m) for m in (k.A, k.B, k.C, k.D))
+    Bu = B[:, p + 1 :]
+    Ky = control.ss(A + Bu @ C, (B[:, 1 : p + 1] + Bu @ D[:, 1 : p + 1]), C, D[:, 1 : p + 1], h)
+    return control.feedback(Pd, Ky, sign=1).poles()
+
+
+def test_pid_by_gains_eigenvalues_match_python_control():
+    d = design_all(load_config(EXAMPLES / "dc_motor_pid.toml"))
+    from generator.kinds import closed_loop_poles
+
+    g, h = ex.MOTOR_PID, 0.01
+    c = pid_coefficients(g["Kc"], g["Ti"], g["Td"], g["N"], g["beta"], 0.0, h, math.sqrt(g["Ti"] * g["Td"]))
+    z = control.tf([1.0, 0.0], [1.0], h)
+    # u = -(K + bi / (z - 1) + bd (z - 1) / (z - ad)) y  (from y; forward-Euler I, filtered D)
+    fb = c.K + c.bi / (z - 1) + c.bd * (z - 1) / (z - c.ad)
+    ref = control.feedback(control.c2d(ex.motor(), h, "zoh"), control.ss(fb), sign=-1).poles()
+    ours = closed_loop_poles(d, "motor_pid")
+    assert _match(_nonzero(ours), _nonzero(ref)) < 1e-9
+    assert max(abs(ours)) < 1.0
+
+
+def test_three_stiff_masses_are_refused_at_16_bits_with_the_reason():
+    from generator import api
+    from generator.errors import PlanError
+    from generator.plan import make_plan
+
+    plant = ex.three_mass(k=50.0)
+    cfg = api.config_from(plant, {"m": ex.observer_lq(plant, 0.02, 1, 10.0, 0.1, 1.0)}, tracked=1, h=0.02, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0))
+    d = design_all(cfg)
+    with pytest.raises(PlanError, match=r"plan m \(16-bit, direct\): x_1_next: the term A\[1\]\[5\] \* x_5 .* rounds to 0"):
+        make_plan(d, "m", 16)
+    assert make_plan(d, "m", 32).error_bound["y2"] < 1e-6
+
+
+# --- bad input ---------------------------------------------------------------------------
+
+PLANT = {"model": "statespace", "A": [[0.0, 1.0], [0.0, -2.0]], "B": [0.0, 4.0], "C": [[1.0, 0.0]]}
+PID = {"name": "m", "kind": "pid", "Kc": 3.0, "Ti": 2.0}
+
+
+@pytest.mark.parametrize(
+    "plant, controller, message",
+    [
+        (PLANT | {"A": [[0.0, 1.0]]}, PID, "config: plant.A must be square, got 1x2"),
+        (PLANT | {"B": [1.0]}, PID, "config: plant.B must be 2x1 (A is 2x2), got 1x1"),
+        (PLANT | {"C": [[1.0, 0.0, 0.0]]}, PID, "config: plant.C must have 2 columns (A is 2x2), got 1x3"),
+        (PLANT | {"tracked": 1}, PID, "config: plant.tracked = 1: C has 1 row(s) (0-based, at most 0)"),
+        (PLANT | {"A": [[0.0, math.inf], [0.0, -2.0]]}, PID, "config: plant.A[0][1] = inf: must be in"),
+        (PLANT | {"k": 3.0}, PID, 'config: plant.k belongs to plant.model = "two_mass"'),
+        ({"A": [[1.0]]}, PID, 'config: plant.A needs plant.model = "statespace"'),
+        (PLANT, PID | {"Kp": 1.0}, "config: unknown key controller.m.Kp for kind 'pid'"),
+        (PLANT, PID | {"name": "Motor"}, "config: controller[0].name must be a C identifier"),
+        (PLANT, {"name": "m", "kind": "statespace", "A": [[0.5]], "B": [[1.0, 1.0]], "C": [[1.0]], "D": [[0.0]]}, "config: controller.m.D must be 1x2"),
+        (PLANT, {"name": "m", "kind": "zoh_lqg"}, "config: controller.m.kind = 'zoh_lqg' is designed for plant.model = \"two_mass\" only"),
+        (PLANT, PID | {"Kc": -3.0}, "config: controller.m: the closed loop with the plant is unstable"),
+    ],
+)
+def test_bad_matrices_name_the_key(plant, controller, message):
+    with pytest.raises(ConfigError) as exc:
+        design_all(config_from_dict({"plant": plant, "controller": [controller]}))
+    assert str(exc.value).startswith(message)
+    assert "\n" not in str(exc.value)
+
+
+def test_unreachable_unstable_mode_is_named():
+    # a second, unstable first-order state that u does not reach
+    plant = {"model": "statespace", "A": [[-1.0, 0.0], [0.0, 0.5]], "B": [1.0, 0.0], "C": [[1.0, 1.0]]}
+    with pytest.raises(ConfigError, match=r"unstable .*the plant mode z = 1\.014 is not controllable from plant\.B"):
+        design_all(config_from_dict({"plant": plant, "controller": [PID]}))
+    plant = {"model": "statespace", "A": [[-1.0, 0.0], [0.0, 0.5]], "B": [1.0, 1.0], "C": [[1.0, 0.0]]}
+    with pytest.raises(ConfigError, match=r"the plant mode z = 1\.014 is not observable from the tracked output"):
+        design_all(config_from_dict({"plant": plant, "controller": [PID]}))
+
+
+def test_cli_bad_matrix_is_one_line_exit_2(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text('[plant]\nmodel = "statespace"\nA = [[0.0, 1.0], [0.0]]\nB = [0.0, 1.0]\nC = [[1.0, 0.0]]\n')
+    r = _run("plan", "--config", str(f))
+    assert r.returncode == 2
+    assert r.stderr == "ctrlgen: error: config: plant.A: rows of different lengths (2, 1)\n"
+    assert not r.stdout
+
+
+def test_statespace_plant_needs_controllers():
+    with pytest.raises(ConfigError, match=r'plant.model = "statespace" needs \[\[controller\]\] tables'):
+        design_all(config_from_dict({"plant": PLANT}))
