@@ -21,8 +21,9 @@ value is checked by the same rules and a bad one is a ConfigError naming its key
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import control
 import numpy as np

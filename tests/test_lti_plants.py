@@ -10,10 +10,10 @@ import sys
 from pathlib import Path
 
 import control
+import lti_examples as ex
 import numpy as np
 import pytest
 
-import lti_examples as ex
 from generator.cli import main
 from generator.config import config_from_dict, load_config
 from generator.design import design_all
