@@ -7,10 +7,10 @@ import shutil
 from pathlib import Path
 
 import control
+import lti_examples as ex
 import numpy as np
 import pytest
 
-import lti_examples as ex
 import sil.api
 from generator import api
 from generator.errors import ConfigError
