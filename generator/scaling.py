@@ -208,6 +208,7 @@ def plan_assign(
         if all(abs(t.coef) <= arith.coef_max for t in terms) and bound <= arith.acc_max:
             break
         F -= 1
+    bound = max(bound, 1)  # (an upper bound still; an assignment of nothing would report log2(0))
     kept = tuple(t for t in terms if t.coef != 0)
     dropped = tuple(t for t in terms if t.coef == 0)
     exact = shift <= 0 or all(t.coef % (1 << shift) == 0 for t in kept)

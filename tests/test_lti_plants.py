@@ -177,3 +177,35 @@ def test_cli_bad_matrix_is_one_line_exit_2(tmp_path):
 def test_statespace_plant_needs_controllers():
     with pytest.raises(ConfigError, match=r'plant.model = "statespace" needs \[\[controller\]\] tables'):
         design_all(config_from_dict({"plant": PLANT}))
+
+
+def test_zero_coefficients_are_dropped_terms():
+    from generator.fixedpoint import Format, arith_for
+    from generator.realization import Assign, Term
+    from generator.scaling import plan_assign
+
+    fm = {"x": Format(16, 10), "y": Format(16, 12), "t": Format(16, 10)}
+    pa = plan_assign(Assign("t", (Term(0.0, "y", "zero"), Term(0.5, "x", "half"))), fm, arith_for(16))
+    # 0.5 on the coefficient grid: 2^14 at 2^-15 (the largest F that keeps it in int16)
+    assert [(t.var, t.coef, t.frac) for t in pa.terms] == [("x", 16384, 15)]
+    assert [(t.var, t.coef) for t in pa.dropped] == [("y", 0)]
+    empty = plan_assign(Assign("t", (Term(0.0, "y", "zero"),)), fm, arith_for(16))
+    assert (empty.terms, empty.shift) == ((), 0)
+
+
+@pytest.mark.slow
+def test_a_state_of_nothing_compiles_to_zero():
+    """A controller state whose next value has no nonzero term: the C assigns 0, bit-exact."""
+    from generator import api
+    from sil.api import sil
+
+    k = ex.maglev_observer()
+    A, B, C = np.zeros((4, 4)), np.zeros((4, 3)), np.zeros((1, 4))
+    A[:3, :3], B[:3], C[:, :3] = k.A, k.B, k.C
+    plant, Bd = ex.maglev()
+    cfg = api.config_from(plant, {"m": control.ss(A, B, C, np.zeros((1, 3)), k.dt)}, Bd=Bd, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0))
+    d = api.design(cfg)
+    p = api.plan(d, "m", 16)
+    assert p.assign("x_3_next").terms == ()
+    res = sil(d, p, str(SHORT))
+    assert res["max_abs_diff_bittrue"] == 0 and res["within_bounds"] is True
