@@ -267,6 +267,17 @@ def _discard_stdout(stream) -> None:
         pass
 
 
+THESIS_ONLY = {"robust": "the (k, m2) stability region", "run": "the main job's summary and review site", "report": "the review site"}
+
+
+def _thesis_only(cfg, command: str) -> None:
+    if cfg.plant.model != "two_mass" or cfg.controllers:
+        raise ConfigError(
+            f"{command}: {THESIS_ONLY[command]} is made for the four thesis controllers on the two-mass plant; "
+            "this config has its own [plant] model or [[controller]] tables (use design, plan, generate, sil, simulate)"
+        )
+
+
 def _run(args: argparse.Namespace, state: dict) -> int:
     if args.command == "thesis":
         from .thesis import format_table, reproduction_table
@@ -278,6 +289,7 @@ def _run(args: argparse.Namespace, state: dict) -> int:
     if args.command == "campaign":
         return _campaign(args)
     if args.command == "report":
+        _thesis_only(load_config(args.config), "report")
         return _report(args)
 
     from .design import design_all, design_to_json
@@ -287,6 +299,8 @@ def _run(args: argparse.Namespace, state: dict) -> int:
     if args.command == "design":
         sys.stdout.write(dumps(design_to_json(design)) if args.json else _design_text(design))
         return 0
+    if args.command in THESIS_ONLY:
+        _thesis_only(state["cfg"], args.command)
     if args.command == "simulate":
         from sil.plots import plot_all
         from sil.simulate import simulate_all

@@ -48,6 +48,8 @@ class Trace:
     t_fine: np.ndarray
     y_fine: np.ndarray
     u_fine: np.ndarray
+    tracked: int = 1
+    """Column of y that follows r (y2 of the two-mass plant)."""
 
 
 def run_loop(
@@ -130,6 +132,7 @@ def run_loop(
         t_fine=np.array(t_f),
         y_fine=np.array(y_f),
         u_fine=np.array(u_f),
+        tracked=plant.tracked,
     )
 
 

@@ -29,7 +29,7 @@ def scenario_metrics(trace: Trace, scenario: Scenario) -> dict[str, float]:
     r = scenario.r_steps[-1][1] if scenario.r_steps else 1.0
     t_load = scenario.d_steps[0][0] if scenario.d_steps else scenario.t_end
     t_noise = min(scenario.noise_start, scenario.t_end)
-    t, y2, u = trace.t_fine, trace.y_fine[:, 1], trace.u_fine
+    t, y2, u = trace.t_fine, trace.y_fine[:, trace.tracked], trace.u_fine
     step = t < t_load
     load = (t >= t_load) & (t < t_noise)
     tail = t >= scenario.t_end - 10.0

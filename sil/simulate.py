@@ -61,10 +61,11 @@ def simulate_continuous(d: Design, name: str, scenario: Scenario = THESIS) -> Tr
 
 
 def simulate_all(d: Design, scenario: Scenario = THESIS) -> dict[str, tuple[Trace, dict[str, float]]]:
-    """Every sampled controller plus the continuous PI and PID, with their metrics."""
-    runs: dict[str, Trace] = {name: simulate_float(d, name, scenario) for name in CONTROLLERS}
-    runs["pi_continuous"] = simulate_continuous(d, "pi", scenario)
-    runs["pid_continuous"] = simulate_continuous(d, "pid", scenario)
+    """Every sampled controller (plus, for the thesis's four, the continuous PI and PID), with their metrics."""
+    runs: dict[str, Trace] = {name: simulate_float(d, name, scenario) for name in d.names}
+    if d.names == CONTROLLERS:
+        runs["pi_continuous"] = simulate_continuous(d, "pi", scenario)
+        runs["pid_continuous"] = simulate_continuous(d, "pid", scenario)
     return {name: (tr, scenario_metrics(tr, scenario)) for name, tr in runs.items()}
 
 

@@ -209,3 +209,36 @@ def test_a_state_of_nothing_compiles_to_zero():
     assert p.assign("x_3_next").terms == ()
     res = sil(d, p, str(SHORT))
     assert res["max_abs_diff_bittrue"] == 0 and res["within_bounds"] is True
+
+
+def test_thesis_kinds_mix_with_a_pid_by_gains():
+    from generator.config import Config
+    from generator.plan import make_plan
+    from generator.render import render
+
+    cfg = config_from_dict(
+        {"controller": [{"name": "mypi", "kind": "thesis_pi"}, {"name": "g", "kind": "pid", "Kc": 2.4, "Ti": 1.0 / 1.28451, "Td": 0.2 / 1.28451}]}
+    )
+    d = design_all(cfg)
+    assert d.names == ("mypi", "g")
+    ours, thesis = make_plan(d, "mypi", 16), make_plan(design_all(Config()), "pi", 16)
+    assert [(a.target, a.shift, [t.coef for t in a.terms]) for a in ours.assigns] == [
+        (a.target, a.shift, [t.coef for t in a.terms]) for a in thesis.assigns
+    ]
+    r = render(d, ours)
+    assert set(r.files) == {"mypi16.h", "mypi16.c"}
+    assert "PI controller (thesis 3.1)" in r.files["mypi16.h"]
+    # the PID by gains: bi = Kc h / Ti, bd = Kc Td / h (N = inf), on the thesis plant's y2
+    g = make_plan(d, "g", 32).program
+    terms = {t.source: t.coef for a in g.assigns for t in a.terms}
+    assert terms["bi"] == pytest.approx(2.4 * 0.0274 * 1.28451, rel=1e-12)
+    assert terms["bd"] == pytest.approx(2.4 * (0.2 / 1.28451) / 0.0274, rel=1e-12)
+    assert g.inputs == ("r", "y")
+
+
+@pytest.mark.parametrize("command", ["robust", "run", "report"])
+def test_thesis_only_commands_refuse_other_configs(command, capsys):
+    assert main([command, "--config", str(EXAMPLES / "dc_motor_pid.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"ctrlgen: error: {command}: ") and "made for the four thesis controllers" in err
+    assert err.count("\n") == 1
