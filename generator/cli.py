@@ -455,6 +455,8 @@ def _sil(design, args: argparse.Namespace) -> int:
         _progress(f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check")
         try:
             if scenario.effects is not None and not scenario.effects.nominal:
+                if design.plant.model != "two_mass":
+                    raise ConfigError(f"--scenario {args.scenario}: [effects] model the two-mass plant (bumpers, encoder, mismatch of k, m1, m2)")
                 from sil.effects_sil import effects_check, effects_line
 
                 res = effects_check(design, build(design, plan, source_dir=src), scenario)

@@ -62,6 +62,7 @@ def run_loop(
     hold: str = "zoh",
     substeps: int = 8,
     dac_updates: int = 8,
+    resync: np.ndarray | None = None,
 ) -> Trace:
     """Simulate ``controller`` against the exact plant for ``scenario``.
 
@@ -75,6 +76,10 @@ def run_loop(
         Intersample output points per period.
     dac_updates : int
         DAC slots per period for the staircase hold.
+    resync : ndarray, optional
+        K x n plant states to start each period from (a recorded run, such as the C harness's:
+        its intersample response without the drift of a second integration, which an unstable
+        plant would amplify).
     """
     if hold not in HOLDS:
         raise ValueError(f"hold must be one of {HOLDS}")
@@ -96,6 +101,8 @@ def run_loop(
     u_prev = 0.0
     for k in range(K):
         tk = t[k]
+        if resync is not None:
+            x = np.array(resync[k], dtype=float)
         y[k] = plant.C @ x
         y_meas[k] = y[k] + noise[k]
         meas = y_meas[k] if measure_both else y_meas[k, plant.tracked]

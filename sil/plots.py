@@ -33,11 +33,12 @@ def _save(fig, path: Path) -> None:
 
 
 def plot_run(traces: dict[str, Trace], path: Path, title: str) -> None:
-    """Overlay one or more runs: y1 and y2 (top), u (bottom)."""
+    """Overlay one or more runs: the plant outputs y1 .. yp (top), u (bottom)."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for label, tr in traces.items():
         l1 = ax1.plot(tr.t_fine, tr.y_fine[:, 0], lw=1.0, label=f"y1 {label}")[0]
-        ax1.plot(tr.t_fine, tr.y_fine[:, 1], lw=1.0, ls="--", color=l1.get_color(), label=f"y2 {label}")
+        for i in range(1, tr.y_fine.shape[1]):
+            ax1.plot(tr.t_fine, tr.y_fine[:, i], lw=1.0, ls=("--", ":", "-.")[(i - 1) % 3], color=l1.get_color(), label=f"y{i + 1} {label}")
         ax2.plot(tr.t_fine, tr.u_fine, lw=0.8, color=l1.get_color(), label=f"u {label}")
     ax1.set_ylabel("position")
     ax1.set_title(title)

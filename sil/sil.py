@@ -170,7 +170,7 @@ def sil_check(d: Design, built: Built, scenario: Scenario, substeps: int = 8) ->
     # (a run's sample arrays do not depend on substeps; the ideal one is plotted too)
     quant = simulate_program(d, plan.controller, plan.quantized_program(), scenario)
     ideal = simulate_program(d, plan.controller, plan.program, scenario, substeps)
-    fine = simulate_with(d, plan.controller, _Replay(run.u), scenario, substeps)
+    fine = simulate_with(d, plan.controller, _Replay(run.u), scenario, substeps, resync=run.xs)
 
     def err(a: np.ndarray, b: np.ndarray) -> float:
         return float(np.abs(a - b).max())

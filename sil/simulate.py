@@ -33,10 +33,13 @@ def float_controller(d: Design, name: str):
     return kind_of(d, name).reference(d, d.entry(name))
 
 
-def simulate_with(d: Design, name: str, controller, scenario: Scenario = THESIS, substeps: int = 8) -> Trace:
-    """``controller`` in the closed loop of controller kind ``name`` (its measurements, hold, period)."""
+def simulate_with(d: Design, name: str, controller, scenario: Scenario = THESIS, substeps: int = 8, resync=None) -> Trace:
+    """``controller`` in the closed loop of controller kind ``name`` (its measurements, hold,
+    period); ``resync``: plant states to restart from at each sample (sil.loop.run_loop)."""
     spec = loop_spec(d, name)
-    return run_loop(d.plant, controller, scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps)
+    return run_loop(
+        d.plant, controller, scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps, resync=resync
+    )
 
 
 def simulate_float(d: Design, name: str, scenario: Scenario = THESIS, substeps: int = 8) -> Trace:
