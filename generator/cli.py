@@ -79,6 +79,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     gen = cmd("generate", "render the C of every controller at both word lengths into a folder")
     gen.add_argument("--out", type=Path, default=Path("generated"), help="output folder (default: generated)")
+    gen.add_argument("--controller", choices=CONTROLLERS, help="only this controller (default: all four)")
+    gen.add_argument("--word", type=int, choices=(16, 32), help="only this word length (default: 16 and 32)")
     gen.add_argument("--check", action="store_true", help="exit 1 if the folder differs from what would be generated")
     sil = cmd("sil", "software in the loop: compile the C, run it against the exact sampled plant")
     sil.add_argument("--controller", choices=CONTROLLERS, help="one controller (default: all four)")
@@ -358,7 +360,15 @@ def _campaign(args: argparse.Namespace) -> int:
 def _generate(design, args: argparse.Namespace) -> int:
     from .generate import generate_files, stale_files, write_tree
 
-    files, plans = generate_files(design.config, design, progress=_progress)
+    from .render import prefix_for
+
+    files, plans = generate_files(
+        design.config,
+        design,
+        progress=_progress,
+        controllers=[args.controller] if args.controller else None,
+        words=[args.word] if args.word else None,
+    )
     if args.check:
         problems = stale_files(files, args.out)
         for p in problems:
@@ -366,7 +376,7 @@ def _generate(design, args: argparse.Namespace) -> int:
         if problems:
             from sil.review.diff import diff_trees, format_diff
 
-            print(format_diff(diff_trees(files, args.out, design, {f"{n}{w}": p for (n, w), p in plans.items()})), end="", file=sys.stderr)
+            print(format_diff(diff_trees(files, args.out, design, {prefix_for(n, w, design.config): p for (n, w), p in plans.items()})), end="", file=sys.stderr)
         if args.json:
             sys.stdout.write(dumps({"stale": problems}))
         return 1 if problems else 0
@@ -400,7 +410,7 @@ def _sil(design, args: argparse.Namespace) -> int:
     from sil.child import SILError
     from sil.sil import sil_check
 
-    from .generate import WORD_DIRS, plan_digest, read_manifest
+    from .generate import WORD_DIRS, manifest_entry, plan_digest, read_manifest
     from .plan import make_plan
 
     names = [args.controller] if args.controller else list(CONTROLLERS)
@@ -420,8 +430,11 @@ def _sil(design, args: argparse.Namespace) -> int:
         plan = make_plan(design, name, word=word)
         src = None
         if manifest is not None:
-            entry = manifest["controllers"].get(f"{name}{word}")
-            if not isinstance(entry, dict) or entry.get("plan_sha256") != plan_digest(plan):
+            found = manifest_entry(manifest, name, word)
+            if found is None:
+                raise ConfigError(f"--from {args.source}: holds no {name} at {word} bits (generated with --controller/--word); pass --controller and --word")
+            entry = found[1]
+            if entry.get("plan_sha256") != plan_digest(plan):
                 raise ConfigError(
                     f"--from {args.source}: {name}{word} was generated from another config (plan digest differs); pass the same --config"
                 )

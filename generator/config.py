@@ -113,6 +113,21 @@ class FixedConfig:
 
 
 @dataclass(frozen=True)
+class PrefixConfig:
+    """Symbol prefix of each controller's C (functions, types, macros, file names); the word
+    length is appended (``roll_pi`` -> ``roll_pi32``, ``roll_pi16``; ``loop2`` -> ``loop2_32``).
+    ``None``: the controller's name (pi32, pid16, zoh_lqg32, pfoh_lqg16)."""
+
+    pi: str | None = None
+    pid: str | None = None
+    zoh_lqg: str | None = None
+    pfoh_lqg: str | None = None
+
+    def base(self, controller: str) -> str:
+        return getattr(self, controller) or controller
+
+
+@dataclass(frozen=True)
 class Config:
     plant: PlantConfig = field(default_factory=PlantConfig)
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
@@ -122,6 +137,7 @@ class Config:
     pfoh: PFOHConfig = field(default_factory=PFOHConfig)
     signals: SignalsConfig = field(default_factory=SignalsConfig)
     fixed: FixedConfig = field(default_factory=FixedConfig)
+    prefix: PrefixConfig = field(default_factory=PrefixConfig)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, JSON-friendly form (inf stays a float; ``None`` means "default")."""
@@ -245,6 +261,33 @@ def _choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
     return value
 
 
+# C99 keeps 31 significant characters of an external name; the longest suffix ctrlgen adds to
+# the base is the word length (up to 3 characters) and "_init_at" (8).
+PREFIX_MAX = 20
+_RESERVED_BASES = ("ctrlgen",)
+
+
+def _prefix(key: str, value: Any) -> str:
+    import re
+
+    if not isinstance(value, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", value):
+        raise ConfigError(f"config: {key} must be a C identifier (a letter, then letters, digits or _), got {show(value)}")
+    if len(value) > PREFIX_MAX or value.lower().startswith(_RESERVED_BASES):
+        raise ConfigError(f"config: {key} = {show(value)}: at most {PREFIX_MAX} characters, not starting with 'ctrlgen' (the helpers' prefix)")
+    return value
+
+
+def _distinct_prefixes(p: PrefixConfig) -> None:
+    """Two controllers with one prefix (case folded: the macros are upper case) would define
+    the same symbols."""
+    seen: dict[str, str] = {}
+    for name in ("pi", "pid", "zoh_lqg", "pfoh_lqg"):
+        base = p.base(name).lower()
+        if base in seen:
+            raise ConfigError(f"config: prefix.{name} = {p.base(name)!r} is also the prefix of {seen[base]}; each controller needs its own")
+        seen[base] = name
+
+
 def _word(key: str, value: Any) -> int:
     if isinstance(value, bool) or value not in (16, 32):
         raise ConfigError(f"config: {key} must be 16 or 32, got {show(value)}")
@@ -298,6 +341,7 @@ _RULES: dict[str, dict[str, Any]] = {
         "word": _word,
         "margin_bits": lambda k, v: _integer(k, v, 0, 8),
     },
+    "prefix": {"pi": _prefix, "pid": _prefix, "zoh_lqg": _prefix, "pfoh_lqg": _prefix},
 }
 
 _SECTION_TYPES = {f.name: f.default_factory for f in fields(Config)}  # type: ignore[misc]
@@ -327,6 +371,7 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
             values[key] = rule(f"{name}.{key}", value)
         sections[name] = _SECTION_TYPES[name]().__class__(**values)
     cfg = Config(**sections)
+    _distinct_prefixes(cfg.prefix)
     s = cfg.signals
     if s.u_min >= s.u_max:
         raise ConfigError(f"config: signals.u_min ({s.u_min!r}) must be < signals.u_max ({s.u_max!r})")

@@ -4,8 +4,11 @@ Layout::
 
     DIR/manifest.json            config, per controller its plan digest and bounds, file hashes
     DIR/int32/ctrlgen_fixed.h    shared helpers
-    DIR/int32/<prefix>.h, .c     pi32, pid32, zoh_lqg32, pfoh_lqg32
+    DIR/int32/<prefix>.h, .c     pi32, pid32, zoh_lqg32, pfoh_lqg32 (or the config's [prefix])
     DIR/int16/...                the same for 16-bit words
+
+``ctrlgen generate --controller NAME --word W`` writes the same layout with one controller and
+one word folder.
 
 The same config gives the same bytes: nothing depends on time or on the machine beyond the
 floating-point design itself. The plan digest hashes only what the C is made of (formats,
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 from .config import Config
@@ -48,25 +52,33 @@ def _sha(text: str) -> str:
 
 
 def generate_files(
-    cfg: Config, design: Design | None = None, plans: dict | None = None, progress=None
+    cfg: Config,
+    design: Design | None = None,
+    plans: dict | None = None,
+    progress=None,
+    controllers: Sequence[str] | None = None,
+    words: Sequence[int] | None = None,
 ) -> tuple[dict[str, str], dict[tuple[str, int], Plan]]:
-    """All files of the generated tree (relative path -> text) and the plans they came from.
+    """All files of the generated tree (relative path -> text) and the plans they came from:
+    every controller at both word lengths, or only ``controllers`` at ``words``.
     ``progress(text)``, if given, hears of each plan before it is made."""
     d = design or design_all(cfg)
     plans = dict(plans or {})
+    names = list(controllers or CONTROLLERS)
+    picked = {w: WORD_DIRS[w] for w in (words or WORD_DIRS)}
     files: dict[str, str] = {}
-    controllers = {}
-    for word, folder in WORD_DIRS.items():
+    entries = {}
+    for word, folder in picked.items():
         files[f"{folder}/{HELPER_HEADER}"] = render_helper()
-        for name in CONTROLLERS:
+        for name in names:
             if progress is not None and (name, word) not in plans:
-                progress(f"plan {name}{word} ({len(plans) + 1}/{len(CONTROLLERS) * len(WORD_DIRS)})")
+                progress(f"plan {name}{word} ({len(entries) + 1}/{len(names) * len(picked)})")
             plan = plans.get((name, word)) or make_plan(d, name, word)
             plans[(name, word)] = plan
             r = render(d, plan)
             for fname, text in r.files.items():
                 files[f"{folder}/{fname}"] = text
-            controllers[r.prefix] = {
+            entries[r.prefix] = {
                 "controller": name,
                 "word": word,
                 "folder": folder,
@@ -77,11 +89,19 @@ def generate_files(
     manifest = {
         "generator": f"ctrlgen {ctrlgen_version()}",
         "config": json_safe(cfg.to_dict()),
-        "controllers": controllers,
+        "controllers": entries,
         "files": {p: _sha(t) for p, t in sorted(files.items())},
     }
     files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     return files, plans
+
+
+def manifest_entry(manifest: dict, controller: str, word: int) -> tuple[str, dict] | None:
+    """(prefix, entry) of ``controller`` at ``word`` in a manifest; None if it holds none."""
+    for prefix, entry in manifest["controllers"].items():
+        if isinstance(entry, dict) and entry.get("controller") == controller and entry.get("word") == word:
+            return prefix, entry
+    return None
 
 
 def stale_files(files: dict[str, str], out: Path) -> list[str]:

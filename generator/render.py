@@ -15,6 +15,7 @@ from typing import Any
 
 import jinja2
 
+from .config import Config
 from .design import Design
 from .plan import Plan
 
@@ -36,9 +37,12 @@ def ctrlgen_version() -> str:
         return "0.1.0"
 
 
-def prefix_for(controller: str, word: int) -> str:
-    """Symbol prefix of a controller: pi32, pid16, zoh_lqg32, pfoh_lqg16."""
-    return f"{controller}{word}"
+def prefix_for(controller: str, word: int, cfg: Config | None = None) -> str:
+    """Symbol prefix of a controller: the config's ``[prefix]`` base (default the controller's
+    name) and the word length, with ``_`` between when the base ends in a digit: pi32, pid16,
+    zoh_lqg32, pfoh_lqg16; roll_pi32; loop2_16."""
+    base = cfg.prefix.base(controller) if cfg is not None else controller
+    return f"{base}{'_' if base[-1].isdigit() else ''}{word}"
 
 
 def _environment() -> jinja2.Environment:
@@ -146,7 +150,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
     """Everything the templates print for ``plan``."""
     prog = plan.program
     a = plan.arith
-    prefix = prefix_for(plan.controller, plan.word)
+    prefix = prefix_for(plan.controller, plan.word, d.config)
     w, acc = a.word, a.acc
     kinds = {v: "input" for v in prog.inputs} | {v: "state" for v in prog.states}
 
