@@ -7,6 +7,8 @@ context renders the header, the source and the cffi cdef, so they cannot disagre
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -28,6 +30,12 @@ KIND_TITLES = {
     "zoh_lqg": "ZOH state feedback (thesis 4.3): LQ gain, Kalman predictor with disturbance estimate, feedforward",
     "pfoh_lqg": "PFOH state feedback (thesis 4.4): estimator from Phi_E and Gamma_E, first-order-hold output",
 }
+
+
+# Units of the signals of the in/out structs: positions in m, and the thesis's plant input
+# u = F / sqrt(k) (F in N, k in N/m; see the errata on B), so sqrt(N m).
+SIGNAL_UNITS = {"r": "m", "y": "m", "y1": "m", "y2": "m", "u": "sqrt(N m)", "u_start": "sqrt(N m)", "du": "sqrt(N m)"}
+HELD_U = ("u", "u_start")  # outputs that are values of u, limited to [u_min, u_max]
 
 
 def ctrlgen_version() -> str:
@@ -203,6 +211,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         )
     outputs = [fmt(var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]
     u_f = plan.formats[plan.u_var]
+    u_clamp = plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)
     return {
         "version": ctrlgen_version(),
         "prefix": prefix,
@@ -239,12 +248,53 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "acc_headroom": _g(min(math.log2(a.acc_max / x.acc_bound) for x in plan.assigns), 3),
         "quantized_poles": _poles(plan.quantized_poles, d.config.sampling.h),
         "dac_updates": d.config.pfoh.dac_updates,
-        "u_clamp": list(plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)),
+        "u_clamp": list(u_clamp),
+        "interface": _interface(plan, u_clamp),
         "u_q": u_f.q,
         "notes": list(plan.notes),
         "realization": plan.realization,
         "realization_lines": _realization_lines(plan),
     }
+
+
+def _cint(v: int, w: int) -> str:
+    """An integer of a w-bit word as a C constant: INT<w>_C takes only non-negative values in
+    range (C99 7.18.4), so a negative one is negated, and the word's minimum is formed."""
+    if v == -(1 << (w - 1)):
+        return f"(-INT{w}_C({(1 << (w - 1)) - 1}) - 1)"
+    return f"(-INT{w}_C({-v}))" if v < 0 else f"INT{w}_C({v})"
+
+
+def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
+    """The interface macros of the header: per input and output its fraction bits, integer
+    range, scale and unit, and the format digest (32 bits of sha256 over the word and every
+    signal's name, fraction bits and unit: what application constants depend on)."""
+    prog, w = plan.program, plan.word
+    wmax = (1 << (w - 1)) - 1
+    signals = []
+    for sig, var in [(v, v) for v in prog.inputs] + list(prog.outputs):
+        f = plan.formats[var]
+        if sig in HELD_U:
+            lo, hi = u_clamp
+        else:
+            hi = min(wmax, math.ceil(plan.guaranteed[var] * 2**f.frac))
+            lo = -hi
+        signals.append(
+            {
+                "SIG": sig.upper(),
+                "sig": sig,
+                "frac": f.frac,
+                "min": _cint(lo, w),
+                "max": _cint(hi, w),
+                "min_real": _g(f.to_real(lo)),
+                "max_real": _g(f.to_real(hi)),
+                "scale": repr(math.ldexp(1.0, f.frac)),
+                "unit": SIGNAL_UNITS[sig],
+            }
+        )
+    body = {"word": w, "signals": [[x["sig"], x["frac"], x["unit"]] for x in signals]}
+    digest = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:8]
+    return {"signals": signals, "digest": f"0x{digest}UL", "wmax": wmax}
 
 
 def _realization_lines(plan: Plan) -> list[str]:

@@ -77,6 +77,58 @@
 extern "C" {
 #endif
 
+/*
+ * Interface constants: the formats above for code. Per signal SIG of the in and out structs:
+ *   ZOH_LQG16_SIG_FRAC_BITS     n of its Qm.n format: real = integer / 2^n
+ *   ZOH_LQG16_SIG_MIN, _MAX     inputs and du: the integers of the range the proofs cover (the
+ *                           declared signals); u: the limits [u_min, u_max]
+ *   ZOH_LQG16_SIG_FROM_REAL(x)  x (real units) as the integer: nearest, halves up, saturated to
+ *                           the word, as ctrlgen's bit-true model and SIL convert. For constants:
+ *                           with a constant x it is an arithmetic constant expression that the
+ *                           compiler folds (static initialisers; not #if or case labels); it
+ *                           needs a 64-bit double (avr-gcc: -mdouble=64). No floating point
+ *                           is left in the object code when x is a constant.
+ *   ZOH_LQG16_SIG_UNIT          the unit, as a string (u is the thesis's plant input F / sqrt(k))
+ *   ZOH_LQG16_FORMAT_DIGEST     32 bits of sha256 over the word and every signal's name, fraction
+ *                           bits and unit: it changes whenever an application constant would.
+ *   ZOH_LQG16_FORMAT_CHECK(d);  place beside constants written for the format with digest d: it
+ *                           compiles only while ZOH_LQG16_FORMAT_DIGEST == d, so code written
+ *                           against another format fails to build instead of running off by a
+ *                           power of two. It declares an extern array of size -1 otherwise (never
+ *                           defined, takes no memory; at file scope, and may be repeated).
+ */
+#define ZOH_LQG16_FORMAT_DIGEST 0xddc1ac0bUL
+#define ZOH_LQG16_FORMAT_CHECK(d) extern char zoh_lqg16_format_check_[((d) == ZOH_LQG16_FORMAT_DIGEST) ? 1 : -1]
+/* nearest integer of y, halves up, saturated, in double (exact for |y| < 2^52; integer
+   arithmetic here would make gcc 12 report a spurious overflow in the folded constant) */
+#define ZOH_LQG16_FLOOR_(y) (((double)(int32_t)(y) > (y)) ? (double)(int32_t)(y) - 1.0 : (double)(int32_t)(y))
+#define ZOH_LQG16_ROUND_(y) ((int16_t)(((y) >= 32767.0) ? 32767.0 : ((y) <= -32768.0) ? -32768.0 : \
+    ((((y) - ZOH_LQG16_FLOOR_(y)) >= 0.5) ? ZOH_LQG16_FLOOR_(y) + 1.0 : ZOH_LQG16_FLOOR_(y))))
+
+#define ZOH_LQG16_R_FRAC_BITS 13 /* Q2.13 */
+#define ZOH_LQG16_R_MIN (-INT16_C(8193)) /* -1.00012 */
+#define ZOH_LQG16_R_MAX INT16_C(8193) /* 1.00012 */
+#define ZOH_LQG16_R_FROM_REAL(x) ZOH_LQG16_ROUND_((x) * 8192.0) /* 2^13 */
+#define ZOH_LQG16_R_UNIT "m"
+
+#define ZOH_LQG16_Y1_FRAC_BITS 13 /* Q2.13 */
+#define ZOH_LQG16_Y1_MIN (-INT16_C(9557)) /* -1.16663 */
+#define ZOH_LQG16_Y1_MAX INT16_C(9557) /* 1.16663 */
+#define ZOH_LQG16_Y1_FROM_REAL(x) ZOH_LQG16_ROUND_((x) * 8192.0) /* 2^13 */
+#define ZOH_LQG16_Y1_UNIT "m"
+
+#define ZOH_LQG16_Y2_FRAC_BITS 13 /* Q2.13 */
+#define ZOH_LQG16_Y2_MIN (-INT16_C(9599)) /* -1.17175 */
+#define ZOH_LQG16_Y2_MAX INT16_C(9599) /* 1.17175 */
+#define ZOH_LQG16_Y2_FROM_REAL(x) ZOH_LQG16_ROUND_((x) * 8192.0) /* 2^13 */
+#define ZOH_LQG16_Y2_UNIT "m"
+
+#define ZOH_LQG16_U_FRAC_BITS 11 /* Q4.11 */
+#define ZOH_LQG16_U_MIN (-INT16_C(20480)) /* -10 */
+#define ZOH_LQG16_U_MAX INT16_C(20480) /* 10 */
+#define ZOH_LQG16_U_FROM_REAL(x) ZOH_LQG16_ROUND_((x) * 2048.0) /* 2^11 */
+#define ZOH_LQG16_U_UNIT "sqrt(N m)"
+
 /** Inputs of one step (integers in the formats above). */
 typedef struct {
     int16_t r; /**< reference, Q2.13: round(r * 2^13) */

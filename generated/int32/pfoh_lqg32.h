@@ -96,6 +96,70 @@
 extern "C" {
 #endif
 
+/*
+ * Interface constants: the formats above for code. Per signal SIG of the in and out structs:
+ *   PFOH_LQG32_SIG_FRAC_BITS     n of its Qm.n format: real = integer / 2^n
+ *   PFOH_LQG32_SIG_MIN, _MAX     inputs and du: the integers of the range the proofs cover (the
+ *                           declared signals); u and u_start: the limits [u_min, u_max]
+ *   PFOH_LQG32_SIG_FROM_REAL(x)  x (real units) as the integer: nearest, halves up, saturated to
+ *                           the word, as ctrlgen's bit-true model and SIL convert. For constants:
+ *                           with a constant x it is an arithmetic constant expression that the
+ *                           compiler folds (static initialisers; not #if or case labels); it
+ *                           needs a 64-bit double (avr-gcc: -mdouble=64). No floating point
+ *                           is left in the object code when x is a constant.
+ *   PFOH_LQG32_SIG_UNIT          the unit, as a string (u is the thesis's plant input F / sqrt(k))
+ *   PFOH_LQG32_FORMAT_DIGEST     32 bits of sha256 over the word and every signal's name, fraction
+ *                           bits and unit: it changes whenever an application constant would.
+ *   PFOH_LQG32_FORMAT_CHECK(d);  place beside constants written for the format with digest d: it
+ *                           compiles only while PFOH_LQG32_FORMAT_DIGEST == d, so code written
+ *                           against another format fails to build instead of running off by a
+ *                           power of two. It declares an extern array of size -1 otherwise (never
+ *                           defined, takes no memory; at file scope, and may be repeated).
+ */
+#define PFOH_LQG32_FORMAT_DIGEST 0x2964873aUL
+#define PFOH_LQG32_FORMAT_CHECK(d) extern char pfoh_lqg32_format_check_[((d) == PFOH_LQG32_FORMAT_DIGEST) ? 1 : -1]
+/* nearest integer of y, halves up, saturated, in double (exact for |y| < 2^52; integer
+   arithmetic here would make gcc 12 report a spurious overflow in the folded constant) */
+#define PFOH_LQG32_FLOOR_(y) (((double)(int64_t)(y) > (y)) ? (double)(int64_t)(y) - 1.0 : (double)(int64_t)(y))
+#define PFOH_LQG32_ROUND_(y) ((int32_t)(((y) >= 2147483647.0) ? 2147483647.0 : ((y) <= -2147483648.0) ? -2147483648.0 : \
+    ((((y) - PFOH_LQG32_FLOOR_(y)) >= 0.5) ? PFOH_LQG32_FLOOR_(y) + 1.0 : PFOH_LQG32_FLOOR_(y))))
+
+#define PFOH_LQG32_R_FRAC_BITS 29 /* Q2.29 */
+#define PFOH_LQG32_R_MIN (-INT32_C(536870914)) /* -1 */
+#define PFOH_LQG32_R_MAX INT32_C(536870914) /* 1 */
+#define PFOH_LQG32_R_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 536870912.0) /* 2^29 */
+#define PFOH_LQG32_R_UNIT "m"
+
+#define PFOH_LQG32_Y1_FRAC_BITS 29 /* Q2.29 */
+#define PFOH_LQG32_Y1_MIN (-INT32_C(593027915)) /* -1.1046 */
+#define PFOH_LQG32_Y1_MAX INT32_C(593027915) /* 1.1046 */
+#define PFOH_LQG32_Y1_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 536870912.0) /* 2^29 */
+#define PFOH_LQG32_Y1_UNIT "m"
+
+#define PFOH_LQG32_Y2_FRAC_BITS 29 /* Q2.29 */
+#define PFOH_LQG32_Y2_MIN (-INT32_C(597797417)) /* -1.11348 */
+#define PFOH_LQG32_Y2_MAX INT32_C(597797417) /* 1.11348 */
+#define PFOH_LQG32_Y2_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 536870912.0) /* 2^29 */
+#define PFOH_LQG32_Y2_UNIT "m"
+
+#define PFOH_LQG32_U_FRAC_BITS 27 /* Q4.27 */
+#define PFOH_LQG32_U_MIN (-INT32_C(1342177280)) /* -10 */
+#define PFOH_LQG32_U_MAX INT32_C(1342177280) /* 10 */
+#define PFOH_LQG32_U_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 134217728.0) /* 2^27 */
+#define PFOH_LQG32_U_UNIT "sqrt(N m)"
+
+#define PFOH_LQG32_U_START_FRAC_BITS 27 /* Q4.27 */
+#define PFOH_LQG32_U_START_MIN (-INT32_C(1342177280)) /* -10 */
+#define PFOH_LQG32_U_START_MAX INT32_C(1342177280) /* 10 */
+#define PFOH_LQG32_U_START_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 134217728.0) /* 2^27 */
+#define PFOH_LQG32_U_START_UNIT "sqrt(N m)"
+
+#define PFOH_LQG32_DU_FRAC_BITS 27 /* Q4.27 */
+#define PFOH_LQG32_DU_MIN (-INT32_C(145302820)) /* -1.08259 */
+#define PFOH_LQG32_DU_MAX INT32_C(145302820) /* 1.08259 */
+#define PFOH_LQG32_DU_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 134217728.0) /* 2^27 */
+#define PFOH_LQG32_DU_UNIT "sqrt(N m)"
+
 /** Inputs of one step (integers in the formats above). */
 typedef struct {
     int32_t r; /**< reference, Q2.29: round(r * 2^29) */
