@@ -18,6 +18,7 @@ from typing import Any
 import jinja2
 
 from .config import Config
+from .bumpless import U0, init_plan
 from .design import Design
 from .plan import Plan
 
@@ -250,6 +251,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "dac_updates": d.config.pfoh.dac_updates,
         "u_clamp": list(u_clamp),
         "interface": _interface(plan, u_clamp),
+        "init_at": _init_at(plan),
         "u_q": u_f.q,
         "notes": list(plan.notes),
         "realization": plan.realization,
@@ -295,6 +297,31 @@ def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
     body = {"word": w, "signals": [[x["sig"], x["frac"], x["unit"]] for x in signals]}
     digest = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:8]
     return {"signals": signals, "digest": f"0x{digest}UL", "wmax": wmax}
+
+
+def _init_at(plan: Plan) -> dict[str, Any]:
+    """The sums of products of <prefix>_init_at (generator.bumpless)."""
+    w = plan.word
+    rows = []
+    for ia in init_plan(plan):
+        terms = [
+            {"coef": _cint(t.coef, w), "var": t.var, "comment": f"{_r(t.real)} (ideal {_ideal(t.ideal)})"}
+            for t in ia.terms
+        ]
+        rows.append(
+            {
+                "target": ia.target,
+                "q": plan.formats[ia.target].q,
+                "terms": terms,
+                "shift": ia.shift,
+                "round": ia.round_const,
+                "acc_bits": _g(math.log2(ia.acc_bound), 4),
+            }
+        )
+    listed = {r["target"] for r in rows}
+    used = {t["var"] for r in rows for t in r["terms"]}
+    unused = [v for v in [*plan.program.inputs, U0] if v not in used]
+    return {"rows": rows, "zero": [s for s in plan.program.states if s not in listed], "u0": U0, "unused": unused}
 
 
 def _realization_lines(plan: Plan) -> list[str]:

@@ -229,6 +229,94 @@ void pfoh_lqg16_reset(pfoh_lqg16_state *st);
  */
 void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_out *out);
 
+/**
+ * Bumpless start: the state from which the next pfoh_lqg16_step() with these inputs writes
+ * u = u0 (to the rounding of these coefficients), as close to rest as that allows. Call it
+ * instead of pfoh_lqg16_init() when the loop closes with the plant away from the origin, with
+ * the current reference, measurements and actuator output u0 (Q4.11, as out.u).
+ * Each state is one sum of products of the arguments in int32_t, rounded once (halves up) and
+ * saturated to int16_t: for any argument values the sum stays below 2^31 (the largest
+ * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
+ */
+static inline void pfoh_lqg16_init_at(pfoh_lqg16_state *st, int16_t r, int16_t y1, int16_t y2, int16_t u0)
+{
+    int32_t acc;
+
+    acc = (int32_t)(-INT16_C(13)) * r /* -0.00079345703125 (ideal -0.0007676288699) */
+        + (int32_t)INT16_C(16755) * y1 /* 1.02264404296875 (ideal 1.022652447) */
+        + (int32_t)(-INT16_C(359)) * y2; /* -0.02191162109375 (ideal -0.02188481834) */
+    st->xhat_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^29.06 */
+    acc = (int32_t)INT16_C(5726) * r /* 0.010921478271484375 (ideal 0.01092239094) */
+        + (int32_t)INT16_C(23476) * y1 /* 0.04477691650390625 (ideal 0.04477657003) */
+        + (int32_t)(-INT16_C(29202)) * y2; /* -0.055698394775390625 (ideal -0.05569896096) */
+    st->xhat_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(131072), 18u)); /* 2^-18 -> Q1.14, |acc| < 2^30.83 */
+    acc = (int32_t)(-INT16_C(942)) * r /* -0.02874755859375 (ideal -0.02873323686) */
+        + (int32_t)INT16_C(27614) * y1 /* 0.84271240234375 (ideal 0.8427244672) */
+        + (int32_t)INT16_C(6095) * y2; /* 0.186004638671875 (ideal 0.1860087696) */
+    st->xhat_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-15 -> Q2.13, |acc| < 2^30.08 */
+    acc = (int32_t)(-INT16_C(358)) * r /* -0.01092529296875 (ideal -0.01092328532) */
+        + (int32_t)INT16_C(19036) * y1 /* 0.5809326171875 (ideal 0.5809383271) */
+        + (int32_t)(-INT16_C(18678)) * y2; /* -0.57000732421875 (ideal -0.5700150417) */
+    st->xhat_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q1.14, |acc| < 2^30.22 */
+    acc = (int32_t)INT16_C(4750) * r /* 1.15966796875 (ideal 1.159740985) */
+        + (int32_t)(-INT16_C(9355)) * y1 /* -2.283935546875 (ideal -2.283964363) */
+        + (int32_t)INT16_C(4605) * y2 /* 1.124267578125 (ideal 1.124223377) */
+        + (int32_t)(-INT16_C(16384)) * u0; /* -1.0 (ideal -1) */
+    st->xi = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^30.1 */
+    acc = (int32_t)INT16_C(1) * y1 /* 0.000244140625 (ideal 0.0002158610031) */
+        + (int32_t)(-INT16_C(1)) * y2 /* -0.000244140625 (ideal -0.0001305099038) */
+        + (int32_t)INT16_C(16384) * u0; /* 1.0 (ideal 1) */
+    st->u_k = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^29 */
+    acc = (int32_t)INT16_C(12600) * r /* 1.5380859375 (ideal 1.538090154) */
+        + (int32_t)(-INT16_C(26549)) * y1 /* -3.2408447265625 (ideal -3.240845198) */
+        + (int32_t)INT16_C(13949) * y2; /* 1.7027587890625 (ideal 1.702755043) */
+    st->ufb = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-12 -> Q1.14, |acc| < 2^30.7 */
+    acc = (int32_t)INT16_C(18921) * r /* 1.15484619140625 (ideal 1.154818122) */
+        + (int32_t)(-INT16_C(6415)) * y1 /* -0.39154052734375 (ideal -0.3915496742) */
+        + (int32_t)INT16_C(3879) * y2; /* 0.23675537109375 (ideal 0.2367315522) */
+    st->xm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^29.83 */
+    acc = (int32_t)INT16_C(7824) * r /* 0.014923095703125 (ideal 0.01492226923) */
+        + (int32_t)(-INT16_C(19787)) * y1 /* -0.03774070739746094 (ideal -0.03773983035) */
+        + (int32_t)INT16_C(11963) * y2; /* 0.022817611694335938 (ideal 0.02281756112) */
+    st->xm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(32768), 16u)); /* 2^-16 -> Q-1.16, |acc| < 2^30.27 */
+    acc = (int32_t)INT16_C(18032) * r /* 1.1005859375 (ideal 1.100584192) */
+        + (int32_t)(-INT16_C(4168)) * y1 /* -0.25439453125 (ideal -0.2543869346) */
+        + (int32_t)INT16_C(2520) * y2; /* 0.15380859375 (ideal 0.1538027429) */
+    st->xm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^29.59 */
+    acc = (int32_t)INT16_C(10199) * r /* 0.000607907772064209 (ideal 0.000607898376) */
+        + (int32_t)(-INT16_C(25794)) * y1 /* -0.0015374422073364258 (ideal -0.001537432493) */
+        + (int32_t)INT16_C(15595) * y2; /* 0.0009295344352722168 (ideal 0.0009295341163) */
+    st->xm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1048576), 21u)); /* 2^-21 -> Q-1.16, |acc| < 2^30.66 */
+    st->uff_res = 0; /* rounding residue: 0 */
+    st->xp_0_res = 0; /* rounding residue: 0 */
+    st->gs_1_res = 0; /* rounding residue: 0 */
+    st->xp_1_res = 0; /* rounding residue: 0 */
+    st->gs_3_res = 0; /* rounding residue: 0 */
+    st->xp_3_res = 0; /* rounding residue: 0 */
+    st->xi_res = 0; /* rounding residue: 0 */
+    st->ufb_lin_res = 0; /* rounding residue: 0 */
+    st->v_res = 0; /* rounding residue: 0 */
+    st->xhat_0_res = 0; /* rounding residue: 0 */
+    st->xhat_1_res = 0; /* rounding residue: 0 */
+    st->xhat_3_res = 0; /* rounding residue: 0 */
+    st->dxm_1_res = 0; /* rounding residue: 0 */
+    st->dxm_3_res = 0; /* rounding residue: 0 */
+    st->xm_0_res = 0; /* rounding residue: 0 */
+    st->xm_1_res = 0; /* rounding residue: 0 */
+    st->xm_2_res = 0; /* rounding residue: 0 */
+    st->xm_3_res = 0; /* rounding residue: 0 */
+}
+
+/**
+ * Manual mode: call every period instead of pfoh_lqg16_step() with the inputs and the u the
+ * plant is given (by an operator or another loop); the state follows it, so switching back to
+ * pfoh_lqg16_step() at any period is bumpless. The same as pfoh_lqg16_init_at().
+ */
+static inline void pfoh_lqg16_track(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, int16_t u_applied)
+{
+    pfoh_lqg16_init_at(st, in->r, in->y1, in->y2, u_applied);
+}
+
 /** DAC updates per period the ramp increment du is computed for. */
 #define PFOH_LQG16_DAC_UPDATES 8u /* [pfoh] dac_updates = 8 */
 

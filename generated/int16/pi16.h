@@ -137,6 +137,36 @@ void pi16_reset(pi16_state *st);
  */
 void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out);
 
+/**
+ * Bumpless start: the state from which the next pi16_step() with these inputs writes
+ * u = u0 (to the rounding of these coefficients), as close to rest as that allows. Call it
+ * instead of pi16_init() when the loop closes with the plant away from the origin, with
+ * the current reference, measurement and actuator output u0 (Q4.11, as out.u).
+ * Each state is one sum of products of the arguments in int32_t, rounded once (halves up) and
+ * saturated to int16_t: for any argument values the sum stays below 2^31 (the largest
+ * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
+ */
+static inline void pi16_init_at(pi16_state *st, int16_t r, int16_t y, int16_t u0)
+{
+    int32_t acc;
+
+    acc = (int32_t)(-INT16_C(2724)) * r /* -0.33251953125 (ideal -0.3325195312) */
+        + (int32_t)INT16_C(2724) * y /* 0.33251953125 (ideal 0.3325195312) */
+        + (int32_t)INT16_C(16384) * u0; /* 1.0 (ideal 1) */
+    st->I = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^29.41 */
+    st->I_res = 0; /* rounding residue: 0 */
+}
+
+/**
+ * Manual mode: call every period instead of pi16_step() with the inputs and the u the
+ * plant is given (by an operator or another loop); the state follows it, so switching back to
+ * pi16_step() at any period is bumpless. The same as pi16_init_at().
+ */
+static inline void pi16_track(pi16_state *st, const pi16_in *in, int16_t u_applied)
+{
+    pi16_init_at(st, in->r, in->y, u_applied);
+}
+
 #ifdef __cplusplus
 }
 #endif

@@ -141,6 +141,39 @@ void pid16_reset(pid16_state *st);
  */
 void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out);
 
+/**
+ * Bumpless start: the state from which the next pid16_step() with these inputs writes
+ * u = u0 (to the rounding of these coefficients), as close to rest as that allows. Call it
+ * instead of pid16_init() when the loop closes with the plant away from the origin, with
+ * the current reference, measurement and actuator output u0 (Q4.11, as out.u).
+ * Each state is one sum of products of the arguments in int32_t, rounded once (halves up) and
+ * saturated to int16_t: for any argument values the sum stays below 2^31 (the largest
+ * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
+ */
+static inline void pid16_init_at(pid16_state *st, int16_t r, int16_t y, int16_t u0)
+{
+    int32_t acc;
+
+    acc = (int32_t)INT16_C(19664) * y /* 2.400390625 (ideal 2.400390625) */
+        + (int32_t)INT16_C(16384) * u0; /* 1.0 (ideal 1) */
+    st->I = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^30.14 */
+    acc = (int32_t)INT16_C(16384) * y; /* 1.0 (ideal 1) */
+    st->y_old = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q3.12, |acc| < 2^29 */
+    st->v_res = 0; /* rounding residue: 0 */
+    st->I_res = 0; /* rounding residue: 0 */
+    (void)r; /* no gain */
+}
+
+/**
+ * Manual mode: call every period instead of pid16_step() with the inputs and the u the
+ * plant is given (by an operator or another loop); the state follows it, so switching back to
+ * pid16_step() at any period is bumpless. The same as pid16_init_at().
+ */
+static inline void pid16_track(pid16_state *st, const pid16_in *in, int16_t u_applied)
+{
+    pid16_init_at(st, in->r, in->y, u_applied);
+}
+
 #ifdef __cplusplus
 }
 #endif

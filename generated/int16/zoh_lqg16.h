@@ -180,6 +180,78 @@ void zoh_lqg16_reset(zoh_lqg16_state *st);
  */
 void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *out);
 
+/**
+ * Bumpless start: the state from which the next zoh_lqg16_step() with these inputs writes
+ * u = u0 (to the rounding of these coefficients), as close to rest as that allows. Call it
+ * instead of zoh_lqg16_init() when the loop closes with the plant away from the origin, with
+ * the current reference, measurements and actuator output u0 (Q4.11, as out.u).
+ * Each state is one sum of products of the arguments in int32_t, rounded once (halves up) and
+ * saturated to int16_t: for any argument values the sum stays below 2^31 (the largest
+ * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
+ */
+static inline void zoh_lqg16_init_at(zoh_lqg16_state *st, int16_t r, int16_t y1, int16_t y2, int16_t u0)
+{
+    int32_t acc;
+
+    acc = (int32_t)(-INT16_C(30)) * r /* -0.0018310546875 (ideal -0.001809790678) */
+        + (int32_t)INT16_C(17653) * y1 /* 1.07745361328125 (ideal 1.077474642) */
+        + (int32_t)(-INT16_C(1240)) * y2; /* -0.07568359375 (ideal -0.07566485114) */
+    st->xhat_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^29.21 */
+    acc = (int32_t)INT16_C(1825) * r /* 0.01392364501953125 (ideal 0.01392023335) */
+        + (int32_t)INT16_C(21651) * y1 /* 0.16518402099609375 (ideal 0.1651866879) */
+        + (int32_t)(-INT16_C(23476)) * y2; /* -0.179107666015625 (ideal -0.1791069212) */
+    st->xhat_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(32768), 16u)); /* 2^-16 -> Q1.14, |acc| < 2^30.52 */
+    acc = (int32_t)(-INT16_C(691)) * r /* -0.021087646484375 (ideal -0.02108907411) */
+        + (int32_t)INT16_C(29072) * y1 /* 0.88720703125 (ideal 0.8872074246) */
+        + (int32_t)INT16_C(4387) * y2; /* 0.133880615234375 (ideal 0.1338816495) */
+    st->xhat_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-15 -> Q2.13, |acc| < 2^30.06 */
+    acc = (int32_t)(-INT16_C(187)) * r /* -0.005706787109375 (ideal -0.005701949602) */
+        + (int32_t)INT16_C(19273) * y1 /* 0.588165283203125 (ideal 0.5881506455) */
+        + (int32_t)(-INT16_C(19086)) * y2; /* -0.58245849609375 (ideal -0.5824486959) */
+    st->xhat_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q1.14, |acc| < 2^30.23 */
+    acc = (int32_t)INT16_C(4742) * r /* 1.15771484375 (ideal 1.157710819) */
+        + (int32_t)(-INT16_C(8694)) * y1 /* -2.12255859375 (ideal -2.12260532) */
+        + (int32_t)INT16_C(3952) * y2 /* 0.96484375 (ideal 0.9648945011) */
+        + (int32_t)(-INT16_C(16384)) * u0; /* -1.0 (ideal -1) */
+    st->xi = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^30.04 */
+    acc = (int32_t)INT16_C(19339) * r /* 1.18035888671875 (ideal 1.180369071) */
+        + (int32_t)(-INT16_C(16525)) * y1 /* -1.00860595703125 (ideal -1.008599196) */
+        + (int32_t)INT16_C(13570) * y2; /* 0.8282470703125 (ideal 0.8282301244) */
+    st->xm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^30.59 */
+    acc = (int32_t)INT16_C(5483) * r /* 0.020915985107421875 (ideal 0.02091610334) */
+        + (int32_t)(-INT16_C(30660)) * y1 /* -0.1169586181640625 (ideal -0.1169599913) */
+        + (int32_t)INT16_C(25177) * y2; /* 0.09604263305664062 (ideal 0.09604388792) */
+    st->xm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-15 -> Q-1.16, |acc| < 2^30.9 */
+    acc = (int32_t)INT16_C(18146) * r /* 1.1075439453125 (ideal 1.107553132) */
+        + (int32_t)(-INT16_C(9854)) * y1 /* -0.6014404296875 (ideal -0.601422417) */
+        + (int32_t)INT16_C(8092) * y2; /* 0.493896484375 (ideal 0.4938692846) */
+    st->xm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^30.14 */
+    acc = (int32_t)INT16_C(5497) * r /* 0.0006552934646606445 (ideal 0.000655286758) */
+        + (int32_t)(-INT16_C(30738)) * y1 /* -0.003664255142211914 (ideal -0.003664273993) */
+        + (int32_t)INT16_C(25241) * y2; /* 0.0030089616775512695 (ideal 0.003008987235) */
+    st->xm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(524288), 20u)); /* 2^-20 -> Q-1.16, |acc| < 2^30.91 */
+    st->xhat_0_res = 0; /* rounding residue: 0 */
+    st->xhat_1_res = 0; /* rounding residue: 0 */
+    st->xhat_3_res = 0; /* rounding residue: 0 */
+    st->xi_res = 0; /* rounding residue: 0 */
+    st->dxm_1_res = 0; /* rounding residue: 0 */
+    st->dxm_3_res = 0; /* rounding residue: 0 */
+    st->xm_0_res = 0; /* rounding residue: 0 */
+    st->xm_1_res = 0; /* rounding residue: 0 */
+    st->xm_2_res = 0; /* rounding residue: 0 */
+    st->xm_3_res = 0; /* rounding residue: 0 */
+}
+
+/**
+ * Manual mode: call every period instead of zoh_lqg16_step() with the inputs and the u the
+ * plant is given (by an operator or another loop); the state follows it, so switching back to
+ * zoh_lqg16_step() at any period is bumpless. The same as zoh_lqg16_init_at().
+ */
+static inline void zoh_lqg16_track(zoh_lqg16_state *st, const zoh_lqg16_in *in, int16_t u_applied)
+{
+    zoh_lqg16_init_at(st, in->r, in->y1, in->y2, u_applied);
+}
+
 #ifdef __cplusplus
 }
 #endif

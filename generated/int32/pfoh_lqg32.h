@@ -224,6 +224,96 @@ void pfoh_lqg32_reset(pfoh_lqg32_state *st);
  */
 void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_out *out);
 
+/**
+ * Bumpless start: the state from which the next pfoh_lqg32_step() with these inputs writes
+ * u = u0 (to the rounding of these coefficients), as close to rest as that allows. Call it
+ * instead of pfoh_lqg32_init() when the loop closes with the plant away from the origin, with
+ * the current reference, measurements and actuator output u0 (Q4.27, as out.u).
+ * Each state is one sum of products of the arguments in int64_t, rounded once (halves up) and
+ * saturated to int32_t: for any argument values the sum stays below 2^63 (the largest
+ * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
+ */
+static inline void pfoh_lqg32_init_at(pfoh_lqg32_state *st, int32_t r, int32_t y1, int32_t y2, int32_t u0)
+{
+    int64_t acc;
+
+    acc = (int64_t)(-INT32_C(824187)) * r /* -0.0007675839588046074 (ideal -0.0007675837642) */
+        + (int64_t)INT32_C(1098068111) * y1 /* 1.022655620239675 (ideal 1.022655621) */
+        + (int64_t)(-INT32_C(23502101)) * y2; /* -0.021888037212193012 (ideal -0.02188803678) */
+    st->xhat_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q2.29, |acc| < 2^61.06 */
+    acc = (int64_t)INT32_C(373287385) * r /* 0.01086409276467748 (ideal 0.01086409275) */
+        + (int64_t)INT32_C(1542016449) * y1 /* 0.044878585293190554 (ideal 0.0448785853) */
+        + (int64_t)(-INT32_C(1915303834)) * y2; /* -0.055742678057868034 (ideal -0.05574267805) */
+    st->xhat_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(8589934592), 34u)); /* 2^-34 -> Q1.30, |acc| < 2^62.83 */
+    acc = (int64_t)(-INT32_C(61685764)) * r /* -0.0287246722728014 (ideal -0.02872467248) */
+        + (int64_t)INT32_C(1809536429) * y1 /* 0.8426310629583895 (ideal 0.8426310631) */
+        + (int64_t)INT32_C(399632983) * y2; /* 0.18609360931441188 (ideal 0.1860936094) */
+    st->xhat_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-31 -> Q2.29, |acc| < 2^62.08 */
+    acc = (int64_t)(-INT32_C(23429984)) * r /* -0.010910436511039734 (ideal -0.01091043655) */
+        + (int64_t)INT32_C(1247287018) * y1 /* 0.5808132784441113 (ideal 0.5808132784) */
+        + (int64_t)(-INT32_C(1223857034)) * y2; /* -0.5699028419330716 (ideal -0.5699028419) */
+    st->xhat_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q1.30, |acc| < 2^62.22 */
+    acc = (int64_t)INT32_C(311199585) * r /* 1.1593087948858738 (ideal 1.159308797) */
+        + (int64_t)(-INT32_C(612919516)) * y1 /* -2.283303126692772 (ideal -2.283303128) */
+        + (int64_t)INT32_C(301719931) * y2 /* 1.1239943318068981 (ideal 1.123994331) */
+        + (int64_t)(-INT32_C(1073741824)) * u0; /* -1.0 (ideal -1) */
+    st->xi = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q4.27, |acc| < 2^62.1 */
+    acc = (int64_t)(-INT32_C(23011)) * r /* -8.57226550579071e-05 (ideal -8.572368066e-05) */
+        + (int64_t)INT32_C(58101) * y1 /* 0.00021644309163093567 (ideal 0.000216444372) */
+        + (int64_t)(-INT32_C(35090)) * y2 /* -0.00013072043657302856 (ideal -0.0001307206913) */
+        + (int64_t)INT32_C(1073741824) * u0; /* 1.0 (ideal 1) */
+    st->u_k = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q4.27, |acc| < 2^61 */
+    acc = (int64_t)INT32_C(824581757) * r /* 1.5359032098203897 (ideal 1.53590321) */
+        + (int64_t)(-INT32_C(1736331379)) * y1 /* -3.2341692205518484 (ideal -3.23416922) */
+        + (int64_t)INT32_C(911749622) * y2; /* 1.6982660107314587 (ideal 1.69826601) */
+    st->ufb = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-28 -> Q1.30, |acc| < 2^62.69 */
+    acc = (int64_t)INT32_C(1238313243) * r /* 1.1532690776512027 (ideal 1.153269078) */
+        + (int64_t)(-INT32_C(415527625)) * y1 /* -0.3869902575388551 (ideal -0.3869902576) */
+        + (int64_t)INT32_C(250956206) * y2; /* 0.2337211798876524 (ideal 0.23372118) */
+    st->xm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q2.29, |acc| < 2^61.83 */
+    acc = (int64_t)INT32_C(515661417) * r /* 0.015007722453447059 (ideal 0.01500772245) */
+        + (int64_t)(-INT32_C(1301997426)) * y1 /* -0.037893112341407686 (ideal -0.03789311233) */
+        + (int64_t)INT32_C(786336009) * y2; /* 0.022885389887960628 (ideal 0.02288538988) */
+    st->xm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(2147483648), 32u)); /* 2^-32 -> Q-1.32, |acc| < 2^62.28 */
+    acc = (int64_t)INT32_C(1179289665) * r /* 1.0982990870252252 (ideal 1.098299087) */
+        + (int64_t)(-INT32_C(266498546)) * y1 /* -0.24819611199200153 (ideal -0.2481961115) */
+        + (int64_t)INT32_C(160950704) * y2; /* 0.1498970240354538 (ideal 0.1498970244) */
+    st->xm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q2.29, |acc| < 2^61.58 */
+    acc = (int64_t)INT32_C(734385556) * r /* 0.0006679197722405661 (ideal 0.0006679197719) */
+        + (int64_t)(-INT32_C(1854255664)) * y1 /* -0.001686435702140443 (ideal -0.001686435703) */
+        + (int64_t)INT32_C(1119870108) * y2; /* 0.001018515929899877 (ideal 0.00101851593) */
+    st->xm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(68719476736), 37u)); /* 2^-37 -> Q-1.32, |acc| < 2^62.79 */
+    st->uff_res = 0; /* rounding residue: 0 */
+    st->xp_0_res = 0; /* rounding residue: 0 */
+    st->gs_1_res = 0; /* rounding residue: 0 */
+    st->xp_1_res = 0; /* rounding residue: 0 */
+    st->gs_3_res = 0; /* rounding residue: 0 */
+    st->xp_3_res = 0; /* rounding residue: 0 */
+    st->xi_res = 0; /* rounding residue: 0 */
+    st->ufb_lin_res = 0; /* rounding residue: 0 */
+    st->v_res = 0; /* rounding residue: 0 */
+    st->xhat_0_res = 0; /* rounding residue: 0 */
+    st->xhat_1_res = 0; /* rounding residue: 0 */
+    st->xhat_2_res = 0; /* rounding residue: 0 */
+    st->xhat_3_res = 0; /* rounding residue: 0 */
+    st->dxm_1_res = 0; /* rounding residue: 0 */
+    st->dxm_3_res = 0; /* rounding residue: 0 */
+    st->xm_0_res = 0; /* rounding residue: 0 */
+    st->xm_1_res = 0; /* rounding residue: 0 */
+    st->xm_2_res = 0; /* rounding residue: 0 */
+    st->xm_3_res = 0; /* rounding residue: 0 */
+}
+
+/**
+ * Manual mode: call every period instead of pfoh_lqg32_step() with the inputs and the u the
+ * plant is given (by an operator or another loop); the state follows it, so switching back to
+ * pfoh_lqg32_step() at any period is bumpless. The same as pfoh_lqg32_init_at().
+ */
+static inline void pfoh_lqg32_track(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, int32_t u_applied)
+{
+    pfoh_lqg32_init_at(st, in->r, in->y1, in->y2, u_applied);
+}
+
 /** DAC updates per period the ramp increment du is computed for. */
 #define PFOH_LQG32_DAC_UPDATES 8u /* [pfoh] dac_updates = 8 */
 

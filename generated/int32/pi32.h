@@ -137,6 +137,36 @@ void pi32_reset(pi32_state *st);
  */
 void pi32_step(pi32_state *st, const pi32_in *in, pi32_out *out);
 
+/**
+ * Bumpless start: the state from which the next pi32_step() with these inputs writes
+ * u = u0 (to the rounding of these coefficients), as close to rest as that allows. Call it
+ * instead of pi32_init() when the loop closes with the plant away from the origin, with
+ * the current reference, measurement and actuator output u0 (Q4.27, as out.u).
+ * Each state is one sum of products of the arguments in int64_t, rounded once (halves up) and
+ * saturated to int32_t: for any argument values the sum stays below 2^63 (the largest
+ * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
+ */
+static inline void pi32_init_at(pi32_state *st, int32_t r, int32_t y, int32_t u0)
+{
+    int64_t acc;
+
+    acc = (int64_t)(-INT32_C(178545427)) * r /* -0.33256677351891994 (ideal -0.3325667735) */
+        + (int64_t)INT32_C(178545427) * y /* 0.33256677351891994 (ideal 0.3325667735) */
+        + (int64_t)INT32_C(1073741824) * u0; /* 1.0 (ideal 1) */
+    st->I = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q4.27, |acc| < 2^61.41 */
+    st->I_res = 0; /* rounding residue: 0 */
+}
+
+/**
+ * Manual mode: call every period instead of pi32_step() with the inputs and the u the
+ * plant is given (by an operator or another loop); the state follows it, so switching back to
+ * pi32_step() at any period is bumpless. The same as pi32_init_at().
+ */
+static inline void pi32_track(pi32_state *st, const pi32_in *in, int32_t u_applied)
+{
+    pi32_init_at(st, in->r, in->y, u_applied);
+}
+
 #ifdef __cplusplus
 }
 #endif

@@ -141,6 +141,39 @@ void pid32_reset(pid32_state *st);
  */
 void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out);
 
+/**
+ * Bumpless start: the state from which the next pid32_step() with these inputs writes
+ * u = u0 (to the rounding of these coefficients), as close to rest as that allows. Call it
+ * instead of pid32_init() when the loop closes with the plant away from the origin, with
+ * the current reference, measurement and actuator output u0 (Q4.27, as out.u).
+ * Each state is one sum of products of the arguments in int64_t, rounded once (halves up) and
+ * saturated to int32_t: for any argument values the sum stays below 2^63 (the largest
+ * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
+ */
+static inline void pid32_init_at(pid32_state *st, int32_t r, int32_t y, int32_t u0)
+{
+    int64_t acc;
+
+    acc = (int64_t)INT32_C(1288490184) * y /* 2.3999999910593033 (ideal 2.399999991) */
+        + (int64_t)INT32_C(1073741824) * u0; /* 1.0 (ideal 1) */
+    st->I = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q4.27, |acc| < 2^62.14 */
+    acc = (int64_t)INT32_C(1073741824) * y; /* 1.0 (ideal 1) */
+    st->y_old = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q3.28, |acc| < 2^61 */
+    st->v_res = 0; /* rounding residue: 0 */
+    st->I_res = 0; /* rounding residue: 0 */
+    (void)r; /* no gain */
+}
+
+/**
+ * Manual mode: call every period instead of pid32_step() with the inputs and the u the
+ * plant is given (by an operator or another loop); the state follows it, so switching back to
+ * pid32_step() at any period is bumpless. The same as pid32_init_at().
+ */
+static inline void pid32_track(pid32_state *st, const pid32_in *in, int32_t u_applied)
+{
+    pid32_init_at(st, in->r, in->y, u_applied);
+}
+
 #ifdef __cplusplus
 }
 #endif

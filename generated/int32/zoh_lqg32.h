@@ -180,6 +180,78 @@ void zoh_lqg32_reset(zoh_lqg32_state *st);
  */
 void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *out);
 
+/**
+ * Bumpless start: the state from which the next zoh_lqg32_step() with these inputs writes
+ * u = u0 (to the rounding of these coefficients), as close to rest as that allows. Call it
+ * instead of zoh_lqg32_init() when the loop closes with the plant away from the origin, with
+ * the current reference, measurements and actuator output u0 (Q4.27, as out.u).
+ * Each state is one sum of products of the arguments in int64_t, rounded once (halves up) and
+ * saturated to int32_t: for any argument values the sum stays below 2^63 (the largest
+ * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
+ */
+static inline void zoh_lqg32_init_at(zoh_lqg32_state *st, int32_t r, int32_t y1, int32_t y2, int32_t u0)
+{
+    int64_t acc;
+
+    acc = (int64_t)(-INT32_C(1942039)) * r /* -0.0018086647614836693 (ideal -0.001808664955) */
+        + (int64_t)INT32_C(1156935746) * y1 /* 1.0774803776293993 (ideal 1.077480377) */
+        + (int64_t)(-INT32_C(81251883)) * y2; /* -0.07567171286791563 (ideal -0.07567171245) */
+    st->xhat_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q2.29, |acc| < 2^61.21 */
+    acc = (int64_t)INT32_C(119910275) * r /* 0.013959393254481256 (ideal 0.01395939322) */
+        + (int64_t)INT32_C(1415798072) * y1 /* 0.16482058819383383 (ideal 0.1648205882) */
+        + (int64_t)(-INT32_C(1535708347)) * y2; /* -0.17877998144831508 (ideal -0.1787799814) */
+    st->xhat_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(2147483648), 32u)); /* 2^-32 -> Q1.30, |acc| < 2^62.52 */
+    acc = (int64_t)(-INT32_C(45254344)) * r /* -0.021073196083307266 (ideal -0.02107319601) */
+        + (int64_t)INT32_C(1905119185) * y1 /* 0.8871402521617711 (ideal 0.8871402522) */
+        + (int64_t)INT32_C(287618807) * y2; /* 0.1339329439215362 (ideal 0.1339329438) */
+    st->xhat_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-31 -> Q2.29, |acc| < 2^62.06 */
+    acc = (int64_t)(-INT32_C(12199754)) * r /* -0.005680953152477741 (ideal -0.0056809531) */
+        + (int64_t)INT32_C(1262858947) * y1 /* 0.5880645229481161 (ideal 0.588064523) */
+        + (int64_t)(-INT32_C(1250659193)) * y2; /* -0.5823835697956383 (ideal -0.5823835699) */
+    st->xhat_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q1.30, |acc| < 2^62.23 */
+    acc = (int64_t)INT32_C(310658234) * r /* 1.1572921052575111 (ideal 1.157292106) */
+        + (int64_t)(-INT32_C(569124719)) * y1 /* -2.120154794305563 (ideal -2.120154794) */
+        + (int64_t)INT32_C(258466485) * y2 /* 0.9628626890480518 (ideal 0.9628626876) */
+        + (int64_t)(-INT32_C(1073741824)) * u0; /* -1.0 (ideal -1) */
+    st->xi = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q4.27, |acc| < 2^62.04 */
+    acc = (int64_t)INT32_C(1267545979) * r /* 1.1804941846057773 (ideal 1.180494185) */
+        + (int64_t)(-INT32_C(1083784422)) * y1 /* -1.0093528982251883 (ideal -1.009352898) */
+        + (int64_t)INT32_C(889980266) * y2; /* 0.8288587126880884 (ideal 0.828858713) */
+    st->xm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q2.29, |acc| < 2^62.59 */
+    acc = (int64_t)INT32_C(359592537) * r /* 0.020931040460709482 (ideal 0.02093104044) */
+        + (int64_t)(-INT32_C(2010900070)) * y1 /* -0.11704978940542787 (ideal -0.1170497894) */
+        + (int64_t)INT32_C(1651307533) * y2; /* 0.09611874894471839 (ideal 0.09611874895) */
+    st->xm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-31 -> Q-1.32, |acc| < 2^62.91 */
+    acc = (int64_t)INT32_C(1189292132) * r /* 1.1076146103441715 (ideal 1.107614611) */
+        + (int64_t)(-INT32_C(646176156)) * y1 /* -0.6017984412610531 (ideal -0.6017984413) */
+        + (int64_t)INT32_C(530625848) * y2; /* 0.49418383091688156 (ideal 0.4941838306) */
+    st->xm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q2.29, |acc| < 2^62.14 */
+    acc = (int64_t)INT32_C(362290064) * r /* 0.0006590017874259502 (ideal 0.0006590017878) */
+        + (int64_t)(-INT32_C(2025985083)) * y1 /* -0.0036852453977189725 (ideal -0.003685245398) */
+        + (int64_t)INT32_C(1663695019) * y2; /* 0.0030262436102930224 (ideal 0.00302624361) */
+    st->xm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(34359738368), 36u)); /* 2^-36 -> Q-1.32, |acc| < 2^62.92 */
+    st->xhat_0_res = 0; /* rounding residue: 0 */
+    st->xhat_1_res = 0; /* rounding residue: 0 */
+    st->xhat_3_res = 0; /* rounding residue: 0 */
+    st->xi_res = 0; /* rounding residue: 0 */
+    st->dxm_1_res = 0; /* rounding residue: 0 */
+    st->dxm_3_res = 0; /* rounding residue: 0 */
+    st->xm_0_res = 0; /* rounding residue: 0 */
+    st->xm_1_res = 0; /* rounding residue: 0 */
+    st->xm_2_res = 0; /* rounding residue: 0 */
+    st->xm_3_res = 0; /* rounding residue: 0 */
+}
+
+/**
+ * Manual mode: call every period instead of zoh_lqg32_step() with the inputs and the u the
+ * plant is given (by an operator or another loop); the state follows it, so switching back to
+ * zoh_lqg32_step() at any period is bumpless. The same as zoh_lqg32_init_at().
+ */
+static inline void zoh_lqg32_track(zoh_lqg32_state *st, const zoh_lqg32_in *in, int32_t u_applied)
+{
+    zoh_lqg32_init_at(st, in->r, in->y1, in->y2, u_applied);
+}
+
 #ifdef __cplusplus
 }
 #endif
