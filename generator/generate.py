@@ -5,6 +5,8 @@ Layout::
     DIR/manifest.json            config, per controller its plan digest and bounds, file hashes
     DIR/int32/ctrlgen_fixed.h    shared helpers
     DIR/int32/<prefix>.h, .c     pi32, pid32, zoh_lqg32, pfoh_lqg32 (or the config's [prefix])
+    DIR/int32/CMakeLists.txt     the folder's controllers as a CMake library target
+    DIR/int32/ctrlgen.mk         the same as a Makefile fragment
     DIR/int16/...                the same for 16-bit words
 
 ``ctrlgen generate --controller NAME --word W`` writes the same layout with one controller and
@@ -28,7 +30,7 @@ from .errors import ConfigError
 from .jsonio import json_safe
 from .outdir import stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
 from .plan import Plan, make_plan
-from .render import HELPER_HEADER, ctrlgen_version, render, render_helper
+from .render import HELPER_HEADER, ctrlgen_version, render, render_build_files, render_helper
 
 WORD_DIRS = {32: "int32", 16: "int16"}
 
@@ -70,12 +72,14 @@ def generate_files(
     entries = {}
     for word, folder in picked.items():
         files[f"{folder}/{HELPER_HEADER}"] = render_helper()
+        prefixes = []
         for name in names:
             if progress is not None and (name, word) not in plans:
                 progress(f"plan {name}{word} ({len(entries) + 1}/{len(names) * len(picked)})")
             plan = plans.get((name, word)) or make_plan(d, name, word)
             plans[(name, word)] = plan
             r = render(d, plan)
+            prefixes.append(r.prefix)
             for fname, text in r.files.items():
                 files[f"{folder}/{fname}"] = text
             entries[r.prefix] = {
@@ -86,6 +90,8 @@ def generate_files(
                 "error_bound_u": float(f"{plan.error_bound['u']:.4g}"),
                 "error_bound_y2": float(f"{plan.error_bound['y2']:.4g}"),
             }
+        for fname, text in render_build_files(folder, prefixes).items():
+            files[f"{folder}/{fname}"] = text
     manifest = {
         "generator": f"ctrlgen {ctrlgen_version()}",
         "config": json_safe(cfg.to_dict()),

@@ -361,6 +361,24 @@ def render_helper() -> str:
     return _environment().get_template(f"{HELPER_HEADER}.j2").render(version=ctrlgen_version())
 
 
+BUILD_FILES = ("CMakeLists.txt", "ctrlgen.mk")
+
+
+def render_build_files(folder: str, prefixes: list[str]) -> dict[str, str]:
+    """The CMake target and the Makefile fragment of one word folder (name -> text)."""
+    env = _environment()
+    ctx = {
+        "version": ctrlgen_version(),
+        "folder": folder,
+        "target": f"ctrlgen_{folder}",
+        "VAR": f"CTRLGEN_{folder.upper()}",
+        "sources": [f"{p}.c" for p in prefixes],
+        "stems": prefixes,
+        "helper": HELPER_HEADER,
+    }
+    return {name: env.get_template(f"build/{name}.j2").render(ctx) for name in BUILD_FILES}
+
+
 def render_harness(rendered: Rendered) -> tuple[str, str]:
     """The SIL harness (test code, never part of generated/) for a rendered controller, from
     the same context: (source, cdef)."""

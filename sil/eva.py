@@ -53,7 +53,8 @@ def struct_fields(header: str, prefix: str) -> dict[str, list[tuple[str, str]]]:
 
 
 def harness(prefix: str, header: str) -> str:
-    """main(): arbitrary inputs and state, one step (and the PFOH's ramp at an arbitrary slot)."""
+    """main(): arbitrary inputs and state, one step (and the PFOH's ramp at an arbitrary slot),
+    then the bumpless start from arbitrary words."""
     f = struct_fields(header, prefix)
     types = sorted({t for k in ("in", "state") for t, _ in f[k]})
     lines = [f'#include "{prefix}.h"']
@@ -67,6 +68,9 @@ def harness(prefix: str, header: str) -> str:
     lines.append(f"    {prefix}_step(&st, &in, &out);")
     if ramp:
         lines.append(f"    (void){prefix}_ramp(&out, ctrlgen_eva_any_slot);")
+    if re.search(r"\b" + re.escape(prefix) + r"_init_at\(", header):  # bumpless start from any words
+        args = [f"ctrlgen_eva_any_{t}" for t, _ in f["in"]] + [f"ctrlgen_eva_any_{f['in'][0][0]}"]
+        lines.append(f"    {prefix}_init_at(&st, {', '.join(args)});")
     lines += ["    return 0;", "}", ""]
     return "\n".join(lines)
 
