@@ -359,7 +359,6 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _generate(design, args: argparse.Namespace) -> int:
     from .generate import generate_files, stale_files, write_tree
-
     from .render import prefix_for
 
     files, plans = generate_files(

@@ -17,8 +17,8 @@ from typing import Any
 
 import jinja2
 
-from .config import Config
 from .bumpless import U0, init_plan
+from .config import Config
 from .design import Design
 from .plan import Plan
 
