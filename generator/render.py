@@ -7,6 +7,8 @@ context renders the header, the source and the cffi cdef, so they cannot disagre
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -16,6 +18,8 @@ from typing import Any
 import jinja2
 import numpy as np
 
+from .bumpless import U0, init_plan
+from .config import Config
 from .design import Design
 from .kinds import kind_of
 from .plan import Plan
@@ -24,6 +28,12 @@ from .poles import sort_poles
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 HELPER_HEADER = "ctrlgen_fixed.h"
 
+# Units of the signals of the in/out structs: positions in m, and the thesis's plant input
+# u = F / sqrt(k) (F in N, k in N/m; see the errata on B), so sqrt(N m).
+SIGNAL_UNITS = {"r": "m", "y": "m", "y1": "m", "y2": "m", "u": "sqrt(N m)", "u_start": "sqrt(N m)", "du": "sqrt(N m)"}
+HELD_U = ("u", "u_start")  # outputs that are values of u, limited to [u_min, u_max]
+
+
 def ctrlgen_version() -> str:
     try:
         return version("ctrlgen")
@@ -31,9 +41,12 @@ def ctrlgen_version() -> str:
         return "0.1.0"
 
 
-def prefix_for(controller: str, word: int) -> str:
-    """Symbol prefix of a controller: pi32, pid16, zoh_lqg32, pfoh_lqg16."""
-    return f"{controller}{word}"
+def prefix_for(controller: str, word: int, cfg: Config | None = None) -> str:
+    """Symbol prefix of a controller: the config's ``[prefix]`` base (default the controller's
+    name) and the word length, with ``_`` between when the base ends in a digit: pi32, pid16,
+    zoh_lqg32, pfoh_lqg16; roll_pi32; loop2_16."""
+    base = cfg.prefix.base(controller) if cfg is not None else controller
+    return f"{base}{'_' if base[-1].isdigit() else ''}{word}"
 
 
 def _environment() -> jinja2.Environment:
@@ -116,7 +129,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
     """Everything the templates print for ``plan``."""
     prog = plan.program
     a = plan.arith
-    prefix = prefix_for(plan.controller, plan.word)
+    prefix = prefix_for(plan.controller, plan.word, d.config)
     w, acc = a.word, a.acc
     kinds = {v: "input" for v in prog.inputs} | {v: "state" for v in prog.states}
 
@@ -169,6 +182,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         )
     outputs = [fmt(var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]
     u_f = plan.formats[plan.u_var]
+    u_clamp = plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)
     return {
         "version": ctrlgen_version(),
         "prefix": prefix,
@@ -211,12 +225,79 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "acc_headroom": _g(min(math.log2(a.acc_max / x.acc_bound) for x in plan.assigns), 3),
         "quantized_poles": _poles(plan.quantized_poles, d.config.sampling.h),
         "dac_updates": d.config.pfoh.dac_updates,
-        "u_clamp": list(plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)),
+        "u_clamp": list(u_clamp),
+        "interface": _interface(plan, u_clamp),
+        "init_at": _init_at(plan),
         "u_q": u_f.q,
         "notes": list(plan.notes),
         "realization": plan.realization,
         "realization_lines": _realization_lines(plan),
     }
+
+
+def _cint(v: int, w: int) -> str:
+    """An integer of a w-bit word as a C constant: INT<w>_C takes only non-negative values in
+    range (C99 7.18.4), so a negative one is negated, and the word's minimum is formed."""
+    if v == -(1 << (w - 1)):
+        return f"(-INT{w}_C({(1 << (w - 1)) - 1}) - 1)"
+    return f"(-INT{w}_C({-v}))" if v < 0 else f"INT{w}_C({v})"
+
+
+def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
+    """The interface macros of the header: per input and output its fraction bits, integer
+    range, scale and unit, and the format digest (32 bits of sha256 over the word and every
+    signal's name, fraction bits and unit: what application constants depend on)."""
+    prog, w = plan.program, plan.word
+    wmax = (1 << (w - 1)) - 1
+    signals = []
+    for sig, var in [(v, v) for v in prog.inputs] + list(prog.outputs):
+        f = plan.formats[var]
+        if sig in HELD_U:
+            lo, hi = u_clamp
+        else:
+            hi = min(wmax, math.ceil(plan.guaranteed[var] * 2**f.frac))
+            lo = -hi
+        signals.append(
+            {
+                "SIG": sig.upper(),
+                "sig": sig,
+                "frac": f.frac,
+                "min": _cint(lo, w),
+                "max": _cint(hi, w),
+                "min_real": _g(f.to_real(lo)),
+                "max_real": _g(f.to_real(hi)),
+                "scale": repr(math.ldexp(1.0, f.frac)),
+                "unit": SIGNAL_UNITS[sig],
+            }
+        )
+    body = {"word": w, "signals": [[x["sig"], x["frac"], x["unit"]] for x in signals]}
+    digest = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:8]
+    return {"signals": signals, "digest": f"0x{digest}UL", "wmax": wmax}
+
+
+def _init_at(plan: Plan) -> dict[str, Any]:
+    """The sums of products of <prefix>_init_at (generator.bumpless)."""
+    w = plan.word
+    rows = []
+    for ia in init_plan(plan):
+        terms = [
+            {"coef": _cint(t.coef, w), "var": t.var, "comment": f"{_r(t.real)} (ideal {_ideal(t.ideal)})"}
+            for t in ia.terms
+        ]
+        rows.append(
+            {
+                "target": ia.target,
+                "q": plan.formats[ia.target].q,
+                "terms": terms,
+                "shift": ia.shift,
+                "round": ia.round_const,
+                "acc_bits": _g(math.log2(ia.acc_bound), 4),
+            }
+        )
+    listed = {r["target"] for r in rows}
+    used = {t["var"] for r in rows for t in r["terms"]}
+    unused = [v for v in [*plan.program.inputs, U0] if v not in used]
+    return {"rows": rows, "zero": [s for s in plan.program.states if s not in listed], "u0": U0, "unused": unused}
 
 
 def _realization_lines(plan: Plan) -> list[str]:
@@ -255,6 +336,24 @@ def render_template(name: str, **ctx: Any) -> str:
 
 def render_helper() -> str:
     return _environment().get_template(f"{HELPER_HEADER}.j2").render(version=ctrlgen_version())
+
+
+BUILD_FILES = ("CMakeLists.txt", "ctrlgen.mk")
+
+
+def render_build_files(folder: str, prefixes: list[str]) -> dict[str, str]:
+    """The CMake target and the Makefile fragment of one word folder (name -> text)."""
+    env = _environment()
+    ctx = {
+        "version": ctrlgen_version(),
+        "folder": folder,
+        "target": f"ctrlgen_{folder}",
+        "VAR": f"CTRLGEN_{folder.upper()}",
+        "sources": [f"{p}.c" for p in prefixes],
+        "stems": prefixes,
+        "helper": HELPER_HEADER,
+    }
+    return {name: env.get_template(f"build/{name}.j2").render(ctx) for name in BUILD_FILES}
 
 
 def render_harness(rendered: Rendered) -> tuple[str, str]:

@@ -60,6 +60,52 @@
 extern "C" {
 #endif
 
+/*
+ * Interface constants: the formats above for code. Per signal SIG of the in and out structs:
+ *   PID16_SIG_FRAC_BITS     n of its Qm.n format: real = integer / 2^n
+ *   PID16_SIG_MIN, _MAX     inputs and du: the integers of the range the proofs cover (the
+ *                           declared signals); u: the limits [u_min, u_max]
+ *   PID16_SIG_FROM_REAL(x)  x (real units) as the integer: nearest, halves up, saturated to
+ *                           the word, as ctrlgen's bit-true model and SIL convert. For constants:
+ *                           with a constant x it is an arithmetic constant expression that the
+ *                           compiler folds (static initialisers; not #if or case labels); it
+ *                           needs a 64-bit double (avr-gcc: -mdouble=64). No floating point
+ *                           is left in the object code when x is a constant.
+ *   PID16_SIG_UNIT          the unit, as a string (u is the thesis's plant input F / sqrt(k))
+ *   PID16_FORMAT_DIGEST     32 bits of sha256 over the word and every signal's name, fraction
+ *                           bits and unit: it changes whenever an application constant would.
+ *   PID16_FORMAT_CHECK(d);  place beside constants written for the format with digest d: it
+ *                           compiles only while PID16_FORMAT_DIGEST == d, so code written
+ *                           against another format fails to build instead of running off by a
+ *                           power of two. It declares an extern array of size -1 otherwise (never
+ *                           defined, takes no memory; at file scope, and may be repeated).
+ */
+#define PID16_FORMAT_DIGEST 0xa01a1421UL
+#define PID16_FORMAT_CHECK(d) extern char pid16_format_check_[((d) == PID16_FORMAT_DIGEST) ? 1 : -1]
+/* nearest integer of y, halves up, saturated, in double (exact for |y| < 2^52; integer
+   arithmetic here would make gcc 12 report a spurious overflow in the folded constant) */
+#define PID16_FLOOR_(y) (((double)(int32_t)(y) > (y)) ? (double)(int32_t)(y) - 1.0 : (double)(int32_t)(y))
+#define PID16_ROUND_(y) ((int16_t)(((y) >= 32767.0) ? 32767.0 : ((y) <= -32768.0) ? -32768.0 : \
+    ((((y) - PID16_FLOOR_(y)) >= 0.5) ? PID16_FLOOR_(y) + 1.0 : PID16_FLOOR_(y))))
+
+#define PID16_R_FRAC_BITS 12 /* Q3.12 */
+#define PID16_R_MIN (-INT16_C(4097)) /* -1.00024 */
+#define PID16_R_MAX INT16_C(4097) /* 1.00024 */
+#define PID16_R_FROM_REAL(x) PID16_ROUND_((x) * 4096.0) /* 2^12 */
+#define PID16_R_UNIT "m"
+
+#define PID16_Y_FRAC_BITS 12 /* Q3.12 */
+#define PID16_Y_MIN (-INT16_C(8734)) /* -2.13232 */
+#define PID16_Y_MAX INT16_C(8734) /* 2.13232 */
+#define PID16_Y_FROM_REAL(x) PID16_ROUND_((x) * 4096.0) /* 2^12 */
+#define PID16_Y_UNIT "m"
+
+#define PID16_U_FRAC_BITS 11 /* Q4.11 */
+#define PID16_U_MIN (-INT16_C(20480)) /* -10 */
+#define PID16_U_MAX INT16_C(20480) /* 10 */
+#define PID16_U_FROM_REAL(x) PID16_ROUND_((x) * 2048.0) /* 2^11 */
+#define PID16_U_UNIT "sqrt(N m)"
+
 /** Inputs of one step (integers in the formats above). */
 typedef struct {
     int16_t r; /**< reference for y2, Q3.12: round(r * 2^12) */
@@ -94,6 +140,39 @@ void pid16_reset(pid16_state *st);
  * the declared bounds the words saturate and u stays inside its limits, nothing wraps.
  */
 void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out);
+
+/**
+ * Bumpless start: the state from which the next pid16_step() with these inputs writes
+ * u = u0 (to the rounding of these coefficients), as close to rest as that allows. Call it
+ * instead of pid16_init() when the loop closes with the plant away from the origin, with
+ * the current reference, measurement and actuator output u0 (Q4.11, as out.u).
+ * Each state is one sum of products of the arguments in int32_t, rounded once (halves up) and
+ * saturated to int16_t: for any argument values the sum stays below 2^31 (the largest
+ * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
+ */
+static inline void pid16_init_at(pid16_state *st, int16_t r, int16_t y, int16_t u0)
+{
+    int32_t acc;
+
+    acc = (int32_t)INT16_C(19664) * y /* 2.400390625 (ideal 2.400390625) */
+        + (int32_t)INT16_C(16384) * u0; /* 1.0 (ideal 1) */
+    st->I = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^30.14 */
+    acc = (int32_t)INT16_C(16384) * y; /* 1.0 (ideal 1) */
+    st->y_old = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q3.12, |acc| < 2^29 */
+    st->v_res = 0; /* rounding residue: 0 */
+    st->I_res = 0; /* rounding residue: 0 */
+    (void)r; /* no gain */
+}
+
+/**
+ * Manual mode: call every period instead of pid16_step() with the inputs and the u the
+ * plant is given (by an operator or another loop); the state follows it, so switching back to
+ * pid16_step() at any period is bumpless. The same as pid16_init_at().
+ */
+static inline void pid16_track(pid16_state *st, const pid16_in *in, int16_t u_applied)
+{
+    pid16_init_at(st, in->r, in->y, u_applied);
+}
 
 #ifdef __cplusplus
 }
