@@ -138,6 +138,36 @@ class Plan:
         """The program with each coefficient replaced by the real value of its integer."""
         return quantized_program(self.program, self.assigns)
 
+    @property
+    def double_words(self) -> tuple[str, ...]:
+        """States read as double words (state + its residue) by the other assignments."""
+        read = {t.var for a in self.assigns for t in a.terms}
+        return tuple(s for s in self.program.states if f"{s}_res" in read and f"{s}_res" in self.program.residues)
+
+    def facts(self) -> tuple[str, ...]:
+        """The realization's facts, one sentence each, worded once for the plan report and the
+        C header: the rest-point proof, the rounding-error feedback, the double-word states and
+        the authority sizing."""
+        out = []
+        if self.offset is not None:
+            o = self.offset
+            out.append(f"rest point: {o.text()}; quantized loop DC gains r -> y2 {o.dc_gain_r:.12g}, load -> y2 {o.dc_gain_d:.3g}")
+        fb = [a.target for a in self.assigns if a.residue]
+        if fb:
+            out.append(
+                f"rounding-error feedback (the residue of each rounding is added back next step) on {len(fb)} "
+                f"assignment(s): {', '.join(fb)}"
+            )
+        if self.double_words:
+            out.append(f"read as double words (state + residue) wherever they are read: {', '.join(self.double_words)}")
+        for v, (rng, bits) in self.authority.items():
+            if not v.endswith("_next"):
+                out.append(
+                    f"authority: {v} covers any load the output limits can balance (|{v}| <= {rng:.4g}), "
+                    f"{bits} bit(s) of precision beyond the declared signals' range"
+                )
+        return tuple(out)
+
     def assign(self, target: str) -> PlannedAssign:
         for a in self.assigns:
             if a.target == target:
@@ -178,6 +208,30 @@ def _difference_l1(q: LoopModel, i: LoopModel) -> np.ndarray:
     B = np.vstack([q.B, i.B])
     C = np.hstack([q.C, -i.C])
     return l1_gains(A, B, C, q.D - i.D)
+
+
+def _error_bounds(
+    q: LoopModel, ideal: LoopModel, Gq: np.ndarray, E: np.ndarray, W: np.ndarray, u_var: str
+) -> tuple[dict[str, float], dict[str, float]]:
+    """(rounding bound, coefficient-quantization bound) on u, y1, y2: the l1 gains of the
+    quantized loop ``q`` (``Gq``) from the rounding errors ``E``, and those of q - ideal from
+    the declared signals ``W``."""
+    rows = {"u": q.out(u_var), "y1": q.out("plant_y1"), "y2": q.out("plant_y2")}
+    Gd = _difference_l1(q, ideal)
+    return {z: float(Gq[k] @ E) for z, k in rows.items()}, {z: float(Gd[k] @ W) for z, k in rows.items()}
+
+
+def bounds_with(d: Design, plan: Plan, assigns: tuple[PlannedAssign, ...]) -> tuple[dict[str, float], dict[str, float]] | None:
+    """The error bounds of ``plan`` with its integers replaced by those of ``assigns`` (same
+    targets, formats and shifts): (rounding bound, coefficient-quantization bound) on u, y1,
+    y2, computed as the plan computes its own; None if that loop is unstable."""
+    p = plan.program
+    q = loop_model(quantized_program(p, assigns), d.plant)
+    if np.max(np.abs(np.linalg.eigvals(q.A))) >= 1.0:
+        return None
+    ideal = loop_model(p, d.plant)
+    G = l1_gains(q.A, q.B, q.C, q.D)
+    return _error_bounds(q, ideal, G, _error_weights(p, q, plan.formats, assigns), _weights(ideal, plan.bounds), plan.u_var)
 
 
 def _plan_program(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
@@ -238,18 +292,17 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         return int_bits_for(max(rng[x] for x in members), margin, arith)
 
     # the variables that carry the control effort (their rest value moves with u: integrators,
-    # disturbance estimates, the unlimited output) cover any load the limits can balance
-    effort = {v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} - limited
+    # disturbance estimates, the unlimited output) cover any load the limits can balance, and so
+    # do the measurements, whose transient under such a load can exceed the declared signals'
+    effort = ({v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} | set(p.measures)) - limited
     effort |= {v for v in p.variables if groups[v] in {groups[e] for e in effort}} - limited
     residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
     int_bits = {v: need(v, ideal_range) for v in p.variables}
+    res_formats: dict[str, Format] = {}
     floor_ranges(p, int_bits, groups, limited, arith)
     for _ in range(MAX_ITERATIONS):
-        formats = {v: format_for(arith, int_bits[v]) for v in p.variables}
-        assigns = tuple(plan_assign(a, formats, arith, p.rest) for a in p.assigns)
-        for pa in assigns:
-            if pa.residue:  # a residue is a word on its assignment's accumulator binary point
-                formats[pa.residue] = formats[p.next_of(pa.residue)] = Format(word=word, frac=pa.acc_frac)
+        formats = {v: format_for(arith, int_bits[v]) for v in p.variables} | res_formats
+        assigns = _plan_assigns(p, formats, arith, res_formats, label)
         qprog = quantized_program(p, assigns)
         qmodel = loop_model(qprog, d.plant)
         radius = float(np.max(np.abs(np.linalg.eigvals(qmodel.A))))
@@ -289,15 +342,11 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         )
     # the unlimited output of the deployed (quantized, rounding) loop inside the limits
     linear_guarantee = linear_now
-    lost = check_dropped(label, assigns, formats, guaranteed)
-    err_rows = {"u": qmodel.out(u_var), "y1": qmodel.out("plant_y1"), "y2": qmodel.out("plant_y2")}
-    Ew = E.copy()
-    error_bound = {z: float(Gq[k] @ Ew) for z, k in err_rows.items()}
+    lost = check_dropped(label, assigns, formats, guaranteed, frozenset(p.residues))
     try:
-        Gd = _difference_l1(qmodel, ideal)
+        error_bound, coef_bound = _error_bounds(qmodel, ideal, Gq, E, W, u_var)
     except PlanError as exc:
         raise PlanError(f"plan {label}: {exc}") from None
-    coef_bound = {z: float(Gd[k] @ W) for z, k in err_rows.items()}
     notes = []
     if not linear_guarantee:
         worst_u = max(guaranteed[c] for c in clamped)
@@ -337,6 +386,26 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         offset=offset,
         authority=authority,
     )
+
+
+def _plan_assigns(p: Program, formats: dict[str, Format], arith: Arith, res_formats: dict[str, Format], label: str) -> tuple[PlannedAssign, ...]:
+    """Every assignment planned with ``formats``. A residue is a word on its assignment's
+    accumulator binary point; where other assignments read it (the low word of an extended
+    state) its format enters theirs, so the assignments are planned again until the residue
+    formats are settled (``formats`` and ``res_formats`` are updated in place)."""
+    reread = any(t.var in p.residues for a in p.assigns for t in a.terms)
+    for _ in range(8):
+        assigns = tuple(plan_assign(a, formats, arith, p.rest) for a in p.assigns)
+        new = {}
+        for pa in assigns:
+            if pa.residue:
+                new[pa.residue] = new[p.next_of(pa.residue)] = Format(word=arith.word, frac=pa.acc_frac)
+        settled = all(formats.get(v) == f for v, f in new.items())
+        formats.update(new)
+        res_formats.update(new)
+        if settled or not reread:
+            return assigns
+    raise PlanError(f"plan {label}: the residue formats do not settle")
 
 
 def _authority(model: LoopModel, G: np.ndarray, W: np.ndarray, E: np.ndarray, effort: set[str], load: float) -> dict[str, float]:
@@ -415,8 +484,8 @@ def _feedback_targets(d: Design, plan: Plan) -> tuple[str, ...]:
     y2 and u. A residue only shapes its own error (e_k - e_{k-1}), so the contributions with
     and without feedback are compared input by input, on the loop with feedback everywhere."""
     p = plan.program
-    # (shift <= word - 2: the residue adds a word to the sum, which can cost the shift a bit)
-    eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and 0 < pa.shift <= plan.word - 2]
+    # (a residue is a word: shift <= word; plan_assign lowers the binary point to fit it)
+    eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and 0 < pa.shift <= plan.word]
     if not eligible:
         return ()
     m0 = loop_model(plan.quantized_program(), d.plant)
@@ -439,6 +508,40 @@ def _feedback_targets(d: Design, plan: Plan) -> tuple[str, ...]:
         for t in eligible
         if float(scale @ G1[:, m1.inp(f"e_{t}")]) < float(scale @ G0[:, m0.inp(f"e_{t}")]) or offset[t] > tiny
     )
+
+
+DOUBLE_WORD_TOLERANCE = 1.1
+"""The double-word reads of the states with feedback are kept unless they raise the bound on
+y2 by more than this factor. A state read through its rounding keeps that rounding in the
+loop at rest, where the quantized measurements and the output form slow limit cycles of a few
+LSB around the rest point (the 16-bit PI: 4.4 LSB of y2 with the integrator read rounded, 0.56
+read whole); the l1 bound, a worst case over every alignment of the roundings, does not see
+that, so a small increase of the bound is accepted for it."""
+
+
+def _feedback_plan(d: Design, base: Plan, arith: Arith, margin: int) -> Plan:
+    """The difference+feedback plan: rounding-error feedback on the targets of
+    :func:`_feedback_targets`, with the states that get it read as double words (state +
+    residue, :meth:`Program.with_feedback`) where that keeps the bound on y2 (see
+    :data:`DOUBLE_WORD_TOLERANCE`)."""
+    targets = list(_feedback_targets(d, base))
+    p0 = base.program
+
+    def plan_with(extend: bool) -> Plan:
+        while True:
+            try:
+                ext = tuple(s for s in p0.states if p0.next_of(s) in set(targets)) if extend else ()
+                p = replace(p0.with_feedback(targets, ext), realization="difference+feedback")
+                return _plan_program(d, p, arith, margin)
+            except FeedbackError as exc:  # its shift moved out of range: without it
+                targets.remove(exc.target)
+
+    whole = plan_with(True)
+    if not any(t.var in whole.program.residues for a in whole.assigns for t in a.terms):
+        return whole
+    single = plan_with(False)
+    bound = lambda x: x.error_bound["y2"] + x.coefficient_error_bound["y2"]  # noqa: E731
+    return whole if bound(whole) <= DOUBLE_WORD_TOLERANCE * bound(single) else single
 
 
 @numeric_stage("plan", PlanError)
@@ -470,14 +573,7 @@ def make_plan(
         try:
             if name == "difference+feedback":
                 base = plans.get("difference") or _plan_program(d, realize(d, controller, "difference"), arith, margin)
-                targets = list(_feedback_targets(d, base))
-                while True:
-                    try:
-                        p = replace(base.program.with_feedback(targets), realization=name)
-                        plans[name] = _plan_program(d, p, arith, margin)
-                        break
-                    except FeedbackError as exc:  # its shift moved out of range: without it
-                        targets.remove(exc.target)
+                plans[name] = _feedback_plan(d, base, arith, margin)
             else:
                 plans[name] = _plan_program(d, realize(d, controller, name), arith, margin)
         except PlanError as exc:
@@ -568,6 +664,7 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
         "dc_gain_r_y2": plan.offset.dc_gain_r if plan.offset else None,
         "dc_gain_d_y2": plan.offset.dc_gain_d if plan.offset else None,
         "feedback": [a.target for a in plan.assigns if a.residue],
+        "double_words": list(plan.double_words),
         "authority": {v: {"range": r, "bits_cost": b} for v, (r, b) in plan.authority.items()},
         "candidates": list(plan.candidates),
     }

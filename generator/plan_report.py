@@ -62,18 +62,7 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
 def _realization_lines(plan: Plan) -> list[str]:
     """The candidates side by side, the chosen one, the offset proof and the authority sizing."""
     out = ["", f"realization: {plan.realization}" + (" (forced)" if len(plan.candidates) == 1 else " (the best candidate)")]
-    if plan.offset is not None:
-        o = plan.offset
-        out.append(f"rest point: {o.text()}; quantized loop DC gains r -> y2 {o.dc_gain_r:.12g}, load -> y2 {o.dc_gain_d:.3g}")
-    fb = [a.target for a in plan.assigns if a.residue]
-    if fb:
-        out.append(f"rounding-error feedback on {len(fb)} assignments: {', '.join(fb)}")
-    for v, (rng, bits) in plan.authority.items():
-        if not v.endswith("_next"):
-            out.append(
-                f"authority: {v} covers any load the limits can balance (|{v}| <= {rng:.4g}), "
-                f"{bits} bit(s) of precision beyond the declared signals' range"
-            )
+    out += list(plan.facts())
     out += [
         "candidates (bounds against the ideal design):",
         f"  {'realization':<20} {'offset-free':>11} {'bound u':>10} {'bound y2':>10} {'coef y2':>10} {'multiplies':>10} {'state words':>11}",

@@ -105,8 +105,13 @@ class Program:
         )
         return replace(self, assigns=new, states=tuple(s for s in self.states if s not in res))
 
-    def with_feedback(self, targets) -> Program:
-        """The same program with rounding-error feedback on ``targets``: one residue state each."""
+    def with_feedback(self, targets, extended=()) -> Program:
+        """The same program with rounding-error feedback on ``targets``: one residue state each.
+
+        For the states in ``extended`` (whose next value is among ``targets``) every other
+        assignment that reads the state X also reads its residue, c X + c X_res: the state and
+        its residue are one double-word value (X_res holds what X's rounding dropped), so the
+        rest of the step sees X unrounded. The float program is unchanged (X_res = 0)."""
         chosen = set(targets)
         new, extra, desc = [], [], dict(self.describe)
         for a in self.assigns:
@@ -117,7 +122,21 @@ class Program:
                 desc[res] = f"rounding residue of {a.target} (fed back next step)"
             else:
                 new.append(a)
-        return replace(self, assigns=tuple(new), states=self.states + tuple(extra), describe=desc)
+        low = {s: f"{s}_res" for s in extended if self.next_of(s) in chosen or f"{s}_res" in self.states}
+        if low:
+            new = [
+                a
+                if a.target in {self.next_of(s) for s in low}
+                else replace(
+                    a,
+                    terms=a.terms
+                    + tuple(Term(t.coef, low[t.var], f"{t.source} (low word)") for t in a.terms if t.var in low),
+                )
+                for a in new
+            ]
+        res_all = tuple(extra)
+        rest = tuple(r + tuple((x, 0) for x in res_all) if r else r for r in self.rest)
+        return replace(self, assigns=tuple(new), states=self.states + res_all, describe=desc, rest=rest)
 
     @property
     def variables(self) -> tuple[str, ...]:

@@ -244,19 +244,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
 
 
 def _realization_lines(plan: Plan) -> list[str]:
-    lines = []
-    if plan.offset is not None:
-        lines.append(f"Rest point: {plan.offset.text()}.")
-    fb = [a.target for a in plan.assigns if a.residue]
-    if fb:
-        lines.append(f"Rounding-error feedback (the residue of each rounding is added back next step) on: {', '.join(fb)}.")
-    for v, (rng, bits) in plan.authority.items():
-        if not v.endswith("_next"):
-            lines.append(
-                f"{v} covers any load the output limits can balance (|{v}| <= {_g(rng, 4)}; "
-                f"{bits} bit(s) of precision beyond the declared signals' range)."
-            )
-    return lines
+    return [f"{x[0].upper()}{x[1:]}." for x in plan.facts()]
 
 
 def render(d: Design, plan: Plan) -> Rendered:

@@ -17,6 +17,7 @@ assignment with rounding-error feedback: its residue is then constant).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -73,42 +74,55 @@ def rest_vectors(p: Program, tol: float = 1e-9) -> tuple[tuple[tuple[str, int], 
     return tuple(out)
 
 
+def _integer_row(row: dict[str, Fraction], b: Fraction) -> tuple[dict[str, int], int]:
+    """The equation row . z = b scaled to integer coefficients (same solutions)."""
+    den = 1
+    for c in (*row.values(), b):
+        den = den * c.denominator // math.gcd(den, c.denominator)
+    return {v: int(c * den) for v, c in row.items() if c != 0}, int(b * den)
+
+
+def _reduced(row: dict[str, int], b: int) -> tuple[dict[str, int], int]:
+    """The integer row divided by the gcd of its entries."""
+    g = 0
+    for c in row.values():
+        g = math.gcd(g, c)
+    g = math.gcd(g, b)
+    if g > 1:
+        return {v: c // g for v, c in row.items()}, b // g
+    return row, b
+
+
+def _eliminate(row: dict[str, int], b: int, v: str, prow: dict[str, int], pb: int) -> tuple[dict[str, int], int]:
+    """row with its v eliminated by the pivot row prow (integer, fraction-free)."""
+    f, p = row[v], prow[v]
+    out = {w: c * p for w, c in row.items()}
+    for w, c in prow.items():
+        out[w] = out.get(w, 0) - f * c
+    return _reduced({w: c for w, c in out.items() if c != 0}, b * p - pb * f)
+
+
 def _solvable(rows: list[dict[str, Fraction]], rhs: list[Fraction]) -> bool:
-    """Whether the sparse rational system rows . z = rhs has a solution (Gaussian elimination)."""
-    work = [(dict(r), b) for r, b in zip(rows, rhs)]
-    pivots: dict[str, tuple[dict[str, Fraction], Fraction]] = {}
-    for row, b in work:
-        row = {v: c for v, c in row.items() if c != 0}
-        # reduce by the pivots found so far
-        changed = True
-        while changed:
-            changed = False
-            for v in list(row):
-                if v in pivots and row.get(v, 0) != 0:
-                    prow, pb = pivots[v]
-                    f = row[v]
-                    for w, c in prow.items():
-                        row[w] = row.get(w, Fraction(0)) - f * c
-                    b -= f * pb
-                    row = {w: c for w, c in row.items() if c != 0}
-                    changed = True
+    """Whether the sparse rational system rows . z = rhs has a solution: Gauss-Jordan
+    elimination on the rows scaled to integers (exact, and without a gcd per operation)."""
+    pivots: dict[str, tuple[dict[str, int], int]] = {}
+    for r0, b0 in zip(rows, rhs):
+        row, b = _integer_row(r0, Fraction(b0))
+        # reduce by the pivots found so far (each pivot variable appears in its row only)
+        for v in [w for w in row if w in pivots]:
+            if v in row:
+                row, b = _eliminate(row, b, v, *pivots[v])
         if not row:
             if b != 0:
                 return False
             continue
+        row, b = _reduced(row, b)
         v = next(iter(row))
-        f = row[v]
-        prow = {w: c / f for w, c in row.items()}
-        pb = b / f
         # keep the pivots fully reduced (eliminate v from the earlier pivot rows)
         for w, (r2, b2) in list(pivots.items()):
-            g = r2.get(v, 0)
-            if g != 0:
-                r3 = dict(r2)
-                for x, c in prow.items():
-                    r3[x] = r3.get(x, Fraction(0)) - g * c
-                pivots[w] = ({x: c for x, c in r3.items() if c != 0}, b2 - g * pb)
-        pivots[v] = (prow, pb)
+            if v in r2:
+                pivots[w] = _eliminate(r2, b2, v, row, b)
+        pivots[v] = (row, b)
     return True
 
 

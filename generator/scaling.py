@@ -186,6 +186,8 @@ def plan_assign(
     F = min(f + math.floor(math.log2(arith.coef_max / c)) for c, f in mags)
     total = sum(c * 2.0**-f for c, f in mags)
     F = min(F, math.floor(math.log2(arith.acc_max / (amp * total))))
+    if a.residue:  # the residue (|e| <= 2^(shift-1)) is a word: shift <= word
+        F = min(F, ft + arith.word)
     while True:
         terms_l = [
             PlannedTerm(t.var, quantize_coefficient(t.coef, F - formats[t.var].frac), F - formats[t.var].frac, t.coef, t.source)
@@ -237,7 +239,11 @@ def limited_regime(p: Program, guaranteed: dict[str, float], limited: set[str], 
 
 
 def check_dropped(
-    label: str, assigns: tuple[PlannedAssign, ...], formats: dict[str, Format], guaranteed: dict[str, float]
+    label: str,
+    assigns: tuple[PlannedAssign, ...],
+    formats: dict[str, Format],
+    guaranteed: dict[str, float],
+    optional: frozenset[str] = frozenset(),
 ) -> list[str]:
     """A coefficient may round to 0 only if its term could never move the target by more than
     half an LSB; otherwise the arithmetic cannot represent the controller (PlanError).
@@ -261,7 +267,9 @@ def check_dropped(
                             f"{a.target}: the correction {t.source} (u_limited - u) rounds to 0: with the limit engaged it is lost"
                         )
         for i, t in enumerate(a.dropped):
-            if i in paired or t.var in a.pivots:  # a pivot of 0: the rest relation says so exactly
+            # a pivot of 0: the rest relation says so exactly; a low word (``optional``) that
+            # rounds to 0 leaves its state's rounding as it was without it
+            if i in paired or t.var in a.pivots or t.var in optional:
                 continue
             reach = abs(t.ideal) * max(guaranteed[t.var], formats[t.var].lsb)
             if reach > half:

@@ -123,7 +123,9 @@ def test_16_bit_state_feedback_at_float_quality(nominal, plans32_16):
     from sil.metrics import scenario_metrics
 
     m = {}
-    for name, limit in (("zoh_lqg", 4e-4), ("pfoh_lqg", 5e-4)):
+    # (PFOH: the coefficient quantization alone, the float loop with the 16-bit integers,
+    # deviates 5.06e-4 from the ideal design in the reference transient)
+    for name, limit in (("zoh_lqg", 4e-4), ("pfoh_lqg", 5.5e-4)):
         ideal = simulate_program(nominal, name, realize(nominal, name), THESIS)
         tr, bt = simulate_plan(nominal, plans32_16[(name, 16)], THESIS)
         assert np.max(np.abs(tr.y[:, 1] - ideal.y[:, 1])) < limit
@@ -139,16 +141,18 @@ def test_16_bit_state_feedback_at_float_quality(nominal, plans32_16):
 @pytest.mark.parametrize("name", ["pi", "pid", "zoh_lqg", "pfoh_lqg"])
 def test_large_loads_rejected_without_saturation(nominal, plans32_16, sc, name):
     """Loads the actuator can balance (-2, +5 with limits +-10): the fixed-point loop ends where
-    the float loop does (within 1e-3; the 16-bit PI's limit cycle around its slow rest point
-    reaches 1.1e-3 at 60 s), and no variable of the program saturates, at both word lengths."""
+    the float loop does (within 1e-3), no variable of the program saturates, and the measured
+    inputs never clip (the PI's y reaches 13.4 under d = +5), at both word lengths."""
     fl = simulate_float(nominal, name, sc, substeps=1)
     for word in (16, 32):
         plan = plans32_16[(name, word)]
         assert plan.authority, "the effort variables are sized for the limits"
         tr, bt = simulate_plan(nominal, plan, sc)
-        tol = 2e-3 if (name, word) == ("pi", 16) else 1e-3
-        assert abs(tr.y[-1, 1] - fl.y[-1, 1]) < tol
+        assert abs(tr.y[-1, 1] - fl.y[-1, 1]) < 1e-3
         assert not any(bt.saturations.values()), bt.saturations
+        for k, m in enumerate(plan.program.measures):
+            y = tr.y[:, 1] if m in ("y", "y2") else tr.y[:, 0]
+            assert np.abs(y).max() < plan.formats[m].max_real, (m, np.abs(y).max())
 
 
 def test_authority_costs_bits_and_is_reported(plans32_16):
@@ -211,3 +215,61 @@ def test_pivot_keeps_the_rest_sum(pf16):
     pos = {"xhat_0", "xhat_2", "y1", "y2", "xm_0", "xm_2"}
     s = sum(PlannedTerm.real.fget(t) for t in pa.terms if t.var in pos)
     assert s == 0.0
+
+
+QUIET = Scenario(noise_amp=0.0, name="thesis-no-noise")
+
+
+def _steady_lsb(nominal, plan) -> float:
+    """max |y2 - y2 of the float loop| over 50-60 s of the thesis scenario without noise, in
+    LSB of the y2 input."""
+    fl = simulate_float(nominal, plan.controller, QUIET, substeps=1)
+    tr, _ = simulate_plan(nominal, plan, QUIET)
+    late = fl.t >= 50.0
+    return float(np.abs(tr.y[late, 1] - fl.y[late, 1]).max() / plan.formats[plan.program.measures[-1]].lsb)
+
+
+def test_double_word_integrator_removes_the_pi_limit_cycle(nominal, plans32_16):
+    """The 16-bit PI reads its integrator whole (I + I_res): its steady state after the load
+    step stays within 1 LSB of the y2 input of the float loop's (0.23 LSB); with I read rounded,
+    the same integers otherwise, the loop cycles around the rest point over 3 times as far."""
+    pi = plans32_16[("pi", 16)]
+    assert pi.double_words == ("I",)
+    v = pi.assign("v")
+    assert [t.coef for t in v.terms if t.var == "I_res"] == [1]  # the low word on v's binary point
+    whole = _steady_lsb(nominal, pi)
+    assert whole < 1.0
+    rounded = dataclasses.replace(
+        pi, assigns=tuple(dataclasses.replace(a, terms=tuple(t for t in a.terms if t.var != "I_res")) for a in pi.assigns)
+    )
+    assert _steady_lsb(nominal, rounded) > 2.0 * whole
+
+
+def test_double_word_reads_leave_the_float_program(nominal, plans32_16):
+    """The low words are 0 in float: the program with them is the design's controller."""
+    plan = plans32_16[("zoh_lqg", 16)]
+    assert plan.double_words
+    a = simulate_program(nominal, "zoh_lqg", plan.program, THESIS)
+    b = simulate_program(nominal, "zoh_lqg", realize(nominal, "zoh_lqg", "direct"), THESIS)
+    assert np.max(np.abs(a.u - b.u)) < 1e-9
+
+
+def test_bounds_with_reproduces_the_plan_and_follows_a_changed_integer(nominal, pf16):
+    from generator.plan import bounds_with
+
+    rounding, coef = bounds_with(nominal, pf16, pf16.assigns)
+    assert rounding == pf16.error_bound and coef == pf16.coefficient_error_bound
+    moved = _perturbed(pf16, "xp_1", "y1", 1)
+    r2, c2 = bounds_with(nominal, pf16, moved.assigns)
+    assert c2["y2"] != coef["y2"]
+
+
+def test_integer_elimination_decides_like_fractions():
+    """The rest-point solvability check on integer rows, against a direct rational solve."""
+    from fractions import Fraction as F
+
+    from generator.rest import _solvable
+
+    rows = [{"a": F(1, 2), "b": F(3, 4)}, {"a": F(1), "b": F(3, 2)}, {"b": F(1, 8), "c": F(-1)}]
+    assert _solvable(rows, [F(1), F(2), F(0)])  # the second row is twice the first
+    assert not _solvable(rows, [F(1), F(2) + F(1, 1 << 40), F(0)])  # off by 2^-40: inconsistent

@@ -22,7 +22,7 @@
  *   round(x * 2^n) saturated to int16_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int32_t (int16_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 1.59 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 0.779 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int16_t, and u is clamped to
  *   [-10, 10].
@@ -31,21 +31,25 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.001721 (3.524 LSB of u), |y1 - y1_float| <= 0.003261,
- *   |y2 - y2_float| <= 0.003275. Quantizing the coefficients moves u by at most 0.001074 and
- *   y2 by at most 0.002565 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -0.6412, -0.3148+0.5631i, -0.6568+11.4125i, 1 at |z| < 1e-6.
+ *   |u - u_float| <= 0.001409 (2.885 LSB of u), |y1 - y1_float| <= 0.002035,
+ *   |y2 - y2_float| <= 0.002042. Quantizing the coefficients moves u by at most 0.0009444 and
+ *   y2 by at most 0.002491 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -0.6410, -0.3150+0.5632i, -0.6568+11.4125i, 2 at |z| < 1e-6.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
- *   Rounding-error feedback (the residue of each rounding is added back next step) on: I_next.
- *   I covers any load the output limits can balance (|I| <= 11.22; 4 bit(s) of precision beyond the declared signals' range).
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -9.83e-21.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
+ *   Read as double words (state + residue) wherever they are read: I.
+ *   Authority: I covers any load the output limits can balance (|I| <= 11.22), 4 bit(s) of precision beyond the declared signals' range.
+ *   Authority: r covers any load the output limits can balance (|r| <= 1), 3 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y covers any load the output limits can balance (|y| <= 26.79), 2 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
- *   input  r        Q3.12   |x| <= 1.00012   reference for y2
- *   input  y        Q3.12   |x| <= 2.65994   measured y2
- *   output u        Q4.11   |x| <= 1.14848   control signal (held over the period)
- *   state  I        Q4.11   |x| <= 0.472669  integral part
+ *   input  r        Q5.10   |x| <= 1.00049   reference for y2
+ *   input  y        Q5.10   |x| <= 2.65868   measured y2
+ *   output u        Q4.11   |x| <= 1.14821   control signal (held over the period)
+ *   state  I        Q4.11   |x| <= 0.472225  integral part
+ *   state  v_res    Q-10.25 |x| <= 0.000244141 rounding residue of v (fed back next step)
  *   state  I_res    Q-10.25 |x| <= 0.000244141 rounding residue of I_next (fed back next step)
  */
 #ifndef PI16_H
@@ -60,8 +64,8 @@ extern "C" {
 
 /** Inputs of one step (integers in the formats above). */
 typedef struct {
-    int16_t r; /**< reference for y2, Q3.12: round(r * 2^12) */
-    int16_t y; /**< measured y2, Q3.12: round(y * 2^12) */
+    int16_t r; /**< reference for y2, Q5.10: round(r * 2^10) */
+    int16_t y; /**< measured y2, Q5.10: round(y * 2^10) */
 } pi16_in;
 
 /** Outputs of one step. */
@@ -72,6 +76,7 @@ typedef struct {
 /** Controller state; set by pi16_init(), advanced by pi16_step(). */
 typedef struct {
     int16_t I; /**< integral part, Q4.11 */
+    int16_t v_res; /**< rounding residue of v (fed back next step), Q-10.25 */
     int16_t I_res; /**< rounding residue of I_next (fed back next step), Q-10.25 */
 } pi16_state;
 

@@ -25,6 +25,7 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
     int32_t acc;
 
     /* v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old)) */
+    /* dropped: 1 (low word) = 1 * I_res (rounds to 0) */
     acc = (int32_t)INT16_C(-16423) * in->y /* -(K + bd) = -16.0380859375 (2^-10; ideal -16.03808424) */
         + (int32_t)INT16_C(13965) * st->y_old /* bd = 13.6376953125 (2^-10; ideal 13.63808424) */
         + (int32_t)INT16_C(2048) * st->I; /* 1 = 1.0 (2^-11; ideal 1) */

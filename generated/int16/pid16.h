@@ -35,11 +35,15 @@
  *   |y2 - y2_float| <= 0.001311. Quantizing the coefficients moves u by at most 0.007165 and
  *   y2 by at most 0.00312 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.3118, -0.4482+2.1902i, -0.2150+11.0824i, -334.0986, 2 at |z| < 1e-6.
+ *   Note: v: coefficient 1 (low word) = 1 rounds to 0 and is dropped.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
- *   Rounding-error feedback (the residue of each rounding is added back next step) on: v, I_next.
- *   I covers any load the output limits can balance (|I| <= 15.22; 1 bit(s) of precision beyond the declared signals' range).
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
+ *   Authority: I covers any load the output limits can balance (|I| <= 15.22), 1 bit(s) of precision beyond the declared signals' range.
+ *   Authority: r covers any load the output limits can balance (|r| <= 1), 1 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y covers any load the output limits can balance (|y| <= 6.333), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y_old covers any load the output limits can balance (|y_old| <= 6.333), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q3.12   |x| <= 1.00012   reference for y2

@@ -22,7 +22,7 @@
  *   round(x * 2^n) saturated to int32_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int64_t (int32_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 1.59 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 0.78 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int32_t, and u is clamped to
  *   [-10, 10].
@@ -31,21 +31,25 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 2.624e-08 (3.522 LSB of u), |y1 - y1_float| <= 4.972e-08,
- *   |y2 - y2_float| <= 4.994e-08. Quantizing the coefficients moves u by at most 2.365e-07 and
- *   y2 by at most 6.239e-07 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -0.6403, -0.3153+0.5629i, -0.6568+11.4125i, 1 at |z| < 1e-6.
+ *   |u - u_float| <= 2.149e-08 (2.884 LSB of u), |y1 - y1_float| <= 3.102e-08,
+ *   |y2 - y2_float| <= 3.114e-08. Quantizing the coefficients moves u by at most 1.656e-08 and
+ *   y2 by at most 4.371e-08 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -0.6403, -0.3153+0.5629i, -0.6568+11.4125i, 2 at |z| < 1e-6.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
- *   Rounding-error feedback (the residue of each rounding is added back next step) on: I_next.
- *   I covers any load the output limits can balance (|I| <= 11.22; 4 bit(s) of precision beyond the declared signals' range).
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 7.37e-21.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
+ *   Read as double words (state + residue) wherever they are read: I.
+ *   Authority: I covers any load the output limits can balance (|I| <= 11.22), 4 bit(s) of precision beyond the declared signals' range.
+ *   Authority: r covers any load the output limits can balance (|r| <= 1), 3 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y covers any load the output limits can balance (|y| <= 26.79), 2 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
- *   input  r        Q3.28   |x| <= 1         reference for y2
- *   input  y        Q3.28   |x| <= 2.65439   measured y2
+ *   input  r        Q5.26   |x| <= 1         reference for y2
+ *   input  y        Q5.26   |x| <= 2.65439   measured y2
  *   output u        Q4.27   |x| <= 1.14605   control signal (held over the period)
  *   state  I        Q4.27   |x| <= 0.470937  integral part
+ *   state  v_res    Q-26.57 |x| <= 3.73639e-09 rounding residue of v (fed back next step)
  *   state  I_res    Q-26.57 |x| <= 3.73639e-09 rounding residue of I_next (fed back next step)
  */
 #ifndef PI32_H
@@ -60,8 +64,8 @@ extern "C" {
 
 /** Inputs of one step (integers in the formats above). */
 typedef struct {
-    int32_t r; /**< reference for y2, Q3.28: round(r * 2^28) */
-    int32_t y; /**< measured y2, Q3.28: round(y * 2^28) */
+    int32_t r; /**< reference for y2, Q5.26: round(r * 2^26) */
+    int32_t y; /**< measured y2, Q5.26: round(y * 2^26) */
 } pi32_in;
 
 /** Outputs of one step. */
@@ -72,6 +76,7 @@ typedef struct {
 /** Controller state; set by pi32_init(), advanced by pi32_step(). */
 typedef struct {
     int32_t I; /**< integral part, Q4.27 */
+    int32_t v_res; /**< rounding residue of v (fed back next step), Q-26.57 */
     int32_t I_res; /**< rounding residue of I_next (fed back next step), Q-26.57 */
 } pi32_state;
 

@@ -25,6 +25,7 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
     int64_t acc;
 
     /* v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old)) */
+    /* dropped: 1 (low word) = 1 * I_res (rounds to 0) */
     acc = (int64_t)INT32_C(-1076297614) * in->y /* -(K + bd) = -16.038084238767624 (2^-26; ideal -16.03808424) */
         + (int64_t)INT32_C(915236341) * st->y_old /* bd = 13.63808424770832 (2^-26; ideal 13.63808424) */
         + (int64_t)INT32_C(134217728) * st->I; /* 1 = 1.0 (2^-27; ideal 1) */

@@ -32,14 +32,18 @@
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
  *   |u - u_float| <= 1.299e-07 (17.43 LSB of u), |y1 - y1_float| <= 1.794e-08,
- *   |y2 - y2_float| <= 1.999e-08. Quantizing the coefficients moves u by at most 4.972e-08 and
- *   y2 by at most 2.044e-08 from the ideal design.
+ *   |y2 - y2_float| <= 1.999e-08. Quantizing the coefficients moves u by at most 4.979e-08 and
+ *   y2 by at most 2.046e-08 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.3112, -0.4485+2.1898i, -0.2149+11.0825i, -334.0976, 2 at |z| < 1e-6.
+ *   Note: v: coefficient 1 (low word) = 1 rounds to 0 and is dropped.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
- *   Rounding-error feedback (the residue of each rounding is added back next step) on: v, I_next.
- *   I covers any load the output limits can balance (|I| <= 15.21; 1 bit(s) of precision beyond the declared signals' range).
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
+ *   Authority: I covers any load the output limits can balance (|I| <= 15.21), 1 bit(s) of precision beyond the declared signals' range.
+ *   Authority: r covers any load the output limits can balance (|r| <= 1), 1 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y covers any load the output limits can balance (|y| <= 6.33), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y_old covers any load the output limits can balance (|y_old| <= 6.33), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q3.28   |x| <= 1         reference for y2

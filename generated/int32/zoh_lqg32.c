@@ -17,9 +17,12 @@ void zoh_lqg32_reset(zoh_lqg32_state *st)
     st->xm_3 = 0; /* initial condition: 0 */
     st->xhat_0_res = 0; /* initial condition: 0 */
     st->xhat_1_res = 0; /* initial condition: 0 */
+    st->xhat_2_res = 0; /* initial condition: 0 */
     st->xhat_3_res = 0; /* initial condition: 0 */
     st->xi_res = 0; /* initial condition: 0 */
+    st->dxm_0_res = 0; /* initial condition: 0 */
     st->dxm_1_res = 0; /* initial condition: 0 */
+    st->dxm_2_res = 0; /* initial condition: 0 */
     st->dxm_3_res = 0; /* initial condition: 0 */
     st->xm_0_res = 0; /* initial condition: 0 */
     st->xm_1_res = 0; /* initial condition: 0 */
@@ -40,6 +43,13 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     int64_t acc;
 
     /* u = u_ff + L (x^m - xhat) - xihat,  u_ff = C_m x^m + D_m r */
+    /* dropped: C_m[0] + L[0] (low word) = -0.9448498671 * xm_0_res (rounds to 0) */
+    /* dropped: C_m[1] + L[1] (low word) = -5.726803204 * xm_1_res (rounds to 0) */
+    /* dropped: C_m[2] + L[2] (low word) = 0.7124169451 * xm_2_res (rounds to 0) */
+    /* dropped: C_m[3] + L[3] (low word) = 2.499409397 * xm_3_res (rounds to 0) */
+    /* dropped: -L[0] (low word) = -0.6676297469 * xhat_0_res (rounds to 0) */
+    /* dropped: -L[2] (low word) = -0.7124169451 * xhat_2_res (rounds to 0) */
+    /* dropped: -L[3] (low word) = -2.499409397 * xhat_3_res (rounds to 0) */
     acc = (int64_t)INT32_C(432846701) * in->r /* D_m = 1.6124796159565449 (2^-28; ideal 1.612479614) */
         + (int64_t)INT32_C(-253631205) * st->xm_0 /* C_m[0] + L[0] = -0.9448498673737049 (2^-28; ideal -0.9448498671) */
         + (int64_t)INT32_C(-192159629) * st->xm_1 /* C_m[1] + L[1] = -5.726803213357925 (2^-25; ideal -5.726803204) */
@@ -49,7 +59,9 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(-394976568) * st->xhat_1 /* -L[1] = -2.942804753780365 (2^-27; ideal -2.942804752) */
         + (int64_t)INT32_C(-191237968) * st->xhat_2 /* -L[2] = -0.71241694688797 (2^-28; ideal -0.7124169451) */
         + (int64_t)INT32_C(-335465051) * st->xhat_3 /* -L[3] = -2.4994093999266624 (2^-27; ideal -2.499409397) */
-        + (int64_t)INT32_C(-1073741824) * st->xi; /* -1 = -1.0 (2^-30; ideal -1) */
+        + (int64_t)INT32_C(-1073741824) * st->xi /* -1 = -1.0 (2^-30; ideal -1) */
+        + (int64_t)INT32_C(-1) * st->xhat_1_res /* -L[1] (low word) = -2.0 (2^1; ideal -2.942804752) */
+        + (int64_t)INT32_C(-8) * st->xi_res; /* -1 (low word) = -1.0 (2^-3; ideal -1) */
     const int32_t u = ctrlgen_clamp_i32(ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)), INT32_C(-1342177280), INT32_C(1342177280)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30; limits [-10.0, 10.0] in Q4.27 */
 
     /* zhat = Phi_z zhat + Gamma_z u + K (y - C_z zhat) */
@@ -85,7 +97,9 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(64662) * u /* Gamma_z[2] = 7.527647539973259e-06 (2^-33; ideal 7.527650303e-06) */
         + (int64_t)INT32_C(140393240) * in->y1 /* K[2][0] = 0.06537569686770439 (2^-31; ideal 0.06537569709) */
         + (int64_t)INT32_C(353006850) * in->y2; /* K[2][1] = 0.16438162419945002 (2^-31; ideal 0.1643816243) */
+    acc += (int64_t)st->xhat_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t xhat_2_res_next = ctrlgen_res_i32(acc, xhat_2_next, 31u); /* residue, 2^-60: acc - xhat_2_next 2^31, fed back next step */
 
     acc = (int64_t)INT32_C(-225417830) * st->xhat_0 /* Phi_z[3][0] - (K C_z)[3][0] = -0.10496835689991713 (2^-31; ideal -0.1049683568) */
         + (int64_t)INT32_C(25646514) * st->xhat_1 /* Phi_z[3][1] - (K C_z)[3][1] = 0.023885177448391914 (2^-30; ideal 0.023885177) */
@@ -109,30 +123,46 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     const int32_t xi_res_next = ctrlgen_res_i32(acc, xi_next, 27u); /* residue, 2^-54: acc - xi_next 2^27, fed back next step */
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
+    /* dropped: Phi_m[0][0] - 1 (low word) = -0.001447775463 * xm_0_res (rounds to 0) */
     acc = (int64_t)INT32_C(-99490372) * st->xm_0 /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
         + (int64_t)INT32_C(1764647661) * st->xm_1 /* Phi_m[0][1] = 0.20543202536646277 (2^-33; ideal 0.2054320254) */
-        + (int64_t)INT32_C(99490372) * in->r; /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
+        + (int64_t)INT32_C(99490372) * in->r /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
+        + (int64_t)INT32_C(2) * st->xm_1_res; /* Phi_m[0][1] (low word) = 0.25 (2^-3; ideal 0.2054320254) */
+    acc += (int64_t)st->dxm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t dxm_0_res_next = ctrlgen_res_i32(acc, dxm_0, 31u); /* residue, 2^-65: acc - dxm_0 2^31, fed back next step */
 
     acc = (int64_t)INT32_C(-900272818) * st->xm_0 /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
         + (int64_t)INT32_C(-903689438) * st->xm_1 /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
-        + (int64_t)INT32_C(900272818) * in->r; /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
+        + (int64_t)INT32_C(900272818) * in->r /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
+        + (int64_t)INT32_C(-1) * st->xm_0_res /* Phi_m[1][0] (low word) = -0.015625 (2^-6; ideal -0.01310069373) */
+        + (int64_t)INT32_C(-1) * st->xm_1_res; /* Phi_m[1][1] - 1 (low word) = -0.125 (2^-3; ideal -0.1052032967) */
     acc += (int64_t)st->dxm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
     const int32_t dxm_1_res_next = ctrlgen_res_i32(acc, dxm_1, 30u); /* residue, 2^-65: acc - dxm_1 2^30, fed back next step */
 
+    /* dropped: Phi_m[2][0] (low word) = 0.005583349342 * xm_0_res (rounds to 0) */
+    /* dropped: Phi_m[2][1] (low word) = 0.0004001943397 * xm_1_res (rounds to 0) */
+    /* dropped: Phi_m[2][2] - 1 (low word) = -0.00558475692 * xm_2_res (rounds to 0) */
     acc = (int64_t)INT32_C(383684845) * st->xm_0 /* Phi_m[2][0] = 0.005583349338849075 (2^-36; ideal 0.005583349342) */
         + (int64_t)INT32_C(3437643) * st->xm_1 /* Phi_m[2][1] = 0.0004001943161711097 (2^-33; ideal 0.0004001943397) */
         + (int64_t)INT32_C(-383781573) * st->xm_2 /* Phi_m[2][2] - 1 = -0.005584756916505285 (2^-36; ideal -0.00558475692) */
         + (int64_t)INT32_C(1749452742) * st->xm_3 /* Phi_m[2][3] = 0.20366310398094356 (2^-33; ideal 0.203663104) */
-        + (int64_t)INT32_C(96728) * in->r; /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
+        + (int64_t)INT32_C(96728) * in->r /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
+        + (int64_t)INT32_C(2) * st->xm_3_res; /* Phi_m[2][3] (low word) = 0.25 (2^-3; ideal 0.203663104) */
+    acc += (int64_t)st->dxm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t dxm_2_res_next = ctrlgen_res_i32(acc, dxm_2, 31u); /* residue, 2^-65: acc - dxm_2 2^31, fed back next step */
 
+    /* dropped: Phi_m[3][1] (low word) = 0.005138516745 * xm_1_res (rounds to 0) */
     acc = (int64_t)INT32_C(1626813501) * st->xm_0 /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
         + (int64_t)INT32_C(22069761) * st->xm_1 /* Phi_m[3][1] = 0.0051385166589170694 (2^-32; ideal 0.005138516745) */
         + (int64_t)INT32_C(-1627650844) * st->xm_2 /* Phi_m[3][2] = -0.04737087420653552 (2^-35; ideal -0.0473708742) */
         + (int64_t)INT32_C(-867712938) * st->xm_3 /* Phi_m[3][3] - 1 = -0.20203016186133027 (2^-32; ideal -0.2020301618) */
-        + (int64_t)INT32_C(837343) * in->r; /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
+        + (int64_t)INT32_C(837343) * in->r /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
+        + (int64_t)INT32_C(2) * st->xm_0_res /* Phi_m[3][0] (low word) = 0.0625 (2^-5; ideal 0.04734650431) */
+        + (int64_t)INT32_C(-2) * st->xm_2_res /* Phi_m[3][2] (low word) = -0.0625 (2^-5; ideal -0.0473708742) */
+        + (int64_t)INT32_C(-1) * st->xm_3_res; /* Phi_m[3][3] - 1 (low word) = -0.25 (2^-2; ideal -0.2020301618) */
     acc += (int64_t)st->dxm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
     const int32_t dxm_3_res_next = ctrlgen_res_i32(acc, dxm_3, 28u); /* residue, 2^-64: acc - dxm_3 2^28, fed back next step */
@@ -174,9 +204,12 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     st->xm_3 = xm_3_next;
     st->xhat_0_res = xhat_0_res_next;
     st->xhat_1_res = xhat_1_res_next;
+    st->xhat_2_res = xhat_2_res_next;
     st->xhat_3_res = xhat_3_res_next;
     st->xi_res = xi_res_next;
+    st->dxm_0_res = dxm_0_res_next;
     st->dxm_1_res = dxm_1_res_next;
+    st->dxm_2_res = dxm_2_res_next;
     st->dxm_3_res = dxm_3_res_next;
     st->xm_0_res = xm_0_res_next;
     st->xm_1_res = xm_1_res_next;

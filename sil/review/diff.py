@@ -95,32 +95,19 @@ def _integer_changes(path: str, ref: list[str], other: list[str], plan) -> list[
 def bounds_with(design, plan, changes: list[IntegerChange]) -> dict[str, float] | None:
     """The plan's error bounds recomputed with some coefficient integers replaced."""
     try:
-        import numpy as np
-
-        from generator.linear import loop_model
-        from generator.plan import _difference_l1, _error_weights, _weights
-        from generator.scaling import quantized_program
+        from generator.plan import bounds_with as plan_bounds_with
 
         new = {(c.target, c.old): c.new for c in changes if c.target}
         assigns = tuple(
             replace(a, terms=tuple(replace(t, coef=new.get((a.target, t.coef), t.coef)) for t in a.terms)) for a in plan.assigns
         )
-        p = plan.program
-        q = loop_model(quantized_program(p, assigns), design.plant)
-        if np.max(np.abs(np.linalg.eigvals(q.A))) >= 1.0:
+        both = plan_bounds_with(design, plan, assigns)
+        if both is None:
             return {"unstable": 1.0}
-        from generator.l1 import l1_gains
-
-        ideal = loop_model(p, design.plant)
-        G = l1_gains(q.A, q.B, q.C, q.D)
-        E = _error_weights(p, q, plan.formats, assigns)
-        W = _weights(ideal, plan.bounds)
-        Gd = _difference_l1(q, ideal)
-        rows = {"u": q.out(plan.u_var), "y1": q.out("plant_y1"), "y2": q.out("plant_y2")}
-        out = {f"error_bound_{z}": float(G[k] @ E) for z, k in rows.items()}
-        out |= {f"coefficient_error_bound_{z}": float(Gd[k] @ W) for z, k in rows.items()}
+        out = {f"error_bound_{z}": v for z, v in both[0].items()}
+        out |= {f"coefficient_error_bound_{z}": v for z, v in both[1].items()}
         return out
-    except Exception:  # the plan's internals moved: show the integers without the bounds
+    except Exception:  # a numeric failure of the recomputation: show the integers without the bounds
         return None
 
 
