@@ -359,9 +359,12 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         for t in a.dropped:
             notes.append(f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped")
     notes += lost
+    # (listed where the authority range exceeds the declared one; a variable that only shares
+    # the format of one that does, like r with y, is not)
     authority = {
         v: (auth[v], max(0, formats[v].int_bits - int_bits_for(max(guaranteed[v], regime.get(v, 0.0)), margin, arith)))
         for v in sorted(effort)
+        if auth[v] > max(guaranteed[v], regime.get(v, 0.0))
     }
     offset = _offset_proof(p, assigns, qmodel)
     return Plan(

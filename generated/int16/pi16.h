@@ -41,7 +41,6 @@
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
  *   Read as double words (state + residue) wherever they are read: I.
  *   Authority: I covers any load the output limits can balance (|I| <= 11.22), 4 bit(s) of precision beyond the declared signals' range.
- *   Authority: r covers any load the output limits can balance (|r| <= 1), 3 bit(s) of precision beyond the declared signals' range.
  *   Authority: y covers any load the output limits can balance (|y| <= 26.79), 2 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)

@@ -41,7 +41,6 @@
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
  *   Authority: I covers any load the output limits can balance (|I| <= 15.22), 1 bit(s) of precision beyond the declared signals' range.
- *   Authority: r covers any load the output limits can balance (|r| <= 1), 1 bit(s) of precision beyond the declared signals' range.
  *   Authority: y covers any load the output limits can balance (|y| <= 6.333), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y_old covers any load the output limits can balance (|y_old| <= 6.333), 0 bit(s) of precision beyond the declared signals' range.
  *

@@ -53,12 +53,9 @@
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -1.49e-16.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 13 assignment(s): xhat_0_next, xhat_1_next, xhat_2_next, xhat_3_next, xi_next, dxm_0, dxm_1, dxm_2, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
  *   Read as double words (state + residue) wherever they are read: xhat_1, xi, xm_0, xm_1, xm_2, xm_3.
- *   Authority: r covers any load the output limits can balance (|r| <= 1), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 2.052), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 2.1), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 12.08), 2 bit(s) of precision beyond the declared signals' range.
- *   Authority: xm_0 covers any load the output limits can balance (|xm_0| <= 1), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: xm_2 covers any load the output limits can balance (|xm_2| <= 1), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y1 covers any load the output limits can balance (|y1| <= 2.043), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y2 covers any load the output limits can balance (|y2| <= 2.107), 0 bit(s) of precision beyond the declared signals' range.
  *

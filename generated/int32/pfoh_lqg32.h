@@ -46,12 +46,9 @@
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -1.52e-16.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 24 assignment(s): uff, gs_0, xp_0, gs_1, xp_1, gs_2, xp_2, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_2_next, xhat_3_next, dxm_0, dxm_1, dxm_2, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   Authority: r covers any load the output limits can balance (|r| <= 1), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 1.768), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.78), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 13.29), 1 bit(s) of precision beyond the declared signals' range.
- *   Authority: xm_0 covers any load the output limits can balance (|xm_0| <= 1), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: xm_2 covers any load the output limits can balance (|xm_2| <= 1), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xp_0 covers any load the output limits can balance (|xp_0| <= 1.768), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xp_2 covers any load the output limits can balance (|xp_2| <= 1.78), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y1 covers any load the output limits can balance (|y1| <= 1.747), 0 bit(s) of precision beyond the declared signals' range.
