@@ -186,8 +186,8 @@ def plan_assign(
     F = min(f + math.floor(math.log2(arith.coef_max / c)) for c, f in mags)
     total = sum(c * 2.0**-f for c, f in mags)
     F = min(F, math.floor(math.log2(arith.acc_max / (amp * total))))
-    if a.residue:  # the residue (|e| <= 2^(shift-1)) is a word: shift <= word
-        F = min(F, ft + arith.word)
+    if a.residue:  # the residue (|e| <= 2^(shift-1)) is a word: shift < word (ctrlgen_res_i<w>)
+        F = min(F, ft + arith.word - 1)
     while True:
         terms_l = [
             PlannedTerm(t.var, quantize_coefficient(t.coef, F - formats[t.var].frac), F - formats[t.var].frac, t.coef, t.source)
@@ -212,8 +212,8 @@ def plan_assign(
         clamp = (math.ceil(lo * 2.0**ft), math.floor(hi * 2.0**ft))
         if clamp[0] < -amp or clamp[1] > amp - 1:
             raise PlanError(f"{a.target}: limits {a.clamp} do not fit {formats[a.target].q}")
-    if a.residue and (shift <= 0 or shift > arith.word or clamp is not None):
-        raise FeedbackError(a.target, f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word} bits (here {shift})")
+    if a.residue and (shift <= 0 or shift > arith.word - 1 or clamp is not None):
+        raise FeedbackError(a.target, f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word - 1} bits (here {shift})")
     return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment, a.residue, pivots)
 
 
