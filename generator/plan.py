@@ -487,8 +487,9 @@ def _feedback_targets(d: Design, plan: Plan) -> tuple[str, ...]:
     y2 and u. A residue only shapes its own error (e_k - e_{k-1}), so the contributions with
     and without feedback are compared input by input, on the loop with feedback everywhere."""
     p = plan.program
-    # (a residue is a word: shift < word; plan_assign lowers the binary point to keep it so)
-    eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and 0 < pa.shift < plan.word]
+    # (shift <= word - 2: the residue adds a word to the sum, which can cost the shift a bit;
+    # plan_assign keeps it below the word length)
+    eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and 0 < pa.shift <= plan.word - 2]
     if not eligible:
         return ()
     m0 = loop_model(plan.quantized_program(), d.plant)

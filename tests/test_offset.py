@@ -123,9 +123,7 @@ def test_16_bit_state_feedback_at_float_quality(nominal, plans32_16):
     from sil.metrics import scenario_metrics
 
     m = {}
-    # (PFOH: the coefficient quantization alone, the float loop with the 16-bit integers,
-    # deviates 5.06e-4 from the ideal design in the reference transient)
-    for name, limit in (("zoh_lqg", 4e-4), ("pfoh_lqg", 5.5e-4)):
+    for name, limit in (("zoh_lqg", 4e-4), ("pfoh_lqg", 4e-4)):
         ideal = simulate_program(nominal, name, realize(nominal, name), THESIS)
         tr, bt = simulate_plan(nominal, plans32_16[(name, 16)], THESIS)
         assert np.max(np.abs(tr.y[:, 1] - ideal.y[:, 1])) < limit

@@ -18,11 +18,9 @@ void pfoh_lqg16_reset(pfoh_lqg16_state *st)
     st->xm_2 = 0; /* initial condition: 0 */
     st->xm_3 = 0; /* initial condition: 0 */
     st->uff_res = 0; /* initial condition: 0 */
-    st->gs_0_res = 0; /* initial condition: 0 */
     st->xp_0_res = 0; /* initial condition: 0 */
     st->gs_1_res = 0; /* initial condition: 0 */
     st->xp_1_res = 0; /* initial condition: 0 */
-    st->xp_2_res = 0; /* initial condition: 0 */
     st->gs_3_res = 0; /* initial condition: 0 */
     st->xp_3_res = 0; /* initial condition: 0 */
     st->xi_res = 0; /* initial condition: 0 */
@@ -31,9 +29,7 @@ void pfoh_lqg16_reset(pfoh_lqg16_state *st)
     st->xhat_0_res = 0; /* initial condition: 0 */
     st->xhat_1_res = 0; /* initial condition: 0 */
     st->xhat_3_res = 0; /* initial condition: 0 */
-    st->dxm_0_res = 0; /* initial condition: 0 */
     st->dxm_1_res = 0; /* initial condition: 0 */
-    st->dxm_2_res = 0; /* initial condition: 0 */
     st->dxm_3_res = 0; /* initial condition: 0 */
     st->xm_0_res = 0; /* initial condition: 0 */
     st->xm_1_res = 0; /* initial condition: 0 */
@@ -65,9 +61,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(19446) * uff /* Gamma_E[0][4] (u_ff) = 0.000579535961151123 (2^-25; ideal 0.0005795490118) */
         + (int32_t)INT16_C(1995) * st->xm_1 /* Gamma_E[0][6] (x^m2) = 0.0009512901306152344 (2^-21; ideal 0.0009511323523) */
         + (int32_t)INT16_C(1697) * st->xm_3; /* Gamma_E[0][8] (x^m4) = 0.0008091926574707031 (2^-21; ideal 0.0008092663548) */
-    acc += (int32_t)st->gs_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t gs_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-37 -> Q-7.22: add 16384 (half an LSB), shift right 15 */
-    const int16_t gs_0_res_next = ctrlgen_res_i16(acc, gs_0, 15u); /* residue, 2^-37: acc - gs_0 2^15, fed back next step */
 
     /* [xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m] */
     acc = (int32_t)INT16_C(-15477) * st->xhat_0 /* Phi_E[0][0] = -0.94464111328125 (2^-14; ideal -0.9446493615) */
@@ -118,9 +112,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(1922) * in->y1 /* Gamma_E[2][0] (y1) = 0.05865478515625 (2^-15; ideal 0.0586514475) */
         + (int32_t)INT16_C(5423) * in->y2 /* Gamma_E[2][1] (y2) = 0.165496826171875 (2^-15; ideal 0.1654829756) */
         + (int32_t)INT16_C(1) * st->u_k; /* Gamma_E[2][2] (u) = 7.62939453125e-06 (2^-17; ideal 5.996892005e-06) */
-    acc += (int32_t)st->xp_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xp_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-28 -> Q2.13: add 16384 (half an LSB), shift right 15 */
-    const int16_t xp_2_res_next = ctrlgen_res_i16(acc, xp_2, 15u); /* residue, 2^-28: acc - xp_2 2^15, fed back next step */
 
     acc = (int32_t)INT16_C(1919) * st->ufb /* Gamma_E[3][3] (u_fb) = 1.4297664165496826e-05 (2^-27; ideal 1.429840906e-05) */
         + (int32_t)INT16_C(17546) * uff /* Gamma_E[3][4] (u_ff) = 3.268197178840637e-05 (2^-29; ideal 3.268223791e-05) */
@@ -213,9 +205,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     acc = (int32_t)INT16_C(-1518) * st->xm_0 /* Phi_m[0][0] - 1 = -0.0014476776123046875 (2^-20; ideal -0.001447775463) */
         + (int32_t)INT16_C(26926) * st->xm_1 /* Phi_m[0][1] = 0.2054290771484375 (2^-17; ideal 0.2054320254) */
         + (int32_t)INT16_C(1518) * in->r; /* Gamma_m[0] = 0.0014476776123046875 (2^-20; ideal 0.001447775463) */
-    acc += (int32_t)st->dxm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
-    const int16_t dxm_0_res_next = ctrlgen_res_i16(acc, dxm_0, 15u); /* residue, 2^-33: acc - dxm_0 2^15, fed back next step */
 
     acc = (int32_t)INT16_C(-13737) * st->xm_0 /* Phi_m[1][0] = -0.013100624084472656 (2^-20; ideal -0.01310069373) */
         + (int32_t)INT16_C(-13789) * st->xm_1 /* Phi_m[1][1] - 1 = -0.10520172119140625 (2^-17; ideal -0.1052032967) */
@@ -229,9 +219,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + (int32_t)INT16_C(-5856) * st->xm_2 /* Phi_m[2][2] - 1 = -0.005584716796875 (2^-20; ideal -0.00558475692) */
         + (int32_t)INT16_C(26695) * st->xm_3 /* Phi_m[2][3] = 0.20366668701171875 (2^-17; ideal 0.203663104) */
         + (int32_t)INT16_C(1) * in->r; /* Gamma_m[2] = 9.5367431640625e-07 (2^-20; ideal 1.407578818e-06) */
-    acc += (int32_t)st->dxm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
-    const int16_t dxm_2_res_next = ctrlgen_res_i16(acc, dxm_2, 15u); /* residue, 2^-33: acc - dxm_2 2^15, fed back next step */
 
     acc = (int32_t)INT16_C(24823) * st->xm_0 /* Phi_m[3][0] = 0.04734611511230469 (2^-19; ideal 0.04734650431) */
         + (int32_t)INT16_C(337) * st->xm_1 /* Phi_m[3][1] = 0.0051422119140625 (2^-16; ideal 0.005138516745) */
@@ -290,11 +278,9 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     st->xm_2 = xm_2_next;
     st->xm_3 = xm_3_next;
     st->uff_res = uff_res_next;
-    st->gs_0_res = gs_0_res_next;
     st->xp_0_res = xp_0_res_next;
     st->gs_1_res = gs_1_res_next;
     st->xp_1_res = xp_1_res_next;
-    st->xp_2_res = xp_2_res_next;
     st->gs_3_res = gs_3_res_next;
     st->xp_3_res = xp_3_res_next;
     st->xi_res = xi_res_next;
@@ -303,9 +289,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     st->xhat_0_res = xhat_0_res_next;
     st->xhat_1_res = xhat_1_res_next;
     st->xhat_3_res = xhat_3_res_next;
-    st->dxm_0_res = dxm_0_res_next;
     st->dxm_1_res = dxm_1_res_next;
-    st->dxm_2_res = dxm_2_res_next;
     st->dxm_3_res = dxm_3_res_next;
     st->xm_0_res = xm_0_res_next;
     st->xm_1_res = xm_1_res_next;

@@ -38,10 +38,10 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.07196 (147.4 LSB of u), |y1 - y1_float| <= 0.002025,
- *   |y2 - y2_float| <= 0.00216. Quantizing the coefficients moves u by at most 0.01128 and
+ *   |u - u_float| <= 0.07616 (156 LSB of u), |y1 - y1_float| <= 0.002967,
+ *   |y2 - y2_float| <= 0.00314. Quantizing the coefficients moves u by at most 0.01128 and
  *   y2 by at most 0.001837 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4911+1.1314i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8468+9.0822i, -0.6940+11.4448i, -17.6167, -28.8519, -25.2829+45.4405i, 23 at |z| < 1e-6.
+ *   Closed-loop poles with the quantized coefficients: -1.4911+1.1314i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8468+9.0822i, -0.6940+11.4448i, -17.6167, -28.8519, -25.2829+45.4405i, 19 at |z| < 1e-6.
  *   Note: xp_2: coefficient Gamma_E[2][5] (x^m1) = 5.35e-07 rounds to 0 and is dropped.
  *   Note: xp_2: coefficient Gamma_E[2][7] (x^m3) = 6.06e-07 rounds to 0 and is dropped.
  *   Note: xp_3: coefficient Gamma_E[3][5] (x^m1) = 1.17e-05 rounds to 0 and is dropped.
@@ -52,39 +52,37 @@
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 4.58e-15.
- *   Rounding-error feedback (the residue of each rounding is added back next step) on 22 assignment(s): uff, gs_0, xp_0, gs_1, xp_1, xp_2, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_3_next, dxm_0, dxm_1, dxm_2, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 1.771), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.783), 0 bit(s) of precision beyond the declared signals' range.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 18 assignment(s): uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
+ *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 1.772), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.784), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 13.37), 1 bit(s) of precision beyond the declared signals' range.
- *   Authority: xp_0 covers any load the output limits can balance (|xp_0| <= 1.771), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: xp_2 covers any load the output limits can balance (|xp_2| <= 1.783), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: y1 covers any load the output limits can balance (|y1| <= 1.749), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: y2 covers any load the output limits can balance (|y2| <= 1.791), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xp_0 covers any load the output limits can balance (|xp_0| <= 1.772), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xp_2 covers any load the output limits can balance (|xp_2| <= 1.784), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y1 covers any load the output limits can balance (|y1| <= 1.75), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y2 covers any load the output limits can balance (|y2| <= 1.792), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference
- *   input  y1       Q2.13   |x| <= 1.10662   measured y1
- *   input  y2       Q2.13   |x| <= 1.11571   measured y2
- *   output u        Q4.11   |x| <= 7.00957   
- *   output u_start  Q4.11   |x| <= 7.00957   u_k: start of the current ramp
- *   output du       Q4.11   |x| <= 1.09545   ramp increment per DAC update (8 per period)
- *   state  xhat_0   Q2.13   |x| <= 1.12879   estimate of x1
- *   state  xhat_1   Q1.14   |x| <= 0.714528  estimate of x2
- *   state  xhat_2   Q2.13   |x| <= 1.10772   estimate of x3
- *   state  xhat_3   Q1.14   |x| <= 0.576329  estimate of x4
- *   state  xi       Q4.11   |x| <= 3.46553   disturbance estimate
- *   state  u_k      Q4.11   |x| <= 7.00957   u_k: start of the current ramp
- *   state  ufb      Q1.14   |x| <= 0.940896  feedback part u_fb
- *   state  xm_0     Q2.13   |x| <= 1.00021   reference model x1m
- *   state  xm_1     Q-1.16  |x| <= 0.185828  reference model x2m
- *   state  xm_2     Q2.13   |x| <= 1.0003    reference model x3m
- *   state  xm_3     Q-1.16  |x| <= 0.142416  reference model x4m
+ *   input  y1       Q2.13   |x| <= 1.10756   measured y1
+ *   input  y2       Q2.13   |x| <= 1.11669   measured y2
+ *   output u        Q4.11   |x| <= 7.01377   
+ *   output u_start  Q4.11   |x| <= 7.01377   u_k: start of the current ramp
+ *   output du       Q4.11   |x| <= 1.09558   ramp increment per DAC update (8 per period)
+ *   state  xhat_0   Q2.13   |x| <= 1.12973   estimate of x1
+ *   state  xhat_1   Q1.14   |x| <= 0.715357  estimate of x2
+ *   state  xhat_2   Q2.13   |x| <= 1.10875   estimate of x3
+ *   state  xhat_3   Q1.14   |x| <= 0.577403  estimate of x4
+ *   state  xi       Q4.11   |x| <= 3.469     disturbance estimate
+ *   state  u_k      Q4.11   |x| <= 7.01377   u_k: start of the current ramp
+ *   state  ufb      Q1.14   |x| <= 0.941828  feedback part u_fb
+ *   state  xm_0     Q2.13   |x| <= 1.00028   reference model x1m
+ *   state  xm_1     Q-1.16  |x| <= 0.185836  reference model x2m
+ *   state  xm_2     Q2.13   |x| <= 1.0004    reference model x3m
+ *   state  xm_3     Q-1.16  |x| <= 0.142433  reference model x4m
  *   state  uff_res  Q-11.26 |x| <= 0.00012207 rounding residue of uff (fed back next step)
- *   state  gs_0_res Q-22.37 |x| <= 1.19221e-07 rounding residue of gs_0 (fed back next step)
  *   state  xp_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xp_0 (fed back next step)
  *   state  gs_1_res Q-18.33 |x| <= 9.53686e-07 rounding residue of gs_1 (fed back next step)
  *   state  xp_1_res Q-10.25 |x| <= 3.05176e-05 rounding residue of xp_1 (fed back next step)
- *   state  xp_2_res Q-13.28 |x| <= 6.10352e-05 rounding residue of xp_2 (fed back next step)
  *   state  gs_3_res Q-26.41 |x| <= 3.73651e-09 rounding residue of gs_3 (fed back next step)
  *   state  xp_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xp_3 (fed back next step)
  *   state  xi_res   Q-6.21  |x| <= 0.000244141 rounding residue of xi_next (fed back next step)
@@ -93,9 +91,7 @@
  *   state  xhat_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xhat_0_next (fed back next step)
  *   state  xhat_1_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_1_next (fed back next step)
  *   state  xhat_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_3_next (fed back next step)
- *   state  dxm_0_res Q-18.33 |x| <= 1.90736e-06 rounding residue of dxm_0 (fed back next step)
  *   state  dxm_1_res Q-18.33 |x| <= 9.53686e-07 rounding residue of dxm_1 (fed back next step)
- *   state  dxm_2_res Q-18.33 |x| <= 1.90736e-06 rounding residue of dxm_2 (fed back next step)
  *   state  dxm_3_res Q-17.32 |x| <= 4.76848e-07 rounding residue of dxm_3 (fed back next step)
  *   state  xm_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xm_0_next (fed back next step)
  *   state  xm_1_res Q-15.30 |x| <= 7.62941e-06 rounding residue of xm_1_next (fed back next step)
@@ -140,11 +136,9 @@ typedef struct {
     int16_t xm_2; /**< reference model x3m, Q2.13 */
     int16_t xm_3; /**< reference model x4m, Q-1.16 */
     int16_t uff_res; /**< rounding residue of uff (fed back next step), Q-11.26 */
-    int16_t gs_0_res; /**< rounding residue of gs_0 (fed back next step), Q-22.37 */
     int16_t xp_0_res; /**< rounding residue of xp_0 (fed back next step), Q-12.27 */
     int16_t gs_1_res; /**< rounding residue of gs_1 (fed back next step), Q-18.33 */
     int16_t xp_1_res; /**< rounding residue of xp_1 (fed back next step), Q-10.25 */
-    int16_t xp_2_res; /**< rounding residue of xp_2 (fed back next step), Q-13.28 */
     int16_t gs_3_res; /**< rounding residue of gs_3 (fed back next step), Q-26.41 */
     int16_t xp_3_res; /**< rounding residue of xp_3 (fed back next step), Q-13.28 */
     int16_t xi_res; /**< rounding residue of xi_next (fed back next step), Q-6.21 */
@@ -153,9 +147,7 @@ typedef struct {
     int16_t xhat_0_res; /**< rounding residue of xhat_0_next (fed back next step), Q-12.27 */
     int16_t xhat_1_res; /**< rounding residue of xhat_1_next (fed back next step), Q-13.28 */
     int16_t xhat_3_res; /**< rounding residue of xhat_3_next (fed back next step), Q-13.28 */
-    int16_t dxm_0_res; /**< rounding residue of dxm_0 (fed back next step), Q-18.33 */
     int16_t dxm_1_res; /**< rounding residue of dxm_1 (fed back next step), Q-18.33 */
-    int16_t dxm_2_res; /**< rounding residue of dxm_2 (fed back next step), Q-18.33 */
     int16_t dxm_3_res; /**< rounding residue of dxm_3 (fed back next step), Q-17.32 */
     int16_t xm_0_res; /**< rounding residue of xm_0_next (fed back next step), Q-12.27 */
     int16_t xm_1_res; /**< rounding residue of xm_1_next (fed back next step), Q-15.30 */

@@ -18,12 +18,9 @@ void pfoh_lqg32_reset(pfoh_lqg32_state *st)
     st->xm_2 = 0; /* initial condition: 0 */
     st->xm_3 = 0; /* initial condition: 0 */
     st->uff_res = 0; /* initial condition: 0 */
-    st->gs_0_res = 0; /* initial condition: 0 */
     st->xp_0_res = 0; /* initial condition: 0 */
     st->gs_1_res = 0; /* initial condition: 0 */
     st->xp_1_res = 0; /* initial condition: 0 */
-    st->gs_2_res = 0; /* initial condition: 0 */
-    st->xp_2_res = 0; /* initial condition: 0 */
     st->gs_3_res = 0; /* initial condition: 0 */
     st->xp_3_res = 0; /* initial condition: 0 */
     st->xi_res = 0; /* initial condition: 0 */
@@ -33,9 +30,7 @@ void pfoh_lqg32_reset(pfoh_lqg32_state *st)
     st->xhat_1_res = 0; /* initial condition: 0 */
     st->xhat_2_res = 0; /* initial condition: 0 */
     st->xhat_3_res = 0; /* initial condition: 0 */
-    st->dxm_0_res = 0; /* initial condition: 0 */
     st->dxm_1_res = 0; /* initial condition: 0 */
-    st->dxm_2_res = 0; /* initial condition: 0 */
     st->dxm_3_res = 0; /* initial condition: 0 */
     st->xm_0_res = 0; /* initial condition: 0 */
     st->xm_1_res = 0; /* initial condition: 0 */
@@ -67,9 +62,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(1274441755) * uff /* Gamma_E[0][4] (u_ff) = 0.0005795490119453461 (2^-41; ideal 0.0005795490118) */
         + (int64_t)INT32_C(130722635) * st->xm_1 /* Gamma_E[0][6] (x^m2) = 0.0009511323514743708 (2^-37; ideal 0.0009511323523) */
         + (int64_t)INT32_C(111224721) * st->xm_3; /* Gamma_E[0][8] (x^m4) = 0.0008092663556453772 (2^-37; ideal 0.0008092663548) */
-    acc += (int64_t)st->gs_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t gs_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-69 -> Q-7.38: add 1073741824 (half an LSB), shift right 31 */
-    const int32_t gs_0_res_next = ctrlgen_res_i32(acc, gs_0, 31u); /* residue, 2^-69: acc - gs_0 2^31, fed back next step */
 
     /* [xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m] */
     acc = (int64_t)INT32_C(-1014309528) * st->xhat_0 /* Phi_E[0][0] = -0.9446493610739708 (2^-30; ideal -0.9446493615) */
@@ -114,9 +107,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(1677968700) * uff /* Gamma_E[2][4] (u_ff) = 1.4903355882722735e-06 (2^-50; ideal 1.490335588e-06) */
         + (int64_t)INT32_C(172113389) * st->xm_1 /* Gamma_E[2][6] (x^m2) = 2.4458783656200467e-06 (2^-46; ideal 2.445878372e-06) */
         + (int64_t)INT32_C(146441844) * st->xm_3; /* Gamma_E[2][8] (x^m4) = 2.0810637693102763e-06 (2^-46; ideal 2.081063766e-06) */
-    acc += (int64_t)st->gs_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t gs_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-78 -> Q-16.47: add 1073741824 (half an LSB), shift right 31 */
-    const int32_t gs_2_res_next = ctrlgen_res_i32(acc, gs_2, 31u); /* residue, 2^-78: acc - gs_2 2^31, fed back next step */
 
     acc = (int64_t)INT32_C(-71684565) * st->xhat_0 /* Phi_E[2][0] = -0.03338072681799531 (2^-31; ideal -0.03338072675) */
         + (int64_t)INT32_C(1958075) * st->xhat_1 /* Phi_E[2][1] = 0.001823599450290203 (2^-30; ideal 0.001823599019) */
@@ -129,9 +120,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(1149) * st->xm_0 /* Gamma_E[2][5] (x^m1) = 5.350448191165924e-07 (2^-31; ideal 5.349555017e-07) */
         + (int64_t)INT32_C(1301) * st->xm_2 /* Gamma_E[2][7] (x^m3) = 6.058253347873688e-07 (2^-31; ideal 6.05943379e-07) */
         + (int64_t)INT32_C(8192) * gs_2; /* 1 = 1.0 (2^-13; ideal 1) */
-    acc += (int64_t)st->xp_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xp_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
-    const int32_t xp_2_res_next = ctrlgen_res_i32(acc, xp_2, 31u); /* residue, 2^-60: acc - xp_2 2^31, fed back next step */
 
     acc = (int64_t)INT32_C(125770136) * st->ufb /* Gamma_E[3][3] (u_fb) = 1.4298409041657578e-05 (2^-43; ideal 1.429840906e-05) */
         + (int64_t)INT32_C(1149904019) * uff /* Gamma_E[3][4] (u_ff) = 3.268223790087177e-05 (2^-45; ideal 3.268223791e-05) */
@@ -229,9 +218,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     acc = (int64_t)INT32_C(-99490372) * st->xm_0 /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
         + (int64_t)INT32_C(1764647661) * st->xm_1 /* Phi_m[0][1] = 0.20543202536646277 (2^-33; ideal 0.2054320254) */
         + (int64_t)INT32_C(99490372) * in->r; /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
-    acc += (int64_t)st->dxm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
-    const int32_t dxm_0_res_next = ctrlgen_res_i32(acc, dxm_0, 31u); /* residue, 2^-65: acc - dxm_0 2^31, fed back next step */
 
     acc = (int64_t)INT32_C(-900272818) * st->xm_0 /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
         + (int64_t)INT32_C(-903689438) * st->xm_1 /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
@@ -245,9 +232,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + (int64_t)INT32_C(-383781573) * st->xm_2 /* Phi_m[2][2] - 1 = -0.005584756916505285 (2^-36; ideal -0.00558475692) */
         + (int64_t)INT32_C(1749452742) * st->xm_3 /* Phi_m[2][3] = 0.20366310398094356 (2^-33; ideal 0.203663104) */
         + (int64_t)INT32_C(96728) * in->r; /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
-    acc += (int64_t)st->dxm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
-    const int32_t dxm_2_res_next = ctrlgen_res_i32(acc, dxm_2, 31u); /* residue, 2^-65: acc - dxm_2 2^31, fed back next step */
 
     acc = (int64_t)INT32_C(1626813501) * st->xm_0 /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
         + (int64_t)INT32_C(22069761) * st->xm_1 /* Phi_m[3][1] = 0.0051385166589170694 (2^-32; ideal 0.005138516745) */
@@ -306,12 +291,9 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     st->xm_2 = xm_2_next;
     st->xm_3 = xm_3_next;
     st->uff_res = uff_res_next;
-    st->gs_0_res = gs_0_res_next;
     st->xp_0_res = xp_0_res_next;
     st->gs_1_res = gs_1_res_next;
     st->xp_1_res = xp_1_res_next;
-    st->gs_2_res = gs_2_res_next;
-    st->xp_2_res = xp_2_res_next;
     st->gs_3_res = gs_3_res_next;
     st->xp_3_res = xp_3_res_next;
     st->xi_res = xi_res_next;
@@ -321,9 +303,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     st->xhat_1_res = xhat_1_res_next;
     st->xhat_2_res = xhat_2_res_next;
     st->xhat_3_res = xhat_3_res_next;
-    st->dxm_0_res = dxm_0_res_next;
     st->dxm_1_res = dxm_1_res_next;
-    st->dxm_2_res = dxm_2_res_next;
     st->dxm_3_res = dxm_3_res_next;
     st->xm_0_res = xm_0_res_next;
     st->xm_1_res = xm_1_res_next;

@@ -17,12 +17,9 @@ void zoh_lqg32_reset(zoh_lqg32_state *st)
     st->xm_3 = 0; /* initial condition: 0 */
     st->xhat_0_res = 0; /* initial condition: 0 */
     st->xhat_1_res = 0; /* initial condition: 0 */
-    st->xhat_2_res = 0; /* initial condition: 0 */
     st->xhat_3_res = 0; /* initial condition: 0 */
     st->xi_res = 0; /* initial condition: 0 */
-    st->dxm_0_res = 0; /* initial condition: 0 */
     st->dxm_1_res = 0; /* initial condition: 0 */
-    st->dxm_2_res = 0; /* initial condition: 0 */
     st->dxm_3_res = 0; /* initial condition: 0 */
     st->xm_0_res = 0; /* initial condition: 0 */
     st->xm_1_res = 0; /* initial condition: 0 */
@@ -48,7 +45,6 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     /* dropped: C_m[2] + L[2] (low word) = 0.7124169451 * xm_2_res (rounds to 0) */
     /* dropped: C_m[3] + L[3] (low word) = 2.499409397 * xm_3_res (rounds to 0) */
     /* dropped: -L[0] (low word) = -0.6676297469 * xhat_0_res (rounds to 0) */
-    /* dropped: -L[2] (low word) = -0.7124169451 * xhat_2_res (rounds to 0) */
     /* dropped: -L[3] (low word) = -2.499409397 * xhat_3_res (rounds to 0) */
     acc = (int64_t)INT32_C(432846701) * in->r /* D_m = 1.6124796159565449 (2^-28; ideal 1.612479614) */
         + (int64_t)INT32_C(-253631205) * st->xm_0 /* C_m[0] + L[0] = -0.9448498673737049 (2^-28; ideal -0.9448498671) */
@@ -89,6 +85,10 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-58 -> Q1.30: add 134217728 (half an LSB), shift right 28 */
     const int32_t xhat_1_res_next = ctrlgen_res_i32(acc, xhat_1_next, 28u); /* residue, 2^-58: acc - xhat_1_next 2^28, fed back next step */
 
+    /* dropped: Phi_z[2][0] - (K C_z)[2][0] (low word) = -0.04010449666 * xhat_0_res (rounds to 0) */
+    /* dropped: Phi_z[2][1] - (K C_z)[2][1] (low word) = 0.001826079374 * xhat_1_res (rounds to 0) */
+    /* dropped: Phi_z[2][3] - (K C_z)[2][3] (low word) = 0.220841653 * xhat_3_res (rounds to 0) */
+    /* dropped: Phi_z[2][4] - (K C_z)[2][4] (low word) = 7.527650303e-06 * xi_res (rounds to 0) */
     acc = (int64_t)INT32_C(-86123751) * st->xhat_0 /* Phi_z[2][0] - (K C_z)[2][0] = -0.040104496758431196 (2^-31; ideal -0.04010449666) */
         + (int64_t)INT32_C(1960738) * st->xhat_1 /* Phi_z[2][1] - (K C_z)[2][1] = 0.0018260795623064041 (2^-30; ideal 0.001826079374) */
         + (int64_t)INT32_C(1740207309) * st->xhat_2 /* Phi_z[2][2] - (K C_z)[2][2] = 0.8103471756912768 (2^-31; ideal 0.8103471752) */
@@ -97,9 +97,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(64662) * u /* Gamma_z[2] = 7.527647539973259e-06 (2^-33; ideal 7.527650303e-06) */
         + (int64_t)INT32_C(140393240) * in->y1 /* K[2][0] = 0.06537569686770439 (2^-31; ideal 0.06537569709) */
         + (int64_t)INT32_C(353006850) * in->y2; /* K[2][1] = 0.16438162419945002 (2^-31; ideal 0.1643816243) */
-    acc += (int64_t)st->xhat_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
-    const int32_t xhat_2_res_next = ctrlgen_res_i32(acc, xhat_2_next, 31u); /* residue, 2^-60: acc - xhat_2_next 2^31, fed back next step */
 
     acc = (int64_t)INT32_C(-225417830) * st->xhat_0 /* Phi_z[3][0] - (K C_z)[3][0] = -0.10496835689991713 (2^-31; ideal -0.1049683568) */
         + (int64_t)INT32_C(25646514) * st->xhat_1 /* Phi_z[3][1] - (K C_z)[3][1] = 0.023885177448391914 (2^-30; ideal 0.023885177) */
@@ -128,9 +126,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(1764647661) * st->xm_1 /* Phi_m[0][1] = 0.20543202536646277 (2^-33; ideal 0.2054320254) */
         + (int64_t)INT32_C(99490372) * in->r /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
         + (int64_t)INT32_C(2) * st->xm_1_res; /* Phi_m[0][1] (low word) = 0.25 (2^-3; ideal 0.2054320254) */
-    acc += (int64_t)st->dxm_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
-    const int32_t dxm_0_res_next = ctrlgen_res_i32(acc, dxm_0, 31u); /* residue, 2^-65: acc - dxm_0 2^31, fed back next step */
 
     acc = (int64_t)INT32_C(-900272818) * st->xm_0 /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
         + (int64_t)INT32_C(-903689438) * st->xm_1 /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
@@ -150,9 +146,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + (int64_t)INT32_C(1749452742) * st->xm_3 /* Phi_m[2][3] = 0.20366310398094356 (2^-33; ideal 0.203663104) */
         + (int64_t)INT32_C(96728) * in->r /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
         + (int64_t)INT32_C(2) * st->xm_3_res; /* Phi_m[2][3] (low word) = 0.25 (2^-3; ideal 0.203663104) */
-    acc += (int64_t)st->dxm_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
-    const int32_t dxm_2_res_next = ctrlgen_res_i32(acc, dxm_2, 31u); /* residue, 2^-65: acc - dxm_2 2^31, fed back next step */
 
     /* dropped: Phi_m[3][1] (low word) = 0.005138516745 * xm_1_res (rounds to 0) */
     acc = (int64_t)INT32_C(1626813501) * st->xm_0 /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
@@ -204,12 +198,9 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     st->xm_3 = xm_3_next;
     st->xhat_0_res = xhat_0_res_next;
     st->xhat_1_res = xhat_1_res_next;
-    st->xhat_2_res = xhat_2_res_next;
     st->xhat_3_res = xhat_3_res_next;
     st->xi_res = xi_res_next;
-    st->dxm_0_res = dxm_0_res_next;
     st->dxm_1_res = dxm_1_res_next;
-    st->dxm_2_res = dxm_2_res_next;
     st->dxm_3_res = dxm_3_res_next;
     st->xm_0_res = xm_0_res_next;
     st->xm_1_res = xm_1_res_next;
