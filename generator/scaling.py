@@ -193,6 +193,8 @@ def plan_assign(
         F = min(F, math.floor(math.log2(arith.acc_max / (amp * total))))
     else:  # nothing to sum: the target is 0, on its own binary point
         F = ft
+    if a.residue:  # the residue (|e| <= 2^(shift-1)) is a word: shift < word (ctrlgen_res_i<w>)
+        F = min(F, ft + arith.word - 1)
     while True:
         terms_l = [
             PlannedTerm(t.var, quantize_coefficient(t.coef, F - formats[t.var].frac), F - formats[t.var].frac, t.coef, t.source)
@@ -218,8 +220,8 @@ def plan_assign(
         clamp = (math.ceil(lo * 2.0**ft), math.floor(hi * 2.0**ft))
         if clamp[0] < -amp or clamp[1] > amp - 1:
             raise PlanError(f"{a.target}: limits {a.clamp} do not fit {formats[a.target].q}")
-    if a.residue and (shift <= 0 or shift > arith.word or clamp is not None):
-        raise FeedbackError(a.target, f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word} bits (here {shift})")
+    if a.residue and (shift <= 0 or shift > arith.word - 1 or clamp is not None):
+        raise FeedbackError(a.target, f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word - 1} bits (here {shift})")
     return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment, a.residue, pivots)
 
 
@@ -245,7 +247,11 @@ def limited_regime(p: Program, guaranteed: dict[str, float], limited: set[str], 
 
 
 def check_dropped(
-    label: str, assigns: tuple[PlannedAssign, ...], formats: dict[str, Format], guaranteed: dict[str, float]
+    label: str,
+    assigns: tuple[PlannedAssign, ...],
+    formats: dict[str, Format],
+    guaranteed: dict[str, float],
+    optional: frozenset[str] = frozenset(),
 ) -> list[str]:
     """A coefficient may round to 0 only if its term could never move the target by more than
     half an LSB; otherwise the arithmetic cannot represent the controller (PlanError).
@@ -269,7 +275,9 @@ def check_dropped(
                             f"{a.target}: the correction {t.source} (u_limited - u) rounds to 0: with the limit engaged it is lost"
                         )
         for i, t in enumerate(a.dropped):
-            if i in paired or t.var in a.pivots:  # a pivot of 0: the rest relation says so exactly
+            # a pivot of 0: the rest relation says so exactly; a low word (``optional``) that
+            # rounds to 0 leaves its state's rounding as it was without it
+            if i in paired or t.var in a.pivots or t.var in optional:
                 continue
             reach = abs(t.ideal) * max(guaranteed[t.var], formats[t.var].lsb)
             if reach > half:

@@ -51,9 +51,15 @@
  *   Note: xhat_2_next: the correction Gamma1[2]/h (u_limited - u) rounds to 0: with the limit engaged it is lost.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
- *   Rounding-error feedback (the residue of each rounding is added back next step) on: uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   xi covers any load the output limits can balance (|xi| <= 13.37; 1 bit(s) of precision beyond the declared signals' range).
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 4.58e-15.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 18 assignment(s): uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
+ *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 1.772), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.784), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xi covers any load the output limits can balance (|xi| <= 13.37), 1 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xp_0 covers any load the output limits can balance (|xp_0| <= 1.772), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xp_2 covers any load the output limits can balance (|xp_2| <= 1.784), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y1 covers any load the output limits can balance (|y1| <= 1.75), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y2 covers any load the output limits can balance (|y2| <= 1.792), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference

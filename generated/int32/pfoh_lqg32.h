@@ -44,9 +44,15 @@
  *   Closed-loop poles with the quantized coefficients: -1.4878+1.1387i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8460+9.0827i, -0.6942+11.4476i, -17.6058, -28.8820, -25.2685+45.4434i, 20 at |z| < 1e-6.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
- *   Rounding-error feedback (the residue of each rounding is added back next step) on: uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_2_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   xi covers any load the output limits can balance (|xi| <= 13.29; 1 bit(s) of precision beyond the declared signals' range).
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -1.52e-16.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 19 assignment(s): uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_2_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
+ *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 1.768), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.78), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xi covers any load the output limits can balance (|xi| <= 13.29), 1 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xp_0 covers any load the output limits can balance (|xp_0| <= 1.768), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xp_2 covers any load the output limits can balance (|xp_2| <= 1.78), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y1 covers any load the output limits can balance (|y1| <= 1.747), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y2 covers any load the output limits can balance (|y2| <= 1.789), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.29   |x| <= 1         reference

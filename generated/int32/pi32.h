@@ -22,7 +22,7 @@
  *   round(x * 2^n) saturated to int32_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int64_t (int32_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 1.59 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 0.78 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int32_t, and u is clamped to
  *   [-10, 10].
@@ -31,21 +31,24 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 2.624e-08 (3.522 LSB of u), |y1 - y1_float| <= 4.972e-08,
- *   |y2 - y2_float| <= 4.994e-08. Quantizing the coefficients moves u by at most 2.365e-07 and
- *   y2 by at most 6.239e-07 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -0.6403, -0.3153+0.5629i, -0.6568+11.4125i, 1 at |z| < 1e-6.
+ *   |u - u_float| <= 2.149e-08 (2.884 LSB of u), |y1 - y1_float| <= 3.102e-08,
+ *   |y2 - y2_float| <= 3.114e-08. Quantizing the coefficients moves u by at most 1.656e-08 and
+ *   y2 by at most 4.371e-08 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -0.6403, -0.3153+0.5629i, -0.6568+11.4125i, 2 at |z| < 1e-6.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
- *   Rounding-error feedback (the residue of each rounding is added back next step) on: I_next.
- *   I covers any load the output limits can balance (|I| <= 11.22; 4 bit(s) of precision beyond the declared signals' range).
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 7.37e-21.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
+ *   Read as double words (state + residue) wherever they are read: I.
+ *   Authority: I covers any load the output limits can balance (|I| <= 11.22), 4 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y covers any load the output limits can balance (|y| <= 26.79), 2 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
- *   input  r        Q3.28   |x| <= 1         reference for y2
- *   input  y        Q3.28   |x| <= 2.65439   measured y2
+ *   input  r        Q5.26   |x| <= 1         reference for y2
+ *   input  y        Q5.26   |x| <= 2.65439   measured y2
  *   output u        Q4.27   |x| <= 1.14605   control signal (held over the period)
  *   state  I        Q4.27   |x| <= 0.470937  integral part
+ *   state  v_res    Q-26.57 |x| <= 3.73639e-09 rounding residue of v (fed back next step)
  *   state  I_res    Q-26.57 |x| <= 3.73639e-09 rounding residue of I_next (fed back next step)
  */
 #ifndef PI32_H
@@ -78,7 +81,7 @@ extern "C" {
  *                           power of two. It declares an extern array of size -1 otherwise (never
  *                           defined, takes no memory; at file scope, and may be repeated).
  */
-#define PI32_FORMAT_DIGEST 0xdcb7b6dfUL
+#define PI32_FORMAT_DIGEST 0xe1c67e90UL
 #define PI32_FORMAT_CHECK(d) extern char pi32_format_check_[((d) == PI32_FORMAT_DIGEST) ? 1 : -1]
 /* nearest integer of y, halves up, saturated, in double (exact for |y| < 2^52; integer
    arithmetic here would make gcc 12 report a spurious overflow in the folded constant) */
@@ -86,16 +89,16 @@ extern "C" {
 #define PI32_ROUND_(y) ((int32_t)(((y) >= 2147483647.0) ? 2147483647.0 : ((y) <= -2147483648.0) ? -2147483648.0 : \
     ((((y) - PI32_FLOOR_(y)) >= 0.5) ? PI32_FLOOR_(y) + 1.0 : PI32_FLOOR_(y))))
 
-#define PI32_R_FRAC_BITS 28 /* Q3.28 */
-#define PI32_R_MIN (-INT32_C(268435457)) /* -1 */
-#define PI32_R_MAX INT32_C(268435457) /* 1 */
-#define PI32_R_FROM_REAL(x) PI32_ROUND_((x) * 268435456.0) /* 2^28 */
+#define PI32_R_FRAC_BITS 26 /* Q5.26 */
+#define PI32_R_MIN (-INT32_C(67108865)) /* -1 */
+#define PI32_R_MAX INT32_C(67108865) /* 1 */
+#define PI32_R_FROM_REAL(x) PI32_ROUND_((x) * 67108864.0) /* 2^26 */
 #define PI32_R_UNIT "m"
 
-#define PI32_Y_FRAC_BITS 28 /* Q3.28 */
-#define PI32_Y_MIN (-INT32_C(712532596)) /* -2.65439 */
-#define PI32_Y_MAX INT32_C(712532596) /* 2.65439 */
-#define PI32_Y_FROM_REAL(x) PI32_ROUND_((x) * 268435456.0) /* 2^28 */
+#define PI32_Y_FRAC_BITS 26 /* Q5.26 */
+#define PI32_Y_MIN (-INT32_C(178133115)) /* -2.65439 */
+#define PI32_Y_MAX INT32_C(178133115) /* 2.65439 */
+#define PI32_Y_FROM_REAL(x) PI32_ROUND_((x) * 67108864.0) /* 2^26 */
 #define PI32_Y_UNIT "m"
 
 #define PI32_U_FRAC_BITS 27 /* Q4.27 */
@@ -106,8 +109,8 @@ extern "C" {
 
 /** Inputs of one step (integers in the formats above). */
 typedef struct {
-    int32_t r; /**< reference for y2, Q3.28: round(r * 2^28) */
-    int32_t y; /**< measured y2, Q3.28: round(y * 2^28) */
+    int32_t r; /**< reference for y2, Q5.26: round(r * 2^26) */
+    int32_t y; /**< measured y2, Q5.26: round(y * 2^26) */
 } pi32_in;
 
 /** Outputs of one step. */
@@ -118,6 +121,7 @@ typedef struct {
 /** Controller state; set by pi32_init(), advanced by pi32_step(). */
 typedef struct {
     int32_t I; /**< integral part, Q4.27 */
+    int32_t v_res; /**< rounding residue of v (fed back next step), Q-26.57 */
     int32_t I_res; /**< rounding residue of I_next (fed back next step), Q-26.57 */
 } pi32_state;
 
@@ -150,10 +154,11 @@ static inline void pi32_init_at(pi32_state *st, int32_t r, int32_t y, int32_t u0
 {
     int64_t acc;
 
-    acc = (int64_t)(-INT32_C(178545427)) * r /* -0.33256677351891994 (ideal -0.3325667735) */
-        + (int64_t)INT32_C(178545427) * y /* 0.33256677351891994 (ideal 0.3325667735) */
+    acc = (int64_t)(-INT32_C(714181708)) * r /* -0.33256677351891994 (ideal -0.3325667735) */
+        + (int64_t)INT32_C(714181708) * y /* 0.33256677351891994 (ideal 0.3325667735) */
         + (int64_t)INT32_C(1073741824) * u0; /* 1.0 (ideal 1) */
-    st->I = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q4.27, |acc| < 2^61.41 */
+    st->I = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q4.27, |acc| < 2^62.22 */
+    st->v_res = 0; /* rounding residue: 0 */
     st->I_res = 0; /* rounding residue: 0 */
 }
 

@@ -32,15 +32,35 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 4.374e-07 (58.7 LSB of u), |y1 - y1_float| <= 4.41e-08,
- *   |y2 - y2_float| <= 4.617e-08. Quantizing the coefficients moves u by at most 5.14e-08 and
- *   y2 by at most 1.094e-08 from the ideal design.
+ *   |u - u_float| <= 4.326e-07 (58.06 LSB of u), |y1 - y1_float| <= 4.76e-08,
+ *   |y2 - y2_float| <= 4.958e-08. Quantizing the coefficients moves u by at most 5.174e-08 and
+ *   y2 by at most 1.1e-08 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.4882+1.1367i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8795+9.0700i, -0.6974+11.4475i, -20.0756, -9.6679+18.9098i, 10 at |z| < 1e-6.
+ *   Note: u: coefficient C_m[0] + L[0] (low word) = -0.945 rounds to 0 and is dropped.
+ *   Note: u: coefficient C_m[1] + L[1] (low word) = -5.73 rounds to 0 and is dropped.
+ *   Note: u: coefficient C_m[2] + L[2] (low word) = 0.712 rounds to 0 and is dropped.
+ *   Note: u: coefficient C_m[3] + L[3] (low word) = 2.5 rounds to 0 and is dropped.
+ *   Note: u: coefficient -L[0] (low word) = -0.668 rounds to 0 and is dropped.
+ *   Note: u: coefficient -L[3] (low word) = -2.5 rounds to 0 and is dropped.
+ *   Note: xhat_2_next: coefficient Phi_z[2][0] - (K C_z)[2][0] (low word) = -0.0401 rounds to 0 and is dropped.
+ *   Note: xhat_2_next: coefficient Phi_z[2][1] - (K C_z)[2][1] (low word) = 0.00183 rounds to 0 and is dropped.
+ *   Note: xhat_2_next: coefficient Phi_z[2][3] - (K C_z)[2][3] (low word) = 0.221 rounds to 0 and is dropped.
+ *   Note: xhat_2_next: coefficient Phi_z[2][4] - (K C_z)[2][4] (low word) = 7.53e-06 rounds to 0 and is dropped.
+ *   Note: dxm_0: coefficient Phi_m[0][0] - 1 (low word) = -0.00145 rounds to 0 and is dropped.
+ *   Note: dxm_2: coefficient Phi_m[2][0] (low word) = 0.00558 rounds to 0 and is dropped.
+ *   Note: dxm_2: coefficient Phi_m[2][1] (low word) = 0.0004 rounds to 0 and is dropped.
+ *   Note: dxm_2: coefficient Phi_m[2][2] - 1 (low word) = -0.00558 rounds to 0 and is dropped.
+ *   Note: dxm_3: coefficient Phi_m[3][1] (low word) = 0.00514 rounds to 0 and is dropped.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0).
- *   Rounding-error feedback (the residue of each rounding is added back next step) on: xhat_0_next, xhat_1_next, xhat_3_next, xi_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   xi covers any load the output limits can balance (|xi| <= 12.06; 2 bit(s) of precision beyond the declared signals' range).
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 10 assignment(s): xhat_0_next, xhat_1_next, xhat_3_next, xi_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
+ *   Read as double words (state + residue) wherever they are read: xhat_1, xi, xm_0, xm_1, xm_2, xm_3.
+ *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 2.049), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 2.097), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xi covers any load the output limits can balance (|xi| <= 12.06), 2 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y1 covers any load the output limits can balance (|y1| <= 2.041), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y2 covers any load the output limits can balance (|y2| <= 2.104), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.29   |x| <= 1         reference
@@ -112,14 +132,14 @@ extern "C" {
 #define ZOH_LQG32_R_UNIT "m"
 
 #define ZOH_LQG32_Y1_FRAC_BITS 29 /* Q2.29 */
-#define ZOH_LQG32_Y1_MIN (-INT32_C(624637507)) /* -1.16348 */
-#define ZOH_LQG32_Y1_MAX INT32_C(624637507) /* 1.16348 */
+#define ZOH_LQG32_Y1_MIN (-INT32_C(624637509)) /* -1.16348 */
+#define ZOH_LQG32_Y1_MAX INT32_C(624637509) /* 1.16348 */
 #define ZOH_LQG32_Y1_FROM_REAL(x) ZOH_LQG32_ROUND_((x) * 536870912.0) /* 2^29 */
 #define ZOH_LQG32_Y1_UNIT "m"
 
 #define ZOH_LQG32_Y2_FRAC_BITS 29 /* Q2.29 */
-#define ZOH_LQG32_Y2_MIN (-INT32_C(627312901)) /* -1.16846 */
-#define ZOH_LQG32_Y2_MAX INT32_C(627312901) /* 1.16846 */
+#define ZOH_LQG32_Y2_MIN (-INT32_C(627312903)) /* -1.16846 */
+#define ZOH_LQG32_Y2_MAX INT32_C(627312903) /* 1.16846 */
 #define ZOH_LQG32_Y2_FROM_REAL(x) ZOH_LQG32_ROUND_((x) * 536870912.0) /* 2^29 */
 #define ZOH_LQG32_Y2_UNIT "m"
 
