@@ -166,26 +166,33 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
             "desc": prog.describe.get(v.removesuffix("_next"), ""),
         }
 
+    def term(t) -> dict[str, Any]:
+        return {
+            "coef": t.coef,
+            "operand": operand(t.var),
+            "comment": f"{t.source} = {_r(t.real)} (2^-{t.frac}; ideal {_ideal(t.ideal)})"
+            if t.frac >= 0
+            else f"{t.source} = {_r(t.real)} (2^{-t.frac}; ideal {_ideal(t.ideal)})",
+        }
+
+    limits = _limited_copies(plan)
     assigns = []
     for pa in plan.assigns:
         tf = plan.formats[pa.target]
-        terms = []
-        for t in pa.terms:
-            terms.append(
-                {
-                    "coef": t.coef,
-                    "operand": operand(t.var),
-                    "comment": f"{t.source} = {_r(t.real)} (2^-{t.frac}; ideal {_ideal(t.ideal)})"
-                    if t.frac >= 0
-                    else f"{t.source} = {_r(t.real)} (2^{-t.frac}; ideal {_ideal(t.ideal)})",
-                }
-            )
+        always, limit = _limit_terms(pa, limits)
         assigns.append(
             {
                 "target": pa.target,
                 "q": tf.q,
                 "comment": pa.comment,
-                "terms": terms,
+                "terms": [term(t) for t in always],
+                "limit": {
+                    "applied": operand(limit[0]),
+                    "unlimited": operand(limit[1]),
+                    "terms": [term(t) for t in limit[2]],
+                }
+                if limit
+                else None,
                 "dropped": [f"{t.source} = {_ideal(t.ideal)} * {t.var} (rounds to 0)" for t in pa.dropped],
                 "shift": pa.shift,
                 "round": pa.round_const,
@@ -217,6 +224,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "sat": f"ctrlgen_sat_i{w}",
         "res": f"ctrlgen_res_i{w}",
         "clampf": f"ctrlgen_clamp_i{w}",
+        "mul": "CTRLGEN_MUL_I32" if acc == 64 else "",
         "h": _r(prog.h),
         "design": _design_lines(d, plan.controller),
         "inputs": [fmt(v) for v in prog.inputs],
@@ -241,6 +249,25 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "realization": plan.realization,
         "realization_lines": _realization_lines(plan),
     }
+
+
+def _limited_copies(plan: Plan) -> dict[str, str]:
+    """Limited variable -> the variable it limits, for the limits applied as exact copies
+    (u = clamp(v)): there u == v unless the limit is active."""
+    return {a.target: a.copy_of for a in plan.assigns if a.clamp is not None and a.copy_of is not None}
+
+
+def _limit_terms(pa, limits: dict[str, str]):
+    """The terms of ``pa`` split into those always computed and a limit correction
+    c u - c v (u = clamp(v)), which is exactly 0 unless the limit is active, so the C adds it
+    only then: (always, (u, v, (term c u, term -c v)) or None). The sum is exact in the
+    accumulator whatever the order (its bound is the sum of the terms' magnitudes)."""
+    by_var = {t.var: t for t in pa.terms}
+    for u, v in limits.items():
+        tu, tv = by_var.get(u), by_var.get(v)
+        if tu is not None and tv is not None and tu.coef == -tv.coef and len(by_var) == len(pa.terms):
+            return tuple(t for t in pa.terms if t is not tu and t is not tv), (u, v, (tu, tv))
+    return pa.terms, None
 
 
 def _realization_lines(plan: Plan) -> list[str]:

@@ -19,62 +19,110 @@
 extern "C" {
 #endif
 
+/*
+ * Every helper is inlined where gcc or clang build it (at -Os too): their arguments are mostly
+ * constants (shifts, coefficients), which then fold away.
+ */
+#if defined(__GNUC__)
+#define CTRLGEN_INLINE static inline __attribute__((always_inline))
+#else
+#define CTRLGEN_INLINE static inline
+#endif
+
 /** floor(x / 2^s) for 0 <= s < 64. */
-static inline int64_t ctrlgen_asr_i64(int64_t x, unsigned s)
+CTRLGEN_INLINE int64_t ctrlgen_asr_i64(int64_t x, unsigned s)
 {
     return x >= 0 ? (int64_t)(x >> s) : (int64_t)~(~x >> s);
 }
 
 /** floor(x / 2^s) for 0 <= s < 32. */
-static inline int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
+CTRLGEN_INLINE int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
 {
     return x >= 0 ? (int32_t)(x >> s) : (int32_t)~(~x >> s);
 }
 
-/** Saturate an int64 accumulator to int32. */
-static inline int32_t ctrlgen_sat_i32(int64_t x)
+/**
+ * Saturate an int64 accumulator to int32. One test of the high word: x fits exactly when
+ * x + 2^31, taken modulo 2^64, is below 2^32.
+ */
+CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 {
-    if (x > INT32_MAX) {
-        return (int32_t)INT32_MAX;
+    if ((((uint64_t)x + UINT64_C(0x80000000)) >> 32u) == 0u) {
+        return (int32_t)x;
     }
-    if (x < INT32_MIN) {
-        return (int32_t)INT32_MIN;
-    }
-    return (int32_t)x;
+    return x < 0 ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
 }
 
-/** Saturate an int32 accumulator to int16. */
-static inline int16_t ctrlgen_sat_i16(int32_t x)
+/** Saturate an int32 accumulator to int16 (as a min and a max, which compilers map to SSAT). */
+CTRLGEN_INLINE int16_t ctrlgen_sat_i16(int32_t x)
 {
-    if (x > INT16_MAX) {
-        return (int16_t)INT16_MAX;
-    }
-    if (x < INT16_MIN) {
-        return (int16_t)INT16_MIN;
-    }
-    return (int16_t)x;
+    const int32_t lower = x < (int32_t)INT16_MIN ? (int32_t)INT16_MIN : x;
+    return (int16_t)(lower > (int32_t)INT16_MAX ? (int32_t)INT16_MAX : lower);
 }
+
+/*
+ * CTRLGEN_MUL_I32(c, x): the product of a coefficient c (an int32 value, written in the
+ * accumulator type) and an int32 word x, exact in int64. Cores with a 32x32->64 multiply
+ * (SMULL/SMLAL on ARMv7-M and ARMv8-M Mainline, every 32/64-bit host) form it directly. ARMv6-M
+ * and ARMv8-M Baseline (Cortex-M0, M0+, M23) only have MULS 32x32->32, and there the compiler
+ * calls libgcc's 64x64 multiply (__aeabi_lmul, about 41 instructions) for it; there it is formed
+ * from 16-bit halves instead (ctrlgen_mul_halves_i32): the same integer. Define
+ * CTRLGEN_MUL_HALVES to 1 or 0 to choose either form on any core.
+ */
+#ifndef CTRLGEN_MUL_HALVES
+#if defined(__ARM_ARCH_6M__) || defined(__ARM_ARCH_8M_BASE__)
+#define CTRLGEN_MUL_HALVES 1
+#else
+#define CTRLGEN_MUL_HALVES 0
+#endif
+#endif
+
+/**
+ * c x exactly from 16-bit halves c = ch 2^16 + cl, x = xh 2^16 + xl (ch, xh signed; cl, xl in
+ * [0, 2^16)): c x = ch xh 2^32 + (ch xl + cl xh) 2^16 + cl xl. Each partial product fits its
+ * 32-bit type (|ch xh| <= 2^30, |ch xl|, |cl xh| < 2^31, cl xl < 2^32); the middle ones are
+ * split at bit 16 so that no 64-bit shift (a library call on these cores) is needed.
+ */
+CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
+{
+    const int32_t ch = ctrlgen_asr_i32(c, 16u);
+    const int32_t xh = ctrlgen_asr_i32(x, 16u);
+    const uint32_t cl = (uint32_t)c & 0xFFFFu;
+    const uint32_t xl = (uint32_t)x & 0xFFFFu;
+    const int32_t hl = ch * (int32_t)xl;
+    const int32_t lh = (int32_t)cl * xh;
+    const int32_t hi = (ch * xh) + ctrlgen_asr_i32(hl, 16u) + ctrlgen_asr_i32(lh, 16u);
+    return ((int64_t)hi * INT64_C(4294967296)) + (int64_t)(cl * xl) + (int64_t)((uint32_t)hl << 16u)
+        + (int64_t)((uint32_t)lh << 16u);
+}
+
+#if CTRLGEN_MUL_HALVES
+#define CTRLGEN_MUL_I32(c, x) ctrlgen_mul_halves_i32((int32_t)(c), (x))
+#else
+#define CTRLGEN_MUL_I32(c, x) ((c) * (x))
+#endif
 
 /**
  * The rounding residue sat(acc - t 2^s) of t = sat(floor((acc + 2^(s-1)) / 2^s)), for
  * 1 <= s <= 31, formed so that no intermediate can overflow (a static analyser sees it too):
- * while t is not saturated the residue is the low s bits of acc + 2^(s-1), less 2^(s-1);
- * a saturated t has the sign of acc, so acc - t 2^s moves towards 0.
+ * while t is not saturated the residue is the low s bits of acc + 2^(s-1), less 2^(s-1), and
+ * s <= 31 needs only the low word of acc; a saturated t has the sign of acc, so acc - t 2^s
+ * moves towards 0.
  */
-static inline int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
+CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 {
-    const uint64_t half = (uint64_t)1 << (s - 1u);
+    const uint32_t half = (uint32_t)1 << (s - 1u);
     if (t == INT32_MAX) {
         return acc >= 0 ? ctrlgen_sat_i32(acc - (int64_t)INT32_MAX * (int64_t)((uint64_t)1 << s)) : (int32_t)INT32_MIN;
     }
     if (t == INT32_MIN) {
         return acc <= 0 ? ctrlgen_sat_i32(acc + (int64_t)((uint64_t)1 << (31u + s))) : (int32_t)INT32_MAX;
     }
-    return (int32_t)((int64_t)(((uint64_t)acc + half) & (((uint64_t)1 << s) - 1u)) - (int64_t)half);
+    return (int32_t)((((uint32_t)(uint64_t)acc + half) & (((uint32_t)1 << s) - 1u))) - (int32_t)half;
 }
 
 /** ctrlgen_res_i32 for an int32 accumulator and an int16 target, 1 <= s <= 15. */
-static inline int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
+CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     if (t == INT16_MAX) {
@@ -87,7 +135,7 @@ static inline int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 }
 
 /** Limit x to [lo, hi] (controller output limits). */
-static inline int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
+CTRLGEN_INLINE int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 {
     if (x < lo) {
         return lo;
@@ -99,7 +147,7 @@ static inline int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 }
 
 /** Limit x to [lo, hi] (controller output limits). */
-static inline int16_t ctrlgen_clamp_i16(int16_t x, int16_t lo, int16_t hi)
+CTRLGEN_INLINE int16_t ctrlgen_clamp_i16(int16_t x, int16_t lo, int16_t hi)
 {
     if (x < lo) {
         return lo;

@@ -172,33 +172,41 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     const int16_t u_next = ctrlgen_clamp_i16(v, INT16_C(-20480), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
     /* xhat_next += Gamma1/h (u_next - v): the applied u_next if it was limited */
-    acc = (int32_t)INT16_C(16384) * xp_0 /* 1 = 1.0 (2^-14; ideal 1) */
-        + (int32_t)INT16_C(38) * u_next /* Gamma1[0]/h = 0.000579833984375 (2^-16; ideal 0.0005873903192) */
-        + (int32_t)INT16_C(-38) * v; /* -Gamma1[0]/h = -0.000579833984375 (2^-16; ideal -0.0005873903192) */
+    acc = (int32_t)INT16_C(16384) * xp_0; /* 1 = 1.0 (2^-14; ideal 1) */
+    if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
+        acc += (int32_t)INT16_C(38) * u_next /* Gamma1[0]/h = 0.000579833984375 (2^-16; ideal 0.0005873903192) */
+            + (int32_t)INT16_C(-38) * v; /* -Gamma1[0]/h = -0.000579833984375 (2^-16; ideal -0.0005873903192) */
+    }
     acc += (int32_t)st->xhat_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
     const int16_t xhat_0_res_next = ctrlgen_res_i16(acc, xhat_0_next, 14u); /* residue, 2^-27: acc - xhat_0_next 2^14, fed back next step */
 
-    acc = (int32_t)INT16_C(16384) * xp_1 /* 1 = 1.0 (2^-14; ideal 1) */
-        + (int32_t)INT16_C(1060) * u_next /* Gamma1[1]/h = 0.008087158203125 (2^-17; ideal 0.008087150787) */
-        + (int32_t)INT16_C(-1060) * v; /* -Gamma1[1]/h = -0.008087158203125 (2^-17; ideal -0.008087150787) */
+    acc = (int32_t)INT16_C(16384) * xp_1; /* 1 = 1.0 (2^-14; ideal 1) */
+    if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
+        acc += (int32_t)INT16_C(1060) * u_next /* Gamma1[1]/h = 0.008087158203125 (2^-17; ideal 0.008087150787) */
+            + (int32_t)INT16_C(-1060) * v; /* -Gamma1[1]/h = -0.008087158203125 (2^-17; ideal -0.008087150787) */
+    }
     acc += (int32_t)st->xhat_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
     const int16_t xhat_1_res_next = ctrlgen_res_i16(acc, xhat_1_next, 14u); /* residue, 2^-28: acc - xhat_1_next 2^14, fed back next step */
 
     const int16_t xhat_2_next = xp_2; /* exact copy (Q2.13) */
 
-    acc = (int32_t)INT16_C(16384) * xp_3 /* 1 = 1.0 (2^-14; ideal 1) */
-        + (int32_t)INT16_C(4) * u_next /* Gamma1[3]/h = 3.0517578125e-05 (2^-17; ideal 3.312442911e-05) */
-        + (int32_t)INT16_C(-4) * v; /* -Gamma1[3]/h = -3.0517578125e-05 (2^-17; ideal -3.312442911e-05) */
+    acc = (int32_t)INT16_C(16384) * xp_3; /* 1 = 1.0 (2^-14; ideal 1) */
+    if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
+        acc += (int32_t)INT16_C(4) * u_next /* Gamma1[3]/h = 3.0517578125e-05 (2^-17; ideal 3.312442911e-05) */
+            + (int32_t)INT16_C(-4) * v; /* -Gamma1[3]/h = -3.0517578125e-05 (2^-17; ideal -3.312442911e-05) */
+    }
     acc += (int32_t)st->xhat_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
     const int16_t xhat_3_res_next = ctrlgen_res_i16(acc, xhat_3_next, 14u); /* residue, 2^-28: acc - xhat_3_next 2^14, fed back next step */
 
     /* u_fb += u_next - v (limited u_next) */
-    acc = (int32_t)INT16_C(2048) * ufb_lin /* 1 = 1.0 (2^-11; ideal 1) */
-        + (int32_t)INT16_C(16384) * u_next /* 1 = 1.0 (2^-14; ideal 1) */
-        + (int32_t)INT16_C(-16384) * v; /* -1 = -1.0 (2^-14; ideal -1) */
+    acc = (int32_t)INT16_C(2048) * ufb_lin; /* 1 = 1.0 (2^-11; ideal 1) */
+    if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
+        acc += (int32_t)INT16_C(16384) * u_next /* 1 = 1.0 (2^-14; ideal 1) */
+            + (int32_t)INT16_C(-16384) * v; /* -1 = -1.0 (2^-14; ideal -1) */
+    }
     const int16_t ufb_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-25 -> Q1.14: add 1024 (half an LSB), shift right 11 */
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */

@@ -38,9 +38,11 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
     acc = (int32_t)INT16_C(16384) * st->I /* 1 = 1.0 (2^-14; ideal 1) */
         + (int32_t)INT16_C(554) * in->r /* bi = 0.067626953125 (2^-13; ideal 0.06757547347) */
-        + (int32_t)INT16_C(-554) * in->y /* -bi = -0.067626953125 (2^-13; ideal -0.06757547347) */
-        + (int32_t)INT16_C(1153) * u /* ao = 0.07037353515625 (2^-14; ideal 0.0703911182) */
-        + (int32_t)INT16_C(-1153) * v; /* -ao = -0.07037353515625 (2^-14; ideal -0.0703911182) */
+        + (int32_t)INT16_C(-554) * in->y; /* -bi = -0.067626953125 (2^-13; ideal -0.06757547347) */
+    if (u != v) { /* the limit is active (else these terms cancel exactly) */
+        acc += (int32_t)INT16_C(1153) * u /* ao = 0.07037353515625 (2^-14; ideal 0.0703911182) */
+            + (int32_t)INT16_C(-1153) * v; /* -ao = -0.07037353515625 (2^-14; ideal -0.0703911182) */
+    }
     acc += (int32_t)st->I_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
     const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - I_next 2^14, fed back next step */
