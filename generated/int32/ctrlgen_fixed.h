@@ -79,9 +79,11 @@ CTRLGEN_INLINE int16_t ctrlgen_sat_i16(int32_t x)
 
 /**
  * c x exactly from 16-bit halves c = ch 2^16 + cl, x = xh 2^16 + xl (ch, xh signed; cl, xl in
- * [0, 2^16)): c x = ch xh 2^32 + (ch xl + cl xh) 2^16 + cl xl. Each partial product fits its
- * 32-bit type (|ch xh| <= 2^30, |ch xl|, |cl xh| < 2^31, cl xl < 2^32); the middle ones are
- * split at bit 16 so that no 64-bit shift (a library call on these cores) is needed.
+ * [0, 2^16)), schoolbook with the carries folded into the middle sums, so that every partial
+ * result fits its 32-bit type and no 64-bit shift (a library call on these cores) is needed:
+ *   ll = cl xl < 2^32;  m1 = ch xl + ll / 2^16 and m2 = cl xh + (m1 mod 2^16) lie in
+ *   (-2^31, 2^31);  c x = (ch xh + floor(m1 / 2^16) + floor(m2 / 2^16)) 2^32 + c x mod 2^32,
+ * and c x mod 2^32 is the 32-bit product of the unsigned words.
  */
 CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 {
@@ -89,11 +91,10 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
     const int32_t xh = ctrlgen_asr_i32(x, 16u);
     const uint32_t cl = (uint32_t)c & 0xFFFFu;
     const uint32_t xl = (uint32_t)x & 0xFFFFu;
-    const int32_t hl = ch * (int32_t)xl;
-    const int32_t lh = (int32_t)cl * xh;
-    const int32_t hi = (ch * xh) + ctrlgen_asr_i32(hl, 16u) + ctrlgen_asr_i32(lh, 16u);
-    return ((int64_t)hi * INT64_C(4294967296)) + (int64_t)(cl * xl) + (int64_t)((uint32_t)hl << 16u)
-        + (int64_t)((uint32_t)lh << 16u);
+    const int32_t m1 = (ch * (int32_t)xl) + (int32_t)((cl * xl) >> 16u);
+    const int32_t m2 = ((int32_t)cl * xh) + (int32_t)((uint32_t)m1 & 0xFFFFu);
+    const int32_t hi = (ch * xh) + ctrlgen_asr_i32(m1, 16u) + ctrlgen_asr_i32(m2, 16u);
+    return ((int64_t)hi * INT64_C(4294967296)) + (int64_t)((uint32_t)c * (uint32_t)x);
 }
 
 #if CTRLGEN_MUL_HALVES
@@ -105,17 +106,18 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 /**
  * The rounding residue sat(acc - t 2^s) of t = sat(floor((acc + 2^(s-1)) / 2^s)), for
  * 1 <= s <= 31, formed so that no intermediate can overflow (a static analyser sees it too):
- * while t is not saturated the residue is the low s bits of acc + 2^(s-1), less 2^(s-1), and
+ * while t is not saturated (t equals the unsaturated rounding, the test its saturation made,
+ * which the compiler shares) the residue is the low s bits of acc + 2^(s-1), less 2^(s-1), and
  * s <= 31 needs only the low word of acc; a saturated t has the sign of acc, so acc - t 2^s
  * moves towards 0.
  */
 CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
-    if (t == INT32_MAX) {
-        return acc >= 0 ? ctrlgen_sat_i32(acc - (int64_t)INT32_MAX * (int64_t)((uint64_t)1 << s)) : (int32_t)INT32_MIN;
-    }
-    if (t == INT32_MIN) {
+    if ((int64_t)t != ctrlgen_asr_i64(acc + (int64_t)half, s)) { /* t saturated (the same test as its saturation) */
+        if (t == INT32_MAX) {
+            return acc >= 0 ? ctrlgen_sat_i32(acc - (int64_t)INT32_MAX * (int64_t)((uint64_t)1 << s)) : (int32_t)INT32_MIN;
+        }
         return acc <= 0 ? ctrlgen_sat_i32(acc + (int64_t)((uint64_t)1 << (31u + s))) : (int32_t)INT32_MAX;
     }
     return (int32_t)((((uint32_t)(uint64_t)acc + half) & (((uint32_t)1 << s) - 1u))) - (int32_t)half;
@@ -125,10 +127,10 @@ CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
-    if (t == INT16_MAX) {
-        return acc >= 0 ? ctrlgen_sat_i16(acc - (int32_t)INT16_MAX * (int32_t)((uint32_t)1 << s)) : (int16_t)INT16_MIN;
-    }
-    if (t == INT16_MIN) {
+    if ((int32_t)t != ctrlgen_asr_i32(acc + (int32_t)half, s)) { /* t saturated (the same test as its saturation) */
+        if (t == INT16_MAX) {
+            return acc >= 0 ? ctrlgen_sat_i16(acc - (int32_t)INT16_MAX * (int32_t)((uint32_t)1 << s)) : (int16_t)INT16_MIN;
+        }
         return acc <= 0 ? ctrlgen_sat_i16(acc + (int32_t)((uint32_t)1 << (15u + s))) : (int16_t)INT16_MAX;
     }
     return (int16_t)((int32_t)(((uint32_t)acc + half) & (((uint32_t)1 << s) - 1u)) - (int32_t)half);
