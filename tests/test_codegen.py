@@ -247,4 +247,4 @@ def test_header_documents_formats_bounds_and_scaling():
     assert re.search(r"input  y1\s+Q\d+\.\d+\s+\|x\| <= [\d.]+", h)
     assert "pfoh_lqg32_ramp" in h and "Phi_E" in (GENERATED / "int32" / "pfoh_lqg32.c").read_text()
     c = (GENERATED / "int32" / "pfoh_lqg32.c").read_text()
-    assert re.search(r"INT32_C\(-?\d+\) \* st->xhat_0 /\* Phi_E\[0\]\[0\] = -?\d\.\d+", c)
+    assert re.search(r"INT32_C\(-?\d+\), st->xhat_0\) /\* Phi_E\[0\]\[0\] = -?\d\.\d+", c)

@@ -142,7 +142,7 @@ def test_a_changed_coefficient_is_caught(tmp_path, sequences, tname):
     need(target, emulate=True)
     folder = _copy_generated(tmp_path, 32)
     c = folder / "pid32.c"
-    text, n = re.subn(r"INT32_C\((-?\d+)\) \*", lambda m: f"INT32_C({int(m.group(1)) + 1}) *", c.read_text(), count=1)
+    text, n = re.subn(r"INT32_C\((-?\d+)\),", lambda m: f"INT32_C({int(m.group(1)) + 1}),", c.read_text(), count=1)
     assert n == 1
     c.write_text(text)
     r = R.run_emulated(target, V.nominal(), V.plan_for("pid", 32), source_dir=folder, inputs=sequences("pid", 32))
@@ -320,3 +320,46 @@ def test_recommended_level_sums_the_controllers_and_breaks_ties_for_size():
     assert rec[("cortex-m4", 32)] == ("-Os", {"-O2": 90, "-Os": 81})
     assert ("cortex-m4", 16) not in rec  # pid16 was not measured at -O2: no fair sum
     assert C.recommended_levels(rows[4:6])[("cortex-m4", 16)][0] == "-Os"  # a tie: the smaller code
+
+
+_HELPER_CHECK = r"""
+#include <stdio.h>
+#include <inttypes.h>
+#include "ctrlgen_fixed.h"
+int main(void)
+{
+    long long c, x;
+    while (scanf("%lld %lld", &c, &x) == 2) {
+        const int64_t p = ctrlgen_mul_halves_i32((int32_t)c, (int32_t)x);
+        printf("%" PRId64 " %" PRId32 "\n", p, ctrlgen_sat_i32((int64_t)c * (int64_t)x));
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_product_from_halves_and_saturation_are_exact(tmp_path, cc):
+    """The ARMv6-M product (16-bit halves) and the one-test saturation, built on the host with
+    UBSan: every pair of the word's edge values and 20,000 random pairs give the exact product
+    and the exact clamp (Python's integers)."""
+    import random
+    import subprocess
+
+    if not shutil.which(cc):
+        pytest.skip(f"{cc} not installed")
+    (tmp_path / "ctrlgen_fixed.h").write_text((T.GENERATED / "int32" / "ctrlgen_fixed.h").read_text())
+    (tmp_path / "check.c").write_text(_HELPER_CHECK)
+    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-O2"]
+    ubsan = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]
+    subprocess.run([cc, *flags, *ubsan, "check.c", "-o", "check"], cwd=tmp_path, check=True)
+    lo, hi = -(2**31), 2**31 - 1
+    edges = [lo, lo + 1, -65537, -65536, -65535, -32769, -32768, -32767, -2, -1, 0, 1, 2, 32767, 32768, 65535, 65536, 65537, hi - 1, hi]
+    rng = random.Random(9)
+    pairs = [(c, x) for c in edges for x in edges] + [(rng.randint(lo, hi), rng.randint(lo, hi)) for _ in range(20000)]
+    pairs += [(rng.randint(-70000, 70000), rng.randint(lo, hi)) for _ in range(5000)]
+    out = subprocess.run(
+        ["./check"], cwd=tmp_path, input="".join(f"{c} {x}\n" for c, x in pairs), capture_output=True, text=True, check=True
+    )
+    got = [tuple(map(int, line.split())) for line in out.stdout.splitlines()]
+    assert got == [(c * x, min(max(c * x, lo), hi)) for c, x in pairs]
