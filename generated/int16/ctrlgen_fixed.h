@@ -53,11 +53,31 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
     return x < 0 ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
 }
 
-/** Saturate an int32 accumulator to int16 (as a min and a max, which compilers map to SSAT). */
+/*
+ * CTRLGEN_SAT_MINMAX: saturate int32 to int16 as a min and a max, which compilers map to one SSAT
+ * where the core has it (__ARM_FEATURE_SAT: ARMv7-M, ARMv8-M Mainline); elsewhere one test of
+ * the high half is shorter. Define it to 1 or 0 to choose either form on any core.
+ */
+#ifndef CTRLGEN_SAT_MINMAX
+#if defined(__ARM_FEATURE_SAT)
+#define CTRLGEN_SAT_MINMAX 1
+#else
+#define CTRLGEN_SAT_MINMAX 0
+#endif
+#endif
+
+/** Saturate an int32 accumulator to int16. */
 CTRLGEN_INLINE int16_t ctrlgen_sat_i16(int32_t x)
 {
+#if CTRLGEN_SAT_MINMAX
     const int32_t lower = x < (int32_t)INT16_MIN ? (int32_t)INT16_MIN : x;
     return (int16_t)(lower > (int32_t)INT16_MAX ? (int32_t)INT16_MAX : lower);
+#else
+    if ((((uint32_t)x + 0x8000u) >> 16u) == 0u) { /* x + 2^15, modulo 2^32, below 2^16 */
+        return (int16_t)x;
+    }
+    return x < 0 ? (int16_t)INT16_MIN : (int16_t)INT16_MAX;
+#endif
 }
 
 /*
