@@ -60,6 +60,7 @@ from .target_cost import (
 from .target_run import AVR_HZ, TargetError, run_emulated
 from .target_toolchain import GENERATED, TARGETS, compile_sizes
 from .target_vectors import manifest_problems, nominal, plan_for
+from .target_word16 import GOOD_ENOUGH, NOISE_AMPLITUDE, format_word_choices, word_choices
 
 # --------------------------------------------------------------------------- CLI
 
@@ -143,12 +144,14 @@ def cost_main(generated: Path, as_json: bool, controllers: list[str] | None, che
         r, p = cost_table(generated, words=(w,), controllers=(n,), check_steps=check_steps)
         rows += r
         problems += [x for x in p if x not in problems]
+    choices = word_choices(rows)
     if as_json:
         rec = [
             {"target": t, "word": w, "opt": best, "sums": sums}
             for (t, w), (best, sums) in sorted(recommended_levels(rows).items())
         ]
         doc = {"method": COUNT_METHOD, "rows": [r.to_json() for r in rows], "recommended": rec, "problems": problems}
+        doc["m0plus_word"] = [c.__dict__ | {"speedup": c.speedup, "int16_enough": c.sixteen_is_enough} for c in choices]
         sys.stdout.write(json.dumps(doc, indent=2) + "\n")
         return rows, problems
     if rows:
@@ -168,6 +171,17 @@ def cost_main(generated: Path, as_json: bool, controllers: list[str] | None, che
             "stack used: the deepest stack word a step wrote, library calls included (the stack below the caller is "
             "painted with a pattern before each step); frame: the step's own frame from -fstack-usage."
         )
+        if choices:
+            print()
+            print(
+                "16 bits on the M0+ (mean instructions per step at -Os; accuracy of the bit-true model, which the runs "
+                "equal, in closed loop on the thesis scenario against the ideal float design):"
+            )
+            print(format_word_choices(choices))
+            print(
+                f"int16 enough: |y2 - y2 ideal| <= {GOOD_ENOUGH:g}, a tenth of the scenario's measurement noise "
+                f"({NOISE_AMPLITUDE:g} on y)."
+            )
         if check_steps:
             n = sum(r.trace_checked for r in rows)
             print(f"count check: {n} steps ({check_steps} of each input part per build) counted alike by the single-step log.")

@@ -354,7 +354,7 @@ def test_product_from_halves_and_saturation_are_exact(tmp_path, cc):
     ubsan = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]
     subprocess.run([cc, *flags, *ubsan, "check.c", "-o", "check"], cwd=tmp_path, check=True)
     lo, hi = -(2**31), 2**31 - 1
-    edges = [lo, lo + 1, -65537, -65536, -65535, -32769, -32768, -32767, -2, -1, 0, 1, 2, 32767, 32768, 65535, 65536, 65537, hi - 1, hi]
+    edges = [lo, lo + 1, hi - 1, hi] + [s * k for s in (-1, 1) for k in (0, 1, 2, 32767, 32768, 32769, 65535, 65536, 65537)]
     rng = random.Random(9)
     pairs = [(c, x) for c in edges for x in edges] + [(rng.randint(lo, hi), rng.randint(lo, hi)) for _ in range(20000)]
     pairs += [(rng.randint(-70000, 70000), rng.randint(lo, hi)) for _ in range(5000)]
@@ -363,3 +363,21 @@ def test_product_from_halves_and_saturation_are_exact(tmp_path, cc):
     )
     got = [tuple(map(int, line.split())) for line in out.stdout.splitlines()]
     assert got == [(c * x, min(max(c * x, lo), hi)) for c, x in pairs]
+
+
+def test_m0_word_choice_puts_cost_next_to_accuracy(monkeypatch):
+    """The 16-bit M0+ table: the costs are the rows' means, the accuracies those of the bit-true
+    loop (16 bits within the proven bound and coarser than 32), the verdict follows the noise."""
+    from sil import target_word16 as W
+
+    def row(controller, opt, mean):
+        return C.CostRow(controller, W.CORE, opt, C.Stats(int(mean), mean, int(mean) + 1), {}, 1, 1, 1, "static", 1, [], 8, 30, "1/1")
+
+    rows = [row("pid16", "-Os", 87.0), row("pid32", "-Os", 275.5), row("pid32", "-O2", 360.0), row("pi16", "-Os", 61.0)]
+    [c] = W.word_choices(rows)  # pi has no 32-bit row: no fair comparison
+    assert c.controller == "pid" and c.instructions == {16: 87.0, 32: 275.5} and c.speedup == 275.5 / 87.0
+    assert 0 < c.err_y2[32] < c.err_y2[16] <= c.bound_y2[16] and 0 < c.err_u[32] < c.err_u[16]
+    assert c.sixteen_is_enough == (c.err_y2[16] <= W.NOISE_AMPLITUDE / 10)
+    monkeypatch.setattr(W, "GOOD_ENOUGH", c.err_y2[16] / 2)
+    assert not c.sixteen_is_enough
+    assert "pid" in W.format_word_choices([c]) and f"{c.speedup:.1f}" in W.format_word_choices([c])
