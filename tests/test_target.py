@@ -371,7 +371,9 @@ def test_m0_word_choice_puts_cost_next_to_accuracy(monkeypatch):
     from sil import target_word16 as W
 
     def row(controller, opt, mean):
-        return C.CostRow(controller, W.CORE, opt, C.Stats(int(mean), mean, int(mean) + 1), {}, 1, 1, 1, "static", 1, [], 8, 30, "1/1")
+        return C.CostRow(
+            controller, W.CORE, opt, C.Stats(int(mean), mean, int(mean) + 1), {}, 1, 1, 1, "static", 1, [], 8, 30, "1/1"
+        )
 
     rows = [row("pid16", "-Os", 87.0), row("pid32", "-Os", 275.5), row("pid32", "-O2", 360.0), row("pi16", "-Os", 61.0)]
     [c] = W.word_choices(rows)  # pi has no 32-bit row: no fair comparison
