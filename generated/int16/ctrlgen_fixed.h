@@ -29,16 +29,23 @@ extern "C" {
 #define CTRLGEN_INLINE static inline
 #endif
 
+/*
+ * floor(x / 2^s): the shifted operand is never negative (floor(x / 2^s) = ~(~x >> s) for x < 0),
+ * so C99 defines every result, and gcc and clang emit one arithmetic shift for it. A deviation
+ * from MISRA C:2012 rule 10.1 (a signed operand of >> and ~), see sil/misra.py: the forms on
+ * unsigned words cost 15 % (Cortex-M4) to 30 % (Cortex-M0+) more instructions per step with gcc.
+ */
+
 /** floor(x / 2^s) for 0 <= s < 64. */
 CTRLGEN_INLINE int64_t ctrlgen_asr_i64(int64_t x, unsigned s)
 {
-    return x >= 0 ? (int64_t)(x >> s) : (int64_t)~(~x >> s);
+    return (x >= 0) ? (int64_t)(x >> s) : (int64_t)~(~x >> s);
 }
 
 /** floor(x / 2^s) for 0 <= s < 32. */
 CTRLGEN_INLINE int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
 {
-    return x >= 0 ? (int32_t)(x >> s) : (int32_t)~(~x >> s);
+    return (x >= 0) ? (int32_t)(x >> s) : (int32_t)~(~x >> s);
 }
 
 /**
@@ -47,10 +54,16 @@ CTRLGEN_INLINE int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
  */
 CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 {
-    if ((((uint64_t)x + UINT64_C(0x80000000)) >> 32u) == 0u) {
-        return (int32_t)x;
+    const uint64_t biased = (uint64_t)x + (uint64_t)0x80000000u;
+    int32_t r = (int32_t)INT32_MAX;
+    if ((biased >> 32u) == 0u) {
+        r = (int32_t)x;
+    } else if (x < 0) {
+        r = (int32_t)INT32_MIN;
+    } else {
+        /* r stays INT32_MAX */
     }
-    return x < 0 ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
+    return r;
 }
 
 /*
@@ -70,13 +83,19 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 CTRLGEN_INLINE int16_t ctrlgen_sat_i16(int32_t x)
 {
 #if CTRLGEN_SAT_MINMAX
-    const int32_t lower = x < (int32_t)INT16_MIN ? (int32_t)INT16_MIN : x;
-    return (int16_t)(lower > (int32_t)INT16_MAX ? (int32_t)INT16_MAX : lower);
+    const int32_t lower = (x < (int32_t)INT16_MIN) ? (int32_t)INT16_MIN : x;
+    return (int16_t)((lower > (int32_t)INT16_MAX) ? (int32_t)INT16_MAX : lower);
 #else
-    if ((((uint32_t)x + 0x8000u) >> 16u) == 0u) { /* x + 2^15, modulo 2^32, below 2^16 */
-        return (int16_t)x;
+    const uint32_t biased = (uint32_t)x + 0x8000u; /* x + 2^15, modulo 2^32: below 2^16 if x fits */
+    int16_t r = (int16_t)INT16_MAX;
+    if ((biased >> 16u) == 0u) {
+        r = (int16_t)x;
+    } else if (x < 0) {
+        r = (int16_t)INT16_MIN;
+    } else {
+        /* r stays INT16_MAX */
     }
-    return x < 0 ? (int16_t)INT16_MIN : (int16_t)INT16_MAX;
+    return r;
 #endif
 }
 
@@ -111,10 +130,14 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
     const int32_t xh = ctrlgen_asr_i32(x, 16u);
     const uint32_t cl = (uint32_t)c & 0xFFFFu;
     const uint32_t xl = (uint32_t)x & 0xFFFFu;
-    const int32_t m1 = (ch * (int32_t)xl) + (int32_t)((cl * xl) >> 16u);
-    const int32_t m2 = ((int32_t)cl * xh) + (int32_t)((uint32_t)m1 & 0xFFFFu);
+    const uint32_t ll = cl * xl;
+    const uint32_t ll_high = ll >> 16u;
+    const int32_t m1 = (ch * (int32_t)xl) + (int32_t)ll_high;
+    const uint32_t m1_low = (uint32_t)m1 & 0xFFFFu;
+    const int32_t m2 = ((int32_t)cl * xh) + (int32_t)m1_low;
     const int32_t hi = (ch * xh) + ctrlgen_asr_i32(m1, 16u) + ctrlgen_asr_i32(m2, 16u);
-    return ((int64_t)hi * INT64_C(4294967296)) + (int64_t)((uint32_t)c * (uint32_t)x);
+    const uint32_t lo = (uint32_t)c * (uint32_t)x;
+    return ((int64_t)hi * INT64_C(4294967296)) + (int64_t)lo;
 }
 
 #if CTRLGEN_MUL_HALVES
@@ -134,50 +157,68 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
+    const uint32_t mask = ((uint32_t)1 << s) - 1u;
+    const uint32_t low = ((uint32_t)(uint64_t)acc + half) & mask;
+    const uint64_t scale = (uint64_t)1 << s;
+    const unsigned min_shift = 31u + s;
+    const uint64_t min_scaled = (uint64_t)1 << min_shift; /* -INT32_MIN 2^s */
+    int32_t r = (int32_t)low - (int32_t)half;
     if ((int64_t)t != ctrlgen_asr_i64(acc + (int64_t)half, s)) { /* t saturated (the same test as its saturation) */
         if (t == INT32_MAX) {
-            return acc >= 0 ? ctrlgen_sat_i32(acc - (int64_t)INT32_MAX * (int64_t)((uint64_t)1 << s)) : (int32_t)INT32_MIN;
+            r = (acc >= 0) ? ctrlgen_sat_i32(acc - ((int64_t)INT32_MAX * (int64_t)scale)) : (int32_t)INT32_MIN;
+        } else {
+            r = (acc <= 0) ? ctrlgen_sat_i32(acc + (int64_t)min_scaled) : (int32_t)INT32_MAX;
         }
-        return acc <= 0 ? ctrlgen_sat_i32(acc + (int64_t)((uint64_t)1 << (31u + s))) : (int32_t)INT32_MAX;
     }
-    return (int32_t)((((uint32_t)(uint64_t)acc + half) & (((uint32_t)1 << s) - 1u))) - (int32_t)half;
+    return r;
 }
 
 /** ctrlgen_res_i32 for an int32 accumulator and an int16 target, 1 <= s <= 15. */
 CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
+    const uint32_t mask = ((uint32_t)1 << s) - 1u;
+    const uint32_t low = ((uint32_t)acc + half) & mask;
+    const uint32_t scale = (uint32_t)1 << s;
+    const unsigned min_shift = 15u + s;
+    const uint32_t min_scaled = (uint32_t)1 << min_shift; /* -INT16_MIN 2^s */
+    int16_t r = (int16_t)((int32_t)low - (int32_t)half);
     if ((int32_t)t != ctrlgen_asr_i32(acc + (int32_t)half, s)) { /* t saturated (the same test as its saturation) */
         if (t == INT16_MAX) {
-            return acc >= 0 ? ctrlgen_sat_i16(acc - (int32_t)INT16_MAX * (int32_t)((uint32_t)1 << s)) : (int16_t)INT16_MIN;
+            r = (acc >= 0) ? ctrlgen_sat_i16(acc - ((int32_t)INT16_MAX * (int32_t)scale)) : (int16_t)INT16_MIN;
+        } else {
+            r = (acc <= 0) ? ctrlgen_sat_i16(acc + (int32_t)min_scaled) : (int16_t)INT16_MAX;
         }
-        return acc <= 0 ? ctrlgen_sat_i16(acc + (int32_t)((uint32_t)1 << (15u + s))) : (int16_t)INT16_MAX;
     }
-    return (int16_t)((int32_t)(((uint32_t)acc + half) & (((uint32_t)1 << s) - 1u)) - (int32_t)half);
+    return r;
 }
 
 /** Limit x to [lo, hi] (controller output limits). */
 CTRLGEN_INLINE int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 {
+    int32_t r = x;
     if (x < lo) {
-        return lo;
+        r = lo;
+    } else if (x > hi) {
+        r = hi;
+    } else {
+        /* r stays x */
     }
-    if (x > hi) {
-        return hi;
-    }
-    return x;
+    return r;
 }
 
 /** Limit x to [lo, hi] (controller output limits). */
 CTRLGEN_INLINE int16_t ctrlgen_clamp_i16(int16_t x, int16_t lo, int16_t hi)
 {
+    int16_t r = x;
     if (x < lo) {
-        return lo;
+        r = lo;
+    } else if (x > hi) {
+        r = hi;
+    } else {
+        /* r stays x */
     }
-    if (x > hi) {
-        return hi;
-    }
-    return x;
+    return r;
 }
 
 #ifdef __cplusplus

@@ -22,21 +22,21 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
     int32_t acc;
 
     /* v = K (beta r - y) + I */
-    acc = (int32_t)INT16_C(2724) * in->r /* K*beta = 0.33251953125 (2^-13; ideal 0.3325667737) */
-        + (int32_t)INT16_C(-2724) * in->y /* -K = -0.33251953125 (2^-13; ideal -0.3325667737) */
-        + (int32_t)INT16_C(16384) * st->I; /* 1 = 1.0 (2^-14; ideal 1) */
+    acc = ((int32_t)INT16_C(2724) * in->r) /* K*beta = 0.33251953125 (2^-13; ideal 0.3325667737) */
+        + ((int32_t)INT16_C(-2724) * in->y) /* -K = -0.33251953125 (2^-13; ideal -0.3325667737) */
+        + ((int32_t)INT16_C(16384) * st->I); /* 1 = 1.0 (2^-14; ideal 1) */
     const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
 
     /* u = sat(v, u_min, u_max) */
     const int16_t u = ctrlgen_clamp_i16(v, INT16_C(-20480), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
-    acc = (int32_t)INT16_C(16384) * st->I /* 1 = 1.0 (2^-14; ideal 1) */
-        + (int32_t)INT16_C(24) * in->r /* bi = 0.0029296875 (2^-13; ideal 0.002926218384) */
-        + (int32_t)INT16_C(-24) * in->y; /* -bi = -0.0029296875 (2^-13; ideal -0.002926218384) */
+    acc = ((int32_t)INT16_C(16384) * st->I) /* 1 = 1.0 (2^-14; ideal 1) */
+        + ((int32_t)INT16_C(24) * in->r) /* bi = 0.0029296875 (2^-13; ideal 0.002926218384) */
+        + ((int32_t)INT16_C(-24) * in->y); /* -bi = -0.0029296875 (2^-13; ideal -0.002926218384) */
     if (u != v) { /* the limit is active (else these terms cancel exactly) */
-        acc += (int32_t)INT16_C(144) * u /* ao = 0.0087890625 (2^-14; ideal 0.008798889775) */
-            + (int32_t)INT16_C(-144) * v; /* -ao = -0.0087890625 (2^-14; ideal -0.008798889775) */
+        acc += ((int32_t)INT16_C(144) * u) /* ao = 0.0087890625 (2^-14; ideal 0.008798889775) */
+            + ((int32_t)INT16_C(-144) * v); /* -ao = -0.0087890625 (2^-14; ideal -0.008798889775) */
     }
     acc += (int32_t)st->I_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
