@@ -383,3 +383,35 @@ def test_m0_word_choice_puts_cost_next_to_accuracy(monkeypatch):
     monkeypatch.setattr(W, "GOOD_ENOUGH", c.err_y2[16] / 2)
     assert not c.sixteen_is_enough
     assert "pid" in W.format_word_choices([c]) and f"{c.speedup:.1f}" in W.format_word_choices([c])
+
+
+_SAT16_CHECK = r"""
+#include <stdio.h>
+#include "ctrlgen_fixed.h"
+int main(void)
+{
+    long x;
+    while (scanf("%ld", &x) == 1) {
+        printf("%d\n", (int)ctrlgen_sat_i16((int32_t)x));
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("minmax", [0, 1])
+def test_both_int16_saturations_are_exact(tmp_path, minmax):
+    """The int16 saturation in either form (SSAT-shaped min/max, one test of the high half),
+    host build with UBSan: every value near and at the limits and at the int32 extremes."""
+    import subprocess
+
+    (tmp_path / "ctrlgen_fixed.h").write_text((T.GENERATED / "int16" / "ctrlgen_fixed.h").read_text())
+    (tmp_path / "check.c").write_text(_SAT16_CHECK)
+    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-O2", f"-DCTRLGEN_SAT_MINMAX={minmax}"]
+    ubsan = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]
+    subprocess.run(["gcc", *flags, *ubsan, "check.c", "-o", "check"], cwd=tmp_path, check=True)
+    xs = [-(2**31), 2**31 - 1, *range(-33000, -32500), *range(-300, 300), *range(32500, 33000), -(2**16), 2**16]
+    out = subprocess.run(
+        ["./check"], cwd=tmp_path, input="".join(f"{x}\n" for x in xs), capture_output=True, text=True, check=True
+    )
+    assert [int(v) for v in out.stdout.split()] == [min(max(x, -(2**15)), 2**15 - 1) for x in xs]
