@@ -22,6 +22,10 @@ extern "C" {
 /*
  * Every helper is inlined where gcc or clang build it (at -Os too): their arguments are mostly
  * constants (shifts, coefficients), which then fold away.
+ *
+ * Recommended optimisation level (instructions per step measured by python -m sil.target --cost,
+ * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 15 to 30 %
+ * fewer than -O2) and on the Cortex-M4 (about as fast as -O2, 10 to 25 % less code).
  */
 #if defined(__GNUC__)
 #define CTRLGEN_INLINE static inline __attribute__((always_inline))
@@ -48,15 +52,11 @@ CTRLGEN_INLINE int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
     return (x >= 0) ? (int32_t)(x >> s) : (int32_t)~(~x >> s);
 }
 
-/**
- * Saturate an int64 accumulator to int32. One test of the high word: x fits exactly when
- * x + 2^31, taken modulo 2^64, is below 2^32.
- */
+/** Saturate an int64 accumulator to int32. */
 CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 {
-    const uint64_t biased = (uint64_t)x + (uint64_t)0x80000000u;
     int32_t r = (int32_t)INT32_MAX;
-    if ((biased >> 32u) == 0u) {
+    if ((x >= (int64_t)INT32_MIN) && (x <= (int64_t)INT32_MAX)) {
         r = (int32_t)x;
     } else if (x < 0) {
         r = (int32_t)INT32_MIN;
@@ -68,8 +68,9 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 
 /*
  * CTRLGEN_SAT_MINMAX: saturate int32 to int16 as a min and a max, which compilers map to one SSAT
- * where the core has it (__ARM_FEATURE_SAT: ARMv7-M, ARMv8-M Mainline); elsewhere one test of
- * the high half is shorter. Define it to 1 or 0 to choose either form on any core.
+ * where the core has it (__ARM_FEATURE_SAT: ARMv7-M, ARMv8-M Mainline); elsewhere a range test
+ * (one unsigned comparison once compiled) is shorter. Define it to 1 or 0 to choose either form
+ * on any core.
  */
 #ifndef CTRLGEN_SAT_MINMAX
 #if defined(__ARM_FEATURE_SAT)
@@ -86,9 +87,9 @@ CTRLGEN_INLINE int16_t ctrlgen_sat_i16(int32_t x)
     const int32_t lower = (x < (int32_t)INT16_MIN) ? (int32_t)INT16_MIN : x;
     return (int16_t)((lower > (int32_t)INT16_MAX) ? (int32_t)INT16_MAX : lower);
 #else
-    const uint32_t biased = (uint32_t)x + 0x8000u; /* x + 2^15, modulo 2^32: below 2^16 if x fits */
+    /* one unsigned comparison once compiled (x + 2^15 below 2^16) */
     int16_t r = (int16_t)INT16_MAX;
-    if ((biased >> 16u) == 0u) {
+    if ((x >= (int32_t)INT16_MIN) && (x <= (int32_t)INT16_MAX)) {
         r = (int16_t)x;
     } else if (x < 0) {
         r = (int16_t)INT16_MIN;
