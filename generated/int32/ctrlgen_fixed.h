@@ -24,8 +24,9 @@ extern "C" {
  * constants (shifts, coefficients), which then fold away.
  *
  * Recommended optimisation level (instructions per step measured by python -m sil.target --cost,
- * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 15 to 30 %
- * fewer than -O2) and on the Cortex-M4 (about as fast as -O2, 10 to 25 % less code).
+ * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 15 to 40 %
+ * fewer than -O2) and on the Cortex-M4 (as fast as -O2 over the controllers, about 15 % less code).
+ * On the M0/M0+ the 16-bit word costs a third to a fifth of the 32-bit one.
  */
 #if defined(__GNUC__)
 #define CTRLGEN_INLINE static inline __attribute__((always_inline))
