@@ -12,7 +12,8 @@ from pygments.lexers import CLexer
 from pygments.token import STANDARD_TYPES, Token
 
 _DEF = re.compile(r"^\s*(?:const\s+)?u?int(?:8|16|32|64)_t\s+(\w+)\s*=")
-_COEF = re.compile(r"INT(?:8|16|32)_C\((-?\d+)\)(?:\s*\*\s*(?:st->|in->)?(\w+))?")
+# INT16_C(c) * v, or CTRLGEN_MUL_I32((int64_t)INT32_C(c), v): the coefficient and its operand
+_COEF = re.compile(r"INT(?:8|16|32)_C\((-?\d+)\)(?:\s*(?:\*|,)\s*(?:st->|in->)?(\w+))?")
 
 
 @dataclass(frozen=True)
