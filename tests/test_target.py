@@ -121,8 +121,9 @@ def test_emulated_run_is_bit_exact(generated_problems, sequences, tname, name, w
     assert r.steps == sum(r.parts.values())
     assert r.ok, f"{r.prefix} on {tname}: {r.mismatches} mismatching steps, first: {r.first_mismatch}"
     if tname == "atmega328p":
-        # simavr counts cycles exactly: even the slowest step fits the period many times over at 16 MHz
-        assert 0 < r.best_cycles <= r.worst_cycles < 0.1 * plan.program.h * R.AVR_HZ
+        # simavr counts cycles exactly: even the slowest step fits the period five times over at 16 MHz
+        # (the slowest, pfoh_lqg32 at the integer extremes: 47,600 cycles, 11 % of the period)
+        assert 0 < r.best_cycles <= r.worst_cycles < 0.2 * plan.program.h * R.AVR_HZ
     else:
         # every step counted (the run's calibration loops came out exact, or it would have raised)
         assert len(r.instructions) == r.steps and min(r.instructions) >= C.products(plan)

@@ -20,15 +20,15 @@ extern "C" {
 #endif
 
 /*
- * Every helper is inlined where gcc or clang build it (at -Os too): their arguments are mostly
- * constants (shifts, coefficients), which then fold away.
+ * Every helper is inlined where gcc or clang build it for a 32-bit or 64-bit core (at -Os too):
+ * their arguments are mostly constants (shifts, coefficients), which then fold away.
  *
  * Recommended optimisation level (instructions per step measured by python -m sil.target --cost,
  * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 15 to 40 %
  * fewer than -O2) and on the Cortex-M4 (as fast as -O2 over the controllers, about 15 % less code).
  * On the M0/M0+ the 16-bit word costs a third to a fifth of the 32-bit one.
  */
-#if defined(__GNUC__)
+#if defined(__GNUC__) && !defined(__AVR__) /* on an 8-bit AVR the inlined 64-bit arithmetic overflows the flash */
 #define CTRLGEN_INLINE static inline __attribute__((always_inline))
 #else
 #define CTRLGEN_INLINE static inline
@@ -148,6 +148,18 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 #define CTRLGEN_MUL_I32(c, x) ((c) * (x))
 #endif
 
+/*
+ * CTRLGEN_RES_REDO_TEST: the residue takes its slow path when t differs from the unsaturated
+ * rounding (the test of t's saturation, which an inlining compiler shares), or, on an AVR, where
+ * the helpers are not inlined and a 64-bit shift is a library call, when t is at a limit. Both
+ * are exact: the slow path is right for any t at a limit, the fast one for any t not saturated.
+ */
+#if defined(__AVR__)
+#define CTRLGEN_RES_REDO_TEST 0
+#else
+#define CTRLGEN_RES_REDO_TEST 1
+#endif
+
 /**
  * The rounding residue sat(acc - t 2^s) of t = sat(floor((acc + 2^(s-1)) / 2^s)), for
  * 1 <= s <= 31, formed so that no intermediate can overflow (a static analyser sees it too):
@@ -159,18 +171,21 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
-    const uint32_t mask = ((uint32_t)1 << s) - 1u;
-    const uint32_t low = ((uint32_t)(uint64_t)acc + half) & mask;
-    const uint64_t scale = (uint64_t)1 << s;
-    const unsigned min_shift = 31u + s;
-    const uint64_t min_scaled = (uint64_t)1 << min_shift; /* -INT32_MIN 2^s */
-    int32_t r = (int32_t)low - (int32_t)half;
-    if ((int64_t)t != ctrlgen_asr_i64(acc + (int64_t)half, s)) { /* t saturated (the same test as its saturation) */
+    int32_t r;
+    if (CTRLGEN_RES_REDO_TEST ? ((int64_t)t != ctrlgen_asr_i64(acc + (int64_t)half, s))
+                              : ((t == INT32_MAX) || (t == INT32_MIN))) {
         if (t == INT32_MAX) {
+            const uint64_t scale = (uint64_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i32(acc - ((int64_t)INT32_MAX * (int64_t)scale)) : (int32_t)INT32_MIN;
         } else {
+            const unsigned min_shift = 31u + s;
+            const uint64_t min_scaled = (uint64_t)1 << min_shift; /* -INT32_MIN 2^s */
             r = (acc <= 0) ? ctrlgen_sat_i32(acc + (int64_t)min_scaled) : (int32_t)INT32_MAX;
         }
+    } else {
+        const uint32_t mask = ((uint32_t)1 << s) - 1u;
+        const uint32_t low = ((uint32_t)(uint64_t)acc + half) & mask;
+        r = (int32_t)low - (int32_t)half;
     }
     return r;
 }
@@ -179,18 +194,21 @@ CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
-    const uint32_t mask = ((uint32_t)1 << s) - 1u;
-    const uint32_t low = ((uint32_t)acc + half) & mask;
-    const uint32_t scale = (uint32_t)1 << s;
-    const unsigned min_shift = 15u + s;
-    const uint32_t min_scaled = (uint32_t)1 << min_shift; /* -INT16_MIN 2^s */
-    int16_t r = (int16_t)((int32_t)low - (int32_t)half);
-    if ((int32_t)t != ctrlgen_asr_i32(acc + (int32_t)half, s)) { /* t saturated (the same test as its saturation) */
+    int16_t r;
+    if (CTRLGEN_RES_REDO_TEST ? ((int32_t)t != ctrlgen_asr_i32(acc + (int32_t)half, s))
+                              : ((t == INT16_MAX) || (t == INT16_MIN))) {
         if (t == INT16_MAX) {
+            const uint32_t scale = (uint32_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i16(acc - ((int32_t)INT16_MAX * (int32_t)scale)) : (int16_t)INT16_MIN;
         } else {
+            const unsigned min_shift = 15u + s;
+            const uint32_t min_scaled = (uint32_t)1 << min_shift; /* -INT16_MIN 2^s */
             r = (acc <= 0) ? ctrlgen_sat_i16(acc + (int32_t)min_scaled) : (int16_t)INT16_MAX;
         }
+    } else {
+        const uint32_t mask = ((uint32_t)1 << s) - 1u;
+        const uint32_t low = ((uint32_t)acc + half) & mask;
+        r = (int16_t)((int32_t)low - (int32_t)half);
     }
     return r;
 }
