@@ -172,8 +172,11 @@ CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     int32_t r;
-    if (CTRLGEN_RES_REDO_TEST ? ((int64_t)t != ctrlgen_asr_i64(acc + (int64_t)half, s))
-                              : ((t == INT32_MAX) || (t == INT32_MIN))) {
+#if CTRLGEN_RES_REDO_TEST
+    if ((int64_t)t != ctrlgen_asr_i64(acc + (int64_t)half, s)) {
+#else
+    if ((t == INT32_MAX) || (t == INT32_MIN)) {
+#endif
         if (t == INT32_MAX) {
             const uint64_t scale = (uint64_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i32(acc - ((int64_t)INT32_MAX * (int64_t)scale)) : (int32_t)INT32_MIN;
@@ -195,8 +198,11 @@ CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     int16_t r;
-    if (CTRLGEN_RES_REDO_TEST ? ((int32_t)t != ctrlgen_asr_i32(acc + (int32_t)half, s))
-                              : ((t == INT16_MAX) || (t == INT16_MIN))) {
+#if CTRLGEN_RES_REDO_TEST
+    if ((int32_t)t != ctrlgen_asr_i32(acc + (int32_t)half, s)) {
+#else
+    if ((t == INT16_MAX) || (t == INT16_MIN)) {
+#endif
         if (t == INT16_MAX) {
             const uint32_t scale = (uint32_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i16(acc - ((int32_t)INT16_MAX * (int32_t)scale)) : (int16_t)INT16_MIN;
