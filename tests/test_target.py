@@ -121,8 +121,9 @@ def test_emulated_run_is_bit_exact(generated_problems, sequences, tname, name, w
     assert r.steps == sum(r.parts.values())
     assert r.ok, f"{r.prefix} on {tname}: {r.mismatches} mismatching steps, first: {r.first_mismatch}"
     if tname == "atmega328p":
-        # simavr counts cycles exactly: even the slowest step fits the period many times over at 16 MHz
-        assert 0 < r.best_cycles <= r.worst_cycles < 0.1 * plan.program.h * R.AVR_HZ
+        # simavr counts cycles exactly: even the slowest step fits the period five times over at 16 MHz
+        # (the slowest, pfoh_lqg32 at the integer extremes: 47,600 cycles, 11 % of the period)
+        assert 0 < r.best_cycles <= r.worst_cycles < 0.2 * plan.program.h * R.AVR_HZ
     else:
         # every step counted (the run's calibration loops came out exact, or it would have raised)
         assert len(r.instructions) == r.steps and min(r.instructions) >= C.products(plan)
@@ -142,7 +143,7 @@ def test_a_changed_coefficient_is_caught(tmp_path, sequences, tname):
     need(target, emulate=True)
     folder = _copy_generated(tmp_path, 32)
     c = folder / "pid32.c"
-    text, n = re.subn(r"INT32_C\((-?\d+)\) \*", lambda m: f"INT32_C({int(m.group(1)) + 1}) *", c.read_text(), count=1)
+    text, n = re.subn(r"INT32_C\((-?\d+)\),", lambda m: f"INT32_C({int(m.group(1)) + 1}),", c.read_text(), count=1)
     assert n == 1
     c.write_text(text)
     r = R.run_emulated(target, V.nominal(), V.plan_for("pid", 32), source_dir=folder, inputs=sequences("pid", 32))
@@ -320,3 +321,98 @@ def test_recommended_level_sums_the_controllers_and_breaks_ties_for_size():
     assert rec[("cortex-m4", 32)] == ("-Os", {"-O2": 90, "-Os": 81})
     assert ("cortex-m4", 16) not in rec  # pid16 was not measured at -O2: no fair sum
     assert C.recommended_levels(rows[4:6])[("cortex-m4", 16)][0] == "-Os"  # a tie: the smaller code
+
+
+_HELPER_CHECK = r"""
+#include <stdio.h>
+#include <inttypes.h>
+#include "ctrlgen_fixed.h"
+int main(void)
+{
+    long long c, x;
+    while (scanf("%lld %lld", &c, &x) == 2) {
+        const int64_t p = ctrlgen_mul_halves_i32((int32_t)c, (int32_t)x);
+        printf("%" PRId64 " %" PRId32 "\n", p, ctrlgen_sat_i32((int64_t)c * (int64_t)x));
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_product_from_halves_and_saturation_are_exact(tmp_path, cc):
+    """The ARMv6-M product (16-bit halves) and the one-test saturation, built on the host with
+    UBSan: every pair of the word's edge values and 20,000 random pairs give the exact product
+    and the exact clamp (Python's integers)."""
+    import random
+    import subprocess
+
+    if not shutil.which(cc):
+        pytest.skip(f"{cc} not installed")
+    (tmp_path / "ctrlgen_fixed.h").write_text((T.GENERATED / "int32" / "ctrlgen_fixed.h").read_text())
+    (tmp_path / "check.c").write_text(_HELPER_CHECK)
+    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-O2"]
+    ubsan = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]
+    subprocess.run([cc, *flags, *ubsan, "check.c", "-o", "check"], cwd=tmp_path, check=True)
+    lo, hi = -(2**31), 2**31 - 1
+    edges = [lo, lo + 1, hi - 1, hi] + [s * k for s in (-1, 1) for k in (0, 1, 2, 32767, 32768, 32769, 65535, 65536, 65537)]
+    rng = random.Random(9)
+    pairs = [(c, x) for c in edges for x in edges] + [(rng.randint(lo, hi), rng.randint(lo, hi)) for _ in range(20000)]
+    pairs += [(rng.randint(-70000, 70000), rng.randint(lo, hi)) for _ in range(5000)]
+    out = subprocess.run(
+        ["./check"], cwd=tmp_path, input="".join(f"{c} {x}\n" for c, x in pairs), capture_output=True, text=True, check=True
+    )
+    got = [tuple(map(int, line.split())) for line in out.stdout.splitlines()]
+    assert got == [(c * x, min(max(c * x, lo), hi)) for c, x in pairs]
+
+
+def test_m0_word_choice_puts_cost_next_to_accuracy(monkeypatch):
+    """The 16-bit M0+ table: the costs are the rows' means, the accuracies those of the bit-true
+    loop (16 bits within the proven bound and coarser than 32), the verdict follows the noise."""
+    from sil import target_word16 as W
+
+    def row(controller, opt, mean):
+        return C.CostRow(
+            controller, W.CORE, opt, C.Stats(int(mean), mean, int(mean) + 1), {}, 1, 1, 1, "static", 1, [], 8, 30, "1/1"
+        )
+
+    rows = [row("pid16", "-Os", 87.0), row("pid32", "-Os", 275.5), row("pid32", "-O2", 360.0), row("pi16", "-Os", 61.0)]
+    [c] = W.word_choices(rows)  # pi has no 32-bit row: no fair comparison
+    assert c.controller == "pid" and c.instructions == {16: 87.0, 32: 275.5} and c.speedup == 275.5 / 87.0
+    assert 0 < c.err_y2[32] < c.err_y2[16] <= c.bound_y2[16] and 0 < c.err_u[32] < c.err_u[16]
+    assert c.sixteen_is_enough == (c.err_y2[16] <= W.NOISE_AMPLITUDE / 10)
+    monkeypatch.setattr(W, "GOOD_ENOUGH", c.err_y2[16] / 2)
+    assert not c.sixteen_is_enough
+    assert "pid" in W.format_word_choices([c]) and f"{c.speedup:.1f}" in W.format_word_choices([c])
+
+
+_SAT16_CHECK = r"""
+#include <stdio.h>
+#include "ctrlgen_fixed.h"
+int main(void)
+{
+    long x;
+    while (scanf("%ld", &x) == 1) {
+        printf("%d\n", (int)ctrlgen_sat_i16((int32_t)x));
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("minmax", [0, 1])
+def test_both_int16_saturations_are_exact(tmp_path, minmax):
+    """The int16 saturation in either form (SSAT-shaped min/max, one test of the high half),
+    host build with UBSan: every value near and at the limits and at the int32 extremes."""
+    import subprocess
+
+    (tmp_path / "ctrlgen_fixed.h").write_text((T.GENERATED / "int16" / "ctrlgen_fixed.h").read_text())
+    (tmp_path / "check.c").write_text(_SAT16_CHECK)
+    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-O2", f"-DCTRLGEN_SAT_MINMAX={minmax}"]
+    ubsan = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]
+    subprocess.run(["gcc", *flags, *ubsan, "check.c", "-o", "check"], cwd=tmp_path, check=True)
+    xs = [-(2**31), 2**31 - 1, *range(-33000, -32500), *range(-300, 300), *range(32500, 33000), -(2**16), 2**16]
+    out = subprocess.run(
+        ["./check"], cwd=tmp_path, input="".join(f"{x}\n" for x in xs), capture_output=True, text=True, check=True
+    )
+    assert [int(v) for v in out.stdout.split()] == [min(max(x, -(2**15)), 2**15 - 1) for x in xs]

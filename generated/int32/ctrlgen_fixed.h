@@ -19,95 +19,232 @@
 extern "C" {
 #endif
 
+/*
+ * Every helper is inlined where gcc or clang build it for a 32-bit or 64-bit core (at -Os too):
+ * their arguments are mostly constants (shifts, coefficients), which then fold away.
+ *
+ * Recommended optimisation level (instructions per step measured by python -m sil.target --cost,
+ * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 15 to 40 %
+ * fewer than -O2) and on the Cortex-M4 (as fast as -O2 over the controllers, about 15 % less code).
+ * On the M0/M0+ the 16-bit word costs a third to a fifth of the 32-bit one.
+ */
+#if defined(__GNUC__) && !defined(__AVR__) /* on an 8-bit AVR the inlined 64-bit arithmetic overflows the flash */
+#define CTRLGEN_INLINE static inline __attribute__((always_inline))
+#else
+#define CTRLGEN_INLINE static inline
+#endif
+
+/*
+ * floor(x / 2^s): the shifted operand is never negative (floor(x / 2^s) = ~(~x >> s) for x < 0),
+ * so C99 defines every result, and gcc and clang emit one arithmetic shift for it. A deviation
+ * from MISRA C:2012 rule 10.1 (a signed operand of >> and ~), see sil/misra.py: the forms on
+ * unsigned words cost 15 % (Cortex-M4) to 30 % (Cortex-M0+) more instructions per step with gcc.
+ */
+
 /** floor(x / 2^s) for 0 <= s < 64. */
-static inline int64_t ctrlgen_asr_i64(int64_t x, unsigned s)
+CTRLGEN_INLINE int64_t ctrlgen_asr_i64(int64_t x, unsigned s)
 {
-    return x >= 0 ? (int64_t)(x >> s) : (int64_t)~(~x >> s);
+    return (x >= 0) ? (int64_t)(x >> s) : (int64_t)~(~x >> s);
 }
 
 /** floor(x / 2^s) for 0 <= s < 32. */
-static inline int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
+CTRLGEN_INLINE int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
 {
-    return x >= 0 ? (int32_t)(x >> s) : (int32_t)~(~x >> s);
+    return (x >= 0) ? (int32_t)(x >> s) : (int32_t)~(~x >> s);
 }
 
 /** Saturate an int64 accumulator to int32. */
-static inline int32_t ctrlgen_sat_i32(int64_t x)
+CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 {
-    if (x > INT32_MAX) {
-        return (int32_t)INT32_MAX;
+    int32_t r = (int32_t)INT32_MAX;
+    if ((x >= (int64_t)INT32_MIN) && (x <= (int64_t)INT32_MAX)) {
+        r = (int32_t)x;
+    } else if (x < 0) {
+        r = (int32_t)INT32_MIN;
+    } else {
+        /* r stays INT32_MAX */
     }
-    if (x < INT32_MIN) {
-        return (int32_t)INT32_MIN;
-    }
-    return (int32_t)x;
+    return r;
 }
 
+/*
+ * CTRLGEN_SAT_MINMAX: saturate int32 to int16 as a min and a max, which compilers map to one SSAT
+ * where the core has it (__ARM_FEATURE_SAT: ARMv7-M, ARMv8-M Mainline); elsewhere a range test
+ * (one unsigned comparison once compiled) is shorter. Define it to 1 or 0 to choose either form
+ * on any core.
+ */
+#ifndef CTRLGEN_SAT_MINMAX
+#if defined(__ARM_FEATURE_SAT)
+#define CTRLGEN_SAT_MINMAX 1
+#else
+#define CTRLGEN_SAT_MINMAX 0
+#endif
+#endif
+
 /** Saturate an int32 accumulator to int16. */
-static inline int16_t ctrlgen_sat_i16(int32_t x)
+CTRLGEN_INLINE int16_t ctrlgen_sat_i16(int32_t x)
 {
-    if (x > INT16_MAX) {
-        return (int16_t)INT16_MAX;
+#if CTRLGEN_SAT_MINMAX
+    const int32_t lower = (x < (int32_t)INT16_MIN) ? (int32_t)INT16_MIN : x;
+    return (int16_t)((lower > (int32_t)INT16_MAX) ? (int32_t)INT16_MAX : lower);
+#else
+    /* one unsigned comparison once compiled (x + 2^15 below 2^16) */
+    int16_t r = (int16_t)INT16_MAX;
+    if ((x >= (int32_t)INT16_MIN) && (x <= (int32_t)INT16_MAX)) {
+        r = (int16_t)x;
+    } else if (x < 0) {
+        r = (int16_t)INT16_MIN;
+    } else {
+        /* r stays INT16_MAX */
     }
-    if (x < INT16_MIN) {
-        return (int16_t)INT16_MIN;
-    }
-    return (int16_t)x;
+    return r;
+#endif
 }
+
+/*
+ * CTRLGEN_MUL_I32(c, x): the product of a coefficient c (an int32 value, written in the
+ * accumulator type) and an int32 word x, exact in int64. Cores with a 32x32->64 multiply
+ * (SMULL/SMLAL on ARMv7-M and ARMv8-M Mainline, every 32/64-bit host) form it directly. ARMv6-M
+ * and ARMv8-M Baseline (Cortex-M0, M0+, M23) only have MULS 32x32->32, and there the compiler
+ * calls libgcc's 64x64 multiply (__aeabi_lmul, about 41 instructions) for it; there it is formed
+ * from 16-bit halves instead (ctrlgen_mul_halves_i32): the same integer. Define
+ * CTRLGEN_MUL_HALVES to 1 or 0 to choose either form on any core.
+ */
+#ifndef CTRLGEN_MUL_HALVES
+#if defined(__ARM_ARCH_6M__) || defined(__ARM_ARCH_8M_BASE__)
+#define CTRLGEN_MUL_HALVES 1
+#else
+#define CTRLGEN_MUL_HALVES 0
+#endif
+#endif
+
+/**
+ * c x exactly from 16-bit halves c = ch 2^16 + cl, x = xh 2^16 + xl (ch, xh signed; cl, xl in
+ * [0, 2^16)), schoolbook with the carries folded into the middle sums, so that every partial
+ * result fits its 32-bit type and no 64-bit shift (a library call on these cores) is needed:
+ *   ll = cl xl < 2^32;  m1 = ch xl + ll / 2^16 and m2 = cl xh + (m1 mod 2^16) lie in
+ *   (-2^31, 2^31);  c x = (ch xh + floor(m1 / 2^16) + floor(m2 / 2^16)) 2^32 + c x mod 2^32,
+ * and c x mod 2^32 is the 32-bit product of the unsigned words.
+ */
+CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
+{
+    const int32_t ch = ctrlgen_asr_i32(c, 16u);
+    const int32_t xh = ctrlgen_asr_i32(x, 16u);
+    const uint32_t cl = (uint32_t)c & 0xFFFFu;
+    const uint32_t xl = (uint32_t)x & 0xFFFFu;
+    const uint32_t ll = cl * xl;
+    const uint32_t ll_high = ll >> 16u;
+    const int32_t m1 = (ch * (int32_t)xl) + (int32_t)ll_high;
+    const uint32_t m1_low = (uint32_t)m1 & 0xFFFFu;
+    const int32_t m2 = ((int32_t)cl * xh) + (int32_t)m1_low;
+    const int32_t hi = (ch * xh) + ctrlgen_asr_i32(m1, 16u) + ctrlgen_asr_i32(m2, 16u);
+    const uint32_t lo = (uint32_t)c * (uint32_t)x;
+    return ((int64_t)hi * INT64_C(4294967296)) + (int64_t)lo;
+}
+
+#if CTRLGEN_MUL_HALVES
+#define CTRLGEN_MUL_I32(c, x) ctrlgen_mul_halves_i32((int32_t)(c), (x))
+#else
+#define CTRLGEN_MUL_I32(c, x) ((c) * (x))
+#endif
+
+/*
+ * CTRLGEN_RES_REDO_TEST: the residue takes its slow path when t differs from the unsaturated
+ * rounding (the test of t's saturation, which an inlining compiler shares), or, on an AVR, where
+ * the helpers are not inlined and a 64-bit shift is a library call, when t is at a limit. Both
+ * are exact: the slow path is right for any t at a limit, the fast one for any t not saturated.
+ */
+#if defined(__AVR__)
+#define CTRLGEN_RES_REDO_TEST 0
+#else
+#define CTRLGEN_RES_REDO_TEST 1
+#endif
 
 /**
  * The rounding residue sat(acc - t 2^s) of t = sat(floor((acc + 2^(s-1)) / 2^s)), for
  * 1 <= s <= 31, formed so that no intermediate can overflow (a static analyser sees it too):
- * while t is not saturated the residue is the low s bits of acc + 2^(s-1), less 2^(s-1);
- * a saturated t has the sign of acc, so acc - t 2^s moves towards 0.
+ * while t is not saturated (t equals the unsaturated rounding, the test its saturation made,
+ * which the compiler shares) the residue is the low s bits of acc + 2^(s-1), less 2^(s-1), and
+ * s <= 31 needs only the low word of acc; a saturated t has the sign of acc, so acc - t 2^s
+ * moves towards 0.
  */
-static inline int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
+CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 {
-    const uint64_t half = (uint64_t)1 << (s - 1u);
-    if (t == INT32_MAX) {
-        return acc >= 0 ? ctrlgen_sat_i32(acc - (int64_t)INT32_MAX * (int64_t)((uint64_t)1 << s)) : (int32_t)INT32_MIN;
+    const uint32_t half = (uint32_t)1 << (s - 1u);
+    int32_t r;
+#if CTRLGEN_RES_REDO_TEST
+    if ((int64_t)t != ctrlgen_asr_i64(acc + (int64_t)half, s)) {
+#else
+    if ((t == INT32_MAX) || (t == INT32_MIN)) {
+#endif
+        if (t == INT32_MAX) {
+            const uint64_t scale = (uint64_t)1 << s;
+            r = (acc >= 0) ? ctrlgen_sat_i32(acc - ((int64_t)INT32_MAX * (int64_t)scale)) : (int32_t)INT32_MIN;
+        } else {
+            const unsigned min_shift = 31u + s;
+            const uint64_t min_scaled = (uint64_t)1 << min_shift; /* -INT32_MIN 2^s */
+            r = (acc <= 0) ? ctrlgen_sat_i32(acc + (int64_t)min_scaled) : (int32_t)INT32_MAX;
+        }
+    } else {
+        const uint32_t mask = ((uint32_t)1 << s) - 1u;
+        const uint32_t low = ((uint32_t)(uint64_t)acc + half) & mask;
+        r = (int32_t)low - (int32_t)half;
     }
-    if (t == INT32_MIN) {
-        return acc <= 0 ? ctrlgen_sat_i32(acc + (int64_t)((uint64_t)1 << (31u + s))) : (int32_t)INT32_MAX;
-    }
-    return (int32_t)((int64_t)(((uint64_t)acc + half) & (((uint64_t)1 << s) - 1u)) - (int64_t)half);
+    return r;
 }
 
 /** ctrlgen_res_i32 for an int32 accumulator and an int16 target, 1 <= s <= 15. */
-static inline int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
+CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
-    if (t == INT16_MAX) {
-        return acc >= 0 ? ctrlgen_sat_i16(acc - (int32_t)INT16_MAX * (int32_t)((uint32_t)1 << s)) : (int16_t)INT16_MIN;
+    int16_t r;
+#if CTRLGEN_RES_REDO_TEST
+    if ((int32_t)t != ctrlgen_asr_i32(acc + (int32_t)half, s)) {
+#else
+    if ((t == INT16_MAX) || (t == INT16_MIN)) {
+#endif
+        if (t == INT16_MAX) {
+            const uint32_t scale = (uint32_t)1 << s;
+            r = (acc >= 0) ? ctrlgen_sat_i16(acc - ((int32_t)INT16_MAX * (int32_t)scale)) : (int16_t)INT16_MIN;
+        } else {
+            const unsigned min_shift = 15u + s;
+            const uint32_t min_scaled = (uint32_t)1 << min_shift; /* -INT16_MIN 2^s */
+            r = (acc <= 0) ? ctrlgen_sat_i16(acc + (int32_t)min_scaled) : (int16_t)INT16_MAX;
+        }
+    } else {
+        const uint32_t mask = ((uint32_t)1 << s) - 1u;
+        const uint32_t low = ((uint32_t)acc + half) & mask;
+        r = (int16_t)((int32_t)low - (int32_t)half);
     }
-    if (t == INT16_MIN) {
-        return acc <= 0 ? ctrlgen_sat_i16(acc + (int32_t)((uint32_t)1 << (15u + s))) : (int16_t)INT16_MAX;
-    }
-    return (int16_t)((int32_t)(((uint32_t)acc + half) & (((uint32_t)1 << s) - 1u)) - (int32_t)half);
+    return r;
 }
 
 /** Limit x to [lo, hi] (controller output limits). */
-static inline int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
+CTRLGEN_INLINE int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 {
+    int32_t r = x;
     if (x < lo) {
-        return lo;
+        r = lo;
+    } else if (x > hi) {
+        r = hi;
+    } else {
+        /* r stays x */
     }
-    if (x > hi) {
-        return hi;
-    }
-    return x;
+    return r;
 }
 
 /** Limit x to [lo, hi] (controller output limits). */
-static inline int16_t ctrlgen_clamp_i16(int16_t x, int16_t lo, int16_t hi)
+CTRLGEN_INLINE int16_t ctrlgen_clamp_i16(int16_t x, int16_t lo, int16_t hi)
 {
+    int16_t r = x;
     if (x < lo) {
-        return lo;
+        r = lo;
+    } else if (x > hi) {
+        r = hi;
+    } else {
+        /* r stays x */
     }
-    if (x > hi) {
-        return hi;
-    }
-    return x;
+    return r;
 }
 
 #ifdef __cplusplus
