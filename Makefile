@@ -31,15 +31,15 @@ clean:
 	rm -rf $(VENV) report build *.egg-info
 
 bench: $(STAMP)
-	$(BIN)/python -m sil.bench
+	$(BIN)/python -m ctrlgen.sil.bench
 
 # bench-campaign -- the 1,000-plant Monte Carlo x 4 controllers x {float, 32, 16} (a few minutes)
 bench-campaign: $(STAMP)
 	rm -rf build/bench-campaign
 	$(BIN)/ctrlgen campaign campaigns/monte_carlo.toml --out build/bench-campaign --jobs 2
 
-# target-setup -- cross toolchains and emulators for tests/test_target.py and python -m sil.target,
-#                 Frama-C for tests/test_eva.py and python -m sil.eva, clang for the second strict
+# target-setup -- cross toolchains and emulators for tests/test_target.py and python -m ctrlgen.sil.target,
+#                 Frama-C for tests/test_eva.py and python -m ctrlgen.sil.eva, clang for the second strict
 #                 build, Chromium for the review report's browser test (Debian, as root)
 .PHONY: target-setup
 target-setup:

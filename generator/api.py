@@ -16,7 +16,7 @@ Bd); its outputs are the measurements. A controller is discrete (its dt is its p
 
 The systems become a config (a [plant] model = "statespace" and [[controller]] tables), so every
 value is checked by the same rules and a bad one is a ConfigError naming its key. The SIL run is
-:func:`sil.api.sil`.
+:func:`ctrlgen.sil.api.sil`.
 """
 
 from __future__ import annotations
@@ -27,14 +27,13 @@ from typing import Any
 
 import control
 import numpy as np
-
-from .config import Config, config_from_dict
-from .design import Design, design_all
-from .errors import ConfigError
-from .generate import generate_files
-from .linear import program_rows
-from .outdir import write_tree
-from .plan import Plan, make_plan
+from ctrlgen.codegen.generate import generate_files
+from ctrlgen.codegen.outdir import write_tree
+from ctrlgen.config import Config, config_from_dict
+from ctrlgen.design.designs import Design, design_all
+from ctrlgen.errors import ConfigError
+from ctrlgen.fixed.linear import program_rows
+from ctrlgen.fixed.plan import Plan, make_plan
 
 
 def _ss(sys: Any, what: str) -> control.StateSpace:

@@ -18,14 +18,14 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from .config import blame, load_config
-from .errors import NUMERIC_FAILURES, ConfigError, DesignError, PlanError, describe
-from .jsonio import dumps
-from .realization import REALIZATIONS
+from ctrlgen.config import blame, load_config
+from ctrlgen.errors import NUMERIC_FAILURES, ConfigError, DesignError, PlanError, describe
+from ctrlgen.jsonio import dumps
+from ctrlgen.realization.program import REALIZATIONS
 
 
 def _plan_word(text: str) -> int:
-    from .fixedpoint import WORDS
+    from ctrlgen.fixed.arith import WORDS
 
     try:
         w = int(text)
@@ -44,7 +44,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .render import ctrlgen_version
+    from ctrlgen.codegen.render import ctrlgen_version
 
     ap = _Parser(prog="ctrlgen", description="Thesis controllers for the ECP 210 and fixed-point C for them.")
     ap.add_argument("--version", action="version", version=f"ctrlgen {ctrlgen_version()}")
@@ -115,7 +115,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", type=Path, default=Path("report"), help="site folder (default: report)")
     rep.add_argument("--generated", type=Path, default=Path("generated"), help="the generated tree the pages show (default: generated)")
     rep.add_argument("--against", type=Path, metavar="DIR", help="diff the config's C against DIR (default: --generated)")
-    rep.add_argument("--target-json", type=Path, metavar="FILE", help="the output of python -m sil.target --cost --json")
+    rep.add_argument("--target-json", type=Path, metavar="FILE", help="the output of python -m ctrlgen.sil.target --cost --json")
     return ap
 
 
@@ -197,7 +197,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(f"{exc.filename or ''}: {exc.strerror or exc}", 2)
     except (*NUMERIC_FAILURES, MemoryError) as exc:  # outside the design and plan stages
         return _fail(blame(state.get("cfg"), f"{args.command}: numeric failure ({describe(exc)})"), 2)
-    except RuntimeError as exc:  # sil.build.BuildError: the compiler's own message follows
+    except RuntimeError as exc:  # ctrlgen.sil.build.BuildError: the compiler's own message follows
         return _fail(str(exc), 1)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
@@ -282,7 +282,7 @@ def _thesis_only(cfg, command: str) -> None:
 
 def _run(args: argparse.Namespace, state: dict) -> int:
     if args.command == "thesis":
-        from .thesis import format_table, reproduction_table
+        from ctrlgen.design.thesis import format_table, reproduction_table
 
         rows = reproduction_table()
         sys.stdout.write(dumps([r.to_json() for r in rows]) if args.json else format_table(rows))
@@ -294,7 +294,7 @@ def _run(args: argparse.Namespace, state: dict) -> int:
         _thesis_only(load_config(args.config), "report")
         return _report(args)
 
-    from .design import design_all, design_to_json
+    from ctrlgen.design.designs import design_all, design_to_json
 
     state["cfg"] = load_config(args.config)
     design = design_all(state["cfg"])
@@ -304,8 +304,8 @@ def _run(args: argparse.Namespace, state: dict) -> int:
     if args.command in THESIS_ONLY:
         _thesis_only(state["cfg"], args.command)
     if args.command == "simulate":
-        from sil.plots import plot_all
-        from sil.simulate import simulate_all
+        from ctrlgen.sil.plots import plot_all
+        from ctrlgen.sil.simulate import simulate_all
 
         runs = simulate_all(design)
         if args.plot:
@@ -320,7 +320,7 @@ def _run(args: argparse.Namespace, state: dict) -> int:
     if args.command == "sil":
         return _sil(design, args)
     if args.command == "robust":
-        from sil.robust import format_robustness, plot_regions, robustness
+        from ctrlgen.sil.robust import format_robustness, plot_regions, robustness
 
         r = robustness(design, _names(design, args), n=args.grid)
         if args.plot:
@@ -329,8 +329,8 @@ def _run(args: argparse.Namespace, state: dict) -> int:
         sys.stdout.write(dumps(r) if args.json else format_robustness(r))
         return 0
     if args.command == "run":
-        from sil.report import main_job
-        from sil.review.site import build_report
+        from ctrlgen.sil.report import main_job
+        from ctrlgen.sil.review.site import build_report
 
         with tempfile.TemporaryDirectory(prefix="ctrlgen-run-") as tmp:  # generated/ only when asked (--out)
             rows, text = main_job(design.config, args.out or Path(tmp) / "generated", args.report)
@@ -341,13 +341,13 @@ def _run(args: argparse.Namespace, state: dict) -> int:
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from sil.campaign import run_campaign
-    from sil.campaign_spec import load_campaign
-    from sil.campaign_summary import format_summary
+    from ctrlgen.sil.campaign import run_campaign
+    from ctrlgen.sil.campaign_spec import load_campaign
+    from ctrlgen.sil.campaign_summary import format_summary
 
     c = load_campaign(args.file)
     if args.replay:
-        from sil.campaign_replay import replay
+        from ctrlgen.sil.campaign_replay import replay
 
         rec = replay(c, args.replay, args.plot)
         sys.stdout.write(dumps(rec))
@@ -371,8 +371,8 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _generate(design, args: argparse.Namespace) -> int:
-    from .generate import generate_files, stale_files, write_tree
-    from .render import prefix_for
+    from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
+    from ctrlgen.codegen.render import prefix_for
 
     files, plans = generate_files(
         design.config,
@@ -386,7 +386,7 @@ def _generate(design, args: argparse.Namespace) -> int:
         for p in problems:
             print(f"ctrlgen generate --check: {p}", file=sys.stderr)
         if problems:
-            from sil.review.diff import diff_trees, format_diff
+            from ctrlgen.sil.review.diff import diff_trees, format_diff
 
             print(format_diff(diff_trees(files, args.out, design, {prefix_for(n, w, design.config): p for (n, w), p in plans.items()})), end="", file=sys.stderr)
         if args.json:
@@ -402,7 +402,7 @@ def _generate(design, args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace) -> int:
     """Write the review site; exit 1 if a check of the index fails."""
-    from sil.review.site import build_report
+    from ctrlgen.sil.review.site import build_report
 
     meta = build_report(args.config, args.out, args.generated, args.against, args.target_json)
     sys.stdout.write(dumps({k: meta[k] for k in ("commit", "diff_clean", "rows", "seconds")}) if args.json else f"report: {args.out / 'index.html'} ({meta['seconds']:.1f} s)\n")
@@ -410,7 +410,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _scenario(text: str, h: float, signals):
-    from sil.scenario_file import resolve_scenario
+    from ctrlgen.sil.scenario_file import resolve_scenario
 
     return resolve_scenario(text, h, signals)
 
@@ -427,12 +427,11 @@ def _names(design, args: argparse.Namespace) -> list[str]:
 def _sil(design, args: argparse.Namespace) -> int:
     import hashlib
 
-    from sil.build import build
-    from sil.child import SILError
-    from sil.sil import sil_check
-
-    from .generate import WORD_DIRS, manifest_entry, plan_digest, read_manifest
-    from .plan import make_plan
+    from ctrlgen.codegen.generate import WORD_DIRS, manifest_entry, plan_digest, read_manifest
+    from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.sil.build import build
+    from ctrlgen.sil.child import SILError
+    from ctrlgen.sil.sil import sil_check
 
     names = _names(design, args)
     word = args.word or design.config.fixed.word
@@ -469,7 +468,7 @@ def _sil(design, args: argparse.Namespace) -> int:
             if scenario.effects is not None and not scenario.effects.nominal:
                 if design.plant.model != "two_mass":
                     raise ConfigError(f"--scenario {args.scenario}: [effects] model the two-mass plant (bumpers, encoder, mismatch of k, m1, m2)")
-                from sil.effects_sil import effects_check, effects_line
+                from ctrlgen.sil.effects_sil import effects_check, effects_line
 
                 res = effects_check(design, build(design, plan, source_dir=src), scenario)
                 _sil_plot(args, res.pop("_traces"), name, word, scenario)
@@ -496,7 +495,7 @@ def _sil(design, args: argparse.Namespace) -> int:
 
 def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scenario) -> None:
     if args.plot:
-        from sil.plots import plot_run
+        from ctrlgen.sil.plots import plot_run
 
         args.plot.mkdir(parents=True, exist_ok=True)
         plot_run(
@@ -513,10 +512,9 @@ def _progress(text: str) -> None:
 
 
 def _plan(design, args: argparse.Namespace) -> int:
-    from sil.simulate import plan_evidence
-
-    from .plan import make_plan, plan_to_json
-    from .plan_report import format_evidence, format_plan
+    from ctrlgen.fixed.plan import make_plan, plan_to_json
+    from ctrlgen.fixed.plan_report import format_evidence, format_plan
+    from ctrlgen.sil.simulate import plan_evidence
 
     names = _names(design, args)
     if args.max_error_u is not None:
@@ -534,8 +532,8 @@ def _plan(design, args: argparse.Namespace) -> int:
 
 
 def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
-    from .fixedpoint import WORDS
-    from .plan import make_plan
+    from ctrlgen.fixed.arith import WORDS
+    from ctrlgen.fixed.plan import make_plan
 
     X = args.max_error_u
     words = [args.word] if args.word else list(WORDS)
@@ -582,7 +580,7 @@ def _fmt_poles(poles) -> str:
 
 
 def _design_text(d) -> str:
-    from .kinds import KINDS, closed_loop_poles
+    from ctrlgen.kinds import KINDS, closed_loop_poles
 
     p = d.plant
     ours = [

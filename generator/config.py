@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from ctrlgen.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class PlantConfig:
 @dataclass(frozen=True)
 class ControllerConfig:
     """One ``[[controller]]`` table: its name (the C prefix, with the word length appended), its
-    kind and the kind's keys (validated by :func:`generator.controller_config.controller_rules`)."""
+    kind and the kind's keys (validated by :func:`ctrlgen.controller_config.controller_rules`)."""
 
     name: str
     kind: str
@@ -482,7 +482,7 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
         if name == "plant":
             _check_plant(sections[name], set(values))
     if "controller" in raw:
-        from .controller_config import controller_configs  # local: it needs the plant's shape
+        from ctrlgen.controller_config import controller_configs  # local: it needs the plant's shape
 
         sections["controllers"] = controller_configs(raw["controller"], sections.get("plant", PlantConfig()))
     cfg = Config(**sections)

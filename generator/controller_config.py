@@ -13,7 +13,7 @@ controllers, each ``name`` (the C prefix, with the word length appended) and ``k
   (how an observer-based controller avoids windup).
 
 Shapes are checked here against the plant (p outputs); stability of the closed loop is
-checked by the design (:mod:`generator.kinds`).
+checked by the design (:mod:`ctrlgen.kinds`).
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ import math
 import re
 from typing import Any
 
-from .config import ControllerConfig, PlantConfig, _choice, _in, matrix, shape_of
-from .errors import ConfigError
+from ctrlgen.config import ControllerConfig, PlantConfig, _choice, _in, matrix, shape_of
+from ctrlgen.errors import ConfigError
 
 THESIS_KINDS = ("thesis_pi", "thesis_pid", "zoh_lqg", "pfoh_lqg")
 KINDS = THESIS_KINDS + ("pid", "statespace")

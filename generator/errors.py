@@ -27,7 +27,7 @@ NUMERIC_FAILURES = (ArithmeticError, ValueError, RecursionError)
 def numeric_stage(stage: str, error: type[ValueError]):
     """Decorator for a stage whose first argument is a Config or has one (``.config``): a
     numeric failure inside becomes ``error`` ("stage: numeric failure (...)"), one line; the
-    caller adds which config keys led there (see :func:`generator.config.blame`)."""
+    caller adds which config keys led there (see :func:`ctrlgen.config.blame`)."""
 
     def deco(fn):
         @functools.wraps(fn)

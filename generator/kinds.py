@@ -1,7 +1,7 @@
 """The controller kinds: one registry entry per kind says everything the stages need of it.
 
 A kind gives its design (from a ``[[controller]]`` table; the thesis kinds are designed by
-:func:`generator.design.design_all`), its realization as a program, its float reference, how it
+:func:`ctrlgen.design.designs.design_all`), its realization as a program, its float reference, how it
 meets the plant (hold, what it measures), its title, the design lines of the C header and its
 templates. A new kind is one more :class:`Kind` in :data:`KINDS`.
 """
@@ -14,16 +14,15 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-
-from .config import ControllerConfig
-from .design import CONTROLLERS, THESIS_KIND_OF, ControllerEntry, Design
-from .discrete_pid import PIDCoefficients, pid_coefficients
-from .errors import ConfigError
-from .poles import eig_poles
-from .realization import Program, _pfoh_lqg_program, _pid_program, _zoh_lqg_program
-from .reference import PFOHLQGReference, PIDReference, ZOHLQGReference, pi_coefficients, pid_coefficients_of
-from .sampling import zoh
-from .statespace_controller import DiscreteController, StateSpaceReference, statespace_program
+from ctrlgen.config import ControllerConfig
+from ctrlgen.design.designs import CONTROLLERS, THESIS_KIND_OF, ControllerEntry, Design
+from ctrlgen.design.discrete_pid import PIDCoefficients, pid_coefficients
+from ctrlgen.design.poles import eig_poles
+from ctrlgen.design.reference import PFOHLQGReference, PIDReference, ZOHLQGReference, pi_coefficients, pid_coefficients_of
+from ctrlgen.design.sampling import zoh
+from ctrlgen.errors import ConfigError
+from ctrlgen.realization.program import Program, _pfoh_lqg_program, _pid_program, _zoh_lqg_program
+from ctrlgen.realization.statespace import DiscreteController, StateSpaceReference, statespace_program
 
 Lines = Callable[[Design, ControllerEntry, Callable, Callable], list[str]]
 """(design, entry, number text g(x, digits=6), pole text poles(s, h=None)) -> header lines."""
@@ -269,7 +268,7 @@ def design_entries(d: Design) -> Design:
 def check_closed_loop(d: Design, e: ControllerEntry) -> None:
     """The closed loop of controller ``e`` and the exact sampled plant is stable; if not, say
     which plant mode the controller cannot reach (uncontrollable or unobservable)."""
-    from .linear import loop_model
+    from ctrlgen.fixed.linear import loop_model
 
     kind = KINDS[e.kind]
     model = loop_model(kind.program(d, e, "direct"), d.plant)
@@ -306,8 +305,8 @@ def _unreachable_modes(d: Design, e: ControllerEntry, kind: Kind) -> str:
 def closed_loop_poles(d: Design, name: str) -> np.ndarray:
     """Eigenvalues z of the closed loop of controller ``name`` (ideal coefficients, limits
     inactive) with the exact sampled plant."""
-    from .linear import loop_model
-    from .realization import realize
+    from ctrlgen.fixed.linear import loop_model
+    from ctrlgen.realization.program import realize
 
     return np.linalg.eigvals(loop_model(realize(d, name), d.plant).A)
 

@@ -1,16 +1,15 @@
 """Python API of the SIL stage: compile a plan's C and run it against the exact sampled plant
-(the checks of ``ctrlgen sil``; the design and plan side is :mod:`generator.api`)."""
+(the checks of ``ctrlgen sil``; the design and plan side is :mod:`ctrlgen.api`)."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from generator.design import Design
-from generator.plan import Plan
-
-from .build import build
-from .scenario_file import resolve_scenario
-from .sil import sil_check
+from ctrlgen.design.designs import Design
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.sil.build import build
+from ctrlgen.sil.scenario_file import resolve_scenario
+from ctrlgen.sil.sil import sil_check
 
 
 def sil(d: Design, p: Plan, scenario: str = "thesis") -> dict[str, Any]:

@@ -2,25 +2,24 @@
 closed loop at the samples, the bit-true replay of recorded integer inputs, and the closed-loop
 spectral radius for plant variants.
 
-The per-sample arithmetic is that of generator.realization.run_float (float) and
-generator.bittrue.BitTrue (integers, here in int64: the plan proves every accumulator fits,
+The per-sample arithmetic is that of ctrlgen.realization.program.run_float (float) and
+ctrlgen.fixed.bittrue.BitTrue (integers, here in int64: the plan proves every accumulator fits,
 and int64 holds both the 32-bit plans' int64 and the 16-bit plans' int32 accumulators).
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-from generator.linear import loop_model
-from generator.plan import Plan
-from generator.plant import Plant
-from generator.realization import Program
-from generator.sampling import pfoh
+from ctrlgen.design.plant import Plant
+from ctrlgen.design.sampling import pfoh
+from ctrlgen.fixed.linear import loop_model
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.realization.program import Program
 
 
 def hold_gains(plant: Plant, h: float, hold: tuple[str, str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Phi, g_start, g_end) of one period: ZOH when the program's hold variables agree, else
-    the PFOH ramp (the same split as sil.sil.hold_terms and generator.linear.loop_model)."""
+    the PFOH ramp (the same split as ctrlgen.sil.sil.hold_terms and ctrlgen.fixed.linear.loop_model)."""
     s = pfoh(plant.A, plant.B, h)
     G, G1 = s.Gamma[:, 0], s.Gamma1[:, 0]
     if hold[0] == hold[1]:
@@ -31,7 +30,7 @@ def hold_gains(plant: Plant, h: float, hold: tuple[str, str]) -> tuple[np.ndarra
 class LoopRadius:
     """Spectral radius of the closed loop of ``program`` with a plant variant.
 
-    The controller rows of generator.linear.loop_model do not depend on the plant (the
+    The controller rows of ctrlgen.fixed.linear.loop_model do not depend on the plant (the
     measured outputs are the same positions), so they are built once; per variant only the
     plant block changes.
     """

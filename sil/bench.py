@@ -21,14 +21,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from generator.config import Config
-from generator.design import CONTROLLERS, design_all
-from generator.plan import make_plan
-
-from .build import STRICT, build, write_sources
-from .scenario import THESIS
-from .sil import run_c
-from .simulate import loop_spec, simulate_program
+from ctrlgen.config import Config
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.fixed.plan import make_plan
+from ctrlgen.sil.build import STRICT, build, write_sources
+from ctrlgen.sil.scenario import THESIS
+from ctrlgen.sil.sil import run_c
+from ctrlgen.sil.simulate import loop_spec, simulate_program
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -59,7 +58,7 @@ def _text_bytes(obj: Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sil.bench")
+    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.bench")
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args(argv)
     d = design_all(Config())
@@ -98,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     exe = str(Path(sys.executable).with_name("ctrlgen"))
     with tempfile.TemporaryDirectory() as tmp:
         base_t, base_rss = _child(
-            [exe, "simulate", "--json"] if os.path.exists(exe) else [sys.executable, "-m", "generator.cli", "simulate", "--json"]
+            [exe, "simulate", "--json"] if os.path.exists(exe) else [sys.executable, "-m", "ctrlgen.cli", "simulate", "--json"]
         )
         job_t, job_rss = _child([exe, "run", "--out", str(ROOT / "generated"), "--report", str(Path(tmp) / "report"), "--json"])
     print("Main job without setup (ctrlgen run: design, plan, generate, compile, SIL, plots for 8 controllers)")

@@ -22,10 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cffi import FFI
-
-from generator.design import Design
-from generator.plan import Plan
-from generator.render import HELPER_HEADER, Rendered, render, render_harness, render_helper
+from ctrlgen.codegen.render import HELPER_HEADER, Rendered, render, render_harness, render_helper
+from ctrlgen.design.designs import Design
+from ctrlgen.fixed.plan import Plan
 
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror"]
 SANITIZE = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]

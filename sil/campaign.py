@@ -19,11 +19,10 @@ import sys
 import time
 from pathlib import Path
 
-from generator.errors import ConfigError
-from generator.jsonio import dumps
-
-from .campaign_run import init_worker, run_ids, run_task, tasks
-from .campaign_spec import Campaign
+from ctrlgen.errors import ConfigError
+from ctrlgen.jsonio import dumps
+from ctrlgen.sil.campaign_run import init_worker, run_ids, run_task, tasks
+from ctrlgen.sil.campaign_spec import Campaign
 
 
 class Store:
@@ -171,7 +170,7 @@ def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True) -> di
         if bar:
             bar.close()
         wall = time.perf_counter() - t0
-        from .campaign_summary import summarise, write_summary
+        from ctrlgen.sil.campaign_summary import summarise, write_summary
 
         summary = summarise(c, [store.done[i] for t in tasks(c) for i in run_ids(c, t)])
         write_summary(c, summary, out)

@@ -7,10 +7,9 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from generator.errors import ConfigError
-
-from . import campaign_run as cr
-from .campaign_spec import Campaign
+from ctrlgen.errors import ConfigError
+from ctrlgen.sil import campaign_run as cr
+from ctrlgen.sil.campaign_spec import Campaign
 
 
 def parse_id(c: Campaign, run: str) -> tuple[str, object, str, int]:
@@ -36,11 +35,10 @@ def replay(c: Campaign, run: str, plot: Path | None = None) -> dict:
 
 def plot_run_of(c: Campaign, name: str, word, scen: str, i: int, path: Path) -> None:
     """Trajectories (between samples too) of one run and of the float program on its plant."""
-    from generator.realization import FloatProgram, realize
-
-    from .effects import CStep, PlantEffects, effects_from_dict, run_effects
-    from .plots import plot_run
-    from .simulate import loop_spec
+    from ctrlgen.realization.program import FloatProgram, realize
+    from ctrlgen.sil.effects import CStep, PlantEffects, effects_from_dict, run_effects
+    from ctrlgen.sil.plots import plot_run
+    from ctrlgen.sil.simulate import loop_spec
 
     cr.init_worker(c)
     d = cr._design()

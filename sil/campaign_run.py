@@ -2,9 +2,9 @@
 variants, at every word length of the campaign.
 
 Without plant effects other than the mismatch, the float program runs against all the chunk's
-plants at once (sil.batch) and the C runs in its harness (sil.sil.run_c) against each plant,
+plants at once (ctrlgen.sil.batch) and the C runs in its harness (ctrlgen.sil.sil.run_c) against each plant,
 with the recorded integers replayed through the bit-true model for all plants at once. With
-effects (bumpers, encoder, delay, faults) every run goes through sil.effects step by step.
+effects (bumpers, encoder, delay, faults) every run goes through ctrlgen.sil.effects step by step.
 Metrics are measured at the samples (``ctrlgen sil`` measures them between samples too).
 """
 
@@ -14,19 +14,17 @@ from dataclasses import replace
 from functools import cache
 
 import numpy as np
-
-from generator.config import load_config
-from generator.design import design_all
-from generator.plan import make_plan
-from generator.realization import FloatProgram, realize
-
-from .batch import LoopRadius, batch_bittrue, batch_float
-from .campaign_spec import Campaign
-from .effects import CStep, PlantEffects, effects_from_dict, run_effects
-from .loop import Trace
-from .metrics import scenario_metrics
-from .scenario_file import resolve_scenario
-from .simulate import loop_spec
+from ctrlgen.config import load_config
+from ctrlgen.design.designs import design_all
+from ctrlgen.fixed.plan import make_plan
+from ctrlgen.realization.program import FloatProgram, realize
+from ctrlgen.sil.batch import LoopRadius, batch_bittrue, batch_float
+from ctrlgen.sil.campaign_spec import Campaign
+from ctrlgen.sil.effects import CStep, PlantEffects, effects_from_dict, run_effects
+from ctrlgen.sil.loop import Trace
+from ctrlgen.sil.metrics import scenario_metrics
+from ctrlgen.sil.scenario_file import resolve_scenario
+from ctrlgen.sil.simulate import loop_spec
 
 _CAMPAIGN: Campaign | None = None
 
@@ -51,7 +49,7 @@ def _plan(name: str, word: int):
 
 @cache
 def _built(name: str, word: int):
-    from .build import build
+    from ctrlgen.sil.build import build
 
     return build(_design(), _plan(name, word))
 
@@ -125,7 +123,7 @@ def run_task(task: tuple[str, str, int]) -> list[dict]:
 
 
 def _fast(d, name, sc, plants) -> dict:
-    from .sil import disturbance_effect, run_c
+    from ctrlgen.sil.sil import disturbance_effect, run_c
 
     c = _CAMPAIGN
     spec = loop_spec(d, name)
@@ -163,7 +161,7 @@ def _with_effects(d, name, sc, plants, base: PlantEffects, rels) -> dict:
             tr, _ = run_effects(pl, ctl, sc, spec.h, e, measure_both=spec.measure_both, hold=spec.hold, substeps=1)
             run = {"t": tr.t, "y": tr.y, "u": tr.u}
             if word != "float":
-                from generator.bittrue import BitTrue
+                from ctrlgen.fixed.bittrue import BitTrue
 
                 bt = BitTrue(_plan(name, word))
                 run["bittrue_diff"] = ctl.bittrue_diff()

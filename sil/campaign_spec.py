@@ -14,7 +14,7 @@ pass/fail criteria of each run.
     seed = 1
     spread = {k = 0.2, m1 = 0.2, m2 = 0.2, c1 = 0.2, c2 = 0.2}   # uniform +- relative
     # grid: one list of relative changes per parameter, e.g. k = [-0.2, 0.0, 0.2]
-    [effects]                         # optional: sil.effects options for every run
+    [effects]                         # optional: ctrlgen.sil.effects options for every run
     [criteria]                        # each optional; "stable" and the C checks always apply
     overshoot_max = 60.0              # %
     settling_time_max = 15.0          # s
@@ -36,11 +36,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from generator.design import CONTROLLERS
-from generator.errors import ConfigError
-
-from .effects import PARAMS, effects_from_dict
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.errors import ConfigError
+from ctrlgen.sil.effects import PARAMS, effects_from_dict
 
 WORDS = ("float", 32, 16)
 CRITERIA_LIMITS = ("overshoot_max", "settling_time_max", "load_peak_max")

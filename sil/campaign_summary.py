@@ -7,10 +7,8 @@ import math
 from pathlib import Path
 
 import numpy as np
-
-from generator.jsonio import dumps
-
-from .campaign_spec import Campaign
+from ctrlgen.jsonio import dumps
+from ctrlgen.sil.campaign_spec import Campaign
 
 METRICS = ("rho", "overshoot", "settling_time", "load_peak", "peak_u", "max_error", "err_u_vs_float")
 # the metric that ranks the failures of each criterion (larger is worse)
@@ -74,7 +72,7 @@ def format_summary(s: dict) -> str:
 
 
 def write_summary(c: Campaign, s: dict, out: Path) -> None:
-    from .plots import _save  # one way to write a PNG atomically
+    from ctrlgen.sil.plots import _save  # one way to write a PNG atomically
 
     (out / "summary.json").write_text(dumps(s))
     (out / "summary.txt").write_text(format_summary(s))
@@ -100,7 +98,7 @@ def write_summary(c: Campaign, s: dict, out: Path) -> None:
             ax.legend(fontsize=7)
         fig.tight_layout()
         _save(fig, plots / f"dist_{m}.png")
-    from .campaign_replay import plot_run_of
+    from ctrlgen.sil.campaign_replay import plot_run_of
 
     for name in c.controllers:  # the worst run of each controller: largest |y2 - r|
         runs = [r for r in recs_by if r["controller"] == name]

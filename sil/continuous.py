@@ -18,13 +18,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from generator.errors import DesignError
-from generator.plant import Plant
-
-from .loop import Trace
-from .lti import Propagator
-from .scenario import Scenario
+from ctrlgen.design.plant import Plant
+from ctrlgen.errors import DesignError
+from ctrlgen.sil.loop import Trace
+from ctrlgen.sil.lti import Propagator
+from ctrlgen.sil.scenario import Scenario
 
 
 def closed_loop(plant: Plant, Kc: float, Ti: float, Td: float, N: float, beta: float, gamma: float):

@@ -24,15 +24,13 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-
-from generator.config import PlantConfig
-from generator.errors import ConfigError
-from generator.plant import Plant, two_mass_plant
-from generator.sampling import pfoh
-
-from .loop import Trace
-from .lti import Propagator
-from .scenario import Scenario
+from ctrlgen.config import PlantConfig
+from ctrlgen.design.plant import Plant, two_mass_plant
+from ctrlgen.design.sampling import pfoh
+from ctrlgen.errors import ConfigError
+from ctrlgen.sil.loop import Trace
+from ctrlgen.sil.lti import Propagator
+from ctrlgen.sil.scenario import Scenario
 
 PARAMS = ("k", "m1", "m2", "c1", "c2")
 FAULT_KINDS = ("stuck", "dropout", "spike")
@@ -298,7 +296,7 @@ def run_effects(
 ) -> tuple[Trace, Rail]:
     """``controller`` against ``plant`` (already perturbed: PlantEffects.plant) with the effects.
 
-    With no effect active this is sil.loop.run_loop (same pieces, same arithmetic).
+    With no effect active this is ctrlgen.sil.loop.run_loop (same pieces, same arithmetic).
     """
     K = int(round(scenario.t_end / h)) + 1
     t = np.arange(K) * h
@@ -342,7 +340,7 @@ def run_effects(
 
 
 class CStep:
-    """One compiled controller (sil.build.Built) called step by step; records its integers.
+    """One compiled controller (ctrlgen.sil.build.Built) called step by step; records its integers.
 
     Inputs are converted like the harness (nearest, halves up, saturated); ``step`` returns
     the real value of the output u.
@@ -375,7 +373,7 @@ class CStep:
 
     def bittrue_diff(self) -> int:
         """Largest |C - bit-true| over the outputs when the recorded inputs are replayed."""
-        from generator.bittrue import BitTrue
+        from ctrlgen.fixed.bittrue import BitTrue
 
         bt = BitTrue(self.b.plan)
         idx = [bt.names.index(v) for _, v in self.b.plan.program.outputs]

@@ -1,5 +1,5 @@
 """``ctrlgen sil`` with plant effects: the compiled C, called step by step, against the plant
-with its effects (sil.effects), beside the float controller on the same plant.
+with its effects (ctrlgen.sil.effects), beside the float controller on the same plant.
 
 The C must still equal its bit-true model at every sample. The plan's error bounds are proven
 for the ideal plant, so with effects |C - float| is reported, not judged.
@@ -8,12 +8,10 @@ for the ideal plant, so with effects |C - float| is reported, not judged.
 from __future__ import annotations
 
 import numpy as np
-
-from generator.bittrue import BitTrue
-
-from .effects import CStep, run_effects
-from .metrics import scenario_metrics
-from .simulate import float_controller, loop_spec
+from ctrlgen.fixed.bittrue import BitTrue
+from ctrlgen.sil.effects import CStep, run_effects
+from ctrlgen.sil.metrics import scenario_metrics
+from ctrlgen.sil.simulate import float_controller, loop_spec
 
 
 def active_effects(e) -> list[str]:

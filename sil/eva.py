@@ -15,7 +15,7 @@ copies of the self-test from the source text (no line numbers):
 * ``coefficient``: the largest coefficient of the assignment with the largest sum of
   coefficients made 8 times larger (in the accumulator type, so it still compiles).
 
-``python -m sil.eva [DIR]`` analyses DIR (default generated/) and runs the self-test.
+``python -m ctrlgen.sil.eva [DIR]`` analyses DIR (default generated/) and runs the self-test.
 """
 
 from __future__ import annotations
@@ -201,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     args = argv if argv is not None else sys.argv[1:]
     gen = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "generated"
     if not frama_c():
-        print("sil.eva: frama-c is not installed (make target-setup installs frama-c-base)", file=sys.stderr)
+        print("ctrlgen.sil.eva: frama-c is not installed (make target-setup installs frama-c-base)", file=sys.stderr)
         return 2
     ok = True
     for folder, prefix, word in controllers(gen):

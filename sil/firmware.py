@@ -5,7 +5,7 @@ thesis scenario. The plant model is the SIL harness's exact sampled plant in the
 double-precision operations, so the firmware prints the trajectory of ``ctrlgen sil`` (with
 the DAC staircase for the PFOH) bit for bit: :func:`expected_lines` takes it from the SIL run.
 
-    python -m sil.firmware [CONTROLLER[WORD] ...]    # run the examples, print a line each
+    python -m ctrlgen.sil.firmware [CONTROLLER[WORD] ...]    # run the examples, print a line each
 """
 
 from __future__ import annotations
@@ -18,15 +18,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from generator.design import Design
-from generator.plan import Plan
-from generator.render import prefix_for, render_template
-from generator.sampling import pfoh
-
-from .scenario import THESIS, Scenario
-from .sil import CRun, disturbance_effect, hold_terms
-from .target_toolchain import PROGRAM_FLAGS, TARGETS, TargetError, compile_controller, run_tool
+from ctrlgen.codegen.render import prefix_for, render_template
+from ctrlgen.design.designs import Design
+from ctrlgen.design.sampling import pfoh
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.sil.scenario import THESIS, Scenario
+from ctrlgen.sil.sil import CRun, disturbance_effect, hold_terms
+from ctrlgen.sil.target_toolchain import PROGRAM_FLAGS, TARGETS, TargetError, compile_controller, run_tool
 
 CLOCK_HZ = 25_000_000  # mps2-an386 core clock
 TARGET = TARGETS["cortex-m4"]
@@ -55,7 +53,7 @@ class Example:
 
 
 def example(d: Design, plan: Plan, scenario: Scenario = THESIS) -> Example:
-    """The example's data for ``plan``: the arrays ``sil.sil.run_c`` gives the SIL harness."""
+    """The example's data for ``plan``: the arrays ``ctrlgen.sil.sil.run_c`` gives the SIL harness."""
     h, m = plan.program.h, d.config.pfoh.dac_updates
     k = int(round(scenario.t_end / h)) + 1
     t = np.arange(k) * h
@@ -149,13 +147,12 @@ def run_example(ex: Example, source_dir: Path, keep: bool = False) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from generator.config import Config
-    from generator.design import CONTROLLERS, design_all
-    from generator.plan import make_plan
-
-    from .build import build
-    from .sil import run_c
-    from .target_toolchain import GENERATED
+    from ctrlgen.config import Config
+    from ctrlgen.design.designs import CONTROLLERS, design_all
+    from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.sil.build import build
+    from ctrlgen.sil.sil import run_c
+    from ctrlgen.sil.target_toolchain import GENERATED
 
     want = argv if argv is not None else sys.argv[1:]
     d = design_all(Config())

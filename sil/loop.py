@@ -2,7 +2,7 @@
 
 Each sampling interval is split at the intersample output grid (``substeps`` points per
 period), at the DAC updates of a staircase hold and at the disturbance steps; on every piece
-the plant input is affine, so :class:`sil.lti.Propagator` integrates it exactly. Overshoot and
+the plant input is affine, so :class:`ctrlgen.sil.lti.Propagator` integrates it exactly. Overshoot and
 ringing are therefore measured on the continuous output, not only at the samples.
 
 Holds
@@ -19,11 +19,9 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-
-from generator.plant import Plant
-
-from .lti import Propagator
-from .scenario import Scenario
+from ctrlgen.design.plant import Plant
+from ctrlgen.sil.lti import Propagator
+from ctrlgen.sil.scenario import Scenario
 
 HOLDS = ("zoh", "foh", "staircase")
 

@@ -4,15 +4,14 @@ Over a segment of length tau on which the input goes linearly from u0 to u1,
 
     x(t + tau) = Phi(tau) x(t) + Gamma(tau) u0 + Gamma1(tau) (u1 - u0) / tau,
 
-with (Phi, Gamma, Gamma1) from one block matrix exponential (generator.sampling.pfoh). Steps
+with (Phi, Gamma, Gamma1) from one block matrix exponential (ctrlgen.design.sampling.pfoh). Steps
 of the input are placed on segment boundaries, so the result is exact up to rounding.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-from generator.sampling import pfoh
+from ctrlgen.design.sampling import pfoh
 
 
 class Propagator:

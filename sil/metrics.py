@@ -14,9 +14,8 @@ For a scenario with a reference step at 0, a load step at t_load and noise from 
 from __future__ import annotations
 
 import numpy as np
-
-from .loop import Trace
-from .scenario import Scenario
+from ctrlgen.sil.loop import Trace
+from ctrlgen.sil.scenario import Scenario
 
 
 def _last_outside(t: np.ndarray, err: np.ndarray, band: float) -> float:

@@ -1,6 +1,6 @@
 """MISRA C:2012 check of the generated C with cppcheck's MISRA addon.
 
-``python -m sil.misra [DIR]`` runs ``cppcheck --addon=misra`` on every controller of DIR
+``python -m ctrlgen.sil.misra [DIR]`` runs ``cppcheck --addon=misra`` on every controller of DIR
 (default generated/; its int32/ and int16/ folders, each source with the headers it includes)
 and prints one row per rule found: its category, the number of findings, the files, and the
 written justification of the deviation. No rule texts are needed (cppcheck names the rule).
@@ -44,7 +44,7 @@ DEVIATIONS = {
         "a signed but never negative operand, so C99 defines it, and gcc and clang emit one arithmetic shift for it. "
         "The forms on unsigned words (x with its sign bit flipped, shifted, less 2^(63-s)) cost 15 % (Cortex-M4, "
         "pfoh_lqg32 942 against 821 instructions per step at -Os) to 30 % (Cortex-M0+, 5530 against 4204) more "
-        "with gcc, measured by python -m sil.target --cost.",
+        "with gcc, measured by python -m ctrlgen.sil.target --cost.",
         frozenset({"ctrlgen_fixed.h"}),
         "~(~x >> s)",
     ),
@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         found = findings(gen)
     except MisraError as e:
-        print(f"sil.misra: {e}", file=sys.stderr)
+        print(f"ctrlgen.sil.misra: {e}", file=sys.stderr)
         return 2 if "no generated C" in str(e) else 1
     print(f"MISRA C:2012 (cppcheck --addon=misra) on {gen}: {len(found)} finding(s)")
     if found:

@@ -12,8 +12,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-
-from .loop import Trace  # noqa: E402
+from ctrlgen.sil.loop import Trace  # noqa: E402
 
 TITLES = {
     "pi": "PI (3.1), sampled",

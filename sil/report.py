@@ -8,17 +8,16 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from generator.config import Config
-from generator.design import CONTROLLERS, design_all
-from generator.generate import WORD_DIRS, generate_files, stale_files, write_tree
-from generator.jsonio import dumps
-
-from .build import build
-from .metrics import scenario_metrics
-from .plots import plot_difference, plot_run
-from .scenario import LARGE_LOADS, THESIS, Scenario
-from .sil import run_c, sil_check
-from .simulate import simulate_float
+from ctrlgen.codegen.generate import WORD_DIRS, generate_files, stale_files, write_tree
+from ctrlgen.config import Config
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.jsonio import dumps
+from ctrlgen.sil.build import build
+from ctrlgen.sil.metrics import scenario_metrics
+from ctrlgen.sil.plots import plot_difference, plot_run
+from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, Scenario
+from ctrlgen.sil.sil import run_c, sil_check
+from ctrlgen.sil.simulate import simulate_float
 
 QUIET = Scenario(noise_amp=0.0, name="thesis-no-noise")
 """The thesis scenario without noise: the steady state after the load step (50-60 s)."""

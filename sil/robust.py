@@ -9,7 +9,7 @@ phase and delay margins and the sensitivity peak Ms = max |1 / (1 + L)| (up to t
 frequency) come from python-control's stability_margins; the delay margin is the phase margin
 over the crossover frequency, in seconds.
 
-Stability region. The closed-loop spectral radius (sil.batch.LoopRadius: the ideal program for
+Stability region. The closed-loop spectral radius (ctrlgen.sil.batch.LoopRadius: the ideal program for
 float, the quantized coefficients for 16 and 32 bits) on a grid of relative changes of k and
 m2, and the interval of each parameter (the other nominal) over which it stays below 1, with
 the edges found by bisection.
@@ -21,15 +21,13 @@ import math
 
 import control
 import numpy as np
-
-from generator.design import Design
-from generator.linear import program_rows
-from generator.plan import make_plan
-from generator.realization import Program, realize
-from generator.sampling import pfoh
-
-from .batch import LoopRadius
-from .effects import PlantEffects
+from ctrlgen.design.designs import Design
+from ctrlgen.design.sampling import pfoh
+from ctrlgen.fixed.linear import program_rows
+from ctrlgen.fixed.plan import make_plan
+from ctrlgen.realization.program import Program, realize
+from ctrlgen.sil.batch import LoopRadius
+from ctrlgen.sil.effects import PlantEffects
 
 
 def controller_ss(p: Program) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -199,8 +197,7 @@ def format_robustness(r: dict) -> str:
 def plot_regions(r: dict, path) -> None:
     """rho = 1 contours in the (k, m2) plane, one panel per controller, one line per word."""
     import matplotlib.pyplot as plt
-
-    from .plots import _save
+    from ctrlgen.sil.plots import _save
 
     fig, axes = plt.subplots(1, len(r), figsize=(4 * len(r), 3.6), squeeze=False)
     for ax, (name, x) in zip(axes[0], r.items()):

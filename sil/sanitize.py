@@ -1,4 +1,4 @@
-"""UBSan run of the generated C: ``python -m sil.sanitize [--config FILE]``.
+"""UBSan run of the generated C: ``python -m ctrlgen.sil.sanitize [--config FILE]``.
 
 Builds every controller at both word lengths with -fsanitize=undefined
 -fno-sanitize-recover=all -fno-wrapv (Python's own build flags carry -fwrapv, which would hide
@@ -16,20 +16,19 @@ import argparse
 import itertools
 import sys
 
-from generator.config import load_config
-from generator.design import CONTROLLERS, design_all
-from generator.jsonio import dumps
-from generator.plan import make_plan
-
-from .build import build
-from .scenario import THESIS
-from .sil import bittrue_replay, run_c
+from ctrlgen.config import load_config
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.fixed.plan import make_plan
+from ctrlgen.jsonio import dumps
+from ctrlgen.sil.build import build
+from ctrlgen.sil.scenario import THESIS
+from ctrlgen.sil.sil import bittrue_replay, run_c
 
 
 def extremes(built, plan, dac_updates: int, steps: int = 64) -> dict:
     """Every pattern of {min, max, 0, -1} on the inputs, each held for ``steps`` steps; the C
     must equal the bit-true model (which saturates) at every step and keep u in its limits."""
-    from generator.bittrue import BitTrue
+    from ctrlgen.fixed.bittrue import BitTrue
 
     bt = BitTrue(plan)
     out_fields = [f for f, _ in plan.program.outputs]
@@ -68,7 +67,7 @@ def extremes(built, plan, dac_updates: int, steps: int = 64) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sil.sanitize")
+    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.sanitize")
     ap.add_argument("--config")
     args = ap.parse_args(argv)
     d = design_all(load_config(args.config))

@@ -36,7 +36,7 @@ class Scenario:
         If given, per-sample values of r and d (d held over each period), with period
         ``table_h``; they replace the step lists.
     name : str
-    effects : sil.effects.PlantEffects or None
+    effects : ctrlgen.sil.effects.PlantEffects or None
     """
 
     t_end: float = 60.0
@@ -51,7 +51,7 @@ class Scenario:
     table_h: float = 0.0
     name: str = "thesis"
     effects: object | None = field(default=None, compare=False)
-    """sil.effects.PlantEffects of a scenario file's [effects] table (None: the ideal plant)."""
+    """ctrlgen.sil.effects.PlantEffects of a scenario file's [effects] table (None: the ideal plant)."""
 
     def _table(self, table: np.ndarray, t: np.ndarray | float) -> np.ndarray:
         k = np.floor(np.asarray(t, dtype=float) / self.table_h + 1e-9).astype(int)
@@ -114,10 +114,10 @@ def random_scenario(seed: int, t_end: float, h: float, r_max: float, d_max: floa
 
 
 def worst_case(model, output: str, steps: int, h: float, bounds: dict[str, float], name: str = "") -> Scenario:
-    """Exogenous sequences that drive ``output`` of a closed-loop model (generator.linear) to
+    """Exogenous sequences that drive ``output`` of a closed-loop model (ctrlgen.fixed.linear) to
     its worst case at the last sample: each input at its bound, with the sign of the impulse
     response from that input (reversed in time)."""
-    from generator.l1 import impulse_response
+    from ctrlgen.fixed.l1 import impulse_response
 
     k = model.out(output)
     ex = [model.inp(n) for n in model.exogenous]

@@ -32,7 +32,7 @@ TOML (every table optional; times in s, amplitudes in the signal's units)::
     cutoff = 2.0
     seed = 2
 
-    [effects]                          # options of the SIL plant (sil.effects), all off by default
+    [effects]                          # options of the SIL plant (ctrlgen.sil.effects), all off by default
     mismatch = {k = -0.1}              # the simulated plant's spring 10 % softer
     bumpers = [[-0.05, 0.05], [-0.05, 0.05]]   # position limits of each mass (m)
     counts_per_m = 20000.0             # encoder resolution
@@ -61,10 +61,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from generator.errors import ConfigError
-
-from .scenario import THESIS, Scenario, random_scenario
+from ctrlgen.errors import ConfigError
+from ctrlgen.sil.scenario import THESIS, Scenario, random_scenario
 
 KINDS = {"reference": ("step", "ramp"), "load": ("step", "ramp"), "noise": ("sine", "white", "band")}
 _KEYS = {
@@ -233,7 +231,7 @@ def spec_from_dict(raw: dict, path: Path) -> ScenarioSpec:
         parts[section] = [_item(path, section, i, it, t_end) for i, it in enumerate(items)]
     effects = None
     if "effects" in raw:
-        from .effects import effects_from_dict
+        from ctrlgen.sil.effects import effects_from_dict
 
         try:
             effects = effects_from_dict(raw["effects"], "effects")

@@ -16,18 +16,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from generator.bittrue import BitTrue
-from generator.design import Design
-from generator.plan import Plan
-from generator.sampling import pfoh
-
-from .build import Built
-from .child import Out, call_isolated
-from .loop import output_noise
-from .metrics import scenario_metrics
-from .scenario import Scenario
-from .simulate import loop_spec, simulate_program, simulate_with
+from ctrlgen.design.designs import Design
+from ctrlgen.design.sampling import pfoh
+from ctrlgen.fixed.bittrue import BitTrue
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.sil.build import Built
+from ctrlgen.sil.child import Out, call_isolated
+from ctrlgen.sil.loop import output_noise
+from ctrlgen.sil.metrics import scenario_metrics
+from ctrlgen.sil.scenario import Scenario
+from ctrlgen.sil.simulate import loop_spec, simulate_program, simulate_with
 
 
 @dataclass
@@ -107,7 +105,7 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
     run = f"{built.prefix}_sil_run"
     n_x = d.plant.n
     slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, n_x))).ravel()
-    # the harness runs in a child process (sil.child); xs row k is written when step k starts,
+    # the harness runs in a child process (ctrlgen.sil.child); xs row k is written when step k starts,
     # so the rows written tell the step reached after a failure
     outputs = [Out(itype, K * len(p.inputs)), Out(itype, K * len(p.outputs)), Out(itype, K * len(p.states)), Out(np.float64, K * n_x, np.nan)]
     n, seconds, (ins, outs, states, xs) = call_isolated(

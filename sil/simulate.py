@@ -4,13 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from generator.design import CONTROLLERS, Design
-from generator.kinds import kind_of
-
-from .continuous import run_continuous
-from .loop import Trace, run_loop
-from .metrics import scenario_metrics
-from .scenario import THESIS, Scenario
+from ctrlgen.design.designs import CONTROLLERS, Design
+from ctrlgen.kinds import kind_of
+from ctrlgen.sil.continuous import run_continuous
+from ctrlgen.sil.loop import Trace, run_loop
+from ctrlgen.sil.metrics import scenario_metrics
+from ctrlgen.sil.scenario import THESIS, Scenario
 
 
 @dataclass(frozen=True)
@@ -35,7 +34,7 @@ def float_controller(d: Design, name: str):
 
 def simulate_with(d: Design, name: str, controller, scenario: Scenario = THESIS, substeps: int = 8, resync=None) -> Trace:
     """``controller`` in the closed loop of controller kind ``name`` (its measurements, hold,
-    period); ``resync``: plant states to restart from at each sample (sil.loop.run_loop)."""
+    period); ``resync``: plant states to restart from at each sample (ctrlgen.sil.loop.run_loop)."""
     spec = loop_spec(d, name)
     return run_loop(
         d.plant, controller, scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps, resync=resync
@@ -48,7 +47,7 @@ def simulate_float(d: Design, name: str, scenario: Scenario = THESIS, substeps: 
 
 def simulate_program(d: Design, name: str, program, scenario: Scenario = THESIS, substeps: int = 1) -> Trace:
     """A realization's program, run in float64, in the closed loop."""
-    from generator.realization import FloatProgram
+    from ctrlgen.realization.program import FloatProgram
 
     return simulate_with(d, name, FloatProgram(program), scenario, substeps)
 
@@ -74,7 +73,7 @@ def simulate_all(d: Design, scenario: Scenario = THESIS) -> dict[str, tuple[Trac
 
 def simulate_plan(d: Design, plan, scenario: Scenario = THESIS, substeps: int = 1):
     """The bit-true integer controller of ``plan`` in closed loop: (trace, bit-true model)."""
-    from generator.bittrue import BitTrue
+    from ctrlgen.fixed.bittrue import BitTrue
 
     bt = BitTrue(plan)
     return simulate_with(d, plan.controller, bt, scenario, substeps), bt
@@ -109,9 +108,8 @@ def compare_plan(d: Design, plan, scenario: Scenario = THESIS) -> dict:
 
 def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
     """compare_plan on the thesis scenario and on the worst-case sequences for u and y2."""
-    from generator.linear import loop_model
-
-    from .scenario import worst_case
+    from ctrlgen.fixed.linear import loop_model
+    from ctrlgen.sil.scenario import worst_case
 
     model = loop_model(plan.quantized_program(), d.plant)
     spec = loop_spec(d, plan.controller)

@@ -1,7 +1,7 @@
 """The generated C on embedded targets: cross builds, sizes, bit-exact emulated runs and the
 cost of a step.
 
-``python -m sil.target [--generated DIR] [--compile-only | --cost] [--json]``
+``python -m ctrlgen.sil.target [--generated DIR] [--compile-only | --cost] [--json]``
 
 Targets
   cortex-m4      arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb; run on QEMU's mps2-an386 board.
@@ -21,17 +21,17 @@ Targets
    max, 0, -1} on the inputs, uniformly random words, then zeros) through <prefix>_step and
    prints the outputs and the states after each step (and, for PFOH, <prefix>_ramp for every
    DAC slot and two larger j). They are compared integer for integer with
-   :class:`generator.bittrue.BitTrue` on the same inputs (the ramp with
-   generator.bittrue.ramp_value).
+   :class:`ctrlgen.fixed.bittrue.BitTrue` on the same inputs (the ramp with
+   ctrlgen.fixed.bittrue.ramp_value).
 3. On the Cortex-M cores every step's executed instructions are counted in the same run (method:
-   :data:`sil.target_cost.COUNT_METHOD`); ``--cost`` prints, per controller, core and level,
+   :data:`ctrlgen.sil.target_cost.COUNT_METHOD`); ``--cost`` prints, per controller, core and level,
    their min, mean and max over the thesis inputs and the extremes, the .text and stack frame
    (``-fstack-usage``) of the step, the products of the plan and the ratio to the
-   multiply-accumulate bound (:mod:`sil.target_cost`).
+   multiply-accumulate bound (:mod:`ctrlgen.sil.target_cost`).
 
-Modules: :mod:`sil.target_toolchain` (tools, builds, object files), :mod:`sil.target_vectors`
-(plans, inputs, model, program text, parsing; no cross compiler needed), :mod:`sil.target_run`
-(build, emulate, compare, count), :mod:`sil.target_cost` (the cost table).
+Modules: :mod:`ctrlgen.sil.target_toolchain` (tools, builds, object files), :mod:`ctrlgen.sil.target_vectors`
+(plans, inputs, model, program text, parsing; no cross compiler needed), :mod:`ctrlgen.sil.target_run`
+(build, emulate, compare, count), :mod:`ctrlgen.sil.target_cost` (the cost table).
 
 Before running, the plan digests and file hashes in ``generated/manifest.json`` are checked
 against the current plans, so a stale ``generated/`` is reported as such, not as a mismatch.
@@ -44,11 +44,10 @@ import json
 import sys
 from pathlib import Path
 
-from generator.design import CONTROLLERS
-from generator.generate import WORD_DIRS
-from generator.render import prefix_for
-
-from .target_cost import (
+from ctrlgen.codegen.generate import WORD_DIRS
+from ctrlgen.codegen.render import prefix_for
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.sil.target_cost import (
     COUNT_METHOD,
     cost_table,
     format_detail,
@@ -57,10 +56,10 @@ from .target_cost import (
     format_summary,
     recommended_levels,
 )
-from .target_run import AVR_HZ, TargetError, run_emulated
-from .target_toolchain import GENERATED, TARGETS, compile_sizes
-from .target_vectors import manifest_problems, nominal, plan_for
-from .target_word16 import GOOD_ENOUGH, NOISE_AMPLITUDE, format_word_choices, word_choices
+from ctrlgen.sil.target_run import AVR_HZ, TargetError, run_emulated
+from ctrlgen.sil.target_toolchain import GENERATED, TARGETS, compile_sizes
+from ctrlgen.sil.target_vectors import manifest_problems, nominal, plan_for
+from ctrlgen.sil.target_word16 import GOOD_ENOUGH, NOISE_AMPLITUDE, format_word_choices, word_choices
 
 # --------------------------------------------------------------------------- CLI
 
@@ -193,7 +192,7 @@ def cost_main(generated: Path, as_json: bool, controllers: list[str] | None, che
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sil.target", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.target", description=__doc__.splitlines()[0])
     ap.add_argument("--generated", type=Path, default=GENERATED, help="folder with int32/ and int16/ (default generated/)")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--compile-only", action="store_true", help="cross builds and sizes, no emulated runs")

@@ -16,13 +16,12 @@ import statistics
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from generator.design import CONTROLLERS
-from generator.generate import WORD_DIRS
-from generator.plan import Plan
-
-from .target_run import EmulatedRun, run_emulated
-from .target_toolchain import GENERATED, TARGETS, Target, TargetError
-from .target_vectors import Inputs, input_sequence, nominal, plan_for
+from ctrlgen.codegen.generate import WORD_DIRS
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.sil.target_run import EmulatedRun, run_emulated
+from ctrlgen.sil.target_toolchain import GENERATED, TARGETS, Target, TargetError
+from ctrlgen.sil.target_vectors import Inputs, input_sequence, nominal, plan_for
 
 # (target, optimisation level) of the cost table, in its column order
 CONFIGS = (("cortex-m4", "-O2"), ("cortex-m4", "-Os"), ("cortex-m0plus", "-Os"), ("cortex-m0plus", "-O2"))

@@ -1,6 +1,6 @@
 """Emulated runs: build the test program of one controller for a target, run it on QEMU or
 simavr, and compare what it printed with the bit-true model; on the Cortex-M cores also count
-the instructions of every step (see :func:`sil.target_vectors.instruction_counts`) and, as an
+the instructions of every step (see :func:`ctrlgen.sil.target_vectors.instruction_counts`) and, as an
 independent check of that count, from QEMU's single-step execution trace."""
 
 from __future__ import annotations
@@ -14,12 +14,11 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from generator.design import Design
-from generator.generate import WORD_DIRS
-from generator.plan import Plan
-from generator.render import prefix_for, render_template
-
-from .target_toolchain import (
+from ctrlgen.codegen.generate import WORD_DIRS
+from ctrlgen.codegen.render import prefix_for, render_template
+from ctrlgen.design.designs import Design
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.sil.target_toolchain import (
     DEFAULT_OPT,
     GENERATED,
     PROGRAM_FLAGS,
@@ -33,7 +32,15 @@ from .target_toolchain import (
     stack_usage,
     symbols,
 )
-from .target_vectors import Inputs, compare, expected_trace, input_sequence, instruction_counts, parse_output, render_program
+from ctrlgen.sil.target_vectors import (
+    Inputs,
+    compare,
+    expected_trace,
+    input_sequence,
+    instruction_counts,
+    parse_output,
+    render_program,
+)
 
 AVR_HZ = 16_000_000
 AVR_TIMER_PRESCALE = 8

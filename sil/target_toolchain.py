@@ -12,11 +12,10 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
-from generator.design import CONTROLLERS
-from generator.generate import WORD_DIRS
-from generator.render import prefix_for
-
-from .build import STRICT as HOST_STRICT
+from ctrlgen.codegen.generate import WORD_DIRS
+from ctrlgen.codegen.render import prefix_for
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.sil.build import STRICT as HOST_STRICT
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"

@@ -13,14 +13,13 @@ from dataclasses import dataclass, field
 from functools import cache, lru_cache
 from pathlib import Path
 
-from generator.bittrue import BitTrue, ramp_value
-from generator.config import Config
-from generator.design import CONTROLLERS, Design, design_all
-from generator.generate import WORD_DIRS, plan_digest
-from generator.plan import Plan, make_plan
-from generator.render import HELPER_HEADER, prefix_for, render_template
-
-from .target_toolchain import GENERATED
+from ctrlgen.codegen.generate import WORD_DIRS, plan_digest
+from ctrlgen.codegen.render import HELPER_HEADER, prefix_for, render_template
+from ctrlgen.config import Config
+from ctrlgen.design.designs import CONTROLLERS, Design, design_all
+from ctrlgen.fixed.bittrue import BitTrue, ramp_value
+from ctrlgen.fixed.plan import Plan, make_plan
+from ctrlgen.sil.target_toolchain import GENERATED
 
 # --------------------------------------------------------------------------- plans, manifest
 
@@ -100,8 +99,8 @@ def input_sequence(d: Design, plan: Plan, seed: int = 7, random_steps: int = 128
         steps (saturation and the output limits engage);
     random: uniformly random words; zeros: all inputs 0 (recovery).
     """
-    from sil.scenario import THESIS
-    from sil.simulate import simulate_plan
+    from ctrlgen.sil.scenario import THESIS
+    from ctrlgen.sil.simulate import simulate_plan
 
     names = plan.program.inputs
     a = plan.arith

@@ -14,12 +14,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from generator.design import CONTROLLERS
-
-from .scenario import THESIS
-from .simulate import simulate_plan, simulate_program
-from .target_cost import CostRow, _grid
-from .target_vectors import nominal, plan_for
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.sil.scenario import THESIS
+from ctrlgen.sil.simulate import simulate_plan, simulate_program
+from ctrlgen.sil.target_cost import CostRow, _grid
+from ctrlgen.sil.target_vectors import nominal, plan_for
 
 CORE, OPT = "cortex-m0plus", "-Os"
 NOISE_AMPLITUDE = THESIS.noise_amp

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import pytest
-
-from generator.config import Config
-from generator.design import design_all
+from ctrlgen.config import Config
+from ctrlgen.design.designs import design_all
 
 
 @pytest.fixture(scope="session")
@@ -15,15 +14,15 @@ def nominal():
 
 @pytest.fixture(scope="session")
 def thesis_runs(nominal):
-    from sil.simulate import simulate_all
+    from ctrlgen.sil.simulate import simulate_all
 
     return simulate_all(nominal)
 
 
 @pytest.fixture(scope="session")
 def plans32_16(nominal):
-    from generator.design import CONTROLLERS
-    from generator.plan import make_plan
+    from ctrlgen.design.designs import CONTROLLERS
+    from ctrlgen.fixed.plan import make_plan
 
     return {(n, w): make_plan(nominal, n, w) for w in (32, 16) for n in CONTROLLERS}
 
@@ -33,7 +32,7 @@ def built(nominal, plans32_16):
     """Every controller compiled once (the C keeps no global state, so sharing is safe)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from sil.build import build
+    from ctrlgen.sil.build import build
 
     with ThreadPoolExecutor(max_workers=2) as pool:
         mods = list(pool.map(lambda k: build(nominal, plans32_16[k]), plans32_16))

@@ -7,14 +7,13 @@ import shutil
 from pathlib import Path
 
 import control
+import ctrlgen.sil.api
 import lti_examples as ex
 import numpy as np
 import pytest
-
-import sil.api
-from generator import api
-from generator.errors import ConfigError
-from generator.linear import loop_model
+from ctrlgen import api
+from ctrlgen.errors import ConfigError
+from ctrlgen.fixed.linear import loop_model
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = str(ROOT / "examples" / "short_scenario.toml")
@@ -45,7 +44,7 @@ def test_python_control_objects_through_plan_sil_and_back(case):
     cfg = api.config_from(plant, {case: ctl}, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0), **kw)
     d = api.design(cfg)
     p16 = api.plan(d, case, 16)
-    res = sil.api.sil(d, p16, SHORT)
+    res = ctrlgen.sil.api.sil(d, p16, SHORT)
     assert res["max_abs_diff_bittrue"] == 0
     assert res["within_bounds"] is True
     # the intersample response of the C run restarts from the harness's plant state each

@@ -6,10 +6,9 @@ import shutil
 import subprocess
 
 import pytest
-
-from generator.bittrue import BitTrue
-from generator.config import Config
-from generator.generate import generate_files, stale_files, write_tree
+from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
+from ctrlgen.config import Config
+from ctrlgen.fixed.bittrue import BitTrue
 
 APP = """#include <stdio.h>
 #include "pi{w}.h"

@@ -3,12 +3,11 @@ equal to its bit-true model, beside the float controller's init_at."""
 
 import numpy as np
 import pytest
-
-from generator.bittrue import BitTrue
-from generator.bumpless import float_init_at, init_at_ints, init_gains, init_plan, set_bittrue_state
-from generator.design import CONTROLLERS
-from generator.realization import FloatProgram
-from sil.lti import Propagator
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.fixed.bittrue import BitTrue
+from ctrlgen.fixed.bumpless import float_init_at, init_at_ints, init_gains, init_plan, set_bittrue_state
+from ctrlgen.realization.program import FloatProgram
+from ctrlgen.sil.lti import Propagator
 
 JOBS = [(n, w) for w in (32, 16) for n in CONTROLLERS]
 P0 = 0.4  # the plant at rest with both masses here (m); the spring is relaxed

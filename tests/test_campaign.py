@@ -10,14 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from generator.cli import main
-from generator.errors import ConfigError
-from generator.linear import loop_model
-from generator.realization import realize
-from sil.campaign import Store
-from sil.campaign_spec import load_campaign
-from sil.effects import PlantEffects
+from ctrlgen.cli import main
+from ctrlgen.errors import ConfigError
+from ctrlgen.fixed.linear import loop_model
+from ctrlgen.realization.program import realize
+from ctrlgen.sil.campaign import Store
+from ctrlgen.sil.campaign_spec import load_campaign
+from ctrlgen.sil.effects import PlantEffects
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -68,7 +67,7 @@ def test_campaign_matrix_and_stability_from_eigenvalues(small, nominal):
     for r in recs:
         if r["word"] != "float":
             assert r["pass"]["bittrue"], r["id"]
-        # independent: the eigenvalues of the perturbed closed loop (generator.linear)
+        # independent: the eigenvalues of the perturbed closed loop (ctrlgen.fixed.linear)
         if r["word"] == "float":
             plant = PlantEffects(mismatch=tuple(variants[r["variant"]].items())).plant(nominal.config.plant)
             rho = max(abs(np.linalg.eigvals(loop_model(realize(nominal, r["controller"]), plant).A)))
@@ -137,7 +136,7 @@ def test_kill_and_rerun_gives_the_uninterrupted_summary(tmp_path):
     f = tmp_path / "kill.toml"
     f.write_text(KILL)
     (tmp_path / "short.toml").write_text(SHORT)
-    cmd = [sys.executable, "-m", "generator.cli", "campaign", str(f), "--jobs", "1", "--quiet", "--json"]
+    cmd = [sys.executable, "-m", "ctrlgen.cli", "campaign", str(f), "--jobs", "1", "--quiet", "--json"]
     full = tmp_path / "full"
     subprocess.run(cmd + ["--out", str(full)], check=True, cwd=ROOT, capture_output=True)
     part = tmp_path / "part"
@@ -195,7 +194,7 @@ def test_ctrl_c_stops_at_once_keeps_the_finished_runs_and_resumes(tmp_path):
     f.write_text(KILL)
     (tmp_path / "short.toml").write_text(SHORT)
     out = tmp_path / "o"
-    cmd = [sys.executable, "-m", "generator.cli", "campaign", str(f), "--out", str(out), "--jobs", "2", "--quiet"]
+    cmd = [sys.executable, "-m", "ctrlgen.cli", "campaign", str(f), "--out", str(out), "--jobs", "2", "--quiet"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
     res = out / "results.jsonl"
     deadline = time.time() + 120

@@ -4,8 +4,7 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from generator.cli import main
+from ctrlgen.cli import main
 
 
 def test_design_json_has_the_documented_keys(capsys):

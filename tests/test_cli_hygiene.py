@@ -7,11 +7,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import ctrlgen.codegen.outdir as outdir
 import pytest
-
-import generator.outdir as outdir
-from generator.cli import main
-from generator.render import ctrlgen_version
+from ctrlgen.cli import main
+from ctrlgen.codegen.render import ctrlgen_version
 
 EXE = Path(sys.executable).with_name("ctrlgen")
 needs_exe = pytest.mark.skipif(not EXE.exists(), reason="console script not installed")

@@ -9,15 +9,14 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
-from generator.cli import main
-from generator.config import Config
-from generator.design import CONTROLLERS, design_all
-from generator.errors import ConfigError
-from generator.generate import generate_files, stale_files, write_tree
-from generator.plan import make_plan
-from generator.render import render
-from sil.build import STRICT, clang_optional_flags, compile_cxx, write_sources
+from ctrlgen.cli import main
+from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
+from ctrlgen.codegen.render import render
+from ctrlgen.config import Config
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.errors import ConfigError
+from ctrlgen.fixed.plan import make_plan
+from ctrlgen.sil.build import STRICT, clang_optional_flags, compile_cxx, write_sources
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
@@ -67,7 +66,7 @@ def test_write_tree_is_all_or_nothing(tmp_path, monkeypatch):
             raise OSError("disk full")
         return open(*a, **k)
 
-    monkeypatch.setattr("generator.outdir.open", flaky, raising=False)
+    monkeypatch.setattr("ctrlgen.codegen.outdir.open", flaky, raising=False)
     with pytest.raises(OSError):
         write_tree(_tree("A\n", "B\n"), out)
     monkeypatch.undo()

@@ -1,10 +1,9 @@
 import math
 
 import pytest
-
-from generator.cli import main
-from generator.config import Config, config_from_dict, load_config
-from generator.errors import ConfigError
+from ctrlgen.cli import main
+from ctrlgen.config import Config, config_from_dict, load_config
+from ctrlgen.errors import ConfigError
 
 
 def test_defaults_are_the_thesis_nominal_designs():

@@ -2,16 +2,15 @@
 
 import numpy as np
 import pytest
-
-from generator.errors import ConfigError
-from generator.l1 import impulse_response
-from generator.linear import loop_model
-from generator.realization import FloatProgram, realize
-from generator.sampling import pfoh
-from sil.effects import CStep, PlantEffects, effects_from_dict, run_effects
-from sil.loop import run_loop
-from sil.scenario import THESIS, Scenario
-from sil.simulate import float_controller, loop_spec
+from ctrlgen.design.sampling import pfoh
+from ctrlgen.errors import ConfigError
+from ctrlgen.fixed.l1 import impulse_response
+from ctrlgen.fixed.linear import loop_model
+from ctrlgen.realization.program import FloatProgram, realize
+from ctrlgen.sil.effects import CStep, PlantEffects, effects_from_dict, run_effects
+from ctrlgen.sil.loop import run_loop
+from ctrlgen.sil.scenario import THESIS, Scenario
+from ctrlgen.sil.simulate import float_controller, loop_spec
 
 
 def _run(d, name, sc, effects, controller=None, substeps=8):

@@ -4,8 +4,7 @@
 from pathlib import Path
 
 import pytest
-
-from sil.eva import MACHDEPS, MUTATIONS, broken, controllers, expected_machdeps, frama_c, run_eva, struct_fields
+from ctrlgen.sil.eva import MACHDEPS, MUTATIONS, broken, controllers, expected_machdeps, frama_c, run_eva, struct_fields
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = controllers(ROOT / "generated")
@@ -37,7 +36,7 @@ def test_eva_no_alarm_and_every_broken_copy_caught(folder, prefix, word, machdep
     r = run_eva(folder, prefix, machdep)
     assert r.alarms == 0, r.log[-3000:]
     assert r.reached[0] > 0.8 * r.reached[1]  # the analysis went through the step
-    # the self-test on the machine model each word is meant for (python -m sil.eva runs both)
+    # the self-test on the machine model each word is meant for (python -m ctrlgen.sil.eva runs both)
     if machdep != ("x86_32" if word == 32 else "x86_16"):
         return
     src = (folder / f"{prefix}.c").read_text()

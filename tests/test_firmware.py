@@ -3,12 +3,11 @@ writes the DAC M times a period, against the plant model compiled in; what it pr
 SIL run of the same controller, bit for bit, for every controller."""
 
 import pytest
-
-from generator.design import CONTROLLERS
-from sil.firmware import TARGET, example, expected_lines, hold_of, render_example, run_example
-from sil.scenario import THESIS
-from sil.sil import run_c
-from sil.target_toolchain import GENERATED
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.sil.firmware import TARGET, example, expected_lines, hold_of, render_example, run_example
+from ctrlgen.sil.scenario import THESIS
+from ctrlgen.sil.sil import run_c
+from ctrlgen.sil.target_toolchain import GENERATED
 
 JOBS = [(n, w) for w in (32, 16) for n in CONTROLLERS]
 

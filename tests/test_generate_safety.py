@@ -12,12 +12,11 @@ import os
 import shutil
 from pathlib import Path
 
+import ctrlgen.codegen.outdir as outdir
 import pytest
-
-import generator.outdir as outdir
-from generator.cli import main
-from generator.errors import ConfigError
-from generator.generate import stale_files, write_tree
+from ctrlgen.cli import main
+from ctrlgen.codegen.generate import stale_files, write_tree
+from ctrlgen.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -9,15 +9,14 @@ import sys
 from pathlib import Path
 
 import pytest
+from ctrlgen.cli import main
+from ctrlgen.config import _RULES, Config, config_from_dict
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.errors import ConfigError, PlanError
+from ctrlgen.fixed.plan import make_plan
+from ctrlgen.sil.build import STRICT, compilers, write_sources
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from generator.cli import main
-from generator.config import _RULES, Config, config_from_dict
-from generator.design import CONTROLLERS, design_all
-from generator.errors import ConfigError, PlanError
-from generator.plan import make_plan
-from sil.build import STRICT, compilers, write_sources
 
 KEYS = [(s, k) for s, rules in _RULES.items() for k in rules if k != "estimator_model"]
 
@@ -119,7 +118,7 @@ def test_bad_scenarios_are_refused_before_any_work(capsys, scenario):
 
 
 def _compile_strict(d, plan, folder: Path) -> None:
-    from generator.render import render_harness
+    from ctrlgen.codegen.render import render_harness
 
     folder.mkdir()
     r = write_sources(d, plan, folder)

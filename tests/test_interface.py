@@ -7,12 +7,11 @@ import shutil
 import subprocess
 
 import pytest
-
-from generator.config import Config, config_from_dict
-from generator.design import CONTROLLERS, design_all
-from generator.generate import generate_files
-from generator.render import render
-from sil.build import STRICT
+from ctrlgen.codegen.generate import generate_files
+from ctrlgen.codegen.render import render
+from ctrlgen.config import Config, config_from_dict
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.sil.build import STRICT
 
 UNITS = {"r": "m", "y": "m", "y1": "m", "y2": "m", "u": "sqrt(N m)", "u_start": "sqrt(N m)", "du": "sqrt(N m)"}
 VALUES = [0.0, 0.5, -0.5, 1 / 3, -1 / 3, 0.999, -0.999, 1e-9, -1e-9, 3.7, -3.7, 1e6, -1e6, 1e300, -1e300]

@@ -13,12 +13,11 @@ import control
 import lti_examples as ex
 import numpy as np
 import pytest
-
-from generator.cli import main
-from generator.config import config_from_dict, load_config
-from generator.design import design_all
-from generator.discrete_pid import pid_coefficients
-from generator.errors import ConfigError
+from ctrlgen.cli import main
+from ctrlgen.config import config_from_dict, load_config
+from ctrlgen.design.designs import design_all
+from ctrlgen.design.discrete_pid import pid_coefficients
+from ctrlgen.errors import ConfigError
 
 CTRLGEN = str(Path(sys.executable).parent / "ctrlgen")
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -81,7 +80,7 @@ def test_closed_loop_eigenvalues_match_python_control():
     assert _match(ours, z) < 1e-9
     assert max(abs(z)) < 1.0 < max(abs(np.linalg.eigvals(plant.A)))  # open-loop unstable, closed-loop stable
     d = design_all(load_config(EXAMPLES / "three_mass_lqg.toml"))
-    from generator.kinds import closed_loop_poles
+    from ctrlgen.kinds import closed_loop_poles
 
     assert _match(closed_loop_poles(d, "mass3_lqg"), _statespace_loop(ex.three_mass(), ex.three_mass_lqg(), 0.02)) < 1e-9
 
@@ -99,7 +98,7 @@ def _statespace_loop(plant, k, h) -> np.ndarray:
 
 def test_pid_by_gains_eigenvalues_match_python_control():
     d = design_all(load_config(EXAMPLES / "dc_motor_pid.toml"))
-    from generator.kinds import closed_loop_poles
+    from ctrlgen.kinds import closed_loop_poles
 
     g, h = ex.MOTOR_PID, 0.01
     c = pid_coefficients(g["Kc"], g["Ti"], g["Td"], g["N"], g["beta"], 0.0, h, math.sqrt(g["Ti"] * g["Td"]))
@@ -113,9 +112,9 @@ def test_pid_by_gains_eigenvalues_match_python_control():
 
 
 def test_three_stiff_masses_are_refused_at_16_bits_with_the_reason():
-    from generator import api
-    from generator.errors import PlanError
-    from generator.plan import make_plan
+    from ctrlgen import api
+    from ctrlgen.errors import PlanError
+    from ctrlgen.fixed.plan import make_plan
 
     plant = ex.three_mass(k=50.0)
     cfg = api.config_from(plant, {"m": ex.observer_lq(plant, 0.02, 1, 10.0, 0.1, 1.0)}, tracked=1, h=0.02, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0))
@@ -180,9 +179,9 @@ def test_statespace_plant_needs_controllers():
 
 
 def test_zero_coefficients_are_dropped_terms():
-    from generator.fixedpoint import Format, arith_for
-    from generator.realization import Assign, Term
-    from generator.scaling import plan_assign
+    from ctrlgen.fixed.arith import Format, arith_for
+    from ctrlgen.fixed.scaling import plan_assign
+    from ctrlgen.realization.program import Assign, Term
 
     fm = {"x": Format(16, 10), "y": Format(16, 12), "t": Format(16, 10)}
     pa = plan_assign(Assign("t", (Term(0.0, "y", "zero"), Term(0.5, "x", "half"))), fm, arith_for(16))
@@ -196,8 +195,8 @@ def test_zero_coefficients_are_dropped_terms():
 @pytest.mark.slow
 def test_a_state_of_nothing_compiles_to_zero():
     """A controller state whose next value has no nonzero term: the C assigns 0, bit-exact."""
-    from generator import api
-    from sil.api import sil
+    from ctrlgen import api
+    from ctrlgen.sil.api import sil
 
     k = ex.maglev_observer()
     A, B, C = np.zeros((4, 4)), np.zeros((4, 3)), np.zeros((1, 4))
@@ -212,9 +211,9 @@ def test_a_state_of_nothing_compiles_to_zero():
 
 
 def test_thesis_kinds_mix_with_a_pid_by_gains():
-    from generator.config import Config
-    from generator.plan import make_plan
-    from generator.render import render
+    from ctrlgen.codegen.render import render
+    from ctrlgen.config import Config
+    from ctrlgen.fixed.plan import make_plan
 
     cfg = config_from_dict(
         {"controller": [{"name": "mypi", "kind": "thesis_pi"}, {"name": "g", "kind": "pid", "Kc": 2.4, "Ti": 1.0 / 1.28451, "Td": 0.2 / 1.28451}]}

@@ -7,8 +7,7 @@ from __future__ import annotations
 import shutil
 
 import pytest
-
-from sil import misra as M
+from ctrlgen.sil import misra as M
 
 
 def need_cppcheck() -> None:

@@ -7,18 +7,17 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from generator.bittrue import BitTrue
-from generator.cli import main
-from generator.config import Config
-from generator.design import design_all
-from generator.errors import PlanError
-from generator.linear import loop_model
-from generator.plan import _offset_proof, make_plan
-from generator.realization import REALIZATIONS, realize, run_float
-from generator.scaling import PlannedTerm
-from sil.scenario import LARGE_LOADS, THESIS, Scenario
-from sil.simulate import simulate_float, simulate_plan, simulate_program
+from ctrlgen.cli import main
+from ctrlgen.config import Config
+from ctrlgen.design.designs import design_all
+from ctrlgen.errors import PlanError
+from ctrlgen.fixed.bittrue import BitTrue
+from ctrlgen.fixed.linear import loop_model
+from ctrlgen.fixed.plan import _offset_proof, make_plan
+from ctrlgen.fixed.scaling import PlannedTerm
+from ctrlgen.realization.program import REALIZATIONS, realize, run_float
+from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, Scenario
+from ctrlgen.sil.simulate import simulate_float, simulate_plan, simulate_program
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +101,7 @@ def test_feedback_residue_semantics(nominal, pf16):
             checked.append(1)
             return vals
 
-    from sil.simulate import simulate_with
+    from ctrlgen.sil.simulate import simulate_with
 
     simulate_with(nominal, "pfoh_lqg", Checked(pf16), THESIS, substeps=1)
     assert len(checked) > 2000
@@ -120,7 +119,7 @@ def test_16_bit_state_feedback_at_float_quality(nominal, plans32_16):
     """Thesis scenario: the 16-bit ZOH and PFOH stay within 4e-4 of the ideal design on y2 in
     the worst case... measured; PFOH's load peak within 2 % of the float design's, and the
     thesis ranking (PFOH better than ZOH on load peak, noise on u, peak u) holds at 16 bits."""
-    from sil.metrics import scenario_metrics
+    from ctrlgen.sil.metrics import scenario_metrics
 
     m = {}
     for name, limit in (("zoh_lqg", 4e-4), ("pfoh_lqg", 4e-4)):
@@ -181,7 +180,7 @@ def test_plan_cli_realization_and_word(capsys):
 
 def test_rest_vectors_are_the_plant_rest(nominal):
     """At rest: positions r, velocities 0, the disturbance estimate = -u (the load)."""
-    from generator.rest import rest_vectors
+    from ctrlgen.realization.rest import rest_vectors
 
     p = realize(nominal, "zoh_lqg")
     r, u = (dict(x) for x in rest_vectors(p))
@@ -253,7 +252,7 @@ def test_double_word_reads_leave_the_float_program(nominal, plans32_16):
 
 
 def test_bounds_with_reproduces_the_plan_and_follows_a_changed_integer(nominal, pf16):
-    from generator.plan import bounds_with
+    from ctrlgen.fixed.plan import bounds_with
 
     rounding, coef = bounds_with(nominal, pf16, pf16.assigns)
     assert rounding == pf16.error_bound and coef == pf16.coefficient_error_bound
@@ -266,7 +265,7 @@ def test_integer_elimination_decides_like_fractions():
     """The rest-point solvability check on integer rows, against a direct rational solve."""
     from fractions import Fraction as F
 
-    from generator.rest import _solvable
+    from ctrlgen.realization.rest import _solvable
 
     rows = [{"a": F(1, 2), "b": F(3, 4)}, {"a": F(1), "b": F(3, 2)}, {"b": F(1, 8), "c": F(-1)}]
     assert _solvable(rows, [F(1), F(2), F(0)])  # the second row is twice the first

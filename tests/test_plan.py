@@ -5,20 +5,19 @@ import json
 
 import numpy as np
 import pytest
+from ctrlgen.cli import main
+from ctrlgen.config import Config
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.errors import PlanError
+from ctrlgen.fixed.arith import Format
+from ctrlgen.fixed.bittrue import BitTrue
+from ctrlgen.fixed.l1 import impulse_response, l1_gains
+from ctrlgen.fixed.linear import loop_model
+from ctrlgen.fixed.plan import make_plan, plan_assign
+from ctrlgen.sil.scenario import THESIS, Scenario, worst_case
+from ctrlgen.sil.simulate import compare_plan, loop_spec, simulate_plan
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from generator.bittrue import BitTrue
-from generator.cli import main
-from generator.config import Config
-from generator.design import CONTROLLERS, design_all
-from generator.errors import PlanError
-from generator.fixedpoint import Format
-from generator.l1 import impulse_response, l1_gains
-from generator.linear import loop_model
-from generator.plan import make_plan, plan_assign
-from sil.scenario import THESIS, Scenario, worst_case
-from sil.simulate import compare_plan, loop_spec, simulate_plan
 
 WORDS = (32, 16)
 CASES = [(n, w) for w in WORDS for n in CONTROLLERS]
@@ -266,8 +265,8 @@ def test_signals_that_excite_nothing_are_refused_clearly():
 
 
 def test_a_live_term_that_rounds_to_zero_is_refused(nominal):
-    from generator.plan import PlannedTerm
-    from generator.scaling import check_dropped as _check_dropped
+    from ctrlgen.fixed.plan import PlannedTerm
+    from ctrlgen.fixed.scaling import check_dropped as _check_dropped
 
     plan = make_plan(nominal, "pi", 16, realization="direct")
     a = plan.assign("I_next")

@@ -6,15 +6,14 @@ import random
 import subprocess
 
 import pytest
-
-from generator.bittrue import BitTrue
-from generator.cli import main
-from generator.config import config_from_dict
-from generator.design import design_all
-from generator.errors import ConfigError
-from generator.generate import generate_files
-from generator.render import prefix_for
-from sil.build import STRICT
+from ctrlgen.cli import main
+from ctrlgen.codegen.generate import generate_files
+from ctrlgen.codegen.render import prefix_for
+from ctrlgen.config import config_from_dict
+from ctrlgen.design.designs import design_all
+from ctrlgen.errors import ConfigError
+from ctrlgen.fixed.bittrue import BitTrue
+from ctrlgen.sil.build import STRICT
 
 
 def test_prefix_names_follow_the_config():

@@ -2,13 +2,12 @@ import json
 
 import numpy as np
 import pytest
-
-from generator.config import Config
-from generator.design import CONTROLLERS, design_all
-from generator.realization import FloatProgram, realize
-from sil.loop import run_loop
-from sil.scenario import THESIS
-from sil.simulate import float_controller, loop_spec
+from ctrlgen.config import Config
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.realization.program import FloatProgram, realize
+from ctrlgen.sil.loop import run_loop
+from ctrlgen.sil.scenario import THESIS
+from ctrlgen.sil.simulate import float_controller, loop_spec
 
 
 def _both(d, name):

@@ -13,10 +13,9 @@ from pathlib import Path
 from urllib.parse import unquote, urlparse
 
 import pytest
-
-from generator.cli import main
-from generator.design import CONTROLLERS
-from generator.generate import generate_files
+from ctrlgen.cli import main
+from ctrlgen.codegen.generate import generate_files
+from ctrlgen.design.designs import CONTROLLERS
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"
 CHROMIUM = Path("/usr/bin/chromium")
@@ -40,7 +39,7 @@ def _one_lsb_copy(plans, dest: Path):
 
 @pytest.fixture(scope="module")
 def site(nominal, plans32_16):
-    from sil.review.site import build_report
+    from ctrlgen.sil.review.site import build_report
 
     with tempfile.TemporaryDirectory(prefix="ctrlgen-report-test-") as tmp:
         tmp = Path(tmp)
@@ -50,7 +49,7 @@ def site(nominal, plans32_16):
 
 
 def test_recomputed_bounds_reproduce_the_plan(nominal, plans32_16):
-    from sil.review.diff import bounds_with, plan_bounds
+    from ctrlgen.sil.review.diff import bounds_with, plan_bounds
 
     for job in (("pi", 32), ("pfoh_lqg", 16)):
         plan = plans32_16[job]
@@ -187,8 +186,8 @@ def test_report_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
 def test_highlighted_c_is_the_file_and_links_every_coefficient(plans32_16):
     import html as html_mod
 
-    from generator.render import prefix_for
-    from sil.review.ccode import highlight
+    from ctrlgen.codegen.render import prefix_for
+    from ctrlgen.sil.review.ccode import highlight
 
     for (name, word), plan in plans32_16.items():
         prefix = prefix_for(name, word)

@@ -3,12 +3,11 @@ the stability region in (k, m2), float beside fixed point."""
 
 import numpy as np
 import pytest
-
-from generator.linear import loop_model
-from generator.realization import realize
-from sil.batch import LoopRadius
-from sil.effects import PlantEffects
-from sil.robust import controller_ss, margins, plant_ss, region, stable_interval
+from ctrlgen.fixed.linear import loop_model
+from ctrlgen.realization.program import realize
+from ctrlgen.sil.batch import LoopRadius
+from ctrlgen.sil.effects import PlantEffects
+from ctrlgen.sil.robust import controller_ss, margins, plant_ss, region, stable_interval
 
 
 def _rho_scaled(d, name, g):
@@ -71,7 +70,7 @@ def test_stability_region_zoh_soft_spring_and_16_bits_agree(nominal):
 def test_ctrlgen_robust_json(capsys, tmp_path):
     import json
 
-    from generator.cli import main
+    from ctrlgen.cli import main
 
     assert main(["robust", "--controller", "pid", "--grid", "3", "--json", "--plot", str(tmp_path)]) == 0
     r = json.loads(capsys.readouterr().out)["pid"]

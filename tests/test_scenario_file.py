@@ -4,12 +4,11 @@ import json
 
 import numpy as np
 import pytest
-
-from generator.cli import main
-from generator.config import Config
-from generator.errors import ConfigError
-from sil.scenario import THESIS
-from sil.scenario_file import builtin_scenario, load_scenario_file, resolve_scenario
+from ctrlgen.cli import main
+from ctrlgen.config import Config
+from ctrlgen.errors import ConfigError
+from ctrlgen.sil.scenario import THESIS
+from ctrlgen.sil.scenario_file import builtin_scenario, load_scenario_file, resolve_scenario
 
 H = 0.0274
 SIG = Config().signals

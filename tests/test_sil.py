@@ -7,16 +7,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from generator.bittrue import ramp_value
-from generator.cli import main
-from generator.config import Config
-from generator.design import CONTROLLERS, design_all
-from generator.plan import make_plan
-from sil.build import build
-from sil.scenario import THESIS, random_scenario
-from sil.sil import run_c, sil_check
-from sil.simulate import simulate_float
+from ctrlgen.cli import main
+from ctrlgen.config import Config
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.fixed.bittrue import ramp_value
+from ctrlgen.fixed.plan import make_plan
+from ctrlgen.sil.build import build
+from ctrlgen.sil.scenario import THESIS, random_scenario
+from ctrlgen.sil.sil import run_c, sil_check
+from ctrlgen.sil.simulate import simulate_float
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = [(n, w) for w in (32, 16) for n in CONTROLLERS]
@@ -49,7 +48,7 @@ def test_sil_metrics_match_the_float_simulation(nominal, built):
     """At 32 bits the C controller reproduces the float design's scenario metrics."""
     for name in CONTROLLERS:
         r = sil_check(nominal, built[(name, 32)], THESIS)
-        from sil.metrics import scenario_metrics
+        from ctrlgen.sil.metrics import scenario_metrics
 
         f = scenario_metrics(simulate_float(nominal, name, THESIS), THESIS)
         for k in ("overshoot", "load_peak", "noise_u"):
@@ -119,7 +118,7 @@ def test_other_plant_generates_c_that_passes_sil(tmp_path):
     assert main(["generate", "--config", str(cfg), "--out", str(out), "--check"]) == 0
     for word in ("32", "16"):
         res = subprocess.run(
-            [sys.executable, "-m", "generator.cli", "sil", "--config", str(cfg), "--from", str(out), "--word", word, "--json"],
+            [sys.executable, "-m", "ctrlgen.cli", "sil", "--config", str(cfg), "--from", str(out), "--word", word, "--json"],
             capture_output=True,
             text=True,
             cwd=ROOT,
@@ -151,7 +150,7 @@ def test_sil_cli_json(capsys):
 
 
 def test_sanitizer_run_is_clean():
-    res = subprocess.run([sys.executable, "-m", "sil.sanitize"], capture_output=True, text=True, cwd=ROOT)
+    res = subprocess.run([sys.executable, "-m", "ctrlgen.sil.sanitize"], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "runtime error" not in res.stderr
     rep = json.loads(res.stdout)
@@ -165,11 +164,11 @@ def test_sanitizer_run_is_clean():
 
 BROKEN = """
 import dataclasses, sys
-from generator.config import Config
-from generator.design import design_all
-from generator.plan import make_plan
-from generator.bittrue import ramp_value
-from sil.build import build
+from ctrlgen.config import Config
+from ctrlgen.design.designs import design_all
+from ctrlgen.fixed.plan import make_plan
+from ctrlgen.fixed.bittrue import ramp_value
+from ctrlgen.sil.build import build
 d = design_all(Config())
 plan = make_plan(d, "zoh_lqg", 32)
 a = plan.assigns[0]
@@ -227,7 +226,7 @@ def test_sil_from_a_damaged_folder_is_refused(tmp_path, capsys):
 def test_header_says_when_the_limits_can_engage(tmp_path):
     cfg = Config().with_(signals={"u_min": -1.0, "u_max": 1.0})
     d = design_all(cfg)
-    from generator.render import render
+    from ctrlgen.codegen.render import render
 
     plan = make_plan(d, "zoh_lqg", 32)
     assert not plan.linear_guarantee

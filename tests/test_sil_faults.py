@@ -9,10 +9,9 @@ import tempfile
 from pathlib import Path
 
 import pytest
-
-from generator.cli import main
-from sil.build import BuildError, build, sweep_stale_folders
-from sil.child import time_limit
+from ctrlgen.cli import main
+from ctrlgen.sil.build import BuildError, build, sweep_stale_folders
+from ctrlgen.sil.child import time_limit
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 2191  # thesis scenario, 60 s at h = 0.0274 s

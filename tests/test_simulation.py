@@ -1,14 +1,13 @@
 import numpy as np
 import pytest
+from ctrlgen.config import Config
+from ctrlgen.design.designs import design_all
+from ctrlgen.sil.loop import run_loop
+from ctrlgen.sil.lti import Propagator
+from ctrlgen.sil.metrics import scenario_metrics
+from ctrlgen.sil.scenario import THESIS, Scenario
+from ctrlgen.sil.simulate import simulate_all, simulate_float
 from scipy.integrate import solve_ivp
-
-from generator.config import Config
-from generator.design import design_all
-from sil.loop import run_loop
-from sil.lti import Propagator
-from sil.metrics import scenario_metrics
-from sil.scenario import THESIS, Scenario
-from sil.simulate import simulate_all, simulate_float
 
 
 def test_propagator_is_exact_for_a_ramp(nominal):
@@ -53,7 +52,7 @@ def test_loop_handles_a_disturbance_step_inside_an_interval(nominal):
 def test_foh_and_staircase_holds_converge(nominal):
     """The PFOH controller through a DAC staircase approaches the ideal ramp as M grows."""
     d = nominal
-    from sil.simulate import float_controller
+    from ctrlgen.sil.simulate import float_controller
 
     ideal = simulate_float(d, "pfoh_lqg", THESIS)
     errs = []
@@ -121,7 +120,7 @@ def test_feedforward_model_mismatch_as_the_errata_says(nominal):
 def test_other_plant_designs_and_simulates_without_code_changes(tmp_path):
     p = tmp_path / "other.toml"
     p.write_text("[plant]\nk = 320.0\nm1 = 1.6\nm2 = 1.1\nc1 = 1.5\nc2 = 0.9\n[sampling]\nh = 0.015\n[pid]\nKc = 0.3\n")
-    from generator.config import load_config
+    from ctrlgen.config import load_config
 
     d = design_all(load_config(p))
     assert d.plant.omega_p > 20

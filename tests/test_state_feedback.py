@@ -1,12 +1,11 @@
 import control
 import numpy as np
 import pytest
+from ctrlgen.config import LQGConfig, PFOHConfig, PlantConfig
+from ctrlgen.design.pfoh_lqg import design_pfoh_lqg
+from ctrlgen.design.plant import two_mass_plant
+from ctrlgen.design.zoh_lqg import design_zoh_lqg
 from scipy.linalg import expm
-
-from generator.config import LQGConfig, PFOHConfig, PlantConfig
-from generator.pfoh_lqg import design_pfoh_lqg
-from generator.plant import two_mass_plant
-from generator.zoh_lqg import design_zoh_lqg
 
 H = 0.0274
 

@@ -1,7 +1,7 @@
 import json
 
-from generator.cli import main
-from generator.thesis import _parse, reproduction_table
+from ctrlgen.cli import main
+from ctrlgen.design.thesis import _parse, reproduction_table
 
 
 def test_every_printed_number_matches(nominal):

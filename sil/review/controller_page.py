@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 import re
 
-from .ccode import highlight
-from .html import esc, num, table, verdict
+from ctrlgen.sil.review.ccode import highlight
+from ctrlgen.sil.review.html import esc, num, table, verdict
 
 THESIS_REF = {
     "pi": (

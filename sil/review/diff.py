@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .ccode import coefficient_links, line_targets
+from ctrlgen.sil.review.ccode import coefficient_links, line_targets
 
 _COEF = re.compile(r"INT(?:8|16|32)_C\((-?\d+)\)")
 _FMT = re.compile(r"^\s*\*\s+(input|output|state|temp)\s+(\w+)\s+(Q-?\d+\.\d+)\s+\|x\| <= (\S+)")
@@ -95,7 +95,7 @@ def _integer_changes(path: str, ref: list[str], other: list[str], plan) -> list[
 def bounds_with(design, plan, changes: list[IntegerChange]) -> dict[str, float] | None:
     """The plan's error bounds recomputed with some coefficient integers replaced."""
     try:
-        from generator.plan import bounds_with as plan_bounds_with
+        from ctrlgen.fixed.plan import bounds_with as plan_bounds_with
 
         new = {(c.target, c.old): c.new for c in changes if c.target}
         assigns = tuple(

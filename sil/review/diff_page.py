@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .diff import TreeDiff
-from .html import esc, table
+from ctrlgen.sil.review.diff import TreeDiff
+from ctrlgen.sil.review.html import esc, table
 
 
 def diff_page(d: TreeDiff) -> str:

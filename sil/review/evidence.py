@@ -8,10 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from ..build import build
-from ..scenario import THESIS
-from ..sil import bittrue_replay, run_c, sil_check
+from ctrlgen.sil.build import build
+from ctrlgen.sil.scenario import THESIS
+from ctrlgen.sil.sil import bittrue_replay, run_c, sil_check
 
 STEADY = (15.0, 20.0)
 """Window of the steady state after the reference step, before the load at 20 s."""

@@ -14,22 +14,21 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from generator.config import load_config
-from generator.design import CONTROLLERS, design_all, design_to_json
-from generator.errors import ConfigError
-from generator.generate import generate_files, plan_digest
-from generator.jsonio import dumps, json_safe
-from generator.plan import plan_to_json
-from generator.render import ctrlgen_version, prefix_for
-
-from . import svg
-from .ccode import pygments_css
-from .controller_page import THESIS_REF, controller_page
-from .diff import diff_trees
-from .diff_page import diff_page
-from .evidence import collect, prepare
-from .html import esc, num, page, table, verdict
-from .thesis_figs import float_runs, thesis_figures
+from ctrlgen.codegen.generate import generate_files, plan_digest
+from ctrlgen.codegen.render import ctrlgen_version, prefix_for
+from ctrlgen.config import load_config
+from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
+from ctrlgen.errors import ConfigError
+from ctrlgen.fixed.plan import plan_to_json
+from ctrlgen.jsonio import dumps, json_safe
+from ctrlgen.sil.review import svg
+from ctrlgen.sil.review.ccode import pygments_css
+from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
+from ctrlgen.sil.review.diff import diff_trees
+from ctrlgen.sil.review.diff_page import diff_page
+from ctrlgen.sil.review.evidence import collect, prepare
+from ctrlgen.sil.review.html import esc, num, page, table, verdict
+from ctrlgen.sil.review.thesis_figs import float_runs, thesis_figures
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -58,7 +57,7 @@ def _write(path: Path, text: str) -> None:
 
 
 def _target_rows(target_json: Path | None) -> tuple[list[dict], str | None]:
-    """The rows of ``python -m sil.target --cost --json`` and its problems (one line)."""
+    """The rows of ``python -m ctrlgen.sil.target --cost --json`` and its problems (one line)."""
     if target_json is None:
         return [], None
     try:
@@ -67,7 +66,7 @@ def _target_rows(target_json: Path | None) -> tuple[list[dict], str | None]:
         raise ConfigError(f"--target-json {target_json}: not a readable JSON file ({exc})") from None
     rows = doc.get("rows") if isinstance(doc, dict) else None
     if not isinstance(rows, list):
-        raise ConfigError(f"--target-json {target_json}: no 'rows' list (expected the output of python -m sil.target --cost --json)")
+        raise ConfigError(f"--target-json {target_json}: no 'rows' list (expected the output of python -m ctrlgen.sil.target --cost --json)")
     problems = doc.get("problems") or []
     return [r for r in rows if isinstance(r, dict)], "; ".join(map(str, problems)) or None
 
@@ -156,7 +155,7 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         _write(out / f"{prefix}.html", page(title, body, NAV, pygments_css()))
         summary_rows.append(_summary_row(job, prefix, plan, ev, trows))
     phases["controller pages"] = time.perf_counter() - t0
-    from generator.thesis import reproduction_table
+    from ctrlgen.design.thesis import reproduction_table
 
     thesis_rows = reproduction_table(d)
     _write(out / "thesis.html", page("Thesis reproduction table", _thesis_body(thesis_rows), NAV))

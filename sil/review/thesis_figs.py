@@ -9,16 +9,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-
-from generator.design import CONTROLLERS
-from generator.errors import DesignError
-from generator.pi import design_pi
-from generator.pid import design_pid
-from generator.reference import PIDReference, pi_coefficients, pid_coefficients_of
-
-from ..scenario import THESIS, Scenario
-from ..simulate import float_controller, simulate_with
-from . import svg
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.design.pi import design_pi
+from ctrlgen.design.pid import design_pid
+from ctrlgen.design.reference import PIDReference, pi_coefficients, pid_coefficients_of
+from ctrlgen.errors import DesignError
+from ctrlgen.sil.review import svg
+from ctrlgen.sil.scenario import THESIS, Scenario
+from ctrlgen.sil.simulate import float_controller, simulate_with
 
 SUBSTEPS = 2  # intersample points of the drawn float runs (the SIL measures with 8)
 

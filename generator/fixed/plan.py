@@ -2,13 +2,13 @@
 
 Input: a design and a controller name. Output: a :class:`Plan` that fixes every binary point
 and integer of the generated C and of the bit-true model (semantics in
-:mod:`generator.fixedpoint`).
+:mod:`ctrlgen.fixed.arith`).
 
 Ranges. The MSB of every variable comes from its worst-case peak over all exogenous sequences
 with |r| <= r_max, |d| <= d_max (held over each period: a step inside a period, like the
 thesis's load at 20 s, is not strictly in this class; its sampled effect differs from that of
 a held value by O(h^2) and the margin bits cover it), |n| <= n_max on every measurement:
-the l1 norm of the closed loop's impulse response (:mod:`generator.l1`, with a proven tail).
+the l1 norm of the closed loop's impulse response (:mod:`ctrlgen.fixed.l1`, with a proven tail).
 The ranges are then recomputed on the loop with the quantized coefficients, plus the
 rounding errors (each at most half an LSB of its target, or of an input's format) as further
 bounded inputs; a variable whose proven range exceeds its word range divided by 2^margin_bits
@@ -35,15 +35,12 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
-
-from .design import Design
-from .errors import PlanError, numeric_stage
-from .fixedpoint import Arith, Format, arith_for
-from .l1 import l1_gains
-from .linear import LoopModel, error_inputs, loop_model, plant_outputs
-from .realization import Program, realizations_for, realize
-from .rest import OffsetProof, prove_offset_free, rest_vectors
-from .scaling import (
+from ctrlgen.design.designs import Design
+from ctrlgen.errors import PlanError, numeric_stage
+from ctrlgen.fixed.arith import Arith, Format, arith_for
+from ctrlgen.fixed.l1 import l1_gains
+from ctrlgen.fixed.linear import LoopModel, error_inputs, loop_model, plant_outputs
+from ctrlgen.fixed.scaling import (
     FeedbackError,
     PlannedAssign,
     PlannedTerm,
@@ -56,6 +53,8 @@ from .scaling import (
     quantized_program,
     share_groups,
 )
+from ctrlgen.realization.program import Program, realizations_for, realize
+from ctrlgen.realization.rest import OffsetProof, prove_offset_free, rest_vectors
 
 __all__ = ["Plan", "PlannedAssign", "PlannedTerm", "make_plan", "plan_assign", "plan_to_json"]
 
@@ -111,7 +110,7 @@ class Plan:
     limited_regime: dict[str, float] = field(default_factory=dict)
     """Ranges held with the output limits engaged (only where the limits can engage)."""
     offset: OffsetProof | None = None
-    """The rest-point proof of the integers (:mod:`generator.rest`)."""
+    """The rest-point proof of the integers (:mod:`ctrlgen.realization.rest`)."""
     authority: dict[str, tuple[float, int]] = field(default_factory=dict)
     """Variables that carry the control effort, sized for any load the output limits can
     balance: var -> (range, integer bits this adds beyond the declared signals' range)."""
@@ -420,7 +419,7 @@ def _authority(model: LoopModel, G: np.ndarray, W: np.ndarray, E: np.ndarray, ef
     """Ranges of the effort variables for a constant load of up to ``load`` (what the output
     limits can balance) on top of the declared signals: |step response from d| * load plus the
     l1 bound from everything else. The step response is summed until it has settled (its
-    remaining l1 tail below 1e-9 of its value, bounded as in :mod:`generator.l1`)."""
+    remaining l1 tail below 1e-9 of its value, bounded as in :mod:`ctrlgen.fixed.l1`)."""
     if not effort:
         return {}
     rows = [model.out(v) for v in effort]
@@ -430,7 +429,7 @@ def _authority(model: LoopModel, G: np.ndarray, W: np.ndarray, E: np.ndarray, ef
     peak = np.abs(s)
     x = b.copy()
     stop = 1e-12 * max(1.0, float(np.linalg.norm(b)))
-    K = 256  # a block of K samples per product, as in generator.l1
+    K = 256  # a block of K samples per product, as in ctrlgen.fixed.l1
     blocks = [C]
     for _ in range(K - 1):
         blocks.append(blocks[-1] @ model.A)
@@ -560,7 +559,7 @@ def make_plan(
 ) -> Plan:
     """Plan ``controller`` of design ``d`` (word and margin default to the config's [fixed]).
 
-    Every realization of :data:`generator.realization.REALIZATIONS` is planned and the best is
+    Every realization of :data:`ctrlgen.realization.program.REALIZATIONS` is planned and the best is
     returned (offset-free first, then the smallest bound on y2 against the ideal design), with
     all of them in ``candidates``; ``realization`` forces one.
 
@@ -604,7 +603,7 @@ def make_plan(
 
 def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[str, Any]:
     """The plan as plain values; ``simulated`` adds simulated peaks per variable."""
-    from .poles import as_pairs
+    from ctrlgen.design.poles import as_pairs
 
     sim = simulated or {}
     u_lsb = plan.formats[plan.u_var].lsb

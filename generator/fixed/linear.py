@@ -20,10 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from .plant import Plant
-from .realization import Program
-from .sampling import pfoh
+from ctrlgen.design.plant import Plant
+from ctrlgen.design.sampling import pfoh
+from ctrlgen.realization.program import Program
 
 
 def measured_row(plant: Plant, name: str) -> int:
@@ -56,7 +55,7 @@ class LoopModel:
         return self.inputs.index(name)
 
     def poles(self, h: float) -> np.ndarray:
-        from .poles import eig_poles
+        from ctrlgen.design.poles import eig_poles
 
         return eig_poles(self.A, h)
 

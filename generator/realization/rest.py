@@ -22,8 +22,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
-
-from .realization import Program
+from ctrlgen.realization.program import Program
 
 DIRECTIONS = ("r", "u")
 """Rest directions: unit reference (u = 0), unit output (r = 0, i.e. a load d = -1)."""

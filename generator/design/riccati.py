@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+from ctrlgen.errors import DesignError
 from scipy.linalg import solve_discrete_are
-
-from .errors import DesignError
 
 
 def lq_gain(Phi: np.ndarray, Gamma: np.ndarray, Q1: np.ndarray, Q12: np.ndarray, Q2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

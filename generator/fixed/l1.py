@@ -19,9 +19,8 @@ bound of the infinite sum.
 from __future__ import annotations
 
 import numpy as np
+from ctrlgen.errors import PlanError
 from scipy.linalg import cholesky, solve_discrete_lyapunov
-
-from .errors import PlanError
 
 SAFETY = 1.0 + 1e-9
 SAFETY_ABS = 1e-11

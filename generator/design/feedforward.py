@@ -16,9 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from .plant import Plant
-from .sampling import zoh
+from ctrlgen.design.plant import Plant
+from ctrlgen.design.sampling import zoh
 
 
 @dataclass(frozen=True)

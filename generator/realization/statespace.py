@@ -12,8 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from .realization import Assign, Program, _terms
+from ctrlgen.realization.program import Assign, Program, _terms
 
 
 @dataclass(frozen=True)

@@ -10,14 +10,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from .config import LQGConfig
-from .errors import DesignError
-from .feedforward import ReferenceModel, reference_model
-from .plant import Plant
-from .poles import eig_poles
-from .riccati import kalman_predictor, lq_gain
-from .sampling import SampledCost, sample_cost, sample_noise, zoh
+from ctrlgen.config import LQGConfig
+from ctrlgen.design.feedforward import ReferenceModel, reference_model
+from ctrlgen.design.plant import Plant
+from ctrlgen.design.poles import eig_poles
+from ctrlgen.design.riccati import kalman_predictor, lq_gain
+from ctrlgen.design.sampling import SampledCost, sample_cost, sample_noise, zoh
+from ctrlgen.errors import DesignError
 
 
 @dataclass(frozen=True)

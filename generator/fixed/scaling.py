@@ -1,6 +1,6 @@
 """Scaling rules of the fixed-point plan: formats from ranges, the variables that share a
 format, the accumulator binary point and integer coefficients of one assignment, and the
-checks on what quantization may drop. :func:`generator.plan.make_plan` applies them.
+checks on what quantization may drop. :func:`ctrlgen.fixed.plan.make_plan` applies them.
 """
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
-from .errors import PlanError
-from .fixedpoint import Arith, Format, quantize_coefficient
-from .realization import Assign, Program
+from ctrlgen.errors import PlanError
+from ctrlgen.fixed.arith import Arith, Format, quantize_coefficient
+from ctrlgen.realization.program import Assign, Program
 
 
 class FeedbackError(PlanError):
@@ -55,7 +55,7 @@ class PlannedAssign:
     exact: bool
     comment: str
     residue: str | None = None
-    """Rounding-error feedback (see :class:`generator.realization.Assign`): the residue state,
+    """Rounding-error feedback (see :class:`ctrlgen.realization.program.Assign`): the residue state,
     a word on the accumulator's binary point, added to the sum before the rounding."""
     pivots: tuple[str, ...] = ()
     """Terms whose integer was set so that the rest relation holds exactly (difference form)."""

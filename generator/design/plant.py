@@ -11,9 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from .config import PlantConfig
-from .errors import DesignError
+from ctrlgen.config import PlantConfig
+from ctrlgen.errors import DesignError
 
 
 @dataclass(frozen=True)
@@ -142,7 +141,7 @@ def _split_poles(roots: np.ndarray) -> tuple[float, float, float]:
 def statespace_plant(A, B, C, Bd=None, tracked: int | None = None) -> Plant:
     """A continuous plant x' = A x + B u + Bd d, y = C x (any n >= 1 states, p >= 1 outputs);
     ``tracked`` (default the last row of C) is the output that follows r. The shapes are
-    checked by the config (and :mod:`generator.api`); here they are only converted."""
+    checked by the config (and :mod:`ctrlgen.api`); here they are only converted."""
     A, B, C = (np.array(m, dtype=float) for m in (A, B, C))
     nan = float("nan")
     return Plant(

@@ -21,14 +21,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from .config import LQGConfig, PFOHConfig
-from .feedforward import ReferenceModel, reference_model
-from .plant import Plant
-from .poles import eig_poles
-from .riccati import kalman_predictor, lq_gain
-from .sampling import SampledCost, pfoh, sample_cost, zoh
-from .zoh_lqg import check_stable, continuous_cost
+from ctrlgen.config import LQGConfig, PFOHConfig
+from ctrlgen.design.feedforward import ReferenceModel, reference_model
+from ctrlgen.design.plant import Plant
+from ctrlgen.design.poles import eig_poles
+from ctrlgen.design.riccati import kalman_predictor, lq_gain
+from ctrlgen.design.sampling import SampledCost, pfoh, sample_cost, zoh
+from ctrlgen.design.zoh_lqg import check_stable, continuous_cost
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,8 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-
-from .design import Design
-from .reference import PIDCoefficients
+from ctrlgen.design.designs import Design
+from ctrlgen.design.reference import PIDCoefficients
 
 
 @dataclass(frozen=True)
@@ -80,7 +79,7 @@ class Program:
     rest: tuple[tuple[tuple[str, int], ...], ...] = ()
     """Rest-exact rounding (the difference realization): per rest direction (unit r, unit u),
     the variables whose rest value is an integer, with that value. The plan rounds every
-    assignment so that these rest values satisfy it exactly (:func:`generator.rest.rest_vectors`)."""
+    assignment so that these rest values satisfy it exactly (:func:`ctrlgen.realization.rest.rest_vectors`)."""
 
     @property
     def measures(self) -> tuple[str, ...]:
@@ -495,8 +494,8 @@ def realize(d: Design, controller: str, realization: str = "direct") -> Program:
     """The program of ``controller`` (a name of ``d.controllers``: "pi", "pid", "zoh_lqg",
     "pfoh_lqg" for the thesis) in ``realization`` (the feedback targets of
     "difference+feedback" are chosen by the plan). The difference realizations need the
-    two-mass plant's rest model (:mod:`generator.rest`)."""
-    from .kinds import KINDS  # local: the kinds build on this module's programs
+    two-mass plant's rest model (:mod:`ctrlgen.realization.rest`)."""
+    from ctrlgen.kinds import KINDS  # local: the kinds build on this module's programs
 
     if realization not in REALIZATIONS:
         raise ValueError(f"unknown realization {realization!r} (known: {', '.join(REALIZATIONS)})")
@@ -506,7 +505,7 @@ def realize(d: Design, controller: str, realization: str = "direct") -> Program:
     p = KINDS[entry.kind].program(d, entry, realization)
     check_program(p)
     if realization != "direct":
-        from .rest import rest_vectors
+        from ctrlgen.realization.rest import rest_vectors
 
         rest = rest_vectors(p)
         # the positions (rest value r, independent of the load) share one format, so that
@@ -538,7 +537,7 @@ def run_float(p: Program, state: dict[str, float], inputs: dict[str, float]) -> 
 
 
 class FloatProgram:
-    """A program as a controller object: ``step(r, y) -> output 'u'`` (sil.loop protocol)."""
+    """A program as a controller object: ``step(r, y) -> output 'u'`` (ctrlgen.sil.loop protocol)."""
 
     def __init__(self, p: Program):
         self.p = p

@@ -23,11 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-
-from .errors import PlanError
-from .fixedpoint import saturate
-from .plan import Plan
-from .realization import FloatProgram, Program, run_float
+from ctrlgen.errors import PlanError
+from ctrlgen.fixed.arith import saturate
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.realization.program import FloatProgram, Program, run_float
 
 U0 = "u0"
 
@@ -141,6 +140,6 @@ def init_at_ints(plan: Plan, assigns: tuple[InitAssign, ...], inputs: list[int],
 
 
 def set_bittrue_state(bt, values: dict[str, int]) -> None:
-    """Put init_at's state into a :class:`generator.bittrue.BitTrue`."""
+    """Put init_at's state into a :class:`ctrlgen.fixed.bittrue.BitTrue`."""
     for s, k in zip(bt.plan.program.states, bt.states):
         bt.v[k] = values[s]

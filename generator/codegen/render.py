@@ -17,13 +17,12 @@ from typing import Any
 
 import jinja2
 import numpy as np
-
-from .bumpless import U0, init_plan
-from .config import Config
-from .design import Design
-from .kinds import kind_of
-from .plan import Plan
-from .poles import sort_poles
+from ctrlgen.config import Config
+from ctrlgen.design.designs import Design
+from ctrlgen.design.poles import sort_poles
+from ctrlgen.fixed.bumpless import U0, init_plan
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.kinds import kind_of
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 HELPER_HEADER = "ctrlgen_fixed.h"
@@ -284,7 +283,7 @@ def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
 
 
 def _init_at(plan: Plan) -> dict[str, Any]:
-    """The sums of products of <prefix>_init_at (generator.bumpless)."""
+    """The sums of products of <prefix>_init_at (ctrlgen.fixed.bumpless)."""
     w = plan.word
     rows = []
     for ia in init_plan(plan):
@@ -345,7 +344,7 @@ def render(d: Design, plan: Plan) -> Rendered:
 
 
 def render_template(name: str, **ctx: Any) -> str:
-    """Any template of templates/ (e.g. the test programs of sil.target)."""
+    """Any template of templates/ (e.g. the test programs of ctrlgen.sil.target)."""
     return _environment().get_template(name).render(**ctx)
 
 

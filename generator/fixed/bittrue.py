@@ -4,15 +4,14 @@ Every partial sum is checked against the accumulator's range (Python integers do
 overflow, so an out-of-range value is a bug in the plan, and raises
 :class:`AccumulatorOverflow`). Saturations to a word and engagements of the output limits are
 counted per variable (for a limited target, a value beyond the limits counts as the latter,
-even if it also left the word). Semantics: :mod:`generator.fixedpoint`.
+even if it also left the word). Semantics: :mod:`ctrlgen.fixed.arith`.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-from .fixedpoint import saturate
-from .plan import Plan
+from ctrlgen.fixed.arith import saturate
+from ctrlgen.fixed.plan import Plan
 
 
 class AccumulatorOverflow(ArithmeticError):

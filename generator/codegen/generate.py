@@ -24,13 +24,13 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from .config import Config
-from .design import Design, design_all
-from .errors import ConfigError
-from .jsonio import json_safe
-from .outdir import stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
-from .plan import Plan, make_plan
-from .render import HELPER_HEADER, ctrlgen_version, render, render_build_files, render_helper
+from ctrlgen.codegen.outdir import stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
+from ctrlgen.codegen.render import HELPER_HEADER, ctrlgen_version, render, render_build_files, render_helper
+from ctrlgen.config import Config
+from ctrlgen.design.designs import Design, design_all
+from ctrlgen.errors import ConfigError
+from ctrlgen.fixed.plan import Plan, make_plan
+from ctrlgen.jsonio import json_safe
 
 WORD_DIRS = {32: "int32", 16: "int16"}
 

@@ -11,10 +11,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from .plant import Plant
-from .poles import eig_poles
-from .sampling import zoh
+from ctrlgen.design.plant import Plant
+from ctrlgen.design.poles import eig_poles
+from ctrlgen.design.sampling import zoh
 
 
 @dataclass(frozen=True)

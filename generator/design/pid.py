@@ -14,13 +14,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from ctrlgen.config import PIDConfig
+from ctrlgen.design.discrete_pid import pid_coefficients, sampled_poles
+from ctrlgen.design.plant import Plant
+from ctrlgen.design.poles import peak_gain, poly_poles
+from ctrlgen.errors import DesignError
 from scipy.optimize import brentq
-
-from .config import PIDConfig
-from .discrete_pid import pid_coefficients, sampled_poles
-from .errors import DesignError
-from .plant import Plant
-from .poles import peak_gain, poly_poles
 
 
 @dataclass(frozen=True)

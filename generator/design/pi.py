@@ -14,12 +14,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from .config import PIConfig
-from .discrete_pid import pid_coefficients, sampled_poles
-from .errors import DesignError
-from .plant import Plant
-from .poles import peak_gain, poly_poles
+from ctrlgen.config import PIConfig
+from ctrlgen.design.discrete_pid import pid_coefficients, sampled_poles
+from ctrlgen.design.plant import Plant
+from ctrlgen.design.poles import peak_gain, poly_poles
+from ctrlgen.errors import DesignError
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .plan import Plan
+from ctrlgen.fixed.plan import Plan
 
 
 def _g(x: float | None, spec: str = ".4g") -> str:

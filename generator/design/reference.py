@@ -21,12 +21,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from .discrete_pid import PIDCoefficients, pid_coefficients
-from .pfoh_lqg import PFOHLQGDesign
-from .pi import PIDesign
-from .pid import PIDDesign
-from .zoh_lqg import ZOHLQGDesign
+from ctrlgen.design.discrete_pid import PIDCoefficients, pid_coefficients
+from ctrlgen.design.pfoh_lqg import PFOHLQGDesign
+from ctrlgen.design.pi import PIDesign
+from ctrlgen.design.pid import PIDDesign
+from ctrlgen.design.zoh_lqg import ZOHLQGDesign
 
 
 def clamp(v: float, lo: float, hi: float) -> float:

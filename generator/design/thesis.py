@@ -15,11 +15,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from .config import Config, PIConfig, PIDConfig
-from .design import Design, design_all
-from .pi import design_pi
-from .pid import design_pid, max_stable_gain
+from ctrlgen.config import Config, PIConfig, PIDConfig
+from ctrlgen.design.designs import Design, design_all
+from ctrlgen.design.pi import design_pi
+from ctrlgen.design.pid import design_pid, max_stable_gain
 
 _NUM = r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?"
 

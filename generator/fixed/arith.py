@@ -17,7 +17,7 @@ One assignment target := clamp?(sum_j c_j v_j) is computed as
 4. saturate to the target's word, then, for a clamped target (the controller output), to its
    integer limits.
 
-Nothing else rounds. The bit-true model (:mod:`generator.bittrue`) runs exactly these steps on
+Nothing else rounds. The bit-true model (:mod:`ctrlgen.fixed.bittrue`) runs exactly these steps on
 Python integers; the C templates print them with the plan's integers.
 """
 

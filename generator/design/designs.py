@@ -6,16 +6,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
-from .config import Config
-from .errors import DesignError, numeric_stage
-from .pfoh_lqg import PFOHLQGDesign, design_pfoh_lqg
-from .pi import PIDesign, design_pi
-from .pid import PIDDesign, design_pid
-from .plant import Plant, statespace_plant, two_mass_plant
-from .poles import as_pairs
-from .sampling import PFOH, ZOH, pfoh, zoh
-from .zoh_lqg import ZOHLQGDesign, design_zoh_lqg
+from ctrlgen.config import Config
+from ctrlgen.design.pfoh_lqg import PFOHLQGDesign, design_pfoh_lqg
+from ctrlgen.design.pi import PIDesign, design_pi
+from ctrlgen.design.pid import PIDDesign, design_pid
+from ctrlgen.design.plant import Plant, statespace_plant, two_mass_plant
+from ctrlgen.design.poles import as_pairs
+from ctrlgen.design.sampling import PFOH, ZOH, pfoh, zoh
+from ctrlgen.design.zoh_lqg import ZOHLQGDesign, design_zoh_lqg
+from ctrlgen.errors import DesignError, numeric_stage
 
 CONTROLLERS = ("pi", "pid", "zoh_lqg", "pfoh_lqg")
 """The thesis controllers (what a config without [[controller]] tables means)."""
@@ -26,7 +25,7 @@ THESIS_KIND_OF = {"pi": "thesis_pi", "pid": "thesis_pid", "zoh_lqg": "zoh_lqg", 
 @dataclass(frozen=True)
 class ControllerEntry:
     """One controller of a design: its name (the C prefix without the word length), its kind
-    (a key of :data:`generator.kinds.KINDS`), its period and the kind's design (None for the
+    (a key of :data:`ctrlgen.kinds.KINDS`), its period and the kind's design (None for the
     thesis kinds, whose designs are the fields of :class:`Design`)."""
 
     name: str
@@ -73,7 +72,7 @@ def plant_of(cfg: Config) -> Plant:
 def design_all(cfg: Config) -> Design:
     """Run every design of ``cfg``: the thesis designs on the two-mass plant, and the
     controllers of the [[controller]] tables (default: the four thesis controllers)."""
-    from .kinds import design_entries  # local: the kinds read the Design
+    from ctrlgen.kinds import design_entries  # local: the kinds read the Design
 
     plant = plant_of(cfg)
     h = cfg.sampling.h
@@ -99,9 +98,9 @@ def _m(x: np.ndarray) -> Any:
 def design_to_json(d: Design) -> dict[str, Any]:
     """The designs as plain values (matrices as nested lists, poles as [re, im] pairs).
 
-    Pass the result through :func:`generator.jsonio.dumps` (inf becomes "inf"). A state-space
+    Pass the result through :func:`ctrlgen.jsonio.dumps` (inf becomes "inf"). A state-space
     plant has no thesis designs: its plant matrices and the controllers are given."""
-    from .kinds import controllers_to_json  # local: the kinds read the Design
+    from ctrlgen.kinds import controllers_to_json  # local: the kinds read the Design
 
     p, zl, pl = d.plant, d.zoh_lqg, d.pfoh_lqg
     extra = {"controllers": controllers_to_json(d)} if d.config.controllers else {}

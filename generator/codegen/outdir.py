@@ -32,7 +32,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import ConfigError
+from ctrlgen.errors import ConfigError
 
 NEW, OLD = ".ctrlgen-new-", ".ctrlgen-old-"
 PART = ".ctrlgen-part"

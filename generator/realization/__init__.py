@@ -1,0 +1,1 @@
+"""The realization stage: each controller's step as a program of sum-of-products assignments, and its rest point."""
