@@ -19,6 +19,10 @@ class PlanError(ValueError):
     quantized loop, an accumulator that could overflow)."""
 
 
+class InstallError(RuntimeError):
+    """ctrlgen's own files are missing or damaged (a template, say): exit 1, never "bad input"."""
+
+
 # Numeric failures of numpy, scipy and math: overflow, domain errors, singular or non-finite
 # matrices (LinAlgError is a ValueError), runaway recursion in a library.
 NUMERIC_FAILURES = (ArithmeticError, ValueError, RecursionError)

@@ -12,11 +12,10 @@ import json
 import math
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
-from pathlib import Path
 from typing import Any
 
-import jinja2
 import numpy as np
+from ctrlgen.codegen.templates import environment as _environment
 from ctrlgen.config import Config
 from ctrlgen.design.designs import Design
 from ctrlgen.design.poles import sort_poles
@@ -24,7 +23,6 @@ from ctrlgen.fixed.bumpless import U0, init_plan
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.kinds import kind_of
 
-TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 HELPER_HEADER = "ctrlgen_fixed.h"
 
 # Units of the signals of the in/out structs: positions in m, and the thesis's plant input
@@ -46,17 +44,6 @@ def prefix_for(controller: str, word: int, cfg: Config | None = None) -> str:
     zoh_lqg32, pfoh_lqg16; roll_pi32; loop2_16."""
     base = cfg.prefix.base(controller) if cfg is not None else controller
     return f"{base}{'_' if base[-1].isdigit() else ''}{word}"
-
-
-def _environment() -> jinja2.Environment:
-    return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATES)),
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-        autoescape=False,
-        trim_blocks=True,
-        lstrip_blocks=True,
-    )
 
 
 def _r(x: float) -> str:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ctrlgen.codegen.generate import generate_files, plan_digest
 from ctrlgen.codegen.render import ctrlgen_version, prefix_for
+from ctrlgen.codegen.templates import template_dir
 from ctrlgen.config import load_config
 from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
 from ctrlgen.errors import ConfigError
@@ -203,7 +204,7 @@ def _inputs(config, files, target_json) -> dict:
         out[f"config {config}"] = _sha_bytes(Path(config).read_bytes())
     else:
         out["config"] = "defaults (the thesis designs)"
-    tdir = ROOT / "templates"
+    tdir = template_dir()
     if tdir.is_dir():
         for t in sorted(tdir.rglob("*.j2")):
             out[f"templates/{t.relative_to(tdir).as_posix()}"] = _sha_bytes(t.read_bytes())
