@@ -49,7 +49,7 @@ def site(nominal, plans32_16):
 
 
 def test_recomputed_bounds_reproduce_the_plan(nominal, plans32_16):
-    from ctrlgen.sil.review.diff import bounds_with, plan_bounds
+    from ctrlgen.codegen.diff import bounds_with, plan_bounds
 
     for job in (("pi", 32), ("pfoh_lqg", 16)):
         plan = plans32_16[job]

@@ -5,76 +5,10 @@ and ideal value on hover. The text of the ``<pre>`` is the file, character for c
 from __future__ import annotations
 
 import html
-import re
-from dataclasses import dataclass
 
+from ctrlgen.codegen.trace import coefficient_links, line_targets
 from pygments.lexers import CLexer
 from pygments.token import STANDARD_TYPES, Token
-
-_DEF = re.compile(r"^\s*(?:const\s+)?u?int(?:8|16|32|64)_t\s+(\w+)\s*=")
-# INT16_C(c) * v, or CTRLGEN_MUL_I32((int64_t)INT32_C(c), v): the coefficient and its operand
-_COEF = re.compile(r"INT(?:8|16|32)_C\((-?\d+)\)(?:\s*(?:\*|,)\s*(?:st->|in->)?(\w+))?")
-
-
-@dataclass(frozen=True)
-class Link:
-    href: str
-    title: str
-
-
-def line_targets(lines: list[str], targets: set[str]) -> dict[int, str]:
-    """Line number (1-based) -> the plan assignment it belongs to.
-
-    A block is a run of non-blank lines; each of its lines belongs to the next assignment
-    defined at or after it in the block (``const int32_t v = ...``)."""
-    out: dict[int, str] = {}
-    block: list[int] = []
-
-    def flush():
-        pending = []
-        for n in block:
-            pending.append(n)
-            m = _DEF.match(lines[n - 1])
-            if m and m.group(1) in targets:
-                for k in pending:
-                    out[k] = m.group(1)
-                pending = []
-        block.clear()
-
-    for n, text in enumerate(lines, 1):
-        if text.strip():
-            block.append(n)
-        else:
-            flush()
-    flush()
-    return out
-
-
-def coefficient_links(plan, lines: list[str], owner: dict[int, str]) -> dict[int, dict[int, Link]]:
-    """Line -> {integer value -> link to its term}; the term is looked up in the line's
-    assignment first, then among all terms (a unique match only)."""
-    by_target = {a.target: a for a in plan.assigns}
-    everywhere: dict[int, list[tuple[str, int]]] = {}
-    for a in plan.assigns:
-        for j, t in enumerate(a.terms):
-            everywhere.setdefault(t.coef, []).append((a.target, j))
-    out: dict[int, dict[int, Link]] = {}
-    for n, text in enumerate(lines, 1):
-        for m in _COEF.finditer(text):
-            value, var = int(m.group(1)), m.group(2)
-            hit = None
-            a = by_target.get(owner.get(n, ""))
-            if a is not None:  # the term of this assignment with this integer (and operand)
-                hits = [(a.target, j) for j, t in enumerate(a.terms) if t.coef == value]
-                hit = next((h for h in hits if a.terms[h[1]].var == var), hits[0] if hits else None)
-            if hit is None and len(everywhere.get(value, [])) == 1:
-                hit = everywhere[value][0]
-            if hit is None:
-                continue
-            t = by_target[hit[0]].terms[hit[1]]
-            title = f"{t.source} = {t.real:.12g} (integer {t.coef} / 2^{t.frac}); ideal {t.ideal:.12g}; relative error {t.rel_error:.2g}"
-            out.setdefault(n, {})[abs(value)] = Link(f"#t-{hit[0]}-{hit[1]}", title)
-    return out
 
 
 def _css_class(ttype) -> str:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ctrlgen.sil.review.diff import TreeDiff
+from ctrlgen.codegen.diff import TreeDiff
 from ctrlgen.sil.review.html import esc, table
 
 

@@ -14,6 +14,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from ctrlgen.codegen.diff import diff_trees
 from ctrlgen.codegen.generate import generate_files, plan_digest
 from ctrlgen.codegen.render import ctrlgen_version, prefix_for
 from ctrlgen.codegen.templates import template_dir
@@ -25,7 +26,6 @@ from ctrlgen.jsonio import dumps, json_safe
 from ctrlgen.sil.review import svg
 from ctrlgen.sil.review.ccode import pygments_css
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
-from ctrlgen.sil.review.diff import diff_trees
 from ctrlgen.sil.review.diff_page import diff_page
 from ctrlgen.sil.review.evidence import collect, prepare
 from ctrlgen.sil.review.html import esc, num, page, table, verdict

@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ctrlgen.sil.review.ccode import coefficient_links, line_targets
+from ctrlgen.codegen.trace import coefficient_links, line_targets
 
 _COEF = re.compile(r"INT(?:8|16|32)_C\((-?\d+)\)")
 _FMT = re.compile(r"^\s*\*\s+(input|output|state|temp)\s+(\w+)\s+(Q-?\d+\.\d+)\s+\|x\| <= (\S+)")
