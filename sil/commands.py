@@ -180,9 +180,7 @@ def _scenario(text: str, h: float, signals):
 
 
 def _sil(design, args: argparse.Namespace) -> int:
-    import hashlib
-
-    from ctrlgen.codegen.generate import WORD_DIRS, manifest_entry, plan_digest, read_manifest
+    from ctrlgen.codegen.generate import WORD_DIRS, manifest_problems
     from ctrlgen.fixed.plan import make_plan
     from ctrlgen.sil.build import build
     from ctrlgen.sil.child import SILError
@@ -194,25 +192,19 @@ def _sil(design, args: argparse.Namespace) -> int:
     # --scenario is refused before any work
     scenarios = {design.h: _scenario(args.scenario, design.h, design.config.signals)}
     results, lines = {}, []
-    manifest = None
     if args.source is not None:
-        manifest = read_manifest(args.source)
-        for rel, digest in manifest["files"].items():
-            f = args.source / rel
-            if not f.is_file() or hashlib.sha256(f.read_bytes()).hexdigest() != digest:
-                raise ConfigError(f"--from {args.source}: {rel} differs from its manifest (edited or missing)")
+        problems = manifest_problems(args.source)
+        if problems:
+            raise ConfigError(f"--from {args.source}: {problems[0]}")
     for name in names:
         plan = make_plan(design, name, word=word)
         src = None
-        if manifest is not None:
-            found = manifest_entry(manifest, name, word)
-            if found is None:
-                raise ConfigError(f"--from {args.source}: holds no {name} at {word} bits (generated with --controller/--word); pass --controller and --word")
-            entry = found[1]
-            if entry.get("plan_sha256") != plan_digest(plan):
-                raise ConfigError(
-                    f"--from {args.source}: {name}{word} was generated from another config (plan digest differs); pass the same --config"
-                )
+        if args.source is not None:
+            problems = manifest_problems(args.source, [plan])
+            if problems and problems[0].startswith("holds no"):
+                raise ConfigError(f"--from {args.source}: {problems[0]} (generated with --controller/--word); pass --controller and --word")
+            if problems:
+                raise ConfigError(f"--from {args.source}: {problems[0]}; pass the --config it was generated from")
             src = args.source / WORD_DIRS[word]
         h = plan.program.h
         if h not in scenarios:

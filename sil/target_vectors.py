@@ -5,18 +5,18 @@ and comparison of what the emulator printed."""
 
 from __future__ import annotations
 
-import hashlib
-import json
 import random
 import re
 from dataclasses import dataclass, field
 from functools import cache, lru_cache
 from pathlib import Path
 
-from ctrlgen.codegen.generate import WORD_DIRS, plan_digest
-from ctrlgen.codegen.render import HELPER_HEADER, prefix_for, render_template
+from ctrlgen.codegen.generate import WORD_DIRS
+from ctrlgen.codegen.generate import manifest_problems as check_tree
+from ctrlgen.codegen.render import prefix_for, render_template
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, Design, design_all
+from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.bittrue import BitTrue, ramp_value
 from ctrlgen.fixed.plan import Plan, make_plan
 from ctrlgen.sil.target_toolchain import GENERATED
@@ -35,30 +35,12 @@ def plan_for(controller: str, word: int) -> Plan:
 
 
 def manifest_problems(generated: Path = GENERATED) -> list[str]:
-    """Ways in which ``generated/`` differs from the current nominal plans: a plan digest or a
-    file hash that does not match (``ctrlgen generate`` has not been run since a change)."""
-    mf = generated / "manifest.json"
-    if not mf.is_file():
-        return [f"{mf}: missing"]
-    manifest = json.loads(mf.read_text(encoding="utf-8"))
-    problems = []
-    for word, folder in WORD_DIRS.items():
-        for name in CONTROLLERS:
-            prefix = prefix_for(name, word)
-            entry = manifest.get("controllers", {}).get(prefix)
-            if entry is None:
-                problems.append(f"{prefix}: not in the manifest")
-            elif entry.get("plan_sha256") != plan_digest(plan_for(name, word)):
-                problems.append(f"{prefix}: plan digest differs from the current plan (generated/ is stale)")
-            for fname in (f"{prefix}.h", f"{prefix}.c", HELPER_HEADER):
-                rel = f"{folder}/{fname}"
-                p = generated / rel
-                want = manifest.get("files", {}).get(rel)
-                if not p.is_file():
-                    problems.append(f"{rel}: missing")
-                elif hashlib.sha256(p.read_text(encoding="utf-8").encode()).hexdigest() != want:
-                    problems.append(f"{rel}: differs from the manifest's hash")
-    return sorted(set(problems))
+    """Ways in which ``generated/`` differs from its manifest and from the current nominal plans
+    (``ctrlgen generate`` has not been run since a change)."""
+    try:
+        return check_tree(generated, [plan_for(n, w) for w in WORD_DIRS for n in CONTROLLERS])
+    except ConfigError as exc:
+        return [str(exc)]
 
 
 # --------------------------------------------------------------------------- input sequence

@@ -24,7 +24,7 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from ctrlgen.codegen.outdir import stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
+from ctrlgen.codegen.outdir import sha256_bytes, stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
 from ctrlgen.codegen.render import HELPER_HEADER, ctrlgen_version, render, render_build_files, render_helper
 from ctrlgen.config import Config
 from ctrlgen.design.designs import Design, design_all
@@ -140,3 +140,32 @@ def read_manifest(folder: Path) -> dict:
     if not ok:
         raise ConfigError(f"{path}: not a ctrlgen manifest (needs generator, files, controllers)")
     return data
+
+
+def manifest_problems(folder: Path, plans=()) -> list[str]:
+    """How ``folder`` differs from what ctrlgen wrote: each listed file missing or not the bytes
+    its manifest hashes, and each plan of ``plans`` that the manifest does not hold with the
+    same digest (the tree was generated from another config). The one check of a generated
+    tree's integrity; raises :class:`ConfigError` when there is no readable manifest."""
+    manifest = read_manifest(folder)
+    problems = []
+    for rel, digest in sorted(manifest["files"].items()):
+        path = folder / rel
+        if not path.is_file() or path.is_symlink():
+            problems.append(f"{rel}: missing")
+        elif sha256_bytes(path.read_bytes()) != digest:
+            problems.append(f"{rel}: differs from its manifest (edited)")
+    for plan in plans:
+        found = manifest_entry(manifest, plan.controller, plan.word)
+        if found is None:
+            problems.append(f"holds no {plan.controller} at {plan.word} bits")
+        elif found[1].get("plan_sha256") != plan_digest(plan):
+            problems.append(f"{found[0]}: generated from another plan (the plan digest differs: another config, or stale)")
+    return problems
+
+
+def manifest_digest(folder: Path) -> str | None:
+    """sha256 of a tree's manifest.json (None without one): what a result computed on the tree
+    (Eva, MISRA, target runs) records, so the report can tell whether it is about this C."""
+    path = folder / "manifest.json"
+    return sha256_bytes(path.read_bytes()) if path.is_file() else None
