@@ -328,20 +328,13 @@ def _progress(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
 
-
-
-
-
-def _fmt_poles(poles) -> str:
-    return ", ".join(f"{p.real:.4f}{p.imag:+.4f}i" if abs(p.imag) > 1e-12 else f"{p.real:.4f}" for p in poles if p.imag >= -1e-12)
-
-
 def _design_text(d) -> str:
+    from ctrlgen.design.poles import format_poles
     from ctrlgen.kinds import KINDS, closed_loop_poles
 
     p = d.plant
     ours = [
-        f"{n} ({e.kind}): " + "; ".join(x.strip() for x in KINDS[e.kind].lines(d, e, lambda x, k=6: f"{x:.{k}g}", lambda s, h=None: _fmt_poles(s)))
+        f"{n} ({e.kind}): " + "; ".join(x.strip() for x in KINDS[e.kind].lines(d, e, lambda x, k=6: f"{x:.{k}g}", lambda s, h=None: format_poles(s)))
         + f"; closed-loop |z| max {max(abs(closed_loop_poles(d, n))):.6f}"
         for n, e in d.controllers.items()
     ] if d.config.controllers else []
@@ -350,16 +343,16 @@ def _design_text(d) -> str:
     lines = [
         f"plant: Kp = {p.Kp:.5g}, a = {p.a:.6g}, omega_p = {p.omega_p:.6g}, zeta_p = {p.zeta_p:.5g}, b = {p.b:.5g}; h = {d.h:g} s",
         f"PI:  Kc = {d.pi.Kc:.4f}, Ti = {d.pi.Ti:.4f}, alpha = {d.pi.alpha:.4f}, beta = {d.pi.beta:g}, Smax = {d.pi.Smax:.3f}",
-        f"     closed-loop poles: {_fmt_poles(d.pi.closed_loop_poles)}",
+        f"     closed-loop poles: {format_poles(d.pi.closed_loop_poles)}",
         f"PID: Kc = {d.pid.Kc:g}, Td = {d.pid.Td:.4f}, Ti = {d.pid.Ti:.4f}, N = {d.pid.N:g}, Kc_max = {d.pid.Kc_max:.4f}, Smax = {d.pid.Smax:.3f}",
-        f"     closed-loop poles: {_fmt_poles(d.pid.closed_loop_poles)}",
+        f"     closed-loop poles: {format_poles(d.pid.closed_loop_poles)}",
         f"ZOH state feedback: L = {d.zoh_lqg.L.round(4).tolist()[0]}",
-        f"     controller poles: {_fmt_poles(d.zoh_lqg.controller_poles)}",
-        f"     observer poles:   {_fmt_poles(d.zoh_lqg.observer_poles)}",
+        f"     controller poles: {format_poles(d.zoh_lqg.controller_poles)}",
+        f"     observer poles:   {format_poles(d.zoh_lqg.observer_poles)}",
         f"PFOH state feedback ({d.pfoh_lqg.estimator_model} estimator model): L = {d.pfoh_lqg.L.round(4).tolist()[0]}, l_u = {d.pfoh_lqg.l_u:.4f}, s = {d.pfoh_lqg.s:.4f}",
-        f"     controller poles: {_fmt_poles(d.pfoh_lqg.controller_poles)}",
-        f"     observer poles:   {_fmt_poles(d.pfoh_lqg.observer_poles)}",
-        f"     estimator error:  {_fmt_poles(d.pfoh_lqg.estimator_error_poles)}",
+        f"     controller poles: {format_poles(d.pfoh_lqg.controller_poles)}",
+        f"     observer poles:   {format_poles(d.pfoh_lqg.observer_poles)}",
+        f"     estimator error:  {format_poles(d.pfoh_lqg.estimator_error_poles)}",
     ]
     return "\n".join(lines + ours) + "\n"
 

@@ -23,7 +23,7 @@ extern "C" {
  * Every helper is inlined where gcc or clang build it for a 32-bit or 64-bit core (at -Os too):
  * their arguments are mostly constants (shifts, coefficients), which then fold away.
  *
- * Recommended optimisation level (instructions per step measured by python -m sil.target --cost,
+ * Recommended optimisation level (instructions per step measured by python -m ctrlgen.sil.target --cost,
  * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 15 to 40 %
  * fewer than -O2) and on the Cortex-M4 (as fast as -O2 over the controllers, about 15 % less code).
  * On the M0/M0+ the 16-bit word costs a third to a fifth of the 32-bit one.

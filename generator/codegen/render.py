@@ -18,7 +18,7 @@ import numpy as np
 from ctrlgen.codegen.templates import environment as _environment
 from ctrlgen.config import Config
 from ctrlgen.design.designs import Design
-from ctrlgen.design.poles import sort_poles
+from ctrlgen.design.poles import format_poles, sort_poles
 from ctrlgen.fixed.bumpless import U0, init_plan
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.kinds import kind_of
@@ -71,24 +71,13 @@ def _residue(pa, word: int, operand, prog) -> dict | None:
     return {"operand": operand(pa.residue), "next": prog.next_of(pa.residue)}
 
 
-def _poles(poles, h: float | None = None) -> str:
-    """Poles (log(z)/h) as text. With ``h``, poles with |z| < 1e-6 are counted rather than
-    printed: log of a near-zero eigenvalue is rounding noise (it differs between BLAS builds)."""
-    fast = [p for p in poles if h is not None and p.real * h < math.log(1e-6)]
-    shown = [p for p in poles if p not in fast and p.imag >= -1e-9]
-    text = [f"{p.real:.4f}{p.imag:+.4f}i" if abs(p.imag) > 1e-9 else f"{p.real:.4f}" for p in shown]
-    if fast:
-        text.append(f"{len(fast)} at |z| < 1e-6")
-    return ", ".join(text)
-
-
 def _plant_lines(d: Design) -> list[str]:
     p = d.plant
     if p.model == "statespace":
         load = "B (the control input)" if p.Bd is None else "Bd"
         return [
             f"plant: state space, {p.n} state(s), {p.p} output(s), y{p.tracked + 1} follows r; load disturbance on {load}",
-            f"       open-loop poles: {_poles(sort_poles(np.linalg.eigvals(p.A)))}",
+            f"       open-loop poles: {format_poles(sort_poles(np.linalg.eigvals(p.A)))}",
         ]
     return [
         f"plant: ECP 210, k = {_g(d.config.plant.k)} N/m, m1 = {_g(d.config.plant.m1)} kg, m2 = {_g(d.config.plant.m2)} kg, "
@@ -98,7 +87,7 @@ def _plant_lines(d: Design) -> list[str]:
 
 
 def _design_lines(d: Design, controller: str) -> list[str]:
-    return _plant_lines(d) + kind_of(d, controller).lines(d, d.entry(controller), _g, _poles)
+    return _plant_lines(d) + kind_of(d, controller).lines(d, d.entry(controller), _g, format_poles)
 
 
 @dataclass(frozen=True)
@@ -216,8 +205,8 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "coef_u": _g(plan.coefficient_error_bound["u"], 4),
         "coef_y2": _g(plan.coefficient_error_bound[plan.tracked], 4),
         "tracked_y": plan.tracked,
-        "acc_headroom": _g(min(math.log2(a.acc_max / x.acc_bound) for x in plan.assigns), 3),
-        "quantized_poles": _poles(plan.quantized_poles, d.config.sampling.h),
+        "acc_headroom": _g(plan.acc_headroom_bits(), 3),
+        "quantized_poles": format_poles(plan.quantized_poles, d.config.sampling.h),
         "dac_updates": d.config.pfoh.dac_updates,
         "u_clamp": list(u_clamp),
         "interface": _interface(plan, u_clamp),

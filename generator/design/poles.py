@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.optimize import minimize_scalar
+
+IMAG_TOL = 1e-9  # |imaginary part| below which a pole is printed as real
 
 
 def sort_poles(s: np.ndarray) -> np.ndarray:
@@ -56,3 +60,15 @@ def peak_gain(num: np.ndarray, den: np.ndarray, w_lo: float = 1e-3, w_hi: float 
     if -res.fun >= g[i]:
         return float(-res.fun), float(res.x)
     return float(g[i]), float(w[i])
+
+
+def format_poles(poles, h: float | None = None) -> str:
+    """Poles as text, one of each conjugate pair, 4 decimals. With the period ``h`` (poles given
+    as log(z)/h), those with |z| < 1e-6 are counted rather than printed: log of a near-zero
+    eigenvalue is rounding noise (it differs between BLAS builds)."""
+    fast = [p for p in poles if h is not None and p.real * h < math.log(1e-6)]
+    shown = [p for p in poles if p not in fast and p.imag >= -IMAG_TOL]
+    text = [f"{p.real:.4f}{p.imag:+.4f}i" if abs(p.imag) > IMAG_TOL else f"{p.real:.4f}" for p in shown]
+    if fast:
+        text.append(f"{len(fast)} at |z| < 1e-6")
+    return ", ".join(text)

@@ -169,6 +169,18 @@ class Plan:
                 )
         return tuple(out)
 
+    def headroom_bits(self, var: str) -> float:
+        """Bits between the proven range of ``var`` and the largest value of its format (inf for
+        a variable that is always 0)."""
+        g = self.guaranteed[var]
+        return math.log2(self.formats[var].max_real / g) if g > 0 else math.inf
+
+    def acc_headroom_bits(self, assign: PlannedAssign | None = None) -> float:
+        """Bits between an assignment's proven accumulator bound and the accumulator's limit;
+        without ``assign``, the smallest over the program."""
+        assigns = self.assigns if assign is None else [assign]
+        return min(math.log2(self.arith.acc_max / a.acc_bound) for a in assigns)
+
     def assign(self, target: str) -> PlannedAssign:
         for a in self.assigns:
             if a.target == target:
@@ -630,7 +642,7 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
                 "ideal_max": plan.ideal_range[v],
                 "simulated_max": sim.get(v),
                 "limited_regime_max": plan.limited_regime.get(v),
-                "headroom_bits": math.log2(f.max_real / plan.guaranteed[v]) if plan.guaranteed[v] > 0 else None,
+                "headroom_bits": plan.headroom_bits(v) if plan.guaranteed[v] > 0 else None,
             }
             for v, f in plan.formats.items()
         ],
@@ -642,7 +654,7 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
                 "exact": a.exact,
                 "clamp": list(a.clamp) if a.clamp else None,
                 "acc_bound": a.acc_bound,
-                "acc_headroom_bits": math.log2(plan.arith.acc_max / a.acc_bound),
+                "acc_headroom_bits": plan.acc_headroom_bits(a),
                 "comment": a.comment,
                 "terms": [
                     {

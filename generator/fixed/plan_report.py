@@ -25,8 +25,7 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
         f"  {'variable':<12} {'format':<8} {'LSB':>9} {'guaranteed':>11} {'simulated':>11} {'headroom':>9}",
     ]
     for v, f in plan.formats.items():
-        g = plan.guaranteed[v]
-        head = math.log2(f.max_real / g) if g > 0 else float("inf")
+        g, head = plan.guaranteed[v], plan.headroom_bits(v)
         out.append(f"  {v:<12} {f.q:<8} {f.lsb:>9.3g} {g:>11.5g} {_g(sim.get(v), '>11.5g'):>11} {head:>7.2f} b")
     out += ["", f"  {'target':<12} {'acc':>4} {'shift':>5}  {'term':<24} {'integer':>12} {'real value':>15} {'rel. error':>10}"]
     for pa in plan.assigns:
@@ -37,10 +36,10 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
             first = False
         for t in pa.dropped:
             out.append(" " * 26 + f"  {t.var + ' * ' + t.source:<36.36} {'dropped':>12} {t.ideal:>15.9g} {1.0:>10.2g}")
-    worst = min(plan.assigns, key=lambda x: math.log2(a.acc_max / x.acc_bound))
+    worst = min(plan.assigns, key=plan.acc_headroom_bits)
     out += [
         "",
-        f"accumulator headroom: at least {math.log2(a.acc_max / worst.acc_bound):.2f} bits ({worst.target}), "
+        f"accumulator headroom: at least {plan.acc_headroom_bits(worst):.2f} bits ({worst.target}), "
         f"for any values of the words",
         f"error bound |fixed - float, same coefficients|: u {plan.error_bound['u']:.4g} ({plan.error_bound['u'] / u_lsb:.1f} LSB of u), "
         + ", ".join(f"{y} {v:.4g}" for y, v in plan.error_bound.items() if y != "u"),

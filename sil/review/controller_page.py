@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import re
 
 from ctrlgen.sil.review.ccode import highlight
@@ -247,4 +246,4 @@ def plan_dir(plan) -> str:
 
 
 def headroom(plan) -> float:
-    return min(math.log2(plan.arith.acc_max / a.acc_bound) for a in plan.assigns)
+    return plan.acc_headroom_bits()
