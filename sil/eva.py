@@ -20,6 +20,7 @@ copies of the self-test from the source text (no line numbers):
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -27,6 +28,8 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+
+from ctrlgen.codegen.generate import manifest_digest
 
 MACHDEPS = ("x86_32", "x86_16")
 OPTIONS = ["-eva", "-warn-signed-downcast", "-warn-right-shift-negative", "-eva-no-show-progress"]
@@ -198,28 +201,36 @@ def controllers(gen: Path) -> list[tuple[Path, str, int]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = argv if argv is not None else sys.argv[1:]
-    gen = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "generated"
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.eva", description="Frama-C Eva on every generated step function")
+    ap.add_argument("dir", nargs="?", type=Path, default=Path("generated"), help="a generated tree (default: generated)")
+    ap.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON (for ctrlgen report --eva-json)")
+    args = ap.parse_args(argv)
     if not frama_c():
         print("ctrlgen.sil.eva: frama-c is not installed (make target-setup installs frama-c-base)", file=sys.stderr)
         return 2
-    ok = True
-    for folder, prefix, word in controllers(gen):
+    rows = []
+    for folder, prefix, word in controllers(args.dir):
         for md in MACHDEPS:
             r = run_eva(folder, prefix, md)
-            ok &= r.alarms == 0 and r.reached[0] > 0
-            # unreached statements are saturation branches no input can take
-            line = f"{prefix:<12} {md}: {r.alarms} alarms, {r.reached[0]}/{r.reached[1]} statements reached"
             src = (folder / f"{prefix}.c").read_text()
-            caught = []
-            for kind in MUTATIONS:
-                for mmd in expected_machdeps(word, kind):
-                    if mmd == md:
-                        b = run_eva(folder, prefix, md, broken(src, prefix, kind))
-                        caught.append(f"{kind} {'caught' if b.alarms > 0 else 'MISSED'} ({b.alarms})")
-                        ok &= b.alarms > 0
-            print(line + "; broken copies: " + ", ".join(caught))
+            caught = {kind: run_eva(folder, prefix, md, broken(src, prefix, kind)).alarms for kind in MUTATIONS if md in expected_machdeps(word, kind)}
+            rows.append({"controller": prefix, "word": word, "machdep": md, "alarms": r.alarms, "reached": r.reached[0], "statements": r.reached[1], "broken_copies": caught})
+            # unreached statements are saturation branches no input can take
+            print(f"{prefix:<12} {md}: {r.alarms} alarms, {r.reached[0]}/{r.reached[1]} statements reached; broken copies: "
+                  + ", ".join(f"{k} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in caught.items()))
+    ok = all(r["alarms"] == 0 and r["reached"] > 0 and all(n > 0 for n in r["broken_copies"].values()) for r in rows)
+    if args.json is not None:
+        doc = {"tool": "frama-c eva", "version": frama_c_version(), "generated": manifest_digest(args.dir), "ok": ok, "rows": rows}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
     return 0 if ok else 1
+
+
+def frama_c_version() -> str:
+    out = subprocess.run([frama_c() or "frama-c", "-version"], capture_output=True, text=True, timeout=60).stdout
+    return out.strip().splitlines()[0] if out.strip() else "unknown"
 
 
 if __name__ == "__main__":

@@ -215,7 +215,9 @@ def _evidence_section(ev, prefix: str, plots: dict[str, str], target_rows: list[
     return "\n".join(out)
 
 
-def controller_page(prefix: str, plan, pj: dict, dj: dict, c_texts: dict[str, str], ev, plots: dict[str, str], target_rows: list[dict], stale: list[str]) -> tuple[str, str]:
+def controller_page(
+    prefix: str, plan, pj: dict, dj: dict, c_texts: dict[str, str], ev, plots: dict[str, str], target_rows: list[dict], stale: list[str], analyses: str = ""
+) -> tuple[str, str]:
     """(title, body) of the page."""
     code_parts, lines_of_all = [], {}
     for fname, text in c_texts.items():
@@ -234,6 +236,7 @@ def controller_page(prefix: str, plan, pj: dict, dj: dict, c_texts: dict[str, st
         + _plan_section(plan, pj, ev.peaks if ev else {}, lines_of_all, cpage, dj)
         + _proofs_section(plan)
         + _evidence_section(ev, prefix, plots, target_rows)
+        + analyses
         + '<h2 id="code">Generated C</h2><p>Each line links (→) to its assignment; each underlined integer links to its '
         + "coefficient, hover for its real and ideal value. The text is the file's, byte for byte.</p>"
         + "".join(code_parts)

@@ -24,6 +24,15 @@ from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import plan_to_json
 from ctrlgen.jsonio import dumps, json_safe
 from ctrlgen.sil.review import svg
+from ctrlgen.sil.review.analyses import (
+    Analyses,
+    campaign_cell,
+    campaign_page,
+    controller_section,
+    copy_campaign_plots,
+    index_cell,
+    load_analyses,
+)
 from ctrlgen.sil.review.ccode import pygments_css
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
@@ -75,7 +84,16 @@ def _target_rows(target_json: Path | None) -> tuple[list[dict], str | None]:
 NAV = [("index", "index.html"), ("thesis table", "thesis.html"), ("thesis figures", "figures.html"), ("diff", "diff.html")]
 
 
-def build_report(config: Path | None, out: Path, generated: Path = Path("generated"), against: Path | None = None, target_json: Path | None = None) -> dict:
+def build_report(
+    config: Path | None,
+    out: Path,
+    generated: Path = Path("generated"),
+    against: Path | None = None,
+    target_json: Path | None = None,
+    eva_json: Path | None = None,
+    misra_json: Path | None = None,
+    campaign: Path | None = None,
+) -> dict:
     """Write the site into ``out``; returns the index's summary (also ``out/report.json``)."""
     t0 = time.perf_counter()
     cfg = load_config(config)
@@ -86,6 +104,8 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
     phases = {"design": time.perf_counter() - t0}
     files, plans = generate_files(cfg, d)
     phases["plans"] = time.perf_counter() - t0
+    analyses = load_analyses(_sha_bytes(files["manifest.json"].encode()), eva_json, misra_json, campaign)
+    copy_campaign_plots(analyses, campaign, out)
     fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
     fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
     prepare(d, plans, generated, fresh)
@@ -102,7 +122,7 @@ def build_report(config: Path | None, out: Path, generated: Path = Path("generat
         prefixes = {job: prefix_for(*job) for job in plans}
         # the thesis's figures drawn in a worker while the pages are written here
         figs_future = pool.submit(thesis_figures, d, {prefixes[j]: e.fixed for j, e in evidence.items()}, plots, runs)
-        run = _Run(config, cfg, d, files, plans, prefixes, evidence, fresh, generated, against, target_json, targets, target_problem, phases, t0)
+        run = _Run(config, cfg, d, files, plans, prefixes, evidence, fresh, generated, against, target_json, targets, target_problem, phases, t0, analyses)
         meta = _pages(out, run, figs_future)
     finally:
         pool.shutdown(cancel_futures=True)
@@ -128,6 +148,7 @@ class _Run:
     target_problem: str | None
     phases: dict
     t0: float
+    analyses: Analyses
 
 
 def _pages(out: Path, run: _Run, figs_future) -> dict:
@@ -152,9 +173,10 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         c_texts = {n: _c_text(files, generated, f"int{word}/{n}") for n in _c_names(job)}
         stale = [] if job in fresh else [f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"]
         trows = [t for t in targets if t.get("controller") == prefix]
-        title, body = controller_page(prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale)
+        extra = controller_section(run.analyses, prefix, name, word)
+        title, body = controller_page(prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra)
         _write(out / f"{prefix}.html", page(title, body, NAV, pygments_css()))
-        summary_rows.append(_summary_row(job, prefix, plan, ev, trows))
+        summary_rows.append(_summary_row(job, prefix, plan, ev, trows) | _analysis_row(run.analyses, prefix, name, word))
     phases["controller pages"] = time.perf_counter() - t0
     from ctrlgen.design.thesis import reproduction_table
 
@@ -167,7 +189,11 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
     pmap = {prefixes[j]: p for j, p in plans.items()}
     td = diff_trees(files, other, d, pmap, label=str(other))
     _write(out / "diff.html", page(f"Diff: this config's C against {other}", diff_page(td), NAV))
-    inputs = _inputs(config, files, target_json)
+    inputs = _inputs(config, files, target_json) | {k: _sha_bytes(p.read_bytes()) for k, p in run.analyses.inputs.items()}
+    nav = NAV
+    if run.analyses.campaign is not None:
+        nav = [*NAV, ("campaign", "campaign.html")]
+        _write(out / "campaign.html", page("Campaign", campaign_page(run.analyses), nav))
     meta = {
         "generator": f"ctrlgen {ctrlgen_version()}",
         "commit": git_commit(),
@@ -179,10 +205,11 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         "diff_clean": td.clean,
         "rows": summary_rows,
     }
-    _write(out / "index.html", page("ctrlgen review report", _index_body(meta, target_problem), NAV))
+    notes = "; ".join(filter(None, [target_problem, *run.analyses.notes])) or None
+    _write(out / "index.html", page("ctrlgen review report", _index_body(meta, notes), nav))
     meta["seconds"] = round(time.perf_counter() - t0, 2)
     meta["phases_done_at"] = {k: round(v, 2) for k, v in phases.items()}
-    _write(out / "report.json", dumps(meta))
+    _write(out / "report.json", dumps(meta | {"rows": [{k: v for k, v in r.items() if not k.endswith("_html")} for r in meta["rows"]]}))
     return meta
 
 
@@ -236,6 +263,18 @@ def _summary_row(job, prefix, plan, ev, trows) -> dict:
     return row
 
 
+def _analysis_row(a: Analyses, prefix: str, name: str, word: int) -> dict:
+    """The index's static-analysis and campaign cells (HTML) and their facts for report.json."""
+    eva = a.eva.get(prefix)
+    misra = a.misra.get(prefix)
+    return {
+        "eva_alarms": sum(r["alarms"] for r in eva) if eva else None,
+        "misra_required": misra.get("required") if misra else None,
+        "static_html": index_cell(a, prefix),
+        "campaign_html": campaign_cell(a, name, word),
+    }
+
+
 def _index_body(meta: dict, target_problem: str | None) -> str:
     rows = []
     for r in meta["rows"]:
@@ -257,11 +296,14 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
                 verdict(r.get("max_abs_diff_bittrue") == 0 if "max_abs_diff_bittrue" in r else None, "equal", "DIFFERS"),
                 verdict(r["linear_guarantee"], "inactive", "can engage"),
                 tg,
+                r["static_html"],
+                r["campaign_html"],
                 verdict(ok),
             ]
         )
     head = ["controller", "thesis", "word", "realization", "bound |Δu| (same coef.)", "observed", "bound |Δu| vs ideal", "observed",
-            "bound |Δy2|", "observed", "steady-state |r-y2|", "bit-true", "limits", "targets (instructions/step, .text)", "checks"]
+            "bound |Δy2|", "observed", "steady-state |r-y2|", "bit-true", "limits", "targets (instructions/step, .text)",
+            "static analysis", "campaign", "checks"]
     inputs = table(["input", "sha256"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["inputs"].items()], left=2)
     plans = table(["plan", "digest (integer content)"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["plans"].items()], left=2)
     tp = f'<p class="bad">{esc(target_problem)}</p>' if target_problem else ""

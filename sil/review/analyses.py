@@ -1,0 +1,144 @@
+"""Results of the longer analyses, shown in the report when given: Frama-C Eva
+(``python -m ctrlgen.sil.eva --json FILE``), the MISRA check (``python -m ctrlgen.sil.misra
+--json FILE``) and a campaign folder (``ctrlgen campaign FILE --out DIR``).
+
+Each analysis file records the sha256 of the manifest of the tree it analysed; a result about
+another tree is shown as stale, never as evidence for this C.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ctrlgen.errors import ConfigError
+from ctrlgen.sil.review.html import esc, num, table, verdict
+
+
+@dataclass
+class Analyses:
+    eva: dict[str, list[dict]] = field(default_factory=dict)  # prefix -> one row per machine model
+    misra: dict[str, dict] = field(default_factory=dict)  # prefix -> {"required": n, "advisory": n, ...}
+    misra_deviations: list[dict] = field(default_factory=list)
+    campaign: dict | None = None  # the campaign's summary.json
+    campaign_plots: list[str] = field(default_factory=list)  # paths relative to the site
+    notes: list[str] = field(default_factory=list)  # stale or failed analyses, one line each
+    inputs: dict[str, Path] = field(default_factory=dict)  # label -> file, for the digests
+
+    def stale(self, tool: str) -> bool:
+        return any(n.startswith(tool) and "another tree" in n for n in self.notes)
+
+
+def _read(path: Path, flag: str) -> dict:
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"{flag} {path}: not a readable JSON file ({exc})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list):
+        raise ConfigError(f"{flag} {path}: no 'rows' list (expected the --json output of the analysis)")
+    return doc
+
+
+def load_analyses(manifest_sha: str, eva_json: Path | None = None, misra_json: Path | None = None, campaign: Path | None = None) -> Analyses:
+    """Read what was given; bad files are refused (ConfigError) before anything is written."""
+    a = Analyses()
+    for tool, flag, path in (("Eva", "--eva-json", eva_json), ("MISRA", "--misra-json", misra_json)):
+        if path is None:
+            continue
+        doc = _read(path, flag)
+        a.inputs[f"{tool} results {path}"] = path
+        if doc.get("generated") != manifest_sha:
+            a.notes.append(f"{tool} results {path} are about another tree (its manifest digest differs): not shown as evidence")
+            continue
+        for row in doc["rows"]:
+            if not isinstance(row, dict) or "controller" not in row:
+                raise ConfigError(f"{flag} {path}: a row without 'controller'")
+            if tool == "Eva":
+                a.eva.setdefault(row["controller"], []).append(row)
+            else:
+                a.misra[row["controller"]] = row
+        if tool == "MISRA":
+            a.misra_deviations = [d for d in doc.get("deviations", []) if isinstance(d, dict)]
+    if campaign is not None:
+        summary = campaign / "summary.json"
+        try:
+            a.campaign = json.loads(summary.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"--campaign {campaign}: no readable summary.json ({exc})") from None
+        if not isinstance(a.campaign, dict) or not isinstance(a.campaign.get("groups"), dict):
+            raise ConfigError(f"--campaign {campaign}: summary.json has no 'groups' (expected a ctrlgen campaign folder)")
+        a.inputs[f"campaign summary {summary}"] = summary
+    return a
+
+
+def copy_campaign_plots(a: Analyses, campaign: Path | None, out: Path) -> None:
+    """The campaign's PNGs beside the site (the site stays self-contained)."""
+    if campaign is None or a.campaign is None:
+        return
+    dest = out / "campaign"
+    dest.mkdir(parents=True, exist_ok=True)
+    for png in sorted((campaign / "plots").glob("*.png")):
+        shutil.copyfile(png, dest / png.name)
+        a.campaign_plots.append(f"campaign/{png.name}")
+
+
+def index_cell(a: Analyses, prefix: str) -> str:
+    """The static-analysis cell of the index row."""
+    parts = []
+    rows = a.eva.get(prefix)
+    if rows:
+        alarms = sum(r["alarms"] for r in rows)
+        parts.append(verdict(alarms == 0, f"Eva 0 alarms ({len(rows)} models)", f"Eva {alarms} alarms"))
+    m = a.misra.get(prefix)
+    if m:
+        parts.append(verdict(m.get("required", 1) == 0, f"MISRA required 0, advisory {m.get('advisory', 0)}", f"MISRA required {m.get('required')}"))
+    return "<br>".join(parts) or '<span class="muted">not run</span>'
+
+
+def campaign_cell(a: Analyses, name: str, word: int) -> str:
+    g = (a.campaign or {}).get("groups", {}).get(name, {}).get(str(word))
+    if not g or not g.get("pass"):
+        return '<span class="muted">—</span>'
+    worst = min(g["pass"].values())
+    return verdict(worst == 1.0, f"{g['runs']} runs, all pass", f"{g['runs']} runs, worst criterion {100 * worst:.1f} %")
+
+
+def controller_section(a: Analyses, prefix: str, name: str, word: int) -> str:
+    """Static analysis and campaign results of one controller (empty when none were given)."""
+    out = []
+    rows = a.eva.get(prefix, [])
+    if rows:
+        body = [[esc(r["machdep"]), str(r["alarms"]), f"{r['reached']}/{r['statements']}",
+                 ", ".join(f"{esc(k)} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in r.get("broken_copies", {}).items())] for r in rows]
+        out.append("<h3>Frama-C Eva</h3><p>Every input and state arbitrary; alarms also for signed downcasts and right shifts of negative values. "
+                   "The broken copies show the analysis can fail.</p>" + table(["machine model", "alarms", "statements reached", "broken copies"], body, left=1))
+    m = a.misra.get(prefix)
+    if m:
+        body = [[esc(f["rule"]), esc(f.get("category", "")), str(f.get("count", 1)), esc(f.get("justification", ""))] for f in m.get("findings", [])]
+        out.append(f"<h3>MISRA C:2012 (cppcheck addon)</h3><p>required findings: {m.get('required')}, advisory: {m.get('advisory')}.</p>"
+                   + (table(["rule", "category", "findings", "justification"], body, left=4) if body else ""))
+    g = (a.campaign or {}).get("groups", {}).get(name, {}).get(str(word))
+    if g:
+        crit = sorted(g["pass"])
+        body = [[esc(k), num(100 * g["pass"][k], ".1f") + " %", str(g["fail_count"][k]),
+                 esc(", ".join(w["id"] for w in g["worst"].get(k, [])) or "—")] for k in crit]
+        out.append(f"<h3>Campaign {esc(a.campaign.get('name', ''))}</h3><p>{g['runs']} runs over {a.campaign.get('variants')} plant variants; "
+                   f"replay a run with <code>ctrlgen campaign FILE --replay ID</code>.</p>"
+                   + table(["criterion", "pass", "failing", "worst runs"], body, left=1)
+                   + "".join(f"<p>median {esc(k)}: {num(v, '.4g')}</p>" for k, v in sorted(g.get("median", {}).items())))
+    return ("<h2>Static analysis and campaign</h2>" + "".join(out)) if out else ""
+
+
+def campaign_page(a: Analyses) -> str:
+    c = a.campaign or {}
+    rows = []
+    for name, ws in c.get("groups", {}).items():
+        for word, g in ws.items():
+            rows.append([esc(name), esc(word), str(g.get("runs", 0))] + [num(100 * v, ".1f") + " %" for _k, v in sorted(g.get("pass", {}).items())])
+    crits = sorted({k for ws in c.get("groups", {}).values() for g in ws.values() for k in g.get("pass", {})})
+    imgs = "".join(f'<h3>{esc(Path(p).stem)}</h3><img src="{esc(p)}" alt="{esc(Path(p).stem)}">' for p in a.campaign_plots)
+    return (f"<p>Campaign {esc(c.get('name', ''))}: {c.get('runs')} runs, {c.get('variants')} plant variants, scenarios "
+            f"{esc(', '.join(c.get('scenarios', [])))}; digest <code>{esc(c.get('digest', ''))}</code>.</p>"
+            + table(["controller", "word", "runs", *crits], rows, left=2) + imgs)
