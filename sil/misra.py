@@ -160,9 +160,39 @@ def format_table(found: list[Finding]) -> str:
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows)
 
 
+def per_controller(gen: Path, found: list[Finding]) -> list[dict]:
+    """One row per controller of ``gen``: the findings in its own files and in the helper header
+    of its word folder, counted by category, each rule with its justification."""
+    rows = []
+    for sub in WORD_DIRS:
+        for c in sorted((gen / sub).glob("*.c")):
+            mine = [f for f in found if f.word_dir == sub and f.file in (c.name, f"{c.stem}.h", "ctrlgen_fixed.h")]
+            rules = list(dict.fromkeys(f.rule for f in mine))
+            rows.append({
+                "controller": c.stem,
+                "word": int(sub[3:]),
+                **{cat: sum(f.category == cat for f in mine) for cat in ("mandatory", "required", "advisory")},
+                "unjustified": sum(not justified(f) for f in mine),
+                "findings": [
+                    {"rule": r, "category": category(r), "count": sum(f.rule == r for f in mine),
+                     "justification": DEVIATIONS[r].why if r in DEVIATIONS else ""}
+                    for r in rules
+                ],
+            })
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = argv if argv is not None else sys.argv[1:]
-    gen = Path(args[0]) if args else GENERATED
+    import argparse
+    import json
+
+    from ctrlgen.codegen.generate import manifest_digest
+
+    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.misra", description="MISRA C:2012 check of generated C (cppcheck's addon)")
+    ap.add_argument("dir", nargs="?", type=Path, default=Path("generated"), help="a generated tree (default: generated)")
+    ap.add_argument("--json", type=Path, metavar="FILE", help="also write the findings per controller as JSON (for ctrlgen report --misra-json)")
+    args = ap.parse_args(argv)
+    gen = args.dir
     try:
         found = findings(gen)
     except MisraError as e:
@@ -176,6 +206,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"problem: {p}")
     if not bad:
         print("no mandatory rule violated; every finding has its written justification (the only required one: 10.1)")
+    if args.json is not None:
+        doc = {"tool": "cppcheck misra", "generated": manifest_digest(gen), "ok": not bad, "rows": per_controller(gen, found)}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
     return 1 if bad else 0
 
 

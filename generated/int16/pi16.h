@@ -154,9 +154,9 @@ static inline void pi16_init_at(pi16_state *st, int16_t r, int16_t y, int16_t u0
 {
     int32_t acc;
 
-    acc = (int32_t)(-INT16_C(10898)) * r /* -0.33258056640625 (ideal -0.3325805664) */
-        + (int32_t)INT16_C(10898) * y /* 0.33258056640625 (ideal 0.3325805664) */
-        + (int32_t)INT16_C(16384) * u0; /* 1.0 (ideal 1) */
+    acc = ((int32_t)(-INT16_C(10898)) * r) /* -0.33258056640625 (ideal -0.3325805664) */
+        + ((int32_t)INT16_C(10898) * y) /* 0.33258056640625 (ideal 0.3325805664) */
+        + ((int32_t)INT16_C(16384) * u0); /* 1.0 (ideal 1) */
     st->I = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^30.22 */
     st->v_res = 0; /* rounding residue: 0 */
     st->I_res = 0; /* rounding residue: 0 */

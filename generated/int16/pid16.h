@@ -157,10 +157,10 @@ static inline void pid16_init_at(pid16_state *st, int16_t r, int16_t y, int16_t 
 {
     int32_t acc;
 
-    acc = (int32_t)INT16_C(19664) * y /* 2.400390625 (ideal 2.400390625) */
-        + (int32_t)INT16_C(16384) * u0; /* 1.0 (ideal 1) */
+    acc = ((int32_t)INT16_C(19664) * y) /* 2.400390625 (ideal 2.400390625) */
+        + ((int32_t)INT16_C(16384) * u0); /* 1.0 (ideal 1) */
     st->I = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^30.14 */
-    acc = (int32_t)INT16_C(16384) * y; /* 1.0 (ideal 1) */
+    acc = ((int32_t)INT16_C(16384) * y); /* 1.0 (ideal 1) */
     st->y_old = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q3.12, |acc| < 2^29 */
     st->v_res = 0; /* rounding residue: 0 */
     st->I_res = 0; /* rounding residue: 0 */

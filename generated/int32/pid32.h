@@ -157,10 +157,10 @@ static inline void pid32_init_at(pid32_state *st, int32_t r, int32_t y, int32_t 
 {
     int64_t acc;
 
-    acc = (int64_t)INT32_C(1288490184) * y /* 2.3999999910593033 (ideal 2.399999991) */
-        + (int64_t)INT32_C(1073741824) * u0; /* 1.0 (ideal 1) */
+    acc = ((int64_t)INT32_C(1288490184) * y) /* 2.3999999910593033 (ideal 2.399999991) */
+        + ((int64_t)INT32_C(1073741824) * u0); /* 1.0 (ideal 1) */
     st->I = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q4.27, |acc| < 2^62.14 */
-    acc = (int64_t)INT32_C(1073741824) * y; /* 1.0 (ideal 1) */
+    acc = ((int64_t)INT32_C(1073741824) * y); /* 1.0 (ideal 1) */
     st->y_old = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q3.28, |acc| < 2^61 */
     st->v_res = 0; /* rounding residue: 0 */
     st->I_res = 0; /* rounding residue: 0 */

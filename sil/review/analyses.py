@@ -93,7 +93,9 @@ def index_cell(a: Analyses, prefix: str) -> str:
         parts.append(verdict(alarms == 0, f"Eva 0 alarms ({len(rows)} models)", f"Eva {alarms} alarms"))
     m = a.misra.get(prefix)
     if m:
-        parts.append(verdict(m.get("required", 1) == 0, f"MISRA required 0, advisory {m.get('advisory', 0)}", f"MISRA required {m.get('required')}"))
+        ok = m.get("mandatory", 1) == 0 and m.get("unjustified", 1) == 0
+        counts = f"required {m.get('required')}, advisory {m.get('advisory')}"
+        parts.append(verdict(ok, f"MISRA: every finding justified ({counts})", f"MISRA: {m.get('unjustified')} unjustified ({counts})"))
     return "<br>".join(parts) or '<span class="muted">not run</span>'
 
 
@@ -117,7 +119,8 @@ def controller_section(a: Analyses, prefix: str, name: str, word: int) -> str:
     m = a.misra.get(prefix)
     if m:
         body = [[esc(f["rule"]), esc(f.get("category", "")), str(f.get("count", 1)), esc(f.get("justification", ""))] for f in m.get("findings", [])]
-        out.append(f"<h3>MISRA C:2012 (cppcheck addon)</h3><p>required findings: {m.get('required')}, advisory: {m.get('advisory')}.</p>"
+        out.append(f"<h3>MISRA C:2012 (cppcheck addon)</h3><p>mandatory: {m.get('mandatory')}, required: {m.get('required')}, "
+                   f"advisory: {m.get('advisory')}; without a written justification: {m.get('unjustified')}.</p>"
                    + (table(["rule", "category", "findings", "justification"], body, left=4) if body else ""))
     g = (a.campaign or {}).get("groups", {}).get(name, {}).get(str(word))
     if g:
