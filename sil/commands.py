@@ -78,7 +78,7 @@ def add_commands(cmd) -> dict:
     rep.add_argument("--eva-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.eva --json FILE")
     rep.add_argument("--misra-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.misra --json FILE")
     rep.add_argument("--campaign", type=Path, metavar="DIR", help="a campaign folder (ctrlgen campaign FILE --out DIR)")
-    return {"campaign": _campaign_command, "report": _report_command, "simulate": _designed(_simulate_command), "plan": _designed(_plan_command), "sil": _designed(_sil_command), "robust": _designed(_robust_command), "run": _designed(_run_command)}
+    return {"campaign": lambda args, state: _campaign(args), "report": _report_command, "simulate": _designed(_simulate_command), "plan": _designed(_plan), "sil": _designed(_sil), "robust": _designed(_robust_command), "run": _designed(_run_command)}
 
 
 def _designed(fn):
@@ -86,55 +86,45 @@ def _designed(fn):
     return lambda args, state: fn(load_design(args, state), args)
 
 
-def _campaign_command(args: argparse.Namespace, state: dict) -> int:
-        return _campaign(args)
-
-
 def _report_command(args: argparse.Namespace, state: dict) -> int:
-        _thesis_only(load_config(args.config), "report")
-        return _report(args)
+    _thesis_only(load_config(args.config), "report")
+    return _report(args)
 
 
 def _simulate_command(design, args: argparse.Namespace) -> int:
-        from ctrlgen.sil.plots import plot_all
-        from ctrlgen.sil.simulate import simulate_all
+    from ctrlgen.sil.plots import plot_all
+    from ctrlgen.sil.simulate import simulate_all
 
-        runs = simulate_all(design)
-        if args.plot:
-            plot_all({k: tr for k, (tr, _) in runs.items()}, args.plot)
-        metrics = {k: m for k, (_, m) in runs.items()}
-        sys.stdout.write(dumps(metrics) if args.json else _metrics_text(metrics))
-        return 0
-
-
-def _plan_command(design, args: argparse.Namespace) -> int:
-        return _plan(design, args)
-
-
-def _sil_command(design, args: argparse.Namespace) -> int:
-        return _sil(design, args)
+    runs = simulate_all(design)
+    if args.plot:
+        plot_all({k: tr for k, (tr, _) in runs.items()}, args.plot)
+    metrics = {k: m for k, (_, m) in runs.items()}
+    sys.stdout.write(dumps(metrics) if args.json else _metrics_text(metrics))
+    return 0
 
 
 def _robust_command(design, args: argparse.Namespace) -> int:
-        from ctrlgen.sil.robust import format_robustness, plot_regions, robustness
+    _thesis_only(design.config, "robust")
+    from ctrlgen.sil.robust import format_robustness, plot_regions, robustness
 
-        r = robustness(design, _names(design, args), n=args.grid)
-        if args.plot:
-            args.plot.mkdir(parents=True, exist_ok=True)
-            plot_regions(r, args.plot / "stability_regions.png")
-        sys.stdout.write(dumps(r) if args.json else format_robustness(r))
-        return 0
+    r = robustness(design, _names(design, args), n=args.grid)
+    if args.plot:
+        args.plot.mkdir(parents=True, exist_ok=True)
+        plot_regions(r, args.plot / "stability_regions.png")
+    sys.stdout.write(dumps(r) if args.json else format_robustness(r))
+    return 0
 
 
 def _run_command(design, args: argparse.Namespace) -> int:
-        from ctrlgen.sil.report import main_job
-        from ctrlgen.sil.review.site import build_report
+    _thesis_only(design.config, "run")
+    from ctrlgen.sil.report import main_job
+    from ctrlgen.sil.review.site import build_report
 
-        with tempfile.TemporaryDirectory(prefix="ctrlgen-run-") as tmp:  # generated/ only when asked (--out)
-            rows, text = main_job(design.config, args.out or Path(tmp) / "generated", args.report)
-        sys.stdout.write(dumps(rows) if args.json else text)
-        build_report(args.config, args.report, args.out or Path("generated"))
-        return 0 if all(r["within_bounds"] for r in rows) else 1
+    with tempfile.TemporaryDirectory(prefix="ctrlgen-run-") as tmp:  # generated/ only when asked (--out)
+        rows, text = main_job(design.config, args.out or Path(tmp) / "generated", args.report)
+    sys.stdout.write(dumps(rows) if args.json else text)
+    build_report(args.config, args.report, args.out or Path("generated"))
+    return 0 if all(r["within_bounds"] for r in rows) else 1
 
 
 def _campaign(args: argparse.Namespace) -> int:

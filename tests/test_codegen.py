@@ -119,8 +119,28 @@ def test_no_float_allocation_io_or_timestamps(path):
     assert not re.search(r"\d{4}-\d{2}-\d{2}|\d{2}:\d{2}:\d{2}", path.read_text())
 
 
+def _first_branches(code: str) -> str:
+    """The code with only the first branch of each #if/#ifdef group (the alternatives of a
+    group each open their own brace, so counting braces needs one of them)."""
+    keep, skipping = [], []
+    for line in code.split("\n"):
+        d = line.strip()
+        if d.startswith(("#if", "#ifdef", "#ifndef")):
+            skipping.append(False)
+        elif d.startswith(("#else", "#elif")) and skipping:
+            skipping[-1] = True
+            continue
+        elif d.startswith("#endif") and skipping:
+            skipping.pop()
+            continue
+        if not any(skipping):
+            keep.append(line)
+    return "\n".join(keep)
+
+
 def _functions(code: str) -> dict[str, str]:
     """Function name -> body: top-level `name(params) {` blocks of comment-free code."""
+    code = _first_branches(code)
     out = {}
     pos = 0
     pattern = re.compile(r"\b([A-Za-z_]\w*)\s*\([^;{)]*\)\s*\{")

@@ -80,9 +80,10 @@ int32_t app_setpoint(void) {{ return setpoint; }}
 
 
 def test_old_application_code_stops_compiling_when_r_max_changes(tmp_path):
-    """[signals] r_max = 3 moves r's format; code that pins the old digest fails to compile
-    against the new header (and compiles against the old one)."""
-    old_cfg, new_cfg = Config(), config_from_dict({"signals": {"r_max": 3.0}})
+    """[signals] r_max = 20 moves r's format (r shares y's, which already covers the transient of
+    any load the limits balance, so a small change of r_max moves nothing); code that pins the
+    old digest fails to compile against the new header (and compiles against the old one)."""
+    old_cfg, new_cfg = Config(), config_from_dict({"signals": {"r_max": 20.0}})
     trees = {}
     for tag, cfg in (("old", old_cfg), ("new", new_cfg)):
         files, plans = generate_files(cfg, design_all(cfg), controllers=["pi"], words=[32])
@@ -92,7 +93,7 @@ def test_old_application_code_stops_compiling_when_r_max_changes(tmp_path):
             if rel.startswith("int32/"):
                 (folder / rel.split("/")[1]).write_text(text)
         trees[tag] = (folder, plans[("pi", 32)], files["int32/pi32.h"])
-    assert trees["old"][1].formats["r"].frac == 28 and trees["new"][1].formats["r"].frac == 27
+    assert trees["new"][1].formats["r"].frac < trees["old"][1].formats["r"].frac
     digests = {t: re.search(r"#define PI32_FORMAT_DIGEST (0x[0-9a-f]{8}UL)", v[2]).group(1) for t, v in trees.items()}
     assert digests["old"] != digests["new"]
     (tmp_path / "app.c").write_text(APP.format(digest=digests["old"]))
