@@ -20,7 +20,6 @@ copies of the self-test from the source text (no line numbers):
 
 from __future__ import annotations
 
-import json
 import re
 import shutil
 import subprocess
@@ -28,8 +27,6 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-
-from ctrlgen.codegen.generate import manifest_digest
 
 MACHDEPS = ("x86_32", "x86_16")
 OPTIONS = ["-eva", "-warn-signed-downcast", "-warn-right-shift-negative", "-eva-no-show-progress"]
@@ -201,12 +198,9 @@ def controllers(gen: Path) -> list[tuple[Path, str, int]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
+    from ctrlgen.sil.review.analyses import analysis_parser, write_results
 
-    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.eva", description="Frama-C Eva on every generated step function")
-    ap.add_argument("dir", nargs="?", type=Path, default=Path("generated"), help="a generated tree (default: generated)")
-    ap.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON (for ctrlgen report --eva-json)")
-    args = ap.parse_args(argv)
+    args = analysis_parser("eva", "Frama-C Eva on every generated step function", "--eva-json").parse_args(argv)
     if not frama_c():
         print("ctrlgen.sil.eva: frama-c is not installed (make target-setup installs frama-c-base)", file=sys.stderr)
         return 2
@@ -222,9 +216,7 @@ def main(argv: list[str] | None = None) -> int:
                   + ", ".join(f"{k} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in caught.items()))
     ok = all(r["alarms"] == 0 and r["reached"] > 0 and all(n > 0 for n in r["broken_copies"].values()) for r in rows)
     if args.json is not None:
-        doc = {"tool": "frama-c eva", "version": frama_c_version(), "generated": manifest_digest(args.dir), "ok": ok, "rows": rows}
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+        write_results(args.json, "frama-c eva", frama_c_version(), args.dir, ok, rows)
     return 0 if ok else 1
 
 

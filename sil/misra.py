@@ -183,15 +183,9 @@ def per_controller(gen: Path, found: list[Finding]) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
-    import json
+    from ctrlgen.sil.review.analyses import analysis_parser, write_results
 
-    from ctrlgen.codegen.generate import manifest_digest
-
-    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.misra", description="MISRA C:2012 check of generated C (cppcheck's addon)")
-    ap.add_argument("dir", nargs="?", type=Path, default=Path("generated"), help="a generated tree (default: generated)")
-    ap.add_argument("--json", type=Path, metavar="FILE", help="also write the findings per controller as JSON (for ctrlgen report --misra-json)")
-    args = ap.parse_args(argv)
+    args = analysis_parser("misra", "MISRA C:2012 check of generated C (cppcheck's addon)", "--misra-json").parse_args(argv)
     gen = args.dir
     try:
         found = findings(gen)
@@ -207,9 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     if not bad:
         print("no mandatory rule violated; every finding has its written justification (the only required one: 10.1)")
     if args.json is not None:
-        doc = {"tool": "cppcheck misra", "generated": manifest_digest(gen), "ok": not bad, "rows": per_controller(gen, found)}
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+        write_results(args.json, "cppcheck misra", None, gen, not bad, per_controller(gen, found))
     return 1 if bad else 0
 
 

@@ -13,6 +13,7 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ctrlgen.codegen.generate import manifest_digest
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.review.html import esc, num, table, verdict
 
@@ -29,6 +30,24 @@ class Analyses:
 
     def stale(self, tool: str) -> bool:
         return any(n.startswith(tool) and "another tree" in n for n in self.notes)
+
+
+def analysis_parser(tool: str, description: str, flag: str):
+    """The command line of an analysis of a generated tree: DIR (default generated/) and
+    ``--json FILE`` for the report's ``flag``."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog=f"python -m ctrlgen.sil.{tool}", description=description)
+    ap.add_argument("dir", nargs="?", type=Path, default=Path("generated"), help="a generated tree (default: generated)")
+    ap.add_argument("--json", type=Path, metavar="FILE", help=f"also write the results as JSON (for ctrlgen report {flag})")
+    return ap
+
+
+def write_results(path: Path, tool: str, version: str | None, generated: Path, ok: bool, rows: list[dict]) -> None:
+    """An analysis's results as the report reads them: with the digest of the tree's manifest."""
+    doc = {"tool": tool, "version": version, "generated": manifest_digest(generated), "ok": ok, "rows": rows}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
 
 
 def _read(path: Path, flag: str) -> dict:
