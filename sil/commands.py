@@ -173,7 +173,7 @@ def _scenario(text: str, h: float, signals):
 
 
 def _sil(design, args: argparse.Namespace) -> int:
-    from ctrlgen.codegen.generate import WORD_DIRS, manifest_problems
+    from ctrlgen.codegen.generate import WORD_DIRS, manifest_problems, plan_problems, read_manifest
     from ctrlgen.fixed.plan import make_plan
     from ctrlgen.sil.build import build
     from ctrlgen.sil.child import SILError
@@ -186,14 +186,15 @@ def _sil(design, args: argparse.Namespace) -> int:
     scenarios = {design.h: _scenario(args.scenario, design.h, design.config.signals)}
     results, lines = {}, []
     if args.source is not None:
-        problems = manifest_problems(args.source)
+        problems = manifest_problems(args.source)  # every file's bytes, once
         if problems:
             raise ConfigError(f"--from {args.source}: {problems[0]}")
+        manifest = read_manifest(args.source)
     for name in names:
         plan = make_plan(design, name, word=word)
         src = None
         if args.source is not None:
-            problems = manifest_problems(args.source, [plan])
+            problems = plan_problems(manifest, [plan])
             if problems and problems[0].startswith("holds no"):
                 raise ConfigError(f"--from {args.source}: {problems[0]} (generated with --controller/--word); pass --controller and --word")
             if problems:

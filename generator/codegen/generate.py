@@ -155,6 +155,12 @@ def manifest_problems(folder: Path, plans=()) -> list[str]:
             problems.append(f"{rel}: missing")
         elif sha256_bytes(path.read_bytes()) != digest:
             problems.append(f"{rel}: differs from its manifest (edited)")
+    return problems + plan_problems(manifest, plans)
+
+
+def plan_problems(manifest: dict, plans) -> list[str]:
+    """Each plan of ``plans`` that ``manifest`` does not hold with the same digest."""
+    problems = []
     for plan in plans:
         found = manifest_entry(manifest, plan.controller, plan.word)
         if found is None:

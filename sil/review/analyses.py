@@ -22,14 +22,10 @@ from ctrlgen.sil.review.html import esc, num, table, verdict
 class Analyses:
     eva: dict[str, list[dict]] = field(default_factory=dict)  # prefix -> one row per machine model
     misra: dict[str, dict] = field(default_factory=dict)  # prefix -> {"required": n, "advisory": n, ...}
-    misra_deviations: list[dict] = field(default_factory=list)
     campaign: dict | None = None  # the campaign's summary.json
     campaign_plots: list[str] = field(default_factory=list)  # paths relative to the site
     notes: list[str] = field(default_factory=list)  # stale or failed analyses, one line each
     inputs: dict[str, Path] = field(default_factory=dict)  # label -> file, for the digests
-
-    def stale(self, tool: str) -> bool:
-        return any(n.startswith(tool) and "another tree" in n for n in self.notes)
 
 
 def analysis_parser(tool: str, description: str, flag: str):
@@ -78,8 +74,6 @@ def load_analyses(manifest_sha: str, eva_json: Path | None = None, misra_json: P
                 a.eva.setdefault(row["controller"], []).append(row)
             else:
                 a.misra[row["controller"]] = row
-        if tool == "MISRA":
-            a.misra_deviations = [d for d in doc.get("deviations", []) if isinstance(d, dict)]
     if campaign is not None:
         summary = campaign / "summary.json"
         try:
