@@ -28,6 +28,9 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from ctrlgen.codegen.render import cint
+from ctrlgen.codegen.trace import INT_CONST, int_value
+
 MACHDEPS = ("x86_32", "x86_16")
 OPTIONS = ["-eva", "-warn-signed-downcast", "-warn-right-shift-negative", "-eva-no-show-progress"]
 MUTATIONS = ("shift", "product", "saturation", "coefficient")
@@ -148,8 +151,8 @@ def broken(src: str, prefix: str, kind: str) -> str:
     elif kind == "saturation":
         body = _replace_call(body, r"ctrlgen_sat_i(\d+)", lambda m, x: f"(int{m.group(1)}_t)({x[0]})")
     elif kind == "product":
-        # (int64_t)INT32_C(c) * v  ->  (int32_t)INT32_C(c) * v   (and int32/INT16 likewise)
-        body, n = re.subn(r"\(int(64|32)_t\)INT(32|16)_C\(", lambda m: f"(int{m.group(2)}_t)INT{m.group(2)}_C(", body)
+        # (int64_t)INT32_C(c) * v  ->  (int32_t)INT32_C(c) * v, (-INT32_C(c)) likewise (and int32/INT16)
+        body, n = re.subn(r"\(int(64|32)_t\)(\(-)?INT(32|16)_C\(", lambda m: f"(int{m.group(3)}_t){m.group(2) or ''}INT{m.group(3)}_C(", body)
         if n == 0:
             raise ValueError("no widened product")
     elif kind == "coefficient":
@@ -159,7 +162,7 @@ def broken(src: str, prefix: str, kind: str) -> str:
     return src[:a] + body
 
 
-_TERM = re.compile(r"\(int(64|32)_t\)INT(32|16)_C\((-?\d+)\)")
+_TERM = re.compile(r"\(int(?P<acc>64|32)_t\)" + INT_CONST)
 
 
 def _scale_largest(body: str) -> str:
@@ -169,15 +172,15 @@ def _scale_largest(body: str) -> str:
         terms = list(_TERM.finditer(stmt.group(0)))
         if not terms:
             continue
-        total = sum(abs(int(t.group(3))) for t in terms)
-        big = max(terms, key=lambda t: abs(int(t.group(3))))
+        total = sum(abs(int_value(t)) for t in terms)
+        big = max(terms, key=lambda t: abs(int_value(t)))
         if best is None or total > best[0]:
             best = (total, stmt.start() + big.start(), stmt.start() + big.end(), big)
     if best is None:
         raise ValueError("no coefficient")
     _, s, e, t = best
-    acc_bits = t.group(1)
-    return body[:s] + f"(int{acc_bits}_t)INT{acc_bits}_C({8 * int(t.group(3))})" + body[e:]
+    acc_bits = int(t.group("acc"))
+    return body[:s] + f"(int{acc_bits}_t){cint(8 * int_value(t), acc_bits)}" + body[e:]
 
 
 def expected_machdeps(word: int, kind: str) -> tuple[str, ...]:

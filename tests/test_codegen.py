@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
-from ctrlgen.codegen.render import render
+from ctrlgen.codegen.render import cint, render
+from ctrlgen.codegen.trace import INT_CONST, int_value
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.errors import ConfigError
@@ -33,6 +34,27 @@ def test_generated_tree_is_fresh_and_reproducible(nominal):
     assert stale_files(files, GENERATED) == []
     again, _ = generate_files(Config(), design_all(Config()))
     assert again == files  # two renders, byte for byte
+
+
+def negative_constant_lines(files: dict[str, str]) -> list[str]:
+    """Lines writing a negative value inside INTn_C(), which C99 7.18.4 leaves undefined."""
+    return [f"{name}: {line.strip()}" for name, text in files.items() for line in text.splitlines() if re.search(r"INT\d+_C\(\s*-", line)]
+
+
+def test_no_negative_value_inside_an_integer_constant_macro():
+    tree = {str(p.relative_to(GENERATED)): p.read_text() for p in SOURCES}
+    assert negative_constant_lines(tree) == []
+    assert negative_constant_lines({"x.c": "return INT16_C( -3);"}) == ["x.c: return INT16_C( -3);"]
+    negatives = [m for text in tree.values() for m in re.finditer(INT_CONST, text) if int_value(m) < 0]
+    assert len(negatives) > 200  # the step functions' negative coefficients and limits, as -INTn_C(N)
+
+
+@pytest.mark.parametrize("v, w, text", [(5, 16, "INT16_C(5)"), (-5, 16, "(-INT16_C(5))"), (-32768, 16, "(-INT16_C(32767) - 1)"),
+                                        (-2147483648, 32, "(-INT32_C(2147483647) - 1)"), (2147483647, 32, "INT32_C(2147483647)")])
+def test_integer_constants_format_and_read_back(v, w, text):
+    assert cint(v, w) == text
+    m = re.fullmatch(INT_CONST, text)
+    assert m is not None and int_value(m) == v
 
 
 def test_generate_check_cli(tmp_path, capsys):
@@ -268,4 +290,4 @@ def test_header_documents_formats_bounds_and_scaling():
     assert re.search(r"input  y1\s+Q\d+\.\d+\s+\|x\| <= [\d.]+", h)
     assert "pfoh_lqg32_ramp" in h and "Phi_E" in (GENERATED / "int32" / "pfoh_lqg32.c").read_text()
     c = (GENERATED / "int32" / "pfoh_lqg32.c").read_text()
-    assert re.search(r"INT32_C\(-?\d+\), st->xhat_0\) /\* Phi_E\[0\]\[0\] = -?\d\.\d+", c)
+    assert re.search(INT_CONST + r", st->xhat_0\) /\* Phi_E\[0\]\[0\] = -?\d\.\d+", c)

@@ -15,6 +15,7 @@ from urllib.parse import unquote, urlparse
 import pytest
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import generate_files
+from ctrlgen.codegen.render import cint
 from ctrlgen.design.designs import CONTROLLERS
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"
@@ -31,9 +32,9 @@ def _one_lsb_copy(plans, dest: Path):
     term = next(t for t in plan.assign("I_next").terms if t.var == "r")
     f = dest / "int32" / "pi32.c"
     text = f.read_text()
-    needle = f"INT32_C({term.coef})"
+    needle = cint(term.coef, 32)
     assert text.count(needle) == 1
-    f.write_text(text.replace(needle, f"INT32_C({term.coef + 1})"))
+    f.write_text(text.replace(needle, cint(term.coef + 1, 32)))
     return plan, term
 
 

@@ -15,7 +15,8 @@ import re
 import shutil
 
 import pytest
-from ctrlgen.codegen.render import prefix_for
+from ctrlgen.codegen.render import cint, prefix_for
+from ctrlgen.codegen.trace import INT_CONST, int_value
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.fixed.bittrue import BitTrue, ramp_value
 from ctrlgen.sil import target as CLI
@@ -142,7 +143,7 @@ def test_a_changed_coefficient_is_caught(tmp_path, sequences, tname):
     need(target, emulate=True)
     folder = _copy_generated(tmp_path, 32)
     c = folder / "pid32.c"
-    text, n = re.subn(r"INT32_C\((-?\d+)\),", lambda m: f"INT32_C({int(m.group(1)) + 1}),", c.read_text(), count=1)
+    text, n = re.subn(INT_CONST + ",", lambda m: f"{cint(int_value(m) + 1, 32)},", c.read_text(), count=1)
     assert n == 1
     c.write_text(text)
     r = R.run_emulated(target, V.nominal(), V.plan_for("pid", 32), source_dir=folder, inputs=sequences("pid", 32))
@@ -158,8 +159,9 @@ def test_a_missing_widening_cast_is_caught_only_with_16_bit_int(tmp_path, sequen
     folder = _copy_generated(tmp_path, 16)
     c = folder / "pid16.c"
     text = c.read_text()
-    assert "(int32_t)INT16_C(" in text
-    c.write_text(text.replace("(int32_t)INT16_C(", "INT16_C("))
+    text, n = re.subn(r"\(int32_t\)(\(-)?INT16_C\(", lambda m: f"{m.group(1) or ''}INT16_C(", text)
+    assert n > 0
+    c.write_text(text)
     r = R.run_emulated(target, V.nominal(), V.plan_for("pid", 16), source_dir=folder, inputs=sequences("pid", 16))
     if tname == "atmega328p":
         assert r.mismatches > 0

@@ -49,8 +49,8 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     int32_t acc;
 
     /* u_ff = C_m x^m + D_m r */
-    acc = ((int32_t)INT16_C(-13209) * st->xm_0) /* C_m[0] = -1.6124267578125 (2^-13; ideal -1.612479614) */
-        + ((int32_t)INT16_C(-8878) * st->xm_1) /* C_m[1] = -8.669921875 (2^-10; ideal -8.669607955) */
+    acc = ((int32_t)(-INT16_C(13209)) * st->xm_0) /* C_m[0] = -1.6124267578125 (2^-13; ideal -1.612479614) */
+        + ((int32_t)(-INT16_C(8878)) * st->xm_1) /* C_m[1] = -8.669921875 (2^-10; ideal -8.669607955) */
         + ((int32_t)INT16_C(13209) * in->r); /* D_m = 1.6124267578125 (2^-13; ideal 1.612479614) */
     acc += (int32_t)st->uff_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t uff = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-26 -> Q3.12: add 8192 (half an LSB), shift right 14 */
@@ -64,13 +64,13 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     const int16_t gs_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-37 -> Q-7.22: add 16384 (half an LSB), shift right 15 */
 
     /* [xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m] */
-    acc = ((int32_t)INT16_C(-15477) * st->xhat_0) /* Phi_E[0][0] = -0.94464111328125 (2^-14; ideal -0.9446493615) */
+    acc = ((int32_t)(-INT16_C(15477)) * st->xhat_0) /* Phi_E[0][0] = -0.94464111328125 (2^-14; ideal -0.9446493615) */
         + ((int32_t)INT16_C(1729) * st->xhat_1) /* Phi_E[0][1] = 0.2110595703125 (2^-13; ideal 0.211079404) */
         + ((int32_t)INT16_C(974) * st->xhat_2) /* Phi_E[0][2] = 0.0594482421875 (2^-14; ideal 0.0594642601) */
         + ((int32_t)INT16_C(7) * st->xhat_3) /* Phi_E[0][3] = 0.0008544921875 (2^-13; ideal 0.0009113775869) */
         + ((int32_t)INT16_C(76) * st->xi) /* Phi_E[0][4] = 0.00115966796875 (2^-16; ideal 0.001159674793) */
         + ((int32_t)INT16_C(31480) * in->y1) /* Gamma_E[0][0] (y1) = 1.92138671875 (2^-14; ideal 1.92134669) */
-        + ((int32_t)INT16_C(-600) * in->y2) /* Gamma_E[0][1] (y2) = -0.03662109375 (2^-14; ideal -0.03660525184) */
+        + ((int32_t)(-INT16_C(600)) * in->y2) /* Gamma_E[0][1] (y2) = -0.03662109375 (2^-14; ideal -0.03660525184) */
         + ((int32_t)INT16_C(76) * st->u_k) /* Gamma_E[0][2] (u) = 0.00115966796875 (2^-16; ideal 0.001159674793) */
         + ((int32_t)INT16_C(3) * st->xm_0) /* Gamma_E[0][5] (x^m1) = 0.00018310546875 (2^-14; ideal 0.0002080289398) */
         + ((int32_t)INT16_C(4) * st->xm_2) /* Gamma_E[0][7] (x^m3) = 0.000244140625 (2^-14; ideal 0.000235634101) */
@@ -87,13 +87,13 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     const int16_t gs_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
     const int16_t gs_1_res_next = ctrlgen_res_i16(acc, gs_1, 14u); /* residue, 2^-33: acc - gs_1 2^14, fed back next step */
 
-    acc = ((int32_t)INT16_C(-21208) * st->xhat_0) /* Phi_E[1][0] = -5.177734375 (2^-12; ideal -5.177974529) */
+    acc = ((int32_t)(-INT16_C(21208)) * st->xhat_0) /* Phi_E[1][0] = -5.177734375 (2^-12; ideal -5.177974529) */
         + ((int32_t)INT16_C(1912) * st->xhat_1) /* Phi_E[1][1] = 0.93359375 (2^-11; ideal 0.9336636316) */
         + ((int32_t)INT16_C(1570) * st->xhat_2) /* Phi_E[1][2] = 0.38330078125 (2^-12; ideal 0.3834146057) */
         + ((int32_t)INT16_C(25) * st->xhat_3) /* Phi_E[1][3] = 0.01220703125 (2^-11; ideal 0.01242557781) */
         + ((int32_t)INT16_C(128) * st->xi) /* Phi_E[1][4] = 0.0078125 (2^-14; ideal 0.00783340184) */
         + ((int32_t)INT16_C(20337) * in->y1) /* Gamma_E[1][0] (y1) = 4.965087890625 (2^-12; ideal 4.965188416) */
-        + ((int32_t)INT16_C(-724) * in->y2) /* Gamma_E[1][1] (y2) = -0.1767578125 (2^-12; ideal -0.1767368159) */
+        + ((int32_t)(-INT16_C(724)) * in->y2) /* Gamma_E[1][1] (y2) = -0.1767578125 (2^-12; ideal -0.1767368159) */
         + ((int32_t)INT16_C(128) * st->u_k) /* Gamma_E[1][2] (u) = 0.0078125 (2^-14; ideal 0.00783340184) */
         + ((int32_t)INT16_C(12) * st->xm_0) /* Gamma_E[1][5] (x^m1) = 0.0029296875 (2^-12; ideal 0.002864128586) */
         + ((int32_t)INT16_C(13) * st->xm_2) /* Gamma_E[1][7] (x^m3) = 0.003173828125 (2^-12; ideal 0.003244194607) */
@@ -104,7 +104,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
 
     /* dropped: Gamma_E[2][5] (x^m1) = 5.349555017e-07 * xm_0 (rounds to 0) */
     /* dropped: Gamma_E[2][7] (x^m3) = 6.05943379e-07 * xm_2 (rounds to 0) */
-    acc = ((int32_t)INT16_C(-1094) * st->xhat_0) /* Phi_E[2][0] = -0.03338623046875 (2^-15; ideal -0.03338072675) */
+    acc = ((int32_t)(-INT16_C(1094)) * st->xhat_0) /* Phi_E[2][0] = -0.03338623046875 (2^-15; ideal -0.03338072675) */
         + ((int32_t)INT16_C(30) * st->xhat_1) /* Phi_E[2][1] = 0.0018310546875 (2^-14; ideal 0.001823599019) */
         + ((int32_t)INT16_C(26517) * st->xhat_2) /* Phi_E[2][2] = 0.809234619140625 (2^-15; ideal 0.8092451627) */
         + ((int32_t)INT16_C(3618) * st->xhat_3) /* Phi_E[2][3] = 0.2208251953125 (2^-14; ideal 0.2208395126) */
@@ -124,9 +124,9 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
 
     /* dropped: Gamma_E[3][5] (x^m1) = 1.173127926e-05 * xm_0 (rounds to 0) */
     /* dropped: Gamma_E[3][7] (x^m3) = 1.328800428e-05 * xm_2 (rounds to 0) */
-    acc = ((int32_t)INT16_C(-6239) * st->xhat_0) /* Phi_E[3][0] = -0.190399169921875 (2^-15; ideal -0.1904109585) */
+    acc = ((int32_t)(-INT16_C(6239)) * st->xhat_0) /* Phi_E[3][0] = -0.190399169921875 (2^-15; ideal -0.1904109585) */
         + ((int32_t)INT16_C(390) * st->xhat_1) /* Phi_E[3][1] = 0.0238037109375 (2^-14; ideal 0.02383078418) */
-        + ((int32_t)INT16_C(-7718) * st->xhat_2) /* Phi_E[3][2] = -0.23553466796875 (2^-15; ideal -0.2355450109) */
+        + ((int32_t)(-INT16_C(7718)) * st->xhat_2) /* Phi_E[3][2] = -0.23553466796875 (2^-15; ideal -0.2355450109) */
         + ((int32_t)INT16_C(15330) * st->xhat_3) /* Phi_E[3][3] = 0.9356689453125 (2^-14; ideal 0.935641643) */
         + ((int32_t)INT16_C(13) * st->xi) /* Phi_E[3][4] = 9.918212890625e-05 (2^-17; ideal 9.824396046e-05) */
         + ((int32_t)INT16_C(13419) * in->y1) /* Gamma_E[3][0] (y1) = 0.409515380859375 (2^-15; ideal 0.4094983748) */
@@ -137,11 +137,11 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     const int16_t xp_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
     const int16_t xp_3_res_next = ctrlgen_res_i16(acc, xp_3, 14u); /* residue, 2^-28: acc - xp_3 2^14, fed back next step */
 
-    acc = ((int32_t)INT16_C(-26101) * st->xhat_0) /* Phi_E[4][0] = -101.95703125 (2^-8; ideal -101.9554079) */
+    acc = ((int32_t)(-INT16_C(26101)) * st->xhat_0) /* Phi_E[4][0] = -101.95703125 (2^-8; ideal -101.9554079) */
         + ((int32_t)INT16_C(702) * st->xhat_2) /* Phi_E[4][2] = 2.7421875 (2^-8; ideal 2.742831768) */
         + ((int32_t)INT16_C(1024) * st->xi) /* Phi_E[4][4] = 1.0 (2^-10; ideal 1) */
         + ((int32_t)INT16_C(26101) * in->y1) /* Gamma_E[4][0] (y1) = 101.95703125 (2^-8; ideal 101.9554079) */
-        + ((int32_t)INT16_C(-702) * in->y2); /* Gamma_E[4][1] (y2) = -2.7421875 (2^-8; ideal -2.742831768) */
+        + ((int32_t)(-INT16_C(702)) * in->y2); /* Gamma_E[4][1] (y2) = -2.7421875 (2^-8; ideal -2.742831768) */
     acc += (int32_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(512), 10u)); /* 2^-21 -> Q4.11: add 512 (half an LSB), shift right 10 */
     const int16_t xi_res_next = ctrlgen_res_i16(acc, xi_next, 10u); /* residue, 2^-21: acc - xi_next 2^10, fed back next step */
@@ -152,10 +152,10 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(3361) * st->xm_1) /* s h L[1] = 1.64111328125 (2^-11; ideal 1.641159476) */
         + ((int32_t)INT16_C(6661) * st->xm_2) /* s h L[2] = 0.40655517578125 (2^-14; ideal 0.4065818356) */
         + ((int32_t)INT16_C(2860) * st->xm_3) /* s h L[3] = 1.396484375 (2^-11; ideal 1.39637259) */
-        + ((int32_t)INT16_C(-5881) * xp_0) /* -s h L[0] = -0.35894775390625 (2^-14; ideal -0.3589496929) */
-        + ((int32_t)INT16_C(-13444) * xp_1) /* -s h L[1] = -1.64111328125 (2^-13; ideal -1.641159476) */
-        + ((int32_t)INT16_C(-6661) * xp_2) /* -s h L[2] = -0.40655517578125 (2^-14; ideal -0.4065818356) */
-        + ((int32_t)INT16_C(-11439) * xp_3); /* -s h L[3] = -1.3963623046875 (2^-13; ideal -1.39637259) */
+        + ((int32_t)(-INT16_C(5881)) * xp_0) /* -s h L[0] = -0.35894775390625 (2^-14; ideal -0.3589496929) */
+        + ((int32_t)(-INT16_C(13444)) * xp_1) /* -s h L[1] = -1.64111328125 (2^-13; ideal -1.641159476) */
+        + ((int32_t)(-INT16_C(6661)) * xp_2) /* -s h L[2] = -0.40655517578125 (2^-14; ideal -0.4065818356) */
+        + ((int32_t)(-INT16_C(11439)) * xp_3); /* -s h L[3] = -1.3963623046875 (2^-13; ideal -1.39637259) */
     acc += (int32_t)st->ufb_lin_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t ufb_lin = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(4096), 13u)); /* 2^-27 -> Q1.14: add 4096 (half an LSB), shift right 13 */
     const int16_t ufb_lin_res_next = ctrlgen_res_i16(acc, ufb_lin, 13u); /* residue, 2^-27: acc - ufb_lin 2^13, fed back next step */
@@ -163,19 +163,19 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     /* v = u_ff + u_fb - xihat_next */
     acc = ((int32_t)INT16_C(8192) * uff) /* 1 = 1.0 (2^-13; ideal 1) */
         + ((int32_t)INT16_C(2048) * ufb_lin) /* 1 = 1.0 (2^-11; ideal 1) */
-        + ((int32_t)INT16_C(-16384) * xi_next); /* -1 = -1.0 (2^-14; ideal -1) */
+        + ((int32_t)(-INT16_C(16384)) * xi_next); /* -1 = -1.0 (2^-14; ideal -1) */
     acc += (int32_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
     const int16_t v_res_next = ctrlgen_res_i16(acc, v, 14u); /* residue, 2^-25: acc - v 2^14, fed back next step */
 
     /* u_next = sat(v, u_min, u_max) */
-    const int16_t u_next = ctrlgen_clamp_i16(v, INT16_C(-20480), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
+    const int16_t u_next = ctrlgen_clamp_i16(v, (-INT16_C(20480)), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
     /* xhat_next += Gamma1/h (u_next - v): the applied u_next if it was limited */
     acc = ((int32_t)INT16_C(16384) * xp_0); /* 1 = 1.0 (2^-14; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += ((int32_t)INT16_C(38) * u_next) /* Gamma1[0]/h = 0.000579833984375 (2^-16; ideal 0.0005873903192) */
-            + ((int32_t)INT16_C(-38) * v); /* -Gamma1[0]/h = -0.000579833984375 (2^-16; ideal -0.0005873903192) */
+            + ((int32_t)(-INT16_C(38)) * v); /* -Gamma1[0]/h = -0.000579833984375 (2^-16; ideal -0.0005873903192) */
     }
     acc += (int32_t)st->xhat_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
@@ -184,7 +184,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     acc = ((int32_t)INT16_C(16384) * xp_1); /* 1 = 1.0 (2^-14; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += ((int32_t)INT16_C(1060) * u_next) /* Gamma1[1]/h = 0.008087158203125 (2^-17; ideal 0.008087150787) */
-            + ((int32_t)INT16_C(-1060) * v); /* -Gamma1[1]/h = -0.008087158203125 (2^-17; ideal -0.008087150787) */
+            + ((int32_t)(-INT16_C(1060)) * v); /* -Gamma1[1]/h = -0.008087158203125 (2^-17; ideal -0.008087150787) */
     }
     acc += (int32_t)st->xhat_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
@@ -195,7 +195,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     acc = ((int32_t)INT16_C(16384) * xp_3); /* 1 = 1.0 (2^-14; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += ((int32_t)INT16_C(4) * u_next) /* Gamma1[3]/h = 3.0517578125e-05 (2^-17; ideal 3.312442911e-05) */
-            + ((int32_t)INT16_C(-4) * v); /* -Gamma1[3]/h = -3.0517578125e-05 (2^-17; ideal -3.312442911e-05) */
+            + ((int32_t)(-INT16_C(4)) * v); /* -Gamma1[3]/h = -3.0517578125e-05 (2^-17; ideal -3.312442911e-05) */
     }
     acc += (int32_t)st->xhat_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
@@ -205,18 +205,18 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     acc = ((int32_t)INT16_C(2048) * ufb_lin); /* 1 = 1.0 (2^-11; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += ((int32_t)INT16_C(16384) * u_next) /* 1 = 1.0 (2^-14; ideal 1) */
-            + ((int32_t)INT16_C(-16384) * v); /* -1 = -1.0 (2^-14; ideal -1) */
+            + ((int32_t)(-INT16_C(16384)) * v); /* -1 = -1.0 (2^-14; ideal -1) */
     }
     const int16_t ufb_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-25 -> Q1.14: add 1024 (half an LSB), shift right 11 */
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
-    acc = ((int32_t)INT16_C(-1518) * st->xm_0) /* Phi_m[0][0] - 1 = -0.0014476776123046875 (2^-20; ideal -0.001447775463) */
+    acc = ((int32_t)(-INT16_C(1518)) * st->xm_0) /* Phi_m[0][0] - 1 = -0.0014476776123046875 (2^-20; ideal -0.001447775463) */
         + ((int32_t)INT16_C(26926) * st->xm_1) /* Phi_m[0][1] = 0.2054290771484375 (2^-17; ideal 0.2054320254) */
         + ((int32_t)INT16_C(1518) * in->r); /* Gamma_m[0] = 0.0014476776123046875 (2^-20; ideal 0.001447775463) */
     const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
 
-    acc = ((int32_t)INT16_C(-13737) * st->xm_0) /* Phi_m[1][0] = -0.013100624084472656 (2^-20; ideal -0.01310069373) */
-        + ((int32_t)INT16_C(-13789) * st->xm_1) /* Phi_m[1][1] - 1 = -0.10520172119140625 (2^-17; ideal -0.1052032967) */
+    acc = ((int32_t)(-INT16_C(13737)) * st->xm_0) /* Phi_m[1][0] = -0.013100624084472656 (2^-20; ideal -0.01310069373) */
+        + ((int32_t)(-INT16_C(13789)) * st->xm_1) /* Phi_m[1][1] - 1 = -0.10520172119140625 (2^-17; ideal -0.1052032967) */
         + ((int32_t)INT16_C(13737) * in->r); /* Gamma_m[1] = 0.013100624084472656 (2^-20; ideal 0.01310069373) */
     acc += (int32_t)st->dxm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
@@ -224,15 +224,15 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
 
     acc = ((int32_t)INT16_C(5855) * st->xm_0) /* Phi_m[2][0] = 0.005583763122558594 (2^-20; ideal 0.005583349342) */
         + ((int32_t)INT16_C(52) * st->xm_1) /* Phi_m[2][1] = 0.000396728515625 (2^-17; ideal 0.0004001943397) */
-        + ((int32_t)INT16_C(-5856) * st->xm_2) /* Phi_m[2][2] - 1 = -0.005584716796875 (2^-20; ideal -0.00558475692) */
+        + ((int32_t)(-INT16_C(5856)) * st->xm_2) /* Phi_m[2][2] - 1 = -0.005584716796875 (2^-20; ideal -0.00558475692) */
         + ((int32_t)INT16_C(26695) * st->xm_3) /* Phi_m[2][3] = 0.20366668701171875 (2^-17; ideal 0.203663104) */
         + ((int32_t)INT16_C(1) * in->r); /* Gamma_m[2] = 9.5367431640625e-07 (2^-20; ideal 1.407578818e-06) */
     const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
 
     acc = ((int32_t)INT16_C(24823) * st->xm_0) /* Phi_m[3][0] = 0.04734611511230469 (2^-19; ideal 0.04734650431) */
         + ((int32_t)INT16_C(337) * st->xm_1) /* Phi_m[3][1] = 0.0051422119140625 (2^-16; ideal 0.005138516745) */
-        + ((int32_t)INT16_C(-24836) * st->xm_2) /* Phi_m[3][2] = -0.04737091064453125 (2^-19; ideal -0.0473708742) */
-        + ((int32_t)INT16_C(-13240) * st->xm_3) /* Phi_m[3][3] - 1 = -0.2020263671875 (2^-16; ideal -0.2020301618) */
+        + ((int32_t)(-INT16_C(24836)) * st->xm_2) /* Phi_m[3][2] = -0.04737091064453125 (2^-19; ideal -0.0473708742) */
+        + ((int32_t)(-INT16_C(13240)) * st->xm_3) /* Phi_m[3][3] - 1 = -0.2020263671875 (2^-16; ideal -0.2020301618) */
         + ((int32_t)INT16_C(13) * in->r); /* Gamma_m[3] = 2.47955322265625e-05 (2^-19; ideal 2.436988835e-05) */
     acc += (int32_t)st->dxm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int16_t dxm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-32 -> Q-5.20: add 2048 (half an LSB), shift right 12 */
@@ -268,7 +268,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
 
     /* du = (u_next - u) / 8: ramp increment per DAC update */
     acc = ((int32_t)INT16_C(16384) * u_next) /* 1/8 = 0.125 (2^-17; ideal 0.125) */
-        + ((int32_t)INT16_C(-16384) * st->u_k); /* -1/8 = -0.125 (2^-17; ideal -0.125) */
+        + ((int32_t)(-INT16_C(16384)) * st->u_k); /* -1/8 = -0.125 (2^-17; ideal -0.125) */
     const int16_t du = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(65536), 17u)); /* 2^-28 -> Q4.11: add 65536 (half an LSB), shift right 17 */
 
     out->u = u_next;

@@ -336,7 +336,7 @@ static inline int16_t pfoh_lqg16_ramp(const pfoh_lqg16_out *out, uint16_t j)
 {
     const int32_t slot = (int32_t)(j < PFOH_LQG16_DAC_UPDATES ? j : PFOH_LQG16_DAC_UPDATES - 1u);
     const int16_t v = ctrlgen_sat_i16((int32_t)out->u_start + ctrlgen_asr_i32((2 * slot + 1) * (int32_t)out->du, 1u));
-    return ctrlgen_clamp_i16(v, INT16_C(-20480), INT16_C(20480)); /* [-10, 10] in Q4.11 */
+    return ctrlgen_clamp_i16(v, (-INT16_C(20480)), INT16_C(20480)); /* [-10, 10] in Q4.11 */
 }
 
 #ifdef __cplusplus

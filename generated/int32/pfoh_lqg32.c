@@ -50,8 +50,8 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     int64_t acc;
 
     /* u_ff = C_m x^m + D_m r */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(-865693401), st->xm_0) /* C_m[0] = -1.6124796140938997 (2^-29; ideal -1.612479614) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-581807541), st->xm_1) /* C_m[1] = -8.66960795223713 (2^-26; ideal -8.669607955) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(865693401)), st->xm_0) /* C_m[0] = -1.6124796140938997 (2^-29; ideal -1.612479614) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(581807541)), st->xm_1) /* C_m[1] = -8.66960795223713 (2^-26; ideal -8.669607955) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(865693401), in->r); /* D_m = 1.6124796140938997 (2^-29; ideal 1.612479614) */
     acc += (int64_t)st->uff_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t uff = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-58 -> Q3.28: add 536870912 (half an LSB), shift right 30 */
@@ -65,13 +65,13 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     const int32_t gs_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-69 -> Q-7.38: add 1073741824 (half an LSB), shift right 31 */
 
     /* [xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m] */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(-1014309528), st->xhat_0) /* Phi_E[0][0] = -0.9446493610739708 (2^-30; ideal -0.9446493615) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1014309528)), st->xhat_0) /* Phi_E[0][0] = -0.9446493610739708 (2^-30; ideal -0.9446493615) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(113322392), st->xhat_1) /* Phi_E[0][1] = 0.211079403758049 (2^-29; ideal 0.211079404) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(63849263), st->xhat_2) /* Phi_E[0][2] = 0.05946426000446081 (2^-30; ideal 0.0594642601) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(489292), st->xhat_3) /* Phi_E[0][3] = 0.0009113773703575134 (2^-29; ideal 0.0009113775869) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(4980765), st->xi) /* Phi_E[0][4] = 0.001159674720838666 (2^-32; ideal 0.001159674793) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(2063030300), in->y1) /* Gamma_E[0][0] (y1) = 1.921346690505743 (2^-30; ideal 1.92134669) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-39304590), in->y2) /* Gamma_E[0][1] (y2) = -0.03660525195300579 (2^-30; ideal -0.03660525184) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(39304590)), in->y2) /* Gamma_E[0][1] (y2) = -0.03660525195300579 (2^-30; ideal -0.03660525184) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(4980765), st->u_k) /* Gamma_E[0][2] (u) = 0.001159674720838666 (2^-32; ideal 0.001159674793) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(223369), st->xm_0) /* Gamma_E[0][5] (x^m1) = 0.00020802859216928482 (2^-30; ideal 0.0002080289398) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(253010), st->xm_2) /* Gamma_E[0][7] (x^m3) = 0.00023563392460346222 (2^-30; ideal 0.000235634101) */
@@ -88,13 +88,13 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     const int32_t gs_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
     const int32_t gs_1_res_next = ctrlgen_res_i32(acc, gs_1, 30u); /* residue, 2^-65: acc - gs_1 2^30, fed back next step */
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(-1389951954), st->xhat_0) /* Phi_E[1][0] = -5.177974529564381 (2^-28; ideal -5.177974529) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1389951954)), st->xhat_0) /* Phi_E[1][0] = -5.177974529564381 (2^-28; ideal -5.177974529) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(125314211), st->xhat_1) /* Phi_E[1][1] = 0.9336636289954185 (2^-27; ideal 0.9336636316) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(102922075), st->xhat_2) /* Phi_E[1][2] = 0.3834146074950695 (2^-28; ideal 0.3834146057) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1667733), st->xhat_3) /* Phi_E[1][3] = 0.012425579130649567 (2^-27; ideal 0.01242557781) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(8411051), st->xi) /* Phi_E[1][4] = 0.007833401672542095 (2^-30; ideal 0.00783340184) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1332832616), in->y1) /* Gamma_E[1][0] (y1) = 4.965188413858414 (2^-28; ideal 4.965188416) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-47442428), in->y2) /* Gamma_E[1][1] (y2) = -0.17673681676387787 (2^-28; ideal -0.1767368159) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(47442428)), in->y2) /* Gamma_E[1][1] (y2) = -0.17673681676387787 (2^-28; ideal -0.1767368159) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(8411051), st->u_k) /* Gamma_E[1][2] (u) = 0.007833401672542095 (2^-30; ideal 0.00783340184) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(768834), st->xm_0) /* Gamma_E[1][5] (x^m1) = 0.0028641298413276672 (2^-28; ideal 0.002864128586) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(870857), st->xm_2) /* Gamma_E[1][7] (x^m3) = 0.003244195133447647 (2^-28; ideal 0.003244194607) */
@@ -109,7 +109,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(146441844), st->xm_3); /* Gamma_E[2][8] (x^m4) = 2.0810637693102763e-06 (2^-46; ideal 2.081063766e-06) */
     const int32_t gs_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-78 -> Q-16.47: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(-71684565), st->xhat_0) /* Phi_E[2][0] = -0.03338072681799531 (2^-31; ideal -0.03338072675) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(71684565)), st->xhat_0) /* Phi_E[2][0] = -0.03338072681799531 (2^-31; ideal -0.03338072675) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1958075), st->xhat_1) /* Phi_E[2][1] = 0.001823599450290203 (2^-30; ideal 0.001823599019) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1737840755), st->xhat_2) /* Phi_E[2][2] = 0.8092451631091535 (2^-31; ideal 0.8092451627) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(237124621), st->xhat_3) /* Phi_E[2][3] = 0.22083951253443956 (2^-30; ideal 0.2208395126) */
@@ -130,9 +130,9 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     const int32_t gs_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-73 -> Q-12.43: add 536870912 (half an LSB), shift right 30 */
     const int32_t gs_3_res_next = ctrlgen_res_i32(acc, gs_3, 30u); /* residue, 2^-73: acc - gs_3 2^30, fed back next step */
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(-408904420), st->xhat_0) /* Phi_E[3][0] = -0.19041095860302448 (2^-31; ideal -0.1904109585) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(408904420)), st->xhat_0) /* Phi_E[3][0] = -0.19041095860302448 (2^-31; ideal -0.1904109585) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(25588110), st->xhat_1) /* Phi_E[3][1] = 0.023830784484744072 (2^-30; ideal 0.02383078418) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-505829059), st->xhat_2) /* Phi_E[3][2] = -0.2355450107716024 (2^-31; ideal -0.2355450109) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(505829059)), st->xhat_2) /* Phi_E[3][2] = -0.2355450107716024 (2^-31; ideal -0.2355450109) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1004637564), st->xhat_3) /* Phi_E[3][3] = 0.9356416426599026 (2^-30; ideal 0.935641643) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(843909), st->xi) /* Phi_E[3][4] = 9.824393782764673e-05 (2^-33; ideal 9.824396046e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(879391063), in->y1) /* Gamma_E[3][0] (y1) = 0.40949837444350123 (2^-31; ideal 0.4094983748) */
@@ -145,11 +145,11 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     const int32_t xp_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
     const int32_t xp_3_res_next = ctrlgen_res_i32(acc, xp_3, 30u); /* residue, 2^-60: acc - xp_3 2^30, fed back next step */
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(-1710527901), st->xhat_0) /* Phi_E[4][0] = -101.95540791749954 (2^-24; ideal -101.9554079) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1710527901)), st->xhat_0) /* Phi_E[4][0] = -101.95540791749954 (2^-24; ideal -101.9554079) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(46017081), st->xhat_2) /* Phi_E[4][2] = 2.742831766605377 (2^-24; ideal 2.742831768) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(67108864), st->xi) /* Phi_E[4][4] = 1.0 (2^-26; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1710527901), in->y1) /* Gamma_E[4][0] (y1) = 101.95540791749954 (2^-24; ideal 101.9554079) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-46017081), in->y2); /* Gamma_E[4][1] (y2) = -2.742831766605377 (2^-24; ideal -2.742831768) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(46017081)), in->y2); /* Gamma_E[4][1] (y2) = -2.742831766605377 (2^-24; ideal -2.742831768) */
     acc += (int64_t)st->xi_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(33554432), 26u)); /* 2^-53 -> Q4.27: add 33554432 (half an LSB), shift right 26 */
     const int32_t xi_res_next = ctrlgen_res_i32(acc, xi_next, 26u); /* residue, 2^-53: acc - xi_next 2^26, fed back next step */
@@ -160,10 +160,10 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(220272696), st->xm_1) /* s h L[1] = 1.641159474849701 (2^-27; ideal 1.641159476) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(436563922), st->xm_2) /* s h L[2] = 0.40658183582127094 (2^-30; ideal 0.4065818356) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(187417957), st->xm_3) /* s h L[3] = 1.3963725939393044 (2^-27; ideal 1.39637259) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-385419298), xp_0) /* -s h L[0] = -0.35894969291985035 (2^-30; ideal -0.3589496929) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-881090784), xp_1) /* -s h L[1] = -1.641159474849701 (2^-29; ideal -1.641159476) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-436563922), xp_2) /* -s h L[2] = -0.40658183582127094 (2^-30; ideal -0.4065818356) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-749671826), xp_3); /* -s h L[3] = -1.396372590214014 (2^-29; ideal -1.39637259) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(385419298)), xp_0) /* -s h L[0] = -0.35894969291985035 (2^-30; ideal -0.3589496929) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(881090784)), xp_1) /* -s h L[1] = -1.641159474849701 (2^-29; ideal -1.641159476) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(436563922)), xp_2) /* -s h L[2] = -0.40658183582127094 (2^-30; ideal -0.4065818356) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(749671826)), xp_3); /* -s h L[3] = -1.396372590214014 (2^-29; ideal -1.39637259) */
     acc += (int64_t)st->ufb_lin_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t ufb_lin = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(268435456), 29u)); /* 2^-59 -> Q1.30: add 268435456 (half an LSB), shift right 29 */
     const int32_t ufb_lin_res_next = ctrlgen_res_i32(acc, ufb_lin, 29u); /* residue, 2^-59: acc - ufb_lin 2^29, fed back next step */
@@ -171,19 +171,19 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     /* v = u_ff + u_fb - xihat_next */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(536870912), uff) /* 1 = 1.0 (2^-29; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), ufb_lin) /* 1 = 1.0 (2^-27; ideal 1) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-1073741824), xi_next); /* -1 = -1.0 (2^-30; ideal -1) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), xi_next); /* -1 = -1.0 (2^-30; ideal -1) */
     acc += (int64_t)st->v_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
     const int32_t v_res_next = ctrlgen_res_i32(acc, v, 30u); /* residue, 2^-57: acc - v 2^30, fed back next step */
 
     /* u_next = sat(v, u_min, u_max) */
-    const int32_t u_next = ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
+    const int32_t u_next = ctrlgen_clamp_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
 
     /* xhat_next += Gamma1/h (u_next - v): the applied u_next if it was limited */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_0); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(2522822), u_next) /* Gamma1[0]/h = 0.0005873902700841427 (2^-32; ideal 0.0005873903192) */
-            + CTRLGEN_MUL_I32((int64_t)INT32_C(-2522822), v); /* -Gamma1[0]/h = -0.0005873902700841427 (2^-32; ideal -0.0005873903192) */
+            + CTRLGEN_MUL_I32((int64_t)(-INT32_C(2522822)), v); /* -Gamma1[0]/h = -0.0005873902700841427 (2^-32; ideal -0.0005873903192) */
     }
     acc += (int64_t)st->xhat_0_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
@@ -192,7 +192,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_1); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(69468096), u_next) /* Gamma1[1]/h = 0.008087150752544403 (2^-33; ideal 0.008087150787) */
-            + CTRLGEN_MUL_I32((int64_t)INT32_C(-69468096), v); /* -Gamma1[1]/h = -0.008087150752544403 (2^-33; ideal -0.008087150787) */
+            + CTRLGEN_MUL_I32((int64_t)(-INT32_C(69468096)), v); /* -Gamma1[1]/h = -0.008087150752544403 (2^-33; ideal -0.008087150787) */
     }
     acc += (int64_t)st->xhat_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
@@ -201,7 +201,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_2); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(6488), u_next) /* Gamma1[2]/h = 1.5106052160263062e-06 (2^-32; ideal 1.510499852e-06) */
-            + CTRLGEN_MUL_I32((int64_t)INT32_C(-6488), v); /* -Gamma1[2]/h = -1.5106052160263062e-06 (2^-32; ideal -1.510499852e-06) */
+            + CTRLGEN_MUL_I32((int64_t)(-INT32_C(6488)), v); /* -Gamma1[2]/h = -1.5106052160263062e-06 (2^-32; ideal -1.510499852e-06) */
     }
     acc += (int64_t)st->xhat_2_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
@@ -210,7 +210,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_3); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(284537), u_next) /* Gamma1[3]/h = 3.312446642667055e-05 (2^-33; ideal 3.312442911e-05) */
-            + CTRLGEN_MUL_I32((int64_t)INT32_C(-284537), v); /* -Gamma1[3]/h = -3.312446642667055e-05 (2^-33; ideal -3.312442911e-05) */
+            + CTRLGEN_MUL_I32((int64_t)(-INT32_C(284537)), v); /* -Gamma1[3]/h = -3.312446642667055e-05 (2^-33; ideal -3.312442911e-05) */
     }
     acc += (int64_t)st->xhat_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
@@ -220,18 +220,18 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), ufb_lin); /* 1 = 1.0 (2^-27; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), u_next) /* 1 = 1.0 (2^-30; ideal 1) */
-            + CTRLGEN_MUL_I32((int64_t)INT32_C(-1073741824), v); /* -1 = -1.0 (2^-30; ideal -1) */
+            + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), v); /* -1 = -1.0 (2^-30; ideal -1) */
     }
     const int32_t ufb_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(-99490372), st->xm_0) /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(99490372)), st->xm_0) /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1764647661), st->xm_1) /* Phi_m[0][1] = 0.20543202536646277 (2^-33; ideal 0.2054320254) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(99490372), in->r); /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
     const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(-900272818), st->xm_0) /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-903689438), st->xm_1) /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(900272818)), st->xm_0) /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(903689438)), st->xm_1) /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(900272818), in->r); /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
     acc += (int64_t)st->dxm_1_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
@@ -239,15 +239,15 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(383684845), st->xm_0) /* Phi_m[2][0] = 0.005583349338849075 (2^-36; ideal 0.005583349342) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(3437643), st->xm_1) /* Phi_m[2][1] = 0.0004001943161711097 (2^-33; ideal 0.0004001943397) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-383781573), st->xm_2) /* Phi_m[2][2] - 1 = -0.005584756916505285 (2^-36; ideal -0.00558475692) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(383781573)), st->xm_2) /* Phi_m[2][2] - 1 = -0.005584756916505285 (2^-36; ideal -0.00558475692) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1749452742), st->xm_3) /* Phi_m[2][3] = 0.20366310398094356 (2^-33; ideal 0.203663104) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(96728), in->r); /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
     const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1626813501), st->xm_0) /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(22069761), st->xm_1) /* Phi_m[3][1] = 0.0051385166589170694 (2^-32; ideal 0.005138516745) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-1627650844), st->xm_2) /* Phi_m[3][2] = -0.04737087420653552 (2^-35; ideal -0.0473708742) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-867712938), st->xm_3) /* Phi_m[3][3] - 1 = -0.20203016186133027 (2^-32; ideal -0.2020301618) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1627650844)), st->xm_2) /* Phi_m[3][2] = -0.04737087420653552 (2^-35; ideal -0.0473708742) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(867712938)), st->xm_3) /* Phi_m[3][3] - 1 = -0.20203016186133027 (2^-32; ideal -0.2020301618) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(837343), in->r); /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
     acc += (int64_t)st->dxm_3_res; /* rounding-error feedback: what the last step's rounding dropped */
     const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
@@ -283,7 +283,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
 
     /* du = (u_next - u) / 8: ramp increment per DAC update */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), u_next) /* 1/8 = 0.125 (2^-33; ideal 0.125) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(-1073741824), st->u_k); /* -1/8 = -0.125 (2^-33; ideal -0.125) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), st->u_k); /* -1/8 = -0.125 (2^-33; ideal -0.125) */
     const int32_t du = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(4294967296), 33u)); /* 2^-60 -> Q4.27: add 4294967296 (half an LSB), shift right 33 */
 
     out->u = u_next;

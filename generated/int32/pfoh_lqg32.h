@@ -333,7 +333,7 @@ static inline int32_t pfoh_lqg32_ramp(const pfoh_lqg32_out *out, uint32_t j)
 {
     const int64_t slot = (int64_t)(j < PFOH_LQG32_DAC_UPDATES ? j : PFOH_LQG32_DAC_UPDATES - 1u);
     const int32_t v = ctrlgen_sat_i32((int64_t)out->u_start + ctrlgen_asr_i64((2 * slot + 1) * (int64_t)out->du, 1u));
-    return ctrlgen_clamp_i32(v, INT32_C(-1342177280), INT32_C(1342177280)); /* [-10, 10] in Q4.27 */
+    return ctrlgen_clamp_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)); /* [-10, 10] in Q4.27 */
 }
 
 #ifdef __cplusplus

@@ -11,9 +11,9 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ctrlgen.codegen.trace import coefficient_links, line_targets
+from ctrlgen.codegen.trace import INT_CONST, coefficient_links, int_value, line_targets
 
-_COEF = re.compile(r"INT(?:8|16|32)_C\((-?\d+)\)")
+_COEF = re.compile(INT_CONST)
 _FMT = re.compile(r"^\s*\*\s+(input|output|state|temp)\s+(\w+)\s+(Q-?\d+\.\d+)\s+\|x\| <= (\S+)")
 
 
@@ -76,7 +76,7 @@ def _integer_changes(path: str, ref: list[str], other: list[str], plan) -> list[
     links = coefficient_links(plan, ref, owner) if plan is not None else {}
     out = []
     for i, j in pairs:
-        a, b = [int(x) for x in _COEF.findall(ref[i])], [int(x) for x in _COEF.findall(other[j])]
+        a, b = [int_value(m) for m in _COEF.finditer(ref[i])], [int_value(m) for m in _COEF.finditer(other[j])]
         if len(a) != len(b):
             continue
         for x, y in zip(a, b):

@@ -15,7 +15,7 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 import numpy as np
-from ctrlgen.codegen.templates import environment as _environment
+from ctrlgen.codegen.templates import environment as _templates
 from ctrlgen.config import Config
 from ctrlgen.design.designs import Design
 from ctrlgen.design.poles import format_poles, sort_poles
@@ -182,8 +182,6 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "ctype": a.ctype,
         "acctype": a.acctype,
         "coeftype": a.coeftype,
-        "CINT": f"INT{w}_C",
-        "ACCINT": f"INT{acc}_C",
         "asr": f"ctrlgen_asr_i{acc}",
         "sat": f"ctrlgen_sat_i{w}",
         "res": f"ctrlgen_res_i{w}",
@@ -218,12 +216,19 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
     }
 
 
-def _cint(v: int, w: int) -> str:
+def cint(v: int, w: int) -> str:
     """An integer of a w-bit word as a C constant: INT<w>_C takes only non-negative values in
     range (C99 7.18.4), so a negative one is negated, and the word's minimum is formed."""
     if v == -(1 << (w - 1)):
         return f"(-INT{w}_C({(1 << (w - 1)) - 1}) - 1)"
     return f"(-INT{w}_C({-v}))" if v < 0 else f"INT{w}_C({v})"
+
+
+def _environment():
+    """The template environment with the one integer-constant formatter: ``{{ v | cint(w) }}``."""
+    env = _templates()
+    env.filters["cint"] = cint
+    return env
 
 
 def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
@@ -245,8 +250,8 @@ def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
                 "SIG": sig.upper(),
                 "sig": sig,
                 "frac": f.frac,
-                "min": _cint(lo, w),
-                "max": _cint(hi, w),
+                "min": cint(lo, w),
+                "max": cint(hi, w),
                 "min_real": _g(f.to_real(lo)),
                 "max_real": _g(f.to_real(hi)),
                 "scale": repr(math.ldexp(1.0, f.frac)),
@@ -264,7 +269,7 @@ def _init_at(plan: Plan) -> dict[str, Any]:
     rows = []
     for ia in init_plan(plan):
         terms = [
-            {"coef": _cint(t.coef, w), "var": t.var, "comment": f"{_r(t.real)} (ideal {_ideal(t.ideal)})"}
+            {"coef": cint(t.coef, w), "var": t.var, "comment": f"{_r(t.real)} (ideal {_ideal(t.ideal)})"}
             for t in ia.terms
         ]
         rows.append(

@@ -7,8 +7,18 @@ import re
 from dataclasses import dataclass
 
 _DEF = re.compile(r"^\s*(?:const\s+)?u?int(?:8|16|32|64)_t\s+(\w+)\s*=")
+# An integer constant as ctrlgen.codegen.render.cint writes it: INT32_C(n), (-INT32_C(n)), or
+# the word's minimum (-INT32_C(n) - 1); read back by int_value.
+INT_CONST = r"(?:\(-INT(?:8|16|32)_C\((?P<min>\d+)\) - 1\)|\(-INT(?:8|16|32)_C\((?P<neg>\d+)\)\)|INT(?:8|16|32)_C\((?P<pos>\d+)\))"
 # INT16_C(c) * v, or CTRLGEN_MUL_I32((int64_t)INT32_C(c), v): the coefficient and its operand
-_COEF = re.compile(r"INT(?:8|16|32)_C\((-?\d+)\)(?:\s*(?:\*|,)\s*(?:st->|in->)?(\w+))?")
+_COEF = re.compile(INT_CONST + r"(?:\s*(?:\*|,)\s*(?:st->|in->)?(?P<var>\w+))?")
+
+
+def int_value(m: re.Match) -> int:
+    """The value of an :data:`INT_CONST` match."""
+    if m.group("min") is not None:
+        return -int(m.group("min")) - 1
+    return -int(m.group("neg")) if m.group("neg") is not None else int(m.group("pos"))
 
 
 @dataclass(frozen=True)
@@ -56,7 +66,7 @@ def coefficient_links(plan, lines: list[str], owner: dict[int, str]) -> dict[int
     out: dict[int, dict[int, Link]] = {}
     for n, text in enumerate(lines, 1):
         for m in _COEF.finditer(text):
-            value, var = int(m.group(1)), m.group(2)
+            value, var = int_value(m), m.group("var")
             hit = None
             a = by_target.get(owner.get(n, ""))
             if a is not None:  # the term of this assignment with this integer (and operand)
