@@ -130,6 +130,57 @@ class SignalsConfig:
 
 
 @dataclass(frozen=True)
+class IOConfig:
+    """Raw converter words at the controller's boundary (all keys or none): with them ``step``
+    takes the ADC counts of each measured output and returns the DAC code of u.
+
+    ``counts_per_unit``: ADC counts per m of each measured output (one number for all, or one
+    per output); ``adc_bits``, ``adc_signed``: the ADC word (unsigned: count 2^(bits-1) is 0 m).
+    ``dac_bits``, ``dac_signed``: the DAC word; ``dac_min``..``dac_max``: the real u at its
+    lowest and highest code (it must cover signals.u_min..u_max)."""
+
+    counts_per_unit: tuple[float, ...] | None = None
+    adc_bits: int | None = None
+    adc_signed: bool = True
+    dac_bits: int | None = None
+    dac_signed: bool = False
+    dac_min: float | None = None
+    dac_max: float | None = None
+
+    @property
+    def enabled(self) -> bool:
+        return self.counts_per_unit is not None
+
+    def adc_range(self) -> tuple[int, int, int]:
+        """(lowest count, highest count, the count of 0)."""
+        return _code_range(self.adc_bits, self.adc_signed)
+
+    def dac_range(self) -> tuple[int, int]:
+        lo, hi, _ = _code_range(self.dac_bits, self.dac_signed)
+        return lo, hi
+
+    def dac_gain(self) -> float:
+        """DAC codes per unit of u."""
+        lo, hi = self.dac_range()
+        return (hi - lo) / (self.dac_max - self.dac_min)
+
+    def dac_zero(self) -> float:
+        """The (real) code of u = 0: u = (code - zero) / gain, so that dac_min..dac_max is
+        exactly the lowest..highest code (2047.5 for 12 bits over -10..10)."""
+        lo, _ = self.dac_range()
+        return lo - self.dac_min * self.dac_gain()
+
+    def counts(self, outputs: int) -> tuple[float, ...]:
+        c = self.counts_per_unit or ()
+        return c * outputs if len(c) == 1 else c
+
+
+def _code_range(bits: int | None, signed: bool) -> tuple[int, int, int]:
+    b = bits or 0
+    return (-(1 << (b - 1)), (1 << (b - 1)) - 1, 0) if signed else (0, (1 << b) - 1, 1 << (b - 1))
+
+
+@dataclass(frozen=True)
 class FixedConfig:
     """Word length of the generated C (32 or 16) and the headroom bits above every
     guaranteed range."""
@@ -166,6 +217,14 @@ class Config:
     controllers: tuple[ControllerConfig, ...] = ()
     """The ``[[controller]]`` tables; none: the four thesis controllers."""
     prefix: PrefixConfig = field(default_factory=PrefixConfig)
+    io: IOConfig = field(default_factory=IOConfig)
+
+    def io_for(self, controller: str) -> IOConfig:
+        """The [io] of a controller: its [[controller]] table's ``io``, else the global one."""
+        for c in self.controllers:
+            if c.name == controller and c.get("io") is not None:
+                return c.get("io")
+        return self.io
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, JSON-friendly form (inf stays a float; ``None`` means "default"). The keys of
@@ -174,13 +233,18 @@ class Config:
         out["lqg"]["Q1c"] = [list(r) for r in self.lqg.Q1c]
         out["lqg"]["Q12c"] = list(self.lqg.Q12c)
         del out["controllers"]
+        del out["io"]
+        if self.io.enabled:
+            out["io"] = _io_dict(self.io)
         matrices = ("A", "B", "Bd", "C", "tracked")
         if self.plant.model == "two_mass":
             out["plant"] = {k: v for k, v in out["plant"].items() if k not in matrices + ("model",)}
         else:
             out["plant"] = {"model": "statespace"} | {k: _lists(out["plant"][k]) for k in matrices}
         if self.controllers:
-            out["controller"] = [{"name": c.name, "kind": c.kind} | {k: _lists(v) for k, v in c.values} for c in self.controllers]
+            out["controller"] = [
+                {"name": c.name, "kind": c.kind} | {k: _io_dict(v) if k == "io" else _lists(v) for k, v in c.values} for c in self.controllers
+            ]
         return out
 
     def with_(self, **sections: Any) -> Config:
@@ -189,6 +253,13 @@ class Config:
         for name, overrides in sections.items():
             raw.setdefault(name, {}).update(overrides)
         return config_from_dict(_strip_none(raw))
+
+
+def _io_dict(io: IOConfig) -> dict[str, Any]:
+    """[io] as plain values; {} when absent (the keys go together)."""
+    if not io.enabled:
+        return {}
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(io).items()}
 
 
 def _lists(v: Any) -> Any:
@@ -204,7 +275,7 @@ def changed_keys(cfg: Config) -> list[str]:
             out += [f"controller.{c['name']} (kind {c['kind']})" for c in body]
             continue
         for key, value in body.items():
-            if value != default[section].get(key):
+            if value != default.get(section, {}).get(key):
                 is_matrix = isinstance(value, list) and value and isinstance(value[0], list)
                 out.append(f"{section}.{key} ({len(value)}x{len(value[0])})" if is_matrix else f"{section}.{key} = {show(value)}")
     return out
@@ -404,7 +475,67 @@ _RULES: dict[str, dict[str, Any]] = {
     "prefix": {"pi": _prefix, "pid": _prefix, "zoh_lqg": _prefix, "pfoh_lqg": _prefix},
 }
 
-_SECTION_TYPES = {f.name: f.default_factory for f in fields(Config) if f.name != "controllers"}  # type: ignore[misc]
+def _bits(key: str, value: Any) -> int:
+    return _integer(key, value, 2, 31)
+
+
+def _flag(key: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"config: {key} must be true or false, got {show(value)}")
+    return value
+
+
+_COUNTS = _in(1e-6, 1e12)
+
+
+def _counts(key: str, value: Any) -> tuple[float, ...]:
+    if isinstance(value, list):
+        if not value:
+            raise ConfigError(f"config: {key} must be a number or a list of numbers (one per measured output)")
+        return tuple(_COUNTS(f"{key}[{i}]", x) for i, x in enumerate(value))
+    return (_COUNTS(key, value),)
+
+
+_IO_RULES: dict[str, Any] = {
+    "counts_per_unit": _counts,
+    "adc_bits": _bits,
+    "adc_signed": _flag,
+    "dac_bits": _bits,
+    "dac_signed": _flag,
+    "dac_min": _in(1e-6, 1e6, zero=True, signed=True),
+    "dac_max": _in(1e-6, 1e6, zero=True, signed=True),
+}
+_IO_REQUIRED = ("counts_per_unit", "adc_bits", "dac_bits", "dac_min", "dac_max")
+
+
+def io_config(where: str, body: Any, signals: SignalsConfig, outputs: int) -> IOConfig:
+    """Validate an [io] table (``where``: "io" or "controller.NAME.io") against the output
+    limits and the plant's measured outputs."""
+    if not isinstance(body, dict):
+        raise ConfigError(f"config: {where} must be a table")
+    values = {}
+    for key, value in body.items():
+        rule = _IO_RULES.get(key)
+        if rule is None:
+            raise ConfigError(f"config: unknown key {where}.{key} (known: {', '.join(_IO_RULES)})")
+        values[key] = rule(f"{where}.{key}", value)
+    for key in _IO_REQUIRED:
+        if key not in values:
+            raise ConfigError(f"config: {where}.{key} is required in [{where}] (its keys go together)")
+    n = len(values["counts_per_unit"])
+    if n not in (1, outputs):
+        raise ConfigError(f"config: {where}.counts_per_unit has {n} entries: give one, or one per measured output ({outputs})")
+    io = IOConfig(**values)
+    if io.dac_min >= io.dac_max:
+        raise ConfigError(f"config: {where}.dac_min ({io.dac_min!r}) must be < {where}.dac_max ({io.dac_max!r})")
+    if io.dac_min > signals.u_min:
+        raise ConfigError(f"config: {where}.dac_min = {io.dac_min!r}: the DAC must cover signals.u_min = {signals.u_min!r}")
+    if io.dac_max < signals.u_max:
+        raise ConfigError(f"config: {where}.dac_max = {io.dac_max!r}: the DAC must cover signals.u_max = {signals.u_max!r}")
+    return io
+
+
+_SECTION_TYPES = {f.name: f.default_factory for f in fields(Config) if f.name not in ("controllers", "io")}  # type: ignore[misc]
 
 _MATRIX_ENTRY = _in(1e-12, 1e9, zero=True, signed=True)
 
@@ -466,10 +597,10 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
         raise ConfigError("config: the document must be a table")
     sections: dict[str, Any] = {}
     for name, body in raw.items():
-        if name == "controller":
+        if name in ("controller", "io"):
             continue
         if name not in _RULES:
-            raise ConfigError(f"config: unknown section [{name}] (known: {', '.join(_RULES)}, [[controller]])")
+            raise ConfigError(f"config: unknown section [{name}] (known: {', '.join(_RULES)}, io, [[controller]])")
         if not isinstance(body, dict):
             raise ConfigError(f"config: [{name}] must be a table")
         values = {}
@@ -481,17 +612,20 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
         sections[name] = _SECTION_TYPES[name]().__class__(**values)
         if name == "plant":
             _check_plant(sections[name], set(values))
-    if "controller" in raw:
-        from ctrlgen.controller_config import controller_configs  # local: it needs the plant's shape
-
-        sections["controllers"] = controller_configs(raw["controller"], sections.get("plant", PlantConfig()))
-    cfg = Config(**sections)
-    _distinct_prefixes(cfg.prefix)
-    s = cfg.signals
+    s = sections.get("signals", SignalsConfig())
     if s.u_min >= s.u_max:
         raise ConfigError(f"config: signals.u_min ({s.u_min!r}) must be < signals.u_max ({s.u_max!r})")
     if not s.u_min < 0.0 < s.u_max:
         raise ConfigError("config: signals.u_min must be < 0 < signals.u_max (u = 0 must be reachable)")
+    outputs = sections.get("plant", PlantConfig()).outputs
+    if "io" in raw and raw["io"] != {}:
+        sections["io"] = io_config("io", raw["io"], s, outputs)
+    if "controller" in raw:
+        from ctrlgen.controller_config import controller_configs  # local: it needs the plant's shape
+
+        sections["controllers"] = controller_configs(raw["controller"], sections.get("plant", PlantConfig()), s)
+    cfg = Config(**sections)
+    _distinct_prefixes(cfg.prefix)
     return cfg
 
 

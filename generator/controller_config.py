@@ -22,7 +22,7 @@ import math
 import re
 from typing import Any
 
-from ctrlgen.config import ControllerConfig, PlantConfig, _choice, _in, matrix, shape_of
+from ctrlgen.config import ControllerConfig, PlantConfig, SignalsConfig, _choice, _in, io_config, matrix, shape_of
 from ctrlgen.errors import ConfigError
 
 THESIS_KINDS = ("thesis_pi", "thesis_pid", "zoh_lqg", "pfoh_lqg")
@@ -51,7 +51,7 @@ _RULES: dict[str, dict[str, Any]] = {
 _REQUIRED = {"pid": ("Kc", "Ti"), "statespace": ("A", "B", "C", "D")}
 
 
-def controller_configs(raw: Any, plant: PlantConfig) -> tuple[ControllerConfig, ...]:
+def controller_configs(raw: Any, plant: PlantConfig, signals: SignalsConfig | None = None) -> tuple[ControllerConfig, ...]:
     """Validate the ``[[controller]]`` array of tables."""
     if not isinstance(raw, list) or not raw or not all(isinstance(t, dict) for t in raw):
         raise ConfigError("config: controller must be an array of tables ([[controller]] with name and kind)")
@@ -74,6 +74,9 @@ def controller_configs(raw: Any, plant: PlantConfig) -> tuple[ControllerConfig, 
         values = {}
         for key, value in table.items():
             if key in ("name", "kind"):
+                continue
+            if key == "io":  # the converter words of this loop (as [io])
+                values[key] = io_config(f"{where}.io", value, signals or SignalsConfig(), plant.outputs)
                 continue
             if key not in rules:
                 known = ", ".join(rules) or "none"

@@ -127,10 +127,18 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
         outs=outs,
         states=states.reshape(K, -1),
         xs=xs,
-        u=outs[:, u_col].astype(float) * 2.0**-u_frac,
+        u=_u_real(plan, outs[:, u_col], u_frac),
         y=xs @ d.plant.C.T,
         seconds=seconds,
     )
+
+
+def _u_real(plan: Plan, codes: np.ndarray, u_frac: int) -> np.ndarray:
+    """The real u of the output integers (of the DAC codes with [io], as the harness's plant)."""
+    f = plan.formats[plan.u_var]
+    if f.raw:
+        return (codes.astype(float) - f.zero) / f.scale
+    return codes.astype(float) * 2.0**-u_frac
 
 
 def bittrue_replay(plan: Plan, run: CRun) -> tuple[int, BitTrue]:

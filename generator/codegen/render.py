@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
@@ -108,8 +108,12 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
     w, acc = a.word, a.acc
     kinds = {v: "input" for v in prog.inputs} | {v: "state" for v in prog.states}
 
+    raw = prog.raw_words
+
     def operand(v: str) -> str:
         k = kinds.get(v, "temp")
+        if k == "input" and v in raw:  # an ADC count, clamped and shifted on entry
+            return v
         return f"in->{v}" if k == "input" else f"st->{v}" if k == "state" else v
 
     def fmt(v: str) -> dict[str, Any]:
@@ -118,6 +122,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
             "name": v,
             "q": f.q,
             "frac": f.frac,
+            "raw": _raw_text(f, v in prog.inputs),
             "lsb": _r(f.lsb),
             "max_real": _g(f.max_real),
             "guaranteed": _g(plan.guaranteed[v]),
@@ -153,10 +158,13 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
                 else None,
                 "dropped": [f"{t.source} = {_ideal(t.ideal)} * {t.var} (rounds to 0)" for t in pa.dropped],
                 "shift": pa.shift,
-                "round": pa.round_const,
+                "round": pa.round_const + pa.offset,
+                "offset": pa.offset,
                 "acc_frac": pa.acc_frac,
                 "clamp": list(pa.clamp) if pa.clamp else None,
-                "clamp_comment": f"[{_r(plan.bounds['u_min'])}, {_r(plan.bounds['u_max'])}] in {tf.q}" if pa.clamp else "",
+                "clamp_comment": (f"the DAC's codes [{pa.clamp[0]}, {pa.clamp[1]}]" if pa.target in raw else f"[{_r(plan.bounds['u_min'])}, {_r(plan.bounds['u_max'])}] in {tf.q}")
+                if pa.clamp
+                else "",
                 "acc_bits": _g(math.log2(pa.acc_bound), 4),
                 "copy_from": operand(pa.copy_of) if pa.copy_of and not pa.residue else None,
                 "residue": _residue(pa, a.word, operand, prog),
@@ -208,6 +216,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "dac_updates": d.config.pfoh.dac_updates,
         "u_clamp": list(u_clamp),
         "interface": _interface(plan, u_clamp),
+        "io": _io_context(plan),
         "init_at": _init_at(plan),
         "u_q": u_f.q,
         "notes": list(plan.notes),
@@ -231,6 +240,34 @@ def _environment():
     return env
 
 
+def _raw_text(f, is_input: bool) -> dict[str, Any] | None:
+    """How a converter word reads ([io]): the count of a real x, and back."""
+    if not f.raw:
+        return None
+    zero = f.zero * 2.0**-f.frac if is_input else f.zero
+    return {"scale": repr(f.scale), "zero": _r(zero) if zero != int(zero) else str(int(zero))}
+
+
+def _io_context(plan: Plan) -> dict[str, Any] | None:
+    """[io]: the entry clamp and shift of each ADC count, and the converters' lines of the header."""
+    prog, w = plan.program, plan.word
+    if not prog.raw:
+        return None
+    entry, lines = [], []
+    for r in prog.raw:
+        f = plan.formats[r.var]
+        if r.var in prog.inputs:
+            k = f.frac
+            entry.append({"name": r.var, "lo": cint(r.words[0], w), "hi": cint(r.words[1], w), "mul": cint(1 << k, w) if k else None, "k": k})
+            zero = _g(f.zero * 2.0**-f.frac)
+            lines.append(f"in.{r.var}: ADC counts {r.words[0]}..{r.words[1]}, {_g(r.scale, 10)} counts per m, count {zero} = 0 m (clamped to those counts, then exactly x 2^{k})")
+        else:
+            field = next(fl for fl, v in prog.outputs if v == r.var)
+            span = f"DAC codes {r.words[0]}..{r.words[1]}, " if r.words else "DAC codes, "
+            lines.append(f"out.{field}: {span}{_g(r.scale, 10)} codes per unit of u, {field} = (code - {_g(f.zero, 10)}) / {_g(r.scale, 10)}")
+    return {"entry": entry, "lines": lines}
+
+
 def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
     """The interface macros of the header: per input and output its fraction bits, integer
     range, scale and unit, and the format digest (32 bits of sha256 over the word and every
@@ -240,8 +277,13 @@ def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
     signals = []
     for sig, var in [(v, v) for v in prog.inputs] + list(prog.outputs):
         f = plan.formats[var]
+        if f.raw:  # [io]: the struct holds the converter's count (an input before its entry shift)
+            f = replace(f, frac=0, zero=f.zero * 2.0**-f.frac, span=0)
         if sig in HELD_U:
             lo, hi = u_clamp
+        elif f.raw:
+            reach = math.ceil(plan.guaranteed[var] * f.scale)
+            lo, hi = max(-wmax - 1, math.floor(f.zero) - reach), min(wmax, math.ceil(f.zero) + reach)
         else:
             hi = min(wmax, math.ceil(plan.guaranteed[var] * 2**f.frac))
             lo = -hi
@@ -254,11 +296,13 @@ def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
                 "max": cint(hi, w),
                 "min_real": _g(f.to_real(lo)),
                 "max_real": _g(f.to_real(hi)),
-                "scale": repr(math.ldexp(1.0, f.frac)),
-                "unit": SIGNAL_UNITS[sig],
+                "scale": repr(f.scale) if f.raw else repr(math.ldexp(1.0, f.frac)),
+                "zero": (" + " + _r(f.zero)) if f.raw and f.zero else "",
+                "unit": ("counts" if var in prog.inputs else "DAC code" if sig in HELD_U else "DAC codes") if f.raw else SIGNAL_UNITS[sig],
+                "raw": f.raw,
             }
         )
-    body = {"word": w, "signals": [[x["sig"], x["frac"], x["unit"]] for x in signals]}
+    body = {"word": w, "signals": [[x["sig"], x["frac"], x["unit"]] + ([x["scale"], x["zero"]] if x["raw"] else []) for x in signals]}
     digest = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:8]
     return {"signals": signals, "digest": f"0x{digest}UL", "wmax": wmax}
 
@@ -278,7 +322,8 @@ def _init_at(plan: Plan) -> dict[str, Any]:
                 "q": plan.formats[ia.target].q,
                 "terms": terms,
                 "shift": ia.shift,
-                "round": ia.round_const,
+                "round": ia.round_const + ia.offset,
+                "offset": ia.offset,
                 "acc_bits": _g(math.log2(ia.acc_bound), 4),
             }
         )

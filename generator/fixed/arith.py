@@ -83,10 +83,21 @@ def arith_for(word: int) -> Arith:
 
 @dataclass(frozen=True)
 class Format:
-    """A signal format: ``word`` bits, ``frac`` fraction bits."""
+    """A signal format: ``word`` bits, ``frac`` fraction bits. A raw converter word ([io]) has
+    a ``scale`` (counts per unit) and a ``zero`` (the integer of 0): real = (integer - zero) /
+    (scale 2^frac). An ADC word is the converter's count times 2^frac (an exact left shift on
+    entry, so that it spans the word), ``span`` its largest magnitude; a DAC code has frac 0."""
 
     word: int
     frac: int
+    scale: float = 1.0
+    zero: float = 0.0
+    span: int = 0
+    """Largest |integer| the variable takes (an ADC's words, clamped on entry); 0: any word."""
+
+    @property
+    def raw(self) -> bool:
+        return self.scale != 1.0 or self.zero != 0
 
     @property
     def int_bits(self) -> int:
@@ -98,19 +109,27 @@ class Format:
 
     @property
     def lsb(self) -> float:
-        return 2.0**-self.frac
+        return 2.0**-self.frac / self.scale
+
+    @property
+    def quantum(self) -> float:
+        """The step of the values the variable takes: one count of a raw word, else the LSB."""
+        return 1.0 / self.scale if self.raw else self.lsb
 
     @property
     def max_real(self) -> float:
-        return ((1 << (self.word - 1)) - 1) * 2.0**-self.frac
+        return ((1 << (self.word - 1)) - 1 - math.ceil(abs(self.zero))) * self.lsb
 
     def to_int(self, x: float) -> int:
         """Nearest integer (halves up), saturated to the word: the conversion into the format.
 
         x 2^frac is exact in binary floating point, and so is its fractional part below 2^52
         (floor(y + 0.5) would not be: 0.49999999999999994 + 0.5 rounds to 1); beyond 2^52
-        the value saturates anyway.
+        the value saturates anyway. A raw word: the converter's count (:func:`raw_count`)
+        times 2^frac.
         """
+        if self.raw:
+            return saturate(raw_count(x, self.scale, self.zero * 2.0**-self.frac, self.word) << self.frac, self.word)[0]
         if math.isnan(x):
             raise ValueError("cannot convert NaN to fixed point")
         if abs(x) >= math.ldexp(1.0, 52 - self.frac):  # before ldexp, which could overflow
@@ -122,7 +141,19 @@ class Format:
         return saturate(f + (1 if y - f >= 0.5 else 0), self.word)[0]
 
     def to_real(self, v: int) -> float:
-        return v * 2.0**-self.frac
+        return math.ldexp((v - self.zero) / self.scale, -self.frac) if self.raw else v * 2.0**-self.frac
+
+
+def raw_count(x: float, scale: float, zero: float, word: int) -> int:
+    """A converter's count of the real x: x scale + zero (two float operations, as the SIL
+    harness forms them), nearest with halves up, saturated to the word."""
+    if math.isnan(x):
+        raise ValueError("cannot convert NaN to fixed point")
+    y = x * scale + zero
+    if not abs(y) < 2.0**52:
+        return saturate(1 << 62 if y > 0 else -(1 << 62), word)[0]
+    f = math.floor(y)
+    return saturate(f + (1 if y - f >= 0.5 else 0), word)[0]
 
 
 def round_half_up(x: Fraction | float) -> int:

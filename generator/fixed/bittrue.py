@@ -10,7 +10,7 @@ even if it also left the word). Semantics: :mod:`ctrlgen.fixed.arith`.
 from __future__ import annotations
 
 import numpy as np
-from ctrlgen.fixed.arith import saturate
+from ctrlgen.fixed.arith import Format, raw_count, saturate
 from ctrlgen.fixed.plan import Plan
 
 
@@ -43,10 +43,14 @@ class BitTrue:
                 pa.shift,
                 pa.clamp,
                 (index[pa.residue], index[p.next_of(pa.residue)]) if pa.residue else None,
+                pa.offset,
             )
             for pa in plan.assigns
         ]
         self.in_formats = [plan.formats[v] for v in p.inputs]
+        # [io]: an ADC count is clamped to the converter's words and shifted into its format
+        raw = p.raw_words
+        self.entry = [(raw[v].words, plan.formats[v].frac) if v in raw else None for v in p.inputs]
         self.outputs = {f: index[v] for f, v in p.outputs}
         self.u_frac = plan.formats[plan.u_var].frac
         self.saturations = {v: 0 for v in self.names}
@@ -64,10 +68,10 @@ class BitTrue:
         """One step; returns all variable values (states already advanced)."""
         v = self.v
         w = self.word
-        for k, x in zip(self.inputs, inputs):
-            v[k] = x
+        for k, x, entry in zip(self.inputs, inputs, self.entry):
+            v[k] = x if entry is None else max(entry[0][0], min(entry[0][1], x)) << entry[1]
         lo, hi = self.acc_lo, self.acc_hi
-        for target, terms, shift, clamp, residue in self.ops:
+        for target, terms, shift, clamp, residue, offset in self.ops:
             acc = 0
             for c, j in terms:
                 acc += c * v[j]
@@ -79,9 +83,10 @@ class BitTrue:
                 if acc < lo or acc > hi:
                     raise AccumulatorOverflow(f"{self.names[target]}: residue overflows the accumulator")
                 before = acc
+            acc += offset  # [io]: the converters' zero counts (0 otherwise)
             if shift > 0:
                 acc += 1 << (shift - 1)
-                if acc > hi:
+                if acc < lo or acc > hi:
                     raise AccumulatorOverflow(f"{self.names[target]}: rounding constant overflows")
                 acc >>= shift
             elif shift < 0:
@@ -112,13 +117,19 @@ class BitTrue:
 
     def step(self, r: float, y) -> float:
         meas = np.atleast_1d(np.asarray(y, dtype=float))
-        ints = [f.to_int(x) for f, x in zip(self.in_formats, [float(r), *meas])]
+        ints = [struct_int(f, x) for f, x in zip(self.in_formats, [float(r), *meas])]
         self.last = self.step_int(ints)
-        return self.last[self.outputs["u"]] * 2.0**-self.u_frac
+        return self.plan.formats[self.plan.u_var].to_real(self.last[self.outputs["u"]])
 
     def peaks_real(self) -> dict[str, float]:
         """Largest |value| seen per variable, in real units."""
         return {v: float(self.peak[k]) * self.plan.formats[v].lsb for k, v in enumerate(self.names)}
+
+
+def struct_int(f: Format, x: float) -> int:
+    """The integer of the in struct for the real input x: its format's, or the ADC count of a
+    raw word (before the entry shift), as the SIL harness converts."""
+    return raw_count(x, f.scale, f.zero * 2.0**-f.frac, f.word) if f.raw else f.to_int(x)
 
 
 def ramp_value(u_start: int, du: int, j: int, dac_updates: int, word: int, limits: tuple[int, int]) -> int:

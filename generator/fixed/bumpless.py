@@ -92,6 +92,7 @@ class InitAssign:
     terms: tuple[InitTerm, ...]
     shift: int
     acc_bound: int  # sum |coef| 2^(w-1) + rounding constant: proven to fit the accumulator
+    offset: int = 0  # [io]: -sum coef zero of the converter words read (their zero counts)
 
     @property
     def round_const(self) -> int:
@@ -103,27 +104,33 @@ def init_plan(plan: Plan) -> tuple[InitAssign, ...]:
     integers only); residue states are not listed (they start at 0)."""
     states, G = init_gains(plan.quantized_program())
     a = plan.arith
-    fracs = [plan.formats[v].frac for v in plan.program.inputs] + [plan.formats[plan.u_var].frac]
+    # the arguments as the in and out structs hold them (an ADC count before its entry shift)
+    args = [_struct_format(plan.formats[v]) for v in plan.program.inputs] + [plan.formats[plan.u_var]]
     names = list(plan.program.inputs) + [U0]
     out = []
     for s, row in zip(states, G):
-        out.append(_place(s, plan.formats[s].frac, row, fracs, names, a))
+        out.append(_place(s, plan.formats[s].lsb, row, args, names, a))
     return tuple(out)
 
 
-def _place(target: str, frac: int, row: np.ndarray, fracs: list[int], names: list[str], a) -> InitAssign:
+def _struct_format(f):
+    return replace(f, frac=0, zero=f.zero * 2.0**-f.frac, span=0) if f.raw else f
+
+
+def _place(target: str, lsb: float, row: np.ndarray, args: list, names: list[str], a) -> InitAssign:
     """The largest shift (finest coefficients) whose integers fit the coefficient word and
     whose accumulator fits for any input words."""
     wmax = 1 << (a.word - 1)
     for shift in range(a.acc - 2, -1, -1):
-        coefs = [int(np.round(g * 2.0 ** (frac + shift - f))) for g, f in zip(row, fracs)]
+        coefs = [int(np.round(g * (f.lsb / lsb) * 2.0**shift)) for g, f in zip(row, args)]
         rc = 1 << (shift - 1) if shift > 0 else 0
-        bound = sum(abs(c) for c in coefs) * wmax + rc
+        offset = -int(np.round(sum(c * f.zero for c, f in zip(coefs, args))))
+        bound = sum(abs(c) for c in coefs) * wmax + rc + abs(offset)
         if max(abs(c) for c in coefs) <= a.coef_max and bound <= a.acc_max:
             terms = tuple(
-                InitTerm(c, n, c * 2.0 ** (f - frac - shift), float(g)) for c, n, f, g in zip(coefs, names, fracs, row) if c != 0
+                InitTerm(c, n, c * (lsb / f.lsb) * 2.0**-shift, float(g)) for c, n, f, g in zip(coefs, names, args, row) if c != 0
             )
-            return InitAssign(target, terms, shift, bound)
+            return InitAssign(target, terms, shift, bound, offset)
     raise PlanError(f"{target}: its bumpless-start gains do not fit {a.coeftype} coefficients")
 
 
@@ -132,7 +139,7 @@ def init_at_ints(plan: Plan, assigns: tuple[InitAssign, ...], inputs: list[int],
     w = dict(zip(list(plan.program.inputs) + [U0], [*inputs, u0]))
     values = {s: 0 for s in plan.program.states}
     for ia in assigns:
-        acc = sum(t.coef * w[t.var] for t in ia.terms)
+        acc = sum(t.coef * w[t.var] for t in ia.terms) + ia.offset
         if ia.shift > 0:
             acc = (acc + ia.round_const) >> ia.shift
         values[ia.target] = saturate(acc, plan.word)[0]

@@ -206,10 +206,14 @@ def _weights(model: LoopModel, bounds: dict[str, float]) -> np.ndarray:
 def _error_weights(p: Program, model: LoopModel, formats: dict[str, Format], assigns: tuple[PlannedAssign, ...]) -> np.ndarray:
     e = np.zeros(len(model.inputs))
     exact = {a.target: a.exact for a in assigns}
+    # (a converter zero count rounded on the accumulator adds a constant below 2^-shift LSB)
+    extra = {a.target: a.offset_error for a in assigns}
     for name in error_inputs(p):
         var = name[2:]
-        if name.startswith("q_") or not exact[var]:
-            e[model.inp(name)] = 0.5 * formats[var].lsb
+        if name.startswith("q_"):
+            e[model.inp(name)] = 0.5 * formats[var].quantum
+        elif not exact[var]:
+            e[model.inp(name)] = (0.5 + extra.get(var, 0.0)) * formats[var].lsb
     return e
 
 
@@ -312,12 +316,14 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
     effort = ({v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} | set(p.measures)) - limited if rest_model else set()
     effort |= {v for v in p.variables if groups[v] in {groups[e] for e in effort}} - limited
     residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
-    int_bits = {v: need(v, ideal_range) for v in p.variables}
+    raw = _raw_formats(p, arith, label)  # [io]: converter words, frac 0 and their scale
+    effort -= set(raw)
+    int_bits = {v: need(v, ideal_range) for v in p.variables} | {v: math.ceil(math.log2(f.max_real)) for v, f in raw.items()}
     res_formats: dict[str, Format] = {}
-    floor_ranges(p, int_bits, groups, limited, arith)
+    floor_ranges(p, int_bits, groups, limited | set(raw), arith)
     for _ in range(MAX_ITERATIONS):
-        formats = {v: format_for(arith, int_bits[v]) for v in p.variables} | res_formats
-        assigns = _plan_assigns(p, formats, arith, res_formats, label)
+        formats = {v: format_for(arith, int_bits[v]) for v in p.variables} | res_formats | raw
+        assigns = _raw_limits(p, _plan_assigns(p, formats, arith, res_formats, label))
         qprog = quantized_program(p, assigns)
         qmodel = loop_model(qprog, d.plant)
         radius = float(np.max(np.abs(np.linalg.eigvals(qmodel.A))))
@@ -338,7 +344,7 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         regime = {} if linear_now else limited_regime(p, guaranteed, limited, limit_mag)
         grown = set()  # one more bit per group and pass
         for v in p.variables:
-            if v in limited or v in residue_vars or groups[v] in grown:
+            if v in limited or v in residue_vars or v in raw or groups[v] in grown:
                 continue
             # (the authority range is for loads at the limits themselves: no margin on top)
             if max(max(guaranteed[v], regime.get(v, 0.0)) * 2.0**margin, auth.get(v, 0.0)) > formats[v].max_real:
@@ -350,11 +356,12 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         if not grown:
             break
     else:
-        worst = max((v for v in p.variables if v not in limited | residue_vars), key=lambda v: guaranteed[v] / formats[v].max_real)
+        worst = max((v for v in p.variables if v not in limited | residue_vars | set(raw)), key=lambda v: guaranteed[v] / formats[v].max_real)
         raise PlanError(
             f"plan {label}: {worst} cannot fit its word: its proven range grows with its own rounding "
             f"({guaranteed[worst]:.4g} at {formats[worst].q})"
         )
+    _check_raw_ranges(p, formats, guaranteed, bounds, assigns, label)
     # the unlimited output of the deployed (quantized, rounding) loop inside the limits
     linear_guarantee = linear_now
     lost = check_dropped(label, assigns, formats, guaranteed, frozenset(p.residues))
@@ -405,6 +412,57 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         authority=authority,
         tracked=tracked,
     )
+
+
+def _raw_formats(p: Program, arith: Arith, label: str) -> dict[str, Format]:
+    """The formats of the converter words ([io]); each converter's words must fit the word."""
+    out = {}
+    for w in p.raw:
+        if w.words is not None and (w.words[0] < arith.word_min or w.words[1] > arith.word_max):
+            key = w.key.replace("counts_per_unit", "adc_bits")
+            raise PlanError(f"plan {label}: {key}: the converter's words {w.words[0]}..{w.words[1]} do not fit {arith.ctype}")
+        if w.words is not None and w.limits is None:  # an ADC word, shifted left to span the word
+            k = arith.word - 1 - max(w.words[1].bit_length(), (-w.words[0] - 1).bit_length())
+            out[w.var] = Format(word=arith.word, frac=k, scale=w.scale, zero=w.zero * 2**k, span=max(-w.words[0], w.words[1]) << k)
+        else:
+            out[w.var] = Format(word=arith.word, frac=0, scale=w.scale, zero=w.zero)
+    return out
+
+
+def _raw_limits(p: Program, assigns: tuple[PlannedAssign, ...]) -> tuple[PlannedAssign, ...]:
+    """The DAC codes clamped to the converter's codes."""
+    limits = {w.var: w.limits for w in p.raw if w.limits is not None}
+    return tuple(replace(a, clamp=limits[a.target]) if a.target in limits else a for a in assigns)
+
+
+def _check_raw_ranges(p: Program, formats: dict[str, Format], guaranteed: dict[str, float], bounds: dict[str, float], assigns, label: str) -> None:
+    """The converter words inside the converters' ranges: the ADC counts of the declared
+    signals, and the DAC codes of u's limits, computed with the plan's integers (so the code
+    clamp never engages)."""
+    by_target = {a.target: a for a in assigns}
+    for w in p.raw:
+        if w.words is None:
+            continue
+        lo, hi = w.words
+        if w.limits is None:
+            reach = guaranteed[w.var] * w.scale
+            if w.zero + reach > hi or w.zero - reach < lo:
+                raise PlanError(f"plan {label}: {w.key}: {w.var} reaches +/-{guaranteed[w.var]:.4g} (+/-{reach:.0f} counts), beyond the converter's {lo}..{hi}")
+            continue
+        a = by_target[w.var]
+        (t,) = a.terms
+        f = formats[t.var]
+        for u in (bounds["u_min"], bounds["u_max"]):
+            code = _ints_of(a, [f.to_int(u)])
+            if not lo <= code <= hi:
+                key = w.key.replace("dac_bits", "dac_min" if u < 0 else "dac_max")
+                raise PlanError(f"plan {label}: {key}: u = {u:g} is code {code}, outside the DAC's {lo}..{hi}")
+
+
+def _ints_of(a: PlannedAssign, values: list[int]) -> int:
+    """One assignment on integers (before any clamp), as the C computes it."""
+    acc = sum(t.coef * v for t, v in zip(a.terms, values)) + a.offset
+    return (acc + a.round_const) >> a.shift if a.shift > 0 else acc << -a.shift
 
 
 def _plan_assigns(p: Program, formats: dict[str, Format], arith: Arith, res_formats: dict[str, Format], label: str) -> tuple[PlannedAssign, ...]:
@@ -587,7 +645,7 @@ def make_plan(
         arith = arith_for(word)
     except ValueError as exc:
         raise PlanError(f"plan {controller}: {exc}") from None
-    available = realizations_for(d)
+    available = realizations_for(d, controller)
     if realization is not None and realization not in available:
         raise PlanError(f"plan {controller}: realization {realization!r} needs the two-mass plant's rest model (available: {', '.join(available)})")
     names = available if realization is None else (realization,)

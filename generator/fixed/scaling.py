@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from ctrlgen.errors import PlanError
-from ctrlgen.fixed.arith import Arith, Format, quantize_coefficient
+from ctrlgen.fixed.arith import Arith, Format, quantize_coefficient, round_half_up
 from ctrlgen.realization.program import Assign, Program
 
 
@@ -31,10 +31,12 @@ class PlannedTerm:
     frac: int
     ideal: float
     source: str
+    scale: float = 1.0
+    """Scale of the variable over that of the target (both 1 unless one is a raw converter word)."""
 
     @property
     def real(self) -> float:
-        return math.ldexp(self.coef, -self.frac)
+        return math.ldexp(self.coef, -self.frac) * self.scale
 
     @property
     def rel_error(self) -> float:
@@ -59,6 +61,11 @@ class PlannedAssign:
     a word on the accumulator's binary point, added to the sum before the rounding."""
     pivots: tuple[str, ...] = ()
     """Terms whose integer was set so that the rest relation holds exactly (difference form)."""
+    offset: int = 0
+    """Added to the sum before the rounding (on the accumulator's binary point): the zero
+    counts of raw words, round(zero_target 2^shift - sum C_j zero_j), so the sum is of real values."""
+    offset_error: float = 0.0
+    """|offset - its exact value| / 2^shift: a constant error, in LSBs of the target."""
 
     @property
     def round_const(self) -> int:
@@ -68,7 +75,7 @@ class PlannedAssign:
     def copy_of(self) -> str | None:
         """The source variable if this assignment is an exact copy (one term C = 2^shift):
         the C then assigns the word directly (same result, no multiply)."""
-        if len(self.terms) == 1 and self.shift >= 0 and self.terms[0].coef == 1 << self.shift:
+        if len(self.terms) == 1 and self.shift >= 0 and self.terms[0].coef == 1 << self.shift and self.offset == 0:
             return self.terms[0].var
         return None
 
@@ -107,6 +114,8 @@ def share_groups(p: Program, clamped: set[str]) -> dict[str, str]:
     for a, b in p.same_format:
         union(a, b)
     for a in p.assigns:
+        if a.target in p.raw_words:  # a DAC code has its own (raw) format
+            continue
         if a.clamp is None and len(a.terms) == 1 and a.terms[0].coef == 1.0:
             src = a.terms[0].var
             # a copy of a clamped variable is bounded by the limits, like its source
@@ -185,26 +194,32 @@ def plan_assign(
     With ``rest`` (the difference realization) the integers satisfy the rest relations exactly."""
     ft = formats[a.target].frac
     amp = 1 << (arith.word - 1)
+    # a raw converter word reads as (V - zero) / scale: its scale moves into the coefficients
+    st = formats[a.target].scale
+    ratio = [formats[t.var].scale / st for t in a.terms]
+    coef = [t.coef / r if r != 1.0 else t.coef for t, r in zip(a.terms, ratio)]
     # a zero coefficient (a Term given with 0.0) places nothing: it is kept as a dropped term
-    mags = [(abs(t.coef), formats[t.var].frac) for t in a.terms if t.coef != 0.0]
+    mags = [(abs(c), formats[t.var].frac) for t, c in zip(a.terms, coef) if t.coef != 0.0]
+    span = [formats[t.var].span or amp for t in a.terms]  # an ADC word is clamped to its converter's words
     if mags:
         F = min(f + math.floor(math.log2(arith.coef_max / c)) for c, f in mags)
-        total = sum(c * 2.0**-f for c, f in mags)
-        F = min(F, math.floor(math.log2(arith.acc_max / (amp * total))))
+        total = sum(abs(c) * 2.0**-formats[t.var].frac * m for t, c, m in zip(a.terms, coef, span) if t.coef != 0.0)
+        F = min(F, math.floor(math.log2(arith.acc_max / total)))
     else:  # nothing to sum: the target is 0, on its own binary point
         F = ft
     if a.residue:  # the residue (|e| <= 2^(shift-1)) is a word: shift < word (ctrlgen_res_i<w>)
         F = min(F, ft + arith.word - 1)
     while True:
         terms_l = [
-            PlannedTerm(t.var, quantize_coefficient(t.coef, F - formats[t.var].frac), F - formats[t.var].frac, t.coef, t.source)
-            for t in a.terms
+            PlannedTerm(t.var, quantize_coefficient(c, F - formats[t.var].frac), F - formats[t.var].frac, t.coef, t.source, r)
+            for t, c, r in zip(a.terms, coef, ratio)
         ]
         pivots = _rest_exact(terms_l, a.target, rest) if rest else ()
         terms = tuple(terms_l)
         shift = F - ft
+        offset, off_err = _offset(terms, formats, formats[a.target].zero, shift, a.target)
         # a residue is a word added to the sum (|residue| <= 2^(shift-1) unless saturated)
-        bound = (sum(abs(t.coef) for t in terms) + (1 if a.residue else 0)) * amp + (1 << (shift - 1) if shift > 0 else 0)
+        bound = sum(abs(t.coef) * m for t, m in zip(terms, span)) + (amp if a.residue else 0) + (1 << (shift - 1) if shift > 0 else 0) + abs(offset)
         if shift < 0:
             bound <<= -shift
         if all(abs(t.coef) <= arith.coef_max for t in terms) and bound <= arith.acc_max:
@@ -222,7 +237,20 @@ def plan_assign(
             raise PlanError(f"{a.target}: limits {a.clamp} do not fit {formats[a.target].q}")
     if a.residue and (shift <= 0 or shift > arith.word - 1 or clamp is not None):
         raise FeedbackError(a.target, f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word - 1} bits (here {shift})")
-    return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment, a.residue, pivots)
+    exact = exact and off_err == 0.0
+    return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment, a.residue, pivots, offset, off_err)
+
+
+def _offset(terms, formats: dict[str, Format], zero_target: float, shift: int, target: str) -> tuple[int, float]:
+    """The constant of a sum that reads or writes raw words (see :attr:`PlannedAssign.offset`)
+    and its rounding error in LSBs of the target."""
+    if not zero_target and not any(formats[t.var].zero for t in terms):
+        return 0, 0.0
+    if shift < 0:
+        raise PlanError(f"{target}: a sum with converter zero counts needs a right shift")
+    exact = Fraction(zero_target) * (1 << shift) - sum(t.coef * Fraction(formats[t.var].zero) for t in terms)
+    off = round_half_up(exact)
+    return off, float(abs(off - exact) / (1 << shift))
 
 
 def limited_regime(p: Program, guaranteed: dict[str, float], limited: set[str], limit_mag: float) -> dict[str, float]:

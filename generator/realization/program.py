@@ -80,6 +80,12 @@ class Program:
     """Rest-exact rounding (the difference realization): per rest direction (unit r, unit u),
     the variables whose rest value is an integer, with that value. The plan rounds every
     assignment so that these rest values satisfy it exactly (:func:`ctrlgen.realization.rest.rest_vectors`)."""
+    raw: tuple = ()
+    """Converter words ([io], :class:`ctrlgen.realization.io.RawWord`): ADC counts, DAC codes."""
+
+    @property
+    def raw_words(self) -> dict:
+        return {w.var: w for w in self.raw}
 
     @property
     def measures(self) -> tuple[str, ...]:
@@ -484,9 +490,12 @@ sum exactly to the rest relation). difference+feedback: the same, plus rounding-
 on the assignments where it lowers the error bounds (chosen by the plan)."""
 
 
-def realizations_for(d: Design) -> tuple[str, ...]:
+def realizations_for(d: Design, controller: str | None = None) -> tuple[str, ...]:
     """The realizations of :data:`REALIZATIONS` that apply to the plant of ``d``: the rest
-    model of the difference forms (both positions at r, u = -d) is the two-mass plant's."""
+    model of the difference forms (both positions at r, u = -d) is the two-mass plant's, and
+    they need the positions in one binary format (not so with [io]'s ADC counts)."""
+    if controller is not None and d.config.io_for(controller).enabled:
+        return ("direct",)
     return REALIZATIONS if d.plant.model == "two_mass" else ("direct",)
 
 
@@ -499,8 +508,8 @@ def realize(d: Design, controller: str, realization: str = "direct") -> Program:
 
     if realization not in REALIZATIONS:
         raise ValueError(f"unknown realization {realization!r} (known: {', '.join(REALIZATIONS)})")
-    if realization not in realizations_for(d):
-        raise ValueError(f"realization {realization!r} needs the two-mass plant's rest model (here: {', '.join(realizations_for(d))})")
+    if realization not in realizations_for(d, controller):
+        raise ValueError(f"realization {realization!r} needs the two-mass plant's rest model and binary inputs (here: {', '.join(realizations_for(d, controller))})")
     entry = d.entry(controller)
     p = KINDS[entry.kind].program(d, entry, realization)
     check_program(p)
@@ -514,6 +523,12 @@ def realize(d: Design, controller: str, realization: str = "direct") -> Program:
         pos = [v for v, x in (rest[0] if rest else ()) if x == 1 and rho_u.get(v) == 0]
         pairs = tuple((a, b) for a, b in zip(pos, pos[1:]))
         p = replace(p, realization=realization, rest=rest, same_format=p.same_format + pairs)
+    io = d.config.io_for(controller)
+    if io.enabled:
+        from ctrlgen.realization.io import with_io
+
+        where = "io" if io is d.config.io else f"controller.{controller}.io"
+        p = with_io(p, io, d.plant.tracked, where)
     return p
 
 
