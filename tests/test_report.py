@@ -32,9 +32,9 @@ def _one_lsb_copy(plans, dest: Path):
     term = next(t for t in plan.assign("I_next").terms if t.var == "r")
     f = dest / "int32" / "pi32.c"
     text = f.read_text()
-    needle = cint(term.coef, 32)
+    needle = f"{cint(term.coef, 32)}, in->r"
     assert text.count(needle) == 1
-    f.write_text(text.replace(needle, cint(term.coef + 1, 32)))
+    f.write_text(text.replace(needle, f"{cint(term.coef + 1, 32)}, in->r"))
     return plan, term
 
 

@@ -56,6 +56,9 @@ class BitTrue:
         self.saturations = {v: 0 for v in self.names}
         self.clamps = {v: 0 for v in self.names}
         self.peak = np.zeros(len(self.names), dtype=np.int64)
+        # [io]: a converter word's peak is its distance from the zero count (at most half a
+        # code more than the real value's, for a real zero code)
+        self.zeros = np.array([int(plan.formats[v].zero) for v in self.names], dtype=np.int64)
         self.reset()
 
     def reset(self) -> None:
@@ -110,7 +113,7 @@ class BitTrue:
                 # what the rounding dropped, saturated to the word: before - acc 2^shift
                 v[residue[1]] = saturate(before - acc * (1 << shift), w)[0]
         values = list(v)
-        np.maximum(self.peak, np.abs(np.array(values, dtype=np.int64)), out=self.peak)
+        np.maximum(self.peak, np.abs(np.array(values, dtype=np.int64) - self.zeros), out=self.peak)
         for s, n in zip(self.states, self.nexts):
             v[s] = v[n]
         return values

@@ -702,6 +702,7 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
                 "limited_regime_max": plan.limited_regime.get(v),
                 "headroom_bits": plan.headroom_bits(v) if plan.guaranteed[v] > 0 else None,
             }
+            | ({"counts_per_unit": f.scale, "zero": f.zero} if f.raw else {})
             for v, f in plan.formats.items()
         ],
         "assigns": [
@@ -728,6 +729,7 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
                 ],
                 "dropped": [{"var": t.var, "ideal": t.ideal, "source": t.source} for t in a.dropped],
             }
+            | ({"offset": a.offset} if a.offset else {})
             for a in plan.assigns
         ],
         "error_bound_u": plan.error_bound["u"],
