@@ -130,12 +130,14 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         }
 
     def term(t) -> dict[str, Any]:
+        # [io]: the integer also carries the ratio of the converters' scales (counts per unit)
+        ratio = f" x {_g(t.scale, 10)}" if t.scale != 1.0 else ""
         return {
             "coef": t.coef,
             "operand": operand(t.var),
-            "comment": f"{t.source} = {_r(t.real)} (2^-{t.frac}; ideal {_ideal(t.ideal)})"
+            "comment": f"{t.source} = {_r(t.real)} (2^-{t.frac}{ratio}; ideal {_ideal(t.ideal)})"
             if t.frac >= 0
-            else f"{t.source} = {_r(t.real)} (2^{-t.frac}; ideal {_ideal(t.ideal)})",
+            else f"{t.source} = {_r(t.real)} (2^{-t.frac}{ratio}; ideal {_ideal(t.ideal)})",
         }
 
     limits = _limited_copies(plan)
