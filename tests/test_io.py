@@ -112,15 +112,25 @@ def test_from_real_macros_compile_to_the_codes(io_design, io_plans, tmp_path):
     assert rendered.context["interface"]["digest"] != render(design_all(config_from_dict({})), make_plan(design_all(config_from_dict({})), "pi", 32)).context["interface"]["digest"]
 
 
-def test_bumpless_start_from_counts_and_a_code(io_plans):
-    """init_at(r, y counts, u0 code): the next step writes u0's code (within a code)."""
-    for word in (32, 16):
-        plan = io_plans[("pi", word)]
-        bt = BitTrue(plan)
-        r = plan.formats["r"].to_int(0.3)
-        for u0 in (1000, 2048, 3500):
-            set_bittrue_state(bt, init_at_ints(plan, init_plan(plan), [r, 150], u0))
-            assert abs(bt.step_int([r, 150])[bt.outputs["u"]] - u0) <= 1
+@pytest.mark.parametrize("name, word", [("pi", 16), ("zoh_lqg", 32)])
+def test_bumpless_start_from_counts_and_a_code(io_design, io_plans, name, word):
+    """init_at(r, y counts..., u0 code): the C equals its bit-true model, and the next step
+    writes u0's code (within a code)."""
+    plan = io_plans[(name, word)]
+    b = build(io_design, plan)
+    st, inp, out = (b.ffi.new(f"{b.prefix}_{x} *") for x in ("state", "in", "out"))
+    bt = BitTrue(plan)
+    r = plan.formats["r"].to_int(0.3)
+    counts = [150] * (len(plan.program.inputs) - 1)
+    for u0 in (1000, 2048, 3500):
+        want = init_at_ints(plan, init_plan(plan), [r, *counts], u0)
+        getattr(b.lib, f"{b.prefix}_init_at")(st, r, *counts, u0)
+        assert {s: getattr(st, s) for s in plan.program.states} == want
+        for n, v in zip(plan.program.inputs, [r, *counts]):
+            setattr(inp, n, v)
+        getattr(b.lib, f"{b.prefix}_step")(st, inp, out)
+        set_bittrue_state(bt, want)
+        assert bt.step_int([r, *counts])[bt.outputs["u"]] == out.u and abs(out.u - u0) <= 1
 
 
 @pytest.mark.parametrize(
