@@ -18,7 +18,6 @@ from ctrlgen.sil.build import STRICT, build, compilers
 from ctrlgen.sil.scenario import Scenario
 from ctrlgen.sil.sil import bittrue_replay, run_c
 from ctrlgen.sil.simulate import simulate_program
-
 from test_codegen import negative_constant_lines
 
 # a 12-bit signed ADC at 500 counts per m, a 12-bit DAC over u = -10..10 (the limits)

@@ -38,6 +38,7 @@ import numpy as np
 from ctrlgen.design.designs import Design
 from ctrlgen.errors import PlanError, numeric_stage
 from ctrlgen.fixed.arith import Arith, Format, arith_for
+from ctrlgen.fixed.converters import check_raw_ranges, raw_formats, raw_limits
 from ctrlgen.fixed.l1 import l1_gains
 from ctrlgen.fixed.linear import LoopModel, error_inputs, loop_model, plant_outputs
 from ctrlgen.fixed.scaling import (
@@ -316,14 +317,14 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
     effort = ({v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} | set(p.measures)) - limited if rest_model else set()
     effort |= {v for v in p.variables if groups[v] in {groups[e] for e in effort}} - limited
     residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
-    raw = _raw_formats(p, arith, label)  # [io]: converter words, frac 0 and their scale
+    raw = raw_formats(p, arith, label)  # [io]: the converter words' own formats
     effort -= set(raw)
     int_bits = {v: need(v, ideal_range) for v in p.variables} | {v: math.ceil(math.log2(f.max_real)) for v, f in raw.items()}
     res_formats: dict[str, Format] = {}
     floor_ranges(p, int_bits, groups, limited | set(raw), arith)
     for _ in range(MAX_ITERATIONS):
         formats = {v: format_for(arith, int_bits[v]) for v in p.variables} | res_formats | raw
-        assigns = _raw_limits(p, _plan_assigns(p, formats, arith, res_formats, label))
+        assigns = raw_limits(p, _plan_assigns(p, formats, arith, res_formats, label))
         qprog = quantized_program(p, assigns)
         qmodel = loop_model(qprog, d.plant)
         radius = float(np.max(np.abs(np.linalg.eigvals(qmodel.A))))
@@ -361,7 +362,7 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
             f"plan {label}: {worst} cannot fit its word: its proven range grows with its own rounding "
             f"({guaranteed[worst]:.4g} at {formats[worst].q})"
         )
-    _check_raw_ranges(p, formats, guaranteed, bounds, assigns, label)
+    check_raw_ranges(p, formats, guaranteed, bounds, assigns, label)
     # the unlimited output of the deployed (quantized, rounding) loop inside the limits
     linear_guarantee = linear_now
     lost = check_dropped(label, assigns, formats, guaranteed, frozenset(p.residues))
@@ -412,57 +413,6 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         authority=authority,
         tracked=tracked,
     )
-
-
-def _raw_formats(p: Program, arith: Arith, label: str) -> dict[str, Format]:
-    """The formats of the converter words ([io]); each converter's words must fit the word."""
-    out = {}
-    for w in p.raw:
-        if w.words is not None and (w.words[0] < arith.word_min or w.words[1] > arith.word_max):
-            key = w.key.replace("counts_per_unit", "adc_bits")
-            raise PlanError(f"plan {label}: {key}: the converter's words {w.words[0]}..{w.words[1]} do not fit {arith.ctype}")
-        if w.words is not None and w.limits is None:  # an ADC word, shifted left to span the word
-            k = arith.word - 1 - max(w.words[1].bit_length(), (-w.words[0] - 1).bit_length())
-            out[w.var] = Format(word=arith.word, frac=k, scale=w.scale, zero=w.zero * 2**k, span=max(-w.words[0], w.words[1]) << k)
-        else:
-            out[w.var] = Format(word=arith.word, frac=0, scale=w.scale, zero=w.zero)
-    return out
-
-
-def _raw_limits(p: Program, assigns: tuple[PlannedAssign, ...]) -> tuple[PlannedAssign, ...]:
-    """The DAC codes clamped to the converter's codes."""
-    limits = {w.var: w.limits for w in p.raw if w.limits is not None}
-    return tuple(replace(a, clamp=limits[a.target]) if a.target in limits else a for a in assigns)
-
-
-def _check_raw_ranges(p: Program, formats: dict[str, Format], guaranteed: dict[str, float], bounds: dict[str, float], assigns, label: str) -> None:
-    """The converter words inside the converters' ranges: the ADC counts of the declared
-    signals, and the DAC codes of u's limits, computed with the plan's integers (so the code
-    clamp never engages)."""
-    by_target = {a.target: a for a in assigns}
-    for w in p.raw:
-        if w.words is None:
-            continue
-        lo, hi = w.words
-        if w.limits is None:
-            reach = guaranteed[w.var] * w.scale
-            if w.zero + reach > hi or w.zero - reach < lo:
-                raise PlanError(f"plan {label}: {w.key}: {w.var} reaches +/-{guaranteed[w.var]:.4g} (+/-{reach:.0f} counts), beyond the converter's {lo}..{hi}")
-            continue
-        a = by_target[w.var]
-        (t,) = a.terms
-        f = formats[t.var]
-        for u in (bounds["u_min"], bounds["u_max"]):
-            code = _ints_of(a, [f.to_int(u)])
-            if not lo <= code <= hi:
-                key = w.key.replace("dac_bits", "dac_min" if u < 0 else "dac_max")
-                raise PlanError(f"plan {label}: {key}: u = {u:g} is code {code}, outside the DAC's {lo}..{hi}")
-
-
-def _ints_of(a: PlannedAssign, values: list[int]) -> int:
-    """One assignment on integers (before any clamp), as the C computes it."""
-    acc = sum(t.coef * v for t, v in zip(a.terms, values)) + a.offset
-    return (acc + a.round_const) >> a.shift if a.shift > 0 else acc << -a.shift
 
 
 def _plan_assigns(p: Program, formats: dict[str, Format], arith: Arith, res_formats: dict[str, Format], label: str) -> tuple[PlannedAssign, ...]:
