@@ -86,7 +86,7 @@ def format_evidence(plan: Plan, evidence: list[dict]) -> str:
     tot = {z: eb[z] + plan.coefficient_error_bound[z] for z in eb}
     out = [
         "evidence, bit-true in closed loop with the exact plant (observed at every sample; bound/observed):",
-        f"  {'scenario':<10} {'steps':>6} {'|du| vs same coef':>22} {'|dy2| vs same coef':>22} {'|du| vs ideal':>20} {'saturations':>11} {'peak u':>8}",
+        f"  {'scenario':<13} {'steps':>6} {'|du| vs same coef':>22} {'|dy2| vs same coef':>22} {'|du| vs ideal':>20} {'saturations':>11} {'peak u':>8}",
     ]
     for e in evidence:
         q, i = e["fixed_vs_quantized"], e["fixed_vs_ideal"]
@@ -96,7 +96,7 @@ def format_evidence(plan: Plan, evidence: list[dict]) -> str:
             return f"{obs:.3g} ({ratio:.1f}x)"
 
         out.append(
-            f"  {e['scenario']:<10} {e['steps']:>6} {cell(q['u'], eb['u']):>22} {cell(q[plan.tracked], eb[plan.tracked]):>22} "
+            f"  {e['scenario']:<13} {e['steps']:>6} {cell(q['u'], eb['u']):>22} {cell(q[plan.tracked], eb[plan.tracked]):>22} "
             f"{cell(i['u'], tot['u']):>20} {sum(e['saturations'].values()):>11} {e['peak_u']:>8.4g}"
         )
     return "\n".join(out) + "\n"
