@@ -26,8 +26,8 @@ INSIDE = 1.0 - 1e-6
 """How far inside the rounding boundary the aligned values lie (a fraction of half an LSB)."""
 
 
-def aligned_quantization(d: Design, plan, steps: int = 1500, output: str | None = None) -> Scenario:
-    """Declared signals (|r| <= LSB/2 of r, d = 0, |n| <= min(n_max, 1 LSB)) whose input
+def aligned_quantization(d: Design, plan, steps: int = 1500, output: str | None = None, name: str = "") -> Scenario:
+    """Declared signals (|r| <= min(r_max, LSB/2 of r), d = 0, |n| <= min(n_max, 1 LSB)) whose input
     quantization errors take the worst-case signs for ``output`` (default the tracked plant
     output) at the last of ``steps`` samples. Where n_max is below what a measurement needs, its
     noise is 0 and its quantization falls as it may."""
@@ -40,7 +40,8 @@ def aligned_quantization(d: Design, plan, steps: int = 1500, output: str | None 
     sign = np.sign(hr[::-1])  # the quantization at sample j multiplies h_{steps-1-j}
     half = [0.5 * plan.formats[i].lsb for i in ins]
     n_max = plan.bounds["n_max"]
-    r = -sign[:, 0] * half[0] * INSIDE
+    # (an r_max below half an LSB of r leaves r at 0: its quantization is then 0 too)
+    r = -sign[:, 0] * half[0] * INSIDE if half[0] * INSIDE <= plan.bounds["r_max"] else np.zeros(steps)
     rows = [measured_row(d.plant, i) for i in ins[1:]]
     noise = np.zeros((steps, d.plant.p))
     bt = BitTrue(plan)
@@ -67,4 +68,4 @@ def aligned_quantization(d: Design, plan, steps: int = 1500, output: str | None 
     h = loop_spec(d, plan.controller).h
     base = dict(t_end=(steps - 1) * h, r_steps=(), d_steps=(), r_table=r, d_table=np.zeros(steps), table_h=h)
     simulate_with(d, plan.controller, Aligner(), Scenario(noise_table=np.zeros((steps, d.plant.p)), name="aligning", **base), substeps=1)
-    return Scenario(noise_table=noise, name=f"aligned-q-{out.removeprefix('plant_')}", **base)
+    return Scenario(noise_table=noise, name=name or f"aligned-q-{out.removeprefix('plant_')}", **base)

@@ -250,6 +250,7 @@ def _plan(design, args: argparse.Namespace) -> int:
     from ctrlgen.fixed.plan import make_plan, plan_to_json
     from ctrlgen.fixed.plan_report import format_evidence, format_plan
     from ctrlgen.sil.simulate import plan_evidence
+    from ctrlgen.sil.steady import format_steady, steady_state
 
     names = _names(design, args)
     if args.max_error_u is not None:
@@ -260,8 +261,12 @@ def _plan(design, args: argparse.Namespace) -> int:
         plan = make_plan(design, name, word=args.word, realization=args.realization)
         evidence = plan_evidence(design, plan)
         peaks = evidence[0]["peaks"]
-        results[name] = plan_to_json(plan, peaks) | {"evidence": [{k: v for k, v in e.items() if k != "peaks"} for e in evidence]}
-        text.append(format_plan(plan, peaks) + format_evidence(plan, evidence))
+        steady = steady_state(design, plan) if design.plant.model == "two_mass" else None
+        results[name] = plan_to_json(plan, peaks) | {
+            "evidence": [{k: v for k, v in e.items() if k != "peaks"} for e in evidence],
+            "steady_state": steady,
+        }
+        text.append(format_plan(plan, peaks) + format_evidence(plan, evidence) + (format_steady(plan, steady) if steady else ""))
     sys.stdout.write(dumps(results) if args.json else "\n".join(text))
     return 0
 

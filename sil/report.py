@@ -15,12 +15,11 @@ from ctrlgen.jsonio import dumps
 from ctrlgen.sil.build import build
 from ctrlgen.sil.metrics import scenario_metrics
 from ctrlgen.sil.plots import plot_difference, plot_run
-from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, Scenario
+from ctrlgen.sil.scenario import LARGE_LOADS, THESIS
 from ctrlgen.sil.sil import run_c, sil_check
 from ctrlgen.sil.simulate import simulate_float
+from ctrlgen.sil.steady import QUIET, steady_state
 
-QUIET = Scenario(noise_amp=0.0, name="thesis-no-noise")
-"""The thesis scenario without noise: the steady state after the load step (50-60 s)."""
 
 
 def _float_runs(d) -> dict[tuple[str, str], object]:
@@ -41,11 +40,14 @@ def behaviour(d, built, floats: dict, float_metrics: dict) -> dict:
     for sc in LARGE_LOADS:
         run = run_c(built, d, sc)
         loads[sc.name] = float(abs(run.y[-1, 1] - floats[(name, sc.name)].y[-1, 1]))
+    steady = steady_state(d, plan, fixed=quiet, reference=fq)
     return {
         "realization": plan.realization,
         "offset_free": bool(plan.offset and plan.offset.offset_free),
         "steady_state_err_y2": float(abs(quiet.y[late, 1] - fq.y[late, 1]).max()),
         "y2_lsb": y_lsb,
+        "steady_state_y2": steady["measured"],
+        "steady_state_floor_y2": steady["floor"],
         "large_load_final_err": loads,
         "float_load_peak": float_metrics[name]["load_peak"],
     }
@@ -141,15 +143,21 @@ def _behaviour_lines(rows: list[dict]) -> list[str]:
         return []
     loads = list(rows[0]["large_load_final_err"])
     head = (
-        f"{'controller':<10} {'word':>4} {'realization':<20} {'offset-free':>11} {'steady |dy2|':>12} {'LSB':>5} "
+        f"{'controller':<10} {'word':>4} {'realization':<20} {'offset-free':>11} {'steady |dy2|':>12} {'LSB':>5} {'mean':>5} {'cycle':>5} {'floor':>5} "
         f"{'|y2-ideal|':>10} {'bound':>9} {'load peak':>9} {'float':>9} "
         + " ".join(f"{'final ' + n:>12}" for n in loads)
     )
-    out = ["against the float design (steady: thesis scenario without noise, 50-60 s; final: |y2 - float| at 60 s):", head, "-" * len(head)]
+    out = [
+        "against the float design (steady: thesis scenario without noise, 50-60 s, max |y2 - float| and in LSB of the y2 input, "
+        "its mean, half its peak-to-peak, and the floor: the float design with its inputs quantized; final: |y2 - float| at 60 s):",
+        head,
+        "-" * len(head),
+    ]
     for r in rows:
         out.append(
             f"{r['controller']:<10} {r['word']:>4} {r['realization']:<20} {'yes' if r['offset_free'] else 'NO':>11} "
-            f"{r['steady_state_err_y2']:>12.3g} {r['steady_state_err_y2'] / r['y2_lsb']:>5.2f} "
+            f"{r['steady_state_err_y2']:>12.3g} {r['steady_state_err_y2'] / r['y2_lsb']:>5.2f} {r['steady_state_y2']['mean_lsb']:>+5.2f} "
+            f"{r['steady_state_y2']['cycle_lsb']:>5.2f} {r['steady_state_floor_y2']['max_lsb']:>5.2f} "
             f"{r['max_abs_err_y2_ideal']:>10.3g} {r['bound_y2_ideal']:>9.3g} {r['metrics']['load_peak']:>9.4g} {r['float_load_peak']:>9.4g} "
             + " ".join(f"{r['large_load_final_err'][n]:>12.3g}" for n in loads)
         )

@@ -120,7 +120,7 @@ def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
     scenarios = (
         [THESIS]
         + [worst_case(model, out, steps, spec.h, plan.bounds, name=f"worst-{label}") for out, label in outs]
-        + [aligned_quantization(d, plan, steps, out) for out, _ in outs]
+        + [aligned_quantization(d, plan, steps, out, name=f"aligned-q-{label}") for out, label in outs]
     )
     out = []
     for sc in scenarios:
