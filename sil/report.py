@@ -21,7 +21,6 @@ from ctrlgen.sil.simulate import simulate_float
 from ctrlgen.sil.steady import QUIET, steady_state
 
 
-
 def _float_runs(d) -> dict[tuple[str, str], object]:
     """The float design's loops the fixed-point runs are compared with (per controller, scenario)."""
     return {(n, sc.name): simulate_float(d, n, sc, substeps=1) for n in CONTROLLERS for sc in (QUIET,) + LARGE_LOADS}
