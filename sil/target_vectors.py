@@ -199,12 +199,17 @@ class Output:
     end: bool  # END seen
 
 
+def console_lines(text: str) -> list[str]:
+    """The lines a program printed, without simavr's decoration of UART lines (colour codes, a
+    '.' for the newline)."""
+    return [raw.rstrip().removesuffix(".") for raw in _ANSI.sub("", text).splitlines()]
+
+
 def parse_output(text: str, word: int) -> Output:
     """Parse a run's output. Tolerates simavr's decoration of UART lines (colour codes, a '.'
     for the newline) and the emulator's own messages."""
     out = Output(init=[], steps=[], calibration={}, end=False)
-    for raw in _ANSI.sub("", text).splitlines():
-        line = raw.rstrip().removesuffix(".")
+    for line in console_lines(text):
         if line == "END":
             out.end = True
             continue

@@ -32,3 +32,86 @@ def test_firmware_prints_the_sil_trajectory(job, built, nominal):
     want = expected_lines(run)
     assert len(want) == 2191 + 2
     assert got == want  # every input and output integer of all 2191 steps, and no missed DAC update
+
+
+# --------------------------------------------------------------------------- the ATmega328P example
+
+import re  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+
+from ctrlgen.codegen.render import render_template  # noqa: E402
+from ctrlgen.sil import firmware_avr as avr  # noqa: E402
+from ctrlgen.sil.scenario import Scenario  # noqa: E402
+from ctrlgen.sil.target_toolchain import TargetError  # noqa: E402
+
+# a load step and a reference step inside periods (36 and 54), a reference change, 74 samples
+SHORT = Scenario(t_end=2.0, r_steps=((0.0, 1.0), (1.5, 0.5)), d_steps=((1.0, -0.1),), noise_amp=0.0, name="short quiet")
+
+
+def _f64_check(tmp_path, header: str, n: int) -> tuple[int, int]:
+    """Build the host check of f64.h with gcc and run it on n rounds; (operations, mismatches)."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not available")
+    (tmp_path / "f64.h").write_text(header)
+    (tmp_path / "f64_check.c").write_text(render_template("firmware/f64_check.c.j2"))
+    strict = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-O2"]
+    subprocess.run(["gcc", *strict, "f64_check.c", "-o", "f64_check", "-lm"], cwd=tmp_path, check=True)
+    res = subprocess.run(["./f64_check", str(n), "12345"], cwd=tmp_path, capture_output=True, text=True)
+    ops, bad = re.search(r"ops (\d+) mismatches (\d+)", res.stdout).groups()
+    assert (res.returncode == 0) == (bad == "0")
+    return int(ops), int(bad)
+
+
+def test_f64_equals_the_host_double(tmp_path):
+    """add, mul, int32 conversion and sil_to_q of f64.h against x86-64 doubles, bit for bit:
+    random patterns, close exponents, under/overflowing products, ties, every edge pair."""
+    ops, bad = _f64_check(tmp_path, render_template("firmware/f64.h.j2"), 250_000)
+    assert ops == 2 * (22 * 22 + 3 * 22) + 3 + 20 * 250_000  # 5,001,103 operations
+    assert bad == 0
+
+
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("if (round_bits == 0x200u)", "if (round_bits == 0x201u)"),  # ties away from even
+        ("shift = ea; /* a subnormal result */", "shift = 0;"),  # subnormal difference unscaled
+        ("return 0u; /* x - x", "return F64_SIGN; /* x - x"),  # x - x = -0
+    ],
+)
+def test_f64_check_finds_a_wrong_rounding(tmp_path, old, new):
+    header = render_template("firmware/f64.h.j2")
+    assert old in header
+    assert _f64_check(tmp_path, header.replace(old, new), 50_000)[1] > 0
+
+
+def test_avr_example_source(nominal, plans32_16):
+    src = avr.render_avr_example(nominal, plans32_16[("pfoh_lqg", 16)])
+    assert "ISR(TIMER1_COMPA_vect)" in src and "ISR(TIMER2_COMPA_vect)" in src
+    assert "pfoh_lqg16_ramp(&out, (uint16_t)j)" in src and "OCR1A = 54799u;" in src  # 0.0274 s x 16 MHz / 8
+    assert "OCR2A = 213u;" in src and "TCCR2B = 6u; /* clk/256 */" in src  # h/8 = 214 x 256 clocks
+    # the load -0.1 from sample 730 on; its step at 20 s lies inside period 729 (20 / 0.0274 = 729.9)
+    assert "{ 730u, UINT64_C(0xBFB999999999999A) /* -0.1 */ }," in src
+    assert re.search(r"static const inside_t W_INSIDE\[\] PROGMEM = \{\n    \{ 729u, ", src)
+    pi = avr.render_avr_example(nominal, plans32_16[("pi", 32)])
+    assert "ISR(TIMER2_COMPA_vect)" not in pi and "dac[0] = out.u;" in pi
+
+
+def test_avr_example_refuses_measurement_noise(nominal, plans32_16):
+    with pytest.raises(TargetError, match="without measurement noise"):
+        avr.render_avr_example(nominal, plans32_16[("pi", 32)], THESIS)
+
+
+@pytest.mark.parametrize("job", JOBS, ids=lambda j: f"{j[0]}{j[1]}")
+def test_avr_firmware_prints_the_sil_trajectory(job, built, nominal):
+    reason = avr.TARGET.skip_reason(emulate=True)
+    if reason:
+        pytest.skip(reason)
+    b = built[job]
+    plan = b.plan
+    got = avr.run_avr_example(nominal, plan, GENERATED / f"int{plan.word}", SHORT)
+    want = expected_lines(run_c(b, nominal, SHORT, hold=hold_of(plan)))
+    assert len(want) == 74 + 2
+    assert got.lines == want  # every input and output integer, no missed sample or DAC slot
+    assert got.fits and 0 < got.stack < 1024
+    assert 0 < got.step_cycles <= got.isr_cycles < got.plant_cycles < 438_400  # inputs ready before the next sample
