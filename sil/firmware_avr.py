@@ -28,7 +28,15 @@ from ctrlgen.sil.loop import output_noise
 from ctrlgen.sil.scenario import Scenario
 from ctrlgen.sil.sil import disturbance_effect, hold_terms
 from ctrlgen.sil.target_run import AVR_HZ, emulate
-from ctrlgen.sil.target_toolchain import DEFAULT_OPT, PROGRAM_FLAGS, TARGETS, TargetError, compile_controller, object_size, run_tool
+from ctrlgen.sil.target_toolchain import (
+    DEFAULT_OPT,
+    PROGRAM_FLAGS,
+    TARGETS,
+    TargetError,
+    compile_controller,
+    object_size,
+    run_tool,
+)
 from ctrlgen.sil.target_vectors import console_lines
 
 TARGET = TARGETS["atmega328p"]

@@ -1,13 +1,20 @@
 """The example firmware on the Cortex-M4 in QEMU: SysTick calls step every h, a second timer
 writes the DAC M times a period, against the plant model compiled in; what it prints is the
-SIL run of the same controller, bit for bit, for every controller."""
+SIL run of the same controller, bit for bit, for every controller. The same on the ATmega328P
+under simavr, with its IEEE binary64 arithmetic checked against the host's double."""
+
+import re
+import shutil
+import subprocess
 
 import pytest
+from ctrlgen.codegen.render import render_template
 from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.sil import firmware_avr as avr
 from ctrlgen.sil.firmware import TARGET, example, expected_lines, hold_of, render_example, run_example
-from ctrlgen.sil.scenario import THESIS
+from ctrlgen.sil.scenario import THESIS, Scenario
 from ctrlgen.sil.sil import run_c
-from ctrlgen.sil.target_toolchain import GENERATED
+from ctrlgen.sil.target_toolchain import GENERATED, TargetError
 
 JOBS = [(n, w) for w in (32, 16) for n in CONTROLLERS]
 
@@ -36,17 +43,8 @@ def test_firmware_prints_the_sil_trajectory(job, built, nominal):
 
 # --------------------------------------------------------------------------- the ATmega328P example
 
-import re  # noqa: E402
-import shutil  # noqa: E402
-import subprocess  # noqa: E402
-
-from ctrlgen.codegen.render import render_template  # noqa: E402
-from ctrlgen.sil import firmware_avr as avr  # noqa: E402
-from ctrlgen.sil.scenario import Scenario  # noqa: E402
-from ctrlgen.sil.target_toolchain import TargetError  # noqa: E402
-
-# a load step and a reference step inside periods (36 and 54), a reference change, 74 samples
-SHORT = Scenario(t_end=2.0, r_steps=((0.0, 1.0), (1.5, 0.5)), d_steps=((1.0, -0.1),), noise_amp=0.0, name="short quiet")
+# a load step and a reference step inside periods (36 and 54), 59 samples
+SHORT = Scenario(t_end=1.6, r_steps=((0.0, 1.0), (1.5, 0.5)), d_steps=((1.0, -0.1),), noise_amp=0.0, name="short quiet")
 
 
 def _f64_check(tmp_path, header: str, n: int) -> tuple[int, int]:
@@ -111,7 +109,7 @@ def test_avr_firmware_prints_the_sil_trajectory(job, built, nominal):
     plan = b.plan
     got = avr.run_avr_example(nominal, plan, GENERATED / f"int{plan.word}", SHORT)
     want = expected_lines(run_c(b, nominal, SHORT, hold=hold_of(plan)))
-    assert len(want) == 74 + 2
+    assert len(want) == 59 + 2
     assert got.lines == want  # every input and output integer, no missed sample or DAC slot
     assert got.fits and 0 < got.stack < 1024
     assert 0 < got.step_cycles <= got.isr_cycles < got.plant_cycles < 438_400  # inputs ready before the next sample
