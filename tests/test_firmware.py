@@ -113,3 +113,14 @@ def test_avr_firmware_prints_the_sil_trajectory(job, built, nominal):
     assert got.lines == want  # every input and output integer, no missed sample or DAC slot
     assert got.fits and 0 < got.stack < 1024
     assert 0 < got.step_cycles <= got.isr_cycles < got.plant_cycles < 438_400  # inputs ready before the next sample
+
+
+def test_firmware_command_refuses_bad_input(capsys):
+    from ctrlgen.sil.firmware import main
+
+    assert main(["--mcu", "atmega8"]) == 2
+    assert main(["--mcu", "atmega328p", "pi64"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("firmware: --mcu 'atmega8': must be one of cortex-m4, atmega328p")
+    assert err[1].startswith("firmware: 'pi64': not a controller (pfoh_lqg16, pfoh_lqg32, pi16")
+    assert len(err) == 2  # one line each, no traceback
