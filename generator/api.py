@@ -34,6 +34,7 @@ from ctrlgen.design.designs import Design, design_all
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.linear import program_rows
 from ctrlgen.fixed.plan import Plan, make_plan
+from ctrlgen.realization.spec import realize_controller
 
 
 def _ss(sys: Any, what: str) -> control.StateSpace:
@@ -120,7 +121,7 @@ def design(cfg: Config) -> Design:
 
 
 def plan(d: Design, name: str, word: int = 32) -> Plan:
-    return make_plan(d, name, word)
+    return make_plan(realize_controller(d, name), word)
 
 
 def generate(d: Design, out: str | Path) -> list[str]:

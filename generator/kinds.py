@@ -17,11 +17,12 @@ import numpy as np
 from ctrlgen.config import ControllerConfig
 from ctrlgen.design.designs import CONTROLLERS, THESIS_KIND_OF, ControllerEntry, Design
 from ctrlgen.design.discrete_pid import PIDCoefficients, pid_coefficients
-from ctrlgen.design.poles import eig_poles
+from ctrlgen.design.poles import eig_poles, format_poles, sort_poles
 from ctrlgen.design.reference import PFOHLQGReference, PIDReference, ZOHLQGReference, pi_coefficients, pid_coefficients_of
 from ctrlgen.design.sampling import zoh
 from ctrlgen.errors import ConfigError
 from ctrlgen.realization.program import Program, _pfoh_lqg_program, _pid_program, _zoh_lqg_program
+from ctrlgen.realization.spec import ControllerSpec
 from ctrlgen.realization.statespace import DiscreteController, StateSpaceReference, statespace_program
 
 Lines = Callable[[Design, ControllerEntry, Callable, Callable], list[str]]
@@ -234,6 +235,54 @@ KINDS: dict[str, Kind] = {
 def kind_of(d: Design, name: str) -> Kind:
     """The kind of controller ``name`` of design ``d``."""
     return KINDS[d.entry(name).kind]
+
+
+def number_text(x: float, digits: int = 6) -> str:
+    """A design value in the C header: ``digits`` significant digits, 'inf' for infinity."""
+    return "inf" if math.isinf(x) else f"{x:.{digits}g}"
+
+
+def plant_lines(d: Design) -> list[str]:
+    """The plant lines of the C header."""
+    p, g = d.plant, number_text
+    if p.model == "statespace":
+        load = "B (the control input)" if p.Bd is None else "Bd"
+        return [
+            f"plant: state space, {p.n} state(s), {p.p} output(s), y{p.tracked + 1} follows r; load disturbance on {load}",
+            f"       open-loop poles: {format_poles(sort_poles(np.linalg.eigvals(p.A)))}",
+        ]
+    c = d.config.plant
+    return [
+        f"plant: ECP 210, k = {g(c.k)} N/m, m1 = {g(c.m1)} kg, m2 = {g(c.m2)} kg, c1 = {g(c.c1)}, c2 = {g(c.c2)} N s/m",
+        f"       Kp = {g(p.Kp)}, a = {g(p.a)}, omega_p = {g(p.omega_p)} rad/s, zeta_p = {g(p.zeta_p)}",
+    ]
+
+
+def header_lines(d: Design, name: str) -> tuple[str, ...]:
+    """The plant and design lines of controller ``name``'s C header (and of ``ctrlgen design``)."""
+    return tuple(plant_lines(d) + kind_of(d, name).lines(d, d.entry(name), number_text, format_poles))
+
+
+def controller_spec(d: Design, name: str) -> ControllerSpec:
+    """Everything the plan, the C and the SIL need of controller ``name`` besides its program."""
+    kind, e, cfg = kind_of(d, name), d.entry(name), d.config
+    return ControllerSpec(
+        name=name,
+        prefix_base=cfg.prefix.base(name),
+        kind=kind.name,
+        title=kind.title,
+        template=kind.template,
+        plant=d.plant,
+        h=e.h,
+        hold=kind.hold,
+        measure_all=kind.measure_all,
+        dac_updates=cfg.pfoh.dac_updates,
+        signals=cfg.signals,
+        header=header_lines(d, name),
+        reference=kind.reference(d, e),
+        word=cfg.fixed.word,
+        margin_bits=cfg.fixed.margin_bits,
+    )
 
 
 def _thesis_period(d: Design, kind: str) -> float:

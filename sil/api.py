@@ -3,18 +3,17 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from ctrlgen.design.designs import Design
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.build import build
 from ctrlgen.sil.scenario_file import resolve_scenario
-from ctrlgen.sil.sil import sil_check
+from ctrlgen.sil.sil import SILResult, sil_check
 
 
-def sil(d: Design, p: Plan, scenario: str = "thesis") -> dict[str, Any]:
-    """SIL of plan ``p`` on ``scenario`` (the names of ``ctrlgen sil --scenario``): C ==
-    bit-true (``max_abs_diff_bittrue`` 0), |C - float| against the plan's bounds
-    (``within_bounds``), and the traces under ``_traces``."""
+def sil(d: Design, p: Plan, scenario: str = "thesis") -> SILResult:
+    """SIL of plan ``p`` on ``scenario`` (the names of ``ctrlgen sil --scenario``; ``d`` gives
+    the signal bounds of a random scenario): C == bit-true (``max_abs_diff_bittrue`` 0),
+    |C - float| against the plan's bounds (``within_bounds``), and the traces (``traces``);
+    ``to_json()`` gives what ``ctrlgen sil --json`` prints."""
     sc = resolve_scenario(scenario, p.program.h, d.config.signals)
-    return sil_check(d, build(d, p), sc)
+    return sil_check(build(p), sc)

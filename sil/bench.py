@@ -24,6 +24,7 @@ from pathlib import Path
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.fixed.plan import make_plan
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.build import STRICT, build, write_sources
 from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.sil import run_c
@@ -68,19 +69,19 @@ def main(argv: list[str] | None = None) -> int:
     sizes = []
     for word in (32, 16):
         for name in CONTROLLERS:
-            plan = make_plan(d, name, word)
-            b = build(d, plan)
+            plan = make_plan(realize_controller(d, name), word)
+            b = build(plan)
             spec = loop_spec(d, name)
             steps = int(round(THESIS.t_end / spec.h)) + 1
             runs = []
-            t_e2e = _best(lambda b=b, runs=runs: runs.append(run_c(b, d, THESIS)), args.repeats)
+            t_e2e = _best(lambda b=b, runs=runs: runs.append(run_c(b, THESIS)), args.repeats)
             t_c = min(r.seconds for r in runs)  # the closed loop itself, inside the harness
             t_f = _best(lambda plan=plan, name=name: simulate_program(d, name, plan.program, THESIS), max(1, args.repeats // 2))
             c_rate, e_rate, f_rate = steps / t_c, steps / t_e2e, steps / t_f
             worst = min(worst, e_rate)
             print(f"  {b.prefix:<12} {c_rate:>12,.0f} {e_rate:>12,.0f} {f_rate:>12,.0f} {e_rate / f_rate:>7.0f}x")
             with tempfile.TemporaryDirectory() as tmp:
-                write_sources(d, plan, Path(tmp))
+                write_sources(plan, Path(tmp))
                 obj = Path(tmp) / "x.o"
                 subprocess.run(["gcc", *STRICT, "-O2", "-c", f"{b.prefix}.c", "-o", str(obj)], cwd=tmp, check=True)
                 text = _text_bytes(obj) if shutil.which("size") else -1

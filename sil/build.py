@@ -23,7 +23,6 @@ from pathlib import Path
 
 from cffi import FFI
 from ctrlgen.codegen.render import HELPER_HEADER, Rendered, render, render_harness, render_helper
-from ctrlgen.design.designs import Design
 from ctrlgen.fixed.plan import Plan
 
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror"]
@@ -74,10 +73,10 @@ def compilers() -> list[str]:
     return [cc for cc in ("gcc", "clang") if shutil.which(cc)]
 
 
-def write_sources(d: Design, plan: Plan, folder: Path, source_dir: Path | None = None) -> Rendered:
+def write_sources(plan: Plan, folder: Path, source_dir: Path | None = None) -> Rendered:
     """Write the controller's files into ``folder`` (rendered now, or copied from
     ``source_dir`` such as generated/int32)."""
-    r = render(d, plan)
+    r = render(plan)
     names = [HELPER_HEADER, *r.files]
     if source_dir is not None:
         for n in names:
@@ -89,7 +88,7 @@ def write_sources(d: Design, plan: Plan, folder: Path, source_dir: Path | None =
     return r
 
 
-def build(d: Design, plan: Plan, *, source_dir: Path | None = None, sanitize: bool = False, keep: bool = False) -> Built:
+def build(plan: Plan, *, source_dir: Path | None = None, sanitize: bool = False, keep: bool = False) -> Built:
     """Compile ``plan``'s controller (and the SIL harness) and import it.
 
     The build folder is removed when the module is loaded, and on any failure (unless
@@ -108,7 +107,7 @@ def build(d: Design, plan: Plan, *, source_dir: Path | None = None, sanitize: bo
     sweep_stale_folders()
     folder = Path(tempfile.mkdtemp(prefix=f"{FOLDER_PREFIX}{os.getpid()}-{plan.controller}{plan.word}-"))
     try:
-        built = _build_in(folder, d, plan, source_dir, sanitize)
+        built = _build_in(folder, plan, source_dir, sanitize)
     except BaseException:
         if not keep:
             shutil.rmtree(folder, ignore_errors=True)
@@ -157,8 +156,8 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _build_in(folder: Path, d: Design, plan: Plan, source_dir: Path | None, sanitize: bool) -> Built:
-    rendered = write_sources(d, plan, folder, source_dir)
+def _build_in(folder: Path, plan: Plan, source_dir: Path | None, sanitize: bool) -> Built:
+    rendered = write_sources(plan, folder, source_dir)
     prefix = rendered.prefix
     harness, harness_cdef = render_harness(rendered)
     (folder / "sil_harness.c").write_text(harness)

@@ -51,7 +51,7 @@ def plot_run_of(c: Campaign, name: str, word, scen: str, i: int, path: Path) -> 
     for w in ("float",) if word == "float" else ("float", word):
         ctl = FloatProgram(realize(d, name)) if w == "float" else CStep(cr._built(name, w))
         traces[str(w) if w == "float" else f"{w}-bit C"] = run_effects(
-            pl, ctl, sc, spec.h, e, measure_both=spec.measure_both, hold=spec.hold
+            pl, ctl, sc, spec.h, e, measure_both=spec.measure_all, hold=spec.hold
         )[0]
     path.parent.mkdir(parents=True, exist_ok=True)
     params = ", ".join(f"{p} {100 * v:+.1f}%" for p, v in rel.items()) or "nominal plant"

@@ -18,6 +18,7 @@ from ctrlgen.config import load_config
 from ctrlgen.design.designs import design_all
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.realization.program import FloatProgram, realize
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.batch import LoopRadius, batch_bittrue, batch_float
 from ctrlgen.sil.campaign_spec import Campaign
 from ctrlgen.sil.effects import CStep, PlantEffects, effects_from_dict, run_effects
@@ -44,14 +45,14 @@ def _design():
 
 @cache
 def _plan(name: str, word: int):
-    return make_plan(_design(), name, word=word)
+    return make_plan(realize_controller(_design(), name), word=word)
 
 
 @cache
 def _built(name: str, word: int):
     from ctrlgen.sil.build import build
 
-    return build(_design(), _plan(name, word))
+    return build(_plan(name, word))
 
 
 @cache
@@ -129,12 +130,12 @@ def _fast(d, name, sc, plants) -> dict:
     spec = loop_spec(d, name)
     K = int(round(sc.t_end / spec.h)) + 1
     t = np.arange(K) * spec.h
-    w = np.array([disturbance_effect(replace(d, plant=pl), spec.h, sc, K) for pl in plants])
-    y, u = batch_float(realize(d, name), plants, sc.r(t), sc.noise(t, np.arange(K)), w, spec.measure_both)
+    w = np.array([disturbance_effect(pl, spec.h, sc, K) for pl in plants])
+    y, u = batch_float(realize(d, name), plants, sc.r(t), sc.noise(t, np.arange(K)), w, spec.measure_all)
     out: dict = {"float": [{"t": t, "y": y[n], "u": u[n]} for n in range(len(plants))]}
     for word in (x for x in c.words if x != "float"):
         plan = _plan(name, word)
-        runs = [run_c(_built(name, word), replace(d, plant=pl), sc) for pl in plants]
+        runs = [run_c(_built(name, word), sc, plant=pl) for pl in plants]
         outs, states, sats, clamps = batch_bittrue(plan, np.array([r.ins for r in runs], dtype=np.int64))
         out[word] = [
             {
@@ -158,7 +159,7 @@ def _with_effects(d, name, sc, plants, base: PlantEffects, rels) -> dict:
         e = replace(base, mismatch=tuple(rel.items()))
         for word in ("float", *(x for x in c.words if x != "float")):
             ctl = FloatProgram(realize(d, name)) if word == "float" else CStep(_built(name, word))
-            tr, _ = run_effects(pl, ctl, sc, spec.h, e, measure_both=spec.measure_both, hold=spec.hold, substeps=1)
+            tr, _ = run_effects(pl, ctl, sc, spec.h, e, measure_both=spec.measure_all, hold=spec.hold, substeps=1)
             run = {"t": tr.t, "y": tr.y, "u": tr.u}
             if word != "float":
                 from ctrlgen.fixed.bittrue import BitTrue

@@ -175,6 +175,7 @@ def _scenario(text: str, h: float, signals):
 def _sil(design, args: argparse.Namespace) -> int:
     from ctrlgen.codegen.generate import WORD_DIRS, manifest_problems, plan_problems, read_manifest
     from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.build import build
     from ctrlgen.sil.child import SILError
     from ctrlgen.sil.sil import sil_check
@@ -191,7 +192,7 @@ def _sil(design, args: argparse.Namespace) -> int:
             raise ConfigError(f"--from {args.source}: {problems[0]}")
         manifest = read_manifest(args.source)
     for name in names:
-        plan = make_plan(design, name, word=word)
+        plan = make_plan(realize_controller(design, name), word=word)
         src = None
         if args.source is not None:
             problems = plan_problems(manifest, [plan])
@@ -211,18 +212,18 @@ def _sil(design, args: argparse.Namespace) -> int:
                     raise ConfigError(f"--scenario {args.scenario}: [effects] model the two-mass plant (bumpers, encoder, mismatch of k, m1, m2)")
                 from ctrlgen.sil.effects_sil import effects_check, effects_line
 
-                res = effects_check(design, build(design, plan, source_dir=src), scenario)
+                res = effects_check(design, build(plan, source_dir=src), scenario)
                 _sil_plot(args, res.pop("_traces"), name, word, scenario)
                 results[name] = res
                 lines.append(effects_line(res))
                 continue
-            res = sil_check(design, build(design, plan, source_dir=src), scenario)
+            res = sil_check(build(plan, source_dir=src), scenario)
         except SILError as exc:  # the C crashed, hung, exited or printed: the other controllers still run
             print(f"ctrlgen: error: {exc}", file=sys.stderr)
             results[name] = {"controller": name, "word": word, "scenario": scenario.name, "error": str(exc), "within_bounds": False}
             continue
-        _sil_plot(args, res.pop("_traces"), name, word, scenario)
-        results[name] = res
+        _sil_plot(args, res.traces, name, word, scenario)
+        res = results[name] = res.to_json()
         lines.append(
             f"{name}{word} {scenario.name}: {res['steps']} steps, bit-true diff {res['max_abs_diff_bittrue']}, "
             f"|du| {res['max_abs_err_u']:.3g} <= {res['error_bound_u']:.3g}, |d{plan.tracked}| {res[f'max_abs_err_{plan.tracked}']:.3g} <= {res[f'error_bound_{plan.tracked}']:.3g}, "
@@ -249,6 +250,7 @@ def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scen
 def _plan(design, args: argparse.Namespace) -> int:
     from ctrlgen.fixed.plan import make_plan, plan_to_json
     from ctrlgen.fixed.plan_report import format_evidence, format_plan
+    from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.simulate import plan_evidence
 
     names = _names(design, args)
@@ -257,7 +259,7 @@ def _plan(design, args: argparse.Namespace) -> int:
     results, text = {}, []
     for name in names:
         _progress(f"plan {name}: candidate realizations, formats and bounds, then the evidence runs")
-        plan = make_plan(design, name, word=args.word, realization=args.realization)
+        plan = make_plan(realize_controller(design, name), word=args.word, realization=args.realization)
         evidence = plan_evidence(design, plan)
         peaks = evidence[0]["peaks"]
         results[name] = plan_to_json(plan, peaks) | {"evidence": [{k: v for k, v in e.items() if k != "peaks"} for e in evidence]}
@@ -269,6 +271,7 @@ def _plan(design, args: argparse.Namespace) -> int:
 def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
     from ctrlgen.fixed.arith import WORDS
     from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.realization.spec import realize_controller
 
     X = args.max_error_u
     words = [args.word] if args.word else list(WORDS)
@@ -277,7 +280,7 @@ def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
         per_word = {}
         for word in words:
             try:
-                plan = make_plan(design, name, word=word, realization=args.realization)
+                plan = make_plan(realize_controller(design, name), word=word, realization=args.realization)
                 total = plan.error_bound["u"] + plan.coefficient_error_bound["u"]
                 per_word[word] = {
                     "error_bound_u": plan.error_bound["u"],

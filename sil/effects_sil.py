@@ -35,7 +35,7 @@ def effects_check(d, built, scenario, substeps: int = 8) -> dict:
     spec = loop_spec(d, name)
     plant = e.plant(d.config.plant)
     c = CStep(built)
-    kw = dict(measure_both=spec.measure_both, hold=spec.hold, substeps=substeps)
+    kw = dict(measure_both=spec.measure_all, hold=spec.hold, substeps=substeps)
     tc, rail = run_effects(plant, c, scenario, spec.h, e, **kw)
     tf, _ = run_effects(plant, float_controller(d, name), scenario, spec.h, e, **kw)
     bt = BitTrue(plan)

@@ -22,6 +22,7 @@ from ctrlgen.codegen.render import prefix_for, render_template
 from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.plan import Plan
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.scenario import THESIS, Scenario
 from ctrlgen.sil.sil import CRun, disturbance_effect, hold_terms
 from ctrlgen.sil.target_toolchain import PROGRAM_FLAGS, TARGETS, TargetError, compile_controller, run_tool
@@ -57,7 +58,7 @@ def example(d: Design, plan: Plan, scenario: Scenario = THESIS) -> Example:
     h, m = plan.program.h, d.config.pfoh.dac_updates
     k = int(round(scenario.t_end / h)) + 1
     t = np.arange(k) * h
-    g_s, g_e, g_slot = hold_terms(d, plan, hold_of(plan), m)
+    g_s, g_e, g_slot = hold_terms(d.plant, h, hold_of(plan), m)
     return Example(
         plan=plan,
         prefix=prefix_for(plan.controller, plan.word, d.config),
@@ -69,7 +70,7 @@ def example(d: Design, plan: Plan, scenario: Scenario = THESIS) -> Example:
         g_end=g_e,
         g_slot=g_slot,
         r=np.asarray(scenario.r(t), dtype=float),
-        w=disturbance_effect(d, h, scenario, k),
+        w=disturbance_effect(d.plant, h, scenario, k),
         noise=scenario.noise(t, np.arange(k)),
     )
 
@@ -161,9 +162,9 @@ def main(argv: list[str] | None = None) -> int:
         for name in CONTROLLERS:
             if want and f"{name}{word}" not in want:
                 continue
-            plan = make_plan(d, name, word)
+            plan = make_plan(realize_controller(d, name), word)
             ex = example(d, plan)
-            run = run_c(build(d, plan, source_dir=GENERATED / f"int{word}"), d, THESIS, hold=hold_of(plan))
+            run = run_c(build(plan, source_dir=GENERATED / f"int{word}"), THESIS, hold=hold_of(plan))
             same = run_example(ex, GENERATED / f"int{word}") == expected_lines(run)
             ok &= same
             print(f"{ex.prefix}: {ex.steps} steps on {TARGET.machine} ({hold_of(plan)}), {'bit-identical to the SIL' if same else 'DIFFERS from the SIL'}")

@@ -33,13 +33,13 @@ def behaviour(d, built, floats: dict, float_metrics: dict) -> dict:
     final values under the large loads, the load peak beside the float one, the realization."""
     plan = built.plan
     name = plan.controller
-    quiet = run_c(built, d, QUIET)
+    quiet = run_c(built, QUIET)
     fq = floats[(name, QUIET.name)]
     late = fq.t >= 50.0
     y_lsb = plan.formats[plan.program.measures[-1]].lsb
     loads = {}
     for sc in LARGE_LOADS:
-        run = run_c(built, d, sc)
+        run = run_c(built, sc)
         loads[sc.name] = float(abs(run.y[-1, 1] - floats[(name, sc.name)].y[-1, 1]))
     return {
         "realization": plan.realization,
@@ -81,15 +81,15 @@ def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str]:
         write_tree(files, out)
     jobs = [(name, word) for word in WORD_DIRS for name in CONTROLLERS]
     with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
-        built = dict(zip(jobs, pool.map(lambda j: build(d, plans[j], source_dir=out / WORD_DIRS[j[1]]), jobs)))
+        built = dict(zip(jobs, pool.map(lambda j: build(plans[j], source_dir=out / WORD_DIRS[j[1]]), jobs)))
     rows = []
     report.mkdir(parents=True, exist_ok=True)
     floats = _float_runs(d)
     float_metrics = {n: scenario_metrics(simulate_float(d, n, THESIS), THESIS) for n in CONTROLLERS}
     for job in jobs:
         b = built[job]
-        res = sil_check(d, b, THESIS)
-        traces = res.pop("_traces")
+        check = sil_check(b, THESIS)
+        traces, res = check.traces, check.to_json()
         res |= behaviour(d, b, floats, float_metrics)
         fx, fl = traces["fixed"], traces["float"]
         plot_difference(

@@ -26,6 +26,7 @@ from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.linear import program_rows
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.realization.program import Program, realize
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.batch import LoopRadius
 from ctrlgen.sil.effects import PlantEffects
 
@@ -157,7 +158,7 @@ def stable_interval(radius: LoopRadius, d: Design, param: str, lo: float = -0.6,
 
 def region(d: Design, name: str, word, n: int = 41, span: float = 0.5) -> dict:
     """Spectral radius on an n x n grid of relative changes of k and m2 in [-span, span]."""
-    p = realize(d, name) if word == "float" else make_plan(d, name, word=word).quantized_program()
+    p = realize(d, name) if word == "float" else make_plan(realize_controller(d, name), word=word).quantized_program()
     radius = LoopRadius(p, d.plant)
     axis = np.linspace(-span, span, n)
     rho = np.array([[radius(_plant(d, {"k": float(k), "m2": float(m)})) for k in axis] for m in axis])

@@ -20,6 +20,7 @@ from ctrlgen.config import load_config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.jsonio import dumps
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.build import build
 from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.sil import bittrue_replay, run_c
@@ -75,9 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     ok = True
     for word in (32, 16):
         for name in CONTROLLERS:
-            plan = make_plan(d, name, word)
-            b = build(d, plan, sanitize=True)
-            run = run_c(b, d, THESIS)
+            plan = make_plan(realize_controller(d, name), word)
+            b = build(plan, sanitize=True)
+            run = run_c(b, THESIS)
             diff, _ = bittrue_replay(plan, run)
             ext = extremes(b, plan, d.config.pfoh.dac_updates)
             report[b.prefix] = {"thesis_steps": len(run.u), "bittrue_diff": diff} | ext

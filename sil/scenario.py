@@ -113,7 +113,7 @@ def random_scenario(seed: int, t_end: float, h: float, r_max: float, d_max: floa
     return Scenario(t_end=t_end, r_steps=r_steps, d_steps=d_steps, noise_table=table, name=f"random-{seed}")
 
 
-def worst_case(model, output: str, steps: int, h: float, bounds: dict[str, float], name: str = "") -> Scenario:
+def worst_case(model, output: str, steps: int, h: float, bounds, name: str = "") -> Scenario:
     """Exogenous sequences that drive ``output`` of a closed-loop model (ctrlgen.fixed.linear) to
     its worst case at the last sample: each input at its bound, with the sign of the impulse
     response from that input (reversed in time)."""
@@ -124,10 +124,10 @@ def worst_case(model, output: str, steps: int, h: float, bounds: dict[str, float
     hr = impulse_response(model.A, model.B[:, ex], model.C[k : k + 1], model.D[k : k + 1, ex], steps)[:, 0, :]
     sign = np.sign(hr[::-1])  # input at time j multiplies h_{steps-1-j}
     cols = {n: sign[:, i] for i, n in enumerate(model.exogenous)}
-    r = bounds["r_max"] * cols["r"]
-    d = bounds["d_max"] * cols["d"]
-    n1 = bounds["n_max"] * cols.get("n_y1", np.zeros(steps))
-    n2 = bounds["n_max"] * cols.get("n_y2", cols.get("n_y", np.zeros(steps)))
+    r = bounds.r_max * cols["r"]
+    d = bounds.d_max * cols["d"]
+    n1 = bounds.n_max * cols.get("n_y1", np.zeros(steps))
+    n2 = bounds.n_max * cols.get("n_y2", cols.get("n_y", np.zeros(steps)))
     return Scenario(
         t_end=(steps - 1) * h,
         r_steps=(),

@@ -13,19 +13,20 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-from ctrlgen.design.designs import Design
+from ctrlgen.design.plant import Plant
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.build import Built
 from ctrlgen.sil.child import Out, call_isolated
-from ctrlgen.sil.loop import output_noise
+from ctrlgen.sil.loop import Trace, output_noise
 from ctrlgen.sil.metrics import scenario_metrics
 from ctrlgen.sil.scenario import Scenario
-from ctrlgen.sil.simulate import loop_spec, simulate_program, simulate_with
+from ctrlgen.sil.simulate import simulate_spec
 
 
 @dataclass
@@ -41,22 +42,21 @@ class CRun:
     seconds: float
 
 
-def hold_terms(d: Design, plan: Plan, hold: str, dac_updates: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def hold_terms(plant: Plant, h: float, hold: str, dac_updates: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(g_start, g_end, g_slot) of the plant update over one period.
 
     zoh:       x_{k+1} = Phi x + Gamma u
     foh:       x_{k+1} = Phi x + (Gamma - Gamma1/h) u_start + Gamma1/h u_end
     staircase: x_{k+1} = Phi x + sum_j Phi((M-1-j) h/M) Gamma(h/M) ramp(j)   (M DAC slots)
     """
-    h = plan.program.h
-    A, B = d.plant.A, d.plant.B
+    A, B = plant.A, plant.B
     s = pfoh(A, B, h)
     G, G1 = s.Gamma[:, 0], s.Gamma1[:, 0]
-    zero = np.zeros(d.plant.n)
+    zero = np.zeros(plant.n)
     if hold == "zoh":
-        return G, zero, np.zeros((0, d.plant.n))
+        return G, zero, np.zeros((0, plant.n))
     if hold == "foh":
-        return G - G1 / h, G1 / h, np.zeros((0, d.plant.n))
+        return G - G1 / h, G1 / h, np.zeros((0, plant.n))
     if hold == "staircase":
         tau = h / dac_updates
         g = pfoh(A, B, tau).Gamma[:, 0]
@@ -65,9 +65,9 @@ def hold_terms(d: Design, plan: Plan, hold: str, dac_updates: int) -> tuple[np.n
     raise ValueError(f"unknown hold {hold!r}")
 
 
-def disturbance_effect(d: Design, h: float, scenario: Scenario, K: int) -> np.ndarray:
+def disturbance_effect(plant: Plant, h: float, scenario: Scenario, K: int) -> np.ndarray:
     """w_k = integral over period k of e^{A(h-s)} B d(kh + s) ds, exact for steps anywhere."""
-    A, B = d.plant.A, d.plant.B_load
+    A, B = plant.A, plant.B_load
     s = pfoh(A, B, h)
     t = np.arange(K) * h
     w = np.outer(scenario.d(t), s.Gamma[:, 0])
@@ -76,7 +76,7 @@ def disturbance_effect(d: Design, h: float, scenario: Scenario, K: int) -> np.nd
         if k >= K or abs(e - t[k]) < 1e-12:
             continue  # on a sample instant: already covered
         cuts = [0.0] + sorted(x - t[k] for x in scenario.events() if t[k] < x < t[k] + h) + [h]
-        acc = np.zeros(d.plant.n)
+        acc = np.zeros(plant.n)
         for a, b in zip(cuts, cuts[1:]):
             piece = pfoh(A, B, b - a)
             acc = piece.Phi @ acc + piece.Gamma[:, 0] * float(scenario.d(t[k] + a))
@@ -84,26 +84,30 @@ def disturbance_effect(d: Design, h: float, scenario: Scenario, K: int) -> np.nd
     return w
 
 
-def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, dac_updates: int | None = None) -> CRun:
-    """The C controller in closed loop with the plant, inside the harness."""
+def run_c(
+    built: Built, scenario: Scenario, hold: str | None = None, dac_updates: int | None = None, plant: Plant | None = None
+) -> CRun:
+    """The C controller in closed loop with the plant (the plan's, or ``plant``: a variant of
+    it), inside the harness."""
     plan = built.plan
-    spec = loop_spec(d, plan.controller)
+    spec = plan.spec
+    plant = plant or spec.plant
     hold = hold or spec.hold
-    dac = dac_updates or d.config.pfoh.dac_updates
+    dac = dac_updates or spec.dac_updates
     h = spec.h
     K = int(round(scenario.t_end / h)) + 1
     t = np.arange(K) * h
-    g_s, g_e, g_slot = hold_terms(d, plan, hold, dac)
-    s = pfoh(d.plant.A, d.plant.B, h)
+    g_s, g_e, g_slot = hold_terms(plant, h, hold, dac)
+    s = pfoh(plant.A, plant.B, h)
     Phi = np.ascontiguousarray(s.Phi, dtype=float).ravel()
-    Cy = np.ascontiguousarray(d.plant.C, dtype=float).ravel()
+    Cy = np.ascontiguousarray(plant.C, dtype=float).ravel()
     r = np.ascontiguousarray(scenario.r(t), dtype=float)
-    w = np.ascontiguousarray(disturbance_effect(d, h, scenario, K), dtype=float).ravel()
-    noise = np.ascontiguousarray(output_noise(scenario, t, np.arange(K), d.plant.p), dtype=float).ravel()
+    w = np.ascontiguousarray(disturbance_effect(plant, h, scenario, K), dtype=float).ravel()
+    noise = np.ascontiguousarray(output_noise(scenario, t, np.arange(K), plant.p), dtype=float).ravel()
     p = plan.program
     itype = np.int32 if plan.word == 32 else np.int16
     run = f"{built.prefix}_sil_run"
-    n_x = d.plant.n
+    n_x = plant.n
     slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, n_x))).ravel()
     # the harness runs in a child process (ctrlgen.sil.child); xs row k is written when step k starts,
     # so the rows written tell the step reached after a failure
@@ -128,7 +132,7 @@ def run_c(built: Built, d: Design, scenario: Scenario, hold: str | None = None, 
         states=states.reshape(K, -1),
         xs=xs,
         u=outs[:, u_col].astype(float) * 2.0**-u_frac,
-        y=xs @ d.plant.C.T,
+        y=xs @ plant.C.T,
         seconds=seconds,
     )
 
@@ -158,17 +162,90 @@ class _Replay:
         return float(self.u[self.k - 1])
 
 
-def sil_check(d: Design, built: Built, scenario: Scenario, substeps: int = 8) -> dict:
-    """All SIL checks of one controller on one scenario; the result is JSON-ready."""
+@dataclass(frozen=True)
+class SILResult:
+    """The SIL checks of one controller on one scenario. The errors are the largest |C - float|
+    at the samples: against the float program with the plan's (quantized) coefficients on u
+    and every plant output (``err_y``, bounded by ``bound_y``), and against the ideal float
+    program on u and the tracked output."""
+
+    controller: str
+    word: int
+    scenario: str
+    steps: int
+    max_abs_diff_bittrue: int
+    err_u: float
+    bound_u: float
+    err_y: tuple[float, ...]
+    bound_y: tuple[float, ...]
+    err_u_ideal: float
+    bound_u_ideal: float
+    tracked: str
+    err_tracked_ideal: float
+    bound_tracked_ideal: float
+    declared_signals: bool
+    inputs_clipped: int
+    saturations: int
+    saturated_variables: tuple[str, ...]
+    limit_clamps: int
+    c_seconds: float
+    metrics: dict[str, float]
+    traces: dict[str, Trace] = field(default_factory=dict, compare=False, repr=False)
+    """"fixed": the C run's intersample response, "float": the ideal float program's."""
+
+    @property
+    def within_bounds(self) -> bool:
+        return (
+            self.max_abs_diff_bittrue == 0
+            and self.err_u <= self.bound_u
+            and all(e <= b for e, b in zip(self.err_y, self.bound_y))
+            and self.err_u_ideal <= self.bound_u_ideal
+            and self.err_tracked_ideal <= self.bound_tracked_ideal
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        """The result as ``ctrlgen sil --json`` prints it (without the traces)."""
+        out: dict[str, Any] = {
+            "controller": self.controller,
+            "word": self.word,
+            "scenario": self.scenario,
+            "steps": self.steps,
+            "max_abs_diff_bittrue": self.max_abs_diff_bittrue,
+            "max_abs_err_u": self.err_u,
+            "error_bound_u": self.bound_u,
+        }
+        for i, (e, b) in enumerate(zip(self.err_y, self.bound_y)):
+            out[f"max_abs_err_y{i + 1}"] = e
+            out[f"error_bound_y{i + 1}"] = b
+        return out | {
+            "max_abs_err_u_ideal": self.err_u_ideal,
+            "bound_u_ideal": self.bound_u_ideal,
+            f"max_abs_err_{self.tracked}_ideal": self.err_tracked_ideal,
+            f"bound_{self.tracked}_ideal": self.bound_tracked_ideal,
+            "declared_signals": self.declared_signals,
+            "inputs_clipped": self.inputs_clipped,
+            "saturations": self.saturations,
+            "saturated_variables": list(self.saturated_variables),
+            "limit_clamps": self.limit_clamps,
+            "c_seconds": self.c_seconds,
+            "metrics": self.metrics,
+            "within_bounds": self.within_bounds,
+        }
+
+
+def sil_check(built: Built, scenario: Scenario, substeps: int = 8) -> SILResult:
+    """All SIL checks of one controller on one scenario, from its build (and so its plan) alone."""
+    from ctrlgen.realization.program import FloatProgram
+
     plan = built.plan
-    spec = loop_spec(d, plan.controller)
-    run = run_c(built, d, scenario)
+    spec = plan.spec
+    run = run_c(built, scenario)
     bits, bt = bittrue_replay(plan, run)
 
     # (a run's sample arrays do not depend on substeps; the ideal one is plotted too)
-    quant = simulate_program(d, plan.controller, plan.quantized_program(), scenario)
-    ideal = simulate_program(d, plan.controller, plan.program, scenario, substeps)
-    fine = simulate_with(d, plan.controller, _Replay(run.u), scenario, substeps, resync=run.xs)
+    quant = simulate_spec(spec, FloatProgram(plan.quantized_program()), scenario, 1)
+    ideal = simulate_spec(spec, FloatProgram(plan.program), scenario, substeps)
+    fine = simulate_spec(spec, _Replay(run.u), scenario, substeps, resync=run.xs)
 
     def err(a: np.ndarray, b: np.ndarray) -> float:
         return float(np.abs(a - b).max())
@@ -179,43 +256,33 @@ def sil_check(d: Design, built: Built, scenario: Scenario, substeps: int = 8) ->
     b = plan.bounds
     tiny = 1.0 + 1e-12
     declared = (
-        float(np.abs(scenario.r(t)).max()) <= b["r_max"] * tiny
-        and float(np.abs(scenario.d(t)).max()) <= b["d_max"] * tiny
-        and float(np.abs(scenario.noise(t, np.arange(len(t)))).max()) <= b["n_max"] * tiny
+        float(np.abs(scenario.r(t)).max()) <= b.r_max * tiny
+        and float(np.abs(scenario.d(t)).max()) <= b.d_max * tiny
+        and float(np.abs(scenario.noise(t, np.arange(len(t)))).max()) <= b.n_max * tiny
     )
-    ys = [f"y{i + 1}" for i in range(d.plant.p)]
-    yt, it = plan.tracked, d.plant.tracked
-    result = {
-        "controller": plan.controller,
-        "word": plan.word,
-        "scenario": scenario.name,
-        "steps": len(run.u),
-        "max_abs_diff_bittrue": bits,
-        "max_abs_err_u": err(run.u, quant.u),
-        "error_bound_u": eb["u"],
-    }
-    for i, y in enumerate(ys):
-        result[f"max_abs_err_{y}"] = err(run.y[:, i], quant.y[:, i])
-        result[f"error_bound_{y}"] = eb[y]
-    result |= {
-        "max_abs_err_u_ideal": err(run.u, ideal.u),
-        "bound_u_ideal": eb["u"] + cb["u"],
-        f"max_abs_err_{yt}_ideal": err(run.y[:, it], ideal.y[:, it]),
-        f"bound_{yt}_ideal": eb[yt] + cb[yt],
-        "declared_signals": declared,
-        "inputs_clipped": int(np.count_nonzero((run.ins == a.word_min) | (run.ins == a.word_max))),
-        "saturations": sum(bt.saturations.values()),
-        "saturated_variables": sorted(v for v, n in bt.saturations.items() if n),
-        "limit_clamps": sum(bt.clamps.values()),
-        "c_seconds": run.seconds,
-        "metrics": scenario_metrics(fine, scenario) if scenario.name == "thesis" and d.plant.model == "two_mass" else {},
-    }
-    result["within_bounds"] = (
-        bits == 0
-        and result["max_abs_err_u"] <= eb["u"]
-        and all(result[f"max_abs_err_{y}"] <= eb[y] for y in ys)
-        and result["max_abs_err_u_ideal"] <= result["bound_u_ideal"]
-        and result[f"max_abs_err_{yt}_ideal"] <= result[f"bound_{yt}_ideal"]
+    ys = [f"y{i + 1}" for i in range(spec.plant.p)]
+    yt, it = plan.tracked, spec.plant.tracked
+    return SILResult(
+        controller=plan.controller,
+        word=plan.word,
+        scenario=scenario.name,
+        steps=len(run.u),
+        max_abs_diff_bittrue=bits,
+        err_u=err(run.u, quant.u),
+        bound_u=eb["u"],
+        err_y=tuple(err(run.y[:, i], quant.y[:, i]) for i in range(len(ys))),
+        bound_y=tuple(eb[y] for y in ys),
+        err_u_ideal=err(run.u, ideal.u),
+        bound_u_ideal=eb["u"] + cb["u"],
+        tracked=yt,
+        err_tracked_ideal=err(run.y[:, it], ideal.y[:, it]),
+        bound_tracked_ideal=eb[yt] + cb[yt],
+        declared_signals=declared,
+        inputs_clipped=int(np.count_nonzero((run.ins == a.word_min) | (run.ins == a.word_max))),
+        saturations=sum(bt.saturations.values()),
+        saturated_variables=tuple(sorted(v for v, n in bt.saturations.items() if n)),
+        limit_clamps=sum(bt.clamps.values()),
+        c_seconds=run.seconds,
+        metrics=scenario_metrics(fine, scenario) if scenario.name == "thesis" and spec.plant.model == "two_mass" else {},
+        traces={"fixed": fine, "float": ideal},
     )
-    result["_traces"] = {"fixed": fine, "float": ideal}
-    return result

@@ -2,29 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from ctrlgen.design.designs import CONTROLLERS, Design
-from ctrlgen.kinds import kind_of
+from ctrlgen.kinds import controller_spec, kind_of
+from ctrlgen.realization.spec import ControllerSpec
 from ctrlgen.sil.continuous import run_continuous
 from ctrlgen.sil.loop import Trace, run_loop
 from ctrlgen.sil.metrics import scenario_metrics
 from ctrlgen.sil.scenario import THESIS, Scenario
 
 
-@dataclass(frozen=True)
-class LoopSpec:
-    """How a controller meets the plant: what it measures, its hold and its period."""
-
-    measure_both: bool
-    hold: str
-    h: float
-
-
-def loop_spec(d: Design, name: str) -> LoopSpec:
-    """How controller ``name`` meets the plant (from its kind; ``measure_both``: every plant output)."""
-    kind = kind_of(d, name)
-    return LoopSpec(kind.measure_all, kind.hold, d.entry(name).h)
+def loop_spec(d: Design, name: str) -> ControllerSpec:
+    """How controller ``name`` meets the plant: its spec (:func:`ctrlgen.kinds.controller_spec`)."""
+    return controller_spec(d, name)
 
 
 def float_controller(d: Design, name: str):
@@ -32,13 +21,18 @@ def float_controller(d: Design, name: str):
     return kind_of(d, name).reference(d, d.entry(name))
 
 
-def simulate_with(d: Design, name: str, controller, scenario: Scenario = THESIS, substeps: int = 8, resync=None) -> Trace:
-    """``controller`` in the closed loop of controller kind ``name`` (its measurements, hold,
-    period); ``resync``: plant states to restart from at each sample (ctrlgen.sil.loop.run_loop)."""
-    spec = loop_spec(d, name)
+def simulate_spec(spec: ControllerSpec, controller, scenario: Scenario = THESIS, substeps: int = 8, resync=None, plant=None) -> Trace:
+    """``controller`` in the closed loop of ``spec`` (its plant or ``plant``, measurements,
+    hold, period); ``resync``: plant states to restart from at each sample
+    (ctrlgen.sil.loop.run_loop)."""
     return run_loop(
-        d.plant, controller, scenario, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=substeps, resync=resync
+        plant or spec.plant, controller, scenario, spec.h, measure_both=spec.measure_all, hold=spec.hold, substeps=substeps, resync=resync
     )
+
+
+def simulate_with(d: Design, name: str, controller, scenario: Scenario = THESIS, substeps: int = 8, resync=None) -> Trace:
+    """``controller`` in the closed loop of controller ``name`` of ``d`` (see :func:`simulate_spec`)."""
+    return simulate_spec(loop_spec(d, name), controller, scenario, substeps, resync)
 
 
 def simulate_float(d: Design, name: str, scenario: Scenario = THESIS, substeps: int = 8) -> Trace:

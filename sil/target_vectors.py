@@ -19,6 +19,7 @@ from ctrlgen.design.designs import CONTROLLERS, Design, design_all
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.bittrue import BitTrue, ramp_value
 from ctrlgen.fixed.plan import Plan, make_plan
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.target_toolchain import GENERATED
 
 # --------------------------------------------------------------------------- plans, manifest
@@ -31,7 +32,7 @@ def nominal() -> Design:
 
 @cache
 def plan_for(controller: str, word: int) -> Plan:
-    return make_plan(nominal(), controller, word)
+    return make_plan(realize_controller(nominal(), controller), word)
 
 
 def manifest_problems(generated: Path = GENERATED) -> list[str]:

@@ -23,8 +23,9 @@ def thesis_runs(nominal):
 def plans32_16(nominal):
     from ctrlgen.design.designs import CONTROLLERS
     from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.realization.spec import realize_controller
 
-    return {(n, w): make_plan(nominal, n, w) for w in (32, 16) for n in CONTROLLERS}
+    return {(n, w): make_plan(realize_controller(nominal, n), w) for w in (32, 16) for n in CONTROLLERS}
 
 
 @pytest.fixture(scope="session")
@@ -35,5 +36,5 @@ def built(nominal, plans32_16):
     from ctrlgen.sil.build import build
 
     with ThreadPoolExecutor(max_workers=2) as pool:
-        mods = list(pool.map(lambda k: build(nominal, plans32_16[k]), plans32_16))
+        mods = list(pool.map(lambda k: build(plans32_16[k]), plans32_16))
     return dict(zip(plans32_16, mods))

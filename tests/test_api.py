@@ -45,14 +45,14 @@ def test_python_control_objects_through_plan_sil_and_back(case):
     d = api.design(cfg)
     p16 = api.plan(d, case, 16)
     res = ctrlgen.sil.api.sil(d, p16, SHORT)
-    assert res["max_abs_diff_bittrue"] == 0
-    assert res["within_bounds"] is True
+    assert res.max_abs_diff_bittrue == 0
+    assert res.within_bounds is True
     # the intersample response of the C run restarts from the harness's plant state each
     # period (replayed open loop, the maglev's unstable pole would blow up rounding drift)
-    fixed, ideal = res["_traces"]["fixed"], res["_traces"]["float"]
+    fixed, ideal = res.traces["fixed"], res.traces["float"]
     assert np.isfinite(fixed.y_fine).all()
     it = d.plant.tracked
-    assert np.abs(fixed.y[:, it] - ideal.y[:, it]).max() <= res[f"bound_y{it + 1}_ideal"]
+    assert np.abs(fixed.y[:, it] - ideal.y[:, it]).max() <= res.bound_tracked_ideal
     p32 = api.plan(d, case, 32)
     k = api.to_statespace(p32)
     assert k.dt == p32.program.h == ctl.dt

@@ -16,6 +16,7 @@ from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import make_plan
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.build import STRICT, clang_optional_flags, compile_cxx, write_sources
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -206,7 +207,7 @@ def test_objects_define_only_prefixed_text_and_no_data(built, nominal, tmp_path)
     for b in built.values():
         folder = tmp_path / b.prefix
         folder.mkdir()
-        write_sources(nominal, b.plan, folder)
+        write_sources(b.plan, folder)
         obj = folder / "x.o"
         subprocess.run(["gcc", *STRICT, "-O2", "-c", f"{b.prefix}.c", "-o", str(obj)], cwd=folder, check=True)
         syms = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout.split("\n")
@@ -224,7 +225,7 @@ def test_headers_compile_as_cxx(tmp_path, nominal):
         for w in (32, 16):
             folder = tmp_path / f"{n}{w}"
             folder.mkdir()
-            r = write_sources(nominal, make_plan(nominal, n, w), folder)
+            r = write_sources(make_plan(realize_controller(nominal, n), w), folder)
             compile_cxx(folder, r.prefix)
 
 
@@ -232,7 +233,7 @@ def test_clang_strict_build_when_present(tmp_path, nominal):
     if not shutil.which("clang"):
         pytest.skip("clang not installed")
     for n in CONTROLLERS:
-        r = write_sources(nominal, make_plan(nominal, n, 16), tmp_path)
+        r = write_sources(make_plan(realize_controller(nominal, n), 16), tmp_path)
         subprocess.run(
             [
                 "clang",
@@ -253,7 +254,7 @@ def test_clang_strict_build_when_present(tmp_path, nominal):
 
 def test_cdef_matches_the_header(built, nominal):
     for (_, word), b in built.items():
-        h = render(nominal, b.plan).files[f"{b.prefix}.h"]
+        h = render(b.plan).files[f"{b.prefix}.h"]
         for struct in ("in", "out", "state"):
             fields = re.search(rf"typedef struct \{{([^}}]*)\}} {b.prefix}_{struct};", h).group(1)
             names = re.findall(r"int\d+_t (\w+);", fields)

@@ -16,13 +16,13 @@ from ctrlgen.sil.simulate import float_controller, loop_spec
 def _run(d, name, sc, effects, controller=None, substeps=8):
     sp = loop_spec(d, name)
     ctl = controller if controller is not None else float_controller(d, name)
-    return run_effects(effects.plant(d.config.plant), ctl, sc, sp.h, effects, measure_both=sp.measure_both, hold=sp.hold, substeps=substeps)
+    return run_effects(effects.plant(d.config.plant), ctl, sc, sp.h, effects, measure_both=sp.measure_all, hold=sp.hold, substeps=substeps)
 
 
 @pytest.mark.parametrize("name", ["pid", "pfoh_lqg"])
 def test_no_effect_is_the_exact_loop_bit_for_bit(nominal, name):
     sp = loop_spec(nominal, name)
-    a = run_loop(nominal.plant, float_controller(nominal, name), THESIS, sp.h, measure_both=sp.measure_both, hold=sp.hold)
+    a = run_loop(nominal.plant, float_controller(nominal, name), THESIS, sp.h, measure_both=sp.measure_all, hold=sp.hold)
     b, rail = _run(nominal, name, THESIS, PlantEffects())
     assert np.array_equal(a.y_fine, b.y_fine) and np.array_equal(a.u_fine, b.u_fine) and not rail.contacts
 

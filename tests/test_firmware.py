@@ -27,7 +27,7 @@ def test_firmware_prints_the_sil_trajectory(job, built, nominal):
         pytest.skip(reason)
     b = built[job]
     plan = b.plan
-    run = run_c(b, nominal, THESIS, hold=hold_of(plan))
+    run = run_c(b, THESIS, hold=hold_of(plan))
     got = run_example(example(nominal, plan), GENERATED / f"int{plan.word}")
     want = expected_lines(run)
     assert len(want) == 2191 + 2

@@ -14,6 +14,7 @@ from ctrlgen.config import _RULES, Config, config_from_dict
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.errors import ConfigError, PlanError
 from ctrlgen.fixed.plan import make_plan
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.build import STRICT, compilers, write_sources
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -121,7 +122,7 @@ def _compile_strict(d, plan, folder: Path) -> None:
     from ctrlgen.codegen.render import render_harness
 
     folder.mkdir()
-    r = write_sources(d, plan, folder)
+    r = write_sources(plan, folder)
     harness, _ = render_harness(r)
     (folder / "sil_harness.c").write_text(harness)
     for cc in compilers():
@@ -151,7 +152,7 @@ def test_accepted_signals_give_strict_c_or_a_one_line_refusal(tmp_path_factory, 
     compiles with the strict flags, or a plan refused in one line."""
     d = design_all(Config().with_(signals=signals, fixed={"word": word, "margin_bits": margin}))
     try:
-        plan = make_plan(d, controller, word)
+        plan = make_plan(realize_controller(d, controller), word)
     except PlanError as exc:
         assert "\n" not in str(exc)
         return
@@ -167,7 +168,7 @@ def test_accepted_signals_give_strict_c_or_a_one_line_refusal(tmp_path_factory, 
 )
 def test_edge_signals_that_broke_the_strict_build(tmp_path, signals, name, q):
     d = design_all(Config().with_(signals=signals))
-    plan = make_plan(d, name, 16)
+    plan = make_plan(realize_controller(d, name), 16)
     assert q is None or plan.formats[plan.u_var].q == q
     _compile_strict(d, plan, tmp_path / "b")
 

@@ -57,7 +57,7 @@ def test_interface_constants_match_the_plan(word, nominal, plans32_16, tmp_path)
     """FROM_REAL in a static initialiser (so at compile time) equals Format.to_int on every
     probe, halves and saturation included; FRAC_BITS, MIN, MAX and the units as in the plan."""
     plans = [plans32_16[(n, word)] for n in CONTROLLERS]
-    rendered = [render(nominal, p) for p in plans]
+    rendered = [render(p) for p in plans]
     for r in rendered:
         for name, text in r.files.items():
             (tmp_path / name).write_text(text)

@@ -115,13 +115,14 @@ def test_three_stiff_masses_are_refused_at_16_bits_with_the_reason():
     from ctrlgen import api
     from ctrlgen.errors import PlanError
     from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.realization.spec import realize_controller
 
     plant = ex.three_mass(k=50.0)
     cfg = api.config_from(plant, {"m": ex.observer_lq(plant, 0.02, 1, 10.0, 0.1, 1.0)}, tracked=1, h=0.02, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0))
     d = design_all(cfg)
     with pytest.raises(PlanError, match=r"plan m \(16-bit, direct\): x_1_next: the term A\[1\]\[5\] \* x_5 .* rounds to 0"):
-        make_plan(d, "m", 16)
-    assert make_plan(d, "m", 32).error_bound["y2"] < 1e-6
+        make_plan(realize_controller(d, "m"), 16)
+    assert make_plan(realize_controller(d, "m"), 32).error_bound["y2"] < 1e-6
 
 
 # --- bad input ---------------------------------------------------------------------------
@@ -207,28 +208,29 @@ def test_a_state_of_nothing_compiles_to_zero():
     p = api.plan(d, "m", 16)
     assert p.assign("x_3_next").terms == ()
     res = sil(d, p, str(SHORT))
-    assert res["max_abs_diff_bittrue"] == 0 and res["within_bounds"] is True
+    assert res.max_abs_diff_bittrue == 0 and res.within_bounds is True
 
 
 def test_thesis_kinds_mix_with_a_pid_by_gains():
     from ctrlgen.codegen.render import render
     from ctrlgen.config import Config
     from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.realization.spec import realize_controller
 
     cfg = config_from_dict(
         {"controller": [{"name": "mypi", "kind": "thesis_pi"}, {"name": "g", "kind": "pid", "Kc": 2.4, "Ti": 1.0 / 1.28451, "Td": 0.2 / 1.28451}]}
     )
     d = design_all(cfg)
     assert d.names == ("mypi", "g")
-    ours, thesis = make_plan(d, "mypi", 16), make_plan(design_all(Config()), "pi", 16)
+    ours, thesis = make_plan(realize_controller(d, "mypi"), 16), make_plan(realize_controller(design_all(Config()), "pi"), 16)
     assert [(a.target, a.shift, [t.coef for t in a.terms]) for a in ours.assigns] == [
         (a.target, a.shift, [t.coef for t in a.terms]) for a in thesis.assigns
     ]
-    r = render(d, ours)
+    r = render(ours)
     assert set(r.files) == {"mypi16.h", "mypi16.c"}
     assert "PI controller (thesis 3.1)" in r.files["mypi16.h"]
     # the PID by gains: bi = Kc h / Ti, bd = Kc Td / h (N = inf), on the thesis plant's y2
-    g = make_plan(d, "g", 32).program
+    g = make_plan(realize_controller(d, "g"), 32).program
     terms = {t.source: t.coef for a in g.assigns for t in a.terms}
     assert terms["bi"] == pytest.approx(2.4 * 0.0274 * 1.28451, rel=1e-12)
     assert terms["bd"] == pytest.approx(2.4 * (0.2 / 1.28451) / 0.0274, rel=1e-12)

@@ -38,10 +38,11 @@ def test_a_plan_the_tree_was_not_made_from_is_named(tmp_path):
     from ctrlgen.config import load_config
     from ctrlgen.design.designs import design_all
     from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.realization.spec import realize_controller
 
     cfg = tmp_path / "c.toml"
     cfg.write_text("[pi]\nzeta = 0.8\n")
-    plan = make_plan(design_all(load_config(cfg)), "pi", 32)
+    plan = make_plan(realize_controller(design_all(load_config(cfg)), "pi"), 32)
     assert manifest_problems(GENERATED, [plan]) == [
         "pi32: generated from another plan (the plan digest differs: another config, or stale)"
     ]

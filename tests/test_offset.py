@@ -16,13 +16,14 @@ from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plan import _offset_proof, make_plan
 from ctrlgen.fixed.scaling import PlannedTerm
 from ctrlgen.realization.program import REALIZATIONS, realize, run_float
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, Scenario
 from ctrlgen.sil.simulate import simulate_float, simulate_plan, simulate_program
 
 
 @pytest.fixture(scope="module")
 def pf16(nominal):
-    return make_plan(nominal, "pfoh_lqg", 16)
+    return make_plan(realize_controller(nominal, "pfoh_lqg"), 16)
 
 
 def _perturbed(plan, target: str, var: str, delta: int = 1):
@@ -58,7 +59,7 @@ def test_one_lsb_on_a_rest_coefficient_is_not_offset_free(nominal, pf16, target,
 def test_direct_pfoh_16_is_not_offset_free_and_its_dc_gain_predicts_the_offset(nominal):
     """The direct realization rounds each coefficient on its own: the rest point moves, and the
     quantized loop's DC gain from r is the measured steady state (no noise, no load)."""
-    plan = make_plan(nominal, "pfoh_lqg", 16, realization="direct")
+    plan = make_plan(realize_controller(nominal, "pfoh_lqg"), 16, realization="direct")
     assert not plan.offset.offset_free
     sc = Scenario(d_steps=(), noise_amp=0.0, name="step")
     tr, _ = simulate_plan(nominal, plan, sc)
@@ -74,7 +75,7 @@ def test_candidates_side_by_side_and_forced(nominal, pf16):
     assert not rows["direct"]["offset_free"] and rows["difference"]["offset_free"]
     # feedback lowers the rounding's bound on y2 several times
     assert rows["difference+feedback"]["rounding_bound_y2"] < 0.3 * rows["difference"]["rounding_bound_y2"]
-    forced = make_plan(nominal, "pfoh_lqg", 16, realization="difference")
+    forced = make_plan(realize_controller(nominal, "pfoh_lqg"), 16, realization="difference")
     assert forced.realization == "difference" and len(forced.candidates) == 1
     assert forced.state_words == rows["difference"]["state_words"] < rows["difference+feedback"]["state_words"]
 
@@ -162,12 +163,12 @@ def test_authority_costs_bits_and_is_reported(plans32_16):
 def test_planner_words_12_to_32(nominal):
     bounds = []
     for word in (12, 20, 24, 28):
-        plan = make_plan(nominal, "zoh_lqg", word, realization="difference")
+        plan = make_plan(realize_controller(nominal, "zoh_lqg"), word, realization="difference")
         assert plan.word == word and plan.offset.offset_free
         bounds.append(plan.error_bound["u"])
     assert all(a > b for a, b in zip(bounds, bounds[1:]))
     with pytest.raises(PlanError, match="outside 12..32"):
-        make_plan(nominal, "pi", 40)
+        make_plan(realize_controller(nominal, "pi"), 40)
 
 
 def test_plan_cli_realization_and_word(capsys):
@@ -199,9 +200,9 @@ def test_other_plant_offset_free_and_large_load(tmp_path):
     sc = LARGE_LOADS[1]
     fl = simulate_float(d, "pfoh_lqg", sc, substeps=1)
     for name in ("pid", "zoh_lqg", "pfoh_lqg"):
-        plan = make_plan(d, name, 16)
+        plan = make_plan(realize_controller(d, name), 16)
         assert plan.offset.offset_free, (name, plan.offset.text())
-    tr, bt = simulate_plan(d, make_plan(d, "pfoh_lqg", 16), sc)
+    tr, bt = simulate_plan(d, make_plan(realize_controller(d, "pfoh_lqg"), 16), sc)
     assert abs(tr.y[-1, 1] - fl.y[-1, 1]) < 1e-3 and not any(bt.saturations.values())
 
 
@@ -254,10 +255,10 @@ def test_double_word_reads_leave_the_float_program(nominal, plans32_16):
 def test_bounds_with_reproduces_the_plan_and_follows_a_changed_integer(nominal, pf16):
     from ctrlgen.fixed.plan import bounds_with
 
-    rounding, coef = bounds_with(nominal, pf16, pf16.assigns)
+    rounding, coef = bounds_with(pf16, pf16.assigns)
     assert rounding == pf16.error_bound and coef == pf16.coefficient_error_bound
     moved = _perturbed(pf16, "xp_1", "y1", 1)
-    r2, c2 = bounds_with(nominal, pf16, moved.assigns)
+    r2, c2 = bounds_with(pf16, moved.assigns)
     assert c2["y2"] != coef["y2"]
 
 

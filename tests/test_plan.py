@@ -14,6 +14,7 @@ from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.l1 import impulse_response, l1_gains
 from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plan import make_plan, plan_assign
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.scenario import THESIS, Scenario, worst_case
 from ctrlgen.sil.simulate import compare_plan, loop_spec, simulate_plan
 from hypothesis import HealthCheck, given, settings
@@ -25,7 +26,7 @@ CASES = [(n, w) for w in WORDS for n in CONTROLLERS]
 
 @pytest.fixture(scope="module")
 def plans(nominal):
-    return {(n, w): make_plan(nominal, n, w) for n, w in CASES}
+    return {(n, w): make_plan(realize_controller(nominal, n), w) for n, w in CASES}
 
 
 def _within_bounds(plan, c):
@@ -115,9 +116,9 @@ def _random_scenario(draw_r, draw_d, draw_n, h, bounds):
         t_end=(n - 1) * h,
         r_steps=(),
         d_steps=(),
-        r_table=bounds["r_max"] * np.array(draw_r),
-        d_table=bounds["d_max"] * np.array(draw_d),
-        noise_table=bounds["n_max"] * np.array(draw_n),
+        r_table=bounds.r_max * np.array(draw_r),
+        d_table=bounds.d_max * np.array(draw_d),
+        noise_table=bounds.n_max * np.array(draw_n),
         table_h=h,
         name="hypothesis",
     )
@@ -164,7 +165,7 @@ def _narrowed(plan, var):
 @pytest.mark.parametrize("name, var", [("zoh_lqg", "xhat_1"), ("pfoh_lqg", "xhat_1"), ("pfoh_lqg", "ufb")])
 def test_one_bit_too_narrow_is_caught(nominal, name, var):
     """With no margin, a variable one bit narrower than planned saturates on its worst case."""
-    plan = make_plan(nominal, name, 32, margin_bits=0)
+    plan = make_plan(realize_controller(nominal, name), 32, margin_bits=0)
     model = loop_model(plan.quantized_program(), nominal.plant)
     sc = worst_case(model, var, 1500, loop_spec(nominal, name).h, plan.bounds)
     _, ok = simulate_plan(nominal, plan, sc)
@@ -176,11 +177,11 @@ def test_one_bit_too_narrow_is_caught(nominal, name, var):
 def test_a_bound_without_the_tail_is_caught(nominal):
     """l1 truncated after 100 samples (no tail term) is exceeded by the worst-case sequence;
     the bound with the proven tail is not."""
-    plan = make_plan(nominal, "pi", 32)
+    plan = make_plan(realize_controller(nominal, "pi"), 32)
     model = loop_model(plan.quantized_program(), nominal.plant)
     k = model.out("plant_y2")
     ex = [model.inp(n) for n in model.exogenous]
-    W = np.array([plan.bounds["r_max"], plan.bounds["d_max"], plan.bounds["n_max"]])
+    W = np.array([plan.bounds.r_max, plan.bounds.d_max, plan.bounds.n_max])
     hr = impulse_response(model.A, model.B[:, ex], model.C[k : k + 1], model.D[k : k + 1, ex], 100)
     truncated = float(np.abs(hr).sum(axis=0)[0] @ W)
     proven = float(l1_gains(model.A, model.B[:, ex], model.C[k : k + 1], model.D[k : k + 1, ex])[0] @ W)
@@ -192,7 +193,7 @@ def test_a_bound_without_the_tail_is_caught(nominal):
 
 
 def test_l1_tail_bound_against_a_long_sum(nominal):
-    plan = make_plan(nominal, "pfoh_lqg", 32)
+    plan = make_plan(realize_controller(nominal, "pfoh_lqg"), 32)
     m = loop_model(plan.program, nominal.plant)
     g = l1_gains(m.A, m.B, m.C, m.D)
     long = np.abs(impulse_response(m.A, m.B, m.C, m.D, 20000)).sum(axis=0)
@@ -204,9 +205,9 @@ def test_unstable_quantized_loop_is_refused():
     # a PI tuned to a damping of 0.016 sampled at 1 ms: fine in float and at 32 bits; at 16 bits
     # the quantized loop is (too close to) unstable and refused, naming the plan
     d = design_all(Config().with_(pi={"zeta": 0.016}, sampling={"h": 0.001}))
-    make_plan(d, "pi", 32, realization="direct")
+    make_plan(realize_controller(d, "pi"), 32, realization="direct")
     with pytest.raises(PlanError, match=r"pi \(16-bit, direct\): .*(unstable|too slow)"):
-        make_plan(d, "pi", 16, realization="direct")
+        make_plan(realize_controller(d, "pi"), 16, realization="direct")
 
 
 def test_plan_cli_json(capsys):
@@ -238,7 +239,7 @@ def test_plan_cli_max_error(capsys):
 def test_power_of_two_limits_fit_their_format(limit):
     d = design_all(Config().with_(signals={"u_min": -limit, "u_max": limit}))
     for name in CONTROLLERS:
-        p = make_plan(d, name, 32)
+        p = make_plan(realize_controller(d, name), 32)
         f = p.formats[p.u_var]
         lo, hi = p.assign(p.u_var).clamp
         assert f.to_real(hi) == limit and f.to_real(lo) == -limit
@@ -247,10 +248,10 @@ def test_power_of_two_limits_fit_their_format(limit):
 def test_linear_guarantee_uses_the_deployed_loop(nominal):
     """A limit between the ideal loop's peak and the quantized, rounding loop's peak: the
     clamp can engage, and the plan says so."""
-    p = make_plan(nominal, "pid", 16)
+    p = make_plan(realize_controller(nominal, "pid"), 16)
     assert p.ideal_range["u"] < p.guaranteed["u"]
     tight = (p.ideal_range["u"] + p.guaranteed["u"]) / 2
-    q = make_plan(design_all(Config().with_(signals={"u_max": tight})), "pid", 16)
+    q = make_plan(realize_controller(design_all(Config().with_(signals={"u_max": tight})), "pid"), 16)
     assert not q.linear_guarantee
     assert any("limits are inactive" in n for n in q.notes)
 
@@ -258,17 +259,17 @@ def test_linear_guarantee_uses_the_deployed_loop(nominal):
 def test_signals_that_excite_nothing_are_refused_clearly():
     d = design_all(Config().with_(signals={"d_max": 0.0, "n_max": 0.0}))
     with pytest.raises(PlanError, match=r"xi.*declare signals\.d_max or signals\.n_max"):
-        make_plan(d, "zoh_lqg", 32)
+        make_plan(realize_controller(d, "zoh_lqg"), 32)
     d = design_all(Config().with_(signals={"d_max": 0.0, "n_max": 0.0}, sampling={"h": 0.005}))
     with pytest.raises(PlanError):  # marginally stable: a PlanError, never a LinAlgError
-        make_plan(d, "zoh_lqg", 32)
+        make_plan(realize_controller(d, "zoh_lqg"), 32)
 
 
 def test_a_live_term_that_rounds_to_zero_is_refused(nominal):
     from ctrlgen.fixed.plan import PlannedTerm
     from ctrlgen.fixed.scaling import check_dropped as _check_dropped
 
-    plan = make_plan(nominal, "pi", 16, realization="direct")
+    plan = make_plan(realize_controller(nominal, "pi"), 16, realization="direct")
     a = plan.assign("I_next")
     dead = PlannedTerm("r", 0, a.acc_frac - plan.formats["r"].frac, 1e-3, "tiny")
     broken = dataclasses.replace(a, dropped=(dead,))

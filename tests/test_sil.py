@@ -12,6 +12,7 @@ from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.fixed.bittrue import ramp_value
 from ctrlgen.fixed.plan import make_plan
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.build import build
 from ctrlgen.sil.scenario import THESIS, random_scenario
 from ctrlgen.sil.sil import run_c, sil_check
@@ -23,7 +24,7 @@ CASES = [(n, w) for w in (32, 16) for n in CONTROLLERS]
 
 @pytest.mark.parametrize("name, word", CASES)
 def test_thesis_scenario(nominal, built, name, word):
-    r = sil_check(nominal, built[(name, word)], THESIS)
+    r = sil_check(built[(name, word)], THESIS).to_json()
     assert r["max_abs_diff_bittrue"] == 0
     assert r["saturations"] == 0 and r["limit_clamps"] == 0
     assert r["max_abs_err_u"] <= r["error_bound_u"]
@@ -39,7 +40,7 @@ def test_random_scenarios_within_declared_bounds(nominal, built, name, word, see
     b = built[(name, word)]
     s = nominal.config.signals
     sc = random_scenario(seed, 30.0, b.plan.program.h, s.r_max, s.d_max, s.n_max)
-    r = sil_check(nominal, b, sc)
+    r = sil_check(b, sc).to_json()
     assert r["max_abs_diff_bittrue"] == 0 and r["saturations"] == 0
     assert r["within_bounds"]
 
@@ -47,7 +48,7 @@ def test_random_scenarios_within_declared_bounds(nominal, built, name, word, see
 def test_sil_metrics_match_the_float_simulation(nominal, built):
     """At 32 bits the C controller reproduces the float design's scenario metrics."""
     for name in CONTROLLERS:
-        r = sil_check(nominal, built[(name, 32)], THESIS)
+        r = sil_check(built[(name, 32)], THESIS).to_json()
         from ctrlgen.sil.metrics import scenario_metrics
 
         f = scenario_metrics(simulate_float(nominal, name, THESIS), THESIS)
@@ -62,8 +63,8 @@ def test_pfoh_staircase_approaches_the_ideal_hold(nominal):
     errs = []
     for m in (1, 4, 16):
         d = design_all(Config().with_(pfoh={"dac_updates": m}))
-        b = build(d, make_plan(d, "pfoh_lqg", 32))
-        run = run_c(b, d, THESIS, hold="staircase", dac_updates=m)
+        b = build(make_plan(realize_controller(d, "pfoh_lqg"), 32))
+        run = run_c(b, THESIS, hold="staircase", dac_updates=m)
         errs.append(float(np.abs(run.y[:, 1] - ideal).max()))
     assert errs[0] > 12 * errs[1] > 144 * errs[2]  # 16 per factor 4 in M
 
@@ -95,8 +96,8 @@ def test_ramp_stays_inside_the_limits(nominal):
     """Swings between the limits with few DAC slots: the rounding of du cannot step past them."""
     for m in (1, 3, 8):
         d = design_all(Config().with_(pfoh={"dac_updates": m}))
-        plan = make_plan(d, "pfoh_lqg", 16)
-        b = build(d, plan)
+        plan = make_plan(realize_controller(d, "pfoh_lqg"), 16)
+        b = build(plan)
         lo, hi = plan.assign("u_next").clamp
         f = plan.formats
         st, inp, out = b.ffi.new("pfoh_lqg16_state *"), b.ffi.new("pfoh_lqg16_in *"), b.ffi.new("pfoh_lqg16_out *")
@@ -170,11 +171,11 @@ from ctrlgen.fixed.plan import make_plan
 from ctrlgen.fixed.bittrue import ramp_value
 from ctrlgen.sil.build import build
 d = design_all(Config())
-plan = make_plan(d, "zoh_lqg", 32)
+plan = make_plan(realize_controller(d, "zoh_lqg"), 32)
 a = plan.assigns[0]
 big = tuple(dataclasses.replace(t, coef=plan.arith.coef_max) for t in a.terms)
 plan = dataclasses.replace(plan, assigns=(dataclasses.replace(a, terms=big),) + plan.assigns[1:])
-b = build(d, plan, sanitize=True)
+b = build(plan, sanitize=True)
 st, inp, out = b.ffi.new("zoh_lqg32_state *"), b.ffi.new("zoh_lqg32_in *"), b.ffi.new("zoh_lqg32_out *")
 b.lib.zoh_lqg32_init(st)
 inp.r = inp.y1 = inp.y2 = 2**31 - 1
@@ -197,7 +198,7 @@ def test_harness_converts_inputs_like_the_python_model(nominal, built):
     b = built[("zoh_lqg", 16)]
     s = nominal.config.signals
     sc = random_scenario(4, 10.0, nominal.h, s.r_max, s.d_max, s.n_max)
-    run = run_c(b, nominal, sc)
+    run = run_c(b, sc)
     f = b.plan.formats
     t = np.arange(len(run.u)) * nominal.h
     noise = sc.noise(t, np.arange(len(t)))
@@ -228,9 +229,9 @@ def test_header_says_when_the_limits_can_engage(tmp_path):
     d = design_all(cfg)
     from ctrlgen.codegen.render import render
 
-    plan = make_plan(d, "zoh_lqg", 32)
+    plan = make_plan(realize_controller(d, "zoh_lqg"), 32)
     assert not plan.linear_guarantee
-    h = render(d, plan).files["zoh_lqg32.h"]
+    h = render(plan).files["zoh_lqg32.h"]
     assert "the output clamp can engage" in h and "no longer hold" in h
     assert "the output limits never engage" in (ROOT / "generated" / "int32" / "zoh_lqg32.h").read_text()
 
@@ -240,11 +241,11 @@ def test_pfoh_anti_windup_state_does_not_saturate_at_the_limits(tmp_path):
     (|u_fb| <= |u| + |u_ff| + |xihat|), nothing saturates and the C stays with the float design."""
     d = design_all(Config().with_(signals={"u_min": -0.3, "u_max": 2.0}))
     for word in (32, 16):
-        plan = make_plan(d, "pfoh_lqg", word)
+        plan = make_plan(realize_controller(d, "pfoh_lqg"), word)
         assert not plan.linear_guarantee and "ufb_next" in plan.limited_regime
         s = d.config.signals
         sc = random_scenario(7, 60.0, d.h, s.r_max, s.d_max, s.n_max)
-        r = sil_check(d, build(d, plan), sc)
+        r = sil_check(build(plan), sc).to_json()
         assert r["limit_clamps"] > 0 and r["saturations"] == 0 and r["max_abs_diff_bittrue"] == 0
         assert r["max_abs_err_u_ideal"] <= r["bound_u_ideal"]
 

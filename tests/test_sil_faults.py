@@ -80,7 +80,7 @@ def test_a_failed_compile_leaves_no_build_folder(tmp_path, private_tmp, capsys):
 def test_missing_compiler_is_one_line_and_leaves_nothing(private_tmp, monkeypatch, nominal, plans32_16):
     monkeypatch.setattr(shutil, "which", lambda name: None)
     with pytest.raises(BuildError, match="gcc not found"):
-        build(nominal, plans32_16[("pi", 32)])
+        build(plans32_16[("pi", 32)])
     assert list(private_tmp.iterdir()) == []
 
 

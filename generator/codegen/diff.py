@@ -101,7 +101,7 @@ def bounds_with(design, plan, changes: list[IntegerChange]) -> dict[str, float] 
         assigns = tuple(
             replace(a, terms=tuple(replace(t, coef=new.get((a.target, t.coef), t.coef)) for t in a.terms)) for a in plan.assigns
         )
-        both = plan_bounds_with(design, plan, assigns)
+        both = plan_bounds_with(plan, assigns)
         if both is None:
             return {"unstable": 1.0}
         out = {f"error_bound_{z}": v for z, v in both[0].items()}

@@ -31,6 +31,7 @@ from ctrlgen.design.designs import Design, design_all
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import Plan, make_plan
 from ctrlgen.jsonio import json_safe
+from ctrlgen.realization.spec import realize_controller
 
 WORD_DIRS = {32: "int32", 16: "int16"}
 
@@ -76,9 +77,9 @@ def generate_files(
         for name in names:
             if progress is not None and (name, word) not in plans:
                 progress(f"plan {name}{word} ({len(entries) + 1}/{len(names) * len(picked)})")
-            plan = plans.get((name, word)) or make_plan(d, name, word)
+            plan = plans.get((name, word)) or make_plan(realize_controller(d, name), word)
             plans[(name, word)] = plan
-            r = render(d, plan)
+            r = render(plan)
             prefixes.append(r.prefix)
             for fname, text in r.files.items():
                 files[f"{folder}/{fname}"] = text

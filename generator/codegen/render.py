@@ -10,18 +10,15 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-import numpy as np
 from ctrlgen.codegen.templates import environment as _environment
 from ctrlgen.config import Config
-from ctrlgen.design.designs import Design
-from ctrlgen.design.poles import format_poles, sort_poles
+from ctrlgen.design.poles import format_poles
 from ctrlgen.fixed.bumpless import U0, init_plan
 from ctrlgen.fixed.plan import Plan
-from ctrlgen.kinds import kind_of
 
 HELPER_HEADER = "ctrlgen_fixed.h"
 
@@ -71,25 +68,6 @@ def _residue(pa, word: int, operand, prog) -> dict | None:
     return {"operand": operand(pa.residue), "next": prog.next_of(pa.residue)}
 
 
-def _plant_lines(d: Design) -> list[str]:
-    p = d.plant
-    if p.model == "statespace":
-        load = "B (the control input)" if p.Bd is None else "Bd"
-        return [
-            f"plant: state space, {p.n} state(s), {p.p} output(s), y{p.tracked + 1} follows r; load disturbance on {load}",
-            f"       open-loop poles: {format_poles(sort_poles(np.linalg.eigvals(p.A)))}",
-        ]
-    return [
-        f"plant: ECP 210, k = {_g(d.config.plant.k)} N/m, m1 = {_g(d.config.plant.m1)} kg, m2 = {_g(d.config.plant.m2)} kg, "
-        f"c1 = {_g(d.config.plant.c1)}, c2 = {_g(d.config.plant.c2)} N s/m",
-        f"       Kp = {_g(p.Kp)}, a = {_g(p.a)}, omega_p = {_g(p.omega_p)} rad/s, zeta_p = {_g(p.zeta_p)}",
-    ]
-
-
-def _design_lines(d: Design, controller: str) -> list[str]:
-    return _plant_lines(d) + kind_of(d, controller).lines(d, d.entry(controller), _g, format_poles)
-
-
 @dataclass(frozen=True)
 class Rendered:
     """The files of one controller (name -> text), its cdef, and the context they came from."""
@@ -100,11 +78,12 @@ class Rendered:
     context: dict[str, Any] = field(default_factory=dict, compare=False)
 
 
-def context(d: Design, plan: Plan) -> dict[str, Any]:
+def context(plan: Plan) -> dict[str, Any]:
     """Everything the templates print for ``plan``."""
     prog = plan.program
     a = plan.arith
-    prefix = prefix_for(plan.controller, plan.word, d.config)
+    spec = plan.spec
+    prefix = prefix_for(spec.prefix_base, plan.word)
     w, acc = a.word, a.acc
     kinds = {v: "input" for v in prog.inputs} | {v: "state" for v in prog.states}
 
@@ -156,7 +135,7 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
                 "round": pa.round_const,
                 "acc_frac": pa.acc_frac,
                 "clamp": list(pa.clamp) if pa.clamp else None,
-                "clamp_comment": f"[{_r(plan.bounds['u_min'])}, {_r(plan.bounds['u_max'])}] in {tf.q}" if pa.clamp else "",
+                "clamp_comment": f"[{_r(plan.bounds.u_min)}, {_r(plan.bounds.u_max)}] in {tf.q}" if pa.clamp else "",
                 "acc_bits": _g(math.log2(pa.acc_bound), 4),
                 "copy_from": operand(pa.copy_of) if pa.copy_of and not pa.residue else None,
                 "residue": _residue(pa, a.word, operand, prog),
@@ -171,12 +150,12 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "PREFIX": prefix.upper(),
         "helper": HELPER_HEADER,
         "controller": plan.controller,
-        "title": kind_of(d, plan.controller).title,
-        "ramp": kind_of(d, plan.controller).ramp,
-        "n_plant": d.plant.n,
-        "p_plant": d.plant.p,
-        "tracked": d.plant.tracked,
-        "errors_y": [{"name": f"y{i + 1}", "bound": _g(plan.error_bound[f"y{i + 1}"], 4)} for i in range(d.plant.p)],
+        "title": spec.title,
+        "ramp": spec.ramp,
+        "n_plant": spec.plant.n,
+        "p_plant": spec.plant.p,
+        "tracked": spec.plant.tracked,
+        "errors_y": [{"name": f"y{i + 1}", "bound": _g(plan.error_bound[f"y{i + 1}"], 4)} for i in range(spec.plant.p)],
         "word": w,
         "acc": acc,
         "ctype": a.ctype,
@@ -190,13 +169,13 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "clampf": f"ctrlgen_clamp_i{w}",
         "mul": "CTRLGEN_MUL_I32" if acc == 64 else "",
         "h": _r(prog.h),
-        "design": _design_lines(d, plan.controller),
+        "design": list(spec.header),
         "inputs": [fmt(v) for v in prog.inputs],
         "states": [fmt(v) for v in prog.states],
         "outputs": outputs,
         "assigns": assigns,
         "commits": [{"state": s, "next": prog.next_of(s)} for s in prog.states],
-        "bounds": {k: _g(v) for k, v in plan.bounds.items()},
+        "bounds": {k: _g(v) for k, v in asdict(plan.bounds).items()},
         "linear_guarantee": plan.linear_guarantee,
         "error_u": _g(plan.error_bound["u"], 4),
         "error_u_lsb": _g(plan.error_bound["u"] / u_f.lsb, 4),
@@ -206,8 +185,8 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
         "coef_y2": _g(plan.coefficient_error_bound[plan.tracked], 4),
         "tracked_y": plan.tracked,
         "acc_headroom": _g(plan.acc_headroom_bits(), 3),
-        "quantized_poles": format_poles(plan.quantized_poles, d.config.sampling.h),
-        "dac_updates": d.config.pfoh.dac_updates,
+        "quantized_poles": format_poles(plan.quantized_poles, prog.h),
+        "dac_updates": spec.dac_updates,
         "u_clamp": list(u_clamp),
         "interface": _interface(plan, u_clamp),
         "init_at": _init_at(plan),
@@ -306,12 +285,12 @@ def _realization_lines(plan: Plan) -> list[str]:
     return [f"{x[0].upper()}{x[1:]}." for x in plan.facts()]
 
 
-def render(d: Design, plan: Plan) -> Rendered:
+def render(plan: Plan) -> Rendered:
     """Header, source and cdef of one controller."""
     env = _environment()
-    ctx = context(d, plan)
+    ctx = context(plan)
     p = ctx["prefix"]
-    t = kind_of(d, plan.controller).template
+    t = plan.spec.template
     files = {
         f"{p}.h": env.get_template(f"{t}.h.j2").render(ctx),
         f"{p}.c": env.get_template(f"{t}.c.j2").render(ctx),

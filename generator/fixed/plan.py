@@ -1,6 +1,6 @@
 """The fixed-point plan: formats, integer coefficients, proven ranges and error bounds.
 
-Input: a design and a controller name. Output: a :class:`Plan` that fixes every binary point
+Input: a realized controller (:class:`ctrlgen.realization.spec.Realized`). Output: a :class:`Plan` that fixes every binary point
 and integer of the generated C and of the bit-true model (semantics in
 :mod:`ctrlgen.fixed.arith`).
 
@@ -30,12 +30,12 @@ bounds are for the ideal ramp; the DAC staircase of the generated ramp() is meas
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from fractions import Fraction
 from typing import Any
 
 import numpy as np
-from ctrlgen.design.designs import Design
+from ctrlgen.config import SignalsConfig
 from ctrlgen.errors import PlanError, numeric_stage
 from ctrlgen.fixed.arith import Arith, Format, arith_for
 from ctrlgen.fixed.l1 import l1_gains
@@ -53,8 +53,9 @@ from ctrlgen.fixed.scaling import (
     quantized_program,
     share_groups,
 )
-from ctrlgen.realization.program import Program, realizations_for, realize
+from ctrlgen.realization.program import Program
 from ctrlgen.realization.rest import OffsetProof, prove_offset_free, rest_vectors
+from ctrlgen.realization.spec import ControllerSpec, Realized
 
 __all__ = ["Plan", "PlannedAssign", "PlannedTerm", "make_plan", "plan_assign", "plan_to_json"]
 
@@ -87,8 +88,11 @@ class Plan:
     linear_guarantee : bool
         The unlimited output stays inside the limits for every declared input, so the output
         clamp never engages and the linear analysis holds.
-    bounds : dict
-        The declared signal bounds used.
+    bounds : SignalsConfig
+        The declared signal bounds and output limits used.
+    spec : ControllerSpec
+        The controller's plant, period, hold, header and float reference: with the plan, all
+        that code generation and the SIL need.
     """
 
     controller: str
@@ -104,8 +108,9 @@ class Plan:
     ideal_poles: np.ndarray
     quantized_poles: np.ndarray
     linear_guarantee: bool
-    bounds: dict[str, float]
+    bounds: SignalsConfig
     u_var: str
+    spec: ControllerSpec
     notes: tuple[str, ...] = field(default=())
     limited_regime: dict[str, float] = field(default_factory=dict)
     """Ranges held with the output limits engaged (only where the limits can engage)."""
@@ -191,15 +196,15 @@ class Plan:
 # ---------------------------------------------------------------------------------------
 
 
-def _weights(model: LoopModel, bounds: dict[str, float]) -> np.ndarray:
+def _weights(model: LoopModel, bounds: SignalsConfig) -> np.ndarray:
     w = np.zeros(len(model.inputs))
     for k, name in enumerate(model.inputs):
         if name == "r":
-            w[k] = bounds["r_max"]
+            w[k] = bounds.r_max
         elif name == "d":
-            w[k] = bounds["d_max"]
+            w[k] = bounds.d_max
         elif name.startswith("n_"):
-            w[k] = bounds["n_max"]
+            w[k] = bounds.n_max
     return w
 
 
@@ -234,20 +239,20 @@ def _error_bounds(
     return {z: float(Gq[k] @ E) for z, k in rows.items()}, {z: float(Gd[k] @ W) for z, k in rows.items()}
 
 
-def bounds_with(d: Design, plan: Plan, assigns: tuple[PlannedAssign, ...]) -> tuple[dict[str, float], dict[str, float]] | None:
+def bounds_with(plan: Plan, assigns: tuple[PlannedAssign, ...]) -> tuple[dict[str, float], dict[str, float]] | None:
     """The error bounds of ``plan`` with its integers replaced by those of ``assigns`` (same
     targets, formats and shifts): (rounding bound, coefficient-quantization bound) on u, y1,
     y2, computed as the plan computes its own; None if that loop is unstable."""
-    p = plan.program
-    q = loop_model(quantized_program(p, assigns), d.plant)
+    p, plant = plan.program, plan.spec.plant
+    q = loop_model(quantized_program(p, assigns), plant)
     if np.max(np.abs(np.linalg.eigvals(q.A))) >= 1.0:
         return None
-    ideal = loop_model(p, d.plant)
+    ideal = loop_model(p, plant)
     G = l1_gains(q.A, q.B, q.C, q.D)
-    return _error_bounds(q, ideal, G, _error_weights(p, q, plan.formats, assigns), _weights(ideal, plan.bounds), plan.u_var, plant_outputs(d.plant))
+    return _error_bounds(q, ideal, G, _error_weights(p, q, plan.formats, assigns), _weights(ideal, plan.bounds), plan.u_var, plant_outputs(plant))
 
 
-def _plan_program(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
+def _plan_program(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan:
     """The plan of one realization ``p`` (see the module docstring). A temporary whose every
     use rounds to 0 is not computed at all (the plan is redone without it)."""
     plan = _plan_once(d, p, arith, margin)
@@ -269,11 +274,10 @@ def _plan_program(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
     )
 
 
-def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
+def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan:
     controller, word = p.controller, arith.word
     label = f"{controller} ({word}-bit, {p.realization})"
-    s = d.config.signals
-    bounds = {"r_max": s.r_max, "d_max": s.d_max, "n_max": s.n_max, "u_min": s.u_min, "u_max": s.u_max}
+    s = bounds = d.signals
     limit_mag = max(-s.u_min, s.u_max)
     clamped = {a.target for a in p.assigns if a.clamp is not None}
     groups = share_groups(p, clamped)
@@ -333,7 +337,7 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         Gq = gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
         E = _error_weights(p, qmodel, formats, assigns)
         guaranteed = {v: float(Gq[k] @ (W + E)) for k, v in enumerate(qmodel.outputs)}
-        auth = _authority(qmodel, Gq, W, E, effort, max(limit_mag, bounds["d_max"]))
+        auth = _authority(qmodel, Gq, W, E, effort, max(limit_mag, s.d_max))
         linear_now = all(guaranteed[c] <= min(-s.u_min, s.u_max) for c in clamped)
         regime = {} if linear_now else limited_regime(p, guaranteed, limited, limit_mag)
         grown = set()  # one more bit per group and pass
@@ -399,6 +403,7 @@ def _plan_once(d: Design, p: Program, arith: Arith, margin: int) -> Plan:
         linear_guarantee=linear_guarantee,
         bounds=bounds,
         u_var=u_var,
+        spec=d,
         notes=tuple(notes),
         limited_regime=regime,
         offset=offset,
@@ -499,7 +504,7 @@ def _score(plan: Plan) -> tuple:
     return (not row["offset_free"], row["bound_y2"], row["bound_u"], row["multiplies"])
 
 
-def _feedback_targets(d: Design, plan: Plan) -> tuple[str, ...]:
+def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
     """Assignments where rounding-error feedback lowers the rounding's share of the bounds on
     y2 and u. A residue only shapes its own error (e_k - e_{k-1}), so the contributions with
     and without feedback are compared input by input, on the loop with feedback everywhere."""
@@ -540,7 +545,7 @@ read whole); the l1 bound, a worst case over every alignment of the roundings, d
 that, so a small increase of the bound is accepted for it."""
 
 
-def _feedback_plan(d: Design, base: Plan, arith: Arith, margin: int) -> Plan:
+def _feedback_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan:
     """The difference+feedback plan: rounding-error feedback on the targets of
     :func:`_feedback_targets`, with the states that get it read as double words (state +
     residue, :meth:`Program.with_feedback`) where that keeps the bound on y2 (see
@@ -566,28 +571,27 @@ def _feedback_plan(d: Design, base: Plan, arith: Arith, margin: int) -> Plan:
 
 
 @numeric_stage("plan", PlanError)
-def make_plan(
-    d: Design, controller: str, word: int | None = None, margin_bits: int | None = None, realization: str | None = None
-) -> Plan:
-    """Plan ``controller`` of design ``d`` (word and margin default to the config's [fixed]).
+def make_plan(realized: Realized, word: int | None = None, margin_bits: int | None = None, realization: str | None = None) -> Plan:
+    """Plan the controller of ``realized`` (word and margin default to the config's [fixed],
+    which its spec carries).
 
-    Every realization of :data:`ctrlgen.realization.program.REALIZATIONS` is planned and the best is
-    returned (offset-free first, then the smallest bound on y2 against the ideal design), with
-    all of them in ``candidates``; ``realization`` forces one.
+    Every realization of ``realized`` is planned and the best is returned (offset-free first,
+    then the smallest bound on y2 against the ideal design), with all of them in
+    ``candidates``; ``realization`` forces one.
 
     Raises
     ------
     PlanError
         The quantized closed loop is unstable, or a variable cannot be made to fit its word.
     """
-    cfg = d.config
-    word = word or cfg.fixed.word
-    margin = cfg.fixed.margin_bits if margin_bits is None else margin_bits
+    spec, controller = realized.spec, realized.controller
+    word = word or spec.word
+    margin = spec.margin_bits if margin_bits is None else margin_bits
     try:
         arith = arith_for(word)
     except ValueError as exc:
         raise PlanError(f"plan {controller}: {exc}") from None
-    available = realizations_for(d)
+    available = realized.realizations
     if realization is not None and realization not in available:
         raise PlanError(f"plan {controller}: realization {realization!r} needs the two-mass plant's rest model (available: {', '.join(available)})")
     names = available if realization is None else (realization,)
@@ -596,10 +600,10 @@ def make_plan(
     for name in names:
         try:
             if name == "difference+feedback":
-                base = plans.get("difference") or _plan_program(d, realize(d, controller, "difference"), arith, margin)
-                plans[name] = _feedback_plan(d, base, arith, margin)
+                base = plans.get("difference") or _plan_program(spec, realized.programs["difference"], arith, margin)
+                plans[name] = _feedback_plan(spec, base, arith, margin)
             else:
-                plans[name] = _plan_program(d, realize(d, controller, name), arith, margin)
+                plans[name] = _plan_program(spec, realized.programs[name], arith, margin)
         except PlanError as exc:
             if realization is not None:
                 raise
@@ -628,7 +632,7 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
         "margin_bits": plan.margin_bits,
         "h": plan.program.h,
         "linear_guarantee": plan.linear_guarantee,
-        "bounds": plan.bounds,
+        "bounds": asdict(plan.bounds),
         "variables": [
             {
                 "name": v,

@@ -19,8 +19,8 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
     out = [
         f"== {plan.controller}: {a.word}-bit words, int{a.acc} accumulator, int{a.coef} coefficients, "
         f"margin {plan.margin_bits} bit(s), h = {p.h:g} s",
-        f"declared signals: |r| <= {plan.bounds['r_max']:g}, |d| <= {plan.bounds['d_max']:g}, |n| <= {plan.bounds['n_max']:g}, "
-        f"u in [{plan.bounds['u_min']:g}, {plan.bounds['u_max']:g}]; limits never engage: {'yes' if plan.linear_guarantee else 'NO'}",
+        f"declared signals: |r| <= {plan.bounds.r_max:g}, |d| <= {plan.bounds.d_max:g}, |n| <= {plan.bounds.n_max:g}, "
+        f"u in [{plan.bounds.u_min:g}, {plan.bounds.u_max:g}]; limits never engage: {'yes' if plan.linear_guarantee else 'NO'}",
         "",
         f"  {'variable':<12} {'format':<8} {'LSB':>9} {'guaranteed':>11} {'simulated':>11} {'headroom':>9}",
     ]

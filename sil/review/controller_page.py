@@ -84,7 +84,7 @@ def _why(v: str, f, g: float, margin: int, limited: bool, limits) -> str:
 
 
 def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: dict) -> str:
-    limits = (plan.bounds["u_min"], plan.bounds["u_max"])
+    limits = (plan.bounds.u_min, plan.bounds.u_max)
     clamped = {a.target for a in plan.assigns if a.clamp is not None}
     rows, ids = [], []
     for vj in pj["variables"]:
@@ -159,8 +159,8 @@ def _proofs_section(plan) -> str:
         (
             "Ranges",
             f"Every variable's proven |x| is the l1 norm of the closed loop (exact sampled plant and this controller with the "
-            f"quantized coefficients) from the declared signals |r| ≤ {b['r_max']:g}, |d| ≤ {b['d_max']:g} (load held over a "
-            f"period), |n| ≤ {b['n_max']:g} on each measurement, and every rounding error as a further input of half an LSB; "
+            f"quantized coefficients) from the declared signals |r| ≤ {b.r_max:g}, |d| ≤ {b.d_max:g} (load held over a "
+            f"period), |n| ≤ {b.n_max:g} on each measurement, and every rounding error as a further input of half an LSB; "
             f"the tail of the impulse response is bounded by a Lyapunov contraction. Assumes the output limits stay inactive: "
             + ("proven for the declared signals." if plan.linear_guarantee else "NOT guaranteed for the declared signals (see notes)."),
         ),

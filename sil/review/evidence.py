@@ -66,10 +66,10 @@ def _one(job) -> Evidence:
     d, plans, generated, fresh = _CTX["args"]
     plan = plans[job]
     src = generated / f"int{job[1]}" if generated is not None and job in fresh else None
-    b = build(d, plan, source_dir=src)
-    res = sil_check(d, b, THESIS)
-    traces = res.pop("_traces")
-    run = run_c(b, d, THESIS)
+    b = build(plan, source_dir=src)
+    check = sil_check(b, THESIS)
+    traces, res = check.traces, check.to_json()
+    run = run_c(b, THESIS)
     _, bt = bittrue_replay(plan, run)
     return Evidence(
         result=res,
