@@ -18,21 +18,10 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from ctrlgen.config import blame, load_config
+from ctrlgen.cli_options import THESIS_ONLY, controller_names, load_design, progress, thesis_only
+from ctrlgen.config import blame
 from ctrlgen.errors import NUMERIC_FAILURES, ConfigError, DesignError, PlanError, describe
 from ctrlgen.jsonio import dumps
-
-
-def _plan_word(text: str) -> int:
-    from ctrlgen.fixed.arith import WORDS
-
-    try:
-        w = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if w not in WORDS:
-        raise argparse.ArgumentTypeError(f"{w} outside {WORDS.start}..{WORDS.stop - 1}")
-    return w
 
 
 class _Parser(argparse.ArgumentParser):
@@ -67,22 +56,6 @@ def _parser() -> tuple[argparse.ArgumentParser, dict]:
     for add_commands in _plugins():
         handlers.update(add_commands(cmd))
     return ap, handlers
-
-
-def _positive_int(text: str) -> int:
-    if not text.isdigit() or int(text) < 1 or int(text) > 256:
-        raise argparse.ArgumentTypeError(f"must be an integer in [1, 256], got {text!r}")
-    return int(text)
-
-
-def _positive_float(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (x > 0 and x < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
-    return x
 
 
 # Characters of the output that a non-UTF-8 stdout (LC_ALL=C, PYTHONIOENCODING=ascii) cannot
@@ -220,17 +193,6 @@ def _discard_stdout(stream) -> None:
         pass
 
 
-THESIS_ONLY = {"robust": "the (k, m2) stability region", "run": "the main job's summary and review site", "report": "the review site"}
-
-
-def _thesis_only(cfg, command: str) -> None:
-    if cfg.plant.model != "two_mass" or cfg.controllers:
-        raise ConfigError(
-            f"{command}: {THESIS_ONLY[command]} is made for the four thesis controllers on the two-mass plant; "
-            "this config has its own [plant] model or [[controller]] tables (use design, plan, generate, sil, simulate)"
-        )
-
-
 def _plugins() -> list:
     """The ``add_commands(cmd) -> {name: handler}`` functions of the installed plugins (the
     SIL's, ``ctrlgen.sil.commands``), once each: an editable and a regular install of the same
@@ -239,15 +201,6 @@ def _plugins() -> list:
     for ep in importlib.metadata.entry_points(group="ctrlgen.commands"):
         seen.setdefault(ep.value, ep)
     return [ep.load() for ep in seen.values()]
-
-
-def load_design(args: argparse.Namespace, state: dict):
-    """The designs of ``--config``; the config is kept in ``state`` to name the keys behind a
-    later failure."""
-    from ctrlgen.design.designs import design_all
-
-    state["cfg"] = load_config(args.config)
-    return design_all(state["cfg"])
 
 
 def _run(args: argparse.Namespace, state: dict) -> int:
@@ -259,20 +212,17 @@ def _run(args: argparse.Namespace, state: dict) -> int:
         return 0 if all(r.match for r in rows) else 1
 
 
-    from ctrlgen.design.designs import design_all, design_to_json
+    from ctrlgen.design.designs import design_to_json
 
-    state["cfg"] = load_config(args.config)
-    design = design_all(state["cfg"])
+    design = load_design(args, state)
     if args.command == "design":
         sys.stdout.write(dumps(design_to_json(design)) if args.json else _design_text(design))
         return 0
     if args.command in THESIS_ONLY:
-        _thesis_only(state["cfg"], args.command)
+        thesis_only(state["cfg"], args.command)
     if args.command == "generate":
         return _generate(design, args)
     raise AssertionError(args.command)
-
-
 
 
 def _generate(design, args: argparse.Namespace) -> int:
@@ -282,8 +232,8 @@ def _generate(design, args: argparse.Namespace) -> int:
     files, plans = generate_files(
         design.config,
         design,
-        progress=_progress,
-        controllers=_names(design, args) if args.controller else None,
+        progress=progress,
+        controllers=controller_names(design, args) if args.controller else None,
         words=[args.word] if args.word else None,
     )
     if args.check:
@@ -305,58 +255,19 @@ def _generate(design, args: argparse.Namespace) -> int:
     return 0
 
 
-
-
-
-
-def _names(design, args: argparse.Namespace) -> list[str]:
-    """The controllers a command works on: --controller, or every one of the design."""
-    if not args.controller:
-        return list(design.names)
-    if args.controller not in design.controllers:
-        raise ConfigError(f"--controller {args.controller}: not a controller of this config (known: {', '.join(design.names)})")
-    return [args.controller]
-
-
-
-
-
-
-def _progress(text: str) -> None:
-    """A progress line on a terminal (never into a pipe or a log that is parsed)."""
-    if sys.stderr.isatty():
-        print(text, file=sys.stderr, flush=True)
-
-
 def _design_text(d) -> str:
+    """The plant and each controller's design in the words of its C header (the registry's
+    lines), with its period and the largest |z| of its closed loop."""
     from ctrlgen.design.poles import format_poles
-    from ctrlgen.kinds import KINDS, closed_loop_poles
+    from ctrlgen.kinds import KINDS, closed_loop_poles, number_text, plant_lines
 
-    p = d.plant
-    ours = [
-        f"{n} ({e.kind}): " + "; ".join(x.strip() for x in KINDS[e.kind].lines(d, e, lambda x, k=6: f"{x:.{k}g}", lambda s, h=None: format_poles(s)))
-        + f"; closed-loop |z| max {max(abs(closed_loop_poles(d, n))):.6f}"
-        for n, e in d.controllers.items()
-    ] if d.config.controllers else []
-    if p.model == "statespace":
-        return "\n".join([f"plant: state space, {p.n} state(s), {p.p} output(s), y{p.tracked + 1} tracked; h = {d.h:g} s"] + ours) + "\n"
-    lines = [
-        f"plant: Kp = {p.Kp:.5g}, a = {p.a:.6g}, omega_p = {p.omega_p:.6g}, zeta_p = {p.zeta_p:.5g}, b = {p.b:.5g}; h = {d.h:g} s",
-        f"PI:  Kc = {d.pi.Kc:.4f}, Ti = {d.pi.Ti:.4f}, alpha = {d.pi.alpha:.4f}, beta = {d.pi.beta:g}, Smax = {d.pi.Smax:.3f}",
-        f"     closed-loop poles: {format_poles(d.pi.closed_loop_poles)}",
-        f"PID: Kc = {d.pid.Kc:g}, Td = {d.pid.Td:.4f}, Ti = {d.pid.Ti:.4f}, N = {d.pid.N:g}, Kc_max = {d.pid.Kc_max:.4f}, Smax = {d.pid.Smax:.3f}",
-        f"     closed-loop poles: {format_poles(d.pid.closed_loop_poles)}",
-        f"ZOH state feedback: L = {d.zoh_lqg.L.round(4).tolist()[0]}",
-        f"     controller poles: {format_poles(d.zoh_lqg.controller_poles)}",
-        f"     observer poles:   {format_poles(d.zoh_lqg.observer_poles)}",
-        f"PFOH state feedback ({d.pfoh_lqg.estimator_model} estimator model): L = {d.pfoh_lqg.L.round(4).tolist()[0]}, l_u = {d.pfoh_lqg.l_u:.4f}, s = {d.pfoh_lqg.s:.4f}",
-        f"     controller poles: {format_poles(d.pfoh_lqg.controller_poles)}",
-        f"     observer poles:   {format_poles(d.pfoh_lqg.observer_poles)}",
-        f"     estimator error:  {format_poles(d.pfoh_lqg.estimator_error_poles)}",
-    ]
-    return "\n".join(lines + ours) + "\n"
-
-
+    lines = plant_lines(d)
+    for n, e in d.controllers.items():
+        kind = KINDS[e.kind]
+        lines.append(f"{n} ({e.kind}, h = {e.h:g} s): {kind.title}")
+        lines += [f"    {x}" for x in kind.lines(d, e, number_text, format_poles)]
+        lines.append(f"    closed-loop |z| max {max(abs(closed_loop_poles(d, n))):.6f}")
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ctrlgen.cli import _names, _plan_word, _positive_float, _positive_int, _progress, _thesis_only, load_design
+from ctrlgen.cli_options import controller_names, load_design, plan_word, positive_float, positive_int, progress, thesis_only
 from ctrlgen.config import load_config
 from ctrlgen.errors import ConfigError, PlanError
 from ctrlgen.jsonio import dumps
@@ -29,14 +29,14 @@ def add_commands(cmd) -> dict:
     plan.add_argument("--controller", metavar="NAME", help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)")
     plan.add_argument(
         "--word",
-        type=_plan_word,
+        type=plan_word,
         metavar="N",
         help="word length 12..32 (default: the config's fixed.word; C is generated for 16 and 32)",
     )
     plan.add_argument("--realization", choices=REALIZATIONS, help="force a realization (default: the best candidate)")
     plan.add_argument(
         "--max-error-u",
-        type=_positive_float,
+        type=positive_float,
         metavar="X",
         help="report which word length keeps the error on u (rounding plus coefficients) below X",
     )
@@ -59,13 +59,13 @@ def add_commands(cmd) -> dict:
     camp = cmd("campaign", "run a campaign: controllers x words x scenarios x plant variants, with pass/fail criteria", config=False)
     camp.add_argument("file", type=Path, help="campaign TOML")
     camp.add_argument("--out", type=Path, help="results folder (default: campaign-<file stem>)")
-    camp.add_argument("--jobs", type=_positive_int, default=os.cpu_count() or 1, help="parallel processes (default: all cores)")
+    camp.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="parallel processes (default: all cores)")
     camp.add_argument("--replay", metavar="ID", help="re-run one run of the campaign (ids in results.jsonl and the summary)")
     camp.add_argument("--plot", type=Path, metavar="DIR", help="with --replay: plot its trajectories beside the float run")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
     rob = cmd("robust", "margins of the sampled loops and stability regions in (k, m2), float and fixed point")
     rob.add_argument("--controller", metavar="NAME", help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)")
-    rob.add_argument("--grid", type=_positive_int, default=41, help="grid points per axis of the (k, m2) region (default 41)")
+    rob.add_argument("--grid", type=positive_int, default=41, help="grid points per axis of the (k, m2) region (default 41)")
     rob.add_argument("--plot", type=Path, metavar="DIR", help="write the rho = 1 contours into DIR")
     run = cmd("run", "the main job: design, plan, generate, compile and SIL for every controller at 32 and 16 bits")
     run.add_argument("--out", type=Path, help="also write the generated C into this folder (default: a temporary one)")
@@ -87,8 +87,9 @@ def _designed(fn):
 
 
 def _report_command(args: argparse.Namespace, state: dict) -> int:
-    _thesis_only(load_config(args.config), "report")
-    return _report(args)
+    state["cfg"] = load_config(args.config)
+    thesis_only(state["cfg"], "report")
+    return _report(state["cfg"], args)
 
 
 def _simulate_command(design, args: argparse.Namespace) -> int:
@@ -104,10 +105,10 @@ def _simulate_command(design, args: argparse.Namespace) -> int:
 
 
 def _robust_command(design, args: argparse.Namespace) -> int:
-    _thesis_only(design.config, "robust")
+    thesis_only(design.config, "robust")
     from ctrlgen.sil.robust import format_robustness, plot_regions, robustness
 
-    r = robustness(design, _names(design, args), n=args.grid)
+    r = robustness(design, controller_names(design, args), n=args.grid)
     if args.plot:
         args.plot.mkdir(parents=True, exist_ok=True)
         plot_regions(r, args.plot / "stability_regions.png")
@@ -116,14 +117,14 @@ def _robust_command(design, args: argparse.Namespace) -> int:
 
 
 def _run_command(design, args: argparse.Namespace) -> int:
-    _thesis_only(design.config, "run")
+    thesis_only(design.config, "run")
     from ctrlgen.sil.report import main_job
     from ctrlgen.sil.review.site import build_report
 
     with tempfile.TemporaryDirectory(prefix="ctrlgen-run-") as tmp:  # generated/ only when asked (--out)
         rows, text = main_job(design.config, args.out or Path(tmp) / "generated", args.report)
     sys.stdout.write(dumps(rows) if args.json else text)
-    build_report(args.config, args.report, args.out or Path("generated"))
+    build_report(args.config, args.report, args.out or Path("generated"), cfg=design.config)
     return 0 if all(r["within_bounds"] for r in rows) else 1
 
 
@@ -157,11 +158,11 @@ def _campaign(args: argparse.Namespace) -> int:
     return 0
 
 
-def _report(args: argparse.Namespace) -> int:
+def _report(cfg, args: argparse.Namespace) -> int:
     """Write the review site; exit 1 if a check of the index fails."""
     from ctrlgen.sil.review.site import build_report
 
-    meta = build_report(args.config, args.out, args.generated, args.against, args.target_json, args.eva_json, args.misra_json, args.campaign)
+    meta = build_report(args.config, args.out, args.generated, args.against, args.target_json, args.eva_json, args.misra_json, args.campaign, cfg=cfg)
     sys.stdout.write(dumps({k: meta[k] for k in ("commit", "diff_clean", "rows", "seconds")}) if args.json else f"report: {args.out / 'index.html'} ({meta['seconds']:.1f} s)\n")
     return 0 if all(r.get("within_bounds", False) for r in meta["rows"]) and meta["thesis_rows_match"] else 1
 
@@ -180,7 +181,7 @@ def _sil(design, args: argparse.Namespace) -> int:
     from ctrlgen.sil.child import SILError
     from ctrlgen.sil.sil import sil_check
 
-    names = _names(design, args)
+    names = controller_names(design, args)
     word = args.word or design.config.fixed.word
     # one scenario per controller period (a file is read once); built here first so that a bad
     # --scenario is refused before any work
@@ -205,7 +206,7 @@ def _sil(design, args: argparse.Namespace) -> int:
         if h not in scenarios:
             scenarios[h] = _scenario(args.scenario, h, design.config.signals)
         scenario = scenarios[h]
-        _progress(f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check")
+        progress(f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check")
         try:
             if scenario.effects is not None and not scenario.effects.nominal:
                 if design.plant.model != "two_mass":
@@ -253,12 +254,12 @@ def _plan(design, args: argparse.Namespace) -> int:
     from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.simulate import plan_evidence
 
-    names = _names(design, args)
+    names = controller_names(design, args)
     if args.max_error_u is not None:
         return _max_error(design, names, args)
     results, text = {}, []
     for name in names:
-        _progress(f"plan {name}: candidate realizations, formats and bounds, then the evidence runs")
+        progress(f"plan {name}: candidate realizations, formats and bounds, then the evidence runs")
         plan = make_plan(realize_controller(design, name), word=args.word, realization=args.realization)
         evidence = plan_evidence(design, plan)
         peaks = evidence[0]["peaks"]

@@ -18,7 +18,7 @@ FOLDERS = {"generator": "ctrlgen", "sil": "ctrlgen.sil"}
 ORDER = ["shared", "design", "realization", "fixed", "codegen", "cli", "sil"]
 SHARED = {"ctrlgen", "ctrlgen.config", "ctrlgen.controller_config", "ctrlgen.errors", "ctrlgen.jsonio"}
 REGISTRY = "ctrlgen.kinds"
-FACADES = {"ctrlgen.cli", "ctrlgen.api"}  # the command line and the Python API: on top of the generator's stages
+FACADES = {"ctrlgen.cli", "ctrlgen.cli_options", "ctrlgen.api"}  # the command line and the Python API: on top of the generator's stages
 
 
 def _stage(module: str) -> str:

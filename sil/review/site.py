@@ -18,7 +18,7 @@ from ctrlgen.codegen.diff import diff_trees
 from ctrlgen.codegen.generate import generate_files, plan_digest
 from ctrlgen.codegen.render import ctrlgen_version, prefix_for
 from ctrlgen.codegen.templates import template_dir
-from ctrlgen.config import load_config
+from ctrlgen.config import Config, load_config
 from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import plan_to_json
@@ -93,10 +93,12 @@ def build_report(
     eva_json: Path | None = None,
     misra_json: Path | None = None,
     campaign: Path | None = None,
+    cfg: Config | None = None,
 ) -> dict:
-    """Write the site into ``out``; returns the index's summary (also ``out/report.json``)."""
+    """Write the site into ``out``; returns the index's summary (also ``out/report.json``).
+    ``cfg``: the config ``config`` holds, when the caller has loaded it already."""
     t0 = time.perf_counter()
-    cfg = load_config(config)
+    cfg = load_config(config) if cfg is None else cfg
     if against is not None and not against.is_dir():
         raise ConfigError(f"--against {against}: not a folder")
     targets, target_problem = _target_rows(target_json)  # bad input fails before anything is written
