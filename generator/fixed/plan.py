@@ -30,6 +30,7 @@ bounds are for the ideal ramp; the DAC staircase of the generated ramp() is meas
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from fractions import Fraction
 from typing import Any
@@ -57,9 +58,37 @@ from ctrlgen.realization.program import Program
 from ctrlgen.realization.rest import OffsetProof, prove_offset_free, rest_vectors
 from ctrlgen.realization.spec import ControllerSpec, Realized
 
-__all__ = ["Plan", "PlannedAssign", "PlannedTerm", "make_plan", "plan_assign", "plan_to_json"]
+__all__ = ["ErrorBound", "Plan", "PlannedAssign", "PlannedTerm", "make_plan", "plan_assign", "plan_to_json"]
 
 MAX_ITERATIONS = 24
+
+
+@dataclass(frozen=True)
+class ErrorBound(Mapping):
+    """A bound (real units) on the difference of two closed loops on u and on every plant
+    output y1 .. yp; read by name too (``b["u"]``, ``b["y2"]``)."""
+
+    u: float
+    y: tuple[float, ...]
+
+    def _names(self) -> tuple[str, ...]:
+        return ("u",) + tuple(f"y{i + 1}" for i in range(len(self.y)))
+
+    def __getitem__(self, name: str) -> float:
+        if name == "u":
+            return self.u
+        if name in self._names():
+            return self.y[int(name[1:]) - 1]
+        raise KeyError(name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return 1 + len(self.y)
+
+    def to_json(self) -> dict[str, float]:
+        return dict(self.items())
 
 
 @dataclass(frozen=True)
@@ -81,8 +110,9 @@ class Plan:
         Proven bound of |v| (real units) with quantized coefficients and rounding.
     ideal_range : dict
         Bound of |v| for the ideal float loop (no rounding).
-    error_bound, coefficient_error_bound : dict
-        Keys "u" and the plant outputs "y1" .. "yp" (real units; y1, y2 for the two-mass plant).
+    error_bound, coefficient_error_bound : ErrorBound
+        On u and the plant outputs y1 .. yp (y1, y2 for the two-mass plant): |integer - float
+        with the same coefficients| and |float quantized - float ideal|.
     ideal_poles, quantized_poles : ndarray
         Closed-loop poles (log(z)/h) with ideal and quantized coefficients.
     linear_guarantee : bool
@@ -103,8 +133,8 @@ class Plan:
     assigns: tuple[PlannedAssign, ...]
     guaranteed: dict[str, float]
     ideal_range: dict[str, float]
-    error_bound: dict[str, float]
-    coefficient_error_bound: dict[str, float]
+    error_bound: ErrorBound
+    coefficient_error_bound: ErrorBound
     ideal_poles: np.ndarray
     quantized_poles: np.ndarray
     linear_guarantee: bool
@@ -230,16 +260,18 @@ def _difference_l1(q: LoopModel, i: LoopModel) -> np.ndarray:
 
 def _error_bounds(
     q: LoopModel, ideal: LoopModel, Gq: np.ndarray, E: np.ndarray, W: np.ndarray, u_var: str, outputs: list[str]
-) -> tuple[dict[str, float], dict[str, float]]:
+) -> tuple[ErrorBound, ErrorBound]:
     """(rounding bound, coefficient-quantization bound) on u and every plant output (y1, y2,
     ...): the l1 gains of the quantized loop ``q`` (``Gq``) from the rounding errors ``E``, and
     those of q - ideal from the declared signals ``W``."""
-    rows = {"u": q.out(u_var)} | {y.removeprefix("plant_"): q.out(y) for y in outputs}
+    rows = [q.out(u_var)] + [q.out(y) for y in outputs]
     Gd = _difference_l1(q, ideal)
-    return {z: float(Gq[k] @ E) for z, k in rows.items()}, {z: float(Gd[k] @ W) for z, k in rows.items()}
+    rounding = [float(Gq[k] @ E) for k in rows]
+    coefficient = [float(Gd[k] @ W) for k in rows]
+    return ErrorBound(rounding[0], tuple(rounding[1:])), ErrorBound(coefficient[0], tuple(coefficient[1:]))
 
 
-def bounds_with(plan: Plan, assigns: tuple[PlannedAssign, ...]) -> tuple[dict[str, float], dict[str, float]] | None:
+def bounds_with(plan: Plan, assigns: tuple[PlannedAssign, ...]) -> tuple[ErrorBound, ErrorBound] | None:
     """The error bounds of ``plan`` with its integers replaced by those of ``assigns`` (same
     targets, formats and shifts): (rounding bound, coefficient-quantization bound) on u, y1,
     y2, computed as the plan computes its own; None if that loop is unstable."""
