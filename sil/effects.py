@@ -28,7 +28,7 @@ from ctrlgen.config import PlantConfig
 from ctrlgen.design.plant import Plant, two_mass_plant
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.errors import ConfigError
-from ctrlgen.sil.loop import Trace
+from ctrlgen.sil.loop import Trace, run_loop
 from ctrlgen.sil.lti import Propagator
 from ctrlgen.sil.scenario import Scenario
 
@@ -168,43 +168,6 @@ class Sensors:
 # The plant between samples
 
 
-def _hold_at(hold: str, s: float, h: float, u0: float, u1: float, m: int) -> float:
-    """Hold output at time s in [0, h] of an interval whose hold runs from u0 to u1."""
-    if hold == "zoh":
-        return u1
-    if hold == "foh":
-        return u0 + (u1 - u0) * s / h
-    j = min(int(s / (h / m)), m - 1)
-    return u0 + (j + 0.5) * (u1 - u0) / m
-
-
-def input_pieces(hold: str, h: float, tau: float, outs: tuple[float, float, float], cuts: list[float], m: int):
-    """Pieces (a, b, u_a, u_b) of [0, h] on which the applied input is affine.
-
-    ``outs`` = (out_{k-2}, out_{k-1}, out_k); the output computed at kh acts from kh + tau, so on
-    [0, tau) the previous interval's hold continues.
-    """
-    bounds = {0.0, h} | {c for c in cuts if 0.0 < c < h}
-    if tau > 0.0:
-        bounds.add(tau)
-    if hold == "staircase":
-        bounds |= {tau + j * h / m for j in range(1, m) if tau + j * h / m < h}
-        bounds |= {tau + j * h / m - h for j in range(1, m) if tau + j * h / m > h}
-    pts = sorted(bounds)
-    pieces = []
-    for a, b in zip(pts, pts[1:]):
-        mid = 0.5 * (a + b)
-        if mid < tau:  # the previous interval's hold, at time s + h - tau of it
-            f = lambda s: _hold_at(hold, s + h - tau, h, outs[0], outs[1], m)  # noqa: E731
-        else:
-            f = lambda s: _hold_at(hold, s - tau, h, outs[1], outs[2], m)  # noqa: E731
-        if hold == "staircase":
-            pieces.append((a, b, f(mid), f(mid)))
-        else:
-            pieces.append((a, b, f(a) if hold == "foh" else f(mid), f(b) if hold == "foh" else f(mid)))
-    return pieces
-
-
 class Rail:
     """The plant's state with the bumpers: free, or with masses stopped at a limit."""
 
@@ -249,8 +212,9 @@ class Rail:
                 return i, hi if x[2 * i] > hi else lo
         return None
 
-    def advance(self, t0: float, tau: float, ua: float, ub: float) -> None:
-        """Integrate over [t0, t0 + tau] with the input (plant input incl. load) linear from ua to ub."""
+    def advance(self, t0: float, tau: float, ua: float, ub: float, d: float) -> None:
+        """Integrate over [t0, t0 + tau] with u linear from ua to ub and the load d (on u)."""
+        ua, ub = ua + d, ub + d
         if self.bumpers is None:
             self.x = self._go(self.x, tau, ua, ub)
             return
@@ -294,44 +258,23 @@ def run_effects(
     substeps: int = 8,
     dac_updates: int = 8,
 ) -> tuple[Trace, Rail]:
-    """``controller`` against ``plant`` (already perturbed: PlantEffects.plant) with the effects.
-
-    With no effect active this is ctrlgen.sil.loop.run_loop (same pieces, same arithmetic).
-    """
-    K = int(round(scenario.t_end / h)) + 1
-    t = np.arange(K) * h
-    r = scenario.r(t)
-    noise = scenario.noise(t, np.arange(K))
-    events = scenario.events()
-    grid = [j * h / substeps for j in range(1, substeps)]
+    """``controller`` against ``plant`` (already perturbed: PlantEffects.plant) with the effects:
+    the loop of :func:`ctrlgen.sil.loop.run_loop` on the rail with its bumpers, through the
+    sensors and with the computation delay. Returns the trace and the rail (its contacts)."""
     rail = Rail(plant, effects.bumpers)
-    sensors = Sensors(effects)
-    tau = effects.delay * h
-    y, y_meas, u_out = np.zeros((K, 2)), np.zeros((K, 2)), np.zeros(K)
-    t_f, y_f, u_f = [], [], []
-    outs = (0.0, 0.0)
-    for k in range(K):
-        tk = t[k]
-        y[k] = plant.C @ rail.x
-        y_meas[k] = sensors.read(tk, y[k] + noise[k], h)
-        out = float(controller.step(float(r[k]), y_meas[k] if measure_both else y_meas[k, 1]))
-        u_out[k] = out
-        seq = (*outs, out)
-        if k == K - 1:
-            t_f.append(tk)
-            y_f.append(y[k])
-            u_f.append(input_pieces(hold, h, tau, seq, [], dac_updates)[0][2])
-            break
-        inner = [e - tk for e in events if tk + 1e-12 < e < tk + h - 1e-12]
-        for a, b, ua, ub in input_pieces(hold, h, tau, seq, grid + inner, dac_updates):
-            if a == 0.0 or any(abs(a - g) < 1e-15 for g in grid):
-                t_f.append(tk + a)
-                y_f.append(plant.C @ rail.x)
-                u_f.append(ua)
-            d = float(scenario.d(tk + a))
-            rail.advance(tk + a, b - a, ua + d, ub + d)
-        outs = seq[1:]
-    tr = Trace(t=t, r=r, y=y, y_meas=y_meas, u=u_out, t_fine=np.array(t_f), y_fine=np.array(y_f), u_fine=np.array(u_f))
+    tr = run_loop(
+        plant,
+        controller,
+        scenario,
+        h,
+        measure_both=measure_both,
+        hold=hold,
+        substeps=substeps,
+        dac_updates=dac_updates,
+        path=rail,
+        sensors=Sensors(effects).read,
+        delay=effects.delay * h,
+    )
     return tr, rail
 
 

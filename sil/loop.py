@@ -15,6 +15,7 @@ Holds
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -50,6 +51,29 @@ class Trace:
     """Column of y that follows r (y2 of the two-mass plant)."""
 
 
+class FreePlant:
+    """The plant's state between samples, integrated exactly piece by piece: the load on the
+    control input B, or on its own input Bd (a second input column)."""
+
+    def __init__(self, plant: Plant):
+        self.plant = plant
+        self.x = np.zeros(plant.n)
+        self.prop = Propagator(plant.A, plant.B if plant.Bd is None else np.hstack([plant.B, plant.Bd]))
+
+    def advance(self, t0: float, tau: float, ua: float, ub: float, d: float) -> None:
+        """Integrate over [t0, t0 + tau] with u linear from ua to ub and the load d."""
+        if self.plant.Bd is None:
+            self.x = self.prop.step(self.x, tau, np.array([ua + d]), np.array([ub + d]))
+        else:
+            self.x = self.prop.step(self.x, tau, np.array([ua, d]), np.array([ub, d]))
+
+
+class PlantPath(Protocol):
+    x: np.ndarray
+
+    def advance(self, t0: float, tau: float, ua: float, ub: float, d: float) -> None: ...
+
+
 def run_loop(
     plant: Plant,
     controller: Controller,
@@ -61,6 +85,9 @@ def run_loop(
     substeps: int = 8,
     dac_updates: int = 8,
     resync: np.ndarray | None = None,
+    path: PlantPath | None = None,
+    sensors: Callable[[float, np.ndarray, float], np.ndarray] | None = None,
+    delay: float = 0.0,
 ) -> Trace:
     """Simulate ``controller`` against the exact plant for ``scenario``.
 
@@ -78,11 +105,17 @@ def run_loop(
         K x n plant states to start each period from (a recorded run, such as the C harness's:
         its intersample response without the drift of a second integration, which an unstable
         plant would amplify).
+    path : optional
+        The plant between samples (default :class:`FreePlant`; the bumpers of
+        :mod:`ctrlgen.sil.effects` stop a mass).
+    sensors : optional
+        (t, y + noise, h) -> what the controller reads (default: y + noise).
+    delay : float
+        Computation delay (s, below h): the output computed at kh acts from kh + delay.
     """
     if hold not in HOLDS:
         raise ValueError(f"hold must be one of {HOLDS}")
-    # a load on its own input (Bd) is a second input column; on B it adds to u
-    prop = Propagator(plant.A, plant.B if plant.Bd is None else np.hstack([plant.B, plant.Bd]))
+    path = path or FreePlant(plant)
     K = int(round(scenario.t_end / h)) + 1
     t = np.arange(K) * h
     r = scenario.r(t)
@@ -91,43 +124,34 @@ def run_loop(
     grid = [j * h / substeps for j in range(1, substeps)]
     if hold == "staircase":
         grid = sorted(set(grid) | {j * h / dac_updates for j in range(1, dac_updates)})
-    x = np.zeros(plant.n)
     y = np.zeros((K, plant.p))
     y_meas = np.zeros((K, plant.p))
     u_out = np.zeros(K)
     t_f, y_f, u_f = [], [], []
-    u_prev = 0.0
+    outs = (0.0, 0.0)  # the outputs of the two samples before
     for k in range(K):
         tk = t[k]
         if resync is not None:
-            x = np.array(resync[k], dtype=float)
-        y[k] = plant.C @ x
-        y_meas[k] = y[k] + noise[k]
+            path.x = np.array(resync[k], dtype=float)
+        y[k] = plant.C @ path.x
+        y_meas[k] = y[k] + noise[k] if sensors is None else sensors(tk, y[k] + noise[k], h)
         meas = y_meas[k] if measure_both else y_meas[k, plant.tracked]
         out = float(controller.step(float(r[k]), meas))
         u_out[k] = out
+        seq = (*outs, out)
         if k == K - 1:
             t_f.append(tk)
             y_f.append(y[k])
-            u_f.append(out if hold == "zoh" else u_prev)
+            u_f.append(input_pieces(hold, h, delay, seq, [], dac_updates)[0][2])
             break
-        du = (out - u_prev) / dac_updates if hold == "staircase" else 0.0
         inner = [e - tk for e in events if tk + 1e-12 < e < tk + h - 1e-12]
-        cuts = sorted(set(grid) | set(inner)) + [h]
-        a = 0.0
-        for b in cuts:
-            ua, ub = _hold_values(hold, a, b, h, u_prev, out, du, dac_updates)
-            if a in grid or a == 0.0:
+        for a, b, ua, ub in input_pieces(hold, h, delay, seq, grid + inner, dac_updates):
+            if a == 0.0 or a in grid:
                 t_f.append(tk + a)
-                y_f.append(plant.C @ x)
+                y_f.append(plant.C @ path.x)
                 u_f.append(ua)
-            d = float(scenario.d(tk + a))
-            if plant.Bd is None:
-                x = prop.step(x, b - a, np.array([ua + d]), np.array([ub + d]))
-            else:
-                x = prop.step(x, b - a, np.array([ua, d]), np.array([ub, d]))
-            a = b
-        u_prev = out
+            path.advance(tk + a, b - a, ua, ub, float(scenario.d(tk + a)))
+        outs = seq[1:]
     return Trace(
         t=t,
         r=r,
@@ -148,12 +172,39 @@ def output_noise(scenario: Scenario, t: np.ndarray, k: np.ndarray, p: int) -> np
     return n if n.shape[1] == p else np.repeat(n[:, -1:], p, axis=1)
 
 
-def _hold_values(hold: str, a: float, b: float, h: float, u0: float, u1: float, du: float, m: int) -> tuple[float, float]:
-    """Plant input at the start and end of the piece [a, b] of an interval."""
+def _hold_at(hold: str, s: float, h: float, u0: float, u1: float, m: int) -> float:
+    """Hold output at time s in [0, h] of an interval whose hold runs from u0 to u1."""
     if hold == "zoh":
-        return u1, u1
+        return u1
     if hold == "foh":
-        return u0 + (u1 - u0) * a / h, u0 + (u1 - u0) * b / h
-    j = min(int(((a + b) / 2.0) / (h / m)), m - 1)
-    v = u0 + (j + 0.5) * du
-    return v, v
+        return u0 + (u1 - u0) * s / h
+    j = min(int(s / (h / m)), m - 1)
+    du = (u1 - u0) / m
+    return u0 + (j + 0.5) * du
+
+
+def input_pieces(hold: str, h: float, tau: float, outs: tuple[float, float, float], cuts: list[float], m: int):
+    """Pieces (a, b, u_a, u_b) of [0, h] on which the applied input is affine.
+
+    ``outs`` = (out_{k-2}, out_{k-1}, out_k); the output computed at kh acts from kh + tau, so on
+    [0, tau) the previous interval's hold continues.
+    """
+    bounds = {0.0, h} | {c for c in cuts if 0.0 < c < h}
+    if tau > 0.0:
+        bounds.add(tau)
+    if hold == "staircase":
+        bounds |= {tau + j * h / m for j in range(1, m) if tau + j * h / m < h}
+        bounds |= {tau + j * h / m - h for j in range(1, m) if tau + j * h / m > h}
+    pts = sorted(bounds)
+    pieces = []
+    for a, b in zip(pts, pts[1:]):
+        mid = 0.5 * (a + b)
+        if mid < tau:  # the previous interval's hold, at time s + h - tau of it
+            f = lambda s: _hold_at(hold, s + h - tau, h, outs[0], outs[1], m)  # noqa: E731
+        else:
+            f = lambda s: _hold_at(hold, s - tau, h, outs[1], outs[2], m)  # noqa: E731
+        if hold == "staircase":
+            pieces.append((a, b, f(mid), f(mid)))
+        else:
+            pieces.append((a, b, f(a) if hold == "foh" else f(mid), f(b) if hold == "foh" else f(mid)))
+    return pieces

@@ -14,7 +14,7 @@ def _both(d, name):
     spec = loop_spec(d, name)
 
     def run(ctrl):
-        return run_loop(d.plant, ctrl, THESIS, spec.h, measure_both=spec.measure_both, hold=spec.hold, substeps=1)
+        return run_loop(d.plant, ctrl, THESIS, spec.h, measure_both=spec.measure_all, hold=spec.hold, substeps=1)
 
     return run(FloatProgram(realize(d, name))), run(float_controller(d, name))
 
