@@ -168,6 +168,7 @@ import dataclasses, sys
 from ctrlgen.config import Config
 from ctrlgen.design.designs import design_all
 from ctrlgen.fixed.plan import make_plan
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.fixed.bittrue import ramp_value
 from ctrlgen.sil.build import build
 d = design_all(Config())
