@@ -39,9 +39,9 @@ def aligned_quantization(d: Design, plan, steps: int = 1500, output: str | None 
     hr = impulse_response(model.A, model.B[:, cols], model.C[k : k + 1], model.D[k : k + 1, cols], steps)[:, 0, :]
     sign = np.sign(hr[::-1])  # the quantization at sample j multiplies h_{steps-1-j}
     half = [0.5 * plan.formats[i].lsb for i in ins]
-    n_max = plan.bounds["n_max"]
+    n_max = plan.bounds.n_max
     # (an r_max below half an LSB of r leaves r at 0: its quantization is then 0 too)
-    r = -sign[:, 0] * half[0] * INSIDE if half[0] * INSIDE <= plan.bounds["r_max"] else np.zeros(steps)
+    r = -sign[:, 0] * half[0] * INSIDE if half[0] * INSIDE <= plan.bounds.r_max else np.zeros(steps)
     rows = [measured_row(d.plant, i) for i in ins[1:]]
     noise = np.zeros((steps, d.plant.p))
     bt = BitTrue(plan)

@@ -88,9 +88,9 @@ def render_avr_example(d: Design, plan: Plan, scenario: Scenario = QUIET_THESIS)
     pre, t2_ticks = timer2(h, m)
     gl = pfoh(d.plant.A, d.plant.B_load, h).Gamma[:, 0]  # as disturbance_effect
     dk = np.asarray(scenario.d(t), dtype=float)
-    w = disturbance_effect(d, h, scenario, k)
+    w = disturbance_effect(d.plant, h, scenario, k)
     inside = [i for i in range(k) if np.any(w[i].view(np.uint64) != (dk[i] * gl).view(np.uint64))]
-    g_s, g_e, g_slot = hold_terms(d, plan, hold_of(plan), m)
+    g_s, g_e, g_slot = hold_terms(d.plant, h, hold_of(plan), m)
     fr = {v: plan.formats[v].frac for v in plan.program.inputs}
     return render_template(
         "firmware/atmega328p_example.c.j2",

@@ -20,8 +20,8 @@ def test_aligned_quantization_reaches_the_y2_bound(nominal, plans32_16, name, wo
     scenario reaches (8.84e-5 on the 16-bit PI, 1/23 of it)."""
     plan = plans32_16[(name, word)]
     sc = aligned_quantization(nominal, plan)
-    assert abs(sc.r_table).max() <= 0.5 * plan.formats["r"].lsb <= plan.bounds["r_max"]
-    assert abs(sc.noise_table).max() <= min(plan.bounds["n_max"], plan.formats["y"].lsb)
+    assert abs(sc.r_table).max() <= 0.5 * plan.formats["r"].lsb <= plan.bounds.r_max
+    assert abs(sc.noise_table).max() <= min(plan.bounds.n_max, plan.formats["y"].lsb)
     c = compare_plan(nominal, plan, sc)
     observed, bound = c["fixed_vs_quantized"]["y2"], plan.error_bound["y2"]
     assert reach * bound <= observed <= bound

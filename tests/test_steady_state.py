@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ctrlgen.sil.scenario import Scenario
 from ctrlgen.sil.steady import InputQuantizer, deviation, steady_state
 
 

@@ -50,7 +50,7 @@ def check_raw_ranges(p: Program, formats: dict[str, Format], guaranteed: dict[st
         a = by_target[w.var]
         (t,) = a.terms
         f = formats[t.var]
-        for u in (bounds["u_min"], bounds["u_max"]):
+        for u in (bounds.u_min, bounds.u_max):
             code = _ints_of(a, [f.to_int(u)])
             if not lo <= code <= hi:
                 key = w.key.replace("dac_bits", "dac_min" if u < 0 else "dac_max")
