@@ -2,12 +2,16 @@
 ``<prefix>_step`` (counted on QEMU, bit-exact with the model in the same run), .text, stack
 frames, and the distance to the multiply-accumulate bound of the plan.
 
-The bound (for the Cortex-M4, whose SMLAL/SMLABB accumulate a product in one instruction):
-2 instructions per product (load the operand, multiply-accumulate with the coefficient in a
-register) plus the rounding of each assignment that is not an exact copy: with a 64-bit
-accumulator (32-bit words) 7 (start the sum at half an LSB: 2; shift the 64-bit sum to the
-word: 2; saturate with one high-word test: 3), with a 32-bit accumulator (16-bit words) 2
-(half an LSB; SSAT with its shift). Stores of outputs and states, clamps and copies are free.
+The bound (for the Cortex-M4, whose SMLAL/SMLABB accumulate a product in one instruction)
+counts what the shipped program multiplies on its common path (no limit active): 2
+instructions (load, multiply-accumulate) per product of every assignment that is not an exact
+copy, except the limit corrections c u - c v (the C adds them only while the limit is active,
+they are 0 otherwise), and per rounding-error feedback two more products (the residue added to
+the sum, and the residue acc - t 2^s kept for the next step); plus the rounding of each such
+assignment: with a 64-bit accumulator (32-bit words) 7 (start the sum at half an LSB: 2; shift
+the 64-bit sum to the word: 2; saturate with one high-word test: 3), with a 32-bit accumulator
+(16-bit words) 2 (half an LSB; SSAT with its shift). Stores of outputs and states, clamps and
+copies are free.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ctrlgen.codegen.generate import WORD_DIRS
+from ctrlgen.codegen.render import limit_terms, limited_copies
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.target_run import EmulatedRun, run_emulated
@@ -41,13 +46,29 @@ def products(plan: Plan) -> int:
     return sum(len(a.terms) for a in plan.assigns if a.copy_of is None)
 
 
+def limit_products(plan: Plan) -> int:
+    """The products of the limit corrections c u - c v, which the C computes only while the limit is active."""
+    limits = limited_copies(plan)
+    return sum(len(limit_terms(a, limits)[1][2]) for a in plan.assigns if a.copy_of is None and limit_terms(a, limits)[1])
+
+
+def residue_products(plan: Plan) -> int:
+    """Two per rounding-error feedback: the residue added to the sum, and the new residue acc - t 2^s."""
+    return 2 * sum(1 for a in plan.assigns if a.residue)
+
+
+def executed_products(plan: Plan) -> int:
+    """The products of the common path (module doc)."""
+    return products(plan) - limit_products(plan) + residue_products(plan)
+
+
 def rounded_assignments(plan: Plan) -> int:
     return sum(1 for a in plan.assigns if a.copy_of is None)
 
 
 def mac_bound(plan: Plan) -> int:
     """Instructions of a step at the multiply-accumulate bound on the Cortex-M4 (module doc)."""
-    return 2 * products(plan) + ROUNDING_INSTRUCTIONS[plan.arith.acc] * rounded_assignments(plan)
+    return 2 * executed_products(plan) + ROUNDING_INSTRUCTIONS[plan.arith.acc] * rounded_assignments(plan)
 
 
 @dataclass

@@ -219,14 +219,24 @@ def test_bound_counts_the_products_and_the_roundings_of_the_plan():
     plan = V.plan_for("pid", 32)
     sums = [a for a in plan.assigns if a.copy_of is None]
     assert C.products(plan) == sum(len(a.terms) for a in sums) > 0
-    assert C.mac_bound(plan) == 2 * C.products(plan) + 7 * len(sums)
+    # what the shipped C performs on its common path, read from its text: the products inside
+    # the limit-active blocks are skipped, each rounding-error feedback adds two
+    for name, word in (("pid", 32), ("pfoh_lqg", 32), ("pfoh_lqg", 16)):
+        p = V.plan_for(name, word)
+        src = (T.GENERATED / f"int{word}" / f"{name}{word}.c").read_text()
+        blocks = re.findall(r"the limit is active.*?\n    \}", src, re.S)
+        in_limits = sum(len(re.findall(r"INT\d+_C\(-?\d+\)\)? \*|CTRLGEN_MUL_I32", b)) for b in blocks)
+        feedback = src.count("rounding-error feedback")
+        assert blocks and feedback and C.limit_products(p) == in_limits and C.residue_products(p) == 2 * feedback
+        rounded = sum(1 for a in p.assigns if a.copy_of is None)
+        acc_cost = 7 if word == 32 else 2
+        assert C.mac_bound(p) == 2 * (C.products(p) - in_limits + 2 * feedback) + acc_cost * rounded
     first = sums[0]
     longer = replace(first, terms=first.terms + first.terms[:1])  # one product more
     copy = next(a for a in plan.assigns if a.copy_of is not None)
     grown = replace(plan, assigns=tuple(longer if a is first else a for a in plan.assigns) + (copy,))
     assert C.products(grown) == C.products(plan) + 1
     assert C.mac_bound(grown) == C.mac_bound(plan) + 2  # a copy costs nothing
-    assert C.mac_bound(V.plan_for("pid", 16)) == 2 * C.products(V.plan_for("pid", 16)) + 2 * 2
 
 
 @pytest.mark.parametrize("tname", CORTEX_M)

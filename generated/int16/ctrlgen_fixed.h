@@ -13,6 +13,7 @@
 #ifndef CTRLGEN_FIXED_H
 #define CTRLGEN_FIXED_H
 
+#include <stdbool.h>
 #include <stdint.h>
 
 #ifdef __cplusplus
@@ -35,6 +36,16 @@ extern "C" {
 #endif
 
 /*
+ * CTRLGEN_USUAL(c): c, which fails only on a saturation (gcc and clang then lay the common path
+ * out straight, without a taken branch per assignment around the saturated cases).
+ */
+#if defined(__GNUC__)
+#define CTRLGEN_USUAL(c) (__builtin_expect((c) ? 1L : 0L, 1L) != 0L)
+#else
+#define CTRLGEN_USUAL(c) (c)
+#endif
+
+/*
  * floor(x / 2^s): the shifted operand is never negative (floor(x / 2^s) = ~(~x >> s) for x < 0),
  * so C99 defines every result, and gcc and clang emit one arithmetic shift for it. A deviation
  * from MISRA C:2012 rule 10.1 (a signed operand of >> and ~), see sil/misra.py: the forms on
@@ -53,16 +64,26 @@ CTRLGEN_INLINE int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
     return (x >= 0) ? (int32_t)(x >> s) : (int32_t)~(~x >> s);
 }
 
+/**
+ * x fits int32 iff its high word is the sign extension of its low word: one comparison of the
+ * high word (CMP with an ASR #31 operand on ARMv7-M), where a test of both 64-bit limits takes
+ * two 64-bit comparisons.
+ */
+CTRLGEN_INLINE bool ctrlgen_fits_i32(int64_t x)
+{
+    const uint64_t ux = (uint64_t)x;
+    const uint32_t sign_of_low = 0u - (((uint32_t)ux) >> 31u); /* all ones iff bit 31 is set */
+    return (uint32_t)(ux >> 32u) == sign_of_low;
+}
+
 /** Saturate an int64 accumulator to int32. */
 CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 {
-    int32_t r = (int32_t)INT32_MAX;
-    if ((x >= (int64_t)INT32_MIN) && (x <= (int64_t)INT32_MAX)) {
+    int32_t r;
+    if (CTRLGEN_USUAL(ctrlgen_fits_i32(x))) {
         r = (int32_t)x;
-    } else if (x < 0) {
-        r = (int32_t)INT32_MIN;
     } else {
-        /* r stays INT32_MAX */
+        r = (x < 0) ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
     }
     return r;
 }
@@ -149,10 +170,12 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 #endif
 
 /*
- * CTRLGEN_RES_REDO_TEST: the residue takes its slow path when t differs from the unsaturated
- * rounding (the test of t's saturation, which an inlining compiler shares), or, on an AVR, where
- * the helpers are not inlined and a 64-bit shift is a library call, when t is at a limit. Both
- * are exact: the slow path is right for any t at a limit, the fast one for any t not saturated.
+ * CTRLGEN_RES_REDO_TEST: the residue takes its slow path when the rounding does not fit the word
+ * (the test t's saturation made, which an inlining compiler shares; a test of t against the
+ * rounding would also be exact, but gcc then reads t as the 64-bit rounding and multiplies it as
+ * such), or, on an AVR, where the helpers are not inlined and a 64-bit shift is a library call,
+ * when t is at a limit. Both are exact: the slow path is right for any t at a limit, the fast one
+ * for any t not saturated.
  */
 #if defined(__AVR__)
 #define CTRLGEN_RES_REDO_TEST 0
@@ -162,21 +185,27 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 
 /**
  * The rounding residue sat(acc - t 2^s) of t = sat(floor((acc + 2^(s-1)) / 2^s)), for
- * 1 <= s <= 31, formed so that no intermediate can overflow (a static analyser sees it too):
- * while t is not saturated (t equals the unsaturated rounding, the test its saturation made,
- * which the compiler shares) the residue is the low s bits of acc + 2^(s-1), less 2^(s-1), and
- * s <= 31 needs only the low word of acc; a saturated t has the sign of acc, so acc - t 2^s
+ * 1 <= s <= 31, given acch = acc + 2^(s-1) (the sum the rounding shifted: the generated code
+ * starts it at half an LSB), formed so that no intermediate can overflow (a static analyser sees
+ * it too): while t is not saturated (t equals the unsaturated rounding, the test its saturation
+ * made, which the compiler shares) the residue is the low s bits of acch, less 2^(s-1), and
+ * s <= 31 needs only the low word of acch; a saturated t has the sign of acc, so acc - t 2^s
  * moves towards 0.
  */
-CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
+CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acch, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     int32_t r;
 #if CTRLGEN_RES_REDO_TEST
-    if ((int64_t)t != ctrlgen_asr_i64(acc + (int64_t)half, s)) {
+    if (CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acch, s)))) {
 #else
-    if ((t == INT32_MAX) || (t == INT32_MIN)) {
+    if (CTRLGEN_USUAL((t != INT32_MAX) && (t != INT32_MIN))) {
 #endif
+        const uint32_t mask = ((uint32_t)1 << s) - 1u;
+        const uint32_t low = (uint32_t)(uint64_t)acch & mask;
+        r = (int32_t)low - (int32_t)half;
+    } else {
+        const int64_t acc = acch - (int64_t)half;
         if (t == INT32_MAX) {
             const uint64_t scale = (uint64_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i32(acc - ((int64_t)INT32_MAX * (int64_t)scale)) : (int32_t)INT32_MIN;
@@ -185,24 +214,25 @@ CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
             const uint64_t min_scaled = (uint64_t)1 << min_shift; /* -INT32_MIN 2^s */
             r = (acc <= 0) ? ctrlgen_sat_i32(acc + (int64_t)min_scaled) : (int32_t)INT32_MAX;
         }
-    } else {
-        const uint32_t mask = ((uint32_t)1 << s) - 1u;
-        const uint32_t low = ((uint32_t)(uint64_t)acc + half) & mask;
-        r = (int32_t)low - (int32_t)half;
     }
     return r;
 }
 
-/** ctrlgen_res_i32 for an int32 accumulator and an int16 target, 1 <= s <= 15. */
-CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
+/** ctrlgen_res_i32 for an int32 sum and an int16 target, 1 <= s <= 15. */
+CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acch, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     int16_t r;
 #if CTRLGEN_RES_REDO_TEST
-    if ((int32_t)t != ctrlgen_asr_i32(acc + (int32_t)half, s)) {
+    if (CTRLGEN_USUAL((int32_t)t == ctrlgen_asr_i32(acch, s))) { /* an int32 word: here the equality is the cheaper test */
 #else
-    if ((t == INT16_MAX) || (t == INT16_MIN)) {
+    if (CTRLGEN_USUAL((t != INT16_MAX) && (t != INT16_MIN))) {
 #endif
+        const uint32_t mask = ((uint32_t)1 << s) - 1u;
+        const uint32_t low = (uint32_t)acch & mask;
+        r = (int16_t)((int32_t)low - (int32_t)half);
+    } else {
+        const int32_t acc = acch - (int32_t)half;
         if (t == INT16_MAX) {
             const uint32_t scale = (uint32_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i16(acc - ((int32_t)INT16_MAX * (int32_t)scale)) : (int16_t)INT16_MIN;
@@ -211,10 +241,6 @@ CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
             const uint32_t min_scaled = (uint32_t)1 << min_shift; /* -INT16_MIN 2^s */
             r = (acc <= 0) ? ctrlgen_sat_i16(acc + (int32_t)min_scaled) : (int16_t)INT16_MAX;
         }
-    } else {
-        const uint32_t mask = ((uint32_t)1 << s) - 1u;
-        const uint32_t low = ((uint32_t)acc + half) & mask;
-        r = (int16_t)((int32_t)low - (int32_t)half);
     }
     return r;
 }

@@ -133,11 +133,11 @@ def context(d: Design, plan: Plan) -> dict[str, Any]:
             else f"{t.source} = {_r(t.real)} (2^{-t.frac}; ideal {_ideal(t.ideal)})",
         }
 
-    limits = _limited_copies(plan)
+    limits = limited_copies(plan)
     assigns = []
     for pa in plan.assigns:
         tf = plan.formats[pa.target]
-        always, limit = _limit_terms(pa, limits)
+        always, limit = limit_terms(pa, limits)
         assigns.append(
             {
                 "target": pa.target,
@@ -283,13 +283,13 @@ def _init_at(plan: Plan) -> dict[str, Any]:
     return {"rows": rows, "zero": [s for s in plan.program.states if s not in listed], "u0": U0, "unused": unused}
 
 
-def _limited_copies(plan: Plan) -> dict[str, str]:
+def limited_copies(plan: Plan) -> dict[str, str]:
     """Limited variable -> the variable it limits, for the limits applied as exact copies
     (u = clamp(v)): there u == v unless the limit is active."""
     return {a.target: a.copy_of for a in plan.assigns if a.clamp is not None and a.copy_of is not None}
 
 
-def _limit_terms(pa, limits: dict[str, str]):
+def limit_terms(pa, limits: dict[str, str]):
     """The terms of ``pa`` split into those always computed and a limit correction
     c u - c v (u = clamp(v)), which is exactly 0 unless the limit is active, so the C adds it
     only then: (always, (u, v, (term c u, term -c v)) or None). The sum is exact in the
