@@ -195,16 +195,15 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acch, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
-    int32_t r;
+    /* the residue while t is not saturated, replaced below in the rare case it is */
+    const uint32_t mask = ((uint32_t)1 << s) - 1u;
+    const uint32_t low = (uint32_t)(uint64_t)acch & mask;
+    int32_t r = (int32_t)low - (int32_t)half;
 #if CTRLGEN_RES_REDO_TEST
-    if (CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acch, s)))) {
+    if (!CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acch, s)))) {
 #else
-    if (CTRLGEN_USUAL((t != INT32_MAX) && (t != INT32_MIN))) {
+    if ((t == INT32_MAX) || (t == INT32_MIN)) {
 #endif
-        const uint32_t mask = ((uint32_t)1 << s) - 1u;
-        const uint32_t low = (uint32_t)(uint64_t)acch & mask;
-        r = (int32_t)low - (int32_t)half;
-    } else {
         const int64_t acc = acch - (int64_t)half;
         if (t == INT32_MAX) {
             const uint64_t scale = (uint64_t)1 << s;
@@ -222,16 +221,15 @@ CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acch, int32_t t, unsigned s)
 CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acch, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
-    int16_t r;
+    /* the residue while t is not saturated, replaced below in the rare case it is */
+    const uint32_t mask = ((uint32_t)1 << s) - 1u;
+    const uint32_t low = (uint32_t)acch & mask;
+    int16_t r = (int16_t)((int32_t)low - (int32_t)half);
 #if CTRLGEN_RES_REDO_TEST
-    if (CTRLGEN_USUAL((int32_t)t == ctrlgen_asr_i32(acch, s))) { /* an int32 word: here the equality is the cheaper test */
+    if (!CTRLGEN_USUAL((int32_t)t == ctrlgen_asr_i32(acch, s))) { /* an int32 word: here the equality is the cheaper test */
 #else
-    if (CTRLGEN_USUAL((t != INT16_MAX) && (t != INT16_MIN))) {
+    if ((t == INT16_MAX) || (t == INT16_MIN)) {
 #endif
-        const uint32_t mask = ((uint32_t)1 << s) - 1u;
-        const uint32_t low = (uint32_t)acch & mask;
-        r = (int16_t)((int32_t)low - (int32_t)half);
-    } else {
         const int32_t acc = acch - (int32_t)half;
         if (t == INT16_MAX) {
             const uint32_t scale = (uint32_t)1 << s;
