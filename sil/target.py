@@ -165,8 +165,10 @@ def cost_main(generated: Path, as_json: bool, controllers: list[str] | None, che
         print()
         print(f"method: {COUNT_METHOD}.")
         print(
-            "bound: 2 instructions per product plus the rounding of each assignment (7 with a 64-bit accumulator, "
-            "2 with a 32-bit one), the Cortex-M4's multiply-accumulate bound; x M4 bound = max / bound. "
+            "bound: 2 instructions per product the step performs with no limit active (the limit corrections are "
+            "skipped then; each rounding-error feedback adds two: the residue added and the residue kept) plus the "
+            "rounding of each assignment (7 with a 64-bit accumulator, 2 with a 32-bit one), the Cortex-M4's "
+            "multiply-accumulate bound; x M4 bound = max / bound. "
             "stack used: the deepest stack word a step wrote, library calls included (the stack below the caller is "
             "painted with a pattern before each step); frame: the step's own frame from -fstack-usage."
         )

@@ -220,14 +220,15 @@ def format_summary(rows: list[CostRow], configs=CONFIGS) -> str:
     (min..max (mean) over the thesis scenario and the extremes), products, bound, best M4 ratio."""
     by = {(r.controller, r.target, r.opt): r for r in rows}
     controllers = list(dict.fromkeys(r.controller for r in rows))
-    head = ("controller", *(config_label(t, o) for t, o in configs), "products", "M4 bound", "best M4 max/bound")
+    head = ("controller", *(config_label(t, o) for t, o in configs), "products", "M4 bound", "best M4 mean/bound", "max/bound")
     body = []
     for c in controllers:
         cells = [by[(c, t, o)].instructions.cell() if (c, t, o) in by else "-" for t, o in configs]
         any_row = next(r for r in rows if r.controller == c)
         m4 = [by[(c, t, o)] for t, o in configs if t == "cortex-m4" and (c, t, o) in by]
         ratio = f"{min(r.ratio for r in m4):.2f}" if m4 else "-"
-        body.append((c, *cells, str(any_row.products), str(any_row.bound), ratio))
+        mean_ratio = f"{min(r.instructions.mean for r in m4) / any_row.bound:.2f}" if m4 else "-"
+        body.append((c, *cells, str(any_row.products), str(any_row.bound), mean_ratio, ratio))
     return _grid(head, body, 1)
 
 
