@@ -82,7 +82,10 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 {
     int32_t r;
     if (CTRLGEN_USUAL(ctrlgen_fits_i32(x))) {
-        r = (int32_t)x;
+        /* x from its low word (what it is when it fits), so that a static analyser needs no range of x */
+        const uint32_t low = (uint32_t)(uint64_t)x;
+        const uint32_t inv = ~low; /* -x - 1 when x < 0 */
+        r = (low <= (uint32_t)INT32_MAX) ? (int32_t)low : (-(int32_t)inv - 1);
     } else {
         r = (x < 0) ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
     }
