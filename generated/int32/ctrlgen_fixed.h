@@ -84,8 +84,12 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
     if (CTRLGEN_USUAL(ctrlgen_fits_i32(x))) {
         /* x from its low word (what it is when it fits), so that a static analyser needs no range of x */
         const uint32_t low = (uint32_t)(uint64_t)x;
-        const uint32_t inv = ~low; /* -x - 1 when x < 0 */
-        r = (low <= (uint32_t)INT32_MAX) ? (int32_t)low : (-(int32_t)inv - 1);
+        if (low <= (uint32_t)INT32_MAX) {
+            r = (int32_t)low;
+        } else {
+            const uint32_t minus_x_less_1 = UINT32_MAX - low; /* -x - 1 < 2^31 */
+            r = -(int32_t)minus_x_less_1 - 1;
+        }
     } else {
         r = (x < 0) ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
     }
