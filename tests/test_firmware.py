@@ -108,7 +108,7 @@ def test_avr_firmware_prints_the_sil_trajectory(job, built, nominal):
     b = built[job]
     plan = b.plan
     got = avr.run_avr_example(nominal, plan, GENERATED / f"int{plan.word}", SHORT)
-    want = expected_lines(run_c(b, nominal, SHORT, hold=hold_of(plan)))
+    want = expected_lines(run_c(b, SHORT, hold=hold_of(plan)))
     assert len(want) == 59 + 2
     assert got.lines == want  # every input and output integer, no missed sample or DAC slot
     assert got.fits and 0 < got.stack < 1024

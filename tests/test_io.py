@@ -14,6 +14,7 @@ from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.bumpless import init_at_ints, init_plan, set_bittrue_state
 from ctrlgen.fixed.plan import make_plan
+from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.build import STRICT, build, compilers
 from ctrlgen.sil.scenario import Scenario
 from ctrlgen.sil.sil import bittrue_replay, run_c
@@ -32,7 +33,7 @@ def io_design():
 
 @pytest.fixture(scope="module")
 def io_plans(io_design):
-    return {(n, w): make_plan(io_design, n, w) for n in CONTROLLERS for w in (32, 16)}
+    return {(n, w): make_plan(realize_controller(io_design, n), w) for n in CONTROLLERS for w in (32, 16)}
 
 
 # the thesis scenario's reference step, load step and noise, in half its length
@@ -45,7 +46,7 @@ def test_sil_bit_exact_within_bounds(io_design, io_plans, name, word):
     """The C (counts in, codes out, the plant driven by the codes' real u) equals its bit-true
     model, and stays within the plan's bounds of the float controller with its coefficients."""
     plan = io_plans[(name, word)]
-    run = run_c(build(io_design, plan), io_design, SHORT)
+    run = run_c(build(plan), SHORT)
     bits, bt = bittrue_replay(plan, run)
     assert bits == 0 and sum(bt.saturations.values()) == 0 and sum(bt.clamps.values()) == 0
     assert run.ins[:, 1:].max() > 200 and run.outs[:, 0].min() >= 0 and run.outs[:, 0].max() <= 4095  # counts and codes
@@ -81,18 +82,18 @@ def test_counts_and_codes_are_the_converters_words(io_plans):
 
 
 def test_header_states_the_codes(io_design, io_plans):
-    h = render(io_design, io_plans[("pfoh_lqg", 32)]).files["pfoh_lqg32.h"]
+    h = render(io_plans[("pfoh_lqg", 32)]).files["pfoh_lqg32.h"]
     assert "#define PFOH_LQG32_U_MIN INT32_C(0)" in h and "#define PFOH_LQG32_U_MAX INT32_C(4095)" in h
     assert '#define PFOH_LQG32_U_UNIT "DAC code"' in h and '#define PFOH_LQG32_Y1_UNIT "counts"' in h
     assert "PFOH_LQG32_U_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 204.75 + 2047.5)" in h
     assert "PFOH_LQG32_Y2_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 500.0)" in h
     assert "out.u: DAC codes 0..4095, 204.75 codes per unit of u" in h
-    c = render(io_design, io_plans[("pfoh_lqg", 32)]).files["pfoh_lqg32.c"]
+    c = render(io_plans[("pfoh_lqg", 32)]).files["pfoh_lqg32.c"]
     assert "ctrlgen_clamp_i32(in->y1, (-INT32_C(2048)), INT32_C(2047)) * INT32_C(1048576)" in c
 
 
 def test_from_real_macros_compile_to_the_codes(io_design, io_plans, tmp_path):
-    rendered = render(io_design, io_plans[("pi", 32)])
+    rendered = render(io_plans[("pi", 32)])
     files, _ = generate_files(io_design.config, io_design, io_plans, words=(32,), controllers=("pi",))
     for name, text in files.items():
         if name.startswith("int32/"):
@@ -108,7 +109,7 @@ def test_from_real_macros_compile_to_the_codes(io_design, io_plans, tmp_path):
     subprocess.run([cc, *STRICT, "-o", "m", "m.c", "pi32.c"], cwd=tmp_path, check=True)
     out = subprocess.run(["./m"], cwd=tmp_path, check=True, capture_output=True, text=True).stdout.split()
     assert [int(x) for x in out] == [0, 2048, 4095, 250, math.floor(-0.5 + 0.5)]
-    assert rendered.context["interface"]["digest"] != render(design_all(config_from_dict({})), make_plan(design_all(config_from_dict({})), "pi", 32)).context["interface"]["digest"]
+    assert rendered.context["interface"]["digest"] != render(make_plan(realize_controller(design_all(config_from_dict({})), "pi"), 32)).context["interface"]["digest"]
 
 
 @pytest.mark.parametrize("name, word", [("pi", 16), ("zoh_lqg", 32)])
@@ -116,7 +117,7 @@ def test_bumpless_start_from_counts_and_a_code(io_design, io_plans, name, word):
     """init_at(r, y counts..., u0 code): the C equals its bit-true model, and the next step
     writes u0's code (within a code)."""
     plan = io_plans[(name, word)]
-    b = build(io_design, plan)
+    b = build(plan)
     st, inp, out = (b.ffi.new(f"{b.prefix}_{x} *") for x in ("state", "in", "out"))
     bt = BitTrue(plan)
     r = plan.formats["r"].to_int(0.3)
@@ -177,7 +178,7 @@ def test_per_controller_io_and_unsigned_adc():
     io = IO | {"adc_signed": False}
     cfg = config_from_dict({"controller": [{"name": "loop", "kind": "thesis_pi", "io": io}, {"name": "plain", "kind": "thesis_pi"}]})
     d = design_all(cfg)
-    a, b = make_plan(d, "loop", 16), make_plan(d, "plain", 16)
+    a, b = make_plan(realize_controller(d, "loop"), 16), make_plan(realize_controller(d, "plain"), 16)
     assert a.formats["y"].zero == 2048 << 3 and not b.formats["y"].raw
     bt = BitTrue(a)
     assert bt.step_int([0, 2048])[bt.outputs["u"]] == 2048  # y = 0 m at count 2048: u = 0
