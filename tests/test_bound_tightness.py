@@ -32,7 +32,7 @@ def test_aligned_quantization_of_the_measurements_only_where_the_noise_allows(no
     """With n_max below an LSB of the measurement the sensor cannot be steered: only r's
     quantization is aligned and the error stays below the r part of the bound."""
     plan = plans32_16[("pi", 16)]
-    quiet = dataclasses.replace(plan, bounds=plan.bounds | {"n_max": 0.0})
+    quiet = dataclasses.replace(plan, bounds=dataclasses.replace(plan.bounds, n_max=0.0))
     sc = aligned_quantization(nominal, quiet)
     assert not sc.noise_table.any()
     observed = compare_plan(nominal, plan, sc)["fixed_vs_quantized"]["y2"]
