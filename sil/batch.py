@@ -124,9 +124,12 @@ def batch_bittrue(plan: Plan, ins: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
             pa.shift,
             pa.clamp,
             (index[pa.residue], index[p.next_of(pa.residue)]) if pa.residue else None,
+            pa.offset,
         )
         for pa in plan.assigns
     ]
+    raw = p.raw_words  # [io]: an ADC count is clamped to the converter's words and shifted into its format
+    entry = [(k, raw[i].words, plan.formats[i].frac) for k, i in enumerate(p.inputs) if i in raw]
     N, K, _ = ins.shape
     lo_w, hi_w = -(1 << (plan.word - 1)), (1 << (plan.word - 1)) - 1
     v = np.zeros((N, len(index)), dtype=np.int64)
@@ -140,11 +143,14 @@ def batch_bittrue(plan: Plan, ins: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     clamps = np.zeros(N, dtype=np.int64)
     for k in range(K):
         v[:, ii] = ins[:, k]
-        for target, idx, c, shift, clamp, residue in ops:
+        for j, (lo_c, hi_c), frac in entry:
+            v[:, ii[j]] = np.minimum(np.maximum(ins[:, k, j], lo_c), hi_c) << frac
+        for target, idx, c, shift, clamp, residue, offset in ops:
             acc = v[:, idx] @ c
             if residue is not None:  # rounding-error feedback, as in BitTrue
                 acc = acc + v[:, residue[0]]
                 before = acc
+            acc = acc + offset  # [io]: the converters' zero counts (0 otherwise)
             if shift > 0:
                 acc = (acc + (1 << (shift - 1))) >> shift
             elif shift < 0:

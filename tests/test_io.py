@@ -4,6 +4,7 @@ import math
 import re
 import subprocess
 
+import numpy as np
 import pytest
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import generate_files
@@ -15,6 +16,7 @@ from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.bumpless import init_at_ints, init_plan, set_bittrue_state
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.realization.spec import realize_controller
+from ctrlgen.sil.batch import batch_bittrue
 from ctrlgen.sil.build import STRICT, build, compilers
 from ctrlgen.sil.scenario import Scenario
 from ctrlgen.sil.sil import bittrue_replay, run_c
@@ -49,6 +51,9 @@ def test_sil_bit_exact_within_bounds(io_design, io_plans, name, word):
     run = run_c(build(plan), SHORT)
     bits, bt = bittrue_replay(plan, run)
     assert bits == 0 and sum(bt.saturations.values()) == 0 and sum(bt.clamps.values()) == 0
+    # the campaigns' replay over many plants at once follows the converters too
+    outs, states, _, _ = batch_bittrue(plan, run.ins[None].astype(np.int64))
+    assert (outs[0] == run.outs).all() and (states[0] == run.states).all()
     assert run.ins[:, 1:].max() > 200 and run.outs[:, 0].min() >= 0 and run.outs[:, 0].max() <= 4095  # counts and codes
     quant = simulate_program(io_design, name, plan.quantized_program(), SHORT)
     assert abs(run.u - quant.u).max() <= plan.error_bound["u"]
