@@ -12,8 +12,11 @@ a property of the loop with a quantizer, and a finer input format scales it with
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from ctrlgen.design.designs import Design
+from ctrlgen.fixed.arith import Format
 from ctrlgen.sil.scenario import Scenario
 from ctrlgen.sil.simulate import float_controller, simulate_float, simulate_plan, simulate_with
 
@@ -26,15 +29,20 @@ WINDOW = (50.0, 60.0)
 
 class InputQuantizer:
     """A float controller behind the generated C's input conversion: r and each measurement
-    rounded to the nearest multiple of its LSB (halves up)."""
+    converted into its format and back (:meth:`Format.to_int`: nearest, halves up, saturated)."""
 
-    def __init__(self, controller, lsbs: list[float]):
-        self.controller, self.lsbs = controller, np.asarray(lsbs, dtype=float)
+    def __init__(self, controller, formats: list[Format]):
+        self.controller, self.formats = controller, formats
 
     def step(self, r: float, y) -> float:
         meas = np.atleast_1d(np.asarray(y, dtype=float))
-        q = np.floor(np.concatenate([[r], meas]) / self.lsbs + 0.5) * self.lsbs
-        return self.controller.step(float(q[0]), q[1:] if len(q) > 2 else float(q[1]))
+        q = [f.to_real(f.to_int(float(x))) for f, x in zip(self.formats, [r, *meas])]
+        return self.controller.step(q[0], np.asarray(q[1:]) if len(q) > 2 else q[1])
+
+
+def _finer(f: Format, bits: int) -> Format:
+    """``f`` with ``bits`` more fraction bits and the same range."""
+    return dataclasses.replace(f, word=f.word + bits, frac=f.frac + bits, zero=f.zero * 2.0**bits)
 
 
 def deviation(trace, reference, lsb: float, column: int, window: tuple[float, float] = WINDOW) -> dict[str, float]:
@@ -45,23 +53,24 @@ def deviation(trace, reference, lsb: float, column: int, window: tuple[float, fl
     return {"max_lsb": float(np.abs(e).max()), "mean_lsb": float(e.mean()), "cycle_lsb": float(np.ptp(e) / 2.0)}
 
 
-def steady_state(d: Design, plan, fixed=None, reference=None, scale: float = 1.0) -> dict[str, object]:
+def steady_state(d: Design, plan, fixed=None, reference=None, finer_bits: int = 0) -> dict[str, object]:
     """The steady state of ``plan``'s integer loop (``fixed``: a trace of the generated C on
     :data:`QUIET`; default the bit-true model's) and its floor, both against the float design
     (``reference``: its trace on QUIET), in LSB of the tracked output's input format.
-    ``scale`` multiplies the input LSBs of the floor (for the check that the floor follows them)."""
+    ``finer_bits`` gives the floor's input formats that many more fraction bits (for the check
+    that the floor follows their LSB)."""
     name = plan.controller
     ref = reference if reference is not None else simulate_float(d, name, QUIET, substeps=1)
     fx = fixed if fixed is not None else simulate_plan(d, plan, QUIET)[0]
     inputs = plan.program.inputs
-    lsbs = [plan.formats[i].lsb * scale for i in inputs]
-    floor = simulate_with(d, name, InputQuantizer(float_controller(d, name), lsbs), QUIET, substeps=1)
+    formats = [_finer(plan.formats[i], finer_bits) for i in inputs]
+    floor = simulate_with(d, name, InputQuantizer(float_controller(d, name), formats), QUIET, substeps=1)
     col = d.plant.tracked
     lsb = plan.formats[plan.program.measures[-1]].lsb
     return {
         "lsb": lsb,
         "measured": deviation(fx, ref, lsb, col),
-        "floor": deviation(floor, ref, lsb * scale, col),
+        "floor": deviation(floor, ref, lsb * 2.0**-finer_bits, col),
     }
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ctrlgen.fixed.arith import Format
 from ctrlgen.sil.steady import InputQuantizer, deviation, steady_state
 
 
@@ -31,7 +32,7 @@ def test_input_quantizer_rounds_halves_up():
             seen.append((r, y))
             return 0.0
 
-    InputQuantizer(Echo(), [0.25, 0.5, 0.5]).step(0.125, [0.25, -0.25])
+    InputQuantizer(Echo(), [Format(16, 2), Format(16, 1), Format(16, 1)]).step(0.125, [0.25, -0.25])
     assert seen[0][0] == 0.25 and list(seen[0][1]) == [0.5, 0.0]
 
 
@@ -53,7 +54,7 @@ def test_the_floor_follows_the_input_lsb(nominal, plans32_16):
     LSB) but stays above 1 LSB of its own: the cycle is set by the quantization, whatever the
     format, so no 16-bit input format brings this loop within 1 LSB."""
     plan = plans32_16[("zoh_lqg", 16)]
-    fine = steady_state(nominal, plan, scale=1.0 / 16.0)["floor"]
+    fine = steady_state(nominal, plan, finer_bits=4)["floor"]
     assert fine["max_lsb"] > 1.0
     assert fine["max_lsb"] / 16.0 < 0.15
 
