@@ -23,10 +23,8 @@ from ctrlgen.codegen.render import prefix_for, render_template
 from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.plan import Plan
-from ctrlgen.sil.firmware import MEASURED, hold_of
-from ctrlgen.sil.loop import output_noise
+from ctrlgen.sil.firmware import MEASURED, example
 from ctrlgen.sil.scenario import Scenario
-from ctrlgen.sil.sil import disturbance_effect, hold_terms
 from ctrlgen.sil.target_run import AVR_HZ, emulate
 from ctrlgen.sil.target_toolchain import (
     DEFAULT_OPT,
@@ -75,10 +73,9 @@ def timer2(h: float, m: int) -> tuple[int, int]:
 
 def render_avr_example(d: Design, plan: Plan, scenario: Scenario = QUIET_THESIS) -> str:
     """The example's C for ``plan`` on ``scenario`` (refused, naming why, if the device cannot run it)."""
-    h, m = plan.program.h, d.config.pfoh.dac_updates
-    k = int(round(scenario.t_end / h)) + 1
-    t = np.arange(k) * h
-    if np.any(output_noise(scenario, t, np.arange(k), d.plant.p) != 0.0):
+    ex = example(d, plan, scenario)  # the arrays the SIL harness gets, as for the M4 example
+    h, m, k = plan.program.h, ex.m, ex.steps
+    if np.any(ex.noise != 0.0):
         raise TargetError(f"scenario {scenario.name}: the ATmega328P example runs scenarios without measurement noise")
     if d.plant.n != 4 or d.plant.p != 2 or k >= 0xFFFF:
         raise TargetError(f"scenario {scenario.name}: the example is for the two-mass plant and fewer than 65535 samples")
@@ -87,14 +84,13 @@ def render_avr_example(d: Design, plan: Plan, scenario: Scenario = QUIET_THESIS)
         raise TargetError(f"h = {h:g} s is longer than Timer1 reaches at {AVR_HZ} Hz")
     pre, t2_ticks = timer2(h, m)
     gl = pfoh(d.plant.A, d.plant.B_load, h).Gamma[:, 0]  # as disturbance_effect
-    dk = np.asarray(scenario.d(t), dtype=float)
-    w = disturbance_effect(d.plant, h, scenario, k)
+    dk = np.asarray(scenario.d(np.arange(k) * h), dtype=float)
+    w = ex.w
     inside = [i for i in range(k) if np.any(w[i].view(np.uint64) != (dk[i] * gl).view(np.uint64))]
-    g_s, g_e, g_slot = hold_terms(d.plant, h, hold_of(plan), m)
     fr = {v: plan.formats[v].frac for v in plan.program.inputs}
     return render_template(
         "firmware/atmega328p_example.c.j2",
-        prefix=prefix_for(plan.controller, plan.word, d.config),
+        prefix=ex.prefix,
         scenario=scenario.name,
         mhz=AVR_HZ // 1_000_000,
         word=plan.word,
@@ -109,14 +105,14 @@ def render_avr_example(d: Design, plan: Plan, scenario: Scenario = QUIET_THESIS)
         pfoh=plan.controller == "pfoh_lqg",
         slot_type="uint16_t" if plan.word == 16 else "uint32_t",
         steps=k,
-        phi=[_lits(row) for row in pfoh(d.plant.A, d.plant.B, h).Phi],
-        cy=[_lits(row) for row in np.asarray(d.plant.C, dtype=float)],
-        g_start=_lits(g_s),
-        g_end=_lits(g_e),
-        g_slot=[_lits(row) for row in g_slot],
+        phi=[_lits(row) for row in ex.phi],
+        cy=[_lits(row) for row in ex.cy],
+        g_start=_lits(ex.g_start),
+        g_end=_lits(ex.g_end),
+        g_slot=[_lits(row) for row in ex.g_slot],
         g_load=_lits(gl),
         u_lsb=f64_literal(2.0 ** -plan.formats[plan.u_var].frac),
-        r_changes=_changes(np.asarray(scenario.r(t), dtype=float)),
+        r_changes=_changes(ex.r),
         d_changes=_changes(dk),
         w_inside=[(i, _lits(w[i])) for i in inside],
         frac=fr,
