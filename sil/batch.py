@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.sampling import pfoh
+from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.realization.program import Program
@@ -114,29 +115,13 @@ def batch_bittrue(plan: Plan, ins: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     Returns (outs N x K x outputs, states N x K x states after each step, saturations N,
     limit engagements N), with BitTrue's semantics and counting.
     """
-    p = plan.program
-    index = {v: k for k, v in enumerate(p.variables)}
-    ops = [
-        (
-            index[pa.target],
-            np.array([index[t.var] for t in pa.terms], dtype=int),
-            np.array([t.coef for t in pa.terms], dtype=np.int64),
-            pa.shift,
-            pa.clamp,
-            (index[pa.residue], index[p.next_of(pa.residue)]) if pa.residue else None,
-            pa.offset,
-        )
-        for pa in plan.assigns
-    ]
-    raw = p.raw_words  # [io]: an ADC count is clamped to the converter's words and shifted into its format
-    entry = [(k, raw[i].words, plan.formats[i].frac) for k, i in enumerate(p.inputs) if i in raw]
+    bt = BitTrue(plan)  # its tables of the program: one reading of the plan for both replays
+    ops = [(target, np.array([j for _, j in terms], dtype=int), np.array([c for c, _ in terms], dtype=np.int64), *rest) for target, terms, *rest in bt.ops]
+    entry = [(k, *e) for k, e in enumerate(bt.entry) if e is not None]  # [io]: (input, ADC words, frac)
     N, K, _ = ins.shape
     lo_w, hi_w = -(1 << (plan.word - 1)), (1 << (plan.word - 1)) - 1
-    v = np.zeros((N, len(index)), dtype=np.int64)
-    ii = [index[i] for i in p.inputs]
-    st = [index[s] for s in p.states]
-    nx = [index[p.next_of(s)] for s in p.states]
-    oo = [index[var] for _, var in p.outputs]
+    v = np.zeros((N, len(bt.names)), dtype=np.int64)
+    ii, st, nx, oo = bt.inputs, bt.states, bt.nexts, list(bt.outputs.values())
     outs = np.zeros((N, K, len(oo)), dtype=np.int64)
     states = np.zeros((N, K, len(st)), dtype=np.int64)
     sats = np.zeros(N, dtype=np.int64)
