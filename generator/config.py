@@ -182,11 +182,15 @@ def _code_range(bits: int | None, signed: bool) -> tuple[int, int, int]:
 
 @dataclass(frozen=True)
 class FixedConfig:
-    """Word length of the generated C (32 or 16) and the headroom bits above every
-    guaranteed range."""
+    """Word length of the generated C (32 or 16), the headroom bits above every guaranteed
+    range, and the accuracy the application asks of the tracked output: ``max_error_y`` bounds
+    |y2 - y2 of the ideal float design| (in the output's unit, m on the two-mass plant). The
+    plan picks the cheapest offset-free realization whose proven bound meets it, or else the
+    most accurate (0: always the most accurate)."""
 
     word: int = 32
     margin_bits: int = 1
+    max_error_y: float = 1e-6
 
 
 @dataclass(frozen=True)
@@ -471,6 +475,7 @@ _RULES: dict[str, dict[str, Any]] = {
     "fixed": {
         "word": _word,
         "margin_bits": lambda k, v: _integer(k, v, 0, 8),
+        "max_error_y": _in(1e-12, 1e6, zero=True),
     },
     "prefix": {"pi": _prefix, "pid": _prefix, "zoh_lqg": _prefix, "pfoh_lqg": _prefix},
 }

@@ -282,6 +282,7 @@ def controller_spec(d: Design, name: str) -> ControllerSpec:
         reference=kind.reference(d, e),
         word=cfg.fixed.word,
         margin_bits=cfg.fixed.margin_bits,
+        max_error_y=cfg.fixed.max_error_y,
     )
 
 

@@ -2,16 +2,8 @@
 ``<prefix>_step`` (counted on QEMU, bit-exact with the model in the same run), .text, stack
 frames, and the distance to the multiply-accumulate bound of the plan.
 
-The bound (for the Cortex-M4, whose SMLAL/SMLABB accumulate a product in one instruction)
-counts what the shipped program multiplies on its common path (no limit active): 2
-instructions (load, multiply-accumulate) per product of every assignment that is not an exact
-copy, except the limit corrections c u - c v (the C adds them only while the limit is active,
-they are 0 otherwise), and per rounding-error feedback two more products (the residue added to
-the sum, and the residue acc - t 2^s kept for the next step); plus the rounding of each such
-assignment: with a 64-bit accumulator (32-bit words) 7 (start the sum at half an LSB: 2; shift
-the 64-bit sum to the word: 2; saturate with one high-word test: 3), with a 32-bit accumulator
-(16-bit words) 2 (half an LSB; SSAT with its shift). Stores of outputs and states, clamps and
-copies are free.
+The bound and its instruction counting are the generator's cost model
+(:mod:`ctrlgen.fixed.cost`), by which the plan also weighs its realizations.
 """
 
 from __future__ import annotations
@@ -21,8 +13,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ctrlgen.codegen.generate import WORD_DIRS
-from ctrlgen.codegen.render import limit_terms, limited_copies
 from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.fixed.cost import (  # noqa: F401 (the cost model, re-exported for the target report)
+    ROUNDING_INSTRUCTIONS,
+    executed_products,
+    limit_products,
+    mac_bound,
+    products,
+    residue_products,
+    rounded_assignments,
+)
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.target_run import EmulatedRun, run_emulated
 from ctrlgen.sil.target_toolchain import GENERATED, TARGETS, Target, TargetError
@@ -30,7 +30,6 @@ from ctrlgen.sil.target_vectors import Inputs, input_sequence, nominal, plan_for
 
 # (target, optimisation level) of the cost table, in its column order
 CONFIGS = (("cortex-m4", "-O2"), ("cortex-m4", "-Os"), ("cortex-m0plus", "-Os"), ("cortex-m0plus", "-O2"))
-ROUNDING_INSTRUCTIONS = {64: 7, 32: 2}  # by accumulator width (module doc)
 STAT_PARTS = ("realistic", "extremes")  # the min, mean, max of the table are over these inputs
 COUNT_METHOD = (
     "executed instructions counted on QEMU with -icount shift=10 (each instruction advances the virtual clock "
@@ -39,36 +38,6 @@ COUNT_METHOD = (
     "cross-checked (tests, --check-count) against QEMU's single-step execution log (-singlestep -d exec,nochain, "
     "one line per executed instruction)"
 )
-
-
-def products(plan: Plan) -> int:
-    """Number of products C * V in one step: the terms of every assignment that is not an exact copy."""
-    return sum(len(a.terms) for a in plan.assigns if a.copy_of is None)
-
-
-def limit_products(plan: Plan) -> int:
-    """The products of the limit corrections c u - c v, which the C computes only while the limit is active."""
-    limits = limited_copies(plan)
-    return sum(len(limit_terms(a, limits)[1][2]) for a in plan.assigns if a.copy_of is None and limit_terms(a, limits)[1])
-
-
-def residue_products(plan: Plan) -> int:
-    """Two per rounding-error feedback: the residue added to the sum, and the new residue acc - t 2^s."""
-    return 2 * sum(1 for a in plan.assigns if a.residue)
-
-
-def executed_products(plan: Plan) -> int:
-    """The products of the common path (module doc)."""
-    return products(plan) - limit_products(plan) + residue_products(plan)
-
-
-def rounded_assignments(plan: Plan) -> int:
-    return sum(1 for a in plan.assigns if a.copy_of is None)
-
-
-def mac_bound(plan: Plan) -> int:
-    """Instructions of a step at the multiply-accumulate bound on the Cortex-M4 (module doc)."""
-    return 2 * executed_products(plan) + ROUNDING_INSTRUCTIONS[plan.arith.acc] * rounded_assignments(plan)
 
 
 @dataclass

@@ -18,6 +18,7 @@ from ctrlgen.codegen.templates import environment as _templates
 from ctrlgen.config import Config
 from ctrlgen.design.poles import format_poles
 from ctrlgen.fixed.bumpless import U0, init_plan
+from ctrlgen.fixed.cost import limit_terms, limited_copies
 from ctrlgen.fixed.plan import Plan
 
 HELPER_HEADER = "ctrlgen_fixed.h"
@@ -312,25 +313,6 @@ def _init_at(plan: Plan) -> dict[str, Any]:
     used = {t["var"] for r in rows for t in r["terms"]}
     unused = [v for v in [*plan.program.inputs, U0] if v not in used]
     return {"rows": rows, "zero": [s for s in plan.program.states if s not in listed], "u0": U0, "unused": unused}
-
-
-def limited_copies(plan: Plan) -> dict[str, str]:
-    """Limited variable -> the variable it limits, for the limits applied as exact copies
-    (u = clamp(v)): there u == v unless the limit is active."""
-    return {a.target: a.copy_of for a in plan.assigns if a.clamp is not None and a.copy_of is not None}
-
-
-def limit_terms(pa, limits: dict[str, str]):
-    """The terms of ``pa`` split into those always computed and a limit correction
-    c u - c v (u = clamp(v)), which is exactly 0 unless the limit is active, so the C adds it
-    only then: (always, (u, v, (term c u, term -c v)) or None). The sum is exact in the
-    accumulator whatever the order (its bound is the sum of the terms' magnitudes)."""
-    by_var = {t.var: t for t in pa.terms}
-    for u, v in limits.items():
-        tu, tv = by_var.get(u), by_var.get(v)
-        if tu is not None and tv is not None and tu.coef == -tv.coef and len(by_var) == len(pa.terms):
-            return tuple(t for t in pa.terms if t is not tu and t is not tv), (u, v, (tu, tv))
-    return pa.terms, None
 
 
 def _realization_lines(plan: Plan) -> list[str]:

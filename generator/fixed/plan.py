@@ -40,6 +40,7 @@ from ctrlgen.config import SignalsConfig
 from ctrlgen.errors import PlanError, numeric_stage
 from ctrlgen.fixed.arith import Arith, Format, arith_for
 from ctrlgen.fixed.converters import check_raw_ranges, raw_formats, raw_limits
+from ctrlgen.fixed.cost import mac_bound
 from ctrlgen.fixed.l1 import l1_gains
 from ctrlgen.fixed.linear import LoopModel, error_inputs, loop_model, plant_outputs
 from ctrlgen.fixed.scaling import (
@@ -154,6 +155,8 @@ class Plan:
     """Every realization the plan evaluated, with its bounds (the chosen one included)."""
     tracked: str = "y2"
     """The plant output that follows r (a key of the error bounds: y1 .. yp)."""
+    selection: Selection | None = None
+    """Which rule picked this realization among the candidates (:func:`select`)."""
 
     @property
     def realization(self) -> str:
@@ -197,6 +200,8 @@ class Plan:
             )
         if self.double_words:
             out.append(f"read as double words (state + residue) wherever they are read: {', '.join(self.double_words)}")
+        if self.selection is not None and self.selection.fallback:
+            out.append(self.selection.text())
         for v, (rng, bits) in self.authority.items():
             if not v.endswith("_next"):
                 out.append(
@@ -532,16 +537,71 @@ def candidate_row(plan: Plan) -> dict[str, Any]:
         "coefficient_bound_y2": cb[y],
         "coefficient_bound_u": cb["u"],
         "multiplies": plan.multiplies,
+        "cost": mac_bound(plan),
         "state_words": plan.state_words,
         "feedback": [a.target for a in plan.assigns if a.residue],
     }
 
 
-def _score(plan: Plan) -> tuple:
+def _most_accurate(row: dict[str, Any]) -> tuple:
     """Offset-free first, then the smaller bound on y2 (against the ideal design), then on u,
     then fewer multiplies."""
-    row = candidate_row(plan)
     return (not row["offset_free"], row["bound_y2"], row["bound_u"], row["multiplies"])
+
+
+def _cheapest(row: dict[str, Any]) -> tuple:
+    """The smaller cost (instructions at the multiply-accumulate bound), then fewer state
+    words, then the smaller bound on y2."""
+    return (row["cost"], row["state_words"], row["bound_y2"])
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The rule that picked a realization: ``rule`` is "forced", "only", "cheapest" (the
+    cheapest offset-free candidate whose bound on the tracked output meets ``max_error_y``)
+    or "most accurate" (``max_error_y`` 0, or no such candidate: ``fallback``)."""
+
+    rule: str
+    max_error_y: float
+    tracked: str = "y2"
+    bound: float = 0.0
+    """The chosen candidate's bound on the tracked output against the ideal design."""
+    fallback: bool = False
+
+    def text(self) -> str:
+        req = f"fixed.max_error_y = {self.max_error_y:.3g}"
+        y = self.tracked
+        if self.rule == "forced":
+            return "forced (--realization)"
+        if self.rule == "only":
+            return "the only realization of this controller"
+        if self.rule == "cheapest":
+            return f"the cheapest offset-free candidate whose bound on {y} ({self.bound:.3g}) meets {req}"
+        if self.fallback:
+            return (
+                f"realization choice: no offset-free candidate's bound on {y} meets {req}; "
+                f"the most accurate is used (bound on {y} {self.bound:.3g})"
+            )
+        return f"the most accurate candidate ({req})"
+
+    def to_json(self) -> dict[str, Any]:
+        return {"rule": self.rule, "max_error_y": self.max_error_y, "bound": self.bound, "fallback": self.fallback, "text": self.text()}
+
+
+def select(rows: list[dict[str, Any]], max_error_y: float, forced: bool = False, tracked: str = "y2") -> tuple[dict[str, Any], Selection]:
+    """The candidate row to ship and the rule that picked it. With ``max_error_y`` > 0, the
+    cheapest (:func:`_cheapest`) candidate that is not proven to have an offset and whose
+    bound on the tracked output is at most ``max_error_y``: accuracy the application does
+    not ask for is not paid for in instructions. Otherwise the most accurate
+    (:func:`_most_accurate`)."""
+    if forced or len(rows) == 1:
+        return rows[0], Selection("forced" if forced else "only", max_error_y, tracked, rows[0]["bound_y2"])
+    meeting = [r for r in rows if r["offset_free"] is not False and r["bound_y2"] <= max_error_y]
+    if max_error_y > 0 and meeting:
+        best = min(meeting, key=_cheapest)
+        return best, Selection("cheapest", max_error_y, tracked, best["bound_y2"])
+    best = min(rows, key=_most_accurate)
+    return best, Selection("most accurate", max_error_y, tracked, best["bound_y2"], fallback=max_error_y > 0)
 
 
 def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
@@ -611,13 +671,20 @@ def _feedback_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> 
 
 
 @numeric_stage("plan", PlanError)
-def make_plan(realized: Realized, word: int | None = None, margin_bits: int | None = None, realization: str | None = None) -> Plan:
-    """Plan the controller of ``realized`` (word and margin default to the config's [fixed],
-    which its spec carries).
+def make_plan(
+    realized: Realized,
+    word: int | None = None,
+    margin_bits: int | None = None,
+    realization: str | None = None,
+    max_error_y: float | None = None,
+) -> Plan:
+    """Plan the controller of ``realized`` (word, margin and the accuracy asked default to the
+    config's [fixed], which its spec carries).
 
-    Every realization of ``realized`` is planned and the best is returned (offset-free first,
-    then the smallest bound on y2 against the ideal design), with all of them in
-    ``candidates``; ``realization`` forces one.
+    Every realization of ``realized`` is planned and one is returned by the rule of
+    :func:`select` (the cheapest offset-free one whose bound on the tracked output meets
+    ``max_error_y``, else the most accurate), with all of them in ``candidates`` and the
+    rule in ``selection``; ``realization`` forces one.
 
     Raises
     ------
@@ -627,6 +694,7 @@ def make_plan(realized: Realized, word: int | None = None, margin_bits: int | No
     spec, controller = realized.spec, realized.controller
     word = word or spec.word
     margin = spec.margin_bits if margin_bits is None else margin_bits
+    max_error_y = spec.max_error_y if max_error_y is None else max_error_y
     try:
         arith = arith_for(word)
     except ValueError as exc:
@@ -650,11 +718,11 @@ def make_plan(realized: Realized, word: int | None = None, margin_bits: int | No
             errors[name] = str(exc)
     if not plans:
         raise PlanError(next(iter(errors.values())))
-    best = min(plans.values(), key=_score)
-    rows = tuple(candidate_row(plans[n]) for n in names if n in plans) + tuple(
-        {"realization": n, "error": e} for n, e in errors.items()
-    )
-    return replace(best, candidates=rows)
+    planned = [candidate_row(plans[n]) for n in names if n in plans]
+    tracked = next(iter(plans.values())).tracked
+    row, selection = select(planned, max_error_y, forced=realization is not None, tracked=tracked)
+    rows = tuple(planned) + tuple({"realization": n, "error": e} for n, e in errors.items())
+    return replace(plans[row["realization"]], candidates=rows, selection=selection)
 
 
 def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[str, Any]:
@@ -736,4 +804,5 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
         "double_words": list(plan.double_words),
         "authority": {v: {"range": r, "bits_cost": b} for v, (r, b) in plan.authority.items()},
         "candidates": list(plan.candidates),
+        "selection": plan.selection.to_json() if plan.selection else None,
     }

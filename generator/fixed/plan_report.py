@@ -60,11 +60,12 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
 
 def _realization_lines(plan: Plan) -> list[str]:
     """The candidates side by side, the chosen one, the offset proof and the authority sizing."""
-    out = ["", f"realization: {plan.realization}" + (" (forced)" if len(plan.candidates) == 1 else " (the best candidate)")]
+    picked = f" ({plan.selection.text()})" if plan.selection and not plan.selection.fallback else ""
+    out = ["", f"realization: {plan.realization}{picked}"]
     out += list(plan.facts())
     out += [
-        "candidates (bounds against the ideal design):",
-        f"  {'realization':<20} {'offset-free':>11} {'bound u':>10} {'bound y2':>10} {'coef y2':>10} {'multiplies':>10} {'state words':>11}",
+        "candidates (bounds against the ideal design; cost: M4 instructions per step at the multiply-accumulate bound):",
+        f"  {'realization':<20} {'offset-free':>11} {'bound u':>10} {'bound y2':>10} {'coef y2':>10} {'multiplies':>10} {'cost':>6} {'state words':>11}",
     ]
     for c in plan.candidates:
         mark = "*" if c["realization"] == plan.realization else " "
@@ -73,7 +74,7 @@ def _realization_lines(plan: Plan) -> list[str]:
             continue
         out.append(
             f" {mark}{c['realization']:<20} {'-' if c['offset_free'] is None else 'yes' if c['offset_free'] else 'NO':>11} {c['bound_u']:>10.3g} {c['bound_y2']:>10.3g} "
-            f"{c['coefficient_bound_y2']:>10.3g} {c['multiplies']:>10d} {c['state_words']:>11d}"
+            f"{c['coefficient_bound_y2']:>10.3g} {c['multiplies']:>10d} {c['cost']:>6d} {c['state_words']:>11d}"
         )
     if plan.word not in (16, 32):
         out.append(f"({plan.word}-bit words: an analysis result; the generated C is int16 or int32)")

@@ -13,7 +13,7 @@ import copy
 from dataclasses import dataclass
 from typing import Any
 
-from ctrlgen.config import SignalsConfig
+from ctrlgen.config import FixedConfig, SignalsConfig
 from ctrlgen.design.plant import Plant
 from ctrlgen.realization.program import Program
 
@@ -48,6 +48,9 @@ class ControllerSpec:
         The float reference controller, never stepped (:meth:`new_reference` copies it).
     word, margin_bits : int
         The configured word length and margin (the plan's defaults).
+    max_error_y : float
+        The accuracy asked of the tracked output (``[fixed] max_error_y``): the plan's rule
+        for picking a realization.
     """
 
     name: str
@@ -65,6 +68,7 @@ class ControllerSpec:
     reference: Any
     word: int = 32
     margin_bits: int = 1
+    max_error_y: float = FixedConfig.max_error_y
 
     @property
     def ramp(self) -> bool:
