@@ -40,6 +40,7 @@
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -9.83e-21.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
  *   Read as double words (state + residue) wherever they are read: I.
+ *   Realization choice: no offset-free candidate's bound on y2 meets fixed.max_error_y = 1e-06; the most accurate is used (bound on y2 0.00453).
  *   Authority: I covers any load the output limits can balance (|I| <= 11.22), 4 bit(s) of precision beyond the declared signals' range.
  *   Authority: y covers any load the output limits can balance (|y| <= 26.79), 2 bit(s) of precision beyond the declared signals' range.
  *

@@ -56,6 +56,7 @@
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -1.49e-16.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 10 assignment(s): xhat_0_next, xhat_1_next, xhat_3_next, xi_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
  *   Read as double words (state + residue) wherever they are read: xhat_1, xi, xm_0, xm_1, xm_2, xm_3.
+ *   Realization choice: no offset-free candidate's bound on y2 meets fixed.max_error_y = 1e-06; the most accurate is used (bound on y2 0.00377).
  *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 2.053), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 2.101), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 12.08), 2 bit(s) of precision beyond the declared signals' range.

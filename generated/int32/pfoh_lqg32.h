@@ -38,14 +38,13 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 1.204e-06 (161.6 LSB of u), |y1 - y1_float| <= 4.941e-08,
- *   |y2 - y2_float| <= 5.25e-08. Quantizing the coefficients moves u by at most 9.852e-08 and
+ *   |u - u_float| <= 1.267e-06 (170 LSB of u), |y1 - y1_float| <= 2.05e-07,
+ *   |y2 - y2_float| <= 2.102e-07. Quantizing the coefficients moves u by at most 9.852e-08 and
  *   y2 by at most 2.712e-08 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4878+1.1387i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8460+9.0827i, -0.6942+11.4476i, -17.6058, -28.8820, -25.2685+45.4434i, 20 at |z| < 1e-6.
+ *   Closed-loop poles with the quantized coefficients: -1.4878+1.1387i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8460+9.0827i, -0.6942+11.4476i, -17.6058, -28.8820, -25.2685+45.4434i, 1 at |z| < 1e-6.
  *
- * Realization: difference+feedback
+ * Realization: difference
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -1.52e-16.
- *   Rounding-error feedback (the residue of each rounding is added back next step) on 19 assignment(s): uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_2_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
  *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 1.768), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.78), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 13.29), 1 bit(s) of precision beyond the declared signals' range.
@@ -72,25 +71,6 @@
  *   state  xm_1     Q-1.32  |x| <= 0.185784  reference model x2m
  *   state  xm_2     Q2.29   |x| <= 1         reference model x3m
  *   state  xm_3     Q-1.32  |x| <= 0.142329  reference model x4m
- *   state  uff_res  Q-27.58 |x| <= 1.87385e-09 rounding residue of uff (fed back next step)
- *   state  xp_0_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xp_0 (fed back next step)
- *   state  gs_1_res Q-34.65 |x| <= 2.57519e-11 rounding residue of gs_1 (fed back next step)
- *   state  xp_1_res Q-26.57 |x| <= 4.76861e-10 rounding residue of xp_1 (fed back next step)
- *   state  gs_3_res Q-42.73 |x| <= 1.12568e-11 rounding residue of gs_3 (fed back next step)
- *   state  xp_3_res Q-29.60 |x| <= 4.76861e-10 rounding residue of xp_3 (fed back next step)
- *   state  xi_res   Q-22.53 |x| <= 3.73649e-09 rounding residue of xi_next (fed back next step)
- *   state  ufb_lin_res Q-28.59 |x| <= 4.76861e-10 rounding residue of ufb_lin (fed back next step)
- *   state  v_res    Q-26.57 |x| <= 3.73649e-09 rounding residue of v (fed back next step)
- *   state  xhat_0_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xhat_0_next (fed back next step)
- *   state  xhat_1_res Q-29.60 |x| <= 4.76861e-10 rounding residue of xhat_1_next (fed back next step)
- *   state  xhat_2_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xhat_2_next (fed back next step)
- *   state  xhat_3_res Q-29.60 |x| <= 4.76861e-10 rounding residue of xhat_3_next (fed back next step)
- *   state  dxm_1_res Q-34.65 |x| <= 2.57519e-11 rounding residue of dxm_1 (fed back next step)
- *   state  dxm_3_res Q-33.64 |x| <= 1.8476e-11 rounding residue of dxm_3 (fed back next step)
- *   state  xm_0_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xm_0_next (fed back next step)
- *   state  xm_1_res Q-31.62 |x| <= 1.27615e-10 rounding residue of xm_1_next (fed back next step)
- *   state  xm_2_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xm_2_next (fed back next step)
- *   state  xm_3_res Q-31.62 |x| <= 1.27615e-10 rounding residue of xm_3_next (fed back next step)
  */
 #ifndef PFOH_LQG32_H
 #define PFOH_LQG32_H
@@ -137,14 +117,14 @@ extern "C" {
 #define PFOH_LQG32_R_UNIT "m"
 
 #define PFOH_LQG32_Y1_FRAC_BITS 29 /* Q2.29 */
-#define PFOH_LQG32_Y1_MIN (-INT32_C(593027915)) /* -1.1046 */
-#define PFOH_LQG32_Y1_MAX INT32_C(593027915) /* 1.1046 */
+#define PFOH_LQG32_Y1_MIN (-INT32_C(593027999)) /* -1.1046 */
+#define PFOH_LQG32_Y1_MAX INT32_C(593027999) /* 1.1046 */
 #define PFOH_LQG32_Y1_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 536870912.0) /* 2^29 */
 #define PFOH_LQG32_Y1_UNIT "m"
 
 #define PFOH_LQG32_Y2_FRAC_BITS 29 /* Q2.29 */
-#define PFOH_LQG32_Y2_MIN (-INT32_C(597797417)) /* -1.11348 */
-#define PFOH_LQG32_Y2_MAX INT32_C(597797417) /* 1.11348 */
+#define PFOH_LQG32_Y2_MIN (-INT32_C(597797502)) /* -1.11348 */
+#define PFOH_LQG32_Y2_MAX INT32_C(597797502) /* 1.11348 */
 #define PFOH_LQG32_Y2_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 536870912.0) /* 2^29 */
 #define PFOH_LQG32_Y2_UNIT "m"
 
@@ -161,8 +141,8 @@ extern "C" {
 #define PFOH_LQG32_U_START_UNIT "sqrt(N m)"
 
 #define PFOH_LQG32_DU_FRAC_BITS 27 /* Q4.27 */
-#define PFOH_LQG32_DU_MIN (-INT32_C(145302820)) /* -1.08259 */
-#define PFOH_LQG32_DU_MAX INT32_C(145302820) /* 1.08259 */
+#define PFOH_LQG32_DU_MIN (-INT32_C(145302815)) /* -1.08259 */
+#define PFOH_LQG32_DU_MAX INT32_C(145302815) /* 1.08259 */
 #define PFOH_LQG32_DU_FROM_REAL(x) PFOH_LQG32_ROUND_((x) * 134217728.0) /* 2^27 */
 #define PFOH_LQG32_DU_UNIT "sqrt(N m)"
 
@@ -193,25 +173,6 @@ typedef struct {
     int32_t xm_1; /**< reference model x2m, Q-1.32 */
     int32_t xm_2; /**< reference model x3m, Q2.29 */
     int32_t xm_3; /**< reference model x4m, Q-1.32 */
-    int32_t uff_res; /**< rounding residue of uff (fed back next step), Q-27.58 */
-    int32_t xp_0_res; /**< rounding residue of xp_0 (fed back next step), Q-28.59 */
-    int32_t gs_1_res; /**< rounding residue of gs_1 (fed back next step), Q-34.65 */
-    int32_t xp_1_res; /**< rounding residue of xp_1 (fed back next step), Q-26.57 */
-    int32_t gs_3_res; /**< rounding residue of gs_3 (fed back next step), Q-42.73 */
-    int32_t xp_3_res; /**< rounding residue of xp_3 (fed back next step), Q-29.60 */
-    int32_t xi_res; /**< rounding residue of xi_next (fed back next step), Q-22.53 */
-    int32_t ufb_lin_res; /**< rounding residue of ufb_lin (fed back next step), Q-28.59 */
-    int32_t v_res; /**< rounding residue of v (fed back next step), Q-26.57 */
-    int32_t xhat_0_res; /**< rounding residue of xhat_0_next (fed back next step), Q-28.59 */
-    int32_t xhat_1_res; /**< rounding residue of xhat_1_next (fed back next step), Q-29.60 */
-    int32_t xhat_2_res; /**< rounding residue of xhat_2_next (fed back next step), Q-28.59 */
-    int32_t xhat_3_res; /**< rounding residue of xhat_3_next (fed back next step), Q-29.60 */
-    int32_t dxm_1_res; /**< rounding residue of dxm_1 (fed back next step), Q-34.65 */
-    int32_t dxm_3_res; /**< rounding residue of dxm_3 (fed back next step), Q-33.64 */
-    int32_t xm_0_res; /**< rounding residue of xm_0_next (fed back next step), Q-28.59 */
-    int32_t xm_1_res; /**< rounding residue of xm_1_next (fed back next step), Q-31.62 */
-    int32_t xm_2_res; /**< rounding residue of xm_2_next (fed back next step), Q-28.59 */
-    int32_t xm_3_res; /**< rounding residue of xm_3_next (fed back next step), Q-31.62 */
 } pfoh_lqg32_state;
 
 /** Initialise the state: the plant at rest at the origin (the plan's initial condition). */
@@ -289,25 +250,6 @@ static inline void pfoh_lqg32_init_at(pfoh_lqg32_state *st, int32_t r, int32_t y
         + ((int64_t)(-INT32_C(1854255664)) * y1) /* -0.001686435702140443 (ideal -0.001686435703) */
         + ((int64_t)INT32_C(1119870108) * y2); /* 0.001018515929899877 (ideal 0.00101851593) */
     st->xm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(68719476736), 37u)); /* 2^-37 -> Q-1.32, |acc| < 2^62.79 */
-    st->uff_res = 0; /* rounding residue: 0 */
-    st->xp_0_res = 0; /* rounding residue: 0 */
-    st->gs_1_res = 0; /* rounding residue: 0 */
-    st->xp_1_res = 0; /* rounding residue: 0 */
-    st->gs_3_res = 0; /* rounding residue: 0 */
-    st->xp_3_res = 0; /* rounding residue: 0 */
-    st->xi_res = 0; /* rounding residue: 0 */
-    st->ufb_lin_res = 0; /* rounding residue: 0 */
-    st->v_res = 0; /* rounding residue: 0 */
-    st->xhat_0_res = 0; /* rounding residue: 0 */
-    st->xhat_1_res = 0; /* rounding residue: 0 */
-    st->xhat_2_res = 0; /* rounding residue: 0 */
-    st->xhat_3_res = 0; /* rounding residue: 0 */
-    st->dxm_1_res = 0; /* rounding residue: 0 */
-    st->dxm_3_res = 0; /* rounding residue: 0 */
-    st->xm_0_res = 0; /* rounding residue: 0 */
-    st->xm_1_res = 0; /* rounding residue: 0 */
-    st->xm_2_res = 0; /* rounding residue: 0 */
-    st->xm_3_res = 0; /* rounding residue: 0 */
 }
 
 /**

@@ -31,27 +31,23 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 1.299e-07 (17.43 LSB of u), |y1 - y1_float| <= 1.794e-08,
- *   |y2 - y2_float| <= 1.999e-08. Quantizing the coefficients moves u by at most 4.979e-08 and
- *   y2 by at most 2.046e-08 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.3112, -0.4485+2.1898i, -0.2149+11.0825i, -334.0976, 2 at |z| < 1e-6.
- *   Note: v: coefficient 1 (low word) = 1 rounds to 0 and is dropped.
+ *   |u - u_float| <= 3.206e-07 (43.03 LSB of u), |y1 - y1_float| <= 1.167e-07,
+ *   |y2 - y2_float| <= 1.22e-07. Quantizing the coefficients moves u by at most 4.972e-08 and
+ *   y2 by at most 2.044e-08 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -1.3112, -0.4485+2.1898i, -0.2149+11.0825i, -334.0976.
  *
- * Realization: difference+feedback
+ * Realization: direct
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
- *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
  *   Authority: I covers any load the output limits can balance (|I| <= 15.21), 1 bit(s) of precision beyond the declared signals' range.
  *   Authority: y covers any load the output limits can balance (|y| <= 6.33), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y_old covers any load the output limits can balance (|y_old| <= 6.33), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
- *   input  r        Q3.28   |x| <= 1         reference for y2
+ *   input  r        Q2.29   |x| <= 1         reference for y2
  *   input  y        Q3.28   |x| <= 2.12864   measured y2
  *   output u        Q4.27   |x| <= 4.70724   control signal (held over the period)
  *   state  I        Q4.27   |x| <= 3.67024   integral part
  *   state  y_old    Q3.28   |x| <= 2.12864   previous y
- *   state  v_res    Q-23.54 |x| <= 3.73639e-09 rounding residue of v (fed back next step)
- *   state  I_res    Q-26.57 |x| <= 3.73639e-09 rounding residue of I_next (fed back next step)
  */
 #ifndef PID32_H
 #define PID32_H
@@ -83,7 +79,7 @@ extern "C" {
  *                           power of two. It declares an extern array of size -1 otherwise (never
  *                           defined, takes no memory; at file scope, and may be repeated).
  */
-#define PID32_FORMAT_DIGEST 0xdcb7b6dfUL
+#define PID32_FORMAT_DIGEST 0xe9f4116eUL
 #define PID32_FORMAT_CHECK(d) extern char pid32_format_check_[((d) == PID32_FORMAT_DIGEST) ? 1 : -1]
 /* nearest integer of y, halves up, saturated, in double (exact for |y| < 2^52; integer
    arithmetic here would make gcc 12 report a spurious overflow in the folded constant) */
@@ -91,15 +87,15 @@ extern "C" {
 #define PID32_ROUND_(y) ((int32_t)(((y) >= 2147483647.0) ? 2147483647.0 : ((y) <= -2147483648.0) ? -2147483648.0 : \
     ((((y) - PID32_FLOOR_(y)) >= 0.5) ? PID32_FLOOR_(y) + 1.0 : PID32_FLOOR_(y))))
 
-#define PID32_R_FRAC_BITS 28 /* Q3.28 */
-#define PID32_R_MIN (-INT32_C(268435457)) /* -1 */
-#define PID32_R_MAX INT32_C(268435457) /* 1 */
-#define PID32_R_FROM_REAL(x) PID32_ROUND_((x) * 268435456.0) /* 2^28 */
+#define PID32_R_FRAC_BITS 29 /* Q2.29 */
+#define PID32_R_MIN (-INT32_C(536870914)) /* -1 */
+#define PID32_R_MAX INT32_C(536870914) /* 1 */
+#define PID32_R_FROM_REAL(x) PID32_ROUND_((x) * 536870912.0) /* 2^29 */
 #define PID32_R_UNIT "m"
 
 #define PID32_Y_FRAC_BITS 28 /* Q3.28 */
-#define PID32_Y_MIN (-INT32_C(571403237)) /* -2.12864 */
-#define PID32_Y_MAX INT32_C(571403237) /* 2.12864 */
+#define PID32_Y_MIN (-INT32_C(571403265)) /* -2.12864 */
+#define PID32_Y_MAX INT32_C(571403265) /* 2.12864 */
 #define PID32_Y_FROM_REAL(x) PID32_ROUND_((x) * 268435456.0) /* 2^28 */
 #define PID32_Y_UNIT "m"
 
@@ -111,7 +107,7 @@ extern "C" {
 
 /** Inputs of one step (integers in the formats above). */
 typedef struct {
-    int32_t r; /**< reference for y2, Q3.28: round(r * 2^28) */
+    int32_t r; /**< reference for y2, Q2.29: round(r * 2^29) */
     int32_t y; /**< measured y2, Q3.28: round(y * 2^28) */
 } pid32_in;
 
@@ -124,8 +120,6 @@ typedef struct {
 typedef struct {
     int32_t I; /**< integral part, Q4.27 */
     int32_t y_old; /**< previous y, Q3.28 */
-    int32_t v_res; /**< rounding residue of v (fed back next step), Q-23.54 */
-    int32_t I_res; /**< rounding residue of I_next (fed back next step), Q-26.57 */
 } pid32_state;
 
 /** Initialise the state: the plant at rest at the origin (the plan's initial condition). */
@@ -162,8 +156,6 @@ static inline void pid32_init_at(pid32_state *st, int32_t r, int32_t y, int32_t 
     st->I = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q4.27, |acc| < 2^62.14 */
     acc = ((int64_t)INT32_C(1073741824) * y); /* 1.0 (ideal 1) */
     st->y_old = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q3.28, |acc| < 2^61 */
-    st->v_res = 0; /* rounding residue: 0 */
-    st->I_res = 0; /* rounding residue: 0 */
     (void)r; /* no gain */
 }
 

@@ -32,30 +32,13 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 4.326e-07 (58.06 LSB of u), |y1 - y1_float| <= 4.76e-08,
- *   |y2 - y2_float| <= 4.958e-08. Quantizing the coefficients moves u by at most 5.174e-08 and
- *   y2 by at most 1.1e-08 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4882+1.1367i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8795+9.0700i, -0.6974+11.4475i, -20.0756, -9.6679+18.9098i, 10 at |z| < 1e-6.
- *   Note: u: coefficient C_m[0] + L[0] (low word) = -0.945 rounds to 0 and is dropped.
- *   Note: u: coefficient C_m[1] + L[1] (low word) = -5.73 rounds to 0 and is dropped.
- *   Note: u: coefficient C_m[2] + L[2] (low word) = 0.712 rounds to 0 and is dropped.
- *   Note: u: coefficient C_m[3] + L[3] (low word) = 2.5 rounds to 0 and is dropped.
- *   Note: u: coefficient -L[0] (low word) = -0.668 rounds to 0 and is dropped.
- *   Note: u: coefficient -L[3] (low word) = -2.5 rounds to 0 and is dropped.
- *   Note: xhat_2_next: coefficient Phi_z[2][0] - (K C_z)[2][0] (low word) = -0.0401 rounds to 0 and is dropped.
- *   Note: xhat_2_next: coefficient Phi_z[2][1] - (K C_z)[2][1] (low word) = 0.00183 rounds to 0 and is dropped.
- *   Note: xhat_2_next: coefficient Phi_z[2][3] - (K C_z)[2][3] (low word) = 0.221 rounds to 0 and is dropped.
- *   Note: xhat_2_next: coefficient Phi_z[2][4] - (K C_z)[2][4] (low word) = 7.53e-06 rounds to 0 and is dropped.
- *   Note: dxm_0: coefficient Phi_m[0][0] - 1 (low word) = -0.00145 rounds to 0 and is dropped.
- *   Note: dxm_2: coefficient Phi_m[2][0] (low word) = 0.00558 rounds to 0 and is dropped.
- *   Note: dxm_2: coefficient Phi_m[2][1] (low word) = 0.0004 rounds to 0 and is dropped.
- *   Note: dxm_2: coefficient Phi_m[2][2] - 1 (low word) = -0.00558 rounds to 0 and is dropped.
- *   Note: dxm_3: coefficient Phi_m[3][1] (low word) = 0.00514 rounds to 0 and is dropped.
+ *   |u - u_float| <= 6.333e-07 (85 LSB of u), |y1 - y1_float| <= 1.251e-07,
+ *   |y2 - y2_float| <= 1.292e-07. Quantizing the coefficients moves u by at most 5.14e-08 and
+ *   y2 by at most 1.094e-08 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -1.4882+1.1367i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8795+9.0700i, -0.6974+11.4475i, -20.0756, -9.6679+18.9098i.
  *
- * Realization: difference+feedback
+ * Realization: difference
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
- *   Rounding-error feedback (the residue of each rounding is added back next step) on 10 assignment(s): xhat_0_next, xhat_1_next, xhat_3_next, xi_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   Read as double words (state + residue) wherever they are read: xhat_1, xi, xm_0, xm_1, xm_2, xm_3.
  *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 2.049), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 2.097), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 12.06), 2 bit(s) of precision beyond the declared signals' range.
@@ -76,16 +59,6 @@
  *   state  xm_1     Q-1.32  |x| <= 0.185784  reference model x2m
  *   state  xm_2     Q2.29   |x| <= 1         reference model x3m
  *   state  xm_3     Q-1.32  |x| <= 0.142329  reference model x4m
- *   state  xhat_0_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xhat_0_next (fed back next step)
- *   state  xhat_1_res Q-27.58 |x| <= 4.76861e-10 rounding residue of xhat_1_next (fed back next step)
- *   state  xhat_3_res Q-29.60 |x| <= 4.76861e-10 rounding residue of xhat_3_next (fed back next step)
- *   state  xi_res   Q-23.54 |x| <= 3.73649e-09 rounding residue of xi_next (fed back next step)
- *   state  dxm_1_res Q-34.65 |x| <= 2.57519e-11 rounding residue of dxm_1 (fed back next step)
- *   state  dxm_3_res Q-33.64 |x| <= 1.8476e-11 rounding residue of dxm_3 (fed back next step)
- *   state  xm_0_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xm_0_next (fed back next step)
- *   state  xm_1_res Q-31.62 |x| <= 1.27615e-10 rounding residue of xm_1_next (fed back next step)
- *   state  xm_2_res Q-28.59 |x| <= 9.42523e-10 rounding residue of xm_2_next (fed back next step)
- *   state  xm_3_res Q-31.62 |x| <= 1.27615e-10 rounding residue of xm_3_next (fed back next step)
  */
 #ifndef ZOH_LQG32_H
 #define ZOH_LQG32_H
@@ -132,14 +105,14 @@ extern "C" {
 #define ZOH_LQG32_R_UNIT "m"
 
 #define ZOH_LQG32_Y1_FRAC_BITS 29 /* Q2.29 */
-#define ZOH_LQG32_Y1_MIN (-INT32_C(624637509)) /* -1.16348 */
-#define ZOH_LQG32_Y1_MAX INT32_C(624637509) /* 1.16348 */
+#define ZOH_LQG32_Y1_MIN (-INT32_C(624637551)) /* -1.16348 */
+#define ZOH_LQG32_Y1_MAX INT32_C(624637551) /* 1.16348 */
 #define ZOH_LQG32_Y1_FROM_REAL(x) ZOH_LQG32_ROUND_((x) * 536870912.0) /* 2^29 */
 #define ZOH_LQG32_Y1_UNIT "m"
 
 #define ZOH_LQG32_Y2_FRAC_BITS 29 /* Q2.29 */
-#define ZOH_LQG32_Y2_MIN (-INT32_C(627312903)) /* -1.16846 */
-#define ZOH_LQG32_Y2_MAX INT32_C(627312903) /* 1.16846 */
+#define ZOH_LQG32_Y2_MIN (-INT32_C(627312946)) /* -1.16846 */
+#define ZOH_LQG32_Y2_MAX INT32_C(627312946) /* 1.16846 */
 #define ZOH_LQG32_Y2_FROM_REAL(x) ZOH_LQG32_ROUND_((x) * 536870912.0) /* 2^29 */
 #define ZOH_LQG32_Y2_UNIT "m"
 
@@ -172,16 +145,6 @@ typedef struct {
     int32_t xm_1; /**< reference model x2m, Q-1.32 */
     int32_t xm_2; /**< reference model x3m, Q2.29 */
     int32_t xm_3; /**< reference model x4m, Q-1.32 */
-    int32_t xhat_0_res; /**< rounding residue of xhat_0_next (fed back next step), Q-28.59 */
-    int32_t xhat_1_res; /**< rounding residue of xhat_1_next (fed back next step), Q-27.58 */
-    int32_t xhat_3_res; /**< rounding residue of xhat_3_next (fed back next step), Q-29.60 */
-    int32_t xi_res; /**< rounding residue of xi_next (fed back next step), Q-23.54 */
-    int32_t dxm_1_res; /**< rounding residue of dxm_1 (fed back next step), Q-34.65 */
-    int32_t dxm_3_res; /**< rounding residue of dxm_3 (fed back next step), Q-33.64 */
-    int32_t xm_0_res; /**< rounding residue of xm_0_next (fed back next step), Q-28.59 */
-    int32_t xm_1_res; /**< rounding residue of xm_1_next (fed back next step), Q-31.62 */
-    int32_t xm_2_res; /**< rounding residue of xm_2_next (fed back next step), Q-28.59 */
-    int32_t xm_3_res; /**< rounding residue of xm_3_next (fed back next step), Q-31.62 */
 } zoh_lqg32_state;
 
 /** Initialise the state: the plant at rest at the origin (the plan's initial condition). */
@@ -250,16 +213,6 @@ static inline void zoh_lqg32_init_at(zoh_lqg32_state *st, int32_t r, int32_t y1,
         + ((int64_t)(-INT32_C(2025985083)) * y1) /* -0.0036852453977189725 (ideal -0.003685245398) */
         + ((int64_t)INT32_C(1663695019) * y2); /* 0.0030262436102930224 (ideal 0.00302624361) */
     st->xm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(34359738368), 36u)); /* 2^-36 -> Q-1.32, |acc| < 2^62.92 */
-    st->xhat_0_res = 0; /* rounding residue: 0 */
-    st->xhat_1_res = 0; /* rounding residue: 0 */
-    st->xhat_3_res = 0; /* rounding residue: 0 */
-    st->xi_res = 0; /* rounding residue: 0 */
-    st->dxm_1_res = 0; /* rounding residue: 0 */
-    st->dxm_3_res = 0; /* rounding residue: 0 */
-    st->xm_0_res = 0; /* rounding residue: 0 */
-    st->xm_1_res = 0; /* rounding residue: 0 */
-    st->xm_2_res = 0; /* rounding residue: 0 */
-    st->xm_3_res = 0; /* rounding residue: 0 */
 }
 
 /**
