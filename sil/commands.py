@@ -14,10 +14,22 @@ import tempfile
 from pathlib import Path
 
 from ctrlgen.cli_options import controller_names, load_design, plan_word, positive_float, positive_int, progress, thesis_only
-from ctrlgen.config import load_config
+from ctrlgen.config import config_from_dict, load_config
 from ctrlgen.errors import ConfigError, PlanError
 from ctrlgen.jsonio import dumps
 from ctrlgen.realization.program import REALIZATIONS
+
+
+def max_error_y(text: str) -> float:
+    """``--max-error-y X``: checked by the rule of the config key it overrides."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    try:
+        return config_from_dict({"fixed": {"max_error_y": x}}).fixed.max_error_y
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("config: ")) from None
 
 
 def add_commands(cmd) -> dict:
@@ -33,7 +45,17 @@ def add_commands(cmd) -> dict:
         metavar="N",
         help="word length 12..32 (default: the config's fixed.word; C is generated for 16 and 32)",
     )
-    plan.add_argument("--realization", choices=REALIZATIONS, help="force a realization (default: the best candidate)")
+    plan.add_argument(
+        "--realization",
+        choices=REALIZATIONS,
+        help="force a realization (default: the cheapest offset-free one whose bound on y2 meets fixed.max_error_y, else the most accurate)",
+    )
+    plan.add_argument(
+        "--max-error-y",
+        type=max_error_y,
+        metavar="X",
+        help="the accuracy asked of the tracked output, for the choice of realization (default: the config's fixed.max_error_y)",
+    )
     plan.add_argument(
         "--max-error-u",
         type=positive_float,
@@ -261,7 +283,7 @@ def _plan(design, args: argparse.Namespace) -> int:
     results, text = {}, []
     for name in names:
         progress(f"plan {name}: candidate realizations, formats and bounds, then the evidence runs")
-        plan = make_plan(realize_controller(design, name), word=args.word, realization=args.realization)
+        plan = make_plan(realize_controller(design, name), word=args.word, realization=args.realization, max_error_y=args.max_error_y)
         evidence = plan_evidence(design, plan)
         peaks = evidence[0]["peaks"]
         steady = steady_state(design, plan) if design.plant.model == "two_mass" else None

@@ -17,6 +17,20 @@ def test_defaults_are_the_thesis_nominal_designs():
     assert c.pfoh.estimator_model == "thesis"
 
 
+def test_max_error_y_reaches_the_plan(tmp_path):
+    """[fixed] max_error_y: 1e-6 (m on the thesis plant) by default, carried by each
+    controller's spec to the plan's choice of realization."""
+    from ctrlgen.design.designs import design_all
+    from ctrlgen.realization.spec import realize_controller
+
+    assert Config().fixed.max_error_y == 1e-6
+    p = tmp_path / "c.toml"
+    p.write_text("[fixed]\nmax_error_y = 2.5e-8\n")
+    spec = realize_controller(design_all(load_config(p)), "pid").spec
+    assert spec.max_error_y == 2.5e-8
+    assert config_from_dict({"fixed": {"max_error_y": 0}}).fixed.max_error_y == 0.0
+
+
 def test_toml_round_trip(tmp_path):
     p = tmp_path / "c.toml"
     p.write_text('[pid]\nN = inf\nKc = 1.5\n[lqg]\nQ1c = [2, 1, 1, 1]\n[pfoh]\nestimator_model = "rederived"\n')
@@ -48,6 +62,10 @@ def test_toml_round_trip(tmp_path):
         ({"lqg": {"sigma_e": 0}}, "lqg.sigma_e"),
         ({"pfoh": {"estimator_model": "mine"}}, "pfoh.estimator_model"),
         ({"fixed": {"word": 24}}, "fixed.word"),
+        ({"fixed": {"max_error_y": -1e-6}}, "fixed.max_error_y"),
+        ({"fixed": {"max_error_y": 1e9}}, "fixed.max_error_y"),
+        ({"fixed": {"max_error_y": math.nan}}, "fixed.max_error_y"),
+        ({"fixed": {"max_error_y": "1e-6"}}, "fixed.max_error_y"),
         ({"signals": {"u_min": 2.0, "u_max": 1.0}}, "signals.u_min"),
         ({"plant": 3}, r"\[plant\]"),
     ],

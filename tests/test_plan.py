@@ -14,6 +14,7 @@ from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.l1 import impulse_response, l1_gains
 from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plan import make_plan, plan_assign
+from ctrlgen.fixed.plan_report import format_plan
 from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.scenario import THESIS, Scenario, worst_case
 from ctrlgen.sil.simulate import compare_plan, loop_spec, simulate_plan
@@ -233,6 +234,10 @@ def test_plan_cli_max_error(capsys):
     assert main(["plan", "--controller", "pi", "--max-error-u", "1e-12"]) == 1
     assert "no word length meets" in capsys.readouterr().out
     assert main(["plan", "--max-error-u", "-3"]) == 2
+    capsys.readouterr()
+    assert main(["plan", "--max-error-y", "5e9"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--max-error-y" in err and "fixed.max_error_y" in err
 
 
 @pytest.mark.parametrize("limit", [4.0, 8.0, 16.0])
@@ -278,3 +283,63 @@ def test_a_live_term_that_rounds_to_zero_is_refused(nominal):
     )
     with pytest.raises(PlanError, match="I_next: the term tiny"):
         _check_dropped("pi (16-bit)", (broken,), plan.formats, plan.guaranteed)
+
+
+def _offset_free_rows(plan):
+    return [c for c in plan.candidates if "error" not in c and c["offset_free"]]
+
+
+def test_max_error_y_picks_the_cheapest_candidate_that_meets_it(nominal, plans):
+    """The shipped 32-bit PID meets fixed.max_error_y with its cheapest offset-free candidate;
+    a requirement between that one's bound and the most accurate one's picks the accurate one."""
+    from ctrlgen.fixed.cost import mac_bound
+    from ctrlgen.fixed.plan import candidate_row
+
+    shipped = plans[("pid", 32)]
+    rows = _offset_free_rows(shipped)
+    cheap = min(rows, key=lambda r: (r["cost"], r["state_words"], r["bound_y2"]))
+    accurate = min(rows, key=lambda r: r["bound_y2"])
+    # a real trade-off: the accurate candidate costs more instructions
+    assert cheap["realization"] != accurate["realization"] and cheap["cost"] < accurate["cost"]
+    assert accurate["bound_y2"] < cheap["bound_y2"] <= shipped.spec.max_error_y
+    assert shipped.realization == cheap["realization"] and shipped.selection.rule == "cheapest"
+    assert candidate_row(shipped) == cheap and cheap["cost"] == mac_bound(shipped)
+    tight = (cheap["bound_y2"] + accurate["bound_y2"]) / 2
+    plan = make_plan(realize_controller(nominal, "pid"), 32, max_error_y=tight)
+    row = candidate_row(plan)
+    assert plan.realization == accurate["realization"] and row["bound_y2"] <= tight < cheap["bound_y2"]
+    assert plan.selection.rule == "cheapest" and not plan.selection.fallback
+    assert f"realization: {plan.realization} (the cheapest offset-free candidate" in format_plan(plan)
+
+
+def test_a_cheaper_candidate_with_an_offset_is_not_picked(plans):
+    """The direct 32-bit PFOH is cheaper and its bound meets 1e-6, but its integers break the
+    rest point: the difference realization ships."""
+    plan = plans[("pfoh_lqg", 32)]
+    rows = {c["realization"]: c for c in plan.candidates}
+    direct = rows["direct"]
+    assert direct["offset_free"] is False and direct["bound_y2"] <= plan.spec.max_error_y
+    assert all(direct["cost"] < r["cost"] for r in _offset_free_rows(plan))
+    assert plan.realization == min(_offset_free_rows(plan), key=lambda r: r["cost"])["realization"] != "direct"
+
+
+def test_no_candidate_meets_the_requirement_the_most_accurate_and_a_fact_line(plans):
+    """At 16 bits no candidate's bound meets 1e-6: the most accurate ships, and the plan (its
+    facts, the C header's lines, the JSON) says so."""
+    from ctrlgen.fixed.plan import plan_to_json, select
+
+    plan = plans[("pid", 16)]
+    rows = [c for c in plan.candidates if "error" not in c]
+    req = plan.spec.max_error_y
+    assert min(r["bound_y2"] for r in rows) > req
+    best = min(_offset_free_rows(plan), key=lambda r: r["bound_y2"])
+    assert plan.realization == best["realization"] and plan.selection.fallback
+    line = f"realization choice: no offset-free candidate's bound on y2 meets fixed.max_error_y = {req:.3g}"
+    assert sum(f.startswith(line) for f in plan.facts()) == 1
+    assert plan_to_json(plan)["selection"]["fallback"] is True and line in format_plan(plan)
+    # 0 asks for the most accurate on purpose: no fallback line
+    chosen, sel = select(rows, 0.0)
+    assert chosen == best and sel.rule == "most accurate" and not sel.fallback
+    # a forced realization is reported as forced
+    chosen, sel = select(rows[:1], req, forced=True)
+    assert sel.text() == "forced (--realization)"

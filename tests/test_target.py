@@ -222,17 +222,22 @@ def test_bound_counts_the_products_and_the_roundings_of_the_plan():
     sums = [a for a in plan.assigns if a.copy_of is None]
     assert C.products(plan) == sum(len(a.terms) for a in sums) > 0
     # what the shipped C performs on its common path, read from its text: the products inside
-    # the limit-active blocks are skipped, each rounding-error feedback adds two
-    for name, word in (("pid", 32), ("pfoh_lqg", 32), ("pfoh_lqg", 16)):
+    # the limit-active blocks are skipped, each rounding-error feedback adds two (programs
+    # with and without feedback: the 32-bit PID and PFOH ship none, the PI and the 16-bit PFOH do)
+    seen_blocks = seen_feedback = 0
+    for name, word in (("pid", 32), ("pfoh_lqg", 32), ("pi", 32), ("pfoh_lqg", 16)):
         p = V.plan_for(name, word)
         src = (T.GENERATED / f"int{word}" / f"{name}{word}.c").read_text()
         blocks = re.findall(r"the limit is active.*?\n    \}", src, re.S)
         in_limits = sum(len(re.findall(r"INT\d+_C\(-?\d+\)\)? \*|CTRLGEN_MUL_I32", b)) for b in blocks)
         feedback = src.count("rounding-error feedback")
-        assert blocks and feedback and C.limit_products(p) == in_limits and C.residue_products(p) == 2 * feedback
+        assert feedback == sum(1 for a in p.assigns if a.residue)
+        assert C.limit_products(p) == in_limits and C.residue_products(p) == 2 * feedback
+        seen_blocks, seen_feedback = seen_blocks + len(blocks), seen_feedback + feedback
         rounded = sum(1 for a in p.assigns if a.copy_of is None)
         acc_cost = 7 if word == 32 else 2
         assert C.mac_bound(p) == 2 * (C.products(p) - in_limits + 2 * feedback) + acc_cost * rounded
+    assert seen_blocks and seen_feedback
     first = sums[0]
     longer = replace(first, terms=first.terms + first.terms[:1])  # one product more
     copy = next(a for a in plan.assigns if a.copy_of is not None)
