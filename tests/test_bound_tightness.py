@@ -11,14 +11,26 @@ from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.simulate import compare_plan, simulate_plan, simulate_program
 
 
-@pytest.mark.parametrize("name, word, reach", [("pi", 16, 0.98), ("pi", 32, 0.98), ("pid", 16, 0.6), ("pid", 32, 0.6)])
-def test_aligned_quantization_reaches_the_y2_bound(nominal, plans32_16, name, word, reach):
+def _plan(nominal, plans32_16, name, word, realization):
+    from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.realization.spec import realize_controller
+
+    if realization is None:
+        return plans32_16[(name, word)]
+    return make_plan(realize_controller(nominal, name), word, realization=realization)
+
+
+@pytest.mark.parametrize(
+    "name, word, realization, reach",
+    [("pi", 16, None, 0.98), ("pi", 32, None, 0.98), ("pid", 16, None, 0.6), ("pid", 32, "difference+feedback", 0.6)],
+)
+def test_aligned_quantization_reaches_the_y2_bound(nominal, plans32_16, name, word, realization, reach):
     """Within the declared signals (|r| <= LSB/2, |n| <= 1 LSB <= n_max, d = 0) the error on
     y2 of the bit-true loop against the float loop with the same integers comes within a few
-    percent of the PI's rounding bound (98.4 %) and to 64 % of the PID's, without exceeding
-    either: the bound cannot be lowered much for the declared signals, whatever the thesis
-    scenario reaches (8.84e-5 on the 16-bit PI, 1/23 of it)."""
-    plan = plans32_16[(name, word)]
+    percent of the PI's rounding bound (98.4 %) and to 64 % of the PID's with rounding-error
+    feedback, without exceeding either: the bound cannot be lowered much for the declared
+    signals, whatever the thesis scenario reaches (8.84e-5 on the 16-bit PI, 1/23 of it)."""
+    plan = _plan(nominal, plans32_16, name, word, realization)
     sc = aligned_quantization(nominal, plan)
     assert abs(sc.r_table).max() <= 0.5 * plan.formats["r"].lsb <= plan.bounds.r_max
     assert abs(sc.noise_table).max() <= min(plan.bounds.n_max, plan.formats["y"].lsb)
@@ -26,6 +38,25 @@ def test_aligned_quantization_reaches_the_y2_bound(nominal, plans32_16, name, wo
     observed, bound = c["fixed_vs_quantized"]["y2"], plan.error_bound["y2"]
     assert reach * bound <= observed <= bound
     assert not any(c["saturations"].values())
+
+
+@pytest.mark.parametrize("name, word", [("pi", 16), ("pi", 32), ("pid", 16), ("pid", 32)])
+def test_aligned_quantization_reaches_the_input_quantization_part_of_the_bound(nominal, plans32_16, name, word):
+    """The shipped programs: the aligned inputs reach the part of the rounding bound on y2 that
+    comes from the quantization of r and the measurements (sum of l1(q_i -> y2) LSB_i/2,
+    computed here from the quantized loop) to 0.1 %. Without rounding-error feedback the rest of
+    the bound is the assignments' own roundings, which no declared input steers: the 32-bit
+    PID (direct) reaches 9 % of its whole bound this way."""
+    from ctrlgen.fixed.l1 import l1_gains
+    from ctrlgen.fixed.linear import loop_model
+
+    plan = plans32_16[(name, word)]
+    m = loop_model(plan.quantized_program(), nominal.plant)
+    G = l1_gains(m.A, m.B, m.C, m.D)
+    k = m.out("plant_y2")
+    share = sum(G[k, m.inp(f"q_{i}")] * 0.5 * plan.formats[i].lsb for i in plan.program.inputs)
+    observed = compare_plan(nominal, plan, aligned_quantization(nominal, plan))["fixed_vs_quantized"]["y2"]
+    assert 0.999 * share <= observed <= plan.error_bound["y2"]
 
 
 def test_aligned_quantization_of_the_measurements_only_where_the_noise_allows(nominal, plans32_16):

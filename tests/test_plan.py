@@ -342,4 +342,4 @@ def test_no_candidate_meets_the_requirement_the_most_accurate_and_a_fact_line(pl
     assert chosen == best and sel.rule == "most accurate" and not sel.fallback
     # a forced realization is reported as forced
     chosen, sel = select(rows[:1], req, forced=True)
-    assert sel.text() == "forced (--realization)"
+    assert sel.text() == "forced"

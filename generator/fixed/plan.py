@@ -572,7 +572,7 @@ class Selection:
         req = f"fixed.max_error_y = {self.max_error_y:.3g}"
         y = self.tracked
         if self.rule == "forced":
-            return "forced (--realization)"
+            return "forced"
         if self.rule == "only":
             return "the only realization of this controller"
         if self.rule == "cheapest":
