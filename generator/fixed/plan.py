@@ -186,8 +186,9 @@ class Plan:
 
     def facts(self) -> tuple[str, ...]:
         """The realization's facts, one sentence each, worded once for the plan report and the
-        C header: the rest-point proof, the rounding-error feedback, the double-word states and
-        the authority sizing."""
+        C header: the rest-point proof, the rounding-error feedback, the double-word states, a
+        choice of realization that could not meet the accuracy asked (``max_error_y``) and the
+        authority sizing."""
         out = []
         if self.offset is not None:
             o = self.offset
