@@ -23,19 +23,20 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
     int32_t acc;
 
     /* v = K (beta r - y) + I */
-    acc = (int32_t)st->v_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->v_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(10898) * in->r) /* K*beta = 0.33258056640625 (2^-15; ideal 0.3325667737) */
         + ((int32_t)(-INT16_C(10898)) * in->y) /* -K = -0.33258056640625 (2^-15; ideal -0.3325667737) */
         + ((int32_t)INT16_C(16384) * st->I) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(1) * st->I_res); /* 1 (low word) = 1.0 (2^-0; ideal 1) */
-    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-25 -> Q4.11: half an LSB added above, shift right 14 */
-    const int16_t v_res_next = ctrlgen_res_i16(acc, v, 14u); /* residue, 2^-25: acc - half an LSB - v 2^14, fed back next step */
+    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
+    const int16_t v_res_next = ctrlgen_res_i16(acc, v, 14u); /* residue, 2^-25: acc - v 2^14, fed back next step */
+    st->v_res = v_res_next;
 
     /* u = sat(v, u_min, u_max) */
     const int16_t u = ctrlgen_clamp_i16(v, (-INT16_C(20480)), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
-    acc = (int32_t)st->I_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->I_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->I) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(96) * in->r) /* bi = 0.0029296875 (2^-15; ideal 0.002926218384) */
         + ((int32_t)(-INT16_C(96)) * in->y); /* -bi = -0.0029296875 (2^-15; ideal -0.002926218384) */
@@ -43,11 +44,10 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
         acc += ((int32_t)INT16_C(144) * u) /* ao = 0.0087890625 (2^-14; ideal 0.008798889775) */
             + ((int32_t)(-INT16_C(144)) * v); /* -ao = -0.0087890625 (2^-14; ideal -0.008798889775) */
     }
-    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-25 -> Q4.11: half an LSB added above, shift right 14 */
-    const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - half an LSB - I_next 2^14, fed back next step */
+    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
+    const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - I_next 2^14, fed back next step */
+    st->I = I_next;
+    st->I_res = I_res_next;
 
     out->u = u;
-    st->I = I_next;
-    st->v_res = v_res_next;
-    st->I_res = I_res_next;
 }

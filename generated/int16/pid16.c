@@ -26,18 +26,19 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
 
     /* v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old)) */
     /* dropped: 1 (low word) = 1 * I_res (rounds to 0) */
-    acc = (int32_t)st->v_res + INT32_C(1024) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 1024 */
+    acc = (int32_t)st->v_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)(-INT16_C(16423)) * in->y) /* -(K + bd) = -16.0380859375 (2^-10; ideal -16.03808424) */
         + ((int32_t)INT16_C(13965) * st->y_old) /* bd = 13.6376953125 (2^-10; ideal 13.63808424) */
         + ((int32_t)INT16_C(2048) * st->I); /* 1 = 1.0 (2^-11; ideal 1) */
-    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 11u)); /* 2^-22 -> Q4.11: half an LSB added above, shift right 11 */
-    const int16_t v_res_next = ctrlgen_res_i16(acc, v, 11u); /* residue, 2^-22: acc - half an LSB - v 2^11, fed back next step */
+    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-22 -> Q4.11: add 1024 (half an LSB), shift right 11 */
+    const int16_t v_res_next = ctrlgen_res_i16(acc, v, 11u); /* residue, 2^-22: acc - v 2^11, fed back next step */
+    st->v_res = v_res_next;
 
     /* u = sat(v, u_min, u_max) */
     const int16_t u = ctrlgen_clamp_i16(v, (-INT16_C(20480)), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
-    acc = (int32_t)st->I_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->I_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->I) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(554) * in->r) /* bi = 0.067626953125 (2^-13; ideal 0.06757547347) */
         + ((int32_t)(-INT16_C(554)) * in->y); /* -bi = -0.067626953125 (2^-13; ideal -0.06757547347) */
@@ -45,15 +46,14 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
         acc += ((int32_t)INT16_C(1153) * u) /* ao = 0.07037353515625 (2^-14; ideal 0.0703911182) */
             + ((int32_t)(-INT16_C(1153)) * v); /* -ao = -0.07037353515625 (2^-14; ideal -0.0703911182) */
     }
-    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-25 -> Q4.11: half an LSB added above, shift right 14 */
-    const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - half an LSB - I_next 2^14, fed back next step */
+    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
+    const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - I_next 2^14, fed back next step */
+    st->I = I_next;
+    st->I_res = I_res_next;
 
     /* y_old = y */
     const int16_t y_old_next = in->y; /* exact copy (Q3.12) */
+    st->y_old = y_old_next;
 
     out->u = u;
-    st->I = I_next;
-    st->y_old = y_old_next;
-    st->v_res = v_res_next;
-    st->I_res = I_res_next;
 }

@@ -61,7 +61,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     const int16_t u = ctrlgen_clamp_i16(ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)), (-INT16_C(20480)), INT16_C(20480)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14; limits [-10.0, 10.0] in Q4.11 */
 
     /* zhat = Phi_z zhat + Gamma_z u + K (y - C_z zhat) */
-    acc = (int32_t)st->xhat_0_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->xhat_0_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)(-INT16_C(653)) * st->xhat_0) /* Phi_z[0][0] - (K C_z)[0][0] = -0.03985595703125 (2^-14; ideal -0.03985664274) */
         + ((int32_t)INT16_C(1737) * st->xhat_1) /* Phi_z[0][1] - (K C_z)[0][1] = 0.2120361328125 (2^-13; ideal 0.2120439435) */
         + ((int32_t)INT16_C(704) * st->xhat_2) /* Phi_z[0][2] - (K C_z)[0][2] = 0.04296875 (2^-14; ideal 0.04297211673) */
@@ -70,10 +70,11 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(115) * u) /* Gamma_z[0] = 0.0017547607421875 (2^-16; ideal 0.001754943044) */
         + ((int32_t)INT16_C(16658) * in->y1) /* K[0][0] = 1.0167236328125 (2^-14; ideal 1.01674051) */
         + ((int32_t)(-INT16_C(325)) * in->y2); /* K[0][1] = -0.01983642578125 (2^-14; ideal -0.01985598388) */
-    const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-27 -> Q2.13: half an LSB added above, shift right 14 */
-    const int16_t xhat_0_res_next = ctrlgen_res_i16(acc, xhat_0_next, 14u); /* residue, 2^-27: acc - half an LSB - xhat_0_next 2^14, fed back next step */
+    const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xhat_0_res_next = ctrlgen_res_i16(acc, xhat_0_next, 14u); /* residue, 2^-27: acc - xhat_0_next 2^14, fed back next step */
+    st->xhat_0_res = xhat_0_res_next;
 
-    acc = (int32_t)st->xhat_1_res + INT32_C(2048) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 2048 */
+    acc = (int32_t)st->xhat_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)(-INT16_C(16647)) * st->xhat_0) /* Phi_z[1][0] - (K C_z)[1][0] = -2.0321044921875 (2^-13; ideal -2.032135223) */
         + ((int32_t)INT16_C(3879) * st->xhat_1) /* Phi_z[1][1] - (K C_z)[1][1] = 0.947021484375 (2^-12; ideal 0.946943347) */
         + ((int32_t)INT16_C(2949) * st->xhat_2) /* Phi_z[1][2] - (K C_z)[1][2] = 0.3599853515625 (2^-13; ideal 0.3600204044) */
@@ -82,8 +83,9 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(525) * u) /* Gamma_z[1] = 0.016021728515625 (2^-15; ideal 0.01602901547) */
         + ((int32_t)INT16_C(14925) * in->y1) /* K[1][0] = 1.8218994140625 (2^-13; ideal 1.821917359) */
         + ((int32_t)(-INT16_C(1227)) * in->y2); /* K[1][1] = -0.1497802734375 (2^-13; ideal -0.1498025402) */
-    const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 12u)); /* 2^-26 -> Q1.14: half an LSB added above, shift right 12 */
-    const int16_t xhat_1_res_next = ctrlgen_res_i16(acc, xhat_1_next, 12u); /* residue, 2^-26: acc - half an LSB - xhat_1_next 2^12, fed back next step */
+    const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-26 -> Q1.14: add 2048 (half an LSB), shift right 12 */
+    const int16_t xhat_1_res_next = ctrlgen_res_i16(acc, xhat_1_next, 12u); /* residue, 2^-26: acc - xhat_1_next 2^12, fed back next step */
+    st->xhat_1_res = xhat_1_res_next;
 
     /* dropped: Phi_z[2][0] - (K C_z)[2][0] (low word) = -0.04010449666 * xhat_0_res (rounds to 0) */
     /* dropped: Phi_z[2][1] - (K C_z)[2][1] (low word) = 0.001826079374 * xhat_1_res (rounds to 0) */
@@ -99,7 +101,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(5386) * in->y2); /* K[2][1] = 0.16436767578125 (2^-15; ideal 0.1643816243) */
     const int16_t xhat_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-28 -> Q2.13: add 16384 (half an LSB), shift right 15 */
 
-    acc = (int32_t)st->xhat_3_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->xhat_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)(-INT16_C(3440)) * st->xhat_0) /* Phi_z[3][0] - (K C_z)[3][0] = -0.10498046875 (2^-15; ideal -0.1049683568) */
         + ((int32_t)INT16_C(391) * st->xhat_1) /* Phi_z[3][1] - (K C_z)[3][1] = 0.02386474609375 (2^-14; ideal 0.023885177) */
         + ((int32_t)(-INT16_C(7779)) * st->xhat_2) /* Phi_z[3][2] - (K C_z)[3][2] = -0.237396240234375 (2^-15; ideal -0.2373930252) */
@@ -108,17 +110,21 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(17) * u) /* Gamma_z[3] = 0.00012969970703125 (2^-17; ideal 0.0001318126461) */
         + ((int32_t)INT16_C(10620) * in->y1) /* K[3][0] = 0.3240966796875 (2^-15; ideal 0.3240662924) */
         + ((int32_t)INT16_C(599) * in->y2); /* K[3][1] = 0.018280029296875 (2^-15; ideal 0.0182950896) */
-    const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-28 -> Q1.14: half an LSB added above, shift right 14 */
-    const int16_t xhat_3_res_next = ctrlgen_res_i16(acc, xhat_3_next, 14u); /* residue, 2^-28: acc - half an LSB - xhat_3_next 2^14, fed back next step */
+    const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
+    const int16_t xhat_3_res_next = ctrlgen_res_i16(acc, xhat_3_next, 14u); /* residue, 2^-28: acc - xhat_3_next 2^14, fed back next step */
+    st->xhat_3 = xhat_3_next;
+    st->xhat_3_res = xhat_3_res_next;
 
-    acc = (int32_t)st->xi_res + INT32_C(1024) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 1024 */
+    acc = (int32_t)st->xi_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)(-INT16_C(15830)) * st->xhat_0) /* Phi_z[4][0] - (K C_z)[4][0] = -30.91796875 (2^-9; ideal -30.91752931) */
         + ((int32_t)INT16_C(1386) * st->xhat_2) /* Phi_z[4][2] - (K C_z)[4][2] = 2.70703125 (2^-9; ideal 2.707400658) */
         + ((int32_t)INT16_C(2048) * st->xi) /* Phi_z[4][4] - (K C_z)[4][4] = 1.0 (2^-11; ideal 1) */
         + ((int32_t)INT16_C(15830) * in->y1) /* K[4][0] = 30.91796875 (2^-9; ideal 30.91752931) */
         + ((int32_t)(-INT16_C(1386)) * in->y2); /* K[4][1] = -2.70703125 (2^-9; ideal -2.707400658) */
-    const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 11u)); /* 2^-22 -> Q4.11: half an LSB added above, shift right 11 */
-    const int16_t xi_res_next = ctrlgen_res_i16(acc, xi_next, 11u); /* residue, 2^-22: acc - half an LSB - xi_next 2^11, fed back next step */
+    const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-22 -> Q4.11: add 1024 (half an LSB), shift right 11 */
+    const int16_t xi_res_next = ctrlgen_res_i16(acc, xi_next, 11u); /* residue, 2^-22: acc - xi_next 2^11, fed back next step */
+    st->xi = xi_next;
+    st->xi_res = xi_res_next;
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     /* dropped: Phi_m[0][0] - 1 (low word) = -0.001447775463 * xm_0_res (rounds to 0) */
@@ -128,14 +134,15 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(2) * st->xm_1_res); /* Phi_m[0][1] (low word) = 0.25 (2^-3; ideal 0.2054320254) */
     const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
 
-    acc = (int32_t)st->dxm_1_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->dxm_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)(-INT16_C(13737)) * st->xm_0) /* Phi_m[1][0] = -0.013100624084472656 (2^-20; ideal -0.01310069373) */
         + ((int32_t)(-INT16_C(13789)) * st->xm_1) /* Phi_m[1][1] - 1 = -0.10520172119140625 (2^-17; ideal -0.1052032967) */
         + ((int32_t)INT16_C(13737) * in->r) /* Gamma_m[1] = 0.013100624084472656 (2^-20; ideal 0.01310069373) */
         + ((int32_t)(-INT16_C(1)) * st->xm_0_res) /* Phi_m[1][0] (low word) = -0.015625 (2^-6; ideal -0.01310069373) */
         + ((int32_t)(-INT16_C(1)) * st->xm_1_res); /* Phi_m[1][1] - 1 (low word) = -0.125 (2^-3; ideal -0.1052032967) */
-    const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-33 -> Q-4.19: half an LSB added above, shift right 14 */
-    const int16_t dxm_1_res_next = ctrlgen_res_i16(acc, dxm_1, 14u); /* residue, 2^-33: acc - half an LSB - dxm_1 2^14, fed back next step */
+    const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
+    const int16_t dxm_1_res_next = ctrlgen_res_i16(acc, dxm_1, 14u); /* residue, 2^-33: acc - dxm_1 2^14, fed back next step */
+    st->dxm_1_res = dxm_1_res_next;
 
     /* dropped: Phi_m[2][0] (low word) = 0.005583349342 * xm_0_res (rounds to 0) */
     /* dropped: Phi_m[2][1] (low word) = 0.0004001943397 * xm_1_res (rounds to 0) */
@@ -149,7 +156,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
 
     /* dropped: Phi_m[3][1] (low word) = 0.005138516745 * xm_1_res (rounds to 0) */
-    acc = (int32_t)st->dxm_3_res + INT32_C(2048) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 2048 */
+    acc = (int32_t)st->dxm_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(24823) * st->xm_0) /* Phi_m[3][0] = 0.04734611511230469 (2^-19; ideal 0.04734650431) */
         + ((int32_t)INT16_C(337) * st->xm_1) /* Phi_m[3][1] = 0.0051422119140625 (2^-16; ideal 0.005138516745) */
         + ((int32_t)(-INT16_C(24836)) * st->xm_2) /* Phi_m[3][2] = -0.04737091064453125 (2^-19; ideal -0.0473708742) */
@@ -158,52 +165,45 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(2) * st->xm_0_res) /* Phi_m[3][0] (low word) = 0.0625 (2^-5; ideal 0.04734650431) */
         + ((int32_t)(-INT16_C(2)) * st->xm_2_res) /* Phi_m[3][2] (low word) = -0.0625 (2^-5; ideal -0.0473708742) */
         + ((int32_t)(-INT16_C(1)) * st->xm_3_res); /* Phi_m[3][3] - 1 (low word) = -0.25 (2^-2; ideal -0.2020301618) */
-    const int16_t dxm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 12u)); /* 2^-32 -> Q-5.20: half an LSB added above, shift right 12 */
-    const int16_t dxm_3_res_next = ctrlgen_res_i16(acc, dxm_3, 12u); /* residue, 2^-32: acc - half an LSB - dxm_3 2^12, fed back next step */
+    const int16_t dxm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-32 -> Q-5.20: add 2048 (half an LSB), shift right 12 */
+    const int16_t dxm_3_res_next = ctrlgen_res_i16(acc, dxm_3, 12u); /* residue, 2^-32: acc - dxm_3 2^12, fed back next step */
+    st->dxm_3_res = dxm_3_res_next;
 
     /* x^m += dx^m */
-    acc = (int32_t)st->xm_0_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->xm_0_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_0) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(512) * dxm_0); /* 1 = 1.0 (2^-9; ideal 1) */
-    const int16_t xm_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-27 -> Q2.13: half an LSB added above, shift right 14 */
-    const int16_t xm_0_res_next = ctrlgen_res_i16(acc, xm_0_next, 14u); /* residue, 2^-27: acc - half an LSB - xm_0_next 2^14, fed back next step */
+    const int16_t xm_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_0_res_next = ctrlgen_res_i16(acc, xm_0_next, 14u); /* residue, 2^-27: acc - xm_0_next 2^14, fed back next step */
+    st->xm_0 = xm_0_next;
+    st->xm_0_res = xm_0_res_next;
 
-    acc = (int32_t)st->xm_1_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->xm_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_1) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(2048) * dxm_1); /* 1 = 1.0 (2^-11; ideal 1) */
-    const int16_t xm_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-30 -> Q-1.16: half an LSB added above, shift right 14 */
-    const int16_t xm_1_res_next = ctrlgen_res_i16(acc, xm_1_next, 14u); /* residue, 2^-30: acc - half an LSB - xm_1_next 2^14, fed back next step */
+    const int16_t xm_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_1_res_next = ctrlgen_res_i16(acc, xm_1_next, 14u); /* residue, 2^-30: acc - xm_1_next 2^14, fed back next step */
+    st->xm_1 = xm_1_next;
+    st->xm_1_res = xm_1_res_next;
 
-    acc = (int32_t)st->xm_2_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->xm_2_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_2) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(512) * dxm_2); /* 1 = 1.0 (2^-9; ideal 1) */
-    const int16_t xm_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-27 -> Q2.13: half an LSB added above, shift right 14 */
-    const int16_t xm_2_res_next = ctrlgen_res_i16(acc, xm_2_next, 14u); /* residue, 2^-27: acc - half an LSB - xm_2_next 2^14, fed back next step */
+    const int16_t xm_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_2_res_next = ctrlgen_res_i16(acc, xm_2_next, 14u); /* residue, 2^-27: acc - xm_2_next 2^14, fed back next step */
+    st->xm_2 = xm_2_next;
+    st->xm_2_res = xm_2_res_next;
 
-    acc = (int32_t)st->xm_3_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
+    acc = (int32_t)st->xm_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_3) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(1024) * dxm_3); /* 1 = 1.0 (2^-10; ideal 1) */
-    const int16_t xm_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-30 -> Q-1.16: half an LSB added above, shift right 14 */
-    const int16_t xm_3_res_next = ctrlgen_res_i16(acc, xm_3_next, 14u); /* residue, 2^-30: acc - half an LSB - xm_3_next 2^14, fed back next step */
+    const int16_t xm_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_3_res_next = ctrlgen_res_i16(acc, xm_3_next, 14u); /* residue, 2^-30: acc - xm_3_next 2^14, fed back next step */
+    st->xm_3 = xm_3_next;
+    st->xm_3_res = xm_3_res_next;
 
     out->u = u;
     st->xhat_0 = xhat_0_next;
     st->xhat_1 = xhat_1_next;
     st->xhat_2 = xhat_2_next;
-    st->xhat_3 = xhat_3_next;
-    st->xi = xi_next;
-    st->xm_0 = xm_0_next;
-    st->xm_1 = xm_1_next;
-    st->xm_2 = xm_2_next;
-    st->xm_3 = xm_3_next;
-    st->xhat_0_res = xhat_0_res_next;
-    st->xhat_1_res = xhat_1_res_next;
-    st->xhat_3_res = xhat_3_res_next;
-    st->xi_res = xi_res_next;
-    st->dxm_1_res = dxm_1_res_next;
-    st->dxm_3_res = dxm_3_res_next;
-    st->xm_0_res = xm_0_res_next;
-    st->xm_1_res = xm_1_res_next;
-    st->xm_2_res = xm_2_res_next;
-    st->xm_3_res = xm_3_res_next;
 }

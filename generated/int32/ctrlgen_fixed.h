@@ -117,9 +117,13 @@ CTRLGEN_INLINE int16_t ctrlgen_sat_i16(int32_t x)
     const int32_t lower = (x < (int32_t)INT16_MIN) ? (int32_t)INT16_MIN : x;
     return (int16_t)((lower > (int32_t)INT16_MAX) ? (int32_t)INT16_MAX : lower);
 #else
-    /* one unsigned comparison once compiled (x + 2^15 below 2^16) */
+    /* x fits iff floor(x / 2^15) is -1 or 0: an arithmetic shift (merged with the rounding's shift)
+       and one unsigned comparison once compiled, no 16-bit constants (two instructions each on
+       ARMv6-M); the range test of x that follows is implied by it, and compilers drop it (a
+       static analyser reads the range of x from it) */
+    const int32_t high = ctrlgen_asr_i32(x, 15u);
     int16_t r = (int16_t)INT16_MAX;
-    if ((x >= (int32_t)INT16_MIN) && (x <= (int32_t)INT16_MAX)) {
+    if ((high >= -1) && (high <= 0) && (x >= (int32_t)INT16_MIN) && (x <= (int32_t)INT16_MAX)) {
         r = (int16_t)x;
     } else if (x < 0) {
         r = (int16_t)INT16_MIN;
@@ -193,26 +197,24 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 
 /**
  * The rounding residue sat(acc - t 2^s) of t = sat(floor((acc + 2^(s-1)) / 2^s)), for
- * 1 <= s <= 31, given acch = acc + 2^(s-1) (the sum the rounding shifted: the generated code
- * starts it at half an LSB), formed so that no intermediate can overflow (a static analyser sees
- * it too): while t is not saturated (t equals the unsaturated rounding, the test its saturation
- * made, which the compiler shares) the residue is the low s bits of acch, less 2^(s-1), and
- * s <= 31 needs only the low word of acch; a saturated t has the sign of acc, so acc - t 2^s
- * moves towards 0.
+ * 1 <= s <= 31, formed so that no intermediate can overflow (a static analyser sees it too).
+ * While t is not saturated (t equals the unsaturated rounding: the test its saturation made,
+ * which an inlining compiler shares) the residue lies in [-2^(s-1), 2^(s-1)) and is congruent to
+ * acc modulo 2^s: the low s bits of acc, sign-extended (two shifts, or one SBFX), which needs
+ * only the low word of acc. A saturated t has the sign of acc, so acc - t 2^s moves towards 0.
  */
-CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acch, int32_t t, unsigned s)
+CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     /* the residue while t is not saturated, replaced below in the rare case it is */
     const uint32_t mask = ((uint32_t)1 << s) - 1u;
-    const uint32_t low = (uint32_t)(uint64_t)acch & mask;
-    int32_t r = (int32_t)low - (int32_t)half;
+    const uint32_t flipped = ((uint32_t)(uint64_t)acc & mask) ^ half; /* low s bits, bit s-1 flipped */
+    int32_t r = (int32_t)flipped - (int32_t)half;
 #if CTRLGEN_RES_REDO_TEST
-    if (!CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acch, s)))) {
+    if (!CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acc + (int64_t)half, s)))) {
 #else
     if ((t == INT32_MAX) || (t == INT32_MIN)) {
 #endif
-        const int64_t acc = acch - (int64_t)half;
         if (t == INT32_MAX) {
             const uint64_t scale = (uint64_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i32(acc - ((int64_t)INT32_MAX * (int64_t)scale)) : (int32_t)INT32_MIN;
@@ -226,19 +228,18 @@ CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acch, int32_t t, unsigned s)
 }
 
 /** ctrlgen_res_i32 for an int32 sum and an int16 target, 1 <= s <= 15. */
-CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acch, int16_t t, unsigned s)
+CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     /* the residue while t is not saturated, replaced below in the rare case it is */
     const uint32_t mask = ((uint32_t)1 << s) - 1u;
-    const uint32_t low = (uint32_t)acch & mask;
-    int16_t r = (int16_t)((int32_t)low - (int32_t)half);
+    const uint32_t flipped = ((uint32_t)acc & mask) ^ half; /* low s bits, bit s-1 flipped */
+    int16_t r = (int16_t)((int32_t)flipped - (int32_t)half);
 #if CTRLGEN_RES_REDO_TEST
-    if (!CTRLGEN_USUAL((int32_t)t == ctrlgen_asr_i32(acch, s))) { /* an int32 word: here the equality is the cheaper test */
+    if (!CTRLGEN_USUAL((int32_t)t == ctrlgen_asr_i32(acc + (int32_t)half, s))) { /* an int32 word: here the equality is the cheaper test */
 #else
     if ((t == INT16_MAX) || (t == INT16_MIN)) {
 #endif
-        const int32_t acc = acch - (int32_t)half;
         if (t == INT16_MAX) {
             const uint32_t scale = (uint32_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i16(acc - ((int32_t)INT16_MAX * (int32_t)scale)) : (int16_t)INT16_MIN;

@@ -50,12 +50,13 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     int64_t acc;
 
     /* u_ff = C_m x^m + D_m r */
-    acc = (int64_t)st->uff_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->uff_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(865693401)), st->xm_0) /* C_m[0] = -1.6124796140938997 (2^-29; ideal -1.612479614) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(581807541)), st->xm_1) /* C_m[1] = -8.66960795223713 (2^-26; ideal -8.669607955) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(865693401), in->r); /* D_m = 1.6124796140938997 (2^-29; ideal 1.612479614) */
-    const int32_t uff = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-58 -> Q3.28: half an LSB added above, shift right 30 */
-    const int32_t uff_res_next = ctrlgen_res_i32(acc, uff, 30u); /* residue, 2^-58: acc - half an LSB - uff 2^30, fed back next step */
+    const int32_t uff = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-58 -> Q3.28: add 536870912 (half an LSB), shift right 30 */
+    const int32_t uff_res_next = ctrlgen_res_i32(acc, uff, 30u); /* residue, 2^-58: acc - uff 2^30, fed back next step */
+    st->uff_res = uff_res_next;
 
     /* the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4 */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(139391384), st->ufb) /* Gamma_E[0][3] (u_fb) = 0.00025355145044159144 (2^-39; ideal 0.0002535514508) */
@@ -65,7 +66,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     const int32_t gs_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-69 -> Q-7.38: add 1073741824 (half an LSB), shift right 31 */
 
     /* [xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m] */
-    acc = (int64_t)st->xp_0_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xp_0_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1014309528)), st->xhat_0) /* Phi_E[0][0] = -0.9446493610739708 (2^-30; ideal -0.9446493615) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(113322392), st->xhat_1) /* Phi_E[0][1] = 0.211079403758049 (2^-29; ideal 0.211079404) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(63849263), st->xhat_2) /* Phi_E[0][2] = 0.05946426000446081 (2^-30; ideal 0.0594642601) */
@@ -77,18 +78,20 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(223369), st->xm_0) /* Gamma_E[0][5] (x^m1) = 0.00020802859216928482 (2^-30; ideal 0.0002080289398) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(253010), st->xm_2) /* Gamma_E[0][7] (x^m3) = 0.00023563392460346222 (2^-30; ideal 0.000235634101) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(2097152), gs_0); /* 1 = 1.0 (2^-21; ideal 1) */
-    const int32_t xp_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-59 -> Q2.29: half an LSB added above, shift right 30 */
-    const int32_t xp_0_res_next = ctrlgen_res_i32(acc, xp_0, 30u); /* residue, 2^-59: acc - half an LSB - xp_0 2^30, fed back next step */
+    const int32_t xp_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xp_0_res_next = ctrlgen_res_i32(acc, xp_0, 30u); /* residue, 2^-59: acc - xp_0 2^30, fed back next step */
+    st->xp_0_res = xp_0_res_next;
 
-    acc = (int64_t)st->gs_1_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->gs_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(119945706), st->ufb) /* Gamma_E[1][3] (u_fb) = 0.0034908794914372265 (2^-35; ideal 0.003490879486) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1096651824), uff) /* Gamma_E[1][4] (u_ff) = 0.007979192188940942 (2^-37; ideal 0.00797919219) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(112486283), st->xm_1) /* Gamma_E[1][6] (x^m2) = 0.013095126836560667 (2^-33; ideal 0.01309512687) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(95708409), st->xm_3); /* Gamma_E[1][8] (x^m4) = 0.011141925235278904 (2^-33; ideal 0.01114192527) */
-    const int32_t gs_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-65 -> Q-4.35: half an LSB added above, shift right 30 */
-    const int32_t gs_1_res_next = ctrlgen_res_i32(acc, gs_1, 30u); /* residue, 2^-65: acc - half an LSB - gs_1 2^30, fed back next step */
+    const int32_t gs_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
+    const int32_t gs_1_res_next = ctrlgen_res_i32(acc, gs_1, 30u); /* residue, 2^-65: acc - gs_1 2^30, fed back next step */
+    st->gs_1_res = gs_1_res_next;
 
-    acc = (int64_t)st->xp_1_res + INT64_C(67108864) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 67108864 */
+    acc = (int64_t)st->xp_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1389951954)), st->xhat_0) /* Phi_E[1][0] = -5.177974529564381 (2^-28; ideal -5.177974529) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(125314211), st->xhat_1) /* Phi_E[1][1] = 0.9336636289954185 (2^-27; ideal 0.9336636316) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(102922075), st->xhat_2) /* Phi_E[1][2] = 0.3834146074950695 (2^-28; ideal 0.3834146057) */
@@ -100,8 +103,9 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(768834), st->xm_0) /* Gamma_E[1][5] (x^m1) = 0.0028641298413276672 (2^-28; ideal 0.002864128586) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(870857), st->xm_2) /* Gamma_E[1][7] (x^m3) = 0.003244195133447647 (2^-28; ideal 0.003244194607) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(4194304), gs_1); /* 1 = 1.0 (2^-22; ideal 1) */
-    const int32_t xp_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 27u)); /* 2^-57 -> Q1.30: half an LSB added above, shift right 27 */
-    const int32_t xp_1_res_next = ctrlgen_res_i32(acc, xp_1, 27u); /* residue, 2^-57: acc - half an LSB - xp_1 2^27, fed back next step */
+    const int32_t xp_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
+    const int32_t xp_1_res_next = ctrlgen_res_i32(acc, xp_1, 27u); /* residue, 2^-57: acc - xp_1 2^27, fed back next step */
+    st->xp_1_res = xp_1_res_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(183526928), st->ufb) /* Gamma_E[2][3] (u_fb) = 6.520186275338347e-07 (2^-48; ideal 6.520186264e-07) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1677968700), uff) /* Gamma_E[2][4] (u_ff) = 1.4903355882722735e-06 (2^-50; ideal 1.490335588e-06) */
@@ -122,15 +126,16 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(8192), gs_2); /* 1 = 1.0 (2^-13; ideal 1) */
     const int32_t xp_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = (int64_t)st->gs_3_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->gs_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(125770136), st->ufb) /* Gamma_E[3][3] (u_fb) = 1.4298409041657578e-05 (2^-43; ideal 1.429840906e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1149904019), uff) /* Gamma_E[3][4] (u_ff) = 3.268223790087177e-05 (2^-45; ideal 3.268223791e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(117948492), st->xm_1) /* Gamma_E[3][6] (x^m2) = 5.3636764278053306e-05 (2^-41; ideal 5.363676443e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(100355903), st->xm_3); /* Gamma_E[3][8] (x^m4) = 4.563658103506896e-05 (2^-41; ideal 4.563658121e-05) */
-    const int32_t gs_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-73 -> Q-12.43: half an LSB added above, shift right 30 */
-    const int32_t gs_3_res_next = ctrlgen_res_i32(acc, gs_3, 30u); /* residue, 2^-73: acc - half an LSB - gs_3 2^30, fed back next step */
+    const int32_t gs_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-73 -> Q-12.43: add 536870912 (half an LSB), shift right 30 */
+    const int32_t gs_3_res_next = ctrlgen_res_i32(acc, gs_3, 30u); /* residue, 2^-73: acc - gs_3 2^30, fed back next step */
+    st->gs_3_res = gs_3_res_next;
 
-    acc = (int64_t)st->xp_3_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xp_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(408904420)), st->xhat_0) /* Phi_E[3][0] = -0.19041095860302448 (2^-31; ideal -0.1904109585) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(25588110), st->xhat_1) /* Phi_E[3][1] = 0.023830784484744072 (2^-30; ideal 0.02383078418) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(505829059)), st->xhat_2) /* Phi_E[3][2] = -0.2355450107716024 (2^-31; ideal -0.2355450109) */
@@ -142,20 +147,23 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(25193), st->xm_0) /* Gamma_E[3][5] (x^m1) = 1.1731404811143875e-05 (2^-31; ideal 1.173127926e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(28536), st->xm_2) /* Gamma_E[3][7] (x^m3) = 1.3288110494613647e-05 (2^-31; ideal 1.328800428e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(131072), gs_3); /* 1 = 1.0 (2^-17; ideal 1) */
-    const int32_t xp_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-60 -> Q1.30: half an LSB added above, shift right 30 */
-    const int32_t xp_3_res_next = ctrlgen_res_i32(acc, xp_3, 30u); /* residue, 2^-60: acc - half an LSB - xp_3 2^30, fed back next step */
+    const int32_t xp_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xp_3_res_next = ctrlgen_res_i32(acc, xp_3, 30u); /* residue, 2^-60: acc - xp_3 2^30, fed back next step */
+    st->xp_3_res = xp_3_res_next;
 
-    acc = (int64_t)st->xi_res + INT64_C(33554432) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 33554432 */
+    acc = (int64_t)st->xi_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1710527901)), st->xhat_0) /* Phi_E[4][0] = -101.95540791749954 (2^-24; ideal -101.9554079) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(46017081), st->xhat_2) /* Phi_E[4][2] = 2.742831766605377 (2^-24; ideal 2.742831768) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(67108864), st->xi) /* Phi_E[4][4] = 1.0 (2^-26; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1710527901), in->y1) /* Gamma_E[4][0] (y1) = 101.95540791749954 (2^-24; ideal 101.9554079) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(46017081)), in->y2); /* Gamma_E[4][1] (y2) = -2.742831766605377 (2^-24; ideal -2.742831768) */
-    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 26u)); /* 2^-53 -> Q4.27: half an LSB added above, shift right 26 */
-    const int32_t xi_res_next = ctrlgen_res_i32(acc, xi_next, 26u); /* residue, 2^-53: acc - half an LSB - xi_next 2^26, fed back next step */
+    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(33554432), 26u)); /* 2^-53 -> Q4.27: add 33554432 (half an LSB), shift right 26 */
+    const int32_t xi_res_next = ctrlgen_res_i32(acc, xi_next, 26u); /* residue, 2^-53: acc - xi_next 2^26, fed back next step */
+    st->xi = xi_next;
+    st->xi_res = xi_res_next;
 
     /* u_fb = s u_fb + s h L (x^m - xhat_next) */
-    acc = (int64_t)st->ufb_lin_res + INT64_C(268435456) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 268435456 */
+    acc = (int64_t)st->ufb_lin_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(234879874), st->ufb) /* s = 0.4374978579580784 (2^-29; ideal 0.4374978573) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(385419298), st->xm_0) /* s h L[0] = 0.35894969291985035 (2^-30; ideal 0.3589496929) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(220272696), st->xm_1) /* s h L[1] = 1.641159474849701 (2^-27; ideal 1.641159476) */
@@ -165,56 +173,66 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(881090784)), xp_1) /* -s h L[1] = -1.641159474849701 (2^-29; ideal -1.641159476) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(436563922)), xp_2) /* -s h L[2] = -0.40658183582127094 (2^-30; ideal -0.4065818356) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(749671826)), xp_3); /* -s h L[3] = -1.396372590214014 (2^-29; ideal -1.39637259) */
-    const int32_t ufb_lin = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 29u)); /* 2^-59 -> Q1.30: half an LSB added above, shift right 29 */
-    const int32_t ufb_lin_res_next = ctrlgen_res_i32(acc, ufb_lin, 29u); /* residue, 2^-59: acc - half an LSB - ufb_lin 2^29, fed back next step */
+    const int32_t ufb_lin = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(268435456), 29u)); /* 2^-59 -> Q1.30: add 268435456 (half an LSB), shift right 29 */
+    const int32_t ufb_lin_res_next = ctrlgen_res_i32(acc, ufb_lin, 29u); /* residue, 2^-59: acc - ufb_lin 2^29, fed back next step */
+    st->ufb_lin_res = ufb_lin_res_next;
 
     /* v = u_ff + u_fb - xihat_next */
-    acc = (int64_t)st->v_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->v_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(536870912), uff) /* 1 = 1.0 (2^-29; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), ufb_lin) /* 1 = 1.0 (2^-27; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), xi_next); /* -1 = -1.0 (2^-30; ideal -1) */
-    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-57 -> Q4.27: half an LSB added above, shift right 30 */
-    const int32_t v_res_next = ctrlgen_res_i32(acc, v, 30u); /* residue, 2^-57: acc - half an LSB - v 2^30, fed back next step */
+    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
+    const int32_t v_res_next = ctrlgen_res_i32(acc, v, 30u); /* residue, 2^-57: acc - v 2^30, fed back next step */
+    st->v_res = v_res_next;
 
     /* u_next = sat(v, u_min, u_max) */
     const int32_t u_next = ctrlgen_clamp_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
 
     /* xhat_next += Gamma1/h (u_next - v): the applied u_next if it was limited */
-    acc = (int64_t)st->xhat_0_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xhat_0_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_0); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(2522822), u_next) /* Gamma1[0]/h = 0.0005873902700841427 (2^-32; ideal 0.0005873903192) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(2522822)), v); /* -Gamma1[0]/h = -0.0005873902700841427 (2^-32; ideal -0.0005873903192) */
     }
-    const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-59 -> Q2.29: half an LSB added above, shift right 30 */
-    const int32_t xhat_0_res_next = ctrlgen_res_i32(acc, xhat_0_next, 30u); /* residue, 2^-59: acc - half an LSB - xhat_0_next 2^30, fed back next step */
+    const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_0_res_next = ctrlgen_res_i32(acc, xhat_0_next, 30u); /* residue, 2^-59: acc - xhat_0_next 2^30, fed back next step */
+    st->xhat_0 = xhat_0_next;
+    st->xhat_0_res = xhat_0_res_next;
 
-    acc = (int64_t)st->xhat_1_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xhat_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_1); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(69468096), u_next) /* Gamma1[1]/h = 0.008087150752544403 (2^-33; ideal 0.008087150787) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(69468096)), v); /* -Gamma1[1]/h = -0.008087150752544403 (2^-33; ideal -0.008087150787) */
     }
-    const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-60 -> Q1.30: half an LSB added above, shift right 30 */
-    const int32_t xhat_1_res_next = ctrlgen_res_i32(acc, xhat_1_next, 30u); /* residue, 2^-60: acc - half an LSB - xhat_1_next 2^30, fed back next step */
+    const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_1_res_next = ctrlgen_res_i32(acc, xhat_1_next, 30u); /* residue, 2^-60: acc - xhat_1_next 2^30, fed back next step */
+    st->xhat_1 = xhat_1_next;
+    st->xhat_1_res = xhat_1_res_next;
 
-    acc = (int64_t)st->xhat_2_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xhat_2_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_2); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(6488), u_next) /* Gamma1[2]/h = 1.5106052160263062e-06 (2^-32; ideal 1.510499852e-06) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(6488)), v); /* -Gamma1[2]/h = -1.5106052160263062e-06 (2^-32; ideal -1.510499852e-06) */
     }
-    const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-59 -> Q2.29: half an LSB added above, shift right 30 */
-    const int32_t xhat_2_res_next = ctrlgen_res_i32(acc, xhat_2_next, 30u); /* residue, 2^-59: acc - half an LSB - xhat_2_next 2^30, fed back next step */
+    const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_2_res_next = ctrlgen_res_i32(acc, xhat_2_next, 30u); /* residue, 2^-59: acc - xhat_2_next 2^30, fed back next step */
+    st->xhat_2 = xhat_2_next;
+    st->xhat_2_res = xhat_2_res_next;
 
-    acc = (int64_t)st->xhat_3_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xhat_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_3); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(284537), u_next) /* Gamma1[3]/h = 3.312446642667055e-05 (2^-33; ideal 3.312442911e-05) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(284537)), v); /* -Gamma1[3]/h = -3.312446642667055e-05 (2^-33; ideal -3.312442911e-05) */
     }
-    const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-60 -> Q1.30: half an LSB added above, shift right 30 */
-    const int32_t xhat_3_res_next = ctrlgen_res_i32(acc, xhat_3_next, 30u); /* residue, 2^-60: acc - half an LSB - xhat_3_next 2^30, fed back next step */
+    const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_3_res_next = ctrlgen_res_i32(acc, xhat_3_next, 30u); /* residue, 2^-60: acc - xhat_3_next 2^30, fed back next step */
+    st->xhat_3 = xhat_3_next;
+    st->xhat_3_res = xhat_3_res_next;
 
     /* u_fb += u_next - v (limited u_next) */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), ufb_lin); /* 1 = 1.0 (2^-27; ideal 1) */
@@ -223,6 +241,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), v); /* -1 = -1.0 (2^-30; ideal -1) */
     }
     const int32_t ufb_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
+    st->ufb = ufb_next;
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(99490372)), st->xm_0) /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
@@ -230,12 +249,13 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(99490372), in->r); /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
     const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = (int64_t)st->dxm_1_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->dxm_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(900272818)), st->xm_0) /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(903689438)), st->xm_1) /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(900272818), in->r); /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
-    const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-65 -> Q-4.35: half an LSB added above, shift right 30 */
-    const int32_t dxm_1_res_next = ctrlgen_res_i32(acc, dxm_1, 30u); /* residue, 2^-65: acc - half an LSB - dxm_1 2^30, fed back next step */
+    const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
+    const int32_t dxm_1_res_next = ctrlgen_res_i32(acc, dxm_1, 30u); /* residue, 2^-65: acc - dxm_1 2^30, fed back next step */
+    st->dxm_1_res = dxm_1_res_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(383684845), st->xm_0) /* Phi_m[2][0] = 0.005583349338849075 (2^-36; ideal 0.005583349342) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(3437643), st->xm_1) /* Phi_m[2][1] = 0.0004001943161711097 (2^-33; ideal 0.0004001943397) */
@@ -244,39 +264,48 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(96728), in->r); /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
     const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = (int64_t)st->dxm_3_res + INT64_C(134217728) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 134217728 */
+    acc = (int64_t)st->dxm_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1626813501), st->xm_0) /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(22069761), st->xm_1) /* Phi_m[3][1] = 0.0051385166589170694 (2^-32; ideal 0.005138516745) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1627650844)), st->xm_2) /* Phi_m[3][2] = -0.04737087420653552 (2^-35; ideal -0.0473708742) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(867712938)), st->xm_3) /* Phi_m[3][3] - 1 = -0.20203016186133027 (2^-32; ideal -0.2020301618) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(837343), in->r); /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
-    const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 28u)); /* 2^-64 -> Q-5.36: half an LSB added above, shift right 28 */
-    const int32_t dxm_3_res_next = ctrlgen_res_i32(acc, dxm_3, 28u); /* residue, 2^-64: acc - half an LSB - dxm_3 2^28, fed back next step */
+    const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
+    const int32_t dxm_3_res_next = ctrlgen_res_i32(acc, dxm_3, 28u); /* residue, 2^-64: acc - dxm_3 2^28, fed back next step */
+    st->dxm_3_res = dxm_3_res_next;
 
     /* x^m += dx^m */
-    acc = (int64_t)st->xm_0_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xm_0_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_0) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_0); /* 1 = 1.0 (2^-25; ideal 1) */
-    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-59 -> Q2.29: half an LSB added above, shift right 30 */
-    const int32_t xm_0_res_next = ctrlgen_res_i32(acc, xm_0_next, 30u); /* residue, 2^-59: acc - half an LSB - xm_0_next 2^30, fed back next step */
+    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_0_res_next = ctrlgen_res_i32(acc, xm_0_next, 30u); /* residue, 2^-59: acc - xm_0_next 2^30, fed back next step */
+    st->xm_0 = xm_0_next;
+    st->xm_0_res = xm_0_res_next;
 
-    acc = (int64_t)st->xm_1_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xm_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_1) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), dxm_1); /* 1 = 1.0 (2^-27; ideal 1) */
-    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-62 -> Q-1.32: half an LSB added above, shift right 30 */
-    const int32_t xm_1_res_next = ctrlgen_res_i32(acc, xm_1_next, 30u); /* residue, 2^-62: acc - half an LSB - xm_1_next 2^30, fed back next step */
+    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_1_res_next = ctrlgen_res_i32(acc, xm_1_next, 30u); /* residue, 2^-62: acc - xm_1_next 2^30, fed back next step */
+    st->xm_1 = xm_1_next;
+    st->xm_1_res = xm_1_res_next;
 
-    acc = (int64_t)st->xm_2_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xm_2_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_2) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_2); /* 1 = 1.0 (2^-25; ideal 1) */
-    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-59 -> Q2.29: half an LSB added above, shift right 30 */
-    const int32_t xm_2_res_next = ctrlgen_res_i32(acc, xm_2_next, 30u); /* residue, 2^-59: acc - half an LSB - xm_2_next 2^30, fed back next step */
+    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_2_res_next = ctrlgen_res_i32(acc, xm_2_next, 30u); /* residue, 2^-59: acc - xm_2_next 2^30, fed back next step */
+    st->xm_2 = xm_2_next;
+    st->xm_2_res = xm_2_res_next;
 
-    acc = (int64_t)st->xm_3_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xm_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_3) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(67108864), dxm_3); /* 1 = 1.0 (2^-26; ideal 1) */
-    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-62 -> Q-1.32: half an LSB added above, shift right 30 */
-    const int32_t xm_3_res_next = ctrlgen_res_i32(acc, xm_3_next, 30u); /* residue, 2^-62: acc - half an LSB - xm_3_next 2^30, fed back next step */
+    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_3_res_next = ctrlgen_res_i32(acc, xm_3_next, 30u); /* residue, 2^-62: acc - xm_3_next 2^30, fed back next step */
+    st->xm_3 = xm_3_next;
+    st->xm_3_res = xm_3_res_next;
 
     /* u = u_next (start of the next ramp) */
     const int32_t u_k_next = u_next; /* exact copy (Q4.27) */
@@ -289,34 +318,5 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     out->u = u_next;
     out->u_start = st->u_k;
     out->du = du;
-    st->xhat_0 = xhat_0_next;
-    st->xhat_1 = xhat_1_next;
-    st->xhat_2 = xhat_2_next;
-    st->xhat_3 = xhat_3_next;
-    st->xi = xi_next;
     st->u_k = u_k_next;
-    st->ufb = ufb_next;
-    st->xm_0 = xm_0_next;
-    st->xm_1 = xm_1_next;
-    st->xm_2 = xm_2_next;
-    st->xm_3 = xm_3_next;
-    st->uff_res = uff_res_next;
-    st->xp_0_res = xp_0_res_next;
-    st->gs_1_res = gs_1_res_next;
-    st->xp_1_res = xp_1_res_next;
-    st->gs_3_res = gs_3_res_next;
-    st->xp_3_res = xp_3_res_next;
-    st->xi_res = xi_res_next;
-    st->ufb_lin_res = ufb_lin_res_next;
-    st->v_res = v_res_next;
-    st->xhat_0_res = xhat_0_res_next;
-    st->xhat_1_res = xhat_1_res_next;
-    st->xhat_2_res = xhat_2_res_next;
-    st->xhat_3_res = xhat_3_res_next;
-    st->dxm_1_res = dxm_1_res_next;
-    st->dxm_3_res = dxm_3_res_next;
-    st->xm_0_res = xm_0_res_next;
-    st->xm_1_res = xm_1_res_next;
-    st->xm_2_res = xm_2_res_next;
-    st->xm_3_res = xm_3_res_next;
 }

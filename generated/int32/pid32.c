@@ -26,18 +26,19 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
 
     /* v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old)) */
     /* dropped: 1 (low word) = 1 * I_res (rounds to 0) */
-    acc = (int64_t)st->v_res + INT64_C(67108864) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 67108864 */
+    acc = (int64_t)st->v_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1076297614)), in->y) /* -(K + bd) = -16.038084238767624 (2^-26; ideal -16.03808424) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(915236341), st->y_old) /* bd = 13.63808424770832 (2^-26; ideal 13.63808424) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), st->I); /* 1 = 1.0 (2^-27; ideal 1) */
-    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 27u)); /* 2^-54 -> Q4.27: half an LSB added above, shift right 27 */
-    const int32_t v_res_next = ctrlgen_res_i32(acc, v, 27u); /* residue, 2^-54: acc - half an LSB - v 2^27, fed back next step */
+    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-54 -> Q4.27: add 67108864 (half an LSB), shift right 27 */
+    const int32_t v_res_next = ctrlgen_res_i32(acc, v, 27u); /* residue, 2^-54: acc - v 2^27, fed back next step */
+    st->v_res = v_res_next;
 
     /* u = sat(v, u_min, u_max) */
     const int32_t u = ctrlgen_clamp_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
-    acc = (int64_t)st->I_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->I_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->I) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(36279306), in->r) /* bi = 0.06757547333836555 (2^-29; ideal 0.06757547347) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(36279306)), in->y); /* -bi = -0.06757547333836555 (2^-29; ideal -0.06757547347) */
@@ -45,15 +46,14 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(75581888), u) /* ao = 0.07039111852645874 (2^-30; ideal 0.0703911182) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(75581888)), v); /* -ao = -0.07039111852645874 (2^-30; ideal -0.0703911182) */
     }
-    const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-57 -> Q4.27: half an LSB added above, shift right 30 */
-    const int32_t I_res_next = ctrlgen_res_i32(acc, I_next, 30u); /* residue, 2^-57: acc - half an LSB - I_next 2^30, fed back next step */
+    const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
+    const int32_t I_res_next = ctrlgen_res_i32(acc, I_next, 30u); /* residue, 2^-57: acc - I_next 2^30, fed back next step */
+    st->I = I_next;
+    st->I_res = I_res_next;
 
     /* y_old = y */
     const int32_t y_old_next = in->y; /* exact copy (Q3.28) */
+    st->y_old = y_old_next;
 
     out->u = u;
-    st->I = I_next;
-    st->y_old = y_old_next;
-    st->v_res = v_res_next;
-    st->I_res = I_res_next;
 }

@@ -61,7 +61,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     const int32_t u = ctrlgen_clamp_i32(ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)), (-INT32_C(1342177280)), INT32_C(1342177280)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30; limits [-10.0, 10.0] in Q4.27 */
 
     /* zhat = Phi_z zhat + Gamma_z u + K (y - C_z zhat) */
-    acc = (int64_t)st->xhat_0_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xhat_0_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(42795744)), st->xhat_0) /* Phi_z[0][0] - (K C_z)[0][0] = -0.03985664248466492 (2^-30; ideal -0.03985664274) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(113840225), st->xhat_1) /* Phi_z[0][1] - (K C_z)[0][1] = 0.21204394288361073 (2^-29; ideal 0.2120439435) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(46140959), st->xhat_2) /* Phi_z[0][2] - (K C_z)[0][2] = 0.042972116731107235 (2^-30; ideal 0.04297211673) */
@@ -70,10 +70,11 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(7537423), u) /* Gamma_z[0] = 0.001754943048581481 (2^-32; ideal 0.001754943044) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1091716809), in->y1) /* K[0][0] = 1.0167405093088746 (2^-30; ideal 1.01674051) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(21320200)), in->y2); /* K[0][1] = -0.019855983555316925 (2^-30; ideal -0.01985598388) */
-    const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-59 -> Q2.29: half an LSB added above, shift right 30 */
-    const int32_t xhat_0_res_next = ctrlgen_res_i32(acc, xhat_0_next, 30u); /* residue, 2^-59: acc - half an LSB - xhat_0_next 2^30, fed back next step */
+    const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_0_res_next = ctrlgen_res_i32(acc, xhat_0_next, 30u); /* residue, 2^-59: acc - xhat_0_next 2^30, fed back next step */
+    st->xhat_0_res = xhat_0_res_next;
 
-    acc = (int64_t)st->xhat_1_res + INT64_C(134217728) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 134217728 */
+    acc = (int64_t)st->xhat_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1090994291)), st->xhat_0) /* Phi_z[1][0] - (K C_z)[1][0] = -2.032135223969817 (2^-29; ideal -2.032135223) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(254193169), st->xhat_1) /* Phi_z[1][1] - (K C_z)[1][1] = 0.9469433464109898 (2^-28; ideal 0.946943347) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(193284483), st->xhat_2) /* Phi_z[1][2] - (K C_z)[1][2] = 0.3600204046815634 (2^-29; ideal 0.3600204044) */
@@ -82,8 +83,9 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(34422049), u) /* Gamma_z[1] = 0.01602901564911008 (2^-31; ideal 0.01602901547) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(978134434), in->y1) /* K[1][0] = 1.8219173587858677 (2^-29; ideal 1.821917359) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(80424626)), in->y2); /* K[1][1] = -0.1498025394976139 (2^-29; ideal -0.1498025402) */
-    const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 28u)); /* 2^-58 -> Q1.30: half an LSB added above, shift right 28 */
-    const int32_t xhat_1_res_next = ctrlgen_res_i32(acc, xhat_1_next, 28u); /* residue, 2^-58: acc - half an LSB - xhat_1_next 2^28, fed back next step */
+    const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-58 -> Q1.30: add 134217728 (half an LSB), shift right 28 */
+    const int32_t xhat_1_res_next = ctrlgen_res_i32(acc, xhat_1_next, 28u); /* residue, 2^-58: acc - xhat_1_next 2^28, fed back next step */
+    st->xhat_1_res = xhat_1_res_next;
 
     /* dropped: Phi_z[2][0] - (K C_z)[2][0] (low word) = -0.04010449666 * xhat_0_res (rounds to 0) */
     /* dropped: Phi_z[2][1] - (K C_z)[2][1] (low word) = 0.001826079374 * xhat_1_res (rounds to 0) */
@@ -99,7 +101,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(353006850), in->y2); /* K[2][1] = 0.16438162419945002 (2^-31; ideal 0.1643816243) */
     const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = (int64_t)st->xhat_3_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xhat_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(225417830)), st->xhat_0) /* Phi_z[3][0] - (K C_z)[3][0] = -0.10496835689991713 (2^-31; ideal -0.1049683568) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(25646514), st->xhat_1) /* Phi_z[3][1] - (K C_z)[3][1] = 0.023885177448391914 (2^-30; ideal 0.023885177) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(509797640)), st->xhat_2) /* Phi_z[3][2] - (K C_z)[3][2] = -0.23739302530884743 (2^-31; ideal -0.2373930252) */
@@ -108,17 +110,21 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1132262), u) /* Gamma_z[3] = 0.00013181264512240887 (2^-33; ideal 0.0001318126461) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(695927064), in->y1) /* K[3][0] = 0.32406629249453545 (2^-31; ideal 0.3240662924) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(39288406), in->y2); /* K[3][1] = 0.018295089714229107 (2^-31; ideal 0.0182950896) */
-    const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-60 -> Q1.30: half an LSB added above, shift right 30 */
-    const int32_t xhat_3_res_next = ctrlgen_res_i32(acc, xhat_3_next, 30u); /* residue, 2^-60: acc - half an LSB - xhat_3_next 2^30, fed back next step */
+    const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_3_res_next = ctrlgen_res_i32(acc, xhat_3_next, 30u); /* residue, 2^-60: acc - xhat_3_next 2^30, fed back next step */
+    st->xhat_3 = xhat_3_next;
+    st->xhat_3_res = xhat_3_res_next;
 
-    acc = (int64_t)st->xi_res + INT64_C(67108864) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 67108864 */
+    acc = (int64_t)st->xi_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1037420135)), st->xhat_0) /* Phi_z[4][0] - (K C_z)[4][0] = -30.917529314756393 (2^-25; ideal -30.91752931) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(90845291), st->xhat_2) /* Phi_z[4][2] - (K C_z)[4][2] = 2.7074006497859955 (2^-25; ideal 2.707400658) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), st->xi) /* Phi_z[4][4] - (K C_z)[4][4] = 1.0 (2^-27; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1037420135), in->y1) /* K[4][0] = 30.917529314756393 (2^-25; ideal 30.91752931) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(90845291)), in->y2); /* K[4][1] = -2.7074006497859955 (2^-25; ideal -2.707400658) */
-    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 27u)); /* 2^-54 -> Q4.27: half an LSB added above, shift right 27 */
-    const int32_t xi_res_next = ctrlgen_res_i32(acc, xi_next, 27u); /* residue, 2^-54: acc - half an LSB - xi_next 2^27, fed back next step */
+    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-54 -> Q4.27: add 67108864 (half an LSB), shift right 27 */
+    const int32_t xi_res_next = ctrlgen_res_i32(acc, xi_next, 27u); /* residue, 2^-54: acc - xi_next 2^27, fed back next step */
+    st->xi = xi_next;
+    st->xi_res = xi_res_next;
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     /* dropped: Phi_m[0][0] - 1 (low word) = -0.001447775463 * xm_0_res (rounds to 0) */
@@ -128,14 +134,15 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(2), st->xm_1_res); /* Phi_m[0][1] (low word) = 0.25 (2^-3; ideal 0.2054320254) */
     const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
-    acc = (int64_t)st->dxm_1_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->dxm_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(900272818)), st->xm_0) /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(903689438)), st->xm_1) /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(900272818), in->r) /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1)), st->xm_0_res) /* Phi_m[1][0] (low word) = -0.015625 (2^-6; ideal -0.01310069373) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1)), st->xm_1_res); /* Phi_m[1][1] - 1 (low word) = -0.125 (2^-3; ideal -0.1052032967) */
-    const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-65 -> Q-4.35: half an LSB added above, shift right 30 */
-    const int32_t dxm_1_res_next = ctrlgen_res_i32(acc, dxm_1, 30u); /* residue, 2^-65: acc - half an LSB - dxm_1 2^30, fed back next step */
+    const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
+    const int32_t dxm_1_res_next = ctrlgen_res_i32(acc, dxm_1, 30u); /* residue, 2^-65: acc - dxm_1 2^30, fed back next step */
+    st->dxm_1_res = dxm_1_res_next;
 
     /* dropped: Phi_m[2][0] (low word) = 0.005583349342 * xm_0_res (rounds to 0) */
     /* dropped: Phi_m[2][1] (low word) = 0.0004001943397 * xm_1_res (rounds to 0) */
@@ -149,7 +156,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
     /* dropped: Phi_m[3][1] (low word) = 0.005138516745 * xm_1_res (rounds to 0) */
-    acc = (int64_t)st->dxm_3_res + INT64_C(134217728) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 134217728 */
+    acc = (int64_t)st->dxm_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1626813501), st->xm_0) /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(22069761), st->xm_1) /* Phi_m[3][1] = 0.0051385166589170694 (2^-32; ideal 0.005138516745) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1627650844)), st->xm_2) /* Phi_m[3][2] = -0.04737087420653552 (2^-35; ideal -0.0473708742) */
@@ -158,52 +165,45 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(2), st->xm_0_res) /* Phi_m[3][0] (low word) = 0.0625 (2^-5; ideal 0.04734650431) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(2)), st->xm_2_res) /* Phi_m[3][2] (low word) = -0.0625 (2^-5; ideal -0.0473708742) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1)), st->xm_3_res); /* Phi_m[3][3] - 1 (low word) = -0.25 (2^-2; ideal -0.2020301618) */
-    const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 28u)); /* 2^-64 -> Q-5.36: half an LSB added above, shift right 28 */
-    const int32_t dxm_3_res_next = ctrlgen_res_i32(acc, dxm_3, 28u); /* residue, 2^-64: acc - half an LSB - dxm_3 2^28, fed back next step */
+    const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
+    const int32_t dxm_3_res_next = ctrlgen_res_i32(acc, dxm_3, 28u); /* residue, 2^-64: acc - dxm_3 2^28, fed back next step */
+    st->dxm_3_res = dxm_3_res_next;
 
     /* x^m += dx^m */
-    acc = (int64_t)st->xm_0_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xm_0_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_0) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_0); /* 1 = 1.0 (2^-25; ideal 1) */
-    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-59 -> Q2.29: half an LSB added above, shift right 30 */
-    const int32_t xm_0_res_next = ctrlgen_res_i32(acc, xm_0_next, 30u); /* residue, 2^-59: acc - half an LSB - xm_0_next 2^30, fed back next step */
+    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_0_res_next = ctrlgen_res_i32(acc, xm_0_next, 30u); /* residue, 2^-59: acc - xm_0_next 2^30, fed back next step */
+    st->xm_0 = xm_0_next;
+    st->xm_0_res = xm_0_res_next;
 
-    acc = (int64_t)st->xm_1_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xm_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_1) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), dxm_1); /* 1 = 1.0 (2^-27; ideal 1) */
-    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-62 -> Q-1.32: half an LSB added above, shift right 30 */
-    const int32_t xm_1_res_next = ctrlgen_res_i32(acc, xm_1_next, 30u); /* residue, 2^-62: acc - half an LSB - xm_1_next 2^30, fed back next step */
+    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_1_res_next = ctrlgen_res_i32(acc, xm_1_next, 30u); /* residue, 2^-62: acc - xm_1_next 2^30, fed back next step */
+    st->xm_1 = xm_1_next;
+    st->xm_1_res = xm_1_res_next;
 
-    acc = (int64_t)st->xm_2_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xm_2_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_2) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_2); /* 1 = 1.0 (2^-25; ideal 1) */
-    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-59 -> Q2.29: half an LSB added above, shift right 30 */
-    const int32_t xm_2_res_next = ctrlgen_res_i32(acc, xm_2_next, 30u); /* residue, 2^-59: acc - half an LSB - xm_2_next 2^30, fed back next step */
+    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_2_res_next = ctrlgen_res_i32(acc, xm_2_next, 30u); /* residue, 2^-59: acc - xm_2_next 2^30, fed back next step */
+    st->xm_2 = xm_2_next;
+    st->xm_2_res = xm_2_res_next;
 
-    acc = (int64_t)st->xm_3_res + INT64_C(536870912) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 536870912 */
+    acc = (int64_t)st->xm_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_3) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(67108864), dxm_3); /* 1 = 1.0 (2^-26; ideal 1) */
-    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc, 30u)); /* 2^-62 -> Q-1.32: half an LSB added above, shift right 30 */
-    const int32_t xm_3_res_next = ctrlgen_res_i32(acc, xm_3_next, 30u); /* residue, 2^-62: acc - half an LSB - xm_3_next 2^30, fed back next step */
+    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_3_res_next = ctrlgen_res_i32(acc, xm_3_next, 30u); /* residue, 2^-62: acc - xm_3_next 2^30, fed back next step */
+    st->xm_3 = xm_3_next;
+    st->xm_3_res = xm_3_res_next;
 
     out->u = u;
     st->xhat_0 = xhat_0_next;
     st->xhat_1 = xhat_1_next;
     st->xhat_2 = xhat_2_next;
-    st->xhat_3 = xhat_3_next;
-    st->xi = xi_next;
-    st->xm_0 = xm_0_next;
-    st->xm_1 = xm_1_next;
-    st->xm_2 = xm_2_next;
-    st->xm_3 = xm_3_next;
-    st->xhat_0_res = xhat_0_res_next;
-    st->xhat_1_res = xhat_1_res_next;
-    st->xhat_3_res = xhat_3_res_next;
-    st->xi_res = xi_res_next;
-    st->dxm_1_res = dxm_1_res_next;
-    st->dxm_3_res = dxm_3_res_next;
-    st->xm_0_res = xm_0_res_next;
-    st->xm_1_res = xm_1_res_next;
-    st->xm_2_res = xm_2_res_next;
-    st->xm_3_res = xm_3_res_next;
 }

@@ -63,8 +63,8 @@ def _residue(pa, word: int, operand, prog) -> dict | None:
     an unlimited target and a shift of 1..word-1 (what the plan gives it)."""
     if not pa.residue:
         return None
-    if pa.clamp is not None or not 1 <= pa.shift <= word - 1:
-        raise ValueError(f"{pa.target}: rounding-error feedback needs an unlimited target and a shift of 1..{word - 1}")
+    if pa.clamp is not None or pa.offset or not 1 <= pa.shift <= word - 1:
+        raise ValueError(f"{pa.target}: rounding-error feedback needs an unlimited target without offset and a shift of 1..{word - 1}")
     return {"operand": operand(pa.residue), "next": prog.next_of(pa.residue)}
 
 
@@ -152,6 +152,8 @@ def context(plan: Plan) -> dict[str, Any]:
             }
         )
     outputs = [fmt(var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]
+    commits = [{"state": s, "next": prog.next_of(s)} for s in prog.states]
+    late = _commit_early(assigns, commits, outputs)
     u_f = plan.formats[plan.u_var]
     u_clamp = plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)
     return {
@@ -182,7 +184,7 @@ def context(plan: Plan) -> dict[str, Any]:
         "states": [fmt(v) for v in prog.states],
         "outputs": outputs,
         "assigns": assigns,
-        "commits": [{"state": s, "next": prog.next_of(s)} for s in prog.states],
+        "commits": late,
         "bounds": {k: _g(v) for k, v in asdict(plan.bounds).items()},
         "linear_guarantee": plan.linear_guarantee,
         "error_u": _g(plan.error_bound["u"], 4),
@@ -204,6 +206,45 @@ def context(plan: Plan) -> dict[str, Any]:
         "realization": plan.realization,
         "realization_lines": _realization_lines(plan),
     }
+
+
+def _reads(a: dict[str, Any]) -> set[str]:
+    """The operands (C expressions) an assignment of the context reads."""
+    terms = a["terms"] + (a["limit"]["terms"] if a["limit"] else [])
+    out = {t["operand"] for t in terms}
+    if a["limit"]:
+        out |= {a["limit"]["applied"], a["limit"]["unlimited"]}
+    if a["residue"]:
+        out.add(a["residue"]["operand"])
+    if a["copy_from"]:
+        out.add(a["copy_from"])
+    return out
+
+
+def _commit_early(assigns: list[dict[str, Any]], commits: list[dict[str, str]], outputs: list[dict[str, Any]]) -> list[dict[str, str]]:
+    """Store each state into ``st`` right after the assignment that computes its next value
+    where no later assignment and no output reads the old value (each assignment's ``commit``):
+    the next value then need not be kept in a register or spilled until the end of the step.
+    Returns the commits left for the end of the step."""
+    defined = {}
+    for i, a in enumerate(assigns):
+        a["commit"] = []
+        defined[a["target"]] = i
+        if a["residue"]:
+            defined[a["residue"]["next"]] = i
+    read_last: dict[str, int] = {}
+    for i, a in enumerate(assigns):
+        for x in _reads(a):
+            read_last[x] = i
+    read_by_outputs = {o["operand"] for o in outputs}
+    late = []
+    for c in commits:
+        old, i = f"st->{c['state']}", defined.get(c["next"])
+        if i is not None and old not in read_by_outputs and read_last.get(old, -1) <= i:
+            assigns[i]["commit"].append(c)
+        else:
+            late.append(c)
+    return late
 
 
 def cint(v: int, w: int) -> str:
