@@ -82,14 +82,11 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 {
     int32_t r;
     if (CTRLGEN_USUAL(ctrlgen_fits_i32(x))) {
-        /* x from its low word (what it is when it fits), so that a static analyser needs no range of x */
-        const uint32_t low = (uint32_t)(uint64_t)x;
-        if (low <= (uint32_t)INT32_MAX) {
-            r = (int32_t)low;
-        } else {
-            const uint32_t minus_x_less_1 = UINT32_MAX - low; /* -x - 1 < 2^31 */
-            r = -(int32_t)minus_x_less_1 - 1;
-        }
+        /* x from its low word (what it is when it fits), so that a static analyser needs no range
+           of x: without a branch on its sign, which gcc would otherwise thread into the limits
+           that follow */
+        const uint32_t biased = ((uint32_t)(uint64_t)x) ^ 0x80000000u; /* x + 2^31, in [0, 2^32) */
+        r = (int32_t)((int64_t)biased - INT64_C(2147483648));
     } else {
         r = (x < 0) ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
     }
