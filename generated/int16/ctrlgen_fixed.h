@@ -25,9 +25,9 @@ extern "C" {
  * their arguments are mostly constants (shifts, coefficients), which then fold away.
  *
  * Recommended optimisation level (instructions per step measured by python -m ctrlgen.sil.target --cost,
- * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 13 to 35 %
- * fewer than -O2) and on the Cortex-M4 (summed over the controllers 9 % fewer at 32 bits, 4 % at
- * 16, and 15 to 30 % less code). On the M0/M0+ the 16-bit word costs a third to a fifth of the
+ * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 16 to 37 %
+ * fewer than -O2) and on the Cortex-M4 (summed over the controllers 11 % fewer at 32 bits, 3 % at
+ * 16, and 5 to 30 % less code). On the M0/M0+ the 16-bit word costs a third to a fifth of the
  * 32-bit one.
  */
 #if defined(__GNUC__) && !defined(__AVR__) /* on an 8-bit AVR the inlined 64-bit arithmetic overflows the flash */
