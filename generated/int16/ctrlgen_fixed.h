@@ -26,7 +26,7 @@ extern "C" {
  *
  * Recommended optimisation level (instructions per step measured by python -m ctrlgen.sil.target --cost,
  * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 16 to 37 %
- * fewer than -O2) and on the Cortex-M4 (summed over the controllers 11 % fewer at 32 bits, 3 % at
+ * fewer than -O2) and on the Cortex-M4 (summed over the controllers 11 % fewer at 32 bits, 2 % at
  * 16, and 5 to 30 % less code). On the M0/M0+ the 16-bit word costs a third to a fifth of the
  * 32-bit one.
  */
@@ -246,30 +246,23 @@ CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
     return r;
 }
 
-/** Limit x to [lo, hi] (controller output limits). */
+/** Limit x to [lo, hi] (controller output limits): a branch for the rare case, which the
+ * test of the limit correction that follows (u != v) then shares. */
 CTRLGEN_INLINE int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 {
     int32_t r = x;
-    if (x < lo) {
-        r = lo;
-    } else if (x > hi) {
-        r = hi;
-    } else {
-        /* r stays x */
+    if (!CTRLGEN_USUAL((x >= lo) && (x <= hi))) {
+        r = (x < lo) ? lo : hi;
     }
     return r;
 }
 
-/** Limit x to [lo, hi] (controller output limits). */
+/** Limit x to [lo, hi] (controller output limits), as ctrlgen_clamp_i32. */
 CTRLGEN_INLINE int16_t ctrlgen_clamp_i16(int16_t x, int16_t lo, int16_t hi)
 {
     int16_t r = x;
-    if (x < lo) {
-        r = lo;
-    } else if (x > hi) {
-        r = hi;
-    } else {
-        /* r stays x */
+    if (!CTRLGEN_USUAL((x >= lo) && (x <= hi))) {
+        r = (x < lo) ? lo : hi;
     }
     return r;
 }
