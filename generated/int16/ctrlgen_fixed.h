@@ -25,9 +25,9 @@ extern "C" {
  * their arguments are mostly constants (shifts, coefficients), which then fold away.
  *
  * Recommended optimisation level (instructions per step measured by python -m ctrlgen.sil.target --cost,
- * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 13 to 35 %
- * fewer than -O2) and on the Cortex-M4 (summed over the controllers 9 % fewer at 32 bits, 4 % at
- * 16, and 15 to 30 % less code). On the M0/M0+ the 16-bit word costs a third to a fifth of the
+ * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 16 to 37 %
+ * fewer than -O2) and on the Cortex-M4 (summed over the controllers 11 % fewer at 32 bits, 2 % at
+ * 16, and 5 to 30 % less code). On the M0/M0+ the 16-bit word costs a third to a fifth of the
  * 32-bit one.
  */
 #if defined(__GNUC__) && !defined(__AVR__) /* on an 8-bit AVR the inlined 64-bit arithmetic overflows the flash */
@@ -82,14 +82,11 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 {
     int32_t r;
     if (CTRLGEN_USUAL(ctrlgen_fits_i32(x))) {
-        /* x from its low word (what it is when it fits), so that a static analyser needs no range of x */
-        const uint32_t low = (uint32_t)(uint64_t)x;
-        if (low <= (uint32_t)INT32_MAX) {
-            r = (int32_t)low;
-        } else {
-            const uint32_t minus_x_less_1 = UINT32_MAX - low; /* -x - 1 < 2^31 */
-            r = -(int32_t)minus_x_less_1 - 1;
-        }
+        /* x from its low word (what it is when it fits), so that a static analyser needs no range
+           of x: without a branch on its sign, which gcc would otherwise thread into the limits
+           that follow */
+        const uint32_t biased = ((uint32_t)(uint64_t)x) ^ 0x80000000u; /* x + 2^31, in [0, 2^32) */
+        r = (int32_t)((int64_t)biased - INT64_C(2147483648));
     } else {
         r = (x < 0) ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
     }
@@ -97,17 +94,14 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 }
 
 /*
- * CTRLGEN_SAT_MINMAX: saturate int32 to int16 as a min and a max, which compilers map to one SSAT
- * where the core has it (__ARM_FEATURE_SAT: ARMv7-M, ARMv8-M Mainline); elsewhere a range test
- * (one unsigned comparison once compiled) is shorter. Define it to 1 or 0 to choose either form
- * on any core.
+ * CTRLGEN_SAT_MINMAX: saturate int32 to int16 as a min and a max (1), which compilers map to one
+ * SSAT where the core has it (__ARM_FEATURE_SAT), or by a test of floor(x / 2^15) (0, the
+ * default on every core): with the residue that follows, whose fast path needs the same test,
+ * the test is shared and the step is shorter even on cores with SSAT (Cortex-M4: 9 to 14 % fewer
+ * instructions per step with gcc 12). Define it to 1 or 0 to choose either form.
  */
 #ifndef CTRLGEN_SAT_MINMAX
-#if defined(__ARM_FEATURE_SAT)
-#define CTRLGEN_SAT_MINMAX 1
-#else
 #define CTRLGEN_SAT_MINMAX 0
-#endif
 #endif
 
 /** Saturate an int32 accumulator to int16. */
@@ -117,9 +111,13 @@ CTRLGEN_INLINE int16_t ctrlgen_sat_i16(int32_t x)
     const int32_t lower = (x < (int32_t)INT16_MIN) ? (int32_t)INT16_MIN : x;
     return (int16_t)((lower > (int32_t)INT16_MAX) ? (int32_t)INT16_MAX : lower);
 #else
-    /* one unsigned comparison once compiled (x + 2^15 below 2^16) */
+    /* x fits iff floor(x / 2^15) is -1 or 0: an arithmetic shift (merged with the rounding's shift)
+       and one unsigned comparison once compiled, no 16-bit constants (two instructions each on
+       ARMv6-M); the range test of x that follows is implied by it, and compilers drop it (a
+       static analyser reads the range of x from it) */
+    const int32_t high = ctrlgen_asr_i32(x, 15u);
     int16_t r = (int16_t)INT16_MAX;
-    if ((x >= (int32_t)INT16_MIN) && (x <= (int32_t)INT16_MAX)) {
+    if ((high >= -1) && (high <= 0) && (x >= (int32_t)INT16_MIN) && (x <= (int32_t)INT16_MAX)) {
         r = (int16_t)x;
     } else if (x < 0) {
         r = (int16_t)INT16_MIN;
@@ -193,26 +191,24 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 
 /**
  * The rounding residue sat(acc - t 2^s) of t = sat(floor((acc + 2^(s-1)) / 2^s)), for
- * 1 <= s <= 31, given acch = acc + 2^(s-1) (the sum the rounding shifted: the generated code
- * starts it at half an LSB), formed so that no intermediate can overflow (a static analyser sees
- * it too): while t is not saturated (t equals the unsaturated rounding, the test its saturation
- * made, which the compiler shares) the residue is the low s bits of acch, less 2^(s-1), and
- * s <= 31 needs only the low word of acch; a saturated t has the sign of acc, so acc - t 2^s
- * moves towards 0.
+ * 1 <= s <= 31, formed so that no intermediate can overflow (a static analyser sees it too).
+ * While t is not saturated (t equals the unsaturated rounding: the test its saturation made,
+ * which an inlining compiler shares) the residue lies in [-2^(s-1), 2^(s-1)) and is congruent to
+ * acc modulo 2^s: the low s bits of acc, sign-extended (two shifts, or one SBFX), which needs
+ * only the low word of acc. A saturated t has the sign of acc, so acc - t 2^s moves towards 0.
  */
-CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acch, int32_t t, unsigned s)
+CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     /* the residue while t is not saturated, replaced below in the rare case it is */
     const uint32_t mask = ((uint32_t)1 << s) - 1u;
-    const uint32_t low = (uint32_t)(uint64_t)acch & mask;
-    int32_t r = (int32_t)low - (int32_t)half;
+    const uint32_t flipped = ((uint32_t)(uint64_t)acc & mask) ^ half; /* low s bits, bit s-1 flipped */
+    int32_t r = (int32_t)flipped - (int32_t)half;
 #if CTRLGEN_RES_REDO_TEST
-    if (!CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acch, s)))) {
+    if (!CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acc + (int64_t)half, s)))) {
 #else
     if ((t == INT32_MAX) || (t == INT32_MIN)) {
 #endif
-        const int64_t acc = acch - (int64_t)half;
         if (t == INT32_MAX) {
             const uint64_t scale = (uint64_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i32(acc - ((int64_t)INT32_MAX * (int64_t)scale)) : (int32_t)INT32_MIN;
@@ -226,19 +222,18 @@ CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acch, int32_t t, unsigned s)
 }
 
 /** ctrlgen_res_i32 for an int32 sum and an int16 target, 1 <= s <= 15. */
-CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acch, int16_t t, unsigned s)
+CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     /* the residue while t is not saturated, replaced below in the rare case it is */
     const uint32_t mask = ((uint32_t)1 << s) - 1u;
-    const uint32_t low = (uint32_t)acch & mask;
-    int16_t r = (int16_t)((int32_t)low - (int32_t)half);
+    const uint32_t flipped = ((uint32_t)acc & mask) ^ half; /* low s bits, bit s-1 flipped */
+    int16_t r = (int16_t)((int32_t)flipped - (int32_t)half);
 #if CTRLGEN_RES_REDO_TEST
-    if (!CTRLGEN_USUAL((int32_t)t == ctrlgen_asr_i32(acch, s))) { /* an int32 word: here the equality is the cheaper test */
+    if (!CTRLGEN_USUAL((int32_t)t == ctrlgen_asr_i32(acc + (int32_t)half, s))) { /* an int32 word: here the equality is the cheaper test */
 #else
     if ((t == INT16_MAX) || (t == INT16_MIN)) {
 #endif
-        const int32_t acc = acch - (int32_t)half;
         if (t == INT16_MAX) {
             const uint32_t scale = (uint32_t)1 << s;
             r = (acc >= 0) ? ctrlgen_sat_i16(acc - ((int32_t)INT16_MAX * (int32_t)scale)) : (int16_t)INT16_MIN;
@@ -251,30 +246,23 @@ CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acch, int16_t t, unsigned s)
     return r;
 }
 
-/** Limit x to [lo, hi] (controller output limits). */
+/** Limit x to [lo, hi] (controller output limits): a branch for the rare case, which the
+ * test of the limit correction that follows (u != v) then shares. */
 CTRLGEN_INLINE int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 {
     int32_t r = x;
-    if (x < lo) {
-        r = lo;
-    } else if (x > hi) {
-        r = hi;
-    } else {
-        /* r stays x */
+    if (!CTRLGEN_USUAL((x >= lo) && (x <= hi))) {
+        r = (x < lo) ? lo : hi;
     }
     return r;
 }
 
-/** Limit x to [lo, hi] (controller output limits). */
+/** Limit x to [lo, hi] (controller output limits), as ctrlgen_clamp_i32. */
 CTRLGEN_INLINE int16_t ctrlgen_clamp_i16(int16_t x, int16_t lo, int16_t hi)
 {
     int16_t r = x;
-    if (x < lo) {
-        r = lo;
-    } else if (x > hi) {
-        r = hi;
-    } else {
-        /* r stays x */
+    if (!CTRLGEN_USUAL((x >= lo) && (x <= hi))) {
+        r = (x < lo) ? lo : hi;
     }
     return r;
 }

@@ -120,6 +120,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1710527901), in->y1) /* Gamma_E[4][0] (y1) = 101.95540791749954 (2^-24; ideal 101.9554079) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(46017081)), in->y2); /* Gamma_E[4][1] (y2) = -2.742831766605377 (2^-24; ideal -2.742831768) */
     const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(33554432), 26u)); /* 2^-53 -> Q4.27: add 33554432 (half an LSB), shift right 26 */
+    st->xi = xi_next;
 
     /* u_fb = s u_fb + s h L (x^m - xhat_next) */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(234879874), st->ufb) /* s = 0.4374978579580784 (2^-29; ideal 0.4374978573) */
@@ -149,6 +150,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(2522822)), v); /* -Gamma1[0]/h = -0.0005873902700841427 (2^-32; ideal -0.0005873903192) */
     }
     const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    st->xhat_0 = xhat_0_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_1); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
@@ -156,6 +158,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(69468096)), v); /* -Gamma1[1]/h = -0.008087150752544403 (2^-33; ideal -0.008087150787) */
     }
     const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    st->xhat_1 = xhat_1_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_2); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
@@ -163,6 +166,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(6488)), v); /* -Gamma1[2]/h = -1.5106052160263062e-06 (2^-32; ideal -1.510499852e-06) */
     }
     const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    st->xhat_2 = xhat_2_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_3); /* 1 = 1.0 (2^-30; ideal 1) */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
@@ -170,6 +174,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(284537)), v); /* -Gamma1[3]/h = -3.312446642667055e-05 (2^-33; ideal -3.312442911e-05) */
     }
     const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    st->xhat_3 = xhat_3_next;
 
     /* u_fb += u_next - v (limited u_next) */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), ufb_lin); /* 1 = 1.0 (2^-27; ideal 1) */
@@ -178,6 +183,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), v); /* -1 = -1.0 (2^-30; ideal -1) */
     }
     const int32_t ufb_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
+    st->ufb = ufb_next;
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(99490372)), st->xm_0) /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
@@ -208,18 +214,22 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_0) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_0); /* 1 = 1.0 (2^-25; ideal 1) */
     const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    st->xm_0 = xm_0_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_1) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), dxm_1); /* 1 = 1.0 (2^-27; ideal 1) */
     const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    st->xm_1 = xm_1_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_2) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_2); /* 1 = 1.0 (2^-25; ideal 1) */
     const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    st->xm_2 = xm_2_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_3) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(67108864), dxm_3); /* 1 = 1.0 (2^-26; ideal 1) */
     const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    st->xm_3 = xm_3_next;
 
     /* u = u_next (start of the next ramp) */
     const int32_t u_k_next = u_next; /* exact copy (Q4.27) */
@@ -232,15 +242,5 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     out->u = u_next;
     out->u_start = st->u_k;
     out->du = du;
-    st->xhat_0 = xhat_0_next;
-    st->xhat_1 = xhat_1_next;
-    st->xhat_2 = xhat_2_next;
-    st->xhat_3 = xhat_3_next;
-    st->xi = xi_next;
     st->u_k = u_k_next;
-    st->ufb = ufb_next;
-    st->xm_0 = xm_0_next;
-    st->xm_1 = xm_1_next;
-    st->xm_2 = xm_2_next;
-    st->xm_3 = xm_3_next;
 }

@@ -40,11 +40,11 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(75581888)), v); /* -ao = -0.07039111852645874 (2^-30; ideal -0.0703911182) */
     }
     const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
+    st->I = I_next;
 
     /* y_old = y */
     const int32_t y_old_next = in->y; /* exact copy (Q3.28) */
+    st->y_old = y_old_next;
 
     out->u = u;
-    st->I = I_next;
-    st->y_old = y_old_next;
 }

@@ -82,6 +82,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(695927064), in->y1) /* K[3][0] = 0.32406629249453545 (2^-31; ideal 0.3240662924) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(39288406), in->y2); /* K[3][1] = 0.018295089714229107 (2^-31; ideal 0.0182950896) */
     const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    st->xhat_3 = xhat_3_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1037420135)), st->xhat_0) /* Phi_z[4][0] - (K C_z)[4][0] = -30.917529314756393 (2^-25; ideal -30.91752931) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(90845291), st->xhat_2) /* Phi_z[4][2] - (K C_z)[4][2] = 2.7074006497859955 (2^-25; ideal 2.707400658) */
@@ -89,6 +90,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1037420135), in->y1) /* K[4][0] = 30.917529314756393 (2^-25; ideal 30.91752931) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(90845291)), in->y2); /* K[4][1] = -2.7074006497859955 (2^-25; ideal -2.707400658) */
     const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-54 -> Q4.27: add 67108864 (half an LSB), shift right 27 */
+    st->xi = xi_next;
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(99490372)), st->xm_0) /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
@@ -119,27 +121,25 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_0) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_0); /* 1 = 1.0 (2^-25; ideal 1) */
     const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    st->xm_0 = xm_0_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_1) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), dxm_1); /* 1 = 1.0 (2^-27; ideal 1) */
     const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    st->xm_1 = xm_1_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_2) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_2); /* 1 = 1.0 (2^-25; ideal 1) */
     const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    st->xm_2 = xm_2_next;
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_3) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(67108864), dxm_3); /* 1 = 1.0 (2^-26; ideal 1) */
     const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    st->xm_3 = xm_3_next;
 
     out->u = u;
     st->xhat_0 = xhat_0_next;
     st->xhat_1 = xhat_1_next;
     st->xhat_2 = xhat_2_next;
-    st->xhat_3 = xhat_3_next;
-    st->xi = xi_next;
-    st->xm_0 = xm_0_next;
-    st->xm_1 = xm_1_next;
-    st->xm_2 = xm_2_next;
-    st->xm_3 = xm_3_next;
 }
