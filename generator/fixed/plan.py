@@ -44,6 +44,7 @@ from ctrlgen.fixed.l1 import l1_gains
 from ctrlgen.fixed.linear import LoopModel, error_inputs, loop_model, plant_outputs
 from ctrlgen.fixed.scaling import (
     FeedbackError,
+    coarse_parts,
     PlannedAssign,
     PlannedTerm,
     check_dropped,
@@ -194,6 +195,12 @@ class Plan:
             out.append(
                 f"rounding-error feedback (the residue of each rounding is added back next step) on {len(fb)} "
                 f"assignment(s): {', '.join(fb)}"
+            )
+        for f, t in self.program.fine:
+            fa = self.assign(f)
+            out.append(
+                f"two-part coefficients: {t} adds the fine sum {f} ({len(fa.terms)} terms, accumulator Q.{fa.acc_frac} against "
+                f"{t}'s Q.{self.assign(t).acc_frac}), so its coefficients carry the bits of two integers"
             )
         if self.double_words:
             out.append(f"read as double words (state + residue) wherever they are read: {', '.join(self.double_words)}")
@@ -544,25 +551,45 @@ def _score(plan: Plan) -> tuple:
     return (not row["offset_free"], row["bound_y2"], row["bound_u"], row["multiplies"])
 
 
+RESOLUTION = 1e-6
+"""The smallest effect on the tracked output, relative to r_max, that more arithmetic is spent
+on (two-part coefficients, rounding-error feedback at a shift of word - 1): the resolution the
+32-bit loops are asked for (their steady state within 1e-6 of the float loop's). At 32 bits a
+coefficient's or a rounding's effect on y2 is about 1e-8, so another product buys nothing
+there, and costs (five more residues took pfoh_lqg32's step on the ATmega328P over 10 % of
+its period)."""
+
 def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
     """Assignments where rounding-error feedback lowers the rounding's share of the bounds on
     y2 and u. A residue only shapes its own error (e_k - e_{k-1}), so the contributions with
     and without feedback are compared input by input, on the loop with feedback everywhere."""
     p = plan.program
-    # (shift <= word - 2: the residue adds a word to the sum, which can cost the shift a bit;
-    # plan_assign keeps it below the word length)
-    eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and 0 < pa.shift <= plan.word - 2]
-    if not eligible:
-        return ()
-    m0 = loop_model(plan.quantized_program(), d.plant)
-    m1 = loop_model(quantized_program(p, plan.assigns).with_feedback(eligible), d.plant)
     rows = [plan.u_var, "plant_y2"]
 
     def gains(m):
         sel = [m.out(r) for r in rows]
         return l1_gains(m.A, m.B, m.C[sel], m.D[sel])
 
-    G0, G1 = gains(m0), gains(m1)
+    m0 = loop_model(plan.quantized_program(), d.plant)
+    G0 = gains(m0)
+    # The residue is a word on the accumulator's binary point, so the shift stays below the
+    # word length (plan_assign; :func:`_feedback_plan` drops a target whose shift grows out of
+    # range). At a shift of word - 1 the residue takes the whole word and the assignment is
+    # one with few fraction bits to spare: feedback there only where its rounding can move y2
+    # by RESOLUTION. A fine partial sum is no candidate: its LSB lies at about its target's
+    # accumulator point, 2^shift below the target's LSB.
+    fine = {f for f, _ in p.fine}
+
+    def room(pa) -> bool:
+        if pa.shift == plan.word - 1:
+            return float(G0[1, m0.inp(f"e_{pa.target}")]) * 0.5 * plan.formats[pa.target].lsb >= RESOLUTION * plan.bounds.r_max
+        return 0 < pa.shift <= plan.word - 2
+
+    eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and pa.target not in fine and room(pa)]
+    if not eligible:
+        return ()
+    m1 = loop_model(quantized_program(p, plan.assigns).with_feedback(eligible), d.plant)
+    G1 = gains(m1)
     scale = np.array([1.0 / max(plan.error_bound["u"], 1e-300), 1.0 / max(plan.error_bound["y2"], 1e-300)])
     # a rounding that is constant at rest moves y2 by its DC gain; with feedback it cannot
     y2 = m0.out("plant_y2")
@@ -574,6 +601,57 @@ def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
         for t in eligible
         if float(scale @ G1[:, m1.inp(f"e_{t}")]) < float(scale @ G0[:, m0.inp(f"e_{t}")]) or offset[t] > tiny
     )
+
+
+FINE_SHARE = 0.25
+"""An assignment gets two-part coefficients (:meth:`Program.with_fine_parts`) when its
+coefficients' quantization alone makes up at least this share of the coefficient bound on the
+tracked output (the bound with that assignment's coefficients exact is lower by this share),
+and at least :data:`RESOLUTION`."""
+
+
+def _fine_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
+    """The assignments whose coefficient error dominates the coefficient bound on the tracked
+    output (:data:`FINE_SHARE`): each one's coefficients set to their
+    ideal values in turn, the bound recomputed as the plan computes it."""
+    p, y = plan.program, plan.tracked
+    total = plan.coefficient_error_bound[y]
+    ideal = loop_model(p, d.plant)
+    W = _weights(ideal, plan.bounds)
+    quant = quantized_program(p, plan.assigns)
+    out = []
+    for a, pa in zip(p.assigns, plan.assigns):
+        if len(a.terms) < 2 or all(t.real == t.ideal for t in pa.terms + pa.dropped):
+            continue
+        m = loop_model(quant.with_coefficients({(a.target, j): t.coef for j, t in enumerate(a.terms)}), d.plant)
+        if np.max(np.abs(np.linalg.eigvals(m.A))) >= 1.0:
+            continue
+        gain = total - float(_difference_l1(m, ideal)[m.out(f"plant_{y}")] @ W)
+        if gain >= FINE_SHARE * total and gain >= RESOLUTION * plan.bounds.r_max:
+            out.append(a.target)
+    return tuple(out)
+
+
+def _fine_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan:
+    """``base`` with two-part coefficients on :func:`_fine_targets`. The coarse parts come from
+    base's integers (:func:`ctrlgen.fixed.scaling.coarse_parts`), each dropping as many bits as
+    it takes for the fine sum's format to be no finer than its target's accumulator (else the
+    target could not add it exactly: its coefficient 1 would have a negative number of fraction
+    bits). ``base`` itself if nothing pays, or if the rest point would not stay exact."""
+    p = base.program
+    drop = dict.fromkeys(_fine_targets(d, base), 1)
+    for _ in range(4):
+        if not drop:
+            return base
+        coarse = {a.target: coarse_parts(a, pa, p.rest, drop[a.target]) for a, pa in zip(p.assigns, base.assigns) if a.target in drop}
+        q = p.with_fine_parts(coarse)
+        plan = _plan_program(d, replace(q, rest=rest_vectors(q)), arith, margin)
+        # the fraction bits of the fine sum's coefficient 1 in its target (< 0: not exact)
+        over = {t: -next(x.frac for x in plan.assign(t).terms + plan.assign(t).dropped if x.var == f) for f, t in q.fine}
+        if all(v <= 0 for v in over.values()):
+            return plan if plan.offset is not None and plan.offset.offset_free else base
+        drop = {t: drop[t] + max(0, v) for t, v in over.items()}
+    return base
 
 
 DOUBLE_WORD_TOLERANCE = 1.1
@@ -590,6 +668,7 @@ def _feedback_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> 
     :func:`_feedback_targets`, with the states that get it read as double words (state +
     residue, :meth:`Program.with_feedback`) where that keeps the bound on y2 (see
     :data:`DOUBLE_WORD_TOLERANCE`)."""
+    base = _fine_plan(d, base, arith, margin)
     targets = list(_feedback_targets(d, base))
     p0 = base.program
 
@@ -734,6 +813,7 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
         "dc_gain_d_y2": plan.offset.dc_gain_d if plan.offset else None,
         "feedback": [a.target for a in plan.assigns if a.residue],
         "double_words": list(plan.double_words),
+        "fine_parts": [list(x) for x in plan.program.fine],
         "authority": {v: {"range": r, "bits_cost": b} for v, (r, b) in plan.authority.items()},
         "candidates": list(plan.candidates),
     }

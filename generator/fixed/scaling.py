@@ -324,3 +324,19 @@ def quantized_program(p: Program, assigns: tuple[PlannedAssign, ...]) -> Program
         for j, t in enumerate(a.terms):
             coefs[(a.target, j)] = real[(t.var, t.source)]
     return p.with_coefficients(coefs)
+
+
+def coarse_parts(a: Assign, pa: PlannedAssign, rest: tuple[tuple[tuple[str, int], ...], ...], drop: int) -> dict[int, float]:
+    """The coarse parts of the coefficients of ``a`` (planned as ``pa``) for
+    :meth:`Program.with_fine_parts`: term index -> each coefficient rounded to ``drop`` bits
+    coarser than its integer in ``pa`` (so that it stays exact if the accumulator loses a bit,
+    and the fine sum, which carries the rest, needs no binary point finer than the target's
+    accumulator), with the rest relations made exact again, as in the difference realization
+    (then the fine sum is 0 at rest, exactly). Terms whose coefficient is already exact are left out."""
+    planned = {(t.var, t.source): t for t in pa.terms + pa.dropped}
+    coarse = []
+    for t in a.terms:
+        q = planned[(t.var, t.source)]
+        coarse.append(PlannedTerm(q.var, quantize_coefficient(t.coef, q.frac - drop), q.frac - drop, t.coef, q.source, q.scale))
+    _rest_exact(coarse, a.target, rest)
+    return {j: c.real for j, (c, t) in enumerate(zip(coarse, a.terms)) if c.real != t.coef}

@@ -80,6 +80,8 @@ class Program:
     """Rest-exact rounding (the difference realization): per rest direction (unit r, unit u),
     the variables whose rest value is an integer, with that value. The plan rounds every
     assignment so that these rest values satisfy it exactly (:func:`ctrlgen.realization.rest.rest_vectors`)."""
+    fine: tuple[tuple[str, str], ...] = ()
+    """Two-part coefficients (:meth:`with_fine_parts`): (fine partial sum, the target that adds it)."""
     raw: tuple = ()
     """Converter words ([io], :class:`ctrlgen.realization.io.RawWord`): ADC counts, DAC codes."""
 
@@ -108,7 +110,8 @@ class Program:
         new = tuple(
             replace(a, terms=tuple(t for t in a.terms if t.var not in gone)) for a in self.assigns if a.target not in gone
         )
-        return replace(self, assigns=new, states=tuple(s for s in self.states if s not in res))
+        fine = tuple((f, t) for f, t in self.fine if f not in gone and t not in gone)
+        return replace(self, assigns=new, states=tuple(s for s in self.states if s not in res), fine=fine)
 
     def with_feedback(self, targets, extended=()) -> Program:
         """The same program with rounding-error feedback on ``targets``: one residue state each.
@@ -143,6 +146,31 @@ class Program:
         rest = tuple(r + tuple((x, 0) for x in res_all) if r else r for r in self.rest)
         return replace(self, assigns=tuple(new), states=self.states + res_all, describe=desc, rest=rest)
 
+    def with_fine_parts(self, coarse: dict[str, dict[int, float]]) -> Program:
+        """The same program with the coefficients of some assignments in two parts.
+
+        For each target of ``coarse`` (target -> term index -> a coarse value of that term's
+        coefficient: a binary fraction a plan can hold exactly), the target keeps the coarse
+        values and adds, with coefficient 1, a partial sum computed just before it,
+        ``<target>_fine`` := sum (c_j - coarse_j) v_j. The fine sum is small, so it has a fine
+        binary point of its own, and its coefficients get the bits the target's accumulator
+        cannot hold: each c_j is carried by two integers. c_j = coarse_j + (c_j - coarse_j)
+        exactly in binary floating point, so the float program is unchanged."""
+        new, desc, fine_of = [], dict(self.describe), []
+        for a in self.assigns:
+            hi = coarse.get(a.target, {})
+            fine = _terms(*[(t.coef - hi[j], t.var, f"{t.source} (fine part)") for j, t in enumerate(a.terms) if j in hi])
+            if not fine:
+                new.append(a)
+                continue
+            name = f"{a.target.removesuffix('_next')}_fine"
+            new.append(Assign(name, fine, comment=f"the parts of {a.target}'s coefficients below their coarse integers"))
+            fine_of.append((name, a.target))
+            desc[name] = f"fine part of the sum of {a.target}"
+            terms = tuple(replace(t, coef=hi[j], source=f"{t.source} (coarse part)") if j in hi else t for j, t in enumerate(a.terms))
+            new.append(replace(a, terms=terms + (Term(1.0, name, "1 (fine part)"),)))
+        return replace(self, assigns=tuple(new), describe=desc, fine=self.fine + tuple(fine_of))
+
     @property
     def variables(self) -> tuple[str, ...]:
         return self.inputs + self.states + self.temps
@@ -174,6 +202,7 @@ class Program:
             "bounded": [list(x) for x in self.bounded],
             "sum_bounds": [[v, list(parts)] for v, parts in self.sum_bounds],
             "realization": self.realization,
+            "fine": [list(x) for x in self.fine],
             "assigns": [
                 {
                     "target": a.target,
