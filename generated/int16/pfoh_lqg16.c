@@ -18,9 +18,11 @@ void pfoh_lqg16_reset(pfoh_lqg16_state *st)
     st->xm_2 = 0; /* initial condition: 0 */
     st->xm_3 = 0; /* initial condition: 0 */
     st->uff_res = 0; /* initial condition: 0 */
+    st->gs_0_res = 0; /* initial condition: 0 */
     st->xp_0_res = 0; /* initial condition: 0 */
     st->gs_1_res = 0; /* initial condition: 0 */
     st->xp_1_res = 0; /* initial condition: 0 */
+    st->xp_2_res = 0; /* initial condition: 0 */
     st->gs_3_res = 0; /* initial condition: 0 */
     st->xp_3_res = 0; /* initial condition: 0 */
     st->xi_res = 0; /* initial condition: 0 */
@@ -29,7 +31,9 @@ void pfoh_lqg16_reset(pfoh_lqg16_state *st)
     st->xhat_0_res = 0; /* initial condition: 0 */
     st->xhat_1_res = 0; /* initial condition: 0 */
     st->xhat_3_res = 0; /* initial condition: 0 */
+    st->dxm_0_res = 0; /* initial condition: 0 */
     st->dxm_1_res = 0; /* initial condition: 0 */
+    st->dxm_2_res = 0; /* initial condition: 0 */
     st->dxm_3_res = 0; /* initial condition: 0 */
     st->xm_0_res = 0; /* initial condition: 0 */
     st->xm_1_res = 0; /* initial condition: 0 */
@@ -57,11 +61,13 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     const int16_t uff_res_next = ctrlgen_res_i16(acc, uff, 14u); /* residue, 2^-26: acc - half an LSB - uff 2^14, fed back next step */
 
     /* the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4 */
-    acc = ((int32_t)INT16_C(2127) * st->ufb) /* Gamma_E[0][3] (u_fb) = 0.0002535581588745117 (2^-23; ideal 0.0002535514508) */
+    acc = (int32_t)st->gs_0_res + INT32_C(16384) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 16384 */
+        + ((int32_t)INT16_C(2127) * st->ufb) /* Gamma_E[0][3] (u_fb) = 0.0002535581588745117 (2^-23; ideal 0.0002535514508) */
         + ((int32_t)INT16_C(19446) * uff) /* Gamma_E[0][4] (u_ff) = 0.000579535961151123 (2^-25; ideal 0.0005795490118) */
         + ((int32_t)INT16_C(1995) * st->xm_1) /* Gamma_E[0][6] (x^m2) = 0.0009512901306152344 (2^-21; ideal 0.0009511323523) */
         + ((int32_t)INT16_C(1697) * st->xm_3); /* Gamma_E[0][8] (x^m4) = 0.0008091926574707031 (2^-21; ideal 0.0008092663548) */
-    const int16_t gs_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-37 -> Q-7.22: add 16384 (half an LSB), shift right 15 */
+    const int16_t gs_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 15u)); /* 2^-37 -> Q-7.22: half an LSB added above, shift right 15 */
+    const int16_t gs_0_res_next = ctrlgen_res_i16(acc, gs_0, 15u); /* residue, 2^-37: acc - half an LSB - gs_0 2^15, fed back next step */
 
     /* [xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m] */
     acc = (int32_t)st->xp_0_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
@@ -87,24 +93,39 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     const int16_t gs_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-33 -> Q-4.19: half an LSB added above, shift right 14 */
     const int16_t gs_1_res_next = ctrlgen_res_i16(acc, gs_1, 14u); /* residue, 2^-33: acc - half an LSB - gs_1 2^14, fed back next step */
 
+    /* the parts of xp_1's coefficients below their coarse integers */
+    acc = ((int32_t)INT16_C(8326) * st->xhat_0) /* Phi_E[1][0] (fine part) = 0.00024813413619995117 (2^-25; ideal 0.0002481275007) */
+        + ((int32_t)INT16_C(1172) * st->xhat_1) /* Phi_E[1][1] (fine part) = 6.985664367675781e-05 (2^-24; ideal 6.988163416e-05) */
+        + ((int32_t)INT16_C(3819) * st->xhat_2) /* Phi_E[1][2] (fine part) = 0.0001138150691986084 (2^-25; ideal 0.0001138244713) */
+        + ((int32_t)(-INT16_C(4525)) * st->xhat_3) /* Phi_E[1][3] (fine part) = -0.0002697110176086426 (2^-24; ideal -0.000269734691) */
+        + ((int32_t)INT16_C(2805) * st->xi) /* Phi_E[1][4] (fine part) = 2.0898878574371338e-05 (2^-27; ideal 2.090184019e-05) */
+        + ((int32_t)(-INT16_C(4819)) * in->y1) /* Gamma_E[1][0] (y1) (fine part) = -0.0001436173915863037 (2^-25; ideal -0.0001436155471) */
+        + ((int32_t)INT16_C(705) * in->y2) /* Gamma_E[1][1] (y2) (fine part) = 2.1010637283325195e-05 (2^-25; ideal 2.099663202e-05) */
+        + ((int32_t)INT16_C(2805) * st->u_k) /* Gamma_E[1][2] (u) (fine part) = 2.0898878574371338e-05 (2^-27; ideal 2.090184019e-05) */
+        + ((int32_t)(-INT16_C(2200)) * st->xm_0) /* Gamma_E[1][5] (x^m1) (fine part) = -6.556510925292969e-05 (2^-25; ideal -6.555891383e-05) */
+        + ((int32_t)(-INT16_C(5831)) * st->xm_2); /* Gamma_E[1][7] (x^m3) (fine part) = -0.00017377734184265137 (2^-25; ideal -0.0001737741432) */
+    const int16_t xp_1_fine = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(4096), 13u)); /* 2^-38 -> Q-10.25: add 4096 (half an LSB), shift right 13 */
+
     acc = (int32_t)st->xp_1_res + INT32_C(1024) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 1024 */
-        + ((int32_t)(-INT16_C(21208)) * st->xhat_0) /* Phi_E[1][0] = -5.177734375 (2^-12; ideal -5.177974529) */
-        + ((int32_t)INT16_C(1912) * st->xhat_1) /* Phi_E[1][1] = 0.93359375 (2^-11; ideal 0.9336636316) */
-        + ((int32_t)INT16_C(1570) * st->xhat_2) /* Phi_E[1][2] = 0.38330078125 (2^-12; ideal 0.3834146057) */
-        + ((int32_t)INT16_C(25) * st->xhat_3) /* Phi_E[1][3] = 0.01220703125 (2^-11; ideal 0.01242557781) */
-        + ((int32_t)INT16_C(128) * st->xi) /* Phi_E[1][4] = 0.0078125 (2^-14; ideal 0.00783340184) */
-        + ((int32_t)INT16_C(20337) * in->y1) /* Gamma_E[1][0] (y1) = 4.965087890625 (2^-12; ideal 4.965188416) */
-        + ((int32_t)(-INT16_C(724)) * in->y2) /* Gamma_E[1][1] (y2) = -0.1767578125 (2^-12; ideal -0.1767368159) */
-        + ((int32_t)INT16_C(128) * st->u_k) /* Gamma_E[1][2] (u) = 0.0078125 (2^-14; ideal 0.00783340184) */
-        + ((int32_t)INT16_C(12) * st->xm_0) /* Gamma_E[1][5] (x^m1) = 0.0029296875 (2^-12; ideal 0.002864128586) */
-        + ((int32_t)INT16_C(13) * st->xm_2) /* Gamma_E[1][7] (x^m3) = 0.003173828125 (2^-12; ideal 0.003244194607) */
-        + ((int32_t)INT16_C(64) * gs_1); /* 1 = 1.0 (2^-6; ideal 1) */
+        + ((int32_t)(-INT16_C(21210)) * st->xhat_0) /* Phi_E[1][0] (coarse part) = -5.17822265625 (2^-12; ideal -5.178222656) */
+        + ((int32_t)INT16_C(1912) * st->xhat_1) /* Phi_E[1][1] (coarse part) = 0.93359375 (2^-11; ideal 0.93359375) */
+        + ((int32_t)INT16_C(1570) * st->xhat_2) /* Phi_E[1][2] (coarse part) = 0.38330078125 (2^-12; ideal 0.3833007812) */
+        + ((int32_t)INT16_C(26) * st->xhat_3) /* Phi_E[1][3] (coarse part) = 0.0126953125 (2^-11; ideal 0.0126953125) */
+        + ((int32_t)INT16_C(128) * st->xi) /* Phi_E[1][4] (coarse part) = 0.0078125 (2^-14; ideal 0.0078125) */
+        + ((int32_t)INT16_C(20338) * in->y1) /* Gamma_E[1][0] (y1) (coarse part) = 4.96533203125 (2^-12; ideal 4.965332031) */
+        + ((int32_t)(-INT16_C(724)) * in->y2) /* Gamma_E[1][1] (y2) (coarse part) = -0.1767578125 (2^-12; ideal -0.1767578125) */
+        + ((int32_t)INT16_C(128) * st->u_k) /* Gamma_E[1][2] (u) (coarse part) = 0.0078125 (2^-14; ideal 0.0078125) */
+        + ((int32_t)INT16_C(12) * st->xm_0) /* Gamma_E[1][5] (x^m1) (coarse part) = 0.0029296875 (2^-12; ideal 0.0029296875) */
+        + ((int32_t)INT16_C(14) * st->xm_2) /* Gamma_E[1][7] (x^m3) (coarse part) = 0.00341796875 (2^-12; ideal 0.00341796875) */
+        + ((int32_t)INT16_C(64) * gs_1) /* 1 = 1.0 (2^-6; ideal 1) */
+        + ((int32_t)INT16_C(1) * xp_1_fine); /* 1 (fine part) = 1.0 (2^-0; ideal 1) */
     const int16_t xp_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 11u)); /* 2^-25 -> Q1.14: half an LSB added above, shift right 11 */
     const int16_t xp_1_res_next = ctrlgen_res_i16(acc, xp_1, 11u); /* residue, 2^-25: acc - half an LSB - xp_1 2^11, fed back next step */
 
     /* dropped: Gamma_E[2][5] (x^m1) = 5.349555017e-07 * xm_0 (rounds to 0) */
     /* dropped: Gamma_E[2][7] (x^m3) = 6.05943379e-07 * xm_2 (rounds to 0) */
-    acc = ((int32_t)(-INT16_C(1094)) * st->xhat_0) /* Phi_E[2][0] = -0.03338623046875 (2^-15; ideal -0.03338072675) */
+    acc = (int32_t)st->xp_2_res + INT32_C(16384) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 16384 */
+        + ((int32_t)(-INT16_C(1094)) * st->xhat_0) /* Phi_E[2][0] = -0.03338623046875 (2^-15; ideal -0.03338072675) */
         + ((int32_t)INT16_C(30) * st->xhat_1) /* Phi_E[2][1] = 0.0018310546875 (2^-14; ideal 0.001823599019) */
         + ((int32_t)INT16_C(26517) * st->xhat_2) /* Phi_E[2][2] = 0.809234619140625 (2^-15; ideal 0.8092451627) */
         + ((int32_t)INT16_C(3618) * st->xhat_3) /* Phi_E[2][3] = 0.2208251953125 (2^-14; ideal 0.2208395126) */
@@ -112,7 +133,8 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(1922) * in->y1) /* Gamma_E[2][0] (y1) = 0.05865478515625 (2^-15; ideal 0.0586514475) */
         + ((int32_t)INT16_C(5423) * in->y2) /* Gamma_E[2][1] (y2) = 0.165496826171875 (2^-15; ideal 0.1654829756) */
         + ((int32_t)INT16_C(1) * st->u_k); /* Gamma_E[2][2] (u) = 7.62939453125e-06 (2^-17; ideal 5.996892005e-06) */
-    const int16_t xp_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-28 -> Q2.13: add 16384 (half an LSB), shift right 15 */
+    const int16_t xp_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 15u)); /* 2^-28 -> Q2.13: half an LSB added above, shift right 15 */
+    const int16_t xp_2_res_next = ctrlgen_res_i16(acc, xp_2, 15u); /* residue, 2^-28: acc - half an LSB - xp_2 2^15, fed back next step */
 
     acc = (int32_t)st->gs_3_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
         + ((int32_t)INT16_C(1919) * st->ufb) /* Gamma_E[3][3] (u_fb) = 1.4297664165496826e-05 (2^-27; ideal 1.429840906e-05) */
@@ -210,10 +232,12 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     const int16_t ufb_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-25 -> Q1.14: add 1024 (half an LSB), shift right 11 */
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
-    acc = ((int32_t)(-INT16_C(1518)) * st->xm_0) /* Phi_m[0][0] - 1 = -0.0014476776123046875 (2^-20; ideal -0.001447775463) */
+    acc = (int32_t)st->dxm_0_res + INT32_C(16384) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 16384 */
+        + ((int32_t)(-INT16_C(1518)) * st->xm_0) /* Phi_m[0][0] - 1 = -0.0014476776123046875 (2^-20; ideal -0.001447775463) */
         + ((int32_t)INT16_C(26926) * st->xm_1) /* Phi_m[0][1] = 0.2054290771484375 (2^-17; ideal 0.2054320254) */
         + ((int32_t)INT16_C(1518) * in->r); /* Gamma_m[0] = 0.0014476776123046875 (2^-20; ideal 0.001447775463) */
-    const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
+    const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 15u)); /* 2^-33 -> Q-3.18: half an LSB added above, shift right 15 */
+    const int16_t dxm_0_res_next = ctrlgen_res_i16(acc, dxm_0, 15u); /* residue, 2^-33: acc - half an LSB - dxm_0 2^15, fed back next step */
 
     acc = (int32_t)st->dxm_1_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
         + ((int32_t)(-INT16_C(13737)) * st->xm_0) /* Phi_m[1][0] = -0.013100624084472656 (2^-20; ideal -0.01310069373) */
@@ -222,12 +246,14 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-33 -> Q-4.19: half an LSB added above, shift right 14 */
     const int16_t dxm_1_res_next = ctrlgen_res_i16(acc, dxm_1, 14u); /* residue, 2^-33: acc - half an LSB - dxm_1 2^14, fed back next step */
 
-    acc = ((int32_t)INT16_C(5855) * st->xm_0) /* Phi_m[2][0] = 0.005583763122558594 (2^-20; ideal 0.005583349342) */
+    acc = (int32_t)st->dxm_2_res + INT32_C(16384) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 16384 */
+        + ((int32_t)INT16_C(5855) * st->xm_0) /* Phi_m[2][0] = 0.005583763122558594 (2^-20; ideal 0.005583349342) */
         + ((int32_t)INT16_C(52) * st->xm_1) /* Phi_m[2][1] = 0.000396728515625 (2^-17; ideal 0.0004001943397) */
         + ((int32_t)(-INT16_C(5856)) * st->xm_2) /* Phi_m[2][2] - 1 = -0.005584716796875 (2^-20; ideal -0.00558475692) */
         + ((int32_t)INT16_C(26695) * st->xm_3) /* Phi_m[2][3] = 0.20366668701171875 (2^-17; ideal 0.203663104) */
         + ((int32_t)INT16_C(1) * in->r); /* Gamma_m[2] = 9.5367431640625e-07 (2^-20; ideal 1.407578818e-06) */
-    const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
+    const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 15u)); /* 2^-33 -> Q-3.18: half an LSB added above, shift right 15 */
+    const int16_t dxm_2_res_next = ctrlgen_res_i16(acc, dxm_2, 15u); /* residue, 2^-33: acc - half an LSB - dxm_2 2^15, fed back next step */
 
     acc = (int32_t)st->dxm_3_res + INT32_C(2048) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 2048 */
         + ((int32_t)INT16_C(24823) * st->xm_0) /* Phi_m[3][0] = 0.04734611511230469 (2^-19; ideal 0.04734650431) */
@@ -286,9 +312,11 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     st->xm_2 = xm_2_next;
     st->xm_3 = xm_3_next;
     st->uff_res = uff_res_next;
+    st->gs_0_res = gs_0_res_next;
     st->xp_0_res = xp_0_res_next;
     st->gs_1_res = gs_1_res_next;
     st->xp_1_res = xp_1_res_next;
+    st->xp_2_res = xp_2_res_next;
     st->gs_3_res = gs_3_res_next;
     st->xp_3_res = xp_3_res_next;
     st->xi_res = xi_res_next;
@@ -297,7 +325,9 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     st->xhat_0_res = xhat_0_res_next;
     st->xhat_1_res = xhat_1_res_next;
     st->xhat_3_res = xhat_3_res_next;
+    st->dxm_0_res = dxm_0_res_next;
     st->dxm_1_res = dxm_1_res_next;
+    st->dxm_2_res = dxm_2_res_next;
     st->dxm_3_res = dxm_3_res_next;
     st->xm_0_res = xm_0_res_next;
     st->xm_1_res = xm_1_res_next;

@@ -38,10 +38,10 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.07616 (156 LSB of u), |y1 - y1_float| <= 0.002967,
- *   |y2 - y2_float| <= 0.00314. Quantizing the coefficients moves u by at most 0.01128 and
- *   y2 by at most 0.001837 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4911+1.1314i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8468+9.0822i, -0.6940+11.4448i, -17.6167, -28.8519, -25.2829+45.4405i, 19 at |z| < 1e-6.
+ *   |u - u_float| <= 0.07196 (147.4 LSB of u), |y1 - y1_float| <= 0.002029,
+ *   |y2 - y2_float| <= 0.002163. Quantizing the coefficients moves u by at most 0.005533 and
+ *   y2 by at most 0.0008569 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -1.4881+1.1363i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8468+9.0822i, -0.6929+11.4465i, -17.6159, -28.8781, -25.2775+45.4359i, 23 at |z| < 1e-6.
  *   Note: xp_2: coefficient Gamma_E[2][5] (x^m1) = 5.35e-07 rounds to 0 and is dropped.
  *   Note: xp_2: coefficient Gamma_E[2][7] (x^m3) = 6.06e-07 rounds to 0 and is dropped.
  *   Note: xp_3: coefficient Gamma_E[3][5] (x^m1) = 1.17e-05 rounds to 0 and is dropped.
@@ -51,38 +51,41 @@
  *   Note: xhat_2_next: the correction Gamma1[2]/h (u_limited - u) rounds to 0: with the limit engaged it is lost.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 4.58e-15.
- *   Rounding-error feedback (the residue of each rounding is added back next step) on 18 assignment(s): uff, xp_0, gs_1, xp_1, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_3_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
- *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 1.772), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.784), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: xi covers any load the output limits can balance (|xi| <= 13.37), 1 bit(s) of precision beyond the declared signals' range.
- *   Authority: xp_0 covers any load the output limits can balance (|xp_0| <= 1.772), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: xp_2 covers any load the output limits can balance (|xp_2| <= 1.784), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: y1 covers any load the output limits can balance (|y1| <= 1.75), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: y2 covers any load the output limits can balance (|y2| <= 1.792), 0 bit(s) of precision beyond the declared signals' range.
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 5.81e-16.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 22 assignment(s): uff, gs_0, xp_0, gs_1, xp_1, xp_2, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_3_next, dxm_0, dxm_1, dxm_2, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
+ *   Two-part coefficients: xp_1 adds the fine sum xp_1_fine (10 terms, accumulator Q.38 against xp_1's Q.25), so its coefficients carry the bits of two integers.
+ *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 1.771), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.783), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xi covers any load the output limits can balance (|xi| <= 13.36), 1 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xp_0 covers any load the output limits can balance (|xp_0| <= 1.771), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xp_2 covers any load the output limits can balance (|xp_2| <= 1.783), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y1 covers any load the output limits can balance (|y1| <= 1.749), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y2 covers any load the output limits can balance (|y2| <= 1.791), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference
- *   input  y1       Q2.13   |x| <= 1.10756   measured y1
- *   input  y2       Q2.13   |x| <= 1.11669   measured y2
- *   output u        Q4.11   |x| <= 7.01377   
- *   output u_start  Q4.11   |x| <= 7.01377   u_k: start of the current ramp
- *   output du       Q4.11   |x| <= 1.09558   ramp increment per DAC update (8 per period)
- *   state  xhat_0   Q2.13   |x| <= 1.12973   estimate of x1
- *   state  xhat_1   Q1.14   |x| <= 0.715357  estimate of x2
- *   state  xhat_2   Q2.13   |x| <= 1.10875   estimate of x3
- *   state  xhat_3   Q1.14   |x| <= 0.577403  estimate of x4
- *   state  xi       Q4.11   |x| <= 3.469     disturbance estimate
- *   state  u_k      Q4.11   |x| <= 7.01377   u_k: start of the current ramp
- *   state  ufb      Q1.14   |x| <= 0.941828  feedback part u_fb
- *   state  xm_0     Q2.13   |x| <= 1.00028   reference model x1m
- *   state  xm_1     Q-1.16  |x| <= 0.185836  reference model x2m
- *   state  xm_2     Q2.13   |x| <= 1.0004    reference model x3m
- *   state  xm_3     Q-1.16  |x| <= 0.142433  reference model x4m
+ *   input  y1       Q2.13   |x| <= 1.10685   measured y1
+ *   input  y2       Q2.13   |x| <= 1.11592   measured y2
+ *   output u        Q4.11   |x| <= 7.00889   
+ *   output u_start  Q4.11   |x| <= 7.00889   u_k: start of the current ramp
+ *   output du       Q4.11   |x| <= 1.0954    ramp increment per DAC update (8 per period)
+ *   state  xhat_0   Q2.13   |x| <= 1.12903   estimate of x1
+ *   state  xhat_1   Q1.14   |x| <= 0.715353  estimate of x2
+ *   state  xhat_2   Q2.13   |x| <= 1.10792   estimate of x3
+ *   state  xhat_3   Q1.14   |x| <= 0.577062  estimate of x4
+ *   state  xi       Q4.11   |x| <= 3.46059   disturbance estimate
+ *   state  u_k      Q4.11   |x| <= 7.00889   u_k: start of the current ramp
+ *   state  ufb      Q1.14   |x| <= 0.942117  feedback part u_fb
+ *   state  xm_0     Q2.13   |x| <= 1.00021   reference model x1m
+ *   state  xm_1     Q-1.16  |x| <= 0.185828  reference model x2m
+ *   state  xm_2     Q2.13   |x| <= 1.0003    reference model x3m
+ *   state  xm_3     Q-1.16  |x| <= 0.142416  reference model x4m
  *   state  uff_res  Q-11.26 |x| <= 0.00012207 rounding residue of uff (fed back next step)
+ *   state  gs_0_res Q-22.37 |x| <= 1.19221e-07 rounding residue of gs_0 (fed back next step)
  *   state  xp_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xp_0 (fed back next step)
  *   state  gs_1_res Q-18.33 |x| <= 9.53686e-07 rounding residue of gs_1 (fed back next step)
  *   state  xp_1_res Q-10.25 |x| <= 3.05176e-05 rounding residue of xp_1 (fed back next step)
+ *   state  xp_2_res Q-13.28 |x| <= 6.10352e-05 rounding residue of xp_2 (fed back next step)
  *   state  gs_3_res Q-26.41 |x| <= 3.73651e-09 rounding residue of gs_3 (fed back next step)
  *   state  xp_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xp_3 (fed back next step)
  *   state  xi_res   Q-6.21  |x| <= 0.000244141 rounding residue of xi_next (fed back next step)
@@ -91,7 +94,9 @@
  *   state  xhat_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xhat_0_next (fed back next step)
  *   state  xhat_1_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_1_next (fed back next step)
  *   state  xhat_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_3_next (fed back next step)
+ *   state  dxm_0_res Q-18.33 |x| <= 1.90736e-06 rounding residue of dxm_0 (fed back next step)
  *   state  dxm_1_res Q-18.33 |x| <= 9.53686e-07 rounding residue of dxm_1 (fed back next step)
+ *   state  dxm_2_res Q-18.33 |x| <= 1.90736e-06 rounding residue of dxm_2 (fed back next step)
  *   state  dxm_3_res Q-17.32 |x| <= 4.76848e-07 rounding residue of dxm_3 (fed back next step)
  *   state  xm_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xm_0_next (fed back next step)
  *   state  xm_1_res Q-15.30 |x| <= 7.62941e-06 rounding residue of xm_1_next (fed back next step)
@@ -143,14 +148,14 @@ extern "C" {
 #define PFOH_LQG16_R_UNIT "m"
 
 #define PFOH_LQG16_Y1_FRAC_BITS 13 /* Q2.13 */
-#define PFOH_LQG16_Y1_MIN (-INT16_C(9074)) /* -1.10767 */
-#define PFOH_LQG16_Y1_MAX INT16_C(9074) /* 1.10767 */
+#define PFOH_LQG16_Y1_MIN (-INT16_C(9068)) /* -1.10693 */
+#define PFOH_LQG16_Y1_MAX INT16_C(9068) /* 1.10693 */
 #define PFOH_LQG16_Y1_FROM_REAL(x) PFOH_LQG16_ROUND_((x) * 8192.0) /* 2^13 */
 #define PFOH_LQG16_Y1_UNIT "m"
 
 #define PFOH_LQG16_Y2_FRAC_BITS 13 /* Q2.13 */
-#define PFOH_LQG16_Y2_MIN (-INT16_C(9148)) /* -1.1167 */
-#define PFOH_LQG16_Y2_MAX INT16_C(9148) /* 1.1167 */
+#define PFOH_LQG16_Y2_MIN (-INT16_C(9142)) /* -1.11597 */
+#define PFOH_LQG16_Y2_MAX INT16_C(9142) /* 1.11597 */
 #define PFOH_LQG16_Y2_FROM_REAL(x) PFOH_LQG16_ROUND_((x) * 8192.0) /* 2^13 */
 #define PFOH_LQG16_Y2_UNIT "m"
 
@@ -200,9 +205,11 @@ typedef struct {
     int16_t xm_2; /**< reference model x3m, Q2.13 */
     int16_t xm_3; /**< reference model x4m, Q-1.16 */
     int16_t uff_res; /**< rounding residue of uff (fed back next step), Q-11.26 */
+    int16_t gs_0_res; /**< rounding residue of gs_0 (fed back next step), Q-22.37 */
     int16_t xp_0_res; /**< rounding residue of xp_0 (fed back next step), Q-12.27 */
     int16_t gs_1_res; /**< rounding residue of gs_1 (fed back next step), Q-18.33 */
     int16_t xp_1_res; /**< rounding residue of xp_1 (fed back next step), Q-10.25 */
+    int16_t xp_2_res; /**< rounding residue of xp_2 (fed back next step), Q-13.28 */
     int16_t gs_3_res; /**< rounding residue of gs_3 (fed back next step), Q-26.41 */
     int16_t xp_3_res; /**< rounding residue of xp_3 (fed back next step), Q-13.28 */
     int16_t xi_res; /**< rounding residue of xi_next (fed back next step), Q-6.21 */
@@ -211,7 +218,9 @@ typedef struct {
     int16_t xhat_0_res; /**< rounding residue of xhat_0_next (fed back next step), Q-12.27 */
     int16_t xhat_1_res; /**< rounding residue of xhat_1_next (fed back next step), Q-13.28 */
     int16_t xhat_3_res; /**< rounding residue of xhat_3_next (fed back next step), Q-13.28 */
+    int16_t dxm_0_res; /**< rounding residue of dxm_0 (fed back next step), Q-18.33 */
     int16_t dxm_1_res; /**< rounding residue of dxm_1 (fed back next step), Q-18.33 */
+    int16_t dxm_2_res; /**< rounding residue of dxm_2 (fed back next step), Q-18.33 */
     int16_t dxm_3_res; /**< rounding residue of dxm_3 (fed back next step), Q-17.32 */
     int16_t xm_0_res; /**< rounding residue of xm_0_next (fed back next step), Q-12.27 */
     int16_t xm_1_res; /**< rounding residue of xm_1_next (fed back next step), Q-15.30 */
@@ -248,55 +257,57 @@ static inline void pfoh_lqg16_init_at(pfoh_lqg16_state *st, int16_t r, int16_t y
 {
     int32_t acc;
 
-    acc = ((int32_t)(-INT16_C(13)) * r) /* -0.00079345703125 (ideal -0.0007676288699) */
-        + ((int32_t)INT16_C(16755) * y1) /* 1.02264404296875 (ideal 1.022652447) */
-        + ((int32_t)(-INT16_C(359)) * y2); /* -0.02191162109375 (ideal -0.02188481834) */
+    acc = ((int32_t)(-INT16_C(13)) * r) /* -0.00079345703125 (ideal -0.0007686019705) */
+        + ((int32_t)INT16_C(16755) * y1) /* 1.02264404296875 (ideal 1.022651724) */
+        + ((int32_t)(-INT16_C(359)) * y2); /* -0.02191162109375 (ideal -0.02188312226) */
     st->xhat_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^29.06 */
-    acc = ((int32_t)INT16_C(5726) * r) /* 0.010921478271484375 (ideal 0.01092239094) */
-        + ((int32_t)INT16_C(23476) * y1) /* 0.04477691650390625 (ideal 0.04477657003) */
-        + ((int32_t)(-INT16_C(29202)) * y2); /* -0.055698394775390625 (ideal -0.05569896096) */
-    st->xhat_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(131072), 18u)); /* 2^-18 -> Q1.14, |acc| < 2^30.83 */
-    acc = ((int32_t)(-INT16_C(942)) * r) /* -0.02874755859375 (ideal -0.02873323686) */
-        + ((int32_t)INT16_C(27614) * y1) /* 0.84271240234375 (ideal 0.8427244672) */
-        + ((int32_t)INT16_C(6095) * y2); /* 0.186004638671875 (ideal 0.1860087696) */
+    acc = ((int32_t)INT16_C(5730) * r) /* 0.010929107666015625 (ideal 0.01092953007) */
+        + ((int32_t)INT16_C(23515) * y1) /* 0.04485130310058594 (ideal 0.04485208257) */
+        + ((int32_t)(-INT16_C(29246)) * y2); /* -0.055782318115234375 (ideal -0.05578161263) */
+    st->xhat_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(131072), 18u)); /* 2^-18 -> Q1.14, |acc| < 2^30.84 */
+    acc = ((int32_t)(-INT16_C(943)) * r) /* -0.028778076171875 (ideal -0.0287694249) */
+        + ((int32_t)INT16_C(27613) * y1) /* 0.842681884765625 (ideal 0.8426967976) */
+        + ((int32_t)INT16_C(6097) * y2); /* 0.186065673828125 (ideal 0.1860726273) */
     st->xhat_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-15 -> Q2.13, |acc| < 2^30.08 */
-    acc = ((int32_t)(-INT16_C(358)) * r) /* -0.01092529296875 (ideal -0.01092328532) */
-        + ((int32_t)INT16_C(19036) * y1) /* 0.5809326171875 (ideal 0.5809383271) */
-        + ((int32_t)(-INT16_C(18678)) * y2); /* -0.57000732421875 (ideal -0.5700150417) */
+    acc = ((int32_t)(-INT16_C(360)) * r) /* -0.010986328125 (ideal -0.01097242462) */
+        + ((int32_t)INT16_C(19039) * y1) /* 0.581024169921875 (ideal 0.5810177445) */
+        + ((int32_t)(-INT16_C(18679)) * y2); /* -0.570037841796875 (ideal -0.5700453198) */
     st->xhat_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q1.14, |acc| < 2^30.22 */
-    acc = ((int32_t)INT16_C(4750) * r) /* 1.15966796875 (ideal 1.159740985) */
-        + ((int32_t)(-INT16_C(9355)) * y1) /* -2.283935546875 (ideal -2.283964363) */
-        + ((int32_t)INT16_C(4605) * y2) /* 1.124267578125 (ideal 1.124223377) */
+    acc = ((int32_t)INT16_C(4749) * r) /* 1.159423828125 (ideal 1.159366954) */
+        + ((int32_t)(-INT16_C(9355)) * y1) /* -2.283935546875 (ideal -2.284008034) */
+        + ((int32_t)INT16_C(4607) * y2) /* 1.124755859375 (ideal 1.12464108) */
         + ((int32_t)(-INT16_C(16384)) * u0); /* -1.0 (ideal -1) */
     st->xi = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^30.1 */
-    acc = ((int32_t)INT16_C(1) * y1) /* 0.000244140625 (ideal 0.0002158610031) */
-        + ((int32_t)(-INT16_C(1)) * y2) /* -0.000244140625 (ideal -0.0001305099038) */
+    acc = ((int32_t)INT16_C(1) * y1) /* 0.000244140625 (ideal 0.0002161303062) */
+        + ((int32_t)(-INT16_C(1)) * y2) /* -0.000244140625 (ideal -0.0001305305862) */
         + ((int32_t)INT16_C(16384) * u0); /* 1.0 (ideal 1) */
     st->u_k = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q4.11, |acc| < 2^29 */
-    acc = ((int32_t)INT16_C(12600) * r) /* 1.5380859375 (ideal 1.538090154) */
-        + ((int32_t)(-INT16_C(26549)) * y1) /* -3.2408447265625 (ideal -3.240845198) */
-        + ((int32_t)INT16_C(13949) * y2); /* 1.7027587890625 (ideal 1.702755043) */
+    acc = ((int32_t)INT16_C(12598) * r) /* 1.537841796875 (ideal 1.537887746) */
+        + ((int32_t)(-INT16_C(26540)) * y1) /* -3.23974609375 (ideal -3.239733295) */
+        + ((int32_t)INT16_C(13942) * y2); /* 1.701904296875 (ideal 1.701845549) */
     st->ufb = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-12 -> Q1.14, |acc| < 2^30.7 */
-    acc = ((int32_t)INT16_C(18921) * r) /* 1.15484619140625 (ideal 1.154818122) */
-        + ((int32_t)(-INT16_C(6415)) * y1) /* -0.39154052734375 (ideal -0.3915496742) */
-        + ((int32_t)INT16_C(3879) * y2); /* 0.23675537109375 (ideal 0.2367315522) */
+    acc = ((int32_t)INT16_C(18920) * r) /* 1.15478515625 (ideal 1.154764233) */
+        + ((int32_t)(-INT16_C(6402)) * y1) /* -0.3907470703125 (ideal -0.3907634404) */
+        + ((int32_t)INT16_C(3867) * y2); /* 0.23602294921875 (ideal 0.2359992075) */
     st->xm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^29.83 */
-    acc = ((int32_t)INT16_C(7824) * r) /* 0.014923095703125 (ideal 0.01492226923) */
-        + ((int32_t)(-INT16_C(19787)) * y1) /* -0.03774070739746094 (ideal -0.03773983035) */
-        + ((int32_t)INT16_C(11963) * y2); /* 0.022817611694335938 (ideal 0.02281756112) */
+    acc = ((int32_t)INT16_C(7839) * r) /* 0.014951705932617188 (ideal 0.01495211441) */
+        + ((int32_t)(-INT16_C(19793)) * y1) /* -0.03775215148925781 (ideal -0.03775251915) */
+        + ((int32_t)INT16_C(11954) * y2); /* 0.022800445556640625 (ideal 0.02280040473) */
     st->xm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(32768), 16u)); /* 2^-16 -> Q-1.16, |acc| < 2^30.27 */
-    acc = ((int32_t)INT16_C(18032) * r) /* 1.1005859375 (ideal 1.100584192) */
-        + ((int32_t)(-INT16_C(4168)) * y1) /* -0.25439453125 (ideal -0.2543869346) */
-        + ((int32_t)INT16_C(2520) * y2); /* 0.15380859375 (ideal 0.1538027429) */
+    acc = ((int32_t)INT16_C(18021) * r) /* 1.09991455078125 (ideal 1.09992952) */
+        + ((int32_t)(-INT16_C(4134)) * y1) /* -0.2523193359375 (ideal -0.2523115475) */
+        + ((int32_t)INT16_C(2497) * y2); /* 0.15240478515625 (ideal 0.1523820274) */
     st->xm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^29.59 */
-    acc = ((int32_t)INT16_C(10199) * r) /* 0.000607907772064209 (ideal 0.000607898376) */
-        + ((int32_t)(-INT16_C(25794)) * y1) /* -0.0015374422073364258 (ideal -0.001537432493) */
-        + ((int32_t)INT16_C(15595) * y2); /* 0.0009295344352722168 (ideal 0.0009295341163) */
-    st->xm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1048576), 21u)); /* 2^-21 -> Q-1.16, |acc| < 2^30.66 */
+    acc = ((int32_t)INT16_C(11094) * r) /* 0.0006612539291381836 (ideal 0.0006612689965) */
+        + ((int32_t)(-INT16_C(28012)) * y1) /* -0.0016696453094482422 (ideal -0.001669634793) */
+        + ((int32_t)INT16_C(16918) * y2); /* 0.0010083913803100586 (ideal 0.001008365796) */
+    st->xm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1048576), 21u)); /* 2^-21 -> Q-1.16, |acc| < 2^30.77 */
     st->uff_res = 0; /* rounding residue: 0 */
+    st->gs_0_res = 0; /* rounding residue: 0 */
     st->xp_0_res = 0; /* rounding residue: 0 */
     st->gs_1_res = 0; /* rounding residue: 0 */
     st->xp_1_res = 0; /* rounding residue: 0 */
+    st->xp_2_res = 0; /* rounding residue: 0 */
     st->gs_3_res = 0; /* rounding residue: 0 */
     st->xp_3_res = 0; /* rounding residue: 0 */
     st->xi_res = 0; /* rounding residue: 0 */
@@ -305,7 +316,9 @@ static inline void pfoh_lqg16_init_at(pfoh_lqg16_state *st, int16_t r, int16_t y
     st->xhat_0_res = 0; /* rounding residue: 0 */
     st->xhat_1_res = 0; /* rounding residue: 0 */
     st->xhat_3_res = 0; /* rounding residue: 0 */
+    st->dxm_0_res = 0; /* rounding residue: 0 */
     st->dxm_1_res = 0; /* rounding residue: 0 */
+    st->dxm_2_res = 0; /* rounding residue: 0 */
     st->dxm_3_res = 0; /* rounding residue: 0 */
     st->xm_0_res = 0; /* rounding residue: 0 */
     st->xm_1_res = 0; /* rounding residue: 0 */

@@ -22,7 +22,7 @@
  *   round(x * 2^n) saturated to int16_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int32_t (int16_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 0.779 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 0.414 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int16_t, and u is clamped to
  *   [-10, 10].
@@ -31,23 +31,24 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.001409 (2.885 LSB of u), |y1 - y1_float| <= 0.002035,
- *   |y2 - y2_float| <= 0.002042. Quantizing the coefficients moves u by at most 0.0009444 and
- *   y2 by at most 0.002491 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -0.6410, -0.3150+0.5632i, -0.6568+11.4125i, 2 at |z| < 1e-6.
+ *   |u - u_float| <= 0.001422 (2.913 LSB of u), |y1 - y1_float| <= 0.002082,
+ *   |y2 - y2_float| <= 0.00209. Quantizing the coefficients moves u by at most 8.997e-05 and
+ *   y2 by at most 0.0001731 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -0.6402, -0.3153+0.5630i, -0.6568+11.4125i, 2 at |z| < 1e-6.
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -9.83e-21.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
+ *   Two-part coefficients: I_next adds the fine sum I_fine (4 terms, accumulator Q.34 against I_next's Q.25), so its coefficients carry the bits of two integers.
  *   Read as double words (state + residue) wherever they are read: I.
  *   Authority: I covers any load the output limits can balance (|I| <= 11.22), 4 bit(s) of precision beyond the declared signals' range.
- *   Authority: y covers any load the output limits can balance (|y| <= 26.79), 2 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y covers any load the output limits can balance (|y| <= 26.8), 2 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q5.10   |x| <= 1.00049   reference for y2
- *   input  y        Q5.10   |x| <= 2.65868   measured y2
- *   output u        Q4.11   |x| <= 1.14821   control signal (held over the period)
- *   state  I        Q4.11   |x| <= 0.472225  integral part
+ *   input  y        Q5.10   |x| <= 2.65688   measured y2
+ *   output u        Q4.11   |x| <= 1.14748   control signal (held over the period)
+ *   state  I        Q4.11   |x| <= 0.471517  integral part
  *   state  v_res    Q-10.25 |x| <= 0.000244141 rounding residue of v (fed back next step)
  *   state  I_res    Q-10.25 |x| <= 0.000244141 rounding residue of I_next (fed back next step)
  */
@@ -96,8 +97,8 @@ extern "C" {
 #define PI16_R_UNIT "m"
 
 #define PI16_Y_FRAC_BITS 10 /* Q5.10 */
-#define PI16_Y_MIN (-INT16_C(2723)) /* -2.65918 */
-#define PI16_Y_MAX INT16_C(2723) /* 2.65918 */
+#define PI16_Y_MIN (-INT16_C(2721)) /* -2.65723 */
+#define PI16_Y_MAX INT16_C(2721) /* 2.65723 */
 #define PI16_Y_FROM_REAL(x) PI16_ROUND_((x) * 1024.0) /* 2^10 */
 #define PI16_Y_UNIT "m"
 

@@ -36,14 +36,24 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
     /* u = sat(v, u_min, u_max) */
     const int16_t u = ctrlgen_clamp_i16(v, (-INT16_C(20480)), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
+    /* the parts of I_next's coefficients below their coarse integers */
+    acc = ((int32_t)INT16_C(12929) * in->r) /* bi (fine part) = 0.00019265711307525635 (2^-26; ideal 0.0001926609703) */
+        + ((int32_t)(-INT16_C(12929)) * in->y); /* -bi (fine part) = -0.00019265711307525635 (2^-26; ideal -0.0001926609703) */
+    if (u != v) { /* the limit is active (else these terms cancel exactly) */
+        acc += ((int32_t)INT16_C(10552) * u) /* ao (fine part) = 7.861852645874023e-05 (2^-27; ideal 7.861819828e-05) */
+            + ((int32_t)(-INT16_C(10552)) * v); /* -ao (fine part) = -7.861852645874023e-05 (2^-27; ideal -7.861819828e-05) */
+    }
+    const int16_t I_fine = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-38 -> Q-9.24: add 8192 (half an LSB), shift right 14 */
+
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
     acc = (int32_t)st->I_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
         + ((int32_t)INT16_C(16384) * st->I) /* 1 = 1.0 (2^-14; ideal 1) */
-        + ((int32_t)INT16_C(554) * in->r) /* bi = 0.067626953125 (2^-13; ideal 0.06757547347) */
-        + ((int32_t)(-INT16_C(554)) * in->y); /* -bi = -0.067626953125 (2^-13; ideal -0.06757547347) */
+        + ((int32_t)INT16_C(552) * in->r) /* bi (coarse part) = 0.0673828125 (2^-13; ideal 0.0673828125) */
+        + ((int32_t)(-INT16_C(552)) * in->y) /* -bi (coarse part) = -0.0673828125 (2^-13; ideal -0.0673828125) */
+        + ((int32_t)INT16_C(2) * I_fine); /* 1 (fine part) = 1.0 (2^-1; ideal 1) */
     if (u != v) { /* the limit is active (else these terms cancel exactly) */
-        acc += ((int32_t)INT16_C(1153) * u) /* ao = 0.07037353515625 (2^-14; ideal 0.0703911182) */
-            + ((int32_t)(-INT16_C(1153)) * v); /* -ao = -0.07037353515625 (2^-14; ideal -0.0703911182) */
+        acc += ((int32_t)INT16_C(1152) * u) /* ao (coarse part) = 0.0703125 (2^-14; ideal 0.0703125) */
+            + ((int32_t)(-INT16_C(1152)) * v); /* -ao (coarse part) = -0.0703125 (2^-14; ideal -0.0703125) */
     }
     const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 14u)); /* 2^-25 -> Q4.11: half an LSB added above, shift right 14 */
     const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - half an LSB - I_next 2^14, fed back next step */

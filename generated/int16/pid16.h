@@ -22,7 +22,7 @@
  *   round(x * 2^n) saturated to int16_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int32_t (int16_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 1.01 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 0.481 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int16_t, and u is clamped to
  *   [-10, 10].
@@ -31,25 +31,26 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.008512 (17.43 LSB of u), |y1 - y1_float| <= 0.001176,
- *   |y2 - y2_float| <= 0.001311. Quantizing the coefficients moves u by at most 0.007165 and
- *   y2 by at most 0.00312 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.3118, -0.4482+2.1902i, -0.2150+11.0824i, -334.0986, 2 at |z| < 1e-6.
+ *   |u - u_float| <= 0.008513 (17.43 LSB of u), |y1 - y1_float| <= 0.001177,
+ *   |y2 - y2_float| <= 0.001311. Quantizing the coefficients moves u by at most 0.002048 and
+ *   y2 by at most 0.0009329 from the ideal design.
+ *   Closed-loop poles with the quantized coefficients: -1.3109, -0.4487+2.1900i, -0.2150+11.0824i, -334.0986, 2 at |z| < 1e-6.
  *   Note: v: coefficient 1 (low word) = 1 rounds to 0 and is dropped.
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
- *   Authority: I covers any load the output limits can balance (|I| <= 15.22), 1 bit(s) of precision beyond the declared signals' range.
- *   Authority: y covers any load the output limits can balance (|y| <= 6.333), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: y_old covers any load the output limits can balance (|y_old| <= 6.333), 0 bit(s) of precision beyond the declared signals' range.
+ *   Two-part coefficients: I_next adds the fine sum I_fine (4 terms, accumulator Q.38 against I_next's Q.25), so its coefficients carry the bits of two integers.
+ *   Authority: I covers any load the output limits can balance (|I| <= 15.21), 1 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y covers any load the output limits can balance (|y| <= 6.331), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y_old covers any load the output limits can balance (|y_old| <= 6.331), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q3.12   |x| <= 1.00012   reference for y2
- *   input  y        Q3.12   |x| <= 2.13231   measured y2
- *   output u        Q4.11   |x| <= 4.72066   control signal (held over the period)
- *   state  I        Q4.11   |x| <= 3.67586   integral part
- *   state  y_old    Q3.12   |x| <= 2.13231   previous y
+ *   input  y        Q3.12   |x| <= 2.12955   measured y2
+ *   output u        Q4.11   |x| <= 4.71486   control signal (held over the period)
+ *   state  I        Q4.11   |x| <= 3.6711    integral part
+ *   state  y_old    Q3.12   |x| <= 2.12955   previous y
  *   state  v_res    Q-7.22  |x| <= 0.000244141 rounding residue of v (fed back next step)
  *   state  I_res    Q-10.25 |x| <= 0.000244141 rounding residue of I_next (fed back next step)
  */
@@ -98,8 +99,8 @@ extern "C" {
 #define PID16_R_UNIT "m"
 
 #define PID16_Y_FRAC_BITS 12 /* Q3.12 */
-#define PID16_Y_MIN (-INT16_C(8734)) /* -2.13232 */
-#define PID16_Y_MAX INT16_C(8734) /* 2.13232 */
+#define PID16_Y_MIN (-INT16_C(8723)) /* -2.12964 */
+#define PID16_Y_MAX INT16_C(8723) /* 2.12964 */
 #define PID16_Y_FROM_REAL(x) PID16_ROUND_((x) * 4096.0) /* 2^12 */
 #define PID16_Y_UNIT "m"
 

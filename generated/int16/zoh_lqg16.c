@@ -17,9 +17,12 @@ void zoh_lqg16_reset(zoh_lqg16_state *st)
     st->xm_3 = 0; /* initial condition: 0 */
     st->xhat_0_res = 0; /* initial condition: 0 */
     st->xhat_1_res = 0; /* initial condition: 0 */
+    st->xhat_2_res = 0; /* initial condition: 0 */
     st->xhat_3_res = 0; /* initial condition: 0 */
     st->xi_res = 0; /* initial condition: 0 */
+    st->dxm_0_res = 0; /* initial condition: 0 */
     st->dxm_1_res = 0; /* initial condition: 0 */
+    st->dxm_2_res = 0; /* initial condition: 0 */
     st->dxm_3_res = 0; /* initial condition: 0 */
     st->xm_0_res = 0; /* initial condition: 0 */
     st->xm_1_res = 0; /* initial condition: 0 */
@@ -45,6 +48,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     /* dropped: C_m[2] + L[2] (low word) = 0.7124169451 * xm_2_res (rounds to 0) */
     /* dropped: C_m[3] + L[3] (low word) = 2.499409397 * xm_3_res (rounds to 0) */
     /* dropped: -L[0] (low word) = -0.6676297469 * xhat_0_res (rounds to 0) */
+    /* dropped: -L[2] (low word) = -0.7124169451 * xhat_2_res (rounds to 0) */
     /* dropped: -L[3] (low word) = -2.499409397 * xhat_3_res (rounds to 0) */
     acc = ((int32_t)INT16_C(6605) * in->r) /* D_m = 1.612548828125 (2^-12; ideal 1.612479614) */
         + ((int32_t)(-INT16_C(3870)) * st->xm_0) /* C_m[0] + L[0] = -0.94482421875 (2^-12; ideal -0.9448498671) */
@@ -85,11 +89,8 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 12u)); /* 2^-26 -> Q1.14: half an LSB added above, shift right 12 */
     const int16_t xhat_1_res_next = ctrlgen_res_i16(acc, xhat_1_next, 12u); /* residue, 2^-26: acc - half an LSB - xhat_1_next 2^12, fed back next step */
 
-    /* dropped: Phi_z[2][0] - (K C_z)[2][0] (low word) = -0.04010449666 * xhat_0_res (rounds to 0) */
-    /* dropped: Phi_z[2][1] - (K C_z)[2][1] (low word) = 0.001826079374 * xhat_1_res (rounds to 0) */
-    /* dropped: Phi_z[2][3] - (K C_z)[2][3] (low word) = 0.220841653 * xhat_3_res (rounds to 0) */
-    /* dropped: Phi_z[2][4] - (K C_z)[2][4] (low word) = 7.527650303e-06 * xi_res (rounds to 0) */
-    acc = ((int32_t)(-INT16_C(1314)) * st->xhat_0) /* Phi_z[2][0] - (K C_z)[2][0] = -0.04010009765625 (2^-15; ideal -0.04010449666) */
+    acc = (int32_t)st->xhat_2_res + INT32_C(16384) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 16384 */
+        + ((int32_t)(-INT16_C(1314)) * st->xhat_0) /* Phi_z[2][0] - (K C_z)[2][0] = -0.04010009765625 (2^-15; ideal -0.04010449666) */
         + ((int32_t)INT16_C(30) * st->xhat_1) /* Phi_z[2][1] - (K C_z)[2][1] = 0.0018310546875 (2^-14; ideal 0.001826079374) */
         + ((int32_t)INT16_C(26554) * st->xhat_2) /* Phi_z[2][2] - (K C_z)[2][2] = 0.81036376953125 (2^-15; ideal 0.8103471752) */
         + ((int32_t)INT16_C(3618) * st->xhat_3) /* Phi_z[2][3] - (K C_z)[2][3] = 0.2208251953125 (2^-14; ideal 0.220841653) */
@@ -97,7 +98,8 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(1) * u) /* Gamma_z[2] = 7.62939453125e-06 (2^-17; ideal 7.527650303e-06) */
         + ((int32_t)INT16_C(2142) * in->y1) /* K[2][0] = 0.06536865234375 (2^-15; ideal 0.06537569709) */
         + ((int32_t)INT16_C(5386) * in->y2); /* K[2][1] = 0.16436767578125 (2^-15; ideal 0.1643816243) */
-    const int16_t xhat_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-28 -> Q2.13: add 16384 (half an LSB), shift right 15 */
+    const int16_t xhat_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 15u)); /* 2^-28 -> Q2.13: half an LSB added above, shift right 15 */
+    const int16_t xhat_2_res_next = ctrlgen_res_i16(acc, xhat_2_next, 15u); /* residue, 2^-28: acc - half an LSB - xhat_2_next 2^15, fed back next step */
 
     acc = (int32_t)st->xhat_3_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
         + ((int32_t)(-INT16_C(3440)) * st->xhat_0) /* Phi_z[3][0] - (K C_z)[3][0] = -0.10498046875 (2^-15; ideal -0.1049683568) */
@@ -122,11 +124,13 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     /* dropped: Phi_m[0][0] - 1 (low word) = -0.001447775463 * xm_0_res (rounds to 0) */
-    acc = ((int32_t)(-INT16_C(1518)) * st->xm_0) /* Phi_m[0][0] - 1 = -0.0014476776123046875 (2^-20; ideal -0.001447775463) */
+    acc = (int32_t)st->dxm_0_res + INT32_C(16384) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 16384 */
+        + ((int32_t)(-INT16_C(1518)) * st->xm_0) /* Phi_m[0][0] - 1 = -0.0014476776123046875 (2^-20; ideal -0.001447775463) */
         + ((int32_t)INT16_C(26926) * st->xm_1) /* Phi_m[0][1] = 0.2054290771484375 (2^-17; ideal 0.2054320254) */
         + ((int32_t)INT16_C(1518) * in->r) /* Gamma_m[0] = 0.0014476776123046875 (2^-20; ideal 0.001447775463) */
         + ((int32_t)INT16_C(2) * st->xm_1_res); /* Phi_m[0][1] (low word) = 0.25 (2^-3; ideal 0.2054320254) */
-    const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
+    const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 15u)); /* 2^-33 -> Q-3.18: half an LSB added above, shift right 15 */
+    const int16_t dxm_0_res_next = ctrlgen_res_i16(acc, dxm_0, 15u); /* residue, 2^-33: acc - half an LSB - dxm_0 2^15, fed back next step */
 
     acc = (int32_t)st->dxm_1_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
         + ((int32_t)(-INT16_C(13737)) * st->xm_0) /* Phi_m[1][0] = -0.013100624084472656 (2^-20; ideal -0.01310069373) */
@@ -140,13 +144,15 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     /* dropped: Phi_m[2][0] (low word) = 0.005583349342 * xm_0_res (rounds to 0) */
     /* dropped: Phi_m[2][1] (low word) = 0.0004001943397 * xm_1_res (rounds to 0) */
     /* dropped: Phi_m[2][2] - 1 (low word) = -0.00558475692 * xm_2_res (rounds to 0) */
-    acc = ((int32_t)INT16_C(5855) * st->xm_0) /* Phi_m[2][0] = 0.005583763122558594 (2^-20; ideal 0.005583349342) */
+    acc = (int32_t)st->dxm_2_res + INT32_C(16384) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 16384 */
+        + ((int32_t)INT16_C(5855) * st->xm_0) /* Phi_m[2][0] = 0.005583763122558594 (2^-20; ideal 0.005583349342) */
         + ((int32_t)INT16_C(52) * st->xm_1) /* Phi_m[2][1] = 0.000396728515625 (2^-17; ideal 0.0004001943397) */
         + ((int32_t)(-INT16_C(5856)) * st->xm_2) /* Phi_m[2][2] - 1 = -0.005584716796875 (2^-20; ideal -0.00558475692) */
         + ((int32_t)INT16_C(26695) * st->xm_3) /* Phi_m[2][3] = 0.20366668701171875 (2^-17; ideal 0.203663104) */
         + ((int32_t)INT16_C(1) * in->r) /* Gamma_m[2] = 9.5367431640625e-07 (2^-20; ideal 1.407578818e-06) */
         + ((int32_t)INT16_C(2) * st->xm_3_res); /* Phi_m[2][3] (low word) = 0.25 (2^-3; ideal 0.203663104) */
-    const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
+    const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc, 15u)); /* 2^-33 -> Q-3.18: half an LSB added above, shift right 15 */
+    const int16_t dxm_2_res_next = ctrlgen_res_i16(acc, dxm_2, 15u); /* residue, 2^-33: acc - half an LSB - dxm_2 2^15, fed back next step */
 
     /* dropped: Phi_m[3][1] (low word) = 0.005138516745 * xm_1_res (rounds to 0) */
     acc = (int32_t)st->dxm_3_res + INT32_C(2048) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 2048 */
@@ -198,9 +204,12 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     st->xm_3 = xm_3_next;
     st->xhat_0_res = xhat_0_res_next;
     st->xhat_1_res = xhat_1_res_next;
+    st->xhat_2_res = xhat_2_res_next;
     st->xhat_3_res = xhat_3_res_next;
     st->xi_res = xi_res_next;
+    st->dxm_0_res = dxm_0_res_next;
     st->dxm_1_res = dxm_1_res_next;
+    st->dxm_2_res = dxm_2_res_next;
     st->dxm_3_res = dxm_3_res_next;
     st->xm_0_res = xm_0_res_next;
     st->xm_1_res = xm_1_res_next;

@@ -32,20 +32,17 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.02835 (58.07 LSB of u), |y1 - y1_float| <= 0.003121,
- *   |y2 - y2_float| <= 0.00325. Quantizing the coefficients moves u by at most 0.003053 and
+ *   |u - u_float| <= 0.02359 (48.32 LSB of u), |y1 - y1_float| <= 0.002314,
+ *   |y2 - y2_float| <= 0.002353. Quantizing the coefficients moves u by at most 0.003053 and
  *   y2 by at most 0.0005175 from the ideal design.
- *   Closed-loop poles with the quantized coefficients: -1.4864+1.1375i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8799+9.0697i, -0.6970+11.4474i, -20.0998, -9.6595+18.9059i, 10 at |z| < 1e-6.
+ *   Closed-loop poles with the quantized coefficients: -1.4864+1.1375i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8799+9.0697i, -0.6970+11.4474i, -20.0998, -9.6595+18.9059i, 13 at |z| < 1e-6.
  *   Note: u: coefficient C_m[0] + L[0] (low word) = -0.945 rounds to 0 and is dropped.
  *   Note: u: coefficient C_m[1] + L[1] (low word) = -5.73 rounds to 0 and is dropped.
  *   Note: u: coefficient C_m[2] + L[2] (low word) = 0.712 rounds to 0 and is dropped.
  *   Note: u: coefficient C_m[3] + L[3] (low word) = 2.5 rounds to 0 and is dropped.
  *   Note: u: coefficient -L[0] (low word) = -0.668 rounds to 0 and is dropped.
+ *   Note: u: coefficient -L[2] (low word) = -0.712 rounds to 0 and is dropped.
  *   Note: u: coefficient -L[3] (low word) = -2.5 rounds to 0 and is dropped.
- *   Note: xhat_2_next: coefficient Phi_z[2][0] - (K C_z)[2][0] (low word) = -0.0401 rounds to 0 and is dropped.
- *   Note: xhat_2_next: coefficient Phi_z[2][1] - (K C_z)[2][1] (low word) = 0.00183 rounds to 0 and is dropped.
- *   Note: xhat_2_next: coefficient Phi_z[2][3] - (K C_z)[2][3] (low word) = 0.221 rounds to 0 and is dropped.
- *   Note: xhat_2_next: coefficient Phi_z[2][4] - (K C_z)[2][4] (low word) = 7.53e-06 rounds to 0 and is dropped.
  *   Note: dxm_0: coefficient Phi_m[0][0] - 1 (low word) = -0.00145 rounds to 0 and is dropped.
  *   Note: dxm_2: coefficient Phi_m[2][0] (low word) = 0.00558 rounds to 0 and is dropped.
  *   Note: dxm_2: coefficient Phi_m[2][1] (low word) = 0.0004 rounds to 0 and is dropped.
@@ -54,33 +51,36 @@
  *
  * Realization: difference+feedback
  *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -1.49e-16.
- *   Rounding-error feedback (the residue of each rounding is added back next step) on 10 assignment(s): xhat_0_next, xhat_1_next, xhat_3_next, xi_next, dxm_1, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
+ *   Rounding-error feedback (the residue of each rounding is added back next step) on 13 assignment(s): xhat_0_next, xhat_1_next, xhat_2_next, xhat_3_next, xi_next, dxm_0, dxm_1, dxm_2, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
  *   Read as double words (state + residue) wherever they are read: xhat_1, xi, xm_0, xm_1, xm_2, xm_3.
- *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 2.053), 0 bit(s) of precision beyond the declared signals' range.
- *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 2.101), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 2.052), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 2.1), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 12.08), 2 bit(s) of precision beyond the declared signals' range.
- *   Authority: y1 covers any load the output limits can balance (|y1| <= 2.044), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: y1 covers any load the output limits can balance (|y1| <= 2.043), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y2 covers any load the output limits can balance (|y2| <= 2.107), 0 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q2.13   |x| <= 1.00006   reference
- *   input  y1       Q2.13   |x| <= 1.16676   measured y1
- *   input  y2       Q2.13   |x| <= 1.17188   measured y2
- *   output u        Q4.11   |x| <= 4.87007   control signal (held over the period)
- *   state  xhat_0   Q2.13   |x| <= 1.17593   estimate of x1
- *   state  xhat_1   Q1.14   |x| <= 0.629605  estimate of x2
- *   state  xhat_2   Q2.13   |x| <= 1.16645   estimate of x3
- *   state  xhat_3   Q1.14   |x| <= 0.589147  estimate of x4
- *   state  xi       Q4.11   |x| <= 1.27398   disturbance estimate
- *   state  xm_0     Q2.13   |x| <= 1.00021   reference model x1m
- *   state  xm_1     Q-1.16  |x| <= 0.185819  reference model x2m
- *   state  xm_2     Q2.13   |x| <= 1.00026   reference model x3m
- *   state  xm_3     Q-1.16  |x| <= 0.142386  reference model x4m
+ *   input  y1       Q2.13   |x| <= 1.16595   measured y1
+ *   input  y2       Q2.13   |x| <= 1.17098   measured y2
+ *   output u        Q4.11   |x| <= 4.86531   control signal (held over the period)
+ *   state  xhat_0   Q2.13   |x| <= 1.17515   estimate of x1
+ *   state  xhat_1   Q1.14   |x| <= 0.628719  estimate of x2
+ *   state  xhat_2   Q2.13   |x| <= 1.16539   estimate of x3
+ *   state  xhat_3   Q1.14   |x| <= 0.587892  estimate of x4
+ *   state  xi       Q4.11   |x| <= 1.2704    disturbance estimate
+ *   state  xm_0     Q2.13   |x| <= 1.00014   reference model x1m
+ *   state  xm_1     Q-1.16  |x| <= 0.185811  reference model x2m
+ *   state  xm_2     Q2.13   |x| <= 1.00016   reference model x3m
+ *   state  xm_3     Q-1.16  |x| <= 0.142368  reference model x4m
  *   state  xhat_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xhat_0_next (fed back next step)
  *   state  xhat_1_res Q-11.26 |x| <= 3.05176e-05 rounding residue of xhat_1_next (fed back next step)
+ *   state  xhat_2_res Q-13.28 |x| <= 6.10352e-05 rounding residue of xhat_2_next (fed back next step)
  *   state  xhat_3_res Q-13.28 |x| <= 3.05176e-05 rounding residue of xhat_3_next (fed back next step)
  *   state  xi_res   Q-7.22  |x| <= 0.000244141 rounding residue of xi_next (fed back next step)
+ *   state  dxm_0_res Q-18.33 |x| <= 1.90736e-06 rounding residue of dxm_0 (fed back next step)
  *   state  dxm_1_res Q-18.33 |x| <= 9.53686e-07 rounding residue of dxm_1 (fed back next step)
+ *   state  dxm_2_res Q-18.33 |x| <= 1.90736e-06 rounding residue of dxm_2 (fed back next step)
  *   state  dxm_3_res Q-17.32 |x| <= 4.76848e-07 rounding residue of dxm_3 (fed back next step)
  *   state  xm_0_res Q-12.27 |x| <= 6.10352e-05 rounding residue of xm_0_next (fed back next step)
  *   state  xm_1_res Q-15.30 |x| <= 7.62941e-06 rounding residue of xm_1_next (fed back next step)
@@ -132,14 +132,14 @@ extern "C" {
 #define ZOH_LQG16_R_UNIT "m"
 
 #define ZOH_LQG16_Y1_FRAC_BITS 13 /* Q2.13 */
-#define ZOH_LQG16_Y1_MIN (-INT16_C(9559)) /* -1.16687 */
-#define ZOH_LQG16_Y1_MAX INT16_C(9559) /* 1.16687 */
+#define ZOH_LQG16_Y1_MIN (-INT16_C(9552)) /* -1.16602 */
+#define ZOH_LQG16_Y1_MAX INT16_C(9552) /* 1.16602 */
 #define ZOH_LQG16_Y1_FROM_REAL(x) ZOH_LQG16_ROUND_((x) * 8192.0) /* 2^13 */
 #define ZOH_LQG16_Y1_UNIT "m"
 
 #define ZOH_LQG16_Y2_FRAC_BITS 13 /* Q2.13 */
-#define ZOH_LQG16_Y2_MIN (-INT16_C(9601)) /* -1.172 */
-#define ZOH_LQG16_Y2_MAX INT16_C(9601) /* 1.172 */
+#define ZOH_LQG16_Y2_MIN (-INT16_C(9593)) /* -1.17102 */
+#define ZOH_LQG16_Y2_MAX INT16_C(9593) /* 1.17102 */
 #define ZOH_LQG16_Y2_FROM_REAL(x) ZOH_LQG16_ROUND_((x) * 8192.0) /* 2^13 */
 #define ZOH_LQG16_Y2_UNIT "m"
 
@@ -174,9 +174,12 @@ typedef struct {
     int16_t xm_3; /**< reference model x4m, Q-1.16 */
     int16_t xhat_0_res; /**< rounding residue of xhat_0_next (fed back next step), Q-12.27 */
     int16_t xhat_1_res; /**< rounding residue of xhat_1_next (fed back next step), Q-11.26 */
+    int16_t xhat_2_res; /**< rounding residue of xhat_2_next (fed back next step), Q-13.28 */
     int16_t xhat_3_res; /**< rounding residue of xhat_3_next (fed back next step), Q-13.28 */
     int16_t xi_res; /**< rounding residue of xi_next (fed back next step), Q-7.22 */
+    int16_t dxm_0_res; /**< rounding residue of dxm_0 (fed back next step), Q-18.33 */
     int16_t dxm_1_res; /**< rounding residue of dxm_1 (fed back next step), Q-18.33 */
+    int16_t dxm_2_res; /**< rounding residue of dxm_2 (fed back next step), Q-18.33 */
     int16_t dxm_3_res; /**< rounding residue of dxm_3 (fed back next step), Q-17.32 */
     int16_t xm_0_res; /**< rounding residue of xm_0_next (fed back next step), Q-12.27 */
     int16_t xm_1_res; /**< rounding residue of xm_1_next (fed back next step), Q-15.30 */
@@ -252,9 +255,12 @@ static inline void zoh_lqg16_init_at(zoh_lqg16_state *st, int16_t r, int16_t y1,
     st->xm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(524288), 20u)); /* 2^-20 -> Q-1.16, |acc| < 2^30.91 */
     st->xhat_0_res = 0; /* rounding residue: 0 */
     st->xhat_1_res = 0; /* rounding residue: 0 */
+    st->xhat_2_res = 0; /* rounding residue: 0 */
     st->xhat_3_res = 0; /* rounding residue: 0 */
     st->xi_res = 0; /* rounding residue: 0 */
+    st->dxm_0_res = 0; /* rounding residue: 0 */
     st->dxm_1_res = 0; /* rounding residue: 0 */
+    st->dxm_2_res = 0; /* rounding residue: 0 */
     st->dxm_3_res = 0; /* rounding residue: 0 */
     st->xm_0_res = 0; /* rounding residue: 0 */
     st->xm_1_res = 0; /* rounding residue: 0 */
