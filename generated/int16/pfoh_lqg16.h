@@ -58,6 +58,7 @@
  *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.783), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 13.36), 1 bit(s) of precision beyond the declared signals' range.
  *   Authority: xp_0 covers any load the output limits can balance (|xp_0| <= 1.771), 0 bit(s) of precision beyond the declared signals' range.
+ *   Authority: xp_1_fine covers any load the output limits can balance (|xp_1_fine| <= 0.0004138), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xp_2 covers any load the output limits can balance (|xp_2| <= 1.783), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y1 covers any load the output limits can balance (|y1| <= 1.749), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y2 covers any load the output limits can balance (|y2| <= 1.791), 0 bit(s) of precision beyond the declared signals' range.

@@ -35,20 +35,20 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
     const int16_t u = ctrlgen_clamp_i16(v, (-INT16_C(20480)), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
     /* the parts of I_next's coefficients below their coarse integers */
-    acc = ((int32_t)INT16_C(16326) * in->r) /* bi (fine part) = 0.0009731054306030273 (2^-24; ideal 0.0009730933844) */
-        + ((int32_t)(-INT16_C(16326)) * in->y); /* -bi (fine part) = -0.0009731054306030273 (2^-24; ideal -0.0009730933844) */
+    acc = ((int32_t)(-INT16_C(16442)) * in->r) /* bi (fine part) = -0.0009800195693969727 (2^-24; ideal -0.0009800316156) */
+        + ((int32_t)INT16_C(16442) * in->y); /* -bi (fine part) = 0.0009800195693969727 (2^-24; ideal 0.0009800316156) */
     if (u != v) { /* the limit is active (else these terms cancel exactly) */
         acc += ((int32_t)INT16_C(8274) * u) /* ao (fine part) = 0.000986337661743164 (2^-23; ideal 0.0009863897748) */
             + ((int32_t)(-INT16_C(8274)) * v); /* -ao (fine part) = -0.000986337661743164 (2^-23; ideal -0.0009863897748) */
     }
-    const int16_t I_fine = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-34 -> Q-7.22: add 2048 (half an LSB), shift right 12 */
+    const int16_t I_fine = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-34 -> Q-5.20: add 8192 (half an LSB), shift right 14 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
     acc = (int32_t)st->I_res + INT32_C(8192) /* rounding-error feedback (what the last step's rounding dropped) and half an LSB: 8192 */
         + ((int32_t)INT16_C(16384) * st->I) /* 1 = 1.0 (2^-14; ideal 1) */
-        + ((int32_t)INT16_C(64) * in->r) /* bi (coarse part) = 0.001953125 (2^-15; ideal 0.001953125) */
-        + ((int32_t)(-INT16_C(64)) * in->y) /* -bi (coarse part) = -0.001953125 (2^-15; ideal -0.001953125) */
-        + ((int32_t)INT16_C(8) * I_fine); /* 1 (fine part) = 1.0 (2^-3; ideal 1) */
+        + ((int32_t)INT16_C(128) * in->r) /* bi (coarse part) = 0.00390625 (2^-15; ideal 0.00390625) */
+        + ((int32_t)(-INT16_C(128)) * in->y) /* -bi (coarse part) = -0.00390625 (2^-15; ideal -0.00390625) */
+        + ((int32_t)INT16_C(32) * I_fine); /* 1 (fine part) = 1.0 (2^-5; ideal 1) */
     if (u != v) { /* the limit is active (else these terms cancel exactly) */
         acc += ((int32_t)INT16_C(128) * u) /* ao (coarse part) = 0.0078125 (2^-14; ideal 0.0078125) */
             + ((int32_t)(-INT16_C(128)) * v); /* -ao (coarse part) = -0.0078125 (2^-14; ideal -0.0078125) */

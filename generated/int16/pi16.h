@@ -22,7 +22,7 @@
  *   round(x * 2^n) saturated to int16_t; an output integer v means v / 2^n.
  *   Each assignment forms sum C_j V_j exactly in int32_t (int16_t coefficients placed so
  *   that every product lands on one accumulator binary point). The accumulator cannot overflow
- *   for any values of the inputs and states (at least 0.414 bits of headroom). It is rounded
+ *   for any values of the inputs and states (at least 0.407 bits of headroom). It is rounded
  *   once: half an LSB of the target is added and the sum shifted right arithmetically, so exact
  *   halves round up; the result saturates to int16_t, and u is clamped to
  *   [-10, 10].
@@ -31,8 +31,8 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.001422 (2.913 LSB of u), |y1 - y1_float| <= 0.002082,
- *   |y2 - y2_float| <= 0.00209. Quantizing the coefficients moves u by at most 8.997e-05 and
+ *   |u - u_float| <= 0.001465 (3 LSB of u), |y1 - y1_float| <= 0.00223,
+ *   |y2 - y2_float| <= 0.002238. Quantizing the coefficients moves u by at most 8.997e-05 and
  *   y2 by at most 0.0001731 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -0.6402, -0.3153+0.5630i, -0.6568+11.4125i, 2 at |z| < 1e-6.
  *
@@ -42,13 +42,14 @@
  *   Two-part coefficients: I_next adds the fine sum I_fine (4 terms, accumulator Q.34 against I_next's Q.25), so its coefficients carry the bits of two integers.
  *   Read as double words (state + residue) wherever they are read: I.
  *   Authority: I covers any load the output limits can balance (|I| <= 11.22), 4 bit(s) of precision beyond the declared signals' range.
+ *   Authority: I_fine covers any load the output limits can balance (|I_fine| <= 0.02724), 2 bit(s) of precision beyond the declared signals' range.
  *   Authority: y covers any load the output limits can balance (|y| <= 26.8), 2 bit(s) of precision beyond the declared signals' range.
  *
  * Formats and guaranteed ranges (real units)
  *   input  r        Q5.10   |x| <= 1.00049   reference for y2
- *   input  y        Q5.10   |x| <= 2.65688   measured y2
- *   output u        Q4.11   |x| <= 1.14748   control signal (held over the period)
- *   state  I        Q4.11   |x| <= 0.471517  integral part
+ *   input  y        Q5.10   |x| <= 2.65703   measured y2
+ *   output u        Q4.11   |x| <= 1.14753   control signal (held over the period)
+ *   state  I        Q4.11   |x| <= 0.471565  integral part
  *   state  v_res    Q-10.25 |x| <= 0.000244141 rounding residue of v (fed back next step)
  *   state  I_res    Q-10.25 |x| <= 0.000244141 rounding residue of I_next (fed back next step)
  */

@@ -42,6 +42,7 @@
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
  *   Two-part coefficients: I_next adds the fine sum I_fine (4 terms, accumulator Q.38 against I_next's Q.25), so its coefficients carry the bits of two integers.
  *   Authority: I covers any load the output limits can balance (|I| <= 15.21), 1 bit(s) of precision beyond the declared signals' range.
+ *   Authority: I_fine covers any load the output limits can balance (|I_fine| <= 0.001412), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y covers any load the output limits can balance (|y| <= 6.331), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y_old covers any load the output limits can balance (|y_old| <= 6.331), 0 bit(s) of precision beyond the declared signals' range.
  *

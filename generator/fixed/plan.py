@@ -355,9 +355,11 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
     # the variables that carry the control effort (their rest value moves with u: integrators,
     # disturbance estimates, the unlimited output) cover any load the limits can balance, and so
     # do the measurements, whose transient under such a load can exceed the declared signals'
-    # (the rest model is the two-mass plant's: elsewhere no variable is sized for such loads)
+    # (the rest model is the two-mass plant's: elsewhere no variable is sized for such loads);
+    # so do the fine sums of two-part coefficients, which read the measurements
     rest_model = d.plant.model == "two_mass"
-    effort = ({v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} | set(p.measures)) - limited if rest_model else set()
+    reads = set(p.measures) | {f for f, _ in p.fine}
+    effort = ({v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} | reads) - limited if rest_model else set()
     effort |= {v for v in p.variables if groups[v] in {groups[e] for e in effort}} - limited
     residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
     raw = raw_formats(p, arith, label)  # [io]: the converter words' own formats
