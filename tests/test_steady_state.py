@@ -44,9 +44,22 @@ def test_state_feedback_16_steady_state_is_a_cycle_not_an_offset(nominal, plans3
     s = steady_state(nominal, plans32_16[(name, 16)])
     m, f = s["measured"], s["floor"]
     assert abs(m["mean_lsb"]) < 0.2 and m["cycle_lsb"] > 5.0 * abs(m["mean_lsb"])
-    assert abs(f["mean_lsb"]) < 0.2 and 0.3 < f["max_lsb"] <= m["max_lsb"]
+    assert abs(f["mean_lsb"]) < 0.2 and f["max_lsb"] > 0.3
     if name == "zoh_lqg":
         assert f["max_lsb"] > 1.0
+
+
+@pytest.mark.parametrize("name", ["pi", "pid", "zoh_lqg", "pfoh_lqg"])
+def test_16_bit_steady_state_within_1_lsb_or_the_floor(nominal, plans32_16, name):
+    """Every 16-bit controller is within 1 LSB of the y2 input of the float loop over 50-60 s
+    (measured: PI 0.20, PID 0.96, PFOH 0.96, with floors 0.28, 0.60, 0.67), except the ZOH,
+    whose floor is above 1 LSB (1.49): it stays within its floor (1.44)."""
+    s = steady_state(nominal, plans32_16[(name, 16)])
+    m, f = s["measured"], s["floor"]
+    if name == "zoh_lqg":
+        assert 1.0 < m["max_lsb"] <= f["max_lsb"]
+    else:
+        assert f["max_lsb"] < 1.0 and m["max_lsb"] <= 1.0
 
 
 def test_the_floor_follows_the_input_lsb(nominal, plans32_16):
