@@ -666,8 +666,8 @@ that, so a small increase of the bound is accepted for it."""
 
 
 def _feedback_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan:
-    """The difference+feedback plan: rounding-error feedback on the targets of
-    :func:`_feedback_targets`, with the states that get it read as double words (state +
+    """The difference+feedback plan: two-part coefficients where they pay (:func:`_fine_plan`),
+    then rounding-error feedback on the targets of :func:`_feedback_targets`, with the states that get it read as double words (state +
     residue, :meth:`Program.with_feedback`) where that keeps the bound on y2 (see
     :data:`DOUBLE_WORD_TOLERANCE`)."""
     base = _fine_plan(d, base, arith, margin)

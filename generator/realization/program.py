@@ -516,7 +516,9 @@ REALIZATIONS = ("direct", "difference", "difference+feedback")
 the rest point is exact (each term nonzero at rest enters as an exact difference, such as
 c (y1 - xhat_0): the integers of the terms that carry r, and of those that carry the load,
 sum exactly to the rest relation). difference+feedback: the same, plus rounding-error feedback
-on the assignments where it lowers the error bounds (chosen by the plan)."""
+on the assignments where it lowers the error bounds, and two-part coefficients
+(:meth:`Program.with_fine_parts`) on those whose coefficient error dominates the bound on the
+tracked output (both chosen by the plan)."""
 
 
 def realizations_for(d: Design, controller: str | None = None) -> tuple[str, ...]:
