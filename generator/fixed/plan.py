@@ -639,7 +639,8 @@ def _fine_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan
     base's integers (:func:`ctrlgen.fixed.scaling.coarse_parts`), each dropping as many bits as
     it takes for the fine sum's format to be no finer than its target's accumulator (else the
     target could not add it exactly: its coefficient 1 would have a negative number of fraction
-    bits). ``base`` itself if nothing pays, or if the rest point would not stay exact."""
+    bits). ``base`` itself if nothing pays, or if the result cannot be planned or would not keep
+    the rest point exact."""
     p = base.program
     drop = dict.fromkeys(_fine_targets(d, base), 1)
     for _ in range(4):
@@ -647,7 +648,10 @@ def _fine_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan
             return base
         coarse = {a.target: coarse_parts(a, pa, p.rest, drop[a.target]) for a, pa in zip(p.assigns, base.assigns) if a.target in drop}
         q = p.with_fine_parts(coarse)
-        plan = _plan_program(d, replace(q, rest=rest_vectors(q)), arith, margin)
+        try:
+            plan = _plan_program(d, replace(q, rest=rest_vectors(q)), arith, margin)
+        except PlanError:  # (e.g. a fine term that rounds to 0 where it matters)
+            return base
         # the fraction bits of the fine sum's coefficient 1 in its target (< 0: not exact)
         over = {t: -next(x.frac for x in plan.assign(t).terms + plan.assign(t).dropped if x.var == f) for f, t in q.fine}
         if all(v <= 0 for v in over.values()):
@@ -665,12 +669,28 @@ read whole); the l1 bound, a worst case over every alignment of the roundings, d
 that, so a small increase of the bound is accepted for it."""
 
 
+def _bound_y2(plan: Plan) -> float:
+    return plan.error_bound["y2"] + plan.coefficient_error_bound["y2"]
+
+
 def _feedback_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan:
-    """The difference+feedback plan: two-part coefficients where they pay (:func:`_fine_plan`),
-    then rounding-error feedback on the targets of :func:`_feedback_targets`, with the states that get it read as double words (state +
-    residue, :meth:`Program.with_feedback`) where that keeps the bound on y2 (see
-    :data:`DOUBLE_WORD_TOLERANCE`)."""
-    base = _fine_plan(d, base, arith, margin)
+    """The difference+feedback plan: rounding-error feedback (:func:`_with_feedback`) on
+    ``base``, and on ``base`` with two-part coefficients where they pay (:func:`_fine_plan`);
+    the one with the smaller bound on y2 (the fine parts are chosen on the plan without
+    feedback, and feedback can change what they buy: the 16-bit PI's double-word integrator
+    already has the precision its fine sum would add)."""
+    plain = _with_feedback(d, base, arith, margin)
+    fine_base = _fine_plan(d, base, arith, margin)
+    if fine_base is base:
+        return plain
+    fine = _with_feedback(d, fine_base, arith, margin)
+    return fine if _bound_y2(fine) < _bound_y2(plain) else plain
+
+
+def _with_feedback(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan:
+    """``base`` with rounding-error feedback on the targets of :func:`_feedback_targets`, with
+    the states that get it read as double words (state + residue, :meth:`Program.with_feedback`)
+    where that keeps the bound on y2 (see :data:`DOUBLE_WORD_TOLERANCE`)."""
     targets = list(_feedback_targets(d, base))
     p0 = base.program
 
@@ -687,8 +707,7 @@ def _feedback_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> 
     if not any(t.var in whole.program.residues for a in whole.assigns for t in a.terms):
         return whole
     single = plan_with(False)
-    bound = lambda x: x.error_bound["y2"] + x.coefficient_error_bound["y2"]  # noqa: E731
-    return whole if bound(whole) <= DOUBLE_WORD_TOLERANCE * bound(single) else single
+    return whole if _bound_y2(whole) <= DOUBLE_WORD_TOLERANCE * _bound_y2(single) else single
 
 
 @numeric_stage("plan", PlanError)
