@@ -17,7 +17,7 @@ def test_aligned_quantization_reaches_the_y2_bound(nominal, plans32_16, name, wo
     y2 of the bit-true loop against the float loop with the same integers comes within a few
     percent of the PI's rounding bound (98.4 %) and to 64 % of the PID's, without exceeding
     either: the bound cannot be lowered much for the declared signals, whatever the thesis
-    scenario reaches (8.84e-5 on the 16-bit PI, 1/23 of it). The 16-bit PI reaches 89.7 %: a
+    scenario reaches (1.17e-4 on the 16-bit PI, 1/19 of it). The 16-bit PI reaches 89.7 %: a
     tenth of its bound is the rounding of its integrator's fine sum (two-part coefficients),
     which aligning the inputs does not steer."""
     plan = plans32_16[(name, word)]
