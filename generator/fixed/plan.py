@@ -44,10 +44,10 @@ from ctrlgen.fixed.l1 import l1_gains
 from ctrlgen.fixed.linear import LoopModel, error_inputs, loop_model, plant_outputs
 from ctrlgen.fixed.scaling import (
     FeedbackError,
-    coarse_parts,
     PlannedAssign,
     PlannedTerm,
     check_dropped,
+    coarse_parts,
     floor_ranges,
     format_for,
     int_bits_for,
@@ -561,6 +561,7 @@ coefficient's or a rounding's effect on y2 is about 1e-8, so another product buy
 there, and costs (five more residues took pfoh_lqg32's step on the ATmega328P over 10 % of
 its period)."""
 
+
 def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
     """Assignments where rounding-error feedback lowers the rounding's share of the bounds on
     y2 and u. A residue only shapes its own error (e_k - e_{k-1}), so the contributions with
@@ -575,11 +576,12 @@ def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
     m0 = loop_model(plan.quantized_program(), d.plant)
     G0 = gains(m0)
     # The residue is a word on the accumulator's binary point, so the shift stays below the
-    # word length (plan_assign; :func:`_feedback_plan` drops a target whose shift grows out of
-    # range). At a shift of word - 1 the residue takes the whole word and the assignment is
-    # one with few fraction bits to spare: feedback there only where its rounding can move y2
-    # by RESOLUTION. A fine partial sum is no candidate: its LSB lies at about its target's
-    # accumulator point, 2^shift below the target's LSB.
+    # word length (plan_assign; :func:`_with_feedback` drops a target whose shift grows out of
+    # range). At a shift of word - 1 the residue takes the whole word: feedback there only
+    # where the rounding can move y2 by RESOLUTION (at 32 bits none can). A fine partial sum
+    # is no candidate: it is rounded at most a few bits above its target's accumulator point,
+    # and feedback on it did not lower the 16-bit PID's bound but moved its limit cycle from
+    # 0.96 to 1.03 LSB.
     fine = {f for f, _ in p.fine}
 
     def room(pa) -> bool:
@@ -614,8 +616,8 @@ and at least :data:`RESOLUTION`."""
 
 def _fine_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
     """The assignments whose coefficient error dominates the coefficient bound on the tracked
-    output (:data:`FINE_SHARE`): each one's coefficients set to their
-    ideal values in turn, the bound recomputed as the plan computes it."""
+    output (:data:`FINE_SHARE`): each one's coefficients set to their ideal values in turn,
+    the bound recomputed as the plan computes it."""
     p, y = plan.program, plan.tracked
     total = plan.coefficient_error_bound[y]
     ideal = loop_model(p, d.plant)
