@@ -22,14 +22,16 @@ def _plan(nominal, plans32_16, name, word, realization):
 
 @pytest.mark.parametrize(
     "name, word, realization, reach",
-    [("pi", 16, None, 0.98), ("pi", 32, None, 0.98), ("pid", 16, None, 0.6), ("pid", 32, "difference+feedback", 0.6)],
+    [("pi", 16, None, 0.89), ("pi", 32, None, 0.98), ("pid", 16, None, 0.6), ("pid", 32, "difference+feedback", 0.6)],
 )
 def test_aligned_quantization_reaches_the_y2_bound(nominal, plans32_16, name, word, realization, reach):
     """Within the declared signals (|r| <= LSB/2, |n| <= 1 LSB <= n_max, d = 0) the error on
     y2 of the bit-true loop against the float loop with the same integers comes within a few
-    percent of the PI's rounding bound (98.4 %) and to 64 % of the PID's with rounding-error
-    feedback, without exceeding either: the bound cannot be lowered much for the declared
-    signals, whatever the thesis scenario reaches (8.84e-5 on the 16-bit PI, 1/23 of it)."""
+    percent of the PI's rounding bound (98.4 % at 32 bits) and to 64 % of the PID's with
+    rounding-error feedback, without exceeding either: the bound cannot be lowered much for the
+    declared signals, whatever the thesis scenario reaches (1.17e-4 on the 16-bit PI, 1/19 of
+    it). The 16-bit PI reaches 89.7 %: a tenth of its bound is the rounding of its integrator's
+    fine sum (two-part coefficients), which aligning the inputs does not steer."""
     plan = _plan(nominal, plans32_16, name, word, realization)
     sc = aligned_quantization(nominal, plan)
     assert abs(sc.r_table).max() <= 0.5 * plan.formats["r"].lsb <= plan.bounds.r_max
