@@ -614,13 +614,14 @@ def select(rows: list[dict[str, Any]], max_error_y: float, forced: bool = False,
     return best, Selection("most accurate", max_error_y, tracked, best["bound_y2"], fallback=max_error_y > 0)
 
 
-RESOLUTION = 1e-6
-"""The smallest effect on the tracked output, relative to r_max, that more arithmetic is spent
-on (two-part coefficients, rounding-error feedback at a shift of word - 1): the resolution the
-32-bit loops are asked for (their steady state within 1e-6 of the float loop's). At 32 bits a
-coefficient's or a rounding's effect on y2 is about 1e-8, so another product buys nothing
-there, and costs (five more residues took pfoh_lqg32's step on the ATmega328P over 10 % of
-its period)."""
+def _worth(d: ControllerSpec, effect: float) -> bool:
+    """Whether more arithmetic (two-part coefficients, rounding-error feedback at a shift of
+    word - 1) is spent on a coefficient or a rounding whose effect on the tracked output is
+    ``effect``: only where it reaches the accuracy the application asks (``[fixed]
+    max_error_y``, 1e-6 m by default, the 32-bit loops' steady state). At 32 bits such an
+    effect is about 1e-8, so another product would buy nothing there, and would cost (five more
+    residues took pfoh_lqg32's step on the ATmega328P over 10 % of its period)."""
+    return effect >= d.max_error_y
 
 
 def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
@@ -639,7 +640,7 @@ def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
     # The residue is a word on the accumulator's binary point, so the shift stays below the
     # word length (plan_assign; :func:`_with_feedback` drops a target whose shift grows out of
     # range). At a shift of word - 1 the residue takes the whole word: feedback there only
-    # where the rounding can move y2 by RESOLUTION (at 32 bits none can). A fine partial sum
+    # where the rounding can move y2 by the accuracy asked (:func:`_worth`; at 32 bits none can). A fine partial sum
     # is no candidate: it is rounded at most a few bits above its target's accumulator point,
     # and feedback on it did not lower the 16-bit PID's bound but moved its limit cycle from
     # 0.96 to 1.03 LSB.
@@ -647,7 +648,7 @@ def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
 
     def room(pa) -> bool:
         if pa.shift == plan.word - 1:
-            return float(G0[1, m0.inp(f"e_{pa.target}")]) * 0.5 * plan.formats[pa.target].lsb >= RESOLUTION * plan.bounds.r_max
+            return _worth(d, float(G0[1, m0.inp(f"e_{pa.target}")]) * 0.5 * plan.formats[pa.target].lsb)
         return 0 < pa.shift <= plan.word - 2
 
     eligible = [pa.target for pa in plan.assigns if not pa.exact and pa.clamp is None and pa.target not in fine and room(pa)]
@@ -672,7 +673,7 @@ FINE_SHARE = 0.25
 """An assignment gets two-part coefficients (:meth:`Program.with_fine_parts`) when its
 coefficients' quantization alone makes up at least this share of the coefficient bound on the
 tracked output (the bound with that assignment's coefficients exact is lower by this share),
-and at least :data:`RESOLUTION`."""
+and worth it (:func:`_worth`)."""
 
 
 def _fine_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
@@ -692,7 +693,7 @@ def _fine_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
         if np.max(np.abs(np.linalg.eigvals(m.A))) >= 1.0:
             continue
         gain = total - float(_difference_l1(m, ideal)[m.out(f"plant_{y}")] @ W)
-        if gain >= FINE_SHARE * total and gain >= RESOLUTION * plan.bounds.r_max:
+        if gain >= FINE_SHARE * total and _worth(d, gain):
             out.append(a.target)
     return tuple(out)
 
