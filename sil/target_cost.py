@@ -14,15 +14,7 @@ from pathlib import Path
 
 from ctrlgen.codegen.generate import WORD_DIRS
 from ctrlgen.design.designs import CONTROLLERS
-from ctrlgen.fixed.cost import (  # noqa: F401 (the cost model, re-exported for the target report)
-    ROUNDING_INSTRUCTIONS,
-    executed_products,
-    limit_products,
-    mac_bound,
-    products,
-    residue_products,
-    rounded_assignments,
-)
+from ctrlgen.fixed.cost import mac_bound, products
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.target_run import EmulatedRun, run_emulated
 from ctrlgen.sil.target_toolchain import GENERATED, TARGETS, Target, TargetError

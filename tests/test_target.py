@@ -18,6 +18,7 @@ import pytest
 from ctrlgen.codegen.render import cint, prefix_for
 from ctrlgen.codegen.trace import INT_CONST, int_value
 from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.fixed import cost
 from ctrlgen.fixed.bittrue import BitTrue, ramp_value
 from ctrlgen.sil import target as CLI
 from ctrlgen.sil import target_cost as C
@@ -126,7 +127,7 @@ def test_emulated_run_is_bit_exact(generated_problems, sequences, tname, name, w
         assert 0 < r.best_cycles <= r.worst_cycles < 0.2 * plan.program.h * R.AVR_HZ
     else:
         # every step counted (the run's calibration loops came out exact, or it would have raised)
-        assert len(r.instructions) == r.steps and min(r.instructions) >= C.products(plan)
+        assert len(r.instructions) == r.steps and min(r.instructions) >= cost.products(plan)
         assert r.stack_used >= r.stack[f"{r.prefix}_step"][0] - 8  # the frame, less alignment padding never written
 
 
@@ -220,7 +221,7 @@ def test_bound_counts_the_products_and_the_roundings_of_the_plan():
 
     plan = V.plan_for("pid", 32)
     sums = [a for a in plan.assigns if a.copy_of is None]
-    assert C.products(plan) == sum(len(a.terms) for a in sums) > 0
+    assert cost.products(plan) == sum(len(a.terms) for a in sums) > 0
     # what the shipped C performs on its common path, read from its text: the products inside
     # the limit-active blocks are skipped, each rounding-error feedback adds two (programs
     # with and without feedback: the 32-bit PID and PFOH ship none, the PI and the 16-bit PFOH do)
@@ -232,18 +233,18 @@ def test_bound_counts_the_products_and_the_roundings_of_the_plan():
         in_limits = sum(len(re.findall(r"INT\d+_C\(-?\d+\)\)? \*|CTRLGEN_MUL_I32", b)) for b in blocks)
         feedback = src.count("rounding-error feedback")
         assert feedback == sum(1 for a in p.assigns if a.residue)
-        assert C.limit_products(p) == in_limits and C.residue_products(p) == 2 * feedback
+        assert cost.limit_products(p) == in_limits and cost.residue_products(p) == 2 * feedback
         seen_blocks, seen_feedback = seen_blocks + len(blocks), seen_feedback + feedback
         rounded = sum(1 for a in p.assigns if a.copy_of is None)
         acc_cost = 7 if word == 32 else 2
-        assert C.mac_bound(p) == 2 * (C.products(p) - in_limits + 2 * feedback) + acc_cost * rounded
+        assert cost.mac_bound(p) == 2 * (cost.products(p) - in_limits + 2 * feedback) + acc_cost * rounded
     assert seen_blocks and seen_feedback
     first = sums[0]
     longer = replace(first, terms=first.terms + first.terms[:1])  # one product more
     copy = next(a for a in plan.assigns if a.copy_of is not None)
     grown = replace(plan, assigns=tuple(longer if a is first else a for a in plan.assigns) + (copy,))
-    assert C.products(grown) == C.products(plan) + 1
-    assert C.mac_bound(grown) == C.mac_bound(plan) + 2  # a copy costs nothing
+    assert cost.products(grown) == cost.products(plan) + 1
+    assert cost.mac_bound(grown) == cost.mac_bound(plan) + 2  # a copy costs nothing
 
 
 @pytest.mark.parametrize("tname", CORTEX_M)
@@ -308,8 +309,8 @@ def test_cost_command_prints_every_core_and_level(capsys):
     for r in rows.values():
         i = r["instructions"]
         assert r["controller"] == "pid16" and r["bit_exact"] == f"{n}/{n}"
-        assert 0 < i["min"] <= i["mean"] <= i["max"] and r["ratio"] == round(i["max"] / C.mac_bound(plan), 3)
-        assert r["products"] == C.products(plan) and r["step_text"] > 0 and r["stack_used"] > 0
+        assert 0 < i["min"] <= i["mean"] <= i["max"] and r["ratio"] == round(i["max"] / cost.mac_bound(plan), 3)
+        assert r["products"] == cost.products(plan) and r["step_text"] > 0 and r["stack_used"] > 0
     assert CLI.main(["--cost", "--controllers", "pid17"]) == 2
 
 

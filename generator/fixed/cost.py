@@ -10,7 +10,8 @@ they are 0 otherwise), and per rounding-error feedback two more products (the re
 the sum, and the residue acc - t 2^s kept for the next step); plus the rounding of each such
 assignment: with a 64-bit accumulator (32-bit words) 7 (start the sum at half an LSB: 2; shift
 the 64-bit sum to the word: 2; saturate with one high-word test: 3), with a 32-bit accumulator
-(16-bit words) 2 (half an LSB; SSAT with its shift). Stores of outputs and states, clamps and
+(16-bit words) 2 (half an LSB; SSAT with its shift: the bound's form, the generated C's default
+int16 test of floor(x / 2^15) takes a few more, shared with the residue's). Stores of outputs and states, clamps and
 copies are free. A word length between 16 and 32 (an analysis plan) is costed as the int32 C
 that would carry it: an accumulator wider than 32 bits is a 64-bit one.
 """

@@ -534,6 +534,11 @@ def _offset_proof(p: Program, assigns: tuple[PlannedAssign, ...], qmodel: LoopMo
     return prove_offset_free(p, coefs, float(dc[y2, qmodel.inp("r")]), float(dc[y2, qmodel.inp("d")]))
 
 
+def _bound_tracked(plan: Plan) -> float:
+    """The bound on the tracked output against the ideal design: rounding + coefficients."""
+    return plan.error_bound[plan.tracked] + plan.coefficient_error_bound[plan.tracked]
+
+
 def candidate_row(plan: Plan) -> dict[str, Any]:
     """One realization's figures for the side-by-side table of ``ctrlgen plan`` (``y2``: the
     tracked output, y2 of the two-mass plant)."""
@@ -542,7 +547,7 @@ def candidate_row(plan: Plan) -> dict[str, Any]:
         "realization": plan.realization,
         "offset_free": None if plan.offset is None else bool(plan.offset.offset_free),
         "bound_u": eb["u"] + cb["u"],
-        "bound_y2": eb[y] + cb[y],
+        "bound_y2": _bound_tracked(plan),
         "rounding_bound_y2": eb[y],
         "coefficient_bound_y2": cb[y],
         "coefficient_bound_u": cb["u"],
@@ -733,10 +738,6 @@ read whole); the l1 bound, a worst case over every alignment of the roundings, d
 that, so a small increase of the bound is accepted for it."""
 
 
-def _bound_y2(plan: Plan) -> float:
-    return plan.error_bound["y2"] + plan.coefficient_error_bound["y2"]
-
-
 def _feedback_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan:
     """The difference+feedback plan: rounding-error feedback (:func:`_with_feedback`) on
     ``base``, and on ``base`` with two-part coefficients where they pay (:func:`_fine_plan`);
@@ -748,7 +749,7 @@ def _feedback_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> 
     if fine_base is base:
         return plain
     fine = _with_feedback(d, fine_base, arith, margin)
-    return fine if _bound_y2(fine) < _bound_y2(plain) else plain
+    return fine if _bound_tracked(fine) < _bound_tracked(plain) else plain
 
 
 def _with_feedback(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan:
@@ -771,7 +772,7 @@ def _with_feedback(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> 
     if not any(t.var in whole.program.residues for a in whole.assigns for t in a.terms):
         return whole
     single = plan_with(False)
-    return whole if _bound_y2(whole) <= DOUBLE_WORD_TOLERANCE * _bound_y2(single) else single
+    return whole if _bound_tracked(whole) <= DOUBLE_WORD_TOLERANCE * _bound_tracked(single) else single
 
 
 @numeric_stage("plan", PlanError)
