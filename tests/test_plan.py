@@ -309,6 +309,8 @@ def test_max_error_y_picks_the_cheapest_candidate_that_meets_it(nominal, plans):
     row = candidate_row(plan)
     assert plan.realization == accurate["realization"] and row["bound_y2"] <= tight < cheap["bound_y2"]
     assert plan.selection.rule == "cheapest" and not plan.selection.fallback
+    # the plan is made with the accuracy asked, for the choice and for what more arithmetic buys
+    assert plan.spec.max_error_y == tight
     assert f"realization: {plan.realization} (the cheapest offset-free candidate" in format_plan(plan)
 
 

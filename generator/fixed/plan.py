@@ -799,7 +799,9 @@ def make_plan(
     spec, controller = realized.spec, realized.controller
     word = word or spec.word
     margin = spec.margin_bits if margin_bits is None else margin_bits
-    max_error_y = spec.max_error_y if max_error_y is None else max_error_y
+    if max_error_y is not None:  # the accuracy asked, for the choice and for what more arithmetic buys (_worth)
+        spec = replace(spec, max_error_y=max_error_y)
+    max_error_y = spec.max_error_y
     try:
         arith = arith_for(word)
     except ValueError as exc:
