@@ -345,3 +345,22 @@ def test_no_candidate_meets_the_requirement_the_most_accurate_and_a_fact_line(pl
     # a forced realization is reported as forced
     chosen, sel = select(rows[:1], req, forced=True)
     assert sel.text() == "forced"
+
+
+@pytest.mark.parametrize("name, word", CASES)
+def test_the_rounding_bound_splits_into_its_sources(plans, name, word):
+    plan = plans[(name, word)]
+    parts = [v for _, v in plan.bound_sources]
+    assert parts == sorted(parts, reverse=True) and min(parts) > 0
+    assert sum(parts) == pytest.approx(plan.error_bound[plan.tracked], rel=1e-12)
+
+
+def test_the_quantization_of_r_in_the_bound_is_its_gain_times_half_its_lsb(nominal, plans):
+    # r reaches the plant only through the controller, so its quantization error has r's own
+    # impulse response to y2: a long direct sum of it times half an LSB of r's format
+    plan = plans[("pi", 32)]
+    m = loop_model(plan.quantized_program(), nominal.plant)
+    h = impulse_response(m.A, m.B, m.C, m.D, 20000)[:, m.out("plant_y2"), m.inp("r")]
+    expected = np.abs(h).sum() * 0.5 * plan.formats["r"].quantum
+    assert dict(plan.bound_sources)["q_r"] == pytest.approx(expected, rel=1e-6)
+    assert "input r" in format_plan(plan) and "of which, on y2" in format_plan(plan)

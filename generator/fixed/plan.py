@@ -158,6 +158,10 @@ class Plan:
     """The plant output that follows r (a key of the error bounds: y1 .. yp)."""
     selection: Selection | None = None
     """Which rule picked this realization among the candidates (:func:`select`)."""
+    bound_sources: tuple[tuple[str, float], ...] = ()
+    """The rounding bound on the tracked output split by its sources (``error_inputs``: q_<input>
+    the quantization of an input, e_<target> the rounding of an assignment), largest first:
+    (source, its part of the bound in real units); the parts sum to the bound."""
 
     @property
     def realization(self) -> str:
@@ -287,6 +291,13 @@ def _error_bounds(
     rounding = [float(Gq[k] @ E) for k in rows]
     coefficient = [float(Gd[k] @ W) for k in rows]
     return ErrorBound(rounding[0], tuple(rounding[1:])), ErrorBound(coefficient[0], tuple(coefficient[1:]))
+
+
+def _bound_sources(q: LoopModel, Gq: np.ndarray, E: np.ndarray, tracked: str) -> tuple[tuple[str, float], ...]:
+    """Each rounding source's part of the rounding bound on the tracked output (its l1 gain
+    times its half LSB), nonzero parts only, largest first."""
+    row = Gq[q.out(f"plant_{tracked}")] * E
+    return tuple(sorted(((q.inputs[k], float(row[k])) for k in np.flatnonzero(row > 0)), key=lambda kv: -kv[1]))
 
 
 def bounds_with(plan: Plan, assigns: tuple[PlannedAssign, ...]) -> tuple[ErrorBound, ErrorBound] | None:
@@ -464,6 +475,7 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
         offset=offset,
         authority=authority,
         tracked=tracked,
+        bound_sources=_bound_sources(qmodel, Gq, E, tracked),
     )
 
 
@@ -899,6 +911,7 @@ def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[
         "coefficient_error_bound_u": plan.coefficient_error_bound["u"],
         **{f"coefficient_error_bound_{y}": e for y, e in plan.coefficient_error_bound.items() if y != "u"},
         "tracked": plan.tracked,
+        f"error_bound_{plan.tracked}_by_source": dict(plan.bound_sources),
         "ideal_poles": as_pairs(plan.ideal_poles),
         "quantized_poles": as_pairs(plan.quantized_poles),
         "notes": list(plan.notes),

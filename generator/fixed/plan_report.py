@@ -43,6 +43,7 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
         f"for any values of the words",
         f"error bound |fixed - float, same coefficients|: u {plan.error_bound['u']:.4g} ({plan.error_bound['u'] / u_lsb:.1f} LSB of u), "
         + ", ".join(f"{y} {v:.4g}" for y, v in plan.error_bound.items() if y != "u"),
+        _sources_line(plan),
         f"coefficient quantization |float quantized - float ideal|: u {plan.coefficient_error_bound['u']:.4g}, "
         + ", ".join(f"{y} {v:.4g}" for y, v in plan.coefficient_error_bound.items() if y != "u"),
         "closed-loop poles (ideal -> quantized):",
@@ -56,6 +57,24 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
     for n in plan.notes:
         out.append(f"note: {n}")
     return "\n".join(out) + "\n"
+
+
+def _source_name(source: str) -> str:
+    return f"input {source[2:]}" if source.startswith("q_") else source[2:]
+
+
+def _share(x: float) -> str:
+    return f"{x:.0%}" if x >= 0.005 else "<1%"
+
+
+def _sources_line(plan: Plan, shown: int = 5) -> str:
+    """The rounding bound on the tracked output by source, largest first: where more bits pay."""
+    total = plan.error_bound[plan.tracked]
+    parts = [f"{_source_name(s)} {_share(v / total)}" for s, v in plan.bound_sources[:shown]]
+    rest = sum(v for _, v in plan.bound_sources[shown:])
+    return f"  of which, on {plan.tracked} (rounding of each assignment, quantization of each input): " + ", ".join(
+        parts + ([f"{len(plan.bound_sources) - shown} others {_share(rest / total)}"] if rest > 0 else [])
+    )
 
 
 def _realization_lines(plan: Plan) -> list[str]:
