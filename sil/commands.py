@@ -271,7 +271,8 @@ def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scen
 
 
 def _plan(design, args: argparse.Namespace) -> int:
-    from ctrlgen.fixed.plan import make_plan, plan_to_json
+    from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.fixed.plan_json import plan_to_json
     from ctrlgen.fixed.plan_report import format_evidence, format_plan
     from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.simulate import plan_evidence

@@ -13,8 +13,9 @@ from ctrlgen.fixed.arith import Format
 from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.l1 import impulse_response, l1_gains
 from ctrlgen.fixed.linear import loop_model
-from ctrlgen.fixed.plan import make_plan, plan_assign
+from ctrlgen.fixed.plan import make_plan
 from ctrlgen.fixed.plan_report import format_plan
+from ctrlgen.fixed.scaling import plan_assign
 from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.scenario import THESIS, Scenario, worst_case
 from ctrlgen.sil.simulate import compare_plan, loop_spec, simulate_plan
@@ -271,7 +272,7 @@ def test_signals_that_excite_nothing_are_refused_clearly():
 
 
 def test_a_live_term_that_rounds_to_zero_is_refused(nominal):
-    from ctrlgen.fixed.plan import PlannedTerm
+    from ctrlgen.fixed.scaling import PlannedTerm
     from ctrlgen.fixed.scaling import check_dropped as _check_dropped
 
     plan = make_plan(realize_controller(nominal, "pi"), 16, realization="direct")
@@ -292,8 +293,8 @@ def _offset_free_rows(plan):
 def test_max_error_y_picks_the_cheapest_candidate_that_meets_it(nominal, plans):
     """The shipped 32-bit PID meets fixed.max_error_y with its cheapest offset-free candidate;
     a requirement between that one's bound and the most accurate one's picks the accurate one."""
+    from ctrlgen.fixed.choice import candidate_row
     from ctrlgen.fixed.cost import mac_bound
-    from ctrlgen.fixed.plan import candidate_row
 
     shipped = plans[("pid", 32)]
     rows = _offset_free_rows(shipped)
@@ -328,7 +329,8 @@ def test_a_cheaper_candidate_with_an_offset_is_not_picked(plans):
 def test_no_candidate_meets_the_requirement_the_most_accurate_and_a_fact_line(plans):
     """At 16 bits no candidate's bound meets 1e-6: the most accurate ships, and the plan (its
     facts, the C header's lines, the JSON) says so."""
-    from ctrlgen.fixed.plan import plan_to_json, select
+    from ctrlgen.fixed.choice import select
+    from ctrlgen.fixed.plan_json import plan_to_json
 
     plan = plans[("pid", 16)]
     rows = [c for c in plan.candidates if "error" not in c]

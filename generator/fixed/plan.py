@@ -30,8 +30,7 @@ bounds are for the ideal ramp; the DAC staircase of the generated ramp() is meas
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Any
 
@@ -39,14 +38,14 @@ import numpy as np
 from ctrlgen.config import SignalsConfig
 from ctrlgen.errors import PlanError, numeric_stage
 from ctrlgen.fixed.arith import Arith, Format, arith_for
+from ctrlgen.fixed.bound import ErrorBound, bound_sources, difference_l1, error_bounds, error_weights, signal_weights
+from ctrlgen.fixed.choice import Selection, bound_tracked, candidate_row, select
 from ctrlgen.fixed.converters import check_raw_ranges, raw_formats, raw_limits
-from ctrlgen.fixed.cost import mac_bound
 from ctrlgen.fixed.l1 import l1_gains
-from ctrlgen.fixed.linear import LoopModel, error_inputs, loop_model, plant_outputs
+from ctrlgen.fixed.linear import LoopModel, loop_model, plant_outputs
 from ctrlgen.fixed.scaling import (
     FeedbackError,
     PlannedAssign,
-    PlannedTerm,
     check_dropped,
     coarse_parts,
     floor_ranges,
@@ -61,37 +60,9 @@ from ctrlgen.realization.program import Program
 from ctrlgen.realization.rest import OffsetProof, prove_offset_free, rest_vectors
 from ctrlgen.realization.spec import ControllerSpec, Realized
 
-__all__ = ["ErrorBound", "Plan", "PlannedAssign", "PlannedTerm", "make_plan", "plan_assign", "plan_to_json"]
+__all__ = ["Plan", "make_plan"]
 
 MAX_ITERATIONS = 24
-
-
-@dataclass(frozen=True)
-class ErrorBound(Mapping):
-    """A bound (real units) on the difference of two closed loops on u and on every plant
-    output y1 .. yp; read by name too (``b["u"]``, ``b["y2"]``)."""
-
-    u: float
-    y: tuple[float, ...]
-
-    def _names(self) -> tuple[str, ...]:
-        return ("u",) + tuple(f"y{i + 1}" for i in range(len(self.y)))
-
-    def __getitem__(self, name: str) -> float:
-        if name == "u":
-            return self.u
-        if name in self._names():
-            return self.y[int(name[1:]) - 1]
-        raise KeyError(name)
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._names())
-
-    def __len__(self) -> int:
-        return 1 + len(self.y)
-
-    def to_json(self) -> dict[str, float]:
-        return dict(self.items())
 
 
 @dataclass(frozen=True)
@@ -244,62 +215,6 @@ class Plan:
 # ---------------------------------------------------------------------------------------
 
 
-def _weights(model: LoopModel, bounds: SignalsConfig) -> np.ndarray:
-    w = np.zeros(len(model.inputs))
-    for k, name in enumerate(model.inputs):
-        if name == "r":
-            w[k] = bounds.r_max
-        elif name == "d":
-            w[k] = bounds.d_max
-        elif name.startswith("n_"):
-            w[k] = bounds.n_max
-    return w
-
-
-def _error_weights(p: Program, model: LoopModel, formats: dict[str, Format], assigns: tuple[PlannedAssign, ...]) -> np.ndarray:
-    e = np.zeros(len(model.inputs))
-    exact = {a.target: a.exact for a in assigns}
-    # (a converter zero count rounded on the accumulator adds a constant below 2^-shift LSB)
-    extra = {a.target: a.offset_error for a in assigns}
-    for name in error_inputs(p):
-        var = name[2:]
-        if name.startswith("q_"):
-            e[model.inp(name)] = 0.5 * formats[var].quantum
-        elif not exact[var]:
-            e[model.inp(name)] = (0.5 + extra.get(var, 0.0)) * formats[var].lsb
-    return e
-
-
-def _difference_l1(q: LoopModel, i: LoopModel) -> np.ndarray:
-    """l1 gains of (quantized loop - ideal loop) from every input (same input order)."""
-    nq, ni = q.A.shape[0], i.A.shape[0]
-    A = np.zeros((nq + ni, nq + ni))
-    A[:nq, :nq], A[nq:, nq:] = q.A, i.A
-    B = np.vstack([q.B, i.B])
-    C = np.hstack([q.C, -i.C])
-    return l1_gains(A, B, C, q.D - i.D)
-
-
-def _error_bounds(
-    q: LoopModel, ideal: LoopModel, Gq: np.ndarray, E: np.ndarray, W: np.ndarray, u_var: str, outputs: list[str]
-) -> tuple[ErrorBound, ErrorBound]:
-    """(rounding bound, coefficient-quantization bound) on u and every plant output (y1, y2,
-    ...): the l1 gains of the quantized loop ``q`` (``Gq``) from the rounding errors ``E``, and
-    those of q - ideal from the declared signals ``W``."""
-    rows = [q.out(u_var)] + [q.out(y) for y in outputs]
-    Gd = _difference_l1(q, ideal)
-    rounding = [float(Gq[k] @ E) for k in rows]
-    coefficient = [float(Gd[k] @ W) for k in rows]
-    return ErrorBound(rounding[0], tuple(rounding[1:])), ErrorBound(coefficient[0], tuple(coefficient[1:]))
-
-
-def _bound_sources(q: LoopModel, Gq: np.ndarray, E: np.ndarray, tracked: str) -> tuple[tuple[str, float], ...]:
-    """Each rounding source's part of the rounding bound on the tracked output (its l1 gain
-    times its half LSB), nonzero parts only, largest first."""
-    row = Gq[q.out(f"plant_{tracked}")] * E
-    return tuple(sorted(((q.inputs[k], float(row[k])) for k in np.flatnonzero(row > 0)), key=lambda kv: -kv[1]))
-
-
 def bounds_with(plan: Plan, assigns: tuple[PlannedAssign, ...]) -> tuple[ErrorBound, ErrorBound] | None:
     """The error bounds of ``plan`` with its integers replaced by those of ``assigns`` (same
     targets, formats and shifts): (rounding bound, coefficient-quantization bound) on u, y1,
@@ -310,7 +225,7 @@ def bounds_with(plan: Plan, assigns: tuple[PlannedAssign, ...]) -> tuple[ErrorBo
         return None
     ideal = loop_model(p, plant)
     G = l1_gains(q.A, q.B, q.C, q.D)
-    return _error_bounds(q, ideal, G, _error_weights(p, q, plan.formats, assigns), _weights(ideal, plan.bounds), plan.u_var, plant_outputs(plant))
+    return error_bounds(q, ideal, G, error_weights(p, q, plan.formats, assigns), signal_weights(ideal, plan.bounds), plan.u_var, plant_outputs(plant))
 
 
 def _plan_program(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan:
@@ -351,7 +266,7 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
             raise PlanError(f"plan {label}: {exc}") from None
 
     ideal = loop_model(p, d.plant)
-    W = _weights(ideal, bounds)
+    W = signal_weights(ideal, bounds)
     G_ideal = gains(ideal.A, ideal.B, ideal.C, ideal.D)
     ideal_range = {v: float(G_ideal[k] @ W) for k, v in enumerate(ideal.outputs)}
     u_var = dict(p.outputs)["u"]
@@ -369,18 +284,10 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
             return max([fixed] + [int_bits_for(g, margin, arith) for g in free])
         return int_bits_for(max(rng[x] for x in members), margin, arith)
 
-    # the variables that carry the control effort (their rest value moves with u: integrators,
-    # disturbance estimates, the unlimited output) cover any load the limits can balance, and so
-    # do the measurements, whose transient under such a load can exceed the declared signals'
-    # (the rest model is the two-mass plant's: elsewhere no variable is sized for such loads);
-    # so do the fine sums of two-part coefficients, which read the measurements
     rest_model = d.plant.model == "two_mass"
-    reads = set(p.measures) | {f for f, _ in p.fine}
-    effort = ({v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} | reads) - limited if rest_model else set()
-    effort |= {v for v in p.variables if groups[v] in {groups[e] for e in effort}} - limited
     residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
     raw = raw_formats(p, arith, label)  # [io]: the converter words' own formats
-    effort -= set(raw)
+    effort = _effort_variables(p, groups, limited, set(raw)) if rest_model else set()
     int_bits = {v: need(v, ideal_range) for v in p.variables} | {v: math.ceil(math.log2(f.max_real)) for v, f in raw.items()}
     res_formats: dict[str, Format] = {}
     floor_ranges(p, int_bits, groups, limited | set(raw), arith)
@@ -389,18 +296,9 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
         assigns = raw_limits(p, _plan_assigns(p, formats, arith, res_formats, label))
         qprog = quantized_program(p, assigns)
         qmodel = loop_model(qprog, d.plant)
-        radius = float(np.max(np.abs(np.linalg.eigvals(qmodel.A))))
-        if radius >= 1.0 - 1e-10:
-            top = max(ideal_range[v] for v in p.variables)
-            idle = sorted(v for v in p.states if ideal_range[v] < 1e-6 * top)
-            hint = (
-                f"; not excited by the declared signals (range ~0): {', '.join(idle)}; declare signals.d_max or signals.n_max > 0"
-                if idle
-                else ""
-            )
-            raise PlanError(f"plan {label}: the quantized closed loop is unstable (largest |z| = {radius:.12f}){hint}")
+        _check_stable(p, qmodel, ideal_range, label)
         Gq = gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
-        E = _error_weights(p, qmodel, formats, assigns)
+        E = error_weights(p, qmodel, formats, assigns)
         guaranteed = {v: float(Gq[k] @ (W + E)) for k, v in enumerate(qmodel.outputs)}
         auth = _authority(qmodel, Gq, W, E, effort, max(limit_mag, s.d_max))
         linear_now = all(guaranteed[c] <= min(-s.u_min, s.u_max) for c in clamped)
@@ -429,27 +327,17 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
     linear_guarantee = linear_now
     lost = check_dropped(label, assigns, formats, guaranteed, frozenset(p.residues))
     try:
-        error_bound, coef_bound = _error_bounds(qmodel, ideal, Gq, E, W, u_var, plant_outputs(d.plant))
+        error_bound, coef_bound = error_bounds(qmodel, ideal, Gq, E, W, u_var, plant_outputs(d.plant))
     except PlanError as exc:
         raise PlanError(f"plan {label}: {exc}") from None
-    notes = []
-    if not linear_guarantee:
-        worst_u = max(guaranteed[c] for c in clamped)
-        notes.append(
-            f"the unlimited output can reach {worst_u:.4g} for the declared signals, beyond the limits "
-            f"[{s.u_min:g}, {s.u_max:g}]: the ranges are proven only while the limits are inactive"
-            + (f"; {', '.join(sorted(regime))} are sized for the limited regime too" if regime else "")
-        )
-    for a in assigns:
-        for t in a.dropped:
-            notes.append(f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped")
+    notes = [] if linear_guarantee else [_limits_note(s, max(guaranteed[c] for c in clamped), regime)]
+    notes += [f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped" for a in assigns for t in a.dropped]
     notes += lost
     # (listed where the authority range exceeds the declared one; a variable that only shares
     # the format of one that does, like r with y, is not)
+    declared = {v: max(guaranteed[v], regime.get(v, 0.0)) for v in effort}
     authority = {
-        v: (auth[v], max(0, formats[v].int_bits - int_bits_for(max(guaranteed[v], regime.get(v, 0.0)), margin, arith)))
-        for v in sorted(effort)
-        if auth[v] > max(guaranteed[v], regime.get(v, 0.0))
+        v: (auth[v], max(0, formats[v].int_bits - int_bits_for(declared[v], margin, arith))) for v in sorted(effort) if auth[v] > declared[v]
     }
     tracked = f"y{d.plant.tracked + 1}"
     offset = _offset_proof(p, assigns, qmodel) if rest_model else None
@@ -475,7 +363,40 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
         offset=offset,
         authority=authority,
         tracked=tracked,
-        bound_sources=_bound_sources(qmodel, Gq, E, tracked),
+        bound_sources=bound_sources(qmodel, Gq, E, tracked),
+    )
+
+
+def _effort_variables(p: Program, groups: dict[str, str], limited: set[str], raw: set[str]) -> set[str]:
+    """The variables sized for any load the output limits can balance: those that carry the
+    control effort (their rest value moves with u: integrators, disturbance estimates, the
+    unlimited output), the measurements, whose transient under such a load can exceed the
+    declared signals', the fine sums of two-part coefficients, which read the measurements, and
+    whatever shares a format with one of them; not the ``limited`` variables (the output limit
+    bounds them) nor the ``raw`` [io] words (their converters do). For the two-mass plant only,
+    whose rest model this is: elsewhere no variable is sized for such loads."""
+    reads = set(p.measures) | {f for f, _ in p.fine}
+    effort = ({v for v, rho in dict((p.rest or rest_vectors(p))[1]).items() if rho != 0} | reads) - limited
+    return (effort | {v for v in p.variables if groups[v] in {groups[e] for e in effort}}) - limited - raw
+
+
+def _check_stable(p: Program, qmodel: LoopModel, ideal_range: dict[str, float], label: str) -> None:
+    """Refuse a quantized loop that is not (robustly) stable, naming the states that the
+    declared signals do not excite (a zero range gives them a word with no integer bits)."""
+    radius = float(np.max(np.abs(np.linalg.eigvals(qmodel.A))))
+    if radius < 1.0 - 1e-10:
+        return
+    top = max(ideal_range[v] for v in p.variables)
+    idle = sorted(v for v in p.states if ideal_range[v] < 1e-6 * top)
+    hint = f"; not excited by the declared signals (range ~0): {', '.join(idle)}; declare signals.d_max or signals.n_max > 0" if idle else ""
+    raise PlanError(f"plan {label}: the quantized closed loop is unstable (largest |z| = {radius:.12f}){hint}")
+
+
+def _limits_note(s: SignalsConfig, worst_u: float, regime: dict[str, float]) -> str:
+    return (
+        f"the unlimited output can reach {worst_u:.4g} for the declared signals, beyond the limits "
+        f"[{s.u_min:g}, {s.u_max:g}]: the ranges are proven only while the limits are inactive"
+        + (f"; {', '.join(sorted(regime))} are sized for the limited regime too" if regime else "")
     )
 
 
@@ -544,91 +465,6 @@ def _offset_proof(p: Program, assigns: tuple[PlannedAssign, ...], qmodel: LoopMo
     dc = qmodel.C @ np.linalg.solve(np.eye(n) - qmodel.A, qmodel.B) + qmodel.D
     y2 = qmodel.out("plant_y2")
     return prove_offset_free(p, coefs, float(dc[y2, qmodel.inp("r")]), float(dc[y2, qmodel.inp("d")]))
-
-
-def _bound_tracked(plan: Plan) -> float:
-    """The bound on the tracked output against the ideal design: rounding + coefficients."""
-    return plan.error_bound[plan.tracked] + plan.coefficient_error_bound[plan.tracked]
-
-
-def candidate_row(plan: Plan) -> dict[str, Any]:
-    """One realization's figures for the side-by-side table of ``ctrlgen plan`` (``y2``: the
-    tracked output, y2 of the two-mass plant)."""
-    eb, cb, y = plan.error_bound, plan.coefficient_error_bound, plan.tracked
-    return {
-        "realization": plan.realization,
-        "offset_free": None if plan.offset is None else bool(plan.offset.offset_free),
-        "bound_u": eb["u"] + cb["u"],
-        "bound_y2": _bound_tracked(plan),
-        "rounding_bound_y2": eb[y],
-        "coefficient_bound_y2": cb[y],
-        "coefficient_bound_u": cb["u"],
-        "multiplies": plan.multiplies,
-        "cost": mac_bound(plan),
-        "state_words": plan.state_words,
-        "feedback": [a.target for a in plan.assigns if a.residue],
-    }
-
-
-def _most_accurate(row: dict[str, Any]) -> tuple:
-    """Offset-free first, then the smaller bound on y2 (against the ideal design), then on u,
-    then fewer multiplies."""
-    return (not row["offset_free"], row["bound_y2"], row["bound_u"], row["multiplies"])
-
-
-def _cheapest(row: dict[str, Any]) -> tuple:
-    """The smaller cost (instructions at the multiply-accumulate bound), then fewer state
-    words, then the smaller bound on y2."""
-    return (row["cost"], row["state_words"], row["bound_y2"])
-
-
-@dataclass(frozen=True)
-class Selection:
-    """The rule that picked a realization: ``rule`` is "forced", "only", "cheapest" (the
-    cheapest offset-free candidate whose bound on the tracked output meets ``max_error_y``)
-    or "most accurate" (``max_error_y`` 0, or no such candidate: ``fallback``)."""
-
-    rule: str
-    max_error_y: float
-    tracked: str = "y2"
-    bound: float = 0.0
-    """The chosen candidate's bound on the tracked output against the ideal design."""
-    fallback: bool = False
-
-    def text(self) -> str:
-        req = f"fixed.max_error_y = {self.max_error_y:.3g}"
-        y = self.tracked
-        if self.rule == "forced":
-            return "forced"
-        if self.rule == "only":
-            return "the only realization of this controller"
-        if self.rule == "cheapest":
-            return f"the cheapest offset-free candidate whose bound on {y} ({self.bound:.3g}) meets {req}"
-        if self.fallback:
-            return (
-                f"realization choice: no offset-free candidate's bound on {y} meets {req}; "
-                f"the most accurate is used (bound on {y} {self.bound:.3g})"
-            )
-        return f"the most accurate candidate ({req})"
-
-    def to_json(self) -> dict[str, Any]:
-        return {"rule": self.rule, "max_error_y": self.max_error_y, "bound": self.bound, "fallback": self.fallback, "text": self.text()}
-
-
-def select(rows: list[dict[str, Any]], max_error_y: float, forced: bool = False, tracked: str = "y2") -> tuple[dict[str, Any], Selection]:
-    """The candidate row to ship and the rule that picked it. With ``max_error_y`` > 0, the
-    cheapest (:func:`_cheapest`) candidate that is not proven to have an offset and whose
-    bound on the tracked output is at most ``max_error_y``: accuracy the application does
-    not ask for is not paid for in instructions. Otherwise the most accurate
-    (:func:`_most_accurate`)."""
-    if forced or len(rows) == 1:
-        return rows[0], Selection("forced" if forced else "only", max_error_y, tracked, rows[0]["bound_y2"])
-    meeting = [r for r in rows if r["offset_free"] is not False and r["bound_y2"] <= max_error_y]
-    if max_error_y > 0 and meeting:
-        best = min(meeting, key=_cheapest)
-        return best, Selection("cheapest", max_error_y, tracked, best["bound_y2"])
-    best = min(rows, key=_most_accurate)
-    return best, Selection("most accurate", max_error_y, tracked, best["bound_y2"], fallback=max_error_y > 0)
 
 
 def _worth(d: ControllerSpec, effect: float) -> bool:
@@ -700,7 +536,7 @@ def _fine_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
     p, y = plan.program, plan.tracked
     total = plan.coefficient_error_bound[y]
     ideal = loop_model(p, d.plant)
-    W = _weights(ideal, plan.bounds)
+    W = signal_weights(ideal, plan.bounds)
     quant = quantized_program(p, plan.assigns)
     out = []
     for a, pa in zip(p.assigns, plan.assigns):
@@ -709,7 +545,7 @@ def _fine_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
         m = loop_model(quant.with_coefficients({(a.target, j): t.coef for j, t in enumerate(a.terms)}), d.plant)
         if np.max(np.abs(np.linalg.eigvals(m.A))) >= 1.0:
             continue
-        gain = total - float(_difference_l1(m, ideal)[m.out(f"plant_{y}")] @ W)
+        gain = total - float(difference_l1(m, ideal)[m.out(f"plant_{y}")] @ W)
         if gain >= FINE_SHARE * total and _worth(d, gain):
             out.append(a.target)
     return tuple(out)
@@ -761,7 +597,7 @@ def _feedback_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> 
     if fine_base is base:
         return plain
     fine = _with_feedback(d, fine_base, arith, margin)
-    return fine if _bound_tracked(fine) < _bound_tracked(plain) else plain
+    return fine if bound_tracked(fine) < bound_tracked(plain) else plain
 
 
 def _with_feedback(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan:
@@ -784,7 +620,7 @@ def _with_feedback(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> 
     if not any(t.var in whole.program.residues for a in whole.assigns for t in a.terms):
         return whole
     single = plan_with(False)
-    return whole if _bound_tracked(whole) <= DOUBLE_WORD_TOLERANCE * _bound_tracked(single) else single
+    return whole if bound_tracked(whole) <= DOUBLE_WORD_TOLERANCE * bound_tracked(single) else single
 
 
 @numeric_stage("plan", PlanError)
@@ -844,86 +680,3 @@ def make_plan(
     return replace(plans[row["realization"]], candidates=rows, selection=selection)
 
 
-def plan_to_json(plan: Plan, simulated: dict[str, float] | None = None) -> dict[str, Any]:
-    """The plan as plain values; ``simulated`` adds simulated peaks per variable."""
-    from ctrlgen.design.poles import as_pairs
-
-    sim = simulated or {}
-    u_lsb = plan.formats[plan.u_var].lsb
-    kinds = {v: "input" for v in plan.program.inputs} | {v: "state" for v in plan.program.states}
-    return {
-        "controller": plan.controller,
-        "word": plan.word,
-        "acc_bits": plan.arith.acc,
-        "coef_bits": plan.arith.coef,
-        "margin_bits": plan.margin_bits,
-        "h": plan.program.h,
-        "linear_guarantee": plan.linear_guarantee,
-        "bounds": asdict(plan.bounds),
-        "variables": [
-            {
-                "name": v,
-                "kind": kinds.get(v, "temp"),
-                "word": f.word,
-                "frac_bits": f.frac,
-                "q": f.q,
-                "lsb": f.lsb,
-                "max_real": f.max_real,
-                "guaranteed_max": plan.guaranteed[v],
-                "ideal_max": plan.ideal_range[v],
-                "simulated_max": sim.get(v),
-                "limited_regime_max": plan.limited_regime.get(v),
-                "headroom_bits": plan.headroom_bits(v) if plan.guaranteed[v] > 0 else None,
-            }
-            | ({"counts_per_unit": f.scale, "zero": f.zero} if f.raw else {})
-            for v, f in plan.formats.items()
-        ],
-        "assigns": [
-            {
-                "target": a.target,
-                "acc_frac_bits": a.acc_frac,
-                "shift": a.shift,
-                "exact": a.exact,
-                "clamp": list(a.clamp) if a.clamp else None,
-                "acc_bound": a.acc_bound,
-                "acc_headroom_bits": plan.acc_headroom_bits(a),
-                "comment": a.comment,
-                "terms": [
-                    {
-                        "var": t.var,
-                        "coef": t.coef,
-                        "coef_frac_bits": t.frac,
-                        "real": t.real,
-                        "ideal": t.ideal,
-                        "rel_error": t.rel_error,
-                        "source": t.source,
-                    }
-                    for t in a.terms
-                ],
-                "dropped": [{"var": t.var, "ideal": t.ideal, "source": t.source} for t in a.dropped],
-            }
-            | ({"offset": a.offset} if a.offset else {})
-            for a in plan.assigns
-        ],
-        "error_bound_u": plan.error_bound["u"],
-        **{f"error_bound_{y}": e for y, e in plan.error_bound.items() if y != "u"},
-        "error_bound_u_lsb": plan.error_bound["u"] / u_lsb,
-        "coefficient_error_bound_u": plan.coefficient_error_bound["u"],
-        **{f"coefficient_error_bound_{y}": e for y, e in plan.coefficient_error_bound.items() if y != "u"},
-        "tracked": plan.tracked,
-        f"error_bound_{plan.tracked}_by_source": dict(plan.bound_sources),
-        "ideal_poles": as_pairs(plan.ideal_poles),
-        "quantized_poles": as_pairs(plan.quantized_poles),
-        "notes": list(plan.notes),
-        "realization": plan.realization,
-        "offset_free": plan.offset.offset_free if plan.offset else None,
-        "offset_proof": plan.offset.text() if plan.offset else None,
-        "dc_gain_r_y2": plan.offset.dc_gain_r if plan.offset else None,
-        "dc_gain_d_y2": plan.offset.dc_gain_d if plan.offset else None,
-        "feedback": [a.target for a in plan.assigns if a.residue],
-        "double_words": list(plan.double_words),
-        "fine_parts": [list(x) for x in plan.program.fine],
-        "authority": {v: {"range": r, "bits_cost": b} for v, (r, b) in plan.authority.items()},
-        "candidates": list(plan.candidates),
-        "selection": plan.selection.to_json() if plan.selection else None,
-    }

@@ -21,7 +21,7 @@ from ctrlgen.codegen.templates import template_dir
 from ctrlgen.config import Config, load_config
 from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
 from ctrlgen.errors import ConfigError
-from ctrlgen.fixed.plan import plan_to_json
+from ctrlgen.fixed.plan_json import plan_to_json
 from ctrlgen.jsonio import dumps, json_safe
 from ctrlgen.sil.review import svg
 from ctrlgen.sil.review.analyses import (
