@@ -101,6 +101,17 @@ def test_diff_page_shows_the_changed_lsb_and_bound(site):
     assert f"{plan.coefficient_error_bound['u']:.6g}" in page
 
 
+def test_controller_page_splits_the_rounding_bound_by_source(site, plans32_16):
+    from ctrlgen.fixed.plan_report import sources_text
+    from ctrlgen.sil.review.html import esc
+
+    out, _, _, _ = site
+    plan = plans32_16[("pfoh_lqg", 16)]
+    text = sources_text(plan)
+    assert text.startswith(plan.bound_sources[0][0][2:])  # the largest part first, by its target's name
+    assert f"Its parts on y2, largest first: {esc(text)}." in (out / "pfoh_lqg16.html").read_text()
+
+
 def test_every_thesis_figure_is_drawn(site):
     out, _, _, _ = site
     page = (out / "figures.html").read_text()

@@ -67,14 +67,17 @@ def _share(x: float) -> str:
     return f"{x:.0%}" if x >= 0.005 else "<1%"
 
 
-def _sources_line(plan: Plan, shown: int = 5) -> str:
-    """The rounding bound on the tracked output by source, largest first: where more bits pay."""
+def sources_text(plan: Plan, shown: int = 5) -> str:
+    """The rounding bound on the tracked output by source, largest first (each assignment's
+    rounding by its target, each input's quantization as "input <name>"): where more bits pay."""
     total = plan.error_bound[plan.tracked]
     parts = [f"{_source_name(s)} {_share(v / total)}" for s, v in plan.bound_sources[:shown]]
     rest = sum(v for _, v in plan.bound_sources[shown:])
-    return f"  of which, on {plan.tracked} (rounding of each assignment, quantization of each input): " + ", ".join(
-        parts + ([f"{len(plan.bound_sources) - shown} others {_share(rest / total)}"] if rest > 0 else [])
-    )
+    return ", ".join(parts + ([f"{len(plan.bound_sources) - shown} others {_share(rest / total)}"] if rest > 0 else []))
+
+
+def _sources_line(plan: Plan) -> str:
+    return f"  of which, on {plan.tracked} (rounding of each assignment, quantization of each input): {sources_text(plan)}"
 
 
 def _realization_lines(plan: Plan) -> list[str]:

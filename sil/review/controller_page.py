@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+from ctrlgen.fixed.plan_report import sources_text
 from ctrlgen.sil.review.ccode import highlight
 from ctrlgen.sil.review.html import esc, num, table, verdict
 
@@ -173,7 +174,7 @@ def _proofs_section(plan) -> str:
             "Rounding error",
             f"|C - float with the same coefficients| ≤ u {eb['u']:.4g}, y1 {eb['y1']:.4g}, y2 {eb['y2']:.4g}: l1 gains from the "
             "rounding errors to u, y1, y2; covers every alignment of the roundings; assumes no saturation (proven above) and "
-            "inactive limits.",
+            f"inactive limits. Its parts on {plan.tracked}, largest first: {sources_text(plan)}.",
         ),
         (
             "Coefficient quantization",
