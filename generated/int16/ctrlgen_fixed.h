@@ -93,6 +93,36 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
     return r;
 }
 
+/**
+ * sat(floor(x / 2^s)) to int32 for 1 <= s < 64, as ctrlgen_sat_i32(ctrlgen_asr_i64(x, s)), with
+ * the saturated case chosen by the sign of x (which the shift keeps): the sign of the shifted
+ * high word would be one more shift on the common path, where compilers hoist it.
+ */
+CTRLGEN_INLINE int32_t ctrlgen_shift_sat_i32(int64_t x, unsigned s)
+{
+    const int64_t q = ctrlgen_asr_i64(x, s);
+    int32_t r;
+    if (CTRLGEN_USUAL(ctrlgen_fits_i32(q))) {
+        const uint32_t biased = ((uint32_t)(uint64_t)q) ^ 0x80000000u; /* q + 2^31, in [0, 2^32) */
+        r = (int32_t)((int64_t)biased - INT64_C(2147483648));
+    } else {
+        r = (x < 0) ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
+    }
+    return r;
+}
+
+/**
+ * x 2^k + 2^(s-1) for 1 <= s <= k <= 31: a product by a power of two and half an LSB of a
+ * shift by s, from the two words (x shifted; the low k bits are 0, so the half is an OR): a
+ * sum that starts with it needs no multiply for it and no 64-bit addition for the rounding.
+ */
+CTRLGEN_INLINE int64_t ctrlgen_pow2_half_i64(int32_t x, unsigned k, unsigned s)
+{
+    const int32_t hi = ctrlgen_asr_i32(x, 32u - k);
+    const uint32_t lo = ((uint32_t)x << k) | ((uint32_t)1 << (s - 1u));
+    return ((int64_t)hi * INT64_C(4294967296)) + (int64_t)lo;
+}
+
 /*
  * CTRLGEN_SAT_MINMAX: saturate int32 to int16 as a min and a max (1), which compilers map to one
  * SSAT where the core has it (__ARM_FEATURE_SAT), or by a test of floor(x / 2^15) (0, the
@@ -189,6 +219,21 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 #define CTRLGEN_RES_REDO_TEST 1
 #endif
 
+/** sat(acc - t 2^s) for a saturated t (ctrlgen_res_i32's rare case), with no intermediate overflow. */
+CTRLGEN_INLINE int32_t ctrlgen_res_saturated_i32(int64_t acc, int32_t t, unsigned s)
+{
+    int32_t r;
+    if (t == INT32_MAX) {
+        const uint64_t scale = (uint64_t)1 << s;
+        r = (acc >= 0) ? ctrlgen_sat_i32(acc - ((int64_t)INT32_MAX * (int64_t)scale)) : (int32_t)INT32_MIN;
+    } else {
+        const unsigned min_shift = 31u + s;
+        const uint64_t min_scaled = (uint64_t)1 << min_shift; /* -INT32_MIN 2^s */
+        r = (acc <= 0) ? ctrlgen_sat_i32(acc + (int64_t)min_scaled) : (int32_t)INT32_MAX;
+    }
+    return r;
+}
+
 /**
  * The rounding residue sat(acc - t 2^s) of t = sat(floor((acc + 2^(s-1)) / 2^s)), for
  * 1 <= s <= 31, formed so that no intermediate can overflow (a static analyser sees it too).
@@ -209,14 +254,27 @@ CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 #else
     if ((t == INT32_MAX) || (t == INT32_MIN)) {
 #endif
-        if (t == INT32_MAX) {
-            const uint64_t scale = (uint64_t)1 << s;
-            r = (acc >= 0) ? ctrlgen_sat_i32(acc - ((int64_t)INT32_MAX * (int64_t)scale)) : (int32_t)INT32_MIN;
-        } else {
-            const unsigned min_shift = 31u + s;
-            const uint64_t min_scaled = (uint64_t)1 << min_shift; /* -INT32_MIN 2^s */
-            r = (acc <= 0) ? ctrlgen_sat_i32(acc + (int64_t)min_scaled) : (int32_t)INT32_MAX;
-        }
+        r = ctrlgen_res_saturated_i32(acc, t, s);
+    }
+    return r;
+}
+
+/**
+ * ctrlgen_res_i32 of acc = acc_h - 2^(s-1), from the sum acc_h that already holds half an LSB
+ * (ctrlgen_pow2_half_i64 began it): the low s bits of acc_h are those of acc with bit s-1
+ * flipped, so the residue is them less half an LSB.
+ */
+CTRLGEN_INLINE int32_t ctrlgen_res_half_i32(int64_t acc_h, int32_t t, unsigned s)
+{
+    const uint32_t half = (uint32_t)1 << (s - 1u);
+    const uint32_t mask = ((uint32_t)1 << s) - 1u;
+    int32_t r = (int32_t)((uint32_t)(uint64_t)acc_h & mask) - (int32_t)half;
+#if CTRLGEN_RES_REDO_TEST
+    if (!CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acc_h, s)))) {
+#else
+    if ((t == INT32_MAX) || (t == INT32_MIN)) {
+#endif
+        r = ctrlgen_res_saturated_i32(acc_h - (int64_t)half, t, s);
     }
     return r;
 }
@@ -246,12 +304,18 @@ CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
     return r;
 }
 
+/** lo <= x <= hi (for lo <= hi) as one unsigned comparison of x - lo with hi - lo. */
+CTRLGEN_INLINE bool ctrlgen_in_range_i32(int32_t x, int32_t lo, int32_t hi)
+{
+    return ((uint32_t)x - (uint32_t)lo) <= ((uint32_t)hi - (uint32_t)lo);
+}
+
 /** Limit x to [lo, hi] (controller output limits): a branch for the rare case, which the
  * test of the limit correction that follows (u != v) then shares. */
 CTRLGEN_INLINE int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 {
     int32_t r = x;
-    if (!CTRLGEN_USUAL((x >= lo) && (x <= hi))) {
+    if (!CTRLGEN_USUAL(ctrlgen_in_range_i32(x, lo, hi))) {
         r = (x < lo) ? lo : hi;
     }
     return r;

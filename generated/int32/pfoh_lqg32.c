@@ -34,14 +34,14 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(865693401)), st->xm_0) /* C_m[0] = -1.6124796140938997 (2^-29; ideal -1.612479614) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(581807541)), st->xm_1) /* C_m[1] = -8.66960795223713 (2^-26; ideal -8.669607955) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(865693401), in->r); /* D_m = 1.6124796140938997 (2^-29; ideal 1.612479614) */
-    const int32_t uff = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-58 -> Q3.28: add 536870912 (half an LSB), shift right 30 */
+    const int32_t uff = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-58 -> Q3.28: add 536870912 (half an LSB), shift right 30 */
 
     /* the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4 */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(139391384), st->ufb) /* Gamma_E[0][3] (u_fb) = 0.00025355145044159144 (2^-39; ideal 0.0002535514508) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1274441755), uff) /* Gamma_E[0][4] (u_ff) = 0.0005795490119453461 (2^-41; ideal 0.0005795490118) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(130722635), st->xm_1) /* Gamma_E[0][6] (x^m2) = 0.0009511323514743708 (2^-37; ideal 0.0009511323523) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(111224721), st->xm_3); /* Gamma_E[0][8] (x^m4) = 0.0008092663556453772 (2^-37; ideal 0.0008092663548) */
-    const int32_t gs_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-69 -> Q-7.38: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t gs_0 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-69 -> Q-7.38: add 1073741824 (half an LSB), shift right 31 */
 
     /* [xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m] */
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1014309528)), st->xhat_0) /* Phi_E[0][0] = -0.9446493610739708 (2^-30; ideal -0.9446493615) */
@@ -55,13 +55,13 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(223369), st->xm_0) /* Gamma_E[0][5] (x^m1) = 0.00020802859216928482 (2^-30; ideal 0.0002080289398) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(253010), st->xm_2) /* Gamma_E[0][7] (x^m3) = 0.00023563392460346222 (2^-30; ideal 0.000235634101) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(2097152), gs_0); /* 1 = 1.0 (2^-21; ideal 1) */
-    const int32_t xp_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xp_0 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(119945706), st->ufb) /* Gamma_E[1][3] (u_fb) = 0.0034908794914372265 (2^-35; ideal 0.003490879486) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1096651824), uff) /* Gamma_E[1][4] (u_ff) = 0.007979192188940942 (2^-37; ideal 0.00797919219) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(112486283), st->xm_1) /* Gamma_E[1][6] (x^m2) = 0.013095126836560667 (2^-33; ideal 0.01309512687) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(95708409), st->xm_3); /* Gamma_E[1][8] (x^m4) = 0.011141925235278904 (2^-33; ideal 0.01114192527) */
-    const int32_t gs_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
+    const int32_t gs_1 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1389951954)), st->xhat_0) /* Phi_E[1][0] = -5.177974529564381 (2^-28; ideal -5.177974529) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(125314211), st->xhat_1) /* Phi_E[1][1] = 0.9336636289954185 (2^-27; ideal 0.9336636316) */
@@ -74,13 +74,13 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(768834), st->xm_0) /* Gamma_E[1][5] (x^m1) = 0.0028641298413276672 (2^-28; ideal 0.002864128586) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(870857), st->xm_2) /* Gamma_E[1][7] (x^m3) = 0.003244195133447647 (2^-28; ideal 0.003244194607) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(4194304), gs_1); /* 1 = 1.0 (2^-22; ideal 1) */
-    const int32_t xp_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
+    const int32_t xp_1 = ctrlgen_shift_sat_i32(acc + INT64_C(67108864), 27u); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(183526928), st->ufb) /* Gamma_E[2][3] (u_fb) = 6.520186275338347e-07 (2^-48; ideal 6.520186264e-07) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1677968700), uff) /* Gamma_E[2][4] (u_ff) = 1.4903355882722735e-06 (2^-50; ideal 1.490335588e-06) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(172113389), st->xm_1) /* Gamma_E[2][6] (x^m2) = 2.4458783656200467e-06 (2^-46; ideal 2.445878372e-06) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(146441844), st->xm_3); /* Gamma_E[2][8] (x^m4) = 2.0810637693102763e-06 (2^-46; ideal 2.081063766e-06) */
-    const int32_t gs_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-78 -> Q-16.47: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t gs_2 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-78 -> Q-16.47: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(71684565)), st->xhat_0) /* Phi_E[2][0] = -0.03338072681799531 (2^-31; ideal -0.03338072675) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1958075), st->xhat_1) /* Phi_E[2][1] = 0.001823599450290203 (2^-30; ideal 0.001823599019) */
@@ -93,13 +93,13 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1149), st->xm_0) /* Gamma_E[2][5] (x^m1) = 5.350448191165924e-07 (2^-31; ideal 5.349555017e-07) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1301), st->xm_2) /* Gamma_E[2][7] (x^m3) = 6.058253347873688e-07 (2^-31; ideal 6.05943379e-07) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(8192), gs_2); /* 1 = 1.0 (2^-13; ideal 1) */
-    const int32_t xp_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t xp_2 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(125770136), st->ufb) /* Gamma_E[3][3] (u_fb) = 1.4298409041657578e-05 (2^-43; ideal 1.429840906e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1149904019), uff) /* Gamma_E[3][4] (u_ff) = 3.268223790087177e-05 (2^-45; ideal 3.268223791e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(117948492), st->xm_1) /* Gamma_E[3][6] (x^m2) = 5.3636764278053306e-05 (2^-41; ideal 5.363676443e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(100355903), st->xm_3); /* Gamma_E[3][8] (x^m4) = 4.563658103506896e-05 (2^-41; ideal 4.563658121e-05) */
-    const int32_t gs_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-73 -> Q-12.43: add 536870912 (half an LSB), shift right 30 */
+    const int32_t gs_3 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-73 -> Q-12.43: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(408904420)), st->xhat_0) /* Phi_E[3][0] = -0.19041095860302448 (2^-31; ideal -0.1904109585) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(25588110), st->xhat_1) /* Phi_E[3][1] = 0.023830784484744072 (2^-30; ideal 0.02383078418) */
@@ -112,14 +112,14 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(25193), st->xm_0) /* Gamma_E[3][5] (x^m1) = 1.1731404811143875e-05 (2^-31; ideal 1.173127926e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(28536), st->xm_2) /* Gamma_E[3][7] (x^m3) = 1.3288110494613647e-05 (2^-31; ideal 1.328800428e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(131072), gs_3); /* 1 = 1.0 (2^-17; ideal 1) */
-    const int32_t xp_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xp_3 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
 
-    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1710527901)), st->xhat_0) /* Phi_E[4][0] = -101.95540791749954 (2^-24; ideal -101.9554079) */
+    acc = ctrlgen_pow2_half_i64(st->xi, 26u, 26u) /* Phi_E[4][4] = 1.0 (2^-26; ideal 1), and half an LSB */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1710527901)), st->xhat_0) /* Phi_E[4][0] = -101.95540791749954 (2^-24; ideal -101.9554079) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(46017081), st->xhat_2) /* Phi_E[4][2] = 2.742831766605377 (2^-24; ideal 2.742831768) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(67108864), st->xi) /* Phi_E[4][4] = 1.0 (2^-26; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1710527901), in->y1) /* Gamma_E[4][0] (y1) = 101.95540791749954 (2^-24; ideal 101.9554079) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(46017081)), in->y2); /* Gamma_E[4][1] (y2) = -2.742831766605377 (2^-24; ideal -2.742831768) */
-    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(33554432), 26u)); /* 2^-53 -> Q4.27: add 33554432 (half an LSB), shift right 26 */
+    const int32_t xi_next = ctrlgen_shift_sat_i32(acc, 26u); /* 2^-53 -> Q4.27: shift right 26 */
     st->xi = xi_next;
 
     /* u_fb = s u_fb + s h L (x^m - xhat_next) */
@@ -132,103 +132,109 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(881090784)), xp_1) /* -s h L[1] = -1.641159474849701 (2^-29; ideal -1.641159476) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(436563922)), xp_2) /* -s h L[2] = -0.40658183582127094 (2^-30; ideal -0.4065818356) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(749671826)), xp_3); /* -s h L[3] = -1.396372590214014 (2^-29; ideal -1.39637259) */
-    const int32_t ufb_lin = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(268435456), 29u)); /* 2^-59 -> Q1.30: add 268435456 (half an LSB), shift right 29 */
+    const int32_t ufb_lin = ctrlgen_shift_sat_i32(acc + INT64_C(268435456), 29u); /* 2^-59 -> Q1.30: add 268435456 (half an LSB), shift right 29 */
 
     /* v = u_ff + u_fb - xihat_next */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(536870912), uff) /* 1 = 1.0 (2^-29; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), ufb_lin) /* 1 = 1.0 (2^-27; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), xi_next); /* -1 = -1.0 (2^-30; ideal -1) */
-    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
+    const int32_t v = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
 
     /* u_next = sat(v, u_min, u_max) */
-    const int32_t u_next = ctrlgen_clamp_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
+    int32_t u_next = v; /* exact copy (Q4.27) while within the limits [-10.0, 10.0] in Q4.27: limited below, in the test of the limit correction */
 
     /* xhat_next += Gamma1/h (u_next - v): the applied u_next if it was limited */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_0); /* 1 = 1.0 (2^-30; ideal 1) */
-    if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
-        acc += CTRLGEN_MUL_I32((int64_t)INT32_C(2522822), u_next) /* Gamma1[0]/h = 0.0005873902700841427 (2^-32; ideal 0.0005873903192) */
+    int32_t xhat_0_next = xp_0; /* 1 = 1.0 (2^-30; ideal 1): exactly xp_0 while the limit is inactive */
+    if (!CTRLGEN_USUAL(ctrlgen_in_range_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)))) { /* u_next = v limited to [-10.0, 10.0] in Q4.27: the limit is active (else these terms cancel exactly) */
+        u_next = (v < (-INT32_C(1342177280))) ? (-INT32_C(1342177280)) : INT32_C(1342177280); /* limits [-10.0, 10.0] in Q4.27 */
+        acc = ctrlgen_pow2_half_i64(xp_0, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
+            + CTRLGEN_MUL_I32((int64_t)INT32_C(2522822), u_next) /* Gamma1[0]/h = 0.0005873902700841427 (2^-32; ideal 0.0005873903192) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(2522822)), v); /* -Gamma1[0]/h = -0.0005873902700841427 (2^-32; ideal -0.0005873903192) */
+        xhat_0_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-59 -> Q2.29: shift right 30 */
     }
-    const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
     st->xhat_0 = xhat_0_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_1); /* 1 = 1.0 (2^-30; ideal 1) */
+    int32_t xhat_1_next = xp_1; /* 1 = 1.0 (2^-30; ideal 1): exactly xp_1 while the limit is inactive */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
-        acc += CTRLGEN_MUL_I32((int64_t)INT32_C(69468096), u_next) /* Gamma1[1]/h = 0.008087150752544403 (2^-33; ideal 0.008087150787) */
+        acc = ctrlgen_pow2_half_i64(xp_1, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
+            + CTRLGEN_MUL_I32((int64_t)INT32_C(69468096), u_next) /* Gamma1[1]/h = 0.008087150752544403 (2^-33; ideal 0.008087150787) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(69468096)), v); /* -Gamma1[1]/h = -0.008087150752544403 (2^-33; ideal -0.008087150787) */
+        xhat_1_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-60 -> Q1.30: shift right 30 */
     }
-    const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
     st->xhat_1 = xhat_1_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_2); /* 1 = 1.0 (2^-30; ideal 1) */
+    int32_t xhat_2_next = xp_2; /* 1 = 1.0 (2^-30; ideal 1): exactly xp_2 while the limit is inactive */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
-        acc += CTRLGEN_MUL_I32((int64_t)INT32_C(6488), u_next) /* Gamma1[2]/h = 1.5106052160263062e-06 (2^-32; ideal 1.510499852e-06) */
+        acc = ctrlgen_pow2_half_i64(xp_2, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
+            + CTRLGEN_MUL_I32((int64_t)INT32_C(6488), u_next) /* Gamma1[2]/h = 1.5106052160263062e-06 (2^-32; ideal 1.510499852e-06) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(6488)), v); /* -Gamma1[2]/h = -1.5106052160263062e-06 (2^-32; ideal -1.510499852e-06) */
+        xhat_2_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-59 -> Q2.29: shift right 30 */
     }
-    const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
     st->xhat_2 = xhat_2_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), xp_3); /* 1 = 1.0 (2^-30; ideal 1) */
+    int32_t xhat_3_next = xp_3; /* 1 = 1.0 (2^-30; ideal 1): exactly xp_3 while the limit is inactive */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
-        acc += CTRLGEN_MUL_I32((int64_t)INT32_C(284537), u_next) /* Gamma1[3]/h = 3.312446642667055e-05 (2^-33; ideal 3.312442911e-05) */
+        acc = ctrlgen_pow2_half_i64(xp_3, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
+            + CTRLGEN_MUL_I32((int64_t)INT32_C(284537), u_next) /* Gamma1[3]/h = 3.312446642667055e-05 (2^-33; ideal 3.312442911e-05) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(284537)), v); /* -Gamma1[3]/h = -3.312446642667055e-05 (2^-33; ideal -3.312442911e-05) */
+        xhat_3_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-60 -> Q1.30: shift right 30 */
     }
-    const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
     st->xhat_3 = xhat_3_next;
 
     /* u_fb += u_next - v (limited u_next) */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), ufb_lin); /* 1 = 1.0 (2^-27; ideal 1) */
+    int32_t ufb_next = ufb_lin; /* 1 = 1.0 (2^-27; ideal 1): exactly ufb_lin while the limit is inactive */
     if (u_next != v) { /* the limit is active (else these terms cancel exactly) */
-        acc += CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), u_next) /* 1 = 1.0 (2^-30; ideal 1) */
+        acc = ctrlgen_pow2_half_i64(ufb_lin, 27u, 27u) /* 1 = 1.0 (2^-27; ideal 1), and half an LSB */
+            + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), u_next) /* 1 = 1.0 (2^-30; ideal 1) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), v); /* -1 = -1.0 (2^-30; ideal -1) */
+        ufb_next = ctrlgen_shift_sat_i32(acc, 27u); /* 2^-57 -> Q1.30: shift right 27 */
     }
-    const int32_t ufb_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
     st->ufb = ufb_next;
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(99490372)), st->xm_0) /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1764647661), st->xm_1) /* Phi_m[0][1] = 0.20543202536646277 (2^-33; ideal 0.2054320254) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(99490372), in->r); /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
-    const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t dxm_0 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(900272818)), st->xm_0) /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(903689438)), st->xm_1) /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(900272818), in->r); /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
-    const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
+    const int32_t dxm_1 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(383684845), st->xm_0) /* Phi_m[2][0] = 0.005583349338849075 (2^-36; ideal 0.005583349342) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(3437643), st->xm_1) /* Phi_m[2][1] = 0.0004001943161711097 (2^-33; ideal 0.0004001943397) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(383781573)), st->xm_2) /* Phi_m[2][2] - 1 = -0.005584756916505285 (2^-36; ideal -0.00558475692) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1749452742), st->xm_3) /* Phi_m[2][3] = 0.20366310398094356 (2^-33; ideal 0.203663104) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(96728), in->r); /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
-    const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t dxm_2 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1626813501), st->xm_0) /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(22069761), st->xm_1) /* Phi_m[3][1] = 0.0051385166589170694 (2^-32; ideal 0.005138516745) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1627650844)), st->xm_2) /* Phi_m[3][2] = -0.04737087420653552 (2^-35; ideal -0.0473708742) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(867712938)), st->xm_3) /* Phi_m[3][3] - 1 = -0.20203016186133027 (2^-32; ideal -0.2020301618) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(837343), in->r); /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
-    const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
+    const int32_t dxm_3 = ctrlgen_shift_sat_i32(acc + INT64_C(134217728), 28u); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
 
     /* x^m += dx^m */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_0) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->xm_0, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_0); /* 1 = 1.0 (2^-25; ideal 1) */
-    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_0_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-59 -> Q2.29: shift right 30 */
     st->xm_0 = xm_0_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_1) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->xm_1, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), dxm_1); /* 1 = 1.0 (2^-27; ideal 1) */
-    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_1_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-62 -> Q-1.32: shift right 30 */
     st->xm_1 = xm_1_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_2) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->xm_2, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_2); /* 1 = 1.0 (2^-25; ideal 1) */
-    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_2_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-59 -> Q2.29: shift right 30 */
     st->xm_2 = xm_2_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_3) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->xm_3, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(67108864), dxm_3); /* 1 = 1.0 (2^-26; ideal 1) */
-    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_3_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-62 -> Q-1.32: shift right 30 */
     st->xm_3 = xm_3_next;
 
     /* u = u_next (start of the next ramp) */
@@ -237,7 +243,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     /* du = (u_next - u) / 8: ramp increment per DAC update */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), u_next) /* 1/8 = 0.125 (2^-33; ideal 0.125) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), st->u_k); /* -1/8 = -0.125 (2^-33; ideal -0.125) */
-    const int32_t du = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(4294967296), 33u)); /* 2^-60 -> Q4.27: add 4294967296 (half an LSB), shift right 33 */
+    const int32_t du = ctrlgen_shift_sat_i32(acc + INT64_C(4294967296), 33u); /* 2^-60 -> Q4.27: add 4294967296 (half an LSB), shift right 33 */
 
     out->u = u_next;
     out->u_start = st->u_k;

@@ -23,29 +23,30 @@ void pi32_step(pi32_state *st, const pi32_in *in, pi32_out *out)
     int64_t acc;
 
     /* v = K (beta r - y) + I */
-    acc = (int64_t)st->v_res /* rounding-error feedback: what the last step's rounding dropped */
+    acc = ctrlgen_pow2_half_i64(st->I, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
+        + (int64_t)st->v_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(714181708), in->r) /* K*beta = 0.33256677351891994 (2^-31; ideal 0.3325667737) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(714181708)), in->y) /* -K = -0.33256677351891994 (2^-31; ideal -0.3325667737) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->I) /* 1 = 1.0 (2^-30; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1), st->I_res); /* 1 (low word) = 1.0 (2^-0; ideal 1) */
-    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
-    const int32_t v_res_next = ctrlgen_res_i32(acc, v, 30u); /* residue, 2^-57: acc - v 2^30, fed back next step */
+    const int32_t v = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-57 -> Q4.27: shift right 30 */
+    const int32_t v_res_next = ctrlgen_res_half_i32(acc, v, 30u); /* residue, 2^-57: acc - half an LSB - v 2^30, fed back next step */
     st->v_res = v_res_next;
 
     /* u = sat(v, u_min, u_max) */
-    const int32_t u = ctrlgen_clamp_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
+    int32_t u = v; /* exact copy (Q4.27) while within the limits [-10.0, 10.0] in Q4.27: limited below, in the test of the limit correction */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
-    acc = (int64_t)st->I_res /* rounding-error feedback: what the last step's rounding dropped */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->I) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->I, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
+        + (int64_t)st->I_res /* rounding-error feedback: what the last step's rounding dropped */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(6284006), in->r) /* bi = 0.0029262183234095573 (2^-31; ideal 0.002926218384) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(6284006)), in->y); /* -bi = -0.0029262183234095573 (2^-31; ideal -0.002926218384) */
-    if (u != v) { /* the limit is active (else these terms cancel exactly) */
+    if (!CTRLGEN_USUAL(ctrlgen_in_range_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)))) { /* u = v limited to [-10.0, 10.0] in Q4.27: the limit is active (else these terms cancel exactly) */
+        u = (v < (-INT32_C(1342177280))) ? (-INT32_C(1342177280)) : INT32_C(1342177280); /* limits [-10.0, 10.0] in Q4.27 */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(9447736), u) /* ao = 0.008798889815807343 (2^-30; ideal 0.008798889775) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(9447736)), v); /* -ao = -0.008798889815807343 (2^-30; ideal -0.008798889775) */
     }
-    const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
-    const int32_t I_res_next = ctrlgen_res_i32(acc, I_next, 30u); /* residue, 2^-57: acc - I_next 2^30, fed back next step */
+    const int32_t I_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-57 -> Q4.27: shift right 30 */
+    const int32_t I_res_next = ctrlgen_res_half_i32(acc, I_next, 30u); /* residue, 2^-57: acc - half an LSB - I_next 2^30, fed back next step */
     st->I = I_next;
     st->I_res = I_res_next;
 

@@ -23,23 +23,24 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
     int64_t acc;
 
     /* v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old)) */
-    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1076297614)), in->y) /* -(K + bd) = -16.038084238767624 (2^-26; ideal -16.03808424) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(915236341), st->y_old) /* bd = 13.63808424770832 (2^-26; ideal 13.63808424) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), st->I); /* 1 = 1.0 (2^-27; ideal 1) */
-    const int32_t v = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-54 -> Q4.27: add 67108864 (half an LSB), shift right 27 */
+    acc = ctrlgen_pow2_half_i64(st->I, 27u, 27u) /* 1 = 1.0 (2^-27; ideal 1), and half an LSB */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1076297614)), in->y) /* -(K + bd) = -16.038084238767624 (2^-26; ideal -16.03808424) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(915236341), st->y_old); /* bd = 13.63808424770832 (2^-26; ideal 13.63808424) */
+    const int32_t v = ctrlgen_shift_sat_i32(acc, 27u); /* 2^-54 -> Q4.27: shift right 27 */
 
     /* u = sat(v, u_min, u_max) */
-    const int32_t u = ctrlgen_clamp_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)); /* exact copy (Q4.27); limits [-10.0, 10.0] in Q4.27 */
+    int32_t u = v; /* exact copy (Q4.27) while within the limits [-10.0, 10.0] in Q4.27: limited below, in the test of the limit correction */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->I) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->I, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(18139653), in->r) /* bi = 0.06757547333836555 (2^-28; ideal 0.06757547347) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(36279306)), in->y); /* -bi = -0.06757547333836555 (2^-29; ideal -0.06757547347) */
-    if (u != v) { /* the limit is active (else these terms cancel exactly) */
+    if (!CTRLGEN_USUAL(ctrlgen_in_range_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)))) { /* u = v limited to [-10.0, 10.0] in Q4.27: the limit is active (else these terms cancel exactly) */
+        u = (v < (-INT32_C(1342177280))) ? (-INT32_C(1342177280)) : INT32_C(1342177280); /* limits [-10.0, 10.0] in Q4.27 */
         acc += CTRLGEN_MUL_I32((int64_t)INT32_C(75581888), u) /* ao = 0.07039111852645874 (2^-30; ideal 0.0703911182) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(75581888)), v); /* -ao = -0.07039111852645874 (2^-30; ideal -0.0703911182) */
     }
-    const int32_t I_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30 */
+    const int32_t I_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-57 -> Q4.27: shift right 30 */
     st->I = I_next;
 
     /* y_old = y */

@@ -40,7 +40,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(191237968)), st->xhat_2) /* -L[2] = -0.71241694688797 (2^-28; ideal -0.7124169451) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(335465051)), st->xhat_3) /* -L[3] = -2.4994093999266624 (2^-27; ideal -2.499409397) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), st->xi); /* -1 = -1.0 (2^-30; ideal -1) */
-    const int32_t u = ctrlgen_clamp_i32(ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)), (-INT32_C(1342177280)), INT32_C(1342177280)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30; limits [-10.0, 10.0] in Q4.27 */
+    const int32_t u = ctrlgen_clamp_i32(ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u), (-INT32_C(1342177280)), INT32_C(1342177280)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30; limits [-10.0, 10.0] in Q4.27 */
 
     /* zhat = Phi_z zhat + Gamma_z u + K (y - C_z zhat) */
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(42795744)), st->xhat_0) /* Phi_z[0][0] - (K C_z)[0][0] = -0.03985664248466492 (2^-30; ideal -0.03985664274) */
@@ -51,7 +51,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(7537423), u) /* Gamma_z[0] = 0.001754943048581481 (2^-32; ideal 0.001754943044) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1091716809), in->y1) /* K[0][0] = 1.0167405093088746 (2^-30; ideal 1.01674051) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(21320200)), in->y2); /* K[0][1] = -0.019855983555316925 (2^-30; ideal -0.01985598388) */
-    const int32_t xhat_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_0_next = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1090994291)), st->xhat_0) /* Phi_z[1][0] - (K C_z)[1][0] = -2.032135223969817 (2^-29; ideal -2.032135223) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(254193169), st->xhat_1) /* Phi_z[1][1] - (K C_z)[1][1] = 0.9469433464109898 (2^-28; ideal 0.946943347) */
@@ -61,7 +61,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(34422049), u) /* Gamma_z[1] = 0.01602901564911008 (2^-31; ideal 0.01602901547) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(978134434), in->y1) /* K[1][0] = 1.8219173587858677 (2^-29; ideal 1.821917359) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(80424626)), in->y2); /* K[1][1] = -0.1498025394976139 (2^-29; ideal -0.1498025402) */
-    const int32_t xhat_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-58 -> Q1.30: add 134217728 (half an LSB), shift right 28 */
+    const int32_t xhat_1_next = ctrlgen_shift_sat_i32(acc + INT64_C(134217728), 28u); /* 2^-58 -> Q1.30: add 134217728 (half an LSB), shift right 28 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(86123751)), st->xhat_0) /* Phi_z[2][0] - (K C_z)[2][0] = -0.040104496758431196 (2^-31; ideal -0.04010449666) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1960738), st->xhat_1) /* Phi_z[2][1] - (K C_z)[2][1] = 0.0018260795623064041 (2^-30; ideal 0.001826079374) */
@@ -71,7 +71,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(64662), u) /* Gamma_z[2] = 7.527647539973259e-06 (2^-33; ideal 7.527650303e-06) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(140393240), in->y1) /* K[2][0] = 0.06537569686770439 (2^-31; ideal 0.06537569709) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(353006850), in->y2); /* K[2][1] = 0.16438162419945002 (2^-31; ideal 0.1643816243) */
-    const int32_t xhat_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t xhat_2_next = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(225417830)), st->xhat_0) /* Phi_z[3][0] - (K C_z)[3][0] = -0.10496835689991713 (2^-31; ideal -0.1049683568) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(25646514), st->xhat_1) /* Phi_z[3][1] - (K C_z)[3][1] = 0.023885177448391914 (2^-30; ideal 0.023885177) */
@@ -81,61 +81,61 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1132262), u) /* Gamma_z[3] = 0.00013181264512240887 (2^-33; ideal 0.0001318126461) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(695927064), in->y1) /* K[3][0] = 0.32406629249453545 (2^-31; ideal 0.3240662924) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(39288406), in->y2); /* K[3][1] = 0.018295089714229107 (2^-31; ideal 0.0182950896) */
-    const int32_t xhat_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xhat_3_next = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
     st->xhat_3 = xhat_3_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1037420135)), st->xhat_0) /* Phi_z[4][0] - (K C_z)[4][0] = -30.917529314756393 (2^-25; ideal -30.91752931) */
+    acc = ctrlgen_pow2_half_i64(st->xi, 27u, 27u) /* Phi_z[4][4] - (K C_z)[4][4] = 1.0 (2^-27; ideal 1), and half an LSB */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1037420135)), st->xhat_0) /* Phi_z[4][0] - (K C_z)[4][0] = -30.917529314756393 (2^-25; ideal -30.91752931) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(90845291), st->xhat_2) /* Phi_z[4][2] - (K C_z)[4][2] = 2.7074006497859955 (2^-25; ideal 2.707400658) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), st->xi) /* Phi_z[4][4] - (K C_z)[4][4] = 1.0 (2^-27; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1037420135), in->y1) /* K[4][0] = 30.917529314756393 (2^-25; ideal 30.91752931) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(90845291)), in->y2); /* K[4][1] = -2.7074006497859955 (2^-25; ideal -2.707400658) */
-    const int32_t xi_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(67108864), 27u)); /* 2^-54 -> Q4.27: add 67108864 (half an LSB), shift right 27 */
+    const int32_t xi_next = ctrlgen_shift_sat_i32(acc, 27u); /* 2^-54 -> Q4.27: shift right 27 */
     st->xi = xi_next;
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(99490372)), st->xm_0) /* Phi_m[0][0] - 1 = -0.001447775459382683 (2^-36; ideal -0.001447775463) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1764647661), st->xm_1) /* Phi_m[0][1] = 0.20543202536646277 (2^-33; ideal 0.2054320254) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(99490372), in->r); /* Gamma_m[0] = 0.001447775459382683 (2^-36; ideal 0.001447775463) */
-    const int32_t dxm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t dxm_0 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(900272818)), st->xm_0) /* Phi_m[1][0] = -0.01310069372993894 (2^-36; ideal -0.01310069373) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(903689438)), st->xm_1) /* Phi_m[1][1] - 1 = -0.10520329675637186 (2^-33; ideal -0.1052032967) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(900272818), in->r); /* Gamma_m[1] = 0.01310069372993894 (2^-36; ideal 0.01310069373) */
-    const int32_t dxm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
+    const int32_t dxm_1 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(383684845), st->xm_0) /* Phi_m[2][0] = 0.005583349338849075 (2^-36; ideal 0.005583349342) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(3437643), st->xm_1) /* Phi_m[2][1] = 0.0004001943161711097 (2^-33; ideal 0.0004001943397) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(383781573)), st->xm_2) /* Phi_m[2][2] - 1 = -0.005584756916505285 (2^-36; ideal -0.00558475692) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1749452742), st->xm_3) /* Phi_m[2][3] = 0.20366310398094356 (2^-33; ideal 0.203663104) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(96728), in->r); /* Gamma_m[2] = 1.4075776562094688e-06 (2^-36; ideal 1.407578818e-06) */
-    const int32_t dxm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(1073741824), 31u)); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
+    const int32_t dxm_2 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-65 -> Q-3.34: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1626813501), st->xm_0) /* Phi_m[3][0] = 0.047346504317829385 (2^-35; ideal 0.04734650431) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(22069761), st->xm_1) /* Phi_m[3][1] = 0.0051385166589170694 (2^-32; ideal 0.005138516745) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1627650844)), st->xm_2) /* Phi_m[3][2] = -0.04737087420653552 (2^-35; ideal -0.0473708742) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(867712938)), st->xm_3) /* Phi_m[3][3] - 1 = -0.20203016186133027 (2^-32; ideal -0.2020301618) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(837343), in->r); /* Gamma_m[3] = 2.436988870613277e-05 (2^-35; ideal 2.436988835e-05) */
-    const int32_t dxm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
+    const int32_t dxm_3 = ctrlgen_shift_sat_i32(acc + INT64_C(134217728), 28u); /* 2^-64 -> Q-5.36: add 134217728 (half an LSB), shift right 28 */
 
     /* x^m += dx^m */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_0) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->xm_0, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_0); /* 1 = 1.0 (2^-25; ideal 1) */
-    const int32_t xm_0_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_0_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-59 -> Q2.29: shift right 30 */
     st->xm_0 = xm_0_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_1) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->xm_1, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(134217728), dxm_1); /* 1 = 1.0 (2^-27; ideal 1) */
-    const int32_t xm_1_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_1_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-62 -> Q-1.32: shift right 30 */
     st->xm_1 = xm_1_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_2) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->xm_2, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(33554432), dxm_2); /* 1 = 1.0 (2^-25; ideal 1) */
-    const int32_t xm_2_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_2_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-59 -> Q2.29: shift right 30 */
     st->xm_2 = xm_2_next;
 
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), st->xm_3) /* 1 = 1.0 (2^-30; ideal 1) */
+    acc = ctrlgen_pow2_half_i64(st->xm_3, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(67108864), dxm_3); /* 1 = 1.0 (2^-26; ideal 1) */
-    const int32_t xm_3_next = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-62 -> Q-1.32: add 536870912 (half an LSB), shift right 30 */
+    const int32_t xm_3_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-62 -> Q-1.32: shift right 30 */
     st->xm_3 = xm_3_next;
 
     out->u = u;

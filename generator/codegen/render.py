@@ -155,6 +155,12 @@ def context(plan: Plan) -> dict[str, Any]:
     outputs = [fmt(var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]
     commits = [{"state": s, "next": prog.next_of(s)} for s in prog.states]
     late = _commit_early(assigns, commits, outputs)
+    for x in assigns:
+        x |= {"start": None, "copy_unlimited": None, "deferred": False}
+        if x["limit"]:
+            x["limit"]["clamp"] = None
+    if acc == 64:
+        _wide_forms(assigns, plan.assigns)
     u_f = plan.formats[plan.u_var]
     u_clamp = plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)
     return {
@@ -179,6 +185,7 @@ def context(plan: Plan) -> dict[str, Any]:
         "res": f"ctrlgen_res_i{w}",
         "clampf": f"ctrlgen_clamp_i{w}",
         "mul": "CTRLGEN_MUL_I32" if acc == 64 else "",
+        "shift_sat": "ctrlgen_shift_sat_i32" if acc == 64 else "",
         "h": _r(prog.h),
         "design": list(spec.header),
         "inputs": [fmt(v) for v in prog.inputs],
@@ -219,6 +226,8 @@ def _reads(a: dict[str, Any]) -> set[str]:
         out.add(a["residue"]["operand"])
     if a["copy_from"]:
         out.add(a["copy_from"])
+    if a.get("start"):
+        out.add(a["start"]["operand"])
     return out
 
 
@@ -246,6 +255,54 @@ def _commit_early(assigns: list[dict[str, Any]], commits: list[dict[str, str]], 
         else:
             late.append(c)
     return late
+
+
+def _pow2_start(a: dict[str, Any], pa) -> int | None:
+    """The index in ``a["terms"]`` of the first term 2^k V with k >= shift of an assignment that
+    is rounded with half an LSB and nothing else: the sum can start at V 2^k + 2^(shift-1)
+    (ctrlgen_pow2_half_i64), without a product for it or a 64-bit addition for the rounding."""
+    if pa.shift <= 0 or pa.offset:
+        return None
+    for i, t in enumerate(a["terms"]):
+        c = t["coef"]
+        if c > 0 and c & (c - 1) == 0 and pa.shift <= c.bit_length() - 1:
+            return i
+    return None
+
+
+def _wide_forms(assigns: list[dict[str, Any]], planned) -> None:
+    """The forms of a 64-bit accumulator's assignments (the C computes the same integers):
+    ``start``, a power-of-two term that begins the sum with half an LSB folded in;
+    ``copy_unlimited``, the source of an assignment that is exactly that term (k = shift) while
+    its limit is inactive; ``deferred``, a limited copy u = clamp(v) whose clamp is made in the
+    branch of the next limit correction of (u, v) (``limit.clamp``), so one test serves both."""
+    for a, pa in zip(assigns, planned):
+        i = _pow2_start(a, pa) if a["terms"] and not a["copy_from"] else None
+        if i is None:
+            continue
+        start = a["terms"].pop(i)
+        a["start"] = start | {"k": start["coef"].bit_length() - 1}
+        if a["limit"] and not a["terms"] and not a["clamp"] and not pa.residue and a["start"]["k"] == pa.shift:
+            a["copy_unlimited"] = start["operand"]
+    _defer_clamps(assigns)
+
+
+def _defer_clamps(assigns: list[dict[str, Any]]) -> None:
+    """Mark each limited copy u = clamp(v) as ``deferred`` to the first assignment whose limit
+    correction is of (u, v), if nothing before that correction reads u or stores it."""
+    for i, a in enumerate(assigns):
+        if not (a["copy_from"] and a["clamp"]) or a["commit"]:
+            continue
+        u, v = a["target"], a["copy_from"]
+        for b in assigns[i + 1 :]:
+            lim = b["limit"]
+            if lim and lim["applied"] == u and lim["unlimited"] == v:
+                if u not in _reads(b | {"limit": None}):
+                    a["deferred"] = True
+                    lim["clamp"] = {"lo": a["clamp"][0], "hi": a["clamp"][1], "comment": a["clamp_comment"]}
+                break
+            if u in _reads(b) or any(c["next"] == u for c in b["commit"]):
+                break
 
 
 def cint(v: int, w: int) -> str:
