@@ -42,7 +42,8 @@ void pi32_step(pi32_state *st, const pi32_in *in, pi32_out *out)
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(6284006)), in->y); /* -bi = -0.0029262183234095573 (2^-31; ideal -0.002926218384) */
     if (!CTRLGEN_USUAL(ctrlgen_in_range_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)))) { /* u = v limited to [-10.0, 10.0] in Q4.27: the limit is active (else these terms cancel exactly) */
         u = (v < (-INT32_C(1342177280))) ? (-INT32_C(1342177280)) : INT32_C(1342177280); /* limits [-10.0, 10.0] in Q4.27 */
-        acc += CTRLGEN_MUL_I32((int64_t)INT32_C(9447736), u) /* ao = 0.008798889815807343 (2^-30; ideal 0.008798889775) */
+        acc = acc
+            + CTRLGEN_MUL_I32((int64_t)INT32_C(9447736), u) /* ao = 0.008798889815807343 (2^-30; ideal 0.008798889775) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(9447736)), v); /* -ao = -0.008798889815807343 (2^-30; ideal -0.008798889775) */
     }
     const int32_t I_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-57 -> Q4.27: shift right 30 */

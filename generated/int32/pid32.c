@@ -37,7 +37,8 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(36279306)), in->y); /* -bi = -0.06757547333836555 (2^-29; ideal -0.06757547347) */
     if (!CTRLGEN_USUAL(ctrlgen_in_range_i32(v, (-INT32_C(1342177280)), INT32_C(1342177280)))) { /* u = v limited to [-10.0, 10.0] in Q4.27: the limit is active (else these terms cancel exactly) */
         u = (v < (-INT32_C(1342177280))) ? (-INT32_C(1342177280)) : INT32_C(1342177280); /* limits [-10.0, 10.0] in Q4.27 */
-        acc += CTRLGEN_MUL_I32((int64_t)INT32_C(75581888), u) /* ao = 0.07039111852645874 (2^-30; ideal 0.0703911182) */
+        acc = acc
+            + CTRLGEN_MUL_I32((int64_t)INT32_C(75581888), u) /* ao = 0.07039111852645874 (2^-30; ideal 0.0703911182) */
             + CTRLGEN_MUL_I32((int64_t)(-INT32_C(75581888)), v); /* -ao = -0.07039111852645874 (2^-30; ideal -0.0703911182) */
     }
     const int32_t I_next = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-57 -> Q4.27: shift right 30 */
