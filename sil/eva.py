@@ -146,10 +146,10 @@ def broken(src: str, prefix: str, kind: str) -> str:
     """A deliberately broken copy of the controller source."""
     a, b = _step_body(src, prefix)
     body = src[a:b]
-    if kind == "shift":
-        body = _replace_call(body, r"ctrlgen_asr_i\d+", lambda m, x: f"(({x[0]}) >> {x[1]})", count=1)
-    elif kind == "saturation":
-        body = _replace_call(body, r"ctrlgen_sat_i(\d+)", lambda m, x: f"(int{m.group(1)}_t)({x[0]})")
+    if kind == "shift":  # the first floor shift (alone, or in a 64-bit accumulator's rounding) as a raw >>
+        body = _replace_call(body, r"ctrlgen_(asr_i\d+|shift_sat_i32)", lambda m, x: _raw_shift(m.group(1), x), count=1)
+    elif kind == "saturation":  # every saturation (alone, or of a 64-bit accumulator's rounding) as a cast
+        body = _replace_call(body, r"ctrlgen_(sat_i(\d+)|shift_sat_i32)", lambda m, x: f"(int{m.group(2)}_t)({x[0]})" if m.group(2) else f"(int32_t)ctrlgen_asr_i64({x[0]}, {x[1]})")
     elif kind == "product":
         # (int64_t)INT32_C(c) * v  ->  (int32_t)INT32_C(c) * v, (-INT32_C(c)) likewise (and int32/INT16)
         body, n = re.subn(r"\(int(64|32)_t\)(\(-)?INT(32|16)_C\(", lambda m: f"(int{m.group(3)}_t){m.group(2) or ''}INT{m.group(3)}_C(", body)
@@ -162,13 +162,19 @@ def broken(src: str, prefix: str, kind: str) -> str:
     return src[:a] + body
 
 
+def _raw_shift(name: str, args: list[str]) -> str:
+    shifted = f"(({args[0]}) >> {args[1]})"
+    return shifted if name.startswith("asr") else f"ctrlgen_sat_i32({shifted})"
+
+
 _TERM = re.compile(r"\(int(?P<acc>64|32)_t\)" + INT_CONST)
 
 
 def _scale_largest(body: str) -> str:
     """8 x the largest coefficient of the assignment whose coefficients sum to the most."""
     best = None
-    for stmt in re.finditer(r"acc = [^;]*;", body):
+    code = re.sub(r"/\*.*?\*/", lambda m: " " * len(m.group(0)), body, flags=re.S)  # a comment's ';' ends no statement
+    for stmt in re.finditer(r"acc = [^;]*;", code):
         terms = list(_TERM.finditer(stmt.group(0)))
         if not terms:
             continue
