@@ -268,7 +268,8 @@ CTRLGEN_INLINE int32_t ctrlgen_res_half_i32(int64_t acc_h, int32_t t, unsigned s
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     const uint32_t mask = ((uint32_t)1 << s) - 1u;
-    int32_t r = (int32_t)((uint32_t)(uint64_t)acc_h & mask) - (int32_t)half;
+    const uint32_t low = (uint32_t)(uint64_t)acc_h & mask; /* low s bits of acc, bit s-1 flipped */
+    int32_t r = (int32_t)low - (int32_t)half;
 #if CTRLGEN_RES_REDO_TEST
     if (!CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acc_h, s)))) {
 #else
