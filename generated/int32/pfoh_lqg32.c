@@ -38,9 +38,9 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
 
     /* the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4 */
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(139391384), st->ufb) /* Gamma_E[0][3] (u_fb) = 0.00025355145044159144 (2^-39; ideal 0.0002535514508) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(1274441755), uff) /* Gamma_E[0][4] (u_ff) = 0.0005795490119453461 (2^-41; ideal 0.0005795490118) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(130722635), st->xm_1) /* Gamma_E[0][6] (x^m2) = 0.0009511323514743708 (2^-37; ideal 0.0009511323523) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(111224721), st->xm_3); /* Gamma_E[0][8] (x^m4) = 0.0008092663556453772 (2^-37; ideal 0.0008092663548) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(111224721), st->xm_3) /* Gamma_E[0][8] (x^m4) = 0.0008092663556453772 (2^-37; ideal 0.0008092663548) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(1274441755), uff); /* Gamma_E[0][4] (u_ff) = 0.0005795490119453461 (2^-41; ideal 0.0005795490118) */
     const int32_t gs_0 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-69 -> Q-7.38: add 1073741824 (half an LSB), shift right 31 */
 
     /* [xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m] */
@@ -49,18 +49,18 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(63849263), st->xhat_2) /* Phi_E[0][2] = 0.05946426000446081 (2^-30; ideal 0.0594642601) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(489292), st->xhat_3) /* Phi_E[0][3] = 0.0009113773703575134 (2^-29; ideal 0.0009113775869) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(4980765), st->xi) /* Phi_E[0][4] = 0.001159674720838666 (2^-32; ideal 0.001159674793) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(2063030300), in->y1) /* Gamma_E[0][0] (y1) = 1.921346690505743 (2^-30; ideal 1.92134669) */
-        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(39304590)), in->y2) /* Gamma_E[0][1] (y2) = -0.03660525195300579 (2^-30; ideal -0.03660525184) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(4980765), st->u_k) /* Gamma_E[0][2] (u) = 0.001159674720838666 (2^-32; ideal 0.001159674793) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(223369), st->xm_0) /* Gamma_E[0][5] (x^m1) = 0.00020802859216928482 (2^-30; ideal 0.0002080289398) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(253010), st->xm_2) /* Gamma_E[0][7] (x^m3) = 0.00023563392460346222 (2^-30; ideal 0.000235634101) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(2097152), gs_0); /* 1 = 1.0 (2^-21; ideal 1) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(2097152), gs_0) /* 1 = 1.0 (2^-21; ideal 1) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(2063030300), in->y1) /* Gamma_E[0][0] (y1) = 1.921346690505743 (2^-30; ideal 1.92134669) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(39304590)), in->y2); /* Gamma_E[0][1] (y2) = -0.03660525195300579 (2^-30; ideal -0.03660525184) */
     const int32_t xp_0 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(119945706), st->ufb) /* Gamma_E[1][3] (u_fb) = 0.0034908794914372265 (2^-35; ideal 0.003490879486) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(1096651824), uff) /* Gamma_E[1][4] (u_ff) = 0.007979192188940942 (2^-37; ideal 0.00797919219) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(112486283), st->xm_1) /* Gamma_E[1][6] (x^m2) = 0.013095126836560667 (2^-33; ideal 0.01309512687) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(95708409), st->xm_3); /* Gamma_E[1][8] (x^m4) = 0.011141925235278904 (2^-33; ideal 0.01114192527) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(95708409), st->xm_3) /* Gamma_E[1][8] (x^m4) = 0.011141925235278904 (2^-33; ideal 0.01114192527) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(1096651824), uff); /* Gamma_E[1][4] (u_ff) = 0.007979192188940942 (2^-37; ideal 0.00797919219) */
     const int32_t gs_1 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-65 -> Q-4.35: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1389951954)), st->xhat_0) /* Phi_E[1][0] = -5.177974529564381 (2^-28; ideal -5.177974529) */
@@ -68,18 +68,18 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(102922075), st->xhat_2) /* Phi_E[1][2] = 0.3834146074950695 (2^-28; ideal 0.3834146057) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1667733), st->xhat_3) /* Phi_E[1][3] = 0.012425579130649567 (2^-27; ideal 0.01242557781) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(8411051), st->xi) /* Phi_E[1][4] = 0.007833401672542095 (2^-30; ideal 0.00783340184) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(1332832616), in->y1) /* Gamma_E[1][0] (y1) = 4.965188413858414 (2^-28; ideal 4.965188416) */
-        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(47442428)), in->y2) /* Gamma_E[1][1] (y2) = -0.17673681676387787 (2^-28; ideal -0.1767368159) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(8411051), st->u_k) /* Gamma_E[1][2] (u) = 0.007833401672542095 (2^-30; ideal 0.00783340184) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(768834), st->xm_0) /* Gamma_E[1][5] (x^m1) = 0.0028641298413276672 (2^-28; ideal 0.002864128586) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(870857), st->xm_2) /* Gamma_E[1][7] (x^m3) = 0.003244195133447647 (2^-28; ideal 0.003244194607) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(4194304), gs_1); /* 1 = 1.0 (2^-22; ideal 1) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(4194304), gs_1) /* 1 = 1.0 (2^-22; ideal 1) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(1332832616), in->y1) /* Gamma_E[1][0] (y1) = 4.965188413858414 (2^-28; ideal 4.965188416) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(47442428)), in->y2); /* Gamma_E[1][1] (y2) = -0.17673681676387787 (2^-28; ideal -0.1767368159) */
     const int32_t xp_1 = ctrlgen_shift_sat_i32(acc + INT64_C(67108864), 27u); /* 2^-57 -> Q1.30: add 67108864 (half an LSB), shift right 27 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(183526928), st->ufb) /* Gamma_E[2][3] (u_fb) = 6.520186275338347e-07 (2^-48; ideal 6.520186264e-07) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(1677968700), uff) /* Gamma_E[2][4] (u_ff) = 1.4903355882722735e-06 (2^-50; ideal 1.490335588e-06) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(172113389), st->xm_1) /* Gamma_E[2][6] (x^m2) = 2.4458783656200467e-06 (2^-46; ideal 2.445878372e-06) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(146441844), st->xm_3); /* Gamma_E[2][8] (x^m4) = 2.0810637693102763e-06 (2^-46; ideal 2.081063766e-06) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(146441844), st->xm_3) /* Gamma_E[2][8] (x^m4) = 2.0810637693102763e-06 (2^-46; ideal 2.081063766e-06) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(1677968700), uff); /* Gamma_E[2][4] (u_ff) = 1.4903355882722735e-06 (2^-50; ideal 1.490335588e-06) */
     const int32_t gs_2 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-78 -> Q-16.47: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(71684565)), st->xhat_0) /* Phi_E[2][0] = -0.03338072681799531 (2^-31; ideal -0.03338072675) */
@@ -87,18 +87,18 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1737840755), st->xhat_2) /* Phi_E[2][2] = 0.8092451631091535 (2^-31; ideal 0.8092451627) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(237124621), st->xhat_3) /* Phi_E[2][3] = 0.22083951253443956 (2^-30; ideal 0.2208395126) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(51513), st->xi) /* Phi_E[2][4] = 5.996902473270893e-06 (2^-33; ideal 5.996892005e-06) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(125953024), in->y1) /* Gamma_E[2][0] (y1) = 0.05865144729614258 (2^-31; ideal 0.0586514475) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(355371984), in->y2) /* Gamma_E[2][1] (y2) = 0.16548297554254532 (2^-31; ideal 0.1654829756) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(51513), st->u_k) /* Gamma_E[2][2] (u) = 5.996902473270893e-06 (2^-33; ideal 5.996892005e-06) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1149), st->xm_0) /* Gamma_E[2][5] (x^m1) = 5.350448191165924e-07 (2^-31; ideal 5.349555017e-07) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1301), st->xm_2) /* Gamma_E[2][7] (x^m3) = 6.058253347873688e-07 (2^-31; ideal 6.05943379e-07) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(8192), gs_2); /* 1 = 1.0 (2^-13; ideal 1) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(8192), gs_2) /* 1 = 1.0 (2^-13; ideal 1) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(125953024), in->y1) /* Gamma_E[2][0] (y1) = 0.05865144729614258 (2^-31; ideal 0.0586514475) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(355371984), in->y2); /* Gamma_E[2][1] (y2) = 0.16548297554254532 (2^-31; ideal 0.1654829756) */
     const int32_t xp_2 = ctrlgen_shift_sat_i32(acc + INT64_C(1073741824), 31u); /* 2^-60 -> Q2.29: add 1073741824 (half an LSB), shift right 31 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(125770136), st->ufb) /* Gamma_E[3][3] (u_fb) = 1.4298409041657578e-05 (2^-43; ideal 1.429840906e-05) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(1149904019), uff) /* Gamma_E[3][4] (u_ff) = 3.268223790087177e-05 (2^-45; ideal 3.268223791e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(117948492), st->xm_1) /* Gamma_E[3][6] (x^m2) = 5.3636764278053306e-05 (2^-41; ideal 5.363676443e-05) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(100355903), st->xm_3); /* Gamma_E[3][8] (x^m4) = 4.563658103506896e-05 (2^-41; ideal 4.563658121e-05) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(100355903), st->xm_3) /* Gamma_E[3][8] (x^m4) = 4.563658103506896e-05 (2^-41; ideal 4.563658121e-05) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(1149904019), uff); /* Gamma_E[3][4] (u_ff) = 3.268223790087177e-05 (2^-45; ideal 3.268223791e-05) */
     const int32_t gs_3 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-73 -> Q-12.43: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(408904420)), st->xhat_0) /* Phi_E[3][0] = -0.19041095860302448 (2^-31; ideal -0.1904109585) */
@@ -106,12 +106,12 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(505829059)), st->xhat_2) /* Phi_E[3][2] = -0.2355450107716024 (2^-31; ideal -0.2355450109) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1004637564), st->xhat_3) /* Phi_E[3][3] = 0.9356416426599026 (2^-30; ideal 0.935641643) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(843909), st->xi) /* Phi_E[3][4] = 9.824393782764673e-05 (2^-33; ideal 9.824396046e-05) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(879391063), in->y1) /* Gamma_E[3][0] (y1) = 0.40949837444350123 (2^-31; ideal 0.4094983748) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(35288687), in->y2) /* Gamma_E[3][1] (y2) = 0.016432575415819883 (2^-31; ideal 0.01643257538) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(843909), st->u_k) /* Gamma_E[3][2] (u) = 9.824393782764673e-05 (2^-33; ideal 9.824396046e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(25193), st->xm_0) /* Gamma_E[3][5] (x^m1) = 1.1731404811143875e-05 (2^-31; ideal 1.173127926e-05) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(28536), st->xm_2) /* Gamma_E[3][7] (x^m3) = 1.3288110494613647e-05 (2^-31; ideal 1.328800428e-05) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(131072), gs_3); /* 1 = 1.0 (2^-17; ideal 1) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(131072), gs_3) /* 1 = 1.0 (2^-17; ideal 1) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(879391063), in->y1) /* Gamma_E[3][0] (y1) = 0.40949837444350123 (2^-31; ideal 0.4094983748) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(35288687), in->y2); /* Gamma_E[3][1] (y2) = 0.016432575415819883 (2^-31; ideal 0.01643257538) */
     const int32_t xp_3 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-60 -> Q1.30: add 536870912 (half an LSB), shift right 30 */
 
     acc = ctrlgen_pow2_half_i64(st->xi, 26u, 26u) /* Phi_E[4][4] = 1.0 (2^-26; ideal 1), and half an LSB */
@@ -241,8 +241,8 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
     const int32_t u_k_next = u_next; /* exact copy (Q4.27) */
 
     /* du = (u_next - u) / 8: ramp increment per DAC update */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), u_next) /* 1/8 = 0.125 (2^-33; ideal 0.125) */
-        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), st->u_k); /* -1/8 = -0.125 (2^-33; ideal -0.125) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), st->u_k) /* -1/8 = -0.125 (2^-33; ideal -0.125) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(1073741824), u_next); /* 1/8 = 0.125 (2^-33; ideal 0.125) */
     const int32_t du = ctrlgen_shift_sat_i32(acc + INT64_C(4294967296), 33u); /* 2^-60 -> Q4.27: add 4294967296 (half an LSB), shift right 33 */
 
     out->u = u_next;

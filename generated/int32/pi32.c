@@ -25,9 +25,9 @@ void pi32_step(pi32_state *st, const pi32_in *in, pi32_out *out)
     /* v = K (beta r - y) + I */
     acc = ctrlgen_pow2_half_i64(st->I, 30u, 30u) /* 1 = 1.0 (2^-30; ideal 1), and half an LSB */
         + (int64_t)st->v_res /* rounding-error feedback: what the last step's rounding dropped */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(1), st->I_res) /* 1 (low word) = 1.0 (2^-0; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(714181708), in->r) /* K*beta = 0.33256677351891994 (2^-31; ideal 0.3325667737) */
-        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(714181708)), in->y) /* -K = -0.33256677351891994 (2^-31; ideal -0.3325667737) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(1), st->I_res); /* 1 (low word) = 1.0 (2^-0; ideal 1) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(714181708)), in->y); /* -K = -0.33256677351891994 (2^-31; ideal -0.3325667737) */
     const int32_t v = ctrlgen_shift_sat_i32(acc, 30u); /* 2^-57 -> Q4.27: shift right 30 */
     const int32_t v_res_next = ctrlgen_res_half_i32(acc, v, 30u); /* residue, 2^-57: acc - half an LSB - v 2^30, fed back next step */
     st->v_res = v_res_next;

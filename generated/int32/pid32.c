@@ -24,8 +24,8 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
 
     /* v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old)) */
     acc = ctrlgen_pow2_half_i64(st->I, 27u, 27u) /* 1 = 1.0 (2^-27; ideal 1), and half an LSB */
-        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1076297614)), in->y) /* -(K + bd) = -16.038084238767624 (2^-26; ideal -16.03808424) */
-        + CTRLGEN_MUL_I32((int64_t)INT32_C(915236341), st->y_old); /* bd = 13.63808424770832 (2^-26; ideal 13.63808424) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(915236341), st->y_old) /* bd = 13.63808424770832 (2^-26; ideal 13.63808424) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1076297614)), in->y); /* -(K + bd) = -16.038084238767624 (2^-26; ideal -16.03808424) */
     const int32_t v = ctrlgen_shift_sat_i32(acc, 27u); /* 2^-54 -> Q4.27: shift right 27 */
 
     /* u = sat(v, u_min, u_max) */

@@ -30,8 +30,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
     int64_t acc;
 
     /* u = u_ff + L (x^m - xhat) - xihat,  u_ff = C_m x^m + D_m r */
-    acc = CTRLGEN_MUL_I32((int64_t)INT32_C(432846701), in->r) /* D_m = 1.6124796159565449 (2^-28; ideal 1.612479614) */
-        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(253631205)), st->xm_0) /* C_m[0] + L[0] = -0.9448498673737049 (2^-28; ideal -0.9448498671) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(253631205)), st->xm_0) /* C_m[0] + L[0] = -0.9448498673737049 (2^-28; ideal -0.9448498671) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(192159629)), st->xm_1) /* C_m[1] + L[1] = -5.726803213357925 (2^-25; ideal -5.726803204) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(191237968), st->xm_2) /* C_m[2] + L[2] = 0.71241694688797 (2^-28; ideal 0.7124169451) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(83866263), st->xm_3) /* C_m[3] + L[3] = 2.499409407377243 (2^-25; ideal 2.499409397) */
@@ -39,7 +38,8 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(394976568)), st->xhat_1) /* -L[1] = -2.942804753780365 (2^-27; ideal -2.942804752) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(191237968)), st->xhat_2) /* -L[2] = -0.71241694688797 (2^-28; ideal -0.7124169451) */
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(335465051)), st->xhat_3) /* -L[3] = -2.4994093999266624 (2^-27; ideal -2.499409397) */
-        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), st->xi); /* -1 = -1.0 (2^-30; ideal -1) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(1073741824)), st->xi) /* -1 = -1.0 (2^-30; ideal -1) */
+        + CTRLGEN_MUL_I32((int64_t)INT32_C(432846701), in->r); /* D_m = 1.6124796159565449 (2^-28; ideal 1.612479614) */
     const int32_t u = ctrlgen_clamp_i32(ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u), (-INT32_C(1342177280)), INT32_C(1342177280)); /* 2^-57 -> Q4.27: add 536870912 (half an LSB), shift right 30; limits [-10.0, 10.0] in Q4.27 */
 
     /* zhat = Phi_z zhat + Gamma_z u + K (y - C_z zhat) */
