@@ -26,7 +26,7 @@ extern "C" {
  *
  * Recommended optimisation level (instructions per step measured by python -m ctrlgen.sil.target --cost,
  * arm-none-eabi-gcc 12): -Os on the Cortex-M0/M0+ (every controller, both word lengths: 16 to 37 %
- * fewer than -O2) and on the Cortex-M4 (summed over the controllers 19 % fewer at 32 bits, 2 % at
+ * fewer than -O2) and on the Cortex-M4 (summed over the controllers 20 % fewer at 32 bits, 2 % at
  * 16, and 5 to 38 % less code). On the M0/M0+ the 16-bit word costs under a half to a quarter of
  * the 32-bit one.
  */
