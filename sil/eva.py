@@ -8,7 +8,7 @@ type it does not fit, implementation-defined in C99) and right shifts of negativ
 Everything is derived from the files: the harness from the structs of the header, the broken
 copies of the self-test from the source text (no line numbers):
 
-* ``shift``: the first ctrlgen_asr_* call replaced by a plain ``>>``;
+* ``shift``: the first ctrlgen_asr_* or ctrlgen_round_* call replaced by a plain ``>>``;
 * ``product``: the products formed in the word type instead of the accumulator's (for the
   16-bit code that is a bug only where int has 16 bits, so it is checked under x86_16);
 * ``saturation``: every ctrlgen_sat_* replaced by a plain cast to the word;
@@ -32,6 +32,9 @@ from ctrlgen.codegen.render import cint
 from ctrlgen.codegen.trace import INT_CONST, int_value
 
 MACHDEPS = ("x86_32", "x86_16")
+# the int16 code's rounding in the form each core gets (ctrlgen_round_i32): the half-LSB
+# constant under x86_32, the ARMv6-M form without it under x86_16, so that both are analysed
+MACHDEP_DEFINES = {"x86_32": "-DCTRLGEN_ROUND_HALVES=0", "x86_16": "-DCTRLGEN_ROUND_HALVES=1"}
 OPTIONS = ["-eva", "-warn-signed-downcast", "-warn-right-shift-negative", "-eva-no-show-progress"]
 MUTATIONS = ("shift", "product", "saturation", "coefficient")
 
@@ -87,7 +90,7 @@ def run_eva(folder: Path, prefix: str, machdep: str, source: str | None = None) 
         (t / f"{prefix}.c").write_text(source if source is not None else (folder / f"{prefix}.c").read_text())
         (t / "eva_main.c").write_text(harness(prefix, (folder / f"{prefix}.h").read_text()))
         # absolute paths: frama-c resolves relative ones against $PWD, not the working directory
-        cmd = [frama_c() or "frama-c", "-machdep", machdep, f"-cpp-extra-args=-I{t}", str(t / "eva_main.c"), str(t / f"{prefix}.c"), *OPTIONS]
+        cmd = [frama_c() or "frama-c", "-machdep", machdep, f"-cpp-extra-args=-I{t},{MACHDEP_DEFINES[machdep]}", str(t / "eva_main.c"), str(t / f"{prefix}.c"), *OPTIONS]
         res = subprocess.run(cmd, cwd=t, capture_output=True, text=True, timeout=600)
     log = res.stdout + res.stderr
     if res.returncode != 0:
@@ -147,7 +150,7 @@ def broken(src: str, prefix: str, kind: str) -> str:
     a, b = _step_body(src, prefix)
     body = src[a:b]
     if kind == "shift":
-        body = _replace_call(body, r"ctrlgen_asr_i\d+", lambda m, x: f"(({x[0]}) >> {x[1]})", count=1)
+        body = _replace_call(body, r"ctrlgen_(?:asr|round)_i\d+", lambda m, x: f"(({x[0]}) >> {x[1]})", count=1)
     elif kind == "saturation":
         body = _replace_call(body, r"ctrlgen_sat_i(\d+)", lambda m, x: f"(int{m.group(1)}_t)({x[0]})")
     elif kind == "product":

@@ -57,7 +57,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)(-INT16_C(13209)) * st->xm_0) /* C_m[0] = -1.6124267578125 (2^-13; ideal -1.612479614) */
         + ((int32_t)(-INT16_C(8878)) * st->xm_1) /* C_m[1] = -8.669921875 (2^-10; ideal -8.669607955) */
         + ((int32_t)INT16_C(13209) * in->r); /* D_m = 1.6124267578125 (2^-13; ideal 1.612479614) */
-    const int16_t uff = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-26 -> Q3.12: add 8192 (half an LSB), shift right 14 */
+    const int16_t uff = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-26 -> Q3.12: add 8192 (half an LSB), shift right 14 */
     const int16_t uff_res_next = ctrlgen_res_i16(acc, uff, 14u); /* residue, 2^-26: acc - uff 2^14, fed back next step */
     st->uff_res = uff_res_next;
 
@@ -67,7 +67,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(19446) * uff) /* Gamma_E[0][4] (u_ff) = 0.000579535961151123 (2^-25; ideal 0.0005795490118) */
         + ((int32_t)INT16_C(1995) * st->xm_1) /* Gamma_E[0][6] (x^m2) = 0.0009512901306152344 (2^-21; ideal 0.0009511323523) */
         + ((int32_t)INT16_C(1697) * st->xm_3); /* Gamma_E[0][8] (x^m4) = 0.0008091926574707031 (2^-21; ideal 0.0008092663548) */
-    const int16_t gs_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-37 -> Q-7.22: add 16384 (half an LSB), shift right 15 */
+    const int16_t gs_0 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 15u)); /* 2^-37 -> Q-7.22: add 16384 (half an LSB), shift right 15 */
     const int16_t gs_0_res_next = ctrlgen_res_i16(acc, gs_0, 15u); /* residue, 2^-37: acc - gs_0 2^15, fed back next step */
     st->gs_0_res = gs_0_res_next;
 
@@ -84,7 +84,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(3) * st->xm_0) /* Gamma_E[0][5] (x^m1) = 0.00018310546875 (2^-14; ideal 0.0002080289398) */
         + ((int32_t)INT16_C(4) * st->xm_2) /* Gamma_E[0][7] (x^m3) = 0.000244140625 (2^-14; ideal 0.000235634101) */
         + ((int32_t)INT16_C(32) * gs_0); /* 1 = 1.0 (2^-5; ideal 1) */
-    const int16_t xp_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xp_0 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
     const int16_t xp_0_res_next = ctrlgen_res_i16(acc, xp_0, 14u); /* residue, 2^-27: acc - xp_0 2^14, fed back next step */
     st->xp_0_res = xp_0_res_next;
 
@@ -93,7 +93,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(16734) * uff) /* Gamma_E[1][4] (u_ff) = 0.007979393005371094 (2^-21; ideal 0.00797919219) */
         + ((int32_t)INT16_C(1716) * st->xm_1) /* Gamma_E[1][6] (x^m2) = 0.013092041015625 (2^-17; ideal 0.01309512687) */
         + ((int32_t)INT16_C(1460) * st->xm_3); /* Gamma_E[1][8] (x^m4) = 0.011138916015625 (2^-17; ideal 0.01114192527) */
-    const int16_t gs_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
+    const int16_t gs_1 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
     const int16_t gs_1_res_next = ctrlgen_res_i16(acc, gs_1, 14u); /* residue, 2^-33: acc - gs_1 2^14, fed back next step */
     st->gs_1_res = gs_1_res_next;
 
@@ -108,7 +108,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(2805) * st->u_k) /* Gamma_E[1][2] (u) (fine part) = 2.0898878574371338e-05 (2^-27; ideal 2.090184019e-05) */
         + ((int32_t)(-INT16_C(2200)) * st->xm_0) /* Gamma_E[1][5] (x^m1) (fine part) = -6.556510925292969e-05 (2^-25; ideal -6.555891383e-05) */
         + ((int32_t)(-INT16_C(5831)) * st->xm_2); /* Gamma_E[1][7] (x^m3) (fine part) = -0.00017377734184265137 (2^-25; ideal -0.0001737741432) */
-    const int16_t xp_1_fine = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(4096), 13u)); /* 2^-38 -> Q-10.25: add 4096 (half an LSB), shift right 13 */
+    const int16_t xp_1_fine = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 13u)); /* 2^-38 -> Q-10.25: add 4096 (half an LSB), shift right 13 */
 
     acc = (int32_t)st->xp_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)(-INT16_C(21210)) * st->xhat_0) /* Phi_E[1][0] (coarse part) = -5.17822265625 (2^-12; ideal -5.178222656) */
@@ -123,7 +123,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(14) * st->xm_2) /* Gamma_E[1][7] (x^m3) (coarse part) = 0.00341796875 (2^-12; ideal 0.00341796875) */
         + ((int32_t)INT16_C(64) * gs_1) /* 1 = 1.0 (2^-6; ideal 1) */
         + ((int32_t)INT16_C(1) * xp_1_fine); /* 1 (fine part) = 1.0 (2^-0; ideal 1) */
-    const int16_t xp_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-25 -> Q1.14: add 1024 (half an LSB), shift right 11 */
+    const int16_t xp_1 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 11u)); /* 2^-25 -> Q1.14: add 1024 (half an LSB), shift right 11 */
     const int16_t xp_1_res_next = ctrlgen_res_i16(acc, xp_1, 11u); /* residue, 2^-25: acc - xp_1 2^11, fed back next step */
     st->xp_1_res = xp_1_res_next;
 
@@ -138,7 +138,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(1922) * in->y1) /* Gamma_E[2][0] (y1) = 0.05865478515625 (2^-15; ideal 0.0586514475) */
         + ((int32_t)INT16_C(5423) * in->y2) /* Gamma_E[2][1] (y2) = 0.165496826171875 (2^-15; ideal 0.1654829756) */
         + ((int32_t)INT16_C(1) * st->u_k); /* Gamma_E[2][2] (u) = 7.62939453125e-06 (2^-17; ideal 5.996892005e-06) */
-    const int16_t xp_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-28 -> Q2.13: add 16384 (half an LSB), shift right 15 */
+    const int16_t xp_2 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 15u)); /* 2^-28 -> Q2.13: add 16384 (half an LSB), shift right 15 */
     const int16_t xp_2_res_next = ctrlgen_res_i16(acc, xp_2, 15u); /* residue, 2^-28: acc - xp_2 2^15, fed back next step */
     st->xp_2_res = xp_2_res_next;
 
@@ -147,7 +147,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(17546) * uff) /* Gamma_E[3][4] (u_ff) = 3.268197178840637e-05 (2^-29; ideal 3.268223791e-05) */
         + ((int32_t)INT16_C(1800) * st->xm_1) /* Gamma_E[3][6] (x^m2) = 5.364418029785156e-05 (2^-25; ideal 5.363676443e-05) */
         + ((int32_t)INT16_C(1531) * st->xm_3); /* Gamma_E[3][8] (x^m4) = 4.5627355575561523e-05 (2^-25; ideal 4.563658121e-05) */
-    const int16_t gs_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-41 -> Q-12.27: add 8192 (half an LSB), shift right 14 */
+    const int16_t gs_3 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-41 -> Q-12.27: add 8192 (half an LSB), shift right 14 */
     const int16_t gs_3_res_next = ctrlgen_res_i16(acc, gs_3, 14u); /* residue, 2^-41: acc - gs_3 2^14, fed back next step */
     st->gs_3_res = gs_3_res_next;
 
@@ -163,7 +163,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(538) * in->y2) /* Gamma_E[3][1] (y2) = 0.01641845703125 (2^-15; ideal 0.01643257538) */
         + ((int32_t)INT16_C(13) * st->u_k) /* Gamma_E[3][2] (u) = 9.918212890625e-05 (2^-17; ideal 9.824396046e-05) */
         + ((int32_t)INT16_C(2) * gs_3); /* 1 = 1.0 (2^-1; ideal 1) */
-    const int16_t xp_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
+    const int16_t xp_3 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
     const int16_t xp_3_res_next = ctrlgen_res_i16(acc, xp_3, 14u); /* residue, 2^-28: acc - xp_3 2^14, fed back next step */
     st->xp_3_res = xp_3_res_next;
 
@@ -173,7 +173,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(1024) * st->xi) /* Phi_E[4][4] = 1.0 (2^-10; ideal 1) */
         + ((int32_t)INT16_C(26101) * in->y1) /* Gamma_E[4][0] (y1) = 101.95703125 (2^-8; ideal 101.9554079) */
         + ((int32_t)(-INT16_C(702)) * in->y2); /* Gamma_E[4][1] (y2) = -2.7421875 (2^-8; ideal -2.742831768) */
-    const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(512), 10u)); /* 2^-21 -> Q4.11: add 512 (half an LSB), shift right 10 */
+    const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 10u)); /* 2^-21 -> Q4.11: add 512 (half an LSB), shift right 10 */
     const int16_t xi_res_next = ctrlgen_res_i16(acc, xi_next, 10u); /* residue, 2^-21: acc - xi_next 2^10, fed back next step */
     st->xi = xi_next;
     st->xi_res = xi_res_next;
@@ -189,7 +189,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)(-INT16_C(13444)) * xp_1) /* -s h L[1] = -1.64111328125 (2^-13; ideal -1.641159476) */
         + ((int32_t)(-INT16_C(6661)) * xp_2) /* -s h L[2] = -0.40655517578125 (2^-14; ideal -0.4065818356) */
         + ((int32_t)(-INT16_C(11439)) * xp_3); /* -s h L[3] = -1.3963623046875 (2^-13; ideal -1.39637259) */
-    const int16_t ufb_lin = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(4096), 13u)); /* 2^-27 -> Q1.14: add 4096 (half an LSB), shift right 13 */
+    const int16_t ufb_lin = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 13u)); /* 2^-27 -> Q1.14: add 4096 (half an LSB), shift right 13 */
     const int16_t ufb_lin_res_next = ctrlgen_res_i16(acc, ufb_lin, 13u); /* residue, 2^-27: acc - ufb_lin 2^13, fed back next step */
     st->ufb_lin_res = ufb_lin_res_next;
 
@@ -198,7 +198,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(8192) * uff) /* 1 = 1.0 (2^-13; ideal 1) */
         + ((int32_t)INT16_C(2048) * ufb_lin) /* 1 = 1.0 (2^-11; ideal 1) */
         + ((int32_t)(-INT16_C(16384)) * xi_next); /* -1 = -1.0 (2^-14; ideal -1) */
-    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
+    const int16_t v = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
     const int16_t v_res_next = ctrlgen_res_i16(acc, v, 14u); /* residue, 2^-25: acc - v 2^14, fed back next step */
     st->v_res = v_res_next;
 
@@ -212,7 +212,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         acc += ((int32_t)INT16_C(38) * u_next) /* Gamma1[0]/h = 0.000579833984375 (2^-16; ideal 0.0005873903192) */
             + ((int32_t)(-INT16_C(38)) * v); /* -Gamma1[0]/h = -0.000579833984375 (2^-16; ideal -0.0005873903192) */
     }
-    const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
     const int16_t xhat_0_res_next = ctrlgen_res_i16(acc, xhat_0_next, 14u); /* residue, 2^-27: acc - xhat_0_next 2^14, fed back next step */
     st->xhat_0 = xhat_0_next;
     st->xhat_0_res = xhat_0_res_next;
@@ -223,7 +223,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         acc += ((int32_t)INT16_C(1060) * u_next) /* Gamma1[1]/h = 0.008087158203125 (2^-17; ideal 0.008087150787) */
             + ((int32_t)(-INT16_C(1060)) * v); /* -Gamma1[1]/h = -0.008087158203125 (2^-17; ideal -0.008087150787) */
     }
-    const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
+    const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
     const int16_t xhat_1_res_next = ctrlgen_res_i16(acc, xhat_1_next, 14u); /* residue, 2^-28: acc - xhat_1_next 2^14, fed back next step */
     st->xhat_1 = xhat_1_next;
     st->xhat_1_res = xhat_1_res_next;
@@ -237,7 +237,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         acc += ((int32_t)INT16_C(4) * u_next) /* Gamma1[3]/h = 3.0517578125e-05 (2^-17; ideal 3.312442911e-05) */
             + ((int32_t)(-INT16_C(4)) * v); /* -Gamma1[3]/h = -3.0517578125e-05 (2^-17; ideal -3.312442911e-05) */
     }
-    const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
+    const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
     const int16_t xhat_3_res_next = ctrlgen_res_i16(acc, xhat_3_next, 14u); /* residue, 2^-28: acc - xhat_3_next 2^14, fed back next step */
     st->xhat_3 = xhat_3_next;
     st->xhat_3_res = xhat_3_res_next;
@@ -248,7 +248,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         acc += ((int32_t)INT16_C(16384) * u_next) /* 1 = 1.0 (2^-14; ideal 1) */
             + ((int32_t)(-INT16_C(16384)) * v); /* -1 = -1.0 (2^-14; ideal -1) */
     }
-    const int16_t ufb_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-25 -> Q1.14: add 1024 (half an LSB), shift right 11 */
+    const int16_t ufb_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 11u)); /* 2^-25 -> Q1.14: add 1024 (half an LSB), shift right 11 */
     st->ufb = ufb_next;
 
     /* dx^m = (Phi_m - I) x^m + Gamma_m r */
@@ -256,7 +256,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)(-INT16_C(1518)) * st->xm_0) /* Phi_m[0][0] - 1 = -0.0014476776123046875 (2^-20; ideal -0.001447775463) */
         + ((int32_t)INT16_C(26926) * st->xm_1) /* Phi_m[0][1] = 0.2054290771484375 (2^-17; ideal 0.2054320254) */
         + ((int32_t)INT16_C(1518) * in->r); /* Gamma_m[0] = 0.0014476776123046875 (2^-20; ideal 0.001447775463) */
-    const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
+    const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
     const int16_t dxm_0_res_next = ctrlgen_res_i16(acc, dxm_0, 15u); /* residue, 2^-33: acc - dxm_0 2^15, fed back next step */
     st->dxm_0_res = dxm_0_res_next;
 
@@ -264,7 +264,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)(-INT16_C(13737)) * st->xm_0) /* Phi_m[1][0] = -0.013100624084472656 (2^-20; ideal -0.01310069373) */
         + ((int32_t)(-INT16_C(13789)) * st->xm_1) /* Phi_m[1][1] - 1 = -0.10520172119140625 (2^-17; ideal -0.1052032967) */
         + ((int32_t)INT16_C(13737) * in->r); /* Gamma_m[1] = 0.013100624084472656 (2^-20; ideal 0.01310069373) */
-    const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
+    const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
     const int16_t dxm_1_res_next = ctrlgen_res_i16(acc, dxm_1, 14u); /* residue, 2^-33: acc - dxm_1 2^14, fed back next step */
     st->dxm_1_res = dxm_1_res_next;
 
@@ -274,7 +274,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)(-INT16_C(5856)) * st->xm_2) /* Phi_m[2][2] - 1 = -0.005584716796875 (2^-20; ideal -0.00558475692) */
         + ((int32_t)INT16_C(26695) * st->xm_3) /* Phi_m[2][3] = 0.20366668701171875 (2^-17; ideal 0.203663104) */
         + ((int32_t)INT16_C(1) * in->r); /* Gamma_m[2] = 9.5367431640625e-07 (2^-20; ideal 1.407578818e-06) */
-    const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
+    const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
     const int16_t dxm_2_res_next = ctrlgen_res_i16(acc, dxm_2, 15u); /* residue, 2^-33: acc - dxm_2 2^15, fed back next step */
     st->dxm_2_res = dxm_2_res_next;
 
@@ -284,7 +284,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)(-INT16_C(24836)) * st->xm_2) /* Phi_m[3][2] = -0.04737091064453125 (2^-19; ideal -0.0473708742) */
         + ((int32_t)(-INT16_C(13240)) * st->xm_3) /* Phi_m[3][3] - 1 = -0.2020263671875 (2^-16; ideal -0.2020301618) */
         + ((int32_t)INT16_C(13) * in->r); /* Gamma_m[3] = 2.47955322265625e-05 (2^-19; ideal 2.436988835e-05) */
-    const int16_t dxm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-32 -> Q-5.20: add 2048 (half an LSB), shift right 12 */
+    const int16_t dxm_3 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 12u)); /* 2^-32 -> Q-5.20: add 2048 (half an LSB), shift right 12 */
     const int16_t dxm_3_res_next = ctrlgen_res_i16(acc, dxm_3, 12u); /* residue, 2^-32: acc - dxm_3 2^12, fed back next step */
     st->dxm_3_res = dxm_3_res_next;
 
@@ -292,7 +292,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     acc = (int32_t)st->xm_0_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_0) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(512) * dxm_0); /* 1 = 1.0 (2^-9; ideal 1) */
-    const int16_t xm_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_0_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
     const int16_t xm_0_res_next = ctrlgen_res_i16(acc, xm_0_next, 14u); /* residue, 2^-27: acc - xm_0_next 2^14, fed back next step */
     st->xm_0 = xm_0_next;
     st->xm_0_res = xm_0_res_next;
@@ -300,7 +300,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     acc = (int32_t)st->xm_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_1) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(2048) * dxm_1); /* 1 = 1.0 (2^-11; ideal 1) */
-    const int16_t xm_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_1_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
     const int16_t xm_1_res_next = ctrlgen_res_i16(acc, xm_1_next, 14u); /* residue, 2^-30: acc - xm_1_next 2^14, fed back next step */
     st->xm_1 = xm_1_next;
     st->xm_1_res = xm_1_res_next;
@@ -308,7 +308,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     acc = (int32_t)st->xm_2_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_2) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(512) * dxm_2); /* 1 = 1.0 (2^-9; ideal 1) */
-    const int16_t xm_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_2_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
     const int16_t xm_2_res_next = ctrlgen_res_i16(acc, xm_2_next, 14u); /* residue, 2^-27: acc - xm_2_next 2^14, fed back next step */
     st->xm_2 = xm_2_next;
     st->xm_2_res = xm_2_res_next;
@@ -316,7 +316,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     acc = (int32_t)st->xm_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_3) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(1024) * dxm_3); /* 1 = 1.0 (2^-10; ideal 1) */
-    const int16_t xm_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_3_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
     const int16_t xm_3_res_next = ctrlgen_res_i16(acc, xm_3_next, 14u); /* residue, 2^-30: acc - xm_3_next 2^14, fed back next step */
     st->xm_3 = xm_3_next;
     st->xm_3_res = xm_3_res_next;
@@ -327,7 +327,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     /* du = (u_next - u) / 8: ramp increment per DAC update */
     acc = ((int32_t)INT16_C(16384) * u_next) /* 1/8 = 0.125 (2^-17; ideal 0.125) */
         + ((int32_t)(-INT16_C(16384)) * st->u_k); /* -1/8 = -0.125 (2^-17; ideal -0.125) */
-    const int16_t du = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(65536), 17u)); /* 2^-28 -> Q4.11: add 65536 (half an LSB), shift right 17 */
+    const int16_t du = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 17u)); /* 2^-28 -> Q4.11: add 65536 (half an LSB), shift right 17 */
 
     out->u = u_next;
     out->u_start = st->u_k;

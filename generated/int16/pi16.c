@@ -28,7 +28,7 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
         + ((int32_t)(-INT16_C(10898)) * in->y) /* -K = -0.33258056640625 (2^-15; ideal -0.3325667737) */
         + ((int32_t)INT16_C(16384) * st->I) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(1) * st->I_res); /* 1 (low word) = 1.0 (2^-0; ideal 1) */
-    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
+    const int16_t v = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
     const int16_t v_res_next = ctrlgen_res_i16(acc, v, 14u); /* residue, 2^-25: acc - v 2^14, fed back next step */
     st->v_res = v_res_next;
 
@@ -42,7 +42,7 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
         acc += ((int32_t)INT16_C(8274) * u) /* ao (fine part) = 0.000986337661743164 (2^-23; ideal 0.0009863897748) */
             + ((int32_t)(-INT16_C(8274)) * v); /* -ao (fine part) = -0.000986337661743164 (2^-23; ideal -0.0009863897748) */
     }
-    const int16_t I_fine = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-34 -> Q-5.20: add 8192 (half an LSB), shift right 14 */
+    const int16_t I_fine = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-34 -> Q-5.20: add 8192 (half an LSB), shift right 14 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
     acc = (int32_t)st->I_res /* rounding-error feedback: what the last step's rounding dropped */
@@ -54,7 +54,7 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
         acc += ((int32_t)INT16_C(128) * u) /* ao (coarse part) = 0.0078125 (2^-14; ideal 0.0078125) */
             + ((int32_t)(-INT16_C(128)) * v); /* -ao (coarse part) = -0.0078125 (2^-14; ideal -0.0078125) */
     }
-    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
+    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
     const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - I_next 2^14, fed back next step */
     st->I = I_next;
     st->I_res = I_res_next;

@@ -30,7 +30,7 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
         + ((int32_t)(-INT16_C(16423)) * in->y) /* -(K + bd) = -16.0380859375 (2^-10; ideal -16.03808424) */
         + ((int32_t)INT16_C(13965) * st->y_old) /* bd = 13.6376953125 (2^-10; ideal 13.63808424) */
         + ((int32_t)INT16_C(2048) * st->I); /* 1 = 1.0 (2^-11; ideal 1) */
-    const int16_t v = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-22 -> Q4.11: add 1024 (half an LSB), shift right 11 */
+    const int16_t v = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 11u)); /* 2^-22 -> Q4.11: add 1024 (half an LSB), shift right 11 */
     const int16_t v_res_next = ctrlgen_res_i16(acc, v, 11u); /* residue, 2^-22: acc - v 2^11, fed back next step */
     st->v_res = v_res_next;
 
@@ -44,7 +44,7 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
         acc += ((int32_t)INT16_C(10552) * u) /* ao (fine part) = 7.861852645874023e-05 (2^-27; ideal 7.861819828e-05) */
             + ((int32_t)(-INT16_C(10552)) * v); /* -ao (fine part) = -7.861852645874023e-05 (2^-27; ideal -7.861819828e-05) */
     }
-    const int16_t I_fine = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-38 -> Q-9.24: add 8192 (half an LSB), shift right 14 */
+    const int16_t I_fine = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-38 -> Q-9.24: add 8192 (half an LSB), shift right 14 */
 
     /* I = I + bi (r - y) + ao (u - v)   (tracking anti-windup) */
     acc = (int32_t)st->I_res /* rounding-error feedback: what the last step's rounding dropped */
@@ -56,7 +56,7 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
         acc += ((int32_t)INT16_C(1152) * u) /* ao (coarse part) = 0.0703125 (2^-14; ideal 0.0703125) */
             + ((int32_t)(-INT16_C(1152)) * v); /* -ao (coarse part) = -0.0703125 (2^-14; ideal -0.0703125) */
     }
-    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
+    const int16_t I_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14 */
     const int16_t I_res_next = ctrlgen_res_i16(acc, I_next, 14u); /* residue, 2^-25: acc - I_next 2^14, fed back next step */
     st->I = I_next;
     st->I_res = I_res_next;

@@ -62,7 +62,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)(-INT16_C(16384)) * st->xi) /* -1 = -1.0 (2^-14; ideal -1) */
         + ((int32_t)(-INT16_C(1)) * st->xhat_1_res) /* -L[1] (low word) = -2.0 (2^1; ideal -2.942804752) */
         + ((int32_t)(-INT16_C(8)) * st->xi_res); /* -1 (low word) = -1.0 (2^-3; ideal -1) */
-    const int16_t u = ctrlgen_clamp_i16(ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)), (-INT16_C(20480)), INT16_C(20480)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14; limits [-10.0, 10.0] in Q4.11 */
+    const int16_t u = ctrlgen_clamp_i16(ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)), (-INT16_C(20480)), INT16_C(20480)); /* 2^-25 -> Q4.11: add 8192 (half an LSB), shift right 14; limits [-10.0, 10.0] in Q4.11 */
 
     /* zhat = Phi_z zhat + Gamma_z u + K (y - C_z zhat) */
     acc = (int32_t)st->xhat_0_res /* rounding-error feedback: what the last step's rounding dropped */
@@ -74,7 +74,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(115) * u) /* Gamma_z[0] = 0.0017547607421875 (2^-16; ideal 0.001754943044) */
         + ((int32_t)INT16_C(16658) * in->y1) /* K[0][0] = 1.0167236328125 (2^-14; ideal 1.01674051) */
         + ((int32_t)(-INT16_C(325)) * in->y2); /* K[0][1] = -0.01983642578125 (2^-14; ideal -0.01985598388) */
-    const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xhat_0_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
     const int16_t xhat_0_res_next = ctrlgen_res_i16(acc, xhat_0_next, 14u); /* residue, 2^-27: acc - xhat_0_next 2^14, fed back next step */
     st->xhat_0_res = xhat_0_res_next;
 
@@ -87,7 +87,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(525) * u) /* Gamma_z[1] = 0.016021728515625 (2^-15; ideal 0.01602901547) */
         + ((int32_t)INT16_C(14925) * in->y1) /* K[1][0] = 1.8218994140625 (2^-13; ideal 1.821917359) */
         + ((int32_t)(-INT16_C(1227)) * in->y2); /* K[1][1] = -0.1497802734375 (2^-13; ideal -0.1498025402) */
-    const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-26 -> Q1.14: add 2048 (half an LSB), shift right 12 */
+    const int16_t xhat_1_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 12u)); /* 2^-26 -> Q1.14: add 2048 (half an LSB), shift right 12 */
     const int16_t xhat_1_res_next = ctrlgen_res_i16(acc, xhat_1_next, 12u); /* residue, 2^-26: acc - xhat_1_next 2^12, fed back next step */
     st->xhat_1_res = xhat_1_res_next;
 
@@ -100,7 +100,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(1) * u) /* Gamma_z[2] = 7.62939453125e-06 (2^-17; ideal 7.527650303e-06) */
         + ((int32_t)INT16_C(2142) * in->y1) /* K[2][0] = 0.06536865234375 (2^-15; ideal 0.06537569709) */
         + ((int32_t)INT16_C(5386) * in->y2); /* K[2][1] = 0.16436767578125 (2^-15; ideal 0.1643816243) */
-    const int16_t xhat_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-28 -> Q2.13: add 16384 (half an LSB), shift right 15 */
+    const int16_t xhat_2_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 15u)); /* 2^-28 -> Q2.13: add 16384 (half an LSB), shift right 15 */
     const int16_t xhat_2_res_next = ctrlgen_res_i16(acc, xhat_2_next, 15u); /* residue, 2^-28: acc - xhat_2_next 2^15, fed back next step */
     st->xhat_2_res = xhat_2_res_next;
 
@@ -113,7 +113,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(17) * u) /* Gamma_z[3] = 0.00012969970703125 (2^-17; ideal 0.0001318126461) */
         + ((int32_t)INT16_C(10620) * in->y1) /* K[3][0] = 0.3240966796875 (2^-15; ideal 0.3240662924) */
         + ((int32_t)INT16_C(599) * in->y2); /* K[3][1] = 0.018280029296875 (2^-15; ideal 0.0182950896) */
-    const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
+    const int16_t xhat_3_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-28 -> Q1.14: add 8192 (half an LSB), shift right 14 */
     const int16_t xhat_3_res_next = ctrlgen_res_i16(acc, xhat_3_next, 14u); /* residue, 2^-28: acc - xhat_3_next 2^14, fed back next step */
     st->xhat_3 = xhat_3_next;
     st->xhat_3_res = xhat_3_res_next;
@@ -124,7 +124,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(2048) * st->xi) /* Phi_z[4][4] - (K C_z)[4][4] = 1.0 (2^-11; ideal 1) */
         + ((int32_t)INT16_C(15830) * in->y1) /* K[4][0] = 30.91796875 (2^-9; ideal 30.91752931) */
         + ((int32_t)(-INT16_C(1386)) * in->y2); /* K[4][1] = -2.70703125 (2^-9; ideal -2.707400658) */
-    const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(1024), 11u)); /* 2^-22 -> Q4.11: add 1024 (half an LSB), shift right 11 */
+    const int16_t xi_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 11u)); /* 2^-22 -> Q4.11: add 1024 (half an LSB), shift right 11 */
     const int16_t xi_res_next = ctrlgen_res_i16(acc, xi_next, 11u); /* residue, 2^-22: acc - xi_next 2^11, fed back next step */
     st->xi = xi_next;
     st->xi_res = xi_res_next;
@@ -136,7 +136,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(26926) * st->xm_1) /* Phi_m[0][1] = 0.2054290771484375 (2^-17; ideal 0.2054320254) */
         + ((int32_t)INT16_C(1518) * in->r) /* Gamma_m[0] = 0.0014476776123046875 (2^-20; ideal 0.001447775463) */
         + ((int32_t)INT16_C(2) * st->xm_1_res); /* Phi_m[0][1] (low word) = 0.25 (2^-3; ideal 0.2054320254) */
-    const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
+    const int16_t dxm_0 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
     const int16_t dxm_0_res_next = ctrlgen_res_i16(acc, dxm_0, 15u); /* residue, 2^-33: acc - dxm_0 2^15, fed back next step */
     st->dxm_0_res = dxm_0_res_next;
 
@@ -146,7 +146,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(13737) * in->r) /* Gamma_m[1] = 0.013100624084472656 (2^-20; ideal 0.01310069373) */
         + ((int32_t)(-INT16_C(1)) * st->xm_0_res) /* Phi_m[1][0] (low word) = -0.015625 (2^-6; ideal -0.01310069373) */
         + ((int32_t)(-INT16_C(1)) * st->xm_1_res); /* Phi_m[1][1] - 1 (low word) = -0.125 (2^-3; ideal -0.1052032967) */
-    const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
+    const int16_t dxm_1 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-33 -> Q-4.19: add 8192 (half an LSB), shift right 14 */
     const int16_t dxm_1_res_next = ctrlgen_res_i16(acc, dxm_1, 14u); /* residue, 2^-33: acc - dxm_1 2^14, fed back next step */
     st->dxm_1_res = dxm_1_res_next;
 
@@ -160,7 +160,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(26695) * st->xm_3) /* Phi_m[2][3] = 0.20366668701171875 (2^-17; ideal 0.203663104) */
         + ((int32_t)INT16_C(1) * in->r) /* Gamma_m[2] = 9.5367431640625e-07 (2^-20; ideal 1.407578818e-06) */
         + ((int32_t)INT16_C(2) * st->xm_3_res); /* Phi_m[2][3] (low word) = 0.25 (2^-3; ideal 0.203663104) */
-    const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(16384), 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
+    const int16_t dxm_2 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 15u)); /* 2^-33 -> Q-3.18: add 16384 (half an LSB), shift right 15 */
     const int16_t dxm_2_res_next = ctrlgen_res_i16(acc, dxm_2, 15u); /* residue, 2^-33: acc - dxm_2 2^15, fed back next step */
     st->dxm_2_res = dxm_2_res_next;
 
@@ -174,7 +174,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
         + ((int32_t)INT16_C(2) * st->xm_0_res) /* Phi_m[3][0] (low word) = 0.0625 (2^-5; ideal 0.04734650431) */
         + ((int32_t)(-INT16_C(2)) * st->xm_2_res) /* Phi_m[3][2] (low word) = -0.0625 (2^-5; ideal -0.0473708742) */
         + ((int32_t)(-INT16_C(1)) * st->xm_3_res); /* Phi_m[3][3] - 1 (low word) = -0.25 (2^-2; ideal -0.2020301618) */
-    const int16_t dxm_3 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-32 -> Q-5.20: add 2048 (half an LSB), shift right 12 */
+    const int16_t dxm_3 = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 12u)); /* 2^-32 -> Q-5.20: add 2048 (half an LSB), shift right 12 */
     const int16_t dxm_3_res_next = ctrlgen_res_i16(acc, dxm_3, 12u); /* residue, 2^-32: acc - dxm_3 2^12, fed back next step */
     st->dxm_3_res = dxm_3_res_next;
 
@@ -182,7 +182,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     acc = (int32_t)st->xm_0_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_0) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(512) * dxm_0); /* 1 = 1.0 (2^-9; ideal 1) */
-    const int16_t xm_0_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_0_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
     const int16_t xm_0_res_next = ctrlgen_res_i16(acc, xm_0_next, 14u); /* residue, 2^-27: acc - xm_0_next 2^14, fed back next step */
     st->xm_0 = xm_0_next;
     st->xm_0_res = xm_0_res_next;
@@ -190,7 +190,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     acc = (int32_t)st->xm_1_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_1) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(2048) * dxm_1); /* 1 = 1.0 (2^-11; ideal 1) */
-    const int16_t xm_1_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_1_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
     const int16_t xm_1_res_next = ctrlgen_res_i16(acc, xm_1_next, 14u); /* residue, 2^-30: acc - xm_1_next 2^14, fed back next step */
     st->xm_1 = xm_1_next;
     st->xm_1_res = xm_1_res_next;
@@ -198,7 +198,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     acc = (int32_t)st->xm_2_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_2) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(512) * dxm_2); /* 1 = 1.0 (2^-9; ideal 1) */
-    const int16_t xm_2_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_2_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-27 -> Q2.13: add 8192 (half an LSB), shift right 14 */
     const int16_t xm_2_res_next = ctrlgen_res_i16(acc, xm_2_next, 14u); /* residue, 2^-27: acc - xm_2_next 2^14, fed back next step */
     st->xm_2 = xm_2_next;
     st->xm_2_res = xm_2_res_next;
@@ -206,7 +206,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     acc = (int32_t)st->xm_3_res /* rounding-error feedback: what the last step's rounding dropped */
         + ((int32_t)INT16_C(16384) * st->xm_3) /* 1 = 1.0 (2^-14; ideal 1) */
         + ((int32_t)INT16_C(1024) * dxm_3); /* 1 = 1.0 (2^-10; ideal 1) */
-    const int16_t xm_3_next = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
+    const int16_t xm_3_next = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-30 -> Q-1.16: add 8192 (half an LSB), shift right 14 */
     const int16_t xm_3_res_next = ctrlgen_res_i16(acc, xm_3_next, 14u); /* residue, 2^-30: acc - xm_3_next 2^14, fed back next step */
     st->xm_3 = xm_3_next;
     st->xm_3_res = xm_3_res_next;
