@@ -433,3 +433,43 @@ def test_both_int16_saturations_are_exact(tmp_path, minmax):
         ["./check"], cwd=tmp_path, input="".join(f"{x}\n" for x in xs), capture_output=True, text=True, check=True
     )
     assert [int(v) for v in out.stdout.split()] == [min(max(x, -(2**15)), 2**15 - 1) for x in xs]
+
+
+_ROUND_CHECK = r"""
+#include <stdio.h>
+#include "ctrlgen_fixed.h"
+int main(void)
+{
+    long x;
+    unsigned s;
+    while (scanf("%ld %u", &x, &s) == 2) {
+        printf("%ld\n", (long)ctrlgen_round_i32((int32_t)x, s));
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("halves", [0, 1])
+def test_both_int32_roundings_are_floor_of_x_plus_half(tmp_path, halves):
+    """ctrlgen_round_i32 in either form (the half-LSB constant; ARMv6-M's floor((floor(x / 2^(s-1))
+    + 1) / 2)) is floor((x + 2^(s-1)) / 2^s), host build with UBSan: every shift, at the extremes
+    where x + 2^(s-1) fits int32, around 0 and around the rounding boundaries."""
+    import subprocess
+
+    (tmp_path / "ctrlgen_fixed.h").write_text((T.GENERATED / "int16" / "ctrlgen_fixed.h").read_text())
+    (tmp_path / "check.c").write_text(_ROUND_CHECK)
+    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-O2", f"-DCTRLGEN_ROUND_HALVES={halves}"]
+    ubsan = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]
+    subprocess.run(["gcc", *flags, *ubsan, "check.c", "-o", "check"], cwd=tmp_path, check=True)
+    cases = []
+    for s in range(1, 32):
+        half = 1 << (s - 1)
+        edges = [-(2**31), 2**31 - 1 - half, *range(-3, 4)]
+        edges += [k * (1 << s) + d - half for k in (-5, -1, 0, 1, 7) for d in (-1, 0, 1)]
+        cases += [(x, s) for x in edges if -(2**31) <= x <= 2**31 - 1 - half]
+    out = subprocess.run(
+        ["./check"], cwd=tmp_path, input="".join(f"{x} {s}\n" for x, s in cases), capture_output=True, text=True, check=True
+    )
+    assert [int(v) for v in out.stdout.split()] == [(x + (1 << (s - 1))) >> s for x, s in cases]
+    assert len(cases) > 31 * 20
