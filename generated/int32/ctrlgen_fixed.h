@@ -92,7 +92,8 @@ static inline int32_t ctrlgen_round_i32(int32_t x, unsigned s)
 #if CTRLGEN_ROUND_HALVES
     return ctrlgen_asr_i32(ctrlgen_asr_i32(x, s - 1u) + 1, 1u);
 #else
-    return ctrlgen_asr_i32(x + (int32_t)((uint32_t)1 << (s - 1u)), s);
+    const uint32_t half = (uint32_t)1 << (s - 1u);
+    return ctrlgen_asr_i32(x + (int32_t)half, s);
 #endif
 }
 
