@@ -38,7 +38,8 @@ def highlight(text: str, plan=None, page_id: str = "c") -> tuple[str, dict[str, 
         for cls, part in toks:
             esc = html.escape(part, quote=False)
             span = f'<span class="{cls}">{esc}</span>' if cls else esc
-            link = links.get(abs(int(part))) if part.lstrip("-").isdigit() else None
+            # (an exponent token links once: the first "30u" of ctrlgen_pow2_half_i64(x, 30u, 30u))
+            link = links.get(abs(int(part))) if part.lstrip("-").isdigit() else links.pop(part, None)
             if link is not None:
                 span = f'<a class="coef" href="{link.href}" title="{html.escape(link.title)}">{span}</a>'
             body.append(span)
