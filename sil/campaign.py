@@ -147,9 +147,13 @@ def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True) -> di
         if todo:
             saved = {k: os.environ.get(k) for k in _WORKER_ENV}
             os.environ.update(_WORKER_ENV)
+            # the workers start with Ctrl-C ignored (an interpreter that starts so keeps it so):
+            # one that met it while starting, before its initializer, printed a traceback
+            sigint = signal.signal(signal.SIGINT, signal.SIG_IGN)
             try:
                 pool = multiprocessing.get_context("spawn").Pool(jobs, initializer=_quiet_worker, initargs=(c,))
             finally:
+                signal.signal(signal.SIGINT, sigint)
                 for k, v in saved.items():
                     if v is None:
                         os.environ.pop(k)
