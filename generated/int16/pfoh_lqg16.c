@@ -79,7 +79,7 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
         + ((int32_t)INT16_C(7) * st->xhat_3) /* Phi_E[0][3] = 0.0008544921875 (2^-13; ideal 0.0009113775869) */
         + ((int32_t)INT16_C(76) * st->xi) /* Phi_E[0][4] = 0.00115966796875 (2^-16; ideal 0.001159674793) */
         + ((int32_t)INT16_C(31480) * in->y1) /* Gamma_E[0][0] (y1) = 1.92138671875 (2^-14; ideal 1.92134669) */
-        + ((int32_t)(-INT16_C(600)) * in->y2) /* Gamma_E[0][1] (y2) = -0.03662109375 (2^-14; ideal -0.03660525184) */
+        + ((int32_t)(-INT16_C(600)) * in->y2) /* Gamma_E[0][1] (y2) = -0.03662109375 (2^-14; ideal -0.03660525185) */
         + ((int32_t)INT16_C(76) * st->u_k) /* Gamma_E[0][2] (u) = 0.00115966796875 (2^-16; ideal 0.001159674793) */
         + ((int32_t)INT16_C(3) * st->xm_0) /* Gamma_E[0][5] (x^m1) = 0.00018310546875 (2^-14; ideal 0.0002080289398) */
         + ((int32_t)INT16_C(4) * st->xm_2) /* Gamma_E[0][7] (x^m3) = 0.000244140625 (2^-14; ideal 0.000235634101) */
@@ -98,16 +98,16 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
     st->gs_1_res = gs_1_res_next;
 
     /* the parts of xp_1's coefficients below their coarse integers */
-    acc = ((int32_t)INT16_C(8326) * st->xhat_0) /* Phi_E[1][0] (fine part) = 0.00024813413619995117 (2^-25; ideal 0.0002481275007) */
-        + ((int32_t)INT16_C(1172) * st->xhat_1) /* Phi_E[1][1] (fine part) = 6.985664367675781e-05 (2^-24; ideal 6.988163416e-05) */
-        + ((int32_t)INT16_C(3819) * st->xhat_2) /* Phi_E[1][2] (fine part) = 0.0001138150691986084 (2^-25; ideal 0.0001138244713) */
-        + ((int32_t)(-INT16_C(4525)) * st->xhat_3) /* Phi_E[1][3] (fine part) = -0.0002697110176086426 (2^-24; ideal -0.000269734691) */
-        + ((int32_t)INT16_C(2805) * st->xi) /* Phi_E[1][4] (fine part) = 2.0898878574371338e-05 (2^-27; ideal 2.090184019e-05) */
-        + ((int32_t)(-INT16_C(4819)) * in->y1) /* Gamma_E[1][0] (y1) (fine part) = -0.0001436173915863037 (2^-25; ideal -0.0001436155471) */
-        + ((int32_t)INT16_C(705) * in->y2) /* Gamma_E[1][1] (y2) (fine part) = 2.1010637283325195e-05 (2^-25; ideal 2.099663202e-05) */
-        + ((int32_t)INT16_C(2805) * st->u_k) /* Gamma_E[1][2] (u) (fine part) = 2.0898878574371338e-05 (2^-27; ideal 2.090184019e-05) */
-        + ((int32_t)(-INT16_C(2200)) * st->xm_0) /* Gamma_E[1][5] (x^m1) (fine part) = -6.556510925292969e-05 (2^-25; ideal -6.555891383e-05) */
-        + ((int32_t)(-INT16_C(5831)) * st->xm_2); /* Gamma_E[1][7] (x^m3) (fine part) = -0.00017377734184265137 (2^-25; ideal -0.0001737741432) */
+    acc = ((int32_t)INT16_C(8326) * st->xhat_0) /* Phi_E[1][0] (fine part) = 0.00024813413619995117 (2^-25; ideal 0.000248128) */
+        + ((int32_t)INT16_C(1172) * st->xhat_1) /* Phi_E[1][1] (fine part) = 6.985664367675781e-05 (2^-24; ideal 6.98816e-05) */
+        + ((int32_t)INT16_C(3819) * st->xhat_2) /* Phi_E[1][2] (fine part) = 0.0001138150691986084 (2^-25; ideal 0.0001138245) */
+        + ((int32_t)(-INT16_C(4525)) * st->xhat_3) /* Phi_E[1][3] (fine part) = -0.0002697110176086426 (2^-24; ideal -0.00026973469) */
+        + ((int32_t)INT16_C(2805) * st->xi) /* Phi_E[1][4] (fine part) = 2.0898878574371338e-05 (2^-27; ideal 2.090184e-05) */
+        + ((int32_t)(-INT16_C(4819)) * in->y1) /* Gamma_E[1][0] (y1) (fine part) = -0.0001436173915863037 (2^-25; ideal -0.000143616) */
+        + ((int32_t)INT16_C(705) * in->y2) /* Gamma_E[1][1] (y2) (fine part) = 2.1010637283325195e-05 (2^-25; ideal 2.09966e-05) */
+        + ((int32_t)INT16_C(2805) * st->u_k) /* Gamma_E[1][2] (u) (fine part) = 2.0898878574371338e-05 (2^-27; ideal 2.090184e-05) */
+        + ((int32_t)(-INT16_C(2200)) * st->xm_0) /* Gamma_E[1][5] (x^m1) (fine part) = -6.556510925292969e-05 (2^-25; ideal -6.5558914e-05) */
+        + ((int32_t)(-INT16_C(5831)) * st->xm_2); /* Gamma_E[1][7] (x^m3) (fine part) = -0.00017377734184265137 (2^-25; ideal -0.000173774143) */
     const int16_t xp_1_fine = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 13u)); /* 2^-38 -> Q-10.25: add 4096 (half an LSB), shift right 13 */
 
     acc = (int32_t)st->xp_1_res /* rounding-error feedback: what the last step's rounding dropped */

@@ -39,8 +39,8 @@
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
  *   |u - u_float| <= 0.07196 (147.4 LSB of u), |y1 - y1_float| <= 0.002029,
- *   |y2 - y2_float| <= 0.002163. Quantizing the coefficients moves u by at most 0.005533 and
- *   y2 by at most 0.0008569 from the ideal design.
+ *   |y2 - y2_float| <= 0.002163. Quantizing the coefficients moves u by at most 0.00554 and
+ *   y2 by at most 0.000857 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.4881+1.1363i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8468+9.0822i, -0.6929+11.4465i, -17.6159, -28.8781, -25.2775+45.4359i, 23 at |z| < 1e-6.
  *   Note: xp_2: coefficient Gamma_E[2][5] (x^m1) = 5.35e-07 rounds to 0 and is dropped.
  *   Note: xp_2: coefficient Gamma_E[2][7] (x^m3) = 6.06e-07 rounds to 0 and is dropped.
@@ -51,7 +51,7 @@
  *   Note: xhat_2_next: the correction Gamma1[2]/h (u_limited - u) rounds to 0: with the limit engaged it is lost.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 5.81e-16.
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains in floating point: |r -> y2 - 1| < 1e-09, |load -> y2| < 1e-09.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 22 assignment(s): uff, gs_0, xp_0, gs_1, xp_1, xp_2, gs_3, xp_3, xi_next, ufb_lin, v, xhat_0_next, xhat_1_next, xhat_3_next, dxm_0, dxm_1, dxm_2, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
  *   Two-part coefficients: xp_1 adds the fine sum xp_1_fine (10 terms, accumulator Q.38 against xp_1's Q.25), so its coefficients carry the bits of two integers.
  *   Realization choice: no offset-free candidate's bound on y2 meets fixed.max_error_y = 1e-06; the most accurate is used (bound on y2 0.00302).
@@ -289,15 +289,15 @@ static inline void pfoh_lqg16_init_at(pfoh_lqg16_state *st, int16_t r, int16_t y
         + ((int32_t)INT16_C(13942) * y2); /* 1.701904296875 (ideal 1.701845549) */
     st->ufb = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(2048), 12u)); /* 2^-12 -> Q1.14, |acc| < 2^30.7 */
     acc = ((int32_t)INT16_C(18920) * r) /* 1.15478515625 (ideal 1.154764233) */
-        + ((int32_t)(-INT16_C(6402)) * y1) /* -0.3907470703125 (ideal -0.3907634404) */
+        + ((int32_t)(-INT16_C(6402)) * y1) /* -0.3907470703125 (ideal -0.3907634406) */
         + ((int32_t)INT16_C(3867) * y2); /* 0.23602294921875 (ideal 0.2359992075) */
     st->xm_0 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^29.83 */
     acc = ((int32_t)INT16_C(7839) * r) /* 0.014951705932617188 (ideal 0.01495211441) */
-        + ((int32_t)(-INT16_C(19793)) * y1) /* -0.03775215148925781 (ideal -0.03775251915) */
+        + ((int32_t)(-INT16_C(19793)) * y1) /* -0.03775215148925781 (ideal -0.03775251914) */
         + ((int32_t)INT16_C(11954) * y2); /* 0.022800445556640625 (ideal 0.02280040473) */
     st->xm_1 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(32768), 16u)); /* 2^-16 -> Q-1.16, |acc| < 2^30.27 */
     acc = ((int32_t)INT16_C(18021) * r) /* 1.09991455078125 (ideal 1.09992952) */
-        + ((int32_t)(-INT16_C(4134)) * y1) /* -0.2523193359375 (ideal -0.2523115475) */
+        + ((int32_t)(-INT16_C(4134)) * y1) /* -0.2523193359375 (ideal -0.2523115477) */
         + ((int32_t)INT16_C(2497) * y2); /* 0.15240478515625 (ideal 0.1523820274) */
     st->xm_2 = ctrlgen_sat_i16(ctrlgen_asr_i32(acc + INT32_C(8192), 14u)); /* 2^-14 -> Q2.13, |acc| < 2^29.59 */
     acc = ((int32_t)INT16_C(11094) * r) /* 0.0006612539291381836 (ideal 0.0006612689965) */

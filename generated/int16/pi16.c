@@ -36,11 +36,11 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
     const int16_t u = ctrlgen_clamp_i16(v, (-INT16_C(20480)), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
     /* the parts of I_next's coefficients below their coarse integers */
-    acc = ((int32_t)(-INT16_C(16442)) * in->r) /* bi (fine part) = -0.0009800195693969727 (2^-24; ideal -0.0009800316156) */
-        + ((int32_t)INT16_C(16442) * in->y); /* -bi (fine part) = 0.0009800195693969727 (2^-24; ideal 0.0009800316156) */
+    acc = ((int32_t)(-INT16_C(16442)) * in->r) /* bi (fine part) = -0.0009800195693969727 (2^-24; ideal -0.000980031616) */
+        + ((int32_t)INT16_C(16442) * in->y); /* -bi (fine part) = 0.0009800195693969727 (2^-24; ideal 0.000980031616) */
     if (u != v) { /* the limit is active (else these terms cancel exactly) */
-        acc += ((int32_t)INT16_C(8274) * u) /* ao (fine part) = 0.000986337661743164 (2^-23; ideal 0.0009863897748) */
-            + ((int32_t)(-INT16_C(8274)) * v); /* -ao (fine part) = -0.000986337661743164 (2^-23; ideal -0.0009863897748) */
+        acc += ((int32_t)INT16_C(8274) * u) /* ao (fine part) = 0.000986337661743164 (2^-23; ideal 0.000986389775) */
+            + ((int32_t)(-INT16_C(8274)) * v); /* -ao (fine part) = -0.000986337661743164 (2^-23; ideal -0.000986389775) */
     }
     const int16_t I_fine = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-34 -> Q-5.20: add 8192 (half an LSB), shift right 14 */
 

@@ -31,13 +31,13 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.001465 (3 LSB of u), |y1 - y1_float| <= 0.00223,
- *   |y2 - y2_float| <= 0.002238. Quantizing the coefficients moves u by at most 8.997e-05 and
- *   y2 by at most 0.0001731 from the ideal design.
+ *   |u - u_float| <= 0.001465 (3 LSB of u), |y1 - y1_float| <= 0.002231,
+ *   |y2 - y2_float| <= 0.002239. Quantizing the coefficients moves u by at most 9e-05 and
+ *   y2 by at most 0.000174 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -0.6402, -0.3153+0.5630i, -0.6568+11.4125i, 2 at |z| < 1e-6.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -9.83e-21.
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains in floating point: |r -> y2 - 1| < 1e-09, |load -> y2| < 1e-09.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
  *   Two-part coefficients: I_next adds the fine sum I_fine (4 terms, accumulator Q.34 against I_next's Q.25), so its coefficients carry the bits of two integers.
  *   Read as double words (state + residue) wherever they are read: I.

@@ -38,11 +38,11 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
     const int16_t u = ctrlgen_clamp_i16(v, (-INT16_C(20480)), INT16_C(20480)); /* exact copy (Q4.11); limits [-10.0, 10.0] in Q4.11 */
 
     /* the parts of I_next's coefficients below their coarse integers */
-    acc = ((int32_t)INT16_C(12929) * in->r) /* bi (fine part) = 0.00019265711307525635 (2^-26; ideal 0.0001926609703) */
-        + ((int32_t)(-INT16_C(12929)) * in->y); /* -bi (fine part) = -0.00019265711307525635 (2^-26; ideal -0.0001926609703) */
+    acc = ((int32_t)INT16_C(12929) * in->r) /* bi (fine part) = 0.00019265711307525635 (2^-26; ideal 0.00019266097) */
+        + ((int32_t)(-INT16_C(12929)) * in->y); /* -bi (fine part) = -0.00019265711307525635 (2^-26; ideal -0.00019266097) */
     if (u != v) { /* the limit is active (else these terms cancel exactly) */
-        acc += ((int32_t)INT16_C(10552) * u) /* ao (fine part) = 7.861852645874023e-05 (2^-27; ideal 7.861819828e-05) */
-            + ((int32_t)(-INT16_C(10552)) * v); /* -ao (fine part) = -7.861852645874023e-05 (2^-27; ideal -7.861819828e-05) */
+        acc += ((int32_t)INT16_C(10552) * u) /* ao (fine part) = 7.861852645874023e-05 (2^-27; ideal 7.86182e-05) */
+            + ((int32_t)(-INT16_C(10552)) * v); /* -ao (fine part) = -7.861852645874023e-05 (2^-27; ideal -7.86182e-05) */
     }
     const int16_t I_fine = ctrlgen_sat_i16(ctrlgen_round_i32(acc, 14u)); /* 2^-38 -> Q-9.24: add 8192 (half an LSB), shift right 14 */
 

@@ -31,14 +31,14 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.008513 (17.43 LSB of u), |y1 - y1_float| <= 0.001177,
- *   |y2 - y2_float| <= 0.001311. Quantizing the coefficients moves u by at most 0.002048 and
- *   y2 by at most 0.0009329 from the ideal design.
+ *   |u - u_float| <= 0.008514 (17.44 LSB of u), |y1 - y1_float| <= 0.001177,
+ *   |y2 - y2_float| <= 0.001311. Quantizing the coefficients moves u by at most 0.00205 and
+ *   y2 by at most 0.000933 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.3109, -0.4487+2.1900i, -0.2150+11.0824i, -334.0986, 2 at |z| < 1e-6.
  *   Note: v: coefficient 1 (low word) = 1 rounds to 0 and is dropped.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains in floating point: |r -> y2 - 1| < 1e-09, |load -> y2| < 1e-09.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 2 assignment(s): v, I_next.
  *   Two-part coefficients: I_next adds the fine sum I_fine (4 terms, accumulator Q.38 against I_next's Q.25), so its coefficients carry the bits of two integers.
  *   Realization choice: no offset-free candidate's bound on y2 meets fixed.max_error_y = 1e-06; the most accurate is used (bound on y2 0.00224).

@@ -92,7 +92,7 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
     st->xhat_1_res = xhat_1_res_next;
 
     acc = (int32_t)st->xhat_2_res /* rounding-error feedback: what the last step's rounding dropped */
-        + ((int32_t)(-INT16_C(1314)) * st->xhat_0) /* Phi_z[2][0] - (K C_z)[2][0] = -0.04010009765625 (2^-15; ideal -0.04010449666) */
+        + ((int32_t)(-INT16_C(1314)) * st->xhat_0) /* Phi_z[2][0] - (K C_z)[2][0] = -0.04010009765625 (2^-15; ideal -0.04010449665) */
         + ((int32_t)INT16_C(30) * st->xhat_1) /* Phi_z[2][1] - (K C_z)[2][1] = 0.0018310546875 (2^-14; ideal 0.001826079374) */
         + ((int32_t)INT16_C(26554) * st->xhat_2) /* Phi_z[2][2] - (K C_z)[2][2] = 0.81036376953125 (2^-15; ideal 0.8103471752) */
         + ((int32_t)INT16_C(3618) * st->xhat_3) /* Phi_z[2][3] - (K C_z)[2][3] = 0.2208251953125 (2^-14; ideal 0.220841653) */

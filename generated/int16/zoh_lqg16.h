@@ -32,9 +32,9 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 0.02359 (48.32 LSB of u), |y1 - y1_float| <= 0.002314,
- *   |y2 - y2_float| <= 0.002353. Quantizing the coefficients moves u by at most 0.003053 and
- *   y2 by at most 0.0005175 from the ideal design.
+ *   |u - u_float| <= 0.0236 (48.32 LSB of u), |y1 - y1_float| <= 0.002315,
+ *   |y2 - y2_float| <= 0.002354. Quantizing the coefficients moves u by at most 0.00306 and
+ *   y2 by at most 0.000518 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.4864+1.1375i, -2.0000+0.0059i, -3.9999+0.0301i, -3.8799+9.0697i, -0.6970+11.4474i, -20.0998, -9.6595+18.9059i, 13 at |z| < 1e-6.
  *   Note: u: coefficient C_m[0] + L[0] (low word) = -0.945 rounds to 0 and is dropped.
  *   Note: u: coefficient C_m[1] + L[1] (low word) = -5.73 rounds to 0 and is dropped.
@@ -50,7 +50,7 @@
  *   Note: dxm_3: coefficient Phi_m[3][1] (low word) = 0.00514 rounds to 0 and is dropped.
  *
  * Realization: difference+feedback
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -1.49e-16.
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains in floating point: |r -> y2 - 1| < 1e-09, |load -> y2| < 1e-09.
  *   Rounding-error feedback (the residue of each rounding is added back next step) on 13 assignment(s): xhat_0_next, xhat_1_next, xhat_2_next, xhat_3_next, xi_next, dxm_0, dxm_1, dxm_2, dxm_3, xm_0_next, xm_1_next, xm_2_next, xm_3_next.
  *   Read as double words (state + residue) wherever they are read: xhat_1, xi, xm_0, xm_1, xm_2, xm_3.
  *   Realization choice: no offset-free candidate's bound on y2 meets fixed.max_error_y = 1e-06; the most accurate is used (bound on y2 0.00287).

@@ -54,7 +54,7 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
         + CTRLGEN_MUL_I32((int64_t)INT32_C(253010), st->xm_2) /* Gamma_E[0][7] (x^m3) = 0.00023563392460346222 (2^-30; ideal 0.000235634101) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(2097152), gs_0) /* 1 = 1.0 (2^-21; ideal 1) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(2063030300), in->y1) /* Gamma_E[0][0] (y1) = 1.921346690505743 (2^-30; ideal 1.92134669) */
-        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(39304590)), in->y2); /* Gamma_E[0][1] (y2) = -0.03660525195300579 (2^-30; ideal -0.03660525184) */
+        + CTRLGEN_MUL_I32((int64_t)(-INT32_C(39304590)), in->y2); /* Gamma_E[0][1] (y2) = -0.03660525195300579 (2^-30; ideal -0.03660525185) */
     const int32_t xp_0 = ctrlgen_shift_sat_i32(acc + INT64_C(536870912), 30u); /* 2^-59 -> Q2.29: add 536870912 (half an LSB), shift right 30 */
 
     acc = CTRLGEN_MUL_I32((int64_t)INT32_C(119945706), st->ufb) /* Gamma_E[1][3] (u_fb) = 0.0034908794914372265 (2^-35; ideal 0.003490879486) */

@@ -38,13 +38,13 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 1.267e-06 (170 LSB of u), |y1 - y1_float| <= 2.05e-07,
- *   |y2 - y2_float| <= 2.102e-07. Quantizing the coefficients moves u by at most 9.852e-08 and
- *   y2 by at most 2.712e-08 from the ideal design.
+ *   |u - u_float| <= 1.267e-06 (170.1 LSB of u), |y1 - y1_float| <= 2.05e-07,
+ *   |y2 - y2_float| <= 2.103e-07. Quantizing the coefficients moves u by at most 9.86e-08 and
+ *   y2 by at most 2.72e-08 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.4878+1.1387i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8460+9.0827i, -0.6942+11.4476i, -17.6058, -28.8820, -25.2685+45.4434i, 1 at |z| < 1e-6.
  *
  * Realization: difference
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 -1.52e-16.
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains in floating point: |r -> y2 - 1| < 1e-09, |load -> y2| < 1e-09.
  *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 1.768), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 1.78), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 13.29), 1 bit(s) of precision beyond the declared signals' range.
@@ -235,7 +235,7 @@ static inline void pfoh_lqg32_init_at(pfoh_lqg32_state *st, int32_t r, int32_t y
         + ((int64_t)INT32_C(911749622) * y2); /* 1.6982660107314587 (ideal 1.69826601) */
     st->ufb = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(134217728), 28u)); /* 2^-28 -> Q1.30, |acc| < 2^62.69 */
     acc = ((int64_t)INT32_C(1238313243) * r) /* 1.1532690776512027 (ideal 1.153269078) */
-        + ((int64_t)(-INT32_C(415527625)) * y1) /* -0.3869902575388551 (ideal -0.3869902576) */
+        + ((int64_t)(-INT32_C(415527625)) * y1) /* -0.3869902575388551 (ideal -0.3869902577) */
         + ((int64_t)INT32_C(250956206) * y2); /* 0.2337211798876524 (ideal 0.23372118) */
     st->xm_0 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q2.29, |acc| < 2^61.83 */
     acc = ((int64_t)INT32_C(515661417) * r) /* 0.015007722453447059 (ideal 0.01500772245) */
@@ -243,11 +243,11 @@ static inline void pfoh_lqg32_init_at(pfoh_lqg32_state *st, int32_t r, int32_t y
         + ((int64_t)INT32_C(786336009) * y2); /* 0.022885389887960628 (ideal 0.02288538988) */
     st->xm_1 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(2147483648), 32u)); /* 2^-32 -> Q-1.32, |acc| < 2^62.28 */
     acc = ((int64_t)INT32_C(1179289665) * r) /* 1.0982990870252252 (ideal 1.098299087) */
-        + ((int64_t)(-INT32_C(266498546)) * y1) /* -0.24819611199200153 (ideal -0.2481961115) */
+        + ((int64_t)(-INT32_C(266498546)) * y1) /* -0.24819611199200153 (ideal -0.2481961116) */
         + ((int64_t)INT32_C(160950704) * y2); /* 0.1498970240354538 (ideal 0.1498970244) */
     st->xm_2 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(536870912), 30u)); /* 2^-30 -> Q2.29, |acc| < 2^61.58 */
     acc = ((int64_t)INT32_C(734385556) * r) /* 0.0006679197722405661 (ideal 0.0006679197719) */
-        + ((int64_t)(-INT32_C(1854255664)) * y1) /* -0.001686435702140443 (ideal -0.001686435703) */
+        + ((int64_t)(-INT32_C(1854255663)) * y1) /* -0.0016864357012309483 (ideal -0.001686435702) */
         + ((int64_t)INT32_C(1119870108) * y2); /* 0.001018515929899877 (ideal 0.00101851593) */
     st->xm_3 = ctrlgen_sat_i32(ctrlgen_asr_i64(acc + INT64_C(68719476736), 37u)); /* 2^-37 -> Q-1.32, |acc| < 2^62.79 */
 }

@@ -31,13 +31,13 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 3.206e-07 (43.03 LSB of u), |y1 - y1_float| <= 1.167e-07,
- *   |y2 - y2_float| <= 1.22e-07. Quantizing the coefficients moves u by at most 4.972e-08 and
- *   y2 by at most 2.044e-08 from the ideal design.
+ *   |u - u_float| <= 3.207e-07 (43.04 LSB of u), |y1 - y1_float| <= 1.168e-07,
+ *   |y2 - y2_float| <= 1.221e-07. Quantizing the coefficients moves u by at most 4.98e-08 and
+ *   y2 by at most 2.05e-08 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.3112, -0.4485+2.1898i, -0.2149+11.0825i, -334.0976.
  *
  * Realization: direct
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains in floating point: |r -> y2 - 1| < 1e-09, |load -> y2| < 1e-09.
  *   Authority: I covers any load the output limits can balance (|I| <= 15.21), 1 bit(s) of precision beyond the declared signals' range.
  *   Authority: y covers any load the output limits can balance (|y| <= 6.33), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: y_old covers any load the output limits can balance (|y_old| <= 6.33), 0 bit(s) of precision beyond the declared signals' range.

@@ -63,7 +63,7 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
         + CTRLGEN_MUL_I32((int64_t)(-INT32_C(80424626)), in->y2); /* K[1][1] = -0.1498025394976139 (2^-29; ideal -0.1498025402) */
     const int32_t xhat_1_next = ctrlgen_shift_sat_i32(acc + INT64_C(134217728), 28u); /* 2^-58 -> Q1.30: add 134217728 (half an LSB), shift right 28 */
 
-    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(86123751)), st->xhat_0) /* Phi_z[2][0] - (K C_z)[2][0] = -0.040104496758431196 (2^-31; ideal -0.04010449666) */
+    acc = CTRLGEN_MUL_I32((int64_t)(-INT32_C(86123751)), st->xhat_0) /* Phi_z[2][0] - (K C_z)[2][0] = -0.040104496758431196 (2^-31; ideal -0.04010449665) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1960738), st->xhat_1) /* Phi_z[2][1] - (K C_z)[2][1] = 0.0018260795623064041 (2^-30; ideal 0.001826079374) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(1740207309), st->xhat_2) /* Phi_z[2][2] - (K C_z)[2][2] = 0.8103471756912768 (2^-31; ideal 0.8103471752) */
         + CTRLGEN_MUL_I32((int64_t)INT32_C(237126919), st->xhat_3) /* Phi_z[2][3] - (K C_z)[2][3] = 0.22084165271371603 (2^-30; ideal 0.220841653) */

@@ -32,13 +32,13 @@
  *   no variable saturates and the output limits never engage; the ranges below are proven by
  *   the l1 norm of the closed loop with the exact sampled plant, rounding included.
  *   Error bounds against the float controller with these coefficients, in closed loop:
- *   |u - u_float| <= 6.333e-07 (85 LSB of u), |y1 - y1_float| <= 1.251e-07,
- *   |y2 - y2_float| <= 1.292e-07. Quantizing the coefficients moves u by at most 5.14e-08 and
- *   y2 by at most 1.094e-08 from the ideal design.
+ *   |u - u_float| <= 6.333e-07 (85 LSB of u), |y1 - y1_float| <= 1.252e-07,
+ *   |y2 - y2_float| <= 1.293e-07. Quantizing the coefficients moves u by at most 5.15e-08 and
+ *   y2 by at most 1.1e-08 from the ideal design.
  *   Closed-loop poles with the quantized coefficients: -1.4882+1.1367i, -1.9999, -2.0001, -3.9999, -4.0001, -3.8795+9.0700i, -0.6974+11.4475i, -20.0756, -9.6679+18.9098i.
  *
  * Realization: difference
- *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains r -> y2 1, load -> y2 0.
+ *   Rest point: offset-free (proven in rational arithmetic on the integers: DC gain r -> y2 exactly 1, load -> y2 exactly 0); quantized loop DC gains in floating point: |r -> y2 - 1| < 1e-09, |load -> y2| < 1e-09.
  *   Authority: xhat_0 covers any load the output limits can balance (|xhat_0| <= 2.049), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xhat_2 covers any load the output limits can balance (|xhat_2| <= 2.097), 0 bit(s) of precision beyond the declared signals' range.
  *   Authority: xi covers any load the output limits can balance (|xi| <= 12.06), 2 bit(s) of precision beyond the declared signals' range.

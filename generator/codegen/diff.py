@@ -38,6 +38,16 @@ class FileDiff:
     integers: list[IntegerChange] = field(default_factory=list)
     formats: list[tuple[str, str, str]] = field(default_factory=list)
     """(variable, reference format, other format)"""
+    comments_only: bool = False
+    """Both texts are C and equal with their comments removed."""
+
+
+_COMMENT = re.compile(r"/\*.*?\*/|//[^\n]*", re.S)
+
+
+def _code(text: str) -> str:
+    """C text without comments and trailing blanks (what the compiler reads)."""
+    return "\n".join(line.rstrip() for line in _COMMENT.sub("", text).split("\n"))
 
 
 @dataclass
@@ -57,6 +67,16 @@ class TreeDiff:
     @property
     def clean(self) -> bool:
         return not self.files
+
+    def summary(self) -> str:
+        """One line: whether only comments differ, and how many integers and formats do."""
+        ints = sum(len(f.integers) for f in self.files)
+        fmts = sum(len(f.formats) for f in self.files)
+        code = [f.path for f in self.files if not f.comments_only and f.path != "manifest.json"]
+        n = len(self.files)
+        if not code:
+            return f"comments only: {ints} integers, {fmts} formats ({n} file(s) differ in comments and hashes)"
+        return f"code differs in {len(code)} file(s): {ints} integers, {fmts} formats ({n} file(s) differ in all)"
 
 
 def _formats(text: str) -> dict[str, str]:
@@ -146,6 +166,7 @@ def diff_trees(reference: dict[str, str], other: Path, design=None, plans: dict 
         fd.integers = _integer_changes(rel, a, b, plans.get(stem))
         fa, fb = _formats(ref), _formats(text)
         fd.formats = [(v, fa.get(v, "-"), fb.get(v, "-")) for v in sorted(set(fa) | set(fb)) if fa.get(v) != fb.get(v)]
+        fd.comments_only = rel.endswith((".c", ".h")) and _code(ref) == _code(text)
         files.append(fd)
     bounds = []
     for stem, plan in plans.items():
@@ -161,7 +182,7 @@ def format_diff(d: TreeDiff, max_lines: int = 40) -> str:
     """The diff as terminal text."""
     if d.clean:
         return f"{d.other}: identical to what the config generates\n"
-    out = []
+    out = [d.summary()]
     for f in d.files:
         out.append(f"{f.status} {f.path}")
         for c in f.integers:

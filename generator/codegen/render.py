@@ -11,6 +11,7 @@ import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field, replace
+from decimal import ROUND_CEILING, Decimal
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
@@ -49,14 +50,27 @@ def _r(x: float) -> str:
     return "inf" if math.isinf(x) else repr(float(x))
 
 
-def _ideal(x: float) -> str:
-    """A design value as text: 10 significant digits, so that the last-ulp differences between
-    numpy/scipy builds do not change the generated C (the integers are what is exact)."""
-    return _g(x, 10)
+def _ideal(x: float, whole: float | None = None) -> str:
+    """A design value as text: 10 significant digits (the design is a function of the config
+    alone, :mod:`ctrlgen.exact`, and holds more). A fine part of a two-part coefficient is the
+    difference of its ``whole`` coefficient and a coarse integer: it keeps the whole's 10
+    digits, not 10 of its own."""
+    digits = 10
+    if whole is not None and x != 0.0 and whole != 0.0:
+        digits = max(3, 10 - (math.floor(math.log10(abs(whole))) - math.floor(math.log10(abs(x)))))
+    return _g(x, min(digits, 10))
 
 
 def _g(x: float, digits: int = 6) -> str:
     return "inf" if math.isinf(x) else f"{x:.{digits}g}"
+
+
+def _up(x: float, digits: int) -> str:
+    """A bound as text: ``digits`` significant digits, rounded up (the text is still a bound)."""
+    if not math.isfinite(x) or x == 0.0:
+        return _g(x, digits)
+    step = Decimal(1).scaleb(math.floor(math.log10(abs(x))) - digits + 1)
+    return _g(float(Decimal(repr(float(x))).quantize(step, rounding=ROUND_CEILING)), digits)
 
 
 def _residue(pa, word: int, operand, prog) -> dict | None:
@@ -109,16 +123,15 @@ def context(plan: Plan) -> dict[str, Any]:
             "desc": prog.describe.get(v.removesuffix("_next"), ""),
         }
 
+    coarse = {t.source.removesuffix(" (coarse part)"): t.ideal for pa in plan.assigns for t in pa.terms if t.source.endswith(" (coarse part)")}
+
     def term(t) -> dict[str, Any]:
         # [io]: the integer also carries the ratio of the converters' scales (counts per unit)
         ratio = f" x {_g(t.scale, 10)}" if t.scale != 1.0 else ""
-        return {
-            "coef": t.coef,
-            "operand": operand(t.var),
-            "comment": f"{t.source} = {_r(t.real)} (2^-{t.frac}{ratio}; ideal {_ideal(t.ideal)})"
-            if t.frac >= 0
-            else f"{t.source} = {_r(t.real)} (2^{-t.frac}{ratio}; ideal {_ideal(t.ideal)})",
-        }
+        base = t.source.removesuffix(" (fine part)")
+        ideal = _ideal(t.ideal, coarse[base] + t.ideal if base != t.source and base in coarse else None)
+        power = f"2^-{t.frac}" if t.frac >= 0 else f"2^{-t.frac}"
+        return {"coef": t.coef, "operand": operand(t.var), "comment": f"{t.source} = {_r(t.real)} ({power}{ratio}; ideal {ideal})"}
 
     limits = limited_copies(plan)
     assigns = []
@@ -174,7 +187,7 @@ def context(plan: Plan) -> dict[str, Any]:
         "n_plant": spec.plant.n,
         "p_plant": spec.plant.p,
         "tracked": spec.plant.tracked,
-        "errors_y": [{"name": f"y{i + 1}", "bound": _g(plan.error_bound[f"y{i + 1}"], 4)} for i in range(spec.plant.p)],
+        "errors_y": [{"name": f"y{i + 1}", "bound": _up(plan.error_bound[f"y{i + 1}"], 4)} for i in range(spec.plant.p)],
         "word": w,
         "acc": acc,
         "ctype": a.ctype,
@@ -195,12 +208,14 @@ def context(plan: Plan) -> dict[str, Any]:
         "commits": late,
         "bounds": {k: _g(v) for k, v in asdict(plan.bounds).items()},
         "linear_guarantee": plan.linear_guarantee,
-        "error_u": _g(plan.error_bound["u"], 4),
-        "error_u_lsb": _g(plan.error_bound["u"] / u_f.lsb, 4),
-        "error_y1": _g(plan.error_bound.get("y1", math.nan), 4),
-        "error_y2": _g(plan.error_bound.get("y2", math.nan), 4),
-        "coef_u": _g(plan.coefficient_error_bound["u"], 4),
-        "coef_y2": _g(plan.coefficient_error_bound[plan.tracked], 4),
+        "error_u": _up(plan.error_bound["u"], 4),
+        "error_u_lsb": _up(plan.error_bound["u"] / u_f.lsb, 4),
+        "error_y1": _up(plan.error_bound.get("y1", math.nan), 4),
+        "error_y2": _up(plan.error_bound.get("y2", math.nan), 4),
+        # the coefficient bounds are l1 norms of the difference of two loops' responses, which
+        # cancel to 1e-7 of each: three digits are what that computation guarantees
+        "coef_u": _up(plan.coefficient_error_bound["u"], 3),
+        "coef_y2": _up(plan.coefficient_error_bound[plan.tracked], 3),
         "tracked_y": plan.tracked,
         "acc_headroom": _g(plan.acc_headroom_bits(), 3),
         "quantized_poles": format_poles(plan.quantized_poles, prog.h),

@@ -28,6 +28,7 @@ from ctrlgen.design.poles import eig_poles
 from ctrlgen.design.riccati import kalman_predictor, lq_gain
 from ctrlgen.design.sampling import SampledCost, pfoh, sample_cost, zoh
 from ctrlgen.design.zoh_lqg import check_stable, continuous_cost
+from ctrlgen.exact import inv, mm
 
 
 @dataclass(frozen=True)
@@ -104,9 +105,9 @@ def implemented_loop(Phi, Gamma, Gamma1, W, L, l_u, s, h) -> np.ndarray:
     From x_{k+1} = Phi x + Gamma u_k + Gamma1 (u_{k+1} - u_k)/h and u_{k+1} = s u_k - s h L x_{k+1},
     using (s - 1)/h = -l_u s.
     """
-    top_x = W @ Phi
-    top_u = W @ (Gamma - l_u * s * Gamma1)
-    return np.block([[top_x, top_u], [-s * h * L @ top_x, s - s * h * L @ top_u]])
+    top_x = mm(W, Phi)
+    top_u = mm(W, Gamma - l_u * s * Gamma1)
+    return np.block([[top_x, top_u], [-s * h * mm(L, top_x), s - s * h * mm(L, top_u)]])
 
 
 def estimator_design_model(Phi, Gamma, Gamma1, W, l_u, s, h, model: str) -> tuple[np.ndarray, np.ndarray]:
@@ -117,8 +118,8 @@ def estimator_design_model(Phi, Gamma, Gamma1, W, l_u, s, h, model: str) -> tupl
     with Gamma_xi = Gamma (the disturbance enters like u and is constant over a period).
     """
     sign = 1.0 if model == "thesis" else -1.0
-    F = np.block([[W @ Phi, W @ (Gamma + sign * l_u * s * Gamma1)], [np.zeros((1, 4)), np.eye(1)]])
-    g = -Gamma1 / h if model == "thesis" else -(W @ Gamma1) / h
+    F = np.block([[mm(W, Phi), mm(W, Gamma + sign * l_u * s * Gamma1)], [np.zeros((1, 4)), np.eye(1)]])
+    g = -Gamma1 / h if model == "thesis" else -mm(W, Gamma1) / h
     G = np.vstack([g, [[1.0]]])
     return F, G
 
@@ -128,13 +129,13 @@ def estimator_matrices(Phi, Gamma, Gamma1, W, C, L, Kx, Kxi, s, h) -> tuple[np.n
     G1h = Gamma1 / h
     Phi_E = np.block(
         [
-            [W @ (Phi - Kx @ C + G1h @ Kxi @ C), W @ (Gamma - G1h)],
-            [-Kxi @ C, np.eye(1)],
+            [mm(W, Phi - mm(Kx, C) + mm(G1h, Kxi, C)), mm(W, Gamma - G1h)],
+            [-mm(Kxi, C), np.eye(1)],
         ]
     )
     Gamma_E = np.block(
         [
-            [W @ (Kx - G1h @ Kxi), W @ (Gamma - G1h), s * (W @ G1h), W @ G1h, s * (W @ Gamma1 @ L)],
+            [mm(W, Kx - mm(G1h, Kxi)), mm(W, Gamma - G1h), s * mm(W, G1h), mm(W, G1h), s * mm(W, Gamma1, L)],
             [Kxi, np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 4))],
         ]
     )
@@ -164,15 +165,15 @@ def design_pfoh_lqg(plant: Plant, cfg: LQGConfig, pcfg: PFOHConfig, h: float) ->
     L = Lz[:, :4]
     l_u = float(Lz[0, 4])
     s = 1.0 / (1.0 + h * l_u)
-    W = np.linalg.inv(np.eye(4) + s * Gamma1 @ L)
+    W = inv(np.eye(4) + s * mm(Gamma1, L))
     F, G = estimator_design_model(Phi, Gamma, Gamma1, W, l_u, s, h, pcfg.estimator_model)
     Cz = np.hstack([plant.C, np.zeros((2, 1))])
-    R1 = cfg.sigma_v**2 * (G @ G.T)
+    R1 = cfg.sigma_v**2 * mm(G, G.T)
     R2 = cfg.sigma_e * np.eye(2)
     K, _ = kalman_predictor(F, Cz, R1, R2)
     Kx, Kxi = K[:4], K[4:5]
     Phi_E, Gamma_E = estimator_matrices(Phi, Gamma, Gamma1, W, plant.C, L, Kx, Kxi, s, h)
-    err = np.block([[Phi - Kx @ plant.C, Gamma], [-Kxi @ plant.C, np.eye(1)]])
+    err = np.block([[Phi - mm(Kx, plant.C), Gamma], [-mm(Kxi, plant.C), np.eye(1)]])
     check_stable(implemented_loop(Phi, Gamma, Gamma1, W, L, l_u, s, h), err)
     return PFOHLQGDesign(
         h=h,
@@ -197,7 +198,7 @@ def design_pfoh_lqg(plant: Plant, cfg: LQGConfig, pcfg: PFOHConfig, h: float) ->
         Gamma_E=Gamma_E,
         ref=reference_model(plant, cfg.alpha, cfg.beta, h),
         controller_poles=eig_poles(implemented_loop(Phi, Gamma, Gamma1, W, L, l_u, s, h), h),
-        lq_optimal_poles=eig_poles(sz.Phi - sz.Gamma @ Lz, h),
-        observer_poles=eig_poles(F - K @ Cz, h),
+        lq_optimal_poles=eig_poles(sz.Phi - mm(sz.Gamma, Lz), h),
+        observer_poles=eig_poles(F - mm(K, Cz), h),
         estimator_error_poles=eig_poles(err, h),
     )

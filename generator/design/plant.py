@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from ctrlgen.config import PlantConfig
 from ctrlgen.errors import DesignError
+from ctrlgen.exact import charpoly, matrix_power, mm, polyroots
 
 
 @dataclass(frozen=True)
@@ -100,10 +101,10 @@ def two_mass_plant(p: PlantConfig) -> Plant:
     B = np.array([[0.0], [1.0 / np.sqrt(p.m1)], [0.0], [0.0]])
     C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
     # Relative degree 4 from u to y2, so the numerator is the constant Markov parameter.
-    Kp = float((C[1] @ np.linalg.matrix_power(A, 3) @ B)[0])
+    Kp = float(mm(C[1], matrix_power(A, 3), B)[0])
     # [1, 0, 1, 0] spans the kernel of A (rigid-body mode): det(sI - A) = s * cubic(s).
-    cubic = np.poly(A)[:-1]
-    roots = np.roots(cubic)
+    cubic = charpoly(A)[:-1]
+    roots = polyroots(cubic)
     a, omega_p, zeta_p = _split_poles(roots)
     return Plant(
         A=A,

@@ -1,10 +1,11 @@
-"""Stationary LQ gain and Kalman predictor gain from scipy's discrete Riccati solver."""
+"""Stationary LQ gain and Kalman predictor gain from the discrete Riccati equation (solved by
+:func:`ctrlgen.exact.dare`, the same on every machine)."""
 
 from __future__ import annotations
 
 import numpy as np
 from ctrlgen.errors import DesignError
-from scipy.linalg import solve_discrete_are
+from ctrlgen.exact import dare, inv, mm, solve
 
 
 def lq_gain(Phi: np.ndarray, Gamma: np.ndarray, Q1: np.ndarray, Q12: np.ndarray, Q2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -14,10 +15,10 @@ def lq_gain(Phi: np.ndarray, Gamma: np.ndarray, Q1: np.ndarray, Q12: np.ndarray,
     control design", in steady state).
     """
     try:
-        S = solve_discrete_are(Phi, Gamma, Q1, Q2, s=Q12)
+        S = dare(Phi, Gamma, Q1, Q2, Q12)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise DesignError(f"lqg: the LQ Riccati equation has no stabilising solution ({exc})") from None
-    L = np.linalg.solve(Q2 + Gamma.T @ S @ Gamma, Gamma.T @ S @ Phi + Q12.T)
+    L = solve(Q2 + mm(Gamma.T, S, Gamma), mm(Gamma.T, S, Phi) + Q12.T)
     return L, S
 
 
@@ -28,8 +29,8 @@ def kalman_predictor(F: np.ndarray, C: np.ndarray, R1: np.ndarray, R2: np.ndarra
     predictor zhat_{k+1} = F zhat_k + ... + K (y_k - C zhat_k).
     """
     try:
-        P = solve_discrete_are(F.T, C.T, R1, R2)
+        P = dare(F.T, C.T, R1, R2)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise DesignError(f"lqg: the Kalman Riccati equation has no stabilising solution ({exc})") from None
-    K = F @ P @ C.T @ np.linalg.inv(R2 + C @ P @ C.T)
+    K = mm(F, P, C.T, inv(R2 + mm(C, P, C.T)))
     return K, P

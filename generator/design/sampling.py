@@ -1,6 +1,7 @@
 """Sampling by block matrix exponentials (thesis 2.3, 2.4) and Van Loan's method.
 
-Every sampled quantity comes from one ``scipy.linalg.expm`` of a block matrix:
+Every sampled quantity comes from one matrix exponential of a block matrix (:func:`ctrlgen.exact.expm`,
+so the same on every machine):
 
 * ZOH:  expm([[A, B], [0, 0]] h) = [[Phi, Gamma], [0, I]]
 * PFOH: expm([[A, B, 0], [0, 0, I], [0, 0, 0]] h) = [[Phi, Gamma, Gamma1], [0, I, I h], [0, 0, I]]
@@ -20,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
+from ctrlgen.exact import expm, mm
 
 
 @dataclass(frozen=True)
@@ -107,4 +108,4 @@ def _van_loan(F11: np.ndarray, Q: np.ndarray, F22: np.ndarray, h: float) -> np.n
     M[:n, n:] = Q
     M[n:, n:] = F22
     E = expm(M * h)
-    return E[n:, n:].T @ E[:n, n:]
+    return mm(E[n:, n:].T, E[:n, n:])

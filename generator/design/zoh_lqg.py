@@ -17,6 +17,7 @@ from ctrlgen.design.poles import eig_poles
 from ctrlgen.design.riccati import kalman_predictor, lq_gain
 from ctrlgen.design.sampling import SampledCost, sample_cost, sample_noise, zoh
 from ctrlgen.errors import DesignError
+from ctrlgen.exact import mm
 
 
 @dataclass(frozen=True)
@@ -104,11 +105,12 @@ def design_zoh_lqg(plant: Plant, cfg: LQGConfig, h: float) -> ZOHLQGDesign:
     L, _ = lq_gain(s.Phi, s.Gamma, cost.Q1, cost.Q12, cost.Q2)
     Az, Bz, Bv, Cz = disturbance_model(plant)
     sz = zoh(Az, Bz, h)
-    R1 = sample_noise(Az, cfg.sigma_v**2 * (Bv @ Bv.T), h)
+    R1 = sample_noise(Az, cfg.sigma_v**2 * mm(Bv, Bv.T), h)
     R2 = cfg.sigma_e * np.eye(2)
     K, _ = kalman_predictor(sz.Phi, Cz, R1, R2)
     ref = reference_model(plant, cfg.alpha, cfg.beta, h)
-    check_stable(s.Phi - s.Gamma @ L, sz.Phi - K @ Cz)
+    loop, observer = s.Phi - mm(s.Gamma, L), sz.Phi - mm(K, Cz)
+    check_stable(loop, observer)
     return ZOHLQGDesign(
         h=h,
         Phi=s.Phi,
@@ -122,6 +124,6 @@ def design_zoh_lqg(plant: Plant, cfg: LQGConfig, h: float) -> ZOHLQGDesign:
         R2=R2,
         K=K,
         ref=ref,
-        controller_poles=eig_poles(s.Phi - s.Gamma @ L, h),
-        observer_poles=eig_poles(sz.Phi - K @ Cz, h),
+        controller_poles=eig_poles(loop, h),
+        observer_poles=eig_poles(observer, h),
     )

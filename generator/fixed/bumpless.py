@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from ctrlgen.errors import PlanError
+from ctrlgen.exact import lstsq_sym, mm
 from ctrlgen.fixed.arith import saturate
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.realization.program import FloatProgram, Program, run_float
@@ -56,13 +57,13 @@ def init_gains(p: Program) -> tuple[list[str], np.ndarray]:
     A, B, C, D, states = linear_model(p)
     n, m = len(states), len(p.inputs)
     M = A - np.eye(n)
-    K = np.block([[2 * M.T @ M, C.T], [C, np.zeros((1, 1))]])
+    K = np.block([[2 * mm(M.T, M), C.T], [C, np.zeros((1, 1))]])
     # right-hand sides for unit w_j and unit u0
     rhs = np.zeros((n + 1, m + 1))
-    rhs[:n, :m] = -2 * M.T @ B
+    rhs[:n, :m] = -2 * mm(M.T, B)
     rhs[n, :m] = -D[0]
     rhs[n, m] = 1.0
-    sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    sol = lstsq_sym(K, rhs)
     G = sol[:n]
     if not np.allclose(C @ G, np.concatenate([-D[0], [0.0]]) + np.eye(1, m + 1, m), atol=1e-9):
         raise PlanError(f"{p.controller}: u cannot be set from the state (no bumpless start)")

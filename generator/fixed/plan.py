@@ -168,7 +168,7 @@ class Plan:
         out = []
         if self.offset is not None:
             o = self.offset
-            out.append(f"rest point: {o.text()}; quantized loop DC gains r -> y2 {o.dc_gain_r:.12g}, load -> y2 {o.dc_gain_d:.3g}")
+            out.append(f"rest point: {o.text()}; {o.dc_text()}")
         fb = [a.target for a in self.assigns if a.residue]
         if fb:
             out.append(

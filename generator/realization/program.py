@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from ctrlgen.design.designs import Design
 from ctrlgen.design.reference import PIDCoefficients
+from ctrlgen.exact import mm
 
 
 @dataclass(frozen=True)
@@ -338,7 +339,7 @@ def _zoh_lqg_program(d: Design, limits: tuple[float, float], delta: bool = False
         (-1.0, "xi", "-1"),
     )
     assigns = [Assign("u", u_terms, clamp=limits, comment="u = u_ff + L (x^m - xhat) - xihat,  u_ff = C_m x^m + D_m r")]
-    F = z.Phi_z - z.K @ z.C_z
+    F = z.Phi_z - mm(z.K, z.C_z)
     for i, s in enumerate(zs):
         terms = _terms(
             *[(F[i, j], zs[j], f"Phi_z[{i}][{j}] - (K C_z)[{i}][{j}]") for j in range(5)],

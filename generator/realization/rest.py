@@ -125,6 +125,12 @@ def _solvable(rows: list[dict[str, Fraction]], rhs: list[Fraction]) -> bool:
     return True
 
 
+NOISE = 1e-9
+"""Below this a floating-point DC gain's difference from its exact value is rounding noise: the
+loop's matrices hold 1e-16 relative errors, its solve amplifies them by its condition number,
+and another machine's kernels round them differently (the tests perturb them by 1e-11)."""
+
+
 @dataclass(frozen=True)
 class OffsetProof:
     """The rest-point check of a plan's integers: ``reference`` (DC gain exactly 1 from r to the
@@ -148,6 +154,13 @@ class OffsetProof:
         if not self.load:
             parts.append(f"DC gain load -> y2 is not 0 ({self.dc_gain_d:.3g})")
         return "not offset-free: " + ", ".join(parts)
+
+    def dc_text(self) -> str:
+        """The floating-point DC gains of the quantized loop, a value within :data:`NOISE` of
+        the proven one written as that bound: below it the digits are the machine's rounding."""
+        r = f"|r -> y2 - 1| < {NOISE:g}" if abs(self.dc_gain_r - 1.0) < NOISE else f"r -> y2 {self.dc_gain_r:.12g}"
+        d = f"|load -> y2| < {NOISE:g}" if abs(self.dc_gain_d) < NOISE else f"load -> y2 {self.dc_gain_d:.3g}"
+        return f"quantized loop DC gains in floating point: {r}, {d}"
 
 
 def prove_offset_free(p: Program, coefs: dict[tuple[str, int], Fraction], dc_gain_r: float, dc_gain_d: float) -> OffsetProof:
