@@ -147,3 +147,24 @@ def test_polyroots_and_charpoly_are_numpy_s_to_rounding():
     assert np.allclose(exact.charpoly(A), np.poly(A), rtol=1e-14, atol=1e-14)
     r = exact.polyroots([1.0, 6.0, 11.0, 6.0])
     assert np.allclose(r, [-3.0, -2.0, -1.0], rtol=1e-15)
+
+
+def test_a_coefficient_near_a_rounding_tie_is_named(plans32_16):
+    """The thesis plans have none; a term moved to 1e-8 LSB from a tie is named, with its
+    integer, in the plan's facts."""
+    import dataclasses
+    import math
+
+    from ctrlgen.fixed.plan import TIE
+
+    plan = plans32_16[("pid", 32)]
+    assert plan.near_ties() == ()
+    i, a = next((i, a) for i, a in enumerate(plan.assigns) if a.terms and abs(a.terms[0].coef) > 4)
+    t = a.terms[0]
+    x = math.floor(math.ldexp(t.ideal / t.scale, t.frac)) + 0.5 + 1e-8
+    moved = dataclasses.replace(t, ideal=math.ldexp(x, -t.frac) * t.scale)
+    assigns = list(plan.assigns)
+    assigns[i] = dataclasses.replace(a, terms=(moved, *a.terms[1:]))
+    tied = dataclasses.replace(plan, assigns=tuple(assigns))
+    assert tied.near_ties() == (f"{a.target}: {t.source} = {t.coef}",)
+    assert any(f.startswith(f"near a rounding tie (within {TIE:g} LSB") for f in tied.facts())

@@ -185,12 +185,29 @@ class Plan:
             out.append(f"read as double words (state + residue) wherever they are read: {', '.join(self.double_words)}")
         if self.selection is not None and self.selection.fallback:
             out.append(self.selection.text())
+        ties = self.near_ties()
+        if ties:
+            out.append(
+                f"near a rounding tie (within {TIE:g} LSB, decided by the design's exact value, the same on every machine): "
+                + ", ".join(ties)
+            )
         for v, (rng, bits) in self.authority.items():
             if not v.endswith("_next"):
                 out.append(
                     f"authority: {v} covers any load the output limits can balance (|{v}| <= {rng:.4g}), "
                     f"{bits} bit(s) of precision beyond the declared signals' range"
                 )
+        return tuple(out)
+
+    def near_ties(self) -> tuple[str, ...]:
+        """Coefficients whose ideal value lies within :data:`TIE` LSB of a rounding tie: a
+        design computed in double precision could round them either way on another machine."""
+        out = []
+        for a in self.assigns:
+            for t in a.terms:
+                x = math.ldexp(t.ideal / t.scale, t.frac)
+                if abs(abs(x - math.floor(x)) - 0.5) < TIE and abs(x) >= 1.0:
+                    out.append(f"{a.target}: {t.source} = {t.coef}")
         return tuple(out)
 
     def headroom_bits(self, var: str) -> float:
@@ -520,6 +537,11 @@ def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
         for t in eligible
         if float(scale @ G1[:, m1.inp(f"e_{t}")]) < float(scale @ G0[:, m0.inp(f"e_{t}")]) or offset[t] > tiny
     )
+
+
+TIE = 1e-6
+"""A coefficient this close (in LSB) to a rounding tie is named in the plan's facts: double
+precision, with its 1e-11 relative noise on the state-feedback designs, could not decide it."""
 
 
 FINE_SHARE = 0.25
