@@ -18,6 +18,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
+import ctrlgen.threads  # noqa: F401  (sets the BLAS threads: before anything loads numpy)
 from ctrlgen.cli_options import THESIS_ONLY, controller_names, load_design, progress, thesis_only
 from ctrlgen.config import blame
 from ctrlgen.errors import NUMERIC_FAILURES, ConfigError, DesignError, PlanError, describe
