@@ -144,9 +144,9 @@ def _run_command(design, args: argparse.Namespace) -> int:
     from ctrlgen.sil.review.site import build_report
 
     with tempfile.TemporaryDirectory(prefix="ctrlgen-run-") as tmp:  # generated/ only when asked (--out)
-        rows, text = main_job(design.config, args.out or Path(tmp) / "generated", args.report)
+        rows, text, made = main_job(design.config, args.out or Path(tmp) / "generated", args.report)
     sys.stdout.write(dumps(rows) if args.json else text)
-    build_report(args.config, args.report, args.out or Path("generated"), cfg=design.config)
+    build_report(args.config, args.report, args.out or Path("generated"), cfg=design.config, made=made)
     return 0 if all(r["within_bounds"] for r in rows) else 1
 
 
@@ -197,7 +197,7 @@ def _scenario(text: str, h: float, signals):
 
 def _sil(design, args: argparse.Namespace) -> int:
     from ctrlgen.codegen.generate import WORD_DIRS, manifest_problems, plan_problems, read_manifest
-    from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.planning import cached_plan
     from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.build import build
     from ctrlgen.sil.child import SILError
@@ -215,7 +215,7 @@ def _sil(design, args: argparse.Namespace) -> int:
             raise ConfigError(f"--from {args.source}: {problems[0]}")
         manifest = read_manifest(args.source)
     for name in names:
-        plan = make_plan(realize_controller(design, name), word=word)
+        plan = cached_plan(realize_controller(design, name), word)
         src = None
         if args.source is not None:
             problems = plan_problems(manifest, [plan])
@@ -271,9 +271,9 @@ def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scen
 
 
 def _plan(design, args: argparse.Namespace) -> int:
-    from ctrlgen.fixed.plan import make_plan
     from ctrlgen.fixed.plan_json import plan_to_json
     from ctrlgen.fixed.plan_report import format_evidence, format_plan
+    from ctrlgen.planning import cached_plan
     from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.simulate import plan_evidence
     from ctrlgen.sil.steady import format_steady, steady_state
@@ -284,7 +284,7 @@ def _plan(design, args: argparse.Namespace) -> int:
     results, text = {}, []
     for name in names:
         progress(f"plan {name}: candidate realizations, formats and bounds, then the evidence runs")
-        plan = make_plan(realize_controller(design, name), word=args.word, realization=args.realization, max_error_y=args.max_error_y)
+        plan = cached_plan(realize_controller(design, name), args.word, realization=args.realization, max_error_y=args.max_error_y)
         evidence = plan_evidence(design, plan)
         peaks = evidence[0]["peaks"]
         steady = steady_state(design, plan) if design.plant.model == "two_mass" else None
@@ -299,7 +299,7 @@ def _plan(design, args: argparse.Namespace) -> int:
 
 def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
     from ctrlgen.fixed.arith import WORDS
-    from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.planning import cached_plan
     from ctrlgen.realization.spec import realize_controller
 
     X = args.max_error_u
@@ -309,7 +309,7 @@ def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
         per_word = {}
         for word in words:
             try:
-                plan = make_plan(realize_controller(design, name), word=word, realization=args.realization)
+                plan = cached_plan(realize_controller(design, name), word, realization=args.realization)
                 total = plan.error_bound["u"] + plan.coefficient_error_bound["u"]
                 per_word[word] = {
                     "error_bound_u": plan.error_bound["u"],

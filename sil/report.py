@@ -3,53 +3,17 @@ lengths, one summary table, and plots of float vs fixed point in ``report/``."""
 
 from __future__ import annotations
 
-import os
 import time
-from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 from ctrlgen.codegen.generate import WORD_DIRS, generate_files, stale_files, write_tree
+from ctrlgen.codegen.render import prefix_for
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.jsonio import dumps
-from ctrlgen.sil.build import build
-from ctrlgen.sil.metrics import scenario_metrics
+from ctrlgen.sil.evidence import PARTS, evidence
 from ctrlgen.sil.plots import plot_difference, plot_run
-from ctrlgen.sil.scenario import LARGE_LOADS, THESIS
-from ctrlgen.sil.sil import run_c, sil_check
-from ctrlgen.sil.simulate import simulate_float
-from ctrlgen.sil.steady import QUIET, steady_state
-
-
-def _float_runs(d) -> dict[tuple[str, str], object]:
-    """The float design's loops the fixed-point runs are compared with (per controller, scenario)."""
-    return {(n, sc.name): simulate_float(d, n, sc, substeps=1) for n in CONTROLLERS for sc in (QUIET,) + LARGE_LOADS}
-
-
-def behaviour(d, built, floats: dict, float_metrics: dict) -> dict:
-    """How the generated C behaves next to the float design: steady state after the load step,
-    final values under the large loads, the load peak beside the float one, the realization."""
-    plan = built.plan
-    name = plan.controller
-    quiet = run_c(built, QUIET)
-    fq = floats[(name, QUIET.name)]
-    late = fq.t >= 50.0
-    y_lsb = plan.formats[plan.program.measures[-1]].lsb
-    loads = {}
-    for sc in LARGE_LOADS:
-        run = run_c(built, sc)
-        loads[sc.name] = float(abs(run.y[-1, 1] - floats[(name, sc.name)].y[-1, 1]))
-    steady = steady_state(d, plan, fixed=quiet, reference=fq)
-    return {
-        "realization": plan.realization,
-        "offset_free": bool(plan.offset and plan.offset.offset_free),
-        "steady_state_err_y2": float(abs(quiet.y[late, 1] - fq.y[late, 1]).max()),
-        "y2_lsb": y_lsb,
-        "steady_state_y2": steady["measured"],
-        "steady_state_floor_y2": steady["floor"],
-        "large_load_final_err": loads,
-        "float_load_peak": float_metrics[name]["load_peak"],
-    }
 
 
 def code_lines(path: Path) -> int:
@@ -73,42 +37,48 @@ def code_lines(path: Path) -> int:
     return n
 
 
-def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str]:
-    """Run everything; returns the summary rows and the printed table."""
+@dataclass
+class MainJob:
+    """What the main job made, for the review site to show without making it again."""
+
+    design: object
+    files: dict[str, str]
+    plans: dict[tuple[str, int], object]
+    evidence: dict[tuple[str, int], dict[str, object]]
+
+
+def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str, MainJob]:
+    """Run everything; returns the summary rows, the printed table and what they came from."""
     t0 = time.perf_counter()
     d = design_all(cfg)
     files, plans = generate_files(cfg, d)
     if stale_files(files, out):
         write_tree(files, out)
     jobs = [(name, word) for word in WORD_DIRS for name in CONTROLLERS]
-    with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
-        built = dict(zip(jobs, pool.map(lambda j: build(plans[j], source_dir=out / WORD_DIRS[j[1]]), jobs)))
+    plans = {job: plans[job] for job in jobs}
+    found = evidence(d, plans, PARTS, {job: out / WORD_DIRS[job[1]] for job in jobs})
     rows = []
     report.mkdir(parents=True, exist_ok=True)
-    floats = _float_runs(d)
-    float_metrics = {n: scenario_metrics(simulate_float(d, n, THESIS), THESIS) for n in CONTROLLERS}
     for job in jobs:
-        b = built[job]
-        check = sil_check(b, THESIS)
-        traces, res = check.traces, check.to_json()
-        res |= behaviour(d, b, floats, float_metrics)
-        fx, fl = traces["fixed"], traces["float"]
+        ev, prefix, plan = found[job]["sil"], prefix_for(*job, cfg), plans[job]
+        res = dict(ev.result) | found[job]["behaviour"]
+        fx, fl = ev.fixed, ev.ideal
         plot_difference(
             fx.t,
             {
                 "u": (fx.u - fl.u, res["bound_u_ideal"]),
                 "y2": (fx.y[:, 1] - fl.y[:, 1], res["bound_y2_ideal"]),
             },
-            report / f"diff_{b.prefix}.png",
-            f"{b.prefix} ({b.plan.realization}): generated C - ideal float design (thesis scenario)",
+            report / f"diff_{prefix}.png",
+            f"{prefix} ({plan.realization}): generated C - ideal float design (thesis scenario)",
         )
         folder = out / WORD_DIRS[job[1]]
-        res["code_lines"] = code_lines(folder / f"{b.prefix}.c") + code_lines(folder / f"{b.prefix}.h")
+        res["code_lines"] = code_lines(folder / f"{prefix}.c") + code_lines(folder / f"{prefix}.h")
         rows.append(res)
         plot_run(
-            {"float": traces["float"], f"fixed {job[1]}-bit": traces["fixed"]},
-            report / f"sil_{b.prefix}.png",
-            f"{b.prefix}: float design vs generated C (thesis scenario)",
+            {"float": fl, f"fixed {job[1]}-bit": fx},
+            report / f"sil_{prefix}.png",
+            f"{prefix}: float design vs generated C (thesis scenario)",
         )
     elapsed = time.perf_counter() - t0
     text = (
@@ -117,7 +87,7 @@ def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str]:
     )
     (report / "summary.json").write_text(dumps(rows))
     (report / "summary.txt").write_text(text)
-    return rows, text
+    return rows, text, MainJob(d, files, plans, found)
 
 
 def format_summary(rows: list[dict]) -> str:

@@ -243,6 +243,11 @@ class SILResult:
 
 def sil_check(built: Built, scenario: Scenario, substeps: int = 8) -> SILResult:
     """All SIL checks of one controller on one scenario, from its build (and so its plan) alone."""
+    return sil_check_run(built, scenario, substeps)[0]
+
+
+def sil_check_run(built: Built, scenario: Scenario, substeps: int = 8) -> tuple[SILResult, CRun, BitTrue]:
+    """:func:`sil_check`, with the C run and the bit-true model that replayed it."""
     from ctrlgen.realization.program import FloatProgram
 
     plan = built.plan
@@ -270,7 +275,7 @@ def sil_check(built: Built, scenario: Scenario, substeps: int = 8) -> SILResult:
     )
     ys = [f"y{i + 1}" for i in range(spec.plant.p)]
     yt, it = plan.tracked, spec.plant.tracked
-    return SILResult(
+    result = SILResult(
         controller=plan.controller,
         word=plan.word,
         scenario=scenario.name,
@@ -294,3 +299,4 @@ def sil_check(built: Built, scenario: Scenario, substeps: int = 8) -> SILResult:
         metrics=scenario_metrics(fine, scenario) if scenario.name == "thesis" and spec.plant.model == "two_mass" else {},
         traces={"fixed": fine, "float": ideal},
     )
+    return result, run, bt

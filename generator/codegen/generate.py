@@ -29,9 +29,9 @@ from ctrlgen.codegen.render import HELPER_HEADER, ctrlgen_version, render, rende
 from ctrlgen.config import Config
 from ctrlgen.design.designs import Design, design_all
 from ctrlgen.errors import ConfigError
-from ctrlgen.fixed.plan import Plan, make_plan
+from ctrlgen.fixed.plan import Plan
 from ctrlgen.jsonio import json_safe
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.planning import make_plans
 
 WORD_DIRS = {32: "int32", 16: "int16"}
 
@@ -64,21 +64,21 @@ def generate_files(
 ) -> tuple[dict[str, str], dict[tuple[str, int], Plan]]:
     """All files of the generated tree (relative path -> text) and the plans they came from:
     every controller at both word lengths, or only ``controllers`` at ``words``.
-    ``progress(text)``, if given, hears of each plan before it is made."""
+    The missing plans come from :func:`ctrlgen.planning.make_plans` (stored, or made in
+    parallel); ``progress(text)``, if given, hears of each plan that is made."""
     d = design or design_all(cfg)
     plans = dict(plans or {})
     names = list(controllers or d.names)
     picked = {w: WORD_DIRS[w] for w in (words or WORD_DIRS)}
     files: dict[str, str] = {}
     entries = {}
+    missing = [(name, word) for word in picked for name in names if (name, word) not in plans]
+    plans |= make_plans(d, missing, progress)
     for word, folder in picked.items():
         files[f"{folder}/{HELPER_HEADER}"] = render_helper()
         prefixes = []
         for name in names:
-            if progress is not None and (name, word) not in plans:
-                progress(f"plan {name}{word} ({len(entries) + 1}/{len(names) * len(picked)})")
-            plan = plans.get((name, word)) or make_plan(realize_controller(d, name), word)
-            plans[(name, word)] = plan
+            plan = plans[(name, word)]
             r = render(plan)
             prefixes.append(r.prefix)
             for fname, text in r.files.items():

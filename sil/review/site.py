@@ -23,6 +23,8 @@ from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan_json import plan_to_json
 from ctrlgen.jsonio import dumps, json_safe
+from ctrlgen.sil.evidence import evidence
+from ctrlgen.sil.report import MainJob
 from ctrlgen.sil.review import svg
 from ctrlgen.sil.review.analyses import (
     Analyses,
@@ -36,7 +38,6 @@ from ctrlgen.sil.review.analyses import (
 from ctrlgen.sil.review.ccode import pygments_css
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
-from ctrlgen.sil.review.evidence import collect, prepare
 from ctrlgen.sil.review.html import esc, num, page, table, verdict
 from ctrlgen.sil.review.thesis_figs import float_runs, thesis_figures
 
@@ -94,28 +95,31 @@ def build_report(
     misra_json: Path | None = None,
     campaign: Path | None = None,
     cfg: Config | None = None,
+    made: MainJob | None = None,
 ) -> dict:
     """Write the site into ``out``; returns the index's summary (also ``out/report.json``).
-    ``cfg``: the config ``config`` holds, when the caller has loaded it already."""
+    ``cfg``: the config ``config`` holds, when the caller has loaded it already; ``made``: the
+    design, files, plans and SIL evidence of a main job just run on it (else from the cache,
+    or computed)."""
     t0 = time.perf_counter()
     cfg = load_config(config) if cfg is None else cfg
     if against is not None and not against.is_dir():
         raise ConfigError(f"--against {against}: not a folder")
     targets, target_problem = _target_rows(target_json)  # bad input fails before anything is written
-    d = design_all(cfg)
+    d = made.design if made is not None else design_all(cfg)
     phases = {"design": time.perf_counter() - t0}
-    files, plans = generate_files(cfg, d)
+    files, plans = (made.files, made.plans) if made is not None else generate_files(cfg, d)
     phases["plans"] = time.perf_counter() - t0
     analyses = load_analyses(_sha_bytes(files["manifest.json"].encode()), eva_json, misra_json, campaign)
     copy_campaign_plots(analyses, campaign, out)
     fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
     fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
-    prepare(d, plans, generated, fresh)
-    # SIL jobs and the figures' float runs in forked workers (the simulations are pure Python)
+    # the figures' float runs in a forked worker (the simulations are pure Python) while the
+    # SIL evidence is collected
     pool = ProcessPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)), mp_context=multiprocessing.get_context("fork"))
     try:
         runs_future = pool.submit(float_runs, d, False)
-        evidence = collect(pool)
+        evidence = _evidence(d, plans, generated, fresh, made)
         phases["sil"] = time.perf_counter() - t0
         # the nominal float runs: the SIL's ideal programs (the float reference of the C)
         runs = runs_future.result() | {name: e.ideal for (name, word), e in evidence.items() if word == 32}
@@ -129,6 +133,17 @@ def build_report(
     finally:
         pool.shutdown(cancel_futures=True)
     return meta
+
+
+def _evidence(d, plans: dict, generated: Path, fresh: set, made: MainJob | None) -> dict:
+    """Each plan's C on the thesis scenario (built from ``generated`` where it is fresh, else
+    rendered): the main job's, or stored, or computed now."""
+    jobs = sorted(plans, key=lambda j: (-j[1], j[0]))
+    if made is not None and all("sil" in made.evidence.get(job, {}) for job in jobs):
+        return {job: made.evidence[job]["sil"] for job in jobs}
+    sources = {job: generated / f"int{job[1]}" if job in fresh else None for job in jobs}
+    found = evidence(d, {job: plans[job] for job in jobs}, ("sil",), sources)
+    return {job: found[job]["sil"] for job in jobs}
 
 
 @dataclass
