@@ -15,7 +15,7 @@ import importlib.util
 import math
 import struct
 from fractions import Fraction
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 import numpy as np
@@ -50,6 +50,8 @@ def _encode(v: Any, out, depth: int) -> None:
         _tag(out, "s", v)
     elif isinstance(v, bytes):
         out(b"b" + struct.pack("<Q", len(v)) + v)
+    elif isinstance(v, PurePath):
+        _tag(out, "p", str(v))
     elif isinstance(v, Fraction):
         _tag(out, "q", f"{v.numerator}/{v.denominator}")
     elif isinstance(v, np.ndarray | np.bool_):

@@ -12,6 +12,7 @@ from ctrlgen.codegen.render import prefix_for
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.jsonio import dumps
+from ctrlgen.sil.drawn import drawn
 from ctrlgen.sil.evidence import PARTS, evidence
 from ctrlgen.sil.plots import plot_difference, plot_run
 
@@ -63,23 +64,14 @@ def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str, Mai
         ev, prefix, plan = found[job]["sil"], prefix_for(*job, cfg), plans[job]
         res = dict(ev.result) | found[job]["behaviour"]
         fx, fl = ev.fixed, ev.ideal
-        plot_difference(
-            fx.t,
-            {
-                "u": (fx.u - fl.u, res["bound_u_ideal"]),
-                "y2": (fx.y[:, 1] - fl.y[:, 1], res["bound_y2_ideal"]),
-            },
-            report / f"diff_{prefix}.png",
-            f"{prefix} ({plan.realization}): generated C - ideal float design (thesis scenario)",
-        )
+        diff = {"u": (fx.u - fl.u, res["bound_u_ideal"]), "y2": (fx.y[:, 1] - fl.y[:, 1], res["bound_y2_ideal"])}
+        png = report / f"diff_{prefix}.png"
+        drawn(png, plot_difference, fx.t, diff, png, f"{prefix} ({plan.realization}): generated C - ideal float design (thesis scenario)")
         folder = out / WORD_DIRS[job[1]]
         res["code_lines"] = code_lines(folder / f"{prefix}.c") + code_lines(folder / f"{prefix}.h")
         rows.append(res)
-        plot_run(
-            {"float": fl, f"fixed {job[1]}-bit": fx},
-            report / f"sil_{prefix}.png",
-            f"{prefix}: float design vs generated C (thesis scenario)",
-        )
+        png = report / f"sil_{prefix}.png"
+        drawn(png, plot_run, {"float": fl, f"fixed {job[1]}-bit": fx}, png, f"{prefix}: float design vs generated C (thesis scenario)")
     elapsed = time.perf_counter() - t0
     text = (
         format_summary(rows)

@@ -10,7 +10,7 @@ import multiprocessing
 import os
 import subprocess
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +23,7 @@ from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan_json import plan_to_json
 from ctrlgen.jsonio import dumps, json_safe
+from ctrlgen.sil.drawn import drawn, key_of, once, store_files, stored_files
 from ctrlgen.sil.evidence import evidence
 from ctrlgen.sil.report import MainJob
 from ctrlgen.sil.review import svg
@@ -118,21 +119,39 @@ def build_report(
     # SIL evidence is collected
     pool = ProcessPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)), mp_context=multiprocessing.get_context("fork"))
     try:
-        runs_future = pool.submit(float_runs, d, False)
         evidence = _evidence(d, plans, generated, fresh, made)
         phases["sil"] = time.perf_counter() - t0
-        # the nominal float runs: the SIL's ideal programs (the float reference of the C)
-        runs = runs_future.result() | {name: e.ideal for (name, word), e in evidence.items() if word == 32}
-        phases["float runs"] = time.perf_counter() - t0
-        plots = out / "plots"
         prefixes = {job: prefix_for(*job) for job in plans}
-        # the thesis's figures drawn in a worker while the pages are written here
-        figs_future = pool.submit(thesis_figures, d, {prefixes[j]: e.fixed for j, e in evidence.items()}, plots, runs)
+        figs_future = _thesis_figures(pool, d, evidence, prefixes, out / "plots")
+        phases["float runs"] = time.perf_counter() - t0
         run = _Run(config, cfg, d, files, plans, prefixes, evidence, fresh, generated, against, target_json, targets, target_problem, phases, t0, analyses)
         meta = _pages(out, run, figs_future)
     finally:
         pool.shutdown(cancel_futures=True)
     return meta
+
+
+def _thesis_figures(pool, d, evidence: dict, prefixes: dict, plots: Path) -> Future:
+    """The thesis's figures: stored ones, or drawn in a worker while the pages are written
+    here (from the float runs of another, and the SIL's ideal programs, the float reference of
+    the C, as the nominal runs), then stored."""
+    fixed = {prefixes[j]: e.fixed for j, e in evidence.items()}
+    ideal = {name: e.ideal for (name, word), e in evidence.items() if word == 32}
+    key = key_of("files", thesis_figures, d, fixed, ideal)
+    figs = stored_files(key, plots)
+    if figs is not None:
+        done: Future = Future()
+        done.set_result(figs)
+        return done
+    runs = pool.submit(float_runs, d, False).result() | ideal
+    drawing = pool.submit(thesis_figures, d, fixed, plots, runs)
+
+    def store(f: Future) -> None:
+        if not f.cancelled() and f.exception() is None:
+            store_files(key, f.result(), plots, [fig.file for fig in f.result()])
+
+    drawing.add_done_callback(store)
+    return drawing
 
 
 def _evidence(d, plans: dict, generated: Path, fresh: set, made: MainJob | None) -> dict:
@@ -182,22 +201,24 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         figs = {}
         if ev is not None:
             B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
-            svg.error_band(ev.fixed, ev.ideal, B, plots / f"err_{prefix}.svg", f"{prefix}: generated C minus the ideal float design, thesis scenario")
+            err = plots / f"err_{prefix}.svg"
+            drawn(err, svg.error_band, ev.fixed, ev.ideal, B, err, f"{prefix}: generated C minus the ideal float design, thesis scenario")
             figs["fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band"] = f"plots/err_{prefix}.svg"
             if ev.staircase is not None:
-                svg.staircase(*ev.staircase, plots / f"dac_{prefix}.svg", f"{prefix}: DAC staircase within each period (first periods after the step)")
+                dac = plots / f"dac_{prefix}.svg"
+                drawn(dac, svg.staircase, *ev.staircase, dac, f"{prefix}: DAC staircase within each period (first periods after the step)")
                 figs["PFOH DAC staircase: ramp(j) of the generated C within each period"] = f"plots/dac_{prefix}.svg"
         c_texts = {n: _c_text(files, generated, f"int{word}/{n}") for n in _c_names(job)}
         stale = [] if job in fresh else [f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"]
         trows = [t for t in targets if t.get("controller") == prefix]
         extra = controller_section(run.analyses, prefix, name, word)
-        title, body = controller_page(prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra)
+        title, body = once(controller_page, prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra)
         _write(out / f"{prefix}.html", page(title, body, NAV, pygments_css()))
         summary_rows.append(_summary_row(job, prefix, plan, ev, trows) | _analysis_row(run.analyses, prefix, name, word))
     phases["controller pages"] = time.perf_counter() - t0
     from ctrlgen.design.thesis import reproduction_table
 
-    thesis_rows = reproduction_table(d)
+    thesis_rows = once(reproduction_table, d)
     _write(out / "thesis.html", page("Thesis reproduction table", _thesis_body(thesis_rows), NAV))
     figs = figs_future.result()
     _write(out / "figures.html", page("The thesis's figures, reproduced", _figures_body(figs), NAV))
