@@ -87,6 +87,12 @@ class Scenario:
 
 
 def _piecewise(steps: tuple[tuple[float, float], ...], t: np.ndarray | float) -> np.ndarray:
+    if isinstance(t, float | int):  # one instant: the loops ask at every substep (27 % of a run as arrays)
+        out = 0.0
+        for time, value in sorted(steps):
+            if t >= time:
+                out = value
+        return np.float64(out)
     t = np.asarray(t, dtype=float)
     out = np.zeros_like(t)
     for time, value in sorted(steps):
