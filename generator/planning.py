@@ -56,23 +56,26 @@ _JOBS: dict[str, Any] = {}
 """The realized controllers the forked workers plan (set before they fork)."""
 
 
-def _plan_job(job: tuple[str, int]) -> Plan:
-    return make_plan(_JOBS[job[0]], job[1])
+def _plan_job(job: tuple[str, int | None]) -> Plan:
+    return make_plan(_JOBS["realized"][job[0]], job[1], **_JOBS["options"])
 
 
-def make_plans(d: Design, jobs: Sequence[tuple[str, int]], progress: Callable[[str], None] | None = None) -> dict[tuple[str, int], Plan]:
-    """The plan of each (controller, word) of ``jobs``, in that order: stored ones from the
-    cache, the others made in parallel. ``progress(text)`` hears of each plan that is made."""
+def make_plans(
+    d: Design, jobs: Sequence[tuple[str, int | None]], progress: Callable[[str], None] | None = None, **options: Any
+) -> dict[tuple[str, int | None], Plan]:
+    """The plan of each (controller, word) of ``jobs``, in that order (``options``: those of
+    :func:`cached_plan`): stored ones from the cache, the others made in parallel.
+    ``progress(text)`` hears of each plan that is made."""
     realized = {name: realize_controller(d, name) for name, _ in jobs}
-    keys = {job: plan_key(realized[job[0]], job[1]) for job in jobs}
+    keys = {job: plan_key(realized[job[0]], job[1], **options) for job in jobs}
     plans = {job: cache.load("plan", keys[job]) for job in jobs}
     todo = [job for job in jobs if plans[job] is None]
     _JOBS.clear()
-    _JOBS.update(realized)
+    _JOBS.update(realized=realized, options=options)
     try:
         for i, (job, plan) in enumerate(zip(todo, ordered_map(_plan_job, todo))):
             if progress is not None:
-                progress(f"plan {job[0]}{job[1]} ({i + 1}/{len(todo)})")
+                progress(f"plan {job[0]}{job[1] or ''} ({i + 1}/{len(todo)})")
             cache.store("plan", keys[job], plan)
             plans[job] = plan
     finally:

@@ -273,26 +273,26 @@ def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scen
 def _plan(design, args: argparse.Namespace) -> int:
     from ctrlgen.fixed.plan_json import plan_to_json
     from ctrlgen.fixed.plan_report import format_evidence, format_plan
-    from ctrlgen.planning import cached_plan
-    from ctrlgen.realization.spec import realize_controller
-    from ctrlgen.sil.simulate import plan_evidence
-    from ctrlgen.sil.steady import format_steady, steady_state
+    from ctrlgen.planning import make_plans
+    from ctrlgen.sil.evidence import evidence
+    from ctrlgen.sil.steady import format_steady
 
     names = controller_names(design, args)
     if args.max_error_u is not None:
         return _max_error(design, names, args)
+    progress(f"plan {', '.join(names)}: candidate realizations, formats and bounds, then the evidence runs")
+    made = make_plans(design, [(n, args.word) for n in names], progress, realization=args.realization, max_error_y=args.max_error_y)
+    plans = {(n, made[(n, args.word)].word): made[(n, args.word)] for n in names}
+    found = evidence(design, plans, ("plan",))
     results, text = {}, []
-    for name in names:
-        progress(f"plan {name}: candidate realizations, formats and bounds, then the evidence runs")
-        plan = cached_plan(realize_controller(design, name), args.word, realization=args.realization, max_error_y=args.max_error_y)
-        evidence = plan_evidence(design, plan)
-        peaks = evidence[0]["peaks"]
-        steady = steady_state(design, plan) if design.plant.model == "two_mass" else None
+    for (name, _), plan in plans.items():
+        runs, steady = found[(name, plan.word)]["plan"]
+        peaks = runs[0]["peaks"]
         results[name] = plan_to_json(plan, peaks) | {
-            "evidence": [{k: v for k, v in e.items() if k != "peaks"} for e in evidence],
+            "evidence": [{k: v for k, v in e.items() if k != "peaks"} for e in runs],
             "steady_state": steady,
         }
-        text.append(format_plan(plan, peaks) + format_evidence(plan, evidence) + (format_steady(plan, steady) if steady else ""))
+        text.append(format_plan(plan, peaks) + format_evidence(plan, runs) + (format_steady(plan, steady) if steady else ""))
     sys.stdout.write(dumps(results) if args.json else "\n".join(text))
     return 0
 

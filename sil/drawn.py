@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from ctrlgen import cache
+from ctrlgen.pool import ordered_map
 from ctrlgen.sil.evidence import EVIDENCE_CODE
 
 T = TypeVar("T")
@@ -50,6 +51,53 @@ def drawn(path: Path, fn: Callable[..., Any], *args: Any) -> None:
 def once(fn: Callable[..., T], *args: Any) -> T:
     """``fn(*args)`` of a pure function, or its stored value."""
     return cache.cached("value", key_of("value", fn, *args), lambda: fn(*args))
+
+
+_CALLS: list = []
+"""The calls the forked workers make (set before they fork)."""
+
+
+def _call(i: int) -> Any:
+    fn, args = _CALLS[i]
+    return fn(*args)
+
+
+def _draw(i: int) -> None:
+    drawn(*_CALLS[i])
+
+
+def drawn_all(calls: list[tuple[Path, Callable[..., Any], tuple]]) -> None:
+    """:func:`drawn` of each (path, fn, args), the figures that are not stored drawn in
+    parallel."""
+    todo = []
+    for path, fn, args in calls:
+        data = cache.load("figure", key_of("figure", fn, *args))
+        if data is None:
+            todo.append((path, fn, *args))
+        else:
+            write_atomic(path, data)
+    _CALLS[:] = todo
+    try:
+        for _ in ordered_map(_draw, range(len(todo))):
+            pass
+    finally:
+        _CALLS.clear()
+
+
+def once_all(calls: list[tuple[Callable[..., T], tuple]]) -> list[T]:
+    """:func:`once` of each (fn, args), in order, the values that are not stored computed in
+    parallel."""
+    keys = [key_of("value", fn, *args) for fn, args in calls]
+    values = [cache.load("value", k) for k in keys]
+    todo = [i for i, v in enumerate(values) if v is None]
+    _CALLS[:] = [calls[i] for i in todo]
+    try:
+        for i, value in zip(todo, ordered_map(_call, range(len(todo)))):
+            cache.store("value", keys[i], value)
+            values[i] = value
+    finally:
+        _CALLS.clear()
+    return values
 
 
 def stored_files(key: str, folder: Path) -> Any | None:

@@ -12,7 +12,7 @@ from ctrlgen.codegen.render import prefix_for
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.jsonio import dumps
-from ctrlgen.sil.drawn import drawn
+from ctrlgen.sil.drawn import drawn_all
 from ctrlgen.sil.evidence import PARTS, evidence
 from ctrlgen.sil.plots import plot_difference, plot_run
 
@@ -58,7 +58,7 @@ def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str, Mai
     jobs = [(name, word) for word in WORD_DIRS for name in CONTROLLERS]
     plans = {job: plans[job] for job in jobs}
     found = evidence(d, plans, PARTS, {job: out / WORD_DIRS[job[1]] for job in jobs})
-    rows = []
+    rows, figures = [], []
     report.mkdir(parents=True, exist_ok=True)
     for job in jobs:
         ev, prefix, plan = found[job]["sil"], prefix_for(*job, cfg), plans[job]
@@ -66,12 +66,13 @@ def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str, Mai
         fx, fl = ev.fixed, ev.ideal
         diff = {"u": (fx.u - fl.u, res["bound_u_ideal"]), "y2": (fx.y[:, 1] - fl.y[:, 1], res["bound_y2_ideal"])}
         png = report / f"diff_{prefix}.png"
-        drawn(png, plot_difference, fx.t, diff, png, f"{prefix} ({plan.realization}): generated C - ideal float design (thesis scenario)")
+        figures.append((png, plot_difference, (fx.t, diff, png, f"{prefix} ({plan.realization}): generated C - ideal float design (thesis scenario)")))
         folder = out / WORD_DIRS[job[1]]
         res["code_lines"] = code_lines(folder / f"{prefix}.c") + code_lines(folder / f"{prefix}.h")
         rows.append(res)
         png = report / f"sil_{prefix}.png"
-        drawn(png, plot_run, {"float": fl, f"fixed {job[1]}-bit": fx}, png, f"{prefix}: float design vs generated C (thesis scenario)")
+        figures.append((png, plot_run, ({"float": fl, f"fixed {job[1]}-bit": fx}, png, f"{prefix}: float design vs generated C (thesis scenario)")))
+    drawn_all(figures)
     elapsed = time.perf_counter() - t0
     text = (
         format_summary(rows)

@@ -23,7 +23,7 @@ from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan_json import plan_to_json
 from ctrlgen.jsonio import dumps, json_safe
-from ctrlgen.sil.drawn import drawn, key_of, once, store_files, stored_files
+from ctrlgen.sil.drawn import drawn_all, key_of, once, once_all, store_files, stored_files
 from ctrlgen.sil.evidence import evidence
 from ctrlgen.sil.report import MainJob
 from ctrlgen.sil.review import svg
@@ -193,8 +193,9 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
     targets, target_problem, target_json, t0 = run.targets, run.target_problem, run.target_json, run.t0
     plots = out / "plots"
     dj_all = design_to_json(d)
-    summary_rows = []
-    for job in sorted(plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0]))):
+    jobs = sorted(plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0])))
+    figures, pages, summary_rows = [], [], []
+    for job in jobs:
         name, word = job
         plan, prefix, ev = plans[job], prefixes[job], evidence.get(job)
         pj = plan_to_json(plan, ev.peaks if ev else None)
@@ -202,19 +203,22 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         if ev is not None:
             B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
             err = plots / f"err_{prefix}.svg"
-            drawn(err, svg.error_band, ev.fixed, ev.ideal, B, err, f"{prefix}: generated C minus the ideal float design, thesis scenario")
+            figures.append((err, svg.error_band, (ev.fixed, ev.ideal, B, err, f"{prefix}: generated C minus the ideal float design, thesis scenario")))
             figs["fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band"] = f"plots/err_{prefix}.svg"
             if ev.staircase is not None:
                 dac = plots / f"dac_{prefix}.svg"
-                drawn(dac, svg.staircase, *ev.staircase, dac, f"{prefix}: DAC staircase within each period (first periods after the step)")
+                figures.append((dac, svg.staircase, (*ev.staircase, dac, f"{prefix}: DAC staircase within each period (first periods after the step)")))
                 figs["PFOH DAC staircase: ramp(j) of the generated C within each period"] = f"plots/dac_{prefix}.svg"
         c_texts = {n: _c_text(files, generated, f"int{word}/{n}") for n in _c_names(job)}
         stale = [] if job in fresh else [f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"]
         trows = [t for t in targets if t.get("controller") == prefix]
         extra = controller_section(run.analyses, prefix, name, word)
-        title, body = once(controller_page, prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra)
-        _write(out / f"{prefix}.html", page(title, body, NAV, pygments_css()))
+        pages.append((controller_page, (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra)))
         summary_rows.append(_summary_row(job, prefix, plan, ev, trows) | _analysis_row(run.analyses, prefix, name, word))
+    # figures and pages in forked workers (the thesis's figures are drawn in another meanwhile)
+    drawn_all(figures)
+    for job, (title, body) in zip(jobs, once_all(pages)):
+        _write(out / f"{prefixes[job]}.html", page(title, body, NAV, pygments_css()))
     phases["controller pages"] = time.perf_counter() - t0
     from ctrlgen.design.thesis import reproduction_table
 
