@@ -68,7 +68,7 @@ def _versions() -> str:
     return " ".join(parts)
 
 
-def entry_key(kind: str, code: tuple[str, ...], *inputs: Any) -> str:
+def entry_key(kind: str, code: tuple[str | Path, ...], *inputs: Any) -> str:
     """The digest that names an entry of ``kind``: ``inputs`` (anything :func:`fingerprint`
     takes), the source of the ``code`` packages and the library versions."""
     h = hashlib.sha256()

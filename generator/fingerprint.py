@@ -126,26 +126,24 @@ def _object(v: Any, out, depth: int) -> None:
 _CODE: dict[tuple[str, ...], str] = {}
 
 
-def code_digest(packages: tuple[str, ...]) -> str:
+def code_digest(packages: tuple[str | Path, ...]) -> str:
     """sha256 of the source of ``packages``: the modules (and C templates) in each package's
-    own folder, not those of its subpackages, which are listed when they count. Computed once
-    per process: the code does not change under a running program."""
+    own folder (or in a folder given as a path), not those of its subpackages, which are listed
+    when they count. Computed once per process: the code does not change under a running
+    program."""
     if packages not in _CODE:
         h = hashlib.sha256()
         for name in packages:
-            folder = _package_folder(name)
+            folder = name if isinstance(name, Path) else _package_folder(name)
+            label = name.name if isinstance(name, Path) else name
             for path in sorted(p for p in folder.iterdir() if p.suffix in (".py", ".j2") and p.is_file()):
-                h.update(f"{name}/{path.relative_to(folder).as_posix()}\0".encode())
+                h.update(f"{label}/{path.name}\0".encode())
                 h.update(hashlib.sha256(path.read_bytes()).digest())
         _CODE[packages] = h.hexdigest()
     return _CODE[packages]
 
 
 def _package_folder(name: str) -> Path:
-    if name == "ctrlgen.templates":  # data, not a package
-        from ctrlgen.codegen.templates import template_dir
-
-        return template_dir()
     spec = importlib.util.find_spec(name)
     if spec is None or not spec.submodule_search_locations:
         raise ImportError(f"code_digest: {name} is not a package")

@@ -197,7 +197,7 @@ def _scenario(text: str, h: float, signals):
 
 def _sil(design, args: argparse.Namespace) -> int:
     from ctrlgen.codegen.generate import WORD_DIRS, manifest_problems, plan_problems, read_manifest
-    from ctrlgen.planning import cached_plan
+    from ctrlgen.fixed.plans import cached_plan
     from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.build import build
     from ctrlgen.sil.child import SILError
@@ -273,7 +273,7 @@ def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scen
 def _plan(design, args: argparse.Namespace) -> int:
     from ctrlgen.fixed.plan_json import plan_to_json
     from ctrlgen.fixed.plan_report import format_evidence, format_plan
-    from ctrlgen.planning import make_plans
+    from ctrlgen.fixed.plans import make_plans
     from ctrlgen.sil.evidence import evidence
     from ctrlgen.sil.steady import format_steady
 
@@ -299,7 +299,7 @@ def _plan(design, args: argparse.Namespace) -> int:
 
 def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
     from ctrlgen.fixed.arith import WORDS
-    from ctrlgen.planning import cached_plan
+    from ctrlgen.fixed.plans import cached_plan
     from ctrlgen.realization.spec import realize_controller
 
     X = args.max_error_u

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 from ctrlgen import cache
-from ctrlgen.planning import PLAN_CODE
+from ctrlgen.codegen.templates import template_dir
+from ctrlgen.fixed.plans import PLAN_CODE
 from ctrlgen.pool import ordered_map
 from ctrlgen.sil.build import Built, build, compilers
 from ctrlgen.sil.metrics import scenario_metrics
@@ -33,7 +34,7 @@ from ctrlgen.sil.sil import run_c, sil_check_run
 from ctrlgen.sil.simulate import plan_evidence, simulate_float
 from ctrlgen.sil.steady import QUIET, steady_state
 
-EVIDENCE_CODE = PLAN_CODE + ("ctrlgen.codegen", "ctrlgen.templates", "ctrlgen.sil")
+EVIDENCE_CODE = PLAN_CODE + ("ctrlgen.codegen", "ctrlgen.sil", template_dir())
 PARTS = ("sil", "behaviour")
 
 STEADY = (15.0, 20.0)

@@ -18,7 +18,7 @@ from ctrlgen.config import Config, config_from_dict
 from ctrlgen.design.designs import design_all
 from ctrlgen.fingerprint import code_digest, fingerprint
 from ctrlgen.fixed.plan import make_plan
-from ctrlgen.planning import cached_plan, make_plans, plan_key
+from ctrlgen.fixed.plans import cached_plan, make_plans, plan_key
 from ctrlgen.realization.spec import realize_controller
 
 

@@ -30,8 +30,8 @@ from ctrlgen.config import Config
 from ctrlgen.design.designs import Design, design_all
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import Plan
+from ctrlgen.fixed.plans import make_plans
 from ctrlgen.jsonio import json_safe
-from ctrlgen.planning import make_plans
 
 WORD_DIRS = {32: "int32", 16: "int16"}
 
@@ -64,7 +64,7 @@ def generate_files(
 ) -> tuple[dict[str, str], dict[tuple[str, int], Plan]]:
     """All files of the generated tree (relative path -> text) and the plans they came from:
     every controller at both word lengths, or only ``controllers`` at ``words``.
-    The missing plans come from :func:`ctrlgen.planning.make_plans` (stored, or made in
+    The missing plans come from :func:`ctrlgen.fixed.plans.make_plans` (stored, or made in
     parallel); ``progress(text)``, if given, hears of each plan that is made."""
     d = design or design_all(cfg)
     plans = dict(plans or {})
