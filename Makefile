@@ -30,8 +30,10 @@ lint: $(STAMP)
 clean:
 	rm -rf $(VENV) report build *.egg-info
 
+# bench BASE=rev -- the command timings against rev (default: the previous commit), same run
+BASE ?= HEAD~1
 bench: $(STAMP)
-	$(BIN)/python -m ctrlgen.sil.bench
+	$(BIN)/python -m ctrlgen.sil.bench --against $(BASE)
 
 # bench-campaign -- the 1,000-plant Monte Carlo x 4 controllers x {float, 32, 16} (a few minutes)
 bench-campaign: $(STAMP)

@@ -3,9 +3,10 @@
 * SIL throughput: closed-loop steps per second with the C controller in the harness (the loop
   alone, and with the Python-side setup of a run), and the same closed loop with the float
   reference program (Python) -- the baseline.
-* The main job (``ctrlgen run``, without setup) in a subprocess, against the float simulation
-  of the thesis scenario (``ctrlgen simulate``) as its baseline, and its peak memory against
-  that of the baseline process.
+* The commands ``ctrlgen run`` (the main job with the review site) and ``ctrlgen generate``,
+  wall and CPU time and peak memory, against a baseline commit (``--against``, default the
+  previous commit) checked out beside this tree, cold (an empty cache) and warm
+  (:mod:`ctrlgen.sil.bench_jobs`).
 * Per controller: bytes of state and of code (.text, host gcc -O2), and the bytes of state the
   float reference keeps (8 per double).
 """
@@ -13,18 +14,15 @@
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
-from ctrlgen.fixed.plan import make_plan
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.fixed.plans import make_plans
 from ctrlgen.sil.build import STRICT, build, write_sources
 from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.sil import run_c
@@ -42,41 +40,29 @@ def _best(fn, repeats: int) -> float:
     return best
 
 
-def _child(cmd: list[str]) -> tuple[float, int]:
-    """Wall time and peak RSS (KiB) of a command."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise SystemExit(f"bench: {' '.join(cmd)} failed")
-    return time.perf_counter() - t0, usage.ru_maxrss
-
-
 def _text_bytes(obj: Path) -> int:
     out = subprocess.run(["size", str(obj)], capture_output=True, text=True, check=True).stdout.splitlines()[1].split()
     return int(out[0])
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.bench")
-    ap.add_argument("--repeats", type=int, default=5)
-    args = ap.parse_args(argv)
+def sil_throughput(repeats: int) -> None:
+    """The SIL throughput table and the memory per controller."""
     d = design_all(Config())
-    print("SIL throughput, thesis scenario (closed-loop steps per second; best of", args.repeats, "runs)")
+    print("SIL throughput, thesis scenario (closed-loop steps per second; best of", repeats, "runs)")
     print(f"  {'controller':<12} {'C loop':>12} {'C + setup':>12} {'float ref':>12} {'ratio':>8}   target >= 100,000 with C")
     worst = float("inf")
     sizes = []
+    plans = make_plans(d, [(name, word) for word in (32, 16) for name in CONTROLLERS])
     for word in (32, 16):
         for name in CONTROLLERS:
-            plan = make_plan(realize_controller(d, name), word)
+            plan = plans[(name, word)]
             b = build(plan)
             spec = loop_spec(d, name)
             steps = int(round(THESIS.t_end / spec.h)) + 1
             runs = []
-            t_e2e = _best(lambda b=b, runs=runs: runs.append(run_c(b, THESIS)), args.repeats)
+            t_e2e = _best(lambda b=b, runs=runs: runs.append(run_c(b, THESIS)), repeats)
             t_c = min(r.seconds for r in runs)  # the closed loop itself, inside the harness
-            t_f = _best(lambda plan=plan, name=name: simulate_program(d, name, plan.program, THESIS), max(1, args.repeats // 2))
+            t_f = _best(lambda plan=plan, name=name: simulate_program(d, name, plan.program, THESIS), max(1, repeats // 2))
             c_rate, e_rate, f_rate = steps / t_c, steps / t_e2e, steps / t_f
             worst = min(worst, e_rate)
             print(f"  {b.prefix:<12} {c_rate:>12,.0f} {e_rate:>12,.0f} {f_rate:>12,.0f} {e_rate / f_rate:>7.0f}x")
@@ -94,17 +80,23 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  {'controller':<12} {'C state':>8} {'float state':>12} {'ratio':>6} {'C code (.text, x86-64 -O2)':>28}")
     for prefix, st, fl, text in sizes:
         print(f"  {prefix:<12} {st:>8} {fl:>12} {st / fl:>6.2f} {text:>28}")
-    print()
-    exe = str(Path(sys.executable).with_name("ctrlgen"))
-    with tempfile.TemporaryDirectory() as tmp:
-        base_t, base_rss = _child(
-            [exe, "simulate", "--json"] if os.path.exists(exe) else [sys.executable, "-m", "ctrlgen.cli", "simulate", "--json"]
-        )
-        job_t, job_rss = _child([exe, "run", "--out", str(ROOT / "generated"), "--report", str(Path(tmp) / "report"), "--json"])
-    print("Main job without setup (ctrlgen run: design, plan, generate, compile, SIL, plots for 8 controllers)")
-    print(f"  main job {job_t:6.2f} s, peak RSS {job_rss / 1024:6.1f} MiB")
-    print(f"  baseline {base_t:6.2f} s, peak RSS {base_rss / 1024:6.1f} MiB  (ctrlgen simulate: float thesis scenario, 6 loops)")
-    print(f"  ratio    {job_t / base_t:6.2f} x time, {job_rss / base_rss:.2f} x memory; target < 20 s: {job_t / 20:.2f} of it")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.bench")
+    ap.add_argument("--repeats", type=int, default=5, help="SIL throughput: runs per controller (the best counts)")
+    ap.add_argument("--against", default="HEAD~1", metavar="REV", help="the baseline commit of the command timings (default HEAD~1)")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating rounds of the command timings (default 3)")
+    ap.add_argument("--only", choices=("sil", "commands"), help="only the SIL throughput and memory, or only the command timings")
+    args = ap.parse_args(argv)
+    if args.only != "commands":
+        sil_throughput(args.repeats)
+        print()
+    if args.only != "sil":
+        from ctrlgen.sil.bench_jobs import measure, report
+
+        print("\n".join(report(measure(args.against, args.rounds), args.against)))
     return 0
 
 
