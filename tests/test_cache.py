@@ -6,8 +6,10 @@ from __future__ import annotations
 import dataclasses
 import os
 import pickle
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -263,3 +265,31 @@ def test_evidence_of_another_plan_is_recomputed(design, own_cache):
         entry.write_bytes(entry.read_bytes()[:100])
     evidence(design, plans, ("sil",))
     assert cache.stats["sil bad"] == 1 and cache.stats["sil hit"] == 0
+
+
+@pytest.mark.parametrize("sig, status, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+def test_a_signal_stops_the_parallel_plans_in_one_line(tmp_path, sig, status, word):
+    """Ctrl-C or SIGTERM while the workers plan: one line, the exit status, no worker left."""
+    exe = Path(sys.executable).with_name("ctrlgen")
+    if not exe.exists():
+        pytest.skip("console script not installed")
+    env = os.environ | {cache.ENV: "off", "CTRLGEN_JOBS": "2"}
+    proc = subprocess.Popen([exe, "generate", "--out", str(tmp_path / "gen")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    kids: list[str] = []
+    for _ in range(600):
+        time.sleep(0.05)
+        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        if len(kids) >= 2:
+            break
+    assert kids, "no worker started"
+    time.sleep(0.3)  # inside their first plans
+    # a terminal's Ctrl-C reaches the workers too; SIGTERM the parent alone
+    for pid in [str(proc.pid)] + (kids if sig == signal.SIGINT else []):
+        os.kill(int(pid), sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == status and err == f"ctrlgen: error: {word}\n", err
+    assert not (tmp_path / "gen").exists()
+    time.sleep(0.2)
+    for pid in kids:
+        stat = Path(f"/proc/{pid}/stat")
+        assert not stat.exists() or stat.read_text().split(")")[1].split()[0] == "Z"
