@@ -10,7 +10,7 @@ import multiprocessing
 import os
 import subprocess
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +23,9 @@ from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan_json import plan_to_json
 from ctrlgen.jsonio import dumps, json_safe
+from ctrlgen.sil.drawn import drawn_all, key_of, once, once_all, store_files, stored_files
+from ctrlgen.sil.evidence import evidence
+from ctrlgen.sil.report import MainJob
 from ctrlgen.sil.review import svg
 from ctrlgen.sil.review.analyses import (
     Analyses,
@@ -36,7 +39,6 @@ from ctrlgen.sil.review.analyses import (
 from ctrlgen.sil.review.ccode import pygments_css
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
-from ctrlgen.sil.review.evidence import collect, prepare
 from ctrlgen.sil.review.html import esc, num, page, table, verdict
 from ctrlgen.sil.review.thesis_figs import float_runs, thesis_figures
 
@@ -94,41 +96,73 @@ def build_report(
     misra_json: Path | None = None,
     campaign: Path | None = None,
     cfg: Config | None = None,
+    made: MainJob | None = None,
 ) -> dict:
     """Write the site into ``out``; returns the index's summary (also ``out/report.json``).
-    ``cfg``: the config ``config`` holds, when the caller has loaded it already."""
+    ``cfg``: the config ``config`` holds, when the caller has loaded it already; ``made``: the
+    design, files, plans and SIL evidence of a main job just run on it (else from the cache,
+    or computed)."""
     t0 = time.perf_counter()
     cfg = load_config(config) if cfg is None else cfg
     if against is not None and not against.is_dir():
         raise ConfigError(f"--against {against}: not a folder")
     targets, target_problem = _target_rows(target_json)  # bad input fails before anything is written
-    d = design_all(cfg)
+    d = made.design if made is not None else design_all(cfg)
     phases = {"design": time.perf_counter() - t0}
-    files, plans = generate_files(cfg, d)
+    files, plans = (made.files, made.plans) if made is not None else generate_files(cfg, d)
     phases["plans"] = time.perf_counter() - t0
     analyses = load_analyses(_sha_bytes(files["manifest.json"].encode()), eva_json, misra_json, campaign)
     copy_campaign_plots(analyses, campaign, out)
     fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
     fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
-    prepare(d, plans, generated, fresh)
-    # SIL jobs and the figures' float runs in forked workers (the simulations are pure Python)
+    # the figures' float runs in a forked worker (the simulations are pure Python) while the
+    # SIL evidence is collected
     pool = ProcessPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)), mp_context=multiprocessing.get_context("fork"))
     try:
-        runs_future = pool.submit(float_runs, d, False)
-        evidence = collect(pool)
+        evidence = _evidence(d, plans, generated, fresh, made)
         phases["sil"] = time.perf_counter() - t0
-        # the nominal float runs: the SIL's ideal programs (the float reference of the C)
-        runs = runs_future.result() | {name: e.ideal for (name, word), e in evidence.items() if word == 32}
-        phases["float runs"] = time.perf_counter() - t0
-        plots = out / "plots"
         prefixes = {job: prefix_for(*job) for job in plans}
-        # the thesis's figures drawn in a worker while the pages are written here
-        figs_future = pool.submit(thesis_figures, d, {prefixes[j]: e.fixed for j, e in evidence.items()}, plots, runs)
+        figs_future = _thesis_figures(pool, d, evidence, prefixes, out / "plots")
+        phases["float runs"] = time.perf_counter() - t0
         run = _Run(config, cfg, d, files, plans, prefixes, evidence, fresh, generated, against, target_json, targets, target_problem, phases, t0, analyses)
         meta = _pages(out, run, figs_future)
     finally:
         pool.shutdown(cancel_futures=True)
     return meta
+
+
+def _thesis_figures(pool, d, evidence: dict, prefixes: dict, plots: Path) -> Future:
+    """The thesis's figures: stored ones, or drawn in a worker while the pages are written
+    here (from the float runs of another, and the SIL's ideal programs, the float reference of
+    the C, as the nominal runs), then stored."""
+    fixed = {prefixes[j]: e.fixed for j, e in evidence.items()}
+    ideal = {name: e.ideal for (name, word), e in evidence.items() if word == 32}
+    key = key_of("files", thesis_figures, d, fixed, ideal)
+    figs = stored_files(key, plots)
+    if figs is not None:
+        done: Future = Future()
+        done.set_result(figs)
+        return done
+    runs = pool.submit(float_runs, d, False).result() | ideal
+    drawing = pool.submit(thesis_figures, d, fixed, plots, runs)
+
+    def store(f: Future) -> None:
+        if not f.cancelled() and f.exception() is None:
+            store_files(key, f.result(), plots, [fig.file for fig in f.result()])
+
+    drawing.add_done_callback(store)
+    return drawing
+
+
+def _evidence(d, plans: dict, generated: Path, fresh: set, made: MainJob | None) -> dict:
+    """Each plan's C on the thesis scenario (built from ``generated`` where it is fresh, else
+    rendered): the main job's, or stored, or computed now."""
+    jobs = sorted(plans, key=lambda j: (-j[1], j[0]))
+    if made is not None and all("sil" in made.evidence.get(job, {}) for job in jobs):
+        return {job: made.evidence[job]["sil"] for job in jobs}
+    sources = {job: generated / f"int{job[1]}" if job in fresh else None for job in jobs}
+    found = evidence(d, {job: plans[job] for job in jobs}, ("sil",), sources)
+    return {job: found[job]["sil"] for job in jobs}
 
 
 @dataclass
@@ -159,30 +193,36 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
     targets, target_problem, target_json, t0 = run.targets, run.target_problem, run.target_json, run.t0
     plots = out / "plots"
     dj_all = design_to_json(d)
-    summary_rows = []
-    for job in sorted(plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0]))):
+    jobs = sorted(plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0])))
+    figures, pages, summary_rows = [], [], []
+    for job in jobs:
         name, word = job
         plan, prefix, ev = plans[job], prefixes[job], evidence.get(job)
         pj = plan_to_json(plan, ev.peaks if ev else None)
         figs = {}
         if ev is not None:
             B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
-            svg.error_band(ev.fixed, ev.ideal, B, plots / f"err_{prefix}.svg", f"{prefix}: generated C minus the ideal float design, thesis scenario")
+            err = plots / f"err_{prefix}.svg"
+            figures.append((err, svg.error_band, (ev.fixed, ev.ideal, B, err, f"{prefix}: generated C minus the ideal float design, thesis scenario")))
             figs["fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band"] = f"plots/err_{prefix}.svg"
             if ev.staircase is not None:
-                svg.staircase(*ev.staircase, plots / f"dac_{prefix}.svg", f"{prefix}: DAC staircase within each period (first periods after the step)")
+                dac = plots / f"dac_{prefix}.svg"
+                figures.append((dac, svg.staircase, (*ev.staircase, dac, f"{prefix}: DAC staircase within each period (first periods after the step)")))
                 figs["PFOH DAC staircase: ramp(j) of the generated C within each period"] = f"plots/dac_{prefix}.svg"
         c_texts = {n: _c_text(files, generated, f"int{word}/{n}") for n in _c_names(job)}
         stale = [] if job in fresh else [f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"]
         trows = [t for t in targets if t.get("controller") == prefix]
         extra = controller_section(run.analyses, prefix, name, word)
-        title, body = controller_page(prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra)
-        _write(out / f"{prefix}.html", page(title, body, NAV, pygments_css()))
+        pages.append((controller_page, (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra)))
         summary_rows.append(_summary_row(job, prefix, plan, ev, trows) | _analysis_row(run.analyses, prefix, name, word))
+    # figures and pages in forked workers (the thesis's figures are drawn in another meanwhile)
+    drawn_all(figures)
+    for job, (title, body) in zip(jobs, once_all(pages)):
+        _write(out / f"{prefixes[job]}.html", page(title, body, NAV, pygments_css()))
     phases["controller pages"] = time.perf_counter() - t0
     from ctrlgen.design.thesis import reproduction_table
 
-    thesis_rows = reproduction_table(d)
+    thesis_rows = once(reproduction_table, d)
     _write(out / "thesis.html", page("Thesis reproduction table", _thesis_body(thesis_rows), NAV))
     figs = figs_future.result()
     _write(out / "figures.html", page("The thesis's figures, reproduced", _figures_body(figs), NAV))
