@@ -1,18 +1,27 @@
-# make run   -- set up (first time) and run the main job
-# make test  -- set up (first time) and run every test
-# make bench -- throughput and timing benchmarks
+# make run       -- set up (first time) and run the main job
+# make test      -- set up (first time) and run every test, over the cores (pytest-xdist)
+# make test-fast -- the unit tests of every stage, without the slow system tests (under a minute)
+# make lint      -- ruff check and ruff format --check
+# make bench     -- throughput and timing benchmarks
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test bench bench-campaign lint clean
+# the tests' processes (pytest-xdist workers; `make test JOBS=1` runs in one process)
+JOBS   ?= auto
+# one BLAS thread: the matrices are a few rows, and a second thread costs CPU and gains nothing
+PYTEST := OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -n $(JOBS) --dist loadgroup
+LINTED := generator sil tests
 
-$(STAMP): pyproject.toml
+.PHONY: setup run test test-fast bench bench-campaign lint clean
+
+# constraints.txt: the exact versions the tests ran with
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test]'
-	$(BIN)/python -m pip install -q -e '.[browser]' || echo "playwright not installed: tests/test_report.py skips its browser test"
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[test]'
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[browser]' || echo "playwright not installed: tests/test_report.py skips its browser test"
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -20,12 +29,17 @@ setup: $(STAMP)
 run: $(STAMP)
 	$(BIN)/ctrlgen run
 
+# generated/ against the sources: tests/test_codegen.py and tests/test_report.py run
+# `ctrlgen generate --check` on the tree the suite generates once
 test: $(STAMP)
-	$(BIN)/ctrlgen generate --check
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
+
+test-fast: $(STAMP)
+	$(PYTEST) -m 'not slow'
 
 lint: $(STAMP)
-	$(BIN)/ruff check generator sil tests
+	$(BIN)/ruff check $(LINTED)
+	$(BIN)/ruff format --check $(LINTED)
 
 clean:
 	rm -rf $(VENV) report build *.egg-info

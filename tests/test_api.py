@@ -96,6 +96,7 @@ def test_bad_objects_are_refused_by_name():
         api.config_from(plant, {"m": control.ss(ctl.A, ctl.B[:, :2], ctl.C, ctl.D[:, :2], 0.02)}, tracked=1)
 
 
+@pytest.mark.slow
 def test_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
     text = (ROOT / "README.md").read_text()
     code = re.search(r"<!-- api-example -->\n```python\n(.*?)```", text, re.S).group(1)

@@ -54,6 +54,7 @@ def _expected(plans, w):
     return out, ra, rb
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tool", ["cmake", "make"])
 def test_build_files_build_an_application(tool, tmp_path, nominal, plans32_16):
     if shutil.which(tool) is None:

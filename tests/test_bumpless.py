@@ -94,6 +94,7 @@ def _loop(d, plan, ctrl, k_manual: int, steps: int, u0: float, load: float) -> n
     return np.array(us)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("job", JOBS, ids=lambda j: f"{j[0]}{j[1]}")
 def test_start_at_rest_away_from_the_origin(job, built, nominal):
     """init_at with the plant at rest at 0.4 m and r = 0.4: no kick. The C equals the bit-true
@@ -133,6 +134,7 @@ class _Plain:
         return self.c.step(r, y)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("job", JOBS, ids=lambda j: f"{j[0]}{j[1]}")
 def test_switch_from_manual_to_automatic(job, built, nominal):
     """Manual u0 = 0.1 holds the plant at rest at 0.4 m against a load of -0.1 for 20 periods

@@ -57,6 +57,8 @@ def small(tmp_path_factory):
     return f, out
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("campaign-small")
 def test_campaign_matrix_and_stability_from_eigenvalues(small, nominal):
     f, out = small
     recs = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
@@ -88,6 +90,8 @@ def test_campaign_matrix_and_stability_from_eigenvalues(small, nominal):
     assert (out / "plots" / "dist_rho.png").stat().st_size > 0 and any((out / "plots").glob("worst_zoh_lqg_*.png"))
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("campaign-small")
 def test_rerun_skips_everything_and_a_second_run_is_refused(small, capsys):
     f, out = small
     before = (out / "results.jsonl").read_bytes()
@@ -108,6 +112,8 @@ def test_rerun_skips_everything_and_a_second_run_is_refused(small, capsys):
     assert "another campaign" in capsys.readouterr().err
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("campaign-small")
 def test_replay_reproduces_the_stored_run(small, capsys):
     f, out = small
     recs = {json.loads(x)["id"]: json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()}
@@ -132,6 +138,7 @@ seed = 3
 """
 
 
+@pytest.mark.slow
 def test_kill_and_rerun_gives_the_uninterrupted_summary(tmp_path):
     f = tmp_path / "kill.toml"
     f.write_text(KILL)
@@ -182,6 +189,7 @@ def test_malformed_campaigns_name_the_field(tmp_path, capsys, text, field):
     assert capsys.readouterr().err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_grid_variants(tmp_path):
     f = tmp_path / "g.toml"
     f.write_text("[plants]\nkind = 'grid'\nk = [-0.2, 0.0, 0.2]\nm2 = [-0.1, 0.1]\n")
@@ -189,6 +197,7 @@ def test_grid_variants(tmp_path):
     assert v[0] == {} and len(v) == 7 and v[1] == {"k": -0.2, "m2": -0.1} and v[6] == {"k": 0.2, "m2": 0.1}
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_at_once_keeps_the_finished_runs_and_resumes(tmp_path):
     f = tmp_path / "kill.toml"
     f.write_text(KILL)

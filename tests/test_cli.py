@@ -39,6 +39,7 @@ def test_design_json_has_the_documented_keys(capsys):
     assert len(j["pfoh_lqg"]["Gamma_E"]) == 5 and len(j["pfoh_lqg"]["Gamma_E"][0]) == 9
 
 
+@pytest.mark.slow
 def test_simulate_json_and_plots(tmp_path, capsys):
     assert main(["simulate", "--json", "--plot", str(tmp_path)]) == 0
     m = json.loads(capsys.readouterr().out)
@@ -49,6 +50,7 @@ def test_simulate_json_and_plots(tmp_path, capsys):
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in tmp_path.glob("*.png"))
 
 
+@pytest.mark.slow
 def test_console_script_and_usage_errors():
     exe = Path(sys.executable).with_name("ctrlgen")
     if not exe.exists():

@@ -30,6 +30,7 @@ def test_conflicting_flags_are_refused_before_any_work(capsys):
     assert err.count("\n") == 1 and "--word" in err and "--max-error-u" in err
 
 
+@pytest.mark.slow
 @needs_exe
 @pytest.mark.parametrize("env", [{"LC_ALL": "C", "PYTHONUTF8": "0"}, {"PYTHONIOENCODING": "ascii"}, {"PYTHONIOENCODING": "latin-1"}])
 def test_thesis_table_in_any_encoding(env):
@@ -39,6 +40,7 @@ def test_thesis_table_in_any_encoding(env):
     assert "-0.6511+/-11.4119i" in text or "-0.6511\xb111.4119i" in text
 
 
+@pytest.mark.slow
 @needs_exe
 def test_closed_and_full_stdout_are_one_line():
     closed = subprocess.run(f"'{EXE}' thesis >&-", shell=True, capture_output=True, text=True)
@@ -50,6 +52,7 @@ def test_closed_and_full_stdout_are_one_line():
     assert pipe.wait() == 1 and pipe.stderr.read() == b""
 
 
+@pytest.mark.slow
 def test_full_disk_while_generating_names_the_file_and_keeps_the_tree(tmp_path, monkeypatch, capsys):
     out = tmp_path / "g"
     assert main(["generate", "--out", str(out)]) == 0

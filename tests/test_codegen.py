@@ -9,6 +9,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import suite_memo
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
 from ctrlgen.codegen.render import cint, render
@@ -30,10 +31,17 @@ def strip_comments(text: str) -> str:
     return re.sub(r"/\*.*?\*/", lambda m: "\n" * m.group(0).count("\n"), text, flags=re.S)
 
 
-def test_generated_tree_is_fresh_and_reproducible(nominal):
-    files, _ = generate_files(Config(), nominal)
+def test_generated_tree_is_fresh(thesis_tree):
+    files, _ = thesis_tree
     assert stale_files(files, GENERATED) == []
-    again, _ = generate_files(Config(), design_all(Config()))
+    assert len(files) == 2 * (2 * len(CONTROLLERS) + 3) + 1  # per word the .c/.h pairs, helper, CMake, make; manifest
+
+
+@pytest.mark.slow
+def test_generated_tree_is_reproducible(thesis_tree):
+    files, _ = thesis_tree
+    with suite_memo.bypass():  # designed, planned and rendered again
+        again, _ = generate_files(Config(), design_all(Config()))
     assert again == files  # two renders, byte for byte
 
 
@@ -222,6 +230,7 @@ def test_every_symbol_is_prefixed(path):
         assert name.startswith((prefix + "_", "ctrlgen_")), name
 
 
+@pytest.mark.slow
 def test_objects_define_only_prefixed_text_and_no_data(built, nominal, tmp_path):
     """nm: no mutable globals (no data/bss symbols), no library calls, every symbol prefixed."""
     if not shutil.which("nm"):
@@ -240,6 +249,7 @@ def test_objects_define_only_prefixed_text_and_no_data(built, nominal, tmp_path)
         assert all(k[2].startswith(b.prefix + "_") for k in defined if k[1] == "T"), defined
 
 
+@pytest.mark.slow
 def test_headers_compile_as_cxx(tmp_path, nominal):
     if not shutil.which("g++"):
         pytest.skip("g++ not available")
@@ -251,6 +261,7 @@ def test_headers_compile_as_cxx(tmp_path, nominal):
             compile_cxx(folder, r.prefix)
 
 
+@pytest.mark.slow
 def test_clang_strict_build_when_present(tmp_path, nominal):
     if not shutil.which("clang"):
         pytest.skip("clang not installed")
@@ -274,6 +285,7 @@ def test_clang_strict_build_when_present(tmp_path, nominal):
         )
 
 
+@pytest.mark.slow
 def test_cdef_matches_the_header(built, nominal):
     for (_, word), b in built.items():
         h = render(b.plan).files[f"{b.prefix}.h"]

@@ -29,6 +29,7 @@ def test_broken_copies_differ_where_intended(folder, prefix, word):
         assert b != src and b[: src.index(f"{prefix}_step(")] == src[: src.index(f"{prefix}_step(")], kind
 
 
+@pytest.mark.slow
 @needs
 @pytest.mark.parametrize("machdep", MACHDEPS)
 @pytest.mark.parametrize("folder, prefix, word", CASES, ids=[c[1] for c in CASES])

@@ -66,6 +66,7 @@ def test_one_lsb_on_a_fine_integer_is_not_offset_free(nominal, plans32_16):
     assert not proof.offset_free and "not offset-free" in proof.text()
 
 
+@pytest.mark.slow
 def test_without_two_part_coefficients_the_pfoh16_misses_4e_4(nominal, plans32_16, monkeypatch):
     """The same planner with two-part coefficients switched off (and the feedback at shift
     word - 1 kept): the coefficient bound on y2 is twice as large, and the thesis scenario

@@ -27,6 +27,7 @@ def test_example_source_has_the_two_interrupts(nominal, plans32_16):
     assert "_ramp(" not in zoh and "G_START[i] * v" in zoh
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("job", JOBS, ids=lambda j: f"{j[0]}{j[1]}")
 def test_firmware_prints_the_sil_trajectory(job, built, nominal):
     reason = TARGET.skip_reason(emulate=True)
@@ -61,6 +62,7 @@ def _f64_check(tmp_path, header: str, n: int) -> tuple[int, int]:
     return int(ops), int(bad)
 
 
+@pytest.mark.slow
 def test_f64_equals_the_host_double(tmp_path):
     """add, mul, int32 conversion and sil_to_q of f64.h against x86-64 doubles, bit for bit:
     random patterns, close exponents, under/overflowing products, ties, every edge pair."""
@@ -69,6 +71,7 @@ def test_f64_equals_the_host_double(tmp_path):
     assert bad == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "old, new",
     [
@@ -100,6 +103,7 @@ def test_avr_example_refuses_measurement_noise(nominal, plans32_16):
         avr.render_avr_example(nominal, plans32_16[("pi", 32)], THESIS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("job", JOBS, ids=lambda j: f"{j[0]}{j[1]}")
 def test_avr_firmware_prints_the_sil_trajectory(job, built, nominal):
     reason = avr.TARGET.skip_reason(emulate=True)

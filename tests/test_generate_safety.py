@@ -84,6 +84,7 @@ def _killed_at(monkeypatch, at: int, out: Path) -> bool:
     return code == 9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("existing", [True, False], ids=["replace", "create"])
 def test_killed_at_every_step_the_tree_is_whole_or_restored(tmp_path, monkeypatch, existing):
     killed_steps = 0
@@ -245,6 +246,7 @@ def test_racing_writers_leave_one_complete_tree(tmp_path):
     assert snapshot(out) in trees and [p.name for p in tmp_path.iterdir()] == ["out"]
 
 
+@pytest.mark.slow
 def test_check_reports_empty_folders_and_links(tmp_path, capsys):
     copy = tmp_path / "g"
     shutil.copytree(ROOT / "generated", copy)
@@ -258,6 +260,7 @@ def test_check_reports_empty_folders_and_links(tmp_path, capsys):
     assert stale_files({"int16/pi16.c": (ROOT / "generated/int16/pi16.c").read_text()}, copy)[0] == "changed int16/pi16.c (a symbolic link)"
 
 
+@pytest.mark.slow
 def test_generate_and_run_refuse_a_foreign_entry(tmp_path, capsys):
     out = tmp_path / "g"
     shutil.copytree(ROOT / "generated", out)

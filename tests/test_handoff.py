@@ -44,6 +44,7 @@ def _without_earlier_stages(monkeypatch) -> None:
     monkeypatch.setattr(ctrlgen.design.designs.Design, "entry", _refuse)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "config, name, word",
     [(None, "pfoh_lqg", 16), (EXAMPLES / "maglev_observer.toml", "maglev_obs", 32)],

@@ -64,6 +64,7 @@ def test_every_key_any_number_validates_or_names_the_key(key, x):
     assert all(isinstance(v, (int, float)) and (math.isfinite(v) or v == math.inf) for v in flat)
 
 
+@pytest.mark.slow
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(key=st.sampled_from(KEYS), x=FLOATS, command=st.sampled_from(["design", "plan", "generate", "sil"]))
 def test_commands_exit_0_or_2_naming_the_key(tmp_path_factory, capsys, key, x, command):
@@ -146,6 +147,7 @@ SIGNALS = st.fixed_dictionaries(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(signals=SIGNALS, word=st.sampled_from([16, 32]), margin=st.integers(0, 8), controller=st.sampled_from(CONTROLLERS))
 def test_accepted_signals_give_strict_c_or_a_one_line_refusal(tmp_path_factory, signals, word, margin, controller):
@@ -160,6 +162,7 @@ def test_accepted_signals_give_strict_c_or_a_one_line_refusal(tmp_path_factory, 
     _compile_strict(d, plan, tmp_path_factory.mktemp("cc") / "b")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "signals, name, q",
     [
@@ -174,6 +177,7 @@ def test_edge_signals_that_broke_the_strict_build(tmp_path, signals, name, q):
     _compile_strict(d, plan, tmp_path / "b")
 
 
+@pytest.mark.slow
 def test_no_traceback_from_the_console_script(tmp_path):
     exe = Path(sys.executable).with_name("ctrlgen")
     if not exe.exists():

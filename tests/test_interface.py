@@ -52,6 +52,7 @@ def _program(rendered, plans) -> tuple[str, list[int]]:
     return "#include <stdio.h>\n" + head + table + main, want + table_want
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("word", [32, 16])
 def test_interface_constants_match_the_plan(word, nominal, plans32_16, tmp_path):
     """FROM_REAL in a static initialiser (so at compile time) equals Format.to_int on every
@@ -79,6 +80,7 @@ int32_t app_setpoint(void) {{ return setpoint; }}
 """
 
 
+@pytest.mark.slow
 def test_old_application_code_stops_compiling_when_r_max_changes(tmp_path):
     """[signals] r_max = 20 moves r's format (r shares y's, which already covers the transient of
     any load the limits balance, so a small change of r_max moves nothing); code that pins the

@@ -42,6 +42,7 @@ def io_plans(io_design):
 SHORT = Scenario(t_end=30.0, d_steps=((10.0, -0.1),), noise_start=20.0, name="io")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", CONTROLLERS)
 @pytest.mark.parametrize("word", [32, 16])
 def test_sil_bit_exact_within_bounds(io_design, io_plans, name, word):

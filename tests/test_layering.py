@@ -80,6 +80,7 @@ def test_imports_follow_the_data_flow(name):
     assert not late, f"{name} ({_stage(name)}) imports later stages: {late}"
 
 
+@pytest.mark.slow
 def test_nothing_imports_the_folder_names():
     """generator/ and sil/ are folders, not packages: an import of them works only by accident
     (from the checkout's root) and never from an installed wheel."""

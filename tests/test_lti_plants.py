@@ -70,6 +70,7 @@ def test_config_alone_through_generate_and_sil(example, tmp_path, capsys):
         assert 0.0 < res[f"max_abs_err_{y}"] <= res[f"error_bound_{y}"]
 
 
+@pytest.mark.slow
 def test_closed_loop_eigenvalues_match_python_control():
     r = _run("design", "--config", str(EXAMPLES / "maglev_observer.toml"), "--json")
     assert r.returncode == 0, r.stderr
@@ -165,6 +166,7 @@ def test_unreachable_unstable_mode_is_named():
         design_all(config_from_dict({"plant": plant, "controller": [PID]}))
 
 
+@pytest.mark.slow
 def test_cli_bad_matrix_is_one_line_exit_2(tmp_path):
     f = tmp_path / "c.toml"
     f.write_text('[plant]\nmodel = "statespace"\nA = [[0.0, 1.0], [0.0]]\nB = [0.0, 1.0]\nC = [[1.0, 0.0]]\n')
@@ -211,6 +213,7 @@ def test_a_state_of_nothing_compiles_to_zero():
     assert res.max_abs_diff_bittrue == 0 and res.within_bounds is True
 
 
+@pytest.mark.slow
 def test_thesis_kinds_mix_with_a_pid_by_gains():
     from ctrlgen.codegen.render import render
     from ctrlgen.config import Config

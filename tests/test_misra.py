@@ -21,6 +21,7 @@ def test_rule_categories():
     assert M.DEVIATIONS["10.1"].files == {"ctrlgen_fixed.h"} and M.DEVIATIONS["10.1"].line
 
 
+@pytest.mark.slow
 def test_generated_code_has_only_justified_findings():
     need_cppcheck()
     found = M.findings()
@@ -38,6 +39,7 @@ def test_generated_code_has_only_justified_findings():
     assert all(f"{r} " in table and M.DEVIATIONS[r].why in table for r in {f.rule for f in found})
 
 
+@pytest.mark.slow
 def test_a_signed_shift_elsewhere_is_a_required_finding(tmp_path, capsys):
     """pi32 with a shift of a signed value in its clamp helper: 10.1 outside the deviation."""
     need_cppcheck()

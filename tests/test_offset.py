@@ -80,6 +80,7 @@ def test_candidates_side_by_side_and_forced(nominal, pf16):
     assert forced.state_words == rows["difference"]["state_words"] < rows["difference+feedback"]["state_words"]
 
 
+@pytest.mark.slow
 def test_feedback_residue_semantics(nominal, pf16):
     """The residue is what the rounding dropped: acc + residue_in = 2^shift target + residue_out,
     for every feedback assignment at every step of the thesis run (exact integer identity)."""
@@ -108,6 +109,7 @@ def test_feedback_residue_semantics(nominal, pf16):
     assert len(checked) > 2000
 
 
+@pytest.mark.slow
 def test_float_program_is_unchanged_by_the_realization(nominal):
     """The difference realization is the same controller: in float64 its u equals the direct one."""
     for name in ("zoh_lqg", "pfoh_lqg", "pid"):
@@ -116,6 +118,7 @@ def test_float_program_is_unchanged_by_the_realization(nominal):
         assert np.max(np.abs(a.u - b.u)) < 1e-9
 
 
+@pytest.mark.slow
 def test_16_bit_state_feedback_at_float_quality(nominal, plans32_16):
     """Thesis scenario: the 16-bit ZOH and PFOH stay within 4e-4 of the ideal design on y2 in
     the worst case... measured; PFOH's load peak within 2 % of the float design's, and the
@@ -135,6 +138,7 @@ def test_16_bit_state_feedback_at_float_quality(nominal, plans32_16):
         assert m["pfoh_lqg"][k] < m["zoh_lqg"][k], k
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sc", LARGE_LOADS, ids=lambda s: s.name)
 @pytest.mark.parametrize("name", ["pi", "pid", "zoh_lqg", "pfoh_lqg"])
 def test_large_loads_rejected_without_saturation(nominal, plans32_16, sc, name):
@@ -171,6 +175,7 @@ def test_planner_words_12_to_32(nominal):
         make_plan(realize_controller(nominal, "pi"), 40)
 
 
+@pytest.mark.slow
 def test_plan_cli_realization_and_word(capsys):
     assert main(["plan", "--controller", "pi", "--word", "20", "--realization", "direct"]) == 0
     out = capsys.readouterr().out
@@ -193,6 +198,7 @@ def test_rest_vectors_are_the_plant_rest(nominal):
     assert max(abs(nxt[s] - state[s]) for s in p.states) < 1e-9
 
 
+@pytest.mark.slow
 def test_other_plant_offset_free_and_large_load(tmp_path):
     """A different two-mass plant (heavier, stiffer, slower sampling): every chosen plan is
     offset-free and the 16-bit PFOH rejects a load of +5 like the float loop."""
@@ -227,6 +233,7 @@ def _steady_lsb(nominal, plan) -> float:
     return float(np.abs(tr.y[late, 1] - fl.y[late, 1]).max() / plan.formats[plan.program.measures[-1]].lsb)
 
 
+@pytest.mark.slow
 def test_double_word_integrator_removes_the_pi_limit_cycle(nominal, plans32_16):
     """The 16-bit PI reads its integrator whole (I + I_res): its steady state after the load
     step stays within 1 LSB of the y2 input of the float loop's (0.23 LSB); with I read rounded,
@@ -252,6 +259,7 @@ def test_double_word_reads_leave_the_float_program(nominal, plans32_16):
     assert np.max(np.abs(a.u - b.u)) < 1e-9
 
 
+@pytest.mark.slow
 def test_bounds_with_reproduces_the_plan_and_follows_a_changed_integer(nominal, pf16):
     from ctrlgen.fixed.plan import bounds_with
 

@@ -39,6 +39,8 @@ def fresh(tmp_path_factory):
     return venv, purelib, work
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("package-wheel")
 def test_wheel_carries_the_templates_and_one_package(fresh):
     venv, purelib, work = fresh
     assert sorted(p.name for p in purelib.iterdir() if p.is_dir() and not p.name.endswith(".dist-info")) == ["ctrlgen"]
@@ -49,6 +51,8 @@ def test_wheel_carries_the_templates_and_one_package(fresh):
     assert str(ROOT) not in where and where.count(str(purelib)) == 2
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("package-wheel")
 def test_generate_and_sil_from_an_empty_folder(fresh):
     venv, _purelib, work = fresh
     ctrlgen = venv / "bin" / "ctrlgen"
@@ -63,6 +67,8 @@ def test_generate_and_sil_from_an_empty_folder(fresh):
         assert out.startswith(f"pid{word} thesis: ") and "bit-true diff 0," in out and out.endswith(": ok\n"), out
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("package-wheel")
 def test_missing_template_is_an_internal_error(fresh, tmp_path):
     venv, purelib, work = fresh
     template = purelib / "ctrlgen" / "templates" / "pi.h.j2"

@@ -50,6 +50,7 @@ def test_thesis_scenario_within_bounds(nominal, plans, name, word):
         assert peak <= plan.guaranteed[v] + plan.formats[v].lsb, v
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, word", CASES)
 @pytest.mark.parametrize("output", ["u", "plant_y2"])
 def test_worst_case_sequences_reach_the_proven_range(nominal, plans, name, word, output):
@@ -129,6 +130,7 @@ def _random_scenario(draw_r, draw_d, draw_n, h, bounds):
 unit = st.sampled_from([-1.0, 1.0]) | st.floats(-1.0, 1.0, allow_nan=False)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, word", CASES)
 def test_random_sequences_within_bounds_never_overflow(nominal, plans, name, word):
     plan = plans[(name, word)]
@@ -164,6 +166,7 @@ def _narrowed(plan, var):
     return dataclasses.replace(plan, formats=formats, assigns=assigns)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, var", [("zoh_lqg", "xhat_1"), ("pfoh_lqg", "xhat_1"), ("pfoh_lqg", "ufb")])
 def test_one_bit_too_narrow_is_caught(nominal, name, var):
     """With no margin, a variable one bit narrower than planned saturates on its worst case."""
@@ -194,6 +197,7 @@ def test_a_bound_without_the_tail_is_caught(nominal):
     assert reached <= proven
 
 
+@pytest.mark.slow
 def test_l1_tail_bound_against_a_long_sum(nominal):
     plan = make_plan(realize_controller(nominal, "pfoh_lqg"), 32)
     m = loop_model(plan.program, nominal.plant)
@@ -203,6 +207,7 @@ def test_l1_tail_bound_against_a_long_sum(nominal):
     assert np.all(g <= long * (1 + 1e-6) + 1e-10 * long.max(axis=1, keepdims=True))
 
 
+@pytest.mark.slow
 def test_unstable_quantized_loop_is_refused():
     # a PI tuned to a damping of 0.016 sampled at 1 ms: fine in float and at 32 bits; at 16 bits
     # the quantized loop is (too close to) unstable and refused, naming the plan
@@ -212,6 +217,7 @@ def test_unstable_quantized_loop_is_refused():
         make_plan(realize_controller(d, "pi"), 16, realization="direct")
 
 
+@pytest.mark.slow
 def test_plan_cli_json(capsys):
     assert main(["plan", "--controller", "pid", "--json"]) == 0
     j = json.loads(capsys.readouterr().out)["pid"]
@@ -224,6 +230,7 @@ def test_plan_cli_json(capsys):
     assert thesis["scenario"] == "thesis" and thesis["fixed_vs_quantized"]["u"] <= j["error_bound_u"]
 
 
+@pytest.mark.slow
 def test_plan_cli_max_error(capsys):
     assert main(["plan", "--controller", "pid", "--max-error-u", "0.001", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)["pid"]
@@ -241,6 +248,7 @@ def test_plan_cli_max_error(capsys):
     assert err.count("\n") == 1 and "--max-error-y" in err and "fixed.max_error_y" in err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limit", [4.0, 8.0, 16.0])
 def test_power_of_two_limits_fit_their_format(limit):
     d = design_all(Config().with_(signals={"u_min": -limit, "u_max": limit}))
@@ -251,6 +259,7 @@ def test_power_of_two_limits_fit_their_format(limit):
         assert f.to_real(hi) == limit and f.to_real(lo) == -limit
 
 
+@pytest.mark.slow
 def test_linear_guarantee_uses_the_deployed_loop(nominal):
     """A limit between the ideal loop's peak and the quantized, rounding loop's peak: the
     clamp can engage, and the plan says so."""

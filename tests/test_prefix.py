@@ -42,6 +42,7 @@ def test_bad_prefix_is_one_line_naming_the_key(prefix, message):
     assert message in str(exc.value) and "\n" not in str(exc.value)
 
 
+@pytest.mark.slow
 def test_generate_one_controller_one_word(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[prefix]\npid = "roll_pid"\n')
@@ -89,6 +90,7 @@ int main(void) {{
 """
 
 
+@pytest.mark.slow
 def test_two_tunings_link_into_one_program(tmp_path):
     tunings = {"roll_pi": {"zeta": 0.5}, "pitch_pi": {"zeta": 0.8, "beta": 0.5}}
     src = tmp_path / "src"

@@ -77,6 +77,8 @@ def test_generate_check_is_silent_on_the_committed_tree(capsys):
     assert capsys.readouterr().err == ""
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-site")
 def test_index_records_version_commit_and_digests(site, nominal):
     out, meta, _, _ = site
     files, _ = generate_files(nominal.config, nominal)
@@ -92,6 +94,8 @@ def test_index_records_version_commit_and_digests(site, nominal):
     assert json.loads((out / "report.json").read_text())["plans"] == meta["plans"]
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-site")
 def test_diff_page_shows_the_changed_lsb_and_bound(site):
     out, meta, plan, term = site
     assert meta["diff_clean"] is False
@@ -101,6 +105,8 @@ def test_diff_page_shows_the_changed_lsb_and_bound(site):
     assert f"{plan.coefficient_error_bound['u']:.6g}" in page
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-site")
 def test_controller_page_splits_the_rounding_bound_by_source(site, plans32_16):
     from ctrlgen.fixed.plan_report import sources_text
     from ctrlgen.sil.review.html import esc
@@ -112,6 +118,8 @@ def test_controller_page_splits_the_rounding_bound_by_source(site, plans32_16):
     assert f"Its parts on y2, largest first: {esc(text)}." in (out / "pfoh_lqg16.html").read_text()
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-site")
 def test_every_thesis_figure_is_drawn(site):
     out, _, _, _ = site
     page = (out / "figures.html").read_text()
@@ -131,6 +139,8 @@ def _browser():
     return sync_playwright
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-site")
 def test_site_in_headless_chromium(site):
     sync_playwright = _browser()
     out, _, _, _ = site

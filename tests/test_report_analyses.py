@@ -60,6 +60,8 @@ def site(tmp_path_factory):
     return d, out
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-analyses")
 def test_eva_rows_appear_for_their_controllers(site):
     _d, out = site
     pid16 = (out / "pid16.html").read_text()
@@ -73,6 +75,8 @@ def test_eva_rows_appear_for_their_controllers(site):
     assert all(not k.endswith("_html") for r in rows.values() for k in r)
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-analyses")
 def test_results_about_another_tree_are_stale_not_evidence(site):
     d, out = site
     index = (out / "index.html").read_text()
@@ -80,6 +84,8 @@ def test_results_about_another_tree_are_stale_not_evidence(site):
     assert "MISRA required" not in index
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-analyses")
 def test_campaign_pass_fractions_and_plots_are_the_campaigns(site):
     d, out = site
     summary = json.loads((d / "camp" / "summary.json").read_text())
@@ -94,6 +100,7 @@ def test_campaign_pass_fractions_and_plots_are_the_campaigns(site):
     assert 'href="campaign.html"' in (out / "index.html").read_text()
 
 
+@pytest.mark.slow
 def test_unreadable_analysis_is_refused_before_anything_is_written(tmp_path, capsys):
     bad = tmp_path / "eva.json"
     bad.write_text("{not json")

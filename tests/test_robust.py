@@ -19,6 +19,7 @@ def _rho_scaled(d, name, g):
     return max(abs(np.linalg.eigvals(A)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["pi", "pid", "zoh_lqg", "pfoh_lqg"])
 def test_broken_loop_is_the_closed_loop_and_gain_margins_are_where_it_goes_unstable(nominal, name):
     p = realize(nominal, name)
@@ -39,6 +40,7 @@ def test_broken_loop_is_the_closed_loop_and_gain_margins_are_where_it_goes_unsta
     assert m["sensitivity_peak"] >= 1.0 and 0 < m["phase_margin_deg"] < 90 and m["delay_margin_s"] > 0
 
 
+@pytest.mark.slow
 def test_sensitivity_peak_on_a_frequency_grid(nominal):
     """Ms from python-control against |1 / (1 + L(e^{jwh}))| evaluated directly."""
     for name in ("pid", "zoh_lqg"):
@@ -54,6 +56,7 @@ def test_sensitivity_peak_on_a_frequency_grid(nominal):
         assert margins(nominal, name)["sensitivity_peak"] == pytest.approx(max(S), rel=1e-2)
 
 
+@pytest.mark.slow
 def test_stability_region_zoh_soft_spring_and_16_bits_agree(nominal):
     """The ZOH state feedback loses stability when the spring softens by 13.6 % (the Monte Carlo's
     unstable plants are the soft-spring ones); the quantized loops have the same edges."""
@@ -67,6 +70,7 @@ def test_stability_region_zoh_soft_spring_and_16_bits_agree(nominal):
     assert stable_interval(LoopRadius(realize(nominal, "pi"), nominal.plant), nominal, "k") == (-0.6, 2.0)
 
 
+@pytest.mark.slow
 def test_ctrlgen_robust_json(capsys, tmp_path):
     import json
 

@@ -131,6 +131,7 @@ def test_library_scenarios_within_their_promises():
     assert sat.r(1.0) == SIG.r_max and sat.r(25.0) == -SIG.r_max
 
 
+@pytest.mark.slow
 def test_toml_and_csv_run_through_ctrlgen_sil(tmp_path, capsys):
     p = _write(tmp_path, "t.toml", THESIS_TOML.replace("60.0", "20.0").replace("t = 40.0", "t = 10.0"))
     assert main(["sil", "--controller", "zoh_lqg", "--word", "16", "--scenario", str(p), "--json"]) == 0
@@ -143,6 +144,7 @@ def test_toml_and_csv_run_through_ctrlgen_sil(tmp_path, capsys):
     assert r["steps"] == 500 and r["within_bounds"] and r["declared_signals"]
 
 
+@pytest.mark.slow
 def test_saturating_step_anti_windup_matches_the_float_controller(tmp_path, capsys):
     """With u limited to +-0.5 the swing drives every controller into its limits; the C's
     anti-windup follows the float controller's within the plan's bounds."""
@@ -154,6 +156,7 @@ def test_saturating_step_anti_windup_matches_the_float_controller(tmp_path, caps
         assert r["within_bounds"] and r["max_abs_diff_bittrue"] == 0, name
 
 
+@pytest.mark.slow
 def test_scenario_effects_run_through_ctrlgen_sil(tmp_path, capsys):
     """A scenario's [effects] table: the C is driven step by step against the plant with its
     bumper, still equal to its bit-true model; the bumper stops mass 2 at 1.2."""

@@ -20,9 +20,11 @@ from ctrlgen.sil.simulate import simulate_float
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = [(n, w) for w in (32, 16) for n in CONTROLLERS]
+# the builds of the fast tier (make test-fast): one per word
+FAST_BUILDS = {("pfoh_lqg", 32), ("zoh_lqg", 16)}
 
 
-@pytest.mark.parametrize("name, word", CASES)
+@pytest.mark.parametrize("name, word", [pytest.param(*c, marks=() if c in FAST_BUILDS else pytest.mark.slow) for c in CASES])
 def test_thesis_scenario(nominal, built, name, word):
     r = sil_check(built[(name, word)], THESIS).to_json()
     assert r["max_abs_diff_bittrue"] == 0
@@ -34,6 +36,7 @@ def test_thesis_scenario(nominal, built, name, word):
     assert r["within_bounds"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, word", CASES)
 @pytest.mark.parametrize("seed", [11, 12])
 def test_random_scenarios_within_declared_bounds(nominal, built, name, word, seed):
@@ -45,6 +48,7 @@ def test_random_scenarios_within_declared_bounds(nominal, built, name, word, see
     assert r["within_bounds"]
 
 
+@pytest.mark.slow
 def test_sil_metrics_match_the_float_simulation(nominal, built):
     """At 32 bits the C controller reproduces the float design's scenario metrics."""
     for name in CONTROLLERS:
@@ -56,6 +60,7 @@ def test_sil_metrics_match_the_float_simulation(nominal, built):
             assert r["metrics"][k] == pytest.approx(f[k], rel=1e-4, abs=1e-6), (name, k)
 
 
+@pytest.mark.slow
 def test_pfoh_staircase_approaches_the_ideal_hold(nominal):
     """The PFOH C driven through M DAC updates per period (its own midpoint staircase) converges
     to the ideal first-order hold like 1/M^2 as M grows."""
@@ -92,6 +97,7 @@ def test_ramp_helper_is_the_midpoint_staircase(built):
     assert lib.pfoh_lqg32_ramp(out, 2**32 - 1) == lib.pfoh_lqg32_ramp(out, m) == lib.pfoh_lqg32_ramp(out, m - 1)
 
 
+@pytest.mark.slow
 def test_ramp_stays_inside_the_limits(nominal):
     """Swings between the limits with few DAC slots: the rounding of du cannot step past them."""
     for m in (1, 3, 8):
@@ -111,27 +117,26 @@ def test_ramp_stays_inside_the_limits(nominal):
         assert out.du != 32767 and out.du != -32768  # du never saturates: its format holds (u_max - u_min)/M
 
 
-def test_other_plant_generates_c_that_passes_sil(tmp_path):
+@pytest.mark.slow
+def test_other_plant_generates_c_that_passes_sil(tmp_path, capsys):
     cfg = tmp_path / "other.toml"
     cfg.write_text("[plant]\nk = 320.0\nm1 = 1.6\nm2 = 1.1\nc1 = 1.5\nc2 = 0.9\n[sampling]\nh = 0.015\n[pid]\nKc = 0.3\n")
     out = tmp_path / "gen"
     assert main(["generate", "--config", str(cfg), "--out", str(out)]) == 0
     assert main(["generate", "--config", str(cfg), "--out", str(out), "--check"]) == 0
+    capsys.readouterr()
     for word in ("32", "16"):
-        res = subprocess.run(
-            [sys.executable, "-m", "ctrlgen.cli", "sil", "--config", str(cfg), "--from", str(out), "--word", word, "--json"],
-            capture_output=True,
-            text=True,
-            cwd=ROOT,
-        )
-        assert res.returncode == 0, res.stderr + res.stdout
-        j = json.loads(res.stdout)
+        code = main(["sil", "--config", str(cfg), "--from", str(out), "--word", word, "--json"])
+        res = capsys.readouterr()
+        assert code == 0, res.err + res.out
+        j = json.loads(res.out)
         assert set(j) == set(CONTROLLERS)
         assert all(r["max_abs_diff_bittrue"] == 0 and r["within_bounds"] for r in j.values())
     # the default config does not match these sources: refused with a clear error
     assert main(["sil", "--from", str(out), "--controller", "pi"]) == 2
 
 
+@pytest.mark.slow
 def test_sil_cli_json(capsys):
     assert main(["sil", "--controller", "zoh_lqg", "--word", "16", "--json", "--scenario", "random:3"]) == 0
     r = json.loads(capsys.readouterr().out)["zoh_lqg"]
@@ -150,6 +155,7 @@ def test_sil_cli_json(capsys):
     assert main(["sil", "--scenario", "bogus"]) == 2
 
 
+@pytest.mark.slow
 def test_sanitizer_run_is_clean():
     res = subprocess.run([sys.executable, "-m", "ctrlgen.sil.sanitize"], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr[-2000:]
@@ -186,6 +192,7 @@ print("no report")
 """
 
 
+@pytest.mark.slow
 def test_sanitizer_catches_an_accumulator_overflow():
     """A plan whose accumulator can overflow (all coefficients at the int32 maximum) is
     reported by UBSan: the sanitizer run can fail."""
@@ -237,6 +244,7 @@ def test_header_says_when_the_limits_can_engage(tmp_path):
     assert "the output limits never engage" in (ROOT / "generated" / "int32" / "zoh_lqg32.h").read_text()
 
 
+@pytest.mark.slow
 def test_pfoh_anti_windup_state_does_not_saturate_at_the_limits(tmp_path):
     """Tight, asymmetric limits that engage often: u_fb is sized for the limited regime
     (|u_fb| <= |u| + |u_ff| + |xihat|), nothing saturates and the C stays with the float design."""
@@ -251,6 +259,7 @@ def test_pfoh_anti_windup_state_does_not_saturate_at_the_limits(tmp_path):
         assert r["max_abs_err_u_ideal"] <= r["bound_u_ideal"]
 
 
+@pytest.mark.slow
 def test_sil_says_when_a_scenario_exceeds_the_declared_signals(capsys):
     assert main(["sil", "--controller", "pi", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["pi"]["declared_signals"] is True

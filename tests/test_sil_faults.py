@@ -50,6 +50,7 @@ def private_tmp(tmp_path, monkeypatch):
     return t
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault", list(FAULTS))
 def test_tampered_c_is_one_line_naming_controller_and_step(tmp_path, private_tmp, capsys, fault):
     d = _tampered(tmp_path, fault)
@@ -109,6 +110,7 @@ def _dead_pid() -> int:
     return p.pid
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_run_and_its_child_cleanly(tmp_path):
     import os
     import signal

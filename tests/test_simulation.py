@@ -49,6 +49,7 @@ def test_loop_handles_a_disturbance_step_inside_an_interval(nominal):
     assert np.allclose(tr.y, (p.C @ sol.y).T, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_foh_and_staircase_holds_converge(nominal):
     """The PFOH controller through a DAC staircase approaches the ideal ramp as M grows."""
     d = nominal
@@ -85,6 +86,7 @@ def test_thesis_qualitative_results(thesis_runs):
     assert abs(pid["overshoot"] - m["pid_continuous"]["overshoot"]) < 3.0
 
 
+@pytest.mark.slow
 def test_setpoint_weight_reduces_pi_overshoot():
     over = []
     for beta in (1.0, 0.5, 0.0):
@@ -93,6 +95,7 @@ def test_setpoint_weight_reduces_pi_overshoot():
     assert over[0] > over[1] > over[2]
 
 
+@pytest.mark.slow
 def test_pid_anti_windup_limits_overshoot():
     """With tight output limits, tracking anti-windup keeps the overshoot far below a wound-up PID."""
     tight = Config().with_(signals={"u_min": -0.3, "u_max": 0.3})
@@ -117,6 +120,7 @@ def test_feedforward_model_mismatch_as_the_errata_says(nominal):
     assert gap == pytest.approx(0.22, abs=0.02)
 
 
+@pytest.mark.slow
 def test_other_plant_designs_and_simulates_without_code_changes(tmp_path):
     p = tmp_path / "other.toml"
     p.write_text("[plant]\nk = 320.0\nm1 = 1.6\nm2 = 1.1\nc1 = 1.5\nc2 = 0.9\n[sampling]\nh = 0.015\n[pid]\nKc = 0.3\n")

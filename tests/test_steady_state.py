@@ -36,6 +36,7 @@ def test_input_quantizer_rounds_halves_up():
     assert seen[0][0] == 0.25 and list(seen[0][1]) == [0.5, 0.0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["zoh_lqg", "pfoh_lqg"])
 def test_state_feedback_16_steady_state_is_a_cycle_not_an_offset(nominal, plans32_16, name):
     """The offset-free 16-bit state feedback: over 50-60 s the mean of y2 - float is within
@@ -72,6 +73,7 @@ def test_the_floor_follows_the_input_lsb(nominal, plans32_16):
     assert fine["max_lsb"] / 16.0 < 0.15
 
 
+@pytest.mark.slow
 def test_32_bit_steady_state_within_1e_6(nominal, plans32_16):
     for name in ("zoh_lqg", "pfoh_lqg"):
         s = steady_state(nominal, plans32_16[(name, 32)])

@@ -56,6 +56,7 @@ def sequences():
     return get
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tname, word", TARGET_WORDS)
 def test_cross_compile_strict_with_no_data_or_bss(tname, word):
     target = T.TARGETS[tname]
@@ -112,6 +113,7 @@ def test_ramp_model_takes_late_slots_as_the_last_and_clamps():
     assert ramp_value(20000, 32767, 7, 8, 16, lim) == 20480  # clamped to u_max
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tname, name, word", RUNS)
 def test_emulated_run_is_bit_exact(generated_problems, sequences, tname, name, word):
     target = T.TARGETS[tname]
@@ -137,6 +139,7 @@ def _copy_generated(tmp_path, word):
     return dst
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tname", list(T.TARGETS))
 def test_a_changed_coefficient_is_caught(tmp_path, sequences, tname):
     """pid32 with one coefficient off by one LSB: the comparison must fail."""
@@ -151,6 +154,7 @@ def test_a_changed_coefficient_is_caught(tmp_path, sequences, tname):
     assert not r.ok and r.mismatches > 0 and r.first_mismatch.startswith("step ")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tname", list(T.TARGETS))
 def test_a_missing_widening_cast_is_caught_only_with_16_bit_int(tmp_path, sequences, tname):
     """pid16 without the (int32_t) casts on its products: the strict flags accept it, on a
@@ -170,6 +174,7 @@ def test_a_missing_widening_cast_is_caught_only_with_16_bit_int(tmp_path, sequen
         assert r.ok  # 32-bit int on the Cortex-M cores
 
 
+@pytest.mark.slow
 def test_cli_prints_the_table(capsys):
     if all(t.skip_reason() for t in T.TARGETS.values()):
         pytest.skip("no cross compiler installed (make target-setup)")
@@ -247,6 +252,7 @@ def test_bound_counts_the_products_and_the_roundings_of_the_plan():
     assert cost.mac_bound(grown) == cost.mac_bound(plan) + 2  # a copy costs nothing
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tname", CORTEX_M)
 def test_counts_agree_with_the_single_step_log_and_differ_between_levels(sequences, tname):
     """Two independent counts of the same runs (SysTick under -icount; one log line per executed
@@ -281,6 +287,7 @@ def _step_shim(target: T.Target, prefix: str, folder) -> tuple[str, ...]:
     return (str(folder / "shim.o"), f"-Wl,--wrap={prefix}_step")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tname", CORTEX_M)
 def test_seven_added_instructions_are_counted(tmp_path, sequences, tname):
     target = T.TARGETS[tname]
@@ -297,6 +304,7 @@ def plan_prefix(plan) -> str:
     return prefix_for(plan.controller, plan.word)
 
 
+@pytest.mark.slow
 def test_cost_command_prints_every_core_and_level(capsys):
     if any(T.TARGETS[t].skip_reason(emulate=True) for t in CORTEX_M):
         pytest.skip("; ".join(T.TARGETS[t].skip_reason(emulate=True) or "" for t in CORTEX_M))
@@ -314,6 +322,7 @@ def test_cost_command_prints_every_core_and_level(capsys):
     assert CLI.main(["--cost", "--controllers", "pid17"]) == 2
 
 
+@pytest.mark.slow
 def test_the_m0_board_refuses_cortex_m4_code(sequences):
     """QEMU's microbit executes ARMv6-M only: the Thumb-2 of a Cortex-M4 build locks it up, so
     the Cortex-M0+ counts are of ARMv6-M code on an ARMv6-M core."""
@@ -356,6 +365,7 @@ int main(void)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 def test_product_from_halves_and_saturation_are_exact(tmp_path, cc):
     """The ARMv6-M product (16-bit halves) and the one-test saturation, built on the host with
@@ -417,6 +427,7 @@ int main(void)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("minmax", [0, 1])
 def test_both_int16_saturations_are_exact(tmp_path, minmax):
     """The int16 saturation in either form (SSAT-shaped min/max, one test of the high half),
@@ -450,6 +461,7 @@ int main(void)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("halves", [0, 1])
 def test_both_int32_roundings_are_floor_of_x_plus_half(tmp_path, halves):
     """ctrlgen_round_i32 in either form (the half-LSB constant; ARMv6-M's floor((floor(x / 2^(s-1))

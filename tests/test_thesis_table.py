@@ -4,6 +4,7 @@ from ctrlgen.cli import main
 from ctrlgen.design.thesis import _parse, reproduction_table
 
 
+@pytest.mark.slow
 def test_every_printed_number_matches(nominal):
     rows = reproduction_table(nominal)
     assert len(rows) >= 120
@@ -11,6 +12,7 @@ def test_every_printed_number_matches(nominal):
     assert not bad
 
 
+@pytest.mark.slow
 def test_typos_are_real_typos(nominal):
     """A row flagged as a typo must not match its printed value (else the flag hides nothing)."""
     rows = [r for r in reproduction_table(nominal) if r.typo]
@@ -20,6 +22,7 @@ def test_typos_are_real_typos(nominal):
         assert abs(r.reproduced.real - value) > tol, r.quantity
 
 
+@pytest.mark.slow
 def test_thesis_cli_json(capsys):
     assert main(["thesis", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
