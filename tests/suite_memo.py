@@ -149,9 +149,15 @@ class Memo:
     gets ``share_object(result)``."""
 
     def __init__(
-        self, fn: Callable, key: Callable[..., object] | None = None, share_object: Callable | None = None, label: Callable | None = None
+        self,
+        fn: Callable,
+        key: Callable[..., object] | None = None,
+        share_object: Callable | None = None,
+        label: Callable | None = None,
+        shared: bool = False,
     ) -> None:
         self.fn = fn
+        self.shared = shared  # kept in the run's shared folder too (the installed stages only)
         self.key = key or _bound(fn)
         self.share_object = share_object
         self.label = label
@@ -178,7 +184,7 @@ class Memo:
         if hit is not None:
             self.hits += 1
             return self._copy(hit)
-        folder = _shared if self.share_object is None else None
+        folder = _shared if self.shared and self.share_object is None else None
         if folder is None:
             return self._make(key, args, kwargs)
         path = folder / f"{self.fn.__name__}-{key.hex()}"
@@ -270,7 +276,7 @@ def install() -> None:
     ):
         mod = importlib.import_module(home)
         original = getattr(mod, attr)
-        memo = Memo(original, key, share_object, label)
+        memo = Memo(original, key, share_object, label, shared=True)
         MEMOS[attr] = memo
         setattr(mod, attr, memo)
     importlib.import_module("ctrlgen.cli_options")

@@ -1,5 +1,7 @@
 import json
 
+import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.design.thesis import _parse, reproduction_table
 
