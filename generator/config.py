@@ -9,12 +9,12 @@ numbers, the accepted range.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from ctrlgen.errors import ConfigError
+from ctrlgen.validate import MAX_INPUT_BYTES, as_float, choice, flag, integer, number, read_toml, show  # noqa: F401 (show: used by importers)
 
 
 @dataclass(frozen=True)
@@ -302,21 +302,8 @@ def _strip_none(raw: dict[str, Any]) -> dict[str, Any]:
 # Validation. One rule per key; a rule returns the normalised value or raises.
 
 
-def show(value: Any) -> str:
-    """A value for a one-line message (an integer too long to print is described)."""
-    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**30:
-        return f"an integer of {len(str(abs(value))) if abs(value).bit_length() < 10000 else 'over 3000'} digits"
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
 def _number(key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"config: {key} must be a number, got {type(value).__name__} {show(value)}")
-    try:
-        return float(value)
-    except OverflowError:  # an integer beyond the float range
-        return math.inf if value > 0 else -math.inf
+    return as_float("config", key, value)
 
 
 def _in(lo: float, hi: float, *, zero: bool = False, inf: bool = False, signed: bool = False):
@@ -340,11 +327,7 @@ def _in(lo: float, hi: float, *, zero: bool = False, inf: bool = False, signed: 
 
 
 def _integer(key: str, value: Any, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"config: {key} must be an integer, got {type(value).__name__} {show(value)}")
-    if not lo <= value <= hi:
-        raise ConfigError(f"config: {key} = {show(value)}: must be in [{lo}, {hi}]")
-    return value
+    return integer("config", key, value, lo, hi)
 
 
 def _q1c(key: str, value: Any) -> tuple[tuple[float, ...], ...]:
@@ -376,9 +359,7 @@ def _vector4(key: str, value: Any) -> tuple[float, ...]:
 
 
 def _choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise ConfigError(f"config: {key} must be one of {', '.join(map(repr, choices))}, got {show(value)}")
-    return value
+    return choice("config", key, value, choices)
 
 
 # C99 keeps 31 significant characters of an external name; the longest suffix ctrlgen adds to
@@ -485,9 +466,7 @@ def _bits(key: str, value: Any) -> int:
 
 
 def _flag(key: str, value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(f"config: {key} must be true or false, got {show(value)}")
-    return value
+    return flag("config", key, value)
 
 
 _COUNTS = _in(1e-6, 1e12)
@@ -634,32 +613,12 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
     return cfg
 
 
-MAX_CONFIG_BYTES = 1 << 20
+MAX_CONFIG_BYTES = MAX_INPUT_BYTES
 
 
 def load_config(path: str | Path | None) -> Config:
-    """Read a TOML file (``None``: the thesis defaults). Reads at most 1 MiB (a config is a
-    few hundred bytes; this keeps /dev/zero or a wrong file from exhausting memory)."""
+    """Read a TOML file (``None``: the thesis defaults): a regular file of at most 1 MiB (a
+    config is a few hundred bytes; this keeps /dev/zero, a pipe or a wrong file out)."""
     if path is None:
         return Config()
-    p = Path(path)
-    try:
-        with open(p, "rb") as f:
-            data = f.read(MAX_CONFIG_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError(f"config: cannot read {p}: {exc.strerror}") from None
-    if len(data) > MAX_CONFIG_BYTES:
-        raise ConfigError(f"config: {p} is larger than {MAX_CONFIG_BYTES} bytes: not a ctrlgen config")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"config: {p} is not UTF-8 text (byte {exc.start})") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config: {p} is not valid TOML: {str(exc).splitlines()[0]}") from None
-    except RecursionError:
-        raise ConfigError(f"config: {p}: arrays or tables nested too deeply") from None
-    except ValueError as exc:  # an integer beyond Python's digit limit, say
-        raise ConfigError(f"config: {p}: a number too long to read ({str(exc).split(':')[0]})") from None
-    return config_from_dict(raw)
+    return config_from_dict(read_toml(path, f"config {path}"))

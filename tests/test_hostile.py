@@ -106,7 +106,7 @@ def test_odd_config_files_are_one_line(tmp_path, capsys):
     deep.write_text("[lqg]\nQ1c = " + "[" * 5000 + "]" * 5000 + "\n")
     digits = tmp_path / "digits.toml"
     digits.write_text("[pfoh]\ndac_updates = " + "9" * 5000 + "\n")
-    for path, words in [(deep, "nested too deeply"), (digits, "too long"), (Path("/dev/zero"), "larger than")]:
+    for path, words in [(deep, "nested too deeply"), (digits, "too long"), (Path("/dev/zero"), "not a regular file")]:
         assert main(["design", "--config", str(path)]) == 2
         err = capsys.readouterr().err
         assert one_line_naming(err, str(path)) and words in err, err
