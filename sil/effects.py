@@ -31,6 +31,7 @@ from ctrlgen.errors import ConfigError
 from ctrlgen.sil.loop import Trace, run_loop
 from ctrlgen.sil.lti import Propagator
 from ctrlgen.sil.scenario import Scenario
+from ctrlgen.validate import choice, items, number, table
 
 PARAMS = ("k", "m1", "m2", "c1", "c2")
 FAULT_KINDS = ("stuck", "dropout", "spike")
@@ -69,47 +70,39 @@ class PlantEffects:
 # Validation (one line naming the field).
 
 
-def _num(where: str, v: Any, lo: float | None = None, hi: float | None = None) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise ConfigError(f"{where} must be a finite number, got {v!r}")
-    x = float(v)
-    if (lo is not None and x < lo) or (hi is not None and x > hi):
-        raise ConfigError(f"{where} must be in [{lo:g}, {hi:g}], got {x!r}")
-    return x
+MAX_FAULTS, MAX_SPIKES = 100, 1000
+T_MAX = 1e6  # s: any time of a fault
 
 
-def _known(where: str, raw: dict, keys: tuple[str, ...]) -> None:
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{where} must be a table")
-    for k in raw:
-        if k not in keys:
-            raise ConfigError(f"{where}.{k} is not a known key (known: {', '.join(keys)})")
+def _num(where: str, v: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
+    return number("", where, v, lo, hi)
+
+
+def _known(where: str, raw: Any, keys: tuple[str, ...]) -> dict:
+    return table("", where, raw, keys)
 
 
 def _fault(where: str, raw: Any) -> SensorFault:
     _known(where, raw, ("sensor", "kind", "t", "t_stop", "value", "amplitude", "times"))
-    if raw.get("sensor") not in ("y1", "y2"):
-        raise ConfigError(f"{where}.sensor must be 'y1' or 'y2', got {raw.get('sensor')!r}")
-    if raw.get("kind") not in FAULT_KINDS:
-        raise ConfigError(f"{where}.kind must be one of {', '.join(FAULT_KINDS)}, got {raw.get('kind')!r}")
-    t = _num(f"{where}.t", raw.get("t", 0.0), 0.0)
-    t_stop = _num(f"{where}.t_stop", raw["t_stop"], t) if "t_stop" in raw else math.inf
-    value = _num(f"{where}.value", raw["value"]) if "value" in raw else None
-    amp = _num(f"{where}.amplitude", raw.get("amplitude", 0.0))
-    times = raw.get("times", [])
-    if not isinstance(times, list):
-        raise ConfigError(f"{where}.times must be a list of times")
-    times = tuple(_num(f"{where}.times[{i}]", x, 0.0) for i, x in enumerate(times))
-    if raw["kind"] == "spike" and not times:
+    sensor = choice("", f"{where}.sensor", raw.get("sensor"), ("y1", "y2"))
+    kind = choice("", f"{where}.kind", raw.get("kind"), FAULT_KINDS)
+    t = _num(f"{where}.t", raw.get("t", 0.0), 0.0, T_MAX)
+    t_stop = math.inf
+    if "t_stop" in raw:
+        t_stop = number("", f"{where}.t_stop", raw["t_stop"], t, T_MAX, span=f"in [t = {t:g}, {T_MAX:g}] (after the start)")
+    value = _num(f"{where}.value", raw["value"], -1e6, 1e6) if "value" in raw else None
+    amp = _num(f"{where}.amplitude", raw.get("amplitude", 0.0), -1e6, 1e6)
+    times = items("", f"{where}.times", raw.get("times", []), MAX_SPIKES)
+    times = tuple(_num(f"{where}.times[{i}]", x, 0.0, T_MAX) for i, x in enumerate(times))
+    if kind == "spike" and not times:
         raise ConfigError(f"{where}.times must list the spike times")
-    return SensorFault(raw["sensor"], raw["kind"], t, t_stop, value, amp, times)
+    return SensorFault(sensor, kind, t, t_stop, value, amp, times)
 
 
-def effects_from_dict(raw: dict, where: str = "effects") -> PlantEffects:
+def effects_from_dict(raw: Any, where: str = "effects") -> PlantEffects:
     """Validate ``{mismatch, bumpers, counts_per_m, delay, faults}``."""
     _known(where, raw, ("mismatch", "bumpers", "counts_per_m", "delay", "faults"))
-    mm = raw.get("mismatch", {})
-    _known(f"{where}.mismatch", mm, PARAMS)
+    mm = _known(f"{where}.mismatch", raw.get("mismatch", {}), PARAMS)
     mismatch = tuple((k, _num(f"{where}.mismatch.{k}", mm[k], -0.9, 9.0)) for k in PARAMS if k in mm)
     bumpers = None
     if "bumpers" in raw:
@@ -118,18 +111,14 @@ def effects_from_dict(raw: dict, where: str = "effects") -> PlantEffects:
             raise ConfigError(f"{where}.bumpers must be [[lo1, hi1], [lo2, hi2]] (m)")
         pairs = []
         for i, (lo, hi) in enumerate(b):
-            lo, hi = _num(f"{where}.bumpers[{i}][0]", lo), _num(f"{where}.bumpers[{i}][1]", hi)
+            lo, hi = _num(f"{where}.bumpers[{i}][0]", lo, -1e6, 1e6), _num(f"{where}.bumpers[{i}][1]", hi, -1e6, 1e6)
             if not lo < 0.0 < hi:
                 raise ConfigError(f"{where}.bumpers[{i}] must satisfy lo < 0 < hi (the start position), got [{lo!r}, {hi!r}]")
             pairs.append((lo, hi))
         bumpers = (pairs[0], pairs[1])
     counts = _num(f"{where}.counts_per_m", raw["counts_per_m"], 1.0, 1e12) if "counts_per_m" in raw else None
-    delay = _num(f"{where}.delay", raw.get("delay", 0.0), 0.0, 1.0)
-    if delay == 1.0:
-        raise ConfigError(f"{where}.delay must be < 1 (a fraction of h), got 1.0")
-    faults = raw.get("faults", [])
-    if not isinstance(faults, list):
-        raise ConfigError(f"{where}.faults must be an array of tables")
+    delay = number("", f"{where}.delay", raw.get("delay", 0.0), 0.0, 1.0 - 1e-9, span="in [0, 1) (a fraction of h)")
+    faults = items("", f"{where}.faults", raw.get("faults", []), MAX_FAULTS)
     return PlantEffects(mismatch, bumpers, counts, delay, tuple(_fault(f"{where}.faults[{i}]", f) for i, f in enumerate(faults)))
 
 

@@ -56,13 +56,13 @@ from __future__ import annotations
 
 import csv
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.scenario import THESIS, Scenario, random_scenario
+from ctrlgen.validate import MAX_CSV_BYTES, choice, integer, items, number, parse_toml, read_text, show, table, text
 
 KINDS = {"reference": ("step", "ramp"), "load": ("step", "ramp"), "noise": ("sine", "white", "band")}
 _KEYS = {
@@ -74,20 +74,30 @@ _KEYS = {
 }
 _REQUIRED = {"step": {"value"}, "ramp": {"t_stop", "slope"}, "sine": {"amplitude", "frequency"}, "white": {"amplitude"}, "band": {"amplitude", "cutoff"}}
 _TOP = {"name", "t_end", "reference", "load", "noise", "effects"}
+MAX_STEPS = 10**6
+"""The periods of one scenario (rows of a CSV, t_end / h of a TOML scenario)."""
+MAX_ITEMS = 1000
+"""Entries of each of [[reference]], [[load]], [[noise]]."""
+LIMIT = 1e6
+"""|value|, |slope|, amplitude, frequency and cutoff of a scenario entry."""
 LIBRARY = ("thesis", "random:SEED", "large_load", "saturating_step", "white_noise")
 
 
 class ScenarioSpec:
     """A validated scenario, built for a controller period with :meth:`build`."""
 
-    def __init__(self, name: str, t_end: float, reference: list[dict], load: list[dict], noise: list[dict], table=None, effects=None):
-        self.name, self.t_end, self.effects = name, t_end, effects
+    def __init__(self, name: str, t_end: float, reference: list[dict], load: list[dict], noise: list[dict], table=None, effects=None, where="scenario"):
+        self.name, self.t_end, self.effects, self.where = name, t_end, effects, where
         self.reference, self.load, self.noise = reference, load, noise
         self.table = table  # CSV: (rows x 4) array, one row per period
 
     def build(self, h: float) -> Scenario:
         import dataclasses
 
+        if self.table is None:
+            steps = int(round(self.t_end / h)) + 1
+            if steps > MAX_STEPS:
+                raise ConfigError(f"{self.where}: t_end = {self.t_end:g} s is {steps} periods of h = {h:g} s: at most {MAX_STEPS}")
         return dataclasses.replace(self._build(h), effects=self.effects)
 
     def _build(self, h: float) -> Scenario:
@@ -163,53 +173,33 @@ def _err(path: Path, field: str, msg: str) -> ConfigError:
     return ConfigError(f"scenario {path}: {field} {msg}")
 
 
-def _num(path: Path, field: str, v: Any, lo: float | None = None, strict: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _err(path, field, f"must be a number, got {type(v).__name__} {v!r}")
-    x = float(v)
-    if not math.isfinite(x):
-        raise _err(path, field, f"must be finite, got {x!r}")
-    if lo is not None and (x < lo or (strict and x <= lo)):
-        raise _err(path, field, f"must be {'>' if strict else '>='} {lo:g}, got {x!r}")
-    return x
+def _num(path: Path, field: str, v: Any, lo: float = -LIMIT, hi: float = LIMIT, span: str | None = None) -> float:
+    return number(f"scenario {path}", field, v, lo, hi, span=span)
 
 
 def _item(path: Path, section: str, i: int, raw: Any, t_end: float) -> dict:
     where = f"{section}[{i}]"
     if not isinstance(raw, dict):
         raise _err(path, where, "must be a table ([[" + section + "]])")
-    kind = raw.get("kind")
-    if kind not in KINDS[section]:
-        raise _err(path, f"{where}.kind", f"must be one of {', '.join(map(repr, KINDS[section]))}, got {kind!r}")
-    for key in raw:
-        if key not in _KEYS[kind]:
-            raise _err(path, f"{where}.{key}", f"is not a key of a {kind} (known: {', '.join(sorted(_KEYS[kind]))})")
+    kind = choice(f"scenario {path}", f"{where}.kind", raw.get("kind"), KINDS[section])
+    table(f"scenario {path}", where, raw, tuple(sorted(_KEYS[kind])))
     for key in _REQUIRED[kind]:
         if key not in raw:
             raise _err(path, f"{where}.{key}", "is missing")
-    out: dict[str, Any] = {"kind": kind, "t": _num(path, f"{where}.t", raw.get("t", 0.0), 0.0)}
-    if out["t"] > t_end:
-        raise _err(path, f"{where}.t", f"is after t_end ({t_end:g}), got {out['t']!r}")
+    out: dict[str, Any] = {"kind": kind, "t": _num(path, f"{where}.t", raw.get("t", 0.0), 0.0, t_end, span=f"in [0, t_end = {t_end:g}]")}
     for key in ("value", "slope", "frequency", "phase"):
         if key in raw:
             out[key] = _num(path, f"{where}.{key}", raw[key])
     if "amplitude" in raw:
         out["amplitude"] = _num(path, f"{where}.amplitude", raw["amplitude"], 0.0)
     if "cutoff" in raw:
-        out["cutoff"] = _num(path, f"{where}.cutoff", raw["cutoff"], 0.0, strict=True)
+        out["cutoff"] = _num(path, f"{where}.cutoff", raw["cutoff"], 1e-6)
     if "t_stop" in raw:
-        out["t_stop"] = _num(path, f"{where}.t_stop", raw["t_stop"])
-        if out["t_stop"] < out["t"]:
-            raise _err(path, f"{where}.t_stop", f"must be >= t ({out['t']:g}), got {out['t_stop']!r}")
+        out["t_stop"] = _num(path, f"{where}.t_stop", raw["t_stop"], out["t"], 1e6, span=f"in [t = {out['t']:g}, 1e6] (after the start)")
     if "seed" in raw:
-        s = raw["seed"]
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-            raise _err(path, f"{where}.seed", f"must be a non-negative integer, got {s!r}")
-        out["seed"] = s
+        out["seed"] = integer(f"scenario {path}", f"{where}.seed", raw["seed"], 0, 2**64 - 1)
     if "sensor" in raw:
-        if raw["sensor"] not in ("y1", "y2", "both"):
-            raise _err(path, f"{where}.sensor", f"must be 'y1', 'y2' or 'both', got {raw['sensor']!r}")
-        out["sensor"] = raw["sensor"]
+        out["sensor"] = choice(f"scenario {path}", f"{where}.sensor", raw["sensor"], ("y1", "y2", "both"))
     return out
 
 
@@ -217,18 +207,15 @@ def spec_from_dict(raw: dict, path: Path) -> ScenarioSpec:
     for key in raw:
         if key not in _TOP:
             raise _err(path, key, f"is not a scenario key (known: {', '.join(sorted(_TOP))})")
-    name = raw.get("name", path.stem)
-    if not isinstance(name, str) or not name.strip():
-        raise _err(path, "name", f"must be a non-empty string, got {name!r}")
-    t_end = _num(path, "t_end", raw.get("t_end", 60.0), 0.0, strict=True)
-    if t_end > 1e5:
-        raise _err(path, "t_end", f"must be <= 1e5 s, got {t_end!r}")
+    name = text(f"scenario {path}", "name", raw.get("name", path.stem))
+    t_end = _num(path, "t_end", raw.get("t_end", 60.0), 1e-6, 1e5)
     parts = {}
     for section in ("reference", "load", "noise"):
-        items = raw.get(section, [])
-        if not isinstance(items, list):
+        entries = raw.get(section, [])
+        if not isinstance(entries, list):
             raise _err(path, section, f"must be an array of tables ([[{section}]])")
-        parts[section] = [_item(path, section, i, it, t_end) for i, it in enumerate(items)]
+        items(f"scenario {path}", section, entries, MAX_ITEMS)
+        parts[section] = [_item(path, section, i, it, t_end) for i, it in enumerate(entries)]
     effects = None
     if "effects" in raw:
         from ctrlgen.sil.effects import effects_from_dict
@@ -237,52 +224,51 @@ def spec_from_dict(raw: dict, path: Path) -> ScenarioSpec:
             effects = effects_from_dict(raw["effects"], "effects")
         except ConfigError as exc:
             raise ConfigError(f"scenario {path}: {exc}") from None
-    return ScenarioSpec(name, t_end, parts["reference"], parts["load"], parts["noise"], effects=effects)
+    return ScenarioSpec(name, t_end, parts["reference"], parts["load"], parts["noise"], effects=effects, where=f"scenario {path}")
 
 
 def _read_csv(path: Path, text: str) -> ScenarioSpec:
-    rows = list(csv.reader(text.splitlines()))
-    if not rows or [c.strip() for c in rows[0]] != ["r", "d", "n1", "n2"]:
-        raise _err(path, "header", f"must be the row r,d,n1,n2, got {','.join(rows[0]) if rows else 'an empty file'!r}")
-    data = []
-    for i, row in enumerate(rows[1:], start=2):
-        if not row:
-            continue
-        if len(row) != 4:
-            raise _err(path, f"line {i}", f"must have 4 values (r,d,n1,n2), got {len(row)}")
-        vals = []
-        for col, cell in zip(("r", "d", "n1", "n2"), row):
-            try:
-                x = float(cell)
-            except ValueError:
-                raise _err(path, f"line {i} column {col}", f"must be a number, got {cell.strip()!r}") from None
-            if not math.isfinite(x):
-                raise _err(path, f"line {i} column {col}", f"must be finite, got {cell.strip()!r}")
-            vals.append(x)
-        data.append(vals)
+    lines = text.splitlines()
+    if len(lines) > MAX_STEPS + 1:
+        raise _err(path, "rows", f"{len(lines) - 1} rows: at most {MAX_STEPS} (one per controller period)")
+    reader = csv.reader(lines)
+    try:
+        header = next(reader, [])
+        if [c.strip() for c in header] != ["r", "d", "n1", "n2"]:
+            raise _err(path, "header", f"must be the row r,d,n1,n2, got {show(','.join(header)) if header else 'an empty file'}")
+        data = [_csv_row(path, reader.line_num, row) for row in reader if row]
+    except csv.Error as exc:
+        raise _err(path, f"line {reader.line_num}", f"is not a CSV row ({exc})") from None
     if len(data) < 2:
         raise _err(path, "rows", f"need at least 2 rows of r,d,n1,n2, got {len(data)}")
-    return ScenarioSpec(path.stem, 0.0, [], [], [], table=np.array(data))
+    return ScenarioSpec(path.stem, 0.0, [], [], [], table=np.array(data), where=f"scenario {path}")
+
+
+def _csv_row(path: Path, i: int, row: list[str]) -> list[float]:
+    if len(row) != 4:
+        raise _err(path, f"line {i}", f"must have 4 values (r,d,n1,n2), got {len(row)}")
+    vals = []
+    for col, cell in zip(("r", "d", "n1", "n2"), row):
+        try:
+            x = float(cell) if len(cell) <= 100 else math.nan
+        except ValueError:
+            raise _err(path, f"line {i} column {col}", f"must be a number, got {show(cell.strip())}") from None
+        if not (math.isfinite(x) and abs(x) <= LIMIT):
+            raise _err(path, f"line {i} column {col}", f"= {show(cell.strip())}: must be a number in [-{LIMIT:g}, {LIMIT:g}]")
+        vals.append(x)
+    return vals
 
 
 def load_scenario_file(path: str | Path) -> ScenarioSpec:
-    """Read and validate a .toml or .csv scenario (ConfigError, one line, on any problem)."""
+    """Read and validate a .toml or .csv scenario (ConfigError, one line, on any problem): a
+    regular file of at most 1 MiB (TOML) or 64 MiB and a million rows (CSV)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"scenario {p}: cannot read: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"scenario {p}: not UTF-8 text (byte {exc.start})") from None
-    if p.suffix.lower() == ".csv":
-        return _read_csv(p, text)
-    if p.suffix.lower() != ".toml":
+    suffix = p.suffix.lower()
+    if suffix not in (".toml", ".csv"):
         raise ConfigError(f"scenario {p}: the file name must end in .toml or .csv")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scenario {p}: not valid TOML: {exc}") from None
-    return spec_from_dict(raw, p)
+    if suffix == ".csv":
+        return _read_csv(p, read_text(p, f"scenario {p}", MAX_CSV_BYTES))
+    return spec_from_dict(parse_toml(read_text(p, f"scenario {p}"), f"scenario {p}"), p)
 
 
 def builtin_scenario(name: str, h: float, signals) -> Scenario | None:
