@@ -19,17 +19,34 @@ import sys
 import time
 from pathlib import Path
 
+from ctrlgen.codegen.outdir import check_folder, foreign_entries, read_nofollow, refuse_foreign, sha256_bytes
+from ctrlgen.codegen.render import ctrlgen_version
 from ctrlgen.errors import ConfigError
 from ctrlgen.jsonio import dumps
-from ctrlgen.sil.campaign_run import init_worker, run_ids, run_task, tasks
+from ctrlgen.sil.campaign_run import check_campaign, init_worker, run_ids, run_task, tasks
 from ctrlgen.sil.campaign_spec import Campaign
+
+IDENT = "campaign.json"
+OWN = (IDENT, ".lock", "results.jsonl", IDENT + ".tmp")
 
 
 class Store:
-    """The output folder: lock, identity check, finished runs, appends."""
+    """The output folder: lock, identity check, finished runs, appends.
+
+    ``campaign.json`` is the folder's manifest: the campaign's digest, and the sha256 of every
+    summary file and plot written (``pending``: those being written). A folder is used only if
+    every entry in it is the campaign's (its results, its lock, a listed file with its bytes);
+    anything else is refused by name. A campaign that fails before recording a run leaves no
+    claim: what it wrote is removed."""
 
     def __init__(self, out: Path, c: Campaign):
         self.out = out
+        check_folder("--out", out)
+        ident = _ident(out)
+        if os.path.lexists(out):
+            listed = ident["files"] | dict.fromkeys(ident["pending"]) if ident else {}
+            refuse_foreign("--out", out, foreign_entries(out, listed=listed, own=OWN if ident else ()))
+        self.created = not os.path.lexists(out)
         out.mkdir(parents=True, exist_ok=True)
         self.results = out / "results.jsonl"
         self._lock = open(out / ".lock", "a")
@@ -38,25 +55,50 @@ class Store:
         except BlockingIOError:
             self._lock.close()
             raise ConfigError(f"campaign: {out} is in use by another running campaign") from None
-        ident = out / "campaign.json"
-        if ident.exists():
-            try:
-                other = json.loads(ident.read_text()).get("digest")
-            except (ValueError, AttributeError):
-                other = None
-            if other != c.digest:
-                self.close()
-                raise ConfigError(f"campaign: {out} holds the results of another campaign (or an edited one); use another --out")
-        elif self.results.exists():
-            self.close()
-            raise ConfigError(f"campaign: {out}/results.jsonl exists but not campaign.json; use another --out")
-        else:
-            _write_atomic(ident, dumps({"name": c.name, "digest": c.digest}))
         try:
             self.done = self._load()
         except ConfigError:
             self.close()
             raise
+        if ident is not None and ident["digest"] != c.digest and self.done:
+            self.close()
+            raise ConfigError(f"campaign: {out} holds the results of another campaign (or an edited one); use another --out")
+        if ident is not None and ident["digest"] != c.digest:
+            ident = None  # the claim of a campaign that recorded nothing: taken over
+        self.ident = ident or {"generator": f"ctrlgen {ctrlgen_version()}", "name": c.name, "digest": c.digest, "files": {}, "pending": []}
+        self.ident |= {"name": c.name, "digest": c.digest}
+        self._save()
+
+    def _save(self) -> None:
+        _write_atomic(self.out / IDENT, dumps(self.ident))
+
+    def claim(self, rel: str) -> None:
+        """``rel`` is about to be written: listed as pending first."""
+        new = [x for x in (rel, rel.removesuffix(".png") + ".tmp.png") if x not in self.ident["pending"]]
+        if new:
+            self.ident["pending"] += new
+            self._save()
+
+    def seal(self) -> None:
+        """Record the bytes of the files written."""
+        for rel in self.ident["pending"]:
+            p = self.out / rel
+            if p.is_file() and not p.is_symlink():
+                self.ident["files"][rel] = sha256_bytes(read_nofollow(p))
+        self.ident["pending"] = []
+        self._save()
+
+    def release(self) -> None:
+        """Remove what this campaign wrote (it recorded no run)."""
+        for rel in [*self.ident["files"], *self.ident["pending"], "results.jsonl", IDENT, ".lock"]:
+            p = self.out / rel
+            if p.is_file() and not p.is_symlink():
+                os.unlink(p)
+        plots = self.out / "plots"
+        if plots.is_dir() and not plots.is_symlink() and not any(plots.iterdir()):
+            plots.rmdir()
+        if self.created and not any(self.out.iterdir()):
+            self.out.rmdir()
 
     def _load(self) -> dict[str, dict]:
         """Finished runs; a last line cut by a kill is dropped (and truncated away)."""
@@ -72,7 +114,7 @@ class Store:
             try:
                 rec = json.loads(line)
                 out[rec["id"]] = rec
-            except (ValueError, KeyError, TypeError):
+            except (ValueError, KeyError, TypeError, RecursionError):
                 raise ConfigError(f"campaign: {self.results} line {n} is not a run record (edited?); use another --out") from None
         return out
 
@@ -89,6 +131,24 @@ class Store:
 
     def close(self) -> None:
         self._lock.close()
+
+
+def _ident(out: Path) -> dict | None:
+    """The campaign manifest of ``out`` (None without a valid one)."""
+    try:
+        doc = json.loads(read_nofollow(out / IDENT).decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    ok = (
+        isinstance(doc, dict)
+        and str(doc.get("generator", "")).startswith("ctrlgen ")
+        and isinstance(doc.get("digest"), str)
+        and isinstance(doc.get("files"), dict)
+        and all(isinstance(k, str) and isinstance(v, str) for k, v in doc["files"].items())
+        and isinstance(doc.get("pending"), list)
+        and all(isinstance(k, str) for k in doc["pending"])
+    )
+    return doc if ok else None
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -137,48 +197,64 @@ class Progress:
 
 def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True) -> dict:
     """Run what is missing, then summarise. Returns the summary."""
+    check_campaign(c)  # its config, designs and scenarios: bad input fails before the folder is touched
     store = Store(out, c)
     try:
-        todo = [t for t in tasks(c) if not all(i in store.done for i in run_ids(c, t))]
-        total = sum(len(run_ids(c, t)) for t in tasks(c))
-        bar = Progress(total, len(store.done)) if progress else None
-        t0 = time.perf_counter()
-        steps = 0
-        if todo:
-            saved = {k: os.environ.get(k) for k in _WORKER_ENV}
-            os.environ.update(_WORKER_ENV)
-            # the workers start with Ctrl-C ignored (an interpreter that starts so keeps it so):
-            # one that met it while starting, before its initializer, printed a traceback
-            sigint = signal.signal(signal.SIGINT, signal.SIG_IGN)
-            try:
-                pool = multiprocessing.get_context("spawn").Pool(jobs, initializer=_quiet_worker, initargs=(c,))
-            finally:
-                signal.signal(signal.SIGINT, sigint)
-                for k, v in saved.items():
-                    if v is None:
-                        os.environ.pop(k)
-                    else:
-                        os.environ[k] = v
-            with pool:
-                try:
-                    for records in pool.imap_unordered(run_task, todo):
-                        store.append(records)
-                        steps += sum(r["steps"] for r in records)
-                        if bar:
-                            bar.update(len(records))
-                except KeyboardInterrupt:
-                    pool.terminate()
-                    if bar:
-                        bar.close()
-                    raise
-        if bar:
-            bar.close()
-        wall = time.perf_counter() - t0
-        from ctrlgen.sil.campaign_summary import summarise, write_summary
-
-        summary = summarise(c, [store.done[i] for t in tasks(c) for i in run_ids(c, t)])
-        write_summary(c, summary, out)
-        summary["_timing"] = {"steps": steps, "seconds": wall, "jobs": jobs}
-        return summary
+        return _run(c, store, out, jobs, progress)
+    except BaseException:
+        if not store.done:
+            store.release()
+        raise
     finally:
         store.close()
+
+
+def _run(c: Campaign, store: Store, out: Path, jobs: int, progress: bool) -> dict:
+    all_tasks = tasks(c)
+    todo = [t for t in all_tasks if not all(i in store.done for i in run_ids(c, t))]
+    bar = Progress(c.runs, len(store.done)) if progress else None
+    t0 = time.perf_counter()
+    steps = _pool_run(c, store, todo, jobs, bar) if todo else 0
+    if bar:
+        bar.close()
+    wall = time.perf_counter() - t0
+    from ctrlgen.sil.campaign_summary import summarise, write_summary
+
+    summary = summarise(c, [store.done[i] for t in all_tasks for i in run_ids(c, t)])
+    write_summary(c, summary, out, store.claim)
+    store.seal()
+    summary["_timing"] = {"steps": steps, "seconds": wall, "jobs": jobs}
+    return summary
+
+
+def _pool_run(c: Campaign, store: Store, todo: list, jobs: int, bar: Progress | None) -> int:
+    """Run ``todo`` in ``jobs`` worker processes, recording each task as it finishes; returns
+    the closed-loop steps run."""
+    saved = {k: os.environ.get(k) for k in _WORKER_ENV}
+    os.environ.update(_WORKER_ENV)
+    # the workers start with Ctrl-C ignored (an interpreter that starts so keeps it so):
+    # one that met it while starting, before its initializer, printed a traceback
+    sigint = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        pool = multiprocessing.get_context("spawn").Pool(jobs, initializer=_quiet_worker, initargs=(c,))
+    finally:
+        signal.signal(signal.SIGINT, sigint)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k)
+            else:
+                os.environ[k] = v
+    steps = 0
+    with pool:
+        try:
+            for records in pool.imap_unordered(run_task, todo):
+                store.append(records)
+                steps += sum(r["steps"] for r in records)
+                if bar:
+                    bar.update(len(records))
+        except KeyboardInterrupt:
+            pool.terminate()
+            if bar:
+                bar.close()
+            raise
+    return steps

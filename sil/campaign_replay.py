@@ -10,15 +10,16 @@ from pathlib import Path
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil import campaign_run as cr
 from ctrlgen.sil.campaign_spec import Campaign
+from ctrlgen.validate import show
 
 
 def parse_id(c: Campaign, run: str) -> tuple[str, object, str, int]:
     parts = run.split("/")
-    if len(parts) != 4 or not parts[3].isdigit():
-        raise ConfigError(f"--replay: {run!r} is not a run id (controller/word/scenario/variant, e.g. pid/16/thesis/00042)")
+    if len(parts) != 4 or not (parts[3].isascii() and parts[3].isdigit() and len(parts[3]) <= 12):
+        raise ConfigError(f"--replay: {show(run)} is not a run id (controller/word/scenario/variant, e.g. pid/16/thesis/00042)")
     name, word, scen, i = parts[0], parts[1], parts[2], int(parts[3])
     word = word if word == "float" else int(word) if word.isdigit() else word
-    if name not in c.controllers or word not in c.words or scen not in c.scenarios or i >= len(c.variants()):
+    if name not in c.controllers or word not in c.words or scen not in c.scenarios or i >= c.n_variants:
         raise ConfigError(f"--replay: {run!r} is not a run of campaign {c.name!r}")
     return name, word, scen, i
 
@@ -44,7 +45,7 @@ def plot_run_of(c: Campaign, name: str, word, scen: str, i: int, path: Path) -> 
     d = cr._design()
     spec = loop_spec(d, name)
     sc = cr._scenario(scen, spec.h)
-    rel = c.variants()[i]
+    rel = c.variant(i)
     e = replace(effects_from_dict(c.effects), mismatch=tuple(rel.items()))
     pl = PlantEffects(mismatch=tuple(rel.items())).plant(d.config.plant)
     traces = {}

@@ -34,7 +34,7 @@ def init_worker(c: Campaign) -> None:
     """Per process: the campaign (designs, plans and builds are made on first use)."""
     global _CAMPAIGN
     _CAMPAIGN = c
-    for f in (_design, _plan, _built, _radius, _scenario, _variants):
+    for f in (_design, _plan, _built, _radius, _scenario):
         f.cache_clear()
 
 
@@ -68,19 +68,29 @@ def _scenario(text: str, h: float):
     return resolve_scenario(str(path) if text.endswith((".toml", ".csv")) else text, h, _design().config.signals)
 
 
-@cache
-def _variants():
-    return _CAMPAIGN.variants()
+def check_campaign(c: Campaign) -> None:
+    """What a worker would refuse, refused here before any work: the config, that it designs
+    the campaign's controllers, and every scenario at each controller's period."""
+    from ctrlgen.errors import ConfigError
+
+    init_worker(c)
+    d = _design()
+    for name in c.controllers:
+        if name not in d.controllers:
+            raise ConfigError(f"campaign: controllers: {name} is not a controller of its config (known: {', '.join(d.names)})")
+        h = loop_spec(d, name).h
+        for sc in c.scenarios:
+            _scenario(sc, h)
 
 
 def tasks(c: Campaign) -> list[tuple[str, str, int]]:
-    n = len(c.variants())
+    n = c.n_variants
     return [(name, sc, j) for name in c.controllers for sc in c.scenarios for j in range((n + c.chunk - 1) // c.chunk)]
 
 
 def run_ids(c: Campaign, task: tuple[str, str, int]) -> list[str]:
     name, sc, j = task
-    n = len(c.variants())
+    n = c.n_variants
     return [run_id(name, w, sc, i) for i in range(j * c.chunk, min(n, (j + 1) * c.chunk)) for w in c.words]
 
 
@@ -95,8 +105,8 @@ def run_task(task: tuple[str, str, int]) -> list[dict]:
     d = _design()
     spec = loop_spec(d, name)
     sc = _scenario(scen, spec.h)
-    idx = list(range(j * c.chunk, min(len(_variants()), (j + 1) * c.chunk)))
-    rels = [_variants()[i] for i in idx]
+    idx = list(range(j * c.chunk, min(c.n_variants, (j + 1) * c.chunk)))
+    rels = [c.variant(i) for i in idx]
     base = effects_from_dict(c.effects)
     plants = [PlantEffects(mismatch=tuple(r.items())).plant(d.config.plant) for r in rels]
     if base.nominal:

@@ -27,10 +27,8 @@ Variant 0 is always the nominal plant; the "within the proven bound" criterion a
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,8 +37,26 @@ import numpy as np
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.effects import PARAMS, effects_from_dict
+from ctrlgen.validate import (
+    MAX_CSV_BYTES,
+    MAX_INPUT_BYTES,
+    choice,
+    flag,
+    integer,
+    items,
+    number,
+    read_bytes,
+    read_toml,
+    table,
+    text,
+)
 
 WORDS = ("float", 32, 16)
+MAX_VARIANTS = 10**6
+"""Plant variants of a campaign (besides the nominal one): a Monte Carlo count or a grid's size."""
+MAX_RUNS = 10**7
+"""Runs of a campaign: variants x controllers x words x scenarios."""
+MAX_SCENARIOS = 100
 CRITERIA_LIMITS = ("overshoot_max", "settling_time_max", "load_peak_max")
 
 
@@ -58,20 +74,39 @@ class Campaign:
     digest: str
     base: Path
 
+    @property
+    def n_variants(self) -> int:
+        """The number of plant variants, the nominal one included (no variant is made)."""
+        return 1 + variant_count(self.plants)
+
+    def variant(self, i: int) -> dict[str, float]:
+        """Relative parameter changes of plant variant ``i`` (0: nominal)."""
+        p = self.plants
+        if i == 0:
+            return {}
+        if p["kind"] == "monte_carlo":
+            draws = np.random.default_rng([p["seed"], i - 1]).uniform(-1.0, 1.0, size=len(PARAMS))
+            return {k: float(p["spread"].get(k, 0.0) * x) for k, x in zip(PARAMS, draws) if k in p["spread"]}
+        keys = [k for k in PARAMS if k in p["grid"]]
+        out, rest = {}, i - 1
+        for k in reversed(keys):  # the order of itertools.product: the last key varies fastest
+            rest, j = divmod(rest, len(p["grid"][k]))
+            out[k] = p["grid"][k][j]
+        return {k: out[k] for k in keys}
+
     def variants(self) -> list[dict[str, float]]:
         """Relative parameter changes of every plant variant (0: nominal)."""
-        p = self.plants
-        out = [{}]
-        if p["kind"] == "monte_carlo":
-            for i in range(p["count"]):
-                rng = np.random.default_rng([p["seed"], i])
-                draws = rng.uniform(-1.0, 1.0, size=len(PARAMS))
-                out.append({k: float(p["spread"].get(k, 0.0) * x) for k, x in zip(PARAMS, draws) if k in p["spread"]})
-        else:
-            keys = [k for k in PARAMS if k in p["grid"]]
-            for combo in itertools.product(*(p["grid"][k] for k in keys)):
-                out.append(dict(zip(keys, combo)))
-        return out
+        return [self.variant(i) for i in range(self.n_variants)]
+
+    @property
+    def runs(self) -> int:
+        return self.n_variants * len(self.controllers) * len(self.words) * len(self.scenarios)
+
+
+def variant_count(plants: dict) -> int:
+    if plants["kind"] == "monte_carlo":
+        return plants["count"]
+    return math.prod(len(v) for v in plants["grid"].values())
 
 
 def _err(path: Path, field: str, msg: str) -> ConfigError:
@@ -81,95 +116,67 @@ def _err(path: Path, field: str, msg: str) -> ConfigError:
 def _list(path, field, v, allowed) -> tuple:
     if not isinstance(v, list) or not v:
         raise _err(path, field, "must be a non-empty list")
-    for x in v:
-        if x not in allowed or isinstance(x, bool):
-            raise _err(path, field, f"entries must be among {', '.join(map(repr, allowed))}, got {x!r}")
+    for i, x in enumerate(v):
+        choice(f"campaign {path}", f"{field}[{i}]", x, allowed)
     if len(set(v)) != len(v):
         raise _err(path, field, "has a repeated entry")
     return tuple(v)
 
 
 def _plants(path: Path, raw: Any) -> dict:
-    if not isinstance(raw, dict):
-        raise _err(path, "plants", "must be a table")
-    kind = raw.get("kind", "monte_carlo")
+    where = f"campaign {path}"
+    table(where, "plants", raw)
+    kind = choice(where, "plants.kind", raw.get("kind", "monte_carlo"), ("monte_carlo", "grid"))
     if kind == "monte_carlo":
-        for k in raw:
-            if k not in ("kind", "count", "seed", "spread"):
-                raise _err(path, f"plants.{k}", "is not a key of a monte_carlo (known: count, seed, spread)")
-        count, seed = raw.get("count", 100), raw.get("seed", 0)
-        for key, v, hi in (("count", count, 10**6), ("seed", seed, 2**63 - 1)):
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= hi:
-                raise _err(path, f"plants.{key}", f"must be an integer in [0, {hi}], got {v!r}")
-        spread = raw.get("spread", {k: 0.2 for k in PARAMS})
-        if not isinstance(spread, dict):
-            raise _err(path, "plants.spread", "must be a table of relative spreads")
-        for k, v in spread.items():
-            if k not in PARAMS:
-                raise _err(path, f"plants.spread.{k}", f"is not a plant parameter (known: {', '.join(PARAMS)})")
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v < 0.9:
-                raise _err(path, f"plants.spread.{k}", f"must be a number in [0, 0.9), got {v!r}")
-        return {"kind": kind, "count": count, "seed": seed, "spread": {k: float(v) for k, v in spread.items()}}
-    if kind == "grid":
-        grid = {}
-        for k, v in raw.items():
-            if k == "kind":
-                continue
-            if k not in PARAMS:
-                raise _err(path, f"plants.{k}", f"is not a plant parameter (known: {', '.join(PARAMS)})")
-            if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not -0.9 < x < 9 for x in v):
-                raise _err(path, f"plants.{k}", "must be a non-empty list of relative changes in (-0.9, 9)")
-            grid[k] = [float(x) for x in v]
-        if not grid:
-            raise _err(path, "plants", "a grid needs at least one parameter list")
-        return {"kind": kind, "grid": grid}
-    raise _err(path, "plants.kind", f"must be 'monte_carlo' or 'grid', got {kind!r}")
+        table(where, "plants", raw, ("kind", "count", "seed", "spread"))
+        count = integer(where, "plants.count", raw.get("count", 100), 0, MAX_VARIANTS)
+        seed = integer(where, "plants.seed", raw.get("seed", 0), 0, 2**63 - 1)
+        spread = table(where, "plants.spread", raw.get("spread", {k: 0.2 for k in PARAMS}), PARAMS)
+        spread = {k: number(where, f"plants.spread.{k}", v, 0.0, 0.9 - 1e-9, span="in [0, 0.9)") for k, v in spread.items()}
+        return {"kind": kind, "count": count, "seed": seed, "spread": spread}
+    table(where, "plants", raw, ("kind", *PARAMS))
+    grid = {}
+    for k, v in raw.items():
+        if k == "kind":
+            continue
+        if not isinstance(v, list) or not v:
+            raise _err(path, f"plants.{k}", "must be a non-empty list of relative changes in (-0.9, 9)")
+        items(where, f"plants.{k}", v, MAX_VARIANTS)
+        grid[k] = [number(where, f"plants.{k}[{i}]", x, -0.9 + 1e-9, 9 - 1e-9, span="in (-0.9, 9)") for i, x in enumerate(v)]
+    if not grid:
+        raise _err(path, "plants", "a grid needs at least one parameter list")
+    n = math.prod(len(v) for v in grid.values())
+    if n > MAX_VARIANTS:
+        raise _err(path, "plants", f"grid has {n:.3g} variants ({' x '.join(str(len(v)) for v in grid.values())}): at most {MAX_VARIANTS:.0e}")
+    return {"kind": kind, "grid": grid}
 
 
 def _criteria(path: Path, raw: Any) -> dict:
-    if not isinstance(raw, dict):
-        raise _err(path, "criteria", "must be a table")
+    where = f"campaign {path}"
+    table(where, "criteria", raw, (*CRITERIA_LIMITS, "u_within_limits"))
     out: dict[str, Any] = {}
     for k, v in raw.items():
         if k in CRITERIA_LIMITS:
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v)):
-                raise _err(path, f"criteria.{k}", f"must be a positive number, got {v!r}")
-            out[k] = float(v)
-        elif k == "u_within_limits":
-            if not isinstance(v, bool):
-                raise _err(path, f"criteria.{k}", f"must be true or false, got {v!r}")
-            out[k] = v
+            out[k] = number(where, f"criteria.{k}", v, 1e-12, 1e12, span="a positive number")
         else:
-            raise _err(path, f"criteria.{k}", f"is not a criterion (known: {', '.join(CRITERIA_LIMITS)}, u_within_limits)")
+            out[k] = flag(where, f"criteria.{k}", v)
     return out
 
 
 def load_campaign(path: str | Path) -> Campaign:
     p = Path(path)
-    try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"campaign {p}: cannot read: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"campaign {p}: not UTF-8 text (byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"campaign {p}: not valid TOML: {exc}") from None
+    where = f"campaign {p}"
     known = ("name", "config", "controllers", "words", "scenarios", "chunk", "plants", "effects", "criteria")
-    for k in raw:
-        if k not in known:
-            raise _err(p, k, f"is not a campaign key (known: {', '.join(known)})")
-    name = raw.get("name", p.stem)
-    if not isinstance(name, str) or not name.strip():
-        raise _err(p, "name", f"must be a non-empty string, got {name!r}")
+    raw = table(where, "", read_toml(p, where), known)
+    name = text(where, "name", raw.get("name", p.stem))
     cfg = raw.get("config")
-    if cfg is not None and not isinstance(cfg, str):
-        raise _err(p, "config", f"must be a path, got {cfg!r}")
+    if cfg is not None:
+        text(where, "config", cfg, 4096)
     scen = raw.get("scenarios", ["thesis"])
     if not isinstance(scen, list) or not scen or not all(isinstance(s, str) and s for s in scen) or len(set(scen)) != len(scen):
         raise _err(p, "scenarios", "must be a non-empty list of distinct scenario names or files")
-    chunk = raw.get("chunk", 100)
-    if isinstance(chunk, bool) or not isinstance(chunk, int) or not 1 <= chunk <= 10000:
-        raise _err(p, "chunk", f"must be an integer in [1, 10000], got {chunk!r}")
+    items(where, "scenarios", scen, MAX_SCENARIOS)
+    chunk = integer(where, "chunk", raw.get("chunk", 100), 1, 10000)
     effects = raw.get("effects", {})
     try:
         effects_from_dict(effects, "effects")
@@ -190,6 +197,8 @@ def load_campaign(path: str | Path) -> Campaign:
         digest="",
         base=p.parent,
     )
+    if c.runs > MAX_RUNS:
+        raise _err(p, "plants", f"make {c.runs:.3g} runs ({c.n_variants} variants x {len(c.controllers)} controllers x {len(c.words)} words x {len(scen)} scenarios): at most {MAX_RUNS:.0e}")
     blob = json.dumps(
         {k: getattr(c, k) for k in ("name", "controllers", "words", "scenarios", "chunk", "plants", "effects", "criteria")}
         | {"config": _file_digest(c.config_path), "scenario_files": [_file_digest(c.base / s) if s.endswith((".toml", ".csv")) else s for s in scen]},
@@ -201,7 +210,5 @@ def load_campaign(path: str | Path) -> Campaign:
 def _file_digest(path: Path | None) -> str | None:
     if path is None:
         return None
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as exc:
-        raise ConfigError(f"campaign: cannot read {path}: {exc.strerror}") from None
+    limit = MAX_CSV_BYTES if path.suffix.lower() == ".csv" else MAX_INPUT_BYTES
+    return hashlib.sha256(read_bytes(path, f"campaign: {path}", limit)).hexdigest()

@@ -20,7 +20,7 @@ def summarise(c: Campaign, records: list[dict]) -> dict:
     groups: dict = {}
     for rec in records:
         groups.setdefault(rec["controller"], {}).setdefault(str(rec["word"]), []).append(rec)
-    out = {"name": c.name, "digest": c.digest, "runs": len(records), "variants": len(c.variants()), "scenarios": list(c.scenarios), "groups": {}}
+    out = {"name": c.name, "digest": c.digest, "runs": len(records), "variants": c.n_variants, "scenarios": list(c.scenarios), "groups": {}}
     for name in c.controllers:
         out["groups"][name] = {}
         for word in map(str, c.words):
@@ -71,11 +71,14 @@ def format_summary(s: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_summary(c: Campaign, s: dict, out: Path) -> None:
+def write_summary(c: Campaign, s: dict, out: Path, claim=lambda rel: None) -> None:
+    """summary.json, summary.txt and plots/ in ``out``; ``claim(rel)`` hears of each file
+    before it is written."""
     from ctrlgen.sil.plots import _save  # one way to write a PNG atomically
 
-    (out / "summary.json").write_text(dumps(s))
-    (out / "summary.txt").write_text(format_summary(s))
+    for rel, text in (("summary.json", dumps(s)), ("summary.txt", format_summary(s))):
+        claim(rel)
+        (out / rel).write_text(text)
     import matplotlib.pyplot as plt
 
     plots = out / "plots"
@@ -97,6 +100,7 @@ def write_summary(c: Campaign, s: dict, out: Path) -> None:
             ax.set_xlabel(m)
             ax.legend(fontsize=7)
         fig.tight_layout()
+        claim(f"plots/dist_{m}.png")
         _save(fig, plots / f"dist_{m}.png")
     from ctrlgen.sil.campaign_replay import plot_run_of
 
@@ -105,6 +109,7 @@ def write_summary(c: Campaign, s: dict, out: Path) -> None:
         if runs:
             w = max(runs, key=lambda r: (r["max_error"], r["id"]))
             path = plots / f"worst_{w['id'].replace('/', '_')}.png"
+            claim(f"plots/{path.name}")
             if not path.exists():  # a finished campaign's worst run does not change
                 plot_run_of(c, name, w["word"], w["scenario"], w["variant"], path)
 

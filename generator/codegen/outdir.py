@@ -81,16 +81,17 @@ def parent_dirs(paths) -> set[str]:
     return out
 
 
-def listed_hashes(folder: Path) -> dict[str, str] | None:
-    """The files (path -> sha256) of the ctrlgen manifest in ``folder``; None without one."""
+def listed_hashes(folder: Path, name: str = MANIFEST) -> dict[str, str] | None:
+    """The files (path -> sha256) of the ctrlgen manifest ``name`` in ``folder``; None
+    without one."""
     try:
-        data = json.loads(read_nofollow(folder / MANIFEST).decode("utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
+        data = json.loads(read_nofollow(folder / name).decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
         return None
-    files = data.get("files") if isinstance(data, dict) else None
-    if not (str(data.get("generator", "")).startswith("ctrlgen ") and isinstance(files, dict)):
+    if not isinstance(data, dict) or not str(data.get("generator", "")).startswith("ctrlgen "):
         return None
-    if not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items()):
+    files = data.get("files")
+    if not isinstance(files, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items()):
         return None
     return files
 
@@ -98,30 +99,51 @@ def listed_hashes(folder: Path) -> dict[str, str] | None:
 _KIND = {"link": "a symbolic link", "dir": "a folder", "other": "not a regular file"}
 
 
-def foreign_entries(folder: Path, allow_part: bool = False) -> list[str]:
+def foreign_entries(folder: Path, allow_part: bool = False, listed: dict[str, str] | None = None, own: tuple[str, ...] = ()) -> list[str]:
     """Entries of ``folder`` that are not ctrlgen's, each as 'path (why)'. ``allow_part``
-    accepts the part file of an interrupted write (inside ctrlgen's own new tree)."""
-    listed = listed_hashes(folder) or {}
+    accepts the part file of an interrupted write (inside ctrlgen's own new tree). ``listed``:
+    the files ctrlgen wrote with their sha256 (default: its manifest.json's; a hash of None
+    accepts any bytes), ``own``: files that are ctrlgen's whatever their bytes (a log it
+    appends to, its lock)."""
+    manifest = listed is None
+    listed = (listed_hashes(folder) or {}) if manifest else listed
     dirs = parent_dirs(listed)
     problems = []
     for rel, kind in walk(folder):
-        if allow_part and rel == PART and kind == "file":
+        if (allow_part and rel == PART and kind == "file") or (rel in own and kind == "file"):
             continue
-        if rel == MANIFEST and kind == "file" and listed:
+        if manifest and rel == MANIFEST and kind == "file" and listed:
             continue
         if kind == "dir" and rel in dirs:
             continue
         if kind == "file" and rel in listed:
-            if sha256_bytes(read_nofollow(folder / rel)) != listed[rel]:
+            if listed[rel] is not None and sha256_bytes(read_nofollow(folder / rel)) != listed[rel]:
                 problems.append(f"{rel} (edited since ctrlgen wrote it)")
             continue
         if kind == "dir":
             problems.append(f"{rel} (a folder ctrlgen did not write)")
         elif kind == "file":
-            problems.append(f"{rel} (not written by ctrlgen: " + ("not in its manifest)" if listed else "no ctrlgen manifest)"))
+            problems.append(f"{rel} (not written by ctrlgen: " + ("not in its manifest)" if listed or own else "no ctrlgen manifest)"))
         else:
             problems.append(f"{rel} ({_KIND[kind]})")
     return _drop_nested(problems)
+
+
+def refuse_foreign(flag: str, out: Path, problems: list[str]) -> None:
+    """ConfigError naming the first entry of ``out`` that is not ctrlgen's to replace."""
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise ConfigError(f"{flag} {out}: {problems[0]}{more}; ctrlgen replaces only what it wrote: move it away or choose another folder")
+
+
+def check_folder(flag: str, out: Path) -> None:
+    """Refuse an ``out`` that is a symbolic link, not a folder, or a mount point."""
+    if os.path.islink(out):
+        raise ConfigError(f"{flag} {out}: is a symbolic link (not followed); pass the folder itself")
+    if os.path.lexists(out) and not out.is_dir():
+        raise ConfigError(f"{flag} {out}: exists and is not a folder")
+    if os.path.lexists(out) and os.path.ismount(out):
+        raise ConfigError(f"{flag} {out}: is a mount point, which cannot be swapped as a whole; use a folder inside it")
 
 
 def _drop_nested(problems: list[str]) -> list[str]:
@@ -169,13 +191,14 @@ def _locked(folder: Path):
         os.close(fd)
 
 
-def _write_files(files: dict[str, str], tmp: Path) -> None:
+def _write_files(files: dict[str, str | bytes], tmp: Path) -> None:
     for rel in [MANIFEST, *sorted(set(files) - {MANIFEST})]:
         target = tmp / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         try:
             with open(tmp / PART, "wb") as f:
-                f.write(files[rel].encode("utf-8"))
+                data = files[rel]
+                f.write(data if isinstance(data, bytes) else data.encode("utf-8"))
         except OSError as exc:  # a full disk: name the file (write and close do not)
             raise OSError(exc.errno, exc.strerror, str(target)) from None
         os.rename(tmp / PART, target)
@@ -220,27 +243,20 @@ def recover(out: Path) -> None:
             raise ConfigError(f"--out {out}: cannot remove {p}, left by an interrupted ctrlgen generate: {exc.strerror}") from None
 
 
-def _check_replaceable(out: Path) -> None:
+def _check_replaceable(out: Path, flag: str = "--out") -> None:
     """Refuse (one line naming the entry) an ``out`` that is not ctrlgen's to replace."""
-    if os.path.islink(out):
-        raise ConfigError(f"--out {out}: is a symbolic link (not followed); pass the folder itself")
+    check_folder(flag, out)
     if not os.path.lexists(out):
         return
-    if not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a folder")
-    if os.path.ismount(out):
-        raise ConfigError(f"--out {out}: is a mount point, which cannot be swapped as a whole; use a folder inside it")
-    problems = foreign_entries(out)
-    if problems:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise ConfigError(f"--out {out}: {problems[0]}{more}; ctrlgen replaces only what it wrote: move it away or choose another folder")
+    refuse_foreign(flag, out, foreign_entries(out))
     for rel, kind in [(".", "dir"), *walk(out)]:
         if kind == "dir" and not os.access(out / rel, os.W_OK | os.X_OK):
-            raise ConfigError(f"--out {out}: folder {rel} is not writable, so the files ctrlgen wrote there cannot be replaced")
+            raise ConfigError(f"{flag} {out}: folder {rel} is not writable, so the files ctrlgen wrote there cannot be replaced")
 
 
-def write_tree(files: dict[str, str], out: Path) -> None:
-    """Write ``files`` (relative path -> text) as the folder ``out``, all or nothing.
+def write_tree(files: dict[str, str | bytes], out: Path, flag: str = "--out") -> None:
+    """Write ``files`` (relative path -> text or bytes; ``manifest.json`` among them) as the
+    folder ``out``, all or nothing. ``flag``: the option that named ``out``, for messages.
 
     Raises
     ------
@@ -254,7 +270,7 @@ def write_tree(files: dict[str, str], out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     with _locked(out.parent):
         recover(out)
-        _check_replaceable(out)
+        _check_replaceable(out, flag)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}{NEW}", dir=out.parent))
         old = out.with_name(f".{out.name}{OLD}{tmp.name.rsplit(NEW, 1)[1]}")
         umask = os.umask(0)
