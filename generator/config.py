@@ -205,7 +205,16 @@ class PrefixConfig:
     pfoh_lqg: str | None = None
 
     def base(self, controller: str) -> str:
-        return getattr(self, controller, None) or controller
+        return (getattr(self, controller) if controller in PREFIX_KEYS else None) or controller
+
+
+PREFIX_KEYS = ("pi", "pid", "zoh_lqg", "pfoh_lqg")
+
+
+def c_prefix(base: str, word: int) -> str:
+    """The symbol prefix of a controller's C: its base and the word length, with ``_`` between
+    when the base ends in a digit (pi32, loop2_16)."""
+    return f"{base}{'_' if base[-1].isdigit() else ''}{word}"
 
 
 @dataclass(frozen=True)
@@ -382,11 +391,23 @@ def _distinct_prefixes(p: PrefixConfig) -> None:
     """Two controllers with one prefix (case folded: the macros are upper case) would define
     the same symbols."""
     seen: dict[str, str] = {}
-    for name in ("pi", "pid", "zoh_lqg", "pfoh_lqg"):
+    for name in PREFIX_KEYS:
         base = p.base(name).lower()
         if base in seen:
             raise ConfigError(f"config: prefix.{name} = {p.base(name)!r} is also the prefix of {seen[base]}; each controller needs its own")
         seen[base] = name
+
+
+def _distinct_c_names(cfg: Config) -> None:
+    """Two controllers whose C prefixes (the word length appended) are equal ignoring case
+    would define the same symbols, macros and files."""
+    owner: dict[str, str] = {}  # C prefix (lower case) -> controller
+    for name in [c.name for c in cfg.controllers] or list(PREFIX_KEYS):
+        for word in (16, 32):
+            p = c_prefix(cfg.prefix.base(name), word)
+            other = owner.setdefault(p.lower(), name)
+            if other != name:
+                raise ConfigError(f"config: controllers {other} and {name} both get the C prefix {p} (case ignored): rename one, or give it a [prefix]")
 
 
 def _word(key: str, value: Any) -> int:
@@ -610,6 +631,7 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
         sections["controllers"] = controller_configs(raw["controller"], sections.get("plant", PlantConfig()), s)
     cfg = Config(**sections)
     _distinct_prefixes(cfg.prefix)
+    _distinct_c_names(cfg)
     return cfg
 
 

@@ -28,6 +28,7 @@ from ctrlgen.errors import ConfigError
 THESIS_KINDS = ("thesis_pi", "thesis_pid", "zoh_lqg", "pfoh_lqg")
 KINDS = THESIS_KINDS + ("pid", "statespace")
 
+MAX_CONTROLLERS = 64
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,23}\Z")
 _GAIN = _in(1e-6, 1e6, signed=True)
 _TIME = _in(1e-6, 1e6)
@@ -55,6 +56,8 @@ def controller_configs(raw: Any, plant: PlantConfig, signals: SignalsConfig | No
     """Validate the ``[[controller]]`` array of tables."""
     if not isinstance(raw, list) or not raw or not all(isinstance(t, dict) for t in raw):
         raise ConfigError("config: controller must be an array of tables ([[controller]] with name and kind)")
+    if len(raw) > MAX_CONTROLLERS:
+        raise ConfigError(f"config: controller: {len(raw)} [[controller]] tables, at most {MAX_CONTROLLERS}")
     out: list[ControllerConfig] = []
     for i, table in enumerate(raw):
         where = f"controller[{i}]"
@@ -87,6 +90,11 @@ def controller_configs(raw: Any, plant: PlantConfig, signals: SignalsConfig | No
                 raise ConfigError(f"config: {where}.{key} is required for kind {kind!r}")
         if kind == "statespace":
             check_statespace_shapes(where, values["A"], values["B"], values["C"], values["D"], plant.outputs)
+            if not any(x != 0.0 for x in values["C"][0]):
+                raise ConfigError(
+                    f"config: {where}.C is zero: u = D w does not depend on the state, so init_at cannot start it bumplessly;"
+                    " a static gain is not supported (give u a state to depend on, e.g. a PI)"
+                )
         if kind == "pid":
             _check_pid(where, values)
         out.append(ControllerConfig(name=name, kind=kind, values=tuple(values.items())))

@@ -143,10 +143,13 @@ def _run_command(design, args: argparse.Namespace) -> int:
     from ctrlgen.sil.report import main_job
     from ctrlgen.sil.review.site import build_report
 
+    from ctrlgen.codegen.outdir import check_replaceable
+
+    check_replaceable(args.report, "--report")  # a folder of the user's: refused before any work
     with tempfile.TemporaryDirectory(prefix="ctrlgen-run-") as tmp:  # generated/ only when asked (--out)
-        rows, text = main_job(design.config, args.out or Path(tmp) / "generated", args.report)
-    sys.stdout.write(dumps(rows) if args.json else text)
-    build_report(args.config, args.report, args.out or Path("generated"), cfg=design.config)
+        rows, text = main_job(design.config, args.out or Path(tmp) / "generated", Path(tmp) / "report")
+        sys.stdout.write(dumps(rows) if args.json else text)
+        build_report(args.config, args.report, args.out or Path("generated"), cfg=design.config, extra=Path(tmp) / "report", flag="--report")
     return 0 if all(r["within_bounds"] for r in rows) else 1
 
 

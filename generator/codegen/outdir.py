@@ -243,7 +243,7 @@ def recover(out: Path) -> None:
             raise ConfigError(f"--out {out}: cannot remove {p}, left by an interrupted ctrlgen generate: {exc.strerror}") from None
 
 
-def _check_replaceable(out: Path, flag: str = "--out") -> None:
+def check_replaceable(out: Path, flag: str = "--out") -> None:
     """Refuse (one line naming the entry) an ``out`` that is not ctrlgen's to replace."""
     check_folder(flag, out)
     if not os.path.lexists(out):
@@ -270,7 +270,7 @@ def write_tree(files: dict[str, str | bytes], out: Path, flag: str = "--out") ->
     out.parent.mkdir(parents=True, exist_ok=True)
     with _locked(out.parent):
         recover(out)
-        _check_replaceable(out, flag)
+        check_replaceable(out, flag)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}{NEW}", dir=out.parent))
         old = out.with_name(f".{out.name}{OLD}{tmp.name.rsplit(NEW, 1)[1]}")
         umask = os.umask(0)

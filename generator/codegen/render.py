@@ -15,7 +15,7 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 from ctrlgen.codegen.templates import environment as _templates
-from ctrlgen.config import Config
+from ctrlgen.config import Config, c_prefix
 from ctrlgen.design.poles import format_poles
 from ctrlgen.fixed.bumpless import U0, init_plan
 from ctrlgen.fixed.cost import limit_terms, limited_copies
@@ -40,8 +40,7 @@ def prefix_for(controller: str, word: int, cfg: Config | None = None) -> str:
     """Symbol prefix of a controller: the config's ``[prefix]`` base (default the controller's
     name) and the word length, with ``_`` between when the base ends in a digit: pi32, pid16,
     zoh_lqg32, pfoh_lqg16; roll_pi32; loop2_16."""
-    base = cfg.prefix.base(controller) if cfg is not None else controller
-    return f"{base}{'_' if base[-1].isdigit() else ''}{word}"
+    return c_prefix(cfg.prefix.base(controller) if cfg is not None else controller, word)
 
 
 def _r(x: float) -> str:

@@ -9,13 +9,15 @@ another tree is shown as stale, never as evidence for this C.
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ctrlgen.codegen.generate import manifest_digest
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.review.html import esc, num, table, verdict
+from ctrlgen.validate import integer, items, number, read_bytes, read_json, show, text
+from ctrlgen.validate import table as known_table
 
 
 @dataclass
@@ -46,44 +48,104 @@ def write_results(path: Path, tool: str, version: str | None, generated: Path, o
     path.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
 
 
+MAX_ROWS = 10_000
+
+
 def _read(path: Path, flag: str) -> dict:
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"{flag} {path}: not a readable JSON file ({exc})") from None
+    doc = read_json(path, f"{flag} {path}")
     if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list):
         raise ConfigError(f"{flag} {path}: no 'rows' list (expected the --json output of the analysis)")
+    items(f"{flag} {path}", "rows", doc["rows"], MAX_ROWS)
     return doc
+
+
+_COUNT = (0, 10**9)
+
+
+def _eva_row(where: str, i: int, row: Any) -> dict:
+    f = f"rows[{i}]"
+    known_table(where, f, row)
+    text(where, f"{f}.controller", row.get("controller"), 64)
+    text(where, f"{f}.machdep", row.get("machdep"), 64)
+    for k in ("alarms", "reached", "statements"):
+        integer(where, f"{f}.{k}", row.get(k), *_COUNT)
+    for k, n in known_table(where, f"{f}.broken_copies", row.get("broken_copies", {})).items():
+        integer(where, f"{f}.broken_copies.{k}", n, *_COUNT)
+    return row
+
+
+def _misra_row(where: str, i: int, row: Any) -> dict:
+    f = f"rows[{i}]"
+    known_table(where, f, row)
+    text(where, f"{f}.controller", row.get("controller"), 64)
+    for k in ("mandatory", "required", "advisory", "unjustified"):
+        integer(where, f"{f}.{k}", row.get(k), *_COUNT)
+    for j, x in enumerate(items(where, f"{f}.findings", row.get("findings", []), MAX_ROWS)):
+        known_table(where, f"{f}.findings[{j}]", x)
+        for k in ("rule", "category", "justification"):
+            if not isinstance(x.get(k, ""), str):
+                raise ConfigError(f"{where}: {f}.findings[{j}].{k} must be a string, got {show(x.get(k))}")
+        integer(where, f"{f}.findings[{j}].count", x.get("count", 1), *_COUNT)
+    return row
 
 
 def load_analyses(manifest_sha: str, eva_json: Path | None = None, misra_json: Path | None = None, campaign: Path | None = None) -> Analyses:
     """Read what was given; bad files are refused (ConfigError) before anything is written."""
     a = Analyses()
-    for tool, flag, path in (("Eva", "--eva-json", eva_json), ("MISRA", "--misra-json", misra_json)):
+    for tool, flag, path, check in (("Eva", "--eva-json", eva_json, _eva_row), ("MISRA", "--misra-json", misra_json, _misra_row)):
         if path is None:
             continue
         doc = _read(path, flag)
+        rows = [check(f"{flag} {path}", i, r) for i, r in enumerate(doc["rows"])]
         a.inputs[f"{tool} results {path}"] = path
         if doc.get("generated") != manifest_sha:
             a.notes.append(f"{tool} results {path} are about another tree (its manifest digest differs): not shown as evidence")
             continue
-        for row in doc["rows"]:
-            if not isinstance(row, dict) or "controller" not in row:
-                raise ConfigError(f"{flag} {path}: a row without 'controller'")
+        for row in rows:
             if tool == "Eva":
                 a.eva.setdefault(row["controller"], []).append(row)
             else:
                 a.misra[row["controller"]] = row
     if campaign is not None:
-        summary = campaign / "summary.json"
-        try:
-            a.campaign = json.loads(summary.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ConfigError(f"--campaign {campaign}: no readable summary.json ({exc})") from None
-        if not isinstance(a.campaign, dict) or not isinstance(a.campaign.get("groups"), dict):
-            raise ConfigError(f"--campaign {campaign}: summary.json has no 'groups' (expected a ctrlgen campaign folder)")
-        a.inputs[f"campaign summary {summary}"] = summary
+        a.campaign = campaign_summary(campaign)
+        a.inputs[f"campaign summary {campaign / 'summary.json'}"] = campaign / "summary.json"
     return a
+
+
+def campaign_summary(campaign: Path) -> dict:
+    """The summary.json of a campaign folder, checked field by field."""
+    where = f"--campaign {campaign / 'summary.json'}"
+    doc = read_json(campaign / "summary.json", where)
+    if not isinstance(doc, dict) or not isinstance(doc.get("groups"), dict):
+        raise ConfigError(f"{where}: has no 'groups' (expected a ctrlgen campaign folder)")
+    for k in ("name", "digest"):
+        if not isinstance(doc.get(k, ""), str):
+            raise ConfigError(f"{where}: {k} must be a string, got {show(doc.get(k))}")
+    for k in ("runs", "variants"):
+        integer(where, k, doc.get(k, 0), 0, 10**12)
+    if not all(isinstance(x, str) for x in items(where, "scenarios", doc.get("scenarios", []), 1000)):
+        raise ConfigError(f"{where}: scenarios must be a list of names")
+    for name, ws in items(where, "groups", list(doc["groups"].items()), 1000):
+        for word, g in known_table(where, f"groups.{name}", ws).items():
+            _group(where, f"groups.{name}.{word}", g)
+    return doc
+
+
+def _group(where: str, f: str, g: Any) -> None:
+    known_table(where, f, g)
+    integer(where, f"{f}.runs", g.get("runs", 0), 0, 10**12)
+    for k, v in known_table(where, f"{f}.pass", g.get("pass", {})).items():
+        number(where, f"{f}.pass.{k}", v, 0.0, 1.0)
+    for k, v in known_table(where, f"{f}.fail_count", g.get("fail_count", {})).items():
+        integer(where, f"{f}.fail_count.{k}", v, 0, 10**12)
+    for k, v in known_table(where, f"{f}.median", g.get("median", {})).items():
+        number(where, f"{f}.median.{k}", v)
+    for k, runs in known_table(where, f"{f}.worst", g.get("worst", {})).items():
+        for i, r in enumerate(items(where, f"{f}.worst.{k}", runs, 100)):
+            if not (isinstance(r, dict) and isinstance(r.get("id"), str)):
+                raise ConfigError(f"{where}: {f}.worst.{k}[{i}] must be a table with an id")
+    if set(g.get("fail_count", {})) - set(g.get("pass", {})):
+        raise ConfigError(f"{where}: {f}.fail_count names a criterion missing from {f}.pass")
 
 
 def copy_campaign_plots(a: Analyses, campaign: Path | None, out: Path) -> None:
@@ -92,8 +154,8 @@ def copy_campaign_plots(a: Analyses, campaign: Path | None, out: Path) -> None:
         return
     dest = out / "campaign"
     dest.mkdir(parents=True, exist_ok=True)
-    for png in sorted((campaign / "plots").glob("*.png")):
-        shutil.copyfile(png, dest / png.name)
+    for png in sorted((campaign / "plots").glob("*.png"))[:100]:
+        (dest / png.name).write_bytes(read_bytes(png, f"--campaign {png}", 16 << 20))
         a.campaign_plots.append(f"campaign/{png.name}")
 
 

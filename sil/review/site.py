@@ -8,7 +8,9 @@ import hashlib
 import json
 import multiprocessing
 import os
+import shutil
 import subprocess
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -16,6 +18,7 @@ from pathlib import Path
 
 from ctrlgen.codegen.diff import diff_trees
 from ctrlgen.codegen.generate import generate_files, plan_digest
+from ctrlgen.codegen.outdir import MANIFEST, check_replaceable, read_nofollow, walk, write_tree
 from ctrlgen.codegen.render import ctrlgen_version, prefix_for
 from ctrlgen.codegen.templates import template_dir
 from ctrlgen.config import Config, load_config
@@ -39,6 +42,7 @@ from ctrlgen.sil.review.diff_page import diff_page
 from ctrlgen.sil.review.evidence import collect, prepare
 from ctrlgen.sil.review.html import esc, num, page, table, verdict
 from ctrlgen.sil.review.thesis_figs import float_runs, thesis_figures
+from ctrlgen.validate import items, number, read_json, show
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -70,15 +74,25 @@ def _target_rows(target_json: Path | None) -> tuple[list[dict], str | None]:
     """The rows of ``python -m ctrlgen.sil.target --cost --json`` and its problems (one line)."""
     if target_json is None:
         return [], None
-    try:
-        doc = json.loads(target_json.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"--target-json {target_json}: not a readable JSON file ({exc})") from None
+    doc = read_json(target_json, f"--target-json {target_json}")
     rows = doc.get("rows") if isinstance(doc, dict) else None
     if not isinstance(rows, list):
         raise ConfigError(f"--target-json {target_json}: no 'rows' list (expected the output of python -m ctrlgen.sil.target --cost --json)")
     problems = doc.get("problems") or []
-    return [r for r in rows if isinstance(r, dict)], "; ".join(map(str, problems)) or None
+    items(f"--target-json {target_json}", "rows", rows, 10_000)
+    rows = [r for r in rows if isinstance(r, dict) and isinstance(r.get("controller"), str)]
+    for i, r in enumerate(rows):
+        for k in ("target", "opt", "text"):
+            if isinstance(r.get(k), (dict, list)):
+                raise ConfigError(f"--target-json {target_json}: rows[{i}].{k} must be a string or a number, got {show(r[k])}")
+        if not isinstance(r.get("instructions") or {}, dict):
+            raise ConfigError(f"--target-json {target_json}: rows[{i}].instructions must be a table")
+        mean = (r.get("instructions") or {}).get("mean")
+        if mean is not None:
+            number(f"--target-json {target_json}", f"rows[{i}].instructions.mean", mean, 0.0)
+    if not isinstance(problems, list):
+        problems = [problems]
+    return rows, "; ".join(map(show, problems)) or None
 
 
 NAV = [("index", "index.html"), ("thesis table", "thesis.html"), ("thesis figures", "figures.html"), ("diff", "diff.html")]
@@ -94,9 +108,34 @@ def build_report(
     misra_json: Path | None = None,
     campaign: Path | None = None,
     cfg: Config | None = None,
+    extra: Path | None = None,
+    flag: str = "--out",
 ) -> dict:
     """Write the site into ``out``; returns the index's summary (also ``out/report.json``).
-    ``cfg``: the config ``config`` holds, when the caller has loaded it already."""
+    ``cfg``: the config ``config`` holds, when the caller has loaded it already; ``extra``: a
+    folder whose files join the site (the main job's summary and plots).
+
+    The site is made in a temporary folder, then replaces ``out`` as ``generate --out`` does
+    (:func:`ctrlgen.codegen.outdir.write_tree`, with a manifest): a folder holding anything
+    ctrlgen did not write there is refused by name, before any work, and left as it was."""
+    check_replaceable(out, flag)
+    stage = Path(tempfile.mkdtemp(prefix="ctrlgen-report-"))
+    try:
+        meta = _build(config, stage, generated, against, target_json, eva_json, misra_json, campaign, cfg)
+        files = _tree(stage) | (_tree(extra) if extra is not None else {})
+        files[MANIFEST] = json.dumps({"generator": f"ctrlgen {ctrlgen_version()}", "files": {r: _sha_bytes(b) for r, b in sorted(files.items())}}, indent=1) + "\n"
+        write_tree(files, out, flag)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return meta
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    """The regular files below ``folder`` (relative path -> bytes)."""
+    return {rel: read_nofollow(folder / rel) for rel, kind in walk(folder) if kind == "file"}
+
+
+def _build(config, out, generated, against, target_json, eva_json, misra_json, campaign, cfg) -> dict:
     t0 = time.perf_counter()
     cfg = load_config(config) if cfg is None else cfg
     if against is not None and not against.is_dir():
