@@ -140,10 +140,9 @@ def _robust_command(design, args: argparse.Namespace) -> int:
 
 def _run_command(design, args: argparse.Namespace) -> int:
     thesis_only(design.config, "run")
+    from ctrlgen.codegen.outdir import check_replaceable
     from ctrlgen.sil.report import main_job
     from ctrlgen.sil.review.site import build_report
-
-    from ctrlgen.codegen.outdir import check_replaceable
 
     check_replaceable(args.report, "--report")  # a folder of the user's: refused before any work
     with tempfile.TemporaryDirectory(prefix="ctrlgen-run-") as tmp:  # generated/ only when asked (--out)
@@ -199,7 +198,7 @@ def _scenario(text: str, h: float, signals):
 
 
 def _sil(design, args: argparse.Namespace) -> int:
-    from ctrlgen.codegen.generate import WORD_DIRS, manifest_problems, plan_problems, read_manifest
+    from ctrlgen.codegen.generate import WORD_DIRS, config_problem, manifest_problems, plan_problems, read_manifest
     from ctrlgen.fixed.plan import make_plan
     from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.build import build
@@ -217,6 +216,9 @@ def _sil(design, args: argparse.Namespace) -> int:
         if problems:
             raise ConfigError(f"--from {args.source}: {problems[0]}")
         manifest = read_manifest(args.source)
+        other = config_problem(manifest, design.config)
+        if other:
+            raise ConfigError(f"--from {args.source}: {other}; pass the --config it was generated from")
     for name in names:
         plan = make_plan(realize_controller(design, name), word=word)
         src = None

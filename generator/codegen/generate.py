@@ -176,3 +176,21 @@ def manifest_digest(folder: Path) -> str | None:
     (Eva, MISRA, target runs) records, so the report can tell whether it is about this C."""
     path = folder / "manifest.json"
     return sha256_bytes(path.read_bytes()) if path.is_file() else None
+
+
+def config_problem(manifest: dict, cfg: Config) -> str | None:
+    """How the config a tree was generated from (its manifest records it) differs from
+    ``cfg``: the first differing key, or None if they are the same config."""
+    mine = json.loads(json.dumps(json_safe(cfg.to_dict()), sort_keys=True))
+    theirs = manifest.get("config")
+    if theirs == mine:
+        return None
+    if not isinstance(theirs, dict):
+        return "its manifest records no config"
+    for section in sorted(set(mine) | set(theirs)):
+        a, b = mine.get(section), theirs.get(section)
+        if a != b:
+            keys = sorted(set(a) | set(b)) if isinstance(a, dict) and isinstance(b, dict) else []
+            key = next((f"{section}.{k}" for k in keys if a.get(k) != b.get(k)), section)
+            return f"generated from another config ({key} differs)"
+    return "generated from another config"
