@@ -303,48 +303,54 @@ def _plan(design, args: argparse.Namespace) -> int:
 
 
 def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
+    """The smallest word length whose bound on u meets --max-error-u: the words 12..32 tried
+    in order, each with a progress line, stopping at the first that meets it."""
+    rows = {name: _smallest_word(design, name, args.max_error_u, args.realization) for name in names}
+    if args.json:
+        sys.stdout.write(dumps(rows))
+    else:
+        sys.stdout.write("".join(_max_error_line(name, r) for name, r in rows.items()))
+    return 0 if all(r["smallest_word"] for r in rows.values()) else 1
+
+
+def _smallest_word(design, name: str, X: float, realization: str | None) -> dict:
     from ctrlgen.fixed.arith import WORDS
     from ctrlgen.fixed.plan import make_plan
     from ctrlgen.realization.spec import realize_controller
 
-    X = args.max_error_u
-    words = [args.word] if args.word else list(WORDS)
-    rows, ok_all = {}, True
-    for name in names:
-        per_word = {}
-        for word in words:
-            try:
-                plan = make_plan(realize_controller(design, name), word=word, realization=args.realization)
-                total = plan.error_bound["u"] + plan.coefficient_error_bound["u"]
-                per_word[word] = {
-                    "error_bound_u": plan.error_bound["u"],
-                    "coefficient_error_bound_u": plan.coefficient_error_bound["u"],
-                    "total": total,
-                    "realization": plan.realization,
-                    "meets": total <= X,
-                }
-            except PlanError as exc:
-                per_word[word] = {"error": str(exc), "meets": False}
-        meeting = [w for w in words if per_word[w]["meets"]]
-        rows[name] = {"max_error_u": X, "words": per_word, "smallest_word": meeting[0] if meeting else None}
-        ok_all &= bool(meeting)
-    if args.json:
-        sys.stdout.write(dumps(rows))
+    per_word: dict = {}
+    for word in WORDS:
+        progress(f"plan {name} --max-error-u {X:g}: {word}-bit words ({word - WORDS.start + 1}/{len(WORDS)} at most)")
+        try:
+            plan = make_plan(realize_controller(design, name), word=word, realization=realization)
+        except PlanError as exc:
+            per_word[word] = {"error": str(exc), "meets": False}
+            continue
+        total = plan.error_bound["u"] + plan.coefficient_error_bound["u"]
+        per_word[word] = {
+            "error_bound_u": plan.error_bound["u"],
+            "coefficient_error_bound_u": plan.coefficient_error_bound["u"],
+            "total": total,
+            "realization": plan.realization,
+            "meets": total <= X,
+        }
+        if total <= X:
+            return {"max_error_u": X, "words": per_word, "smallest_word": word}
+    return {"max_error_u": X, "words": per_word, "smallest_word": None}
+
+
+def _max_error_line(name: str, r: dict) -> str:
+    parts = []
+    sw = r["smallest_word"]
+    for w, info in r["words"].items():
+        if len(r["words"]) > 2 and w not in (16, 32, sw, sw and sw - 1):
+            continue
+        parts.append(f"{w}-bit: " + (f"|error on u| <= {info['total']:.3g}" if "total" in info else info["error"]))
+    if sw:
+        verdict = f"{sw}-bit words meet it" + ("" if sw in (16, 32) else " (an analysis result: the C is int16/int32)")
     else:
-        for name, r in rows.items():
-            parts = []
-            for w, info in r["words"].items():
-                if len(r["words"]) > 2 and w not in (16, 32, r["smallest_word"]):
-                    continue
-                parts.append(f"{w}-bit: " + (f"|error on u| <= {info['total']:.3g}" if "total" in info else info["error"]))
-            sw = r["smallest_word"]
-            verdict = (
-                f"{sw}-bit words meet it" + ("" if sw in (16, 32) else " (an analysis result: the C is int16/int32)")
-                if sw
-                else "no word length meets it"
-            )
-            sys.stdout.write(f"{name}: max error on u {X:g}: {verdict} ({'; '.join(parts)})\n")
-    return 0 if ok_all else 1
+        verdict = "no word length meets it"
+    return f"{name}: max error on u {r['max_error_u']:g}: {verdict} ({'; '.join(parts)})\n"
 
 
 def _metrics_text(metrics: dict[str, dict[str, float]]) -> str:

@@ -229,8 +229,8 @@ def test_plan_cli_max_error(capsys):
     r = json.loads(capsys.readouterr().out)["pid"]
     w = r["smallest_word"]
     words = {int(k): v for k, v in r["words"].items()}
-    # every word length 12..32 is searched; the answer meets X and the word below does not
-    assert sorted(words) == list(range(12, 33)) and 16 < w < 32
+    # the word lengths from 12 are tried in order up to the first that meets X
+    assert sorted(words) == list(range(12, w + 1)) and 16 < w < 32
     assert words[w]["total"] <= 1e-3 < words[w - 1]["total"]
     assert main(["plan", "--controller", "pi", "--max-error-u", "1e-12"]) == 1
     assert "no word length meets" in capsys.readouterr().out
