@@ -87,8 +87,8 @@ def read_toml(path: str | Path, where: str) -> dict:
     return parse_toml(read_text(path, where), where)
 
 
-def read_json(path: str | Path, where: str) -> Any:
-    text = read_text(path, where)
+def read_json(path: str | Path, where: str, limit: int = MAX_INPUT_BYTES) -> Any:
+    text = read_text(path, where, limit)
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:

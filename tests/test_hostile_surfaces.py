@@ -223,6 +223,20 @@ def test_a_fifo_given_to_report_is_refused(tmp_path, flag):
     assert not (tmp_path / "site").exists()
 
 
+@pytest.mark.parametrize("command", ["generate", "sil", "report"])
+def test_a_fifo_manifest_or_summary_is_refused(tmp_path, command):
+    d = tmp_path / "g"
+    d.mkdir()
+    fifo(d, "summary.json" if command == "report" else "manifest.json")
+    args = {
+        "generate": ["generate", "--out", d, "--controller", "pi", "--word", "16"],
+        "sil": ["sil", "--from", d, "--controller", "pi"],
+        "report": ["report", "--out", tmp_path / "site", "--campaign", d],
+    }[command]
+    status, err = cli_sub(*args)
+    assert status == 2 and one_line(err, str(d)), err
+
+
 def test_a_ten_million_row_csv_is_refused_by_its_size(tmp_path):
     p = tmp_path / "big.csv"
     with open(p, "w") as f:

@@ -1,6 +1,6 @@
 """The import graph follows the data flow: config -> design -> realization -> fixed-point plan
 -> code generation -> SIL (and its report). A module may import its own stage, the stages
-before it and the shared modules (config and the [[controller]] tables, errors, jsonio); never a
+before it and the shared modules (config and the [[controller]] tables, errors, jsonio, validate); never a
 later stage. The one exception is the controller-kind registry (``ctrlgen.kinds``): each kind
 is defined there once, its design, program, float reference and templates together, so every
 stage may consult it and it may reach into any stage of the generator (never the SIL)."""
@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # generator/ is the package ctrlgen, sil/ is ctrlgen.sil
 FOLDERS = {"generator": "ctrlgen", "sil": "ctrlgen.sil"}
 ORDER = ["shared", "design", "realization", "fixed", "codegen", "cli", "sil"]
-SHARED = {"ctrlgen", "ctrlgen.config", "ctrlgen.controller_config", "ctrlgen.errors", "ctrlgen.jsonio"}
+SHARED = {"ctrlgen", "ctrlgen.config", "ctrlgen.controller_config", "ctrlgen.errors", "ctrlgen.jsonio", "ctrlgen.validate"}
 REGISTRY = "ctrlgen.kinds"
 FACADES = {"ctrlgen.cli", "ctrlgen.cli_options", "ctrlgen.api"}  # the command line and the Python API: on top of the generator's stages
 

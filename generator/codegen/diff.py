@@ -12,6 +12,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ctrlgen.codegen.trace import INT_CONST, coefficient_links, int_value, line_targets
+from ctrlgen.errors import ConfigError
+from ctrlgen.validate import read_text
 
 _COEF = re.compile(INT_CONST)
 _FMT = re.compile(r"^\s*\*\s+(input|output|state|temp)\s+(\w+)\s+(Q-?\d+\.\d+)\s+\|x\| <= (\S+)")
@@ -133,9 +135,9 @@ def diff_trees(reference: dict[str, str], other: Path, design=None, plans: dict 
             files.append(FileDiff(rel, "extra"))
             continue
         try:
-            text = (other / rel).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError):
-            files.append(FileDiff(rel, "changed", ["(not readable as UTF-8 text)"]))
+            text = read_text(other / rel, rel, 16 << 20)
+        except ConfigError:
+            files.append(FileDiff(rel, "changed", ["(not readable as UTF-8 text of at most 16 MiB)"]))
             continue
         ref = reference[rel]
         if text == ref:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -32,6 +33,7 @@ from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import Plan, make_plan
 from ctrlgen.jsonio import json_safe
 from ctrlgen.realization.spec import realize_controller
+from ctrlgen.validate import read_json
 
 WORD_DIRS = {32: "int32", 16: "int16"}
 
@@ -126,12 +128,12 @@ def read_manifest(folder: Path) -> dict:
         No manifest.json, not JSON, or not one of ctrlgen's.
     """
     path = folder / "manifest.json"
+    if not os.path.lexists(path):
+        raise ConfigError(f"{folder}: no manifest.json (not written by ctrlgen generate)")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{folder}: no manifest.json (not written by ctrlgen generate)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"{path}: not a ctrlgen manifest ({exc})") from None
+        data = read_json(path, "manifest.json", 64 << 20)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: not a ctrlgen manifest ({str(exc).removeprefix('manifest.json: ')})") from None
     ok = (
         isinstance(data, dict)
         and str(data.get("generator", "")).startswith("ctrlgen ")

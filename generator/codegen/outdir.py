@@ -22,6 +22,7 @@ removes the leftovers it can verify as its own (anything else it leaves alone).
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import hashlib
 import json
@@ -44,9 +45,12 @@ def sha256_bytes(data: bytes) -> str:
 
 
 def read_nofollow(path: Path) -> bytes:
-    """The bytes of a regular file; OSError (ELOOP) if ``path`` is a symbolic link."""
-    fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+    """The bytes of a regular file; OSError (ELOOP) if ``path`` is a symbolic link, (EINVAL)
+    if it is a named pipe or a device (opened without blocking, never read)."""
+    fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
     with os.fdopen(fd, "rb") as f:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise OSError(errno.EINVAL, "not a regular file", str(path))
         return f.read()
 
 

@@ -147,7 +147,7 @@ def _build(config, out, generated, against, target_json, eva_json, misra_json, c
     phases["plans"] = time.perf_counter() - t0
     analyses = load_analyses(_sha_bytes(files["manifest.json"].encode()), eva_json, misra_json, campaign)
     copy_campaign_plots(analyses, campaign, out)
-    fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
+    fresh_files = {rel for rel, text in files.items() if _same(generated / rel, text)}
     fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
     prepare(d, plans, generated, fresh)
     # SIL jobs and the figures' float runs in forked workers (the simulations are pure Python)
@@ -259,11 +259,16 @@ def _c_names(job) -> list[str]:
     return [f"{p}.h", f"{p}.c"]
 
 
+def _same(path: Path, text: str) -> bool:
+    """``path`` is a regular file holding ``text`` (a link, a pipe or a larger file is not)."""
+    try:
+        return path.stat().st_size == len(text.encode()) and read_nofollow(path) == text.encode()
+    except OSError:
+        return False
+
+
 def _c_text(files: dict, generated: Path, rel: str) -> str:
-    p = generated / rel
-    if p.is_file() and p.read_bytes() == files[rel].encode():
-        return p.read_text(encoding="utf-8")
-    return files[rel]
+    return files[rel]  # the bytes of generated/rel when fresh (see _same)
 
 
 def _inputs(config, files, target_json) -> dict:
