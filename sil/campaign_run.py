@@ -16,6 +16,7 @@ from functools import cache
 import numpy as np
 from ctrlgen.config import load_config
 from ctrlgen.design.designs import design_all
+from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.realization.program import FloatProgram, realize
 from ctrlgen.realization.spec import realize_controller
@@ -71,8 +72,6 @@ def _scenario(text: str, h: float):
 def check_campaign(c: Campaign) -> None:
     """What a worker would refuse, refused here before any work: the config, that it designs
     the campaign's controllers, and every scenario at each controller's period."""
-    from ctrlgen.errors import ConfigError
-
     init_worker(c)
     d = _design()
     for name in c.controllers:
@@ -80,7 +79,10 @@ def check_campaign(c: Campaign) -> None:
             raise ConfigError(f"campaign: controllers: {name} is not a controller of its config (known: {', '.join(d.names)})")
         h = loop_spec(d, name).h
         for sc in c.scenarios:
-            _scenario(sc, h)
+            try:
+                _scenario(sc, h)
+            except ConfigError as exc:
+                raise ConfigError(f"campaign: scenarios: {exc}") from None
 
 
 def tasks(c: Campaign) -> list[tuple[str, str, int]]:

@@ -114,8 +114,7 @@ class ScenarioSpec:
             noise += _noise(item, t, h)
         r = sum((_piece(item, t) for item in self.reference), np.zeros(K))
         if any(i["kind"] == "ramp" for i in self.load):
-            mid = t[:, None] + (np.arange(64) + 0.5) / 64 * h  # mean over each period
-            d = sum((_piece(i, mid) for i in self.load), np.zeros((K, 64))).mean(axis=1)
+            d = sum((_period_mean(i, t, h) for i in self.load), np.zeros(K))
             return Scenario(t_end=self.t_end, r_steps=(), d_steps=(), r_table=r, d_table=d, noise_table=noise, table_h=h, name=self.name)
         # steps stay steps (exact inside a period; the metrics know the step and load times)
         d_steps = _cumulative_steps(self.load)
@@ -131,6 +130,19 @@ def _piece(item: dict, t: np.ndarray) -> np.ndarray:
     if item["kind"] == "step":
         return np.where(t >= item["t"], item["value"], 0.0)
     return item["slope"] * (np.clip(t, item["t"], item["t_stop"]) - item["t"])
+
+
+def _period_mean(item: dict, t: np.ndarray, h: float) -> np.ndarray:
+    """The exact mean of a step or a ramp over each period [t, t + h] (local differences only,
+    so exact at large t too)."""
+    t0 = item["t"]
+    if item["kind"] == "step":
+        return item["value"] * np.clip((t + h - t0) / h, 0.0, 1.0)
+    t1 = item["t_stop"]
+    lo, hi = np.clip(t, t0, t1), np.clip(t + h, t0, t1)
+    ramp = (hi - lo) * (hi + lo - 2.0 * t0) / 2.0  # the integral of s - t0 over the ramp's part
+    held = (t1 - t0) * np.maximum(0.0, t + h - np.maximum(t, t1))  # after t_stop
+    return item["slope"] * (ramp + held) / h
 
 
 def _cumulative_steps(steps: list[dict]) -> tuple[tuple[float, float], ...]:

@@ -255,6 +255,17 @@ def test_more_rows_than_the_limit_are_refused(tmp_path):
         load_scenario_file(p)
 
 
+def test_a_scenario_of_the_most_periods_builds_in_bounded_memory(tmp_path):
+    p = tmp_path / "long.toml"
+    p.write_text('t_end = 999.0\n[[load]]\nkind = "ramp"\nt = 1.0\nt_stop = 900.0\nslope = 1e-4\n[[load]]\nkind = "step"\nt = 3.0\nvalue = 0.1\n')
+    t0 = time.perf_counter()
+    sc = load_scenario_file(p).build(1e-3)
+    assert sc.d_table.shape == (999_001,) and time.perf_counter() - t0 < 30
+    assert sc.d_table[-1] == pytest.approx(0.1 + 899e-4)
+    with pytest.raises(ConfigError, match=r"t_end = 999 s is 1998001 periods of h = 0.0005 s: at most"):
+        load_scenario_file(p).build(5e-4)
+
+
 def test_a_campaign_of_a_million_runs_records_its_first_run_soon(tmp_path):
     (tmp_path / "short.toml").write_text(SHORT)
     f = tmp_path / "m.toml"
