@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ctrlgen.errors import ConfigError
-from ctrlgen.validate import MAX_INPUT_BYTES, as_float, choice, flag, integer, number, read_toml, show  # noqa: F401 (show: used by importers)
+from ctrlgen.validate import MAX_INPUT_BYTES, as_float, choice, flag, integer, read_toml, show
 
 
 @dataclass(frozen=True)

@@ -15,5 +15,13 @@ def sil(d: Design, p: Plan, scenario: str = "thesis") -> SILResult:
     the signal bounds of a random scenario): C == bit-true (``max_abs_diff_bittrue`` 0),
     |C - float| against the plan's bounds (``within_bounds``), and the traces (``traces``);
     ``to_json()`` gives what ``ctrlgen sil --json`` prints."""
-    sc = resolve_scenario(scenario, p.program.h, d.config.signals)
+    import os
+
+    if not isinstance(d, Design):
+        raise TypeError(f"d: must be a Design (from ctrlgen.api.design), got {type(d).__name__}")
+    if not isinstance(p, Plan):
+        raise TypeError(f"p: must be a Plan (from ctrlgen.api.plan), got {type(p).__name__}")
+    if not isinstance(scenario, (str, os.PathLike)):
+        raise TypeError(f"scenario: must be a scenario name or a .toml/.csv path, got {type(scenario).__name__}")
+    sc = resolve_scenario(os.fspath(scenario), p.program.h, d.config.signals)
     return sil_check(build(p), sc)

@@ -314,4 +314,4 @@ def resolve_scenario(text: str, h: float, signals) -> Scenario:
         return sc
     if text.lower().endswith((".toml", ".csv")):
         return load_scenario_file(text).build(h)
-    raise ConfigError(f"--scenario must be one of {', '.join(LIBRARY)} or a .toml/.csv file, got {text!r}")
+    raise ConfigError(f"--scenario must be one of {', '.join(LIBRARY)} or a .toml/.csv file, got {show(text)}")

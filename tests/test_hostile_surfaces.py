@@ -519,6 +519,12 @@ def test_api_plan_names_name_and_word(api_design):
         api.plan({}, "k", 16)
     with pytest.raises(TypeError, match="p: must be a Plan"):
         api.to_statespace(None)
+    from ctrlgen.sil import api as sil_api
+
+    with pytest.raises(TypeError, match="p: must be a Plan"):
+        sil_api.sil(api_design, "k")
+    with pytest.raises(TypeError, match="scenario: must be"):
+        sil_api.sil(api_design, api.plan(api_design, "k", 16), 3)
 
 
 # ---------------------------------------------------------------------------------------
@@ -610,6 +616,21 @@ def test_every_campaign_field_validates_or_names_itself(tmp_path, field, x):
     except ConfigError as exc:
         name = field.replace("grid.", "plants.")
         assert name.rsplit(".", 1)[0] in str(exc) and "\n" not in str(exc) and str(f) in str(exc)
+
+
+CONTROLLER_FIELDS = ["Kc", "Ti", "Td", "N", "beta", "gamma", "Tt", "h", "name"]
+
+
+@settings(max_examples=150, deadline=None)
+@given(field=st.sampled_from(CONTROLLER_FIELDS), x=VALUES)
+def test_every_controller_field_validates_or_names_itself(field, x):
+    from ctrlgen.config import config_from_dict
+
+    table = {"name": "loop", "kind": "pid", "Kc": 1.0, "Ti": 1.0, "Td": 0.1} | {field: x}
+    try:
+        config_from_dict({"controller": [table]})
+    except ConfigError as exc:
+        assert (f"controller.loop.{field}" if field != "name" else "controller[0].name") in str(exc) and "\n" not in str(exc)
 
 
 # ---------------------------------------------------------------------------------------
