@@ -13,6 +13,8 @@ JOBS   ?= auto
 # one BLAS thread: the matrices are a few rows, and a second thread costs CPU and gains nothing
 PYTEST := OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -n $(JOBS) --dist loadgroup
 LINTED := generator sil tests
+# pytest keeps its rewritten test modules as bytecode (4 s of every process's start-up otherwise)
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: setup run test test-fast bench bench-campaign lint clean
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -32,6 +33,7 @@ from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.fixed.plans import make_plans
 from ctrlgen.jsonio import json_safe
+from ctrlgen.validate import read_json
 
 WORD_DIRS = {32: "int32", 16: "int16"}
 
@@ -126,12 +128,12 @@ def read_manifest(folder: Path) -> dict:
         No manifest.json, not JSON, or not one of ctrlgen's.
     """
     path = folder / "manifest.json"
+    if not os.path.lexists(path):
+        raise ConfigError(f"{folder}: no manifest.json (not written by ctrlgen generate)")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{folder}: no manifest.json (not written by ctrlgen generate)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"{path}: not a ctrlgen manifest ({exc})") from None
+        data = read_json(path, "manifest.json", 64 << 20)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: not a ctrlgen manifest ({str(exc).removeprefix('manifest.json: ')})") from None
     ok = (
         isinstance(data, dict)
         and str(data.get("generator", "")).startswith("ctrlgen ")
@@ -176,3 +178,21 @@ def manifest_digest(folder: Path) -> str | None:
     (Eva, MISRA, target runs) records, so the report can tell whether it is about this C."""
     path = folder / "manifest.json"
     return sha256_bytes(path.read_bytes()) if path.is_file() else None
+
+
+def config_problem(manifest: dict, cfg: Config) -> str | None:
+    """How the config a tree was generated from (its manifest records it) differs from
+    ``cfg``: the first differing key, or None if they are the same config."""
+    mine = json.loads(json.dumps(json_safe(cfg.to_dict()), sort_keys=True))
+    theirs = manifest.get("config")
+    if theirs == mine:
+        return None
+    if not isinstance(theirs, dict):
+        return "its manifest records no config"
+    for section in sorted(set(mine) | set(theirs)):
+        a, b = mine.get(section), theirs.get(section)
+        if a != b:
+            keys = sorted(set(a) | set(b)) if isinstance(a, dict) and isinstance(b, dict) else []
+            key = next((f"{section}.{k}" for k in keys if a.get(k) != b.get(k)), section)
+            return f"generated from another config ({key} differs)"
+    return "generated from another config"

@@ -8,7 +8,9 @@ import hashlib
 import json
 import multiprocessing
 import os
+import shutil
 import subprocess
+import tempfile
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -16,6 +18,7 @@ from pathlib import Path
 
 from ctrlgen.codegen.diff import diff_trees
 from ctrlgen.codegen.generate import generate_files, plan_digest
+from ctrlgen.codegen.outdir import MANIFEST, check_replaceable, read_nofollow, walk, write_tree
 from ctrlgen.codegen.render import ctrlgen_version, prefix_for
 from ctrlgen.codegen.templates import template_dir
 from ctrlgen.config import Config, load_config
@@ -41,6 +44,7 @@ from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
 from ctrlgen.sil.review.html import esc, num, page, table, verdict
 from ctrlgen.sil.review.thesis_figs import float_runs, thesis_figures
+from ctrlgen.validate import items, number, read_json, show
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -72,15 +76,25 @@ def _target_rows(target_json: Path | None) -> tuple[list[dict], str | None]:
     """The rows of ``python -m ctrlgen.sil.target --cost --json`` and its problems (one line)."""
     if target_json is None:
         return [], None
-    try:
-        doc = json.loads(target_json.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"--target-json {target_json}: not a readable JSON file ({exc})") from None
+    doc = read_json(target_json, f"--target-json {target_json}")
     rows = doc.get("rows") if isinstance(doc, dict) else None
     if not isinstance(rows, list):
         raise ConfigError(f"--target-json {target_json}: no 'rows' list (expected the output of python -m ctrlgen.sil.target --cost --json)")
     problems = doc.get("problems") or []
-    return [r for r in rows if isinstance(r, dict)], "; ".join(map(str, problems)) or None
+    items(f"--target-json {target_json}", "rows", rows, 10_000)
+    rows = [r for r in rows if isinstance(r, dict) and isinstance(r.get("controller"), str)]
+    for i, r in enumerate(rows):
+        for k in ("target", "opt", "text"):
+            if isinstance(r.get(k), (dict, list)):
+                raise ConfigError(f"--target-json {target_json}: rows[{i}].{k} must be a string or a number, got {show(r[k])}")
+        if not isinstance(r.get("instructions") or {}, dict):
+            raise ConfigError(f"--target-json {target_json}: rows[{i}].instructions must be a table")
+        mean = (r.get("instructions") or {}).get("mean")
+        if mean is not None:
+            number(f"--target-json {target_json}", f"rows[{i}].instructions.mean", mean, 0.0)
+    if not isinstance(problems, list):
+        problems = [problems]
+    return rows, "; ".join(map(show, problems)) or None
 
 
 NAV = [("index", "index.html"), ("thesis table", "thesis.html"), ("thesis figures", "figures.html"), ("diff", "diff.html")]
@@ -97,11 +111,36 @@ def build_report(
     campaign: Path | None = None,
     cfg: Config | None = None,
     made: MainJob | None = None,
+    extra: Path | None = None,
+    flag: str = "--out",
 ) -> dict:
     """Write the site into ``out``; returns the index's summary (also ``out/report.json``).
     ``cfg``: the config ``config`` holds, when the caller has loaded it already; ``made``: the
     design, files, plans and SIL evidence of a main job just run on it (else from the cache,
-    or computed)."""
+    or computed); ``extra``: a folder whose files join the site (the main job's summary and
+    plots).
+
+    The site is made in a temporary folder, then replaces ``out`` as ``generate --out`` does
+    (:func:`ctrlgen.codegen.outdir.write_tree`, with a manifest): a folder holding anything
+    ctrlgen did not write there is refused by name, before any work, and left as it was."""
+    check_replaceable(out, flag)
+    stage = Path(tempfile.mkdtemp(prefix="ctrlgen-report-"))
+    try:
+        meta = _build(config, stage, generated, against, target_json, eva_json, misra_json, campaign, cfg, made)
+        files = _tree(stage) | (_tree(extra) if extra is not None else {})
+        files[MANIFEST] = json.dumps({"generator": f"ctrlgen {ctrlgen_version()}", "files": {r: _sha_bytes(b) for r, b in sorted(files.items())}}, indent=1) + "\n"
+        write_tree(files, out, flag)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return meta
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    """The regular files below ``folder`` (relative path -> bytes)."""
+    return {rel: read_nofollow(folder / rel) for rel, kind in walk(folder) if kind == "file"}
+
+
+def _build(config, out, generated, against, target_json, eva_json, misra_json, campaign, cfg, made) -> dict:
     t0 = time.perf_counter()
     cfg = load_config(config) if cfg is None else cfg
     if against is not None and not against.is_dir():
@@ -113,7 +152,7 @@ def build_report(
     phases["plans"] = time.perf_counter() - t0
     analyses = load_analyses(_sha_bytes(files["manifest.json"].encode()), eva_json, misra_json, campaign)
     copy_campaign_plots(analyses, campaign, out)
-    fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
+    fresh_files = {rel for rel, text in files.items() if _same(generated / rel, text)}
     fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
     # the figures' float runs in a forked worker (the simulations are pure Python) while the
     # SIL evidence is collected
@@ -260,11 +299,16 @@ def _c_names(job) -> list[str]:
     return [f"{p}.h", f"{p}.c"]
 
 
+def _same(path: Path, text: str) -> bool:
+    """``path`` is a regular file holding ``text`` (a link, a pipe or a larger file is not)."""
+    try:
+        return path.stat().st_size == len(text.encode()) and read_nofollow(path) == text.encode()
+    except OSError:
+        return False
+
+
 def _c_text(files: dict, generated: Path, rel: str) -> str:
-    p = generated / rel
-    if p.is_file() and p.read_bytes() == files[rel].encode():
-        return p.read_text(encoding="utf-8")
-    return files[rel]
+    return files[rel]  # the bytes of generated/rel when fresh (see _same)
 
 
 def _inputs(config, files, target_json) -> dict:
