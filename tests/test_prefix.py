@@ -48,7 +48,7 @@ def test_generate_one_controller_one_word(tmp_path, capsys):
     out = tmp_path / "x"
     assert main(["generate", "--config", str(cfg), "--controller", "pid", "--word", "16", "--out", str(out)]) == 0
     files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
-    assert files == ["int16/CMakeLists.txt", "int16/ctrlgen.mk", "int16/ctrlgen_fixed.h", "int16/roll_pid16.c", "int16/roll_pid16.h", "manifest.json"]
+    assert files == ["int16/CMakeLists.txt", "int16/ctrlgen.mk", "int16/ctrlgen_acsl.h", "int16/ctrlgen_fixed.h", "int16/roll_pid16.c", "int16/roll_pid16.h", "manifest.json"]
     assert "roll_pid16.c" in (out / "int16" / "CMakeLists.txt").read_text()
     manifest = json.loads((out / "manifest.json").read_text())
     assert list(manifest["controllers"]) == ["roll_pid16"] and manifest["controllers"]["roll_pid16"]["controller"] == "pid"

@@ -4,6 +4,42 @@
  */
 #include "pfoh_lqg16.h"
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->xhat_0 == 0;
+    ensures st->xhat_1 == 0;
+    ensures st->xhat_2 == 0;
+    ensures st->xhat_3 == 0;
+    ensures st->xi == 0;
+    ensures st->u_k == 0;
+    ensures st->ufb == 0;
+    ensures st->xm_0 == 0;
+    ensures st->xm_1 == 0;
+    ensures st->xm_2 == 0;
+    ensures st->xm_3 == 0;
+    ensures st->uff_res == 0;
+    ensures st->gs_0_res == 0;
+    ensures st->xp_0_res == 0;
+    ensures st->gs_1_res == 0;
+    ensures st->xp_1_res == 0;
+    ensures st->xp_2_res == 0;
+    ensures st->gs_3_res == 0;
+    ensures st->xp_3_res == 0;
+    ensures st->xi_res == 0;
+    ensures st->ufb_lin_res == 0;
+    ensures st->v_res == 0;
+    ensures st->xhat_0_res == 0;
+    ensures st->xhat_1_res == 0;
+    ensures st->xhat_3_res == 0;
+    ensures st->dxm_0_res == 0;
+    ensures st->dxm_1_res == 0;
+    ensures st->dxm_2_res == 0;
+    ensures st->dxm_3_res == 0;
+    ensures st->xm_0_res == 0;
+    ensures st->xm_1_res == 0;
+    ensures st->xm_2_res == 0;
+    ensures st->xm_3_res == 0;
+*/
 void pfoh_lqg16_reset(pfoh_lqg16_state *st)
 {
     st->xhat_0 = 0; /* initial condition: 0 */
@@ -41,11 +77,348 @@ void pfoh_lqg16_reset(pfoh_lqg16_state *st)
     st->xm_3_res = 0; /* initial condition: 0 */
 }
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->xhat_0 == 0;
+    ensures st->xhat_1 == 0;
+    ensures st->xhat_2 == 0;
+    ensures st->xhat_3 == 0;
+    ensures st->xi == 0;
+    ensures st->u_k == 0;
+    ensures st->ufb == 0;
+    ensures st->xm_0 == 0;
+    ensures st->xm_1 == 0;
+    ensures st->xm_2 == 0;
+    ensures st->xm_3 == 0;
+    ensures st->uff_res == 0;
+    ensures st->gs_0_res == 0;
+    ensures st->xp_0_res == 0;
+    ensures st->gs_1_res == 0;
+    ensures st->xp_1_res == 0;
+    ensures st->xp_2_res == 0;
+    ensures st->gs_3_res == 0;
+    ensures st->xp_3_res == 0;
+    ensures st->xi_res == 0;
+    ensures st->ufb_lin_res == 0;
+    ensures st->v_res == 0;
+    ensures st->xhat_0_res == 0;
+    ensures st->xhat_1_res == 0;
+    ensures st->xhat_3_res == 0;
+    ensures st->dxm_0_res == 0;
+    ensures st->dxm_1_res == 0;
+    ensures st->dxm_2_res == 0;
+    ensures st->dxm_3_res == 0;
+    ensures st->xm_0_res == 0;
+    ensures st->xm_1_res == 0;
+    ensures st->xm_2_res == 0;
+    ensures st->xm_3_res == 0;
+*/
 void pfoh_lqg16_init(pfoh_lqg16_state *st)
 {
     pfoh_lqg16_reset(st);
 }
 
+/*@ requires \valid(st) && \valid_read(in) && \valid(out);
+    requires \separated(st, in, out);
+    assigns *st, *out;
+    ensures u:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        out->u == u_next;
+    ensures u_start:
+        out->u_start == \old(st->u_k);
+    ensures du:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        \let du = sat16(fdiv(16384 * u_next - 16384 * \old(st->u_k) + 65536, 17));
+        out->du == du;
+    ensures xhat_0:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        \let xhat_0_next = sat16(fdiv(16384 * xp_0 + 38 * u_next - 38 * v + \old(st->xhat_0_res) + 8192, 14));
+        st->xhat_0 == xhat_0_next;
+    ensures xhat_1:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        \let xhat_1_next = sat16(fdiv(16384 * xp_1 + 1060 * u_next - 1060 * v + \old(st->xhat_1_res) + 8192, 14));
+        st->xhat_1 == xhat_1_next;
+    ensures xhat_2:
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let xhat_2_next = xp_2;
+        st->xhat_2 == xhat_2_next;
+    ensures xhat_3:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        \let xhat_3_next = sat16(fdiv(16384 * xp_3 + 4 * u_next - 4 * v + \old(st->xhat_3_res) + 8192, 14));
+        st->xhat_3 == xhat_3_next;
+    ensures xi:
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        st->xi == xi_next;
+    ensures u_k:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        \let u_k_next = u_next;
+        st->u_k == u_k_next;
+    ensures ufb:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        \let ufb_next = sat16(fdiv(2048 * ufb_lin + 16384 * u_next - 16384 * v + 1024, 11));
+        st->ufb == ufb_next;
+    ensures xm_0:
+        \let dxm_0 = sat16(fdiv(-1518 * \old(st->xm_0) + 26926 * \old(st->xm_1) + 1518 * \old(in->r) + \old(st->dxm_0_res) + 16384, 15));
+        \let xm_0_next = sat16(fdiv(16384 * \old(st->xm_0) + 512 * dxm_0 + \old(st->xm_0_res) + 8192, 14));
+        st->xm_0 == xm_0_next;
+    ensures xm_1:
+        \let dxm_1 = sat16(fdiv(-13737 * \old(st->xm_0) - 13789 * \old(st->xm_1) + 13737 * \old(in->r) + \old(st->dxm_1_res) + 8192, 14));
+        \let xm_1_next = sat16(fdiv(16384 * \old(st->xm_1) + 2048 * dxm_1 + \old(st->xm_1_res) + 8192, 14));
+        st->xm_1 == xm_1_next;
+    ensures xm_2:
+        \let dxm_2 = sat16(fdiv(5855 * \old(st->xm_0) + 52 * \old(st->xm_1) - 5856 * \old(st->xm_2) + 26695 * \old(st->xm_3) + \old(in->r) + \old(st->dxm_2_res) + 16384, 15));
+        \let xm_2_next = sat16(fdiv(16384 * \old(st->xm_2) + 512 * dxm_2 + \old(st->xm_2_res) + 8192, 14));
+        st->xm_2 == xm_2_next;
+    ensures xm_3:
+        \let dxm_3 = sat16(fdiv(24823 * \old(st->xm_0) + 337 * \old(st->xm_1) - 24836 * \old(st->xm_2) - 13240 * \old(st->xm_3) + 13 * \old(in->r) + \old(st->dxm_3_res) + 2048, 12));
+        \let xm_3_next = sat16(fdiv(16384 * \old(st->xm_3) + 1024 * dxm_3 + \old(st->xm_3_res) + 8192, 14));
+        st->xm_3 == xm_3_next;
+    ensures uff_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let uff_res_next = sat16(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) - 16384 * uff);
+        st->uff_res == uff_res_next;
+    ensures gs_0_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let gs_0_res_next = sat16(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) - 32768 * gs_0);
+        st->gs_0_res == gs_0_res_next;
+    ensures xp_0_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let xp_0_res_next = sat16(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) - 16384 * xp_0);
+        st->xp_0_res == xp_0_res_next;
+    ensures gs_1_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let gs_1_res_next = sat16(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) - 16384 * gs_1);
+        st->gs_1_res == gs_1_res_next;
+    ensures xp_1_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_1_res_next = sat16(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) - 2048 * xp_1);
+        st->xp_1_res == xp_1_res_next;
+    ensures xp_2_res:
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let xp_2_res_next = sat16(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) - 32768 * xp_2);
+        st->xp_2_res == xp_2_res_next;
+    ensures gs_3_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let gs_3_res_next = sat16(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) - 16384 * gs_3);
+        st->gs_3_res == gs_3_res_next;
+    ensures xp_3_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xp_3_res_next = sat16(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) - 16384 * xp_3);
+        st->xp_3_res == xp_3_res_next;
+    ensures xi_res:
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let xi_res_next = sat16(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) - 1024 * xi_next);
+        st->xi_res == xi_res_next;
+    ensures ufb_lin_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let ufb_lin_res_next = sat16(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) - 8192 * ufb_lin);
+        st->ufb_lin_res == ufb_lin_res_next;
+    ensures v_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let v_res_next = sat16(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) - 16384 * v);
+        st->v_res == v_res_next;
+    ensures xhat_0_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        \let xhat_0_next = sat16(fdiv(16384 * xp_0 + 38 * u_next - 38 * v + \old(st->xhat_0_res) + 8192, 14));
+        \let xhat_0_res_next = sat16(16384 * xp_0 + 38 * u_next - 38 * v + \old(st->xhat_0_res) - 16384 * xhat_0_next);
+        st->xhat_0_res == xhat_0_res_next;
+    ensures xhat_1_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        \let xhat_1_next = sat16(fdiv(16384 * xp_1 + 1060 * u_next - 1060 * v + \old(st->xhat_1_res) + 8192, 14));
+        \let xhat_1_res_next = sat16(16384 * xp_1 + 1060 * u_next - 1060 * v + \old(st->xhat_1_res) - 16384 * xhat_1_next);
+        st->xhat_1_res == xhat_1_res_next;
+    ensures xhat_3_res:
+        \let uff = sat16(fdiv(-13209 * \old(st->xm_0) - 8878 * \old(st->xm_1) + 13209 * \old(in->r) + \old(st->uff_res) + 8192, 14));
+        \let gs_0 = sat16(fdiv(2127 * \old(st->ufb) + 19446 * uff + 1995 * \old(st->xm_1) + 1697 * \old(st->xm_3) + \old(st->gs_0_res) + 16384, 15));
+        \let xp_0 = sat16(fdiv(-15477 * \old(st->xhat_0) + 1729 * \old(st->xhat_1) + 974 * \old(st->xhat_2) + 7 * \old(st->xhat_3) + 76 * \old(st->xi) + 31480 * \old(in->y1) - 600 * \old(in->y2) + 76 * \old(st->u_k) + 3 * \old(st->xm_0) + 4 * \old(st->xm_2) + 32 * gs_0 + \old(st->xp_0_res) + 8192, 14));
+        \let gs_1 = sat16(fdiv(1830 * \old(st->ufb) + 16734 * uff + 1716 * \old(st->xm_1) + 1460 * \old(st->xm_3) + \old(st->gs_1_res) + 8192, 14));
+        \let xp_1_fine = sat16(fdiv(8326 * \old(st->xhat_0) + 1172 * \old(st->xhat_1) + 3819 * \old(st->xhat_2) - 4525 * \old(st->xhat_3) + 2805 * \old(st->xi) - 4819 * \old(in->y1) + 705 * \old(in->y2) + 2805 * \old(st->u_k) - 2200 * \old(st->xm_0) - 5831 * \old(st->xm_2) + 4096, 13));
+        \let xp_1 = sat16(fdiv(-21210 * \old(st->xhat_0) + 1912 * \old(st->xhat_1) + 1570 * \old(st->xhat_2) + 26 * \old(st->xhat_3) + 128 * \old(st->xi) + 20338 * \old(in->y1) - 724 * \old(in->y2) + 128 * \old(st->u_k) + 12 * \old(st->xm_0) + 14 * \old(st->xm_2) + 64 * gs_1 + xp_1_fine + \old(st->xp_1_res) + 1024, 11));
+        \let xp_2 = sat16(fdiv(-1094 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26517 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + 1922 * \old(in->y1) + 5423 * \old(in->y2) + \old(st->u_k) + \old(st->xp_2_res) + 16384, 15));
+        \let gs_3 = sat16(fdiv(1919 * \old(st->ufb) + 17546 * uff + 1800 * \old(st->xm_1) + 1531 * \old(st->xm_3) + \old(st->gs_3_res) + 8192, 14));
+        \let xp_3 = sat16(fdiv(-6239 * \old(st->xhat_0) + 390 * \old(st->xhat_1) - 7718 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 13 * \old(st->xi) + 13419 * \old(in->y1) + 538 * \old(in->y2) + 13 * \old(st->u_k) + 2 * gs_3 + \old(st->xp_3_res) + 8192, 14));
+        \let xi_next = sat16(fdiv(-26101 * \old(st->xhat_0) + 702 * \old(st->xhat_2) + 1024 * \old(st->xi) + 26101 * \old(in->y1) - 702 * \old(in->y2) + \old(st->xi_res) + 512, 10));
+        \let ufb_lin = sat16(fdiv(3584 * \old(st->ufb) + 5881 * \old(st->xm_0) + 3361 * \old(st->xm_1) + 6661 * \old(st->xm_2) + 2860 * \old(st->xm_3) - 5881 * xp_0 - 13444 * xp_1 - 6661 * xp_2 - 11439 * xp_3 + \old(st->ufb_lin_res) + 4096, 13));
+        \let v = sat16(fdiv(8192 * uff + 2048 * ufb_lin - 16384 * xi_next + \old(st->v_res) + 8192, 14));
+        \let u_next = clamp(v, -20480, 20480);
+        \let xhat_3_next = sat16(fdiv(16384 * xp_3 + 4 * u_next - 4 * v + \old(st->xhat_3_res) + 8192, 14));
+        \let xhat_3_res_next = sat16(16384 * xp_3 + 4 * u_next - 4 * v + \old(st->xhat_3_res) - 16384 * xhat_3_next);
+        st->xhat_3_res == xhat_3_res_next;
+    ensures dxm_0_res:
+        \let dxm_0 = sat16(fdiv(-1518 * \old(st->xm_0) + 26926 * \old(st->xm_1) + 1518 * \old(in->r) + \old(st->dxm_0_res) + 16384, 15));
+        \let dxm_0_res_next = sat16(-1518 * \old(st->xm_0) + 26926 * \old(st->xm_1) + 1518 * \old(in->r) + \old(st->dxm_0_res) - 32768 * dxm_0);
+        st->dxm_0_res == dxm_0_res_next;
+    ensures dxm_1_res:
+        \let dxm_1 = sat16(fdiv(-13737 * \old(st->xm_0) - 13789 * \old(st->xm_1) + 13737 * \old(in->r) + \old(st->dxm_1_res) + 8192, 14));
+        \let dxm_1_res_next = sat16(-13737 * \old(st->xm_0) - 13789 * \old(st->xm_1) + 13737 * \old(in->r) + \old(st->dxm_1_res) - 16384 * dxm_1);
+        st->dxm_1_res == dxm_1_res_next;
+    ensures dxm_2_res:
+        \let dxm_2 = sat16(fdiv(5855 * \old(st->xm_0) + 52 * \old(st->xm_1) - 5856 * \old(st->xm_2) + 26695 * \old(st->xm_3) + \old(in->r) + \old(st->dxm_2_res) + 16384, 15));
+        \let dxm_2_res_next = sat16(5855 * \old(st->xm_0) + 52 * \old(st->xm_1) - 5856 * \old(st->xm_2) + 26695 * \old(st->xm_3) + \old(in->r) + \old(st->dxm_2_res) - 32768 * dxm_2);
+        st->dxm_2_res == dxm_2_res_next;
+    ensures dxm_3_res:
+        \let dxm_3 = sat16(fdiv(24823 * \old(st->xm_0) + 337 * \old(st->xm_1) - 24836 * \old(st->xm_2) - 13240 * \old(st->xm_3) + 13 * \old(in->r) + \old(st->dxm_3_res) + 2048, 12));
+        \let dxm_3_res_next = sat16(24823 * \old(st->xm_0) + 337 * \old(st->xm_1) - 24836 * \old(st->xm_2) - 13240 * \old(st->xm_3) + 13 * \old(in->r) + \old(st->dxm_3_res) - 4096 * dxm_3);
+        st->dxm_3_res == dxm_3_res_next;
+    ensures xm_0_res:
+        \let dxm_0 = sat16(fdiv(-1518 * \old(st->xm_0) + 26926 * \old(st->xm_1) + 1518 * \old(in->r) + \old(st->dxm_0_res) + 16384, 15));
+        \let xm_0_next = sat16(fdiv(16384 * \old(st->xm_0) + 512 * dxm_0 + \old(st->xm_0_res) + 8192, 14));
+        \let xm_0_res_next = sat16(16384 * \old(st->xm_0) + 512 * dxm_0 + \old(st->xm_0_res) - 16384 * xm_0_next);
+        st->xm_0_res == xm_0_res_next;
+    ensures xm_1_res:
+        \let dxm_1 = sat16(fdiv(-13737 * \old(st->xm_0) - 13789 * \old(st->xm_1) + 13737 * \old(in->r) + \old(st->dxm_1_res) + 8192, 14));
+        \let xm_1_next = sat16(fdiv(16384 * \old(st->xm_1) + 2048 * dxm_1 + \old(st->xm_1_res) + 8192, 14));
+        \let xm_1_res_next = sat16(16384 * \old(st->xm_1) + 2048 * dxm_1 + \old(st->xm_1_res) - 16384 * xm_1_next);
+        st->xm_1_res == xm_1_res_next;
+    ensures xm_2_res:
+        \let dxm_2 = sat16(fdiv(5855 * \old(st->xm_0) + 52 * \old(st->xm_1) - 5856 * \old(st->xm_2) + 26695 * \old(st->xm_3) + \old(in->r) + \old(st->dxm_2_res) + 16384, 15));
+        \let xm_2_next = sat16(fdiv(16384 * \old(st->xm_2) + 512 * dxm_2 + \old(st->xm_2_res) + 8192, 14));
+        \let xm_2_res_next = sat16(16384 * \old(st->xm_2) + 512 * dxm_2 + \old(st->xm_2_res) - 16384 * xm_2_next);
+        st->xm_2_res == xm_2_res_next;
+    ensures xm_3_res:
+        \let dxm_3 = sat16(fdiv(24823 * \old(st->xm_0) + 337 * \old(st->xm_1) - 24836 * \old(st->xm_2) - 13240 * \old(st->xm_3) + 13 * \old(in->r) + \old(st->dxm_3_res) + 2048, 12));
+        \let xm_3_next = sat16(fdiv(16384 * \old(st->xm_3) + 1024 * dxm_3 + \old(st->xm_3_res) + 8192, 14));
+        \let xm_3_res_next = sat16(16384 * \old(st->xm_3) + 1024 * dxm_3 + \old(st->xm_3_res) - 16384 * xm_3_next);
+        st->xm_3_res == xm_3_res_next;
+*/
 void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_out *out)
 {
     /* [xhat; xihat]_{k+1} = Phi_E [xhat; xihat]_k + Gamma_E [y; u_k; u_fb; u_ff; x^m] (thesis 4.4),

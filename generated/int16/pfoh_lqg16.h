@@ -255,6 +255,42 @@ void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_o
  * saturated to int16_t: for any argument values the sum stays below 2^31 (the largest
  * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
  */
+/*@ requires \valid(st);
+    assigns *st;
+    ensures xhat_0: st->xhat_0 == sat16(fdiv(-13 * r + 16755 * y1 - 359 * y2 + 8192, 14));
+    ensures xhat_1: st->xhat_1 == sat16(fdiv(5730 * r + 23515 * y1 - 29246 * y2 + 131072, 18));
+    ensures xhat_2: st->xhat_2 == sat16(fdiv(-943 * r + 27613 * y1 + 6097 * y2 + 16384, 15));
+    ensures xhat_3: st->xhat_3 == sat16(fdiv(-360 * r + 19039 * y1 - 18679 * y2 + 8192, 14));
+    ensures xi: st->xi == sat16(fdiv(4749 * r - 9355 * y1 + 4607 * y2 - 16384 * u0 + 8192, 14));
+    ensures u_k: st->u_k == sat16(fdiv(y1 - y2 + 16384 * u0 + 8192, 14));
+    ensures ufb: st->ufb == sat16(fdiv(12598 * r - 26540 * y1 + 13942 * y2 + 2048, 12));
+    ensures xm_0: st->xm_0 == sat16(fdiv(18920 * r - 6402 * y1 + 3867 * y2 + 8192, 14));
+    ensures xm_1: st->xm_1 == sat16(fdiv(7839 * r - 19793 * y1 + 11954 * y2 + 32768, 16));
+    ensures xm_2: st->xm_2 == sat16(fdiv(18021 * r - 4134 * y1 + 2497 * y2 + 8192, 14));
+    ensures xm_3: st->xm_3 == sat16(fdiv(11094 * r - 28012 * y1 + 16918 * y2 + 1048576, 21));
+    ensures uff_res: st->uff_res == 0;
+    ensures gs_0_res: st->gs_0_res == 0;
+    ensures xp_0_res: st->xp_0_res == 0;
+    ensures gs_1_res: st->gs_1_res == 0;
+    ensures xp_1_res: st->xp_1_res == 0;
+    ensures xp_2_res: st->xp_2_res == 0;
+    ensures gs_3_res: st->gs_3_res == 0;
+    ensures xp_3_res: st->xp_3_res == 0;
+    ensures xi_res: st->xi_res == 0;
+    ensures ufb_lin_res: st->ufb_lin_res == 0;
+    ensures v_res: st->v_res == 0;
+    ensures xhat_0_res: st->xhat_0_res == 0;
+    ensures xhat_1_res: st->xhat_1_res == 0;
+    ensures xhat_3_res: st->xhat_3_res == 0;
+    ensures dxm_0_res: st->dxm_0_res == 0;
+    ensures dxm_1_res: st->dxm_1_res == 0;
+    ensures dxm_2_res: st->dxm_2_res == 0;
+    ensures dxm_3_res: st->dxm_3_res == 0;
+    ensures xm_0_res: st->xm_0_res == 0;
+    ensures xm_1_res: st->xm_1_res == 0;
+    ensures xm_2_res: st->xm_2_res == 0;
+    ensures xm_3_res: st->xm_3_res == 0;
+*/
 static inline void pfoh_lqg16_init_at(pfoh_lqg16_state *st, int16_t r, int16_t y1, int16_t y2, int16_t u0)
 {
     int32_t acc;
@@ -333,6 +369,43 @@ static inline void pfoh_lqg16_init_at(pfoh_lqg16_state *st, int16_t r, int16_t y
  * plant is given (by an operator or another loop); the state follows it, so switching back to
  * pfoh_lqg16_step() at any period is bumpless. The same as pfoh_lqg16_init_at().
  */
+/*@ requires \valid(st) && \valid_read(in);
+    requires \separated(st, in);
+    assigns *st;
+    ensures xhat_0: st->xhat_0 == sat16(fdiv(-13 * \old(in->r) + 16755 * \old(in->y1) - 359 * \old(in->y2) + 8192, 14));
+    ensures xhat_1: st->xhat_1 == sat16(fdiv(5730 * \old(in->r) + 23515 * \old(in->y1) - 29246 * \old(in->y2) + 131072, 18));
+    ensures xhat_2: st->xhat_2 == sat16(fdiv(-943 * \old(in->r) + 27613 * \old(in->y1) + 6097 * \old(in->y2) + 16384, 15));
+    ensures xhat_3: st->xhat_3 == sat16(fdiv(-360 * \old(in->r) + 19039 * \old(in->y1) - 18679 * \old(in->y2) + 8192, 14));
+    ensures xi: st->xi == sat16(fdiv(4749 * \old(in->r) - 9355 * \old(in->y1) + 4607 * \old(in->y2) - 16384 * u_applied + 8192, 14));
+    ensures u_k: st->u_k == sat16(fdiv(\old(in->y1) - \old(in->y2) + 16384 * u_applied + 8192, 14));
+    ensures ufb: st->ufb == sat16(fdiv(12598 * \old(in->r) - 26540 * \old(in->y1) + 13942 * \old(in->y2) + 2048, 12));
+    ensures xm_0: st->xm_0 == sat16(fdiv(18920 * \old(in->r) - 6402 * \old(in->y1) + 3867 * \old(in->y2) + 8192, 14));
+    ensures xm_1: st->xm_1 == sat16(fdiv(7839 * \old(in->r) - 19793 * \old(in->y1) + 11954 * \old(in->y2) + 32768, 16));
+    ensures xm_2: st->xm_2 == sat16(fdiv(18021 * \old(in->r) - 4134 * \old(in->y1) + 2497 * \old(in->y2) + 8192, 14));
+    ensures xm_3: st->xm_3 == sat16(fdiv(11094 * \old(in->r) - 28012 * \old(in->y1) + 16918 * \old(in->y2) + 1048576, 21));
+    ensures uff_res: st->uff_res == 0;
+    ensures gs_0_res: st->gs_0_res == 0;
+    ensures xp_0_res: st->xp_0_res == 0;
+    ensures gs_1_res: st->gs_1_res == 0;
+    ensures xp_1_res: st->xp_1_res == 0;
+    ensures xp_2_res: st->xp_2_res == 0;
+    ensures gs_3_res: st->gs_3_res == 0;
+    ensures xp_3_res: st->xp_3_res == 0;
+    ensures xi_res: st->xi_res == 0;
+    ensures ufb_lin_res: st->ufb_lin_res == 0;
+    ensures v_res: st->v_res == 0;
+    ensures xhat_0_res: st->xhat_0_res == 0;
+    ensures xhat_1_res: st->xhat_1_res == 0;
+    ensures xhat_3_res: st->xhat_3_res == 0;
+    ensures dxm_0_res: st->dxm_0_res == 0;
+    ensures dxm_1_res: st->dxm_1_res == 0;
+    ensures dxm_2_res: st->dxm_2_res == 0;
+    ensures dxm_3_res: st->dxm_3_res == 0;
+    ensures xm_0_res: st->xm_0_res == 0;
+    ensures xm_1_res: st->xm_1_res == 0;
+    ensures xm_2_res: st->xm_2_res == 0;
+    ensures xm_3_res: st->xm_3_res == 0;
+*/
 static inline void pfoh_lqg16_track(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, int16_t u_applied)
 {
     pfoh_lqg16_init_at(st, in->r, in->y1, in->y2, u_applied);
@@ -347,6 +420,11 @@ static inline void pfoh_lqg16_track(pfoh_lqg16_state *st, const pfoh_lqg16_in *i
  * [u_min, u_max] (the rounding of du could otherwise step past a limit by up to M/2 LSB).
  * A late call with j >= PFOH_LQG16_DAC_UPDATES returns the last slot's value; no j can overflow.
  */
+/*@ requires \valid_read(out);
+    assigns \nothing;
+    ensures \let slot = (j < 8 ? j : 7);
+        \result == clamp(sat16(out->u_start + fdiv((2 * slot + 1) * out->du, 1)), -20480, 20480);
+*/
 static inline int16_t pfoh_lqg16_ramp(const pfoh_lqg16_out *out, uint16_t j)
 {
     const int32_t slot = (int32_t)(j < PFOH_LQG16_DAC_UPDATES ? j : PFOH_LQG16_DAC_UPDATES - 1u);

@@ -4,6 +4,12 @@
  */
 #include "pi16.h"
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->I == 0;
+    ensures st->v_res == 0;
+    ensures st->I_res == 0;
+*/
 void pi16_reset(pi16_state *st)
 {
     st->I = 0; /* initial condition: 0 */
@@ -11,11 +17,42 @@ void pi16_reset(pi16_state *st)
     st->I_res = 0; /* initial condition: 0 */
 }
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->I == 0;
+    ensures st->v_res == 0;
+    ensures st->I_res == 0;
+*/
 void pi16_init(pi16_state *st)
 {
     pi16_reset(st);
 }
 
+/*@ requires \valid(st) && \valid_read(in) && \valid(out);
+    requires \separated(st, in, out);
+    assigns *st, *out;
+    ensures u:
+        \let v = sat16(fdiv(10898 * \old(in->r) - 10898 * \old(in->y) + 16384 * \old(st->I) + \old(st->I_res) + \old(st->v_res) + 8192, 14));
+        \let u = clamp(v, -20480, 20480);
+        out->u == u;
+    ensures I:
+        \let v = sat16(fdiv(10898 * \old(in->r) - 10898 * \old(in->y) + 16384 * \old(st->I) + \old(st->I_res) + \old(st->v_res) + 8192, 14));
+        \let u = clamp(v, -20480, 20480);
+        \let I_fine = sat16(fdiv(-16442 * \old(in->r) + 16442 * \old(in->y) + 8274 * u - 8274 * v + 8192, 14));
+        \let I_next = sat16(fdiv(16384 * \old(st->I) + 128 * \old(in->r) - 128 * \old(in->y) + 128 * u - 128 * v + 32 * I_fine + \old(st->I_res) + 8192, 14));
+        st->I == I_next;
+    ensures v_res:
+        \let v = sat16(fdiv(10898 * \old(in->r) - 10898 * \old(in->y) + 16384 * \old(st->I) + \old(st->I_res) + \old(st->v_res) + 8192, 14));
+        \let v_res_next = sat16(10898 * \old(in->r) - 10898 * \old(in->y) + 16384 * \old(st->I) + \old(st->I_res) + \old(st->v_res) - 16384 * v);
+        st->v_res == v_res_next;
+    ensures I_res:
+        \let v = sat16(fdiv(10898 * \old(in->r) - 10898 * \old(in->y) + 16384 * \old(st->I) + \old(st->I_res) + \old(st->v_res) + 8192, 14));
+        \let u = clamp(v, -20480, 20480);
+        \let I_fine = sat16(fdiv(-16442 * \old(in->r) + 16442 * \old(in->y) + 8274 * u - 8274 * v + 8192, 14));
+        \let I_next = sat16(fdiv(16384 * \old(st->I) + 128 * \old(in->r) - 128 * \old(in->y) + 128 * u - 128 * v + 32 * I_fine + \old(st->I_res) + 8192, 14));
+        \let I_res_next = sat16(16384 * \old(st->I) + 128 * \old(in->r) - 128 * \old(in->y) + 128 * u - 128 * v + 32 * I_fine + \old(st->I_res) - 16384 * I_next);
+        st->I_res == I_res_next;
+*/
 void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out)
 {
     /* Discrete PI (Astrom & Hagglund): P = K (beta r - y), v = P + I, u = sat(v),

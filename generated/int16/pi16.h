@@ -153,6 +153,12 @@ void pi16_step(pi16_state *st, const pi16_in *in, pi16_out *out);
  * saturated to int16_t: for any argument values the sum stays below 2^31 (the largest
  * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
  */
+/*@ requires \valid(st);
+    assigns *st;
+    ensures I: st->I == sat16(fdiv(-10898 * r + 10898 * y + 16384 * u0 + 8192, 14));
+    ensures v_res: st->v_res == 0;
+    ensures I_res: st->I_res == 0;
+*/
 static inline void pi16_init_at(pi16_state *st, int16_t r, int16_t y, int16_t u0)
 {
     int32_t acc;
@@ -170,6 +176,13 @@ static inline void pi16_init_at(pi16_state *st, int16_t r, int16_t y, int16_t u0
  * plant is given (by an operator or another loop); the state follows it, so switching back to
  * pi16_step() at any period is bumpless. The same as pi16_init_at().
  */
+/*@ requires \valid(st) && \valid_read(in);
+    requires \separated(st, in);
+    assigns *st;
+    ensures I: st->I == sat16(fdiv(-10898 * \old(in->r) + 10898 * \old(in->y) + 16384 * u_applied + 8192, 14));
+    ensures v_res: st->v_res == 0;
+    ensures I_res: st->I_res == 0;
+*/
 static inline void pi16_track(pi16_state *st, const pi16_in *in, int16_t u_applied)
 {
     pi16_init_at(st, in->r, in->y, u_applied);

@@ -4,6 +4,13 @@
  */
 #include "pid16.h"
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->I == 0;
+    ensures st->y_old == 0;
+    ensures st->v_res == 0;
+    ensures st->I_res == 0;
+*/
 void pid16_reset(pid16_state *st)
 {
     st->I = 0; /* initial condition: 0 */
@@ -12,11 +19,46 @@ void pid16_reset(pid16_state *st)
     st->I_res = 0; /* initial condition: 0 */
 }
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->I == 0;
+    ensures st->y_old == 0;
+    ensures st->v_res == 0;
+    ensures st->I_res == 0;
+*/
 void pid16_init(pid16_state *st)
 {
     pid16_reset(st);
 }
 
+/*@ requires \valid(st) && \valid_read(in) && \valid(out);
+    requires \separated(st, in, out);
+    assigns *st, *out;
+    ensures u:
+        \let v = sat16(fdiv(-16423 * \old(in->y) + 13965 * \old(st->y_old) + 2048 * \old(st->I) + \old(st->v_res) + 1024, 11));
+        \let u = clamp(v, -20480, 20480);
+        out->u == u;
+    ensures I:
+        \let v = sat16(fdiv(-16423 * \old(in->y) + 13965 * \old(st->y_old) + 2048 * \old(st->I) + \old(st->v_res) + 1024, 11));
+        \let u = clamp(v, -20480, 20480);
+        \let I_fine = sat16(fdiv(12929 * \old(in->r) - 12929 * \old(in->y) + 10552 * u - 10552 * v + 8192, 14));
+        \let I_next = sat16(fdiv(16384 * \old(st->I) + 552 * \old(in->r) - 552 * \old(in->y) + 1152 * u - 1152 * v + 2 * I_fine + \old(st->I_res) + 8192, 14));
+        st->I == I_next;
+    ensures y_old:
+        \let y_old_next = \old(in->y);
+        st->y_old == y_old_next;
+    ensures v_res:
+        \let v = sat16(fdiv(-16423 * \old(in->y) + 13965 * \old(st->y_old) + 2048 * \old(st->I) + \old(st->v_res) + 1024, 11));
+        \let v_res_next = sat16(-16423 * \old(in->y) + 13965 * \old(st->y_old) + 2048 * \old(st->I) + \old(st->v_res) - 2048 * v);
+        st->v_res == v_res_next;
+    ensures I_res:
+        \let v = sat16(fdiv(-16423 * \old(in->y) + 13965 * \old(st->y_old) + 2048 * \old(st->I) + \old(st->v_res) + 1024, 11));
+        \let u = clamp(v, -20480, 20480);
+        \let I_fine = sat16(fdiv(12929 * \old(in->r) - 12929 * \old(in->y) + 10552 * u - 10552 * v + 8192, 14));
+        \let I_next = sat16(fdiv(16384 * \old(st->I) + 552 * \old(in->r) - 552 * \old(in->y) + 1152 * u - 1152 * v + 2 * I_fine + \old(st->I_res) + 8192, 14));
+        \let I_res_next = sat16(16384 * \old(st->I) + 552 * \old(in->r) - 552 * \old(in->y) + 1152 * u - 1152 * v + 2 * I_fine + \old(st->I_res) - 16384 * I_next);
+        st->I_res == I_res_next;
+*/
 void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out)
 {
     /* Discrete PID (Astrom & Hagglund): backward-difference filtered derivative,

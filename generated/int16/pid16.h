@@ -156,6 +156,13 @@ void pid16_step(pid16_state *st, const pid16_in *in, pid16_out *out);
  * saturated to int16_t: for any argument values the sum stays below 2^31 (the largest
  * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
  */
+/*@ requires \valid(st);
+    assigns *st;
+    ensures I: st->I == sat16(fdiv(19664 * y + 16384 * u0 + 8192, 14));
+    ensures y_old: st->y_old == sat16(fdiv(16384 * y + 8192, 14));
+    ensures v_res: st->v_res == 0;
+    ensures I_res: st->I_res == 0;
+*/
 static inline void pid16_init_at(pid16_state *st, int16_t r, int16_t y, int16_t u0)
 {
     int32_t acc;
@@ -175,6 +182,14 @@ static inline void pid16_init_at(pid16_state *st, int16_t r, int16_t y, int16_t 
  * plant is given (by an operator or another loop); the state follows it, so switching back to
  * pid16_step() at any period is bumpless. The same as pid16_init_at().
  */
+/*@ requires \valid(st) && \valid_read(in);
+    requires \separated(st, in);
+    assigns *st;
+    ensures I: st->I == sat16(fdiv(19664 * \old(in->y) + 16384 * u_applied + 8192, 14));
+    ensures y_old: st->y_old == sat16(fdiv(16384 * \old(in->y) + 8192, 14));
+    ensures v_res: st->v_res == 0;
+    ensures I_res: st->I_res == 0;
+*/
 static inline void pid16_track(pid16_state *st, const pid16_in *in, int16_t u_applied)
 {
     pid16_init_at(st, in->r, in->y, u_applied);

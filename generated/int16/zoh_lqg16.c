@@ -4,6 +4,31 @@
  */
 #include "zoh_lqg16.h"
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->xhat_0 == 0;
+    ensures st->xhat_1 == 0;
+    ensures st->xhat_2 == 0;
+    ensures st->xhat_3 == 0;
+    ensures st->xi == 0;
+    ensures st->xm_0 == 0;
+    ensures st->xm_1 == 0;
+    ensures st->xm_2 == 0;
+    ensures st->xm_3 == 0;
+    ensures st->xhat_0_res == 0;
+    ensures st->xhat_1_res == 0;
+    ensures st->xhat_2_res == 0;
+    ensures st->xhat_3_res == 0;
+    ensures st->xi_res == 0;
+    ensures st->dxm_0_res == 0;
+    ensures st->dxm_1_res == 0;
+    ensures st->dxm_2_res == 0;
+    ensures st->dxm_3_res == 0;
+    ensures st->xm_0_res == 0;
+    ensures st->xm_1_res == 0;
+    ensures st->xm_2_res == 0;
+    ensures st->xm_3_res == 0;
+*/
 void zoh_lqg16_reset(zoh_lqg16_state *st)
 {
     st->xhat_0 = 0; /* initial condition: 0 */
@@ -30,11 +55,138 @@ void zoh_lqg16_reset(zoh_lqg16_state *st)
     st->xm_3_res = 0; /* initial condition: 0 */
 }
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->xhat_0 == 0;
+    ensures st->xhat_1 == 0;
+    ensures st->xhat_2 == 0;
+    ensures st->xhat_3 == 0;
+    ensures st->xi == 0;
+    ensures st->xm_0 == 0;
+    ensures st->xm_1 == 0;
+    ensures st->xm_2 == 0;
+    ensures st->xm_3 == 0;
+    ensures st->xhat_0_res == 0;
+    ensures st->xhat_1_res == 0;
+    ensures st->xhat_2_res == 0;
+    ensures st->xhat_3_res == 0;
+    ensures st->xi_res == 0;
+    ensures st->dxm_0_res == 0;
+    ensures st->dxm_1_res == 0;
+    ensures st->dxm_2_res == 0;
+    ensures st->dxm_3_res == 0;
+    ensures st->xm_0_res == 0;
+    ensures st->xm_1_res == 0;
+    ensures st->xm_2_res == 0;
+    ensures st->xm_3_res == 0;
+*/
 void zoh_lqg16_init(zoh_lqg16_state *st)
 {
     zoh_lqg16_reset(st);
 }
 
+/*@ requires \valid(st) && \valid_read(in) && \valid(out);
+    requires \separated(st, in, out);
+    assigns *st, *out;
+    ensures u:
+        \let u = clamp(sat16(fdiv(6605 * \old(in->r) - 3870 * \old(st->xm_0) - 2932 * \old(st->xm_1) + 2918 * \old(st->xm_2) + 1280 * \old(st->xm_3) - 2735 * \old(st->xhat_0) - 6027 * \old(st->xhat_1) - 2918 * \old(st->xhat_2) - 5119 * \old(st->xhat_3) - 16384 * \old(st->xi) - \old(st->xhat_1_res) - 8 * \old(st->xi_res) + 8192, 14)), -20480, 20480);
+        out->u == u;
+    ensures xhat_0:
+        \let u = clamp(sat16(fdiv(6605 * \old(in->r) - 3870 * \old(st->xm_0) - 2932 * \old(st->xm_1) + 2918 * \old(st->xm_2) + 1280 * \old(st->xm_3) - 2735 * \old(st->xhat_0) - 6027 * \old(st->xhat_1) - 2918 * \old(st->xhat_2) - 5119 * \old(st->xhat_3) - 16384 * \old(st->xi) - \old(st->xhat_1_res) - 8 * \old(st->xi_res) + 8192, 14)), -20480, 20480);
+        \let xhat_0_next = sat16(fdiv(-653 * \old(st->xhat_0) + 1737 * \old(st->xhat_1) + 704 * \old(st->xhat_2) + 14 * \old(st->xhat_3) + 115 * \old(st->xi) + 115 * u + 16658 * \old(in->y1) - 325 * \old(in->y2) + \old(st->xhat_0_res) + 8192, 14));
+        st->xhat_0 == xhat_0_next;
+    ensures xhat_1:
+        \let u = clamp(sat16(fdiv(6605 * \old(in->r) - 3870 * \old(st->xm_0) - 2932 * \old(st->xm_1) + 2918 * \old(st->xm_2) + 1280 * \old(st->xm_3) - 2735 * \old(st->xhat_0) - 6027 * \old(st->xhat_1) - 2918 * \old(st->xhat_2) - 5119 * \old(st->xhat_3) - 16384 * \old(st->xi) - \old(st->xhat_1_res) - 8 * \old(st->xi_res) + 8192, 14)), -20480, 20480);
+        \let xhat_1_next = sat16(fdiv(-16647 * \old(st->xhat_0) + 3879 * \old(st->xhat_1) + 2949 * \old(st->xhat_2) + 98 * \old(st->xhat_3) + 525 * \old(st->xi) + 525 * u + 14925 * \old(in->y1) - 1227 * \old(in->y2) + \old(st->xhat_1_res) + 2048, 12));
+        st->xhat_1 == xhat_1_next;
+    ensures xhat_2:
+        \let u = clamp(sat16(fdiv(6605 * \old(in->r) - 3870 * \old(st->xm_0) - 2932 * \old(st->xm_1) + 2918 * \old(st->xm_2) + 1280 * \old(st->xm_3) - 2735 * \old(st->xhat_0) - 6027 * \old(st->xhat_1) - 2918 * \old(st->xhat_2) - 5119 * \old(st->xhat_3) - 16384 * \old(st->xi) - \old(st->xhat_1_res) - 8 * \old(st->xi_res) + 8192, 14)), -20480, 20480);
+        \let xhat_2_next = sat16(fdiv(-1314 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26554 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + u + 2142 * \old(in->y1) + 5386 * \old(in->y2) + \old(st->xhat_2_res) + 16384, 15));
+        st->xhat_2 == xhat_2_next;
+    ensures xhat_3:
+        \let u = clamp(sat16(fdiv(6605 * \old(in->r) - 3870 * \old(st->xm_0) - 2932 * \old(st->xm_1) + 2918 * \old(st->xm_2) + 1280 * \old(st->xm_3) - 2735 * \old(st->xhat_0) - 6027 * \old(st->xhat_1) - 2918 * \old(st->xhat_2) - 5119 * \old(st->xhat_3) - 16384 * \old(st->xi) - \old(st->xhat_1_res) - 8 * \old(st->xi_res) + 8192, 14)), -20480, 20480);
+        \let xhat_3_next = sat16(fdiv(-3440 * \old(st->xhat_0) + 391 * \old(st->xhat_1) - 7779 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 17 * \old(st->xi) + 17 * u + 10620 * \old(in->y1) + 599 * \old(in->y2) + \old(st->xhat_3_res) + 8192, 14));
+        st->xhat_3 == xhat_3_next;
+    ensures xi:
+        \let xi_next = sat16(fdiv(-15830 * \old(st->xhat_0) + 1386 * \old(st->xhat_2) + 2048 * \old(st->xi) + 15830 * \old(in->y1) - 1386 * \old(in->y2) + \old(st->xi_res) + 1024, 11));
+        st->xi == xi_next;
+    ensures xm_0:
+        \let dxm_0 = sat16(fdiv(-1518 * \old(st->xm_0) + 26926 * \old(st->xm_1) + 1518 * \old(in->r) + 2 * \old(st->xm_1_res) + \old(st->dxm_0_res) + 16384, 15));
+        \let xm_0_next = sat16(fdiv(16384 * \old(st->xm_0) + 512 * dxm_0 + \old(st->xm_0_res) + 8192, 14));
+        st->xm_0 == xm_0_next;
+    ensures xm_1:
+        \let dxm_1 = sat16(fdiv(-13737 * \old(st->xm_0) - 13789 * \old(st->xm_1) + 13737 * \old(in->r) - \old(st->xm_0_res) - \old(st->xm_1_res) + \old(st->dxm_1_res) + 8192, 14));
+        \let xm_1_next = sat16(fdiv(16384 * \old(st->xm_1) + 2048 * dxm_1 + \old(st->xm_1_res) + 8192, 14));
+        st->xm_1 == xm_1_next;
+    ensures xm_2:
+        \let dxm_2 = sat16(fdiv(5855 * \old(st->xm_0) + 52 * \old(st->xm_1) - 5856 * \old(st->xm_2) + 26695 * \old(st->xm_3) + \old(in->r) + 2 * \old(st->xm_3_res) + \old(st->dxm_2_res) + 16384, 15));
+        \let xm_2_next = sat16(fdiv(16384 * \old(st->xm_2) + 512 * dxm_2 + \old(st->xm_2_res) + 8192, 14));
+        st->xm_2 == xm_2_next;
+    ensures xm_3:
+        \let dxm_3 = sat16(fdiv(24823 * \old(st->xm_0) + 337 * \old(st->xm_1) - 24836 * \old(st->xm_2) - 13240 * \old(st->xm_3) + 13 * \old(in->r) + 2 * \old(st->xm_0_res) - 2 * \old(st->xm_2_res) - \old(st->xm_3_res) + \old(st->dxm_3_res) + 2048, 12));
+        \let xm_3_next = sat16(fdiv(16384 * \old(st->xm_3) + 1024 * dxm_3 + \old(st->xm_3_res) + 8192, 14));
+        st->xm_3 == xm_3_next;
+    ensures xhat_0_res:
+        \let u = clamp(sat16(fdiv(6605 * \old(in->r) - 3870 * \old(st->xm_0) - 2932 * \old(st->xm_1) + 2918 * \old(st->xm_2) + 1280 * \old(st->xm_3) - 2735 * \old(st->xhat_0) - 6027 * \old(st->xhat_1) - 2918 * \old(st->xhat_2) - 5119 * \old(st->xhat_3) - 16384 * \old(st->xi) - \old(st->xhat_1_res) - 8 * \old(st->xi_res) + 8192, 14)), -20480, 20480);
+        \let xhat_0_next = sat16(fdiv(-653 * \old(st->xhat_0) + 1737 * \old(st->xhat_1) + 704 * \old(st->xhat_2) + 14 * \old(st->xhat_3) + 115 * \old(st->xi) + 115 * u + 16658 * \old(in->y1) - 325 * \old(in->y2) + \old(st->xhat_0_res) + 8192, 14));
+        \let xhat_0_res_next = sat16(-653 * \old(st->xhat_0) + 1737 * \old(st->xhat_1) + 704 * \old(st->xhat_2) + 14 * \old(st->xhat_3) + 115 * \old(st->xi) + 115 * u + 16658 * \old(in->y1) - 325 * \old(in->y2) + \old(st->xhat_0_res) - 16384 * xhat_0_next);
+        st->xhat_0_res == xhat_0_res_next;
+    ensures xhat_1_res:
+        \let u = clamp(sat16(fdiv(6605 * \old(in->r) - 3870 * \old(st->xm_0) - 2932 * \old(st->xm_1) + 2918 * \old(st->xm_2) + 1280 * \old(st->xm_3) - 2735 * \old(st->xhat_0) - 6027 * \old(st->xhat_1) - 2918 * \old(st->xhat_2) - 5119 * \old(st->xhat_3) - 16384 * \old(st->xi) - \old(st->xhat_1_res) - 8 * \old(st->xi_res) + 8192, 14)), -20480, 20480);
+        \let xhat_1_next = sat16(fdiv(-16647 * \old(st->xhat_0) + 3879 * \old(st->xhat_1) + 2949 * \old(st->xhat_2) + 98 * \old(st->xhat_3) + 525 * \old(st->xi) + 525 * u + 14925 * \old(in->y1) - 1227 * \old(in->y2) + \old(st->xhat_1_res) + 2048, 12));
+        \let xhat_1_res_next = sat16(-16647 * \old(st->xhat_0) + 3879 * \old(st->xhat_1) + 2949 * \old(st->xhat_2) + 98 * \old(st->xhat_3) + 525 * \old(st->xi) + 525 * u + 14925 * \old(in->y1) - 1227 * \old(in->y2) + \old(st->xhat_1_res) - 4096 * xhat_1_next);
+        st->xhat_1_res == xhat_1_res_next;
+    ensures xhat_2_res:
+        \let u = clamp(sat16(fdiv(6605 * \old(in->r) - 3870 * \old(st->xm_0) - 2932 * \old(st->xm_1) + 2918 * \old(st->xm_2) + 1280 * \old(st->xm_3) - 2735 * \old(st->xhat_0) - 6027 * \old(st->xhat_1) - 2918 * \old(st->xhat_2) - 5119 * \old(st->xhat_3) - 16384 * \old(st->xi) - \old(st->xhat_1_res) - 8 * \old(st->xi_res) + 8192, 14)), -20480, 20480);
+        \let xhat_2_next = sat16(fdiv(-1314 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26554 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + u + 2142 * \old(in->y1) + 5386 * \old(in->y2) + \old(st->xhat_2_res) + 16384, 15));
+        \let xhat_2_res_next = sat16(-1314 * \old(st->xhat_0) + 30 * \old(st->xhat_1) + 26554 * \old(st->xhat_2) + 3618 * \old(st->xhat_3) + \old(st->xi) + u + 2142 * \old(in->y1) + 5386 * \old(in->y2) + \old(st->xhat_2_res) - 32768 * xhat_2_next);
+        st->xhat_2_res == xhat_2_res_next;
+    ensures xhat_3_res:
+        \let u = clamp(sat16(fdiv(6605 * \old(in->r) - 3870 * \old(st->xm_0) - 2932 * \old(st->xm_1) + 2918 * \old(st->xm_2) + 1280 * \old(st->xm_3) - 2735 * \old(st->xhat_0) - 6027 * \old(st->xhat_1) - 2918 * \old(st->xhat_2) - 5119 * \old(st->xhat_3) - 16384 * \old(st->xi) - \old(st->xhat_1_res) - 8 * \old(st->xi_res) + 8192, 14)), -20480, 20480);
+        \let xhat_3_next = sat16(fdiv(-3440 * \old(st->xhat_0) + 391 * \old(st->xhat_1) - 7779 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 17 * \old(st->xi) + 17 * u + 10620 * \old(in->y1) + 599 * \old(in->y2) + \old(st->xhat_3_res) + 8192, 14));
+        \let xhat_3_res_next = sat16(-3440 * \old(st->xhat_0) + 391 * \old(st->xhat_1) - 7779 * \old(st->xhat_2) + 15330 * \old(st->xhat_3) + 17 * \old(st->xi) + 17 * u + 10620 * \old(in->y1) + 599 * \old(in->y2) + \old(st->xhat_3_res) - 16384 * xhat_3_next);
+        st->xhat_3_res == xhat_3_res_next;
+    ensures xi_res:
+        \let xi_next = sat16(fdiv(-15830 * \old(st->xhat_0) + 1386 * \old(st->xhat_2) + 2048 * \old(st->xi) + 15830 * \old(in->y1) - 1386 * \old(in->y2) + \old(st->xi_res) + 1024, 11));
+        \let xi_res_next = sat16(-15830 * \old(st->xhat_0) + 1386 * \old(st->xhat_2) + 2048 * \old(st->xi) + 15830 * \old(in->y1) - 1386 * \old(in->y2) + \old(st->xi_res) - 2048 * xi_next);
+        st->xi_res == xi_res_next;
+    ensures dxm_0_res:
+        \let dxm_0 = sat16(fdiv(-1518 * \old(st->xm_0) + 26926 * \old(st->xm_1) + 1518 * \old(in->r) + 2 * \old(st->xm_1_res) + \old(st->dxm_0_res) + 16384, 15));
+        \let dxm_0_res_next = sat16(-1518 * \old(st->xm_0) + 26926 * \old(st->xm_1) + 1518 * \old(in->r) + 2 * \old(st->xm_1_res) + \old(st->dxm_0_res) - 32768 * dxm_0);
+        st->dxm_0_res == dxm_0_res_next;
+    ensures dxm_1_res:
+        \let dxm_1 = sat16(fdiv(-13737 * \old(st->xm_0) - 13789 * \old(st->xm_1) + 13737 * \old(in->r) - \old(st->xm_0_res) - \old(st->xm_1_res) + \old(st->dxm_1_res) + 8192, 14));
+        \let dxm_1_res_next = sat16(-13737 * \old(st->xm_0) - 13789 * \old(st->xm_1) + 13737 * \old(in->r) - \old(st->xm_0_res) - \old(st->xm_1_res) + \old(st->dxm_1_res) - 16384 * dxm_1);
+        st->dxm_1_res == dxm_1_res_next;
+    ensures dxm_2_res:
+        \let dxm_2 = sat16(fdiv(5855 * \old(st->xm_0) + 52 * \old(st->xm_1) - 5856 * \old(st->xm_2) + 26695 * \old(st->xm_3) + \old(in->r) + 2 * \old(st->xm_3_res) + \old(st->dxm_2_res) + 16384, 15));
+        \let dxm_2_res_next = sat16(5855 * \old(st->xm_0) + 52 * \old(st->xm_1) - 5856 * \old(st->xm_2) + 26695 * \old(st->xm_3) + \old(in->r) + 2 * \old(st->xm_3_res) + \old(st->dxm_2_res) - 32768 * dxm_2);
+        st->dxm_2_res == dxm_2_res_next;
+    ensures dxm_3_res:
+        \let dxm_3 = sat16(fdiv(24823 * \old(st->xm_0) + 337 * \old(st->xm_1) - 24836 * \old(st->xm_2) - 13240 * \old(st->xm_3) + 13 * \old(in->r) + 2 * \old(st->xm_0_res) - 2 * \old(st->xm_2_res) - \old(st->xm_3_res) + \old(st->dxm_3_res) + 2048, 12));
+        \let dxm_3_res_next = sat16(24823 * \old(st->xm_0) + 337 * \old(st->xm_1) - 24836 * \old(st->xm_2) - 13240 * \old(st->xm_3) + 13 * \old(in->r) + 2 * \old(st->xm_0_res) - 2 * \old(st->xm_2_res) - \old(st->xm_3_res) + \old(st->dxm_3_res) - 4096 * dxm_3);
+        st->dxm_3_res == dxm_3_res_next;
+    ensures xm_0_res:
+        \let dxm_0 = sat16(fdiv(-1518 * \old(st->xm_0) + 26926 * \old(st->xm_1) + 1518 * \old(in->r) + 2 * \old(st->xm_1_res) + \old(st->dxm_0_res) + 16384, 15));
+        \let xm_0_next = sat16(fdiv(16384 * \old(st->xm_0) + 512 * dxm_0 + \old(st->xm_0_res) + 8192, 14));
+        \let xm_0_res_next = sat16(16384 * \old(st->xm_0) + 512 * dxm_0 + \old(st->xm_0_res) - 16384 * xm_0_next);
+        st->xm_0_res == xm_0_res_next;
+    ensures xm_1_res:
+        \let dxm_1 = sat16(fdiv(-13737 * \old(st->xm_0) - 13789 * \old(st->xm_1) + 13737 * \old(in->r) - \old(st->xm_0_res) - \old(st->xm_1_res) + \old(st->dxm_1_res) + 8192, 14));
+        \let xm_1_next = sat16(fdiv(16384 * \old(st->xm_1) + 2048 * dxm_1 + \old(st->xm_1_res) + 8192, 14));
+        \let xm_1_res_next = sat16(16384 * \old(st->xm_1) + 2048 * dxm_1 + \old(st->xm_1_res) - 16384 * xm_1_next);
+        st->xm_1_res == xm_1_res_next;
+    ensures xm_2_res:
+        \let dxm_2 = sat16(fdiv(5855 * \old(st->xm_0) + 52 * \old(st->xm_1) - 5856 * \old(st->xm_2) + 26695 * \old(st->xm_3) + \old(in->r) + 2 * \old(st->xm_3_res) + \old(st->dxm_2_res) + 16384, 15));
+        \let xm_2_next = sat16(fdiv(16384 * \old(st->xm_2) + 512 * dxm_2 + \old(st->xm_2_res) + 8192, 14));
+        \let xm_2_res_next = sat16(16384 * \old(st->xm_2) + 512 * dxm_2 + \old(st->xm_2_res) - 16384 * xm_2_next);
+        st->xm_2_res == xm_2_res_next;
+    ensures xm_3_res:
+        \let dxm_3 = sat16(fdiv(24823 * \old(st->xm_0) + 337 * \old(st->xm_1) - 24836 * \old(st->xm_2) - 13240 * \old(st->xm_3) + 13 * \old(in->r) + 2 * \old(st->xm_0_res) - 2 * \old(st->xm_2_res) - \old(st->xm_3_res) + \old(st->dxm_3_res) + 2048, 12));
+        \let xm_3_next = sat16(fdiv(16384 * \old(st->xm_3) + 1024 * dxm_3 + \old(st->xm_3_res) + 8192, 14));
+        \let xm_3_res_next = sat16(16384 * \old(st->xm_3) + 1024 * dxm_3 + \old(st->xm_3_res) - 16384 * xm_3_next);
+        st->xm_3_res == xm_3_res_next;
+*/
 void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *out)
 {
     /* u = u_ff + L (x^m - xhat) - xihat, then the Kalman predictor

@@ -213,6 +213,31 @@ void zoh_lqg16_step(zoh_lqg16_state *st, const zoh_lqg16_in *in, zoh_lqg16_out *
  * saturated to int16_t: for any argument values the sum stays below 2^31 (the largest
  * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
  */
+/*@ requires \valid(st);
+    assigns *st;
+    ensures xhat_0: st->xhat_0 == sat16(fdiv(-30 * r + 17653 * y1 - 1240 * y2 + 8192, 14));
+    ensures xhat_1: st->xhat_1 == sat16(fdiv(1825 * r + 21651 * y1 - 23476 * y2 + 32768, 16));
+    ensures xhat_2: st->xhat_2 == sat16(fdiv(-691 * r + 29072 * y1 + 4387 * y2 + 16384, 15));
+    ensures xhat_3: st->xhat_3 == sat16(fdiv(-187 * r + 19273 * y1 - 19086 * y2 + 8192, 14));
+    ensures xi: st->xi == sat16(fdiv(4742 * r - 8694 * y1 + 3952 * y2 - 16384 * u0 + 8192, 14));
+    ensures xm_0: st->xm_0 == sat16(fdiv(19339 * r - 16525 * y1 + 13570 * y2 + 8192, 14));
+    ensures xm_1: st->xm_1 == sat16(fdiv(5483 * r - 30660 * y1 + 25177 * y2 + 16384, 15));
+    ensures xm_2: st->xm_2 == sat16(fdiv(18146 * r - 9854 * y1 + 8092 * y2 + 8192, 14));
+    ensures xm_3: st->xm_3 == sat16(fdiv(5497 * r - 30738 * y1 + 25241 * y2 + 524288, 20));
+    ensures xhat_0_res: st->xhat_0_res == 0;
+    ensures xhat_1_res: st->xhat_1_res == 0;
+    ensures xhat_2_res: st->xhat_2_res == 0;
+    ensures xhat_3_res: st->xhat_3_res == 0;
+    ensures xi_res: st->xi_res == 0;
+    ensures dxm_0_res: st->dxm_0_res == 0;
+    ensures dxm_1_res: st->dxm_1_res == 0;
+    ensures dxm_2_res: st->dxm_2_res == 0;
+    ensures dxm_3_res: st->dxm_3_res == 0;
+    ensures xm_0_res: st->xm_0_res == 0;
+    ensures xm_1_res: st->xm_1_res == 0;
+    ensures xm_2_res: st->xm_2_res == 0;
+    ensures xm_3_res: st->xm_3_res == 0;
+*/
 static inline void zoh_lqg16_init_at(zoh_lqg16_state *st, int16_t r, int16_t y1, int16_t y2, int16_t u0)
 {
     int32_t acc;
@@ -274,6 +299,32 @@ static inline void zoh_lqg16_init_at(zoh_lqg16_state *st, int16_t r, int16_t y1,
  * plant is given (by an operator or another loop); the state follows it, so switching back to
  * zoh_lqg16_step() at any period is bumpless. The same as zoh_lqg16_init_at().
  */
+/*@ requires \valid(st) && \valid_read(in);
+    requires \separated(st, in);
+    assigns *st;
+    ensures xhat_0: st->xhat_0 == sat16(fdiv(-30 * \old(in->r) + 17653 * \old(in->y1) - 1240 * \old(in->y2) + 8192, 14));
+    ensures xhat_1: st->xhat_1 == sat16(fdiv(1825 * \old(in->r) + 21651 * \old(in->y1) - 23476 * \old(in->y2) + 32768, 16));
+    ensures xhat_2: st->xhat_2 == sat16(fdiv(-691 * \old(in->r) + 29072 * \old(in->y1) + 4387 * \old(in->y2) + 16384, 15));
+    ensures xhat_3: st->xhat_3 == sat16(fdiv(-187 * \old(in->r) + 19273 * \old(in->y1) - 19086 * \old(in->y2) + 8192, 14));
+    ensures xi: st->xi == sat16(fdiv(4742 * \old(in->r) - 8694 * \old(in->y1) + 3952 * \old(in->y2) - 16384 * u_applied + 8192, 14));
+    ensures xm_0: st->xm_0 == sat16(fdiv(19339 * \old(in->r) - 16525 * \old(in->y1) + 13570 * \old(in->y2) + 8192, 14));
+    ensures xm_1: st->xm_1 == sat16(fdiv(5483 * \old(in->r) - 30660 * \old(in->y1) + 25177 * \old(in->y2) + 16384, 15));
+    ensures xm_2: st->xm_2 == sat16(fdiv(18146 * \old(in->r) - 9854 * \old(in->y1) + 8092 * \old(in->y2) + 8192, 14));
+    ensures xm_3: st->xm_3 == sat16(fdiv(5497 * \old(in->r) - 30738 * \old(in->y1) + 25241 * \old(in->y2) + 524288, 20));
+    ensures xhat_0_res: st->xhat_0_res == 0;
+    ensures xhat_1_res: st->xhat_1_res == 0;
+    ensures xhat_2_res: st->xhat_2_res == 0;
+    ensures xhat_3_res: st->xhat_3_res == 0;
+    ensures xi_res: st->xi_res == 0;
+    ensures dxm_0_res: st->dxm_0_res == 0;
+    ensures dxm_1_res: st->dxm_1_res == 0;
+    ensures dxm_2_res: st->dxm_2_res == 0;
+    ensures dxm_3_res: st->dxm_3_res == 0;
+    ensures xm_0_res: st->xm_0_res == 0;
+    ensures xm_1_res: st->xm_1_res == 0;
+    ensures xm_2_res: st->xm_2_res == 0;
+    ensures xm_3_res: st->xm_3_res == 0;
+*/
 static inline void zoh_lqg16_track(zoh_lqg16_state *st, const zoh_lqg16_in *in, int16_t u_applied)
 {
     zoh_lqg16_init_at(st, in->r, in->y1, in->y2, u_applied);

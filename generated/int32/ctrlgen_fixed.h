@@ -54,12 +54,14 @@ extern "C" {
  */
 
 /** floor(x / 2^s) for 0 <= s < 64. */
+/*@ requires s < 64; assigns \nothing; ensures \result == fdiv(x, s); */
 CTRLGEN_INLINE int64_t ctrlgen_asr_i64(int64_t x, unsigned s)
 {
     return (x >= 0) ? (int64_t)(x >> s) : (int64_t)~(~x >> s);
 }
 
 /** floor(x / 2^s) for 0 <= s < 32. */
+/*@ requires s < 32; assigns \nothing; ensures \result == fdiv(x, s); */
 CTRLGEN_INLINE int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
 {
     return (x >= 0) ? (int32_t)(x >> s) : (int32_t)~(~x >> s);
@@ -83,6 +85,8 @@ CTRLGEN_INLINE int32_t ctrlgen_asr_i32(int32_t x, unsigned s)
 /** floor((x + 2^(s-1)) / 2^s) for 1 <= s < 32, where x + 2^(s-1) fits int32 (the plan proves it).
  * Inlined on an AVR too (32-bit arithmetic: the step stays as short as with the shift written
  * out; called, it took 14 to 15 % more cycles per step there). */
+/*@ requires 1 <= s < 32; requires INT32_MIN <= x + (1 << (s - 1)) <= INT32_MAX;
+    assigns \nothing; ensures \result == rnd(x, s); */
 #if defined(__GNUC__)
 static inline __attribute__((always_inline)) int32_t ctrlgen_round_i32(int32_t x, unsigned s)
 #else
@@ -102,14 +106,21 @@ static inline int32_t ctrlgen_round_i32(int32_t x, unsigned s)
  * high word (CMP with an ASR #31 operand on ARMv7-M), where a test of both 64-bit limits takes
  * two 64-bit comparisons.
  */
+/*@ assigns \nothing; ensures \result <==> (INT32_MIN <= x <= INT32_MAX); */
 CTRLGEN_INLINE bool ctrlgen_fits_i32(int64_t x)
 {
     const uint64_t ux = (uint64_t)x;
+    /*@ assert ux == (x >= 0 ? x : x + 18446744073709551616); */
+    /*@ assert (uint32_t)ux == ux % 4294967296; */
+    /*@ assert (((uint32_t)ux) >> 31) == (ux % 4294967296) / 2147483648; */
     const uint32_t sign_of_low = 0u - (((uint32_t)ux) >> 31u); /* all ones iff bit 31 is set */
+    /*@ assert sign_of_low == ((ux % 4294967296) >= 2147483648 ? 4294967295 : 0); */
+    /*@ assert (uint32_t)(ux >> 32u) == ux / 4294967296; */
     return (uint32_t)(ux >> 32u) == sign_of_low;
 }
 
 /** Saturate an int64 accumulator to int32. */
+/*@ assigns \nothing; ensures \result == sat32(x); */
 CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
 {
     int32_t r;
@@ -117,7 +128,10 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
         /* x from its low word (what it is when it fits), so that a static analyser needs no range
            of x: without a branch on its sign, which gcc would otherwise thread into the limits
            that follow */
+        /*@ assert INT32_MIN <= x <= INT32_MAX; */
+        /*@ assert (uint32_t)(uint64_t)x == (x >= 0 ? x : x + 4294967296); */
         const uint32_t biased = ((uint32_t)(uint64_t)x) ^ 0x80000000u; /* x + 2^31, in [0, 2^32) */
+        /*@ assert biased == x + 2147483648; */
         r = (int32_t)((int64_t)biased - INT64_C(2147483648));
     } else {
         r = (x < 0) ? (int32_t)INT32_MIN : (int32_t)INT32_MAX;
@@ -130,6 +144,7 @@ CTRLGEN_INLINE int32_t ctrlgen_sat_i32(int64_t x)
  * the saturated case chosen by the sign of x (which the shift keeps): the sign of the shifted
  * high word would be one more shift on the common path, where compilers hoist it.
  */
+/*@ requires 1 <= s < 64; assigns \nothing; ensures \result == sat32(fdiv(x, s)); */
 CTRLGEN_INLINE int32_t ctrlgen_shift_sat_i32(int64_t x, unsigned s)
 {
     const int64_t q = ctrlgen_asr_i64(x, s);
@@ -148,6 +163,8 @@ CTRLGEN_INLINE int32_t ctrlgen_shift_sat_i32(int64_t x, unsigned s)
  * shift by s, from the two words (x shifted; the low k bits are 0, so the half is an OR): a
  * sum that starts with it needs no multiply for it and no 64-bit addition for the rounding.
  */
+/*@ requires 1 <= s <= k <= 31; assigns \nothing;
+    ensures \result == x * (1 << k) + (1 << (s - 1)); */
 CTRLGEN_INLINE int64_t ctrlgen_pow2_half_i64(int32_t x, unsigned k, unsigned s)
 {
 #if defined(__AVR__)
@@ -175,6 +192,7 @@ CTRLGEN_INLINE int64_t ctrlgen_pow2_half_i64(int32_t x, unsigned k, unsigned s)
 #endif
 
 /** Saturate an int32 accumulator to int16. */
+/*@ assigns \nothing; ensures \result == sat16(x); */
 CTRLGEN_INLINE int16_t ctrlgen_sat_i16(int32_t x)
 {
 #if CTRLGEN_SAT_MINMAX
@@ -260,6 +278,9 @@ CTRLGEN_INLINE int64_t ctrlgen_mul_halves_i32(int32_t c, int32_t x)
 #endif
 
 /** sat(acc - t 2^s) for a saturated t (ctrlgen_res_i32's rare case), with no intermediate overflow. */
+/*@ requires 1 <= s <= 31; requires t == INT32_MAX || t == INT32_MIN;
+    requires t == sat32(rnd(acc, s)); requires INT64_MIN + (1 << 62) <= acc <= INT64_MAX - (1 << 62);
+    assigns \nothing; ensures \result == sat32(acc - t * (1 << s)); */
 CTRLGEN_INLINE int32_t ctrlgen_res_saturated_i32(int64_t acc, int32_t t, unsigned s)
 {
     int32_t r;
@@ -282,6 +303,8 @@ CTRLGEN_INLINE int32_t ctrlgen_res_saturated_i32(int64_t acc, int32_t t, unsigne
  * acc modulo 2^s: the low s bits of acc, sign-extended (two shifts, or one SBFX), which needs
  * only the low word of acc. A saturated t has the sign of acc, so acc - t 2^s moves towards 0.
  */
+/*@ requires 1 <= s <= 31; requires t == sat32(rnd(acc, s)); requires acc + (1 << (s - 1)) <= INT64_MAX;
+    assigns \nothing; ensures \result == sat32(acc - t * (1 << s)); */
 CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
@@ -304,6 +327,8 @@ CTRLGEN_INLINE int32_t ctrlgen_res_i32(int64_t acc, int32_t t, unsigned s)
  * (ctrlgen_pow2_half_i64 began it): the low s bits of acc_h are those of acc with bit s-1
  * flipped, so the residue is them less half an LSB.
  */
+/*@ requires 1 <= s <= 31; requires t == sat32(fdiv(acc_h, s)); requires INT64_MIN + (1 << (s - 1)) <= acc_h;
+    assigns \nothing; ensures \result == sat32(acc_h - (1 << (s - 1)) - t * (1 << s)); */
 CTRLGEN_INLINE int32_t ctrlgen_res_half_i32(int64_t acc_h, int32_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
@@ -321,6 +346,8 @@ CTRLGEN_INLINE int32_t ctrlgen_res_half_i32(int64_t acc_h, int32_t t, unsigned s
 }
 
 /** ctrlgen_res_i32 for an int32 sum and an int16 target, 1 <= s <= 15. */
+/*@ requires 1 <= s <= 15; requires t == sat16(rnd(acc, s)); requires INT32_MIN <= acc + (1 << (s - 1)) <= INT32_MAX;
+    assigns \nothing; ensures \result == sat16(acc - t * (1 << s)); */
 CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
@@ -346,6 +373,7 @@ CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
 }
 
 /** lo <= x <= hi (for lo <= hi) as one unsigned comparison of x - lo with hi - lo. */
+/*@ requires lo <= hi; assigns \nothing; ensures \result <==> (lo <= x <= hi); */
 CTRLGEN_INLINE bool ctrlgen_in_range_i32(int32_t x, int32_t lo, int32_t hi)
 {
     return ((uint32_t)x - (uint32_t)lo) <= ((uint32_t)hi - (uint32_t)lo);
@@ -353,6 +381,7 @@ CTRLGEN_INLINE bool ctrlgen_in_range_i32(int32_t x, int32_t lo, int32_t hi)
 
 /** Limit x to [lo, hi] (controller output limits): a branch for the rare case, which the
  * test of the limit correction that follows (u != v) then shares. */
+/*@ requires lo <= hi; assigns \nothing; ensures \result == clamp(x, lo, hi); */
 CTRLGEN_INLINE int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 {
     int32_t r = x;
@@ -363,6 +392,7 @@ CTRLGEN_INLINE int32_t ctrlgen_clamp_i32(int32_t x, int32_t lo, int32_t hi)
 }
 
 /** Limit x to [lo, hi] (controller output limits), as ctrlgen_clamp_i32. */
+/*@ requires lo <= hi; assigns \nothing; ensures \result == clamp(x, lo, hi); */
 CTRLGEN_INLINE int16_t ctrlgen_clamp_i16(int16_t x, int16_t lo, int16_t hi)
 {
     int16_t r = x;

@@ -4,6 +4,20 @@
  */
 #include "pfoh_lqg32.h"
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->xhat_0 == 0;
+    ensures st->xhat_1 == 0;
+    ensures st->xhat_2 == 0;
+    ensures st->xhat_3 == 0;
+    ensures st->xi == 0;
+    ensures st->u_k == 0;
+    ensures st->ufb == 0;
+    ensures st->xm_0 == 0;
+    ensures st->xm_1 == 0;
+    ensures st->xm_2 == 0;
+    ensures st->xm_3 == 0;
+*/
 void pfoh_lqg32_reset(pfoh_lqg32_state *st)
 {
     st->xhat_0 = 0; /* initial condition: 0 */
@@ -19,11 +33,177 @@ void pfoh_lqg32_reset(pfoh_lqg32_state *st)
     st->xm_3 = 0; /* initial condition: 0 */
 }
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->xhat_0 == 0;
+    ensures st->xhat_1 == 0;
+    ensures st->xhat_2 == 0;
+    ensures st->xhat_3 == 0;
+    ensures st->xi == 0;
+    ensures st->u_k == 0;
+    ensures st->ufb == 0;
+    ensures st->xm_0 == 0;
+    ensures st->xm_1 == 0;
+    ensures st->xm_2 == 0;
+    ensures st->xm_3 == 0;
+*/
 void pfoh_lqg32_init(pfoh_lqg32_state *st)
 {
     pfoh_lqg32_reset(st);
 }
 
+/*@ requires \valid(st) && \valid_read(in) && \valid(out);
+    requires \separated(st, in, out);
+    assigns *st, *out;
+    ensures u:
+        \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
+        \let gs_0 = sat32(fdiv(139391384 * \old(st->ufb) + 1274441755 * uff + 130722635 * \old(st->xm_1) + 111224721 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_0 = sat32(fdiv(-1014309528 * \old(st->xhat_0) + 113322392 * \old(st->xhat_1) + 63849263 * \old(st->xhat_2) + 489292 * \old(st->xhat_3) + 4980765 * \old(st->xi) + 2063030300 * \old(in->y1) - 39304590 * \old(in->y2) + 4980765 * \old(st->u_k) + 223369 * \old(st->xm_0) + 253010 * \old(st->xm_2) + 2097152 * gs_0 + 536870912, 30));
+        \let gs_1 = sat32(fdiv(119945706 * \old(st->ufb) + 1096651824 * uff + 112486283 * \old(st->xm_1) + 95708409 * \old(st->xm_3) + 536870912, 30));
+        \let xp_1 = sat32(fdiv(-1389951954 * \old(st->xhat_0) + 125314211 * \old(st->xhat_1) + 102922075 * \old(st->xhat_2) + 1667733 * \old(st->xhat_3) + 8411051 * \old(st->xi) + 1332832616 * \old(in->y1) - 47442428 * \old(in->y2) + 8411051 * \old(st->u_k) + 768834 * \old(st->xm_0) + 870857 * \old(st->xm_2) + 4194304 * gs_1 + 67108864, 27));
+        \let gs_2 = sat32(fdiv(183526928 * \old(st->ufb) + 1677968700 * uff + 172113389 * \old(st->xm_1) + 146441844 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_2 = sat32(fdiv(-71684565 * \old(st->xhat_0) + 1958075 * \old(st->xhat_1) + 1737840755 * \old(st->xhat_2) + 237124621 * \old(st->xhat_3) + 51513 * \old(st->xi) + 125953024 * \old(in->y1) + 355371984 * \old(in->y2) + 51513 * \old(st->u_k) + 1149 * \old(st->xm_0) + 1301 * \old(st->xm_2) + 8192 * gs_2 + 1073741824, 31));
+        \let gs_3 = sat32(fdiv(125770136 * \old(st->ufb) + 1149904019 * uff + 117948492 * \old(st->xm_1) + 100355903 * \old(st->xm_3) + 536870912, 30));
+        \let xp_3 = sat32(fdiv(-408904420 * \old(st->xhat_0) + 25588110 * \old(st->xhat_1) - 505829059 * \old(st->xhat_2) + 1004637564 * \old(st->xhat_3) + 843909 * \old(st->xi) + 879391063 * \old(in->y1) + 35288687 * \old(in->y2) + 843909 * \old(st->u_k) + 25193 * \old(st->xm_0) + 28536 * \old(st->xm_2) + 131072 * gs_3 + 536870912, 30));
+        \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
+        \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
+        \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
+        \let u_next = clamp(v, -1342177280, 1342177280);
+        out->u == u_next;
+    ensures u_start:
+        out->u_start == \old(st->u_k);
+    ensures du:
+        \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
+        \let gs_0 = sat32(fdiv(139391384 * \old(st->ufb) + 1274441755 * uff + 130722635 * \old(st->xm_1) + 111224721 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_0 = sat32(fdiv(-1014309528 * \old(st->xhat_0) + 113322392 * \old(st->xhat_1) + 63849263 * \old(st->xhat_2) + 489292 * \old(st->xhat_3) + 4980765 * \old(st->xi) + 2063030300 * \old(in->y1) - 39304590 * \old(in->y2) + 4980765 * \old(st->u_k) + 223369 * \old(st->xm_0) + 253010 * \old(st->xm_2) + 2097152 * gs_0 + 536870912, 30));
+        \let gs_1 = sat32(fdiv(119945706 * \old(st->ufb) + 1096651824 * uff + 112486283 * \old(st->xm_1) + 95708409 * \old(st->xm_3) + 536870912, 30));
+        \let xp_1 = sat32(fdiv(-1389951954 * \old(st->xhat_0) + 125314211 * \old(st->xhat_1) + 102922075 * \old(st->xhat_2) + 1667733 * \old(st->xhat_3) + 8411051 * \old(st->xi) + 1332832616 * \old(in->y1) - 47442428 * \old(in->y2) + 8411051 * \old(st->u_k) + 768834 * \old(st->xm_0) + 870857 * \old(st->xm_2) + 4194304 * gs_1 + 67108864, 27));
+        \let gs_2 = sat32(fdiv(183526928 * \old(st->ufb) + 1677968700 * uff + 172113389 * \old(st->xm_1) + 146441844 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_2 = sat32(fdiv(-71684565 * \old(st->xhat_0) + 1958075 * \old(st->xhat_1) + 1737840755 * \old(st->xhat_2) + 237124621 * \old(st->xhat_3) + 51513 * \old(st->xi) + 125953024 * \old(in->y1) + 355371984 * \old(in->y2) + 51513 * \old(st->u_k) + 1149 * \old(st->xm_0) + 1301 * \old(st->xm_2) + 8192 * gs_2 + 1073741824, 31));
+        \let gs_3 = sat32(fdiv(125770136 * \old(st->ufb) + 1149904019 * uff + 117948492 * \old(st->xm_1) + 100355903 * \old(st->xm_3) + 536870912, 30));
+        \let xp_3 = sat32(fdiv(-408904420 * \old(st->xhat_0) + 25588110 * \old(st->xhat_1) - 505829059 * \old(st->xhat_2) + 1004637564 * \old(st->xhat_3) + 843909 * \old(st->xi) + 879391063 * \old(in->y1) + 35288687 * \old(in->y2) + 843909 * \old(st->u_k) + 25193 * \old(st->xm_0) + 28536 * \old(st->xm_2) + 131072 * gs_3 + 536870912, 30));
+        \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
+        \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
+        \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
+        \let u_next = clamp(v, -1342177280, 1342177280);
+        \let du = sat32(fdiv(1073741824 * u_next - 1073741824 * \old(st->u_k) + 4294967296, 33));
+        out->du == du;
+    ensures xhat_0:
+        \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
+        \let gs_0 = sat32(fdiv(139391384 * \old(st->ufb) + 1274441755 * uff + 130722635 * \old(st->xm_1) + 111224721 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_0 = sat32(fdiv(-1014309528 * \old(st->xhat_0) + 113322392 * \old(st->xhat_1) + 63849263 * \old(st->xhat_2) + 489292 * \old(st->xhat_3) + 4980765 * \old(st->xi) + 2063030300 * \old(in->y1) - 39304590 * \old(in->y2) + 4980765 * \old(st->u_k) + 223369 * \old(st->xm_0) + 253010 * \old(st->xm_2) + 2097152 * gs_0 + 536870912, 30));
+        \let gs_1 = sat32(fdiv(119945706 * \old(st->ufb) + 1096651824 * uff + 112486283 * \old(st->xm_1) + 95708409 * \old(st->xm_3) + 536870912, 30));
+        \let xp_1 = sat32(fdiv(-1389951954 * \old(st->xhat_0) + 125314211 * \old(st->xhat_1) + 102922075 * \old(st->xhat_2) + 1667733 * \old(st->xhat_3) + 8411051 * \old(st->xi) + 1332832616 * \old(in->y1) - 47442428 * \old(in->y2) + 8411051 * \old(st->u_k) + 768834 * \old(st->xm_0) + 870857 * \old(st->xm_2) + 4194304 * gs_1 + 67108864, 27));
+        \let gs_2 = sat32(fdiv(183526928 * \old(st->ufb) + 1677968700 * uff + 172113389 * \old(st->xm_1) + 146441844 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_2 = sat32(fdiv(-71684565 * \old(st->xhat_0) + 1958075 * \old(st->xhat_1) + 1737840755 * \old(st->xhat_2) + 237124621 * \old(st->xhat_3) + 51513 * \old(st->xi) + 125953024 * \old(in->y1) + 355371984 * \old(in->y2) + 51513 * \old(st->u_k) + 1149 * \old(st->xm_0) + 1301 * \old(st->xm_2) + 8192 * gs_2 + 1073741824, 31));
+        \let gs_3 = sat32(fdiv(125770136 * \old(st->ufb) + 1149904019 * uff + 117948492 * \old(st->xm_1) + 100355903 * \old(st->xm_3) + 536870912, 30));
+        \let xp_3 = sat32(fdiv(-408904420 * \old(st->xhat_0) + 25588110 * \old(st->xhat_1) - 505829059 * \old(st->xhat_2) + 1004637564 * \old(st->xhat_3) + 843909 * \old(st->xi) + 879391063 * \old(in->y1) + 35288687 * \old(in->y2) + 843909 * \old(st->u_k) + 25193 * \old(st->xm_0) + 28536 * \old(st->xm_2) + 131072 * gs_3 + 536870912, 30));
+        \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
+        \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
+        \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
+        \let u_next = clamp(v, -1342177280, 1342177280);
+        \let xhat_0_next = sat32(fdiv(1073741824 * xp_0 + 2522822 * u_next - 2522822 * v + 536870912, 30));
+        st->xhat_0 == xhat_0_next;
+    ensures xhat_1:
+        \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
+        \let gs_0 = sat32(fdiv(139391384 * \old(st->ufb) + 1274441755 * uff + 130722635 * \old(st->xm_1) + 111224721 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_0 = sat32(fdiv(-1014309528 * \old(st->xhat_0) + 113322392 * \old(st->xhat_1) + 63849263 * \old(st->xhat_2) + 489292 * \old(st->xhat_3) + 4980765 * \old(st->xi) + 2063030300 * \old(in->y1) - 39304590 * \old(in->y2) + 4980765 * \old(st->u_k) + 223369 * \old(st->xm_0) + 253010 * \old(st->xm_2) + 2097152 * gs_0 + 536870912, 30));
+        \let gs_1 = sat32(fdiv(119945706 * \old(st->ufb) + 1096651824 * uff + 112486283 * \old(st->xm_1) + 95708409 * \old(st->xm_3) + 536870912, 30));
+        \let xp_1 = sat32(fdiv(-1389951954 * \old(st->xhat_0) + 125314211 * \old(st->xhat_1) + 102922075 * \old(st->xhat_2) + 1667733 * \old(st->xhat_3) + 8411051 * \old(st->xi) + 1332832616 * \old(in->y1) - 47442428 * \old(in->y2) + 8411051 * \old(st->u_k) + 768834 * \old(st->xm_0) + 870857 * \old(st->xm_2) + 4194304 * gs_1 + 67108864, 27));
+        \let gs_2 = sat32(fdiv(183526928 * \old(st->ufb) + 1677968700 * uff + 172113389 * \old(st->xm_1) + 146441844 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_2 = sat32(fdiv(-71684565 * \old(st->xhat_0) + 1958075 * \old(st->xhat_1) + 1737840755 * \old(st->xhat_2) + 237124621 * \old(st->xhat_3) + 51513 * \old(st->xi) + 125953024 * \old(in->y1) + 355371984 * \old(in->y2) + 51513 * \old(st->u_k) + 1149 * \old(st->xm_0) + 1301 * \old(st->xm_2) + 8192 * gs_2 + 1073741824, 31));
+        \let gs_3 = sat32(fdiv(125770136 * \old(st->ufb) + 1149904019 * uff + 117948492 * \old(st->xm_1) + 100355903 * \old(st->xm_3) + 536870912, 30));
+        \let xp_3 = sat32(fdiv(-408904420 * \old(st->xhat_0) + 25588110 * \old(st->xhat_1) - 505829059 * \old(st->xhat_2) + 1004637564 * \old(st->xhat_3) + 843909 * \old(st->xi) + 879391063 * \old(in->y1) + 35288687 * \old(in->y2) + 843909 * \old(st->u_k) + 25193 * \old(st->xm_0) + 28536 * \old(st->xm_2) + 131072 * gs_3 + 536870912, 30));
+        \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
+        \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
+        \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
+        \let u_next = clamp(v, -1342177280, 1342177280);
+        \let xhat_1_next = sat32(fdiv(1073741824 * xp_1 + 69468096 * u_next - 69468096 * v + 536870912, 30));
+        st->xhat_1 == xhat_1_next;
+    ensures xhat_2:
+        \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
+        \let gs_0 = sat32(fdiv(139391384 * \old(st->ufb) + 1274441755 * uff + 130722635 * \old(st->xm_1) + 111224721 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_0 = sat32(fdiv(-1014309528 * \old(st->xhat_0) + 113322392 * \old(st->xhat_1) + 63849263 * \old(st->xhat_2) + 489292 * \old(st->xhat_3) + 4980765 * \old(st->xi) + 2063030300 * \old(in->y1) - 39304590 * \old(in->y2) + 4980765 * \old(st->u_k) + 223369 * \old(st->xm_0) + 253010 * \old(st->xm_2) + 2097152 * gs_0 + 536870912, 30));
+        \let gs_1 = sat32(fdiv(119945706 * \old(st->ufb) + 1096651824 * uff + 112486283 * \old(st->xm_1) + 95708409 * \old(st->xm_3) + 536870912, 30));
+        \let xp_1 = sat32(fdiv(-1389951954 * \old(st->xhat_0) + 125314211 * \old(st->xhat_1) + 102922075 * \old(st->xhat_2) + 1667733 * \old(st->xhat_3) + 8411051 * \old(st->xi) + 1332832616 * \old(in->y1) - 47442428 * \old(in->y2) + 8411051 * \old(st->u_k) + 768834 * \old(st->xm_0) + 870857 * \old(st->xm_2) + 4194304 * gs_1 + 67108864, 27));
+        \let gs_2 = sat32(fdiv(183526928 * \old(st->ufb) + 1677968700 * uff + 172113389 * \old(st->xm_1) + 146441844 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_2 = sat32(fdiv(-71684565 * \old(st->xhat_0) + 1958075 * \old(st->xhat_1) + 1737840755 * \old(st->xhat_2) + 237124621 * \old(st->xhat_3) + 51513 * \old(st->xi) + 125953024 * \old(in->y1) + 355371984 * \old(in->y2) + 51513 * \old(st->u_k) + 1149 * \old(st->xm_0) + 1301 * \old(st->xm_2) + 8192 * gs_2 + 1073741824, 31));
+        \let gs_3 = sat32(fdiv(125770136 * \old(st->ufb) + 1149904019 * uff + 117948492 * \old(st->xm_1) + 100355903 * \old(st->xm_3) + 536870912, 30));
+        \let xp_3 = sat32(fdiv(-408904420 * \old(st->xhat_0) + 25588110 * \old(st->xhat_1) - 505829059 * \old(st->xhat_2) + 1004637564 * \old(st->xhat_3) + 843909 * \old(st->xi) + 879391063 * \old(in->y1) + 35288687 * \old(in->y2) + 843909 * \old(st->u_k) + 25193 * \old(st->xm_0) + 28536 * \old(st->xm_2) + 131072 * gs_3 + 536870912, 30));
+        \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
+        \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
+        \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
+        \let u_next = clamp(v, -1342177280, 1342177280);
+        \let xhat_2_next = sat32(fdiv(1073741824 * xp_2 + 6488 * u_next - 6488 * v + 536870912, 30));
+        st->xhat_2 == xhat_2_next;
+    ensures xhat_3:
+        \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
+        \let gs_0 = sat32(fdiv(139391384 * \old(st->ufb) + 1274441755 * uff + 130722635 * \old(st->xm_1) + 111224721 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_0 = sat32(fdiv(-1014309528 * \old(st->xhat_0) + 113322392 * \old(st->xhat_1) + 63849263 * \old(st->xhat_2) + 489292 * \old(st->xhat_3) + 4980765 * \old(st->xi) + 2063030300 * \old(in->y1) - 39304590 * \old(in->y2) + 4980765 * \old(st->u_k) + 223369 * \old(st->xm_0) + 253010 * \old(st->xm_2) + 2097152 * gs_0 + 536870912, 30));
+        \let gs_1 = sat32(fdiv(119945706 * \old(st->ufb) + 1096651824 * uff + 112486283 * \old(st->xm_1) + 95708409 * \old(st->xm_3) + 536870912, 30));
+        \let xp_1 = sat32(fdiv(-1389951954 * \old(st->xhat_0) + 125314211 * \old(st->xhat_1) + 102922075 * \old(st->xhat_2) + 1667733 * \old(st->xhat_3) + 8411051 * \old(st->xi) + 1332832616 * \old(in->y1) - 47442428 * \old(in->y2) + 8411051 * \old(st->u_k) + 768834 * \old(st->xm_0) + 870857 * \old(st->xm_2) + 4194304 * gs_1 + 67108864, 27));
+        \let gs_2 = sat32(fdiv(183526928 * \old(st->ufb) + 1677968700 * uff + 172113389 * \old(st->xm_1) + 146441844 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_2 = sat32(fdiv(-71684565 * \old(st->xhat_0) + 1958075 * \old(st->xhat_1) + 1737840755 * \old(st->xhat_2) + 237124621 * \old(st->xhat_3) + 51513 * \old(st->xi) + 125953024 * \old(in->y1) + 355371984 * \old(in->y2) + 51513 * \old(st->u_k) + 1149 * \old(st->xm_0) + 1301 * \old(st->xm_2) + 8192 * gs_2 + 1073741824, 31));
+        \let gs_3 = sat32(fdiv(125770136 * \old(st->ufb) + 1149904019 * uff + 117948492 * \old(st->xm_1) + 100355903 * \old(st->xm_3) + 536870912, 30));
+        \let xp_3 = sat32(fdiv(-408904420 * \old(st->xhat_0) + 25588110 * \old(st->xhat_1) - 505829059 * \old(st->xhat_2) + 1004637564 * \old(st->xhat_3) + 843909 * \old(st->xi) + 879391063 * \old(in->y1) + 35288687 * \old(in->y2) + 843909 * \old(st->u_k) + 25193 * \old(st->xm_0) + 28536 * \old(st->xm_2) + 131072 * gs_3 + 536870912, 30));
+        \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
+        \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
+        \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
+        \let u_next = clamp(v, -1342177280, 1342177280);
+        \let xhat_3_next = sat32(fdiv(1073741824 * xp_3 + 284537 * u_next - 284537 * v + 536870912, 30));
+        st->xhat_3 == xhat_3_next;
+    ensures xi:
+        \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
+        st->xi == xi_next;
+    ensures u_k:
+        \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
+        \let gs_0 = sat32(fdiv(139391384 * \old(st->ufb) + 1274441755 * uff + 130722635 * \old(st->xm_1) + 111224721 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_0 = sat32(fdiv(-1014309528 * \old(st->xhat_0) + 113322392 * \old(st->xhat_1) + 63849263 * \old(st->xhat_2) + 489292 * \old(st->xhat_3) + 4980765 * \old(st->xi) + 2063030300 * \old(in->y1) - 39304590 * \old(in->y2) + 4980765 * \old(st->u_k) + 223369 * \old(st->xm_0) + 253010 * \old(st->xm_2) + 2097152 * gs_0 + 536870912, 30));
+        \let gs_1 = sat32(fdiv(119945706 * \old(st->ufb) + 1096651824 * uff + 112486283 * \old(st->xm_1) + 95708409 * \old(st->xm_3) + 536870912, 30));
+        \let xp_1 = sat32(fdiv(-1389951954 * \old(st->xhat_0) + 125314211 * \old(st->xhat_1) + 102922075 * \old(st->xhat_2) + 1667733 * \old(st->xhat_3) + 8411051 * \old(st->xi) + 1332832616 * \old(in->y1) - 47442428 * \old(in->y2) + 8411051 * \old(st->u_k) + 768834 * \old(st->xm_0) + 870857 * \old(st->xm_2) + 4194304 * gs_1 + 67108864, 27));
+        \let gs_2 = sat32(fdiv(183526928 * \old(st->ufb) + 1677968700 * uff + 172113389 * \old(st->xm_1) + 146441844 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_2 = sat32(fdiv(-71684565 * \old(st->xhat_0) + 1958075 * \old(st->xhat_1) + 1737840755 * \old(st->xhat_2) + 237124621 * \old(st->xhat_3) + 51513 * \old(st->xi) + 125953024 * \old(in->y1) + 355371984 * \old(in->y2) + 51513 * \old(st->u_k) + 1149 * \old(st->xm_0) + 1301 * \old(st->xm_2) + 8192 * gs_2 + 1073741824, 31));
+        \let gs_3 = sat32(fdiv(125770136 * \old(st->ufb) + 1149904019 * uff + 117948492 * \old(st->xm_1) + 100355903 * \old(st->xm_3) + 536870912, 30));
+        \let xp_3 = sat32(fdiv(-408904420 * \old(st->xhat_0) + 25588110 * \old(st->xhat_1) - 505829059 * \old(st->xhat_2) + 1004637564 * \old(st->xhat_3) + 843909 * \old(st->xi) + 879391063 * \old(in->y1) + 35288687 * \old(in->y2) + 843909 * \old(st->u_k) + 25193 * \old(st->xm_0) + 28536 * \old(st->xm_2) + 131072 * gs_3 + 536870912, 30));
+        \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
+        \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
+        \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
+        \let u_next = clamp(v, -1342177280, 1342177280);
+        \let u_k_next = u_next;
+        st->u_k == u_k_next;
+    ensures ufb:
+        \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
+        \let gs_0 = sat32(fdiv(139391384 * \old(st->ufb) + 1274441755 * uff + 130722635 * \old(st->xm_1) + 111224721 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_0 = sat32(fdiv(-1014309528 * \old(st->xhat_0) + 113322392 * \old(st->xhat_1) + 63849263 * \old(st->xhat_2) + 489292 * \old(st->xhat_3) + 4980765 * \old(st->xi) + 2063030300 * \old(in->y1) - 39304590 * \old(in->y2) + 4980765 * \old(st->u_k) + 223369 * \old(st->xm_0) + 253010 * \old(st->xm_2) + 2097152 * gs_0 + 536870912, 30));
+        \let gs_1 = sat32(fdiv(119945706 * \old(st->ufb) + 1096651824 * uff + 112486283 * \old(st->xm_1) + 95708409 * \old(st->xm_3) + 536870912, 30));
+        \let xp_1 = sat32(fdiv(-1389951954 * \old(st->xhat_0) + 125314211 * \old(st->xhat_1) + 102922075 * \old(st->xhat_2) + 1667733 * \old(st->xhat_3) + 8411051 * \old(st->xi) + 1332832616 * \old(in->y1) - 47442428 * \old(in->y2) + 8411051 * \old(st->u_k) + 768834 * \old(st->xm_0) + 870857 * \old(st->xm_2) + 4194304 * gs_1 + 67108864, 27));
+        \let gs_2 = sat32(fdiv(183526928 * \old(st->ufb) + 1677968700 * uff + 172113389 * \old(st->xm_1) + 146441844 * \old(st->xm_3) + 1073741824, 31));
+        \let xp_2 = sat32(fdiv(-71684565 * \old(st->xhat_0) + 1958075 * \old(st->xhat_1) + 1737840755 * \old(st->xhat_2) + 237124621 * \old(st->xhat_3) + 51513 * \old(st->xi) + 125953024 * \old(in->y1) + 355371984 * \old(in->y2) + 51513 * \old(st->u_k) + 1149 * \old(st->xm_0) + 1301 * \old(st->xm_2) + 8192 * gs_2 + 1073741824, 31));
+        \let gs_3 = sat32(fdiv(125770136 * \old(st->ufb) + 1149904019 * uff + 117948492 * \old(st->xm_1) + 100355903 * \old(st->xm_3) + 536870912, 30));
+        \let xp_3 = sat32(fdiv(-408904420 * \old(st->xhat_0) + 25588110 * \old(st->xhat_1) - 505829059 * \old(st->xhat_2) + 1004637564 * \old(st->xhat_3) + 843909 * \old(st->xi) + 879391063 * \old(in->y1) + 35288687 * \old(in->y2) + 843909 * \old(st->u_k) + 25193 * \old(st->xm_0) + 28536 * \old(st->xm_2) + 131072 * gs_3 + 536870912, 30));
+        \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
+        \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
+        \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
+        \let u_next = clamp(v, -1342177280, 1342177280);
+        \let ufb_next = sat32(fdiv(134217728 * ufb_lin + 1073741824 * u_next - 1073741824 * v + 67108864, 27));
+        st->ufb == ufb_next;
+    ensures xm_0:
+        \let dxm_0 = sat32(fdiv(-99490372 * \old(st->xm_0) + 1764647661 * \old(st->xm_1) + 99490372 * \old(in->r) + 1073741824, 31));
+        \let xm_0_next = sat32(fdiv(1073741824 * \old(st->xm_0) + 33554432 * dxm_0 + 536870912, 30));
+        st->xm_0 == xm_0_next;
+    ensures xm_1:
+        \let dxm_1 = sat32(fdiv(-900272818 * \old(st->xm_0) - 903689438 * \old(st->xm_1) + 900272818 * \old(in->r) + 536870912, 30));
+        \let xm_1_next = sat32(fdiv(1073741824 * \old(st->xm_1) + 134217728 * dxm_1 + 536870912, 30));
+        st->xm_1 == xm_1_next;
+    ensures xm_2:
+        \let dxm_2 = sat32(fdiv(383684845 * \old(st->xm_0) + 3437643 * \old(st->xm_1) - 383781573 * \old(st->xm_2) + 1749452742 * \old(st->xm_3) + 96728 * \old(in->r) + 1073741824, 31));
+        \let xm_2_next = sat32(fdiv(1073741824 * \old(st->xm_2) + 33554432 * dxm_2 + 536870912, 30));
+        st->xm_2 == xm_2_next;
+    ensures xm_3:
+        \let dxm_3 = sat32(fdiv(1626813501 * \old(st->xm_0) + 22069761 * \old(st->xm_1) - 1627650844 * \old(st->xm_2) - 867712938 * \old(st->xm_3) + 837343 * \old(in->r) + 134217728, 28));
+        \let xm_3_next = sat32(fdiv(1073741824 * \old(st->xm_3) + 67108864 * dxm_3 + 536870912, 30));
+        st->xm_3 == xm_3_next;
+*/
 void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_out *out)
 {
     /* [xhat; xihat]_{k+1} = Phi_E [xhat; xihat]_k + Gamma_E [y; u_k; u_fb; u_ff; x^m] (thesis 4.4),

@@ -200,6 +200,20 @@ void pfoh_lqg32_step(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, pfoh_lqg32_o
  * saturated to int32_t: for any argument values the sum stays below 2^63 (the largest
  * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
  */
+/*@ requires \valid(st);
+    assigns *st;
+    ensures xhat_0: st->xhat_0 == sat32(fdiv(-824187 * r + 1098068111 * y1 - 23502101 * y2 + 536870912, 30));
+    ensures xhat_1: st->xhat_1 == sat32(fdiv(373287385 * r + 1542016449 * y1 - 1915303834 * y2 + 8589934592, 34));
+    ensures xhat_2: st->xhat_2 == sat32(fdiv(-61685764 * r + 1809536429 * y1 + 399632983 * y2 + 1073741824, 31));
+    ensures xhat_3: st->xhat_3 == sat32(fdiv(-23429984 * r + 1247287018 * y1 - 1223857034 * y2 + 536870912, 30));
+    ensures xi: st->xi == sat32(fdiv(311199585 * r - 612919516 * y1 + 301719931 * y2 - 1073741824 * u0 + 536870912, 30));
+    ensures u_k: st->u_k == sat32(fdiv(-23011 * r + 58101 * y1 - 35090 * y2 + 1073741824 * u0 + 536870912, 30));
+    ensures ufb: st->ufb == sat32(fdiv(824581757 * r - 1736331379 * y1 + 911749622 * y2 + 134217728, 28));
+    ensures xm_0: st->xm_0 == sat32(fdiv(1238313243 * r - 415527625 * y1 + 250956206 * y2 + 536870912, 30));
+    ensures xm_1: st->xm_1 == sat32(fdiv(515661417 * r - 1301997426 * y1 + 786336009 * y2 + 2147483648, 32));
+    ensures xm_2: st->xm_2 == sat32(fdiv(1179289665 * r - 266498546 * y1 + 160950704 * y2 + 536870912, 30));
+    ensures xm_3: st->xm_3 == sat32(fdiv(734385556 * r - 1854255664 * y1 + 1119870108 * y2 + 68719476736, 37));
+*/
 static inline void pfoh_lqg32_init_at(pfoh_lqg32_state *st, int32_t r, int32_t y1, int32_t y2, int32_t u0)
 {
     int64_t acc;
@@ -257,6 +271,21 @@ static inline void pfoh_lqg32_init_at(pfoh_lqg32_state *st, int32_t r, int32_t y
  * plant is given (by an operator or another loop); the state follows it, so switching back to
  * pfoh_lqg32_step() at any period is bumpless. The same as pfoh_lqg32_init_at().
  */
+/*@ requires \valid(st) && \valid_read(in);
+    requires \separated(st, in);
+    assigns *st;
+    ensures xhat_0: st->xhat_0 == sat32(fdiv(-824187 * \old(in->r) + 1098068111 * \old(in->y1) - 23502101 * \old(in->y2) + 536870912, 30));
+    ensures xhat_1: st->xhat_1 == sat32(fdiv(373287385 * \old(in->r) + 1542016449 * \old(in->y1) - 1915303834 * \old(in->y2) + 8589934592, 34));
+    ensures xhat_2: st->xhat_2 == sat32(fdiv(-61685764 * \old(in->r) + 1809536429 * \old(in->y1) + 399632983 * \old(in->y2) + 1073741824, 31));
+    ensures xhat_3: st->xhat_3 == sat32(fdiv(-23429984 * \old(in->r) + 1247287018 * \old(in->y1) - 1223857034 * \old(in->y2) + 536870912, 30));
+    ensures xi: st->xi == sat32(fdiv(311199585 * \old(in->r) - 612919516 * \old(in->y1) + 301719931 * \old(in->y2) - 1073741824 * u_applied + 536870912, 30));
+    ensures u_k: st->u_k == sat32(fdiv(-23011 * \old(in->r) + 58101 * \old(in->y1) - 35090 * \old(in->y2) + 1073741824 * u_applied + 536870912, 30));
+    ensures ufb: st->ufb == sat32(fdiv(824581757 * \old(in->r) - 1736331379 * \old(in->y1) + 911749622 * \old(in->y2) + 134217728, 28));
+    ensures xm_0: st->xm_0 == sat32(fdiv(1238313243 * \old(in->r) - 415527625 * \old(in->y1) + 250956206 * \old(in->y2) + 536870912, 30));
+    ensures xm_1: st->xm_1 == sat32(fdiv(515661417 * \old(in->r) - 1301997426 * \old(in->y1) + 786336009 * \old(in->y2) + 2147483648, 32));
+    ensures xm_2: st->xm_2 == sat32(fdiv(1179289665 * \old(in->r) - 266498546 * \old(in->y1) + 160950704 * \old(in->y2) + 536870912, 30));
+    ensures xm_3: st->xm_3 == sat32(fdiv(734385556 * \old(in->r) - 1854255664 * \old(in->y1) + 1119870108 * \old(in->y2) + 68719476736, 37));
+*/
 static inline void pfoh_lqg32_track(pfoh_lqg32_state *st, const pfoh_lqg32_in *in, int32_t u_applied)
 {
     pfoh_lqg32_init_at(st, in->r, in->y1, in->y2, u_applied);
@@ -271,6 +300,11 @@ static inline void pfoh_lqg32_track(pfoh_lqg32_state *st, const pfoh_lqg32_in *i
  * [u_min, u_max] (the rounding of du could otherwise step past a limit by up to M/2 LSB).
  * A late call with j >= PFOH_LQG32_DAC_UPDATES returns the last slot's value; no j can overflow.
  */
+/*@ requires \valid_read(out);
+    assigns \nothing;
+    ensures \let slot = (j < 8 ? j : 7);
+        \result == clamp(sat32(out->u_start + fdiv((2 * slot + 1) * out->du, 1)), -1342177280, 1342177280);
+*/
 static inline int32_t pfoh_lqg32_ramp(const pfoh_lqg32_out *out, uint32_t j)
 {
     const int64_t slot = (int64_t)(j < PFOH_LQG32_DAC_UPDATES ? j : PFOH_LQG32_DAC_UPDATES - 1u);

@@ -4,6 +4,12 @@
  */
 #include "pi32.h"
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->I == 0;
+    ensures st->v_res == 0;
+    ensures st->I_res == 0;
+*/
 void pi32_reset(pi32_state *st)
 {
     st->I = 0; /* initial condition: 0 */
@@ -11,11 +17,40 @@ void pi32_reset(pi32_state *st)
     st->I_res = 0; /* initial condition: 0 */
 }
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->I == 0;
+    ensures st->v_res == 0;
+    ensures st->I_res == 0;
+*/
 void pi32_init(pi32_state *st)
 {
     pi32_reset(st);
 }
 
+/*@ requires \valid(st) && \valid_read(in) && \valid(out);
+    requires \separated(st, in, out);
+    assigns *st, *out;
+    ensures u:
+        \let v = sat32(fdiv(714181708 * \old(in->r) - 714181708 * \old(in->y) + 1073741824 * \old(st->I) + \old(st->I_res) + \old(st->v_res) + 536870912, 30));
+        \let u = clamp(v, -1342177280, 1342177280);
+        out->u == u;
+    ensures I:
+        \let v = sat32(fdiv(714181708 * \old(in->r) - 714181708 * \old(in->y) + 1073741824 * \old(st->I) + \old(st->I_res) + \old(st->v_res) + 536870912, 30));
+        \let u = clamp(v, -1342177280, 1342177280);
+        \let I_next = sat32(fdiv(1073741824 * \old(st->I) + 6284006 * \old(in->r) - 6284006 * \old(in->y) + 9447736 * u - 9447736 * v + \old(st->I_res) + 536870912, 30));
+        st->I == I_next;
+    ensures v_res:
+        \let v = sat32(fdiv(714181708 * \old(in->r) - 714181708 * \old(in->y) + 1073741824 * \old(st->I) + \old(st->I_res) + \old(st->v_res) + 536870912, 30));
+        \let v_res_next = sat32(714181708 * \old(in->r) - 714181708 * \old(in->y) + 1073741824 * \old(st->I) + \old(st->I_res) + \old(st->v_res) - 1073741824 * v);
+        st->v_res == v_res_next;
+    ensures I_res:
+        \let v = sat32(fdiv(714181708 * \old(in->r) - 714181708 * \old(in->y) + 1073741824 * \old(st->I) + \old(st->I_res) + \old(st->v_res) + 536870912, 30));
+        \let u = clamp(v, -1342177280, 1342177280);
+        \let I_next = sat32(fdiv(1073741824 * \old(st->I) + 6284006 * \old(in->r) - 6284006 * \old(in->y) + 9447736 * u - 9447736 * v + \old(st->I_res) + 536870912, 30));
+        \let I_res_next = sat32(1073741824 * \old(st->I) + 6284006 * \old(in->r) - 6284006 * \old(in->y) + 9447736 * u - 9447736 * v + \old(st->I_res) - 1073741824 * I_next);
+        st->I_res == I_res_next;
+*/
 void pi32_step(pi32_state *st, const pi32_in *in, pi32_out *out)
 {
     /* Discrete PI (Astrom & Hagglund): P = K (beta r - y), v = P + I, u = sat(v),

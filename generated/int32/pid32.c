@@ -4,17 +4,43 @@
  */
 #include "pid32.h"
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->I == 0;
+    ensures st->y_old == 0;
+*/
 void pid32_reset(pid32_state *st)
 {
     st->I = 0; /* initial condition: 0 */
     st->y_old = 0; /* initial condition: 0 */
 }
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->I == 0;
+    ensures st->y_old == 0;
+*/
 void pid32_init(pid32_state *st)
 {
     pid32_reset(st);
 }
 
+/*@ requires \valid(st) && \valid_read(in) && \valid(out);
+    requires \separated(st, in, out);
+    assigns *st, *out;
+    ensures u:
+        \let v = sat32(fdiv(-1076297614 * \old(in->y) + 915236341 * \old(st->y_old) + 134217728 * \old(st->I) + 67108864, 27));
+        \let u = clamp(v, -1342177280, 1342177280);
+        out->u == u;
+    ensures I:
+        \let v = sat32(fdiv(-1076297614 * \old(in->y) + 915236341 * \old(st->y_old) + 134217728 * \old(st->I) + 67108864, 27));
+        \let u = clamp(v, -1342177280, 1342177280);
+        \let I_next = sat32(fdiv(1073741824 * \old(st->I) + 18139653 * \old(in->r) - 36279306 * \old(in->y) + 75581888 * u - 75581888 * v + 536870912, 30));
+        st->I == I_next;
+    ensures y_old:
+        \let y_old_next = \old(in->y);
+        st->y_old == y_old_next;
+*/
 void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out)
 {
     /* Discrete PID (Astrom & Hagglund): backward-difference filtered derivative,

@@ -147,6 +147,11 @@ void pid32_step(pid32_state *st, const pid32_in *in, pid32_out *out);
  * saturated to int32_t: for any argument values the sum stays below 2^63 (the largest
  * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
  */
+/*@ requires \valid(st);
+    assigns *st;
+    ensures I: st->I == sat32(fdiv(1288490184 * y + 1073741824 * u0 + 536870912, 30));
+    ensures y_old: st->y_old == sat32(fdiv(1073741824 * y + 536870912, 30));
+*/
 static inline void pid32_init_at(pid32_state *st, int32_t r, int32_t y, int32_t u0)
 {
     int64_t acc;
@@ -164,6 +169,12 @@ static inline void pid32_init_at(pid32_state *st, int32_t r, int32_t y, int32_t 
  * plant is given (by an operator or another loop); the state follows it, so switching back to
  * pid32_step() at any period is bumpless. The same as pid32_init_at().
  */
+/*@ requires \valid(st) && \valid_read(in);
+    requires \separated(st, in);
+    assigns *st;
+    ensures I: st->I == sat32(fdiv(1288490184 * \old(in->y) + 1073741824 * u_applied + 536870912, 30));
+    ensures y_old: st->y_old == sat32(fdiv(1073741824 * \old(in->y) + 536870912, 30));
+*/
 static inline void pid32_track(pid32_state *st, const pid32_in *in, int32_t u_applied)
 {
     pid32_init_at(st, in->r, in->y, u_applied);

@@ -4,6 +4,18 @@
  */
 #include "zoh_lqg32.h"
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->xhat_0 == 0;
+    ensures st->xhat_1 == 0;
+    ensures st->xhat_2 == 0;
+    ensures st->xhat_3 == 0;
+    ensures st->xi == 0;
+    ensures st->xm_0 == 0;
+    ensures st->xm_1 == 0;
+    ensures st->xm_2 == 0;
+    ensures st->xm_3 == 0;
+*/
 void zoh_lqg32_reset(zoh_lqg32_state *st)
 {
     st->xhat_0 = 0; /* initial condition: 0 */
@@ -17,11 +29,65 @@ void zoh_lqg32_reset(zoh_lqg32_state *st)
     st->xm_3 = 0; /* initial condition: 0 */
 }
 
+/*@ requires \valid(st);
+    assigns *st;
+    ensures st->xhat_0 == 0;
+    ensures st->xhat_1 == 0;
+    ensures st->xhat_2 == 0;
+    ensures st->xhat_3 == 0;
+    ensures st->xi == 0;
+    ensures st->xm_0 == 0;
+    ensures st->xm_1 == 0;
+    ensures st->xm_2 == 0;
+    ensures st->xm_3 == 0;
+*/
 void zoh_lqg32_init(zoh_lqg32_state *st)
 {
     zoh_lqg32_reset(st);
 }
 
+/*@ requires \valid(st) && \valid_read(in) && \valid(out);
+    requires \separated(st, in, out);
+    assigns *st, *out;
+    ensures u:
+        \let u = clamp(sat32(fdiv(432846701 * \old(in->r) - 253631205 * \old(st->xm_0) - 192159629 * \old(st->xm_1) + 191237968 * \old(st->xm_2) + 83866263 * \old(st->xm_3) - 179215496 * \old(st->xhat_0) - 394976568 * \old(st->xhat_1) - 191237968 * \old(st->xhat_2) - 335465051 * \old(st->xhat_3) - 1073741824 * \old(st->xi) + 536870912, 30)), -1342177280, 1342177280);
+        out->u == u;
+    ensures xhat_0:
+        \let u = clamp(sat32(fdiv(432846701 * \old(in->r) - 253631205 * \old(st->xm_0) - 192159629 * \old(st->xm_1) + 191237968 * \old(st->xm_2) + 83866263 * \old(st->xm_3) - 179215496 * \old(st->xhat_0) - 394976568 * \old(st->xhat_1) - 191237968 * \old(st->xhat_2) - 335465051 * \old(st->xhat_3) - 1073741824 * \old(st->xi) + 536870912, 30)), -1342177280, 1342177280);
+        \let xhat_0_next = sat32(fdiv(-42795744 * \old(st->xhat_0) + 113840225 * \old(st->xhat_1) + 46140959 * \old(st->xhat_2) + 936151 * \old(st->xhat_3) + 7537423 * \old(st->xi) + 7537423 * u + 1091716809 * \old(in->y1) - 21320200 * \old(in->y2) + 536870912, 30));
+        st->xhat_0 == xhat_0_next;
+    ensures xhat_1:
+        \let u = clamp(sat32(fdiv(432846701 * \old(in->r) - 253631205 * \old(st->xm_0) - 192159629 * \old(st->xm_1) + 191237968 * \old(st->xm_2) + 83866263 * \old(st->xm_3) - 179215496 * \old(st->xhat_0) - 394976568 * \old(st->xhat_1) - 191237968 * \old(st->xhat_2) - 335465051 * \old(st->xhat_3) - 1073741824 * \old(st->xi) + 536870912, 30)), -1342177280, 1342177280);
+        \let xhat_1_next = sat32(fdiv(-1090994291 * \old(st->xhat_0) + 254193169 * \old(st->xhat_1) + 193284483 * \old(st->xhat_2) + 6411628 * \old(st->xhat_3) + 34422049 * \old(st->xi) + 34422049 * u + 978134434 * \old(in->y1) - 80424626 * \old(in->y2) + 134217728, 28));
+        st->xhat_1 == xhat_1_next;
+    ensures xhat_2:
+        \let u = clamp(sat32(fdiv(432846701 * \old(in->r) - 253631205 * \old(st->xm_0) - 192159629 * \old(st->xm_1) + 191237968 * \old(st->xm_2) + 83866263 * \old(st->xm_3) - 179215496 * \old(st->xhat_0) - 394976568 * \old(st->xhat_1) - 191237968 * \old(st->xhat_2) - 335465051 * \old(st->xhat_3) - 1073741824 * \old(st->xi) + 536870912, 30)), -1342177280, 1342177280);
+        \let xhat_2_next = sat32(fdiv(-86123751 * \old(st->xhat_0) + 1960738 * \old(st->xhat_1) + 1740207309 * \old(st->xhat_2) + 237126919 * \old(st->xhat_3) + 64662 * \old(st->xi) + 64662 * u + 140393240 * \old(in->y1) + 353006850 * \old(in->y2) + 1073741824, 31));
+        st->xhat_2 == xhat_2_next;
+    ensures xhat_3:
+        \let u = clamp(sat32(fdiv(432846701 * \old(in->r) - 253631205 * \old(st->xm_0) - 192159629 * \old(st->xm_1) + 191237968 * \old(st->xm_2) + 83866263 * \old(st->xm_3) - 179215496 * \old(st->xhat_0) - 394976568 * \old(st->xhat_1) - 191237968 * \old(st->xhat_2) - 335465051 * \old(st->xhat_3) - 1073741824 * \old(st->xi) + 536870912, 30)), -1342177280, 1342177280);
+        \let xhat_3_next = sat32(fdiv(-225417830 * \old(st->xhat_0) + 25646514 * \old(st->xhat_1) - 509797640 * \old(st->xhat_2) + 1004687963 * \old(st->xhat_3) + 1132262 * \old(st->xi) + 1132262 * u + 695927064 * \old(in->y1) + 39288406 * \old(in->y2) + 536870912, 30));
+        st->xhat_3 == xhat_3_next;
+    ensures xi:
+        \let xi_next = sat32(fdiv(-1037420135 * \old(st->xhat_0) + 90845291 * \old(st->xhat_2) + 134217728 * \old(st->xi) + 1037420135 * \old(in->y1) - 90845291 * \old(in->y2) + 67108864, 27));
+        st->xi == xi_next;
+    ensures xm_0:
+        \let dxm_0 = sat32(fdiv(-99490372 * \old(st->xm_0) + 1764647661 * \old(st->xm_1) + 99490372 * \old(in->r) + 1073741824, 31));
+        \let xm_0_next = sat32(fdiv(1073741824 * \old(st->xm_0) + 33554432 * dxm_0 + 536870912, 30));
+        st->xm_0 == xm_0_next;
+    ensures xm_1:
+        \let dxm_1 = sat32(fdiv(-900272818 * \old(st->xm_0) - 903689438 * \old(st->xm_1) + 900272818 * \old(in->r) + 536870912, 30));
+        \let xm_1_next = sat32(fdiv(1073741824 * \old(st->xm_1) + 134217728 * dxm_1 + 536870912, 30));
+        st->xm_1 == xm_1_next;
+    ensures xm_2:
+        \let dxm_2 = sat32(fdiv(383684845 * \old(st->xm_0) + 3437643 * \old(st->xm_1) - 383781573 * \old(st->xm_2) + 1749452742 * \old(st->xm_3) + 96728 * \old(in->r) + 1073741824, 31));
+        \let xm_2_next = sat32(fdiv(1073741824 * \old(st->xm_2) + 33554432 * dxm_2 + 536870912, 30));
+        st->xm_2 == xm_2_next;
+    ensures xm_3:
+        \let dxm_3 = sat32(fdiv(1626813501 * \old(st->xm_0) + 22069761 * \old(st->xm_1) - 1627650844 * \old(st->xm_2) - 867712938 * \old(st->xm_3) + 837343 * \old(in->r) + 134217728, 28));
+        \let xm_3_next = sat32(fdiv(1073741824 * \old(st->xm_3) + 67108864 * dxm_3 + 536870912, 30));
+        st->xm_3 == xm_3_next;
+*/
 void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *out)
 {
     /* u = u_ff + L (x^m - xhat) - xihat, then the Kalman predictor

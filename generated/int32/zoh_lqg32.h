@@ -172,6 +172,18 @@ void zoh_lqg32_step(zoh_lqg32_state *st, const zoh_lqg32_in *in, zoh_lqg32_out *
  * saturated to int32_t: for any argument values the sum stays below 2^63 (the largest
  * bound is noted per state), so nothing can overflow. Rounding residues start at 0.
  */
+/*@ requires \valid(st);
+    assigns *st;
+    ensures xhat_0: st->xhat_0 == sat32(fdiv(-1942039 * r + 1156935746 * y1 - 81251883 * y2 + 536870912, 30));
+    ensures xhat_1: st->xhat_1 == sat32(fdiv(119910275 * r + 1415798072 * y1 - 1535708347 * y2 + 2147483648, 32));
+    ensures xhat_2: st->xhat_2 == sat32(fdiv(-45254344 * r + 1905119185 * y1 + 287618807 * y2 + 1073741824, 31));
+    ensures xhat_3: st->xhat_3 == sat32(fdiv(-12199754 * r + 1262858947 * y1 - 1250659193 * y2 + 536870912, 30));
+    ensures xi: st->xi == sat32(fdiv(310658234 * r - 569124719 * y1 + 258466485 * y2 - 1073741824 * u0 + 536870912, 30));
+    ensures xm_0: st->xm_0 == sat32(fdiv(1267545979 * r - 1083784422 * y1 + 889980266 * y2 + 536870912, 30));
+    ensures xm_1: st->xm_1 == sat32(fdiv(359592537 * r - 2010900070 * y1 + 1651307533 * y2 + 1073741824, 31));
+    ensures xm_2: st->xm_2 == sat32(fdiv(1189292132 * r - 646176156 * y1 + 530625848 * y2 + 536870912, 30));
+    ensures xm_3: st->xm_3 == sat32(fdiv(362290064 * r - 2025985083 * y1 + 1663695019 * y2 + 34359738368, 36));
+*/
 static inline void zoh_lqg32_init_at(zoh_lqg32_state *st, int32_t r, int32_t y1, int32_t y2, int32_t u0)
 {
     int64_t acc;
@@ -220,6 +232,19 @@ static inline void zoh_lqg32_init_at(zoh_lqg32_state *st, int32_t r, int32_t y1,
  * plant is given (by an operator or another loop); the state follows it, so switching back to
  * zoh_lqg32_step() at any period is bumpless. The same as zoh_lqg32_init_at().
  */
+/*@ requires \valid(st) && \valid_read(in);
+    requires \separated(st, in);
+    assigns *st;
+    ensures xhat_0: st->xhat_0 == sat32(fdiv(-1942039 * \old(in->r) + 1156935746 * \old(in->y1) - 81251883 * \old(in->y2) + 536870912, 30));
+    ensures xhat_1: st->xhat_1 == sat32(fdiv(119910275 * \old(in->r) + 1415798072 * \old(in->y1) - 1535708347 * \old(in->y2) + 2147483648, 32));
+    ensures xhat_2: st->xhat_2 == sat32(fdiv(-45254344 * \old(in->r) + 1905119185 * \old(in->y1) + 287618807 * \old(in->y2) + 1073741824, 31));
+    ensures xhat_3: st->xhat_3 == sat32(fdiv(-12199754 * \old(in->r) + 1262858947 * \old(in->y1) - 1250659193 * \old(in->y2) + 536870912, 30));
+    ensures xi: st->xi == sat32(fdiv(310658234 * \old(in->r) - 569124719 * \old(in->y1) + 258466485 * \old(in->y2) - 1073741824 * u_applied + 536870912, 30));
+    ensures xm_0: st->xm_0 == sat32(fdiv(1267545979 * \old(in->r) - 1083784422 * \old(in->y1) + 889980266 * \old(in->y2) + 536870912, 30));
+    ensures xm_1: st->xm_1 == sat32(fdiv(359592537 * \old(in->r) - 2010900070 * \old(in->y1) + 1651307533 * \old(in->y2) + 1073741824, 31));
+    ensures xm_2: st->xm_2 == sat32(fdiv(1189292132 * \old(in->r) - 646176156 * \old(in->y1) + 530625848 * \old(in->y2) + 536870912, 30));
+    ensures xm_3: st->xm_3 == sat32(fdiv(362290064 * \old(in->r) - 2025985083 * \old(in->y1) + 1663695019 * \old(in->y2) + 34359738368, 36));
+*/
 static inline void zoh_lqg32_track(zoh_lqg32_state *st, const zoh_lqg32_in *in, int32_t u_applied)
 {
     zoh_lqg32_init_at(st, in->r, in->y1, in->y2, u_applied);

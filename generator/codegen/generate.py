@@ -4,6 +4,7 @@ Layout::
 
     DIR/manifest.json            config, per controller its plan digest and bounds, file hashes
     DIR/int32/ctrlgen_fixed.h    shared helpers
+    DIR/int32/ctrlgen_acsl.h     the logic functions and axioms of the contracts (Frama-C WP)
     DIR/int32/<prefix>.h, .c     pi32, pid32, zoh_lqg32, pfoh_lqg32 (or the config's [prefix])
     DIR/int32/CMakeLists.txt     the folder's controllers as a CMake library target
     DIR/int32/ctrlgen.mk         the same as a Makefile fragment
@@ -24,8 +25,9 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
+from ctrlgen.codegen.acsl import ACSL_HEADER
 from ctrlgen.codegen.outdir import sha256_bytes, stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
-from ctrlgen.codegen.render import HELPER_HEADER, ctrlgen_version, render, render_build_files, render_helper
+from ctrlgen.codegen.render import HELPER_HEADER, ctrlgen_version, render, render_acsl, render_build_files, render_helper
 from ctrlgen.config import Config
 from ctrlgen.design.designs import Design, design_all
 from ctrlgen.errors import ConfigError
@@ -73,6 +75,7 @@ def generate_files(
     entries = {}
     for word, folder in picked.items():
         files[f"{folder}/{HELPER_HEADER}"] = render_helper()
+        files[f"{folder}/{ACSL_HEADER}"] = render_acsl()
         prefixes = []
         for name in names:
             if progress is not None and (name, word) not in plans:

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, replace
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
+from ctrlgen.codegen.acsl import ACSL_HEADER, acsl_context, contracts
 from ctrlgen.codegen.templates import environment as _templates
 from ctrlgen.config import Config
 from ctrlgen.design.poles import format_poles
@@ -213,6 +214,7 @@ def context(plan: Plan) -> dict[str, Any]:
         "notes": list(plan.notes),
         "realization": plan.realization,
         "realization_lines": _realization_lines(plan),
+        "acsl": contracts(plan),
     }
 
 
@@ -446,6 +448,11 @@ def render_template(name: str, **ctx: Any) -> str:
 
 def render_helper() -> str:
     return _environment().get_template(f"{HELPER_HEADER}.j2").render(version=ctrlgen_version())
+
+
+def render_acsl() -> str:
+    """ctrlgen_acsl.h: the logic functions and axioms of the contracts (ctrlgen.codegen.acsl)."""
+    return _environment().get_template(f"{ACSL_HEADER}.j2").render(version=ctrlgen_version(), **acsl_context())
 
 
 BUILD_FILES = ("CMakeLists.txt", "ctrlgen.mk")
