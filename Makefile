@@ -39,22 +39,25 @@ bench-campaign: $(STAMP)
 	$(BIN)/ctrlgen campaign campaigns/monte_carlo.toml --out build/bench-campaign --jobs 2
 
 # report-full -- the review site with the longer analyses this machine can run beside it: Frama-C
-#                Eva, the MISRA check (cppcheck) and the Cortex-M cost (QEMU); each one whose tool
+#                Eva and WP, the MISRA check (cppcheck) and the Cortex-M cost (QEMU); each one whose tool
 #                is absent is skipped, and named
 EVIDENCE := build/evidence
 .PHONY: report-full
 report-full: $(STAMP)
 	mkdir -p $(EVIDENCE)
 	if command -v frama-c >/dev/null; then $(BIN)/python -m ctrlgen.sil.eva generated --json $(EVIDENCE)/eva.json; else echo "report-full: frama-c not installed: no Eva results"; fi
+	if command -v frama-c >/dev/null && command -v why3 >/dev/null; then $(BIN)/python -m ctrlgen.sil.wp generated --cache replay --json $(EVIDENCE)/wp.json; else echo "report-full: frama-c or why3 not installed: no WP results"; fi
 	if command -v cppcheck >/dev/null; then $(BIN)/python -m ctrlgen.sil.misra generated --json $(EVIDENCE)/misra.json; else echo "report-full: cppcheck not installed: no MISRA results"; fi
 	if command -v qemu-system-arm >/dev/null && command -v arm-none-eabi-gcc >/dev/null; then $(BIN)/python -m ctrlgen.sil.target --cost --json > $(EVIDENCE)/target.json.part && mv $(EVIDENCE)/target.json.part $(EVIDENCE)/target.json; else echo "report-full: qemu-system-arm or arm-none-eabi-gcc missing: no Cortex-M cost"; fi
 	args=""; \
-	for a in eva:--eva-json misra:--misra-json target:--target-json; do f=$(EVIDENCE)/$${a%%:*}.json; [ -f $$f ] && args="$$args $${a#*:} $$f"; done; \
+	for a in eva:--eva-json wp:--wp-json misra:--misra-json target:--target-json; do f=$(EVIDENCE)/$${a%%:*}.json; [ -f $$f ] && args="$$args $${a#*:} $$f"; done; \
 	$(BIN)/ctrlgen report $$args
 
 # target-setup -- cross toolchains and emulators for tests/test_target.py and python -m ctrlgen.sil.target,
-#                 Frama-C for tests/test_eva.py and python -m ctrlgen.sil.eva, clang for the second strict
+#                 Frama-C for tests/test_eva.py and python -m ctrlgen.sil.eva, with why3, z3 and cvc4 for
+#                 tests/test_wp.py and python -m ctrlgen.sil.wp, clang for the second strict
 #                 build, Chromium for the review report's browser test (Debian, as root)
 .PHONY: target-setup
 target-setup:
-	apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-avr avr-libc simavr frama-c-base clang chromium
+	apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-avr avr-libc simavr frama-c-base why3 z3 cvc4 clang chromium
+	why3 config detect

@@ -99,6 +99,7 @@ def add_commands(cmd) -> dict:
     rep.add_argument("--target-json", type=Path, metavar="FILE", help="the output of python -m ctrlgen.sil.target --cost --json")
     rep.add_argument("--eva-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.eva --json FILE")
     rep.add_argument("--misra-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.misra --json FILE")
+    rep.add_argument("--wp-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.wp --json FILE")
     rep.add_argument("--campaign", type=Path, metavar="DIR", help="a campaign folder (ctrlgen campaign FILE --out DIR)")
     return {"campaign": lambda args, state: _campaign(args), "report": _report_command, "simulate": _designed(_simulate_command), "plan": _designed(_plan), "sil": _designed(_sil), "robust": _designed(_robust_command), "run": _designed(_run_command)}
 
@@ -184,7 +185,7 @@ def _report(cfg, args: argparse.Namespace) -> int:
     """Write the review site; exit 1 if a check of the index fails."""
     from ctrlgen.sil.review.site import build_report
 
-    meta = build_report(args.config, args.out, args.generated, args.against, args.target_json, args.eva_json, args.misra_json, args.campaign, cfg=cfg)
+    meta = build_report(args.config, args.out, args.generated, args.against, args.target_json, args.eva_json, args.misra_json, args.campaign, cfg=cfg, wp_json=args.wp_json)
     sys.stdout.write(dumps({k: meta[k] for k in ("commit", "diff_clean", "rows", "seconds")}) if args.json else f"report: {args.out / 'index.html'} ({meta['seconds']:.1f} s)\n")
     return 0 if all(r.get("within_bounds", False) for r in meta["rows"]) and meta["thesis_rows_match"] else 1
 

@@ -1,5 +1,6 @@
 """Results of the longer analyses, shown in the report when given: Frama-C Eva
-(``python -m ctrlgen.sil.eva --json FILE``), the MISRA check (``python -m ctrlgen.sil.misra
+(``python -m ctrlgen.sil.eva --json FILE``), Frama-C WP (``python -m ctrlgen.sil.wp --json
+FILE``), the MISRA check (``python -m ctrlgen.sil.misra
 --json FILE``) and a campaign folder (``ctrlgen campaign FILE --out DIR``).
 
 Each analysis file records the sha256 of the manifest of the tree it analysed; a result about
@@ -22,6 +23,7 @@ from ctrlgen.sil.review.html import esc, num, table, verdict
 class Analyses:
     eva: dict[str, list[dict]] = field(default_factory=dict)  # prefix -> one row per machine model
     misra: dict[str, dict] = field(default_factory=dict)  # prefix -> {"required": n, "advisory": n, ...}
+    wp: dict[str, dict] = field(default_factory=dict)  # prefix (or "ctrlgen_fixed.h (int32)") -> its row
     campaign: dict | None = None  # the campaign's summary.json
     campaign_plots: list[str] = field(default_factory=list)  # paths relative to the site
     notes: list[str] = field(default_factory=list)  # stale or failed analyses, one line each
@@ -56,10 +58,12 @@ def _read(path: Path, flag: str) -> dict:
     return doc
 
 
-def load_analyses(manifest_sha: str, eva_json: Path | None = None, misra_json: Path | None = None, campaign: Path | None = None) -> Analyses:
+def load_analyses(
+    manifest_sha: str, eva_json: Path | None = None, misra_json: Path | None = None, campaign: Path | None = None, wp_json: Path | None = None
+) -> Analyses:
     """Read what was given; bad files are refused (ConfigError) before anything is written."""
     a = Analyses()
-    for tool, flag, path in (("Eva", "--eva-json", eva_json), ("MISRA", "--misra-json", misra_json)):
+    for tool, flag, path in (("Eva", "--eva-json", eva_json), ("MISRA", "--misra-json", misra_json), ("WP", "--wp-json", wp_json)):
         if path is None:
             continue
         doc = _read(path, flag)
@@ -72,6 +76,8 @@ def load_analyses(manifest_sha: str, eva_json: Path | None = None, misra_json: P
                 raise ConfigError(f"{flag} {path}: a row without 'controller'")
             if tool == "Eva":
                 a.eva.setdefault(row["controller"], []).append(row)
+            elif tool == "WP":
+                a.wp[row["controller"]] = row
             else:
                 a.misra[row["controller"]] = row
     if campaign is not None:
@@ -104,6 +110,9 @@ def index_cell(a: Analyses, prefix: str) -> str:
     if rows:
         alarms = sum(r["alarms"] for r in rows)
         parts.append(verdict(alarms == 0, f"Eva 0 alarms ({len(rows)} models)", f"Eva {alarms} alarms"))
+    w = a.wp.get(prefix)
+    if w:
+        parts.append(verdict(w["proved"] == w["goals"], f"WP {w['proved']}/{w['goals']} goals proved", f"WP {w['proved']}/{w['goals']} goals proved"))
     m = a.misra.get(prefix)
     if m:
         ok = m.get("mandatory", 1) == 0 and m.get("unjustified", 1) == 0
@@ -129,6 +138,9 @@ def controller_section(a: Analyses, prefix: str, name: str, word: int) -> str:
                  ", ".join(f"{esc(k)} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in r.get("broken_copies", {}).items())] for r in rows]
         out.append("<h3>Frama-C Eva</h3><p>Every input and state arbitrary; alarms also for signed downcasts and right shifts of negative values. "
                    "The broken copies show the analysis can fail.</p>" + table(["machine model", "alarms", "statements reached", "broken copies"], body, left=1))
+    w = a.wp.get(prefix)
+    if w:
+        out.append(_wp_section(a, w))
     m = a.misra.get(prefix)
     if m:
         body = [[esc(f["rule"]), esc(f.get("category", "")), str(f.get("count", 1)), esc(f.get("justification", ""))] for f in m.get("findings", [])]
@@ -145,6 +157,19 @@ def controller_section(a: Analyses, prefix: str, name: str, word: int) -> str:
                    + table(["criterion", "pass", "failing", "worst runs"], body, left=1)
                    + "".join(f"<p>median {esc(k)}: {num(v, '.4g')}</p>" for k, v in sorted(g.get("median", {}).items())))
     return ("<h2>Static analysis and campaign</h2>" + "".join(out)) if out else ""
+
+
+def _wp_section(a: Analyses, w: dict) -> str:
+    """The WP proof of one controller: goals per function, the helpers it rests on, the broken copies."""
+    body = [[esc(fn), f"{p}/{t}"] for fn, (p, t) in w.get("functions", {}).items()]
+    helpers = a.wp.get(f"ctrlgen_fixed.h (int{w.get('word')})")
+    rests = (f"The helpers of ctrlgen_fixed.h: {helpers['proved']}/{helpers['goals']} goals proved. " if helpers else "")
+    caught = ", ".join(f"{esc(k)} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in w.get("broken_copies", {}).items())
+    return ("<h3>Frama-C WP</h3><p>Each output and next state equals the plan's integer function of the old state and the inputs "
+            f"(the ACSL contracts), under the axioms of ctrlgen_acsl.h; runtime errors are Eva's. {rests}"
+            f"{w['seconds']} s.{(' Broken copies: ' + caught + '.') if caught else ''}</p>"
+            + table(["function", "goals proved"], body, left=1)
+            + "".join(f"<p>not proven: <code>{esc(g)}</code></p>" for g in w.get("unproved", [])))  # fmt: skip
 
 
 def campaign_page(a: Analyses) -> str:

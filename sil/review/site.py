@@ -94,6 +94,7 @@ def build_report(
     misra_json: Path | None = None,
     campaign: Path | None = None,
     cfg: Config | None = None,
+    wp_json: Path | None = None,
 ) -> dict:
     """Write the site into ``out``; returns the index's summary (also ``out/report.json``).
     ``cfg``: the config ``config`` holds, when the caller has loaded it already."""
@@ -106,7 +107,7 @@ def build_report(
     phases = {"design": time.perf_counter() - t0}
     files, plans = generate_files(cfg, d)
     phases["plans"] = time.perf_counter() - t0
-    analyses = load_analyses(_sha_bytes(files["manifest.json"].encode()), eva_json, misra_json, campaign)
+    analyses = load_analyses(_sha_bytes(files["manifest.json"].encode()), eva_json, misra_json, campaign, wp_json)
     copy_campaign_plots(analyses, campaign, out)
     fresh_files = {rel for rel, text in files.items() if (generated / rel).is_file() and (generated / rel).read_bytes() == text.encode()}
     fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
@@ -272,6 +273,7 @@ def _analysis_row(a: Analyses, prefix: str, name: str, word: int) -> dict:
     return {
         "eva_alarms": sum(r["alarms"] for r in eva) if eva else None,
         "misra_required": misra.get("required") if misra else None,
+        "wp_goals": [a.wp[prefix]["proved"], a.wp[prefix]["goals"]] if prefix in a.wp else None,
         "static_html": index_cell(a, prefix),
         "campaign_html": campaign_cell(a, name, word),
     }

@@ -1,0 +1,97 @@
+"""Frama-C WP on the generated C (python -m ctrlgen.sil.wp): the contracts of ctrlgen_fixed.h and
+of every controller proven with z3 and cvc4 (replayed from the committed proof cache), broken
+copies not proven, and every axiom of ctrlgen_acsl.h checked by z3 at each width."""
+
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+from ctrlgen.codegen.acsl import FACTS, Fact
+from ctrlgen.sil import wp
+from ctrlgen.sil.wp_axioms import cases, check, smt_query
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERATED = ROOT / "generated"
+CASES = wp.controllers(GENERATED)
+missing = wp.missing_tools()
+needs_wp = pytest.mark.skipif(bool(missing), reason=f"{', '.join(missing)} not installed (make target-setup installs them)")
+needs_z3 = pytest.mark.skipif(shutil.which("z3") is None, reason="z3 not installed (make target-setup installs it)")
+SMALL = [c for c in CASES if c[1] in ("pi32", "pi16")]
+
+
+def test_every_function_has_a_contract():
+    for folder, prefix, _ in CASES:
+        names = wp.functions(folder, prefix)
+        assert names[:5] == [f"{prefix}_{f}" for f in ("step", "reset", "init", "init_at", "track")], prefix
+        assert (f"{prefix}_ramp" in names) == prefix.startswith("pfoh"), prefix
+    header = (GENERATED / "int32" / "ctrlgen_fixed.h").read_text()
+    assert set(wp.helper_contracts(header)) >= set(wp.PER_SHIFT)
+
+
+def test_contract_holds_the_plans_integers():
+    src = (GENERATED / "int32" / "pi32.c").read_text()
+    contract = src[src.rindex("/*@", 0, src.index("void pi32_step(")) :]
+    for c in re.findall(r"INT32_C\((\d+)\)", src[src.index("void pi32_step(") :]):
+        assert c in contract or c == "1", c
+
+
+def test_wrappers_instantiate_the_helper_contracts():
+    header = (GENERATED / "int32" / "ctrlgen_fixed.h").read_text()
+    calls = wp.constant_calls([p.read_text() for p in (GENERATED / "int32").glob("*.c")])
+    assert (30,) in calls["ctrlgen_shift_sat_i32"] and (30, 30) in calls["ctrlgen_pow2_half_i64"]
+    text, names = wp.wrappers(header, {"ctrlgen_shift_sat_i32": {(30,)}})
+    assert names == ["ctrlgen_shift_sat_i32_30"] and "sat32(fdiv(x, 30))" in text and "ctrlgen_shift_sat_i32(x, 30u)" in text
+
+
+@pytest.mark.parametrize("folder, prefix, word", CASES, ids=[c[1] for c in CASES])
+def test_broken_copies_differ_where_intended(folder, prefix, word):
+    src = (folder / f"{prefix}.c").read_text()
+    at = src.index(f"void {prefix}_step(")
+    contract = src[src.rindex("/*@", 0, at) : at]
+    for kind in wp.kinds(src, prefix):
+        text, var = wp.broken(src, prefix, kind)
+        assert text != src and text[:at] == src[:at], kind
+        assert wp.failing_property(contract, var)
+    assert ("residue" in wp.kinds(src, prefix)) == bool(re.search(r"st->\w+_res\b", src))
+
+
+def test_goal_lines_are_counted_per_function():
+    log = "[wp] [Qed] Goal typed_pi32_init_at_ensures_I : Valid\n[wp] [Qed] Goal typed_pi32_init_ensures : Valid\n[wp] [Failed] Goal typed_pi32_init_at_assigns : Unknown\n"
+    goals, unproved = wp.count_goals(log, ["pi32_init", "pi32_init_at"])
+    assert goals == {"pi32_init": [1, 1], "pi32_init_at": [1, 2]} and unproved == ["pi32_init_at_assigns"]
+
+
+@needs_z3
+@pytest.mark.parametrize("fact, width", cases(), ids=[f"{f.name}-{w}" for f, w in cases()])
+def test_axiom_holds_at_its_width(fact, width):
+    assert check(fact, width) == "unsat", smt_query(fact, width)
+
+
+@needs_z3
+def test_a_false_fact_is_refuted():
+    wrong = Fact("lsr_wrong", ("x", "n"), "0 <= n ==> (x >> n) == x / (1 << n)", (16,))  # false for negative x
+    assert check(wrong, 16) == "sat"
+    assert len({f.name for f in FACTS}) == len(FACTS)
+
+
+@needs_wp
+@pytest.mark.parametrize("folder", sorted({c[0] for c in CASES}), ids=lambda f: f.name)
+def test_helpers_proven(folder):
+    r = wp.prove_helpers(folder, cache="replay")
+    assert r.total > 0 and not r.unproved, r.unproved
+
+
+@needs_wp
+@pytest.mark.parametrize("folder, prefix, word", CASES, ids=[c[1] for c in CASES])
+def test_controller_proven(folder, prefix, word):
+    r = wp.prove_controller(folder, prefix, cache="replay")
+    assert r.total > 0 and not r.unproved, r.unproved
+
+
+@needs_wp
+@pytest.mark.parametrize("folder, prefix, word", SMALL, ids=[c[1] for c in SMALL])
+def test_every_broken_copy_fails(folder, prefix, word):
+    src = (folder / f"{prefix}.c").read_text()
+    for kind in wp.kinds(src, prefix):
+        assert wp.prove_broken(folder, prefix, kind, cache="replay").unproved, kind
