@@ -113,6 +113,7 @@ def build_report(
     made: MainJob | None = None,
     extra: Path | None = None,
     flag: str = "--out",
+    wp_json: Path | None = None,
 ) -> dict:
     """Write the site into ``out``; returns the index's summary (also ``out/report.json``).
     ``cfg``: the config ``config`` holds, when the caller has loaded it already; ``made``: the
@@ -126,7 +127,7 @@ def build_report(
     check_replaceable(out, flag)
     stage = Path(tempfile.mkdtemp(prefix="ctrlgen-report-"))
     try:
-        meta = _build(config, stage, generated, against, target_json, eva_json, misra_json, campaign, cfg, made)
+        meta = _build(config, stage, generated, against, target_json, eva_json, misra_json, campaign, cfg, made, wp_json)
         files = _tree(stage) | (_tree(extra) if extra is not None else {})
         files[MANIFEST] = json.dumps({"generator": f"ctrlgen {ctrlgen_version()}", "files": {r: _sha_bytes(b) for r, b in sorted(files.items())}}, indent=1) + "\n"
         write_tree(files, out, flag)
@@ -140,7 +141,7 @@ def _tree(folder: Path) -> dict[str, bytes]:
     return {rel: read_nofollow(folder / rel) for rel, kind in walk(folder) if kind == "file"}
 
 
-def _build(config, out, generated, against, target_json, eva_json, misra_json, campaign, cfg, made) -> dict:
+def _build(config, out, generated, against, target_json, eva_json, misra_json, campaign, cfg, made, wp_json) -> dict:
     t0 = time.perf_counter()
     cfg = load_config(config) if cfg is None else cfg
     if against is not None and not against.is_dir():
@@ -150,7 +151,7 @@ def _build(config, out, generated, against, target_json, eva_json, misra_json, c
     phases = {"design": time.perf_counter() - t0}
     files, plans = (made.files, made.plans) if made is not None else generate_files(cfg, d)
     phases["plans"] = time.perf_counter() - t0
-    analyses = load_analyses(_sha_bytes(files["manifest.json"].encode()), eva_json, misra_json, campaign)
+    analyses = load_analyses(_sha_bytes(files["manifest.json"].encode()), eva_json, misra_json, campaign, wp_json)
     copy_campaign_plots(analyses, campaign, out)
     fresh_files = {rel for rel, text in files.items() if _same(generated / rel, text)}
     fresh = {job for job in plans if all(f"int{job[1]}/{n}" in fresh_files for n in _c_names(job))}
@@ -356,6 +357,7 @@ def _analysis_row(a: Analyses, prefix: str, name: str, word: int) -> dict:
     return {
         "eva_alarms": sum(r["alarms"] for r in eva) if eva else None,
         "misra_required": misra.get("required") if misra else None,
+        "wp_goals": [a.wp[prefix]["proved"], a.wp[prefix]["goals"]] if prefix in a.wp else None,
         "static_html": index_cell(a, prefix),
         "campaign_html": campaign_cell(a, name, word),
     }
