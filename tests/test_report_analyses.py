@@ -52,7 +52,9 @@ def site(tmp_path_factory):
         {"controller": "pi32", "word": 32, "machdep": "x86_32", "alarms": 2, "reached": 40, "statements": 41, "broken_copies": {"shift": 0}},
     ]}
     (d / "eva.json").write_text(json.dumps(eva))
-    stale = {**eva, "generated": "0" * 64}
+    stale = {"tool": "cppcheck misra", "generated": "0" * 64, "ok": True, "rows": [
+        {"controller": "pid16", "mandatory": 0, "required": 3, "advisory": 1, "unjustified": 0, "findings": []},
+    ]}  # fmt: skip
     (d / "misra.json").write_text(json.dumps(stale))
     out = d / "site"
     assert main(["report", "--out", str(out), "--eva-json", str(d / "eva.json"), "--misra-json", str(d / "misra.json"),
@@ -106,5 +108,5 @@ def test_unreadable_analysis_is_refused_before_anything_is_written(tmp_path, cap
     bad.write_text("{not json")
     assert main(["report", "--out", str(tmp_path / "site"), "--eva-json", str(bad)]) == 2
     err = capsys.readouterr().err
-    assert re.fullmatch(rf"ctrlgen: error: --eva-json {re.escape(str(bad))}: not a readable JSON file \(.*\)\n", err)
+    assert re.fullmatch(rf"ctrlgen: error: --eva-json {re.escape(str(bad))}: not valid JSON: [^\n]*\n", err)
     assert not (tmp_path / "site").exists()
