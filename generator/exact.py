@@ -8,7 +8,8 @@ coefficient or a printed digit. Every float the design stage hands on is therefo
 here:
 
 * products and sums exactly (integer arithmetic on the doubles' mantissas), rounded once;
-* ``expm``, solves, symmetric least squares, polynomial roots and the discrete Riccati equation in
+* ``expm`` in integers (a fixed-point Taylor series with scaling and squaring);
+* solves, symmetric least squares, polynomial roots and the discrete Riccati equation in
   mpmath at :data:`PREC` bits, the Riccati equation by Newton's method (Hewer's iteration)
   started from scipy's double-precision solution;
 
@@ -84,11 +85,45 @@ def _np(M: mpmath.matrix, shape: tuple[int, ...]) -> np.ndarray:
     return np.array([[float(M[i, j]) for j in range(M.cols)] for i in range(M.rows)], dtype=float).reshape(shape)
 
 
+_W = PREC + 64
+"""Fraction bits of :func:`expm`'s fixed-point integers (the squarings spend some)."""
+
+
+def _fixed(M: np.ndarray) -> np.ndarray:
+    """round(M * 2**_W) as an object array of Python ints (exact where M's bits allow)."""
+    N, e = _split(M)
+    sh = e + _W
+    if sh >= 0:
+        return N * (1 << sh)
+    return (N + (1 << (-sh - 1))) >> -sh
+
+
+def _rescale(P: np.ndarray) -> np.ndarray:
+    """A product of two fixed-point matrices back to _W fraction bits, rounded."""
+    return (P + (1 << (_W - 1))) >> _W
+
+
 def expm(M: np.ndarray) -> np.ndarray:
-    """The matrix exponential, rounded from PREC bits."""
+    """The matrix exponential: scaling and squaring of a Taylor series, in integers with _W
+    fraction bits (Python's integers: the same on every machine), rounded once to doubles."""
     M = np.asarray(M, dtype=float)
-    with mpmath.workprec(PREC):
-        return _np(mpmath.expm(_mp(M)), M.shape)
+    if not np.all(np.isfinite(M)):
+        raise ValueError("exact: matrix entries must be finite")
+    n = M.shape[0]
+    norm = float(np.max(np.sum(np.abs(M), axis=1))) if M.size else 0.0
+    s = max(0, int(np.ceil(np.log2(norm))) + 1) if norm > 0 else 0  # ||M / 2^s|| <= 1/2
+    A = _fixed(np.ldexp(M, -s))
+    one = np.diag([1 << _W] * n).astype(object)
+    K, term = 1, 0.5  # terms until (1/2)^K / K! < 2^-(_W + 8)
+    while term >= 2.0 ** -(_W + 8):
+        K += 1
+        term *= 0.5 / K
+    T = one.copy()
+    for k in range(K, 0, -1):  # Horner: T = I + A T / k
+        T = one + (_rescale(A @ T) + k // 2) // k
+    for _ in range(s):
+        T = _rescale(T @ T)
+    return np.array([_to_float(int(t), -_W) for t in T.flat], dtype=float).reshape(M.shape)
 
 
 def solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:

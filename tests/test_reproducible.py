@@ -168,3 +168,16 @@ def test_a_coefficient_near_a_rounding_tie_is_named(plans32_16):
     tied = dataclasses.replace(plan, assigns=tuple(assigns))
     assert tied.near_ties() == (f"{a.target}: {t.source} = {t.coef}",)
     assert any(f.startswith(f"near a rounding tie (within {TIE:g} LSB") for f in tied.facts())
+
+
+@pytest.mark.parametrize("n, scale", [(2, 0.01), (4, 1.0), (8, 5.0), (10, 40.0)])
+def test_expm_is_the_exponential_rounded_once(n, scale):
+    """The integer Taylor series with scaling and squaring against mpmath at 256 bits: the
+    doubles nearest to the exponential, entry for entry."""
+    import mpmath
+
+    M = np.random.default_rng(n).standard_normal((n, n)) * scale
+    with mpmath.workprec(256):
+        ref = np.array(mpmath.expm(mpmath.matrix(M.tolist())).tolist(), dtype=float)
+    assert np.array_equal(exact.expm(M), ref)
+    assert np.array_equal(exact.expm(np.zeros((3, 3))), np.eye(3))
