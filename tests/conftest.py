@@ -57,9 +57,57 @@ def _builds_beyond_one_per_word(made: list[tuple[str, str]]) -> list[str]:
     return extra
 
 
-# Tests that run longest (seconds of CPU on 2 cores, one BLAS thread), scheduled first.
-# Anything marked slow and not named here comes right after them.
-HEAVY = {}
+# Tests that run longest (seconds on 2 cores, one BLAS thread, `--durations=0` of a full run),
+# scheduled first, longest first. Anything marked slow and not named here comes right after them.
+HEAVY = {
+    "tests/test_sil.py::test_other_plant_generates_c_that_passes_sil": 23,
+    "tests/test_campaign.py::test_kill_and_rerun_gives_the_uninterrupted_summary": 21,
+    "tests/test_sil.py::test_sanitizer_run_is_clean": 18,
+    "tests/test_robust.py::test_stability_region_zoh_soft_spring_and_16_bits_agree": 17,
+    "tests/test_misra.py::test_generated_code_has_only_justified_findings": 16,
+    "tests/test_campaign.py::test_campaign_matrix_and_stability_from_eigenvalues": 16,
+    "tests/test_report.py::test_index_records_version_commit_and_digests": 14,
+    "tests/test_robust.py::test_ctrlgen_robust_json": 13,
+    "tests/test_sil.py::test_pfoh_staircase_approaches_the_ideal_hold": 12,
+    "tests/test_sil.py::test_pfoh_anti_windup_state_does_not_saturate_at_the_limits": 12,
+    "tests/test_campaign.py::test_ctrl_c_stops_at_once_keeps_the_finished_runs_and_resumes": 12,
+    "tests/test_scenario_file.py::test_scenario_effects_run_through_ctrlgen_sil": 11,
+    "tests/test_cli.py::test_simulate_json_and_plots": 11,
+    "tests/test_cache.py::test_evidence_stored_parallel_and_serial_is_the_same": 10,
+    "tests/test_report.py::test_site_in_headless_chromium": 10,
+    "tests/test_sil.py::test_ramp_stays_inside_the_limits": 9,
+    "tests/test_package.py::test_generate_and_sil_from_an_empty_folder": 9,
+    "tests/test_report_analyses.py::test_eva_rows_appear_for_their_controllers": 7,
+    "tests/test_eva.py::test_eva_no_alarm_and_every_broken_copy_caught[pfoh_lqg16-x86_16]": 7,
+    "tests/test_cache.py::test_evidence_of_another_plan_is_recomputed": 7,
+    "tests/test_scenario_file.py::test_saturating_step_anti_windup_matches_the_float_controller": 6,
+    "tests/test_plan.py::test_power_of_two_limits_fit_their_format[16.0]": 6,
+    "tests/test_hostile.py::test_accepted_signals_give_strict_c_or_a_one_line_refusal": 6,
+    "tests/test_simulation.py::test_other_plant_designs_and_simulates_without_code_changes": 5,
+    "tests/test_offset.py::test_other_plant_offset_free_and_large_load": 5,
+    "tests/test_plan.py::test_power_of_two_limits_fit_their_format[4.0]": 5,
+    "tests/test_sil.py::test_sil_metrics_match_the_float_simulation": 5,
+    "tests/test_effects.py::test_bumper_stops_the_mass_at_its_limit_at_the_contact_time": 5,
+    "tests/test_target.py::test_cli_prints_the_table": 5,
+    "tests/test_cache.py::test_plans_in_parallel_are_the_serial_plans": 5,
+    "tests/test_package.py::test_wheel_carries_the_templates_and_one_package": 5,
+    "tests/test_prefix.py::test_generate_one_controller_one_word": 5,
+    "tests/test_plan.py::test_unstable_quantized_loop_is_refused": 4,
+    "tests/test_plan.py::test_power_of_two_limits_fit_their_format[8.0]": 4,
+    "tests/test_eva.py::test_eva_no_alarm_and_every_broken_copy_caught[pfoh_lqg32-x86_32]": 4,
+    "tests/test_eva.py::test_eva_no_alarm_and_every_broken_copy_caught[zoh_lqg16-x86_16]": 4,
+    "tests/test_sil.py::test_sil_says_when_a_scenario_exceeds_the_declared_signals": 4,
+    "tests/test_cli_hygiene.py::test_closed_and_full_stdout_are_one_line": 4,
+    "tests/test_sil.py::test_sil_cli_json": 3,
+    "tests/test_cli.py::test_console_script_and_usage_errors": 3,
+    "tests/test_cache.py::test_a_stored_plan_is_the_plan": 3,
+    "tests/test_codegen.py::test_objects_define_only_prefixed_text_and_no_data": 3,
+    "tests/test_handoff.py::test_render_and_sil_from_a_plan_read_back[None-pfoh_lqg-16]": 3,
+    "tests/test_hostile.py::test_edge_signals_that_broke_the_strict_build[signals1-pi-Q20.-5]": 3,
+    "tests/test_sil_faults.py::test_tampered_c_is_one_line_naming_controller_and_step[loop]": 3,
+    "tests/test_firmware.py::test_firmware_prints_the_sil_trajectory[pfoh_lqg32]": 3,
+    "tests/test_eva.py::test_eva_no_alarm_and_every_broken_copy_caught[zoh_lqg32-x86_32]": 3,
+}
 
 
 def pytest_collection_modifyitems(config, items):
