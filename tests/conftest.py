@@ -180,23 +180,36 @@ def built(plans32_16):
 
 
 def pytest_configure(config):
-    if hasattr(config, "workerinput"):  # a pytest-xdist worker: the controller's folder
+    from ctrlgen import cache
+
+    if hasattr(config, "workerinput"):  # a pytest-xdist worker: the controller's folders
         folder = config.workerinput.get("ctrlgen_memo")
         suite_memo.share(Path(folder) if folder else None)
-    elif suite_memo.MEMOS and getattr(config.option, "numprocesses", None):
+        os.environ[cache.ENV] = config.workerinput["ctrlgen_cache"]
+        return
+    if suite_memo.MEMOS and getattr(config.option, "numprocesses", None):
         config._memo_folder = Path(tempfile.mkdtemp(prefix="ctrlgen-test-memo-"))
+    if cache.ENV not in os.environ:
+        # the run's own result cache: a test that patches the planner cannot leave an entry in
+        # the user's, and no test passes on what an earlier run stored
+        config._cache_folder = Path(tempfile.mkdtemp(prefix="ctrlgen-test-cache-"))
+        os.environ[cache.ENV] = str(config._cache_folder)
 
 
 def pytest_unconfigure(config):
-    folder = getattr(config, "_memo_folder", None)
-    if folder is not None:
-        shutil.rmtree(folder, ignore_errors=True)
+    for name in ("_memo_folder", "_cache_folder"):
+        folder = getattr(config, name, None)
+        if folder is not None:
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.hookimpl(optionalhook=True)
 def pytest_configure_node(node):
+    from ctrlgen import cache
+
     folder = getattr(node.config, "_memo_folder", None)
     node.workerinput["ctrlgen_memo"] = str(folder) if folder else ""
+    node.workerinput["ctrlgen_cache"] = os.environ[cache.ENV]
 
 
 def pytest_sessionfinish(session):

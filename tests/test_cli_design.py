@@ -35,7 +35,7 @@ def test_report_reads_its_config_once(monkeypatch, tmp_path, capsys):
         loads.append(path)
         return load_config(path)
 
-    def site(config, out, *args, cfg=None):
+    def site(config, out, *args, cfg=None, **_):
         seen.append((config, cfg))
         return {"commit": "", "diff_clean": True, "rows": [{"within_bounds": True}], "seconds": 0.0, "thesis_rows_match": True}
 

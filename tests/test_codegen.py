@@ -34,7 +34,7 @@ def strip_comments(text: str) -> str:
 def test_generated_tree_is_fresh(thesis_tree):
     files, _ = thesis_tree
     assert stale_files(files, GENERATED) == []
-    assert len(files) == 2 * (2 * len(CONTROLLERS) + 3) + 1  # per word the .c/.h pairs, helper, CMake, make; manifest
+    assert len(files) == 2 * (2 * len(CONTROLLERS) + 4) + 1  # per word the .c/.h pairs, helpers, ACSL logic, CMake, make; manifest
 
 
 @pytest.mark.slow

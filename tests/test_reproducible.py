@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
-from ctrlgen import exact
+from ctrlgen import cache, exact
 from ctrlgen.codegen.generate import generate_files
 from ctrlgen.config import Config
 from ctrlgen.design.designs import design_all
@@ -64,6 +64,7 @@ KERNELS = [
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_bytes_survive_kernel_noise(seed, monkeypatch):
+    monkeypatch.setenv(cache.ENV, "off")  # every plan computed under the noise, none stored
     rng = np.random.default_rng(seed)
     for module, name in KERNELS:
         monkeypatch.setattr(module, name, _perturbed(getattr(module, name), rng))
@@ -108,7 +109,7 @@ def test_generate_check_under_other_kernels(env):
         pytest.skip("numpy is not linked to OpenBLAS: its kernels cannot be switched")
     run = subprocess.run(
         [str(Path(sys.executable).parent / "ctrlgen"), "generate", "--check", "--out", str(GENERATED)],
-        env=os.environ | env,
+        env=os.environ | env | {cache.ENV: "off"},  # planned under that kernel, not read back
         capture_output=True,
         text=True,
         timeout=600,
