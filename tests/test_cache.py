@@ -211,6 +211,7 @@ def test_a_stored_plan_is_the_plan(design, own_cache):
     assert cache.stats["plan miss"] == 2 and len(_entries(own_cache, "plan")) == 2
 
 
+@pytest.mark.slow
 def test_plans_in_parallel_are_the_serial_plans(design, monkeypatch):
     monkeypatch.setenv(cache.ENV, "off")
     jobs = [("pi", 32), ("pid", 32), ("pi", 16), ("pid", 16)]
@@ -233,6 +234,7 @@ def _same_evidence(a, b) -> None:
             assert fingerprint(getattr(a, f.name)) == fingerprint(getattr(b, f.name)), f.name
 
 
+@pytest.mark.slow
 def test_evidence_stored_parallel_and_serial_is_the_same(design, monkeypatch, own_cache):
     from ctrlgen.sil.evidence import PARTS, evidence
 
@@ -252,6 +254,7 @@ def test_evidence_stored_parallel_and_serial_is_the_same(design, monkeypatch, ow
     assert first[("pi", 32)]["sil"].result["within_bounds"]
 
 
+@pytest.mark.slow
 def test_evidence_of_another_plan_is_recomputed(design, own_cache):
     from ctrlgen.sil.evidence import evidence
 
@@ -267,6 +270,7 @@ def test_evidence_of_another_plan_is_recomputed(design, own_cache):
     assert cache.stats["sil bad"] == 1 and cache.stats["sil hit"] == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, status, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
 def test_a_signal_stops_the_parallel_plans_in_one_line(tmp_path, sig, status, word):
     """Ctrl-C or SIGTERM while the workers plan: one line, the exit status, no worker left."""

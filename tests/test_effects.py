@@ -137,6 +137,7 @@ def test_dropout_holds_the_last_value_and_spikes_add_the_impulse_response(nomina
     assert np.abs(ir).max() > 1e-3
 
 
+@pytest.mark.slow
 def test_stuck_sensor_drives_the_state_feedback_off_as_the_float_controller_does(nominal, built):
     """y1 stuck for 2 s: the estimator takes mass 1 for still, and the loop (unstable while the
     sensor is stuck) runs off by thousands of times its nominal deviation; the generated C does

@@ -92,6 +92,7 @@ def test_campaign_out_on_a_users_folder_is_refused_and_left_as_it_was(tmp_path, 
     assert snapshot(mine) == before
 
 
+@pytest.mark.slow
 def test_campaign_folder_edited_summary_is_refused_by_name(tmp_path, capsys, camp):
     out = tmp_path / "out"
     assert cli(capsys, "campaign", camp, "--out", out, "--quiet")[0] == 0
@@ -152,6 +153,7 @@ def test_colliding_c_names_are_refused_naming_both(tmp_path, capsys, raw, both):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_failed_campaign_leaves_no_claim(tmp_path, capsys, camp):
     out = tmp_path / "out"
     (tmp_path / "bad.toml").write_text("t_end = -1.0\n")
@@ -180,6 +182,7 @@ def test_a_campaign_failing_after_it_claimed_the_folder_removes_its_claim(tmp_pa
     assert out.is_dir() and not any(out.iterdir())
 
 
+@pytest.mark.slow
 def test_the_claim_of_a_campaign_without_results_is_taken_over(tmp_path, capsys, camp):
     out = tmp_path / "out"
     out.mkdir()
@@ -192,6 +195,7 @@ def test_the_claim_of_a_campaign_without_results_is_taken_over(tmp_path, capsys,
 # Hangs: pipes, huge files and sizes refused before any work
 
 
+@pytest.mark.slow
 def test_a_fifo_scenario_is_refused(tmp_path):
     p = fifo(tmp_path, "s.toml")
     status, err = cli_sub("sil", "--controller", "pi", "--scenario", p)
@@ -215,6 +219,7 @@ def test_a_fifo_in_a_campaign_is_refused(tmp_path, which):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("flag", ["--target-json", "--eva-json", "--misra-json", "--config"])
 def test_a_fifo_given_to_report_is_refused(tmp_path, flag):
     p = fifo(tmp_path, "x.json")
@@ -223,6 +228,7 @@ def test_a_fifo_given_to_report_is_refused(tmp_path, flag):
     assert not (tmp_path / "site").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["generate", "sil", "report"])
 def test_a_fifo_manifest_or_summary_is_refused(tmp_path, command):
     d = tmp_path / "g"
@@ -266,6 +272,7 @@ def test_a_scenario_of_the_most_periods_builds_in_bounded_memory(tmp_path):
         load_scenario_file(p).build(5e-4)
 
 
+@pytest.mark.slow
 def test_a_campaign_of_a_million_runs_records_its_first_run_soon(tmp_path):
     (tmp_path / "short.toml").write_text(SHORT)
     f = tmp_path / "m.toml"
@@ -306,6 +313,7 @@ def test_too_many_runs_are_refused(tmp_path):
         load_campaign(f)
 
 
+@pytest.mark.slow
 def test_plan_max_error_u_stops_at_the_first_word_that_meets_it(capsys):
     t0 = time.perf_counter()
     assert main(["plan", "--controller", "pi", "--max-error-u", "1e-6", "--json"]) == 0

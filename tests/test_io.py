@@ -118,6 +118,7 @@ def test_from_real_macros_compile_to_the_codes(io_design, io_plans, tmp_path):
     assert rendered.context["interface"]["digest"] != render(make_plan(realize_controller(design_all(config_from_dict({})), "pi"), 32)).context["interface"]["digest"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, word", [("pi", 16), ("zoh_lqg", 32)])
 def test_bumpless_start_from_counts_and_a_code(io_design, io_plans, name, word):
     """init_at(r, y counts..., u0 code): the C equals its bit-true model, and the next step

@@ -74,6 +74,7 @@ def test_pfoh_staircase_approaches_the_ideal_hold(nominal):
     assert errs[0] > 12 * errs[1] > 144 * errs[2]  # 16 per factor 4 in M
 
 
+@pytest.mark.slow
 def test_ramp_helper_is_the_midpoint_staircase(built):
     b = built[("pfoh_lqg", 32)]
     p, ffi, lib = b.prefix, b.ffi, b.lib
@@ -201,6 +202,7 @@ def test_sanitizer_catches_an_accumulator_overflow():
     assert "signed integer overflow" in res.stderr
 
 
+@pytest.mark.slow
 def test_harness_converts_inputs_like_the_python_model(nominal, built):
     """The integer inputs the C saw are exactly Format.to_int of the plant's outputs plus noise."""
     b = built[("zoh_lqg", 16)]

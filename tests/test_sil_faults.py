@@ -66,6 +66,7 @@ def test_tampered_c_is_one_line_naming_controller_and_step(tmp_path, private_tmp
     assert list(private_tmp.iterdir()) == []  # no build folder left
 
 
+@pytest.mark.slow
 def test_a_failed_compile_leaves_no_build_folder(tmp_path, private_tmp, capsys):
     d = _tampered(tmp_path, "loop")
     c = d / "int32" / "pi32.c"
@@ -78,6 +79,7 @@ def test_a_failed_compile_leaves_no_build_folder(tmp_path, private_tmp, capsys):
     assert list(private_tmp.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_missing_compiler_is_one_line_and_leaves_nothing(private_tmp, monkeypatch, nominal, plans32_16):
     monkeypatch.setattr(shutil, "which", lambda name: None)
     with pytest.raises(BuildError, match="gcc not found"):

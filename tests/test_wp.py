@@ -62,8 +62,12 @@ def test_goal_lines_are_counted_per_function():
     assert goals == {"pi32_init": [1, 1], "pi32_init_at": [1, 2]} and unproved == ["pi32_init_at_assigns"]
 
 
+# the 64-bit queries take z3 seconds each: the release suite's
+AXIOMS = [pytest.param(f, w, id=f"{f.name}-{w}", marks=[pytest.mark.slow] if w == 64 else []) for f, w in cases()]
+
+
 @needs_z3
-@pytest.mark.parametrize("fact, width", cases(), ids=[f"{f.name}-{w}" for f, w in cases()])
+@pytest.mark.parametrize("fact, width", AXIOMS)
 def test_axiom_holds_at_its_width(fact, width):
     assert check(fact, width) == "unsat", smt_query(fact, width)
 
@@ -75,6 +79,7 @@ def test_a_false_fact_is_refuted():
     assert len({f.name for f in FACTS}) == len(FACTS)
 
 
+@pytest.mark.slow
 @needs_wp
 @pytest.mark.parametrize("folder", sorted({c[0] for c in CASES}), ids=lambda f: f.name)
 def test_helpers_proven(folder):
@@ -82,6 +87,7 @@ def test_helpers_proven(folder):
     assert r.total > 0 and not r.unproved, r.unproved
 
 
+@pytest.mark.slow
 @needs_wp
 @pytest.mark.parametrize("folder, prefix, word", CASES, ids=[c[1] for c in CASES])
 def test_controller_proven(folder, prefix, word):
@@ -89,6 +95,7 @@ def test_controller_proven(folder, prefix, word):
     assert r.total > 0 and not r.unproved, r.unproved
 
 
+@pytest.mark.slow
 @needs_wp
 @pytest.mark.parametrize("folder, prefix, word", SMALL, ids=[c[1] for c in SMALL])
 def test_every_broken_copy_fails(folder, prefix, word):
