@@ -21,6 +21,7 @@ or a start perturbed by 1e-11, gives the same bytes.
 
 from __future__ import annotations
 
+import functools
 from fractions import Fraction
 
 import mpmath
@@ -144,6 +145,15 @@ def lstsq_sym(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
     if A.shape[0] != A.shape[1] or not np.array_equal(A, A.T):
         raise ValueError("lstsq_sym: the matrix must be square and symmetric")
+    return _lstsq_sym(A.shape, A.tobytes(), B.shape, B.tobytes()).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _lstsq_sym(a_shape, a_bytes: bytes, b_shape, b_bytes: bytes) -> np.ndarray:
+    """Memoized on the operands' bytes: a bumpless start's gains are asked for at every run of
+    the same controller, and the eigen-decomposition at PREC bits takes 0.1 s."""
+    A = np.frombuffer(a_bytes).reshape(a_shape)
+    B = np.frombuffer(b_bytes).reshape(b_shape)
     rcond = np.finfo(float).eps * A.shape[0]
     with mpmath.workprec(PREC):
         ev, Q = mpmath.eigsy(_mp(A))
