@@ -157,7 +157,7 @@ def _cumulative_steps(steps: list[dict]) -> tuple[tuple[float, float], ...]:
 
 def _noise(item: dict, t: np.ndarray, h: float) -> np.ndarray:
     on = (t >= item["t"]) & (t <= item.get("t_stop", math.inf))
-    kind, amp = item["kind"], item["amplitude"]
+    kind, amp = item["kind"], abs(item["amplitude"])  # abs: an amplitude of -0.0 is 0.0
     if kind == "sine":
         v = amp * np.sin(item["frequency"] * (t - item["t"]) + item.get("phase", 0.0))
         cols = np.column_stack([v, v])

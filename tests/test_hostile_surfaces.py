@@ -26,7 +26,7 @@ from ctrlgen.errors import ConfigError
 from ctrlgen.sil.campaign_spec import MAX_RUNS, MAX_VARIANTS, load_campaign
 from ctrlgen.sil.effects import effects_from_dict
 from ctrlgen.sil.scenario_file import MAX_STEPS, load_scenario_file
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -565,6 +565,7 @@ SCENARIO_FIELDS = [("reference", "step", k) for k in ("t", "value")] + [("load",
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(field=st.sampled_from(SCENARIO_FIELDS), x=VALUES)
+@example(field=("noise", "white", "amplitude"), x=-0.0)  # numpy's uniform(0.0, -0.0) raised
 def test_every_scenario_field_validates_or_names_itself(tmp_path, field, x):
     section, kind, key = field
     item = {"kind": kind, "t": 1.0, "value": 1.0, "t_stop": 2.0, "slope": 0.1, "amplitude": 0.1, "frequency": 1.0, "cutoff": 1.0}
