@@ -103,7 +103,8 @@ def _openblas() -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env", [{"OPENBLAS_CORETYPE": "Prescott"}, {"OPENBLAS_NUM_THREADS": "1"}, {"OPENBLAS_NUM_THREADS": "2"}])
+# another kernel, and two threads (the command line's default is one)
+@pytest.mark.parametrize("env", [{"OPENBLAS_CORETYPE": "Prescott"}, {"OPENBLAS_NUM_THREADS": "2"}])
 def test_generate_check_under_other_kernels(env):
     if not _openblas():
         pytest.skip("numpy is not linked to OpenBLAS: its kernels cannot be switched")
