@@ -73,9 +73,10 @@ report-full: $(STAMP)
 
 # target-setup -- cross toolchains and emulators for tests/test_target.py and python -m ctrlgen.sil.target,
 #                 Frama-C for tests/test_eva.py and python -m ctrlgen.sil.eva, with why3, z3 and cvc4 for
-#                 tests/test_wp.py and python -m ctrlgen.sil.wp, clang for the second strict
+#                 tests/test_wp.py and python -m ctrlgen.sil.wp, cppcheck for the MISRA check,
+#                 clang for the second strict
 #                 build, Chromium for the review report's browser test (Debian, as root)
 .PHONY: target-setup
 target-setup:
-	apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-avr avr-libc simavr frama-c-base why3 z3 cvc4 clang chromium
+	apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-avr avr-libc simavr frama-c-base why3 z3 cvc4 clang chromium cppcheck
 	why3 config detect
