@@ -35,6 +35,7 @@ from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.fixed.plans import make_plans
 from ctrlgen.jsonio import json_safe
+from ctrlgen.pool import ordered_map
 from ctrlgen.validate import read_json
 
 WORD_DIRS = {32: "int32", 16: "int16"}
@@ -58,6 +59,25 @@ def _sha(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+_PLANS: dict = {}
+"""The plans the forked workers render (set before they fork, so no plan crosses a pipe)."""
+
+
+def _render_job(key: tuple[str, int]):
+    return render(_PLANS[key])
+
+
+def _render_all(plans: dict, keys: list[tuple[str, int]]) -> dict:
+    """render() of each plan of ``keys``, over the cores (the bumpless start's exact solves
+    make rendering a second's work for the tree)."""
+    _PLANS.clear()
+    _PLANS.update(plans)
+    try:
+        return dict(zip(keys, ordered_map(_render_job, keys)))
+    finally:
+        _PLANS.clear()
+
+
 def generate_files(
     cfg: Config,
     design: Design | None = None,
@@ -78,13 +98,14 @@ def generate_files(
     entries = {}
     missing = [(name, word) for word in picked for name in names if (name, word) not in plans]
     plans |= make_plans(d, missing, progress)
+    rendered = _render_all(plans, [(name, word) for word in picked for name in names])
     for word, folder in picked.items():
         files[f"{folder}/{HELPER_HEADER}"] = render_helper()
         files[f"{folder}/{ACSL_HEADER}"] = render_acsl()
         prefixes = []
         for name in names:
             plan = plans[(name, word)]
-            r = render(plan)
+            r = rendered[(name, word)]
             prefixes.append(r.prefix)
             for fname, text in r.files.items():
                 files[f"{folder}/{fname}"] = text
