@@ -174,7 +174,9 @@ def test_site_in_headless_chromium(site):
     shots.mkdir()
     seen, queue, errors, broken = set(), ["index.html"], [], []
     with sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
-        ctx = p.chromium.launch_persistent_context(profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
+        ctx = p.chromium.launch_persistent_context(
+            profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS, viewport={"width": 1400, "height": 900}
+        )
         page = ctx.new_page()
         page.on("console", lambda m: errors.append(f"{page.url}: {m.text}") if m.type == "error" else None)
         page.on("pageerror", lambda e: errors.append(f"{page.url}: {e}"))
@@ -207,6 +209,12 @@ def test_site_in_headless_chromium(site):
                     assert text == (GENERATED / f"int{word}" / fname).read_text(), f"{name}: {fname} differs from generated/"
                 titles = page.evaluate("() => [...document.querySelectorAll('a.coef')].map(a => a.title)")
                 assert titles and all("ideal" in t for t in titles)
+            if name == "index.html" or name[:-5].rstrip("0123456789") in CONTROLLERS:
+                # the sign-off box, verdict and all, on the first screen at 1400 x 900
+                r = page.evaluate(
+                    "() => { const b = document.getElementById('signoff').getBoundingClientRect(); return [b.bottom, b.right]; }"
+                )
+                assert r[0] <= 900 and r[1] <= 1400, f"{name}: sign-off box ends at {r}"
             page.screenshot(path=str(shots / f"{name[:-5]}.png"), full_page=False)
         ctx.close()
     assert not errors, errors

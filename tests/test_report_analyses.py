@@ -105,12 +105,41 @@ def test_eva_rows_appear_for_their_controllers(site):
     pid16 = (out / "pid16.html").read_text()
     assert "<h3>Frama-C Eva</h3>" in pid16 and '<td class="l">x86_16</td><td class="">0</td><td class="">70/70</td>' in pid16
     assert "shift MISSED (0)" in (out / "pi32.html").read_text()
-    assert "Eva" not in (out / "zoh_lqg32.html").read_text().split('<h2 id="code">')[0]
+    zoh = (out / "zoh_lqg32.html").read_text().split('<h2 id="code">')[0]
+    assert (
+        "<h3>Frama-C Eva</h3>" not in zoh
+        and '<td class="l">Frama-C Eva</td><td class="l">0 alarms</td><td class="l">not run</td>' in zoh
+    )
     index = (out / "index.html").read_text()
     assert "Eva 0 alarms (1 models)" in index and "Eva 2 alarms" in index
     rows = {r["prefix"]: r for r in json.loads((out / "report.json").read_text())["rows"]}
     assert rows["pid16"]["eva_alarms"] == 0 and rows["pi32"]["eva_alarms"] == 2 and rows["pid32"]["eva_alarms"] is None
     assert all(not k.endswith("_html") for r in rows.values() for k in r)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-analyses")
+def test_a_planted_failure_fails_in_the_index_the_page_and_report_json(site):
+    """pi32 passes every check but the two Eva alarms planted above: it fails, as the C's,
+    in report.json, in its page's sign-off box and in the index; pid32 passes in all three."""
+    from ctrlgen.sil.review.html import esc
+
+    _d, out = site
+    rows = {r["prefix"]: r for r in json.loads((out / "report.json").read_text())["rows"]}
+    so = rows["pi32"]["signoff"]
+    assert so["verdict"] == "fail" and so["reason"] == "fail: the C's: Frama-C Eva 2 alarms (threshold 0 alarms)"
+    assert [c["name"] for c in so["criteria"] if c["ok"] is False] == ["Frama-C Eva"]
+    index = (out / "index.html").read_text()
+    top = index[: index.index("</section>")]
+    assert 'Verdict: <span class="bad">FAIL</span>' in top and f"pi32</a>: {esc(so['reason'])}</li>" in top
+    cell = re.search(r'<a href="pi32.html">pi32</a></td><td class="l">(.*?)</td>', index).group(1)
+    assert '<span class="bad">FAIL</span>' in cell
+    for prefix, word in (("pi32", "FAIL"), ("pid32", "PASS")):
+        page = (out / f"{prefix}.html").read_text()
+        box = page[page.index('<section class="signoff"') : page.index("</section>")]
+        assert f'Verdict: <span class="{"bad" if word == "FAIL" else "ok"}">{word}</span>' in box, prefix
+        assert f"<span>{esc(rows[prefix]['signoff']['reason'])}</span>" in box, prefix
+    assert rows["pid32"]["signoff"]["verdict"] == "pass" and "pid32</a>: " not in top
 
 
 @pytest.mark.slow

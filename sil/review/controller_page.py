@@ -300,6 +300,7 @@ def controller_page(
     target_rows: list[dict],
     stale: list[str],
     analyses: str = "",
+    signoff: str = "",
 ) -> tuple[str, str]:
     """(title, body) of the page."""
     code_parts, lines_of_all = [], {}
@@ -312,14 +313,15 @@ def controller_page(
         code_parts.append(f'<h3 id="file-{pid}">generated/{esc(plan_dir(plan))}/{esc(fname)}</h3>{html_code}')
     warn = "".join(f'<p class="bad">{esc(s)}</p>' for s in stale)
     body = (
-        warn
-        + '<p><a href="#design">design</a> · <a href="#plan">plan</a> · <a href="#proofs">proofs</a> · '
+        signoff
+        + warn
+        + '<p><a href="#signoff">sign-off</a> · <a href="#design">design</a> · <a href="#plan">plan</a> · <a href="#proofs">proofs</a> · '
         + '<a href="#evidence">evidence</a> · <a href="#code">C</a></p>'
         + _design_section(plan.controller, dj)
         + _plan_section(plan, pj, ev.peaks if ev else {}, lines_of_all, cpage, dj)
         + _proofs_section(plan)
         + _evidence_section(ev, prefix, plots, target_rows)
-        + analyses
+        + (f'<div id="analyses">{analyses}</div>' if analyses else "")
         + '<h2 id="code">Generated C</h2><p>Each line links (→) to its assignment; each underlined integer links to its '
         + "coefficient, hover for its real and ideal value. The text is the file's, byte for byte.</p>"
         + "".join(code_parts)

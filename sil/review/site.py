@@ -43,6 +43,8 @@ from ctrlgen.sil.review.ccode import pygments_css
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
 from ctrlgen.sil.review.html import esc, num, page, table, verdict
+from ctrlgen.sil.review.signoff import CSS as SIGNOFF_CSS
+from ctrlgen.sil.review.signoff import box, sign_off, site_box
 from ctrlgen.sil.review.thesis_figs import float_runs, thesis_figures
 from ctrlgen.validate import items, number, read_json, show
 
@@ -300,12 +302,18 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         )
         trows = [t for t in targets if t.get("controller") == prefix]
         extra = controller_section(run.analyses, prefix, name, word)
-        pages.append((controller_page, (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra)))
-        summary_rows.append(_summary_row(job, prefix, plan, ev, trows) | _analysis_row(run.analyses, prefix, name, word))
+        res = None if ev is None else ev.result | {"steady_error": ev.steady_error, "steady_error_float": ev.steady_error_float}
+        so = sign_off(plan, res, run.analyses, prefix, bool(stale))
+        pages.append((controller_page, (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra, box(so))))
+        summary_rows.append(
+            _summary_row(job, prefix, plan, ev, trows)
+            | _analysis_row(run.analyses, prefix, name, word)
+            | {"signoff": so.to_json()}
+        )
     # figures and pages in forked workers (the thesis's figures are drawn in another meanwhile)
     drawn_all(figures)
     for job, (title, body) in zip(jobs, once_all(pages)):
-        _write(out / f"{prefixes[job]}.html", page(title, body, NAV, pygments_css()))
+        _write(out / f"{prefixes[job]}.html", page(title, body, NAV, pygments_css() + SIGNOFF_CSS))
     phases["controller pages"] = time.perf_counter() - t0
     from ctrlgen.design.thesis import reproduction_table
 
@@ -335,7 +343,7 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         "rows": summary_rows,
     }
     notes = "; ".join(filter(None, [target_problem, *run.analyses.notes])) or None
-    _write(out / "index.html", page("ctrlgen review report", _index_body(meta, notes), nav))
+    _write(out / "index.html", page("ctrlgen review report", _index_body(meta, notes), nav, SIGNOFF_CSS))
     meta["seconds"] = round(time.perf_counter() - t0, 2)
     meta["phases_done_at"] = {k: round(v, 2) for k, v in phases.items()}
     _write(
@@ -435,10 +443,13 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
             )
             or '<span class="muted">—</span>'
         )
-        ok = r.get("within_bounds")
+        so = r["signoff"]
         rows.append(
             [
                 f'<a href="{esc(r["prefix"])}.html">{esc(r["prefix"])}</a>',
+                f'<a href="{esc(r["prefix"])}.html#signoff" title="{esc(so["reason"])}">'
+                + verdict(so["verdict"] == "pass", "pass", "FAIL")
+                + "</a>",
                 esc(THESIS_REF.get(r["controller"], ("",))[0]),
                 str(r["word"]),
                 esc(r["realization"]),
@@ -454,11 +465,11 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
                 tg,
                 r["static_html"],
                 r["campaign_html"],
-                verdict(ok),
             ]
         )
     head = [
         "controller",
+        "verdict",
         "thesis",
         "word",
         "realization",
@@ -474,7 +485,6 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
         "targets (instructions/step, .text)",
         "static analysis",
         "campaign",
-        "checks",
     ]
     inputs = table(["input", "sha256"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["inputs"].items()], left=2)
     plans = table(
@@ -482,12 +492,13 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
     )
     tp = f'<p class="bad">{esc(target_problem)}</p>' if target_problem else ""
     return (
-        f"<p>{esc(meta['generator'])}, commit <code>{esc(meta['commit'] or 'not a git checkout')}</code>; config "
+        site_box(meta["rows"])
+        + f"<p>{esc(meta['generator'])}, commit <code>{esc(meta['commit'] or 'not a git checkout')}</code>; config "
         f"{esc(meta['config_file'] or 'defaults (the thesis designs)')}. Thesis table: {verdict(meta['thesis_rows_match'], 'all rows match', 'MISMATCH')}; "
         f"generated tree: {verdict(meta['diff_clean'], 'up to date', 'differs (see diff)')}.</p>{tp}"
         "<h2>Controllers</h2><p>Errors of the generated C in closed loop with the exact plant on the thesis scenario, "
         "against the float program with the same coefficients and against the ideal design.</p>"
-        + table(head, rows, left=4)
+        + table(head, rows, left=5)
         + f"<h2>Config</h2><pre>{esc(json.dumps(meta['config'], indent=1, sort_keys=True))}</pre>"
         + "<h2>Inputs (digests; no dates)</h2>"
         + inputs
