@@ -257,3 +257,39 @@ def test_highlighted_c_is_the_file_and_links_every_coefficient(plans32_16):
             if a.copy_of is None:
                 assert {f"t-{a.target}-{j}" for j in range(len(a.terms))} <= linked, (prefix, a.target)
             assert lines_of.get(a.target), (prefix, a.target)
+
+
+def test_listings_say_whether_they_are_generated_s_bytes(plans32_16):
+    from ctrlgen.codegen.render import render
+    from ctrlgen.fixed.plan_json import plan_to_json
+    from ctrlgen.sil.review.controller_page import controller_page
+
+    plan = plans32_16[("pi", 32)]
+    files = render(plan).files
+    texts = {n: files[n] for n in ("pi32.h", "pi32.c")}
+    _, fresh = controller_page("pi32", plan, plan_to_json(plan), {}, texts, None, {}, [], [])
+    assert '<h3 id="file-pi32-c">int32/pi32.c</h3>' in fresh and "The text is that of generated/int32, byte for byte." in fresh
+    _, stale = controller_page("pi32", plan, plan_to_json(plan), {}, texts, None, {}, [], ["generated/int32 holds other C"])
+    assert '<h3 id="file-pi32-c">int32/pi32.c (rendered from the config)</h3>' in stale
+    assert "byte for byte" not in stale and "generated/ holds other C" in stale
+
+
+def test_every_coefficient_names_a_design_quantity_with_its_value(nominal, plans32_16):
+    """Each coefficient that is not a constant of the realization (1, -1, 1/M) links to a design
+    quantity; where its source is the quantity itself, the design value is its ideal value."""
+    from ctrlgen.design.designs import design_to_json
+    from ctrlgen.sil.review.controller_page import design_value
+
+    dj = design_to_json(nominal)
+    valued = 0
+    for (name, _word), plan in plans32_16.items():
+        for a in plan.assigns:
+            for t in a.terms:
+                key, value = design_value(dj[name], t.source)
+                if re.fullmatch(r"-?1(/\d+)?( \((fine part|low word)\))?", t.source):
+                    continue
+                assert key is not None, (name, t.source)
+                if value is not None:
+                    valued += 1
+                    assert value == pytest.approx(t.ideal, rel=1e-9), (name, t.source)
+    assert valued > 100

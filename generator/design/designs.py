@@ -13,6 +13,7 @@ from ctrlgen.design.pi import PIDesign, design_pi
 from ctrlgen.design.pid import PIDDesign, design_pid
 from ctrlgen.design.plant import Plant, statespace_plant, two_mass_plant
 from ctrlgen.design.poles import as_pairs
+from ctrlgen.design.reference import pi_coefficients, pid_coefficients_of
 from ctrlgen.design.sampling import PFOH, ZOH, pfoh, zoh
 from ctrlgen.design.zoh_lqg import ZOHLQGDesign, design_zoh_lqg
 from ctrlgen.errors import DesignError, numeric_stage
@@ -96,6 +97,12 @@ def _m(x: np.ndarray) -> Any:
     return np.asarray(x, dtype=float).tolist()
 
 
+def _discrete(c) -> dict[str, float]:
+    """The difference equation's coefficients (I += bi (r - y) + ao (u - v), ...): the
+    quantities the realization's coefficients are named by."""
+    return {"K": c.K, "bi": c.bi, "ad": c.ad, "bd": c.bd, "ao": c.ao}
+
+
 def design_to_json(d: Design) -> dict[str, Any]:
     """The designs as plain values (matrices as nested lists, poles as [re, im] pairs).
 
@@ -137,7 +144,8 @@ def design_to_json(d: Design) -> dict[str, Any]:
             "w_Smax": d.pi.w_Smax,
             "h": d.pi.h,
             "Tt": d.pi.Tt,
-        },
+        }
+        | _discrete(pi_coefficients(d.pi)),
         "pid": {
             "Kc": d.pid.Kc,
             "Td": d.pid.Td,
@@ -152,7 +160,8 @@ def design_to_json(d: Design) -> dict[str, Any]:
             "w_Smax": d.pid.w_Smax,
             "h": d.pid.h,
             "Tt": d.pid.Tt,
-        },
+        }
+        | _discrete(pid_coefficients_of(d.pid)),
         "zoh_lqg": {
             "Q1": _m(zl.cost.Q1),
             "Q12": _m(zl.cost.Q12),
@@ -184,6 +193,11 @@ def design_to_json(d: Design) -> dict[str, Any]:
             "Kxi": _m(pl.Kxi),
             "Phi_E": _m(pl.Phi_E),
             "Gamma_E": _m(pl.Gamma_E),
+            "Gamma1": _m(pl.Gamma1),
+            "Phi_m": _m(pl.ref.Phi_m),
+            "Gamma_m": _m(pl.ref.Gamma_m),
+            "C_m": _m(pl.ref.C_m),
+            "D_m": pl.ref.D_m,
             "controller_poles": as_pairs(pl.controller_poles),
             "lq_optimal_poles": as_pairs(pl.lq_optimal_poles),
             "observer_poles": as_pairs(pl.observer_poles),

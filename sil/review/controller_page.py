@@ -37,7 +37,9 @@ _INDEX = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])+)")
 
 
 def design_value(design_json: dict, source: str):
-    """The design quantity a coefficient's source names, as (anchor key, value or None)."""
+    """The design quantity a coefficient's source names, as (anchor key, value or None): the
+    value only where the source is the quantity itself (``Gamma_m[2]``, ``-bi``), not an
+    expression of it (``Gamma1[2]/h``, ``Phi_m[0][0] - 1``, a coefficient's fine part)."""
     m = _INDEX.search(source)
     if m and m.group(1) in design_json:
         v = design_json[m.group(1)]
@@ -46,13 +48,20 @@ def design_value(design_json: dict, source: str):
                 v = v[int(i)]
             if isinstance(v, list) and len(v) == 1:
                 v = v[0]
-            return m.group(1), (-v if source.strip().startswith("-") else v) if isinstance(v, (int, float)) else None
         except (IndexError, TypeError):
             return m.group(1), None
+        return m.group(1), _signed(v, source, m.group(0))
     for name in _NAME.findall(source):
         if name in design_json:
-            return name, None
+            return name, _signed(design_json[name], source, name)
     return None, None
+
+
+def _signed(v, source: str, quantity: str):
+    s = source.strip()
+    if not isinstance(v, (int, float)) or s.lstrip("-").strip() != quantity:
+        return None
+    return -v if s.startswith("-") else v
 
 
 def _design_section(name: str, dj: dict) -> str:
@@ -310,7 +319,8 @@ def controller_page(
         if fname.endswith(".c"):
             lines_of_all = lines_of
             cpage = pid
-        code_parts.append(f'<h3 id="file-{pid}">generated/{esc(plan_dir(plan))}/{esc(fname)}</h3>{html_code}')
+        where = f"{plan_dir(plan)}/{fname}" + (" (rendered from the config)" if stale else "")
+        code_parts.append(f'<h3 id="file-{pid}">{esc(where)}</h3>{html_code}')
     warn = "".join(f'<p class="bad">{esc(s)}</p>' for s in stale)
     body = (
         signoff
@@ -323,7 +333,12 @@ def controller_page(
         + _evidence_section(ev, prefix, plots, target_rows)
         + (f'<div id="analyses">{analyses}</div>' if analyses else "")
         + '<h2 id="code">Generated C</h2><p>Each line links (→) to its assignment; each underlined integer links to its '
-        + "coefficient, hover for its real and ideal value. The text is the file's, byte for byte.</p>"
+        + "coefficient, hover for its real and ideal value. "
+        + (
+            "The text is what this config generates: generated/ holds other C.</p>"
+            if stale
+            else f"The text is that of generated/{plan_dir(plan)}, byte for byte.</p>"
+        )
         + "".join(code_parts)
     )
     return f"{prefix}: {THESIS_REF.get(plan.controller, ('', ''))[0]}, {plan.word}-bit", body
