@@ -12,6 +12,7 @@ import tempfile
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
+import numpy as np
 import pytest
 
 from ctrlgen.cli import main
@@ -202,10 +203,9 @@ def test_site_in_headless_chromium(site):
                 queue.append(target.relative_to(out).as_posix())
             if "/" not in name and name.endswith(".html") and name[:-5].rstrip("0123456789") in CONTROLLERS:
                 word = name[:-5][-2:]
-                for fid, text in page.evaluate(
+                for fname, text in page.evaluate(
                     "() => [...document.querySelectorAll('pre.code')].map(e => [e.dataset.file, e.textContent])"
                 ):
-                    fname = fid[::-1].replace("-", ".", 1)[::-1]
                     assert text == (GENERATED / f"int{word}" / fname).read_text(), f"{name}: {fname} differs from generated/"
                 titles = page.evaluate("() => [...document.querySelectorAll('a.coef')].map(a => a.title)")
                 assert titles and all("ideal" in t for t in titles)
@@ -215,6 +215,9 @@ def test_site_in_headless_chromium(site):
                     "() => { const b = document.getElementById('signoff').getBoundingClientRect(); return [b.bottom, b.right]; }"
                 )
                 assert r[0] <= 900 and r[1] <= 1400, f"{name}: sign-off box ends at {r}"
+            if name == "index.html":
+                width = page.evaluate("() => document.documentElement.scrollWidth")
+                assert width <= 1400, f"index.html is {width} px wide"
             page.screenshot(path=str(shots / f"{name[:-5]}.png"), full_page=False)
         ctx.close()
     assert not errors, errors
@@ -268,9 +271,9 @@ def test_listings_say_whether_they_are_generated_s_bytes(plans32_16):
     files = render(plan).files
     texts = {n: files[n] for n in ("pi32.h", "pi32.c")}
     _, fresh = controller_page("pi32", plan, plan_to_json(plan), {}, texts, None, {}, [], [])
-    assert '<h3 id="file-pi32-c">int32/pi32.c</h3>' in fresh and "The text is that of generated/int32, byte for byte." in fresh
+    assert '<h3 id="file-c">int32/pi32.c</h3>' in fresh and "The text is that of generated/int32, byte for byte." in fresh
     _, stale = controller_page("pi32", plan, plan_to_json(plan), {}, texts, None, {}, [], ["generated/int32 holds other C"])
-    assert '<h3 id="file-pi32-c">int32/pi32.c (rendered from the config)</h3>' in stale
+    assert '<h3 id="file-c">int32/pi32.c (rendered from the config)</h3>' in stale
     assert "byte for byte" not in stale and "generated/ holds other C" in stale
 
 
@@ -293,3 +296,58 @@ def test_every_coefficient_names_a_design_quantity_with_its_value(nominal, plans
                     valued += 1
                     assert value == pytest.approx(t.ideal, rel=1e-9), (name, t.source)
     assert valued > 100
+
+
+def svg_text_outside(svg: str) -> list[str]:
+    """The texts of an SVG drawn (in part) outside its view box: the baseline and the body of
+    each line of text (0.75 em above, 0.22 em below), across its direction."""
+    x0, y0, w, h = (float(v) for v in re.search(r'viewBox="([^"]+)"', svg).group(1).split())
+    bad = []
+    texts = re.finditer(
+        r'<text style="([^"]*)" x="([-\d.e]+)" y="([-\d.e]+)"(?: transform="rotate\(([-\d.e]+)[^"]*\)")?>([^<]*)', svg
+    )
+    for m in texts:
+        style, x, y, rot, txt = m.groups()
+        fs = float(re.search(r"font-size: ([\d.]+)px", style).group(1))
+        upright = abs(float(rot or 0)) < 1
+        across, along = (float(y), float(x)) if upright else (float(x), float(y))
+        lo, hi = (y0, y0 + h) if upright else (x0, x0 + w)
+        lo2, hi2 = (x0, x0 + w) if upright else (y0, y0 + h)
+        if across - 0.75 * fs < lo or across + 0.22 * fs > hi or not lo2 <= along <= hi2:
+            bad.append(txt)
+    return bad
+
+
+def test_the_text_check_finds_a_clipped_axis_label():
+    clipped = (
+        '<svg viewBox="0 0 576 288"><text style="font-size: 8px; text-anchor: middle" x="308" y="288.6" '
+        'transform="rotate(-0 308 288.6)">frequency (rad/s)</text></svg>'
+    )
+    assert svg_text_outside(clipped) == ["frequency (rad/s)"]
+    assert svg_text_outside(clipped.replace('y="288.6"', 'y="280"')) == []
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-site")
+def test_every_figure_keeps_its_text_inside_and_every_page_stays_light(site):
+    out, _, _, _ = site
+    svgs = sorted((out / "plots").glob("*.svg"))
+    assert len(svgs) >= 27
+    for p in svgs:
+        text = p.read_text()
+        assert not svg_text_outside(text), (p.name, svg_text_outside(text))
+        assert len(text) < 300_000, (p.name, len(text))
+    for p in sorted(out.glob("*.html")):
+        assert p.stat().st_size < 300_000, (p.name, p.stat().st_size)
+
+
+def test_the_envelope_keeps_every_peak_in_time_order():
+    from ctrlgen.sil.review.svg import envelope
+
+    rng = np.random.default_rng(3)
+    t = np.arange(100_000) * 1e-3
+    e = rng.standard_normal(t.size)
+    te, ee = envelope(t, e, 500)
+    assert len(te) <= 1000 and np.all(np.diff(te) > 0)
+    assert ee.max() == e.max() and ee.min() == e.min()
+    assert set(ee) <= set(e)

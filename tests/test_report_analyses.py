@@ -103,7 +103,7 @@ def site(tmp_path_factory):
 def test_eva_rows_appear_for_their_controllers(site):
     _d, out = site
     pid16 = (out / "pid16.html").read_text()
-    assert "<h3>Frama-C Eva</h3>" in pid16 and '<td class="l">x86_16</td><td class="">0</td><td class="">70/70</td>' in pid16
+    assert "<h3>Frama-C Eva</h3>" in pid16 and '<td class="l">x86_16</td><td>0</td><td>70/70</td>' in pid16
     assert "shift MISSED (0)" in (out / "pi32.html").read_text()
     zoh = (out / "zoh_lqg32.html").read_text().split('<h2 id="code">')[0]
     assert (

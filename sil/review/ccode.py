@@ -4,7 +4,9 @@ and ideal value on hover. The text of the ``<pre>`` is the file, character for c
 
 from __future__ import annotations
 
+import functools
 import html
+import re
 
 from pygments.lexers import CLexer
 from pygments.token import STANDARD_TYPES, Token
@@ -18,8 +20,9 @@ def _css_class(ttype) -> str:
     return STANDARD_TYPES[ttype]
 
 
-def highlight(text: str, plan=None, page_id: str = "c") -> tuple[str, dict[str, list[int]]]:
-    """HTML of ``text`` and, per assignment target, the lines that belong to it."""
+def highlight(text: str, plan=None, page_id: str = "c", name: str = "") -> tuple[str, dict[str, list[int]]]:
+    """HTML of ``text`` (the file ``name``; its lines ``#<page_id>-L<n>``) and, per assignment
+    target, the lines that belong to it."""
     lines = text.split("\n")
     owner = line_targets(lines, {a.target for a in plan.assigns}) if plan is not None else {}
     coefs = coefficient_links(plan, lines, owner) if plan is not None else {}
@@ -35,6 +38,12 @@ def highlight(text: str, plan=None, page_id: str = "c") -> tuple[str, dict[str, 
     rows = []
     for n, toks in enumerate(per_line, 1):
         links = coefs.get(n, {})
+        toks = _merged(toks)
+        whole = {c for c, part in toks if part.strip()}
+        line_cls = ""
+        if len(whole) == 1 and "" not in whole and not links:  # a line of one kind (a comment's): one span
+            line_cls = f' class="{whole.pop()}"'
+            toks = [("", "".join(part for _, part in toks))]
         body = []
         for cls, part in toks:
             esc = html.escape(part, quote=False)
@@ -45,21 +54,36 @@ def highlight(text: str, plan=None, page_id: str = "c") -> tuple[str, dict[str, 
                 span = f'<a class="coef" href="{link.href}" title="{html.escape(link.title)}">{span}</a>'
             body.append(span)
         target = owner.get(n)
-        gutter = f'<a class="ln" href="#{page_id}-L{n}" data-n="{n}"></a>'
-        assign = (
-            f'<a class="as" href="#a-{target}" title="assignment {html.escape(target)}" data-t="{html.escape(target)}"></a>'
-            if target
-            else '<span class="as"></span>'
-        )
-        rows.append(f'<span class="line" id="{page_id}-L{n}">{gutter}{assign}{"".join(body)}</span>')
+        # the line number is the CSS counter of the gutter (no text: the <pre> stays the file)
+        assign = f'<a class="as" href="#a-{target}"></a>' if target else ""
+        rows.append(f'<span id="{page_id}-L{n}"{line_cls}>{assign}{"".join(body)}</span>')
     lines_of: dict[str, list[int]] = {}
     for n, t in sorted(owner.items()):
         lines_of.setdefault(t, []).append(n)
     # newlines between the lines: the <pre>'s text is the file's text exactly
-    return f'<pre class="code" data-file="{page_id}">' + "\n".join(rows) + "</pre>", lines_of
+    return f'<pre class="code" data-file="{html.escape(name or page_id)}">' + "\n".join(rows) + "</pre>", lines_of
 
 
+def _merged(toks: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    """Tokens the style does not colour (whitespace, names, punctuation) as plain text, and
+    neighbouring tokens of one class as one span: a page's weight is mostly spans. Numbers stay
+    tokens of their own: each may be a coefficient."""
+    out: list[tuple[str, str]] = []
+    for cls, part in toks:
+        cls = cls if cls in _STYLED else ""
+        if out and out[-1][0] == cls and not cls.startswith("m") and not part.lstrip("-").isdigit():
+            out[-1] = (cls, out[-1][1] + part)
+        else:
+            out.append((cls, part))
+    return out
+
+
+@functools.cache
 def pygments_css() -> str:
     from pygments.formatters import HtmlFormatter
 
     return HtmlFormatter(style="default").get_style_defs(".code")
+
+
+# the classes the style colours, less whitespace and operators (grey on grey: not worth a span each)
+_STYLED = frozenset(re.findall(r"\.code \.(\w+) \{", pygments_css())) - {"w", "o"}

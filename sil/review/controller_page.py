@@ -314,8 +314,8 @@ def controller_page(
     """(title, body) of the page."""
     code_parts, lines_of_all = [], {}
     for fname, text in c_texts.items():
-        pid = fname.replace(".", "-")
-        html_code, lines_of = highlight(text, plan if fname.endswith(".c") else None, pid)
+        pid = fname.rsplit(".", 1)[-1]  # "c", "h": the page's one source and one header
+        html_code, lines_of = highlight(text, plan if fname.endswith(".c") else None, pid, fname)
         if fname.endswith(".c"):
             lines_of_all = lines_of
             cpage = pid

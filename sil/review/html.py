@@ -9,11 +9,12 @@ CSS = """
 body{font:14px/1.4 system-ui,sans-serif;margin:0 auto;max-width:1200px;padding:0 16px 40px;color:#222}
 nav{padding:8px 0;border-bottom:1px solid #ccc;margin-bottom:12px}nav a{margin-right:14px}
 table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ddd;padding:2px 6px;text-align:right;vertical-align:top}
-th{background:#f3f3f3}td.l,th.l{text-align:left}tr:target,span.line:target{background:#fff3b0}
+th{background:#f3f3f3}td.l,th.l{text-align:left}tr:target,pre.code>span:target{background:#fff3b0}
 .ok{color:#060;font-weight:600}.bad{color:#b00;font-weight:600}.muted{color:#777}
 pre.code{font:12px/1.35 ui-monospace,monospace;background:#fafafa;border:1px solid #ddd;padding:6px;overflow-x:auto}
-pre.code .ln::before{content:attr(data-n);display:inline-block;width:3.2em;color:#999;text-align:right;margin-right:4px}
-pre.code .as{display:inline-block;width:1.1em}pre.code a.as::before{content:"\\2192";color:#36c}
+pre.code{counter-reset:ln}pre.code>span{counter-increment:ln;padding-left:4.6em;position:relative}
+pre.code>span::before{content:counter(ln);position:absolute;left:0;width:3.2em;color:#999;text-align:right;font-style:normal}
+pre.code a.as{position:absolute;left:3.5em;width:1.1em}pre.code a.as::before{content:"\\2192";color:#36c}
 pre.code a.coef{text-decoration:underline dotted}pre.code a{text-decoration:none}
 img{max-width:100%;border:1px solid #eee}code{font-size:12px}
 .diff .add{color:#060}.diff .del{color:#b00}
@@ -41,13 +42,16 @@ def verdict(ok: bool | None, yes: str = "pass", no: str = "FAIL") -> str:
     return f'<span class="ok">{yes}</span>' if ok else f'<span class="bad">{no}</span>'
 
 
+_L = ' class="l"'
+
+
 def table(head: list[str], rows: list[list[str]], left: int = 1, ids: list[str] | None = None) -> str:
     """Cells are HTML already; the first ``left`` columns are left-aligned."""
-    h = "".join(f'<th class="{"l" if i < left else ""}">{c}</th>' for i, c in enumerate(head))
+    h = "".join(f"<th{_L if i < left else ''}>{c}</th>" for i, c in enumerate(head))
     body = []
     for k, r in enumerate(rows):
         rid = f' id="{ids[k]}"' if ids and ids[k] else ""
-        body.append(f"<tr{rid}>" + "".join(f'<td class="{"l" if i < left else ""}">{c}</td>' for i, c in enumerate(r)) + "</tr>")
+        body.append(f"<tr{rid}>" + "".join(f"<td{_L if i < left else ''}>{c}</td>" for i, c in enumerate(r)) + "</tr>")
     return f"<table><tr>{h}</tr>{''.join(body)}</table>"
 
 

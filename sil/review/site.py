@@ -433,6 +433,10 @@ def _analysis_row(a: Analyses, prefix: str, name: str, word: int) -> dict:
     }
 
 
+def _pair(observed, bound) -> str:
+    return f"{num(observed, '.3g')} / {num(bound, '.3g')}"
+
+
 def _index_body(meta: dict, target_problem: str | None) -> str:
     rows = []
     for r in meta["rows"]:
@@ -453,12 +457,9 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
                 esc(THESIS_REF.get(r["controller"], ("",))[0]),
                 str(r["word"]),
                 esc(r["realization"]),
-                num(r["error_bound_u"], ".3g"),
-                num(r.get("max_abs_err_u"), ".3g"),
-                num(r["bound_u_ideal"], ".3g"),
-                num(r.get("max_abs_err_u_ideal"), ".3g"),
-                num(r["error_bound_y2"], ".3g"),
-                num(r.get("max_abs_err_y2"), ".3g"),
+                _pair(r.get("max_abs_err_u"), r["error_bound_u"]),
+                _pair(r.get("max_abs_err_u_ideal"), r["bound_u_ideal"]),
+                _pair(r.get("max_abs_err_y2"), r["error_bound_y2"]),
                 num(r.get("steady_error"), ".3g"),
                 verdict(r.get("max_abs_diff_bittrue") == 0 if "max_abs_diff_bittrue" in r else None, "equal", "DIFFERS"),
                 verdict(r["linear_guarantee"], "inactive", "can engage"),
@@ -473,16 +474,13 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
         "thesis",
         "word",
         "realization",
-        "bound |Δu| (same coef.)",
-        "observed",
-        "bound |Δu| vs ideal",
-        "observed",
-        "bound |Δy2|",
-        "observed",
+        "|Δu| same coef.: observed / bound",
+        "|Δu| vs ideal: observed / bound",
+        "|Δy2|: observed / bound",
         "steady-state |r-y2|",
         "bit-true",
         "limits",
-        "targets (instructions/step, .text)",
+        "targets: instr./step, .text",
         "static analysis",
         "campaign",
     ]

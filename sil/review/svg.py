@@ -14,17 +14,33 @@ import numpy as np  # noqa: E402
 plt.rcParams.update({"svg.hashsalt": "ctrlgen", "svg.fonttype": "none", "font.size": 8, "axes.grid": True, "grid.alpha": 0.3})
 
 
-MAX_POINTS = 5000  # per drawn line: the SVG stays light for the browser
+MAX_POINTS = 2000  # per drawn line: about two points per pixel of the figure; the SVG stays light
 
 
 def save(fig, path: Path) -> Path:
     """Write to a temporary name, then rename: never a partial file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    fig.savefig(tmp, format="svg", metadata={"Date": None, "Creator": None})
+    # the tight box: every label inside the view box, whatever the figure's margins
+    fig.savefig(tmp, format="svg", metadata={"Date": None, "Creator": None}, bbox_inches="tight", pad_inches=0.05)
     plt.close(fig)
     os.replace(tmp, path)
     return path
+
+
+def envelope(t, e, buckets: int = 1000):
+    """``(t, e)`` reduced to the smallest and largest value of each of ``buckets`` runs of
+    samples, in time order: a screen's width of points that keeps every peak."""
+    t, e = np.asarray(t), np.asarray(e)
+    n = len(t)
+    if n <= 2 * buckets:
+        return t, e
+    edges = np.linspace(0, n, buckets + 1).astype(int)
+    idx = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        lo, hi = a + int(np.argmin(e[a:b])), a + int(np.argmax(e[a:b]))
+        idx += sorted({lo, hi})
+    return t[idx], e[idx]
 
 
 def error_band(fixed, ideal, bound: dict[str, float], path: Path, title: str) -> Path:
@@ -35,8 +51,8 @@ def error_band(fixed, ideal, bound: dict[str, float], path: Path, title: str) ->
     for ax, (name, (a, b)) in zip(axes, series.items()):
         e = np.asarray(a) - np.asarray(b)
         B = bound[name]
-        ax.fill_between(fixed.t, -B, B, color="tab:green", alpha=0.15, lw=0, label=f"proven bound ±{B:.3g}")
-        ax.plot(fixed.t, e, lw=0.7, color="tab:blue", label=f"{name} fixed − float (max |·| {np.abs(e).max():.3g})")
+        ax.fill_between([fixed.t[0], fixed.t[-1]], -B, B, color="tab:green", alpha=0.15, lw=0, label=f"proven bound ±{B:.3g}")
+        ax.plot(*envelope(fixed.t, e), lw=0.7, color="tab:blue", label=f"{name} fixed − float (max |·| {np.abs(e).max():.3g})")
         ax.set_ylabel(f"Δ{name}")
         ax.legend(fontsize=7, loc="upper right")
     axes[0].set_title(title)
