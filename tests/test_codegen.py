@@ -320,3 +320,11 @@ def test_header_documents_formats_bounds_and_scaling():
     assert "pfoh_lqg32_ramp" in h and "Phi_E" in (GENERATED / "int32" / "pfoh_lqg32.c").read_text()
     c = (GENERATED / "int32" / "pfoh_lqg32.c").read_text()
     assert re.search(INT_CONST + r", st->xhat_0\) /\* Phi_E\[0\]\[0\] = -?\d\.\d+", c)
+
+
+def test_every_struct_field_says_what_it_is():
+    """Each field of the in, out and state structs carries its meaning before its format."""
+    for h in sorted(GENERATED.glob("int*/*.h")):
+        for line in h.read_text().splitlines():
+            if "/**< " in line:
+                assert not re.search(r"/\*\*< ?,", line), f"{h.name}: {line.strip()}"

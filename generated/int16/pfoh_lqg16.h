@@ -68,7 +68,7 @@
  *   input  r        Q2.13   |x| <= 1.00006   reference
  *   input  y1       Q2.13   |x| <= 1.10685   measured y1
  *   input  y2       Q2.13   |x| <= 1.11592   measured y2
- *   output u        Q4.11   |x| <= 7.00889   
+ *   output u        Q4.11   |x| <= 7.00889   u_{k+1}: end of the ramp over the coming period
  *   output u_start  Q4.11   |x| <= 7.00889   u_k: start of the current ramp
  *   output du       Q4.11   |x| <= 1.0954    ramp increment per DAC update (8 per period)
  *   state  xhat_0   Q2.13   |x| <= 1.12903   estimate of x1
@@ -188,7 +188,7 @@ typedef struct {
 
 /** Outputs of one step. */
 typedef struct {
-    int16_t u; /**< , Q4.11: real = u / 2^11 */
+    int16_t u; /**< u_{k+1}: end of the ramp over the coming period, Q4.11: real = u / 2^11 */
     int16_t u_start; /**< u_k: start of the current ramp, Q4.11: real = u_start / 2^11 */
     int16_t du; /**< ramp increment per DAC update (8 per period), Q4.11: real = du / 2^11 */
 } pfoh_lqg16_out;

@@ -57,7 +57,7 @@
  *   input  r        Q2.29   |x| <= 1         reference
  *   input  y1       Q2.29   |x| <= 1.1046    measured y1
  *   input  y2       Q2.29   |x| <= 1.11348   measured y2
- *   output u        Q4.27   |x| <= 6.93797   
+ *   output u        Q4.27   |x| <= 6.93797   u_{k+1}: end of the ramp over the coming period
  *   output u_start  Q4.27   |x| <= 6.93797   u_k: start of the current ramp
  *   output du       Q4.27   |x| <= 1.08259   ramp increment per DAC update (8 per period)
  *   state  xhat_0   Q2.29   |x| <= 1.12609   estimate of x1
@@ -155,7 +155,7 @@ typedef struct {
 
 /** Outputs of one step. */
 typedef struct {
-    int32_t u; /**< , Q4.27: real = u / 2^27 */
+    int32_t u; /**< u_{k+1}: end of the ramp over the coming period, Q4.27: real = u / 2^27 */
     int32_t u_start; /**< u_k: start of the current ramp, Q4.27: real = u_start / 2^27 */
     int32_t du; /**< ramp increment per DAC update (8 per period), Q4.27: real = du / 2^27 */
 } pfoh_lqg32_out;

@@ -120,7 +120,7 @@ def context(plan: Plan) -> dict[str, Any]:
             "lsb": _r(f.lsb),
             "max_real": _g(f.max_real),
             "guaranteed": _g(plan.guaranteed[v]),
-            "desc": prog.describe.get(v.removesuffix("_next"), ""),
+            "desc": prog.describe.get(v) or prog.describe.get(v.removesuffix("_next"), ""),
         }
 
     coarse = {t.source.removesuffix(" (coarse part)"): t.ideal for pa in plan.assigns for t in pa.terms if t.source.endswith(" (coarse part)")}
