@@ -90,6 +90,6 @@ def coefficient_links(plan, lines: list[str], owner: dict[int, str]) -> dict[int
             if hit is None:
                 continue
             t = by_target[hit[0]].terms[hit[1]]
-            title = f"{t.source} = {t.real:.12g} (integer {t.coef} / 2^{t.frac}); ideal {t.ideal:.12g}; relative error {t.rel_error:.2g}"
+            title = f"{t.source} = {t.real:.12g} = {t.coef}/2^{t.frac}; ideal {t.ideal:.12g}; rel. error {t.rel_error:.2g}"
             out.setdefault(n, {})[abs(value) if token is None else token] = Link(f"#t-{hit[0]}-{hit[1]}", title)
     return out

@@ -7,6 +7,7 @@ import re
 from ctrlgen.fixed.plan_report import sources_text
 from ctrlgen.sil.review.ccode import highlight
 from ctrlgen.sil.review.html import esc, num, table, verdict
+from ctrlgen.sil.review.interface import interface_section
 
 THESIS_REF = {
     "pi": (
@@ -326,11 +327,12 @@ def controller_page(
         signoff
         + warn
         + '<p><a href="#signoff">sign-off</a> · <a href="#design">design</a> · <a href="#plan">plan</a> · <a href="#proofs">proofs</a> · '
-        + '<a href="#evidence">evidence</a> · <a href="#code">C</a></p>'
+        + '<a href="#evidence">evidence</a> · <a href="#interface">interface</a> · <a href="#code">C</a></p>'
         + _design_section(plan.controller, dj)
         + _plan_section(plan, pj, ev.peaks if ev else {}, lines_of_all, cpage, dj)
         + _proofs_section(plan)
         + _evidence_section(ev, prefix, plots, target_rows)
+        + interface_section(plan, prefix, c_texts.get(f"{prefix}.h", ""), target_rows)
         + (f'<div id="analyses">{analyses}</div>' if analyses else "")
         + '<h2 id="code">Generated C</h2><p>Each line links (→) to its assignment; each underlined integer links to its '
         + "coefficient, hover for its real and ideal value. "
