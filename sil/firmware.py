@@ -30,8 +30,8 @@ from ctrlgen.sil.scenario import THESIS, Scenario
 from ctrlgen.sil.sil import CRun, disturbance_effect, hold_terms
 from ctrlgen.sil.target_toolchain import PROGRAM_FLAGS, TARGETS, TargetError, compile_controller, run_tool
 
-CLOCK_HZ = 25_000_000  # mps2-an386 core clock
 TARGET = TARGETS["cortex-m4"]
+CLOCK_HZ = TARGET.clock_hz  # mps2-an386's core clock
 MEASURED = {"y": 1, "y1": 0, "y2": 1}  # index of each measured input in [y1, y2]
 
 

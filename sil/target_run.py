@@ -22,6 +22,7 @@ from ctrlgen.sil.target_toolchain import (
     DEFAULT_OPT,
     GENERATED,
     PROGRAM_FLAGS,
+    TARGETS,
     Target,
     TargetError,
     compile_controller,
@@ -42,7 +43,7 @@ from ctrlgen.sil.target_vectors import (
     render_program,
 )
 
-AVR_HZ = 16_000_000
+AVR_HZ = TARGETS["atmega328p"].clock_hz
 AVR_TIMER_PRESCALE = 8
 ICOUNT_SHIFT = 10  # QEMU -icount: 2^10 ns of virtual time per instruction (the largest shift)
 

@@ -41,6 +41,7 @@ class Target:
     machine: str  # the emulator's board
     packages: str  # Debian packages that provide the tools
     memory: tuple[str, str] | None = None  # Cortex-M: lengths of code (at 0) and RAM (at 0x20000000)
+    clock_hz: int = 16_000_000  # the emulated board's core clock
 
     @property
     def cortex_m(self) -> bool:
@@ -81,6 +82,7 @@ TARGETS = {
         machine="mps2-an386",
         packages=ARM_PACKAGES,
         memory=("4M", "4M"),
+        clock_hz=25_000_000,
     ),
     # QEMU's microbit is a Cortex-M0; the M0+ has the same instruction set (ARMv6-M), so code
     # built for the M0+ runs on it and executes the same instructions

@@ -10,9 +10,7 @@ import re
 
 from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.sil.review.html import esc, num, table
-
-# the core clock of each emulated board (QEMU's mps2-an386 and microbit, simavr's ATmega328P)
-BOARD_CLOCK_HZ = {"cortex-m4": 25e6, "cortex-m0plus": 16e6, "atmega328p": 16e6}
+from ctrlgen.sil.target_toolchain import TARGETS
 
 _STRUCT = re.compile(r"typedef struct \{(?P<body>.*?)\} (?P<name>\w+);", re.S)
 _FIELD = re.compile(r"^\s*(?P<type>u?int\d+_t) (?P<field>\w+);", re.M)
@@ -90,8 +88,8 @@ def load(instructions: float, h: float, clock_hz: float) -> float:
 def metric_rows(plan, target_rows: list[dict]) -> list[list[str]]:
     rows = []
     for t in target_rows:
-        ins = (t.get("instructions") or {}).get("max")
-        clock = BOARD_CLOCK_HZ.get(t.get("target", ""))
+        ins = (t.get("instructions") or {}).get("max") or t.get("worst_cycles")  # the AVR's rows count cycles
+        clock = TARGETS[t["target"]].clock_hz if t.get("target") in TARGETS else None
         share = load(ins, plan.program.h, clock) if ins and clock else None
         rows.append(
             [
@@ -119,7 +117,7 @@ def interface_section(plan, prefix: str, header: str, target_rows: list[dict]) -
                 "opt",
                 ".text (B)",
                 "stack (B)",
-                "instructions/step (max)",
+                "instructions (cycles on the AVR) per step, max",
                 "clock",
                 f"CPU load per period (h = {plan.program.h:g} s)",
             ],
@@ -135,5 +133,6 @@ def interface_section(plan, prefix: str, header: str, target_rows: list[dict]) -
         + fn
         + table(head, field_rows(plan, header, prefix), left=2)
         + f"<p>Data: {esc(size_text)} (no heap, no static data: the caller owns every struct). "
-        "The CPU load assumes one instruction per cycle at the emulated board's clock.</p>" + metrics
+        "The CPU load is at the emulated board's clock, one instruction per cycle on the Cortex-M (the AVR's rows count cycles).</p>"
+        + metrics
     )
