@@ -25,6 +25,21 @@ RANK = {
 }
 
 
+AXIS = {
+    "rho": "rho: spectral radius of the closed loop",
+    "load_peak": "load_peak: peak |y2 - r| after the load (output unit)",
+    "overshoot": "overshoot (%)",
+    "peak_u": "peak |u| (input unit)",
+}
+# criterion -> (its metric, the [criteria] key of its threshold (None: 1), the test)
+THRESHOLDS = {
+    "stable": ("rho", None, "<"),
+    "overshoot": ("overshoot", "overshoot_max", "<="),
+    "settling_time": ("settling_time", "settling_time_max", "<="),
+    "load_peak": ("load_peak", "load_peak_max", "<="),
+}
+
+
 def summarise(c: Campaign, records: list[dict]) -> dict:
     groups: dict = {}
     for rec in records:
@@ -42,6 +57,7 @@ def summarise(c: Campaign, records: list[dict]) -> dict:
         for word in map(str, c.words):
             recs = groups.get(name, {}).get(word, [])
             out["groups"][name][word] = _group(c, recs)
+    out["plots"] = worst_runs(c, out, records)
     return out
 
 
@@ -124,22 +140,93 @@ def write_summary(c: Campaign, s: dict, out: Path, claim=lambda rel: None) -> No
             for word, vals in per_word.items():
                 if vals:
                     ax.hist(vals, bins=bins, histtype="step", label=str(word))
+            limit = _limit(c, m)
+            if limit is not None and every:
+                ax.axvline(limit, color="tab:red", lw=1.0, ls="--", label=f"threshold {limit:g}")
             ax.set_title(name, fontsize=9)
-            ax.set_xlabel(m)
+            ax.set_xlabel(AXIS.get(m, m))
+            ax.set_ylabel("runs")
             ax.legend(fontsize=7)
         fig.tight_layout()
         claim(f"plots/dist_{m}.png")
         _save(fig, plots / f"dist_{m}.png")
     from ctrlgen.sil.campaign_replay import plot_run_of
 
-    for name in c.controllers:  # the worst run of each controller: largest |y2 - r|
-        runs = [r for r in recs_by if r["controller"] == name]
-        if runs:
-            w = max(runs, key=lambda r: (r["max_error"], r["id"]))
-            path = plots / f"worst_{w['id'].replace('/', '_')}.png"
-            claim(f"plots/{path.name}")
-            if not path.exists():  # a finished campaign's worst run does not change
-                plot_run_of(c, name, w["word"], w["scenario"], w["variant"], path)
+    for shown in s["plots"]:
+        rec = shown["run"]
+        path = out / shown["file"]
+        claim(shown["file"])
+        if not path.exists():  # a finished campaign's worst run does not change
+            plot_run_of(c, rec["controller"], rec["word"], rec["scenario"], rec["variant"], path)
+
+
+def worst_runs(c: Campaign, s: dict, records: list[dict]) -> list[dict]:
+    """The runs the summary plots, each with its caption: per controller and failed criterion
+    the worst failing run (a C word's before the float program's; its plot shows the float
+    program on the same plant too), and for a controller none of whose runs fails, its run of
+    largest |y2 - r|."""
+    by_id = {r["id"]: r for r in records}
+    out = []
+    for name in c.controllers:
+        ws = s["groups"].get(name, {})
+        crits = sorted({k for g in ws.values() for k in g["worst"] if g["worst"][k]})
+        for k in crits:
+            fails = [(w, g["worst"][k][0], g["fail_count"][k], g["runs"]) for w, g in ws.items() if g["worst"].get(k)]
+            w, first, n, runs = sorted(fails, key=lambda f: (f[0] == "float", -(f[1].get(RANK[k]) or 0.0)))[0]
+            who = "the float program" if w == "float" else f"the {w}-bit C"
+            also = [x[0] for x in fails if x[0] != w]
+            caption = (
+                f"{name}: the worst of the {n} of {runs} runs of {who} that fail '{k}'{_threshold(c, k)}: run {first['id']}, "
+                f"{RANK[k]} {_g(first.get(RANK[k]))} ({_params(first['params'])})"
+                + (f"; also failing '{k}': {', '.join('float' if x == 'float' else x + '-bit C' for x in also)}" if also else "")
+            )
+            _add(out, _shown(by_id[first["id"]], k, caption))
+        runs = [r for r in records if r["controller"] == name]
+        if not crits and runs:
+            r = max(runs, key=lambda r: (r["max_error"], r["id"]))
+            caption = f"{name}: no run fails; the run of largest |y2 - r|, {r['id']} ({_g(r['max_error'])})"
+            _add(out, _shown(r, "max_error", caption))
+    return out
+
+
+def _add(shown: list[dict], entry: dict) -> None:
+    """One plot per run: a run that is the worst of two criteria gets both captions."""
+    for e in shown:
+        if e["file"] == entry["file"]:
+            e["criteria"] += entry["criteria"]
+            e["caption"] += "; " + entry["caption"].split(": ", 1)[1]
+            return
+    shown.append(entry)
+
+
+def _shown(rec: dict, criterion: str, caption: str) -> dict:
+    run = {k: rec[k] for k in ("id", "controller", "word", "scenario", "variant")}
+    return {"file": f"plots/worst_{rec['id'].replace('/', '_')}.png", "criteria": [criterion], "caption": caption, "run": run}
+
+
+def _limit(c: Campaign, metric: str) -> float | None:
+    """The threshold a histogram's metric is held to, if a criterion holds it to one."""
+    for m, key, _ in THRESHOLDS.values():
+        if m == metric:
+            return c.criteria.get(key) if key else 1.0
+    return None
+
+
+def _threshold(c: Campaign, k: str) -> str:
+    t = THRESHOLDS.get(k)
+    if t is None:
+        return ""
+    metric, key, text = t
+    v = c.criteria.get(key) if key else 1.0
+    return f" ({metric} {text} {v:g})" if v is not None else ""
+
+
+def _g(x) -> str:
+    return f"{x:.4g}" if isinstance(x, (int, float)) else str(x)
+
+
+def _params(p: dict) -> str:
+    return ", ".join(f"{k} {100 * v:+.1f}%" for k, v in p.items()) or "nominal plant"
 
 
 def _records(out: Path) -> list[dict]:
