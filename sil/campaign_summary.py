@@ -50,6 +50,7 @@ def summarise(c: Campaign, records: list[dict]) -> dict:
         "runs": len(records),
         "variants": c.n_variants,
         "scenarios": list(c.scenarios),
+        "criteria": dict(c.criteria),
         "groups": {},
     }
     for name in c.controllers:

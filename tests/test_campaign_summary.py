@@ -75,3 +75,39 @@ def test_a_failure_of_the_float_program_alone_plots_its_run():
     s = summarise(c, recs)
     assert [p["file"] for p in s["plots"]] == ["plots/worst_zoh_lqg_float_s_00000.png"]
     assert "runs of the float program that fail 'stable' (rho < 1)" in s["plots"][0]["caption"]
+
+
+def test_campaign_page_cells_line_up_with_their_headers_for_float_rows():
+    import re
+
+    from ctrlgen.sil.review.campaign_page import campaign_page
+
+    c = {
+        "name": "mc",
+        "runs": 6,
+        "variants": 2,
+        "scenarios": ["s"],
+        "criteria": {"load_peak_max": 0.3},
+        "groups": {
+            "zoh_lqg": {
+                "float": {"runs": 3, "pass": {"load_peak": 1.0, "stable": 2 / 3}, "fail_count": {"load_peak": 0, "stable": 1}},
+                "32": {
+                    "runs": 3,
+                    "pass": {"bittrue": 1.0, "load_peak": 1.0, "stable": 2 / 3, "within_bound": 1.0},
+                    "fail_count": {"bittrue": 0, "load_peak": 0, "stable": 1, "within_bound": 0},
+                },
+            }
+        },
+        "plots": [{"file": "plots/worst_zoh_lqg_32_s_00001.png", "caption": "zoh_lqg: the worst of the 1 of 3 runs ..."}],
+    }
+    html = campaign_page(c, ["campaign/dist_rho.png", "campaign/worst_zoh_lqg_32_s_00001.png"])
+    rows = [re.findall(r"<t[hd][^>]*>(.*?)</t[hd]>", r) for r in re.findall(r"<tr>(.*?)</tr>", html)]
+    head, fl, c32 = rows
+    assert head == ["controller", "word", "runs", "bittrue", "load_peak", "stable", "within_bound"]
+    assert len(fl) == len(c32) == len(head)
+    cell = dict(zip(head, fl))
+    assert cell["word"] == "float" and "—" in cell["bittrue"] and "—" in cell["within_bound"]
+    assert cell["load_peak"] == "100.0 %" and cell["stable"] == '<span class="bad">66.7 % (1 failing)</span>'
+    assert "peak |y2 - r| after the load at most 0.3" in html
+    assert html.index("worst_zoh_lqg") < html.index("dist_rho")  # the failing run first
+    assert "<figcaption>zoh_lqg: the worst of the 1 of 3 runs ...</figcaption>" in html

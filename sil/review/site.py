@@ -33,12 +33,12 @@ from ctrlgen.sil.review import svg
 from ctrlgen.sil.review.analyses import (
     Analyses,
     campaign_cell,
-    campaign_page,
     controller_section,
     copy_campaign_plots,
     index_cell,
     load_analyses,
 )
+from ctrlgen.sil.review.campaign_page import campaign_page
 from ctrlgen.sil.review.ccode import pygments_css
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
@@ -330,7 +330,7 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
     nav = NAV
     if run.analyses.campaign is not None:
         nav = [*NAV, ("campaign", "campaign.html")]
-        _write(out / "campaign.html", page("Campaign", campaign_page(run.analyses), nav))
+        _write(out / "campaign.html", page("Campaign", campaign_page(run.analyses.campaign, run.analyses.campaign_plots), nav))
     meta = {
         "generator": f"ctrlgen {ctrlgen_version()}",
         "commit": git_commit(),
