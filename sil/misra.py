@@ -180,6 +180,7 @@ def per_controller(gen: Path, found: list[Finding]) -> list[dict]:
                             "category": category(r),
                             "count": sum(f.rule == r for f in mine),
                             "justification": DEVIATIONS[r].why if r in DEVIATIONS else "",
+                            "lines": [{"file": f.file, "line": f.line} for f in mine if f.rule == r],
                         }
                         for r in rules
                     ],

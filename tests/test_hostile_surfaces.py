@@ -719,3 +719,23 @@ def _toml(raw: dict) -> str:
         else:
             head.append(f"{k} = {_value(v)}\n")
     return "".join(head + body)
+
+
+@pytest.mark.parametrize(
+    "lines, field",
+    [
+        ("pi32.c:12", "rows[0].findings[0].lines"),
+        ([["pi32.c", 12]], "rows[0].findings[0].lines[0]"),
+        ([{"file": "pi32.c", "line": 0}], "rows[0].findings[0].lines[0].line"),
+        ([{"file": "", "line": 3}], "rows[0].findings[0].lines[0].file"),
+        ([{"file": "pi32.c", "line": 1e400}], "rows[0].findings[0].lines[0].line"),
+    ],
+)
+def test_misra_finding_lines_are_checked(tmp_path, capsys, lines, field):
+    row = {"controller": "pi32", "mandatory": 0, "required": 1, "advisory": 0, "unjustified": 0}
+    row["findings"] = [{"rule": "10.8", "category": "required", "justification": "why", "count": 1, "lines": lines}]
+    p = tmp_path / "m.json"
+    p.write_text(json.dumps({"generated": "x", "rows": [row]}))
+    status, err = cli(capsys, "report", "--out", tmp_path / "site", "--misra-json", p)
+    assert status == 2 and one_line(err, "--misra-json", str(p), field), err
+    assert not (tmp_path / "site").exists()

@@ -38,6 +38,12 @@ def test_generated_code_has_only_justified_findings():
     }
     table = M.format_table(found)
     assert all(f"{r} " in table and M.DEVIATIONS[r].why in table for r in {f.rule for f in found})
+    # the rows the report reads carry each finding's line, for the listing to mark it
+    rows = {r["controller"]: r for r in M.per_controller(M.GENERATED, found)}
+    for f in (f for f in found if f.file.startswith("pi32")):
+        rule = next(x for x in rows["pi32"]["findings"] if x["rule"] == f.rule)
+        assert {"file": f.file, "line": f.line} in rule["lines"]
+        assert len(rule["lines"]) == rule["count"]
 
 
 @pytest.mark.slow

@@ -105,6 +105,11 @@ def test_eva_rows_appear_for_their_controllers(site):
     pid16 = (out / "pid16.html").read_text()
     assert "<h3>Frama-C Eva</h3>" in pid16 and '<td class="l">x86_16</td><td>0</td><td>70/70</td>' in pid16
     assert "shift MISSED (0)" in (out / "pi32.html").read_text()
+    step = next(i for i, x in enumerate((GENERATED / "int16" / "pid16.c").read_text().splitlines(), 1) if "void pid16_step(" in x)
+    assert re.search(
+        rf'<span id="c-L{step}" class="mark" title="Frama-C Eva \(x86_16\): 0 alarms, 70/70 statements reached">', pid16
+    )
+    assert f'<a href="#c-L{step}">pid16.c:{step}</a>' in pid16
     zoh = (out / "zoh_lqg32.html").read_text().split('<h2 id="code">')[0]
     assert (
         "<h3>Frama-C Eva</h3>" not in zoh

@@ -88,6 +88,10 @@ def _misra_row(where: str, i: int, row: Any) -> dict:
             if not isinstance(x.get(k, ""), str):
                 raise ConfigError(f"{where}: {f}.findings[{j}].{k} must be a string, got {show(x.get(k))}")
         integer(where, f"{f}.findings[{j}].count", x.get("count", 1), *_COUNT)
+        for i, at in enumerate(items(where, f"{f}.findings[{j}].lines", x.get("lines", []), MAX_ROWS)):
+            known_table(where, f"{f}.findings[{j}].lines[{i}]", at)
+            text(where, f"{f}.findings[{j}].lines[{i}].file", at.get("file"), 256)
+            integer(where, f"{f}.findings[{j}].lines[{i}].line", at.get("line"), 1, 10**7)
     return row
 
 
@@ -294,22 +298,3 @@ def _wp_section(a: Analyses, w: dict) -> str:
             f"{w['seconds']} s.{(' Broken copies: ' + caught + '.') if caught else ''}</p>"
             + table(["function", "goals proved"], body, left=1)
             + "".join(f"<p>not proven: <code>{esc(g)}</code></p>" for g in w.get("unproved", [])))  # fmt: skip
-
-
-def campaign_page(a: Analyses) -> str:
-    c = a.campaign or {}
-    rows = []
-    for name, ws in c.get("groups", {}).items():
-        for word, g in ws.items():
-            rows.append(
-                [esc(name), esc(word), str(g.get("runs", 0))]
-                + [num(100 * v, ".1f") + " %" for _k, v in sorted(g.get("pass", {}).items())]
-            )
-    crits = sorted({k for ws in c.get("groups", {}).values() for g in ws.values() for k in g.get("pass", {})})
-    imgs = "".join(f'<h3>{esc(Path(p).stem)}</h3><img src="{esc(p)}" alt="{esc(Path(p).stem)}">' for p in a.campaign_plots)
-    return (
-        f"<p>Campaign {esc(c.get('name', ''))}: {c.get('runs')} runs, {c.get('variants')} plant variants, scenarios "
-        f"{esc(', '.join(c.get('scenarios', [])))}; digest <code>{esc(c.get('digest', ''))}</code>.</p>"
-        + table(["controller", "word", "runs", *crits], rows, left=2)
-        + imgs
-    )

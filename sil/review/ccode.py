@@ -20,9 +20,13 @@ def _css_class(ttype) -> str:
     return STANDARD_TYPES[ttype]
 
 
-def highlight(text: str, plan=None, page_id: str = "c", name: str = "") -> tuple[str, dict[str, list[int]]]:
+def highlight(
+    text: str, plan=None, page_id: str = "c", name: str = "", marks: dict[int, list[str]] | None = None
+) -> tuple[str, dict[str, list[int]]]:
     """HTML of ``text`` (the file ``name``; its lines ``#<page_id>-L<n>``) and, per assignment
-    target, the lines that belong to it."""
+    target, the lines that belong to it. ``marks``: the analyses' findings of each line, shown
+    on it (a mark in the gutter, the findings on hover)."""
+    marks = marks or {}
     lines = text.split("\n")
     owner = line_targets(lines, {a.target for a in plan.assigns}) if plan is not None else {}
     coefs = coefficient_links(plan, lines, owner) if plan is not None else {}
@@ -40,10 +44,15 @@ def highlight(text: str, plan=None, page_id: str = "c", name: str = "") -> tuple
         links = coefs.get(n, {})
         toks = _merged(toks)
         whole = {c for c, part in toks if part.strip()}
-        line_cls = ""
+        cls_of_line = []
         if len(whole) == 1 and "" not in whole and not links:  # a line of one kind (a comment's): one span
-            line_cls = f' class="{whole.pop()}"'
+            cls_of_line.append(whole.pop())
             toks = [("", "".join(part for _, part in toks))]
+        if n in marks:
+            cls_of_line.append("mark")
+        line_cls = f' class="{" ".join(cls_of_line)}"' if cls_of_line else ""
+        if n in marks:
+            line_cls += f' title="{html.escape(chr(10).join(marks[n]))}"'
         body = []
         for cls, part in toks:
             esc = html.escape(part, quote=False)

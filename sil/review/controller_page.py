@@ -6,6 +6,7 @@ import re
 
 from ctrlgen.fixed.plan_report import sources_text
 from ctrlgen.sil.review.ccode import highlight
+from ctrlgen.sil.review.findings import findings_table
 from ctrlgen.sil.review.html import esc, num, table, verdict
 from ctrlgen.sil.review.interface import interface_section
 
@@ -311,12 +312,15 @@ def controller_page(
     stale: list[str],
     analyses: str = "",
     signoff: str = "",
+    marks: dict[str, dict[int, list[str]]] | None = None,
 ) -> tuple[str, str]:
-    """(title, body) of the page."""
-    code_parts, lines_of_all = [], {}
+    """(title, body) of the page; ``marks``: the analyses' findings per file and line."""
+    code_parts, lines_of_all, ids = [], {}, {}
+    marks = marks or {}
     for fname, text in c_texts.items():
         pid = fname.rsplit(".", 1)[-1]  # "c", "h": the page's one source and one header
-        html_code, lines_of = highlight(text, plan if fname.endswith(".c") else None, pid, fname)
+        ids[fname] = pid
+        html_code, lines_of = highlight(text, plan if fname.endswith(".c") else None, pid, fname, marks.get(fname))
         if fname.endswith(".c"):
             lines_of_all = lines_of
             cpage = pid
@@ -333,7 +337,7 @@ def controller_page(
         + _proofs_section(plan)
         + _evidence_section(ev, prefix, plots, target_rows)
         + interface_section(plan, prefix, c_texts.get(f"{prefix}.h", ""), target_rows)
-        + (f'<div id="analyses">{analyses}</div>' if analyses else "")
+        + (f'<div id="analyses">{analyses}{findings_table(marks, ids)}</div>' if analyses else "")
         + '<h2 id="code">Generated C</h2><p>Each line links (→) to its assignment; each underlined integer links to its '
         + "coefficient, hover for its real and ideal value. "
         + (

@@ -15,6 +15,7 @@ pre.code{font:12px/1.35 ui-monospace,monospace;background:#fafafa;border:1px sol
 pre.code{counter-reset:ln}pre.code>span{counter-increment:ln;padding-left:4.6em;position:relative}
 pre.code>span::before{content:counter(ln);position:absolute;left:0;width:3.2em;color:#999;text-align:right;font-style:normal}
 pre.code a.as{position:absolute;left:3.5em;width:1.1em}pre.code a.as::before{content:"\\2192";color:#36c}
+pre.code>span.mark{background:#fff1d6}pre.code>span.mark::before{color:#b60;font-weight:700}
 pre.code a.coef{text-decoration:underline dotted}pre.code a{text-decoration:none}
 img{max-width:100%;border:1px solid #eee}code{font-size:12px}
 .diff .add{color:#060}.diff .del{color:#b00}

@@ -42,6 +42,7 @@ from ctrlgen.sil.review.campaign_page import campaign_page
 from ctrlgen.sil.review.ccode import pygments_css
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
+from ctrlgen.sil.review.findings import code_marks
 from ctrlgen.sil.review.html import esc, num, page, table, verdict
 from ctrlgen.sil.review.signoff import CSS as SIGNOFF_CSS
 from ctrlgen.sil.review.signoff import box, sign_off, site_box
@@ -304,7 +305,10 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         extra = controller_section(run.analyses, prefix, name, word)
         res = None if ev is None else ev.result | {"steady_error": ev.steady_error, "steady_error_float": ev.steady_error_float}
         so = sign_off(plan, res, run.analyses, prefix, bool(stale))
-        pages.append((controller_page, (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra, box(so))))
+        marks = code_marks(run.analyses, prefix, c_texts)
+        pages.append(
+            (controller_page, (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra, box(so), marks))
+        )
         summary_rows.append(
             _summary_row(job, prefix, plan, ev, trows)
             | _analysis_row(run.analyses, prefix, name, word)
