@@ -194,6 +194,14 @@ class FixedConfig:
 
 
 @dataclass(frozen=True)
+class TargetConfig:
+    """The core clock of the microcontroller the C runs on (Hz), for the review's CPU load per
+    period; ``None``: each emulated board's clock. It changes no design, plan or C."""
+
+    clock_hz: float | None = None
+
+
+@dataclass(frozen=True)
 class PrefixConfig:
     """Symbol prefix of each controller's C (functions, types, macros, file names); the word
     length is appended (``roll_pi`` -> ``roll_pi32``, ``roll_pi16``; ``loop2`` -> ``loop2_32``).
@@ -231,6 +239,7 @@ class Config:
     """The ``[[controller]]`` tables; none: the four thesis controllers."""
     prefix: PrefixConfig = field(default_factory=PrefixConfig)
     io: IOConfig = field(default_factory=IOConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
 
     def io_for(self, controller: str) -> IOConfig:
         """The [io] of a controller: its [[controller]] table's ``io``, else the global one."""
@@ -249,6 +258,8 @@ class Config:
         del out["io"]
         if self.io.enabled:
             out["io"] = _io_dict(self.io)
+        if self.target.clock_hz is None:  # absent: the configs (and their digests) of before
+            del out["target"]
         matrices = ("A", "B", "Bd", "C", "tracked")
         if self.plant.model == "two_mass":
             out["plant"] = {k: v for k, v in out["plant"].items() if k not in matrices + ("model",)}
@@ -487,6 +498,7 @@ _RULES: dict[str, dict[str, Any]] = {
         "max_error_y": _in(1e-12, 1e6, zero=True),
     },
     "prefix": {"pi": _prefix, "pid": _prefix, "zoh_lqg": _prefix, "pfoh_lqg": _prefix},
+    "target": {"clock_hz": _in(1e3, 1e10)},
 }
 
 

@@ -74,3 +74,16 @@ def test_metrics_from_a_target_row(plans32_16):
     assert metric_rows(plan, [row]) == [
         ["cortex-m4", "-Os", "1520", "48", "470", "25 MHz", f"{100 * 470 / (25e6 * plan.program.h):.3g} %"]
     ]
+
+
+def test_the_configs_clock_sets_the_load(plans32_16):
+    from ctrlgen.config import Config, config_from_dict
+    from ctrlgen.sil.review.interface import metric_rows
+
+    plan = plans32_16[("pfoh_lqg", 32)]
+    row = {"target": "cortex-m4", "opt": "-Os", "text": 1520, "step_stack": 48, "instructions": {"max": 470}}
+    assert metric_rows(plan, [row], 168e6)[0][-2:] == ["168 MHz", f"{100 * 470 / (168e6 * plan.program.h):.3g} %"]
+    cfg = config_from_dict({"target": {"clock_hz": 168e6}})
+    assert cfg.target.clock_hz == 168e6 and cfg.to_dict()["target"] == {"clock_hz": 168e6}
+    assert "target" not in Config().to_dict()  # the default config's digest is the one of before
+    assert cfg.with_(target={"clock_hz": 1e8}).target.clock_hz == 1e8 and cfg.with_(fixed={"word": 16}).target == cfg.target

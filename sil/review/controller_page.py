@@ -313,6 +313,7 @@ def controller_page(
     analyses: str = "",
     signoff: str = "",
     marks: dict[str, dict[int, list[str]]] | None = None,
+    clock_hz: float | None = None,
 ) -> tuple[str, str]:
     """(title, body) of the page; ``marks``: the analyses' findings per file and line."""
     code_parts, lines_of_all, ids = [], {}, {}
@@ -336,7 +337,7 @@ def controller_page(
         + _plan_section(plan, pj, ev.peaks if ev else {}, lines_of_all, cpage, dj)
         + _proofs_section(plan)
         + _evidence_section(ev, prefix, plots, target_rows)
-        + interface_section(plan, prefix, c_texts.get(f"{prefix}.h", ""), target_rows)
+        + interface_section(plan, prefix, c_texts.get(f"{prefix}.h", ""), target_rows, clock_hz)
         + (f'<div id="analyses">{analyses}{findings_table(marks, ids)}</div>' if analyses else "")
         + '<h2 id="code">Generated C</h2><p>Each line links (→) to its assignment; each underlined integer links to its '
         + "coefficient, hover for its real and ideal value. "

@@ -85,11 +85,13 @@ def load(instructions: float, h: float, clock_hz: float) -> float:
     return instructions / (clock_hz * h)
 
 
-def metric_rows(plan, target_rows: list[dict]) -> list[list[str]]:
+def metric_rows(plan, target_rows: list[dict], clock_hz: float | None = None) -> list[list[str]]:
+    """One row per target result; the load at ``clock_hz`` (the config's target.clock_hz), else
+    at the emulated board's clock."""
     rows = []
     for t in target_rows:
         ins = (t.get("instructions") or {}).get("max") or t.get("worst_cycles")  # the AVR's rows count cycles
-        clock = TARGETS[t["target"]].clock_hz if t.get("target") in TARGETS else None
+        clock = clock_hz or (TARGETS[t["target"]].clock_hz if t.get("target") in TARGETS else None)
         share = load(ins, plan.program.h, clock) if ins and clock else None
         rows.append(
             [
@@ -105,7 +107,7 @@ def metric_rows(plan, target_rows: list[dict]) -> list[list[str]]:
     return rows
 
 
-def interface_section(plan, prefix: str, header: str, target_rows: list[dict]) -> str:
+def interface_section(plan, prefix: str, header: str, target_rows: list[dict], clock_hz: float | None = None) -> str:
     fn = table(["function", "what it does"], [[f"<code>{esc(p)}</code>", esc(d)] for p, d in functions(header, prefix)], left=2)
     head = ["field", "C type", "Q format", "real value", "unit", "range", "meaning"]
     sizes = struct_bytes(header, prefix)
@@ -121,7 +123,7 @@ def interface_section(plan, prefix: str, header: str, target_rows: list[dict]) -
                 "clock",
                 f"CPU load per period (h = {plan.program.h:g} s)",
             ],
-            metric_rows(plan, target_rows),
+            metric_rows(plan, target_rows, clock_hz),
             left=2,
         )
         if target_rows
@@ -133,6 +135,11 @@ def interface_section(plan, prefix: str, header: str, target_rows: list[dict]) -
         + fn
         + table(head, field_rows(plan, header, prefix), left=2)
         + f"<p>Data: {esc(size_text)} (no heap, no static data: the caller owns every struct). "
-        "The CPU load is at the emulated board's clock, one instruction per cycle on the Cortex-M (the AVR's rows count cycles).</p>"
+        + (
+            f"The CPU load is at {clock_hz / 1e6:g} MHz (the config's target.clock_hz)"
+            if clock_hz
+            else "The CPU load is at the emulated board's clock (the config's target.clock_hz sets another)"
+        )
+        + ", one instruction per cycle on the Cortex-M (the AVR's rows count cycles).</p>"
         + metrics
     )

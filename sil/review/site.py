@@ -307,7 +307,24 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         so = sign_off(plan, res, run.analyses, prefix, bool(stale))
         marks = code_marks(run.analyses, prefix, c_texts)
         pages.append(
-            (controller_page, (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra, box(so), marks))
+            (
+                controller_page,
+                (
+                    prefix,
+                    plan,
+                    pj,
+                    dj_all.get(name, {}),
+                    c_texts,
+                    ev,
+                    figs,
+                    trows,
+                    stale,
+                    extra,
+                    box(so),
+                    marks,
+                    cfg.target.clock_hz,
+                ),
+            )
         )
         summary_rows.append(
             _summary_row(job, prefix, plan, ev, trows)
