@@ -23,8 +23,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-TARGETS = {("run", "warm"): 10.0, ("run", "cold"): 20.0, ("generate", "cold"): 3.0, ("generate", "warm"): 3.0}
-"""Wall-time targets, s (issue 20: make run under 10 s warm and 20 s cold, generate under 3 s)."""
+TARGETS = {
+    ("run", "warm"): 10.0,
+    ("run", "cold"): 20.0,
+    ("generate", "cold"): 3.0,
+    ("generate", "warm"): 3.0,
+    ("report", "warm"): 15.0,
+}
+"""Wall-time targets, s: make run under 10 s warm and 20 s cold, generate under 3 s, the review
+site (ctrlgen report) under 15 s warm."""
 
 
 @contextlib.contextmanager
@@ -66,10 +73,14 @@ def _command(name: str, work: Path) -> list[str]:
     cli = [sys.executable, "-m", "ctrlgen.cli"]
     if name == "run":
         return [*cli, "run", "--out", str(work / "generated"), "--report", str(work / "report")]
+    if name == "report":
+        return [*cli, "report", "--out", str(work / "report"), "--generated", str(ROOT / "generated")]
     return [*cli, "generate", "--out", str(work / "gen")]
 
 
-def measure(rev: str, rounds: int, commands=("run", "generate")) -> dict[tuple[str, str], list[tuple[float, float, int]]]:
+def measure(
+    rev: str, rounds: int, commands=("run", "generate", "report")
+) -> dict[tuple[str, str], list[tuple[float, float, int]]]:
     """(command, side) -> [(wall, cpu)] over the rounds, the sides alternating: the baseline,
     this tree with an empty cache (cold), the same again (warm)."""
     results: dict[tuple[str, str], list[tuple[float, float, int]]] = {}
