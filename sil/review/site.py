@@ -529,7 +529,9 @@ def _figures_body(figs) -> str:
     parts = [
         "<p>Chapters 3-5: every figure that shows a simulation or a frequency response (the root loci, Fig. 3.5 and 3.6, "
         "and the block diagram, Fig. 4.1, are not among them). Float runs of the designs; where the figure's controller is "
-        "the nominal design the generated C's trajectories (32 and 16 bit, run against the exact plant) are overlaid dotted.</p>"
+        "the nominal design the generated C's trajectories (32 and 16 bit, run against the exact plant) are overlaid dotted, "
+        "and the panels below draw their residuals: C minus the nominal float design at the samples, positions in m "
+        "and u in sqrt(N m).</p>"
     ]
     parts.append(
         "<ul>"

@@ -14,6 +14,7 @@ import numpy as np  # noqa: E402
 plt.rcParams.update({"svg.hashsalt": "ctrlgen", "svg.fonttype": "none", "font.size": 8, "axes.grid": True, "grid.alpha": 0.3})
 
 
+UNITS = {"u": "sqrt(N m)", "y1": "m", "y2": "m"}  # ctrlgen.codegen.render.SIGNAL_UNITS
 MAX_POINTS = 2000  # per drawn line: about two points per pixel of the figure; the SVG stays light
 
 
@@ -51,9 +52,11 @@ def error_band(fixed, ideal, bound: dict[str, float], path: Path, title: str) ->
     for ax, (name, (a, b)) in zip(axes, series.items()):
         e = np.asarray(a) - np.asarray(b)
         B = bound[name]
-        ax.fill_between([fixed.t[0], fixed.t[-1]], -B, B, color="tab:green", alpha=0.15, lw=0, label=f"proven bound ±{B:.3g}")
+        ax.fill_between(
+            [fixed.t[0], fixed.t[-1]], -B, B, color="tab:green", alpha=0.15, lw=0, label=f"proven bound ±{B:.3g} {UNITS[name]}"
+        )
         ax.plot(*envelope(fixed.t, e), lw=0.7, color="tab:blue", label=f"{name} fixed − float (max |·| {np.abs(e).max():.3g})")
-        ax.set_ylabel(f"Δ{name}")
+        ax.set_ylabel(f"Δ{name} ({UNITS[name]})")
         ax.legend(fontsize=7, loc="upper right")
     axes[0].set_title(title)
     axes[-1].set_xlabel("t (s)")
@@ -61,10 +64,17 @@ def error_band(fixed, ideal, bound: dict[str, float], path: Path, title: str) ->
     return save(fig, path)
 
 
-def trajectories(runs: dict[str, object], path: Path, title: str, window: tuple[float, float] | None = None, styles=None) -> Path:
+def trajectories(
+    runs: dict[str, object], path: Path, title: str, window: tuple[float, float] | None = None, reference=None
+) -> Path:
     """Positions y1 (full), y2 (dashed) on top, u below, for each labelled run; fixed-point
-    runs (label containing 'C') drawn thin and dotted on top of the float ones."""
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    runs (label containing 'C') drawn thin and dotted on top of the float ones. ``reference``:
+    a C run's label -> the float run it is compared with; each such C run's residual (C minus
+    float, at the samples) is drawn below, positions and u apart."""
+    pairs = {k: v for k, v in (reference or {}).items() if k in runs}
+    n = 4 if pairs else 2
+    fig, axes = plt.subplots(n, 1, figsize=(8, 5.5 if n == 2 else 8), sharex=True, height_ratios=[2, 1.4, 1, 1][:n])
+    ax1, ax2 = axes[0], axes[1]
     for k, (label, tr) in enumerate(runs.items()):
         t, y, u = tr.t_fine, tr.y_fine, tr.u_fine
         if window:
@@ -77,14 +87,34 @@ def trajectories(runs: dict[str, object], path: Path, title: str, window: tuple[
         ax1.plot(t, y[:, 0], label=f"y1 {label}", **kw)
         ax1.plot(t, y[:, 1], label=f"y2 {label}", **(kw | {"ls": ":" if fixed else "--"}))
         ax2.plot(t, u, label=f"u {label}", **kw)
-    ax1.set_ylabel("position")
+    ax1.set_ylabel("position (m)")
     ax1.set_title(title)
     ax1.legend(fontsize=6, ncol=2)
-    ax2.set_ylabel("u")
-    ax2.set_xlabel("t (s)")
+    ax2.set_ylabel("u (sqrt(N m))")
     ax2.legend(fontsize=6)
-    fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.15)
+    if pairs:
+        _residuals(axes[2], axes[3], runs, pairs, window)
+    axes[-1].set_xlabel("t (s)")
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.95 if pairs else 0.93, bottom=0.07 if pairs else 0.09, hspace=0.15)
     return save(fig, path)
+
+
+def _residuals(ay, au, runs, pairs, window) -> None:
+    for label, ref in pairs.items():
+        c = runs[label]
+        m = min(len(c.t), len(ref.t))
+        t, dy, du = c.t[:m], c.y[:m] - ref.y[:m], c.u[:m] - ref.u[:m]
+        if window:
+            sel = (t >= window[0]) & (t <= window[1])
+            t, dy, du = t[sel], dy[sel], du[sel]
+        color = "k" if "32" in label else "tab:orange"
+        ay.plot(*envelope(t, dy[:, 0], 300), lw=0.6, color=color, label=f"y1 {label} − float")
+        ay.plot(*envelope(t, dy[:, 1], 300), lw=0.6, ls="--", color=color, label=f"y2 {label} − float")
+        au.plot(*envelope(t, du, 300), lw=0.6, color=color, label=f"u {label} − float")
+    ay.set_ylabel("Δ position (m)")
+    au.set_ylabel("Δu (sqrt(N m))")
+    ay.legend(fontsize=6, ncol=2)
+    au.legend(fontsize=6)
 
 
 def bode(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, title: str, ylabel: str) -> Path:
@@ -105,7 +135,7 @@ def staircase(t_ramp, u_ramp, t_stairs, u_stairs, path: Path, title: str) -> Pat
     ax.plot(t_ramp, u_ramp, lw=1.0, label="ideal first-order hold (ramp between u_k and u_k+1)")
     ax.step(t_stairs, u_stairs, where="post", lw=1.0, color="k", label="DAC staircase: generated C's ramp(j)")
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("u")
+    ax.set_ylabel("u (sqrt(N m))")
     ax.set_title(title)
     ax.legend(fontsize=7)
     fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.15)

@@ -120,29 +120,35 @@ def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[
         ]
 
     over = {n: _fixed(fixed, n, 32) | _fixed(fixed, n, 16) for n in CONTROLLERS}
-    svg.trajectories({"PI float": runs["pi"]} | over["pi"], out / "fig3_1.svg", "Fig. 3.1: PI, zeta = 0.5")
+    # each C run's residual against its nominal float design, under every figure that draws it
+    ref = {f"{n}{w} C": runs[n] for n in CONTROLLERS for w in (32, 16)}
+
+    def trajectories(drawn, path, title, window=None):
+        svg.trajectories(drawn, path, title, window, reference=ref)
+
+    trajectories({"PI float": runs["pi"]} | over["pi"], out / "fig3_1.svg", "Fig. 3.1: PI, zeta = 0.5")
     add("3.1", "Simulation with zeta = 0.5 (PI); the generated C dotted", "fig3_1.svg")
     curves = {}
     for z in PI_ZETA:
         p = design_pi(d.plant, replace(d.config.pi, zeta=z), d.h)
         curves[f"zeta {z}"] = (w, 1 / (1 + P * _pid_frf(p.Kc, p.Ti, 0.0, np.inf, w)))
     drawn, _ = pick([(f"zeta {z}", f"pi zeta {z}") for z in PI_ZETA])
-    svg.trajectories(drawn | over["pi"], out / "fig3_2.svg", "Fig. 3.2: PI, zeta = 0.3, 0.5, 0.7")
+    trajectories(drawn | over["pi"], out / "fig3_2.svg", "Fig. 3.2: PI, zeta = 0.3, 0.5, 0.7")
     add("3.2", "PI with zeta = 0.3, 0.5, 0.7; the generated C (nominal design) dotted", "fig3_2.svg")
     svg.bode(curves, out / "fig3_3.svg", "Fig. 3.3: sensitivity |S(iw)|, PI", "|S| (dB)")
     add("3.3", "Sensitivity function of the PI loop for zeta = 0.3, 0.5, 0.7 (continuous)", "fig3_3.svg")
     drawn, _ = pick([(f"beta {b}", f"pi beta {b}") for b in PI_BETA])
-    svg.trajectories(drawn, out / "fig3_4.svg", "Fig. 3.4: PI, setpoint weight beta = 0, 0.5, 1; zeta = 0.3")
+    trajectories(drawn, out / "fig3_4.svg", "Fig. 3.4: PI, setpoint weight beta = 0, 0.5, 1; zeta = 0.3")
     add("3.4", "PI setpoint weight beta = 0, 0.5, 1 with zeta = 0.3 (not the nominal design: no C)", "fig3_4.svg")
-    svg.trajectories({"PID float": runs["pid"]} | over["pid"], out / "fig3_7.svg", "Fig. 3.7: PID, Kc = 2.4, Td = 0.2/a")
+    trajectories({"PID float": runs["pid"]} | over["pid"], out / "fig3_7.svg", "Fig. 3.7: PID, Kc = 2.4, Td = 0.2/a")
     add("3.7", "PID, Kc = 2.4, Td = 0.2/a; the generated C dotted", "fig3_7.svg")
     for number, (caption, cases) in PID_CASES.items():
         drawn, refused = pick([(label, f"{number} {label}") for label, _ in cases])
         fname = f"fig{number.replace('.', '_')}.svg"
-        svg.trajectories(drawn | (over["pid"] if number == "3.8" else {}), out / fname, f"Fig. {number}: {caption}")
+        trajectories(drawn | (over["pid"] if number == "3.8" else {}), out / fname, f"Fig. {number}: {caption}")
         add(number, caption + ("; the generated C (nominal) dotted" if number == "3.8" else ""), fname, "; ".join(refused))
     drawn, _ = pick([("Ti -10 %", "Ti x 0.9"), ("Ti +10 %", "Ti x 1.1")])
-    svg.trajectories(drawn | over["pid"], out / "fig3_10.svg", "Fig. 3.10: PID with Ti -10 % and +10 %; Kc = 2.4, Td = 0.2/a")
+    trajectories(drawn | over["pid"], out / "fig3_10.svg", "Fig. 3.10: PID with Ti -10 % and +10 %; Kc = 2.4, Td = 0.2/a")
     add("3.10", "PID with Ti 10 % down and up; the generated C (nominal Ti) dotted", "fig3_10.svg")
     cs, sens = {}, {}
     for N in (10.0, 1000.0):
@@ -168,7 +174,7 @@ def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[
     )
     add("3.13", "Sensitivity function with PID, Kc = 1, Td = 0.5/a, N = 10 (continuous)", "fig3_13.svg")
     zoh, pfoh = runs["zoh_lqg"], runs["pfoh_lqg"]
-    svg.trajectories({"ZOH state feedback float": zoh} | over["zoh_lqg"], out / "fig4_2.svg", "Fig. 4.2: state feedback, ZOH")
+    trajectories({"ZOH state feedback float": zoh} | over["zoh_lqg"], out / "fig4_2.svg", "Fig. 4.2: state feedback, ZOH")
     add("4.2", "State feedback with ZOH sampling; the generated C dotted", "fig4_2.svg")
     _fig4_3(d, zoh, out / "fig4_3.svg")
     add("4.3", "Positions (full) with the reference model positions (dotted), ZOH", "fig4_3.svg")
@@ -180,10 +186,10 @@ def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[
     for number, (t0, t1, what) in windows.items():
         fname = f"fig{number.replace('.', '_')}.svg"
         both = {"ZOH": zoh, "PFOH": pfoh} | over["zoh_lqg"] | over["pfoh_lqg"]
-        svg.trajectories(both, out / fname, f"Fig. {number}: {what}, ZOH vs PFOH", (t0, t1))
+        trajectories(both, out / fname, f"Fig. {number}: {what}, ZOH vs PFOH", (t0, t1))
         add(number, f"{what.capitalize()} with ZOH and PFOH; the generated C dotted", fname)
     three = {"PI": runs["pi"], "PID": runs["pid"], "ZOH state feedback": zoh}
-    svg.trajectories(three, out / "fig5_1.svg", "Fig. 5.1: load disturbance, PI, PID, ZOH state feedback", (19.5, 30.0))
+    trajectories(three, out / "fig5_1.svg", "Fig. 5.1: load disturbance, PI, PID, ZOH state feedback", (19.5, 30.0))
     add("5.1", "Load disturbance response of PI, PID and ZOH state feedback", "fig5_1.svg")
     return figs
 
@@ -205,6 +211,7 @@ def _fig4_3(d, zoh, path: Path) -> None:
     ax.plot(zoh.t, pos[:, 1], ":", lw=1, label="y2 model")
     ax.set_xlim(0, 6)
     ax.set_xlabel("t (s)")
+    ax.set_ylabel("position (m)")
     ax.set_title("Fig. 4.3: positions and reference model positions (ZOH)")
     ax.legend(fontsize=7)
     fig.subplots_adjust(left=0.08, right=0.97, top=0.9, bottom=0.13)
