@@ -64,12 +64,28 @@ def _signed(v, source: str, quantity: str):
     return -v if s.startswith("-") else v
 
 
-def _design_section(name: str, dj: dict) -> str:
+def _design_section(name: str, dj: dict, grids: dict[str, str] | None = None) -> str:
     sec, eq = THESIS_REF.get(name, ("", ""))
-    rows = []
+    grids = grids or {}
+    rows, figs = [], []
     for k, v in dj.items():
-        rows.append([f'<span id="q-{esc(k)}">{esc(k)}</span>', f"<code>{esc(_short(v))}</code>"])
-    return f'<h2 id="design">Design (thesis {esc(sec)})</h2><p>{esc(eq)}</p>' + table(["quantity", "value"], rows, left=2)
+        if k in grids:  # a matrix: its grid, the values under it
+            figs.append(
+                f'<figure id="q-{esc(k)}"><img src="{esc(grids[k])}" alt="{esc(k)}">'
+                f"<details><summary>{esc(k)}: values</summary><code>{esc(_short(v))}</code></details></figure>"
+            )
+        else:
+            rows.append([f'<span id="q-{esc(k)}">{esc(k)}</span>', f"<code>{esc(_short(v))}</code>"])
+    gallery = f'<div class="grids">{"".join(figs)}</div>' if figs else ""
+    return (
+        f'<h2 id="design">Design (thesis {esc(sec)})</h2><p>{esc(eq)}</p>'
+        + table(["quantity", "value"], rows, left=2)
+        + (
+            f"<p>The matrices and vectors, red positive, blue negative, the colour scale symmetric about 0:</p>{gallery}"
+            if figs
+            else ""
+        )
+    )
 
 
 def _short(v) -> str:
@@ -90,7 +106,7 @@ def _why(v: str, f, g: float, margin: int, limited: bool, limits) -> str:
     )
 
 
-def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: dict) -> str:
+def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: dict, pictures: str = "") -> str:
     limits = (plan.bounds.u_min, plan.bounds.u_max)
     clamped = {a.target for a in plan.assigns if a.clamp is not None}
     rows, ids = [], []
@@ -184,7 +200,7 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
     return "\n".join(out)
 
 
-def _proofs_section(plan) -> str:
+def _proofs_section(plan, pictures: str = "") -> str:
     b = plan.bounds
     eb, cb = plan.error_bound, plan.coefficient_error_bound
     items = [
@@ -226,7 +242,7 @@ def _proofs_section(plan) -> str:
         )
     body = "".join(f"<li><b>{esc(k)}.</b> {esc(v)}</li>" for k, v in items)
     notes = "".join(f"<li>{esc(n)}</li>" for n in plan.notes)
-    return f'<h2 id="proofs">Proofs: what each bound covers and assumes</h2><ul>{body}</ul>' + (
+    return f'<h2 id="proofs">Proofs: what each bound covers and assumes</h2><ul>{body}</ul>{pictures}' + (
         f"<h3>Notes</h3><ul>{notes}</ul>" if notes else ""
     )
 
@@ -310,8 +326,10 @@ def controller_page(
     stale: list[str],
     analyses: str = "",
     signoff: str = "",
+    pictures: dict | None = None,
 ) -> tuple[str, str]:
-    """(title, body) of the page."""
+    """(title, body) of the page; ``pictures``: see :func:`ctrlgen.sil.review.controller_figs.page_figures`."""
+    pics = pictures or {}
     code_parts, lines_of_all = [], {}
     for fname, text in c_texts.items():
         pid = fname.rsplit(".", 1)[-1]  # "c", "h": the page's one source and one header
@@ -327,9 +345,9 @@ def controller_page(
         + warn
         + '<p><a href="#signoff">sign-off</a> · <a href="#design">design</a> · <a href="#plan">plan</a> · <a href="#proofs">proofs</a> · '
         + '<a href="#evidence">evidence</a> · <a href="#code">C</a></p>'
-        + _design_section(plan.controller, dj)
-        + _plan_section(plan, pj, ev.peaks if ev else {}, lines_of_all, cpage, dj)
-        + _proofs_section(plan)
+        + _design_section(plan.controller, dj, pics.get("matrices"))
+        + _plan_section(plan, pj, ev.peaks if ev else {}, lines_of_all, cpage, dj, pics.get("plan", ""))
+        + _proofs_section(plan, pics.get("proofs", ""))
         + _evidence_section(ev, prefix, plots, target_rows)
         + (f'<div id="analyses">{analyses}</div>' if analyses else "")
         + '<h2 id="code">Generated C</h2><p>Each line links (→) to its assignment; each underlined integer links to its '

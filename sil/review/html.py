@@ -17,6 +17,8 @@ pre.code>span::before{content:counter(ln);position:absolute;left:0;width:3.2em;c
 pre.code a.as{position:absolute;left:3.5em;width:1.1em}pre.code a.as::before{content:"\\2192";color:#36c}
 pre.code a.coef{text-decoration:underline dotted}pre.code a{text-decoration:none}
 img{max-width:100%;border:1px solid #eee}code{font-size:12px}
+figure{margin:8px 0 16px}figcaption{color:#555;max-width:900px}details>summary{cursor:pointer;color:#36c}
+.grids{display:flex;flex-wrap:wrap;gap:6px 14px;align-items:flex-start}.grids figure{margin:0;max-width:560px}
 .diff .add{color:#060}.diff .del{color:#b00}
 """
 

@@ -40,6 +40,7 @@ from ctrlgen.sil.review.analyses import (
     load_analyses,
 )
 from ctrlgen.sil.review.ccode import pygments_css
+from ctrlgen.sil.review.controller_figs import page_figures
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
 from ctrlgen.sil.review.html import esc, num, page, table, verdict
@@ -263,11 +264,13 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
     plots = out / "plots"
     dj_all = design_to_json(d)
     jobs = sorted(plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0])))
-    figures, pages, summary_rows = [], [], []
+    figures, pages, summary_rows, shared = [], [], [], set()
     for job in jobs:
         name, word = job
         plan, prefix, ev = plans[job], prefixes[job], evidence.get(job)
         pj = plan_to_json(plan, ev.peaks if ev else None)
+        calls, pics = page_figures(prefix, plan, dj_all.get(name, {}), ev, plots, shared)
+        figures += calls
         figs = {}
         if ev is not None:
             B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
@@ -282,6 +285,7 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
             figs["fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band"] = (
                 f"plots/err_{prefix}.svg"
             )
+            figs |= pics["evidence"]
             if ev.staircase is not None:
                 dac = plots / f"dac_{prefix}.svg"
                 figures.append(
@@ -304,7 +308,12 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         extra = controller_section(run.analyses, prefix, name, word)
         res = None if ev is None else ev.result | {"steady_error": ev.steady_error, "steady_error_float": ev.steady_error_float}
         so = sign_off(plan, res, run.analyses, prefix, bool(stale))
-        pages.append((controller_page, (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra, box(so))))
+        pages.append(
+            (
+                controller_page,
+                (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra, box(so), pics),
+            )
+        )
         summary_rows.append(
             _summary_row(job, prefix, plan, ev, trows)
             | _analysis_row(run.analyses, prefix, name, word)

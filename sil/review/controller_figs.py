@@ -1,0 +1,95 @@
+"""The pictures of one controller page: which SVGs to draw (for
+:func:`ctrlgen.sil.drawn.drawn_all`) and the HTML that shows them, section by section."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ctrlgen.design.poles import format_poles
+from ctrlgen.sil.review import matrices, pictures
+from ctrlgen.sil.review.html import esc
+
+
+def figure(src: str, alt: str, caption: str) -> str:
+    return f'<figure><img src="{esc(src)}" alt="{esc(alt)}"><figcaption>{esc(caption)}</figcaption></figure>'
+
+
+def page_figures(prefix: str, plan, dj: dict, ev, plots: Path, drawn: set[str]) -> tuple[list, dict]:
+    """(figure calls, the page's pictures): ``pictures["matrices"]`` maps a design quantity to
+    its grid's SVG, ``"plan"``, ``"proofs"`` are HTML, ``"evidence"`` maps a label to an SVG.
+    A file already in ``drawn`` (a design shared by both word lengths) is not drawn again."""
+    calls, name = [], plan.controller
+
+    def add(fname: str, fn, *args) -> str:
+        if fname not in drawn:
+            drawn.add(fname)
+            calls.append((plots / fname, fn, (*args[:-1], plots / fname, args[-1])))
+        return f"plots/{fname}"
+
+    mats = {
+        k: add(matrices.file_name(name, k), matrices.heatmap, a, f"{name}: {k} ({a.shape[0]}×{a.shape[1]})")
+        for k, a in matrices.matrices(dj).items()
+    }
+    variables, accs = pictures.headroom_data(plan)
+    head = add(
+        f"headroom_{prefix}.svg",
+        pictures.headroom_chart,
+        variables,
+        accs,
+        plan.margin_bits,
+        f"{prefix}: headroom (bits) between the proven range and the format's limit, smallest first",
+    )
+    coef = add(
+        f"coef_{prefix}.svg",
+        pictures.coefficient_chart,
+        pictures.coefficient_errors(plan),
+        f"{prefix}: relative error of every coefficient (target: source), largest first",
+    )
+    tracked, total, parts = pictures.bound_parts(plan)
+    bound = add(
+        f"bound_{prefix}.svg",
+        pictures.bound_chart,
+        tracked,
+        total,
+        parts,
+        f"{prefix}: the rounding bound on {tracked}, {total:.4g} m, by source",
+    )
+    zi, zq = pictures.z_poles(plan)
+    zp = add(f"zplane_{prefix}.svg", pictures.zplane_chart, zi, zq, f"{prefix}: closed-loop poles, z = exp(s h)")
+    h = plan.program.h
+    plan_html = figure(
+        head,
+        "headroom per variable and accumulator",
+        f"Headroom of every variable (its format's largest value over its proven |x|, in bits; red below the plan's "
+        f"{plan.margin_bits} margin bit(s): a format that holds the output limits, or an accumulator) and of every "
+        "assignment's accumulator (for any word values).",
+    ) + figure(
+        coef,
+        "coefficient relative errors",
+        "Relative error |real − ideal| / |ideal| of every coefficient, log axis; 'exact' where the integer is the value.",
+    )
+    proofs_html = figure(
+        bound,
+        "parts of the rounding bound",
+        f"The rounding bound on {tracked} ({total:.4g} m): each part is one assignment's rounding or one input's "
+        "quantization; the parts sum to the bound.",
+    ) + figure(
+        zp,
+        "z-plane",
+        "Closed-loop poles of the float design (×) and with the quantized coefficients (○) against the unit circle. "
+        f"As s = log(z)/h, h = {h:g} s: float {format_poles(plan.ideal_poles, h)}; quantized "
+        f"{format_poles(plan.quantized_poles, h)}.",
+    )
+    evidence = {}
+    if ev is not None:
+        B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
+        src = add(
+            f"errlog_{prefix}.svg",
+            pictures.error_log,
+            ev.fixed,
+            ev.ideal,
+            B,
+            f"{prefix}: |generated C − ideal float design| on a log scale, thesis scenario",
+        )
+        evidence["|fixed minus float (ideal design)| on a log scale, the proven bound as a line"] = src
+    return calls, {"matrices": mats, "plan": plan_html, "proofs": proofs_html, "evidence": evidence}

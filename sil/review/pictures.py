@@ -1,0 +1,177 @@
+"""The plan's pictures on a controller page: headroom per variable and accumulator, the
+coefficients' relative errors, the rounding bound's parts, the z-plane of the float and the
+quantized closed loops. Each chart is drawn from a data function of the plan (tested on its
+own), so the bars are the plan's numbers."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ctrlgen.codegen.render import SIGNAL_UNITS
+from ctrlgen.sil.review.svg import plt, save
+
+EXACT_FLOOR = 1e-12  # where an exact coefficient's bar is drawn on the log axis
+
+
+def headroom_data(plan) -> tuple[list[tuple[str, float]], list[tuple[str, float]]]:
+    """(variables, accumulators): each (name, headroom in bits), smallest first; a variable
+    that is always 0 (infinite headroom) is left out."""
+    vs = [(v, plan.headroom_bits(v)) for v in plan.formats if math.isfinite(plan.headroom_bits(v))]
+    accs = [(a.target, plan.acc_headroom_bits(a)) for a in plan.assigns]
+    return sorted(vs, key=lambda x: (x[1], x[0])), sorted(accs, key=lambda x: (x[1], x[0]))
+
+
+def coefficient_errors(plan) -> list[tuple[str, float]]:
+    """Every term of every assignment as ("target: source", relative error), largest first."""
+    rows = [(f"{a.target}: {t.source}", t.rel_error) for a in plan.assigns for t in a.terms]
+    return sorted(rows, key=lambda x: (-x[1], x[0]))
+
+
+def bound_parts(plan) -> tuple[str, float, list[tuple[str, float]]]:
+    """(tracked output, its rounding bound, the bound's parts largest first: (source, value))."""
+    names = [(f"input {s[2:]}" if s.startswith("q_") else f"rounding of {s[2:]}", v) for s, v in plan.bound_sources]
+    return plan.tracked, plan.error_bound[plan.tracked], names
+
+
+def z_poles(plan) -> tuple[np.ndarray, np.ndarray]:
+    """The plan's closed-loop poles, ideal and quantized coefficients, in the z-plane:
+    z = exp(s h) of the poles the plan holds as s = log(z)/h (the C header prints these s);
+    a pole at s = -inf (a residue state's z = 0) is z = 0."""
+    h = plan.program.h
+
+    def z(s):
+        s = np.asarray(s, dtype=complex)
+        out = np.exp(np.where(np.isfinite(s.real), s, 0) * h)
+        return np.where(np.isfinite(s.real), out, 0)
+
+    return z(plan.ideal_poles), z(plan.quantized_poles)
+
+
+def _height(n: int) -> float:
+    return 0.9 + 0.13 * n
+
+
+def headroom_chart(variables, accumulators, margin: int, path: Path, title: str) -> Path:
+    """Horizontal bars, smallest headroom on top, the plan's margin as a line."""
+    n = max(len(variables), len(accumulators), 1)
+    fig, axes = plt.subplots(1, 2, figsize=(8, _height(n)))
+    for ax, rows, what in ((axes[0], variables, "variable"), (axes[1], accumulators, "accumulator of the assignment to")):
+        names, bits = [r[0] for r in rows], [r[1] for r in rows]
+        y = np.arange(len(rows))
+        ax.barh(y, bits, color=["tab:red" if b < margin else "tab:blue" for b in bits], height=0.7)
+        ax.axvline(margin, color="k", ls="--", lw=0.8, label=f"plan margin {margin} bit(s)")
+        for k, b in enumerate(bits):
+            ax.text(b, k, f" {b:.2f}", va="center", fontsize=5)
+        ax.set_yticks(y, names, fontsize=5)
+        ax.set_ylim(len(rows) - 0.5, -0.5)
+        ax.set_xlim(0, max(bits + [margin]) * 1.18 + 0.5)
+        ax.set_xlabel("headroom (bits)")
+        ax.set_title(f"{what}", fontsize=7)
+        ax.legend(fontsize=6, loc="lower right")
+    fig.suptitle(title, fontsize=8)
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def coefficient_chart(rows, path: Path, title: str) -> Path:
+    """One horizontal bar per term, largest relative error on top, on a log axis; an exact
+    coefficient (error 0) is a stub marked "exact"."""
+    fig, ax = plt.subplots(figsize=(8, _height(len(rows))))
+    y = np.arange(len(rows))
+    vals = [max(e, EXACT_FLOOR) for _, e in rows]
+    ax.barh(y, [v - EXACT_FLOOR / 2 for v in vals], left=EXACT_FLOOR / 2, height=0.7, color="tab:purple")
+    for k, (_, e) in enumerate(rows):
+        ax.text(vals[k], k, f" {e:.2g}" if e > 0 else " exact", va="center", fontsize=5)
+    ax.set_xscale("log")
+    ax.set_xlim(EXACT_FLOOR / 2, max(vals + [1e-6]) * 40)
+    ax.set_yticks(y, [r[0] for r in rows], fontsize=5)
+    ax.set_ylim(len(rows) - 0.5, -0.5)
+    ax.set_xlabel("relative error |real − ideal| / |ideal| (1)")
+    ax.set_title(title)
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def bound_chart(tracked: str, total: float, parts, path: Path, title: str) -> Path:
+    """The bound as one stacked bar of its parts (top) and the parts as sorted bars (below)."""
+    unit = SIGNAL_UNITS.get(tracked, "")
+    fig, (top, ax) = plt.subplots(
+        2, 1, figsize=(8, 1.6 + 0.13 * len(parts)), gridspec_kw={"height_ratios": [1.0, max(2.0, 0.13 * len(parts))]}
+    )
+    left = 0.0
+    for k, (name, v) in enumerate(parts):
+        top.barh(0, v, left=left, color=f"C{k % 10}", edgecolor="w", lw=0.3)
+        if v >= 0.06 * total:
+            top.text(left + v / 2, 0, name.replace("rounding of ", ""), ha="center", va="center", fontsize=5, rotation=90)
+        left += v
+    top.set_xlim(0, max(total, left))
+    top.set_yticks([])
+    top.set_xlabel(f"|{tracked} fixed − float, same coefficients| bound ({unit}): the parts stacked, sum {left:.4g}")
+    y = np.arange(len(parts))
+    ax.barh(y, [v for _, v in parts], color=[f"C{k % 10}" for k in range(len(parts))], height=0.7)
+    for k, (_, v) in enumerate(parts):
+        ax.text(v, k, f" {v:.3g} ({v / total:.0%})", va="center", fontsize=5)
+    ax.set_yticks(y, [p[0] for p in parts], fontsize=5)
+    ax.set_ylim(len(parts) - 0.5, -0.5)
+    ax.set_xlim(0, max([v for _, v in parts] + [0]) * 1.3 or 1)
+    ax.set_xlabel(f"part of the bound on {tracked} ({unit})")
+    top.set_title(title)
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def zplane_chart(ideal, quantized, path: Path, title: str) -> Path:
+    """The poles against the unit circle (left) and around the slowest ones (right)."""
+    fig, axes = plt.subplots(1, 2, figsize=(8, 4))
+    th = np.linspace(0, 2 * np.pi, 361)
+    near0 = int(np.sum(np.abs(quantized) < 1e-6))
+    for ax in axes:
+        ax.plot(np.cos(th), np.sin(th), color="0.5", lw=0.8, label="unit circle")
+        ax.plot(ideal.real, ideal.imag, "x", color="tab:blue", ms=7, label="float design (ideal coefficients)")
+        ax.plot(quantized.real, quantized.imag, "o", mfc="none", color="tab:red", ms=5, label="quantized coefficients")
+        ax.set_xlabel("Re z")
+        ax.set_ylabel("Im z")
+        ax.set_aspect("equal", adjustable="box")
+    axes[0].set_xlim(-1.1, 1.1)
+    axes[0].set_ylim(-1.1, 1.1)
+    axes[0].set_title(f"z-plane ({near0} quantized pole(s) at |z| < 1e-6)", fontsize=7)
+    # the zoom: around the slowest pole (largest |z|, upper half), where stability is decided
+    k = int(np.argmax(np.abs(quantized) - 1e-9 * (quantized.imag < 0)))
+    c, r = quantized[k], 0.03
+    axes[1].set_xlim(c.real - r, c.real + r)
+    axes[1].set_ylim(c.imag - r, c.imag + r)
+    axes[1].set_title(f"zoom: max |z| float {np.max(np.abs(ideal)):.6f}, quantized {np.max(np.abs(quantized)):.6f}", fontsize=7)
+    axes[0].legend(fontsize=6, loc="lower left")
+    fig.suptitle(title, fontsize=8)
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def error_log(fixed, ideal, bound: dict[str, float], path: Path, title: str) -> Path:
+    """|fixed - float (the ideal design)| of u, y1, y2 on a log axis, the proven bound as a
+    line: the error's size at every level, where the linear plot shows only its peaks."""
+    from ctrlgen.sil.review.svg import envelope
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+    series = {"u": (fixed.u, ideal.u), "y1": (fixed.y[:, 0], ideal.y[:, 0]), "y2": (fixed.y[:, 1], ideal.y[:, 1])}
+    for ax, (name, (a, b)) in zip(axes, series.items()):
+        e = np.abs(np.asarray(a) - np.asarray(b))
+        B, unit = bound[name], SIGNAL_UNITS[name]
+        floor = B * 1e-7
+        ax.semilogy(
+            *envelope(fixed.t, np.maximum(e, floor)),
+            lw=0.6,
+            color="tab:blue",
+            label=f"|{name} fixed − float| (max {e.max():.3g})",
+        )
+        ax.axhline(B, color="tab:green", lw=1.0, label=f"proven bound {B:.3g} {unit}")
+        ax.set_ylim(floor, B * 10)
+        ax.set_ylabel(f"|Δ{name}| ({unit})")
+        ax.legend(fontsize=7, loc="lower right")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("t (s)")
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.15)
+    return save(fig, path)
