@@ -351,3 +351,125 @@ def test_the_envelope_keeps_every_peak_in_time_order():
     assert len(te) <= 1000 and np.all(np.diff(te) > 0)
     assert ee.max() == e.max() and ee.min() == e.min()
     assert set(ee) <= set(e)
+
+
+def svg_texts(svg: str) -> list[str]:
+    """The texts of an SVG, in drawing order, stripped."""
+    return [html_unescape(t).strip() for t in re.findall(r"<text[^>]*>([^<]*)", svg)]
+
+
+def html_unescape(s: str) -> str:
+    import html as html_mod
+
+    return html_mod.unescape(s)
+
+
+def test_headroom_chart_draws_the_plans_headroom(plans32_16, tmp_path):
+    import math
+
+    from ctrlgen.sil.review.pictures import headroom_chart, headroom_data
+
+    plan = plans32_16[("pfoh_lqg", 16)]
+    variables, accs = headroom_data(plan)
+    assert {v for v, _ in variables} == {v for v in plan.formats if math.isfinite(plan.headroom_bits(v))}
+    assert all(b == plan.headroom_bits(v) for v, b in variables)
+    assert [b for _, b in variables] == sorted(b for _, b in variables)
+    assert [(a.target, plan.acc_headroom_bits(a)) for a in plan.assigns] == sorted(
+        accs, key=lambda x: [a.target for a in plan.assigns].index(x[0])
+    )
+    assert accs[0][1] == pytest.approx(plan.acc_headroom_bits())  # the smallest on top
+    texts = svg_texts(headroom_chart(variables, accs, plan.margin_bits, tmp_path / "h.svg", "t").read_text())
+    bars = [t for t in texts if re.fullmatch(r"\d+\.\d\d", t)]
+    assert bars == [f"{b:.2f}" for _, b in variables] + [f"{b:.2f}" for _, b in accs]
+    assert "headroom (bits)" in texts and f"plan margin {plan.margin_bits} bit(s)" in texts
+
+
+def test_coefficient_chart_has_one_bar_per_term_largest_first(plans32_16, tmp_path):
+    from ctrlgen.sil.review.pictures import coefficient_chart, coefficient_errors
+
+    plan = plans32_16[("pfoh_lqg", 16)]
+    rows = coefficient_errors(plan)
+    terms = [(f"{a.target}: {t.source}", t.rel_error) for a in plan.assigns for t in a.terms]
+    assert sorted(rows) == sorted(terms) and len(rows) == sum(len(a.terms) for a in plan.assigns)
+    assert [e for _, e in rows] == sorted((e for _, e in rows), reverse=True)
+    assert rows[0] == ("dxm_2: Gamma_m[2]", max(e for _, e in terms))  # the 32 % coefficient on top
+    texts = svg_texts(coefficient_chart(rows, tmp_path / "c.svg", "t").read_text())
+    values = [t for t in texts if re.fullmatch(r"exact|[\d.]+(e-\d+)?", t) and t not in {"0", "1"}]
+    assert values[-len(rows) :] == [f"{e:.2g}" if e > 0 else "exact" for _, e in rows]
+    assert [t for t in texts if ": " in t] == [name for name, _ in rows]
+
+
+def test_bound_chart_parts_sum_to_the_tracked_bound(plans32_16):
+    from ctrlgen.sil.review.pictures import bound_parts
+
+    for plan in plans32_16.values():
+        tracked, total, parts = bound_parts(plan)
+        assert tracked == plan.tracked and total == plan.error_bound[plan.tracked]
+        assert sum(v for _, v in parts) == pytest.approx(total, rel=1e-9)
+        assert [v for _, v in parts] == [v for _, v in plan.bound_sources]
+
+
+def test_zplane_draws_the_plans_poles_as_the_header_prints_them(plans32_16, tmp_path):
+    from ctrlgen.design.poles import format_poles
+    from ctrlgen.sil.review.controller_figs import page_figures
+    from ctrlgen.sil.review.pictures import z_poles, zplane_chart
+
+    plan = plans32_16[("pfoh_lqg", 16)]
+    zi, zq = z_poles(plan)
+    h = plan.program.h
+    finite = np.isfinite(plan.quantized_poles.real)
+    assert np.array_equal(zq[finite], np.exp(plan.quantized_poles[finite] * h)) and np.all(zq[~finite] == 0)
+    assert np.array_equal(
+        zi[np.isfinite(plan.ideal_poles.real)], np.exp(plan.ideal_poles[np.isfinite(plan.ideal_poles.real)] * h)
+    )
+    assert np.max(np.abs(zq)) < 1
+    calls, pics = page_figures("pfoh_lqg16", plan, {}, None, tmp_path, set())
+    (fn_args,) = [args for path, fn, args in calls if fn is zplane_chart]
+    assert fn_args[0] is not None and np.array_equal(fn_args[1], zq) and np.array_equal(fn_args[0], zi)
+    header = (GENERATED / "int16" / "pfoh_lqg16.h").read_text()
+    line = re.search(r"Closed-loop poles with the quantized coefficients: (.*)\.\n", header).group(1)
+    assert line == format_poles(plan.quantized_poles, h)
+    assert f"quantized {line}." in html_unescape(pics["proofs"])
+    texts = svg_texts(zplane_chart(zi, zq, tmp_path / "z.svg", "t").read_text())
+    assert f"near z = 1: max |z| float {np.max(np.abs(zi)):.6f}, quantized {np.max(np.abs(zq)):.6f}" in texts
+
+
+def test_a_matrix_grid_prints_each_value_in_its_cell(nominal, tmp_path):
+    from ctrlgen.design.designs import design_to_json
+    from ctrlgen.sil.review.matrices import heatmap, matrices
+
+    dj = design_to_json(nominal)["pfoh_lqg"]
+    grids = matrices(dj)
+    assert "Gamma_E" in grids and "L" in grids and not any(k.endswith("poles") for k in grids)
+    assert grids["L"].shape == (1, 4) and grids["Gamma_E"].shape == (5, 9)
+    a = grids["Gamma_E"]
+    assert np.array_equal(a, np.array(dj["Gamma_E"]))
+    texts = svg_texts(heatmap(a, tmp_path / "g.svg", "Gamma_E").read_text())
+    cells = [f"{x + 0.0:.3g}" for x in a.ravel()]
+    i = texts.index(cells[0])
+    assert texts[i : i + a.size] == cells
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-site")
+def test_controller_pages_show_their_pictures(site, nominal):
+    from ctrlgen.design.designs import design_to_json
+    from ctrlgen.sil.review.matrices import file_name, matrices
+
+    out, _, _, _ = site
+    dj = design_to_json(nominal)
+    for name in CONTROLLERS:
+        for word in (32, 16):
+            prefix = f"{name}{word}"
+            page = (out / f"{prefix}.html").read_text()
+            for kind in ("headroom", "coef", "bound", "zplane", "errlog"):
+                assert f'src="plots/{kind}_{prefix}.svg"' in page, (prefix, kind)
+                assert (out / "plots" / f"{kind}_{prefix}.svg").is_file()
+            for k in matrices(dj[name]):
+                assert f'<figure id="q-{k}"><img src="plots/{file_name(name, k)}"' in page, (prefix, k)
+                assert (out / "plots" / file_name(name, k)).is_file()
+    # the residual panels only under the figures that draw the C
+    assert "Δ position (m)" in svg_texts((out / "plots" / "fig3_1.svg").read_text())
+    assert "Δ position (m)" not in svg_texts((out / "plots" / "fig3_4.svg").read_text())
+    log = svg_texts((out / "plots" / "errlog_pfoh_lqg16.svg").read_text())
+    assert any(t.startswith("proven bound ") and t.endswith(" m") for t in log) and "|Δy2| (m)" in log

@@ -134,6 +134,7 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
         '<h2 id="plan">Plan</h2>',
         f"<p>{plan.word}-bit words, int{plan.arith.acc} accumulator, int{plan.arith.coef} coefficients, "
         f"{plan.margin_bits} margin bit(s), h = {plan.program.h:g} s.</p>",
+        pictures,
         table(
             [
                 "variable",
@@ -258,32 +259,32 @@ def _evidence_section(ev, prefix: str, plots: dict[str, str], target_rows: list[
             verdict(r["max_abs_diff_bittrue"] == 0),
         ],
         [
-            "|Δu| vs same coefficients",
+            "|Δu| vs same coefficients (sqrt(N m))",
             f"{r['max_abs_err_u']:.4g} ≤ {r['error_bound_u']:.4g}",
             verdict(r["max_abs_err_u"] <= r["error_bound_u"]),
         ],
         [
-            "|Δy1| vs same coefficients",
+            "|Δy1| vs same coefficients (m)",
             f"{r['max_abs_err_y1']:.4g} ≤ {r['error_bound_y1']:.4g}",
             verdict(r["max_abs_err_y1"] <= r["error_bound_y1"]),
         ],
         [
-            "|Δy2| vs same coefficients",
+            "|Δy2| vs same coefficients (m)",
             f"{r['max_abs_err_y2']:.4g} ≤ {r['error_bound_y2']:.4g}",
             verdict(r["max_abs_err_y2"] <= r["error_bound_y2"]),
         ],
         [
-            "|Δu| vs ideal design",
+            "|Δu| vs ideal design (sqrt(N m))",
             f"{r['max_abs_err_u_ideal']:.4g} ≤ {r['bound_u_ideal']:.4g}",
             verdict(r["max_abs_err_u_ideal"] <= r["bound_u_ideal"]),
         ],
         [
-            "|Δy2| vs ideal design",
+            "|Δy2| vs ideal design (m)",
             f"{r['max_abs_err_y2_ideal']:.4g} ≤ {r['bound_y2_ideal']:.4g}",
             verdict(r["max_abs_err_y2_ideal"] <= r["bound_y2_ideal"]),
         ],
         [
-            "max |r - y2| on [15, 20) s (steady state before the load)",
+            "max |r - y2| on [15, 20) s (steady state before the load), m",
             f"C {ev.steady_error:.3g}, float {ev.steady_error_float:.3g}",
             "",
         ],

@@ -138,23 +138,38 @@ def zplane_chart(ideal, quantized, path: Path, title: str) -> Path:
     axes[0].set_xlim(-1.1, 1.1)
     axes[0].set_ylim(-1.1, 1.1)
     axes[0].set_title(f"z-plane ({near0} quantized pole(s) at |z| < 1e-6)", fontsize=7)
-    # the zoom: around the slowest pole (largest |z|, upper half), where stability is decided
-    k = int(np.argmax(np.abs(quantized) - 1e-9 * (quantized.imag < 0)))
-    c, r = quantized[k], 0.03
+    # the zoom: the slow poles near z = 1 (where the period's dynamics are), else the largest |z|
+    allz = np.concatenate([ideal, quantized])
+    near1 = allz[(np.abs(allz) > 0.85) & (np.abs(np.angle(allz)) < 0.15)]
+    if near1.size == 0:
+        near1 = allz[np.argmax(np.abs(allz)) : np.argmax(np.abs(allz)) + 1]
+    c = complex(float(np.mean([near1.real.min(), near1.real.max()])), 0.0)
+    r = max(float(np.max(np.abs(near1 - c))) * 1.2, 0.01)
     axes[1].set_xlim(c.real - r, c.real + r)
-    axes[1].set_ylim(c.imag - r, c.imag + r)
-    axes[1].set_title(f"zoom: max |z| float {np.max(np.abs(ideal)):.6f}, quantized {np.max(np.abs(quantized)):.6f}", fontsize=7)
+    axes[1].set_ylim(-r, r)
+    axes[1].set_title(
+        f"near z = 1: max |z| float {np.max(np.abs(ideal)):.6f}, quantized {np.max(np.abs(quantized)):.6f}", fontsize=7
+    )
     axes[0].legend(fontsize=6, loc="lower left")
     fig.suptitle(title, fontsize=8)
     fig.tight_layout()
     return save(fig, path)
 
 
+def peaks(t, e, buckets: int = 1000):
+    """The largest ``e`` of each of ``buckets`` runs of samples, at its time: the upper edge a
+    screen's width shows on a log axis."""
+    t, e = np.asarray(t), np.asarray(e)
+    if len(t) <= buckets:
+        return t, e
+    edges = np.linspace(0, len(t), buckets + 1).astype(int)
+    idx = [a + int(np.argmax(e[a:b])) for a, b in zip(edges[:-1], edges[1:])]
+    return t[idx], e[idx]
+
+
 def error_log(fixed, ideal, bound: dict[str, float], path: Path, title: str) -> Path:
     """|fixed - float (the ideal design)| of u, y1, y2 on a log axis, the proven bound as a
-    line: the error's size at every level, where the linear plot shows only its peaks."""
-    from ctrlgen.sil.review.svg import envelope
-
+    line: how far below the bound the error stays, which the linear plot cannot show."""
     fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
     series = {"u": (fixed.u, ideal.u), "y1": (fixed.y[:, 0], ideal.y[:, 0]), "y2": (fixed.y[:, 1], ideal.y[:, 1])}
     for ax, (name, (a, b)) in zip(axes, series.items()):
@@ -162,10 +177,10 @@ def error_log(fixed, ideal, bound: dict[str, float], path: Path, title: str) -> 
         B, unit = bound[name], SIGNAL_UNITS[name]
         floor = B * 1e-7
         ax.semilogy(
-            *envelope(fixed.t, np.maximum(e, floor)),
-            lw=0.6,
+            *peaks(fixed.t, np.maximum(e, floor)),
+            lw=0.7,
             color="tab:blue",
-            label=f"|{name} fixed − float| (max {e.max():.3g})",
+            label=f"|{name} fixed − float|, largest in each 1/1000 of the run (max {e.max():.3g})",
         )
         ax.axhline(B, color="tab:green", lw=1.0, label=f"proven bound {B:.3g} {unit}")
         ax.set_ylim(floor, B * 10)
