@@ -13,7 +13,7 @@ import numpy as np
 from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.sil.review.svg import plt, save
 
-EXACT_FLOOR = 1e-12  # where an exact coefficient's bar is drawn on the log axis
+EXACT_FLOOR = 1e-12  # where an exact coefficient's bar ends on the log axis when every one is exact
 
 
 def headroom_data(plan) -> tuple[list[tuple[str, float]], list[tuple[str, float]]]:
@@ -70,7 +70,7 @@ def headroom_chart(variables, accumulators, margin: int, path: Path, title: str)
         ax.set_xlim(0, max(bits + [margin]) * 1.18 + 0.5)
         ax.set_xlabel("headroom (bits)")
         ax.set_title(f"{what}", fontsize=7)
-        ax.legend(fontsize=6, loc="lower right")
+        ax.legend(fontsize=6, loc="upper right")  # (the smallest bars are on top)
     fig.suptitle(title, fontsize=8)
     fig.tight_layout()
     return save(fig, path)
@@ -81,12 +81,15 @@ def coefficient_chart(rows, path: Path, title: str) -> Path:
     coefficient (error 0) is a stub marked "exact"."""
     fig, ax = plt.subplots(figsize=(8, _height(len(rows))))
     y = np.arange(len(rows))
-    vals = [max(e, EXACT_FLOOR) for _, e in rows]
-    ax.barh(y, [v - EXACT_FLOOR / 2 for v in vals], left=EXACT_FLOOR / 2, height=0.7, color="tab:purple")
+    nonzero = [e for _, e in rows if e > 0]
+    # a decade below the smallest error: where an exact coefficient's stub ends
+    floor = 10.0 ** (math.floor(math.log10(min(nonzero))) - 1) if nonzero else EXACT_FLOOR
+    vals = [max(e, floor) for _, e in rows]
+    ax.barh(y, [v - floor / 2 for v in vals], left=floor / 2, height=0.7, color="tab:purple")
     for k, (_, e) in enumerate(rows):
         ax.text(vals[k], k, f" {e:.2g}" if e > 0 else " exact", va="center", fontsize=5)
     ax.set_xscale("log")
-    ax.set_xlim(EXACT_FLOOR / 2, max(vals + [1e-6]) * 40)
+    ax.set_xlim(floor / 2, max(vals + [floor * 10]) * 40)
     ax.set_yticks(y, [r[0] for r in rows], fontsize=5)
     ax.set_ylim(len(rows) - 0.5, -0.5)
     ax.set_xlabel("relative error |real − ideal| / |ideal| (1)")
