@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.design.poles import format_poles
 from ctrlgen.sil.review import matrices, pictures
 from ctrlgen.sil.review.html import esc
@@ -46,13 +47,14 @@ def page_figures(prefix: str, plan, dj: dict, ev, plots: Path, drawn: set[str]) 
         f"{prefix}: relative error of every coefficient (target: source), largest first",
     )
     tracked, total, parts = pictures.bound_parts(plan)
+    unit = SIGNAL_UNITS.get(tracked, "")
     bound = add(
         f"bound_{prefix}.svg",
         pictures.bound_chart,
         tracked,
         total,
         parts,
-        f"{prefix}: the rounding bound on {tracked}, {total:.4g} m, by source",
+        f"{prefix}: the rounding bound on {tracked}, {total:.4g} {unit}, by source",
     )
     zi, zq = pictures.z_poles(plan)
     zp = add(f"zplane_{prefix}.svg", pictures.zplane_chart, zi, zq, f"{prefix}: closed-loop poles, z = exp(s h)")
@@ -71,7 +73,7 @@ def page_figures(prefix: str, plan, dj: dict, ev, plots: Path, drawn: set[str]) 
     proofs_html = figure(
         bound,
         "parts of the rounding bound",
-        f"The rounding bound on {tracked} ({total:.4g} m): each part is one assignment's rounding or one input's "
+        f"The rounding bound on {tracked} ({total:.4g} {unit}): each part is one assignment's rounding or one input's "
         "quantization; the parts sum to the bound.",
     ) + figure(
         zp,

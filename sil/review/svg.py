@@ -100,14 +100,14 @@ def trajectories(
 
 
 def _residuals(ay, au, runs, pairs, window) -> None:
-    for label, ref in pairs.items():
+    for k, (label, ref) in enumerate(pairs.items()):
         c = runs[label]
         m = min(len(c.t), len(ref.t))
         t, dy, du = c.t[:m], c.y[:m] - ref.y[:m], c.u[:m] - ref.u[:m]
         if window:
             sel = (t >= window[0]) & (t <= window[1])
             t, dy, du = t[sel], dy[sel], du[sel]
-        color = "k" if "32" in label else "tab:orange"
+        color = ("k", "tab:orange", "tab:purple", "tab:green")[k % 4]
         ay.plot(*envelope(t, dy[:, 0], 300), lw=0.6, color=color, label=f"y1 {label} − float")
         ay.plot(*envelope(t, dy[:, 1], 300), lw=0.6, ls="--", color=color, label=f"y2 {label} − float")
         au.plot(*envelope(t, du, 300), lw=0.6, color=color, label=f"u {label} − float")
