@@ -468,6 +468,9 @@ def test_controller_pages_show_their_pictures(site, nominal):
             for k in matrices(dj[name]):
                 assert f'<figure id="q-{k}"><img src="plots/{file_name(name, k)}"' in page, (prefix, k)
                 assert (out / "plots" / file_name(name, k)).is_file()
+    pi = (out / "pi32.html").read_text()
+    assert "reference for y2 (in m)" in pi and "measured y2 (in m)" in pi and "(in sqrt(N m))" in pi
+    assert "|Δu| vs same coefficients (sqrt(N m))" in pi and "|Δy2| vs ideal design (m)" in pi
     # the residual panels only under the figures that draw the C
     assert "Δ position (m)" in svg_texts((out / "plots" / "fig3_1.svg").read_text())
     assert "Δ position (m)" not in svg_texts((out / "plots" / "fig3_4.svg").read_text())

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.fixed.plan_report import sources_text
 from ctrlgen.sil.review.ccode import highlight
 from ctrlgen.sil.review.html import esc, num, table, verdict
@@ -109,6 +110,8 @@ def _why(v: str, f, g: float, margin: int, limited: bool, limits) -> str:
 def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: dict, pictures: str = "") -> str:
     limits = (plan.bounds.u_min, plan.bounds.u_max)
     clamped = {a.target for a in plan.assigns if a.clamp is not None}
+    signals = [(i, i) for i in plan.program.inputs] + list(plan.program.outputs)
+    units = {var: SIGNAL_UNITS[sig] for sig, var in signals if sig in SIGNAL_UNITS}  # the struct fields' units
     rows, ids = [], []
     for vj in pj["variables"]:
         v = vj["name"]
@@ -125,7 +128,7 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
                 num(vj["ideal_max"], ".5g"),
                 num(peaks.get(v), ".5g"),
                 num(vj["headroom_bits"], ".2f"),
-                esc(plan.program.describe.get(v, "")),
+                esc(plan.program.describe.get(v, "") + (f" (in {units[v]})" if v in units else "")),
                 esc(_why(v, f, g, plan.margin_bits, limited, limits)),
             ]
         )
