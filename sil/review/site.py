@@ -19,7 +19,7 @@ from pathlib import Path
 from ctrlgen.codegen.diff import diff_trees
 from ctrlgen.codegen.generate import generate_files, plan_digest
 from ctrlgen.codegen.outdir import MANIFEST, check_replaceable, read_nofollow, walk, write_tree
-from ctrlgen.codegen.render import ctrlgen_version, prefix_for
+from ctrlgen.codegen.render import SIGNAL_UNITS, ctrlgen_version, prefix_for
 from ctrlgen.codegen.templates import template_dir
 from ctrlgen.config import Config, load_config
 from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
@@ -483,10 +483,10 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
         "thesis",
         "word",
         "realization",
-        "|Δu| same coef.: observed / bound (sqrt(N m))",
-        "|Δu| vs ideal: observed / bound (sqrt(N m))",
-        "|Δy2|: observed / bound (m)",
-        "steady-state |r-y2| (m)",
+        f"|Δu| same coef. ({SIGNAL_UNITS['u']}): observed / bound",
+        f"|Δu| vs ideal ({SIGNAL_UNITS['u']}): observed / bound",
+        f"|Δy2| ({SIGNAL_UNITS['y2']}): observed / bound",
+        f"steady-state |r-y2| ({SIGNAL_UNITS['y2']})",
         "bit-true",
         "limits",
         "targets: instr./step, .text",
