@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.fixed.plan_report import sources_text
 from ctrlgen.sil.review.ccode import highlight
 from ctrlgen.sil.review.findings import findings_table
@@ -66,12 +67,28 @@ def _signed(v, source: str, quantity: str):
     return -v if s.startswith("-") else v
 
 
-def _design_section(name: str, dj: dict) -> str:
+def _design_section(name: str, dj: dict, grids: dict[str, str] | None = None) -> str:
     sec, eq = THESIS_REF.get(name, ("", ""))
-    rows = []
+    grids = grids or {}
+    rows, figs = [], []
     for k, v in dj.items():
-        rows.append([f'<span id="q-{esc(k)}">{esc(k)}</span>', f"<code>{esc(_short(v))}</code>"])
-    return f'<h2 id="design">Design (thesis {esc(sec)})</h2><p>{esc(eq)}</p>' + table(["quantity", "value"], rows, left=2)
+        if k in grids:  # a matrix: its grid, the values under it
+            figs.append(
+                f'<figure id="q-{esc(k)}"><img src="{esc(grids[k])}" alt="{esc(k)}">'
+                f"<details><summary>{esc(k)}: values</summary><code>{esc(_short(v))}</code></details></figure>"
+            )
+        else:
+            rows.append([f'<span id="q-{esc(k)}">{esc(k)}</span>', f"<code>{esc(_short(v))}</code>"])
+    gallery = f'<div class="grids">{"".join(figs)}</div>' if figs else ""
+    return (
+        f'<h2 id="design">Design (thesis {esc(sec)})</h2><p>{esc(eq)}</p>'
+        + table(["quantity", "value"], rows, left=2)
+        + (
+            f"<p>The matrices and vectors, red positive, blue negative, the colour scale symmetric about 0:</p>{gallery}"
+            if figs
+            else ""
+        )
+    )
 
 
 def _short(v) -> str:
@@ -92,9 +109,11 @@ def _why(v: str, f, g: float, margin: int, limited: bool, limits) -> str:
     )
 
 
-def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: dict) -> str:
+def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: dict, pictures: str = "") -> str:
     limits = (plan.bounds.u_min, plan.bounds.u_max)
     clamped = {a.target for a in plan.assigns if a.clamp is not None}
+    signals = [(i, i) for i in plan.program.inputs] + list(plan.program.outputs)
+    units = {var: SIGNAL_UNITS[sig] for sig, var in signals if sig in SIGNAL_UNITS}  # the struct fields' units
     rows, ids = [], []
     for vj in pj["variables"]:
         v = vj["name"]
@@ -111,7 +130,7 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
                 num(vj["ideal_max"], ".5g"),
                 num(peaks.get(v), ".5g"),
                 num(vj["headroom_bits"], ".2f"),
-                esc(plan.program.describe.get(v, "")),
+                esc(plan.program.describe.get(v, "") + (f" (in {units[v]})" if v in units else "")),
                 esc(_why(v, f, g, plan.margin_bits, limited, limits)),
             ]
         )
@@ -120,6 +139,7 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
         '<h2 id="plan">Plan</h2>',
         f"<p>{plan.word}-bit words, int{plan.arith.acc} accumulator, int{plan.arith.coef} coefficients, "
         f"{plan.margin_bits} margin bit(s), h = {plan.program.h:g} s.</p>",
+        pictures,
         table(
             [
                 "variable",
@@ -186,7 +206,7 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
     return "\n".join(out)
 
 
-def _proofs_section(plan) -> str:
+def _proofs_section(plan, pictures: str = "") -> str:
     b = plan.bounds
     eb, cb = plan.error_bound, plan.coefficient_error_bound
     items = [
@@ -228,7 +248,7 @@ def _proofs_section(plan) -> str:
         )
     body = "".join(f"<li><b>{esc(k)}.</b> {esc(v)}</li>" for k, v in items)
     notes = "".join(f"<li>{esc(n)}</li>" for n in plan.notes)
-    return f'<h2 id="proofs">Proofs: what each bound covers and assumes</h2><ul>{body}</ul>' + (
+    return f'<h2 id="proofs">Proofs: what each bound covers and assumes</h2><ul>{body}</ul>{pictures}' + (
         f"<h3>Notes</h3><ul>{notes}</ul>" if notes else ""
     )
 
@@ -244,32 +264,32 @@ def _evidence_section(ev, prefix: str, plots: dict[str, str], target_rows: list[
             verdict(r["max_abs_diff_bittrue"] == 0),
         ],
         [
-            "|Δu| vs same coefficients",
+            "|Δu| vs same coefficients (sqrt(N m))",
             f"{r['max_abs_err_u']:.4g} ≤ {r['error_bound_u']:.4g}",
             verdict(r["max_abs_err_u"] <= r["error_bound_u"]),
         ],
         [
-            "|Δy1| vs same coefficients",
+            "|Δy1| vs same coefficients (m)",
             f"{r['max_abs_err_y1']:.4g} ≤ {r['error_bound_y1']:.4g}",
             verdict(r["max_abs_err_y1"] <= r["error_bound_y1"]),
         ],
         [
-            "|Δy2| vs same coefficients",
+            "|Δy2| vs same coefficients (m)",
             f"{r['max_abs_err_y2']:.4g} ≤ {r['error_bound_y2']:.4g}",
             verdict(r["max_abs_err_y2"] <= r["error_bound_y2"]),
         ],
         [
-            "|Δu| vs ideal design",
+            "|Δu| vs ideal design (sqrt(N m))",
             f"{r['max_abs_err_u_ideal']:.4g} ≤ {r['bound_u_ideal']:.4g}",
             verdict(r["max_abs_err_u_ideal"] <= r["bound_u_ideal"]),
         ],
         [
-            "|Δy2| vs ideal design",
+            "|Δy2| vs ideal design (m)",
             f"{r['max_abs_err_y2_ideal']:.4g} ≤ {r['bound_y2_ideal']:.4g}",
             verdict(r["max_abs_err_y2_ideal"] <= r["bound_y2_ideal"]),
         ],
         [
-            "max |r - y2| on [15, 20) s (steady state before the load)",
+            "max |r - y2| on [15, 20) s (steady state before the load), m",
             f"C {ev.steady_error:.3g}, float {ev.steady_error_float:.3g}",
             "",
         ],
@@ -314,8 +334,11 @@ def controller_page(
     signoff: str = "",
     marks: dict[str, dict[int, list[str]]] | None = None,
     clock_hz: float | None = None,
+    pictures: dict | None = None,
 ) -> tuple[str, str]:
-    """(title, body) of the page; ``marks``: the analyses' findings per file and line."""
+    """(title, body) of the page; ``marks``: the analyses' findings per file and line;
+    ``pictures``: see :func:`ctrlgen.sil.review.controller_figs.page_figures`."""
+    pics = pictures or {}
     code_parts, lines_of_all, ids = [], {}, {}
     marks = marks or {}
     for fname, text in c_texts.items():
@@ -333,9 +356,9 @@ def controller_page(
         + warn
         + '<p><a href="#signoff">sign-off</a> · <a href="#design">design</a> · <a href="#plan">plan</a> · <a href="#proofs">proofs</a> · '
         + '<a href="#evidence">evidence</a> · <a href="#interface">interface</a> · <a href="#code">C</a></p>'
-        + _design_section(plan.controller, dj)
-        + _plan_section(plan, pj, ev.peaks if ev else {}, lines_of_all, cpage, dj)
-        + _proofs_section(plan)
+        + _design_section(plan.controller, dj, pics.get("matrices"))
+        + _plan_section(plan, pj, ev.peaks if ev else {}, lines_of_all, cpage, dj, pics.get("plan", ""))
+        + _proofs_section(plan, pics.get("proofs", ""))
         + _evidence_section(ev, prefix, plots, target_rows)
         + interface_section(plan, prefix, c_texts.get(f"{prefix}.h", ""), target_rows, clock_hz)
         + (f'<div id="analyses">{analyses}{findings_table(marks, ids)}</div>' if analyses else "")

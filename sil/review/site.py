@@ -40,6 +40,7 @@ from ctrlgen.sil.review.analyses import (
 )
 from ctrlgen.sil.review.campaign_page import campaign_page
 from ctrlgen.sil.review.ccode import pygments_css
+from ctrlgen.sil.review.controller_figs import page_figures
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
 from ctrlgen.sil.review.findings import code_marks
@@ -264,11 +265,13 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
     plots = out / "plots"
     dj_all = design_to_json(d)
     jobs = sorted(plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0])))
-    figures, pages, summary_rows = [], [], []
+    figures, pages, summary_rows, shared = [], [], [], set()
     for job in jobs:
         name, word = job
         plan, prefix, ev = plans[job], prefixes[job], evidence.get(job)
         pj = plan_to_json(plan, ev.peaks if ev else None)
+        calls, pics = page_figures(prefix, plan, dj_all.get(name, {}), ev, plots, shared)
+        figures += calls
         figs = {}
         if ev is not None:
             B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
@@ -283,6 +286,7 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
             figs["fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band"] = (
                 f"plots/err_{prefix}.svg"
             )
+            figs |= pics["evidence"]
             if ev.staircase is not None:
                 dac = plots / f"dac_{prefix}.svg"
                 figures.append(
@@ -323,6 +327,7 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
                     box(so),
                     marks,
                     cfg.target.clock_hz,
+                    pics,
                 ),
             )
         )
@@ -550,7 +555,9 @@ def _figures_body(figs) -> str:
     parts = [
         "<p>Chapters 3-5: every figure that shows a simulation or a frequency response (the root loci, Fig. 3.5 and 3.6, "
         "and the block diagram, Fig. 4.1, are not among them). Float runs of the designs; where the figure's controller is "
-        "the nominal design the generated C's trajectories (32 and 16 bit, run against the exact plant) are overlaid dotted.</p>"
+        "the nominal design the generated C's trajectories (32 and 16 bit, run against the exact plant) are overlaid dotted, "
+        "and the panels below draw their residuals: C minus the nominal float design at the samples, positions in m "
+        "and u in sqrt(N m).</p>"
     ]
     parts.append(
         "<ul>"
