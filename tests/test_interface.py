@@ -1,89 +1,115 @@
-"""The interface table of the review pages: every function of the header, every struct field
-with the plan's format and range, the structs' sizes as the compiler sees them."""
+"""The machine-readable interface of each header: FRAC_BITS, MIN/MAX, FROM_REAL, UNIT, the
+format digest and the compile-time format check."""
 
-from __future__ import annotations
-
+import math
+import re
 import shutil
 import subprocess
-from pathlib import Path
 
 import pytest
 
-from ctrlgen.sil.review.interface import fields, functions, interface_section, load, struct_bytes
+from ctrlgen.codegen.generate import generate_files
+from ctrlgen.codegen.render import render
+from ctrlgen.config import Config, config_from_dict
+from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.sil.build import STRICT
 
-GENERATED = Path(__file__).resolve().parent.parent / "generated"
-
-
-def _header(prefix: str, word: int) -> str:
-    return (GENERATED / f"int{word}" / f"{prefix}.h").read_text()
-
-
-def test_functions_are_the_headers_with_their_first_sentence():
-    fn = dict(functions(_header("pfoh_lqg16", 16), "pfoh_lqg16"))
-    assert list(fn)[:3] == [
-        "void pfoh_lqg16_init(pfoh_lqg16_state *st)",
-        "void pfoh_lqg16_reset(pfoh_lqg16_state *st)",
-        "void pfoh_lqg16_step(pfoh_lqg16_state *st, const pfoh_lqg16_in *in, pfoh_lqg16_out *out)",
-    ]
-    assert "int16_t pfoh_lqg16_ramp(const pfoh_lqg16_out *out, uint16_t j)" in fn
-    assert fn["void pfoh_lqg16_init(pfoh_lqg16_state *st)"].startswith("Initialise the state: the plant at rest")
-    assert len(fn) == 6
+UNITS = {"r": "m", "y": "m", "y1": "m", "y2": "m", "u": "sqrt(N m)", "u_start": "sqrt(N m)", "du": "sqrt(N m)"}
+VALUES = [0.0, 0.5, -0.5, 1 / 3, -1 / 3, 0.999, -0.999, 1e-9, -1e-9, 3.7, -3.7, 1e6, -1e6, 1e300, -1e300]
 
 
-def test_every_field_has_the_plans_format_and_range(plans32_16):
-    plan = plans32_16[("pi", 32)]
-    html = interface_section(plan, "pi32", _header("pi32", 32), [])
-    got = fields(_header("pi32", 32), "pi32")
-    assert got == [
-        ("in", "int32_t", "r"),
-        ("in", "int32_t", "y"),
-        ("out", "int32_t", "u"),
-        ("state", "int32_t", "I"),
-        ("state", "int32_t", "v_res"),
-        ("state", "int32_t", "I_res"),
-    ]
-    assert f"<td>{plan.formats['I'].q}</td>" in html and f"|x| ≤ {plan.guaranteed['I']:.4g}" in html
-    assert "<td>[-10, 10] (its limits)</td>" in html and "<td>sqrt(N m)</td>" in html
+def _probes(frac: int) -> list[float]:
+    """VALUES and values at exact halves of an LSB and just below them (the rounding cases)."""
+    lsb = math.ldexp(1.0, -frac)
+    halves = [k * lsb + lsb / 2 for k in (-3, -1, 0, 1, 2)]
+    return VALUES + halves + [math.nextafter(h, -math.inf) for h in halves] + [lsb * 0.49999999999999994]
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
-@pytest.mark.parametrize("prefix, word", [("pfoh_lqg16", 16), ("zoh_lqg32", 32)])
-def test_struct_sizes_are_the_compilers(tmp_path, prefix, word):
-    src = tmp_path / "s.c"
-    src.write_text(
-        f'#include <stdio.h>\n#include "{prefix}.h"\n'
-        f'int main(void) {{ printf("%zu %zu %zu", sizeof({prefix}_in), sizeof({prefix}_out), sizeof({prefix}_state)); return 0; }}\n'
+def _program(rendered, plans) -> tuple[str, list[int]]:
+    """A C program printing every interface constant of the headers, and the expected numbers."""
+    lines, want, inits, table_want = [], [], [], []
+    for r, plan in zip(rendered, plans):
+        P = r.prefix.upper()
+        prog = plan.program
+        for sig, var in [(v, v) for v in prog.inputs] + list(prog.outputs):
+            f = plan.formats[var]
+            S = f"{P}_{sig.upper()}"
+            lines.append(
+                f'    printf("%ld %ld %ld %d\\n", (long){S}_FRAC_BITS, (long){S}_MIN, (long){S}_MAX, (int)sizeof {S}_UNIT);'
+            )
+            if sig in ("u", "u_start"):  # values of u: the output limits
+                lo, hi = plan.assign(plan.u_var).clamp
+                assert f.to_real(hi) == Config().signals.u_max
+            else:  # the smallest integer range holding the proven one
+                hi = math.ceil(plan.guaranteed[var] * 2**f.frac)
+                assert f.to_real(hi - 1) < plan.guaranteed[var] <= f.to_real(hi)
+                lo = -hi
+            want += [f.frac, lo, hi, len(UNITS[sig]) + 1]
+            for x in _probes(f.frac):
+                inits.append(f"{S}_FROM_REAL({x!r})")
+                table_want.append(f.to_int(x))
+    head = "".join(f'#include "{r.prefix}.h"\n' for r in rendered)
+    table = f"static const long table[{len(inits)}] = {{\n" + ",\n".join(f"    (long){t}" for t in inits) + "\n};\n"
+    body = "\n".join(lines)
+    main = f'int main(void)\n{{\n    unsigned k;\n{body}\n    for (k = 0; k < {len(inits)}u; k++) printf("%ld\\n", table[k]);\n    return 0;\n}}\n'
+    return "#include <stdio.h>\n" + head + table + main, want + table_want
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("word", [32, 16])
+def test_interface_constants_match_the_plan(word, nominal, plans32_16, tmp_path):
+    """FROM_REAL in a static initialiser (so at compile time) equals Format.to_int on every
+    probe, halves and saturation included; FRAC_BITS, MIN, MAX and the units as in the plan."""
+    plans = [plans32_16[(n, word)] for n in CONTROLLERS]
+    rendered = [render(p) for p in plans]
+    for r in rendered:
+        for name, text in r.files.items():
+            (tmp_path / name).write_text(text)
+    files, _ = generate_files(Config(), nominal, plans=plans32_16, controllers=["pi"], words=[word])
+    (tmp_path / "ctrlgen_fixed.h").write_text(files[f"int{word}/ctrlgen_fixed.h"])
+    src, want = _program(rendered, plans)
+    (tmp_path / "app.c").write_text(src)
+    for cc in [c for c in ("gcc", "clang") if shutil.which(c)]:
+        exe = tmp_path / f"app_{cc}"
+        subprocess.run([cc, *STRICT, "-O0", "app.c", "-o", exe.name], cwd=tmp_path, check=True)
+        got = [int(x) for x in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
+        assert got == want, cc
+
+
+APP = """#include "pi32.h"
+PI32_FORMAT_CHECK({digest});
+static const int32_t setpoint = (int32_t)(1 << 27); /* 0.5 in r's Q3.28, written by hand */
+int32_t app_setpoint(void) {{ return setpoint; }}
+"""
+
+
+@pytest.mark.slow
+def test_old_application_code_stops_compiling_when_r_max_changes(tmp_path):
+    """[signals] r_max = 20 moves r's format (r shares y's, which already covers the transient of
+    any load the limits balance, so a small change of r_max moves nothing); code that pins the
+    old digest fails to compile against the new header (and compiles against the old one)."""
+    old_cfg, new_cfg = Config(), config_from_dict({"signals": {"r_max": 20.0}})
+    trees = {}
+    for tag, cfg in (("old", old_cfg), ("new", new_cfg)):
+        files, plans = generate_files(cfg, design_all(cfg), controllers=["pi"], words=[32])
+        folder = tmp_path / tag
+        folder.mkdir()
+        for rel, text in files.items():
+            if rel.startswith("int32/"):
+                (folder / rel.split("/")[1]).write_text(text)
+        trees[tag] = (folder, plans[("pi", 32)], files["int32/pi32.h"])
+    assert trees["new"][1].formats["r"].frac < trees["old"][1].formats["r"].frac
+    digests = {t: re.search(r"#define PI32_FORMAT_DIGEST (0x[0-9a-f]{8}UL)", v[2]).group(1) for t, v in trees.items()}
+    assert digests["old"] != digests["new"]
+    (tmp_path / "app.c").write_text(APP.format(digest=digests["old"]))
+    ok = subprocess.run(
+        ["gcc", *STRICT, f"-I{trees['old'][0]}", "-c", "app.c", "-o", "old.o"], cwd=tmp_path, capture_output=True, text=True
     )
-    exe = tmp_path / "s"
-    subprocess.run(["gcc", "-std=c99", "-I", str(GENERATED / f"int{word}"), str(src), "-o", str(exe)], check=True)
-    sizes = [int(x) for x in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
-    got = struct_bytes(_header(prefix, word), prefix)
-    assert [got["in"], got["out"], got["state"]] == sizes
-
-
-def test_cpu_load_is_instructions_over_the_cycles_of_a_period():
-    assert load(466, 0.0274, 25e6) == pytest.approx(466 / 685_000)
-    assert load(38456, 0.0274, 16e6) == pytest.approx(0.0877189, rel=1e-6)  # the ATmega328P's pfoh_lqg32 at 16 MHz
-
-
-def test_metrics_from_a_target_row(plans32_16):
-    from ctrlgen.sil.review.interface import metric_rows
-
-    plan = plans32_16[("pfoh_lqg", 32)]
-    row = {"target": "cortex-m4", "opt": "-Os", "text": 1520, "step_stack": 48, "instructions": {"max": 470, "mean": 466.5}}
-    assert metric_rows(plan, [row]) == [
-        ["cortex-m4", "-Os", "1520", "48", "470", "25 MHz", f"{100 * 470 / (25e6 * plan.program.h):.3g} %"]
-    ]
-
-
-def test_the_configs_clock_sets_the_load(plans32_16):
-    from ctrlgen.config import Config, config_from_dict
-    from ctrlgen.sil.review.interface import metric_rows
-
-    plan = plans32_16[("pfoh_lqg", 32)]
-    row = {"target": "cortex-m4", "opt": "-Os", "text": 1520, "step_stack": 48, "instructions": {"max": 470}}
-    assert metric_rows(plan, [row], 168e6)[0][-2:] == ["168 MHz", f"{100 * 470 / (168e6 * plan.program.h):.3g} %"]
-    cfg = config_from_dict({"target": {"clock_hz": 168e6}})
-    assert cfg.target.clock_hz == 168e6 and cfg.to_dict()["target"] == {"clock_hz": 168e6}
-    assert "target" not in Config().to_dict()  # the default config's digest is the one of before
-    assert cfg.with_(target={"clock_hz": 1e8}).target.clock_hz == 1e8 and cfg.with_(fixed={"word": 16}).target == cfg.target
+    assert ok.returncode == 0, ok.stderr
+    bad = subprocess.run(
+        ["gcc", *STRICT, f"-I{trees['new'][0]}", "-c", "app.c", "-o", "new.o"], cwd=tmp_path, capture_output=True, text=True
+    )
+    assert bad.returncode != 0 and "pi32_format_check_" in bad.stderr and "negative" in bad.stderr
+    # the check may be repeated (an extern declaration each time, never defined)
+    (tmp_path / "twice.c").write_text(APP.format(digest=digests["new"]) + f"PI32_FORMAT_CHECK({digests['new']});\n")
+    subprocess.run(["gcc", *STRICT, f"-I{trees['new'][0]}", "-c", "twice.c", "-o", "twice.o"], cwd=tmp_path, check=True)
