@@ -53,6 +53,10 @@ PER_SHIFT = {
     "ctrlgen_res_i16": ("s",),
 }
 INLINED = (*PER_SHIFT, "ctrlgen_res_saturated_i32")  # what the wrappers inline (the last via the residues)
+# pointer arguments that are only dereferenced are references (st, in, out): the contracts
+# require them valid and separated, which is what the model assumes; without it every read of
+# an input after a store to the state needs a separation proof, which the solvers time out on
+MODEL = "Typed+ref"
 FUNCTIONS = ("step", "reset", "init", "init_at", "track", "ramp")
 MUTATIONS = ("coefficient", "residue", "shift", "clamp")
 
@@ -77,7 +81,8 @@ class WpRun:
         return sum(t for _, t in self.goals.values())
 
 
-_GOAL = re.compile(r"^\[wp\] \[([^\]]+)\] Goal typed_(\w+?) : (\w+)", re.M)
+# a goal line: "[wp] [Z3 4.8.12] Goal typed_f_ensures : Valid (...)"; a failed goal has no status
+_GOAL = re.compile(r"^\[wp\] \[([^\]]+)\] Goal typed_(?:ref_)?(\w+)(?: : (\w+))?", re.M)
 
 
 def count_goals(log: str, functions: list[str]) -> tuple[dict[str, list[int]], list[str]]:
@@ -86,12 +91,12 @@ def count_goals(log: str, functions: list[str]) -> tuple[dict[str, list[int]], l
     goals = {f: [0, 0] for f in functions}
     names = sorted(functions, key=len, reverse=True)
     unproved = []
-    for _prover, goal, status in _GOAL.findall(log):
+    for prover, goal, status in _GOAL.findall(log):
         fn = next((f for f in names if goal.startswith(f + "_")), None)
         if fn is None:
             continue
         goals[fn][1] += 1
-        if status == "Valid":
+        if status == "Valid" and prover != "Failed":
             goals[fn][0] += 1
         else:
             unproved.append(goal)
@@ -111,7 +116,7 @@ def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: s
         cmd += [str(t / n) for n in sources]
         if inline:
             cmd += ["-inline-calls", ",".join(inline)]
-        cmd += ["-wp", "-wp-fct", ",".join(functions), *(["-wp-prop", ",".join(props)] if props else []), "-wp-prover", PROVERS, "-wp-timeout", str(TIMEOUT), "-wp-par", "1"]
+        cmd += ["-wp", "-wp-model", MODEL, "-wp-fct", ",".join(functions), *(["-wp-prop", ",".join(props)] if props else []), "-wp-prover", PROVERS, "-wp-timeout", str(TIMEOUT), "-wp-par", "1"]
         if cache != "none":
             CACHE.mkdir(parents=True, exist_ok=True)
             cmd += ["-wp-cache", cache, "-wp-cache-dir", str(CACHE)]
@@ -137,7 +142,7 @@ def _first_error(log: str) -> str:
 def helper_contracts(header: str) -> dict[str, tuple[str, str, list[tuple[str, str]]]]:
     """name -> (contract text, return type, [(type, parameter)]) of every contracted helper."""
     out = {}
-    pat = r"/\*@(.*?)\*/\s*(?:CTRLGEN_INLINE\s+)?(\w+)\s+(ctrlgen_\w+)\(([^)]*)\)\s*\{"
+    pat = r"/\*@((?:(?!\*/).)*)\*/\s*(?:CTRLGEN_INLINE\s+)?(\w+)\s+(ctrlgen_\w+)\(([^)]*)\)\s*\{"  # one comment, not a run of them
     for m in re.finditer(pat, header, re.S):
         params = [tuple(p.strip().rsplit(" ", 1)) for p in m.group(4).split(",")]
         out[m.group(3)] = (m.group(1), m.group(2), params)
@@ -167,12 +172,20 @@ def wrappers(header: str, calls: dict[str, set[tuple[int, ...]]]) -> tuple[str, 
             spec = text
             for p, v in fixed.items():
                 spec = re.sub(rf"(?<![\w\\]){p}(?!\w)", str(v), spec)
+            spec = _fold_pow2(spec)
             name = f"{h}_{'_'.join(map(str, values))}"
             free = [(ty, p) for ty, p in params if p not in fixed]
             args = ", ".join(f"{fixed[p]}u" if p in fixed else p for _, p in params)
             lines += [f"/*@{spec}*/", f"{ret} {name}({', '.join(f'{ty} {p}' for ty, p in free)})", "{", f"    return {h}({args});", "}", ""]
             names.append(name)
     return "\n".join(lines), names
+
+
+def _fold_pow2(spec: str) -> str:
+    """Powers of two with a constant exponent written as numbers: the solvers do not evaluate
+    ``1 << 29`` in a contract."""
+    spec = re.sub(r"\(1 << \((\d+) - 1\)\)", lambda m: str(1 << (int(m.group(1)) - 1)), spec)
+    return re.sub(r"\(1 << (\d+)\)", lambda m: str(1 << int(m.group(1))), spec)
 
 
 def prove_helpers(folder: Path, cache: str = "update") -> WpRun:
