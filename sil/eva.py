@@ -28,6 +28,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from ctrlgen.codegen.acsl import ACSL_HEADER
 from ctrlgen.codegen.render import cint
 from ctrlgen.codegen.trace import INT_CONST, int_value
 
@@ -90,7 +91,9 @@ def run_eva(folder: Path, prefix: str, machdep: str, source: str | None = None) 
         (t / f"{prefix}.c").write_text(source if source is not None else (folder / f"{prefix}.c").read_text())
         (t / "eva_main.c").write_text(harness(prefix, (folder / f"{prefix}.h").read_text()))
         # absolute paths: frama-c resolves relative ones against $PWD, not the working directory
-        cmd = [frama_c() or "frama-c", "-machdep", machdep, f"-cpp-extra-args=-I{t},{MACHDEP_DEFINES[machdep]}", str(t / "eva_main.c"), str(t / f"{prefix}.c"), *OPTIONS]
+        # the words of the ACSL contracts (ctrlgen_acsl.h), which the C itself never includes
+        acsl = f",-include,{t / ACSL_HEADER}" if (t / ACSL_HEADER).is_file() else ""
+        cmd = [frama_c() or "frama-c", "-machdep", machdep, f"-cpp-extra-args=-I{t},{MACHDEP_DEFINES[machdep]}{acsl}", str(t / "eva_main.c"), str(t / f"{prefix}.c"), *OPTIONS]
         res = subprocess.run(cmd, cwd=t, capture_output=True, text=True, timeout=600)
     log = res.stdout + res.stderr
     if res.returncode != 0:

@@ -37,7 +37,8 @@ from ctrlgen.codegen.acsl import ACSL_HEADER
 
 TOOLS = ("frama-c", "why3", "z3", "cvc4")
 PROVERS = "z3,cvc4"
-TIMEOUT = 10  # seconds per goal and prover
+TIMEOUT = 120  # seconds per goal and prover (the PFOH's largest goals take CVC4 50 s)
+BROKEN_TIMEOUT = 10  # for the broken copies, whose goal must fail: each prover runs to it
 CACHE = Path(__file__).resolve().parent.parent / "proofs" / "wp-cache"
 DEFINES = "-DCTRLGEN_ROUND_HALVES=0,-DCTRLGEN_MUL_HALVES=0,-DCTRLGEN_SAT_MINMAX=0"
 SYMBOLIC = (
@@ -103,20 +104,43 @@ def count_goals(log: str, functions: list[str]) -> tuple[dict[str, list[int]], l
     return goals, unproved
 
 
-def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: str = "update", inline: tuple[str, ...] = (), props: list[str] | None = None) -> WpRun:
+OPAQUE = ("fdiv", "sat32", "sat16")  # rnd stays defined: ctrlgen_round_i32 states rnd, the contracts fdiv
+
+
+def opaque_words(acsl: str) -> str:
+    """ctrlgen_acsl.h with the definitions of the rounding and saturation words taken out (the
+    words declared, uninterpreted): what the controllers' proofs read. A goal proven about
+    uninterpreted words holds for their definitions too; the steps need no more of them than
+    the helpers' contracts state, and the exact copies of their limit corrections (the lemmas
+    beside each step, proven with the definitions by :func:`prove_lemmas`). Without the
+    definitions in the way the provers' instantiations do not run away on the larger steps."""
+    decls = []
+    for name in OPAQUE:
+        m = re.search(rf"^\s*logic integer {name}\(([^)]*)\) = .*?;\n", acsl, re.M)
+        if m is None:
+            raise ValueError(f"{ACSL_HEADER}: no definition of {name}")
+        acsl = acsl.replace(m.group(0), "")
+        decls.append(f"logic integer {name}({m.group(1)});")
+    return acsl.replace("/*@ axiomatic CtrlgenBits {", "/*@ axiomatic CtrlgenWords {\n  " + "\n  ".join(decls) + "\n}\n  axiomatic CtrlgenBits {", 1)
+
+
+def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: str = "update", inline: tuple[str, ...] = (), props: list[str] | None = None, opaque: bool = False, timeout: int | None = None) -> WpRun:
     """WP on ``sources`` (name -> text, beside the headers of ``folder``) for ``functions``
-    (only the named properties ``props``, if given)."""
+    (only the named properties ``props``, if given; with the words opaque, see
+    :func:`opaque_words`)."""
     with tempfile.TemporaryDirectory(prefix="ctrlgen-wp-") as tmp:
         t = Path(tmp)
         for f in folder.glob("*.h"):
             shutil.copyfile(f, t / f.name)
+        if opaque:
+            (t / ACSL_HEADER).write_text(opaque_words((folder / ACSL_HEADER).read_text()))
         for name, text in sources.items():
             (t / name).write_text(text)
         cmd = [shutil.which("frama-c") or "frama-c", "-machdep", "gcc_x86_64", f"-cpp-extra-args=-I{t},-include,{t / ACSL_HEADER},{DEFINES}"]
         cmd += [str(t / n) for n in sources]
         if inline:
             cmd += ["-inline-calls", ",".join(inline)]
-        cmd += ["-wp", "-wp-model", MODEL, "-wp-fct", ",".join(functions), *(["-wp-prop", ",".join(props)] if props else []), "-wp-prover", PROVERS, "-wp-timeout", str(TIMEOUT), "-wp-par", "1"]
+        cmd += ["-wp", "-wp-model", MODEL, *([f"-wp-fct={','.join(functions)}"] if functions else []), *([f"-wp-prop={','.join(props)}"] if props else []), "-wp-prover", PROVERS, "-wp-timeout", str(timeout or TIMEOUT), "-wp-par", "1"]
         if cache != "none":
             CACHE.mkdir(parents=True, exist_ok=True)
             cmd += ["-wp-cache", cache, "-wp-cache-dir", str(CACHE)]
@@ -206,9 +230,51 @@ def functions(folder: Path, prefix: str) -> list[str]:
     return [f"{prefix}_{f}" for f in FUNCTIONS if re.search(rf"\*/\s*(?:static inline )?\w+ {prefix}_{f}\(", text)]
 
 
-def prove_controller(folder: Path, prefix: str, cache: str = "update", source: str | None = None) -> WpRun:
+def lemmas(src: str) -> list[str]:
+    """The names of the ACSL lemmas of a controller's source (its exact copies)."""
+    return re.findall(r"/\*@\s*lemma (\w+):", src)
+
+
+def prove_lemmas(folder: Path, prefix: str, cache: str = "update", source: str | None = None) -> WpRun:
+    """The lemmas beside a controller's step, with the words' definitions."""
     src = source if source is not None else (folder / f"{prefix}.c").read_text()
-    return run_wp(folder, {f"{prefix}.c": src}, functions(folder, prefix), cache)
+    names = lemmas(src)
+    if not names:
+        return WpRun({}, 0.0)
+    run = run_wp(folder, {f"{prefix}.c": src}, [], cache, props=["@lemma"])
+    goals, unproved = count_lemmas(run.log, names)
+    return WpRun(goals, run.seconds, unproved, run.log)
+
+
+def count_lemmas(log: str, names: list[str]) -> tuple[dict[str, list[int]], list[str]]:
+    """[proved, total] per lemma from WP's goal lines (``Goal typed_ref_lemma_<name>``)."""
+    goals = {n: [0, 0] for n in names}
+    unproved = []
+    for prover, goal, status in _GOAL.findall(log):
+        name = goal.removeprefix("lemma_")
+        if name in goals:
+            goals[name][1] += 1
+            if status == "Valid" and prover != "Failed":
+                goals[name][0] += 1
+            else:
+                unproved.append(goal)
+    return goals, unproved
+
+
+def without_lemmas(src: str) -> str:
+    """The source without its lemmas (each kept as blank lines): the functions' proofs do not need
+    them (a copy's contract is the C's own form), and a quantified fact without a usable trigger
+    slows every goal."""
+    return re.sub(r"/\*@\s*lemma .*?\*/", lambda m: "\n" * m.group(0).count("\n"), src, flags=re.S)
+
+
+def prove_controller(folder: Path, prefix: str, cache: str = "update", source: str | None = None) -> WpRun:
+    """Every contracted function of a controller (the words opaque), and its lemmas (with the
+    words' definitions)."""
+    src = source if source is not None else (folder / f"{prefix}.c").read_text()
+    run = run_wp(folder, {f"{prefix}.c": without_lemmas(src)}, functions(folder, prefix), cache, opaque=True)
+    lem = prove_lemmas(folder, prefix, cache, src)
+    return WpRun(run.goals | lem.goals, run.seconds + lem.seconds, run.unproved + lem.unproved, run.log + lem.log)
 
 
 # ---------------------------------------------------------------------------------------
@@ -293,7 +359,7 @@ def prove_broken(folder: Path, prefix: str, kind: str, cache: str = "update") ->
     at = src.index(f"void {prefix}_step(")
     contract = src[src.rindex("/*@", 0, at) : at]
     prop = failing_property(contract, var)
-    return run_wp(folder, {f"{prefix}.c": text}, [f"{prefix}_step"], cache, props=[prop])
+    return run_wp(folder, {f"{prefix}.c": without_lemmas(text)}, [f"{prefix}_step"], cache, props=[prop], opaque=True, timeout=BROKEN_TIMEOUT)
 
 
 # ---------------------------------------------------------------------------------------

@@ -62,6 +62,26 @@ def test_goal_lines_are_counted_per_function():
     assert goals == {"pi32_init": [1, 1], "pi32_init_at": [1, 2]} and unproved == ["pi32_init_at_assigns"]
 
 
+def test_a_failed_goal_is_counted():
+    log = "[wp] [Qed] Goal typed_ref_pi32_step_ensures_u : Valid (2ms)\n[wp] [Failed] Goal typed_ref_pi32_step_ensures_I\n  Z3 4.8.12: Timeout (10s)\n"
+    goals, unproved = wp.count_goals(log, ["pi32_step"])
+    assert goals == {"pi32_step": [1, 2]} and unproved == ["pi32_step_ensures_I"]
+
+
+def test_the_controllers_read_the_words_opaque():
+    text = wp.opaque_words((GENERATED / "int32" / "ctrlgen_acsl.h").read_text())
+    for name in wp.OPAQUE:
+        assert f"logic integer {name}(" in text and not re.search(rf"logic integer {name}\([^)]*\) =", text), name
+    assert "logic integer clamp(integer x, integer lo, integer hi) =" in text
+
+
+def test_every_limit_copy_has_its_lemma():
+    for folder, prefix, _ in CASES:
+        src = (folder / f"{prefix}.c").read_text()
+        shifts = {int(s) for s in re.findall(r"\(\w+ == \w+ \? \w+ : sat\d+\(fdiv\(.*?, (\d+)\)\)\)", src)}
+        assert {int(n.rsplit("_", 1)[1]) for n in wp.lemmas(src)} == shifts, prefix
+
+
 @needs_z3
 @pytest.mark.parametrize("fact, width", cases(), ids=[f"{f.name}-{w}" for f, w in cases()])
 def test_axiom_holds_at_its_width(fact, width):

@@ -52,6 +52,9 @@ void pfoh_lqg32_init(pfoh_lqg32_state *st)
     pfoh_lqg32_reset(st);
 }
 
+/*@ lemma pfoh_lqg32_copy_27: \forall integer x; -2147483648 <= x <= 2147483647 ==> x == sat32(fdiv(134217728 * x + 67108864, 27)); */
+/*@ lemma pfoh_lqg32_copy_30: \forall integer x; -2147483648 <= x <= 2147483647 ==> x == sat32(fdiv(1073741824 * x + 536870912, 30)); */
+
 /*@ requires \valid(st) && \valid_read(in) && \valid(out);
     requires \separated(st, in, out);
     assigns *st, *out;
@@ -102,7 +105,7 @@ void pfoh_lqg32_init(pfoh_lqg32_state *st)
         \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
         \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
         \let u_next = clamp(v, -1342177280, 1342177280);
-        \let xhat_0_next = sat32(fdiv(1073741824 * xp_0 + 2522822 * u_next - 2522822 * v + 536870912, 30));
+        \let xhat_0_next = (u_next == v ? xp_0 : sat32(fdiv(1073741824 * xp_0 + 2522822 * u_next - 2522822 * v + 536870912, 30)));
         st->xhat_0 == xhat_0_next;
     ensures xhat_1:
         \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
@@ -118,7 +121,7 @@ void pfoh_lqg32_init(pfoh_lqg32_state *st)
         \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
         \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
         \let u_next = clamp(v, -1342177280, 1342177280);
-        \let xhat_1_next = sat32(fdiv(1073741824 * xp_1 + 69468096 * u_next - 69468096 * v + 536870912, 30));
+        \let xhat_1_next = (u_next == v ? xp_1 : sat32(fdiv(1073741824 * xp_1 + 69468096 * u_next - 69468096 * v + 536870912, 30)));
         st->xhat_1 == xhat_1_next;
     ensures xhat_2:
         \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
@@ -134,7 +137,7 @@ void pfoh_lqg32_init(pfoh_lqg32_state *st)
         \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
         \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
         \let u_next = clamp(v, -1342177280, 1342177280);
-        \let xhat_2_next = sat32(fdiv(1073741824 * xp_2 + 6488 * u_next - 6488 * v + 536870912, 30));
+        \let xhat_2_next = (u_next == v ? xp_2 : sat32(fdiv(1073741824 * xp_2 + 6488 * u_next - 6488 * v + 536870912, 30)));
         st->xhat_2 == xhat_2_next;
     ensures xhat_3:
         \let uff = sat32(fdiv(-865693401 * \old(st->xm_0) - 581807541 * \old(st->xm_1) + 865693401 * \old(in->r) + 536870912, 30));
@@ -150,7 +153,7 @@ void pfoh_lqg32_init(pfoh_lqg32_state *st)
         \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
         \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
         \let u_next = clamp(v, -1342177280, 1342177280);
-        \let xhat_3_next = sat32(fdiv(1073741824 * xp_3 + 284537 * u_next - 284537 * v + 536870912, 30));
+        \let xhat_3_next = (u_next == v ? xp_3 : sat32(fdiv(1073741824 * xp_3 + 284537 * u_next - 284537 * v + 536870912, 30)));
         st->xhat_3 == xhat_3_next;
     ensures xi:
         \let xi_next = sat32(fdiv(-1710527901 * \old(st->xhat_0) + 46017081 * \old(st->xhat_2) + 67108864 * \old(st->xi) + 1710527901 * \old(in->y1) - 46017081 * \old(in->y2) + 33554432, 26));
@@ -185,7 +188,7 @@ void pfoh_lqg32_init(pfoh_lqg32_state *st)
         \let ufb_lin = sat32(fdiv(234879874 * \old(st->ufb) + 385419298 * \old(st->xm_0) + 220272696 * \old(st->xm_1) + 436563922 * \old(st->xm_2) + 187417957 * \old(st->xm_3) - 385419298 * xp_0 - 881090784 * xp_1 - 436563922 * xp_2 - 749671826 * xp_3 + 268435456, 29));
         \let v = sat32(fdiv(536870912 * uff + 134217728 * ufb_lin - 1073741824 * xi_next + 536870912, 30));
         \let u_next = clamp(v, -1342177280, 1342177280);
-        \let ufb_next = sat32(fdiv(134217728 * ufb_lin + 1073741824 * u_next - 1073741824 * v + 67108864, 27));
+        \let ufb_next = (u_next == v ? ufb_lin : sat32(fdiv(134217728 * ufb_lin + 1073741824 * u_next - 1073741824 * v + 67108864, 27)));
         st->ufb == ufb_next;
     ensures xm_0:
         \let dxm_0 = sat32(fdiv(-99490372 * \old(st->xm_0) + 1764647661 * \old(st->xm_1) + 99490372 * \old(in->r) + 1073741824, 31));

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ctrlgen.fixed.bumpless import U0, init_plan
+from ctrlgen.fixed.cost import limit_terms, limited_copies
 from ctrlgen.fixed.plan import Plan
 
 ACSL_HEADER = "ctrlgen_acsl.h"
@@ -86,6 +87,8 @@ class _Step:
         self.plan, prog = plan, plan.program
         self.sat = f"sat{plan.word}"
         self.lets: dict[str, str] = {}  # variable -> its ACSL value (plan order)
+        self.limits = limited_copies(plan)
+        self.limit_of = {pa.target: lim[:2] for pa in plan.assigns if (lim := limit_terms(pa, self.limits)[1])}
         self.deps: dict[str, set[str]] = {}
         for v in prog.inputs:
             raw = prog.raw_words.get(v)
@@ -117,6 +120,10 @@ class _Step:
         else:
             before = _sum(terms + ([(1, self.ref(pa.residue))] if pa.residue else []))
             value = _rounded(before, pa, self.sat)
+            src = _limited_copy(pa, self.limits, self.plan.word)
+            if src is not None:  # as the C forms it: the copy while u == v (lemma <prefix>_copy_<s>)
+                u, v = self.limit_of[pa.target]
+                value = f"({self.ref(u)} == {self.ref(v)} ? {self.ref(src)} : {value})"
         if pa.clamp:
             value = f"clamp({value}, {pa.clamp[0]}, {pa.clamp[1]})"
         self._bind(pa.target, value, reads)
@@ -130,6 +137,26 @@ class _Step:
         need = self.deps.get(var, set()) | ({var} if var in self.lets else set())
         lets = [f"\\let {v} = {self.lets[v]};" for v in self.lets if v in need]
         return "\n".join([f"ensures {name}:", *(f"    {x}" for x in lets), f"    {lhs} == {self.ref(var)};"])
+
+
+def _limited_copy(pa, limits: dict[str, str], word: int) -> str | None:
+    """The source x of an assignment that is exactly x while its limit correction c u - c v is 0
+    (its other term 2^s x, rounded by s; a 64-bit accumulator: the C copies x then, as
+    ctrlgen.codegen.render's ``copy_unlimited``), else None."""
+    always, limit = limit_terms(pa, limits)
+    if word != 32 or limit is None or pa.residue or pa.clamp or pa.offset or len(always) != 1 or pa.shift <= 0:
+        return None
+    (t,) = always
+    return t.var if t.coef == 1 << pa.shift else None
+
+
+def copy_lemmas(plan: Plan, prefix: str) -> list[str]:
+    """One lemma per shift s of the limited copies: x = sat(floor((2^s x + 2^(s-1)) / 2^s)) for
+    every word x, which makes a contract's copy (u == v ? x : ...) the plan's rounding."""
+    limits = limited_copies(plan)
+    shifts = sorted({pa.shift for pa in plan.assigns if _limited_copy(pa, limits, plan.word) is not None})
+    w = plan.word
+    return [f"/*@ lemma {prefix}_copy_{s}: \\forall integer x; {-(1 << (w - 1))} <= x <= {(1 << (w - 1)) - 1} ==> x == sat{w}(fdiv({1 << s} * x + {1 << (s - 1)}, {s})); */" for s in shifts]
 
 
 def _exact_copy(pa) -> bool:

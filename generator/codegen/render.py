@@ -15,7 +15,7 @@ from decimal import ROUND_CEILING, Decimal
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-from ctrlgen.codegen.acsl import ACSL_HEADER, acsl_context, contracts
+from ctrlgen.codegen.acsl import ACSL_HEADER, acsl_context, contracts, copy_lemmas
 from ctrlgen.codegen.templates import environment as _templates
 from ctrlgen.config import Config, c_prefix
 from ctrlgen.design.poles import format_poles
@@ -228,7 +228,7 @@ def context(plan: Plan) -> dict[str, Any]:
         "notes": list(plan.notes),
         "realization": plan.realization,
         "realization_lines": _realization_lines(plan),
-        "acsl": contracts(plan),
+        "acsl": contracts(plan) | {"lemmas": copy_lemmas(plan, prefix)},
     }
 
 
