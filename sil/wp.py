@@ -33,11 +33,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ctrlgen.codegen.acsl import ACSL_HEADER
+from ctrlgen.codegen.acsl import ACSL_HEADER, Fact, constant_facts
 
 TOOLS = ("frama-c", "why3", "z3", "cvc4")
 PROVERS = "z3,cvc4"
 TIMEOUT = 120  # seconds per goal and prover (the PFOH's largest goals take CVC4 50 s)
+HELPER_TIMEOUT = 60  # the helpers' goals take a prover at most 25 s each
+PAR = 2  # z3 and cvc4 on each goal at once: the first proof stops the other
 BROKEN_TIMEOUT = 10  # for the broken copies, whose goal must fail: each prover runs to it
 CACHE = Path(__file__).resolve().parent.parent / "proofs" / "wp-cache"
 DEFINES = "-DCTRLGEN_ROUND_HALVES=0,-DCTRLGEN_MUL_HALVES=0,-DCTRLGEN_SAT_MINMAX=0"
@@ -140,7 +142,7 @@ def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: s
         cmd += [str(t / n) for n in sources]
         if inline:
             cmd += ["-inline-calls", ",".join(inline)]
-        cmd += ["-wp", "-wp-model", MODEL, *([f"-wp-fct={','.join(functions)}"] if functions else []), *([f"-wp-prop={','.join(props)}"] if props else []), "-wp-prover", PROVERS, "-wp-timeout", str(timeout or TIMEOUT), "-wp-par", "1"]
+        cmd += ["-wp", "-wp-model", MODEL, *([f"-wp-fct={','.join(functions)}"] if functions else []), *([f"-wp-prop={','.join(props)}"] if props else []), "-wp-prover", PROVERS, "-wp-timeout", str(timeout or TIMEOUT), "-wp-par", str(PAR)]
         if cache != "none":
             CACHE.mkdir(parents=True, exist_ok=True)
             cmd += ["-wp-cache", cache, "-wp-cache-dir", str(CACHE)]
@@ -189,6 +191,9 @@ def wrappers(header: str, calls: dict[str, set[tuple[int, ...]]]) -> tuple[str, 
     in for its parameters, and the call with them; and the wrappers' names."""
     contracts = helper_contracts(header)
     lines, names = ['#include "ctrlgen_fixed.h"', ""], []
+    facts = wrapper_facts(calls)
+    if facts:
+        lines += ["/*@ axiomatic CtrlgenConstants {", *(f"  axiom {f.name}: \\forall integer {', '.join(f.variables)}; {f.formula};" for f in facts), "} */", ""]
     for h, consts in calls.items():
         text, ret, params = contracts[h]
         for values in sorted(consts):
@@ -205,6 +210,17 @@ def wrappers(header: str, calls: dict[str, set[tuple[int, ...]]]) -> tuple[str, 
     return "\n".join(lines), names
 
 
+def wrapper_facts(calls: dict[str, set[tuple[int, ...]]]) -> list[Fact]:
+    """The constant instances of the facts (:func:`ctrlgen.codegen.acsl.constant_facts`) that the
+    wrappers of ``calls`` need, each once."""
+    out: dict[str, Fact] = {}
+    for h, consts in calls.items():
+        for values in sorted(consts):
+            for f in constant_facts(h, values):
+                out.setdefault(f.name, f)
+    return list(out.values())
+
+
 def _fold_pow2(spec: str) -> str:
     """Powers of two with a constant exponent written as numbers: the solvers do not evaluate
     ``1 << 29`` in a contract."""
@@ -217,7 +233,7 @@ def prove_helpers(folder: Path, cache: str = "update") -> WpRun:
     header = (folder / "ctrlgen_fixed.h").read_text()
     texts = [p.read_text() for p in sorted(folder.glob("*.[ch]")) if p.name != "ctrlgen_fixed.h"]
     c, names = wrappers(header, constant_calls(texts))
-    return run_wp(folder, {"ctrlgen_wp_helpers.c": c}, list(SYMBOLIC) + names, cache, INLINED)
+    return run_wp(folder, {"ctrlgen_wp_helpers.c": c}, list(SYMBOLIC) + names, cache, INLINED, timeout=HELPER_TIMEOUT)
 
 
 # ---------------------------------------------------------------------------------------

@@ -88,6 +88,29 @@ def test_axiom_holds_at_its_width(fact, width):
     assert check(fact, width) == "unsat", smt_query(fact, width)
 
 
+def constant_fact_cases() -> list[tuple[Fact, int]]:
+    """The constant instances of the facts the helpers' wrappers of the tree state."""
+    facts: dict[str, Fact] = {}
+    for folder in sorted({c[0] for c in CASES}):
+        texts = [p.read_text() for p in sorted(folder.glob("*.[ch]")) if p.name != "ctrlgen_fixed.h"]
+        for f in wp.wrapper_facts(wp.constant_calls(texts)):
+            facts.setdefault(f.name, f)
+    return [(f, w) for f in facts.values() for w in f.widths]
+
+
+@needs_z3
+@pytest.mark.parametrize("fact, width", constant_fact_cases(), ids=[f"{f.name}-{w}" for f, w in constant_fact_cases()])
+def test_constant_fact_holds_at_its_width(fact, width):
+    assert check(fact, width) == "unsat", smt_query(fact, width)
+
+
+def test_wrappers_state_their_constant_facts():
+    header = (GENERATED / "int32" / "ctrlgen_fixed.h").read_text()
+    text, _ = wp.wrappers(header, {"ctrlgen_pow2_half_i64": {(30, 30)}, "ctrlgen_res_half_i32": {(30,)}})
+    assert "axiom lsl_30: \\forall integer x; (x << 30) == x * 1073741824;" in text
+    assert "axiom land_low_30:" in text and "axiom lor_low_30_29:" in text
+
+
 @needs_z3
 def test_a_false_fact_is_refuted():
     wrong = Fact("lsr_wrong", ("x", "n"), "0 <= n ==> (x >> n) == x / (1 << n)", (16,))  # false for negative x

@@ -50,6 +50,8 @@
   axiom lxor_top: \forall integer x, n; 0 <= n && 0 <= x < (1 << (n + 1)) ==> (x ^ (1 << n)) == (x < (1 << n) ? x + (1 << n) : x - (1 << n));
   // 32, 64 bits
   axiom lor_low: \forall integer a, b, k; 0 <= k && 0 <= a && 0 <= b < (1 << k) && a % (1 << k) == 0 ==> (a | b) == a + b;
+  // 32, 64 bits
+  axiom u32_window: \forall integer a, m; 0 <= a < 4294967296 ==> (uint32_t)(a + 4294967296 * m) == a;
 }
   // floor(x / 2^n)
   logic integer fdiv(integer x, integer n) = x >= 0 ? x / (1 << n) : -1 - ((-1 - x) / (1 << n));

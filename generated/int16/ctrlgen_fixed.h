@@ -175,7 +175,18 @@ CTRLGEN_INLINE int64_t ctrlgen_pow2_half_i64(int32_t x, unsigned k, unsigned s)
     return ((int64_t)x * (int64_t)scale) + (int64_t)half;
 #else
     const int32_t hi = ctrlgen_asr_i32(x, 32u - k);
-    const uint32_t lo = ((uint32_t)x << k) | ((uint32_t)1 << (s - 1u));
+    /* the proof's stepping stones (per constant k and s, python -m ctrlgen.sil.wp): the low word
+       is the low 32 - k bits of x shifted by k, whose low k bits are 0 */
+    /*@ assert (uint32_t)x == x + (x < 0 ? 4294967296 : 0); */
+    /*@ assert 0 <= x - hi * (1 << (32 - k)) < (1 << (32 - k)); */
+    /*@ assert ((uint32_t)x << k) == (uint32_t)x * (1 << k); */
+    /*@ assert ((uint32_t)x << k) == (x - hi * (1 << (32 - k))) * (1 << k) + 4294967296 * (hi + (x < 0 ? (1 << k) : 0)); */
+    /*@ assert (uint32_t)((x - hi * (1 << (32 - k))) * (1 << k) + 4294967296 * (hi + (x < 0 ? (1 << k) : 0))) == (x - hi * (1 << (32 - k))) * (1 << k); */
+    const uint32_t shifted = (uint32_t)x << k;
+    /*@ assert shifted == (x - hi * (1 << (32 - k))) * (1 << k); */
+    /*@ assert shifted % (1 << k) == 0; */
+    const uint32_t lo = shifted | ((uint32_t)1 << (s - 1u));
+    /*@ assert lo == shifted + (1 << (s - 1)); */
     return ((int64_t)hi * INT64_C(4294967296)) + (int64_t)lo;
 #endif
 }
@@ -333,7 +344,20 @@ CTRLGEN_INLINE int32_t ctrlgen_res_half_i32(int64_t acc_h, int32_t t, unsigned s
 {
     const uint32_t half = (uint32_t)1 << (s - 1u);
     const uint32_t mask = ((uint32_t)1 << s) - 1u;
+    /* the proof's stepping stones (per constant s): the low word of acc_h, and its low s bits */
+    /*@ assert 0 <= acc_h - fdiv(acc_h, 32) * 4294967296 < 4294967296; */
+    /*@ assert (uint64_t)acc_h == acc_h + (acc_h < 0 ? 18446744073709551616 : 0); */
+    /*@ assert (uint32_t)(acc_h - fdiv(acc_h, 32) * 4294967296 + 4294967296 * (fdiv(acc_h, 32) + (acc_h < 0 ? 4294967296 : 0))) == acc_h - fdiv(acc_h, 32) * 4294967296; */
+    /*@ assert (uint32_t)(uint64_t)acc_h == acc_h - fdiv(acc_h, 32) * 4294967296; */
+    /*@ assert acc_h >= 0 ==> acc_h % (1 << s) == acc_h - (acc_h / (1 << s)) * (1 << s); */
+    /*@ assert acc_h < 0 ==> (-1 - acc_h) % (1 << s) == (-1 - acc_h) - ((-1 - acc_h) / (1 << s)) * (1 << s); */
+    /*@ assert 0 <= acc_h - fdiv(acc_h, s) * (1 << s) < (1 << s); */
     const uint32_t low = (uint32_t)(uint64_t)acc_h & mask; /* low s bits of acc, bit s-1 flipped */
+    /*@ assert low == ((uint32_t)(uint64_t)acc_h) % (1 << s); */
+    /*@ assert low == (uint32_t)(uint64_t)acc_h - ((uint32_t)(uint64_t)acc_h / (1 << s)) * (1 << s); */
+    /*@ assert 0 <= low < (1 << s); */
+    /*@ assert acc_h == (fdiv(acc_h, 32) * (1 << (32 - s)) + (uint32_t)(uint64_t)acc_h / (1 << s)) * (1 << s) + low; */
+    /*@ assert low == acc_h - fdiv(acc_h, s) * (1 << s); */
     int32_t r = (int32_t)low - (int32_t)half;
 #if CTRLGEN_RES_REDO_TEST
     if (!CTRLGEN_USUAL(ctrlgen_fits_i32(ctrlgen_asr_i64(acc_h, s)))) {
@@ -353,7 +377,19 @@ CTRLGEN_INLINE int16_t ctrlgen_res_i16(int32_t acc, int16_t t, unsigned s)
     const uint32_t half = (uint32_t)1 << (s - 1u);
     /* the residue while t is not saturated, replaced below in the rare case it is */
     const uint32_t mask = ((uint32_t)1 << s) - 1u;
+    /* the proof's stepping stones (per constant s): with R the low s bits of acc + 2^(s-1), the
+       low s bits of acc are R - 2^(s-1) modulo 2^s, and the flip of bit s-1 makes them R */
+    /*@ assert (uint32_t)acc == acc + (acc < 0 ? 4294967296 : 0); */
+    /*@ assert \let R = acc + (1 << (s - 1)) - fdiv(acc + (1 << (s - 1)), s) * (1 << s); 0 <= R < (1 << s); */
+    /*@ assert ((uint32_t)acc & mask) == ((uint32_t)acc) % (1 << s); */
+    /*@ assert \let F = fdiv(acc + (1 << (s - 1)), s); \let R = acc + (1 << (s - 1)) - F * (1 << s);
+            (uint32_t)acc == (F + (acc < 0 ? (1 << (32 - s)) : 0) - (R < (1 << (s - 1)) ? 1 : 0)) * (1 << s)
+                             + (R >= (1 << (s - 1)) ? R - (1 << (s - 1)) : R - (1 << (s - 1)) + (1 << s)); */
+    /*@ assert ((uint32_t)acc) % (1 << s) == (uint32_t)acc - ((uint32_t)acc / (1 << s)) * (1 << s); */
+    /*@ assert \let R = acc + (1 << (s - 1)) - fdiv(acc + (1 << (s - 1)), s) * (1 << s);
+            ((uint32_t)acc) % (1 << s) == (R >= (1 << (s - 1)) ? R - (1 << (s - 1)) : R - (1 << (s - 1)) + (1 << s)); */
     const uint32_t flipped = ((uint32_t)acc & mask) ^ half; /* low s bits, bit s-1 flipped */
+    /*@ assert flipped == acc + (1 << (s - 1)) - fdiv(acc + (1 << (s - 1)), s) * (1 << s); */
     int16_t r = (int16_t)((int32_t)flipped - (int32_t)half);
 #if CTRLGEN_RES_REDO_TEST
     if (!CTRLGEN_USUAL((int32_t)t == ctrlgen_round_i32(acc, s))) { /* an int32 word: here the equality is the cheaper test */

@@ -49,7 +49,30 @@ FACTS = (
     Fact("land_mask", ("x", "n"), "0 <= x && 0 <= n ==> (x & ((1 << n) - 1)) == x % (1 << n)", (16, 32, 64)),
     Fact("lxor_top", ("x", "n"), "0 <= n && 0 <= x < (1 << (n + 1)) ==> (x ^ (1 << n)) == (x < (1 << n) ? x + (1 << n) : x - (1 << n))", (16, 32)),
     Fact("lor_low", ("a", "b", "k"), "0 <= k && 0 <= a && 0 <= b < (1 << k) && a % (1 << k) == 0 ==> (a | b) == a + b", (32, 64)),
+    Fact("u32_window", ("a", "m"), "0 <= a < 4294967296 ==> (uint32_t)(a + 4294967296 * m) == a", (32, 64)),
 )
+
+
+def constant_facts(helper: str, values: tuple[int, ...]) -> list[Fact]:
+    """The facts a helper's proof for constant shifts ``values`` needs beyond :data:`FACTS`:
+    instances of ``lsl_mul``, ``lor_low``, ``land_mask`` and ``lxor_top`` with the power of two
+    written as a number (the solvers do not evaluate ``1 << 30`` inside an axiom's instance).
+    Each is checked by z3 like the others (tests/test_wp.py); python -m ctrlgen.sil.wp states them
+    beside the helpers' wrappers, not in ctrlgen_acsl.h."""
+    if helper == "ctrlgen_pow2_half_i64":
+        k, s = values
+        return [
+            Fact(f"lsl_{k}", ("x",), f"(x << {k}) == x * {1 << k}", (32,)),
+            Fact(f"lor_low_{k}_{s - 1}", ("a",), f"0 <= a && a % {1 << k} == 0 ==> (a | {1 << (s - 1)}) == a + {1 << (s - 1)}", (32,)),
+        ]
+    if helper in ("ctrlgen_res_half_i32", "ctrlgen_res_i32", "ctrlgen_res_i16"):
+        (s,) = values
+        facts = [Fact(f"land_low_{s}", ("x",), f"0 <= x ==> (x & {(1 << s) - 1}) == x % {1 << s}", (32,))]
+        if helper != "ctrlgen_res_half_i32":  # the flip of bit s-1
+            h = 1 << (s - 1)
+            facts.append(Fact(f"lxor_top_{s - 1}", ("x",), f"0 <= x < {1 << s} ==> (x ^ {h}) == (x < {h} ? x + {h} : x - {h})", (32,)))
+        return facts
+    return []
 
 LOGIC = (
     ("floor(x / 2^n)", "logic integer fdiv(integer x, integer n) = x >= 0 ? x / (1 << n) : -1 - ((-1 - x) / (1 << n));"),
