@@ -43,6 +43,13 @@ PAR = 2  # z3 and cvc4 on each goal at once: the first proof stops the other
 BROKEN_TIMEOUT = 10  # for the broken copies, whose goal must fail: each prover runs to it
 CACHE = Path(__file__).resolve().parent.parent / "proofs" / "wp-cache"
 DEFINES = "-DCTRLGEN_ROUND_HALVES=0,-DCTRLGEN_MUL_HALVES=0,-DCTRLGEN_SAT_MINMAX=0"
+# the core variants of ctrlgen_fixed.h, each proven in its own run (--variant); "ci" is the build CI compiles
+VARIANTS = {
+    "ci": DEFINES,
+    "mul_halves": "-DCTRLGEN_ROUND_HALVES=0,-DCTRLGEN_MUL_HALVES=1,-DCTRLGEN_SAT_MINMAX=0",
+    "round_halves": "-DCTRLGEN_ROUND_HALVES=1,-DCTRLGEN_MUL_HALVES=0,-DCTRLGEN_SAT_MINMAX=0",
+    "sat_minmax": "-DCTRLGEN_ROUND_HALVES=0,-DCTRLGEN_MUL_HALVES=0,-DCTRLGEN_SAT_MINMAX=1",
+}
 SYMBOLIC = (
     "ctrlgen_asr_i64", "ctrlgen_asr_i32", "ctrlgen_round_i32", "ctrlgen_fits_i32", "ctrlgen_sat_i32",
     "ctrlgen_sat_i16", "ctrlgen_in_range_i32", "ctrlgen_clamp_i32", "ctrlgen_clamp_i16",
@@ -126,7 +133,7 @@ def opaque_words(acsl: str) -> str:
     return acsl.replace("/*@ axiomatic CtrlgenBits {", "/*@ axiomatic CtrlgenWords {\n  " + "\n  ".join(decls) + "\n}\n  axiomatic CtrlgenBits {", 1)
 
 
-def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: str = "update", inline: tuple[str, ...] = (), props: list[str] | None = None, opaque: bool = False, timeout: int | None = None) -> WpRun:
+def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: str = "update", inline: tuple[str, ...] = (), props: list[str] | None = None, opaque: bool = False, timeout: int | None = None, defines: str = DEFINES) -> WpRun:
     """WP on ``sources`` (name -> text, beside the headers of ``folder``) for ``functions``
     (only the named properties ``props``, if given; with the words opaque, see
     :func:`opaque_words`)."""
@@ -138,7 +145,7 @@ def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: s
             (t / ACSL_HEADER).write_text(opaque_words((folder / ACSL_HEADER).read_text()))
         for name, text in sources.items():
             (t / name).write_text(text)
-        cmd = [shutil.which("frama-c") or "frama-c", "-machdep", "gcc_x86_64", f"-cpp-extra-args=-I{t},-include,{t / ACSL_HEADER},{DEFINES}"]
+        cmd = [shutil.which("frama-c") or "frama-c", "-machdep", "gcc_x86_64", f"-cpp-extra-args=-I{t},-include,{t / ACSL_HEADER},{defines}"]
         cmd += [str(t / n) for n in sources]
         if inline:
             cmd += ["-inline-calls", ",".join(inline)]
@@ -228,12 +235,12 @@ def _fold_pow2(spec: str) -> str:
     return re.sub(r"\(1 << (\d+)\)", lambda m: str(1 << int(m.group(1))), spec)
 
 
-def prove_helpers(folder: Path, cache: str = "update") -> WpRun:
+def prove_helpers(folder: Path, cache: str = "update", defines: str = DEFINES) -> WpRun:
     """The helpers of one word folder: symbolic ones, and per constant shift its controllers use."""
     header = (folder / "ctrlgen_fixed.h").read_text()
     texts = [p.read_text() for p in sorted(folder.glob("*.[ch]")) if p.name != "ctrlgen_fixed.h"]
     c, names = wrappers(header, constant_calls(texts))
-    return run_wp(folder, {"ctrlgen_wp_helpers.c": c}, list(SYMBOLIC) + names, cache, INLINED, timeout=HELPER_TIMEOUT)
+    return run_wp(folder, {"ctrlgen_wp_helpers.c": c}, list(SYMBOLIC) + names, cache, INLINED, timeout=HELPER_TIMEOUT, defines=defines)
 
 
 # ---------------------------------------------------------------------------------------
@@ -251,13 +258,13 @@ def lemmas(src: str) -> list[str]:
     return re.findall(r"/\*@\s*lemma (\w+):", src)
 
 
-def prove_lemmas(folder: Path, prefix: str, cache: str = "update", source: str | None = None) -> WpRun:
+def prove_lemmas(folder: Path, prefix: str, cache: str = "update", source: str | None = None, defines: str = DEFINES) -> WpRun:
     """The lemmas beside a controller's step, with the words' definitions."""
     src = source if source is not None else (folder / f"{prefix}.c").read_text()
     names = lemmas(src)
     if not names:
         return WpRun({}, 0.0)
-    run = run_wp(folder, {f"{prefix}.c": src}, [], cache, props=["@lemma"])
+    run = run_wp(folder, {f"{prefix}.c": src}, [], cache, props=["@lemma"], defines=defines)
     goals, unproved = count_lemmas(run.log, names)
     return WpRun(goals, run.seconds, unproved, run.log)
 
@@ -284,12 +291,12 @@ def without_lemmas(src: str) -> str:
     return re.sub(r"/\*@\s*lemma .*?\*/", lambda m: "\n" * m.group(0).count("\n"), src, flags=re.S)
 
 
-def prove_controller(folder: Path, prefix: str, cache: str = "update", source: str | None = None) -> WpRun:
+def prove_controller(folder: Path, prefix: str, cache: str = "update", source: str | None = None, defines: str = DEFINES) -> WpRun:
     """Every contracted function of a controller (the words opaque), and its lemmas (with the
     words' definitions)."""
     src = source if source is not None else (folder / f"{prefix}.c").read_text()
-    run = run_wp(folder, {f"{prefix}.c": without_lemmas(src)}, functions(folder, prefix), cache, opaque=True)
-    lem = prove_lemmas(folder, prefix, cache, src)
+    run = run_wp(folder, {f"{prefix}.c": without_lemmas(src)}, functions(folder, prefix), cache, opaque=True, defines=defines)
+    lem = prove_lemmas(folder, prefix, cache, src, defines)
     return WpRun(run.goals | lem.goals, run.seconds + lem.seconds, run.unproved + lem.unproved, run.log + lem.log)
 
 
@@ -368,14 +375,14 @@ def kinds(src: str, prefix: str) -> list[str]:
     return [k for k in MUTATIONS if k != "residue" or _RESIDUE.search(src[a:])]
 
 
-def prove_broken(folder: Path, prefix: str, kind: str, cache: str = "update") -> WpRun:
+def prove_broken(folder: Path, prefix: str, kind: str, cache: str = "update", defines: str = DEFINES) -> WpRun:
     """WP on a broken copy, for the postcondition it breaks only."""
     src = (folder / f"{prefix}.c").read_text()
     text, var = broken(src, prefix, kind)
     at = src.index(f"void {prefix}_step(")
     contract = src[src.rindex("/*@", 0, at) : at]
     prop = failing_property(contract, var)
-    return run_wp(folder, {f"{prefix}.c": without_lemmas(text)}, [f"{prefix}_step"], cache, props=[prop], opaque=True, timeout=BROKEN_TIMEOUT)
+    return run_wp(folder, {f"{prefix}.c": without_lemmas(text)}, [f"{prefix}_step"], cache, props=[prop], opaque=True, timeout=BROKEN_TIMEOUT, defines=defines)
 
 
 # ---------------------------------------------------------------------------------------
@@ -389,18 +396,18 @@ def controllers(gen: Path) -> list[tuple[Path, str, int]]:
     return listed(gen)
 
 
-def prove_tree(gen: Path, cache: str = "update", broken_copies: bool = True, echo=print) -> list[dict]:
+def prove_tree(gen: Path, cache: str = "update", broken_copies: bool = True, echo=print, defines: str = DEFINES) -> list[dict]:
     """One row per word folder's helpers and per controller (what --json writes)."""
     rows = []
     for word, sub in ((32, "int32"), (16, "int16")):
         if (gen / sub / "ctrlgen_fixed.h").is_file():
-            rows.append(_row(f"ctrlgen_fixed.h ({sub})", word, prove_helpers(gen / sub, cache), {}, echo))
+            rows.append(_row(f"ctrlgen_fixed.h ({sub})", word, prove_helpers(gen / sub, cache, defines), {}, echo))
     for folder, prefix, word in controllers(gen):
-        r = prove_controller(folder, prefix, cache)
+        r = prove_controller(folder, prefix, cache, defines=defines)
         caught = {}
         if broken_copies:
             src = (folder / f"{prefix}.c").read_text()
-            caught = {k: len(prove_broken(folder, prefix, k, cache).unproved) for k in kinds(src, prefix)}
+            caught = {k: len(prove_broken(folder, prefix, k, cache, defines).unproved) for k in kinds(src, prefix)}
         rows.append(_row(prefix, word, r, caught, echo))
     return rows
 
@@ -423,13 +430,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = analysis_parser("wp", "Frama-C WP: every helper and every controller function against its ACSL contract", "--wp-json")
     ap.add_argument("--cache", choices=("update", "replay", "none"), default="update", help=f"WP's proof cache in {CACHE} (default update)")
     ap.add_argument("--no-broken", action="store_true", help="skip the self-test on broken copies")
+    ap.add_argument("--variant", choices=tuple(VARIANTS), default="ci", help="the build of ctrlgen_fixed.h to prove (default ci: the one CI compiles)")
     args = ap.parse_args(argv)
     missing = missing_tools()
     if missing:
         print(f"ctrlgen.sil.wp: {', '.join(missing)} not installed (make target-setup installs them)", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    rows = prove_tree(args.dir, args.cache, not args.no_broken)
+    rows = prove_tree(args.dir, args.cache, not args.no_broken, defines=VARIANTS[args.variant])
     ok = all(r["proved"] == r["goals"] > 0 and all(n > 0 for n in r["broken_copies"].values()) for r in rows)
     print(f"{sum(r['proved'] for r in rows)}/{sum(r['goals'] for r in rows)} goals proved in {time.perf_counter() - t0:.0f} s" + ("" if ok else "; FAILED"))
     if args.json is not None:

@@ -138,3 +138,10 @@ def test_every_broken_copy_fails(folder, prefix, word):
     src = (folder / f"{prefix}.c").read_text()
     for kind in wp.kinds(src, prefix):
         assert wp.prove_broken(folder, prefix, kind, cache="replay").unproved, kind
+
+
+def test_each_core_variant_sets_one_switch():
+    assert wp.VARIANTS["ci"] == wp.DEFINES and "=1" not in wp.DEFINES
+    for name, defines in wp.VARIANTS.items():
+        if name != "ci":
+            assert defines.count("=1") == 1 and f"CTRLGEN_{name.upper()}=1" in defines, name
