@@ -376,13 +376,15 @@ def kinds(src: str, prefix: str) -> list[str]:
 
 
 def prove_broken(folder: Path, prefix: str, kind: str, cache: str = "update", defines: str = DEFINES) -> WpRun:
-    """WP on a broken copy, for the postcondition it breaks only."""
+    """WP on a broken copy, for the postcondition it breaks and the calls' preconditions: a clamp
+    whose limits are swapped breaks ctrlgen_clamp_i32's ``lo <= hi``, under which the
+    postcondition holds vacuously."""
     src = (folder / f"{prefix}.c").read_text()
     text, var = broken(src, prefix, kind)
     at = src.index(f"void {prefix}_step(")
     contract = src[src.rindex("/*@", 0, at) : at]
     prop = failing_property(contract, var)
-    return run_wp(folder, {f"{prefix}.c": without_lemmas(text)}, [f"{prefix}_step"], cache, props=[prop], opaque=True, timeout=BROKEN_TIMEOUT, defines=defines)
+    return run_wp(folder, {f"{prefix}.c": without_lemmas(text)}, [f"{prefix}_step"], cache, props=[prop, "@requires"], opaque=True, timeout=BROKEN_TIMEOUT, defines=defines)
 
 
 # ---------------------------------------------------------------------------------------
