@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import suite_memo
+
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
 from ctrlgen.codegen.render import cint, render
@@ -34,7 +35,9 @@ def strip_comments(text: str) -> str:
 def test_generated_tree_is_fresh(thesis_tree):
     files, _ = thesis_tree
     assert stale_files(files, GENERATED) == []
-    assert len(files) == 2 * (2 * len(CONTROLLERS) + 3) + 1  # per word the .c/.h pairs, helper, CMake, make; manifest
+    assert (
+        len(files) == 2 * (2 * len(CONTROLLERS) + 4) + 1
+    )  # per word the .c/.h pairs, helpers, ACSL logic, CMake, make; manifest
 
 
 @pytest.mark.slow
@@ -47,7 +50,12 @@ def test_generated_tree_is_reproducible(thesis_tree):
 
 def negative_constant_lines(files: dict[str, str]) -> list[str]:
     """Lines writing a negative value inside INTn_C(), which C99 7.18.4 leaves undefined."""
-    return [f"{name}: {line.strip()}" for name, text in files.items() for line in text.splitlines() if re.search(r"INT\d+_C\(\s*-", line)]
+    return [
+        f"{name}: {line.strip()}"
+        for name, text in files.items()
+        for line in text.splitlines()
+        if re.search(r"INT\d+_C\(\s*-", line)
+    ]
 
 
 def test_no_negative_value_inside_an_integer_constant_macro():
@@ -58,8 +66,16 @@ def test_no_negative_value_inside_an_integer_constant_macro():
     assert len(negatives) > 200  # the step functions' negative coefficients and limits, as -INTn_C(N)
 
 
-@pytest.mark.parametrize("v, w, text", [(5, 16, "INT16_C(5)"), (-5, 16, "(-INT16_C(5))"), (-32768, 16, "(-INT16_C(32767) - 1)"),
-                                        (-2147483648, 32, "(-INT32_C(2147483647) - 1)"), (2147483647, 32, "INT32_C(2147483647)")])
+@pytest.mark.parametrize(
+    "v, w, text",
+    [
+        (5, 16, "INT16_C(5)"),
+        (-5, 16, "(-INT16_C(5))"),
+        (-32768, 16, "(-INT16_C(32767) - 1)"),
+        (-2147483648, 32, "(-INT32_C(2147483647) - 1)"),
+        (2147483647, 32, "INT32_C(2147483647)"),
+    ],
+)
 def test_integer_constants_format_and_read_back(v, w, text):
     assert cint(v, w) == text
     m = re.fullmatch(INT_CONST, text)
