@@ -28,6 +28,7 @@ from typing import Any
 
 import control
 import numpy as np
+
 from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.outdir import write_tree
 from ctrlgen.config import Config, config_from_dict
@@ -78,8 +79,16 @@ def plant_table(sys: Any, *, Bd: Any = None, tracked: int | None = None) -> dict
     if Bd is not None:
         table["Bd"] = _column(Bd, s.nstates)
     if tracked is not None:
-        _check(isinstance(tracked, int) and not isinstance(tracked, bool), TypeError, f"tracked: must be an integer (a row of the plant's C), got {type(tracked).__name__}")
-        _check(0 <= tracked < s.noutputs, ValueError, f"tracked: must be in 0..{s.noutputs - 1} (the plant has {s.noutputs} outputs), got {tracked}")
+        _check(
+            isinstance(tracked, int) and not isinstance(tracked, bool),
+            TypeError,
+            f"tracked: must be an integer (a row of the plant's C), got {type(tracked).__name__}",
+        )
+        _check(
+            0 <= tracked < s.noutputs,
+            ValueError,
+            f"tracked: must be in 0..{s.noutputs - 1} (the plant has {s.noutputs} outputs), got {tracked}",
+        )
         table["tracked"] = tracked
     return table
 
@@ -132,10 +141,18 @@ def config_from(
     """A config from a python-control plant and controllers (name -> system or table).
 
     Raises TypeError or ValueError (ConfigError) naming the argument and what it must be."""
-    _check(isinstance(controllers, Mapping) and len(controllers) > 0, TypeError, f"controllers: must be a non-empty dict of name -> system or table, got {type(controllers).__name__}")
+    _check(
+        isinstance(controllers, Mapping) and len(controllers) > 0,
+        TypeError,
+        f"controllers: must be a non-empty dict of name -> system or table, got {type(controllers).__name__}",
+    )
     for arg, v in (("signals", signals), ("fixed", fixed)):
         _check(v is None or isinstance(v, Mapping), TypeError, f"{arg}: must be a dict of [{arg}] keys, got {type(v).__name__}")
-    _check(h is None or (isinstance(h, (int, float)) and not isinstance(h, bool)), TypeError, f"h: must be a number (s), got {type(h).__name__}")
+    _check(
+        h is None or (isinstance(h, (int, float)) and not isinstance(h, bool)),
+        TypeError,
+        f"h: must be a number (s), got {type(h).__name__}",
+    )
     table = plant_table(plant, Bd=Bd, tracked=tracked)
     p = len(table["C"])
     t = p - 1 if tracked is None else tracked
@@ -150,7 +167,11 @@ def config_from(
 
 
 def design(cfg: Config) -> Design:
-    _check(isinstance(cfg, Config), TypeError, f"cfg: must be a ctrlgen Config (from config_from or ctrlgen.config.load_config), got {type(cfg).__name__}")
+    _check(
+        isinstance(cfg, Config),
+        TypeError,
+        f"cfg: must be a ctrlgen Config (from config_from or ctrlgen.config.load_config), got {type(cfg).__name__}",
+    )
     return design_all(cfg)
 
 
@@ -161,9 +182,17 @@ def _design_arg(d: Any) -> None:
 def plan(d: Design, name: str, word: int = 32) -> Plan:
     _design_arg(d)
     _check(isinstance(name, str), TypeError, f"name: must be a controller name (str), got {type(name).__name__}")
-    _check(name in d.controllers, ValueError, f"name: {show(name)} is not a controller of the design (known: {', '.join(d.names)})")
-    _check(isinstance(word, int) and not isinstance(word, bool), TypeError, f"word: must be an integer {WORDS.start}..{WORDS.stop - 1}, got {type(word).__name__} {show(word)}")
-    _check(word in WORDS, ValueError, f"word: must be in {WORDS.start}..{WORDS.stop - 1} (C is generated for 16 and 32), got {word}")
+    _check(
+        name in d.controllers, ValueError, f"name: {show(name)} is not a controller of the design (known: {', '.join(d.names)})"
+    )
+    _check(
+        isinstance(word, int) and not isinstance(word, bool),
+        TypeError,
+        f"word: must be an integer {WORDS.start}..{WORDS.stop - 1}, got {type(word).__name__} {show(word)}",
+    )
+    _check(
+        word in WORDS, ValueError, f"word: must be in {WORDS.start}..{WORDS.stop - 1} (C is generated for 16 and 32), got {word}"
+    )
     return make_plan(realize_controller(d, name), word)
 
 
@@ -171,7 +200,11 @@ def generate(d: Design, out: str | Path) -> list[str]:
     """Write the C of every controller at 16 and 32 bits (and the manifest) into ``out``, all
     or nothing (a folder ctrlgen did not write is refused). Returns the relative paths."""
     _design_arg(d)
-    _check(isinstance(out, (str, os.PathLike)) and str(out) != "", TypeError, f"out: must be a folder path (str or os.PathLike), got {type(out).__name__} {show(out)}")
+    _check(
+        isinstance(out, (str, os.PathLike)) and str(out) != "",
+        TypeError,
+        f"out: must be a folder path (str or os.PathLike), got {type(out).__name__} {show(out)}",
+    )
     files, _ = generate_files(d.config, d)
     write_tree(files, Path(out))
     return sorted(files)
@@ -189,4 +222,6 @@ def to_statespace(p: Plan) -> control.StateSpace:
     A = np.array([r[:ns] for r in nxt]).reshape(ns, ns)
     B = np.array([r[ns : ns + ni] for r in nxt]).reshape(ns, ni)
     u = rows[p.u_var]
-    return control.ss(A, B, u[:ns].reshape(1, ns), u[ns : ns + ni].reshape(1, ni), p.program.h, inputs=list(prog.inputs), outputs=["u"])
+    return control.ss(
+        A, B, u[:ns].reshape(1, ns), u[ns : ns + ni].reshape(1, ni), p.program.h, inputs=list(prog.inputs), outputs=["u"]
+    )

@@ -212,7 +212,6 @@ def _run(args: argparse.Namespace, state: dict) -> int:
         sys.stdout.write(dumps([r.to_json() for r in rows]) if args.json else format_table(rows))
         return 0 if all(r.match for r in rows) else 1
 
-
     from ctrlgen.design.designs import design_to_json
 
     design = load_design(args, state)
@@ -244,7 +243,13 @@ def _generate(design, args: argparse.Namespace) -> int:
         if problems:
             from ctrlgen.codegen.diff import diff_trees, format_diff
 
-            print(format_diff(diff_trees(files, args.out, design, {prefix_for(n, w, design.config): p for (n, w), p in plans.items()})), end="", file=sys.stderr)
+            print(
+                format_diff(
+                    diff_trees(files, args.out, design, {prefix_for(n, w, design.config): p for (n, w), p in plans.items()})
+                ),
+                end="",
+                file=sys.stderr,
+            )
         if args.json:
             sys.stdout.write(dumps({"stale": problems}))
         return 1 if problems else 0

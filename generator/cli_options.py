@@ -54,7 +54,11 @@ def progress(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
 
-THESIS_ONLY = {"robust": "the (k, m2) stability region", "run": "the main job's summary and review site", "report": "the review site"}
+THESIS_ONLY = {
+    "robust": "the (k, m2) stability region",
+    "run": "the main job's summary and review site",
+    "report": "the review site",
+}
 
 
 def thesis_only(cfg, command: str) -> None:

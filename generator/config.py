@@ -256,7 +256,8 @@ class Config:
             out["plant"] = {"model": "statespace"} | {k: _lists(out["plant"][k]) for k in matrices}
         if self.controllers:
             out["controller"] = [
-                {"name": c.name, "kind": c.kind} | {k: _io_dict(v) if k == "io" else _lists(v) for k, v in c.values} for c in self.controllers
+                {"name": c.name, "kind": c.kind} | {k: _io_dict(v) if k == "io" else _lists(v) for k, v in c.values}
+                for c in self.controllers
             ]
         return out
 
@@ -383,7 +384,9 @@ def _prefix(key: str, value: Any) -> str:
     if not isinstance(value, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", value):
         raise ConfigError(f"config: {key} must be a C identifier (a letter, then letters, digits or _), got {show(value)}")
     if len(value) > PREFIX_MAX or value.lower().startswith(_RESERVED_BASES):
-        raise ConfigError(f"config: {key} = {show(value)}: at most {PREFIX_MAX} characters, not starting with 'ctrlgen' (the helpers' prefix)")
+        raise ConfigError(
+            f"config: {key} = {show(value)}: at most {PREFIX_MAX} characters, not starting with 'ctrlgen' (the helpers' prefix)"
+        )
     return value
 
 
@@ -394,7 +397,9 @@ def _distinct_prefixes(p: PrefixConfig) -> None:
     for name in PREFIX_KEYS:
         base = p.base(name).lower()
         if base in seen:
-            raise ConfigError(f"config: prefix.{name} = {p.base(name)!r} is also the prefix of {seen[base]}; each controller needs its own")
+            raise ConfigError(
+                f"config: prefix.{name} = {p.base(name)!r} is also the prefix of {seen[base]}; each controller needs its own"
+            )
         seen[base] = name
 
 
@@ -407,7 +412,9 @@ def _distinct_c_names(cfg: Config) -> None:
             p = c_prefix(cfg.prefix.base(name), word)
             other = owner.setdefault(p.lower(), name)
             if other != name:
-                raise ConfigError(f"config: controllers {other} and {name} both get the C prefix {p} (case ignored): rename one, or give it a [prefix]")
+                raise ConfigError(
+                    f"config: controllers {other} and {name} both get the C prefix {p} (case ignored): rename one, or give it a [prefix]"
+                )
 
 
 def _word(key: str, value: Any) -> int:
@@ -481,6 +488,7 @@ _RULES: dict[str, dict[str, Any]] = {
     },
     "prefix": {"pi": _prefix, "pid": _prefix, "zoh_lqg": _prefix, "pfoh_lqg": _prefix},
 }
+
 
 def _bits(key: str, value: Any) -> int:
     return _integer(key, value, 2, 31)
@@ -572,7 +580,9 @@ def _check_plant(p: PlantConfig, given: set[str]) -> None:
         return
     extra = sorted(given & set(_TWO_MASS_KEYS))
     if extra:
-        raise ConfigError(f'config: plant.{extra[0]} belongs to plant.model = "two_mass" (a state-space plant takes A, B, Bd, C, tracked)')
+        raise ConfigError(
+            f'config: plant.{extra[0]} belongs to plant.model = "two_mass" (a state-space plant takes A, B, Bd, C, tracked)'
+        )
     for key in ("A", "B", "C"):
         if key not in given:
             raise ConfigError(f'config: plant.{key} is required with plant.model = "statespace"')

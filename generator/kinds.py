@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+
 from ctrlgen.config import ControllerConfig
 from ctrlgen.design.designs import CONTROLLERS, THESIS_KIND_OF, ControllerEntry, Design
 from ctrlgen.design.discrete_pid import PIDCoefficients, pid_coefficients
@@ -129,7 +130,14 @@ def pid_gains(h_default: float, get: Callable[[str, Any], Any]) -> PIDGains:
     Ti, Td = get("Ti", None), get("Td", 0.0)
     Tt = get("Tt", None) or (math.sqrt(Ti * Td) if Td > 0.0 else Ti)
     return PIDGains(
-        Kc=get("Kc", None), Ti=Ti, Td=Td, N=get("N", math.inf), beta=get("beta", 1.0), gamma=get("gamma", 0.0), Tt=Tt, h=get("h", None) or h_default
+        Kc=get("Kc", None),
+        Ti=Ti,
+        Td=Td,
+        N=get("N", math.inf),
+        beta=get("beta", 1.0),
+        gamma=get("gamma", 0.0),
+        Tt=Tt,
+        h=get("h", None) or h_default,
     )
 
 

@@ -49,7 +49,9 @@ def read_bytes(path: str | Path, where: str, limit: int = MAX_INPUT_BYTES) -> by
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            kind = "a folder" if stat.S_ISDIR(st.st_mode) else "a named pipe" if stat.S_ISFIFO(st.st_mode) else "a device or socket"
+            kind = (
+                "a folder" if stat.S_ISDIR(st.st_mode) else "a named pipe" if stat.S_ISFIFO(st.st_mode) else "a device or socket"
+            )
             raise ConfigError(f"{where}: is {kind}, not a regular file")
         if st.st_size > limit:
             raise ConfigError(f"{where}: is {st.st_size} bytes, larger than the limit of {limit} bytes")
@@ -167,7 +169,9 @@ def table(where: str, field: str, value: Any, known: tuple[str, ...] | None = No
         raise ConfigError(f"{_where(where, field)} must be a table, got {type(value).__name__}")
     for k in value:
         if known is not None and k not in known:
-            raise ConfigError(f"{_where(where, f'{field}.{k}' if field else k)} is not a known key (known: {', '.join(known) or 'none'})")
+            raise ConfigError(
+                f"{_where(where, f'{field}.{k}' if field else k)} is not a known key (known: {', '.join(known) or 'none'})"
+            )
     return value
 
 

@@ -15,6 +15,7 @@ runs, recorded, and the recorded tables are the scenario (replaying them gives t
 from __future__ import annotations
 
 import numpy as np
+
 from ctrlgen.design.designs import Design
 from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.l1 import impulse_response
@@ -67,5 +68,7 @@ def aligned_quantization(d: Design, plan, steps: int = 1500, output: str | None 
 
     h = loop_spec(d, plan.controller).h
     base = dict(t_end=(steps - 1) * h, r_steps=(), d_steps=(), r_table=r, d_table=np.zeros(steps), table_h=h)
-    simulate_with(d, plan.controller, Aligner(), Scenario(noise_table=np.zeros((steps, d.plant.p)), name="aligning", **base), substeps=1)
+    simulate_with(
+        d, plan.controller, Aligner(), Scenario(noise_table=np.zeros((steps, d.plant.p)), name="aligning", **base), substeps=1
+    )
     return Scenario(noise_table=noise, name=name or f"aligned-q-{out.removeprefix('plant_')}", **base)

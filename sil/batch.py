@@ -10,6 +10,7 @@ and int64 holds both the 32-bit plans' int64 and the 16-bit plans' int32 accumul
 from __future__ import annotations
 
 import numpy as np
+
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.bittrue import BitTrue
@@ -116,7 +117,10 @@ def batch_bittrue(plan: Plan, ins: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     limit engagements N), with BitTrue's semantics and counting.
     """
     bt = BitTrue(plan)  # its tables of the program: one reading of the plan for both replays
-    ops = [(target, np.array([j for _, j in terms], dtype=int), np.array([c for c, _ in terms], dtype=np.int64), *rest) for target, terms, *rest in bt.ops]
+    ops = [
+        (target, np.array([j for _, j in terms], dtype=int), np.array([c for c, _ in terms], dtype=np.int64), *rest)
+        for target, terms, *rest in bt.ops
+    ]
     entry = [(k, *e) for k, e in enumerate(bt.entry) if e is not None]  # [io]: (input, ADC words, frac)
     N, K, _ = ins.shape
     lo_w, hi_w = -(1 << (plan.word - 1)), (1 << (plan.word - 1)) - 1

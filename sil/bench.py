@@ -86,7 +86,9 @@ def sil_throughput(repeats: int) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.bench")
     ap.add_argument("--repeats", type=int, default=5, help="SIL throughput: runs per controller (the best counts)")
-    ap.add_argument("--against", default="HEAD~1", metavar="REV", help="the baseline commit of the command timings (default HEAD~1)")
+    ap.add_argument(
+        "--against", default="HEAD~1", metavar="REV", help="the baseline commit of the command timings (default HEAD~1)"
+    )
     ap.add_argument("--rounds", type=int, default=3, help="alternating rounds of the command timings (default 3)")
     ap.add_argument("--only", choices=("sil", "commands"), help="only the SIL throughput and memory, or only the command timings")
     args = ap.parse_args(argv)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cffi import FFI
+
 from ctrlgen.codegen.render import HELPER_HEADER, Rendered, render, render_harness, render_helper
 from ctrlgen.fixed.plan import Plan
 
@@ -129,7 +130,9 @@ def sweep_stale_folders() -> None:
         if not pid.isdigit() or _alive(int(pid)) or p.is_symlink() or not p.is_dir():
             continue
         try:
-            if p.stat().st_uid != os.getuid() or any(not f.is_file() or f.is_symlink() or not _build_file(f.name) for f in p.iterdir()):
+            if p.stat().st_uid != os.getuid() or any(
+                not f.is_file() or f.is_symlink() or not _build_file(f.name) for f in p.iterdir()
+            ):
                 continue
             shutil.rmtree(p)
         except OSError:
@@ -138,12 +141,17 @@ def sweep_stale_folders() -> None:
 
 def _build_file(name: str) -> bool:
     stem = name.split(".", 1)[0]
-    return name.startswith(("_ctrlgen_", "sil_harness.", HELPER_HEADER)) or stem.rstrip("0123456789") in (
-        "pi",
-        "pid",
-        "zoh_lqg",
-        "pfoh_lqg",
-    ) or stem.endswith("_check")
+    return (
+        name.startswith(("_ctrlgen_", "sil_harness.", HELPER_HEADER))
+        or stem.rstrip("0123456789")
+        in (
+            "pi",
+            "pid",
+            "zoh_lqg",
+            "pfoh_lqg",
+        )
+        or stem.endswith("_check")
+    )
 
 
 def _alive(pid: int) -> bool:

@@ -65,7 +65,13 @@ class Store:
             raise ConfigError(f"campaign: {out} holds the results of another campaign (or an edited one); use another --out")
         if ident is not None and ident["digest"] != c.digest:
             ident = None  # the claim of a campaign that recorded nothing: taken over
-        self.ident = ident or {"generator": f"ctrlgen {ctrlgen_version()}", "name": c.name, "digest": c.digest, "files": {}, "pending": []}
+        self.ident = ident or {
+            "generator": f"ctrlgen {ctrlgen_version()}",
+            "name": c.name,
+            "digest": c.digest,
+            "files": {},
+            "pending": [],
+        }
         self.ident |= {"name": c.name, "digest": c.digest}
         self._save()
 

@@ -14,6 +14,7 @@ from dataclasses import replace
 from functools import cache
 
 import numpy as np
+
 from ctrlgen.config import load_config
 from ctrlgen.design.designs import design_all
 from ctrlgen.errors import ConfigError

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.effects import PARAMS, effects_from_dict
@@ -147,7 +148,11 @@ def _plants(path: Path, raw: Any) -> dict:
         raise _err(path, "plants", "a grid needs at least one parameter list")
     n = math.prod(len(v) for v in grid.values())
     if n > MAX_VARIANTS:
-        raise _err(path, "plants", f"grid has {n:.3g} variants ({' x '.join(str(len(v)) for v in grid.values())}): at most {MAX_VARIANTS:.0e}")
+        raise _err(
+            path,
+            "plants",
+            f"grid has {n:.3g} variants ({' x '.join(str(len(v)) for v in grid.values())}): at most {MAX_VARIANTS:.0e}",
+        )
     return {"kind": kind, "grid": grid}
 
 
@@ -198,10 +203,17 @@ def load_campaign(path: str | Path) -> Campaign:
         base=p.parent,
     )
     if c.runs > MAX_RUNS:
-        raise _err(p, "plants", f"make {c.runs:.3g} runs ({c.n_variants} variants x {len(c.controllers)} controllers x {len(c.words)} words x {len(scen)} scenarios): at most {MAX_RUNS:.0e}")
+        raise _err(
+            p,
+            "plants",
+            f"make {c.runs:.3g} runs ({c.n_variants} variants x {len(c.controllers)} controllers x {len(c.words)} words x {len(scen)} scenarios): at most {MAX_RUNS:.0e}",
+        )
     blob = json.dumps(
         {k: getattr(c, k) for k in ("name", "controllers", "words", "scenarios", "chunk", "plants", "effects", "criteria")}
-        | {"config": _file_digest(c.config_path), "scenario_files": [_file_digest(c.base / s) if s.endswith((".toml", ".csv")) else s for s in scen]},
+        | {
+            "config": _file_digest(c.config_path),
+            "scenario_files": [_file_digest(c.base / s) if s.endswith((".toml", ".csv")) else s for s in scen],
+        },
         sort_keys=True,
     )
     return Campaign(**{**c.__dict__, "digest": hashlib.sha256(blob.encode()).hexdigest()})

@@ -7,20 +7,36 @@ import math
 from pathlib import Path
 
 import numpy as np
+
 from ctrlgen.jsonio import dumps
 from ctrlgen.sil.campaign_spec import Campaign
 
 METRICS = ("rho", "overshoot", "settling_time", "load_peak", "peak_u", "max_error", "err_u_vs_float")
 # the metric that ranks the failures of each criterion (larger is worse)
-RANK = {"stable": "rho", "overshoot": "overshoot", "settling_time": "settling_time", "load_peak": "load_peak",
-        "u_within_limits": "peak_u", "no_saturation": "saturations", "bittrue": "bittrue_diff", "within_bound": "err_u_vs_float"}
+RANK = {
+    "stable": "rho",
+    "overshoot": "overshoot",
+    "settling_time": "settling_time",
+    "load_peak": "load_peak",
+    "u_within_limits": "peak_u",
+    "no_saturation": "saturations",
+    "bittrue": "bittrue_diff",
+    "within_bound": "err_u_vs_float",
+}
 
 
 def summarise(c: Campaign, records: list[dict]) -> dict:
     groups: dict = {}
     for rec in records:
         groups.setdefault(rec["controller"], {}).setdefault(str(rec["word"]), []).append(rec)
-    out = {"name": c.name, "digest": c.digest, "runs": len(records), "variants": c.n_variants, "scenarios": list(c.scenarios), "groups": {}}
+    out = {
+        "name": c.name,
+        "digest": c.digest,
+        "runs": len(records),
+        "variants": c.n_variants,
+        "scenarios": list(c.scenarios),
+        "groups": {},
+    }
     for name in c.controllers:
         out["groups"][name] = {}
         for word in map(str, c.words):
@@ -48,8 +64,15 @@ def _group(c: Campaign, recs: list[dict]) -> dict:
 
 def format_summary(s: dict) -> str:
     crits = sorted({k for ws in s["groups"].values() for g in ws.values() for k in g["pass"]})
-    lines = [f"campaign {s['name']}: {s['runs']} runs, {s['variants']} plant variants (0 = nominal), scenarios {', '.join(s['scenarios'])}", ""]
-    head = f"{'controller':<10} {'word':>5}  " + "  ".join(f"{k:>14}" for k in crits) + f"  {'med load_peak':>13}  {'med overshoot':>13}"
+    lines = [
+        f"campaign {s['name']}: {s['runs']} runs, {s['variants']} plant variants (0 = nominal), scenarios {', '.join(s['scenarios'])}",
+        "",
+    ]
+    head = (
+        f"{'controller':<10} {'word':>5}  "
+        + "  ".join(f"{k:>14}" for k in crits)
+        + f"  {'med load_peak':>13}  {'med overshoot':>13}"
+    )
     lines.append(head)
     for name, ws in s["groups"].items():
         for word, g in ws.items():
@@ -58,7 +81,9 @@ def format_summary(s: dict) -> str:
                 cells.append(f"{100 * g['pass'][k]:>13.1f}%" if k in g["pass"] else f"{'-':>14}")
             med = g["median"]
             lines.append(
-                f"{name:<10} {word:>5}  " + "  ".join(cells) + f"  {med.get('load_peak', float('nan')):>13.4g}  {med.get('overshoot', float('nan')):>13.4g}"
+                f"{name:<10} {word:>5}  "
+                + "  ".join(cells)
+                + f"  {med.get('load_peak', float('nan')):>13.4g}  {med.get('overshoot', float('nan')):>13.4g}"
             )
     lines += ["", "worst runs (replay: ctrlgen campaign FILE --replay ID):"]
     for ws in s["groups"].values():
@@ -87,7 +112,10 @@ def write_summary(c: Campaign, s: dict, out: Path, claim=lambda rel: None) -> No
     for m in ("rho", "load_peak", "overshoot", "peak_u"):
         fig, axes = plt.subplots(1, len(c.controllers), figsize=(4 * len(c.controllers), 3.2), squeeze=False)
         for ax, name in zip(axes[0], c.controllers):
-            per_word = {w: [r[m] for r in recs_by if r["controller"] == name and r["word"] == w and m in r and math.isfinite(r[m])] for w in c.words}
+            per_word = {
+                w: [r[m] for r in recs_by if r["controller"] == name and r["word"] == w and m in r and math.isfinite(r[m])]
+                for w in c.words
+            }
             every = [v for vals in per_word.values() for v in vals]
             bins = 40
             if every and min(every) > 0 and max(every) > 50 * min(every):  # decades apart: log axis

@@ -38,7 +38,11 @@ def add_commands(cmd) -> dict:
     sim = cmd("simulate", "float closed-loop simulation of the thesis scenario")
     sim.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots into DIR")
     plan = cmd("plan", "fixed-point plan: formats, integer coefficients, proven ranges and error bounds")
-    plan.add_argument("--controller", metavar="NAME", help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)")
+    plan.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)",
+    )
     plan.add_argument(
         "--word",
         type=plan_word,
@@ -63,7 +67,11 @@ def add_commands(cmd) -> dict:
         help="report which word length keeps the error on u (rounding plus coefficients) below X",
     )
     sil = cmd("sil", "software in the loop: compile the C, run it against the exact sampled plant")
-    sil.add_argument("--controller", metavar="NAME", help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)")
+    sil.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)",
+    )
     sil.add_argument("--word", type=int, choices=(16, 32), help="word length (default: the config's fixed.word)")
     sil.add_argument(
         "--scenario",
@@ -78,7 +86,9 @@ def add_commands(cmd) -> dict:
         help="use the C in DIR (written by ctrlgen generate) instead of rendering it",
     )
     sil.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots (float vs fixed point) into DIR")
-    camp = cmd("campaign", "run a campaign: controllers x words x scenarios x plant variants, with pass/fail criteria", config=False)
+    camp = cmd(
+        "campaign", "run a campaign: controllers x words x scenarios x plant variants, with pass/fail criteria", config=False
+    )
     camp.add_argument("file", type=Path, help="campaign TOML")
     camp.add_argument("--out", type=Path, help="results folder (default: campaign-<file stem>)")
     camp.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="parallel processes (default: all cores)")
@@ -86,7 +96,11 @@ def add_commands(cmd) -> dict:
     camp.add_argument("--plot", type=Path, metavar="DIR", help="with --replay: plot its trajectories beside the float run")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
     rob = cmd("robust", "margins of the sampled loops and stability regions in (k, m2), float and fixed point")
-    rob.add_argument("--controller", metavar="NAME", help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)")
+    rob.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)",
+    )
     rob.add_argument("--grid", type=positive_int, default=41, help="grid points per axis of the (k, m2) region (default 41)")
     rob.add_argument("--plot", type=Path, metavar="DIR", help="write the rho = 1 contours into DIR")
     run = cmd("run", "the main job: design, plan, generate, compile and SIL for every controller at 32 and 16 bits")
@@ -94,14 +108,24 @@ def add_commands(cmd) -> dict:
     run.add_argument("--report", type=Path, default=Path("report"), help="summary, plots and the review site (default: report)")
     rep = cmd("report", "the review report: a static HTML site (index, one page per controller, thesis table and figures, diff)")
     rep.add_argument("--out", type=Path, default=Path("report"), help="site folder (default: report)")
-    rep.add_argument("--generated", type=Path, default=Path("generated"), help="the generated tree the pages show (default: generated)")
+    rep.add_argument(
+        "--generated", type=Path, default=Path("generated"), help="the generated tree the pages show (default: generated)"
+    )
     rep.add_argument("--against", type=Path, metavar="DIR", help="diff the config's C against DIR (default: --generated)")
     rep.add_argument("--target-json", type=Path, metavar="FILE", help="the output of python -m ctrlgen.sil.target --cost --json")
     rep.add_argument("--eva-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.eva --json FILE")
     rep.add_argument("--misra-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.misra --json FILE")
     rep.add_argument("--wp-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.wp --json FILE")
     rep.add_argument("--campaign", type=Path, metavar="DIR", help="a campaign folder (ctrlgen campaign FILE --out DIR)")
-    return {"campaign": lambda args, state: _campaign(args), "report": _report_command, "simulate": _designed(_simulate_command), "plan": _designed(_plan), "sil": _designed(_sil), "robust": _designed(_robust_command), "run": _designed(_run_command)}
+    return {
+        "campaign": lambda args, state: _campaign(args),
+        "report": _report_command,
+        "simulate": _designed(_simulate_command),
+        "plan": _designed(_plan),
+        "sil": _designed(_sil),
+        "robust": _designed(_robust_command),
+        "run": _designed(_run_command),
+    }
 
 
 def _designed(fn):
@@ -150,7 +174,13 @@ def _run_command(design, args: argparse.Namespace) -> int:
         rows, text, made = main_job(design.config, args.out or Path(tmp) / "generated", Path(tmp) / "report")
         sys.stdout.write(dumps(rows) if args.json else text)
         build_report(
-            args.config, args.report, args.out or Path("generated"), cfg=design.config, made=made, extra=Path(tmp) / "report", flag="--report"
+            args.config,
+            args.report,
+            args.out or Path("generated"),
+            cfg=design.config,
+            made=made,
+            extra=Path(tmp) / "report",
+            flag="--report",
         )
     return 0 if all(r["within_bounds"] for r in rows) else 1
 
@@ -180,7 +210,9 @@ def _campaign(args: argparse.Namespace) -> int:
         sys.stdout.write(format_summary(s))
         if timing["steps"]:
             rate = timing["steps"] / timing["seconds"] / timing["jobs"]
-            sys.stdout.write(f"{timing['steps']} closed-loop steps in {timing['seconds']:.1f} s on {timing['jobs']} processes: {rate:.3g} steps/s per process\n")
+            sys.stdout.write(
+                f"{timing['steps']} closed-loop steps in {timing['seconds']:.1f} s on {timing['jobs']} processes: {rate:.3g} steps/s per process\n"
+            )
         sys.stdout.write(f"summary, results and plots in {out}\n")
     return 0
 
@@ -189,8 +221,23 @@ def _report(cfg, args: argparse.Namespace) -> int:
     """Write the review site; exit 1 if a check of the index fails."""
     from ctrlgen.sil.review.site import build_report
 
-    meta = build_report(args.config, args.out, args.generated, args.against, args.target_json, args.eva_json, args.misra_json, args.campaign, cfg=cfg, wp_json=args.wp_json)
-    sys.stdout.write(dumps({k: meta[k] for k in ("commit", "diff_clean", "rows", "seconds")}) if args.json else f"report: {args.out / 'index.html'} ({meta['seconds']:.1f} s)\n")
+    meta = build_report(
+        args.config,
+        args.out,
+        args.generated,
+        args.against,
+        args.target_json,
+        args.eva_json,
+        args.misra_json,
+        args.campaign,
+        cfg=cfg,
+        wp_json=args.wp_json,
+    )
+    sys.stdout.write(
+        dumps({k: meta[k] for k in ("commit", "diff_clean", "rows", "seconds")})
+        if args.json
+        else f"report: {args.out / 'index.html'} ({meta['seconds']:.1f} s)\n"
+    )
     return 0 if all(r.get("within_bounds", False) for r in meta["rows"]) and meta["thesis_rows_match"] else 1
 
 
@@ -228,7 +275,9 @@ def _sil(design, args: argparse.Namespace) -> int:
         if args.source is not None:
             problems = plan_problems(manifest, [plan])
             if problems and problems[0].startswith("holds no"):
-                raise ConfigError(f"--from {args.source}: {problems[0]} (generated with --controller/--word); pass --controller and --word")
+                raise ConfigError(
+                    f"--from {args.source}: {problems[0]} (generated with --controller/--word); pass --controller and --word"
+                )
             if problems:
                 raise ConfigError(f"--from {args.source}: {problems[0]}; pass the --config it was generated from")
             src = args.source / WORD_DIRS[word]
@@ -236,11 +285,15 @@ def _sil(design, args: argparse.Namespace) -> int:
         if h not in scenarios:
             scenarios[h] = _scenario(args.scenario, h, design.config.signals)
         scenario = scenarios[h]
-        progress(f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check")
+        progress(
+            f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check"
+        )
         try:
             if scenario.effects is not None and not scenario.effects.nominal:
                 if design.plant.model != "two_mass":
-                    raise ConfigError(f"--scenario {args.scenario}: [effects] model the two-mass plant (bumpers, encoder, mismatch of k, m1, m2)")
+                    raise ConfigError(
+                        f"--scenario {args.scenario}: [effects] model the two-mass plant (bumpers, encoder, mismatch of k, m1, m2)"
+                    )
                 from ctrlgen.sil.effects_sil import effects_check, effects_line
 
                 res = effects_check(design, build(plan, source_dir=src), scenario)
@@ -251,7 +304,13 @@ def _sil(design, args: argparse.Namespace) -> int:
             res = sil_check(build(plan, source_dir=src), scenario)
         except SILError as exc:  # the C crashed, hung, exited or printed: the other controllers still run
             print(f"ctrlgen: error: {exc}", file=sys.stderr)
-            results[name] = {"controller": name, "word": word, "scenario": scenario.name, "error": str(exc), "within_bounds": False}
+            results[name] = {
+                "controller": name,
+                "word": word,
+                "scenario": scenario.name,
+                "error": str(exc),
+                "within_bounds": False,
+            }
             continue
         _sil_plot(args, res.traces, name, word, scenario)
         res = results[name] = res.to_json()
@@ -289,7 +348,9 @@ def _plan(design, args: argparse.Namespace) -> int:
     if args.max_error_u is not None:
         return _max_error(design, names, args)
     progress(f"plan {', '.join(names)}: candidate realizations, formats and bounds, then the evidence runs")
-    made = make_plans(design, [(n, args.word) for n in names], progress, realization=args.realization, max_error_y=args.max_error_y)
+    made = make_plans(
+        design, [(n, args.word) for n in names], progress, realization=args.realization, max_error_y=args.max_error_y
+    )
     plans = {(n, made[(n, args.word)].word): made[(n, args.word)] for n in names}
     found = evidence(design, plans, ("plan",))
     results, text = {}, []

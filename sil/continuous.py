@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from ctrlgen.design.plant import Plant
 from ctrlgen.errors import DesignError
 from ctrlgen.sil.loop import Trace

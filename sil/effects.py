@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+
 from ctrlgen.config import PlantConfig
 from ctrlgen.design.plant import Plant, two_mass_plant
 from ctrlgen.design.sampling import pfoh

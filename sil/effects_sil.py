@@ -8,6 +8,7 @@ for the ideal plant, so with effects |C - float| is reported, not judged.
 from __future__ import annotations
 
 import numpy as np
+
 from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.sil.effects import CStep, run_effects
 from ctrlgen.sil.metrics import scenario_metrics

@@ -93,7 +93,15 @@ def run_eva(folder: Path, prefix: str, machdep: str, source: str | None = None) 
         # absolute paths: frama-c resolves relative ones against $PWD, not the working directory
         # the words of the ACSL contracts (ctrlgen_acsl.h), which the C itself never includes
         acsl = f",-include,{t / ACSL_HEADER}" if (t / ACSL_HEADER).is_file() else ""
-        cmd = [frama_c() or "frama-c", "-machdep", machdep, f"-cpp-extra-args=-I{t},{MACHDEP_DEFINES[machdep]}{acsl}", str(t / "eva_main.c"), str(t / f"{prefix}.c"), *OPTIONS]
+        cmd = [
+            frama_c() or "frama-c",
+            "-machdep",
+            machdep,
+            f"-cpp-extra-args=-I{t},{MACHDEP_DEFINES[machdep]}{acsl}",
+            str(t / "eva_main.c"),
+            str(t / f"{prefix}.c"),
+            *OPTIONS,
+        ]
         res = subprocess.run(cmd, cwd=t, capture_output=True, text=True, timeout=600)
     log = res.stdout + res.stderr
     if res.returncode != 0:
@@ -153,12 +161,20 @@ def broken(src: str, prefix: str, kind: str) -> str:
     a, b = _step_body(src, prefix)
     body = src[a:b]
     if kind == "shift":  # the first floor shift (alone, in a rounding, or in a 64-bit accumulator's rounding) as a raw >>
-        body = _replace_call(body, r"ctrlgen_(asr_i\d+|round_i\d+|shift_sat_i32)", lambda m, x: _raw_shift(m.group(1), x), count=1)
+        body = _replace_call(
+            body, r"ctrlgen_(asr_i\d+|round_i\d+|shift_sat_i32)", lambda m, x: _raw_shift(m.group(1), x), count=1
+        )
     elif kind == "saturation":  # every saturation (alone, or of a 64-bit accumulator's rounding) as a cast
-        body = _replace_call(body, r"ctrlgen_(sat_i(\d+)|shift_sat_i32)", lambda m, x: f"(int{m.group(2)}_t)({x[0]})" if m.group(2) else f"(int32_t)ctrlgen_asr_i64({x[0]}, {x[1]})")
+        body = _replace_call(
+            body,
+            r"ctrlgen_(sat_i(\d+)|shift_sat_i32)",
+            lambda m, x: f"(int{m.group(2)}_t)({x[0]})" if m.group(2) else f"(int32_t)ctrlgen_asr_i64({x[0]}, {x[1]})",
+        )
     elif kind == "product":
         # (int64_t)INT32_C(c) * v  ->  (int32_t)INT32_C(c) * v, (-INT32_C(c)) likewise (and int32/INT16)
-        body, n = re.subn(r"\(int(64|32)_t\)(\(-)?INT(32|16)_C\(", lambda m: f"(int{m.group(3)}_t){m.group(2) or ''}INT{m.group(3)}_C(", body)
+        body, n = re.subn(
+            r"\(int(64|32)_t\)(\(-)?INT(32|16)_C\(", lambda m: f"(int{m.group(3)}_t){m.group(2) or ''}INT{m.group(3)}_C(", body
+        )
         if n == 0:
             raise ValueError("no widened product")
     elif kind == "coefficient":
@@ -224,11 +240,27 @@ def main(argv: list[str] | None = None) -> int:
         for md in MACHDEPS:
             r = run_eva(folder, prefix, md)
             src = (folder / f"{prefix}.c").read_text()
-            caught = {kind: run_eva(folder, prefix, md, broken(src, prefix, kind)).alarms for kind in MUTATIONS if md in expected_machdeps(word, kind)}
-            rows.append({"controller": prefix, "word": word, "machdep": md, "alarms": r.alarms, "reached": r.reached[0], "statements": r.reached[1], "broken_copies": caught})
+            caught = {
+                kind: run_eva(folder, prefix, md, broken(src, prefix, kind)).alarms
+                for kind in MUTATIONS
+                if md in expected_machdeps(word, kind)
+            }
+            rows.append(
+                {
+                    "controller": prefix,
+                    "word": word,
+                    "machdep": md,
+                    "alarms": r.alarms,
+                    "reached": r.reached[0],
+                    "statements": r.reached[1],
+                    "broken_copies": caught,
+                }
+            )
             # unreached statements are saturation branches no input can take
-            print(f"{prefix:<12} {md}: {r.alarms} alarms, {r.reached[0]}/{r.reached[1]} statements reached; broken copies: "
-                  + ", ".join(f"{k} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in caught.items()))
+            print(
+                f"{prefix:<12} {md}: {r.alarms} alarms, {r.reached[0]}/{r.reached[1]} statements reached; broken copies: "
+                + ", ".join(f"{k} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in caught.items())
+            )
     ok = all(r["alarms"] == 0 and r["reached"] > 0 and all(n > 0 for n in r["broken_copies"].values()) for r in rows)
     if args.json is not None:
         write_results(args.json, "frama-c eva", frama_c_version(), args.dir, ok, rows)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from ctrlgen import cache
 from ctrlgen.codegen.templates import template_dir
 from ctrlgen.fixed.plans import PLAN_CODE
@@ -176,7 +177,9 @@ def _compute(item: tuple[Job, tuple[str, ...]]) -> dict[str, object]:
     return out
 
 
-def evidence(d, plans: dict[Job, object], parts: Sequence[str], sources: dict[Job, Path | None] | None = None) -> dict[Job, dict[str, object]]:
+def evidence(
+    d, plans: dict[Job, object], parts: Sequence[str], sources: dict[Job, Path | None] | None = None
+) -> dict[Job, dict[str, object]]:
     """``parts`` of the evidence of every plan (job -> part -> result), stored ones from the
     cache, the others computed in parallel; ``sources``: where a job's C is (a generated folder
     holding the bytes it renders to), else it is rendered."""

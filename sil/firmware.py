@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from ctrlgen.codegen.render import prefix_for, render_template
 from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
@@ -137,7 +138,22 @@ def run_example(ex: Example, source_dir: Path, keep: bool = False) -> list[str]:
         )
         run_tool([TARGET.cc, *PROGRAM_FLAGS, *TARGET.cflags, f"-I{source_dir}", "-c", "example.c", "-o", "example.o"], folder)
         elf = folder / f"{ex.prefix}.example.elf"
-        run_tool([TARGET.cc, *TARGET.cflags, "-nostdlib", "-nostartfiles", "-T", "link.ld", "example.o", str(obj), "-lgcc", "-o", elf.name], folder)
+        run_tool(
+            [
+                TARGET.cc,
+                *TARGET.cflags,
+                "-nostdlib",
+                "-nostartfiles",
+                "-T",
+                "link.ld",
+                "example.o",
+                str(obj),
+                "-lgcc",
+                "-o",
+                elf.name,
+            ],
+            folder,
+        )
         cmd = [
             TARGET.emulator, "-M", TARGET.machine, "-display", "none", "-monitor", "none", "-serial", "none",
             "-semihosting-config", "enable=on,target=native", "-icount", "shift=7", "-kernel", elf.name,
@@ -169,7 +185,10 @@ def _avr_line(d: Design, plan: Plan, source_dir: Path) -> tuple[str, bool]:
     )
     cycles = f"step {res.step_cycles} cycles, Timer1 interrupt {res.isr_cycles}, plant ready {res.plant_cycles} of {period}"
     verdict = "bit-identical to the SIL" if same else "DIFFERS from the SIL"
-    return f"{prefix_for(plan.controller, plan.word, d.config)}: {len(run.ins)} steps ({hold_of(plan)}), {verdict}; {sizes}; {cycles}", same and res.fits
+    return (
+        f"{prefix_for(plan.controller, plan.word, d.config)}: {len(run.ins)} steps ({hold_of(plan)}), {verdict}; {sizes}; {cycles}",
+        same and res.fits,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -189,7 +208,11 @@ def main(argv: list[str] | None = None) -> int:
     known = {f"{n}{w}" for n in CONTROLLERS for w in (32, 16)}
     bad = [a for a in args if a not in known]
     if mcu not in MCUS or bad:
-        what = f"--mcu {mcu!r}: must be one of {', '.join(MCUS)}" if mcu not in MCUS else f"{bad[0]!r}: not a controller ({', '.join(sorted(known))})"
+        what = (
+            f"--mcu {mcu!r}: must be one of {', '.join(MCUS)}"
+            if mcu not in MCUS
+            else f"{bad[0]!r}: not a controller ({', '.join(sorted(known))})"
+        )
         print(f"firmware: {what} ({USAGE})", file=sys.stderr)
         return 2
     d = design_all(Config())

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+
 from ctrlgen.design.plant import Plant
 from ctrlgen.sil.lti import Propagator
 from ctrlgen.sil.scenario import Scenario

@@ -11,6 +11,7 @@ of the input are placed on segment boundaries, so the result is exact up to roun
 from __future__ import annotations
 
 import numpy as np
+
 from ctrlgen.design.sampling import pfoh
 
 

@@ -14,6 +14,7 @@ For a scenario with a reference step at 0, a load step at t_load and noise from 
 from __future__ import annotations
 
 import numpy as np
+
 from ctrlgen.sil.loop import Trace
 from ctrlgen.sil.scenario import Scenario
 

@@ -168,17 +168,23 @@ def per_controller(gen: Path, found: list[Finding]) -> list[dict]:
         for c in sorted((gen / sub).glob("*.c")):
             mine = [f for f in found if f.word_dir == sub and f.file in (c.name, f"{c.stem}.h", "ctrlgen_fixed.h")]
             rules = list(dict.fromkeys(f.rule for f in mine))
-            rows.append({
-                "controller": c.stem,
-                "word": int(sub[3:]),
-                **{cat: sum(f.category == cat for f in mine) for cat in ("mandatory", "required", "advisory")},
-                "unjustified": sum(not justified(f) for f in mine),
-                "findings": [
-                    {"rule": r, "category": category(r), "count": sum(f.rule == r for f in mine),
-                     "justification": DEVIATIONS[r].why if r in DEVIATIONS else ""}
-                    for r in rules
-                ],
-            })
+            rows.append(
+                {
+                    "controller": c.stem,
+                    "word": int(sub[3:]),
+                    **{cat: sum(f.category == cat for f in mine) for cat in ("mandatory", "required", "advisory")},
+                    "unjustified": sum(not justified(f) for f in mine),
+                    "findings": [
+                        {
+                            "rule": r,
+                            "category": category(r),
+                            "count": sum(f.rule == r for f in mine),
+                            "justification": DEVIATIONS[r].why if r in DEVIATIONS else "",
+                        }
+                        for r in rules
+                    ],
+                }
+            )
     return rows
 
 

@@ -12,6 +12,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+
 from ctrlgen.sil.loop import Trace  # noqa: E402
 
 TITLES = {
@@ -37,7 +38,14 @@ def plot_run(traces: dict[str, Trace], path: Path, title: str) -> None:
     for label, tr in traces.items():
         l1 = ax1.plot(tr.t_fine, tr.y_fine[:, 0], lw=1.0, label=f"y1 {label}")[0]
         for i in range(1, tr.y_fine.shape[1]):
-            ax1.plot(tr.t_fine, tr.y_fine[:, i], lw=1.0, ls=("--", ":", "-.")[(i - 1) % 3], color=l1.get_color(), label=f"y{i + 1} {label}")
+            ax1.plot(
+                tr.t_fine,
+                tr.y_fine[:, i],
+                lw=1.0,
+                ls=("--", ":", "-.")[(i - 1) % 3],
+                color=l1.get_color(),
+                label=f"y{i + 1} {label}",
+            )
         ax2.plot(tr.t_fine, tr.u_fine, lw=0.8, color=l1.get_color(), label=f"u {label}")
     ax1.set_ylabel("position")
     ax1.set_title(title)

@@ -66,12 +66,24 @@ def main_job(cfg: Config, out: Path, report: Path) -> tuple[list[dict], str, Mai
         fx, fl = ev.fixed, ev.ideal
         diff = {"u": (fx.u - fl.u, res["bound_u_ideal"]), "y2": (fx.y[:, 1] - fl.y[:, 1], res["bound_y2_ideal"])}
         png = report / f"diff_{prefix}.png"
-        figures.append((png, plot_difference, (fx.t, diff, png, f"{prefix} ({plan.realization}): generated C - ideal float design (thesis scenario)")))
+        figures.append(
+            (
+                png,
+                plot_difference,
+                (fx.t, diff, png, f"{prefix} ({plan.realization}): generated C - ideal float design (thesis scenario)"),
+            )
+        )
         folder = out / WORD_DIRS[job[1]]
         res["code_lines"] = code_lines(folder / f"{prefix}.c") + code_lines(folder / f"{prefix}.h")
         rows.append(res)
         png = report / f"sil_{prefix}.png"
-        figures.append((png, plot_run, ({"float": fl, f"fixed {job[1]}-bit": fx}, png, f"{prefix}: float design vs generated C (thesis scenario)")))
+        figures.append(
+            (
+                png,
+                plot_run,
+                ({"float": fl, f"fixed {job[1]}-bit": fx}, png, f"{prefix}: float design vs generated C (thesis scenario)"),
+            )
+        )
     drawn_all(figures)
     elapsed = time.perf_counter() - t0
     text = (
@@ -106,8 +118,7 @@ def _behaviour_lines(rows: list[dict]) -> list[str]:
     loads = list(rows[0]["large_load_final_err"])
     head = (
         f"{'controller':<10} {'word':>4} {'realization':<20} {'offset-free':>11} {'steady |dy2|':>12} {'LSB':>5} {'mean':>5} {'cycle':>5} {'floor':>5} "
-        f"{'|y2-ideal|':>10} {'bound':>9} {'load peak':>9} {'float':>9} "
-        + " ".join(f"{'final ' + n:>12}" for n in loads)
+        f"{'|y2-ideal|':>10} {'bound':>9} {'load peak':>9} {'float':>9} " + " ".join(f"{'final ' + n:>12}" for n in loads)
     )
     out = [
         "against the float design (steady: thesis scenario without noise, 50-60 s, max |y2 - float| and in LSB of the y2 input, "

@@ -21,6 +21,7 @@ import math
 
 import control
 import numpy as np
+
 from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.linear import program_rows
@@ -127,7 +128,9 @@ def _plant(d: Design, rel: dict[str, float]):
     return PlantEffects(mismatch=tuple(rel.items())).plant(d.config.plant)
 
 
-def stable_interval(radius: LoopRadius, d: Design, param: str, lo: float = -0.6, hi: float = 2.0, n: int = 66) -> tuple[float, float]:
+def stable_interval(
+    radius: LoopRadius, d: Design, param: str, lo: float = -0.6, hi: float = 2.0, n: int = 66
+) -> tuple[float, float]:
     """Relative changes of ``param`` around 0 over which the loop stays stable (edges by bisection;
     the search range's end when no edge lies inside it)."""
     grid = np.linspace(lo, hi, n)
@@ -198,6 +201,7 @@ def format_robustness(r: dict) -> str:
 def plot_regions(r: dict, path) -> None:
     """rho = 1 contours in the (k, m2) plane, one panel per controller, one line per word."""
     import matplotlib.pyplot as plt
+
     from ctrlgen.sil.plots import _save
 
     fig, axes = plt.subplots(1, len(r), figsize=(4 * len(r), 3.6), squeeze=False)

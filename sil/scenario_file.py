@@ -60,6 +60,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.scenario import THESIS, Scenario, random_scenario
 from ctrlgen.validate import MAX_CSV_BYTES, choice, integer, items, number, parse_toml, read_text, show, table, text
@@ -72,7 +73,13 @@ _KEYS = {
     "white": {"kind", "t", "t_stop", "amplitude", "seed", "sensor"},
     "band": {"kind", "t", "t_stop", "amplitude", "cutoff", "seed", "sensor"},
 }
-_REQUIRED = {"step": {"value"}, "ramp": {"t_stop", "slope"}, "sine": {"amplitude", "frequency"}, "white": {"amplitude"}, "band": {"amplitude", "cutoff"}}
+_REQUIRED = {
+    "step": {"value"},
+    "ramp": {"t_stop", "slope"},
+    "sine": {"amplitude", "frequency"},
+    "white": {"amplitude"},
+    "band": {"amplitude", "cutoff"},
+}
 _TOP = {"name", "t_end", "reference", "load", "noise", "effects"}
 MAX_STEPS = 10**6
 """The periods of one scenario (rows of a CSV, t_end / h of a TOML scenario)."""
@@ -86,7 +93,17 @@ LIBRARY = ("thesis", "random:SEED", "large_load", "saturating_step", "white_nois
 class ScenarioSpec:
     """A validated scenario, built for a controller period with :meth:`build`."""
 
-    def __init__(self, name: str, t_end: float, reference: list[dict], load: list[dict], noise: list[dict], table=None, effects=None, where="scenario"):
+    def __init__(
+        self,
+        name: str,
+        t_end: float,
+        reference: list[dict],
+        load: list[dict],
+        noise: list[dict],
+        table=None,
+        effects=None,
+        where="scenario",
+    ):
         self.name, self.t_end, self.effects, self.where = name, t_end, effects, where
         self.reference, self.load, self.noise = reference, load, noise
         self.table = table  # CSV: (rows x 4) array, one row per period
@@ -97,15 +114,23 @@ class ScenarioSpec:
         if self.table is None:
             steps = int(round(self.t_end / h)) + 1
             if steps > MAX_STEPS:
-                raise ConfigError(f"{self.where}: t_end = {self.t_end:g} s is {steps} periods of h = {h:g} s: at most {MAX_STEPS}")
+                raise ConfigError(
+                    f"{self.where}: t_end = {self.t_end:g} s is {steps} periods of h = {h:g} s: at most {MAX_STEPS}"
+                )
         return dataclasses.replace(self._build(h), effects=self.effects)
 
     def _build(self, h: float) -> Scenario:
         if self.table is not None:
             tab = self.table
             return Scenario(
-                t_end=(len(tab) - 1) * h, r_steps=(), d_steps=(), r_table=tab[:, 0].copy(), d_table=tab[:, 1].copy(),
-                noise_table=tab[:, 2:4].copy(), table_h=h, name=self.name,
+                t_end=(len(tab) - 1) * h,
+                r_steps=(),
+                d_steps=(),
+                r_table=tab[:, 0].copy(),
+                d_table=tab[:, 1].copy(),
+                noise_table=tab[:, 2:4].copy(),
+                table_h=h,
+                name=self.name,
             )
         K = int(round(self.t_end / h)) + 1
         t = np.arange(K) * h
@@ -115,14 +140,22 @@ class ScenarioSpec:
         r = sum((_piece(item, t) for item in self.reference), np.zeros(K))
         if any(i["kind"] == "ramp" for i in self.load):
             d = sum((_period_mean(i, t, h) for i in self.load), np.zeros(K))
-            return Scenario(t_end=self.t_end, r_steps=(), d_steps=(), r_table=r, d_table=d, noise_table=noise, table_h=h, name=self.name)
+            return Scenario(
+                t_end=self.t_end, r_steps=(), d_steps=(), r_table=r, d_table=d, noise_table=noise, table_h=h, name=self.name
+            )
         # steps stay steps (exact inside a period; the metrics know the step and load times)
         d_steps = _cumulative_steps(self.load)
         noise_start = min((i["t"] for i in self.noise), default=self.t_end)
         steps_only = all(i["kind"] == "step" for i in self.reference)
         return Scenario(
-            t_end=self.t_end, r_steps=_cumulative_steps(self.reference) if steps_only else (), d_steps=d_steps,
-            r_table=None if steps_only else r, noise_table=noise, noise_start=noise_start, table_h=h, name=self.name,
+            t_end=self.t_end,
+            r_steps=_cumulative_steps(self.reference) if steps_only else (),
+            d_steps=d_steps,
+            r_table=None if steps_only else r,
+            noise_table=noise,
+            noise_start=noise_start,
+            table_h=h,
+            name=self.name,
         )
 
 
@@ -198,7 +231,10 @@ def _item(path: Path, section: str, i: int, raw: Any, t_end: float) -> dict:
     for key in _REQUIRED[kind]:
         if key not in raw:
             raise _err(path, f"{where}.{key}", "is missing")
-    out: dict[str, Any] = {"kind": kind, "t": _num(path, f"{where}.t", raw.get("t", 0.0), 0.0, t_end, span=f"in [0, t_end = {t_end:g}]")}
+    out: dict[str, Any] = {
+        "kind": kind,
+        "t": _num(path, f"{where}.t", raw.get("t", 0.0), 0.0, t_end, span=f"in [0, t_end = {t_end:g}]"),
+    }
     for key in ("value", "slope", "frequency", "phase"):
         if key in raw:
             out[key] = _num(path, f"{where}.{key}", raw[key])
@@ -207,7 +243,9 @@ def _item(path: Path, section: str, i: int, raw: Any, t_end: float) -> dict:
     if "cutoff" in raw:
         out["cutoff"] = _num(path, f"{where}.cutoff", raw["cutoff"], 1e-6)
     if "t_stop" in raw:
-        out["t_stop"] = _num(path, f"{where}.t_stop", raw["t_stop"], out["t"], 1e6, span=f"in [t = {out['t']:g}, 1e6] (after the start)")
+        out["t_stop"] = _num(
+            path, f"{where}.t_stop", raw["t_stop"], out["t"], 1e6, span=f"in [t = {out['t']:g}, 1e6] (after the start)"
+        )
     if "seed" in raw:
         out["seed"] = integer(f"scenario {path}", f"{where}.seed", raw["seed"], 0, 2**64 - 1)
     if "sensor" in raw:
@@ -295,12 +333,23 @@ def builtin_scenario(name: str, h: float, signals) -> Scenario | None:
         return random_scenario(int(seed), 60.0, h, signals.r_max, signals.d_max, signals.n_max)
     reach = min(-signals.u_min, signals.u_max)
     raw = {
-        "large_load": {"t_end": 40.0, "reference": [{"kind": "step", "t": 0.0, "value": signals.r_max}],
-                       "load": [{"kind": "step", "t": 10.0, "value": -0.8 * reach}]},
-        "saturating_step": {"t_end": 40.0, "reference": [{"kind": "step", "t": 0.0, "value": signals.r_max},
-                                                          {"kind": "step", "t": 20.0, "value": -2.0 * signals.r_max}]},
-        "white_noise": {"t_end": 30.0, "reference": [{"kind": "step", "t": 0.0, "value": signals.r_max}],
-                        "noise": [{"kind": "white", "t": 0.0, "amplitude": signals.n_max, "seed": 1}]},
+        "large_load": {
+            "t_end": 40.0,
+            "reference": [{"kind": "step", "t": 0.0, "value": signals.r_max}],
+            "load": [{"kind": "step", "t": 10.0, "value": -0.8 * reach}],
+        },
+        "saturating_step": {
+            "t_end": 40.0,
+            "reference": [
+                {"kind": "step", "t": 0.0, "value": signals.r_max},
+                {"kind": "step", "t": 20.0, "value": -2.0 * signals.r_max},
+            ],
+        },
+        "white_noise": {
+            "t_end": 30.0,
+            "reference": [{"kind": "step", "t": 0.0, "value": signals.r_max}],
+            "noise": [{"kind": "white", "t": 0.0, "amplitude": signals.n_max, "seed": 1}],
+        },
     }.get(name)
     if raw is None:
         return None

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.bittrue import BitTrue
@@ -111,11 +112,28 @@ def run_c(
     slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, n_x))).ravel()
     # the harness runs in a child process (ctrlgen.sil.child); xs row k is written when step k starts,
     # so the rows written tell the step reached after a failure
-    outputs = [Out(itype, K * len(p.inputs)), Out(itype, K * len(p.outputs)), Out(itype, K * len(p.states)), Out(np.float64, K * n_x, np.nan)]
+    outputs = [
+        Out(itype, K * len(p.inputs)),
+        Out(itype, K * len(p.outputs)),
+        Out(itype, K * len(p.states)),
+        Out(np.float64, K * n_x, np.nan),
+    ]
     n, seconds, (ins, outs, states, xs) = call_isolated(
         built,
         run,
-        [K, Phi, Cy, np.ascontiguousarray(g_s, dtype=float), np.ascontiguousarray(g_e, dtype=float), len(g_slot), slot_arr, r, w, noise, *outputs],
+        [
+            K,
+            Phi,
+            Cy,
+            np.ascontiguousarray(g_s, dtype=float),
+            np.ascontiguousarray(g_e, dtype=float),
+            len(g_slot),
+            slot_arr,
+            r,
+            w,
+            noise,
+            *outputs,
+        ],
         steps=K,
         h=h,
         reached=lambda o: int(np.count_nonzero(~np.isnan(o[3][0::n_x]))),

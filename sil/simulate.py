@@ -21,12 +21,21 @@ def float_controller(d: Design, name: str):
     return kind_of(d, name).reference(d, d.entry(name))
 
 
-def simulate_spec(spec: ControllerSpec, controller, scenario: Scenario = THESIS, substeps: int = 8, resync=None, plant=None) -> Trace:
+def simulate_spec(
+    spec: ControllerSpec, controller, scenario: Scenario = THESIS, substeps: int = 8, resync=None, plant=None
+) -> Trace:
     """``controller`` in the closed loop of ``spec`` (its plant or ``plant``, measurements,
     hold, period); ``resync``: plant states to restart from at each sample
     (ctrlgen.sil.loop.run_loop)."""
     return run_loop(
-        plant or spec.plant, controller, scenario, spec.h, measure_both=spec.measure_all, hold=spec.hold, substeps=substeps, resync=resync
+        plant or spec.plant,
+        controller,
+        scenario,
+        spec.h,
+        measure_both=spec.measure_all,
+        hold=spec.hold,
+        substeps=substeps,
+        resync=resync,
     )
 
 
@@ -86,7 +95,9 @@ def compare_plan(d: Design, plan, scenario: Scenario = THESIS) -> dict:
     ideal = simulate_program(d, plan.controller, plan.program, scenario)
 
     def diff(a: Trace, b: Trace) -> dict[str, float]:
-        return {"u": float(abs(a.u - b.u).max())} | {f"y{i + 1}": float(abs(a.y[:, i] - b.y[:, i]).max()) for i in range(a.y.shape[1])}
+        return {"u": float(abs(a.u - b.u).max())} | {
+            f"y{i + 1}": float(abs(a.y[:, i] - b.y[:, i]).max()) for i in range(a.y.shape[1])
+        }
 
     return {
         "scenario": scenario.name,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
 from ctrlgen.design.designs import Design
 from ctrlgen.fixed.arith import Format
 from ctrlgen.sil.scenario import Scenario

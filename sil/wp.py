@@ -130,10 +130,24 @@ def opaque_words(acsl: str) -> str:
             raise ValueError(f"{ACSL_HEADER}: no definition of {name}")
         acsl = acsl.replace(m.group(0), "")
         decls.append(f"logic integer {name}({m.group(1)});")
-    return acsl.replace("/*@ axiomatic CtrlgenBits {", "/*@ axiomatic CtrlgenWords {\n  " + "\n  ".join(decls) + "\n}\n  axiomatic CtrlgenBits {", 1)
+    return acsl.replace(
+        "/*@ axiomatic CtrlgenBits {",
+        "/*@ axiomatic CtrlgenWords {\n  " + "\n  ".join(decls) + "\n}\n  axiomatic CtrlgenBits {",
+        1,
+    )
 
 
-def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: str = "update", inline: tuple[str, ...] = (), props: list[str] | None = None, opaque: bool = False, timeout: int | None = None, defines: str = DEFINES) -> WpRun:
+def run_wp(
+    folder: Path,
+    sources: dict[str, str],
+    functions: list[str],
+    cache: str = "update",
+    inline: tuple[str, ...] = (),
+    props: list[str] | None = None,
+    opaque: bool = False,
+    timeout: int | None = None,
+    defines: str = DEFINES,
+) -> WpRun:
     """WP on ``sources`` (name -> text, beside the headers of ``folder``) for ``functions``
     (only the named properties ``props``, if given; with the words opaque, see
     :func:`opaque_words`)."""
@@ -145,11 +159,28 @@ def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: s
             (t / ACSL_HEADER).write_text(opaque_words((folder / ACSL_HEADER).read_text()))
         for name, text in sources.items():
             (t / name).write_text(text)
-        cmd = [shutil.which("frama-c") or "frama-c", "-machdep", "gcc_x86_64", f"-cpp-extra-args=-I{t},-include,{t / ACSL_HEADER},{defines}"]
+        cmd = [
+            shutil.which("frama-c") or "frama-c",
+            "-machdep",
+            "gcc_x86_64",
+            f"-cpp-extra-args=-I{t},-include,{t / ACSL_HEADER},{defines}",
+        ]
         cmd += [str(t / n) for n in sources]
         if inline:
             cmd += ["-inline-calls", ",".join(inline)]
-        cmd += ["-wp", "-wp-model", MODEL, *([f"-wp-fct={','.join(functions)}"] if functions else []), *([f"-wp-prop={','.join(props)}"] if props else []), "-wp-prover", PROVERS, "-wp-timeout", str(timeout or TIMEOUT), "-wp-par", str(PAR)]
+        cmd += [
+            "-wp",
+            "-wp-model",
+            MODEL,
+            *([f"-wp-fct={','.join(functions)}"] if functions else []),
+            *([f"-wp-prop={','.join(props)}"] if props else []),
+            "-wp-prover",
+            PROVERS,
+            "-wp-timeout",
+            str(timeout or TIMEOUT),
+            "-wp-par",
+            str(PAR),
+        ]
         if cache != "none":
             CACHE.mkdir(parents=True, exist_ok=True)
             cmd += ["-wp-cache", cache, "-wp-cache-dir", str(CACHE)]
@@ -175,7 +206,9 @@ def _first_error(log: str) -> str:
 def helper_contracts(header: str) -> dict[str, tuple[str, str, list[tuple[str, str]]]]:
     """name -> (contract text, return type, [(type, parameter)]) of every contracted helper."""
     out = {}
-    pat = r"/\*@((?:(?!\*/).)*)\*/\s*(?:CTRLGEN_INLINE\s+)?(\w+)\s+(ctrlgen_\w+)\(([^)]*)\)\s*\{"  # one comment, not a run of them
+    pat = (
+        r"/\*@((?:(?!\*/).)*)\*/\s*(?:CTRLGEN_INLINE\s+)?(\w+)\s+(ctrlgen_\w+)\(([^)]*)\)\s*\{"  # one comment, not a run of them
+    )
     for m in re.finditer(pat, header, re.S):
         params = [tuple(p.strip().rsplit(" ", 1)) for p in m.group(4).split(",")]
         out[m.group(3)] = (m.group(1), m.group(2), params)
@@ -200,7 +233,12 @@ def wrappers(header: str, calls: dict[str, set[tuple[int, ...]]]) -> tuple[str, 
     lines, names = ['#include "ctrlgen_fixed.h"', ""], []
     facts = wrapper_facts(calls)
     if facts:
-        lines += ["/*@ axiomatic CtrlgenConstants {", *(f"  axiom {f.name}: \\forall integer {', '.join(f.variables)}; {f.formula};" for f in facts), "} */", ""]
+        lines += [
+            "/*@ axiomatic CtrlgenConstants {",
+            *(f"  axiom {f.name}: \\forall integer {', '.join(f.variables)}; {f.formula};" for f in facts),
+            "} */",
+            "",
+        ]
     for h, consts in calls.items():
         text, ret, params = contracts[h]
         for values in sorted(consts):
@@ -212,7 +250,14 @@ def wrappers(header: str, calls: dict[str, set[tuple[int, ...]]]) -> tuple[str, 
             name = f"{h}_{'_'.join(map(str, values))}"
             free = [(ty, p) for ty, p in params if p not in fixed]
             args = ", ".join(f"{fixed[p]}u" if p in fixed else p for _, p in params)
-            lines += [f"/*@{spec}*/", f"{ret} {name}({', '.join(f'{ty} {p}' for ty, p in free)})", "{", f"    return {h}({args});", "}", ""]
+            lines += [
+                f"/*@{spec}*/",
+                f"{ret} {name}({', '.join(f'{ty} {p}' for ty, p in free)})",
+                "{",
+                f"    return {h}({args});",
+                "}",
+                "",
+            ]
             names.append(name)
     return "\n".join(lines), names
 
@@ -240,7 +285,9 @@ def prove_helpers(folder: Path, cache: str = "update", defines: str = DEFINES) -
     header = (folder / "ctrlgen_fixed.h").read_text()
     texts = [p.read_text() for p in sorted(folder.glob("*.[ch]")) if p.name != "ctrlgen_fixed.h"]
     c, names = wrappers(header, constant_calls(texts))
-    return run_wp(folder, {"ctrlgen_wp_helpers.c": c}, list(SYMBOLIC) + names, cache, INLINED, timeout=HELPER_TIMEOUT, defines=defines)
+    return run_wp(
+        folder, {"ctrlgen_wp_helpers.c": c}, list(SYMBOLIC) + names, cache, INLINED, timeout=HELPER_TIMEOUT, defines=defines
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -291,7 +338,9 @@ def without_lemmas(src: str) -> str:
     return re.sub(r"/\*@\s*lemma .*?\*/", lambda m: "\n" * m.group(0).count("\n"), src, flags=re.S)
 
 
-def prove_controller(folder: Path, prefix: str, cache: str = "update", source: str | None = None, defines: str = DEFINES) -> WpRun:
+def prove_controller(
+    folder: Path, prefix: str, cache: str = "update", source: str | None = None, defines: str = DEFINES
+) -> WpRun:
     """Every contracted function of a controller (the words opaque), and its lemmas (with the
     words' definitions)."""
     src = source if source is not None else (folder / f"{prefix}.c").read_text()
@@ -384,7 +433,16 @@ def prove_broken(folder: Path, prefix: str, kind: str, cache: str = "update", de
     at = src.index(f"void {prefix}_step(")
     contract = src[src.rindex("/*@", 0, at) : at]
     prop = failing_property(contract, var)
-    return run_wp(folder, {f"{prefix}.c": without_lemmas(text)}, [f"{prefix}_step"], cache, props=[prop, "@requires"], opaque=True, timeout=BROKEN_TIMEOUT, defines=defines)
+    return run_wp(
+        folder,
+        {f"{prefix}.c": without_lemmas(text)},
+        [f"{prefix}_step"],
+        cache,
+        props=[prop, "@requires"],
+        opaque=True,
+        timeout=BROKEN_TIMEOUT,
+        defines=defines,
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -430,9 +488,16 @@ def main(argv: list[str] | None = None) -> int:
     from ctrlgen.sil.review.analyses import analysis_parser, write_results
 
     ap = analysis_parser("wp", "Frama-C WP: every helper and every controller function against its ACSL contract", "--wp-json")
-    ap.add_argument("--cache", choices=("update", "replay", "none"), default="update", help=f"WP's proof cache in {CACHE} (default update)")
+    ap.add_argument(
+        "--cache", choices=("update", "replay", "none"), default="update", help=f"WP's proof cache in {CACHE} (default update)"
+    )
     ap.add_argument("--no-broken", action="store_true", help="skip the self-test on broken copies")
-    ap.add_argument("--variant", choices=tuple(VARIANTS), default="ci", help="the build of ctrlgen_fixed.h to prove (default ci: the one CI compiles)")
+    ap.add_argument(
+        "--variant",
+        choices=tuple(VARIANTS),
+        default="ci",
+        help="the build of ctrlgen_fixed.h to prove (default ci: the one CI compiles)",
+    )
     args = ap.parse_args(argv)
     missing = missing_tools()
     if missing:
@@ -441,7 +506,10 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     rows = prove_tree(args.dir, args.cache, not args.no_broken, defines=VARIANTS[args.variant])
     ok = all(r["proved"] == r["goals"] > 0 and all(n > 0 for n in r["broken_copies"].values()) for r in rows)
-    print(f"{sum(r['proved'] for r in rows)}/{sum(r['goals'] for r in rows)} goals proved in {time.perf_counter() - t0:.0f} s" + ("" if ok else "; FAILED"))
+    print(
+        f"{sum(r['proved'] for r in rows)}/{sum(r['goals'] for r in rows)} goals proved in {time.perf_counter() - t0:.0f} s"
+        + ("" if ok else "; FAILED")
+    )
     if args.json is not None:
         write_results(args.json, "frama-c wp", frama_c_version(), args.dir, ok, rows)
     return 0 if ok else 1

@@ -111,11 +111,15 @@ def smt_query(fact: Fact, width: int) -> str:
     p = _Parser(fact.formula, W)
     body = p.formula()
     if p.peek() is not None:
-        raise ValueError(f"{fact.name}: unread {p.toks[p.i:]}")
+        raise ValueError(f"{fact.name}: unread {p.toks[p.i :]}")
     lines = ["(set-logic QF_BV)"]
     for v in fact.variables:
         lo, hi = (-1, width) if v in COUNTS else (-(1 << (width - 1)), (1 << width) - 1)
-        lines += [f"(declare-const {v} (_ BitVec {W}))", f"(assert (bvsle {_lit(lo, W)} {v}))", f"(assert (bvsle {v} {_lit(hi, W)}))"]
+        lines += [
+            f"(declare-const {v} (_ BitVec {W}))",
+            f"(assert (bvsle {_lit(lo, W)} {v}))",
+            f"(assert (bvsle {v} {_lit(hi, W)}))",
+        ]
     return "\n".join([*lines, f"(assert (not {body}))", "(check-sat)", ""])
 
 
@@ -125,7 +129,13 @@ def _lit(v: int, W: int) -> str:
 
 def check(fact: Fact, width: int, timeout: int = 300) -> str:
     """z3's answer: 'unsat' when the fact holds for every w-bit value."""
-    res = subprocess.run([shutil.which("z3") or "z3", "-in", "-smt2", f"-T:{timeout}"], input=smt_query(fact, width), capture_output=True, text=True, timeout=timeout + 30)
+    res = subprocess.run(
+        [shutil.which("z3") or "z3", "-in", "-smt2", f"-T:{timeout}"],
+        input=smt_query(fact, width),
+        capture_output=True,
+        text=True,
+        timeout=timeout + 30,
+    )
     return res.stdout.strip() or res.stderr.strip()
 
 

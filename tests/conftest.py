@@ -177,7 +177,9 @@ def pytest_terminal_summary(terminalreporter, config):
     per = getattr(config, "_memo_stats", [])
     if per:
         total = {name: [sum(s[name][i] for s in per if name in s) for i in range(3)] for name in suite_memo.MEMOS or per[0]}
-        line = "; ".join(f"{name} {made} made, {reused} reused, {run} run past the memo" for name, (made, reused, run) in total.items())
+        line = "; ".join(
+            f"{name} {made} made, {reused} reused, {run} run past the memo" for name, (made, reused, run) in total.items()
+        )
         terminalreporter.write_line(f"memo ({len(per)} process{'es' if len(per) > 1 else ''}): {line}")
     if _fast_tier(config):
         extra = _builds_beyond_one_per_word(getattr(config, "_memo_builds", []))

@@ -122,7 +122,10 @@ def controller_toml(name: str, k: control.StateSpace) -> str:
 
 
 def motor_toml() -> str:
-    table = "\n".join(["[[controller]]", 'name = "motor_pid"', 'kind = "pid"'] + [f"{k} = {v!r}" for k, v in MOTOR_PID.items()]) + "\n"
+    table = (
+        "\n".join(["[[controller]]", 'name = "motor_pid"', 'kind = "pid"'] + [f"{k} = {v!r}" for k, v in MOTOR_PID.items()])
+        + "\n"
+    )
     return statespace_toml(motor(), table, h=0.01, u_lim=24.0)
 
 

@@ -236,7 +236,13 @@ def _generate_key(cfg, design=None, plans=None, progress=None, controllers=None,
 
     if progress is not None and progress is not cli_progress:  # a caller that listens: it hears every plan
         raise TypeError("not memoized")
-    return (cfg, design, plans, tuple(controllers) if controllers is not None else None, tuple(words) if words is not None else None)
+    return (
+        cfg,
+        design,
+        plans,
+        tuple(controllers) if controllers is not None else None,
+        tuple(words) if words is not None else None,
+    )
 
 
 def _build_key(plan, *, source_dir=None, sanitize=False, keep=False):

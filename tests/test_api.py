@@ -7,10 +7,11 @@ import shutil
 from pathlib import Path
 
 import control
-import ctrlgen.sil.api
 import lti_examples as ex
 import numpy as np
 import pytest
+
+import ctrlgen.sil.api
 from ctrlgen import api
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.linear import loop_model
@@ -107,4 +108,11 @@ def test_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
     exec(compile(code, "README.md", "exec"), {})
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "16 0 True" and out[1] == "32 0 True"
-    assert sorted(p.name for p in (tmp_path / "motor_c" / "int16").iterdir()) == ["CMakeLists.txt", "ctrlgen.mk", "ctrlgen_acsl.h", "ctrlgen_fixed.h", "motor16.c", "motor16.h"]
+    assert sorted(p.name for p in (tmp_path / "motor_c" / "int16").iterdir()) == [
+        "CMakeLists.txt",
+        "ctrlgen.mk",
+        "ctrlgen_acsl.h",
+        "ctrlgen_fixed.h",
+        "motor16.c",
+        "motor16.h",
+    ]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+
 from ctrlgen.sil.aligned import aligned_quantization
 from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.simulate import compare_plan, simulate_plan, simulate_program

@@ -6,6 +6,7 @@ import shutil
 import subprocess
 
 import pytest
+
 from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
 from ctrlgen.config import Config
 from ctrlgen.fixed.bittrue import BitTrue
@@ -77,7 +78,11 @@ def test_build_files_build_an_application(tool, tmp_path, nominal, plans32_16):
         exe = app / "build" / "app"
     else:
         (app / "Makefile").write_text(MAKEFILE.format(tree=tree, w=w))
-        subprocess.run(["make", "-C", str(app), "app", "CFLAGS=-Wall -Wextra -Wconversion -pedantic -Werror"], check=True, capture_output=True)
+        subprocess.run(
+            ["make", "-C", str(app), "app", "CFLAGS=-Wall -Wextra -Wconversion -pedantic -Werror"],
+            check=True,
+            capture_output=True,
+        )
         assert (app / "build" / "ctrlgen_int16" / "pi16.o").is_file()
         exe = app / "app"
     got = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()

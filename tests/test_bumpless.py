@@ -3,6 +3,7 @@ equal to its bit-true model, beside the float controller's init_at."""
 
 import numpy as np
 import pytest
+
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.bumpless import float_init_at, init_at_ints, init_gains, init_plan, set_bittrue_state
@@ -114,7 +115,9 @@ def test_start_at_rest_away_from_the_origin(job, built, nominal):
     assert [bt.step_int(i)[u_var] for i, _ in c.ints] == [u for _, u in c.ints]  # C == bit-true
     assert max(abs(u) for u in u_f) < 1e-9  # the float controller starts at rest
     assert np.abs(u_c).max() <= np.abs(u_f).max() + plan.error_bound["u"] + 4 * c.uf.lsb
-    print(f"{b.prefix}: max |u| {np.abs(u_c).max():.3g} (float {np.abs(u_f).max():.3g}, bound {plan.error_bound['u']:.3g})", end=" ")
+    print(
+        f"{b.prefix}: max |u| {np.abs(u_c).max():.3g} (float {np.abs(u_f).max():.3g}, bound {plan.error_bound['u']:.3g})", end=" "
+    )
     if plan.controller != "pi":
         kick = _loop(nominal, plan, _Plain(CController(b)), 0, 3, 0.0, 0.0)
         assert np.abs(kick).max() > 1e3 * (np.abs(u_c).max() + c.uf.lsb)
@@ -146,7 +149,9 @@ def test_switch_from_manual_to_automatic(job, built, nominal):
     u_c = _loop(nominal, plan, c, 20, 60, -LOAD, LOAD)
     u_f = _loop(nominal, plan, FloatController(plan), 20, 60, -LOAD, LOAD)
     du_c, du_f = abs(u_c[0] + LOAD), abs(u_f[0] + LOAD)
-    print(f"{b.prefix}: |du| at the switch {du_c:.3g} (float {du_f:.3g}), after {np.abs(u_c + LOAD).max():.3g} (float {np.abs(u_f + LOAD).max():.3g}, bound {plan.error_bound['u']:.3g})")
+    print(
+        f"{b.prefix}: |du| at the switch {du_c:.3g} (float {du_f:.3g}), after {np.abs(u_c + LOAD).max():.3g} (float {np.abs(u_f + LOAD).max():.3g}, bound {plan.error_bound['u']:.3g})"
+    )
     assert du_c <= du_f + plan.error_bound["u"] + 4 * c.uf.lsb
     assert abs(c.ints[0][1] - c.uf.to_int(-LOAD)) <= 1  # the first automatic u is the manual one, to 1 LSB
     assert np.abs(u_c + LOAD).max() <= np.abs(u_f + LOAD).max() + plan.error_bound["u"] + 4 * c.uf.lsb

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from ctrlgen import cache
 from ctrlgen.codegen.generate import plan_digest
 from ctrlgen.config import Config, config_from_dict
@@ -274,7 +275,9 @@ def test_a_signal_stops_the_parallel_plans_in_one_line(tmp_path, sig, status, wo
     if not exe.exists():
         pytest.skip("console script not installed")
     env = os.environ | {cache.ENV: "off", "CTRLGEN_JOBS": "2"}
-    proc = subprocess.Popen([exe, "generate", "--out", str(tmp_path / "gen")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [exe, "generate", "--out", str(tmp_path / "gen")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
     kids: list[str] = []
     for _ in range(600):
         time.sleep(0.05)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.linear import loop_model
@@ -147,7 +148,9 @@ def test_kill_and_rerun_gives_the_uninterrupted_summary(tmp_path):
     full = tmp_path / "full"
     subprocess.run(cmd + ["--out", str(full)], check=True, cwd=ROOT, capture_output=True)
     part = tmp_path / "part"
-    proc = subprocess.Popen(cmd + ["--out", str(part)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        cmd + ["--out", str(part)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     res = part / "results.jsonl"
     deadline = time.time() + 120
     while time.time() < deadline and not (res.exists() and res.read_text().count("\n") >= 3):

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from ctrlgen.cli import main
 
 

@@ -7,8 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import ctrlgen.codegen.outdir as outdir
 import pytest
+
+import ctrlgen.codegen.outdir as outdir
 from ctrlgen.cli import main
 from ctrlgen.codegen.render import ctrlgen_version
 
@@ -32,7 +33,9 @@ def test_conflicting_flags_are_refused_before_any_work(capsys):
 
 @pytest.mark.slow
 @needs_exe
-@pytest.mark.parametrize("env", [{"LC_ALL": "C", "PYTHONUTF8": "0"}, {"PYTHONIOENCODING": "ascii"}, {"PYTHONIOENCODING": "latin-1"}])
+@pytest.mark.parametrize(
+    "env", [{"LC_ALL": "C", "PYTHONUTF8": "0"}, {"PYTHONIOENCODING": "ascii"}, {"PYTHONIOENCODING": "latin-1"}]
+)
 def test_thesis_table_in_any_encoding(env):
     res = subprocess.run([EXE, "thesis"], capture_output=True, env=os.environ | env)
     assert res.returncode == 0 and res.stderr == b""

@@ -1,6 +1,7 @@
 import math
 
 import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.config import Config, config_from_dict, load_config
 from ctrlgen.errors import ConfigError

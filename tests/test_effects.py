@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.l1 import impulse_response
@@ -16,7 +17,9 @@ from ctrlgen.sil.simulate import float_controller, loop_spec
 def _run(d, name, sc, effects, controller=None, substeps=8):
     sp = loop_spec(d, name)
     ctl = controller if controller is not None else float_controller(d, name)
-    return run_effects(effects.plant(d.config.plant), ctl, sc, sp.h, effects, measure_both=sp.measure_all, hold=sp.hold, substeps=substeps)
+    return run_effects(
+        effects.plant(d.config.plant), ctl, sc, sp.h, effects, measure_both=sp.measure_all, hold=sp.hold, substeps=substeps
+    )
 
 
 @pytest.mark.parametrize("name", ["pid", "pfoh_lqg"])
@@ -117,7 +120,9 @@ def test_delay_matches_the_textbook_sampled_model(nominal):
 
 def test_dropout_holds_the_last_value_and_spikes_add_the_impulse_response(nominal):
     sc = Scenario(t_end=15.0, r_steps=((0.0, 0.2),), d_steps=(), noise_amp=0.0)
-    drop, _ = _run(nominal, "zoh_lqg", sc, effects_from_dict({"faults": [{"sensor": "y2", "kind": "dropout", "t": 2.0, "t_stop": 2.5}]}))
+    drop, _ = _run(
+        nominal, "zoh_lqg", sc, effects_from_dict({"faults": [{"sensor": "y2", "kind": "dropout", "t": 2.0, "t_stop": 2.5}]})
+    )
     k0 = int(np.ceil(2.0 / drop.t[1] - 1e-9))
     win = (drop.t >= 2.0 - 1e-12) & (drop.t < 2.5 - 1e-12)
     assert np.all(drop.y_meas[win, 1] == drop.y_meas[k0 - 1, 1])

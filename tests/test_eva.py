@@ -4,6 +4,7 @@
 from pathlib import Path
 
 import pytest
+
 from ctrlgen.sil.eva import MACHDEPS, MUTATIONS, broken, controllers, expected_machdeps, frama_c, run_eva, struct_fields
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,6 +9,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+
 from ctrlgen.fixed import plan as planmod
 from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plan import _offset_proof, make_plan
@@ -56,7 +57,9 @@ def test_one_lsb_on_a_fine_integer_is_not_offset_free(nominal, plans32_16):
     plan = plans32_16[("pfoh_lqg", 16)]
     assert plan.offset.offset_free
     assigns = tuple(
-        dataclasses.replace(pa, terms=tuple(dataclasses.replace(t, coef=t.coef + 1) if t.var == "xhat_2" else t for t in pa.terms))
+        dataclasses.replace(
+            pa, terms=tuple(dataclasses.replace(t, coef=t.coef + 1) if t.var == "xhat_2" else t for t in pa.terms)
+        )
         if pa.target == "xp_1_fine"
         else pa
         for pa in plan.assigns

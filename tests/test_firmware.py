@@ -8,6 +8,7 @@ import shutil
 import subprocess
 
 import pytest
+
 from ctrlgen.codegen.render import render_template
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.sil import firmware_avr as avr

@@ -1,9 +1,10 @@
 from fractions import Fraction
 
 import pytest
-from ctrlgen.fixed.arith import Format, quantize_coefficient, rescale, round_half_up, saturate
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from ctrlgen.fixed.arith import Format, quantize_coefficient, rescale, round_half_up, saturate
 
 SETTINGS = settings(max_examples=300, deadline=None, derandomize=True)
 

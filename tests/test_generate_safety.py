@@ -12,8 +12,9 @@ import os
 import shutil
 from pathlib import Path
 
-import ctrlgen.codegen.outdir as outdir
 import pytest
+
+import ctrlgen.codegen.outdir as outdir
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import stale_files, write_tree
 from ctrlgen.errors import ConfigError
@@ -257,7 +258,10 @@ def test_check_reports_empty_folders_and_links(tmp_path, capsys):
     assert "extra int32/empty (a folder)" in err and "extra lnk (a symbolic link)" in err
     os.unlink(copy / "int16" / "pi16.c")
     (copy / "int16" / "pi16.c").symlink_to(ROOT / "generated" / "int16" / "pi16.c")  # same bytes, but a link
-    assert stale_files({"int16/pi16.c": (ROOT / "generated/int16/pi16.c").read_text()}, copy)[0] == "changed int16/pi16.c (a symbolic link)"
+    assert (
+        stale_files({"int16/pi16.c": (ROOT / "generated/int16/pi16.c").read_text()}, copy)[0]
+        == "changed int16/pi16.c (a symbolic link)"
+    )
 
 
 @pytest.mark.slow

@@ -8,6 +8,7 @@ import pickle
 from pathlib import Path
 
 import pytest
+
 from ctrlgen.codegen.render import render
 from ctrlgen.config import Config, load_config
 from ctrlgen.design.designs import design_all
@@ -74,4 +75,10 @@ def test_render_and_sil_from_a_plan_read_back(monkeypatch, config, name, word):
     assert out[f"bound_{back.tracked}_ideal"] == back.error_bound[back.tracked] + back.coefficient_error_bound[back.tracked]
     assert out["steps"] == round(scenario.t_end / back.program.h) + 1
     assert out["within_bounds"] is True and "traces" not in out and "_traces" not in out
-    assert plan_to_json(back)["bounds"] == {"r_max": cfg.signals.r_max, "d_max": cfg.signals.d_max, "n_max": cfg.signals.n_max, "u_min": cfg.signals.u_min, "u_max": cfg.signals.u_max}
+    assert plan_to_json(back)["bounds"] == {
+        "r_max": cfg.signals.r_max,
+        "d_max": cfg.signals.d_max,
+        "n_max": cfg.signals.n_max,
+        "u_min": cfg.signals.u_min,
+        "u_max": cfg.signals.u_max,
+    }

@@ -9,6 +9,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
 from ctrlgen.cli import main
 from ctrlgen.config import _RULES, Config, config_from_dict
 from ctrlgen.design.designs import CONTROLLERS, design_all
@@ -16,8 +19,6 @@ from ctrlgen.errors import ConfigError, PlanError
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.build import STRICT, compilers, write_sources
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 KEYS = [(s, k) for s, rules in _RULES.items() for k in rules if k != "estimator_model"]
 
@@ -72,7 +73,9 @@ def test_commands_exit_0_or_2_naming_the_key(tmp_path_factory, capsys, key, x, c
     folder = tmp_path_factory.mktemp("c")
     cfg = folder / "c.toml"
     cfg.write_text(f"[{section}]\n{name} = {_value(name, x)}\n")
-    extra = {"plan": ["--controller", "pi"], "generate": ["--out", str(folder / "g")], "sil": ["--controller", "pi"]}.get(command, [])
+    extra = {"plan": ["--controller", "pi"], "generate": ["--out", str(folder / "g")], "sil": ["--controller", "pi"]}.get(
+        command, []
+    )
     rc = main([command, "--config", str(cfg), *extra])
     err = capsys.readouterr().err
     ok = rc == 0 or (rc == 2 and one_line_naming(err, f"{section}.{name}"))
@@ -88,7 +91,10 @@ def test_commands_exit_0_or_2_naming_the_key(tmp_path_factory, capsys, key, x, c
         ("[signals]\nd_max = 1e300\n", "signals.d_max"),
         ("[signals]\nn_max = 1e300\n", "signals.n_max"),
         ("[lqg]\nalpha = 1e300\n", "lqg.alpha"),
-        ("[plant]\nk = 100000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000\n", "plant.k"),
+        (
+            "[plant]\nk = 100000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000\n",
+            "plant.k",
+        ),
         ("[pi]\nbeta = 1e-300\n", "pi.beta"),
         ("[fixed]\nmax_error_y = -1e-6\n", "fixed.max_error_y"),
         ("[pfoh]\ndac_updates = " + "9" * 400 + "\n", "pfoh.dac_updates"),
@@ -128,7 +134,9 @@ def _compile_strict(d, plan, folder: Path) -> None:
     harness, _ = render_harness(r)
     (folder / "sil_harness.c").write_text(harness)
     for cc in compilers():
-        subprocess.run([cc, *STRICT, "-O2", "-c", f"{r.prefix}.c", "-o", f"{r.prefix}.{cc}.o"], cwd=folder, check=True, capture_output=True)
+        subprocess.run(
+            [cc, *STRICT, "-O2", "-c", f"{r.prefix}.c", "-o", f"{r.prefix}.{cc}.o"], cwd=folder, check=True, capture_output=True
+        )
     subprocess.run(["gcc", *STRICT, "-O2", "-c", "sil_harness.c", "-o", "h.o"], cwd=folder, check=True, capture_output=True)
 
 

@@ -19,6 +19,9 @@ from pathlib import Path
 
 import control
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
 from ctrlgen import api
 from ctrlgen.cli import main
 from ctrlgen.codegen.outdir import check_replaceable
@@ -26,8 +29,6 @@ from ctrlgen.errors import ConfigError
 from ctrlgen.sil.campaign_spec import MAX_RUNS, MAX_VARIANTS, load_campaign
 from ctrlgen.sil.effects import effects_from_dict
 from ctrlgen.sil.scenario_file import MAX_STEPS, load_scenario_file
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 ROOT = Path(__file__).resolve().parent.parent
 TIMEOUT = 120  # s: every subprocess case ends long before (they are refusals)
@@ -138,8 +139,14 @@ def test_report_folder_written_by_ctrlgen_is_replaceable_unless_edited(tmp_path)
     "raw, both",
     [
         ({"controller": [{"name": "loop2"} | PID, {"name": "loop2_"} | PID]}, ("loop2", "loop2_", "loop2_16")),
-        ({"controller": [{"name": "loop"} | PID, {"name": "pid", "kind": "thesis_pid"}], "prefix": {"pid": "LOOP"}}, ("loop", "pid")),
-        ({"controller": [{"name": "pid", "kind": "thesis_pid"}, {"name": "motor"} | PID], "prefix": {"pid": "motor"}}, ("pid", "motor", "motor16")),
+        (
+            {"controller": [{"name": "loop"} | PID, {"name": "pid", "kind": "thesis_pid"}], "prefix": {"pid": "LOOP"}},
+            ("loop", "pid"),
+        ),
+        (
+            {"controller": [{"name": "pid", "kind": "thesis_pid"}, {"name": "motor"} | PID], "prefix": {"pid": "motor"}},
+            ("pid", "motor", "motor16"),
+        ),
     ],
     ids=["loop2-loop2_", "prefix-case", "prefix-is-a-name"],
 )
@@ -183,7 +190,9 @@ def test_a_campaign_failing_after_it_claimed_the_folder_removes_its_claim(tmp_pa
 def test_the_claim_of_a_campaign_without_results_is_taken_over(tmp_path, capsys, camp):
     out = tmp_path / "out"
     out.mkdir()
-    (out / "campaign.json").write_text(json.dumps({"generator": "ctrlgen 0", "name": "x", "digest": "other", "files": {}, "pending": []}))
+    (out / "campaign.json").write_text(
+        json.dumps({"generator": "ctrlgen 0", "name": "x", "digest": "other", "files": {}, "pending": []})
+    )
     assert cli(capsys, "campaign", camp, "--out", out, "--quiet")[0] == 0
     assert json.loads((out / "campaign.json").read_text())["digest"] == load_campaign(camp).digest
 
@@ -257,7 +266,9 @@ def test_more_rows_than_the_limit_are_refused(tmp_path):
 
 def test_a_scenario_of_the_most_periods_builds_in_bounded_memory(tmp_path):
     p = tmp_path / "long.toml"
-    p.write_text('t_end = 999.0\n[[load]]\nkind = "ramp"\nt = 1.0\nt_stop = 900.0\nslope = 1e-4\n[[load]]\nkind = "step"\nt = 3.0\nvalue = 0.1\n')
+    p.write_text(
+        't_end = 999.0\n[[load]]\nkind = "ramp"\nt = 1.0\nt_stop = 900.0\nslope = 1e-4\n[[load]]\nkind = "step"\nt = 3.0\nvalue = 0.1\n'
+    )
     t0 = time.perf_counter()
     sc = load_scenario_file(p).build(1e-3)
     assert sc.d_table.shape == (999_001,) and time.perf_counter() - t0 < 30
@@ -355,7 +366,10 @@ def test_a_controller_named_base_is_an_ordinary_name(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("flag", ["--misra-json", "--eva-json"])
-@pytest.mark.parametrize("row, field", [({"controller": {"a": 1}}, "rows[0].controller"), ([1, 2], "rows[0]"), ({"controller": ["pi32"]}, "rows[0].controller")])
+@pytest.mark.parametrize(
+    "row, field",
+    [({"controller": {"a": 1}}, "rows[0].controller"), ([1, 2], "rows[0]"), ({"controller": ["pi32"]}, "rows[0].controller")],
+)
 def test_analysis_rows_that_are_tables_or_lists(tmp_path, capsys, flag, row, field):
     p = tmp_path / "a.json"
     p.write_text(json.dumps({"generated": "x", "rows": [row]}))
@@ -369,7 +383,11 @@ def test_a_manifest_that_is_a_json_list(tmp_path, capsys, command):
     d = tmp_path / "g"
     d.mkdir()
     (d / "manifest.json").write_text("[1, 2]\n")
-    args = ["generate", "--out", d, "--word", "16", "--controller", "pi"] if command == "generate" else ["sil", "--from", d, "--controller", "pi"]
+    args = (
+        ["generate", "--out", d, "--word", "16", "--controller", "pi"]
+        if command == "generate"
+        else ["sil", "--from", d, "--controller", "pi"]
+    )
     status, err = cli(capsys, *args)
     assert status == 2 and one_line(err, str(d), "manifest"), err
     assert (d / "manifest.json").read_text() == "[1, 2]\n"
@@ -416,7 +434,9 @@ def _campaign_case(tmp_path, kind):
         f.symlink_to("/dev/zero")
         return f, "not a regular file"
     f.write_text(text)
-    return f, {"huge": "criteria.overshoot_max", "deep": "nested too deeply", "memory": "plants", "effects": "effects.delay"}[kind]
+    return f, {"huge": "criteria.overshoot_max", "deep": "nested too deeply", "memory": "plants", "effects": "effects.delay"}[
+        kind
+    ]
 
 
 @pytest.mark.parametrize("kind", ["huge", "deep", "dev", "memory", "effects"])
@@ -550,9 +570,15 @@ VALUES = st.one_of(
     st.integers(min_value=-(10**400), max_value=10**400),
     st.sampled_from([True, "x", [], {}, [1.0], {"a": 1}, -1e-300, 5e-324, 1e300]),
 )
-SCENARIO_FIELDS = [("reference", "step", k) for k in ("t", "value")] + [("load", "ramp", k) for k in ("t", "t_stop", "slope")] + [
-    ("noise", kind, k) for kind, keys in (("sine", ("amplitude", "frequency", "phase")), ("white", ("amplitude", "seed")), ("band", ("cutoff",))) for k in keys
-]
+SCENARIO_FIELDS = (
+    [("reference", "step", k) for k in ("t", "value")]
+    + [("load", "ramp", k) for k in ("t", "t_stop", "slope")]
+    + [
+        ("noise", kind, k)
+        for kind, keys in (("sine", ("amplitude", "frequency", "phase")), ("white", ("amplitude", "seed")), ("band", ("cutoff",)))
+        for k in keys
+    ]
+)
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -560,8 +586,13 @@ SCENARIO_FIELDS = [("reference", "step", k) for k in ("t", "value")] + [("load",
 def test_every_scenario_field_validates_or_names_itself(tmp_path, field, x):
     section, kind, key = field
     item = {"kind": kind, "t": 1.0, "value": 1.0, "t_stop": 2.0, "slope": 0.1, "amplitude": 0.1, "frequency": 1.0, "cutoff": 1.0}
-    keep = {"step": ("kind", "t", "value"), "ramp": ("kind", "t", "t_stop", "slope"), "sine": ("kind", "t", "amplitude", "frequency"),
-            "white": ("kind", "t", "amplitude"), "band": ("kind", "t", "amplitude", "cutoff")}[kind]
+    keep = {
+        "step": ("kind", "t", "value"),
+        "ramp": ("kind", "t", "t_stop", "slope"),
+        "sine": ("kind", "t", "amplitude", "frequency"),
+        "white": ("kind", "t", "amplitude"),
+        "band": ("kind", "t", "amplitude", "cutoff"),
+    }[kind]
     item = {k: v for k, v in item.items() if k in keep} | {key: x}
     p = tmp_path / "h.toml"
     p.write_text(_toml({"t_end": 5.0, section: [item]}))
@@ -574,7 +605,17 @@ def test_every_scenario_field_validates_or_names_itself(tmp_path, field, x):
     assert math.isfinite(sc.t_end)
 
 
-EFFECT_FIELDS = ["delay", "counts_per_m", "mismatch.k", "bumpers", "faults.t", "faults.t_stop", "faults.value", "faults.amplitude", "faults.times"]
+EFFECT_FIELDS = [
+    "delay",
+    "counts_per_m",
+    "mismatch.k",
+    "bumpers",
+    "faults.t",
+    "faults.t_stop",
+    "faults.value",
+    "faults.amplitude",
+    "faults.times",
+]
 
 
 @settings(max_examples=150, deadline=None)
@@ -596,7 +637,15 @@ def test_every_effects_field_validates_or_names_itself(field, x):
         assert field.split(".")[0] in str(exc) and "\n" not in str(exc)
 
 
-CAMPAIGN_FIELDS = ["chunk", "plants.count", "plants.seed", "plants.spread.k", "criteria.overshoot_max", "criteria.u_within_limits", "grid.k"]
+CAMPAIGN_FIELDS = [
+    "chunk",
+    "plants.count",
+    "plants.seed",
+    "plants.spread.k",
+    "criteria.overshoot_max",
+    "criteria.u_within_limits",
+    "grid.k",
+]
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -7,6 +7,7 @@ import shutil
 import subprocess
 
 import pytest
+
 from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.render import render
 from ctrlgen.config import Config, config_from_dict
@@ -33,7 +34,9 @@ def _program(rendered, plans) -> tuple[str, list[int]]:
         for sig, var in [(v, v) for v in prog.inputs] + list(prog.outputs):
             f = plan.formats[var]
             S = f"{P}_{sig.upper()}"
-            lines.append(f'    printf("%ld %ld %ld %d\\n", (long){S}_FRAC_BITS, (long){S}_MIN, (long){S}_MAX, (int)sizeof {S}_UNIT);')
+            lines.append(
+                f'    printf("%ld %ld %ld %d\\n", (long){S}_FRAC_BITS, (long){S}_MIN, (long){S}_MAX, (int)sizeof {S}_UNIT);'
+            )
             if sig in ("u", "u_start"):  # values of u: the output limits
                 lo, hi = plan.assign(plan.u_var).clamp
                 assert f.to_real(hi) == Config().signals.u_max
@@ -48,7 +51,7 @@ def _program(rendered, plans) -> tuple[str, list[int]]:
     head = "".join(f'#include "{r.prefix}.h"\n' for r in rendered)
     table = f"static const long table[{len(inits)}] = {{\n" + ",\n".join(f"    (long){t}" for t in inits) + "\n};\n"
     body = "\n".join(lines)
-    main = f"int main(void)\n{{\n    unsigned k;\n{body}\n    for (k = 0; k < {len(inits)}u; k++) printf(\"%ld\\n\", table[k]);\n    return 0;\n}}\n"
+    main = f'int main(void)\n{{\n    unsigned k;\n{body}\n    for (k = 0; k < {len(inits)}u; k++) printf("%ld\\n", table[k]);\n    return 0;\n}}\n'
     return "#include <stdio.h>\n" + head + table + main, want + table_want
 
 
@@ -99,9 +102,13 @@ def test_old_application_code_stops_compiling_when_r_max_changes(tmp_path):
     digests = {t: re.search(r"#define PI32_FORMAT_DIGEST (0x[0-9a-f]{8}UL)", v[2]).group(1) for t, v in trees.items()}
     assert digests["old"] != digests["new"]
     (tmp_path / "app.c").write_text(APP.format(digest=digests["old"]))
-    ok = subprocess.run(["gcc", *STRICT, f"-I{trees['old'][0]}", "-c", "app.c", "-o", "old.o"], cwd=tmp_path, capture_output=True, text=True)
+    ok = subprocess.run(
+        ["gcc", *STRICT, f"-I{trees['old'][0]}", "-c", "app.c", "-o", "old.o"], cwd=tmp_path, capture_output=True, text=True
+    )
     assert ok.returncode == 0, ok.stderr
-    bad = subprocess.run(["gcc", *STRICT, f"-I{trees['new'][0]}", "-c", "app.c", "-o", "new.o"], cwd=tmp_path, capture_output=True, text=True)
+    bad = subprocess.run(
+        ["gcc", *STRICT, f"-I{trees['new'][0]}", "-c", "app.c", "-o", "new.o"], cwd=tmp_path, capture_output=True, text=True
+    )
     assert bad.returncode != 0 and "pi32_format_check_" in bad.stderr and "negative" in bad.stderr
     # the check may be repeated (an extern declaration each time, never defined)
     (tmp_path / "twice.c").write_text(APP.format(digest=digests["new"]) + f"PI32_FORMAT_CHECK({digests['new']});\n")

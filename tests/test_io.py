@@ -6,6 +6,8 @@ import subprocess
 
 import numpy as np
 import pytest
+from test_codegen import negative_constant_lines
+
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.render import render
@@ -21,7 +23,6 @@ from ctrlgen.sil.build import STRICT, build, compilers
 from ctrlgen.sil.scenario import Scenario
 from ctrlgen.sil.sil import bittrue_replay, run_c
 from ctrlgen.sil.simulate import simulate_program
-from test_codegen import negative_constant_lines
 
 # a 12-bit signed ADC at 500 counts per m, a 12-bit DAC over u = -10..10 (the limits)
 IO = {"counts_per_unit": 500.0, "adc_bits": 12, "dac_bits": 12, "dac_min": -10.0, "dac_max": 10.0}
@@ -79,7 +80,10 @@ def test_counts_and_codes_are_the_converters_words(io_plans):
     for r, counts in ((1.0, -1000), (-0.5, 2047), (0.0, -7)):
         bt.reset()
         u = K * (r - counts / 500.0)
-        assert abs(bt.step_int([plan.formats["r"].to_int(r), counts])[bt.outputs["u"]] - (ZERO + GAIN * u)) <= 0.5 + GAIN * plan.error_bound["u"]
+        assert (
+            abs(bt.step_int([plan.formats["r"].to_int(r), counts])[bt.outputs["u"]] - (ZERO + GAIN * u))
+            <= 0.5 + GAIN * plan.error_bound["u"]
+        )
     # a count beyond the ADC's words is clamped on entry (as the C does)
     bt.reset()
     a = bt.step_int([0, 30000])
@@ -115,7 +119,10 @@ def test_from_real_macros_compile_to_the_codes(io_design, io_plans, tmp_path):
     subprocess.run([cc, *STRICT, "-o", "m", "m.c", "pi32.c"], cwd=tmp_path, check=True)
     out = subprocess.run(["./m"], cwd=tmp_path, check=True, capture_output=True, text=True).stdout.split()
     assert [int(x) for x in out] == [0, 2048, 4095, 250, math.floor(-0.5 + 0.5)]
-    assert rendered.context["interface"]["digest"] != render(make_plan(realize_controller(design_all(config_from_dict({})), "pi"), 32)).context["interface"]["digest"]
+    assert (
+        rendered.context["interface"]["digest"]
+        != render(make_plan(realize_controller(design_all(config_from_dict({})), "pi"), 32)).context["interface"]["digest"]
+    )
 
 
 @pytest.mark.parametrize("name, word", [("pi", 16), ("zoh_lqg", 32)])
@@ -182,7 +189,9 @@ def test_per_controller_io_and_unsigned_adc():
     """An io table in a [[controller]] applies to that loop only; an unsigned ADC reads 0 m at
     mid-scale, its zero count entering the sums as one integer constant."""
     io = IO | {"adc_signed": False}
-    cfg = config_from_dict({"controller": [{"name": "loop", "kind": "thesis_pi", "io": io}, {"name": "plain", "kind": "thesis_pi"}]})
+    cfg = config_from_dict(
+        {"controller": [{"name": "loop", "kind": "thesis_pi", "io": io}, {"name": "plain", "kind": "thesis_pi"}]}
+    )
     d = design_all(cfg)
     a, b = make_plan(realize_controller(d, "loop"), 16), make_plan(realize_controller(d, "plain"), 16)
     assert a.formats["y"].zero == 2048 << 3 and not b.formats["y"].raw

@@ -16,9 +16,25 @@ ROOT = Path(__file__).resolve().parent.parent
 # generator/ is the package ctrlgen, sil/ is ctrlgen.sil
 FOLDERS = {"generator": "ctrlgen", "sil": "ctrlgen.sil"}
 ORDER = ["shared", "design", "realization", "fixed", "codegen", "cli", "sil"]
-SHARED = {"ctrlgen", "ctrlgen.config", "ctrlgen.controller_config", "ctrlgen.errors", "ctrlgen.exact", "ctrlgen.jsonio", "ctrlgen.cache", "ctrlgen.fingerprint", "ctrlgen.pool", "ctrlgen.validate"}
+SHARED = {
+    "ctrlgen",
+    "ctrlgen.config",
+    "ctrlgen.controller_config",
+    "ctrlgen.errors",
+    "ctrlgen.exact",
+    "ctrlgen.jsonio",
+    "ctrlgen.cache",
+    "ctrlgen.fingerprint",
+    "ctrlgen.pool",
+    "ctrlgen.validate",
+}
 REGISTRY = "ctrlgen.kinds"
-FACADES = {"ctrlgen.cli", "ctrlgen.cli_options", "ctrlgen.api", "ctrlgen.threads"}  # the command line and the Python API: on top of the generator's stages
+FACADES = {
+    "ctrlgen.cli",
+    "ctrlgen.cli_options",
+    "ctrlgen.api",
+    "ctrlgen.threads",
+}  # the command line and the Python API: on top of the generator's stages
 
 
 def _stage(module: str) -> str:

@@ -13,6 +13,7 @@ import control
 import lti_examples as ex
 import numpy as np
 import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.config import config_from_dict, load_config
 from ctrlgen.design.designs import design_all
@@ -119,7 +120,13 @@ def test_three_stiff_masses_are_refused_at_16_bits_with_the_reason():
     from ctrlgen.realization.spec import realize_controller
 
     plant = ex.three_mass(k=50.0)
-    cfg = api.config_from(plant, {"m": ex.observer_lq(plant, 0.02, 1, 10.0, 0.1, 1.0)}, tracked=1, h=0.02, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0))
+    cfg = api.config_from(
+        plant,
+        {"m": ex.observer_lq(plant, 0.02, 1, 10.0, 0.1, 1.0)},
+        tracked=1,
+        h=0.02,
+        signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0),
+    )
     d = design_all(cfg)
     with pytest.raises(PlanError, match=r"plan m \(16-bit, direct\): x_1_next: the term A\[1\]\[5\] \* x_5 .* rounds to 0"):
         make_plan(realize_controller(d, "m"), 16)
@@ -144,8 +151,16 @@ PID = {"name": "m", "kind": "pid", "Kc": 3.0, "Ti": 2.0}
         ({"A": [[1.0]]}, PID, 'config: plant.A needs plant.model = "statespace"'),
         (PLANT, PID | {"Kp": 1.0}, "config: unknown key controller.m.Kp for kind 'pid'"),
         (PLANT, PID | {"name": "Motor"}, "config: controller[0].name must be a C identifier"),
-        (PLANT, {"name": "m", "kind": "statespace", "A": [[0.5]], "B": [[1.0, 1.0]], "C": [[1.0]], "D": [[0.0]]}, "config: controller.m.D must be 1x2"),
-        (PLANT, {"name": "m", "kind": "zoh_lqg"}, "config: controller.m.kind = 'zoh_lqg' is designed for plant.model = \"two_mass\" only"),
+        (
+            PLANT,
+            {"name": "m", "kind": "statespace", "A": [[0.5]], "B": [[1.0, 1.0]], "C": [[1.0]], "D": [[0.0]]},
+            "config: controller.m.D must be 1x2",
+        ),
+        (
+            PLANT,
+            {"name": "m", "kind": "zoh_lqg"},
+            "config: controller.m.kind = 'zoh_lqg' is designed for plant.model = \"two_mass\" only",
+        ),
         (PLANT, PID | {"Kc": -3.0}, "config: controller.m: the closed loop with the plant is unstable"),
     ],
 )
@@ -205,7 +220,9 @@ def test_a_state_of_nothing_compiles_to_zero():
     A, B, C = np.zeros((4, 4)), np.zeros((4, 3)), np.zeros((1, 4))
     A[:3, :3], B[:3], C[:, :3] = k.A, k.B, k.C
     plant, Bd = ex.maglev()
-    cfg = api.config_from(plant, {"m": control.ss(A, B, C, np.zeros((1, 3)), k.dt)}, Bd=Bd, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0))
+    cfg = api.config_from(
+        plant, {"m": control.ss(A, B, C, np.zeros((1, 3)), k.dt)}, Bd=Bd, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0)
+    )
     d = api.design(cfg)
     p = api.plan(d, "m", 16)
     assert p.assign("x_3_next").terms == ()
@@ -221,7 +238,12 @@ def test_thesis_kinds_mix_with_a_pid_by_gains():
     from ctrlgen.realization.spec import realize_controller
 
     cfg = config_from_dict(
-        {"controller": [{"name": "mypi", "kind": "thesis_pi"}, {"name": "g", "kind": "pid", "Kc": 2.4, "Ti": 1.0 / 1.28451, "Td": 0.2 / 1.28451}]}
+        {
+            "controller": [
+                {"name": "mypi", "kind": "thesis_pi"},
+                {"name": "g", "kind": "pid", "Kc": 2.4, "Ti": 1.0 / 1.28451, "Td": 0.2 / 1.28451},
+            ]
+        }
     )
     d = design_all(cfg)
     assert d.names == ("mypi", "g")

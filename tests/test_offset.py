@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.config import Config
 from ctrlgen.design.designs import design_all

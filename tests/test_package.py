@@ -44,10 +44,14 @@ def fresh(tmp_path_factory):
 def test_wheel_carries_the_templates_and_one_package(fresh):
     venv, purelib, work = fresh
     assert sorted(p.name for p in purelib.iterdir() if p.is_dir() and not p.name.endswith(".dist-info")) == ["ctrlgen"]
-    shipped = {p.relative_to(purelib / "ctrlgen" / "templates").as_posix() for p in (purelib / "ctrlgen" / "templates").rglob("*.j2")}
+    shipped = {
+        p.relative_to(purelib / "ctrlgen" / "templates").as_posix() for p in (purelib / "ctrlgen" / "templates").rglob("*.j2")
+    }
     in_checkout = {p.relative_to(ROOT / "templates").as_posix() for p in (ROOT / "templates").rglob("*.j2")}
     assert shipped == in_checkout
-    where = _run(venv / "bin" / "python", "-c", "import ctrlgen, ctrlgen.sil; print(ctrlgen.__file__, ctrlgen.sil.__file__)", cwd=work).stdout
+    where = _run(
+        venv / "bin" / "python", "-c", "import ctrlgen, ctrlgen.sil; print(ctrlgen.__file__, ctrlgen.sil.__file__)", cwd=work
+    ).stdout
     assert str(ROOT) not in where and where.count(str(purelib)) == 2
 
 

@@ -3,6 +3,7 @@ import math
 import control
 import numpy as np
 import pytest
+
 from ctrlgen.config import PIConfig, PIDConfig, PlantConfig
 from ctrlgen.design.pi import design_pi
 from ctrlgen.design.pid import cancelling_ti, characteristic, design_pid, max_stable_gain, pid_polynomials

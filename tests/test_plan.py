@@ -5,6 +5,9 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
 from ctrlgen.cli import main
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
@@ -19,8 +22,6 @@ from ctrlgen.fixed.scaling import plan_assign
 from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.scenario import THESIS, Scenario, worst_case
 from ctrlgen.sil.simulate import compare_plan, loop_spec, simulate_plan
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 WORDS = (32, 16)
 CASES = [(n, w) for w in WORDS for n in CONTROLLERS]

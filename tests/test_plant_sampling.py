@@ -1,12 +1,13 @@
 import control
 import numpy as np
 import pytest
-from ctrlgen.config import PlantConfig
-from ctrlgen.design.plant import two_mass_plant
-from ctrlgen.design.sampling import pfoh, sample_cost, sample_noise, zoh
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 from scipy.signal import cont2discrete
+
+from ctrlgen.config import PlantConfig
+from ctrlgen.design.plant import two_mass_plant
+from ctrlgen.design.sampling import pfoh, sample_cost, sample_noise, zoh
 
 H = 0.0274
 

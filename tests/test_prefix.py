@@ -6,6 +6,7 @@ import random
 import subprocess
 
 import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.render import prefix_for
@@ -18,7 +19,11 @@ from ctrlgen.sil.build import STRICT
 
 def test_prefix_names_follow_the_config():
     cfg = config_from_dict({"prefix": {"pi": "roll_pi", "pid": "loop2"}})
-    assert [prefix_for(n, w, cfg) for n, w in [("pi", 32), ("pid", 16), ("zoh_lqg", 32)]] == ["roll_pi32", "loop2_16", "zoh_lqg32"]
+    assert [prefix_for(n, w, cfg) for n, w in [("pi", 32), ("pid", 16), ("zoh_lqg", 32)]] == [
+        "roll_pi32",
+        "loop2_16",
+        "zoh_lqg32",
+    ]
     assert prefix_for("pfoh_lqg", 16) == "pfoh_lqg16"  # no config: the thesis names
 
 
@@ -49,7 +54,15 @@ def test_generate_one_controller_one_word(tmp_path, capsys):
     out = tmp_path / "x"
     assert main(["generate", "--config", str(cfg), "--controller", "pid", "--word", "16", "--out", str(out)]) == 0
     files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
-    assert files == ["int16/CMakeLists.txt", "int16/ctrlgen.mk", "int16/ctrlgen_acsl.h", "int16/ctrlgen_fixed.h", "int16/roll_pid16.c", "int16/roll_pid16.h", "manifest.json"]
+    assert files == [
+        "int16/CMakeLists.txt",
+        "int16/ctrlgen.mk",
+        "int16/ctrlgen_acsl.h",
+        "int16/ctrlgen_fixed.h",
+        "int16/roll_pid16.c",
+        "int16/roll_pid16.h",
+        "manifest.json",
+    ]
     assert "roll_pid16.c" in (out / "int16" / "CMakeLists.txt").read_text()
     manifest = json.loads((out / "manifest.json").read_text())
     assert list(manifest["controllers"]) == ["roll_pid16"] and manifest["controllers"]["roll_pid16"]["controller"] == "pid"
@@ -110,11 +123,18 @@ def test_two_tunings_link_into_one_program(tmp_path):
     n = 400
     real = [(rng.choice([0.0, 0.5, -1.0]), rng.uniform(-1.5, 1.5)) for _ in range(n)]
     ints = {k: [[f.to_int(x) for f, x in zip(m.in_formats, rv)] for rv in real] for k, m in models.items()}
-    cols = {f"{c}{t}": ", ".join(str(v[i]) for v in ints[k]) for t, k in (("a", "roll_pi"), ("b", "pitch_pi")) for i, c in enumerate("ry")}
+    cols = {
+        f"{c}{t}": ", ".join(str(v[i]) for v in ints[k])
+        for t, k in (("a", "roll_pi"), ("b", "pitch_pi"))
+        for i, c in enumerate("ry")
+    }
     (src / "main.c").write_text(MAIN.format(n=n, **cols))
     exe = tmp_path / "both"
     subprocess.run(["gcc", *STRICT, "-O2", "main.c", "roll_pi32.c", "pitch_pi32.c", "-o", str(exe)], cwd=src, check=True)
-    got = [tuple(map(int, line.split())) for line in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()]
+    got = [
+        tuple(map(int, line.split()))
+        for line in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()
+    ]
     want = [(a.step_int(ia)[a.outputs["u"]], b.step_int(ib)[b.outputs["u"]]) for ia, ib in zip(ints["roll_pi"], ints["pitch_pi"])]
     assert got == want
     assert any(p != q for p, q in want)  # the two tunings do differ on these inputs

@@ -2,6 +2,7 @@ import json
 
 import numpy as np
 import pytest
+
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.realization.program import FloatProgram, realize

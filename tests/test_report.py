@@ -13,6 +13,7 @@ from pathlib import Path
 from urllib.parse import unquote, urlparse
 
 import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.render import cint
@@ -20,9 +21,34 @@ from ctrlgen.design.designs import CONTROLLERS
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"
 CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 # chapters 3-5: every figure showing a simulation or a frequency response (3.5, 3.6 are root loci, 4.1 a block diagram)
-THESIS_FIGURES = ["3.1", "3.2", "3.3", "3.4", "3.7", "3.8", "3.9", "3.10", "3.11", "3.12", "3.13", "4.2", "4.3", "4.4", "4.5", "4.6", "5.1"]
+THESIS_FIGURES = [
+    "3.1",
+    "3.2",
+    "3.3",
+    "3.4",
+    "3.7",
+    "3.8",
+    "3.9",
+    "3.10",
+    "3.11",
+    "3.12",
+    "3.13",
+    "4.2",
+    "4.3",
+    "4.4",
+    "4.5",
+    "4.6",
+    "5.1",
+]
 
 
 def _one_lsb_copy(plans, dest: Path):
@@ -174,7 +200,9 @@ def test_site_in_headless_chromium(site):
                 queue.append(target.relative_to(out).as_posix())
             if "/" not in name and name.endswith(".html") and name[:-5].rstrip("0123456789") in CONTROLLERS:
                 word = name[:-5][-2:]
-                for fid, text in page.evaluate("() => [...document.querySelectorAll('pre.code')].map(e => [e.dataset.file, e.textContent])"):
+                for fid, text in page.evaluate(
+                    "() => [...document.querySelectorAll('pre.code')].map(e => [e.dataset.file, e.textContent])"
+                ):
                     fname = fid[::-1].replace("-", ".", 1)[::-1]
                     assert text == (GENERATED / f"int{word}" / fname).read_text(), f"{name}: {fname} differs from generated/"
                 titles = page.evaluate("() => [...document.querySelectorAll('a.coef')].map(a => a.title)")

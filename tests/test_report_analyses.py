@@ -9,6 +9,7 @@ import re
 from pathlib import Path
 
 import pytest
+
 from ctrlgen.cli import main
 
 GENERATED = Path(__file__).resolve().parent.parent / "generated"
@@ -47,16 +48,51 @@ def site(tmp_path_factory):
     (d / "tiny.toml").write_text(CAMPAIGN)
     (d / "short.toml").write_text(SHORT)
     assert main(["campaign", str(d / "tiny.toml"), "--out", str(d / "camp"), "--jobs", "1", "--quiet"]) == 0
-    eva = {"tool": "frama-c eva", "generated": _digest(), "ok": True, "rows": [
-        {"controller": "pid16", "word": 16, "machdep": "x86_16", "alarms": 0, "reached": 70, "statements": 70, "broken_copies": {"shift": 1}},
-        {"controller": "pi32", "word": 32, "machdep": "x86_32", "alarms": 2, "reached": 40, "statements": 41, "broken_copies": {"shift": 0}},
-    ]}
+    eva = {
+        "tool": "frama-c eva",
+        "generated": _digest(),
+        "ok": True,
+        "rows": [
+            {
+                "controller": "pid16",
+                "word": 16,
+                "machdep": "x86_16",
+                "alarms": 0,
+                "reached": 70,
+                "statements": 70,
+                "broken_copies": {"shift": 1},
+            },
+            {
+                "controller": "pi32",
+                "word": 32,
+                "machdep": "x86_32",
+                "alarms": 2,
+                "reached": 40,
+                "statements": 41,
+                "broken_copies": {"shift": 0},
+            },
+        ],
+    }
     (d / "eva.json").write_text(json.dumps(eva))
     stale = {**eva, "generated": "0" * 64}
     (d / "misra.json").write_text(json.dumps(stale))
     out = d / "site"
-    assert main(["report", "--out", str(out), "--eva-json", str(d / "eva.json"), "--misra-json", str(d / "misra.json"),
-                 "--campaign", str(d / "camp")]) == 0
+    assert (
+        main(
+            [
+                "report",
+                "--out",
+                str(out),
+                "--eva-json",
+                str(d / "eva.json"),
+                "--misra-json",
+                str(d / "misra.json"),
+                "--campaign",
+                str(d / "camp"),
+            ]
+        )
+        == 0
+    )
     return d, out
 
 
@@ -65,7 +101,7 @@ def site(tmp_path_factory):
 def test_eva_rows_appear_for_their_controllers(site):
     _d, out = site
     pid16 = (out / "pid16.html").read_text()
-    assert "<h3>Frama-C Eva</h3>" in pid16 and "<td class=\"l\">x86_16</td><td class=\"\">0</td><td class=\"\">70/70</td>" in pid16
+    assert "<h3>Frama-C Eva</h3>" in pid16 and '<td class="l">x86_16</td><td class="">0</td><td class="">70/70</td>' in pid16
     assert "shift MISSED (0)" in (out / "pi32.html").read_text()
     assert "Eva" not in (out / "zoh_lqg32.html").read_text().split('<h2 id="code">')[0]
     index = (out / "index.html").read_text()
@@ -80,7 +116,9 @@ def test_eva_rows_appear_for_their_controllers(site):
 def test_results_about_another_tree_are_stale_not_evidence(site):
     d, out = site
     index = (out / "index.html").read_text()
-    assert f"MISRA results {d / 'misra.json'} are about another tree (its manifest digest differs): not shown as evidence" in index
+    assert (
+        f"MISRA results {d / 'misra.json'} are about another tree (its manifest digest differs): not shown as evidence" in index
+    )
     assert "MISRA required" not in index
 
 

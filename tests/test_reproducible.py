@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
+
 from ctrlgen import exact
 from ctrlgen.codegen.generate import generate_files
 from ctrlgen.config import Config

@@ -3,6 +3,7 @@ the stability region in (k, m2), float beside fixed point."""
 
 import numpy as np
 import pytest
+
 from ctrlgen.fixed.linear import loop_model
 from ctrlgen.realization.program import realize
 from ctrlgen.sil.batch import LoopRadius

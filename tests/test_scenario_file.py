@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.config import Config
 from ctrlgen.errors import ConfigError

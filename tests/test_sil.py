@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all

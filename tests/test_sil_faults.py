@@ -9,6 +9,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
+
 from ctrlgen.cli import main
 from ctrlgen.sil.build import BuildError, build, sweep_stale_folders
 from ctrlgen.sil.child import time_limit
@@ -22,7 +23,7 @@ FAULTS = {
     # an address in kernel space: a null page can be mapped (some sandboxes), this one never is
     "bad_pointer": ("", "int *volatile p = (int *)(UINTPTR_MAX - 65535u);\n        *p = 1;", "crashed (SIGSEGV)"),
     "exit": ("#include <stdlib.h>\n", "exit(0);", "exited (status 0)"),
-    "printf": ("#include <stdio.h>\n", "printf(\"step\\n\");", "bytes to stdout"),
+    "printf": ("#include <stdio.h>\n", 'printf("step\\n");', "bytes to stdout"),
 }
 
 

@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+
 from ctrlgen.config import Config
 from ctrlgen.design.designs import design_all
 from ctrlgen.sil.loop import run_loop
@@ -7,7 +9,6 @@ from ctrlgen.sil.lti import Propagator
 from ctrlgen.sil.metrics import scenario_metrics
 from ctrlgen.sil.scenario import THESIS, Scenario
 from ctrlgen.sil.simulate import simulate_all, simulate_float
-from scipy.integrate import solve_ivp
 
 
 def test_propagator_is_exact_for_a_ramp(nominal):

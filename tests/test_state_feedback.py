@@ -1,11 +1,12 @@
 import control
 import numpy as np
 import pytest
+from scipy.linalg import expm
+
 from ctrlgen.config import LQGConfig, PFOHConfig, PlantConfig
 from ctrlgen.design.pfoh_lqg import design_pfoh_lqg
 from ctrlgen.design.plant import two_mass_plant
 from ctrlgen.design.zoh_lqg import design_zoh_lqg
-from scipy.linalg import expm
 
 H = 0.0274
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from ctrlgen.fixed.arith import Format
 from ctrlgen.sil.steady import InputQuantizer, deviation, steady_state
 

@@ -15,6 +15,7 @@ import re
 import shutil
 
 import pytest
+
 from ctrlgen.codegen.render import cint, prefix_for
 from ctrlgen.codegen.trace import INT_CONST, int_value
 from ctrlgen.design.designs import CONTROLLERS

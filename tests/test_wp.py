@@ -7,6 +7,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+
 from ctrlgen.codegen.acsl import FACTS, Fact
 from ctrlgen.sil import wp
 from ctrlgen.sil.wp_axioms import cases, check, smt_query

@@ -45,9 +45,16 @@ FACTS = (
     Fact("u32_neg", ("x",), "x < 0 ==> (uint32_t)x == (4294967296 - ((-x) % 4294967296)) % 4294967296", (32, 64)),
     Fact("u64_neg", ("x",), "-9223372036854775808 <= x < 0 ==> (uint64_t)x == x + 18446744073709551616", (64,)),
     Fact("s32_u32", ("x",), "2147483648 <= x < 4294967296 ==> (int32_t)x == x - 4294967296", (32,)),
-    Fact("lxor_31", ("x",), "0 <= x < 4294967296 ==> (x ^ 2147483648) == (x < 2147483648 ? x + 2147483648 : x - 2147483648)", (32,)),
+    Fact(
+        "lxor_31", ("x",), "0 <= x < 4294967296 ==> (x ^ 2147483648) == (x < 2147483648 ? x + 2147483648 : x - 2147483648)", (32,)
+    ),
     Fact("land_mask", ("x", "n"), "0 <= x && 0 <= n ==> (x & ((1 << n) - 1)) == x % (1 << n)", (16, 32, 64)),
-    Fact("lxor_top", ("x", "n"), "0 <= n && 0 <= x < (1 << (n + 1)) ==> (x ^ (1 << n)) == (x < (1 << n) ? x + (1 << n) : x - (1 << n))", (16, 32)),
+    Fact(
+        "lxor_top",
+        ("x", "n"),
+        "0 <= n && 0 <= x < (1 << (n + 1)) ==> (x ^ (1 << n)) == (x < (1 << n) ? x + (1 << n) : x - (1 << n))",
+        (16, 32),
+    ),
     Fact("lor_low", ("a", "b", "k"), "0 <= k && 0 <= a && 0 <= b < (1 << k) && a % (1 << k) == 0 ==> (a | b) == a + b", (32, 64)),
     Fact("u32_window", ("a", "m"), "0 <= a < 4294967296 ==> (uint32_t)(a + 4294967296 * m) == a", (32, 64)),
 )
@@ -63,20 +70,31 @@ def constant_facts(helper: str, values: tuple[int, ...]) -> list[Fact]:
         k, s = values
         return [
             Fact(f"lsl_{k}", ("x",), f"(x << {k}) == x * {1 << k}", (32,)),
-            Fact(f"lor_low_{k}_{s - 1}", ("a",), f"0 <= a && a % {1 << k} == 0 ==> (a | {1 << (s - 1)}) == a + {1 << (s - 1)}", (32,)),
+            Fact(
+                f"lor_low_{k}_{s - 1}",
+                ("a",),
+                f"0 <= a && a % {1 << k} == 0 ==> (a | {1 << (s - 1)}) == a + {1 << (s - 1)}",
+                (32,),
+            ),
         ]
     if helper in ("ctrlgen_res_half_i32", "ctrlgen_res_i32", "ctrlgen_res_i16"):
         (s,) = values
         facts = [Fact(f"land_low_{s}", ("x",), f"0 <= x ==> (x & {(1 << s) - 1}) == x % {1 << s}", (32,))]
         if helper != "ctrlgen_res_half_i32":  # the flip of bit s-1
             h = 1 << (s - 1)
-            facts.append(Fact(f"lxor_top_{s - 1}", ("x",), f"0 <= x < {1 << s} ==> (x ^ {h}) == (x < {h} ? x + {h} : x - {h})", (32,)))
+            facts.append(
+                Fact(f"lxor_top_{s - 1}", ("x",), f"0 <= x < {1 << s} ==> (x ^ {h}) == (x < {h} ? x + {h} : x - {h})", (32,))
+            )
         return facts
     return []
 
+
 LOGIC = (
     ("floor(x / 2^n)", "logic integer fdiv(integer x, integer n) = x >= 0 ? x / (1 << n) : -1 - ((-1 - x) / (1 << n));"),
-    ("floor((x + 2^(n-1)) / 2^n): one rounding, halves up", "logic integer rnd(integer x, integer n) = fdiv(x + (1 << (n - 1)), n);"),
+    (
+        "floor((x + 2^(n-1)) / 2^n): one rounding, halves up",
+        "logic integer rnd(integer x, integer n) = fdiv(x + (1 << (n - 1)), n);",
+    ),
     ("x limited to [lo, hi]", "logic integer clamp(integer x, integer lo, integer hi) = x < lo ? lo : (x > hi ? hi : x);"),
     ("saturation to int32", "logic integer sat32(integer x) = clamp(x, -2147483648, 2147483647);"),
     ("saturation to int16", "logic integer sat16(integer x) = clamp(x, -32768, 32767);"),
@@ -179,7 +197,10 @@ def copy_lemmas(plan: Plan, prefix: str) -> list[str]:
     limits = limited_copies(plan)
     shifts = sorted({pa.shift for pa in plan.assigns if _limited_copy(pa, limits, plan.word) is not None})
     w = plan.word
-    return [f"/*@ lemma {prefix}_copy_{s}: \\forall integer x; {-(1 << (w - 1))} <= x <= {(1 << (w - 1)) - 1} ==> x == sat{w}(fdiv({1 << s} * x + {1 << (s - 1)}, {s})); */" for s in shifts]
+    return [
+        f"/*@ lemma {prefix}_copy_{s}: \\forall integer x; {-(1 << (w - 1))} <= x <= {(1 << (w - 1)) - 1} ==> x == sat{w}(fdiv({1 << s} * x + {1 << (s - 1)}, {s})); */"
+        for s in shifts
+    ]
 
 
 def _exact_copy(pa) -> bool:
@@ -247,7 +268,12 @@ def track_contract(plan: Plan) -> list[str]:
     def ref(v: str) -> str:
         return f"\\old(in->{v})" if v in inputs else "u_applied" if v == U0 else v
 
-    return ["requires \\valid(st) && \\valid_read(in);", "requires \\separated(st, in);", "assigns *st;", *init_at_clauses(plan, ref)]
+    return [
+        "requires \\valid(st) && \\valid_read(in);",
+        "requires \\separated(st, in);",
+        "assigns *st;",
+        *init_at_clauses(plan, ref),
+    ]
 
 
 def ramp_contract(plan: Plan, updates: int) -> list[str]:
@@ -270,7 +296,12 @@ def comment(clauses: list[str]) -> str:
 
 def contracts(plan: Plan) -> dict[str, str]:
     """The context key ``acsl`` of :func:`ctrlgen.codegen.render.context`: each function's contract."""
-    out = {"step": comment(step_contract(plan)), "reset": comment(reset_contract(plan)), "init_at": comment(init_at_contract(plan)), "track": comment(track_contract(plan))}
+    out = {
+        "step": comment(step_contract(plan)),
+        "reset": comment(reset_contract(plan)),
+        "init_at": comment(init_at_contract(plan)),
+        "track": comment(track_contract(plan)),
+    }
     if plan.spec.ramp:
         out["ramp"] = comment(ramp_contract(plan, plan.spec.dac_updates))
     return out

@@ -163,7 +163,9 @@ def diff_trees(reference: dict[str, str], other: Path, design=None, plans: dict 
         if text == ref:
             continue
         a, b = ref.split("\n"), text.split("\n")
-        fd = FileDiff(rel, "changed", list(difflib.unified_diff(a, b, f"(this config)/{rel}", f"{label or other}/{rel}", n=1, lineterm="")))
+        fd = FileDiff(
+            rel, "changed", list(difflib.unified_diff(a, b, f"(this config)/{rel}", f"{label or other}/{rel}", n=1, lineterm=""))
+        )
         stem = Path(rel).stem
         fd.integers = _integer_changes(rel, a, b, plans.get(stem))
         fa, fb = _formats(ref), _formats(text)

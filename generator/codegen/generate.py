@@ -94,7 +94,9 @@ def generate_files(
                 "folder": folder,
                 "plan_sha256": plan_digest(plan),
                 "error_bound_u": float(f"{plan.error_bound['u']:.4g}"),
-                "error_bound_y2" if plan.tracked == "y2" else f"error_bound_{plan.tracked}": float(f"{plan.error_bound[plan.tracked]:.4g}"),
+                "error_bound_y2" if plan.tracked == "y2" else f"error_bound_{plan.tracked}": float(
+                    f"{plan.error_bound[plan.tracked]:.4g}"
+                ),
             }
         for fname, text in render_build_files(folder, prefixes).items():
             files[f"{folder}/{fname}"] = text

@@ -103,7 +103,9 @@ def listed_hashes(folder: Path, name: str = MANIFEST) -> dict[str, str] | None:
 _KIND = {"link": "a symbolic link", "dir": "a folder", "other": "not a regular file"}
 
 
-def foreign_entries(folder: Path, allow_part: bool = False, listed: dict[str, str] | None = None, own: tuple[str, ...] = ()) -> list[str]:
+def foreign_entries(
+    folder: Path, allow_part: bool = False, listed: dict[str, str] | None = None, own: tuple[str, ...] = ()
+) -> list[str]:
     """Entries of ``folder`` that are not ctrlgen's, each as 'path (why)'. ``allow_part``
     accepts the part file of an interrupted write (inside ctrlgen's own new tree). ``listed``:
     the files ctrlgen wrote with their sha256 (default: its manifest.json's; a hash of None
@@ -127,7 +129,9 @@ def foreign_entries(folder: Path, allow_part: bool = False, listed: dict[str, st
         if kind == "dir":
             problems.append(f"{rel} (a folder ctrlgen did not write)")
         elif kind == "file":
-            problems.append(f"{rel} (not written by ctrlgen: " + ("not in its manifest)" if listed or own else "no ctrlgen manifest)"))
+            problems.append(
+                f"{rel} (not written by ctrlgen: " + ("not in its manifest)" if listed or own else "no ctrlgen manifest)")
+            )
         else:
             problems.append(f"{rel} ({_KIND[kind]})")
     return _drop_nested(problems)
@@ -137,7 +141,9 @@ def refuse_foreign(flag: str, out: Path, problems: list[str]) -> None:
     """ConfigError naming the first entry of ``out`` that is not ctrlgen's to replace."""
     if problems:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise ConfigError(f"{flag} {out}: {problems[0]}{more}; ctrlgen replaces only what it wrote: move it away or choose another folder")
+        raise ConfigError(
+            f"{flag} {out}: {problems[0]}{more}; ctrlgen replaces only what it wrote: move it away or choose another folder"
+        )
 
 
 def check_folder(flag: str, out: Path) -> None:
@@ -244,7 +250,9 @@ def recover(out: Path) -> None:
         try:
             _remove_ours(p)
         except OSError as exc:
-            raise ConfigError(f"--out {out}: cannot remove {p}, left by an interrupted ctrlgen generate: {exc.strerror}") from None
+            raise ConfigError(
+                f"--out {out}: cannot remove {p}, left by an interrupted ctrlgen generate: {exc.strerror}"
+            ) from None
 
 
 def check_replaceable(out: Path, flag: str = "--out") -> None:
@@ -297,4 +305,6 @@ def write_tree(files: dict[str, str | bytes], out: Path, flag: str = "--out") ->
             try:
                 _remove_ours(old)
             except OSError as exc:
-                raise ConfigError(f"--out {out}: written, but the previous tree in {old} could not be removed: {exc.strerror}") from None
+                raise ConfigError(
+                    f"--out {out}: written, but the previous tree in {old} could not be removed: {exc.strerror}"
+                ) from None

@@ -79,7 +79,9 @@ def _residue(pa, word: int, operand, prog) -> dict | None:
     if not pa.residue:
         return None
     if pa.clamp is not None or pa.offset or not 1 <= pa.shift <= word - 1:
-        raise ValueError(f"{pa.target}: rounding-error feedback needs an unlimited target without offset and a shift of 1..{word - 1}")
+        raise ValueError(
+            f"{pa.target}: rounding-error feedback needs an unlimited target without offset and a shift of 1..{word - 1}"
+        )
     return {"operand": operand(pa.residue), "next": prog.next_of(pa.residue)}
 
 
@@ -123,7 +125,12 @@ def context(plan: Plan) -> dict[str, Any]:
             "desc": prog.describe.get(v.removesuffix("_next"), ""),
         }
 
-    coarse = {t.source.removesuffix(" (coarse part)"): t.ideal for pa in plan.assigns for t in pa.terms if t.source.endswith(" (coarse part)")}
+    coarse = {
+        t.source.removesuffix(" (coarse part)"): t.ideal
+        for pa in plan.assigns
+        for t in pa.terms
+        if t.source.endswith(" (coarse part)")
+    }
 
     def term(t) -> dict[str, Any]:
         # [io]: the integer also carries the ratio of the converters' scales (counts per unit)
@@ -131,7 +138,11 @@ def context(plan: Plan) -> dict[str, Any]:
         base = t.source.removesuffix(" (fine part)")
         ideal = _ideal(t.ideal, coarse[base] + t.ideal if base != t.source and base in coarse else None)
         power = f"2^-{t.frac}" if t.frac >= 0 else f"2^{-t.frac}"
-        return {"coef": t.coef, "operand": operand(t.var), "comment": f"{t.source} = {_r(t.real)} ({power}{ratio}; ideal {ideal})"}
+        return {
+            "coef": t.coef,
+            "operand": operand(t.var),
+            "comment": f"{t.source} = {_r(t.real)} ({power}{ratio}; ideal {ideal})",
+        }
 
     limits = limited_copies(plan)
     assigns = []
@@ -157,7 +168,11 @@ def context(plan: Plan) -> dict[str, Any]:
                 "offset": pa.offset,
                 "acc_frac": pa.acc_frac,
                 "clamp": list(pa.clamp) if pa.clamp else None,
-                "clamp_comment": (f"the DAC's codes [{pa.clamp[0]}, {pa.clamp[1]}]" if pa.target in raw else f"[{_r(plan.bounds.u_min)}, {_r(plan.bounds.u_max)}] in {tf.q}")
+                "clamp_comment": (
+                    f"the DAC's codes [{pa.clamp[0]}, {pa.clamp[1]}]"
+                    if pa.target in raw
+                    else f"[{_r(plan.bounds.u_min)}, {_r(plan.bounds.u_max)}] in {tf.q}"
+                )
                 if pa.clamp
                 else "",
                 "acc_bits": _g(math.log2(pa.acc_bound), 4),
@@ -247,7 +262,9 @@ def _reads(a: dict[str, Any]) -> set[str]:
     return out
 
 
-def _commit_early(assigns: list[dict[str, Any]], commits: list[dict[str, str]], outputs: list[dict[str, Any]]) -> list[dict[str, str]]:
+def _commit_early(
+    assigns: list[dict[str, Any]], commits: list[dict[str, str]], outputs: list[dict[str, Any]]
+) -> list[dict[str, str]]:
     """Store each state into ``st`` right after the assignment that computes its next value
     where no later assignment and no output reads the old value (each assignment's ``commit``):
     the next value then need not be kept in a register or spilled until the end of the step.
@@ -363,13 +380,25 @@ def _io_context(plan: Plan) -> dict[str, Any] | None:
         f = plan.formats[r.var]
         if r.var in prog.inputs:
             k = f.frac
-            entry.append({"name": r.var, "lo": cint(r.words[0], w), "hi": cint(r.words[1], w), "mul": cint(1 << k, w) if k else None, "k": k})
+            entry.append(
+                {
+                    "name": r.var,
+                    "lo": cint(r.words[0], w),
+                    "hi": cint(r.words[1], w),
+                    "mul": cint(1 << k, w) if k else None,
+                    "k": k,
+                }
+            )
             zero = _g(f.zero * 2.0**-f.frac)
-            lines.append(f"in.{r.var}: ADC counts {r.words[0]}..{r.words[1]}, {_g(r.scale, 10)} counts per m, count {zero} = 0 m (clamped to those counts, then exactly x 2^{k})")
+            lines.append(
+                f"in.{r.var}: ADC counts {r.words[0]}..{r.words[1]}, {_g(r.scale, 10)} counts per m, count {zero} = 0 m (clamped to those counts, then exactly x 2^{k})"
+            )
         else:
             field = next(fl for fl, v in prog.outputs if v == r.var)
             span = f"DAC codes {r.words[0]}..{r.words[1]}, " if r.words else "DAC codes, "
-            lines.append(f"out.{field}: {span}{_g(r.scale, 10)} codes per unit of u, {field} = (code - {_g(f.zero, 10)}) / {_g(r.scale, 10)}")
+            lines.append(
+                f"out.{field}: {span}{_g(r.scale, 10)} codes per unit of u, {field} = (code - {_g(f.zero, 10)}) / {_g(r.scale, 10)}"
+            )
     return {"entry": entry, "lines": lines}
 
 
@@ -403,11 +432,16 @@ def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
                 "max_real": _g(f.to_real(hi)),
                 "scale": repr(f.scale) if f.raw else repr(math.ldexp(1.0, f.frac)),
                 "zero": (" + " + _r(f.zero)) if f.raw and f.zero else "",
-                "unit": ("counts" if var in prog.inputs else "DAC code" if sig in HELD_U else "DAC codes") if f.raw else SIGNAL_UNITS[sig],
+                "unit": ("counts" if var in prog.inputs else "DAC code" if sig in HELD_U else "DAC codes")
+                if f.raw
+                else SIGNAL_UNITS[sig],
                 "raw": f.raw,
             }
         )
-    body = {"word": w, "signals": [[x["sig"], x["frac"], x["unit"]] + ([x["scale"], x["zero"]] if x["raw"] else []) for x in signals]}
+    body = {
+        "word": w,
+        "signals": [[x["sig"], x["frac"], x["unit"]] + ([x["scale"], x["zero"]] if x["raw"] else []) for x in signals],
+    }
     digest = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:8]
     return {"signals": signals, "digest": f"0x{digest}UL", "wmax": wmax}
 
@@ -417,10 +451,7 @@ def _init_at(plan: Plan) -> dict[str, Any]:
     w = plan.word
     rows = []
     for ia in init_plan(plan):
-        terms = [
-            {"coef": cint(t.coef, w), "var": t.var, "comment": f"{_r(t.real)} (ideal {_ideal(t.ideal)})"}
-            for t in ia.terms
-        ]
+        terms = [{"coef": cint(t.coef, w), "var": t.var, "comment": f"{_r(t.real)} (ideal {_ideal(t.ideal)})"} for t in ia.terms]
         rows.append(
             {
                 "target": ia.target,

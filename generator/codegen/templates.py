@@ -11,6 +11,7 @@ import functools
 from pathlib import Path
 
 import jinja2
+
 from ctrlgen.errors import InstallError
 
 _PACKAGE = Path(__file__).resolve().parent.parent

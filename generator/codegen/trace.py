@@ -10,7 +10,9 @@ _DEF = re.compile(r"^\s*(?:const\s+)?u?int(?:8|16|32|64)_t\s+(\w+)\s*=")
 _SET = re.compile(r"^\s*(\w+)\s*=[^=]")
 # An integer constant as ctrlgen.codegen.render.cint writes it: INT32_C(n), (-INT32_C(n)), or
 # the word's minimum (-INT32_C(n) - 1); read back by int_value.
-INT_CONST = r"(?:\(-INT(?:8|16|32)_C\((?P<min>\d+)\) - 1\)|\(-INT(?:8|16|32)_C\((?P<neg>\d+)\)\)|INT(?:8|16|32)_C\((?P<pos>\d+)\))"
+INT_CONST = (
+    r"(?:\(-INT(?:8|16|32)_C\((?P<min>\d+)\) - 1\)|\(-INT(?:8|16|32)_C\((?P<neg>\d+)\)\)|INT(?:8|16|32)_C\((?P<pos>\d+)\))"
+)
 # INT16_C(c) * v, or CTRLGEN_MUL_I32((int64_t)INT32_C(c), v): the coefficient and its operand
 _COEF = re.compile(INT_CONST + r"(?:\s*(?:\*|,)\s*(?:st->|in->)?(?P<var>\w+))?")
 # a term 2^k v that begins a sum, ctrlgen_pow2_half_i64(v, ku, su): the coefficient is its exponent

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
 from ctrlgen.config import Config
 from ctrlgen.design.pfoh_lqg import PFOHLQGDesign, design_pfoh_lqg
 from ctrlgen.design.pi import PIDesign, design_pi

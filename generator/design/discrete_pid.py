@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.poles import eig_poles
 from ctrlgen.design.sampling import zoh

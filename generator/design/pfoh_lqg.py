@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from ctrlgen.config import LQGConfig, PFOHConfig
 from ctrlgen.design.feedforward import ReferenceModel, reference_model
 from ctrlgen.design.plant import Plant

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from ctrlgen.config import PIConfig
 from ctrlgen.design.discrete_pid import pid_coefficients, sampled_poles
 from ctrlgen.design.plant import Plant

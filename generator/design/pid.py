@@ -14,12 +14,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
+
 from ctrlgen.config import PIDConfig
 from ctrlgen.design.discrete_pid import pid_coefficients, sampled_poles
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.poles import peak_gain, poly_poles
 from ctrlgen.errors import DesignError
-from scipy.optimize import brentq
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from ctrlgen.config import PlantConfig
 from ctrlgen.errors import DesignError
 from ctrlgen.exact import charpoly, matrix_power, mm, polyroots

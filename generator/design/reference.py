@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from ctrlgen.design.discrete_pid import PIDCoefficients, pid_coefficients
 from ctrlgen.design.pfoh_lqg import PFOHLQGDesign
 from ctrlgen.design.pi import PIDesign

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from ctrlgen.errors import DesignError
 from ctrlgen.exact import dare, inv, mm, solve
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
 from ctrlgen.config import Config, PIConfig, PIDConfig
 from ctrlgen.design.designs import Design, design_all
 from ctrlgen.design.pi import design_pi

@@ -10,6 +10,7 @@ even if it also left the word). Semantics: :mod:`ctrlgen.fixed.arith`.
 from __future__ import annotations
 
 import numpy as np
+
 from ctrlgen.fixed.arith import Format, raw_count, saturate
 from ctrlgen.fixed.plan import Plan
 

@@ -14,6 +14,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
+
 from ctrlgen.config import SignalsConfig
 from ctrlgen.fixed.arith import Format
 from ctrlgen.fixed.l1 import l1_gains

@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+
 from ctrlgen.errors import PlanError
 from ctrlgen.exact import lstsq_sym, mm
 from ctrlgen.fixed.arith import saturate

@@ -79,10 +79,18 @@ class Selection:
         return f"the most accurate candidate ({req})"
 
     def to_json(self) -> dict[str, Any]:
-        return {"rule": self.rule, "max_error_y": self.max_error_y, "bound": self.bound, "fallback": self.fallback, "text": self.text()}
+        return {
+            "rule": self.rule,
+            "max_error_y": self.max_error_y,
+            "bound": self.bound,
+            "fallback": self.fallback,
+            "text": self.text(),
+        }
 
 
-def select(rows: list[dict[str, Any]], max_error_y: float, forced: bool = False, tracked: str = "y2") -> tuple[dict[str, Any], Selection]:
+def select(
+    rows: list[dict[str, Any]], max_error_y: float, forced: bool = False, tracked: str = "y2"
+) -> tuple[dict[str, Any], Selection]:
     """The candidate row to ship and the rule that picked it. With ``max_error_y`` > 0, the
     cheapest (:func:`_cheapest`) candidate that is not proven to have an offset and whose
     bound on the tracked output is at most ``max_error_y``: accuracy the application does

@@ -21,7 +21,9 @@ def raw_formats(p: Program, arith: Arith, label: str) -> dict[str, Format]:
             raise PlanError(f"plan {label}: {key}: the converter's words {w.words[0]}..{w.words[1]} do not fit {arith.ctype}")
         if w.words is not None and w.limits is None:  # an ADC word, shifted left to span the word
             k = arith.word - 1 - max(w.words[1].bit_length(), (-w.words[0] - 1).bit_length())
-            out[w.var] = Format(word=arith.word, frac=k, scale=w.scale, zero=w.zero * 2**k, span=max(-w.words[0], w.words[1]) << k)
+            out[w.var] = Format(
+                word=arith.word, frac=k, scale=w.scale, zero=w.zero * 2**k, span=max(-w.words[0], w.words[1]) << k
+            )
         else:
             out[w.var] = Format(word=arith.word, frac=0, scale=w.scale, zero=w.zero)
     return out
@@ -33,7 +35,9 @@ def raw_limits(p: Program, assigns: tuple[PlannedAssign, ...]) -> tuple[PlannedA
     return tuple(replace(a, clamp=limits[a.target]) if a.target in limits else a for a in assigns)
 
 
-def check_raw_ranges(p: Program, formats: dict[str, Format], guaranteed: dict[str, float], bounds: dict[str, float], assigns, label: str) -> None:
+def check_raw_ranges(
+    p: Program, formats: dict[str, Format], guaranteed: dict[str, float], bounds: dict[str, float], assigns, label: str
+) -> None:
     """The converter words inside the converters' ranges: the ADC counts of the declared
     signals, and the DAC codes of u's limits, computed with the plan's integers (so the code
     clamp never engages)."""
@@ -45,7 +49,9 @@ def check_raw_ranges(p: Program, formats: dict[str, Format], guaranteed: dict[st
         if w.limits is None:
             reach = guaranteed[w.var] * w.scale
             if w.zero + reach > hi or w.zero - reach < lo:
-                raise PlanError(f"plan {label}: {w.key}: {w.var} reaches +/-{guaranteed[w.var]:.4g} (+/-{reach:.0f} counts), beyond the converter's {lo}..{hi}")
+                raise PlanError(
+                    f"plan {label}: {w.key}: {w.var} reaches +/-{guaranteed[w.var]:.4g} (+/-{reach:.0f} counts), beyond the converter's {lo}..{hi}"
+                )
             continue
         a = by_target[w.var]
         (t,) = a.terms

@@ -19,8 +19,9 @@ bound of the infinite sum.
 from __future__ import annotations
 
 import numpy as np
-from ctrlgen.errors import PlanError
 from scipy.linalg import cholesky, solve_discrete_lyapunov
+
+from ctrlgen.errors import PlanError
 
 SAFETY = 1.0 + 1e-9
 SAFETY_ABS = 1e-11

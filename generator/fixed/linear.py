@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.realization.program import Program

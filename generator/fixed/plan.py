@@ -35,6 +35,7 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
+
 from ctrlgen.config import SignalsConfig
 from ctrlgen.errors import PlanError, numeric_stage
 from ctrlgen.fixed.arith import Arith, Format, arith_for
@@ -242,7 +243,15 @@ def bounds_with(plan: Plan, assigns: tuple[PlannedAssign, ...]) -> tuple[ErrorBo
         return None
     ideal = loop_model(p, plant)
     G = l1_gains(q.A, q.B, q.C, q.D)
-    return error_bounds(q, ideal, G, error_weights(p, q, plan.formats, assigns), signal_weights(ideal, plan.bounds), plan.u_var, plant_outputs(plant))
+    return error_bounds(
+        q,
+        ideal,
+        G,
+        error_weights(p, q, plan.formats, assigns),
+        signal_weights(ideal, plan.bounds),
+        plan.u_var,
+        plant_outputs(plant),
+    )
 
 
 def _plan_program(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan:
@@ -334,7 +343,10 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
         if not grown:
             break
     else:
-        worst = max((v for v in p.variables if v not in limited | residue_vars | set(raw)), key=lambda v: guaranteed[v] / formats[v].max_real)
+        worst = max(
+            (v for v in p.variables if v not in limited | residue_vars | set(raw)),
+            key=lambda v: guaranteed[v] / formats[v].max_real,
+        )
         raise PlanError(
             f"plan {label}: {worst} cannot fit its word: its proven range grows with its own rounding "
             f"({guaranteed[worst]:.4g} at {formats[worst].q})"
@@ -348,13 +360,17 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
     except PlanError as exc:
         raise PlanError(f"plan {label}: {exc}") from None
     notes = [] if linear_guarantee else [_limits_note(s, max(guaranteed[c] for c in clamped), regime)]
-    notes += [f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped" for a in assigns for t in a.dropped]
+    notes += [
+        f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped" for a in assigns for t in a.dropped
+    ]
     notes += lost
     # (listed where the authority range exceeds the declared one; a variable that only shares
     # the format of one that does, like r with y, is not)
     declared = {v: max(guaranteed[v], regime.get(v, 0.0)) for v in effort}
     authority = {
-        v: (auth[v], max(0, formats[v].int_bits - int_bits_for(declared[v], margin, arith))) for v in sorted(effort) if auth[v] > declared[v]
+        v: (auth[v], max(0, formats[v].int_bits - int_bits_for(declared[v], margin, arith)))
+        for v in sorted(effort)
+        if auth[v] > declared[v]
     }
     tracked = f"y{d.plant.tracked + 1}"
     offset = _offset_proof(p, assigns, qmodel) if rest_model else None
@@ -405,7 +421,11 @@ def _check_stable(p: Program, qmodel: LoopModel, ideal_range: dict[str, float], 
         return
     top = max(ideal_range[v] for v in p.variables)
     idle = sorted(v for v in p.states if ideal_range[v] < 1e-6 * top)
-    hint = f"; not excited by the declared signals (range ~0): {', '.join(idle)}; declare signals.d_max or signals.n_max > 0" if idle else ""
+    hint = (
+        f"; not excited by the declared signals (range ~0): {', '.join(idle)}; declare signals.d_max or signals.n_max > 0"
+        if idle
+        else ""
+    )
     raise PlanError(f"plan {label}: the quantized closed loop is unstable (largest |z| = {radius:.12f}){hint}")
 
 
@@ -417,7 +437,9 @@ def _limits_note(s: SignalsConfig, worst_u: float, regime: dict[str, float]) -> 
     )
 
 
-def _plan_assigns(p: Program, formats: dict[str, Format], arith: Arith, res_formats: dict[str, Format], label: str) -> tuple[PlannedAssign, ...]:
+def _plan_assigns(
+    p: Program, formats: dict[str, Format], arith: Arith, res_formats: dict[str, Format], label: str
+) -> tuple[PlannedAssign, ...]:
     """Every assignment planned with ``formats``. A residue is a word on its assignment's
     accumulator binary point; where other assignments read it (the low word of an extended
     state) its format enters theirs, so the assignments are planned again until the residue
@@ -533,9 +555,7 @@ def _feedback_targets(d: ControllerSpec, plan: Plan) -> tuple[str, ...]:
     offset = {t: abs(float(dc[m0.inp(f"e_{t}")])) * 0.5 * plan.formats[t].lsb for t in eligible}
     tiny = 1e-3 * plan.error_bound["y2"]
     return tuple(
-        t
-        for t in eligible
-        if float(scale @ G1[:, m1.inp(f"e_{t}")]) < float(scale @ G0[:, m0.inp(f"e_{t}")]) or offset[t] > tiny
+        t for t in eligible if float(scale @ G1[:, m1.inp(f"e_{t}")]) < float(scale @ G0[:, m0.inp(f"e_{t}")]) or offset[t] > tiny
     )
 
 
@@ -585,7 +605,9 @@ def _fine_plan(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> Plan
     for _ in range(4):
         if not drop:
             return base
-        coarse = {a.target: coarse_parts(a, pa, p.rest, drop[a.target]) for a, pa in zip(p.assigns, base.assigns) if a.target in drop}
+        coarse = {
+            a.target: coarse_parts(a, pa, p.rest, drop[a.target]) for a, pa in zip(p.assigns, base.assigns) if a.target in drop
+        }
         q = p.with_fine_parts(coarse)
         try:
             plan = _plan_program(d, replace(q, rest=rest_vectors(q)), arith, margin)
@@ -678,7 +700,9 @@ def make_plan(
         raise PlanError(f"plan {controller}: {exc}") from None
     available = realized.realizations
     if realization is not None and realization not in available:
-        raise PlanError(f"plan {controller}: realization {realization!r} needs the two-mass plant's rest model (available: {', '.join(available)})")
+        raise PlanError(
+            f"plan {controller}: realization {realization!r} needs the two-mass plant's rest model (available: {', '.join(available)})"
+        )
     names = available if realization is None else (realization,)
     plans: dict[str, Plan] = {}
     errors: dict[str, str] = {}
@@ -700,5 +724,3 @@ def make_plan(
     row, selection = select(planned, max_error_y, forced=realization is not None, tracked=tracked)
     rows = tuple(planned) + tuple({"realization": n, "error": e} for n, e in errors.items())
     return replace(plans[row["realization"]], candidates=rows, selection=selection)
-
-

@@ -39,8 +39,7 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
     worst = min(plan.assigns, key=plan.acc_headroom_bits)
     out += [
         "",
-        f"accumulator headroom: at least {plan.acc_headroom_bits(worst):.2f} bits ({worst.target}), "
-        f"for any values of the words",
+        f"accumulator headroom: at least {plan.acc_headroom_bits(worst):.2f} bits ({worst.target}), for any values of the words",
         f"error bound |fixed - float, same coefficients|: u {plan.error_bound['u']:.4g} ({plan.error_bound['u'] / u_lsb:.1f} LSB of u), "
         + ", ".join(f"{y} {v:.4g}" for y, v in plan.error_bound.items() if y != "u"),
         _sources_line(plan),

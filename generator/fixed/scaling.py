@@ -172,12 +172,20 @@ def _rest_exact(terms: list[PlannedTerm], target: str, rest: tuple[tuple[tuple[s
             continue
         p = max(cands, key=lambda i: abs(terms[i].ideal))
         rest_sum = Fraction(rho[target]) - sum(
-            (Fraction(terms[i].coef, 1 << terms[i].frac) if terms[i].frac >= 0 else Fraction(terms[i].coef * (1 << -terms[i].frac)))
+            (
+                Fraction(terms[i].coef, 1 << terms[i].frac)
+                if terms[i].frac >= 0
+                else Fraction(terms[i].coef * (1 << -terms[i].frac))
+            )
             * rho[terms[i].var]
             for i in live
             if i != p
         )
-        need = rest_sum * rho[terms[p].var] * (Fraction(1 << terms[p].frac) if terms[p].frac >= 0 else Fraction(1, 1 << -terms[p].frac))
+        need = (
+            rest_sum
+            * rho[terms[p].var]
+            * (Fraction(1 << terms[p].frac) if terms[p].frac >= 0 else Fraction(1, 1 << -terms[p].frac))
+        )
         if need.denominator != 1:
             continue
         t = terms[p]
@@ -203,7 +211,7 @@ def plan_assign(
     span = [formats[t.var].span or amp for t in a.terms]  # an ADC word is clamped to its converter's words
     if mags:
         F = min(f + math.floor(math.log2(arith.coef_max / c)) for c, f in mags)
-        total = sum(abs(c) * 2.0**-formats[t.var].frac * m for t, c, m in zip(a.terms, coef, span) if t.coef != 0.0)
+        total = sum(abs(c) * 2.0 ** -formats[t.var].frac * m for t, c, m in zip(a.terms, coef, span) if t.coef != 0.0)
         F = min(F, math.floor(math.log2(arith.acc_max / total)))
     else:  # nothing to sum: the target is 0, on its own binary point
         F = ft
@@ -219,7 +227,12 @@ def plan_assign(
         shift = F - ft
         offset, off_err = _offset(terms, formats, formats[a.target].zero, shift, a.target)
         # a residue is a word added to the sum (|residue| <= 2^(shift-1) unless saturated)
-        bound = sum(abs(t.coef) * m for t, m in zip(terms, span)) + (amp if a.residue else 0) + (1 << (shift - 1) if shift > 0 else 0) + abs(offset)
+        bound = (
+            sum(abs(t.coef) * m for t, m in zip(terms, span))
+            + (amp if a.residue else 0)
+            + (1 << (shift - 1) if shift > 0 else 0)
+            + abs(offset)
+        )
         if shift < 0:
             bound <<= -shift
         if all(abs(t.coef) <= arith.coef_max for t in terms) and bound <= arith.acc_max:
@@ -236,7 +249,9 @@ def plan_assign(
         if clamp[0] < -amp or clamp[1] > amp - 1:
             raise PlanError(f"{a.target}: limits {a.clamp} do not fit {formats[a.target].q}")
     if a.residue and (shift <= 0 or shift > arith.word - 1 or clamp is not None):
-        raise FeedbackError(a.target, f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word - 1} bits (here {shift})")
+        raise FeedbackError(
+            a.target, f"{a.target}: rounding-error feedback needs a rounding shift of 1 to {arith.word - 1} bits (here {shift})"
+        )
     exact = exact and off_err == 0.0
     return PlannedAssign(a.target, F, shift, kept, dropped, clamp, bound, exact, a.comment, a.residue, pivots, offset, off_err)
 

@@ -49,7 +49,9 @@ def with_io(p: Program, io, tracked: int, where: str = "io") -> Program:
         code = f"{field}_code"
         held = field in HELD_U
         assigns.append(Assign(code, (Term(1.0, var, "DAC codes per unit"),), comment=f"{code} = {field} as the DAC code"))
-        raw.append(RawWord(code, gain, dzero if held else 0.0, codes if held else None, codes if held else None, f"{where}.dac_bits"))
+        raw.append(
+            RawWord(code, gain, dzero if held else 0.0, codes if held else None, codes if held else None, f"{where}.dac_bits")
+        )
         desc[code] = f"{field} as the DAC code" if held else f"{field} in DAC codes"
         outputs.append((field, code))
         to_code[var] = code

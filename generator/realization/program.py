@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+
 from ctrlgen.design.designs import Design
 from ctrlgen.design.reference import PIDCoefficients
 from ctrlgen.exact import mm
@@ -138,8 +139,7 @@ class Program:
                 if a.target in {self.next_of(s) for s in low}
                 else replace(
                     a,
-                    terms=a.terms
-                    + tuple(Term(t.coef, low[t.var], f"{t.source} (low word)") for t in a.terms if t.var in low),
+                    terms=a.terms + tuple(Term(t.coef, low[t.var], f"{t.source} (low word)") for t in a.terms if t.var in low),
                 )
                 for a in new
             ]
@@ -168,7 +168,9 @@ class Program:
             new.append(Assign(name, fine, comment=f"the parts of {a.target}'s coefficients below their coarse integers"))
             fine_of.append((name, a.target))
             desc[name] = f"fine part of the sum of {a.target}"
-            terms = tuple(replace(t, coef=hi[j], source=f"{t.source} (coarse part)") if j in hi else t for j, t in enumerate(a.terms))
+            terms = tuple(
+                replace(t, coef=hi[j], source=f"{t.source} (coarse part)") if j in hi else t for j, t in enumerate(a.terms)
+            )
             new.append(replace(a, terms=terms + (Term(1.0, name, "1 (fine part)"),)))
         return replace(self, assigns=tuple(new), describe=desc, fine=self.fine + tuple(fine_of))
 
@@ -379,10 +381,15 @@ def _reference_model_assigns(Phi_m: np.ndarray, Gamma_m: np.ndarray, delta: bool
     if delta:
         D = Phi_m - np.eye(4)
         for i in range(4):
-            terms = _terms(*[(D[i, j], xm[j], f"Phi_m[{i}][{j}]" + (" - 1" if i == j else "")) for j in range(4)], (Gamma_m[i, 0], "r", f"Gamma_m[{i}]"))
+            terms = _terms(
+                *[(D[i, j], xm[j], f"Phi_m[{i}][{j}]" + (" - 1" if i == j else "")) for j in range(4)],
+                (Gamma_m[i, 0], "r", f"Gamma_m[{i}]"),
+            )
             out.append(Assign(f"dxm_{i}", terms, comment="dx^m = (Phi_m - I) x^m + Gamma_m r" if i == 0 else ""))
         for i in range(4):
-            out.append(Assign(f"xm_{i}_next", _terms((1.0, xm[i], "1"), (1.0, f"dxm_{i}", "1")), comment="x^m += dx^m" if i == 0 else ""))
+            out.append(
+                Assign(f"xm_{i}_next", _terms((1.0, xm[i], "1"), (1.0, f"dxm_{i}", "1")), comment="x^m += dx^m" if i == 0 else "")
+            )
         return out
     for i in range(4):
         terms = _terms(*[(Phi_m[i, j], xm[j], f"Phi_m[{i}][{j}]") for j in range(4)], (Gamma_m[i, 0], "r", f"Gamma_m[{i}]"))
@@ -424,7 +431,9 @@ def _pfoh_lqg_program(d: Design, limits: tuple[float, float], delta: bool = Fals
         target = f"xp_{i}" if i < 4 else "xi_next"
         part = _terms(*[(pl.Gamma_E[i, j], gin[j], f"Gamma_E[{i}][{j}] ({gname[j]})") for j in small])
         if part:
-            assigns.append(Assign(f"gs_{i}", part, comment="the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4" if i == 0 else ""))
+            assigns.append(
+                Assign(f"gs_{i}", part, comment="the small terms of Gamma_E: u_fb, u_ff, x^m2, x^m4" if i == 0 else "")
+            )
         terms = _terms(
             *[(pl.Phi_E[i, j], zs[j], f"Phi_E[{i}][{j}]") for j in range(5)],
             *[(pl.Gamma_E[i, j], gin[j], f"Gamma_E[{i}][{j}] ({gname[j]})") for j in range(9) if j not in small],
@@ -541,7 +550,9 @@ def realize(d: Design, controller: str, realization: str = "direct") -> Program:
     if realization not in REALIZATIONS:
         raise ValueError(f"unknown realization {realization!r} (known: {', '.join(REALIZATIONS)})")
     if realization not in realizations_for(d, controller):
-        raise ValueError(f"realization {realization!r} needs the two-mass plant's rest model and binary inputs (here: {', '.join(realizations_for(d, controller))})")
+        raise ValueError(
+            f"realization {realization!r} needs the two-mass plant's rest model and binary inputs (here: {', '.join(realizations_for(d, controller))})"
+        )
     entry = d.entry(controller)
     p = KINDS[entry.kind].program(d, entry, realization)
     check_program(p)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
+
 from ctrlgen.realization.program import Program
 
 DIRECTIONS = ("r", "u")

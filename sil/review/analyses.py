@@ -113,11 +113,19 @@ def _wp_row(where: str, i: int, row: Any) -> dict:
 
 
 def load_analyses(
-    manifest_sha: str, eva_json: Path | None = None, misra_json: Path | None = None, campaign: Path | None = None, wp_json: Path | None = None
+    manifest_sha: str,
+    eva_json: Path | None = None,
+    misra_json: Path | None = None,
+    campaign: Path | None = None,
+    wp_json: Path | None = None,
 ) -> Analyses:
     """Read what was given; bad files are refused (ConfigError) before anything is written."""
     a = Analyses()
-    checks = (("Eva", "--eva-json", eva_json, _eva_row), ("MISRA", "--misra-json", misra_json, _misra_row), ("WP", "--wp-json", wp_json, _wp_row))
+    checks = (
+        ("Eva", "--eva-json", eva_json, _eva_row),
+        ("MISRA", "--misra-json", misra_json, _misra_row),
+        ("WP", "--wp-json", wp_json, _wp_row),
+    )
     for tool, flag, path, check in checks:
         if path is None:
             continue
@@ -196,12 +204,20 @@ def index_cell(a: Analyses, prefix: str) -> str:
         parts.append(verdict(alarms == 0, f"Eva 0 alarms ({len(rows)} models)", f"Eva {alarms} alarms"))
     w = a.wp.get(prefix)
     if w:
-        parts.append(verdict(w["proved"] == w["goals"], f"WP {w['proved']}/{w['goals']} goals proved", f"WP {w['proved']}/{w['goals']} goals proved"))
+        parts.append(
+            verdict(
+                w["proved"] == w["goals"],
+                f"WP {w['proved']}/{w['goals']} goals proved",
+                f"WP {w['proved']}/{w['goals']} goals proved",
+            )
+        )
     m = a.misra.get(prefix)
     if m:
         ok = m.get("mandatory", 1) == 0 and m.get("unjustified", 1) == 0
         counts = f"required {m.get('required')}, advisory {m.get('advisory')}"
-        parts.append(verdict(ok, f"MISRA: every finding justified ({counts})", f"MISRA: {m.get('unjustified')} unjustified ({counts})"))
+        parts.append(
+            verdict(ok, f"MISRA: every finding justified ({counts})", f"MISRA: {m.get('unjustified')} unjustified ({counts})")
+        )
     return "<br>".join(parts) or '<span class="muted">not run</span>'
 
 
@@ -218,28 +234,52 @@ def controller_section(a: Analyses, prefix: str, name: str, word: int) -> str:
     out = []
     rows = a.eva.get(prefix, [])
     if rows:
-        body = [[esc(r["machdep"]), str(r["alarms"]), f"{r['reached']}/{r['statements']}",
-                 ", ".join(f"{esc(k)} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in r.get("broken_copies", {}).items())] for r in rows]
-        out.append("<h3>Frama-C Eva</h3><p>Every input and state arbitrary; alarms also for signed downcasts and right shifts of negative values. "
-                   "The broken copies show the analysis can fail.</p>" + table(["machine model", "alarms", "statements reached", "broken copies"], body, left=1))
+        body = [
+            [
+                esc(r["machdep"]),
+                str(r["alarms"]),
+                f"{r['reached']}/{r['statements']}",
+                ", ".join(f"{esc(k)} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in r.get("broken_copies", {}).items()),
+            ]
+            for r in rows
+        ]
+        out.append(
+            "<h3>Frama-C Eva</h3><p>Every input and state arbitrary; alarms also for signed downcasts and right shifts of negative values. "
+            "The broken copies show the analysis can fail.</p>"
+            + table(["machine model", "alarms", "statements reached", "broken copies"], body, left=1)
+        )
     w = a.wp.get(prefix)
     if w:
         out.append(_wp_section(a, w))
     m = a.misra.get(prefix)
     if m:
-        body = [[esc(f["rule"]), esc(f.get("category", "")), str(f.get("count", 1)), esc(f.get("justification", ""))] for f in m.get("findings", [])]
-        out.append(f"<h3>MISRA C:2012 (cppcheck addon)</h3><p>mandatory: {m.get('mandatory')}, required: {m.get('required')}, "
-                   f"advisory: {m.get('advisory')}; without a written justification: {m.get('unjustified')}.</p>"
-                   + (table(["rule", "category", "findings", "justification"], body, left=4) if body else ""))
+        body = [
+            [esc(f["rule"]), esc(f.get("category", "")), str(f.get("count", 1)), esc(f.get("justification", ""))]
+            for f in m.get("findings", [])
+        ]
+        out.append(
+            f"<h3>MISRA C:2012 (cppcheck addon)</h3><p>mandatory: {m.get('mandatory')}, required: {m.get('required')}, "
+            f"advisory: {m.get('advisory')}; without a written justification: {m.get('unjustified')}.</p>"
+            + (table(["rule", "category", "findings", "justification"], body, left=4) if body else "")
+        )
     g = (a.campaign or {}).get("groups", {}).get(name, {}).get(str(word))
     if g:
         crit = sorted(g["pass"])
-        body = [[esc(k), num(100 * g["pass"][k], ".1f") + " %", str(g["fail_count"][k]),
-                 esc(", ".join(w["id"] for w in g["worst"].get(k, [])) or "—")] for k in crit]
-        out.append(f"<h3>Campaign {esc(a.campaign.get('name', ''))}</h3><p>{g['runs']} runs over {a.campaign.get('variants')} plant variants; "
-                   f"replay a run with <code>ctrlgen campaign FILE --replay ID</code>.</p>"
-                   + table(["criterion", "pass", "failing", "worst runs"], body, left=1)
-                   + "".join(f"<p>median {esc(k)}: {num(v, '.4g')}</p>" for k, v in sorted(g.get("median", {}).items())))
+        body = [
+            [
+                esc(k),
+                num(100 * g["pass"][k], ".1f") + " %",
+                str(g["fail_count"][k]),
+                esc(", ".join(w["id"] for w in g["worst"].get(k, [])) or "—"),
+            ]
+            for k in crit
+        ]
+        out.append(
+            f"<h3>Campaign {esc(a.campaign.get('name', ''))}</h3><p>{g['runs']} runs over {a.campaign.get('variants')} plant variants; "
+            f"replay a run with <code>ctrlgen campaign FILE --replay ID</code>.</p>"
+            + table(["criterion", "pass", "failing", "worst runs"], body, left=1)
+            + "".join(f"<p>median {esc(k)}: {num(v, '.4g')}</p>" for k, v in sorted(g.get("median", {}).items()))
+        )
     return ("<h2>Static analysis and campaign</h2>" + "".join(out)) if out else ""
 
 
@@ -247,7 +287,7 @@ def _wp_section(a: Analyses, w: dict) -> str:
     """The WP proof of one controller: goals per function, the helpers it rests on, the broken copies."""
     body = [[esc(fn), f"{p}/{t}"] for fn, (p, t) in w.get("functions", {}).items()]
     helpers = a.wp.get(f"ctrlgen_fixed.h (int{w.get('word')})")
-    rests = (f"The helpers of ctrlgen_fixed.h: {helpers['proved']}/{helpers['goals']} goals proved. " if helpers else "")
+    rests = f"The helpers of ctrlgen_fixed.h: {helpers['proved']}/{helpers['goals']} goals proved. " if helpers else ""
     caught = ", ".join(f"{esc(k)} {'caught' if n > 0 else 'MISSED'} ({n})" for k, n in w.get("broken_copies", {}).items())
     return ("<h3>Frama-C WP</h3><p>Each output and next state equals the plan's integer function of the old state and the inputs "
             f"(the ACSL contracts), under the axioms of ctrlgen_acsl.h; runtime errors are Eva's. {rests}"
@@ -261,9 +301,15 @@ def campaign_page(a: Analyses) -> str:
     rows = []
     for name, ws in c.get("groups", {}).items():
         for word, g in ws.items():
-            rows.append([esc(name), esc(word), str(g.get("runs", 0))] + [num(100 * v, ".1f") + " %" for _k, v in sorted(g.get("pass", {}).items())])
+            rows.append(
+                [esc(name), esc(word), str(g.get("runs", 0))]
+                + [num(100 * v, ".1f") + " %" for _k, v in sorted(g.get("pass", {}).items())]
+            )
     crits = sorted({k for ws in c.get("groups", {}).values() for g in ws.values() for k in g.get("pass", {})})
     imgs = "".join(f'<h3>{esc(Path(p).stem)}</h3><img src="{esc(p)}" alt="{esc(Path(p).stem)}">' for p in a.campaign_plots)
-    return (f"<p>Campaign {esc(c.get('name', ''))}: {c.get('runs')} runs, {c.get('variants')} plant variants, scenarios "
-            f"{esc(', '.join(c.get('scenarios', [])))}; digest <code>{esc(c.get('digest', ''))}</code>.</p>"
-            + table(["controller", "word", "runs", *crits], rows, left=2) + imgs)
+    return (
+        f"<p>Campaign {esc(c.get('name', ''))}: {c.get('runs')} runs, {c.get('variants')} plant variants, scenarios "
+        f"{esc(', '.join(c.get('scenarios', [])))}; digest <code>{esc(c.get('digest', ''))}</code>.</p>"
+        + table(["controller", "word", "runs", *crits], rows, left=2)
+        + imgs
+    )

@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import html
 
-from ctrlgen.codegen.trace import coefficient_links, line_targets
 from pygments.lexers import CLexer
 from pygments.token import STANDARD_TYPES, Token
+
+from ctrlgen.codegen.trace import coefficient_links, line_targets
 
 
 def _css_class(ttype) -> str:

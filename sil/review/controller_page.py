@@ -60,10 +60,7 @@ def _design_section(name: str, dj: dict) -> str:
     rows = []
     for k, v in dj.items():
         rows.append([f'<span id="q-{esc(k)}">{esc(k)}</span>', f"<code>{esc(_short(v))}</code>"])
-    return (
-        f'<h2 id="design">Design (thesis {esc(sec)})</h2><p>{esc(eq)}</p>'
-        + table(["quantity", "value"], rows, left=2)
-    )
+    return f'<h2 id="design">Design (thesis {esc(sec)})</h2><p>{esc(eq)}</p>' + table(["quantity", "value"], rows, left=2)
 
 
 def _short(v) -> str:
@@ -113,7 +110,18 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
         f"<p>{plan.word}-bit words, int{plan.arith.acc} accumulator, int{plan.arith.coef} coefficients, "
         f"{plan.margin_bits} margin bit(s), h = {plan.program.h:g} s.</p>",
         table(
-            ["variable", "kind", "format", "LSB", "proven |x|", "ideal loop |x|", "simulated |x| (thesis, bit-true)", "headroom (bits)", "meaning", "why this format"],
+            [
+                "variable",
+                "kind",
+                "format",
+                "LSB",
+                "proven |x|",
+                "ideal loop |x|",
+                "simulated |x| (thesis, bit-true)",
+                "headroom (bits)",
+                "meaning",
+                "why this format",
+            ],
             rows,
             left=3,
             ids=ids,
@@ -148,7 +156,21 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
             f'<h4 id="a-{esc(a.target)}">{esc(a.target)} := round(Σ C·V / 2^{a.shift}){clamp}</h4>'
             f"<p>{esc(a.comment)} Accumulator at 2^-{a.acc_frac}, headroom {aj['acc_headroom_bits']:.2f} bits "
             f"for any word values; {'exact (no rounding)' if a.exact else 'one rounding (half an LSB)'}. C lines: {where}</p>"
-            + table(["variable", "source (design quantity)", "integer", "frac bits", "real value", "ideal value", "design value", "rel. error"], trows, left=2, ids=tids)
+            + table(
+                [
+                    "variable",
+                    "source (design quantity)",
+                    "integer",
+                    "frac bits",
+                    "real value",
+                    "ideal value",
+                    "design value",
+                    "rel. error",
+                ],
+                trows,
+                left=2,
+                ids=tids,
+            )
         )
     return "\n".join(out)
 
@@ -163,7 +185,11 @@ def _proofs_section(plan) -> str:
             f"quantized coefficients) from the declared signals |r| ≤ {b.r_max:g}, |d| ≤ {b.d_max:g} (load held over a "
             f"period), |n| ≤ {b.n_max:g} on each measurement, and every rounding error as a further input of half an LSB; "
             f"the tail of the impulse response is bounded by a Lyapunov contraction. Assumes the output limits stay inactive: "
-            + ("proven for the declared signals." if plan.linear_guarantee else "NOT guaranteed for the declared signals (see notes)."),
+            + (
+                "proven for the declared signals."
+                if plan.linear_guarantee
+                else "NOT guaranteed for the declared signals (see notes)."
+            ),
         ),
         (
             "Accumulator",
@@ -183,10 +209,17 @@ def _proofs_section(plan) -> str:
         ),
     ]
     if plan.controller == "pfoh_lqg":
-        items.append(("PFOH hold", "The bounds are for the ideal ramp; the DAC staircase of ramp(j) is measured by the SIL (figure below)."))
+        items.append(
+            (
+                "PFOH hold",
+                "The bounds are for the ideal ramp; the DAC staircase of ramp(j) is measured by the SIL (figure below).",
+            )
+        )
     body = "".join(f"<li><b>{esc(k)}.</b> {esc(v)}</li>" for k, v in items)
     notes = "".join(f"<li>{esc(n)}</li>" for n in plan.notes)
-    return f'<h2 id="proofs">Proofs: what each bound covers and assumes</h2><ul>{body}</ul>' + (f"<h3>Notes</h3><ul>{notes}</ul>" if notes else "")
+    return f'<h2 id="proofs">Proofs: what each bound covers and assumes</h2><ul>{body}</ul>' + (
+        f"<h3>Notes</h3><ul>{notes}</ul>" if notes else ""
+    )
 
 
 def _evidence_section(ev, prefix: str, plots: dict[str, str], target_rows: list[dict]) -> str:
@@ -194,30 +227,79 @@ def _evidence_section(ev, prefix: str, plots: dict[str, str], target_rows: list[
         return '<h2 id="evidence">Evidence</h2><p class="muted">No SIL result.</p>'
     r = ev.result
     rows = [
-        ["bit-true (C vs model, integers)", f"max |diff| {r['max_abs_diff_bittrue']} over {r['steps']} steps", verdict(r["max_abs_diff_bittrue"] == 0)],
-        ["|Δu| vs same coefficients", f"{r['max_abs_err_u']:.4g} ≤ {r['error_bound_u']:.4g}", verdict(r["max_abs_err_u"] <= r["error_bound_u"])],
-        ["|Δy1| vs same coefficients", f"{r['max_abs_err_y1']:.4g} ≤ {r['error_bound_y1']:.4g}", verdict(r["max_abs_err_y1"] <= r["error_bound_y1"])],
-        ["|Δy2| vs same coefficients", f"{r['max_abs_err_y2']:.4g} ≤ {r['error_bound_y2']:.4g}", verdict(r["max_abs_err_y2"] <= r["error_bound_y2"])],
-        ["|Δu| vs ideal design", f"{r['max_abs_err_u_ideal']:.4g} ≤ {r['bound_u_ideal']:.4g}", verdict(r["max_abs_err_u_ideal"] <= r["bound_u_ideal"])],
-        ["|Δy2| vs ideal design", f"{r['max_abs_err_y2_ideal']:.4g} ≤ {r['bound_y2_ideal']:.4g}", verdict(r["max_abs_err_y2_ideal"] <= r["bound_y2_ideal"])],
-        ["max |r - y2| on [15, 20) s (steady state before the load)", f"C {ev.steady_error:.3g}, float {ev.steady_error_float:.3g}", ""],
+        [
+            "bit-true (C vs model, integers)",
+            f"max |diff| {r['max_abs_diff_bittrue']} over {r['steps']} steps",
+            verdict(r["max_abs_diff_bittrue"] == 0),
+        ],
+        [
+            "|Δu| vs same coefficients",
+            f"{r['max_abs_err_u']:.4g} ≤ {r['error_bound_u']:.4g}",
+            verdict(r["max_abs_err_u"] <= r["error_bound_u"]),
+        ],
+        [
+            "|Δy1| vs same coefficients",
+            f"{r['max_abs_err_y1']:.4g} ≤ {r['error_bound_y1']:.4g}",
+            verdict(r["max_abs_err_y1"] <= r["error_bound_y1"]),
+        ],
+        [
+            "|Δy2| vs same coefficients",
+            f"{r['max_abs_err_y2']:.4g} ≤ {r['error_bound_y2']:.4g}",
+            verdict(r["max_abs_err_y2"] <= r["error_bound_y2"]),
+        ],
+        [
+            "|Δu| vs ideal design",
+            f"{r['max_abs_err_u_ideal']:.4g} ≤ {r['bound_u_ideal']:.4g}",
+            verdict(r["max_abs_err_u_ideal"] <= r["bound_u_ideal"]),
+        ],
+        [
+            "|Δy2| vs ideal design",
+            f"{r['max_abs_err_y2_ideal']:.4g} ≤ {r['bound_y2_ideal']:.4g}",
+            verdict(r["max_abs_err_y2_ideal"] <= r["bound_y2_ideal"]),
+        ],
+        [
+            "max |r - y2| on [15, 20) s (steady state before the load)",
+            f"C {ev.steady_error:.3g}, float {ev.steady_error_float:.3g}",
+            "",
+        ],
         ["saturations / limit clamps", f"{r['saturations']} / {r['limit_clamps']}", verdict(r["saturations"] == 0)],
     ]
-    out = ['<h2 id="evidence">Evidence: the generated C in closed loop (thesis scenario)</h2>', table(["check", "observed", ""], rows, left=2)]
+    out = [
+        '<h2 id="evidence">Evidence: the generated C in closed loop (thesis scenario)</h2>',
+        table(["check", "observed", ""], rows, left=2),
+    ]
     for label, src in plots.items():
-        out.append(f"<h3>{esc(label)}</h3><img src=\"{esc(src)}\" alt=\"{esc(label)}\">")
+        out.append(f'<h3>{esc(label)}</h3><img src="{esc(src)}" alt="{esc(label)}">')
     if target_rows:
-        keys = [k for k in ("target", "opt", "text", "step_text", "step_stack", "products", "ratio") if any(k in t for t in target_rows)]
+        keys = [
+            k
+            for k in ("target", "opt", "text", "step_text", "step_stack", "products", "ratio")
+            if any(k in t for t in target_rows)
+        ]
         trs = []
         for t in target_rows:
             ins = t.get("instructions") or {}
-            trs.append([esc(t.get(k, "")) for k in keys] + [esc(ins.get("min", "")), esc(num(ins.get("mean"), ".1f")), esc(ins.get("max", ""))])
-        out.append('<h3 id="target">Embedded targets (instructions per step)</h3>' + table(keys + ["min", "mean", "max"], trs, left=2))
+            trs.append(
+                [esc(t.get(k, "")) for k in keys]
+                + [esc(ins.get("min", "")), esc(num(ins.get("mean"), ".1f")), esc(ins.get("max", ""))]
+            )
+        out.append(
+            '<h3 id="target">Embedded targets (instructions per step)</h3>' + table(keys + ["min", "mean", "max"], trs, left=2)
+        )
     return "\n".join(out)
 
 
 def controller_page(
-    prefix: str, plan, pj: dict, dj: dict, c_texts: dict[str, str], ev, plots: dict[str, str], target_rows: list[dict], stale: list[str], analyses: str = ""
+    prefix: str,
+    plan,
+    pj: dict,
+    dj: dict,
+    c_texts: dict[str, str],
+    ev,
+    plots: dict[str, str],
+    target_rows: list[dict],
+    stale: list[str],
+    analyses: str = "",
 ) -> tuple[str, str]:
     """(title, body) of the page."""
     code_parts, lines_of_all = [], {}

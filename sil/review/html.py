@@ -54,7 +54,7 @@ def table(head: list[str], rows: list[list[str]], left: int = 1, ids: list[str] 
 def page(title: str, body: str, nav: list[tuple[str, str]], extra_css: str = "") -> str:
     links = "".join(f'<a href="{esc(href)}">{esc(label)}</a>' for label, href in nav)
     return (
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-        f"<title>{esc(title)}</title><link rel=\"icon\" href=\"data:,\"><style>{CSS}{extra_css}</style></head>"
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f'<title>{esc(title)}</title><link rel="icon" href="data:,"><style>{CSS}{extra_css}</style></head>'
         f"<body><nav>{links}</nav><h1>{esc(title)}</h1>\n{body}\n</body></html>\n"
     )

@@ -59,7 +59,9 @@ def git_commit(root: Path = ROOT) -> str | None:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
         if head.returncode != 0:
             return None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10
+        )
         return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return None
@@ -79,7 +81,9 @@ def _target_rows(target_json: Path | None) -> tuple[list[dict], str | None]:
     doc = read_json(target_json, f"--target-json {target_json}")
     rows = doc.get("rows") if isinstance(doc, dict) else None
     if not isinstance(rows, list):
-        raise ConfigError(f"--target-json {target_json}: no 'rows' list (expected the output of python -m ctrlgen.sil.target --cost --json)")
+        raise ConfigError(
+            f"--target-json {target_json}: no 'rows' list (expected the output of python -m ctrlgen.sil.target --cost --json)"
+        )
     problems = doc.get("problems") or []
     items(f"--target-json {target_json}", "rows", rows, 10_000)
     rows = [r for r in rows if isinstance(r, dict) and isinstance(r.get("controller"), str)]
@@ -129,7 +133,13 @@ def build_report(
     try:
         meta = _build(config, stage, generated, against, target_json, eva_json, misra_json, campaign, cfg, made, wp_json)
         files = _tree(stage) | (_tree(extra) if extra is not None else {})
-        files[MANIFEST] = json.dumps({"generator": f"ctrlgen {ctrlgen_version()}", "files": {r: _sha_bytes(b) for r, b in sorted(files.items())}}, indent=1) + "\n"
+        files[MANIFEST] = (
+            json.dumps(
+                {"generator": f"ctrlgen {ctrlgen_version()}", "files": {r: _sha_bytes(b) for r, b in sorted(files.items())}},
+                indent=1,
+            )
+            + "\n"
+        )
         write_tree(files, out, flag)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
@@ -164,7 +174,24 @@ def _build(config, out, generated, against, target_json, eva_json, misra_json, c
         prefixes = {job: prefix_for(*job) for job in plans}
         figs_future = _thesis_figures(pool, d, evidence, prefixes, out / "plots")
         phases["float runs"] = time.perf_counter() - t0
-        run = _Run(config, cfg, d, files, plans, prefixes, evidence, fresh, generated, against, target_json, targets, target_problem, phases, t0, analyses)
+        run = _Run(
+            config,
+            cfg,
+            d,
+            files,
+            plans,
+            prefixes,
+            evidence,
+            fresh,
+            generated,
+            against,
+            target_json,
+            targets,
+            target_problem,
+            phases,
+            t0,
+            analyses,
+        )
         meta = _pages(out, run, figs_future)
     finally:
         pool.shutdown(cancel_futures=True)
@@ -243,14 +270,34 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
         if ev is not None:
             B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
             err = plots / f"err_{prefix}.svg"
-            figures.append((err, svg.error_band, (ev.fixed, ev.ideal, B, err, f"{prefix}: generated C minus the ideal float design, thesis scenario")))
-            figs["fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band"] = f"plots/err_{prefix}.svg"
+            figures.append(
+                (
+                    err,
+                    svg.error_band,
+                    (ev.fixed, ev.ideal, B, err, f"{prefix}: generated C minus the ideal float design, thesis scenario"),
+                )
+            )
+            figs["fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band"] = (
+                f"plots/err_{prefix}.svg"
+            )
             if ev.staircase is not None:
                 dac = plots / f"dac_{prefix}.svg"
-                figures.append((dac, svg.staircase, (*ev.staircase, dac, f"{prefix}: DAC staircase within each period (first periods after the step)")))
+                figures.append(
+                    (
+                        dac,
+                        svg.staircase,
+                        (*ev.staircase, dac, f"{prefix}: DAC staircase within each period (first periods after the step)"),
+                    )
+                )
                 figs["PFOH DAC staircase: ramp(j) of the generated C within each period"] = f"plots/dac_{prefix}.svg"
         c_texts = {n: _c_text(files, generated, f"int{word}/{n}") for n in _c_names(job)}
-        stale = [] if job in fresh else [f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"]
+        stale = (
+            []
+            if job in fresh
+            else [
+                f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"
+            ]
+        )
         trows = [t for t in targets if t.get("controller") == prefix]
         extra = controller_section(run.analyses, prefix, name, word)
         pages.append((controller_page, (prefix, plan, pj, dj_all.get(name, {}), c_texts, ev, figs, trows, stale, extra)))
@@ -291,7 +338,10 @@ def _pages(out: Path, run: _Run, figs_future) -> dict:
     _write(out / "index.html", page("ctrlgen review report", _index_body(meta, notes), nav))
     meta["seconds"] = round(time.perf_counter() - t0, 2)
     meta["phases_done_at"] = {k: round(v, 2) for k, v in phases.items()}
-    _write(out / "report.json", dumps(meta | {"rows": [{k: v for k, v in r.items() if not k.endswith("_html")} for r in meta["rows"]]}))
+    _write(
+        out / "report.json",
+        dumps(meta | {"rows": [{k: v for k, v in r.items() if not k.endswith("_html")} for r in meta["rows"]]}),
+    )
     return meta
 
 
@@ -342,10 +392,22 @@ def _summary_row(job, prefix, plan, ev, trows) -> dict:
     }
     if ev is not None:
         r = ev.result
-        row |= {k: r[k] for k in ("max_abs_diff_bittrue", "max_abs_err_u", "max_abs_err_y2", "max_abs_err_u_ideal", "within_bounds", "saturations", "steps")}
+        row |= {
+            k: r[k]
+            for k in (
+                "max_abs_diff_bittrue",
+                "max_abs_err_u",
+                "max_abs_err_y2",
+                "max_abs_err_u_ideal",
+                "within_bounds",
+                "saturations",
+                "steps",
+            )
+        }
         row["steady_error"] = ev.steady_error
     row["targets"] = [
-        {"target": t.get("target"), "opt": t.get("opt"), "mean": (t.get("instructions") or {}).get("mean"), "text": t.get("text")} for t in trows
+        {"target": t.get("target"), "opt": t.get("opt"), "mean": (t.get("instructions") or {}).get("mean"), "text": t.get("text")}
+        for t in trows
     ]
     return row
 
@@ -366,7 +428,13 @@ def _analysis_row(a: Analyses, prefix: str, name: str, word: int) -> dict:
 def _index_body(meta: dict, target_problem: str | None) -> str:
     rows = []
     for r in meta["rows"]:
-        tg = "<br>".join(f"{esc(t['target'])} {esc(t['opt'] or '')}: {num(t['mean'], '.0f')} instr., {esc(t['text'])} B" for t in r["targets"]) or '<span class="muted">—</span>'
+        tg = (
+            "<br>".join(
+                f"{esc(t['target'])} {esc(t['opt'] or '')}: {num(t['mean'], '.0f')} instr., {esc(t['text'])} B"
+                for t in r["targets"]
+            )
+            or '<span class="muted">—</span>'
+        )
         ok = r.get("within_bounds")
         rows.append(
             [
@@ -389,11 +457,29 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
                 verdict(ok),
             ]
         )
-    head = ["controller", "thesis", "word", "realization", "bound |Δu| (same coef.)", "observed", "bound |Δu| vs ideal", "observed",
-            "bound |Δy2|", "observed", "steady-state |r-y2|", "bit-true", "limits", "targets (instructions/step, .text)",
-            "static analysis", "campaign", "checks"]
+    head = [
+        "controller",
+        "thesis",
+        "word",
+        "realization",
+        "bound |Δu| (same coef.)",
+        "observed",
+        "bound |Δu| vs ideal",
+        "observed",
+        "bound |Δy2|",
+        "observed",
+        "steady-state |r-y2|",
+        "bit-true",
+        "limits",
+        "targets (instructions/step, .text)",
+        "static analysis",
+        "campaign",
+        "checks",
+    ]
     inputs = table(["input", "sha256"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["inputs"].items()], left=2)
-    plans = table(["plan", "digest (integer content)"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["plans"].items()], left=2)
+    plans = table(
+        ["plan", "digest (integer content)"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["plans"].items()], left=2
+    )
     tp = f'<p class="bad">{esc(target_problem)}</p>' if target_problem else ""
     return (
         f"<p>{esc(meta['generator'])}, commit <code>{esc(meta['commit'] or 'not a git checkout')}</code>; config "
@@ -403,7 +489,9 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
         "against the float program with the same coefficients and against the ideal design.</p>"
         + table(head, rows, left=4)
         + f"<h2>Config</h2><pre>{esc(json.dumps(meta['config'], indent=1, sort_keys=True))}</pre>"
-        + "<h2>Inputs (digests; no dates)</h2>" + inputs + plans
+        + "<h2>Inputs (digests; no dates)</h2>"
+        + inputs
+        + plans
     )
 
 
@@ -412,8 +500,16 @@ def _thesis_body(rows) -> str:
     for r in rows:
         j = r.to_json()
         body.append(
-            [esc(j["quantity"]), esc(j["source"]), esc(j["printed"]), esc(j.get("corrected", "")), esc(j["reproduced"]),
-             verdict(j["match"], "match", "MISMATCH"), '<span class="bad">typo</span>' if j["typo"] else "", esc(j.get("note", ""))]
+            [
+                esc(j["quantity"]),
+                esc(j["source"]),
+                esc(j["printed"]),
+                esc(j.get("corrected", "")),
+                esc(j["reproduced"]),
+                verdict(j["match"], "match", "MISMATCH"),
+                '<span class="bad">typo</span>' if j["typo"] else "",
+                esc(j.get("note", "")),
+            ]
         )
     return "<p>Every number the thesis prints beside the value ctrlgen reproduces (at the printed precision).</p>" + table(
         ["quantity", "section", "printed", "corrected", "reproduced", "", "typo", "note"], body, left=2
@@ -421,11 +517,19 @@ def _thesis_body(rows) -> str:
 
 
 def _figures_body(figs) -> str:
-    parts = ["<p>Chapters 3-5: every figure that shows a simulation or a frequency response (the root loci, Fig. 3.5 and 3.6, "
-             "and the block diagram, Fig. 4.1, are not among them). Float runs of the designs; where the figure's controller is "
-             "the nominal design the generated C's trajectories (32 and 16 bit, run against the exact plant) are overlaid dotted.</p>"]
-    parts.append("<ul>" + "".join(f'<li><a href="#fig-{esc(f.number)}">Fig. {esc(f.number)}</a>: {esc(f.caption)}</li>' for f in figs) + "</ul>")
+    parts = [
+        "<p>Chapters 3-5: every figure that shows a simulation or a frequency response (the root loci, Fig. 3.5 and 3.6, "
+        "and the block diagram, Fig. 4.1, are not among them). Float runs of the designs; where the figure's controller is "
+        "the nominal design the generated C's trajectories (32 and 16 bit, run against the exact plant) are overlaid dotted.</p>"
+    ]
+    parts.append(
+        "<ul>"
+        + "".join(f'<li><a href="#fig-{esc(f.number)}">Fig. {esc(f.number)}</a>: {esc(f.caption)}</li>' for f in figs)
+        + "</ul>"
+    )
     for f in figs:
         note = f'<p class="muted">{esc(f.note)}</p>' if f.note else ""
-        parts.append(f'<h2 id="fig-{esc(f.number)}">Fig. {esc(f.number)}</h2><p>{esc(f.caption)}</p>{note}<img src="plots/{esc(f.file)}" alt="Fig. {esc(f.number)}">')
+        parts.append(
+            f'<h2 id="fig-{esc(f.number)}">Fig. {esc(f.number)}</h2><p>{esc(f.caption)}</p>{note}<img src="plots/{esc(f.file)}" alt="Fig. {esc(f.number)}">'
+        )
     return "\n".join(parts)

@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.design.pi import design_pi
 from ctrlgen.design.pid import design_pid
@@ -80,7 +81,9 @@ def float_runs(d, nominal: bool = True) -> dict[str, object]:
     """Every float run the figures draw (the slow part: worth a process of its own); without
     the nominal designs' runs if ``nominal`` is false (the SIL has them). A run whose design is
     refused is a string saying why."""
-    runs: dict[str, object] = {n: simulate_with(d, n, float_controller(d, n), THESIS, SUBSTEPS) for n in CONTROLLERS} if nominal else {}
+    runs: dict[str, object] = (
+        {n: simulate_with(d, n, float_controller(d, n), THESIS, SUBSTEPS) for n in CONTROLLERS} if nominal else {}
+    )
     for z in PI_ZETA:
         runs[f"pi zeta {z}"] = _pi_run(d, zeta=z)[0]
     for b in PI_BETA:
@@ -112,7 +115,9 @@ def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[
         figs.append(Figure(number, caption, fname, note))
 
     def pick(keys):
-        return {label: runs[k] for label, k in keys if not isinstance(runs[k], str)}, [runs[k] for _, k in keys if isinstance(runs[k], str)]
+        return {label: runs[k] for label, k in keys if not isinstance(runs[k], str)}, [
+            runs[k] for _, k in keys if isinstance(runs[k], str)
+        ]
 
     over = {n: _fixed(fixed, n, 32) | _fixed(fixed, n, 16) for n in CONTROLLERS}
     svg.trajectories({"PI float": runs["pi"]} | over["pi"], out / "fig3_1.svg", "Fig. 3.1: PI, zeta = 0.5")
@@ -148,16 +153,30 @@ def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[
         C = _pid_frf(p.Kc, p.Ti, p.Td, p.N, w)
         cs[f"N {N:g}"] = (w, C / (1 + P * C))
         sens[f"N {N:g}"] = (w, 1 / (1 + P * C))
-    svg.bode(cs, out / "fig3_12.svg", "Fig. 3.12: control signal sensitivity |C S| to measurement noise; Kc = 1, Td = 0.5/a", "|CS| (dB)")
+    svg.bode(
+        cs,
+        out / "fig3_12.svg",
+        "Fig. 3.12: control signal sensitivity |C S| to measurement noise; Kc = 1, Td = 0.5/a",
+        "|CS| (dB)",
+    )
     add("3.12", "Control-signal sensitivity to measurement noise, N = 10 and 1000 (continuous)", "fig3_12.svg")
-    svg.bode({k: v for k, v in sens.items() if k == "N 10"}, out / "fig3_13.svg", "Fig. 3.13: sensitivity |S|, PID Kc = 1, Td = 0.5/a, N = 10", "|S| (dB)")
+    svg.bode(
+        {k: v for k, v in sens.items() if k == "N 10"},
+        out / "fig3_13.svg",
+        "Fig. 3.13: sensitivity |S|, PID Kc = 1, Td = 0.5/a, N = 10",
+        "|S| (dB)",
+    )
     add("3.13", "Sensitivity function with PID, Kc = 1, Td = 0.5/a, N = 10 (continuous)", "fig3_13.svg")
     zoh, pfoh = runs["zoh_lqg"], runs["pfoh_lqg"]
     svg.trajectories({"ZOH state feedback float": zoh} | over["zoh_lqg"], out / "fig4_2.svg", "Fig. 4.2: state feedback, ZOH")
     add("4.2", "State feedback with ZOH sampling; the generated C dotted", "fig4_2.svg")
     _fig4_3(d, zoh, out / "fig4_3.svg")
     add("4.3", "Positions (full) with the reference model positions (dotted), ZOH", "fig4_3.svg")
-    windows = {"4.4": (0.0, 5.0, "reference step"), "4.5": (19.8, 23.0, "load disturbance"), "4.6": (40.0, 42.0, "measurement noise")}
+    windows = {
+        "4.4": (0.0, 5.0, "reference step"),
+        "4.5": (19.8, 23.0, "load disturbance"),
+        "4.6": (40.0, 42.0, "measurement noise"),
+    }
     for number, (t0, t1, what) in windows.items():
         fname = f"fig{number.replace('.', '_')}.svg"
         both = {"ZOH": zoh, "PFOH": pfoh} | over["zoh_lqg"] | over["pfoh_lqg"]
