@@ -16,7 +16,8 @@ none, so these proofs are of the functional contracts. The build is the one CI c
 gcc's x86_64 model, CTRLGEN_ROUND_HALVES=0, CTRLGEN_MUL_HALVES=0, CTRLGEN_SAT_MINMAX=0.
 
 Results are cached in ``proofs/wp-cache`` (WP's ``-wp-cache``): a replay re-proves only the
-goals that changed. The broken copies of the self-test (one coefficient one LSB off, a residue
+goals that changed (a goal that timed out is cached as such, and a replay at the same timeout
+takes the timeout from the cache); ``offline`` runs no prover at all. The broken copies of the self-test (one coefficient one LSB off, a residue
 dropped, a shift changed, a clamp limit swapped) must each leave a goal unproven.
 
 ``python -m ctrlgen.sil.wp [DIR] [--json FILE]`` proves DIR (default generated/).
@@ -489,7 +490,11 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = analysis_parser("wp", "Frama-C WP: every helper and every controller function against its ACSL contract", "--wp-json")
     ap.add_argument(
-        "--cache", choices=("update", "replay", "none"), default="update", help=f"WP's proof cache in {CACHE} (default update)"
+        "--cache",
+        choices=("update", "replay", "offline", "none"),
+        default="update",
+        help=f"WP's proof cache in {CACHE} (default update; replay: prove what is not in it, store nothing; "
+        "offline: run no prover, a goal not in it is unproven)",
     )
     ap.add_argument("--no-broken", action="store_true", help="skip the self-test on broken copies")
     ap.add_argument(
