@@ -481,7 +481,17 @@ def _row(name: str, word: int, r: WpRun, caught: dict[str, int], echo) -> dict:
     for g in r.unproved:
         echo(f"{'':<24} not proven: {g}")
     return {"controller": name, "word": word, "functions": r.goals, "proved": r.proved, "goals": r.total,
-            "seconds": round(r.seconds, 1), "unproved": r.unproved, "broken_copies": caught}  # fmt: skip
+            "seconds": round(r.seconds, 1), "unproved": r.unproved, "broken_copies": caught,
+            "provers": provers(r.log)}  # fmt: skip
+
+
+def provers(log: str) -> dict[str, int]:
+    """How many goals each prover proved (Qed is WP's own simplifier), from WP's goal lines."""
+    out: dict[str, int] = {}
+    for prover, _, status in _GOAL.findall(log):
+        if status == "Valid" and prover != "Failed":
+            out[prover.split()[0]] = out.get(prover.split()[0], 0) + 1
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
