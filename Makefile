@@ -1,5 +1,7 @@
 # make run       -- set up (first time) and run the main job
-# make test      -- set up (first time) and run every test, over the cores (pytest-xdist)
+# make test      -- set up (first time) and run every test, over the cores (pytest-xdist), but
+#                   the Frama-C WP replays of more than 20 s
+# make proofs    -- those WP replays (the larger controllers' contracts, from proofs/wp-cache)
 # make test-fast -- the unit tests of every stage, without the slow system tests (under a minute)
 # make lint      -- ruff check and ruff format --check
 # make bench     -- throughput and timing benchmarks
@@ -16,7 +18,7 @@ LINTED := generator sil tests
 # pytest keeps its rewritten test modules as bytecode (4 s of every process's start-up otherwise)
 unexport PYTHONDONTWRITEBYTECODE
 
-.PHONY: setup run test test-fast bench bench-campaign lint clean
+.PHONY: setup run test test-fast proofs bench bench-campaign lint clean
 
 # constraints.txt: the exact versions the tests ran with
 $(STAMP): pyproject.toml constraints.txt
@@ -34,10 +36,13 @@ run: $(STAMP)
 # generated/ against the sources: tests/test_codegen.py and tests/test_report.py run
 # `ctrlgen generate --check` on the tree the suite generates once
 test: $(STAMP)
-	$(PYTEST)
+	$(PYTEST) -m 'not proof'
 
 test-fast: $(STAMP)
 	$(PYTEST) -m 'not slow'
+
+proofs: $(STAMP)
+	$(PYTEST) -m proof
 
 lint: $(STAMP)
 	$(BIN)/ruff check $(LINTED)
@@ -64,7 +69,7 @@ EVIDENCE := build/evidence
 report-full: $(STAMP)
 	mkdir -p $(EVIDENCE)
 	if command -v frama-c >/dev/null; then $(BIN)/python -m ctrlgen.sil.eva generated --json $(EVIDENCE)/eva.json; else echo "report-full: frama-c not installed: no Eva results"; fi
-	if command -v frama-c >/dev/null && command -v why3 >/dev/null; then $(BIN)/python -m ctrlgen.sil.wp generated --cache replay --json $(EVIDENCE)/wp.json; else echo "report-full: frama-c or why3 not installed: no WP results"; fi
+	if command -v frama-c >/dev/null && command -v why3 >/dev/null; then $(BIN)/python -m ctrlgen.sil.wp generated --cache offline --json $(EVIDENCE)/wp.json || echo "report-full: WP left goals unproven (the report shows them)"; else echo "report-full: frama-c or why3 not installed: no WP results"; fi
 	if command -v cppcheck >/dev/null; then $(BIN)/python -m ctrlgen.sil.misra generated --json $(EVIDENCE)/misra.json; else echo "report-full: cppcheck not installed: no MISRA results"; fi
 	if command -v qemu-system-arm >/dev/null && command -v arm-none-eabi-gcc >/dev/null; then $(BIN)/python -m ctrlgen.sil.target --cost --json > $(EVIDENCE)/target.json.part && mv $(EVIDENCE)/target.json.part $(EVIDENCE)/target.json; else echo "report-full: qemu-system-arm or arm-none-eabi-gcc missing: no Cortex-M cost"; fi
 	args=""; \

@@ -16,7 +16,8 @@ none, so these proofs are of the functional contracts. The build is the one CI c
 gcc's x86_64 model, CTRLGEN_ROUND_HALVES=0, CTRLGEN_MUL_HALVES=0, CTRLGEN_SAT_MINMAX=0.
 
 Results are cached in ``proofs/wp-cache`` (WP's ``-wp-cache``): a replay re-proves only the
-goals that changed. The broken copies of the self-test (one coefficient one LSB off, a residue
+goals that changed (a goal that timed out is cached as such, and a replay at the same timeout
+takes the timeout from the cache); ``offline`` runs no prover at all. The broken copies of the self-test (one coefficient one LSB off, a residue
 dropped, a shift changed, a clamp limit swapped) must each leave a goal unproven.
 
 ``python -m ctrlgen.sil.wp [DIR] [--json FILE]`` proves DIR (default generated/).
@@ -33,13 +34,23 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ctrlgen.codegen.acsl import ACSL_HEADER
+from ctrlgen.codegen.acsl import ACSL_HEADER, Fact, constant_facts
 
 TOOLS = ("frama-c", "why3", "z3", "cvc4")
 PROVERS = "z3,cvc4"
-TIMEOUT = 10  # seconds per goal and prover
+TIMEOUT = 120  # seconds per goal and prover (the PFOH's largest goals take CVC4 50 s)
+HELPER_TIMEOUT = 60  # the helpers' goals take a prover at most 25 s each
+PAR = 2  # z3 and cvc4 on each goal at once: the first proof stops the other
+BROKEN_TIMEOUT = 10  # for the broken copies, whose goal must fail: each prover runs to it
 CACHE = Path(__file__).resolve().parent.parent / "proofs" / "wp-cache"
 DEFINES = "-DCTRLGEN_ROUND_HALVES=0,-DCTRLGEN_MUL_HALVES=0,-DCTRLGEN_SAT_MINMAX=0"
+# the core variants of ctrlgen_fixed.h, each proven in its own run (--variant); "ci" is the build CI compiles
+VARIANTS = {
+    "ci": DEFINES,
+    "mul_halves": "-DCTRLGEN_ROUND_HALVES=0,-DCTRLGEN_MUL_HALVES=1,-DCTRLGEN_SAT_MINMAX=0",
+    "round_halves": "-DCTRLGEN_ROUND_HALVES=1,-DCTRLGEN_MUL_HALVES=0,-DCTRLGEN_SAT_MINMAX=0",
+    "sat_minmax": "-DCTRLGEN_ROUND_HALVES=0,-DCTRLGEN_MUL_HALVES=0,-DCTRLGEN_SAT_MINMAX=1",
+}
 SYMBOLIC = (
     "ctrlgen_asr_i64", "ctrlgen_asr_i32", "ctrlgen_round_i32", "ctrlgen_fits_i32", "ctrlgen_sat_i32",
     "ctrlgen_sat_i16", "ctrlgen_in_range_i32", "ctrlgen_clamp_i32", "ctrlgen_clamp_i16",
@@ -53,6 +64,10 @@ PER_SHIFT = {
     "ctrlgen_res_i16": ("s",),
 }
 INLINED = (*PER_SHIFT, "ctrlgen_res_saturated_i32")  # what the wrappers inline (the last via the residues)
+# pointer arguments that are only dereferenced are references (st, in, out): the contracts
+# require them valid and separated, which is what the model assumes; without it every read of
+# an input after a store to the state needs a separation proof, which the solvers time out on
+MODEL = "Typed+ref"
 FUNCTIONS = ("step", "reset", "init", "init_at", "track", "ramp")
 MUTATIONS = ("coefficient", "residue", "shift", "clamp")
 
@@ -77,7 +92,8 @@ class WpRun:
         return sum(t for _, t in self.goals.values())
 
 
-_GOAL = re.compile(r"^\[wp\] \[([^\]]+)\] Goal typed_(\w+?) : (\w+)", re.M)
+# a goal line: "[wp] [Z3 4.8.12] Goal typed_f_ensures : Valid (...)"; a failed goal has no status
+_GOAL = re.compile(r"^\[wp\] \[([^\]]+)\] Goal typed_(?:ref_)?(\w+)(?: : (\w+))?", re.M)
 
 
 def count_goals(log: str, functions: list[str]) -> tuple[dict[str, list[int]], list[str]]:
@@ -86,32 +102,86 @@ def count_goals(log: str, functions: list[str]) -> tuple[dict[str, list[int]], l
     goals = {f: [0, 0] for f in functions}
     names = sorted(functions, key=len, reverse=True)
     unproved = []
-    for _prover, goal, status in _GOAL.findall(log):
+    for prover, goal, status in _GOAL.findall(log):
         fn = next((f for f in names if goal.startswith(f + "_")), None)
         if fn is None:
             continue
         goals[fn][1] += 1
-        if status == "Valid":
+        if status == "Valid" and prover != "Failed":
             goals[fn][0] += 1
         else:
             unproved.append(goal)
     return goals, unproved
 
 
-def run_wp(folder: Path, sources: dict[str, str], functions: list[str], cache: str = "update", inline: tuple[str, ...] = (), props: list[str] | None = None) -> WpRun:
+OPAQUE = ("fdiv", "sat32", "sat16")  # rnd stays defined: ctrlgen_round_i32 states rnd, the contracts fdiv
+
+
+def opaque_words(acsl: str) -> str:
+    """ctrlgen_acsl.h with the definitions of the rounding and saturation words taken out (the
+    words declared, uninterpreted): what the controllers' proofs read. A goal proven about
+    uninterpreted words holds for their definitions too; the steps need no more of them than
+    the helpers' contracts state, and the exact copies of their limit corrections (the lemmas
+    beside each step, proven with the definitions by :func:`prove_lemmas`). Without the
+    definitions in the way the provers' instantiations do not run away on the larger steps."""
+    decls = []
+    for name in OPAQUE:
+        m = re.search(rf"^\s*logic integer {name}\(([^)]*)\) = .*?;\n", acsl, re.M)
+        if m is None:
+            raise ValueError(f"{ACSL_HEADER}: no definition of {name}")
+        acsl = acsl.replace(m.group(0), "")
+        decls.append(f"logic integer {name}({m.group(1)});")
+    return acsl.replace(
+        "/*@ axiomatic CtrlgenBits {",
+        "/*@ axiomatic CtrlgenWords {\n  " + "\n  ".join(decls) + "\n}\n  axiomatic CtrlgenBits {",
+        1,
+    )
+
+
+def run_wp(
+    folder: Path,
+    sources: dict[str, str],
+    functions: list[str],
+    cache: str = "update",
+    inline: tuple[str, ...] = (),
+    props: list[str] | None = None,
+    opaque: bool = False,
+    timeout: int | None = None,
+    defines: str = DEFINES,
+) -> WpRun:
     """WP on ``sources`` (name -> text, beside the headers of ``folder``) for ``functions``
-    (only the named properties ``props``, if given)."""
+    (only the named properties ``props``, if given; with the words opaque, see
+    :func:`opaque_words`)."""
     with tempfile.TemporaryDirectory(prefix="ctrlgen-wp-") as tmp:
         t = Path(tmp)
         for f in folder.glob("*.h"):
             shutil.copyfile(f, t / f.name)
+        if opaque:
+            (t / ACSL_HEADER).write_text(opaque_words((folder / ACSL_HEADER).read_text()))
         for name, text in sources.items():
             (t / name).write_text(text)
-        cmd = [shutil.which("frama-c") or "frama-c", "-machdep", "gcc_x86_64", f"-cpp-extra-args=-I{t},-include,{t / ACSL_HEADER},{DEFINES}"]
+        cmd = [
+            shutil.which("frama-c") or "frama-c",
+            "-machdep",
+            "gcc_x86_64",
+            f"-cpp-extra-args=-I{t},-include,{t / ACSL_HEADER},{defines}",
+        ]
         cmd += [str(t / n) for n in sources]
         if inline:
             cmd += ["-inline-calls", ",".join(inline)]
-        cmd += ["-wp", "-wp-fct", ",".join(functions), *(["-wp-prop", ",".join(props)] if props else []), "-wp-prover", PROVERS, "-wp-timeout", str(TIMEOUT), "-wp-par", "1"]
+        cmd += [
+            "-wp",
+            "-wp-model",
+            MODEL,
+            *([f"-wp-fct={','.join(functions)}"] if functions else []),
+            *([f"-wp-prop={','.join(props)}"] if props else []),
+            "-wp-prover",
+            PROVERS,
+            "-wp-timeout",
+            str(timeout or TIMEOUT),
+            "-wp-par",
+            str(PAR),
+        ]
         if cache != "none":
             CACHE.mkdir(parents=True, exist_ok=True)
             cmd += ["-wp-cache", cache, "-wp-cache-dir", str(CACHE)]
@@ -137,7 +207,9 @@ def _first_error(log: str) -> str:
 def helper_contracts(header: str) -> dict[str, tuple[str, str, list[tuple[str, str]]]]:
     """name -> (contract text, return type, [(type, parameter)]) of every contracted helper."""
     out = {}
-    pat = r"/\*@(.*?)\*/\s*(?:CTRLGEN_INLINE\s+)?(\w+)\s+(ctrlgen_\w+)\(([^)]*)\)\s*\{"
+    pat = (
+        r"/\*@((?:(?!\*/).)*)\*/\s*(?:CTRLGEN_INLINE\s+)?(\w+)\s+(ctrlgen_\w+)\(([^)]*)\)\s*\{"  # one comment, not a run of them
+    )
     for m in re.finditer(pat, header, re.S):
         params = [tuple(p.strip().rsplit(" ", 1)) for p in m.group(4).split(",")]
         out[m.group(3)] = (m.group(1), m.group(2), params)
@@ -160,6 +232,14 @@ def wrappers(header: str, calls: dict[str, set[tuple[int, ...]]]) -> tuple[str, 
     in for its parameters, and the call with them; and the wrappers' names."""
     contracts = helper_contracts(header)
     lines, names = ['#include "ctrlgen_fixed.h"', ""], []
+    facts = wrapper_facts(calls)
+    if facts:
+        lines += [
+            "/*@ axiomatic CtrlgenConstants {",
+            *(f"  axiom {f.name}: \\forall integer {', '.join(f.variables)}; {f.formula};" for f in facts),
+            "} */",
+            "",
+        ]
     for h, consts in calls.items():
         text, ret, params = contracts[h]
         for values in sorted(consts):
@@ -167,20 +247,48 @@ def wrappers(header: str, calls: dict[str, set[tuple[int, ...]]]) -> tuple[str, 
             spec = text
             for p, v in fixed.items():
                 spec = re.sub(rf"(?<![\w\\]){p}(?!\w)", str(v), spec)
+            spec = _fold_pow2(spec)
             name = f"{h}_{'_'.join(map(str, values))}"
             free = [(ty, p) for ty, p in params if p not in fixed]
             args = ", ".join(f"{fixed[p]}u" if p in fixed else p for _, p in params)
-            lines += [f"/*@{spec}*/", f"{ret} {name}({', '.join(f'{ty} {p}' for ty, p in free)})", "{", f"    return {h}({args});", "}", ""]
+            lines += [
+                f"/*@{spec}*/",
+                f"{ret} {name}({', '.join(f'{ty} {p}' for ty, p in free)})",
+                "{",
+                f"    return {h}({args});",
+                "}",
+                "",
+            ]
             names.append(name)
     return "\n".join(lines), names
 
 
-def prove_helpers(folder: Path, cache: str = "update") -> WpRun:
+def wrapper_facts(calls: dict[str, set[tuple[int, ...]]]) -> list[Fact]:
+    """The constant instances of the facts (:func:`ctrlgen.codegen.acsl.constant_facts`) that the
+    wrappers of ``calls`` need, each once."""
+    out: dict[str, Fact] = {}
+    for h, consts in calls.items():
+        for values in sorted(consts):
+            for f in constant_facts(h, values):
+                out.setdefault(f.name, f)
+    return list(out.values())
+
+
+def _fold_pow2(spec: str) -> str:
+    """Powers of two with a constant exponent written as numbers: the solvers do not evaluate
+    ``1 << 29`` in a contract."""
+    spec = re.sub(r"\(1 << \((\d+) - 1\)\)", lambda m: str(1 << (int(m.group(1)) - 1)), spec)
+    return re.sub(r"\(1 << (\d+)\)", lambda m: str(1 << int(m.group(1))), spec)
+
+
+def prove_helpers(folder: Path, cache: str = "update", defines: str = DEFINES) -> WpRun:
     """The helpers of one word folder: symbolic ones, and per constant shift its controllers use."""
     header = (folder / "ctrlgen_fixed.h").read_text()
     texts = [p.read_text() for p in sorted(folder.glob("*.[ch]")) if p.name != "ctrlgen_fixed.h"]
     c, names = wrappers(header, constant_calls(texts))
-    return run_wp(folder, {"ctrlgen_wp_helpers.c": c}, list(SYMBOLIC) + names, cache, INLINED)
+    return run_wp(
+        folder, {"ctrlgen_wp_helpers.c": c}, list(SYMBOLIC) + names, cache, INLINED, timeout=HELPER_TIMEOUT, defines=defines
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -193,9 +301,53 @@ def functions(folder: Path, prefix: str) -> list[str]:
     return [f"{prefix}_{f}" for f in FUNCTIONS if re.search(rf"\*/\s*(?:static inline )?\w+ {prefix}_{f}\(", text)]
 
 
-def prove_controller(folder: Path, prefix: str, cache: str = "update", source: str | None = None) -> WpRun:
+def lemmas(src: str) -> list[str]:
+    """The names of the ACSL lemmas of a controller's source (its exact copies)."""
+    return re.findall(r"/\*@\s*lemma (\w+):", src)
+
+
+def prove_lemmas(folder: Path, prefix: str, cache: str = "update", source: str | None = None, defines: str = DEFINES) -> WpRun:
+    """The lemmas beside a controller's step, with the words' definitions."""
     src = source if source is not None else (folder / f"{prefix}.c").read_text()
-    return run_wp(folder, {f"{prefix}.c": src}, functions(folder, prefix), cache)
+    names = lemmas(src)
+    if not names:
+        return WpRun({}, 0.0)
+    run = run_wp(folder, {f"{prefix}.c": src}, [], cache, props=["@lemma"], defines=defines)
+    goals, unproved = count_lemmas(run.log, names)
+    return WpRun(goals, run.seconds, unproved, run.log)
+
+
+def count_lemmas(log: str, names: list[str]) -> tuple[dict[str, list[int]], list[str]]:
+    """[proved, total] per lemma from WP's goal lines (``Goal typed_ref_lemma_<name>``)."""
+    goals = {n: [0, 0] for n in names}
+    unproved = []
+    for prover, goal, status in _GOAL.findall(log):
+        name = goal.removeprefix("lemma_")
+        if name in goals:
+            goals[name][1] += 1
+            if status == "Valid" and prover != "Failed":
+                goals[name][0] += 1
+            else:
+                unproved.append(goal)
+    return goals, unproved
+
+
+def without_lemmas(src: str) -> str:
+    """The source without its lemmas (each kept as blank lines): the functions' proofs do not need
+    them (a copy's contract is the C's own form), and a quantified fact without a usable trigger
+    slows every goal."""
+    return re.sub(r"/\*@\s*lemma .*?\*/", lambda m: "\n" * m.group(0).count("\n"), src, flags=re.S)
+
+
+def prove_controller(
+    folder: Path, prefix: str, cache: str = "update", source: str | None = None, defines: str = DEFINES
+) -> WpRun:
+    """Every contracted function of a controller (the words opaque), and its lemmas (with the
+    words' definitions)."""
+    src = source if source is not None else (folder / f"{prefix}.c").read_text()
+    run = run_wp(folder, {f"{prefix}.c": without_lemmas(src)}, functions(folder, prefix), cache, opaque=True, defines=defines)
+    lem = prove_lemmas(folder, prefix, cache, src, defines)
+    return WpRun(run.goals | lem.goals, run.seconds + lem.seconds, run.unproved + lem.unproved, run.log + lem.log)
 
 
 # ---------------------------------------------------------------------------------------
@@ -273,14 +425,25 @@ def kinds(src: str, prefix: str) -> list[str]:
     return [k for k in MUTATIONS if k != "residue" or _RESIDUE.search(src[a:])]
 
 
-def prove_broken(folder: Path, prefix: str, kind: str, cache: str = "update") -> WpRun:
-    """WP on a broken copy, for the postcondition it breaks only."""
+def prove_broken(folder: Path, prefix: str, kind: str, cache: str = "update", defines: str = DEFINES) -> WpRun:
+    """WP on a broken copy, for the postcondition it breaks and the calls' preconditions: a clamp
+    whose limits are swapped breaks ctrlgen_clamp_i32's ``lo <= hi``, under which the
+    postcondition holds vacuously."""
     src = (folder / f"{prefix}.c").read_text()
     text, var = broken(src, prefix, kind)
     at = src.index(f"void {prefix}_step(")
     contract = src[src.rindex("/*@", 0, at) : at]
     prop = failing_property(contract, var)
-    return run_wp(folder, {f"{prefix}.c": text}, [f"{prefix}_step"], cache, props=[prop])
+    return run_wp(
+        folder,
+        {f"{prefix}.c": without_lemmas(text)},
+        [f"{prefix}_step"],
+        cache,
+        props=[prop, "@requires"],
+        opaque=True,
+        timeout=BROKEN_TIMEOUT,
+        defines=defines,
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -294,18 +457,18 @@ def controllers(gen: Path) -> list[tuple[Path, str, int]]:
     return listed(gen)
 
 
-def prove_tree(gen: Path, cache: str = "update", broken_copies: bool = True, echo=print) -> list[dict]:
+def prove_tree(gen: Path, cache: str = "update", broken_copies: bool = True, echo=print, defines: str = DEFINES) -> list[dict]:
     """One row per word folder's helpers and per controller (what --json writes)."""
     rows = []
     for word, sub in ((32, "int32"), (16, "int16")):
         if (gen / sub / "ctrlgen_fixed.h").is_file():
-            rows.append(_row(f"ctrlgen_fixed.h ({sub})", word, prove_helpers(gen / sub, cache), {}, echo))
+            rows.append(_row(f"ctrlgen_fixed.h ({sub})", word, prove_helpers(gen / sub, cache, defines), {}, echo))
     for folder, prefix, word in controllers(gen):
-        r = prove_controller(folder, prefix, cache)
+        r = prove_controller(folder, prefix, cache, defines=defines)
         caught = {}
         if broken_copies:
             src = (folder / f"{prefix}.c").read_text()
-            caught = {k: len(prove_broken(folder, prefix, k, cache).unproved) for k in kinds(src, prefix)}
+            caught = {k: len(prove_broken(folder, prefix, k, cache, defines).unproved) for k in kinds(src, prefix)}
         rows.append(_row(prefix, word, r, caught, echo))
     return rows
 
@@ -318,7 +481,17 @@ def _row(name: str, word: int, r: WpRun, caught: dict[str, int], echo) -> dict:
     for g in r.unproved:
         echo(f"{'':<24} not proven: {g}")
     return {"controller": name, "word": word, "functions": r.goals, "proved": r.proved, "goals": r.total,
-            "seconds": round(r.seconds, 1), "unproved": r.unproved, "broken_copies": caught}  # fmt: skip
+            "seconds": round(r.seconds, 1), "unproved": r.unproved, "broken_copies": caught,
+            "provers": provers(r.log)}  # fmt: skip
+
+
+def provers(log: str) -> dict[str, int]:
+    """How many goals each prover proved (Qed is WP's own simplifier), from WP's goal lines."""
+    out: dict[str, int] = {}
+    for prover, _, status in _GOAL.findall(log):
+        if status == "Valid" and prover != "Failed":
+            out[prover.split()[0]] = out.get(prover.split()[0], 0) + 1
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -326,17 +499,32 @@ def main(argv: list[str] | None = None) -> int:
     from ctrlgen.sil.review.analyses import analysis_parser, write_results
 
     ap = analysis_parser("wp", "Frama-C WP: every helper and every controller function against its ACSL contract", "--wp-json")
-    ap.add_argument("--cache", choices=("update", "replay", "none"), default="update", help=f"WP's proof cache in {CACHE} (default update)")
+    ap.add_argument(
+        "--cache",
+        choices=("update", "replay", "offline", "none"),
+        default="update",
+        help=f"WP's proof cache in {CACHE} (default update; replay: prove what is not in it, store nothing; "
+        "offline: run no prover, a goal not in it is unproven)",
+    )
     ap.add_argument("--no-broken", action="store_true", help="skip the self-test on broken copies")
+    ap.add_argument(
+        "--variant",
+        choices=tuple(VARIANTS),
+        default="ci",
+        help="the build of ctrlgen_fixed.h to prove (default ci: the one CI compiles)",
+    )
     args = ap.parse_args(argv)
     missing = missing_tools()
     if missing:
         print(f"ctrlgen.sil.wp: {', '.join(missing)} not installed (make target-setup installs them)", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    rows = prove_tree(args.dir, args.cache, not args.no_broken)
+    rows = prove_tree(args.dir, args.cache, not args.no_broken, defines=VARIANTS[args.variant])
     ok = all(r["proved"] == r["goals"] > 0 and all(n > 0 for n in r["broken_copies"].values()) for r in rows)
-    print(f"{sum(r['proved'] for r in rows)}/{sum(r['goals'] for r in rows)} goals proved in {time.perf_counter() - t0:.0f} s" + ("" if ok else "; FAILED"))
+    print(
+        f"{sum(r['proved'] for r in rows)}/{sum(r['goals'] for r in rows)} goals proved in {time.perf_counter() - t0:.0f} s"
+        + ("" if ok else "; FAILED")
+    )
     if args.json is not None:
         write_results(args.json, "frama-c wp", frama_c_version(), args.dir, ok, rows)
     return 0 if ok else 1

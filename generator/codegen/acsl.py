@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ctrlgen.fixed.bumpless import U0, init_plan
+from ctrlgen.fixed.cost import limit_terms, limited_copies
 from ctrlgen.fixed.plan import Plan
 
 ACSL_HEADER = "ctrlgen_acsl.h"
@@ -44,15 +45,56 @@ FACTS = (
     Fact("u32_neg", ("x",), "x < 0 ==> (uint32_t)x == (4294967296 - ((-x) % 4294967296)) % 4294967296", (32, 64)),
     Fact("u64_neg", ("x",), "-9223372036854775808 <= x < 0 ==> (uint64_t)x == x + 18446744073709551616", (64,)),
     Fact("s32_u32", ("x",), "2147483648 <= x < 4294967296 ==> (int32_t)x == x - 4294967296", (32,)),
-    Fact("lxor_31", ("x",), "0 <= x < 4294967296 ==> (x ^ 2147483648) == (x < 2147483648 ? x + 2147483648 : x - 2147483648)", (32,)),
+    Fact(
+        "lxor_31", ("x",), "0 <= x < 4294967296 ==> (x ^ 2147483648) == (x < 2147483648 ? x + 2147483648 : x - 2147483648)", (32,)
+    ),
     Fact("land_mask", ("x", "n"), "0 <= x && 0 <= n ==> (x & ((1 << n) - 1)) == x % (1 << n)", (16, 32, 64)),
-    Fact("lxor_top", ("x", "n"), "0 <= n && 0 <= x < (1 << (n + 1)) ==> (x ^ (1 << n)) == (x < (1 << n) ? x + (1 << n) : x - (1 << n))", (16, 32)),
+    Fact(
+        "lxor_top",
+        ("x", "n"),
+        "0 <= n && 0 <= x < (1 << (n + 1)) ==> (x ^ (1 << n)) == (x < (1 << n) ? x + (1 << n) : x - (1 << n))",
+        (16, 32),
+    ),
     Fact("lor_low", ("a", "b", "k"), "0 <= k && 0 <= a && 0 <= b < (1 << k) && a % (1 << k) == 0 ==> (a | b) == a + b", (32, 64)),
+    Fact("u32_window", ("a", "m"), "0 <= a < 4294967296 ==> (uint32_t)(a + 4294967296 * m) == a", (32, 64)),
 )
+
+
+def constant_facts(helper: str, values: tuple[int, ...]) -> list[Fact]:
+    """The facts a helper's proof for constant shifts ``values`` needs beyond :data:`FACTS`:
+    instances of ``lsl_mul``, ``lor_low``, ``land_mask`` and ``lxor_top`` with the power of two
+    written as a number (the solvers do not evaluate ``1 << 30`` inside an axiom's instance).
+    Each is checked by z3 like the others (tests/test_wp.py); python -m ctrlgen.sil.wp states them
+    beside the helpers' wrappers, not in ctrlgen_acsl.h."""
+    if helper == "ctrlgen_pow2_half_i64":
+        k, s = values
+        return [
+            Fact(f"lsl_{k}", ("x",), f"(x << {k}) == x * {1 << k}", (32,)),
+            Fact(
+                f"lor_low_{k}_{s - 1}",
+                ("a",),
+                f"0 <= a && a % {1 << k} == 0 ==> (a | {1 << (s - 1)}) == a + {1 << (s - 1)}",
+                (32,),
+            ),
+        ]
+    if helper in ("ctrlgen_res_half_i32", "ctrlgen_res_i32", "ctrlgen_res_i16"):
+        (s,) = values
+        facts = [Fact(f"land_low_{s}", ("x",), f"0 <= x ==> (x & {(1 << s) - 1}) == x % {1 << s}", (32,))]
+        if helper != "ctrlgen_res_half_i32":  # the flip of bit s-1
+            h = 1 << (s - 1)
+            facts.append(
+                Fact(f"lxor_top_{s - 1}", ("x",), f"0 <= x < {1 << s} ==> (x ^ {h}) == (x < {h} ? x + {h} : x - {h})", (32,))
+            )
+        return facts
+    return []
+
 
 LOGIC = (
     ("floor(x / 2^n)", "logic integer fdiv(integer x, integer n) = x >= 0 ? x / (1 << n) : -1 - ((-1 - x) / (1 << n));"),
-    ("floor((x + 2^(n-1)) / 2^n): one rounding, halves up", "logic integer rnd(integer x, integer n) = fdiv(x + (1 << (n - 1)), n);"),
+    (
+        "floor((x + 2^(n-1)) / 2^n): one rounding, halves up",
+        "logic integer rnd(integer x, integer n) = fdiv(x + (1 << (n - 1)), n);",
+    ),
     ("x limited to [lo, hi]", "logic integer clamp(integer x, integer lo, integer hi) = x < lo ? lo : (x > hi ? hi : x);"),
     ("saturation to int32", "logic integer sat32(integer x) = clamp(x, -2147483648, 2147483647);"),
     ("saturation to int16", "logic integer sat16(integer x) = clamp(x, -32768, 32767);"),
@@ -86,6 +128,8 @@ class _Step:
         self.plan, prog = plan, plan.program
         self.sat = f"sat{plan.word}"
         self.lets: dict[str, str] = {}  # variable -> its ACSL value (plan order)
+        self.limits = limited_copies(plan)
+        self.limit_of = {pa.target: lim[:2] for pa in plan.assigns if (lim := limit_terms(pa, self.limits)[1])}
         self.deps: dict[str, set[str]] = {}
         for v in prog.inputs:
             raw = prog.raw_words.get(v)
@@ -117,6 +161,10 @@ class _Step:
         else:
             before = _sum(terms + ([(1, self.ref(pa.residue))] if pa.residue else []))
             value = _rounded(before, pa, self.sat)
+            src = _limited_copy(pa, self.limits, self.plan.word)
+            if src is not None:  # as the C forms it: the copy while u == v (lemma <prefix>_copy_<s>)
+                u, v = self.limit_of[pa.target]
+                value = f"({self.ref(u)} == {self.ref(v)} ? {self.ref(src)} : {value})"
         if pa.clamp:
             value = f"clamp({value}, {pa.clamp[0]}, {pa.clamp[1]})"
         self._bind(pa.target, value, reads)
@@ -130,6 +178,29 @@ class _Step:
         need = self.deps.get(var, set()) | ({var} if var in self.lets else set())
         lets = [f"\\let {v} = {self.lets[v]};" for v in self.lets if v in need]
         return "\n".join([f"ensures {name}:", *(f"    {x}" for x in lets), f"    {lhs} == {self.ref(var)};"])
+
+
+def _limited_copy(pa, limits: dict[str, str], word: int) -> str | None:
+    """The source x of an assignment that is exactly x while its limit correction c u - c v is 0
+    (its other term 2^s x, rounded by s; a 64-bit accumulator: the C copies x then, as
+    ctrlgen.codegen.render's ``copy_unlimited``), else None."""
+    always, limit = limit_terms(pa, limits)
+    if word != 32 or limit is None or pa.residue or pa.clamp or pa.offset or len(always) != 1 or pa.shift <= 0:
+        return None
+    (t,) = always
+    return t.var if t.coef == 1 << pa.shift else None
+
+
+def copy_lemmas(plan: Plan, prefix: str) -> list[str]:
+    """One lemma per shift s of the limited copies: x = sat(floor((2^s x + 2^(s-1)) / 2^s)) for
+    every word x, which makes a contract's copy (u == v ? x : ...) the plan's rounding."""
+    limits = limited_copies(plan)
+    shifts = sorted({pa.shift for pa in plan.assigns if _limited_copy(pa, limits, plan.word) is not None})
+    w = plan.word
+    return [
+        f"/*@ lemma {prefix}_copy_{s}: \\forall integer x; {-(1 << (w - 1))} <= x <= {(1 << (w - 1)) - 1} ==> x == sat{w}(fdiv({1 << s} * x + {1 << (s - 1)}, {s})); */"
+        for s in shifts
+    ]
 
 
 def _exact_copy(pa) -> bool:
@@ -197,7 +268,12 @@ def track_contract(plan: Plan) -> list[str]:
     def ref(v: str) -> str:
         return f"\\old(in->{v})" if v in inputs else "u_applied" if v == U0 else v
 
-    return ["requires \\valid(st) && \\valid_read(in);", "requires \\separated(st, in);", "assigns *st;", *init_at_clauses(plan, ref)]
+    return [
+        "requires \\valid(st) && \\valid_read(in);",
+        "requires \\separated(st, in);",
+        "assigns *st;",
+        *init_at_clauses(plan, ref),
+    ]
 
 
 def ramp_contract(plan: Plan, updates: int) -> list[str]:
@@ -220,7 +296,12 @@ def comment(clauses: list[str]) -> str:
 
 def contracts(plan: Plan) -> dict[str, str]:
     """The context key ``acsl`` of :func:`ctrlgen.codegen.render.context`: each function's contract."""
-    out = {"step": comment(step_contract(plan)), "reset": comment(reset_contract(plan)), "init_at": comment(init_at_contract(plan)), "track": comment(track_contract(plan))}
+    out = {
+        "step": comment(step_contract(plan)),
+        "reset": comment(reset_contract(plan)),
+        "init_at": comment(init_at_contract(plan)),
+        "track": comment(track_contract(plan)),
+    }
     if plan.spec.ramp:
         out["ramp"] = comment(ramp_contract(plan, plan.spec.dac_updates))
     return out
