@@ -306,7 +306,9 @@ def test_cdef_matches_the_header(built, nominal):
     for (_, word), b in built.items():
         h = render(b.plan).files[f"{b.prefix}.h"]
         for struct in ("in", "out", "state"):
-            fields = re.search(rf"typedef struct \{{([^}}]*)\}} {b.prefix}_{struct};", h).group(1)
+            # each struct's body, to its "} name;" (a comment may hold braces: u_{k+1})
+            bodies = {m[2]: m[1] for m in re.finditer(r"typedef struct \{(.*?)\} (\w+);", h, re.S)}
+            fields = bodies[f"{b.prefix}_{struct}"]
             names = re.findall(r"int\d+_t (\w+);", fields)
             assert b.ffi.sizeof(f"{b.prefix}_{struct}") == len(names) * word // 8
             for f in names:
