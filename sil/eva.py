@@ -50,6 +50,24 @@ class EvaResult:
     reached: tuple[int, int]  # statements reached, out of those of the functions analysed
     log: str
 
+    @property
+    def alarm_lines(self) -> list[dict]:
+        return alarm_lines(self.log)
+
+
+_ALARM = re.compile(r"^\[eva:alarm\] (?:[^\n]*/)?([\w.]+):(\d+): Warning: ?\n?\s*([^\n]*)", re.M)
+MAX_ALARM_LINES = 100
+
+
+def alarm_lines(log: str) -> list[dict]:
+    """Each run-time-error alarm of an Eva log where it is: file (its name), line, and what Eva
+    says (at most MAX_ALARM_LINES, in the log's order). The statuses of the ACSL contracts' own
+    properties (a function's pre- or postcondition, an assertion: WP's to prove) are not alarms and
+    are left out."""
+    found = [(f, int(n), t.strip()) for f, n, t in _ALARM.findall(log)]
+    rte = [(f, n, t) for f, n, t in found if not t.startswith(("function ", "assertion")) and "got status" not in t]
+    return [{"file": f, "line": n, "text": t[:300]} for f, n, t in rte][:MAX_ALARM_LINES]
+
 
 def struct_fields(header: str, prefix: str) -> dict[str, list[tuple[str, str]]]:
     """{"in": [(type, name)], "out": ..., "state": ...} from the header's typedefs."""
@@ -244,6 +262,7 @@ def main(argv: list[str] | None = None) -> int:
                     "word": word,
                     "machdep": md,
                     "alarms": r.alarms,
+                    "alarm_lines": r.alarm_lines,
                     "reached": r.reached[0],
                     "statements": r.reached[1],
                     "broken_copies": caught,

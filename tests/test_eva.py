@@ -45,3 +45,32 @@ def test_eva_no_alarm_and_every_broken_copy_caught(folder, prefix, word, machdep
     for kind in MUTATIONS:
         if machdep in expected_machdeps(word, kind):
             assert run_eva(folder, prefix, machdep, broken(src, prefix, kind)).alarms > 0, kind
+
+
+def test_alarm_lines_are_the_run_time_errors_where_they_are():
+    from ctrlgen.sil.eva import alarm_lines
+
+    log = (
+        "[eva:alarm] /tmp/x/pi32.c:66: Warning: \n  invalid LHS operand for left shift. assert 0 ≤ acc;\n"
+        "[eva:alarm] /tmp/x/ctrlgen_fixed.h:367: Warning: \n  function ctrlgen_res_saturated_i32_0: precondition t ≡ 2147483647 ∨\n"
+        "[eva:alarm] /tmp/x/ctrlgen_fixed.h:180: Warning: assertion got status unknown.\n"
+        "[eva:alarm] /tmp/x/pi32.c:35: Warning: \n  function pi32_step: postcondition 'u' got status unknown.\n"
+        "[eva:alarm] /tmp/x/ctrlgen_fixed.h:57: Warning: signed overflow. assert x + y ≤ 2147483647;\n"
+    )
+    assert alarm_lines(log) == [
+        {"file": "pi32.c", "line": 66, "text": "invalid LHS operand for left shift. assert 0 ≤ acc;"},
+        {"file": "ctrlgen_fixed.h", "line": 57, "text": "signed overflow. assert x + y ≤ 2147483647;"},
+    ]
+
+
+@needs
+@pytest.mark.slow
+def test_a_broken_copys_alarm_is_on_its_line():
+    folder = Path(__file__).resolve().parent.parent / "generated" / "int32"
+    src = (folder / "pi32.c").read_text()
+    bad = broken(src, "pi32", "shift")
+    r = run_eva(folder, "pi32", "x86_32", bad)
+    assert r.alarms == len(r.alarm_lines) >= 1
+    for at in r.alarm_lines:
+        assert at["file"] == "pi32.c" and ">>" in bad.splitlines()[at["line"] - 1], at  # the raw shift of the copy
+    assert run_eva(folder, "pi32", "x86_32").alarm_lines == []

@@ -37,7 +37,18 @@ def test_each_finding_is_on_its_line():
                 ]
             }
         },
-        eva={"pi32": [{"machdep": "x86_32", "alarms": 0, "reached": 40, "statements": 40}]},
+        eva={
+            "pi32": [
+                {"machdep": "x86_32", "alarms": 0, "reached": 40, "statements": 40},
+                {
+                    "machdep": "x86_16",
+                    "alarms": 1,
+                    "reached": 40,
+                    "statements": 40,
+                    "alarm_lines": [{"file": "pi32.c", "line": 20, "text": "signed overflow"}],
+                },
+            ]
+        },
         wp={"pi32": {"functions": {"pi32_step": [9, 9], "pi32_init": [2, 3]}}},
     )
     marks = code_marks(a, "pi32", texts)
@@ -45,8 +56,10 @@ def test_each_finding_is_on_its_line():
     assert marks["pi32.c"][12] == ["MISRA C:2012 rule 10.8 (required): why"]
     assert marks["pi32.c"][step] == [
         "Frama-C Eva (x86_32): 0 alarms, 40/40 statements reached",
+        "Frama-C Eva (x86_16): 1 alarms, 40/40 statements reached",
         "Frama-C WP: 9/9 goals of pi32_step proved",
     ]
+    assert marks["pi32.c"][20] == ["Frama-C Eva alarm (x86_16): signed overflow"]
     assert marks["pi32.c"][init] == ["Frama-C WP: 2/3 goals of pi32_init proved"]
     assert marks["pi32.h"] == {} and "ctrlgen_fixed.h" not in marks  # a helper header's finding is on its own listing
     html, _ = highlight(src, None, "c", "pi32.c", marks["pi32.c"])
@@ -54,7 +67,7 @@ def test_each_finding_is_on_its_line():
     assert 'class="mark"' in line or "mark" in re.search(r'class="([^"]*)"', line).group(1)
     assert 'title="Frama-C WP: 2/3 goals of pi32_init proved"' in line
     table = findings_table(marks, {"pi32.c": "c", "pi32.h": "h"})
-    assert f'<a href="#c-L{step}">pi32.c:{step}</a>' in table and table.count("<tr>") == 1 + 4
+    assert f'<a href="#c-L{step}">pi32.c:{step}</a>' in table and table.count("<tr>") == 1 + 6
 
 
 def test_no_findings_no_table():

@@ -739,3 +739,20 @@ def test_misra_finding_lines_are_checked(tmp_path, capsys, lines, field):
     status, err = cli(capsys, "report", "--out", tmp_path / "site", "--misra-json", p)
     assert status == 2 and one_line(err, "--misra-json", str(p), field), err
     assert not (tmp_path / "site").exists()
+
+
+@pytest.mark.parametrize(
+    "lines, field",
+    [
+        ({"file": "pi32.c"}, "rows[0].alarm_lines"),
+        ([{"file": "pi32.c", "line": -4, "text": "x"}], "rows[0].alarm_lines[0].line"),
+        ([{"file": "pi32.c", "line": 4, "text": "x" * 600}], "rows[0].alarm_lines[0].text"),
+    ],
+)
+def test_eva_alarm_lines_are_checked(tmp_path, capsys, lines, field):
+    row = {"controller": "pi32", "machdep": "x86_32", "alarms": 1, "reached": 1, "statements": 1, "alarm_lines": lines}
+    p = tmp_path / "e.json"
+    p.write_text(json.dumps({"generated": "x", "rows": [row]}))
+    status, err = cli(capsys, "report", "--out", tmp_path / "site", "--eva-json", p)
+    assert status == 2 and one_line(err, "--eva-json", str(p), field), err
+    assert not (tmp_path / "site").exists()

@@ -73,7 +73,17 @@ def _eva_row(where: str, i: int, row: Any) -> dict:
         integer(where, f"{f}.{k}", row.get(k), *_COUNT)
     for k, n in known_table(where, f"{f}.broken_copies", row.get("broken_copies", {})).items():
         integer(where, f"{f}.broken_copies.{k}", n, *_COUNT)
+    for j, at in enumerate(items(where, f"{f}.alarm_lines", row.get("alarm_lines", []), MAX_ROWS)):
+        _line(where, f"{f}.alarm_lines[{j}]", at)
+        text(where, f"{f}.alarm_lines[{j}].text", at.get("text") or "-", 512)
     return row
+
+
+def _line(where: str, f: str, at: Any) -> None:
+    """A {file, line} of a finding."""
+    known_table(where, f, at)
+    text(where, f"{f}.file", at.get("file"), 256)
+    integer(where, f"{f}.line", at.get("line"), 1, 10**7)
 
 
 def _misra_row(where: str, i: int, row: Any) -> dict:
@@ -89,9 +99,7 @@ def _misra_row(where: str, i: int, row: Any) -> dict:
                 raise ConfigError(f"{where}: {f}.findings[{j}].{k} must be a string, got {show(x.get(k))}")
         integer(where, f"{f}.findings[{j}].count", x.get("count", 1), *_COUNT)
         for i, at in enumerate(items(where, f"{f}.findings[{j}].lines", x.get("lines", []), MAX_ROWS)):
-            known_table(where, f"{f}.findings[{j}].lines[{i}]", at)
-            text(where, f"{f}.findings[{j}].lines[{i}].file", at.get("file"), 256)
-            integer(where, f"{f}.findings[{j}].lines[{i}].line", at.get("line"), 1, 10**7)
+            _line(where, f"{f}.findings[{j}].lines[{i}]", at)
     return row
 
 

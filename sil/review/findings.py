@@ -1,5 +1,6 @@
-"""The analyses' findings on the lines of the listings they concern: each MISRA finding on its
-line, Eva's result on the line that defines the step, WP's goals on each function's line."""
+"""The analyses' findings on the lines of the listings they concern: each MISRA finding and each
+Eva alarm on its line, Eva's result on the line that defines the step, WP's goals on each
+function's line."""
 
 from __future__ import annotations
 
@@ -35,6 +36,8 @@ def code_marks(a: Analyses, prefix: str, texts: dict[str, str]) -> dict[str, dic
             step,
             f"Frama-C Eva ({r['machdep']}): {r['alarms']} alarms, {r['reached']}/{r['statements']} statements reached",
         )
+        for at in r.get("alarm_lines", []):
+            mark(at["file"], at["line"], f"Frama-C Eva alarm ({r['machdep']}): {at.get('text', '')}")
     w = a.wp.get(prefix)
     for fn, (proved, goals) in (w or {}).get("functions", {}).items():
         mark(source, _definition_line(texts.get(source, ""), fn), f"Frama-C WP: {proved}/{goals} goals of {fn} proved")
