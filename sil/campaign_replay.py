@@ -10,6 +10,7 @@ from pathlib import Path
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil import campaign_run as cr
 from ctrlgen.sil.campaign_spec import Campaign
+from ctrlgen.sil.campaign_summary import params_text
 from ctrlgen.validate import show
 
 
@@ -55,5 +56,5 @@ def plot_run_of(c: Campaign, name: str, word, scen: str, i: int, path: Path) -> 
             pl, ctl, sc, spec.h, e, measure_both=spec.measure_all, hold=spec.hold
         )[0]
     path.parent.mkdir(parents=True, exist_ok=True)
-    params = ", ".join(f"{p} {100 * v:+.1f}%" for p, v in rel.items()) or "nominal plant"
+    params = params_text(rel)
     plot_run(traces, path, f"{name}/{word}/{scen}/{i:05d}: {params}")

@@ -107,7 +107,7 @@ def format_summary(s: dict) -> str:
         for g in ws.values():
             for k, runs in g["worst"].items():
                 for r in runs[:1]:
-                    params = ", ".join(f"{p} {100 * v:+.1f}%" for p, v in r["params"].items()) or "nominal"
+                    params = params_text(r["params"], "nominal")
                     val = r[RANK[k]]
                     lines.append(f"  {k:<15} {r['id']:<32} {RANK[k]} {val:.4g}  ({params}); {g['fail_count'][k]} failing")
     return "\n".join(lines) + "\n"
@@ -178,7 +178,7 @@ def worst_runs(c: Campaign, s: dict, records: list[dict]) -> list[dict]:
             also = [x[0] for x in fails if x[0] != w]
             caption = (
                 f"{name}: the worst of the {n} of {runs} runs of {who} that fail '{k}'{_threshold(c, k)}: run {first['id']}, "
-                f"{RANK[k]} {_g(first.get(RANK[k]))} ({_params(first['params'])})"
+                f"{RANK[k]} {_g(first.get(RANK[k]))} ({params_text(first['params'])})"
                 + (f"; also failing '{k}': {', '.join('float' if x == 'float' else x + '-bit C' for x in also)}" if also else "")
             )
             _add(out, _shown(by_id[first["id"]], k, caption))
@@ -226,8 +226,9 @@ def _g(x) -> str:
     return f"{x:.4g}" if isinstance(x, (int, float)) else str(x)
 
 
-def _params(p: dict) -> str:
-    return ", ".join(f"{k} {100 * v:+.1f}%" for k, v in p.items()) or "nominal plant"
+def params_text(p: dict, nominal: str = "nominal plant") -> str:
+    """A plant variant's parameters as their relative changes ("k -42.5%"), or ``nominal``."""
+    return ", ".join(f"{k} {100 * v:+.1f}%" for k, v in p.items()) or nominal
 
 
 def _records(out: Path) -> list[dict]:

@@ -99,19 +99,8 @@ _GOAL = re.compile(r"^\[wp\] \[([^\]]+)\] Goal typed_(?:ref_)?(\w+)(?: : (\w+))?
 def count_goals(log: str, functions: list[str]) -> tuple[dict[str, list[int]], list[str]]:
     """Per function [proved, total] from WP's goal lines (the longest function name that
     prefixes the goal's), and the goals left unproven."""
-    goals = {f: [0, 0] for f in functions}
     names = sorted(functions, key=len, reverse=True)
-    unproved = []
-    for prover, goal, status in _GOAL.findall(log):
-        fn = next((f for f in names if goal.startswith(f + "_")), None)
-        if fn is None:
-            continue
-        goals[fn][1] += 1
-        if status == "Valid" and prover != "Failed":
-            goals[fn][0] += 1
-        else:
-            unproved.append(goal)
-    return goals, unproved
+    return _tally(log, functions, lambda goal: next((f for f in names if goal.startswith(f + "_")), None))
 
 
 OPAQUE = ("fdiv", "sat32", "sat16")  # rnd stays defined: ctrlgen_round_i32 states rnd, the contracts fdiv
@@ -319,16 +308,23 @@ def prove_lemmas(folder: Path, prefix: str, cache: str = "update", source: str |
 
 def count_lemmas(log: str, names: list[str]) -> tuple[dict[str, list[int]], list[str]]:
     """[proved, total] per lemma from WP's goal lines (``Goal typed_ref_lemma_<name>``)."""
-    goals = {n: [0, 0] for n in names}
+    return _tally(log, names, lambda goal: goal.removeprefix("lemma_"))
+
+
+def _tally(log: str, keys, key_of) -> tuple[dict[str, list[int]], list[str]]:
+    """[proved, total] per key of WP's goal lines (``key_of(goal)``: its key, or one not in
+    ``keys`` for a goal counted elsewhere), and the goals left unproven."""
+    goals = {k: [0, 0] for k in keys}
     unproved = []
     for prover, goal, status in _GOAL.findall(log):
-        name = goal.removeprefix("lemma_")
-        if name in goals:
-            goals[name][1] += 1
-            if status == "Valid" and prover != "Failed":
-                goals[name][0] += 1
-            else:
-                unproved.append(goal)
+        k = key_of(goal)
+        if k not in goals:
+            continue
+        goals[k][1] += 1
+        if status == "Valid" and prover != "Failed":
+            goals[k][0] += 1
+        else:
+            unproved.append(goal)
     return goals, unproved
 
 

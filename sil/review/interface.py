@@ -9,11 +9,9 @@ from __future__ import annotations
 import re
 
 from ctrlgen.codegen.render import SIGNAL_UNITS
+from ctrlgen.sil.eva import struct_fields
 from ctrlgen.sil.review.html import esc, num, table
 from ctrlgen.sil.target_toolchain import TARGETS
-
-_STRUCT = re.compile(r"typedef struct \{(?P<body>.*?)\} (?P<name>\w+);", re.S)
-_FIELD = re.compile(r"^\s*(?P<type>u?int\d+_t) (?P<field>\w+);", re.M)
 
 
 def functions(header: str, prefix: str) -> list[tuple[str, str]]:
@@ -32,11 +30,7 @@ def functions(header: str, prefix: str) -> list[tuple[str, str]]:
 
 def fields(header: str, prefix: str) -> list[tuple[str, str, str]]:
     """(struct, C type, field) of the in, out and state structs, in declaration order."""
-    out = []
-    for s in _STRUCT.finditer(header):
-        if s["name"] in (f"{prefix}_in", f"{prefix}_out", f"{prefix}_state"):
-            out += [(s["name"].rsplit("_", 1)[1], f["type"], f["field"]) for f in _FIELD.finditer(s["body"])]
-    return out
+    return [(kind, ctype, name) for kind, members in struct_fields(header, prefix).items() for ctype, name in members]
 
 
 def _var(plan, struct: str, field: str) -> str:

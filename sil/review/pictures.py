@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ctrlgen.codegen.render import SIGNAL_UNITS
-from ctrlgen.sil.review.svg import plt, save
+from ctrlgen.sil.review.svg import differences, plt, save
 
 EXACT_FLOOR = 1e-12  # where an exact coefficient's bar ends on the log axis when every one is exact
 
@@ -174,9 +174,8 @@ def error_log(fixed, ideal, bound: dict[str, float], path: Path, title: str) -> 
     """|fixed - float (the ideal design)| of u, y1, y2 on a log axis, the proven bound as a
     line: how far below the bound the error stays, which the linear plot cannot show."""
     fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
-    series = {"u": (fixed.u, ideal.u), "y1": (fixed.y[:, 0], ideal.y[:, 0]), "y2": (fixed.y[:, 1], ideal.y[:, 1])}
-    for ax, (name, (a, b)) in zip(axes, series.items()):
-        e = np.abs(np.asarray(a) - np.asarray(b))
+    for ax, (name, d) in zip(axes, differences(fixed, ideal).items()):
+        e = np.abs(d)
         B, unit = bound[name], SIGNAL_UNITS[name]
         floor = B * 1e-7
         ax.semilogy(

@@ -78,7 +78,7 @@ def sign_off(plan, result: dict | None, analyses: Analyses, prefix: str, stale: 
     made; ``stale``: generated/ does not hold this config's C."""
     name, word = plan.controller, plan.word
     crit = _run_criteria(result) + _plan_criteria(plan) + _analysis_criteria(analyses, prefix, name, word)
-    return SignOff(tuple(crit), _assumptions(plan, result), _risks(plan, result, analyses, name, word, stale))
+    return SignOff(tuple(crit), _assumptions(plan, result), _risks(plan, result, crit, stale))
 
 
 def _ratio(e: float, b: float) -> str:
@@ -190,7 +190,8 @@ def _assumptions(plan, r: dict | None) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _risks(plan, r: dict | None, a: Analyses, name: str, word: int, stale: bool) -> tuple[Risk, ...]:
+def _risks(plan, r: dict | None, crit: list[Criterion], stale: bool) -> tuple[Risk, ...]:
+    """The risks, largest first; a campaign's from its failed criteria in ``crit``."""
     out = []
     if stale:
         out.append(Risk(100.0, "generated/ does not hold this config's C: the evidence is about the C rendered here", "code"))
@@ -203,8 +204,8 @@ def _risks(plan, r: dict | None, a: Analyses, name: str, word: int, stale: bool)
                 "proofs",
             )
         )
-    for c in _campaign_criteria(a, name, word):
-        if c.ok is False:
+    for c in crit:
+        if c.name.startswith("campaign") and c.ok is False:
             out.append(
                 Risk(
                     40.0,

@@ -11,10 +11,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ctrlgen.codegen.render import SIGNAL_UNITS  # noqa: E402
+
 plt.rcParams.update({"svg.hashsalt": "ctrlgen", "svg.fonttype": "none", "font.size": 8, "axes.grid": True, "grid.alpha": 0.3})
 
 
-UNITS = {"u": "sqrt(N m)", "y1": "m", "y2": "m"}  # ctrlgen.codegen.render.SIGNAL_UNITS
 MAX_POINTS = 2000  # per drawn line: about two points per pixel of the figure; the SVG stays light
 
 
@@ -44,19 +45,29 @@ def envelope(t, e, buckets: int = 1000):
     return t[idx], e[idx]
 
 
+def differences(fixed, ideal) -> dict[str, np.ndarray]:
+    """fixed - ideal of u, y1 and y2 at the samples, the series the error plots draw."""
+    pairs = {"u": (fixed.u, ideal.u), "y1": (fixed.y[:, 0], ideal.y[:, 0]), "y2": (fixed.y[:, 1], ideal.y[:, 1])}
+    return {name: np.asarray(a) - np.asarray(b) for name, (a, b) in pairs.items()}
+
+
 def error_band(fixed, ideal, bound: dict[str, float], path: Path, title: str) -> Path:
     """fixed - float (the ideal design) for u, y1, y2 at the samples, with the proven bound
     |fixed - ideal| <= rounding bound + coefficient bound drawn as a band."""
     fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
-    series = {"u": (fixed.u, ideal.u), "y1": (fixed.y[:, 0], ideal.y[:, 0]), "y2": (fixed.y[:, 1], ideal.y[:, 1])}
-    for ax, (name, (a, b)) in zip(axes, series.items()):
-        e = np.asarray(a) - np.asarray(b)
+    for ax, (name, e) in zip(axes, differences(fixed, ideal).items()):
         B = bound[name]
         ax.fill_between(
-            [fixed.t[0], fixed.t[-1]], -B, B, color="tab:green", alpha=0.15, lw=0, label=f"proven bound ±{B:.3g} {UNITS[name]}"
+            [fixed.t[0], fixed.t[-1]],
+            -B,
+            B,
+            color="tab:green",
+            alpha=0.15,
+            lw=0,
+            label=f"proven bound ±{B:.3g} {SIGNAL_UNITS[name]}",
         )
         ax.plot(*envelope(fixed.t, e), lw=0.7, color="tab:blue", label=f"{name} fixed − float (max |·| {np.abs(e).max():.3g})")
-        ax.set_ylabel(f"Δ{name} ({UNITS[name]})")
+        ax.set_ylabel(f"Δ{name} ({SIGNAL_UNITS[name]})")
         ax.legend(fontsize=7, loc="upper right")
     axes[0].set_title(title)
     axes[-1].set_xlabel("t (s)")
