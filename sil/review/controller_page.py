@@ -253,6 +253,16 @@ def _proofs_section(plan, pictures: str = "") -> str:
     )
 
 
+# (label, signal, error key, bound key) of the SIL result's errors against their bounds
+_BOUND_ROWS = (
+    ("|Δu| vs same coefficients", "u", "max_abs_err_u", "error_bound_u"),
+    ("|Δy1| vs same coefficients", "y1", "max_abs_err_y1", "error_bound_y1"),
+    ("|Δy2| vs same coefficients", "y2", "max_abs_err_y2", "error_bound_y2"),
+    ("|Δu| vs ideal design", "u", "max_abs_err_u_ideal", "bound_u_ideal"),
+    ("|Δy2| vs ideal design", "y2", "max_abs_err_y2_ideal", "bound_y2_ideal"),
+)
+
+
 def _evidence_section(ev, prefix: str, plots: dict[str, str], target_rows: list[dict]) -> str:
     if ev is None:
         return '<h2 id="evidence">Evidence</h2><p class="muted">No SIL result.</p>'
@@ -263,31 +273,10 @@ def _evidence_section(ev, prefix: str, plots: dict[str, str], target_rows: list[
             f"max |diff| {r['max_abs_diff_bittrue']} over {r['steps']} steps",
             verdict(r["max_abs_diff_bittrue"] == 0),
         ],
-        [
-            "|Δu| vs same coefficients (sqrt(N m))",
-            f"{r['max_abs_err_u']:.4g} ≤ {r['error_bound_u']:.4g}",
-            verdict(r["max_abs_err_u"] <= r["error_bound_u"]),
-        ],
-        [
-            "|Δy1| vs same coefficients (m)",
-            f"{r['max_abs_err_y1']:.4g} ≤ {r['error_bound_y1']:.4g}",
-            verdict(r["max_abs_err_y1"] <= r["error_bound_y1"]),
-        ],
-        [
-            "|Δy2| vs same coefficients (m)",
-            f"{r['max_abs_err_y2']:.4g} ≤ {r['error_bound_y2']:.4g}",
-            verdict(r["max_abs_err_y2"] <= r["error_bound_y2"]),
-        ],
-        [
-            "|Δu| vs ideal design (sqrt(N m))",
-            f"{r['max_abs_err_u_ideal']:.4g} ≤ {r['bound_u_ideal']:.4g}",
-            verdict(r["max_abs_err_u_ideal"] <= r["bound_u_ideal"]),
-        ],
-        [
-            "|Δy2| vs ideal design (m)",
-            f"{r['max_abs_err_y2_ideal']:.4g} ≤ {r['bound_y2_ideal']:.4g}",
-            verdict(r["max_abs_err_y2_ideal"] <= r["bound_y2_ideal"]),
-        ],
+        *(
+            [f"{label} ({SIGNAL_UNITS[z]})", f"{r[err]:.4g} ≤ {r[bound]:.4g}", verdict(r[err] <= r[bound])]
+            for label, z, err, bound in _BOUND_ROWS
+        ),
         [
             "max |r - y2| on [15, 20) s (steady state before the load), m",
             f"C {ev.steady_error:.3g}, float {ev.steady_error_float:.3g}",
