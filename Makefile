@@ -68,17 +68,17 @@ EVIDENCE := build/evidence
 .PHONY: report-full
 report-full: $(STAMP)
 	mkdir -p $(EVIDENCE)
-	if command -v frama-c >/dev/null; then $(BIN)/python -m ctrlgen.sil.eva generated --json $(EVIDENCE)/eva.json; else echo "report-full: frama-c not installed: no Eva results"; fi
-	if command -v frama-c >/dev/null && command -v why3 >/dev/null; then $(BIN)/python -m ctrlgen.sil.wp generated --cache offline --json $(EVIDENCE)/wp.json || echo "report-full: WP left goals unproven (the report shows them)"; else echo "report-full: frama-c or why3 not installed: no WP results"; fi
-	if command -v cppcheck >/dev/null; then $(BIN)/python -m ctrlgen.sil.misra generated --json $(EVIDENCE)/misra.json; else echo "report-full: cppcheck not installed: no MISRA results"; fi
+	if command -v frama-c >/dev/null; then $(BIN)/python -m ctrlgen.sil.checks.eva generated --json $(EVIDENCE)/eva.json; else echo "report-full: frama-c not installed: no Eva results"; fi
+	if command -v frama-c >/dev/null && command -v why3 >/dev/null; then $(BIN)/python -m ctrlgen.sil.checks.wp generated --cache offline --json $(EVIDENCE)/wp.json || echo "report-full: WP left goals unproven (the report shows them)"; else echo "report-full: frama-c or why3 not installed: no WP results"; fi
+	if command -v cppcheck >/dev/null; then $(BIN)/python -m ctrlgen.sil.checks.misra generated --json $(EVIDENCE)/misra.json; else echo "report-full: cppcheck not installed: no MISRA results"; fi
 	if command -v qemu-system-arm >/dev/null && command -v arm-none-eabi-gcc >/dev/null; then $(BIN)/python -m ctrlgen.sil.target --cost --json > $(EVIDENCE)/target.json.part && mv $(EVIDENCE)/target.json.part $(EVIDENCE)/target.json; else echo "report-full: qemu-system-arm or arm-none-eabi-gcc missing: no Cortex-M cost"; fi
 	args=""; \
 	for a in eva:--eva-json wp:--wp-json misra:--misra-json target:--target-json; do f=$(EVIDENCE)/$${a%%:*}.json; [ -f $$f ] && args="$$args $${a#*:} $$f"; done; \
 	$(BIN)/ctrlgen report $$args
 
 # target-setup -- cross toolchains and emulators for tests/test_target.py and python -m ctrlgen.sil.target,
-#                 Frama-C for tests/test_eva.py and python -m ctrlgen.sil.eva, with why3, z3 and cvc4 for
-#                 tests/test_wp.py and python -m ctrlgen.sil.wp, cppcheck for the MISRA check,
+#                 Frama-C for tests/test_eva.py and python -m ctrlgen.sil.checks.eva, with why3, z3 and cvc4 for
+#                 tests/test_wp.py and python -m ctrlgen.sil.checks.wp, cppcheck for the MISRA check,
 #                 clang for the second strict
 #                 build, Chromium for the review report's browser test (Debian, as root)
 .PHONY: target-setup

@@ -6,8 +6,8 @@ from __future__ import annotations
 from ctrlgen.design.designs import Design
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.build import build
+from ctrlgen.sil.compiled import SILResult, sil_check
 from ctrlgen.sil.scenario_file import resolve_scenario
-from ctrlgen.sil.sil import SILResult, sil_check
 
 
 def sil(d: Design, p: Plan, scenario: str = "thesis") -> SILResult:

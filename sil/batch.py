@@ -21,7 +21,7 @@ from ctrlgen.realization.program import Program
 
 def hold_gains(plant: Plant, h: float, hold: tuple[str, str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Phi, g_start, g_end) of one period: ZOH when the program's hold variables agree, else
-    the PFOH ramp (the same split as ctrlgen.sil.sil.hold_terms and ctrlgen.fixed.linear.loop_model)."""
+    the PFOH ramp (the same split as ctrlgen.sil.compiled.hold_terms and ctrlgen.fixed.linear.loop_model)."""
     s = pfoh(plant.A, plant.B, h)
     G, G1 = s.Gamma[:, 0], s.Gamma1[:, 0]
     if hold[0] == hold[1]:

@@ -113,9 +113,11 @@ def add_commands(cmd) -> dict:
     )
     rep.add_argument("--against", type=Path, metavar="DIR", help="diff the config's C against DIR (default: --generated)")
     rep.add_argument("--target-json", type=Path, metavar="FILE", help="the output of python -m ctrlgen.sil.target --cost --json")
-    rep.add_argument("--eva-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.eva --json FILE")
-    rep.add_argument("--misra-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.misra --json FILE")
-    rep.add_argument("--wp-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.wp --json FILE")
+    rep.add_argument("--eva-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.checks.eva --json FILE")
+    rep.add_argument(
+        "--misra-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.checks.misra --json FILE"
+    )
+    rep.add_argument("--wp-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.checks.wp --json FILE")
     rep.add_argument("--campaign", type=Path, metavar="DIR", help="a campaign folder (ctrlgen campaign FILE --out DIR)")
     return {
         "campaign": lambda args, state: _campaign(args),
@@ -166,7 +168,7 @@ def _robust_command(design, args: argparse.Namespace) -> int:
 def _run_command(design, args: argparse.Namespace) -> int:
     thesis_only(design.config, "run")
     from ctrlgen.codegen.outdir import check_replaceable
-    from ctrlgen.sil.report import main_job
+    from ctrlgen.sil.main_job import main_job
     from ctrlgen.sil.review.site import build_report
 
     check_replaceable(args.report, "--report")  # a folder of the user's: refused before any work
@@ -186,13 +188,13 @@ def _run_command(design, args: argparse.Namespace) -> int:
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from ctrlgen.sil.campaign import run_campaign
-    from ctrlgen.sil.campaign_spec import load_campaign
-    from ctrlgen.sil.campaign_summary import format_summary
+    from ctrlgen.sil.campaign.spec import load_campaign
+    from ctrlgen.sil.campaign.store import run_campaign
+    from ctrlgen.sil.campaign.summary import format_summary
 
     c = load_campaign(args.file)
     if args.replay:
-        from ctrlgen.sil.campaign_replay import replay
+        from ctrlgen.sil.campaign.replay import replay
 
         rec = replay(c, args.replay, args.plot)
         sys.stdout.write(dumps(rec))
@@ -253,7 +255,7 @@ def _sil(design, args: argparse.Namespace) -> int:
     from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.build import build
     from ctrlgen.sil.child import SILError
-    from ctrlgen.sil.sil import sil_check
+    from ctrlgen.sil.compiled import sil_check
 
     names = controller_names(design, args)
     word = args.word or design.config.fixed.word

@@ -29,9 +29,9 @@ from ctrlgen.codegen.templates import template_dir
 from ctrlgen.fixed.plans import PLAN_CODE
 from ctrlgen.pool import ordered_map
 from ctrlgen.sil.build import Built, build, compilers
+from ctrlgen.sil.compiled import run_c, sil_check_run
 from ctrlgen.sil.metrics import scenario_metrics
 from ctrlgen.sil.scenario import LARGE_LOADS, THESIS
-from ctrlgen.sil.sil import run_c, sil_check_run
 from ctrlgen.sil.simulate import plan_evidence, simulate_float
 from ctrlgen.sil.steady import QUIET, steady_state
 

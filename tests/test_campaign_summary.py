@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-from ctrlgen.sil.campaign_summary import summarise
+from ctrlgen.sil.campaign.summary import summarise
 
 
 def _campaign(criteria: dict) -> SimpleNamespace:

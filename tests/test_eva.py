@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from ctrlgen.sil.eva import MACHDEPS, MUTATIONS, broken, controllers, expected_machdeps, frama_c, run_eva, struct_fields
+from ctrlgen.sil.checks.eva import MACHDEPS, MUTATIONS, broken, controllers, expected_machdeps, frama_c, run_eva, struct_fields
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = controllers(ROOT / "generated")
@@ -38,7 +38,7 @@ def test_eva_no_alarm_and_every_broken_copy_caught(folder, prefix, word, machdep
     r = run_eva(folder, prefix, machdep)
     assert r.alarms == 0, r.log[-3000:]
     assert r.reached[0] > 0.8 * r.reached[1]  # the analysis went through the step
-    # the self-test on the machine model each word is meant for (python -m ctrlgen.sil.eva runs both)
+    # the self-test on the machine model each word is meant for (python -m ctrlgen.sil.checks.eva runs both)
     if machdep != ("x86_32" if word == 32 else "x86_16"):
         return
     src = (folder / f"{prefix}.c").read_text()
@@ -48,7 +48,7 @@ def test_eva_no_alarm_and_every_broken_copy_caught(folder, prefix, word, machdep
 
 
 def test_alarm_lines_are_the_run_time_errors_where_they_are():
-    from ctrlgen.sil.eva import alarm_lines
+    from ctrlgen.sil.checks.eva import alarm_lines
 
     log = (
         "[eva:alarm] /tmp/x/pi32.c:66: Warning: \n  invalid LHS operand for left shift. assert 0 ≤ acc;\n"

@@ -11,11 +11,11 @@ import pytest
 
 from ctrlgen.codegen.render import render_template
 from ctrlgen.design.designs import CONTROLLERS
-from ctrlgen.sil import firmware_avr as avr
-from ctrlgen.sil.firmware import TARGET, example, expected_lines, hold_of, render_example, run_example
+from ctrlgen.sil.compiled import run_c
 from ctrlgen.sil.scenario import THESIS, Scenario
-from ctrlgen.sil.sil import run_c
-from ctrlgen.sil.target_toolchain import GENERATED, TargetError
+from ctrlgen.sil.target import firmware_avr as avr
+from ctrlgen.sil.target.firmware import TARGET, example, expected_lines, hold_of, render_example, run_example
+from ctrlgen.sil.target.toolchain import GENERATED, TargetError
 
 JOBS = [(n, w) for w in (32, 16) for n in CONTROLLERS]
 
@@ -121,7 +121,7 @@ def test_avr_firmware_prints_the_sil_trajectory(job, built, nominal):
 
 
 def test_firmware_command_refuses_bad_input(capsys):
-    from ctrlgen.sil.firmware import main
+    from ctrlgen.sil.target.firmware import main
 
     assert main(["--mcu", "atmega8"]) == 2
     assert main(["--mcu", "atmega328p", "pi64"]) == 2

@@ -52,8 +52,8 @@ def _without_earlier_stages(monkeypatch) -> None:
 )
 def test_render_and_sil_from_a_plan_read_back(monkeypatch, config, name, word):
     from ctrlgen.sil.build import build
+    from ctrlgen.sil.compiled import sil_check
     from ctrlgen.sil.scenario_file import resolve_scenario
-    from ctrlgen.sil.sil import sil_check
 
     cfg = Config() if config is None else load_config(config)
     d = design_all(cfg)

@@ -26,7 +26,7 @@ from ctrlgen import api
 from ctrlgen.cli import main
 from ctrlgen.codegen.outdir import check_replaceable
 from ctrlgen.errors import ConfigError
-from ctrlgen.sil.campaign_spec import MAX_RUNS, MAX_VARIANTS, load_campaign
+from ctrlgen.sil.campaign.spec import MAX_RUNS, MAX_VARIANTS, load_campaign
 from ctrlgen.sil.effects import effects_from_dict
 from ctrlgen.sil.scenario_file import MAX_STEPS, load_scenario_file
 
@@ -173,7 +173,7 @@ def test_a_failed_campaign_leaves_no_claim(tmp_path, capsys, camp):
 
 
 def test_a_campaign_failing_after_it_claimed_the_folder_removes_its_claim(tmp_path, camp, monkeypatch):
-    from ctrlgen.sil import campaign
+    from ctrlgen.sil.campaign import store as campaign
 
     def boom(*args):
         raise ConfigError("campaign: a worker failed")
@@ -290,7 +290,7 @@ def test_a_campaign_of_a_million_runs_records_its_first_run_soon(tmp_path):
     f.write_text(TINY.replace("chunk = 1", "chunk = 100").replace("count = 1", f"count = {MAX_VARIANTS}"))
     t0 = time.perf_counter()
     c = load_campaign(f)
-    from ctrlgen.sil.campaign_run import tasks
+    from ctrlgen.sil.campaign.tasks import tasks
 
     assert c.runs == MAX_VARIANTS + 1 and len(tasks(c)) == 10001 and time.perf_counter() - t0 < 10
     out = tmp_path / "o"

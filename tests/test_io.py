@@ -20,8 +20,8 @@ from ctrlgen.fixed.plan import make_plan
 from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.batch import batch_bittrue
 from ctrlgen.sil.build import STRICT, build, compilers
+from ctrlgen.sil.compiled import bittrue_replay, run_c
 from ctrlgen.sil.scenario import Scenario
-from ctrlgen.sil.sil import bittrue_replay, run_c
 from ctrlgen.sil.simulate import simulate_program
 
 # a 12-bit signed ADC at 500 counts per m, a 12-bit DAC over u = -10..10 (the limits)

@@ -15,7 +15,23 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 # generator/ is the package ctrlgen, sil/ is ctrlgen.sil
 FOLDERS = {"generator": "ctrlgen", "sil": "ctrlgen.sil"}
-ORDER = ["shared", "design", "realization", "fixed", "codegen", "cli", "sil"]
+ORDER = [
+    "shared",
+    "design",
+    "realization",
+    "fixed",
+    "codegen",
+    "cli",
+    "sil",
+    "sil.target",
+    "sil.checks",
+    "sil.campaign",
+    "sil.review",
+    "sil.top",
+]
+# the rooms of the SIL stage, above its core (sil/*.py): each may use the core and the rooms before it
+SIL_ROOMS = {"target", "checks", "campaign", "review"}
+SIL_TOP = {"ctrlgen.sil.commands", "ctrlgen.sil.api"}  # the commands and the Python API, and sil/bench/
 SHARED = {
     "ctrlgen",
     "ctrlgen.config",
@@ -46,6 +62,10 @@ def _stage(module: str) -> str:
     if module == REGISTRY:
         return "codegen"  # it may use every generator stage
     parts = module.split(".")
+    if module in SIL_TOP or parts[:3] == ["ctrlgen", "sil", "bench"]:
+        return "sil.top"
+    if parts[1] == "sil" and len(parts) > 2 and parts[2] in SIL_ROOMS:
+        return f"sil.{parts[2]}"
     if parts[1] in ORDER:
         return parts[1]
     raise AssertionError(f"{module}: not in a stage folder (generator/<stage>/ or sil/)")

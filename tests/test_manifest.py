@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ctrlgen.cli import main
 from ctrlgen.codegen.generate import manifest_problems
-from ctrlgen.sil import target_vectors
+from ctrlgen.sil.target import vectors as target_vectors
 
 GENERATED = Path(__file__).resolve().parent.parent / "generated"
 

@@ -8,7 +8,7 @@ import shutil
 
 import pytest
 
-from ctrlgen.sil import misra as M
+from ctrlgen.sil.checks import misra as M
 
 
 def need_cppcheck() -> None:

@@ -15,8 +15,8 @@ from ctrlgen.fixed.bittrue import ramp_value
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.build import build
+from ctrlgen.sil.compiled import run_c, sil_check
 from ctrlgen.sil.scenario import THESIS, random_scenario
-from ctrlgen.sil.sil import run_c, sil_check
 from ctrlgen.sil.simulate import simulate_float
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -159,7 +159,7 @@ def test_sil_cli_json(capsys):
 
 @pytest.mark.slow
 def test_sanitizer_run_is_clean():
-    res = subprocess.run([sys.executable, "-m", "ctrlgen.sil.sanitize"], capture_output=True, text=True, cwd=ROOT)
+    res = subprocess.run([sys.executable, "-m", "ctrlgen.sil.checks.sanitize"], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "runtime error" not in res.stderr
     rep = json.loads(res.stdout)

@@ -21,11 +21,11 @@ from ctrlgen.codegen.trace import INT_CONST, int_value
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.fixed import cost
 from ctrlgen.fixed.bittrue import BitTrue, ramp_value
-from ctrlgen.sil import target as CLI
-from ctrlgen.sil import target_cost as C
-from ctrlgen.sil import target_run as R
-from ctrlgen.sil import target_toolchain as T
-from ctrlgen.sil import target_vectors as V
+from ctrlgen.sil.target import cli as CLI
+from ctrlgen.sil.target import cost as C
+from ctrlgen.sil.target import emulate as R
+from ctrlgen.sil.target import toolchain as T
+from ctrlgen.sil.target import vectors as V
 
 pytestmark = pytest.mark.target
 
@@ -397,7 +397,7 @@ def test_product_from_halves_and_saturation_are_exact(tmp_path, cc):
 def test_m0_word_choice_puts_cost_next_to_accuracy(monkeypatch):
     """The 16-bit M0+ table: the costs are the rows' means, the accuracies those of the bit-true
     loop (16 bits within the proven bound and coarser than 32), the verdict follows the noise."""
-    from ctrlgen.sil import target_word16 as W
+    from ctrlgen.sil.target import word16 as W
 
     def row(controller, opt, mean):
         return C.CostRow(

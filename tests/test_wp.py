@@ -1,4 +1,4 @@
-"""Frama-C WP on the generated C (python -m ctrlgen.sil.wp): the contracts of ctrlgen_fixed.h and
+"""Frama-C WP on the generated C (python -m ctrlgen.sil.checks.wp): the contracts of ctrlgen_fixed.h and
 of every controller proven with z3 and cvc4 (replayed from the committed proof cache), except
 exactly the goals proofs/wp-unproven.json lists, broken copies not proven, and every axiom of
 ctrlgen_acsl.h checked by z3 at each width."""
@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from ctrlgen.codegen.acsl import FACTS, Fact
-from ctrlgen.sil import wp
-from ctrlgen.sil.wp_axioms import cases, check, smt_query
+from ctrlgen.sil.checks import wp
+from ctrlgen.sil.checks.wp_axioms import cases, check, smt_query
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"

@@ -7,7 +7,7 @@ half an LSB, offset, saturation, clamp and residues); ``_init_at`` the sums of
 :func:`ctrlgen.fixed.bittrue.ramp_value`. The words of the contracts (floor division by 2^n,
 saturation, clamp) and the two's-complement facts the helpers' proofs rest on are stated once,
 in ``ctrlgen_acsl.h`` (:data:`FACTS`, :data:`LOGIC`). Frama-C WP proves the C against them
-(``python -m ctrlgen.sil.wp``); compilers read them as comments.
+(``python -m ctrlgen.sil.checks.wp``); compilers read them as comments.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def constant_facts(helper: str, values: tuple[int, ...]) -> list[Fact]:
     """The facts a helper's proof for constant shifts ``values`` needs beyond :data:`FACTS`:
     instances of ``lsl_mul``, ``lor_low``, ``land_mask`` and ``lxor_top`` with the power of two
     written as a number (the solvers do not evaluate ``1 << 30`` inside an axiom's instance).
-    Each is checked by z3 like the others (tests/test_wp.py); python -m ctrlgen.sil.wp states them
+    Each is checked by z3 like the others (tests/test_wp.py); python -m ctrlgen.sil.checks.wp states them
     beside the helpers' wrappers, not in ctrlgen_acsl.h."""
     if helper == "ctrlgen_pow2_half_i64":
         k, s = values

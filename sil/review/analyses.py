@@ -1,6 +1,6 @@
 """Results of the longer analyses, shown in the report when given: Frama-C Eva
-(``python -m ctrlgen.sil.eva --json FILE``), Frama-C WP (``python -m ctrlgen.sil.wp --json
-FILE``), the MISRA check (``python -m ctrlgen.sil.misra
+(``python -m ctrlgen.sil.checks.eva --json FILE``), Frama-C WP (``python -m ctrlgen.sil.checks.wp --json
+FILE``), the MISRA check (``python -m ctrlgen.sil.checks.misra
 --json FILE``) and a campaign folder (``ctrlgen campaign FILE --out DIR``).
 
 Each analysis file records the sha256 of the manifest of the tree it analysed; a result about
@@ -9,12 +9,10 @@ another tree is shown as stale, never as evidence for this C.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ctrlgen.codegen.generate import manifest_digest
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.review.html import esc, num, table, verdict
 from ctrlgen.validate import integer, items, number, read_bytes, read_json, show, text
@@ -30,24 +28,6 @@ class Analyses:
     campaign_plots: list[str] = field(default_factory=list)  # paths relative to the site
     notes: list[str] = field(default_factory=list)  # stale or failed analyses, one line each
     inputs: dict[str, Path] = field(default_factory=dict)  # label -> file, for the digests
-
-
-def analysis_parser(tool: str, description: str, flag: str):
-    """The command line of an analysis of a generated tree: DIR (default generated/) and
-    ``--json FILE`` for the report's ``flag``."""
-    import argparse
-
-    ap = argparse.ArgumentParser(prog=f"python -m ctrlgen.sil.{tool}", description=description)
-    ap.add_argument("dir", nargs="?", type=Path, default=Path("generated"), help="a generated tree (default: generated)")
-    ap.add_argument("--json", type=Path, metavar="FILE", help=f"also write the results as JSON (for ctrlgen report {flag})")
-    return ap
-
-
-def write_results(path: Path, tool: str, version: str | None, generated: Path, ok: bool, rows: list[dict]) -> None:
-    """An analysis's results as the report reads them: with the digest of the tree's manifest."""
-    doc = {"tool": tool, "version": version, "generated": manifest_digest(generated), "ok": ok, "rows": rows}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
 
 
 MAX_ROWS = 10_000

@@ -9,9 +9,9 @@ from __future__ import annotations
 import re
 
 from ctrlgen.codegen.render import SIGNAL_UNITS
-from ctrlgen.sil.eva import struct_fields
+from ctrlgen.sil.checks.eva import struct_fields
 from ctrlgen.sil.review.html import esc, num, table
-from ctrlgen.sil.target_toolchain import TARGETS
+from ctrlgen.sil.target.toolchain import TARGETS
 
 
 def functions(header: str, prefix: str) -> list[tuple[str, str]]:

@@ -28,7 +28,7 @@ from ctrlgen.fixed.plan_json import plan_to_json
 from ctrlgen.jsonio import dumps, json_safe
 from ctrlgen.sil.drawn import drawn_all, key_of, once, once_all, store_files, stored_files
 from ctrlgen.sil.evidence import evidence
-from ctrlgen.sil.report import MainJob
+from ctrlgen.sil.main_job import MainJob
 from ctrlgen.sil.review import svg
 from ctrlgen.sil.review.analyses import (
     Analyses,

@@ -15,7 +15,7 @@ copies of the self-test from the source text (no line numbers):
 * ``coefficient``: the largest coefficient of the assignment with the largest sum of
   coefficients made 8 times larger (in the accumulator type, so it still compiles).
 
-``python -m ctrlgen.sil.eva [DIR]`` analyses DIR (default generated/) and runs the self-test.
+``python -m ctrlgen.sil.checks.eva [DIR]`` analyses DIR (default generated/) and runs the self-test.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from pathlib import Path
 from ctrlgen.codegen.acsl import ACSL_HEADER
 from ctrlgen.codegen.render import cint
 from ctrlgen.codegen.trace import INT_CONST, int_value
+from ctrlgen.sil.checks.results import analysis_parser, write_results
 
 MACHDEPS = ("x86_32", "x86_16")
 # the int16 code's rounding in the form each core gets (ctrlgen_round_i32): the half-LSB
@@ -240,11 +241,10 @@ def controllers(gen: Path) -> list[tuple[Path, str, int]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ctrlgen.sil.review.analyses import analysis_parser, write_results
 
     args = analysis_parser("eva", "Frama-C Eva on every generated step function", "--eva-json").parse_args(argv)
     if not frama_c():
-        print("ctrlgen.sil.eva: frama-c is not installed (make target-setup installs frama-c-base)", file=sys.stderr)
+        print("ctrlgen.sil.checks.eva: frama-c is not installed (make target-setup installs frama-c-base)", file=sys.stderr)
         return 2
     rows = []
     for folder, prefix, word in controllers(args.dir):

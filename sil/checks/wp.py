@@ -11,7 +11,7 @@ tests/test_wp.py):
 * each controller's ``_step`` (and ``_reset``, ``_init``, ``_init_at``, ``_track``, the PFOH's
   ``_ramp``) against the helper contracts.
 
-Runtime errors (overflow, shifts out of range) are Eva's (:mod:`ctrlgen.sil.eva`): WP assumes
+Runtime errors (overflow, shifts out of range) are Eva's (:mod:`ctrlgen.sil.checks.eva`): WP assumes
 none, so these proofs are of the functional contracts. The build is the one CI compiles:
 gcc's x86_64 model, CTRLGEN_ROUND_HALVES=0, CTRLGEN_MUL_HALVES=0, CTRLGEN_SAT_MINMAX=0.
 
@@ -20,7 +20,7 @@ goals that changed (a goal that timed out is cached as such, and a replay at the
 takes the timeout from the cache); ``offline`` runs no prover at all. The broken copies of the self-test (one coefficient one LSB off, a residue
 dropped, a shift changed, a clamp limit swapped) must each leave a goal unproven.
 
-``python -m ctrlgen.sil.wp [DIR] [--json FILE]`` proves DIR (default generated/).
+``python -m ctrlgen.sil.checks.wp [DIR] [--json FILE]`` proves DIR (default generated/).
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ctrlgen.codegen.acsl import ACSL_HEADER, Fact, constant_facts
+from ctrlgen.sil.checks.results import analysis_parser, write_results
 
 TOOLS = ("frama-c", "why3", "z3", "cvc4")
 PROVERS = "z3,cvc4"
@@ -42,7 +43,7 @@ TIMEOUT = 120  # seconds per goal and prover (the PFOH's largest goals take CVC4
 HELPER_TIMEOUT = 60  # the helpers' goals take a prover at most 25 s each
 PAR = 2  # z3 and cvc4 on each goal at once: the first proof stops the other
 BROKEN_TIMEOUT = 10  # for the broken copies, whose goal must fail: each prover runs to it
-CACHE = Path(__file__).resolve().parent.parent / "proofs" / "wp-cache"
+CACHE = Path(__file__).resolve().parents[2] / "proofs" / "wp-cache"
 DEFINES = "-DCTRLGEN_ROUND_HALVES=0,-DCTRLGEN_MUL_HALVES=0,-DCTRLGEN_SAT_MINMAX=0"
 # the core variants of ctrlgen_fixed.h, each proven in its own run (--variant); "ci" is the build CI compiles
 VARIANTS = {
@@ -448,7 +449,7 @@ def prove_broken(folder: Path, prefix: str, kind: str, cache: str = "update", de
 
 def controllers(gen: Path) -> list[tuple[Path, str, int]]:
     """(folder, prefix, word) of every controller in a generated tree."""
-    from ctrlgen.sil.eva import controllers as listed
+    from ctrlgen.sil.checks.eva import controllers as listed
 
     return listed(gen)
 
@@ -491,8 +492,7 @@ def provers(log: str) -> dict[str, int]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ctrlgen.sil.eva import frama_c_version
-    from ctrlgen.sil.review.analyses import analysis_parser, write_results
+    from ctrlgen.sil.checks.eva import frama_c_version
 
     ap = analysis_parser("wp", "Frama-C WP: every helper and every controller function against its ACSL contract", "--wp-json")
     ap.add_argument(
@@ -512,7 +512,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     missing = missing_tools()
     if missing:
-        print(f"ctrlgen.sil.wp: {', '.join(missing)} not installed (make target-setup installs them)", file=sys.stderr)
+        print(f"ctrlgen.sil.checks.wp: {', '.join(missing)} not installed (make target-setup installs them)", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     rows = prove_tree(args.dir, args.cache, not args.no_broken, defines=VARIANTS[args.variant])

@@ -1,6 +1,6 @@
 """Emulated runs: build the test program of one controller for a target, run it on QEMU or
 simavr, and compare what it printed with the bit-true model; on the Cortex-M cores also count
-the instructions of every step (see :func:`ctrlgen.sil.target_vectors.instruction_counts`) and, as an
+the instructions of every step (see :func:`ctrlgen.sil.target.vectors.instruction_counts`) and, as an
 independent check of that count, from QEMU's single-step execution trace."""
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from ctrlgen.codegen.generate import WORD_DIRS
 from ctrlgen.codegen.render import prefix_for, render_template
 from ctrlgen.design.designs import Design
 from ctrlgen.fixed.plan import Plan
-from ctrlgen.sil.target_toolchain import (
+from ctrlgen.sil.target.toolchain import (
     DEFAULT_OPT,
     GENERATED,
     PROGRAM_FLAGS,
@@ -33,7 +33,7 @@ from ctrlgen.sil.target_toolchain import (
     stack_usage,
     symbols,
 )
-from ctrlgen.sil.target_vectors import (
+from ctrlgen.sil.target.vectors import (
     Inputs,
     compare,
     expected_trace,

@@ -6,7 +6,7 @@
 * The commands ``ctrlgen run`` (the main job with the review site) and ``ctrlgen generate``,
   wall and CPU time and peak memory, against a baseline commit (``--against``, default the
   previous commit) checked out beside this tree, cold (an empty cache) and warm
-  (:mod:`ctrlgen.sil.bench_jobs`).
+  (:mod:`ctrlgen.sil.bench.jobs`).
 * Per controller: bytes of state and of code (.text, host gcc -O2), and the bytes of state the
   float reference keeps (8 per double).
 """
@@ -24,11 +24,11 @@ from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, design_all
 from ctrlgen.fixed.plans import make_plans
 from ctrlgen.sil.build import STRICT, build, write_sources
+from ctrlgen.sil.compiled import run_c
 from ctrlgen.sil.scenario import THESIS
-from ctrlgen.sil.sil import run_c
 from ctrlgen.sil.simulate import loop_spec, simulate_program
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _best(fn, repeats: int) -> float:
@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         sil_throughput(args.repeats)
         print()
     if args.only != "sil":
-        from ctrlgen.sil.bench_jobs import measure, report
+        from ctrlgen.sil.bench.jobs import measure, report
 
         print("\n".join(report(measure(args.against, args.rounds), args.against)))
     return 0

@@ -20,7 +20,7 @@ from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.bittrue import BitTrue, ramp_value
 from ctrlgen.fixed.plan import Plan, make_plan
 from ctrlgen.realization.spec import realize_controller
-from ctrlgen.sil.target_toolchain import GENERATED
+from ctrlgen.sil.target.toolchain import GENERATED
 
 # --------------------------------------------------------------------------- plans, manifest
 

@@ -24,10 +24,10 @@ from ctrlgen.codegen.render import prefix_for, render_template
 from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.plan import Plan
-from ctrlgen.sil.firmware import MEASURED, example
 from ctrlgen.sil.scenario import Scenario
-from ctrlgen.sil.target_run import AVR_HZ, emulate
-from ctrlgen.sil.target_toolchain import (
+from ctrlgen.sil.target.emulate import AVR_HZ, emulate
+from ctrlgen.sil.target.firmware import MEASURED, example
+from ctrlgen.sil.target.toolchain import (
     DEFAULT_OPT,
     PROGRAM_FLAGS,
     TARGETS,
@@ -36,7 +36,7 @@ from ctrlgen.sil.target_toolchain import (
     object_size,
     run_tool,
 )
-from ctrlgen.sil.target_vectors import console_lines
+from ctrlgen.sil.target.vectors import console_lines
 
 TARGET = TARGETS["atmega328p"]
 FLASH, RAM = 32 * 1024, 2 * 1024

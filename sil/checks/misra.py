@@ -1,6 +1,6 @@
 """MISRA C:2012 check of the generated C with cppcheck's MISRA addon.
 
-``python -m ctrlgen.sil.misra [DIR]`` runs ``cppcheck --addon=misra`` on every controller of DIR
+``python -m ctrlgen.sil.checks.misra [DIR]`` runs ``cppcheck --addon=misra`` on every controller of DIR
 (default generated/; its int32/ and int16/ folders, each source with the headers it includes)
 and prints one row per rule found: its category, the number of findings, the files, and the
 written justification of the deviation. No rule texts are needed (cppcheck names the rule).
@@ -20,7 +20,9 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-GENERATED = Path(__file__).resolve().parent.parent / "generated"
+from ctrlgen.sil.checks.results import analysis_parser, write_results
+
+GENERATED = Path(__file__).resolve().parents[2] / "generated"
 WORD_DIRS = ("int32", "int16")
 
 # MISRA C:2012 (with amendments 1 and 2): the mandatory and the advisory rules; all others are required
@@ -190,14 +192,13 @@ def per_controller(gen: Path, found: list[Finding]) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ctrlgen.sil.review.analyses import analysis_parser, write_results
 
     args = analysis_parser("misra", "MISRA C:2012 check of generated C (cppcheck's addon)", "--misra-json").parse_args(argv)
     gen = args.dir
     try:
         found = findings(gen)
     except MisraError as e:
-        print(f"ctrlgen.sil.misra: {e}", file=sys.stderr)
+        print(f"ctrlgen.sil.checks.misra: {e}", file=sys.stderr)
         return 2 if "no generated C" in str(e) else 1
     print(f"MISRA C:2012 (cppcheck --addon=misra) on {gen}: {len(found)} finding(s)")
     if found:

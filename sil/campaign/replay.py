@@ -8,9 +8,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from ctrlgen.errors import ConfigError
-from ctrlgen.sil import campaign_run as cr
-from ctrlgen.sil.campaign_spec import Campaign
-from ctrlgen.sil.campaign_summary import params_text
+from ctrlgen.sil.campaign import tasks as cr
+from ctrlgen.sil.campaign.spec import Campaign
+from ctrlgen.sil.campaign.summary import params_text
 from ctrlgen.validate import show
 
 

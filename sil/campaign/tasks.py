@@ -2,7 +2,7 @@
 variants, at every word length of the campaign.
 
 Without plant effects other than the mismatch, the float program runs against all the chunk's
-plants at once (ctrlgen.sil.batch) and the C runs in its harness (ctrlgen.sil.sil.run_c) against each plant,
+plants at once (ctrlgen.sil.batch) and the C runs in its harness (ctrlgen.sil.compiled.run_c) against each plant,
 with the recorded integers replayed through the bit-true model for all plants at once. With
 effects (bumpers, encoder, delay, faults) every run goes through ctrlgen.sil.effects step by step.
 Metrics are measured at the samples (``ctrlgen sil`` measures them between samples too).
@@ -22,7 +22,7 @@ from ctrlgen.fixed.plan import make_plan
 from ctrlgen.realization.program import FloatProgram, realize
 from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.batch import LoopRadius, batch_bittrue, batch_float
-from ctrlgen.sil.campaign_spec import Campaign
+from ctrlgen.sil.campaign.spec import Campaign
 from ctrlgen.sil.effects import CStep, PlantEffects, effects_from_dict, run_effects
 from ctrlgen.sil.loop import Trace
 from ctrlgen.sil.metrics import scenario_metrics
@@ -137,7 +137,7 @@ def run_task(task: tuple[str, str, int]) -> list[dict]:
 
 
 def _fast(d, name, sc, plants) -> dict:
-    from ctrlgen.sil.sil import disturbance_effect, run_c
+    from ctrlgen.sil.compiled import disturbance_effect, run_c
 
     c = _CAMPAIGN
     spec = loop_spec(d, name)

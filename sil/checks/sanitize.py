@@ -1,4 +1,4 @@
-"""UBSan run of the generated C: ``python -m ctrlgen.sil.sanitize [--config FILE]``.
+"""UBSan run of the generated C: ``python -m ctrlgen.sil.checks.sanitize [--config FILE]``.
 
 Builds every controller at both word lengths with -fsanitize=undefined
 -fno-sanitize-recover=all -fno-wrapv (Python's own build flags carry -fwrapv, which would hide
@@ -22,8 +22,8 @@ from ctrlgen.fixed.plan import make_plan
 from ctrlgen.jsonio import dumps
 from ctrlgen.realization.spec import realize_controller
 from ctrlgen.sil.build import build
+from ctrlgen.sil.compiled import bittrue_replay, run_c
 from ctrlgen.sil.scenario import THESIS
-from ctrlgen.sil.sil import bittrue_replay, run_c
 
 
 def extremes(built, plan, dac_updates: int, steps: int = 64) -> dict:
@@ -68,7 +68,7 @@ def extremes(built, plan, dac_updates: int, steps: int = 64) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.sanitize")
+    ap = argparse.ArgumentParser(prog="python -m ctrlgen.sil.checks.sanitize")
     ap.add_argument("--config")
     args = ap.parse_args(argv)
     d = design_all(load_config(args.config))

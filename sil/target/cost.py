@@ -16,9 +16,9 @@ from ctrlgen.codegen.generate import WORD_DIRS
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.fixed.cost import mac_bound, products
 from ctrlgen.fixed.plan import Plan
-from ctrlgen.sil.target_run import EmulatedRun, run_emulated
-from ctrlgen.sil.target_toolchain import GENERATED, TARGETS, Target, TargetError
-from ctrlgen.sil.target_vectors import Inputs, input_sequence, nominal, plan_for
+from ctrlgen.sil.target.emulate import EmulatedRun, run_emulated
+from ctrlgen.sil.target.toolchain import GENERATED, TARGETS, Target, TargetError
+from ctrlgen.sil.target.vectors import Inputs, input_sequence, nominal, plan_for
 
 # (target, optimisation level) of the cost table, in its column order
 CONFIGS = (("cortex-m4", "-O2"), ("cortex-m4", "-Os"), ("cortex-m0plus", "-Os"), ("cortex-m0plus", "-O2"))

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ctrlgen.jsonio import dumps
-from ctrlgen.sil.campaign_spec import Campaign
+from ctrlgen.sil.campaign.spec import Campaign
 
 METRICS = ("rho", "overshoot", "settling_time", "load_peak", "peak_u", "max_error", "err_u_vs_float")
 # the metric that ranks the failures of each criterion (larger is worse)
@@ -151,7 +151,7 @@ def write_summary(c: Campaign, s: dict, out: Path, claim=lambda rel: None) -> No
         fig.tight_layout()
         claim(f"plots/dist_{m}.png")
         _save(fig, plots / f"dist_{m}.png")
-    from ctrlgen.sil.campaign_replay import plot_run_of
+    from ctrlgen.sil.campaign.replay import plot_run_of
 
     for shown in s["plots"]:
         rec = shown["run"]

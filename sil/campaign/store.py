@@ -23,8 +23,8 @@ from ctrlgen.codegen.outdir import check_folder, foreign_entries, read_nofollow,
 from ctrlgen.codegen.render import ctrlgen_version
 from ctrlgen.errors import ConfigError
 from ctrlgen.jsonio import dumps
-from ctrlgen.sil.campaign_run import check_campaign, init_worker, run_ids, run_task, tasks
-from ctrlgen.sil.campaign_spec import Campaign
+from ctrlgen.sil.campaign.spec import Campaign
+from ctrlgen.sil.campaign.tasks import check_campaign, init_worker, run_ids, run_task, tasks
 
 IDENT = "campaign.json"
 OWN = (IDENT, ".lock", "results.jsonl", IDENT + ".tmp")
@@ -224,7 +224,7 @@ def _run(c: Campaign, store: Store, out: Path, jobs: int, progress: bool) -> dic
     if bar:
         bar.close()
     wall = time.perf_counter() - t0
-    from ctrlgen.sil.campaign_summary import summarise, write_summary
+    from ctrlgen.sil.campaign.summary import summarise, write_summary
 
     summary = summarise(c, [store.done[i] for t in all_tasks for i in run_ids(c, t)])
     write_summary(c, summary, out, store.claim)

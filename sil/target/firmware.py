@@ -5,9 +5,9 @@ thesis scenario. The plant model is the SIL harness's exact sampled plant in the
 double-precision operations, so the firmware prints the trajectory of ``ctrlgen sil`` (with
 the DAC staircase for the PFOH) bit for bit: :func:`expected_lines` takes it from the SIL run.
 
-    python -m ctrlgen.sil.firmware [CONTROLLER[WORD] ...]    # run the examples, print a line each
+    python -m ctrlgen.sil.target.firmware [CONTROLLER[WORD] ...]    # run the examples, print a line each
 
-``--mcu atmega328p`` runs the ATmega328P example under simavr instead (ctrlgen.sil.firmware_avr).
+``--mcu atmega328p`` runs the ATmega328P example under simavr instead (ctrlgen.sil.target.firmware_avr).
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.realization.spec import realize_controller
+from ctrlgen.sil.compiled import CRun, disturbance_effect, hold_terms
 from ctrlgen.sil.scenario import THESIS, Scenario
-from ctrlgen.sil.sil import CRun, disturbance_effect, hold_terms
-from ctrlgen.sil.target_toolchain import PROGRAM_FLAGS, TARGETS, TargetError, compile_controller, run_tool
+from ctrlgen.sil.target.toolchain import PROGRAM_FLAGS, TARGETS, TargetError, compile_controller, run_tool
 
 TARGET = TARGETS["cortex-m4"]
 CLOCK_HZ = TARGET.clock_hz  # mps2-an386's core clock
@@ -57,7 +57,7 @@ class Example:
 
 
 def example(d: Design, plan: Plan, scenario: Scenario = THESIS) -> Example:
-    """The example's data for ``plan``: the arrays ``ctrlgen.sil.sil.run_c`` gives the SIL harness."""
+    """The example's data for ``plan``: the arrays ``ctrlgen.sil.compiled.run_c`` gives the SIL harness."""
     h, m = plan.program.h, d.config.pfoh.dac_updates
     k = int(round(scenario.t_end / h)) + 1
     t = np.arange(k) * h
@@ -166,14 +166,14 @@ def run_example(ex: Example, source_dir: Path, keep: bool = False) -> list[str]:
 
 
 MCUS = ("cortex-m4", "atmega328p")
-USAGE = "usage: python -m ctrlgen.sil.firmware [--mcu cortex-m4|atmega328p] [CONTROLLER[WORD] ...]"
+USAGE = "usage: python -m ctrlgen.sil.target.firmware [--mcu cortex-m4|atmega328p] [CONTROLLER[WORD] ...]"
 
 
 def _avr_line(d: Design, plan: Plan, source_dir: Path) -> tuple[str, bool]:
     """Run the ATmega328P example of ``plan`` and compare it with the SIL: (report line, ok)."""
-    from ctrlgen.sil import firmware_avr as avr
     from ctrlgen.sil.build import build
-    from ctrlgen.sil.sil import run_c
+    from ctrlgen.sil.compiled import run_c
+    from ctrlgen.sil.target import firmware_avr as avr
 
     res = avr.run_avr_example(d, plan, source_dir)
     run = run_c(build(plan, source_dir=source_dir), avr.QUIET_THESIS, hold=hold_of(plan))
@@ -196,8 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     from ctrlgen.design.designs import CONTROLLERS, design_all
     from ctrlgen.fixed.plan import make_plan
     from ctrlgen.sil.build import build
-    from ctrlgen.sil.sil import run_c
-    from ctrlgen.sil.target_toolchain import GENERATED
+    from ctrlgen.sil.compiled import run_c
+    from ctrlgen.sil.target.toolchain import GENERATED
 
     args = list(argv if argv is not None else sys.argv[1:])
     mcu = "cortex-m4"

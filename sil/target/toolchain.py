@@ -17,7 +17,7 @@ from ctrlgen.codegen.render import prefix_for
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.sil.build import STRICT as HOST_STRICT
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "generated"
 OPT_LEVELS = ("-O2", "-Os")
 DEFAULT_OPT = "-Os"

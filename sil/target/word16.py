@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.simulate import simulate_plan, simulate_program
-from ctrlgen.sil.target_cost import CostRow, _grid
-from ctrlgen.sil.target_vectors import nominal, plan_for
+from ctrlgen.sil.target.cost import CostRow, _grid
+from ctrlgen.sil.target.vectors import nominal, plan_for
 
 CORE, OPT = "cortex-m0plus", "-Os"
 NOISE_AMPLITUDE = THESIS.noise_amp

@@ -24,14 +24,14 @@ Targets
    :class:`ctrlgen.fixed.bittrue.BitTrue` on the same inputs (the ramp with
    ctrlgen.fixed.bittrue.ramp_value).
 3. On the Cortex-M cores every step's executed instructions are counted in the same run (method:
-   :data:`ctrlgen.sil.target_cost.COUNT_METHOD`); ``--cost`` prints, per controller, core and level,
+   :data:`ctrlgen.sil.target.cost.COUNT_METHOD`); ``--cost`` prints, per controller, core and level,
    their min, mean and max over the thesis inputs and the extremes, the .text and stack frame
    (``-fstack-usage``) of the step, the products of the plan and the ratio to the
-   multiply-accumulate bound (:mod:`ctrlgen.sil.target_cost`).
+   multiply-accumulate bound (:mod:`ctrlgen.sil.target.cost`).
 
-Modules: :mod:`ctrlgen.sil.target_toolchain` (tools, builds, object files), :mod:`ctrlgen.sil.target_vectors`
-(plans, inputs, model, program text, parsing; no cross compiler needed), :mod:`ctrlgen.sil.target_run`
-(build, emulate, compare, count), :mod:`ctrlgen.sil.target_cost` (the cost table).
+Modules: :mod:`ctrlgen.sil.target.toolchain` (tools, builds, object files), :mod:`ctrlgen.sil.target.vectors`
+(plans, inputs, model, program text, parsing; no cross compiler needed), :mod:`ctrlgen.sil.target.emulate`
+(build, emulate, compare, count), :mod:`ctrlgen.sil.target.cost` (the cost table).
 
 Before running, the plan digests and file hashes in ``generated/manifest.json`` are checked
 against the current plans, so a stale ``generated/`` is reported as such, not as a mismatch.
@@ -47,7 +47,7 @@ from pathlib import Path
 from ctrlgen.codegen.generate import WORD_DIRS
 from ctrlgen.codegen.render import prefix_for
 from ctrlgen.design.designs import CONTROLLERS
-from ctrlgen.sil.target_cost import (
+from ctrlgen.sil.target.cost import (
     COUNT_METHOD,
     cost_table,
     format_detail,
@@ -56,10 +56,10 @@ from ctrlgen.sil.target_cost import (
     format_summary,
     recommended_levels,
 )
-from ctrlgen.sil.target_run import AVR_HZ, TargetError, run_emulated
-from ctrlgen.sil.target_toolchain import GENERATED, TARGETS, compile_sizes
-from ctrlgen.sil.target_vectors import manifest_problems, nominal, plan_for
-from ctrlgen.sil.target_word16 import GOOD_ENOUGH, NOISE_AMPLITUDE, format_word_choices, word_choices
+from ctrlgen.sil.target.emulate import AVR_HZ, TargetError, run_emulated
+from ctrlgen.sil.target.toolchain import GENERATED, TARGETS, compile_sizes
+from ctrlgen.sil.target.vectors import manifest_problems, nominal, plan_for
+from ctrlgen.sil.target.word16 import GOOD_ENOUGH, NOISE_AMPLITUDE, format_word_choices, word_choices
 
 # --------------------------------------------------------------------------- CLI
 
