@@ -26,13 +26,16 @@ import numpy as np
 
 from ctrlgen import cache
 from ctrlgen.codegen.templates import template_dir
+from ctrlgen.design.designs import Design
+from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plans import PLAN_CODE
 from ctrlgen.pool import ordered_map
+from ctrlgen.sil.aligned import aligned_quantization
 from ctrlgen.sil.build import Built, build, compilers
 from ctrlgen.sil.compiled import run_c, sil_check_run
 from ctrlgen.sil.metrics import scenario_metrics
-from ctrlgen.sil.scenario import LARGE_LOADS, THESIS
-from ctrlgen.sil.simulate import plan_evidence, simulate_float
+from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, worst_case
+from ctrlgen.sil.simulate import compare_plan, loop_spec, simulate_float
 from ctrlgen.sil.steady import QUIET, steady_state
 
 EVIDENCE_CODE = PLAN_CODE + ("ctrlgen.codegen", "ctrlgen.sil", template_dir())
@@ -56,6 +59,28 @@ class Evidence:
     steady_error: float
     steady_error_float: float
     staircase: tuple | None
+
+
+def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
+    """compare_plan on the thesis scenario, on the worst-case sequences for u and y2 (the
+    signals aligned) and on the aligned input quantization for u and y2 (the roundings of r and
+    the measurements aligned: how far the rounding bound is reached, ctrlgen.sil.aligned)."""
+    model = loop_model(plan.quantized_program(), d.plant)
+    spec = loop_spec(d, plan.controller)
+    outs = ((plan.u_var, "u"), (f"plant_{plan.tracked}", plan.tracked))
+    scenarios = (
+        [THESIS]
+        + [worst_case(model, out, steps, spec.h, plan.bounds, name=f"worst-{label}") for out, label in outs]
+        + [aligned_quantization(d, plan, steps, out, name=f"aligned-q-{label}") for out, label in outs]
+    )
+    out = []
+    for sc in scenarios:
+        c = compare_plan(d, plan, sc)
+        fixed = c.pop("traces")[0]
+        c["peak_u"] = float(abs(fixed.u).max())
+        c["peak_y2"] = float(abs(fixed.y[:, d.plant.tracked]).max())
+        out.append(c)
+    return out
 
 
 def steady_error(trace, window=STEADY) -> float:

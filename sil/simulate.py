@@ -109,29 +109,3 @@ def compare_plan(d: Design, plan, scenario: Scenario = THESIS) -> dict:
         "clamps": dict(bt.clamps),
         "traces": (fixed, quant, ideal),
     }
-
-
-def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
-    """compare_plan on the thesis scenario, on the worst-case sequences for u and y2 (the
-    signals aligned) and on the aligned input quantization for u and y2 (the roundings of r and
-    the measurements aligned: how far the rounding bound is reached, ctrlgen.sil.aligned)."""
-    from ctrlgen.fixed.linear import loop_model
-    from ctrlgen.sil.aligned import aligned_quantization
-    from ctrlgen.sil.scenario import worst_case
-
-    model = loop_model(plan.quantized_program(), d.plant)
-    spec = loop_spec(d, plan.controller)
-    outs = ((plan.u_var, "u"), (f"plant_{plan.tracked}", plan.tracked))
-    scenarios = (
-        [THESIS]
-        + [worst_case(model, out, steps, spec.h, plan.bounds, name=f"worst-{label}") for out, label in outs]
-        + [aligned_quantization(d, plan, steps, out, name=f"aligned-q-{label}") for out, label in outs]
-    )
-    out = []
-    for sc in scenarios:
-        c = compare_plan(d, plan, sc)
-        fixed = c.pop("traces")[0]
-        c["peak_u"] = float(abs(fixed.u).max())
-        c["peak_y2"] = float(abs(fixed.y[:, d.plant.tracked]).max())
-        out.append(c)
-    return out

@@ -121,7 +121,7 @@ def test_avr_firmware_prints_the_sil_trajectory(job, built, nominal):
 
 
 def test_firmware_command_refuses_bad_input(capsys):
-    from ctrlgen.sil.target.firmware import main
+    from ctrlgen.sil.target.examples import main
 
     assert main(["--mcu", "atmega8"]) == 2
     assert main(["--mcu", "atmega328p", "pi64"]) == 2

@@ -158,7 +158,7 @@ def test_a_coefficient_near_a_rounding_tie_is_named(plans32_16):
     import dataclasses
     import math
 
-    from ctrlgen.fixed.plan import TIE
+    from ctrlgen.fixed.planned import TIE
 
     plan = plans32_16[("pid", 32)]
     assert plan.near_ties() == ()

@@ -4,13 +4,10 @@ the most accurate)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ctrlgen.fixed.cost import mac_bound
-
-if TYPE_CHECKING:  # (the plan records its selection)
-    from ctrlgen.fixed.plan import Plan
+from ctrlgen.fixed.planned import Plan, Selection
 
 
 def bound_tracked(plan: Plan) -> float:
@@ -47,45 +44,6 @@ def _cheapest(row: dict[str, Any]) -> tuple:
     """The smaller cost (instructions at the multiply-accumulate bound), then fewer state
     words, then the smaller bound on y2."""
     return (row["cost"], row["state_words"], row["bound_y2"])
-
-
-@dataclass(frozen=True)
-class Selection:
-    """The rule that picked a realization: ``rule`` is "forced", "only", "cheapest" (the
-    cheapest offset-free candidate whose bound on the tracked output meets ``max_error_y``)
-    or "most accurate" (``max_error_y`` 0, or no such candidate: ``fallback``)."""
-
-    rule: str
-    max_error_y: float
-    tracked: str = "y2"
-    bound: float = 0.0
-    """The chosen candidate's bound on the tracked output against the ideal design."""
-    fallback: bool = False
-
-    def text(self) -> str:
-        req = f"fixed.max_error_y = {self.max_error_y:.3g}"
-        y = self.tracked
-        if self.rule == "forced":
-            return "forced"
-        if self.rule == "only":
-            return "the only realization of this controller"
-        if self.rule == "cheapest":
-            return f"the cheapest offset-free candidate whose bound on {y} ({self.bound:.3g}) meets {req}"
-        if self.fallback:
-            return (
-                f"realization choice: no offset-free candidate's bound on {y} meets {req}; "
-                f"the most accurate is used (bound on {y} {self.bound:.3g})"
-            )
-        return f"the most accurate candidate ({req})"
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "rule": self.rule,
-            "max_error_y": self.max_error_y,
-            "bound": self.bound,
-            "fallback": self.fallback,
-            "text": self.text(),
-        }
 
 
 def select(

@@ -18,11 +18,8 @@ that would carry it: an accumulator wider than 32 bits is a 64-bit one.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:  # (the plan imports this module to weigh its candidates)
-    from ctrlgen.fixed.plan import Plan
-    from ctrlgen.fixed.scaling import PlannedAssign, PlannedTerm
+from ctrlgen.fixed.planned import Plan
+from ctrlgen.fixed.scaling import PlannedAssign, PlannedTerm
 
 ROUNDING_INSTRUCTIONS = {64: 7, 32: 2}  # by accumulator width (module doc)
 

@@ -9,8 +9,7 @@ from pathlib import Path
 
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.campaign import tasks as cr
-from ctrlgen.sil.campaign.spec import Campaign
-from ctrlgen.sil.campaign.summary import params_text
+from ctrlgen.sil.campaign.spec import Campaign, params_text
 from ctrlgen.validate import show
 
 

@@ -224,3 +224,8 @@ def _file_digest(path: Path | None) -> str | None:
         return None
     limit = MAX_CSV_BYTES if path.suffix.lower() == ".csv" else MAX_INPUT_BYTES
     return hashlib.sha256(read_bytes(path, f"campaign: {path}", limit)).hexdigest()
+
+
+def params_text(p: dict, nominal: str = "nominal plant") -> str:
+    """A plant variant's parameters as their relative changes ("k -42.5%"), or ``nominal``."""
+    return ", ".join(f"{k} {100 * v:+.1f}%" for k, v in p.items()) or nominal

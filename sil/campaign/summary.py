@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ctrlgen.jsonio import dumps
-from ctrlgen.sil.campaign.spec import Campaign
+from ctrlgen.sil.campaign.replay import plot_run_of
+from ctrlgen.sil.campaign.spec import Campaign, params_text
 
 METRICS = ("rho", "overshoot", "settling_time", "load_peak", "peak_u", "max_error", "err_u_vs_float")
 # the metric that ranks the failures of each criterion (larger is worse)
@@ -151,8 +152,6 @@ def write_summary(c: Campaign, s: dict, out: Path, claim=lambda rel: None) -> No
         fig.tight_layout()
         claim(f"plots/dist_{m}.png")
         _save(fig, plots / f"dist_{m}.png")
-    from ctrlgen.sil.campaign.replay import plot_run_of
-
     for shown in s["plots"]:
         rec = shown["run"]
         path = out / shown["file"]
@@ -224,11 +223,6 @@ def _threshold(c: Campaign, k: str) -> str:
 
 def _g(x) -> str:
     return f"{x:.4g}" if isinstance(x, (int, float)) else str(x)
-
-
-def params_text(p: dict, nominal: str = "nominal plant") -> str:
-    """A plant variant's parameters as their relative changes ("k -42.5%"), or ``nominal``."""
-    return ", ".join(f"{k} {100 * v:+.1f}%" for k, v in p.items()) or nominal
 
 
 def _records(out: Path) -> list[dict]:
