@@ -29,15 +29,14 @@ from typing import Any
 import control
 import numpy as np
 
-from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.outdir import write_tree
 from ctrlgen.config import Config, config_from_dict
-from ctrlgen.design.designs import Design, design_all
+from ctrlgen.design.designs import Design
 from ctrlgen.errors import ConfigError, describe
 from ctrlgen.fixed.arith import WORDS
 from ctrlgen.fixed.linear import program_rows
 from ctrlgen.fixed.plan import Plan, make_plan
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, generate_files, realize_controller
 from ctrlgen.validate import show
 
 

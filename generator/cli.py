@@ -212,7 +212,7 @@ def _run(args: argparse.Namespace, state: dict) -> int:
         sys.stdout.write(dumps([r.to_json() for r in rows]) if args.json else format_table(rows))
         return 0 if all(r.match for r in rows) else 1
 
-    from ctrlgen.design.designs import design_to_json
+    from ctrlgen.pipeline import design_to_json
 
     design = load_design(args, state)
     if args.command == "design":
@@ -226,8 +226,9 @@ def _run(args: argparse.Namespace, state: dict) -> int:
 
 
 def _generate(design, args: argparse.Namespace) -> int:
-    from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
+    from ctrlgen.codegen.generate import stale_files, write_tree
     from ctrlgen.codegen.render import prefix_for
+    from ctrlgen.pipeline import generate_files
 
     files, plans = generate_files(
         design.config,

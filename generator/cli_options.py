@@ -63,7 +63,7 @@ THESIS_ONLY = {
 
 def thesis_only(cfg, command: str) -> None:
     """Refuse ``command`` (one of :data:`THESIS_ONLY`) for a config with its own plant or controllers."""
-    if cfg.plant.model != "two_mass" or cfg.controllers:
+    if not cfg.plant.two_mass or cfg.controllers:
         raise ConfigError(
             f"{command}: {THESIS_ONLY[command]} is made for the four thesis controllers on the two-mass plant; "
             "this config has its own [plant] model or [[controller]] tables (use design, plan, generate, sil, simulate)"
@@ -73,7 +73,7 @@ def thesis_only(cfg, command: str) -> None:
 def load_design(args: argparse.Namespace, state: dict):
     """The designs of ``--config``; the config is kept in ``state`` to name the keys behind a
     later failure."""
-    from ctrlgen.design.designs import design_all
+    from ctrlgen.pipeline import design_all
 
     state["cfg"] = load_config(args.config)
     return design_all(state["cfg"])

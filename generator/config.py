@@ -8,221 +8,30 @@ numbers, the accepted range.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from ctrlgen.config_rules import in_range, integer_rule, io_config, matrix, one_of, shape_of
+from ctrlgen.config_sections import (
+    PREFIX_KEYS,
+    ControllerConfig,
+    FixedConfig,
+    IOConfig,
+    LQGConfig,
+    PFOHConfig,
+    PIConfig,
+    PIDConfig,
+    PlantConfig,
+    PrefixConfig,
+    SamplingConfig,
+    SignalsConfig,
+    TargetConfig,
+    c_prefix,
+)
+from ctrlgen.controller_config import controller_configs
 from ctrlgen.errors import ConfigError
-from ctrlgen.validate import MAX_INPUT_BYTES, as_float, choice, flag, integer, read_toml, show
-
-
-@dataclass(frozen=True)
-class PlantConfig:
-    """ECP 210 parameters: spring (N/m), masses (kg), viscous frictions (N s/m)."""
-
-    k: float = 175.0
-    m1: float = 2.79
-    m2: float = 2.544
-    c1: float = 3.12
-    c2: float = 3.73
-    model: str = "two_mass"
-    """"two_mass" (the keys above) or "statespace" (the keys below: continuous A n x n, B n x 1
-    the control input, Bd n x 1 the load disturbance (default B), C p x n the measured outputs,
-    tracked the 0-based row of C that follows r (default the last))."""
-    A: tuple[tuple[float, ...], ...] | None = None
-    B: tuple[tuple[float, ...], ...] | None = None
-    Bd: tuple[tuple[float, ...], ...] | None = None
-    C: tuple[tuple[float, ...], ...] | None = None
-    tracked: int | None = None
-
-    @property
-    def outputs(self) -> int:
-        return 2 if self.C is None else len(self.C)
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """One ``[[controller]]`` table: its name (the C prefix, with the word length appended), its
-    kind and the kind's keys (validated by :func:`ctrlgen.controller_config.controller_rules`)."""
-
-    name: str
-    kind: str
-    values: tuple[tuple[str, Any], ...] = ()
-
-    def get(self, key: str, default: Any = None) -> Any:
-        return dict(self.values).get(key, default)
-
-
-@dataclass(frozen=True)
-class SamplingConfig:
-    h: float = 0.0274
-
-
-@dataclass(frozen=True)
-class PIConfig:
-    """PI design of thesis 3.1. ``Tt`` (tracking time) defaults to Ti, ``h`` to sampling.h."""
-
-    zeta: float = 0.5
-    beta: float = 1.0
-    Tt: float | None = None
-    h: float | None = None
-
-
-@dataclass(frozen=True)
-class PIDConfig:
-    """PID design of thesis 3.2: Td = Td_a / a; N may be inf. ``Tt`` defaults to sqrt(Ti Td)."""
-
-    Kc: float = 2.4
-    Td_a: float = 0.2
-    N: float = math.inf
-    beta: float = 0.0
-    gamma: float = 0.0
-    Tt: float | None = None
-    h: float | None = None
-
-
-@dataclass(frozen=True)
-class LQGConfig:
-    """State-feedback design of thesis 4.3/4.4.
-
-    ``sigma_e`` is the thesis's printed measurement-noise parameter; the thesis's numbers
-    require it to be used as the discrete variance, R2 = sigma_e * I (see the errata).
-    """
-
-    Q1c: tuple[tuple[float, ...], ...] = (
-        (1.0, 0.0, 0.0, 0.0),
-        (0.0, 1.0, 0.0, 0.0),
-        (0.0, 0.0, 1.0, 0.0),
-        (0.0, 0.0, 0.0, 1.0),
-    )
-    Q12c: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
-    Q2c: float = 1.0
-    sigma_v: float = 1.0
-    sigma_e: float = 1e-5
-    alpha: float = 2.0
-    beta: float = 4.0
-
-
-@dataclass(frozen=True)
-class PFOHConfig:
-    """``estimator_model``: "thesis" (as printed, reproduces the printed poles) or
-    "rederived" (sign and W corrected). ``dac_updates``: DAC updates per period used by the
-    generated C to realise the first-order hold as a staircase."""
-
-    estimator_model: str = "thesis"
-    dac_updates: int = 8
-
-
-@dataclass(frozen=True)
-class SignalsConfig:
-    """Declared bounds of the exogenous signals and the controller output limits.
-
-    |r| <= r_max, |d| <= d_max (load disturbance on the plant input), |n| <= n_max
-    (measurement noise on each measured position), u_min <= u <= u_max.
-    """
-
-    r_max: float = 1.0
-    d_max: float = 0.1
-    n_max: float = 0.01
-    u_min: float = -10.0
-    u_max: float = 10.0
-
-
-@dataclass(frozen=True)
-class IOConfig:
-    """Raw converter words at the controller's boundary (all keys or none): with them ``step``
-    takes the ADC counts of each measured output and returns the DAC code of u.
-
-    ``counts_per_unit``: ADC counts per m of each measured output (one number for all, or one
-    per output); ``adc_bits``, ``adc_signed``: the ADC word (unsigned: count 2^(bits-1) is 0 m).
-    ``dac_bits``, ``dac_signed``: the DAC word; ``dac_min``..``dac_max``: the real u at its
-    lowest and highest code (it must cover signals.u_min..u_max)."""
-
-    counts_per_unit: tuple[float, ...] | None = None
-    adc_bits: int | None = None
-    adc_signed: bool = True
-    dac_bits: int | None = None
-    dac_signed: bool = False
-    dac_min: float | None = None
-    dac_max: float | None = None
-
-    @property
-    def enabled(self) -> bool:
-        return self.counts_per_unit is not None
-
-    def adc_range(self) -> tuple[int, int, int]:
-        """(lowest count, highest count, the count of 0)."""
-        return _code_range(self.adc_bits, self.adc_signed)
-
-    def dac_range(self) -> tuple[int, int]:
-        lo, hi, _ = _code_range(self.dac_bits, self.dac_signed)
-        return lo, hi
-
-    def dac_gain(self) -> float:
-        """DAC codes per unit of u."""
-        lo, hi = self.dac_range()
-        return (hi - lo) / (self.dac_max - self.dac_min)
-
-    def dac_zero(self) -> float:
-        """The (real) code of u = 0: u = (code - zero) / gain, so that dac_min..dac_max is
-        exactly the lowest..highest code (2047.5 for 12 bits over -10..10)."""
-        lo, _ = self.dac_range()
-        return lo - self.dac_min * self.dac_gain()
-
-    def counts(self, outputs: int) -> tuple[float, ...]:
-        c = self.counts_per_unit or ()
-        return c * outputs if len(c) == 1 else c
-
-
-def _code_range(bits: int | None, signed: bool) -> tuple[int, int, int]:
-    b = bits or 0
-    return (-(1 << (b - 1)), (1 << (b - 1)) - 1, 0) if signed else (0, (1 << b) - 1, 1 << (b - 1))
-
-
-@dataclass(frozen=True)
-class FixedConfig:
-    """Word length of the generated C (32 or 16), the headroom bits above every guaranteed
-    range, and the accuracy the application asks of the tracked output: ``max_error_y`` bounds
-    |y2 - y2 of the ideal float design| (in the output's unit, m on the two-mass plant). The
-    plan picks the cheapest offset-free realization whose proven bound meets it, or else the
-    most accurate (0: always the most accurate)."""
-
-    word: int = 32
-    margin_bits: int = 1
-    max_error_y: float = 1e-6
-
-
-@dataclass(frozen=True)
-class TargetConfig:
-    """The core clock of the microcontroller the C runs on (Hz), for the review's CPU load per
-    period; ``None``: each emulated board's clock. It changes no design, plan or C."""
-
-    clock_hz: float | None = None
-
-
-@dataclass(frozen=True)
-class PrefixConfig:
-    """Symbol prefix of each controller's C (functions, types, macros, file names); the word
-    length is appended (``roll_pi`` -> ``roll_pi32``, ``roll_pi16``; ``loop2`` -> ``loop2_32``).
-    ``None``: the controller's name (pi32, pid16, zoh_lqg32, pfoh_lqg16)."""
-
-    pi: str | None = None
-    pid: str | None = None
-    zoh_lqg: str | None = None
-    pfoh_lqg: str | None = None
-
-    def base(self, controller: str) -> str:
-        return (getattr(self, controller) if controller in PREFIX_KEYS else None) or controller
-
-
-PREFIX_KEYS = ("pi", "pid", "zoh_lqg", "pfoh_lqg")
-
-
-def c_prefix(base: str, word: int) -> str:
-    """The symbol prefix of a controller's C: its base and the word length, with ``_`` between
-    when the base ends in a digit (pi32, loop2_16)."""
-    return f"{base}{'_' if base[-1].isdigit() else ''}{word}"
+from ctrlgen.validate import MAX_INPUT_BYTES, read_toml, show
 
 
 @dataclass(frozen=True)
@@ -323,34 +132,6 @@ def _strip_none(raw: dict[str, Any]) -> dict[str, Any]:
 # Validation. One rule per key; a rule returns the normalised value or raises.
 
 
-def _number(key: str, value: Any) -> float:
-    return as_float("config", key, value)
-
-
-def _in(lo: float, hi: float, *, zero: bool = False, inf: bool = False, signed: bool = False):
-    """A rule: a finite number in [lo, hi]; ``zero`` also accepts 0, ``inf`` +inf, and
-    ``signed`` -x for every accepted x. The ranges are where the designs and the fixed-point
-    plan are computed reliably in double precision; the message states them."""
-    span = f"[{lo:g}, {hi:g}]"
-    if signed:
-        span = f"[{-hi:g}, {-lo:g}] or {span}"
-    span += " or 0" if zero else ""
-    span += " or inf" if inf else ""
-
-    def rule(key: str, value: Any) -> float:
-        x = _number(key, value)
-        ok = lo <= (abs(x) if signed else x) <= hi or (zero and x == 0.0) or (inf and x == math.inf)
-        if not ok:
-            raise ConfigError(f"config: {key} = {show(value)}: must be in {span}")
-        return x
-
-    return rule
-
-
-def _integer(key: str, value: Any, lo: int, hi: int) -> int:
-    return integer("config", key, value, lo, hi)
-
-
 def _q1c(key: str, value: Any) -> tuple[tuple[float, ...], ...]:
     if not isinstance(value, list) or not value:
         raise ConfigError(f"config: {key} must be a list of 4 numbers or a 4x4 matrix")
@@ -379,12 +160,6 @@ def _vector4(key: str, value: Any) -> tuple[float, ...]:
     return tuple(_WEIGHT_ENTRY(f"{key}[{i}]", x) for i, x in enumerate(value))
 
 
-def _choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
-    return choice("config", key, value, choices)
-
-
-# C99 keeps 31 significant characters of an external name; the longest suffix ctrlgen adds to
-# the base is the word length (up to 3 characters) and "_init_at" (8).
 PREFIX_MAX = 20
 _RESERVED_BASES = ("ctrlgen",)
 
@@ -437,36 +212,36 @@ def _word(key: str, value: Any) -> int:
 # Ranges: physical parameters over six decades around the ECP 210, periods from 1 ms to 10 s,
 # gains, times and weights over about twelve decades; beyond them the double-precision designs
 # (matrix exponentials, Riccati equations, l1 norms) lose their meaning before they fail.
-_WEIGHT = _in(1e-6, 1e6, zero=True)
-_WEIGHT_ENTRY = _in(1e-6, 1e6, zero=True, signed=True)
-_PERIOD = _in(1e-3, 10.0)
-_TIME = _in(1e-6, 1e6)
-_GAIN = _in(1e-6, 1e6)
-_SETPOINT = _in(1e-6, 1e3, zero=True)
+_WEIGHT = in_range(1e-6, 1e6, zero=True)
+_WEIGHT_ENTRY = in_range(1e-6, 1e6, zero=True, signed=True)
+_PERIOD = in_range(1e-3, 10.0)
+_TIME = in_range(1e-6, 1e6)
+_GAIN = in_range(1e-6, 1e6)
+_SETPOINT = in_range(1e-6, 1e3, zero=True)
 
 _TWO_MASS_KEYS = ("k", "m1", "m2", "c1", "c2")
 _STATESPACE_KEYS = ("A", "B", "Bd", "C", "tracked")
 
 _RULES: dict[str, dict[str, Any]] = {
     "plant": {
-        "k": _in(1e-3, 1e6),
-        "m1": _in(1e-3, 1e3),
-        "m2": _in(1e-3, 1e3),
-        "c1": _in(1e-6, 1e3),
-        "c2": _in(1e-6, 1e3),
-        "model": lambda k, v: _choice(k, v, ("two_mass", "statespace")),
+        "k": in_range(1e-3, 1e6),
+        "m1": in_range(1e-3, 1e3),
+        "m2": in_range(1e-3, 1e3),
+        "c1": in_range(1e-6, 1e3),
+        "c2": in_range(1e-6, 1e3),
+        "model": lambda k, v: one_of(k, v, ("two_mass", "statespace")),
         "A": lambda k, v: matrix(k, v),
         "B": lambda k, v: matrix(k, v, column=True),
         "Bd": lambda k, v: matrix(k, v, column=True),
         "C": lambda k, v: matrix(k, v),
-        "tracked": lambda k, v: _integer(k, v, 0, 1000),
+        "tracked": lambda k, v: integer_rule(k, v, 0, 1000),
     },
     "sampling": {"h": _PERIOD},
-    "pi": {"zeta": _in(1e-3, 1e3), "beta": _SETPOINT, "Tt": _TIME, "h": _PERIOD},
+    "pi": {"zeta": in_range(1e-3, 1e3), "beta": _SETPOINT, "Tt": _TIME, "h": _PERIOD},
     "pid": {
         "Kc": _GAIN,
-        "Td_a": _in(1e-6, 1e3),
-        "N": _in(1e-3, 1e6, inf=True),
+        "Td_a": in_range(1e-6, 1e3),
+        "N": in_range(1e-3, 1e6, inf=True),
         "beta": _SETPOINT,
         "gamma": _SETPOINT,
         "Tt": _TIME,
@@ -475,112 +250,34 @@ _RULES: dict[str, dict[str, Any]] = {
     "lqg": {
         "Q1c": _q1c,
         "Q12c": _vector4,
-        "Q2c": _in(1e-6, 1e6),
-        "sigma_v": _in(1e-6, 1e6),
-        "sigma_e": _in(1e-12, 1e6),
-        "alpha": _in(1e-3, 1e3),
-        "beta": _in(1e-3, 1e3),
+        "Q2c": in_range(1e-6, 1e6),
+        "sigma_v": in_range(1e-6, 1e6),
+        "sigma_e": in_range(1e-12, 1e6),
+        "alpha": in_range(1e-3, 1e3),
+        "beta": in_range(1e-3, 1e3),
     },
     "pfoh": {
-        "estimator_model": lambda k, v: _choice(k, v, ("thesis", "rederived")),
-        "dac_updates": lambda k, v: _integer(k, v, 1, 1024),
+        "estimator_model": lambda k, v: one_of(k, v, ("thesis", "rederived")),
+        "dac_updates": lambda k, v: integer_rule(k, v, 1, 1024),
     },
     "signals": {
-        "r_max": _in(1e-6, 1e6),
-        "d_max": _in(1e-6, 1e6, zero=True),
-        "n_max": _in(1e-6, 1e6, zero=True),
-        "u_min": _in(-1e6, -1e-6),
-        "u_max": _in(1e-6, 1e6),
+        "r_max": in_range(1e-6, 1e6),
+        "d_max": in_range(1e-6, 1e6, zero=True),
+        "n_max": in_range(1e-6, 1e6, zero=True),
+        "u_min": in_range(-1e6, -1e-6),
+        "u_max": in_range(1e-6, 1e6),
     },
     "fixed": {
         "word": _word,
-        "margin_bits": lambda k, v: _integer(k, v, 0, 8),
-        "max_error_y": _in(1e-12, 1e6, zero=True),
+        "margin_bits": lambda k, v: integer_rule(k, v, 0, 8),
+        "max_error_y": in_range(1e-12, 1e6, zero=True),
     },
     "prefix": {"pi": _prefix, "pid": _prefix, "zoh_lqg": _prefix, "pfoh_lqg": _prefix},
-    "target": {"clock_hz": _in(1e3, 1e10)},
+    "target": {"clock_hz": in_range(1e3, 1e10)},
 }
-
-
-def _bits(key: str, value: Any) -> int:
-    return _integer(key, value, 2, 31)
-
-
-def _flag(key: str, value: Any) -> bool:
-    return flag("config", key, value)
-
-
-_COUNTS = _in(1e-6, 1e12)
-
-
-def _counts(key: str, value: Any) -> tuple[float, ...]:
-    if isinstance(value, list):
-        if not value:
-            raise ConfigError(f"config: {key} must be a number or a list of numbers (one per measured output)")
-        return tuple(_COUNTS(f"{key}[{i}]", x) for i, x in enumerate(value))
-    return (_COUNTS(key, value),)
-
-
-_IO_RULES: dict[str, Any] = {
-    "counts_per_unit": _counts,
-    "adc_bits": _bits,
-    "adc_signed": _flag,
-    "dac_bits": _bits,
-    "dac_signed": _flag,
-    "dac_min": _in(1e-6, 1e6, zero=True, signed=True),
-    "dac_max": _in(1e-6, 1e6, zero=True, signed=True),
-}
-_IO_REQUIRED = ("counts_per_unit", "adc_bits", "dac_bits", "dac_min", "dac_max")
-
-
-def io_config(where: str, body: Any, signals: SignalsConfig, outputs: int) -> IOConfig:
-    """Validate an [io] table (``where``: "io" or "controller.NAME.io") against the output
-    limits and the plant's measured outputs."""
-    if not isinstance(body, dict):
-        raise ConfigError(f"config: {where} must be a table")
-    values = {}
-    for key, value in body.items():
-        rule = _IO_RULES.get(key)
-        if rule is None:
-            raise ConfigError(f"config: unknown key {where}.{key} (known: {', '.join(_IO_RULES)})")
-        values[key] = rule(f"{where}.{key}", value)
-    for key in _IO_REQUIRED:
-        if key not in values:
-            raise ConfigError(f"config: {where}.{key} is required in [{where}] (its keys go together)")
-    n = len(values["counts_per_unit"])
-    if n not in (1, outputs):
-        raise ConfigError(f"config: {where}.counts_per_unit has {n} entries: give one, or one per measured output ({outputs})")
-    io = IOConfig(**values)
-    if io.dac_min >= io.dac_max:
-        raise ConfigError(f"config: {where}.dac_min ({io.dac_min!r}) must be < {where}.dac_max ({io.dac_max!r})")
-    if io.dac_min > signals.u_min:
-        raise ConfigError(f"config: {where}.dac_min = {io.dac_min!r}: the DAC must cover signals.u_min = {signals.u_min!r}")
-    if io.dac_max < signals.u_max:
-        raise ConfigError(f"config: {where}.dac_max = {io.dac_max!r}: the DAC must cover signals.u_max = {signals.u_max!r}")
-    return io
 
 
 _SECTION_TYPES = {f.name: f.default_factory for f in fields(Config) if f.name not in ("controllers", "io")}  # type: ignore[misc]
-
-_MATRIX_ENTRY = _in(1e-12, 1e9, zero=True, signed=True)
-
-
-def matrix(key: str, value: Any, *, column: bool = False) -> tuple[tuple[float, ...], ...]:
-    """A real matrix: a list of equally long rows of finite numbers (|x| in [1e-12, 1e9] or 0).
-    A flat list is one row, or with ``column`` one column."""
-    if not isinstance(value, list) or not value:
-        raise ConfigError(f"config: {key} must be a non-empty list of rows (a matrix)")
-    if not any(isinstance(r, list) for r in value):
-        value = [[x] for x in value] if column else [value]
-    if not all(isinstance(r, list) and r for r in value):
-        raise ConfigError(f"config: {key} must be a list of rows, each a non-empty list of numbers")
-    if any(len(r) != len(value[0]) for r in value):
-        raise ConfigError(f"config: {key}: rows of different lengths ({', '.join(str(len(r)) for r in value)})")
-    return tuple(tuple(_MATRIX_ENTRY(f"{key}[{i}][{j}]", x) for j, x in enumerate(r)) for i, r in enumerate(value))
-
-
-def shape_of(m: tuple[tuple[float, ...], ...] | None) -> tuple[int, int]:
-    return (len(m), len(m[0])) if m else (0, 0)
 
 
 def _check_plant(p: PlantConfig, given: set[str]) -> None:
@@ -648,8 +345,6 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
     if "io" in raw and raw["io"] != {}:
         sections["io"] = io_config("io", raw["io"], s, outputs)
     if "controller" in raw:
-        from ctrlgen.controller_config import controller_configs  # local: it needs the plant's shape
-
         sections["controllers"] = controller_configs(raw["controller"], sections.get("plant", PlantConfig()), s)
     cfg = Config(**sections)
     _distinct_prefixes(cfg.prefix)

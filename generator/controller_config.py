@@ -22,7 +22,8 @@ import math
 import re
 from typing import Any
 
-from ctrlgen.config import ControllerConfig, PlantConfig, SignalsConfig, _choice, _in, io_config, matrix, shape_of
+from ctrlgen.config_rules import in_range, io_config, matrix, one_of, shape_of
+from ctrlgen.config_sections import ControllerConfig, PlantConfig, SignalsConfig
 from ctrlgen.errors import ConfigError
 
 THESIS_KINDS = ("thesis_pi", "thesis_pid", "zoh_lqg", "pfoh_lqg")
@@ -30,17 +31,17 @@ KINDS = THESIS_KINDS + ("pid", "statespace")
 
 MAX_CONTROLLERS = 64
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,23}\Z")
-_GAIN = _in(1e-6, 1e6, signed=True)
-_TIME = _in(1e-6, 1e6)
-_PERIOD = _in(1e-3, 10.0)
-_SETPOINT = _in(1e-6, 1e3, zero=True)
+_GAIN = in_range(1e-6, 1e6, signed=True)
+_TIME = in_range(1e-6, 1e6)
+_PERIOD = in_range(1e-3, 10.0)
+_SETPOINT = in_range(1e-6, 1e3, zero=True)
 
 _RULES: dict[str, dict[str, Any]] = {
     "pid": {
         "Kc": _GAIN,
         "Ti": _TIME,
-        "Td": _in(1e-6, 1e6, zero=True),
-        "N": _in(1e-3, 1e6, inf=True),
+        "Td": in_range(1e-6, 1e6, zero=True),
+        "N": in_range(1e-3, 1e6, inf=True),
         "beta": _SETPOINT,
         "gamma": _SETPOINT,
         "Tt": _TIME,
@@ -70,7 +71,7 @@ def controller_configs(raw: Any, plant: PlantConfig, signals: SignalsConfig | No
         if any(c.name == name for c in out):
             raise ConfigError(f"config: {where}.name = {name!r} is used twice")
         where = f"controller.{name}"
-        kind = _choice(f"{where}.kind", table.get("kind"), KINDS)
+        kind = one_of(f"{where}.kind", table.get("kind"), KINDS)
         if kind in THESIS_KINDS and plant.model != "two_mass":
             raise ConfigError(f'config: {where}.kind = {kind!r} is designed for plant.model = "two_mass" only')
         rules = _RULES[kind]

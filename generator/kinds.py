@@ -1,9 +1,11 @@
 """The controller kinds: one registry entry per kind says everything the stages need of it.
 
 A kind gives its design (from a ``[[controller]]`` table; the thesis kinds are designed by
-:func:`ctrlgen.design.designs.design_all`), its realization as a program, its float reference, how it
+:func:`ctrlgen.design.designs.design_models`), its realization as a program, its float reference, how it
 meets the plant (hold, what it measures), its title, the design lines of the C header and its
-templates. A new kind is one more :class:`Kind` in :data:`KINDS`.
+templates. A new kind is one more :class:`Kind` in :data:`KINDS`. The stages below never
+import the registry: what they need of a kind reaches them in the ControllerSpec, and the
+dispatch by kind (the program of a realization, the controllers of a design) is here.
 """
 
 from __future__ import annotations
@@ -15,14 +17,16 @@ from typing import Any
 
 import numpy as np
 
-from ctrlgen.config import ControllerConfig
-from ctrlgen.design.designs import CONTROLLERS, THESIS_KIND_OF, ControllerEntry, Design
+from ctrlgen.config_sections import ControllerConfig
+from ctrlgen.design.designs import CONTROLLERS, ControllerEntry, Design
 from ctrlgen.design.discrete_pid import PIDCoefficients, pid_coefficients
 from ctrlgen.design.poles import eig_poles, format_poles, sort_poles
 from ctrlgen.design.reference import PFOHLQGReference, PIDReference, ZOHLQGReference, pi_coefficients, pid_coefficients_of
 from ctrlgen.design.sampling import zoh
 from ctrlgen.errors import ConfigError
-from ctrlgen.realization.program import Program, _pfoh_lqg_program, _pid_program, _zoh_lqg_program
+from ctrlgen.fixed.linear import loop_model
+from ctrlgen.realization.forms import check_realization, finish_program
+from ctrlgen.realization.program import Program, pfoh_lqg_program, pid_program, zoh_lqg_program
 from ctrlgen.realization.spec import ControllerSpec
 from ctrlgen.realization.statespace import DiscreteController, StateSpaceReference, statespace_program
 
@@ -98,10 +102,6 @@ def _pfoh_lines(d, e, g, poles):
         f"observer poles:   {poles(q.observer_poles)}",
         f"estimator error:  {poles(q.estimator_error_poles)}",
     ]
-
-
-def _named(p: Program, e: ControllerEntry) -> Program:
-    return p if p.controller == e.name else replace(p, controller=e.name)
 
 
 # --- user kinds --------------------------------------------------------------------------
@@ -180,7 +180,7 @@ KINDS: dict[str, Kind] = {
             "pi",
             "zoh",
             False,
-            lambda d, e, r: _pid_program(e.name, pi_coefficients(d.pi), d.pi.h, _limits(d)),
+            lambda d, e, r: pid_program(e.name, pi_coefficients(d.pi), d.pi.h, _limits(d)),
             lambda d, e: PIDReference(pi_coefficients(d.pi), *_limits(d)),
             _pi_lines,
         ),
@@ -190,7 +190,7 @@ KINDS: dict[str, Kind] = {
             "pid",
             "zoh",
             False,
-            lambda d, e, r: _pid_program(e.name, pid_coefficients_of(d.pid), d.pid.h, _limits(d)),
+            lambda d, e, r: pid_program(e.name, pid_coefficients_of(d.pid), d.pid.h, _limits(d)),
             lambda d, e: PIDReference(pid_coefficients_of(d.pid), *_limits(d)),
             _pid_lines,
         ),
@@ -200,7 +200,7 @@ KINDS: dict[str, Kind] = {
             "zoh_lqg",
             "zoh",
             True,
-            lambda d, e, r: _named(_zoh_lqg_program(d, _limits(d), r != "direct"), e),
+            lambda d, e, r: zoh_lqg_program(e.name, d, _limits(d), r != "direct"),
             lambda d, e: ZOHLQGReference(d.zoh_lqg, *_limits(d)),
             _zoh_lines,
         ),
@@ -210,7 +210,7 @@ KINDS: dict[str, Kind] = {
             "pfoh_lqg",
             "foh",
             True,
-            lambda d, e, r: _named(_pfoh_lqg_program(d, _limits(d), r != "direct", r != "direct"), e),
+            lambda d, e, r: pfoh_lqg_program(e.name, d, _limits(d), r != "direct", r != "direct"),
             lambda d, e: PFOHLQGReference(d.pfoh_lqg, *_limits(d)),
             _pfoh_lines,
         ),
@@ -220,7 +220,7 @@ KINDS: dict[str, Kind] = {
             "pid_gains",
             "zoh",
             False,
-            lambda d, e, r: _pid_program(e.name, e.params.coefficients, e.h, _limits(d)),
+            lambda d, e, r: pid_program(e.name, e.params.coefficients, e.h, _limits(d)),
             lambda d, e: PIDReference(e.params.coefficients, *_limits(d)),
             _user_pid_lines,
             _design_pid,
@@ -253,7 +253,7 @@ def number_text(x: float, digits: int = 6) -> str:
 def plant_lines(d: Design) -> list[str]:
     """The plant lines of the C header."""
     p, g = d.plant, number_text
-    if p.model == "statespace":
+    if not p.thesis:
         load = "B (the control input)" if p.Bd is None else "Bd"
         return [
             f"plant: state space, {p.n} state(s), {p.p} output(s), y{p.tracked + 1} follows r; load disturbance on {load}",
@@ -294,6 +294,20 @@ def controller_spec(d: Design, name: str) -> ControllerSpec:
     )
 
 
+THESIS_KIND_OF = dict(zip(CONTROLLERS, ("thesis_pi", "thesis_pid", "zoh_lqg", "pfoh_lqg")))
+"""The kind of each thesis controller."""
+
+
+def realize(d: Design, controller: str, realization: str = "direct") -> Program:
+    """The program of ``controller`` (a name of ``d.controllers``: "pi", "pid", "zoh_lqg",
+    "pfoh_lqg" for the thesis) in ``realization`` (the feedback targets of
+    "difference+feedback" are chosen by the plan). The difference realizations need the
+    two-mass plant's rest model (:mod:`ctrlgen.realization.rest`)."""
+    check_realization(d, controller, realization)
+    entry = d.entry(controller)
+    return finish_program(d, controller, KINDS[entry.kind].program(d, entry, realization), realization)
+
+
 def _thesis_period(d: Design, kind: str) -> float:
     return {"thesis_pi": lambda: d.pi.h, "thesis_pid": lambda: d.pid.h}.get(kind, lambda: d.h)()
 
@@ -303,7 +317,7 @@ def design_entries(d: Design) -> Design:
     A user's controller must stabilize the plant (ConfigError naming it otherwise)."""
     cfg = d.config
     if not cfg.controllers:
-        if d.plant.model != "two_mass":
+        if not d.plant.thesis:
             raise ConfigError('config: plant.model = "statespace" needs [[controller]] tables (name, kind)')
         pairs = [(n, THESIS_KIND_OF[n], None) for n in CONTROLLERS]
     else:
@@ -326,8 +340,6 @@ def design_entries(d: Design) -> Design:
 def check_closed_loop(d: Design, e: ControllerEntry) -> None:
     """The closed loop of controller ``e`` and the exact sampled plant is stable; if not, say
     which plant mode the controller cannot reach (uncontrollable or unobservable)."""
-    from ctrlgen.fixed.linear import loop_model
-
     kind = KINDS[e.kind]
     model = loop_model(kind.program(d, e, "direct"), d.plant)
     radius = float(np.max(np.abs(np.linalg.eigvals(model.A))))
@@ -363,9 +375,6 @@ def _unreachable_modes(d: Design, e: ControllerEntry, kind: Kind) -> str:
 def closed_loop_poles(d: Design, name: str) -> np.ndarray:
     """Eigenvalues z of the closed loop of controller ``name`` (ideal coefficients, limits
     inactive) with the exact sampled plant."""
-    from ctrlgen.fixed.linear import loop_model
-    from ctrlgen.realization.program import realize
-
     return np.linalg.eigvals(loop_model(realize(d, name), d.plant).A)
 
 

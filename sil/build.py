@@ -24,6 +24,7 @@ from pathlib import Path
 from cffi import FFI
 
 from ctrlgen.codegen.render import HELPER_HEADER, Rendered, render, render_harness, render_helper
+from ctrlgen.config_sections import THESIS_CONTROLLERS
 from ctrlgen.fixed.plan import Plan
 
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror"]
@@ -143,13 +144,7 @@ def _build_file(name: str) -> bool:
     stem = name.split(".", 1)[0]
     return (
         name.startswith(("_ctrlgen_", "sil_harness.", HELPER_HEADER))
-        or stem.rstrip("0123456789")
-        in (
-            "pi",
-            "pid",
-            "zoh_lqg",
-            "pfoh_lqg",
-        )
+        or stem.rstrip("0123456789") in THESIS_CONTROLLERS
         or stem.endswith("_check")
     )
 

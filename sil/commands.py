@@ -252,7 +252,7 @@ def _scenario(text: str, h: float, signals):
 def _sil(design, args: argparse.Namespace) -> int:
     from ctrlgen.codegen.generate import WORD_DIRS, config_problem, manifest_problems, plan_problems, read_manifest
     from ctrlgen.fixed.plans import cached_plan
-    from ctrlgen.realization.spec import realize_controller
+    from ctrlgen.pipeline import realize_controller
     from ctrlgen.sil.build import build
     from ctrlgen.sil.child import SILError
     from ctrlgen.sil.compiled import sil_check
@@ -292,7 +292,7 @@ def _sil(design, args: argparse.Namespace) -> int:
         )
         try:
             if scenario.effects is not None and not scenario.effects.nominal:
-                if design.plant.model != "two_mass":
+                if not design.plant.thesis:
                     raise ConfigError(
                         f"--scenario {args.scenario}: [effects] model the two-mass plant (bumpers, encoder, mismatch of k, m1, m2)"
                     )
@@ -342,7 +342,7 @@ def _sil_plot(args: argparse.Namespace, traces: dict, name: str, word: int, scen
 def _plan(design, args: argparse.Namespace) -> int:
     from ctrlgen.fixed.plan_json import plan_to_json
     from ctrlgen.fixed.plan_report import format_evidence, format_plan
-    from ctrlgen.fixed.plans import make_plans
+    from ctrlgen.pipeline import make_plans
     from ctrlgen.sil.evidence import evidence
     from ctrlgen.sil.steady import format_steady
 
@@ -382,7 +382,7 @@ def _max_error(design, names: list[str], args: argparse.Namespace) -> int:
 def _smallest_word(design, name: str, X: float, realization: str | None) -> dict:
     from ctrlgen.fixed.arith import WORDS
     from ctrlgen.fixed.plans import cached_plan
-    from ctrlgen.realization.spec import realize_controller
+    from ctrlgen.pipeline import realize_controller
 
     per_word: dict = {}
     for word in WORDS:

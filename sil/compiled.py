@@ -314,7 +314,7 @@ def sil_check_run(built: Built, scenario: Scenario, substeps: int = 8) -> tuple[
         saturated_variables=tuple(sorted(v for v, n in bt.saturations.items() if n)),
         limit_clamps=sum(bt.clamps.values()),
         c_seconds=run.seconds,
-        metrics=scenario_metrics(fine, scenario) if scenario.name == "thesis" and spec.plant.model == "two_mass" else {},
+        metrics=scenario_metrics(fine, scenario) if scenario.name == "thesis" and spec.plant.thesis else {},
         traces={"fixed": fine, "float": ideal},
     )
     return result, run, bt

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ctrlgen.config import PlantConfig
+from ctrlgen.config_sections import PlantConfig
 from ctrlgen.design.plant import Plant, two_mass_plant
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.errors import ConfigError

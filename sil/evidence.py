@@ -192,7 +192,7 @@ def _compute(item: tuple[Job, tuple[str, ...]]) -> dict[str, object]:
     out: dict[str, object] = {}
     if "plan" in parts:
         ev = plan_evidence(d, plan)
-        out["plan"] = (ev, steady_state(d, plan) if d.plant.model == "two_mass" else None)
+        out["plan"] = (ev, steady_state(d, plan) if d.plant.thesis else None)
     if "sil" in parts or "behaviour" in parts:
         b = build(plan, source_dir=sources.get(job))
         if "sil" in parts:

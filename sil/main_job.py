@@ -7,11 +7,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ctrlgen.codegen.generate import WORD_DIRS, generate_files, stale_files, write_tree
+from ctrlgen.codegen.generate import WORD_DIRS, stale_files, write_tree
 from ctrlgen.codegen.render import prefix_for
 from ctrlgen.config import Config
-from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.jsonio import dumps
+from ctrlgen.pipeline import design_all, generate_files
 from ctrlgen.sil.drawn import drawn_all
 from ctrlgen.sil.evidence import PARTS, evidence
 from ctrlgen.sil.plots import plot_difference, plot_run

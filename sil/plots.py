@@ -13,16 +13,15 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from ctrlgen.config_sections import THESIS_CONTROLLERS  # noqa: E402
 from ctrlgen.sil.loop import Trace  # noqa: E402
 
-TITLES = {
-    "pi": "PI (3.1), sampled",
-    "pid": "PID (3.2), sampled",
-    "zoh_lqg": "State feedback, ZOH (4.3)",
-    "pfoh_lqg": "State feedback, PFOH (4.4)",
-    "pi_continuous": "PI (3.1), continuous",
-    "pid_continuous": "PID (3.2), continuous",
-}
+PI, PID, ZOH, PFOH = THESIS_CONTROLLERS
+TITLES = dict(
+    zip(
+        THESIS_CONTROLLERS, ("PI (3.1), sampled", "PID (3.2), sampled", "State feedback, ZOH (4.3)", "State feedback, PFOH (4.4)")
+    )
+) | {f"{PI}_continuous": "PI (3.1), continuous", f"{PID}_continuous": "PID (3.2), continuous"}
 
 
 def _save(fig, path: Path) -> None:
@@ -94,7 +93,7 @@ def plot_all(runs: dict[str, Trace], out: Path) -> list[Path]:
         plot_run({name: tr}, p, TITLES.get(name, name))
         written.append(p)
     pairs = {
-        "compare_zoh_pfoh.png": ("ZOH vs PFOH state feedback", ("zoh_lqg", "pfoh_lqg")),
+        "compare_zoh_pfoh.png": ("ZOH vs PFOH state feedback", (ZOH, PFOH)),
         "compare_load.png": ("PI, PID and ZOH state feedback", ("pi", "pid", "zoh_lqg")),
         "compare_pi_continuous.png": ("PI: sampled vs continuous", ("pi", "pi_continuous")),
         "compare_pid_continuous.png": ("PID: sampled vs continuous", ("pid", "pid_continuous")),

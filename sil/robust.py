@@ -26,8 +26,8 @@ from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.linear import program_rows
 from ctrlgen.fixed.plan import make_plan
-from ctrlgen.realization.program import Program, realize
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import realize, realize_controller
+from ctrlgen.realization.program import Program
 from ctrlgen.sil.batch import LoopRadius
 from ctrlgen.sil.effects import PlantEffects
 

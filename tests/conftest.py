@@ -25,7 +25,7 @@ if os.environ.get("CTRLGEN_TEST_MEMO", "1") != "0":
     suite_memo.install()
 
 from ctrlgen.config import Config  # noqa: E402
-from ctrlgen.design.designs import design_all  # noqa: E402
+from ctrlgen.pipeline import design_all  # noqa: E402
 
 
 @pytest.fixture
@@ -135,7 +135,7 @@ def thesis_runs(nominal):
 def plans32_16(nominal):
     from ctrlgen.design.designs import CONTROLLERS
     from ctrlgen.fixed.plan import make_plan
-    from ctrlgen.realization.spec import realize_controller
+    from ctrlgen.pipeline import realize_controller
 
     return {(n, w): make_plan(realize_controller(nominal, n), w) for w in (32, 16) for n in CONTROLLERS}
 
@@ -144,7 +144,7 @@ def plans32_16(nominal):
 def thesis_tree(nominal, plans32_16):
     """The generated tree of the thesis config, (files, plans), as ``ctrlgen generate`` makes it:
     made once; ``generate --check`` in the tests reads the same files."""
-    from ctrlgen.codegen.generate import generate_files
+    from ctrlgen.pipeline import generate_files
 
     files, plans = generate_files(nominal.config, nominal)
     assert {k: p.word for k, p in plans.items()} == {k: p.word for k, p in plans32_16.items()}

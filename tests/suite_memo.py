@@ -277,7 +277,7 @@ def install() -> None:
         return
     for home, attr, key, share_object, label in (
         ("ctrlgen.fixed.plan", "make_plan", None, None, None),
-        ("ctrlgen.codegen.generate", "generate_files", _generate_key, None, None),
+        ("ctrlgen.pipeline", "generate_files", _generate_key, None, None),
         ("ctrlgen.sil.build", "build", _build_key, _same_module, lambda plan, **kw: f"{plan.controller}{plan.word}"),
     ):
         mod = importlib.import_module(home)

@@ -14,7 +14,7 @@ from ctrlgen.sil.simulate import compare_plan, simulate_plan, simulate_program
 
 def _plan(nominal, plans32_16, name, word, realization):
     from ctrlgen.fixed.plan import make_plan
-    from ctrlgen.realization.spec import realize_controller
+    from ctrlgen.pipeline import realize_controller
 
     if realization is None:
         return plans32_16[(name, word)]

@@ -7,9 +7,10 @@ import subprocess
 
 import pytest
 
-from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
+from ctrlgen.codegen.generate import stale_files, write_tree
 from ctrlgen.config import Config
 from ctrlgen.fixed.bittrue import BitTrue
+from ctrlgen.pipeline import generate_files
 
 APP = """#include <stdio.h>
 #include "pi{w}.h"

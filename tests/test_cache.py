@@ -18,11 +18,10 @@ import pytest
 from ctrlgen import cache
 from ctrlgen.codegen.generate import plan_digest
 from ctrlgen.config import Config, config_from_dict
-from ctrlgen.design.designs import design_all
 from ctrlgen.fingerprint import code_digest, fingerprint
 from ctrlgen.fixed.plan import make_plan
-from ctrlgen.fixed.plans import cached_plan, make_plans, plan_key
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.fixed.plans import cached_plan, plan_key
+from ctrlgen.pipeline import design_all, make_plans, realize_controller
 
 
 @pytest.fixture(autouse=True)
@@ -50,8 +49,8 @@ def test_a_fingerprint_is_the_same_in_another_process(design):
     """Another interpreter (another string hash seed) gives the same digest of a realized
     controller: pickle would not (its sets follow the hash order)."""
     code = (
-        "from ctrlgen.config import Config; from ctrlgen.design.designs import design_all; "
-        "from ctrlgen.realization.spec import realize_controller; from ctrlgen.fingerprint import fingerprint; "
+        "from ctrlgen.config import Config; from ctrlgen.pipeline import design_all; "
+        "from ctrlgen.pipeline import realize_controller; from ctrlgen.fingerprint import fingerprint; "
         "print(fingerprint(realize_controller(design_all(Config()), 'pfoh_lqg')).hex())"
     )
     env = os.environ | {"PYTHONHASHSEED": "12345", "OPENBLAS_NUM_THREADS": "1"}

@@ -14,7 +14,7 @@ import pytest
 from ctrlgen.cli import main
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.linear import loop_model
-from ctrlgen.realization.program import realize
+from ctrlgen.pipeline import realize
 from ctrlgen.sil.campaign.spec import load_campaign
 from ctrlgen.sil.campaign.store import Store
 from ctrlgen.sil.effects import PlantEffects

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from ctrlgen.cli import main
 from ctrlgen.config import Config, load_config
-from ctrlgen.design.designs import design_all
 from ctrlgen.kinds import header_lines, plant_lines
+from ctrlgen.pipeline import design_all
 
 
 def test_design_text_is_the_header_lines(capsys):

@@ -12,14 +12,14 @@ import pytest
 import suite_memo
 
 from ctrlgen.cli import main
-from ctrlgen.codegen.generate import generate_files, stale_files, write_tree
+from ctrlgen.codegen.generate import stale_files, write_tree
 from ctrlgen.codegen.render import cint, render
 from ctrlgen.codegen.trace import INT_CONST, int_value
 from ctrlgen.config import Config
-from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import make_plan
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, generate_files, realize_controller
 from ctrlgen.sil.build import STRICT, clang_optional_flags, compile_cxx, write_sources
 
 ROOT = Path(__file__).resolve().parent.parent

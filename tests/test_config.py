@@ -21,8 +21,7 @@ def test_defaults_are_the_thesis_nominal_designs():
 def test_max_error_y_reaches_the_plan(tmp_path):
     """[fixed] max_error_y: 1e-6 (m on the thesis plant) by default, carried by each
     controller's spec to the plan's choice of realization."""
-    from ctrlgen.design.designs import design_all
-    from ctrlgen.realization.spec import realize_controller
+    from ctrlgen.pipeline import design_all, realize_controller
 
     assert Config().fixed.max_error_y == 1e-6
     p = tmp_path / "c.toml"

@@ -7,7 +7,8 @@ from ctrlgen.design.sampling import pfoh
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.l1 import impulse_response
 from ctrlgen.fixed.linear import loop_model
-from ctrlgen.realization.program import FloatProgram, realize
+from ctrlgen.pipeline import realize
+from ctrlgen.realization.program import FloatProgram
 from ctrlgen.sil.effects import CStep, PlantEffects, effects_from_dict, run_effects
 from ctrlgen.sil.loop import run_loop
 from ctrlgen.sil.scenario import THESIS, Scenario

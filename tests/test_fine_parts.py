@@ -13,8 +13,7 @@ import pytest
 from ctrlgen.fixed import plan as planmod
 from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plan import _offset_proof, make_plan
-from ctrlgen.realization.program import realize
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import realize, realize_controller
 from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.simulate import simulate_plan, simulate_program
 

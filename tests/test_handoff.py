@@ -11,10 +11,9 @@ import pytest
 
 from ctrlgen.codegen.render import render
 from ctrlgen.config import Config, load_config
-from ctrlgen.design.designs import design_all
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.fixed.plan_json import plan_to_json
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, realize_controller
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

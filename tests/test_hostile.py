@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 
 from ctrlgen.cli import main
 from ctrlgen.config import _RULES, Config, config_from_dict
-from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.errors import ConfigError, PlanError
 from ctrlgen.fixed.plan import make_plan
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, realize_controller
 from ctrlgen.sil.build import STRICT, compilers, write_sources
 
 KEYS = [(s, k) for s, rules in _RULES.items() for k in rules if k != "estimator_model"]

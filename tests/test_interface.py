@@ -8,10 +8,10 @@ import subprocess
 
 import pytest
 
-from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.render import render
 from ctrlgen.config import Config, config_from_dict
-from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.pipeline import design_all, generate_files
 from ctrlgen.sil.build import STRICT
 
 UNITS = {"r": "m", "y": "m", "y1": "m", "y2": "m", "u": "sqrt(N m)", "u_start": "sqrt(N m)", "du": "sqrt(N m)"}

@@ -9,15 +9,14 @@ import pytest
 from test_codegen import negative_constant_lines
 
 from ctrlgen.cli import main
-from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.render import render
 from ctrlgen.config import config_from_dict
-from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.bumpless import init_at_ints, init_plan, set_bittrue_state
 from ctrlgen.fixed.plan import make_plan
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, generate_files, realize_controller
 from ctrlgen.sil.batch import batch_bittrue
 from ctrlgen.sil.build import STRICT, build, compilers
 from ctrlgen.sil.compiled import bittrue_replay, run_c

@@ -16,9 +16,9 @@ import pytest
 
 from ctrlgen.cli import main
 from ctrlgen.config import config_from_dict, load_config
-from ctrlgen.design.designs import design_all
 from ctrlgen.design.discrete_pid import pid_coefficients
 from ctrlgen.errors import ConfigError
+from ctrlgen.pipeline import design_all
 
 CTRLGEN = str(Path(sys.executable).parent / "ctrlgen")
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -117,7 +117,7 @@ def test_three_stiff_masses_are_refused_at_16_bits_with_the_reason():
     from ctrlgen import api
     from ctrlgen.errors import PlanError
     from ctrlgen.fixed.plan import make_plan
-    from ctrlgen.realization.spec import realize_controller
+    from ctrlgen.pipeline import realize_controller
 
     plant = ex.three_mass(k=50.0)
     cfg = api.config_from(
@@ -235,7 +235,7 @@ def test_thesis_kinds_mix_with_a_pid_by_gains():
     from ctrlgen.codegen.render import render
     from ctrlgen.config import Config
     from ctrlgen.fixed.plan import make_plan
-    from ctrlgen.realization.spec import realize_controller
+    from ctrlgen.pipeline import realize_controller
 
     cfg = config_from_dict(
         {

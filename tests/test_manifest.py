@@ -36,9 +36,8 @@ def test_crlf_damage_is_caught_by_every_user_of_the_check(tmp_path, capsys):
 
 def test_a_plan_the_tree_was_not_made_from_is_named(tmp_path):
     from ctrlgen.config import load_config
-    from ctrlgen.design.designs import design_all
     from ctrlgen.fixed.plan import make_plan
-    from ctrlgen.realization.spec import realize_controller
+    from ctrlgen.pipeline import design_all, realize_controller
 
     cfg = tmp_path / "c.toml"
     cfg.write_text("[pi]\nzeta = 0.8\n")

@@ -10,14 +10,13 @@ import pytest
 
 from ctrlgen.cli import main
 from ctrlgen.config import Config
-from ctrlgen.design.designs import design_all
 from ctrlgen.errors import PlanError
 from ctrlgen.fixed.bittrue import BitTrue
 from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plan import _offset_proof, make_plan
 from ctrlgen.fixed.scaling import PlannedTerm
-from ctrlgen.realization.program import REALIZATIONS, realize, run_float
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, realize, realize_controller
+from ctrlgen.realization.program import REALIZATIONS, run_float
 from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, Scenario
 from ctrlgen.sil.simulate import simulate_float, simulate_plan, simulate_program
 

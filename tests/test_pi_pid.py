@@ -4,7 +4,7 @@ import control
 import numpy as np
 import pytest
 
-from ctrlgen.config import PIConfig, PIDConfig, PlantConfig
+from ctrlgen.config_sections import PIConfig, PIDConfig, PlantConfig
 from ctrlgen.design.pi import design_pi
 from ctrlgen.design.pid import cancelling_ti, characteristic, design_pid, max_stable_gain, pid_polynomials
 from ctrlgen.design.plant import two_mass_plant
@@ -106,11 +106,10 @@ def test_sampled_loop_poles_agree_with_the_realized_program(plant):
     """Two constructions of the sampled PID loop: the design's own state matrix and the
     closed loop built from the controller program (ctrlgen.fixed.linear)."""
     from ctrlgen.config import Config
-    from ctrlgen.design.designs import design_all
     from ctrlgen.design.discrete_pid import sampled_loop
     from ctrlgen.design.reference import pid_coefficients_of
     from ctrlgen.fixed.linear import loop_model
-    from ctrlgen.realization.program import realize
+    from ctrlgen.pipeline import design_all, realize
 
     for pid in ({}, {"N": 10.0}, {"Kc": 1.0, "Td_a": 0.5, "N": 10.0}):
         d = design_all(Config().with_(pid=pid))
@@ -123,7 +122,7 @@ def test_sampled_loop_poles_agree_with_the_realized_program(plant):
 
 def test_a_gain_too_high_for_the_sampling_period_is_refused():
     from ctrlgen.config import Config
-    from ctrlgen.design.designs import design_all
+    from ctrlgen.pipeline import design_all
 
     # a heavier, more damped plant: Kc = 10.5 is stable in continuous time, not at h = 0.0395 s
     plant = {"k": 157.1, "m1": 4.163, "m2": 1.895, "c1": 6.318, "c2": 8.419}

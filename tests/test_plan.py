@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from ctrlgen.cli import main
 from ctrlgen.config import Config
-from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.errors import PlanError
 from ctrlgen.fixed.arith import Format
 from ctrlgen.fixed.bittrue import BitTrue
@@ -19,7 +19,7 @@ from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.fixed.plan_report import format_plan
 from ctrlgen.fixed.scaling import plan_assign
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, realize_controller
 from ctrlgen.sil.scenario import THESIS, Scenario, worst_case
 from ctrlgen.sil.simulate import compare_plan, loop_spec, simulate_plan
 

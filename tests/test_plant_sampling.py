@@ -5,7 +5,7 @@ from scipy.integrate import quad_vec
 from scipy.linalg import expm
 from scipy.signal import cont2discrete
 
-from ctrlgen.config import PlantConfig
+from ctrlgen.config_sections import PlantConfig
 from ctrlgen.design.plant import two_mass_plant
 from ctrlgen.design.sampling import pfoh, sample_cost, sample_noise, zoh
 

@@ -8,12 +8,11 @@ import subprocess
 import pytest
 
 from ctrlgen.cli import main
-from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.render import prefix_for
 from ctrlgen.config import config_from_dict
-from ctrlgen.design.designs import design_all
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.bittrue import BitTrue
+from ctrlgen.pipeline import design_all, generate_files
 from ctrlgen.sil.build import STRICT
 
 

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from ctrlgen.config import Config
-from ctrlgen.design.designs import CONTROLLERS, design_all
-from ctrlgen.realization.program import FloatProgram, realize
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.pipeline import design_all, realize
+from ctrlgen.realization.program import FloatProgram
 from ctrlgen.sil.loop import run_loop
 from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.simulate import float_controller, loop_spec

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from ctrlgen.cli import main
-from ctrlgen.codegen.generate import generate_files
 from ctrlgen.codegen.render import cint
 from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.pipeline import generate_files
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"
 CHROMIUM = Path("/usr/bin/chromium")
@@ -280,7 +280,7 @@ def test_listings_say_whether_they_are_generated_s_bytes(plans32_16):
 def test_every_coefficient_names_a_design_quantity_with_its_value(nominal, plans32_16):
     """Each coefficient that is not a constant of the realization (1, -1, 1/M) links to a design
     quantity; where its source is the quantity itself, the design value is its ideal value."""
-    from ctrlgen.design.designs import design_to_json
+    from ctrlgen.pipeline import design_to_json
     from ctrlgen.sil.review.controller_page import design_value
 
     dj = design_to_json(nominal)
@@ -435,7 +435,7 @@ def test_zplane_draws_the_plans_poles_as_the_header_prints_them(plans32_16, tmp_
 
 
 def test_a_matrix_grid_prints_each_value_in_its_cell(nominal, tmp_path):
-    from ctrlgen.design.designs import design_to_json
+    from ctrlgen.pipeline import design_to_json
     from ctrlgen.sil.review.matrices import heatmap, matrices
 
     dj = design_to_json(nominal)["pfoh_lqg"]
@@ -453,7 +453,7 @@ def test_a_matrix_grid_prints_each_value_in_its_cell(nominal, tmp_path):
 @pytest.mark.slow
 @pytest.mark.xdist_group("report-site")
 def test_controller_pages_show_their_pictures(site, nominal):
-    from ctrlgen.design.designs import design_to_json
+    from ctrlgen.pipeline import design_to_json
     from ctrlgen.sil.review.matrices import file_name, matrices
 
     out, _, _, _ = site

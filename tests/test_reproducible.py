@@ -19,9 +19,8 @@ import pytest
 import scipy.linalg
 
 from ctrlgen import cache, exact
-from ctrlgen.codegen.generate import generate_files
 from ctrlgen.config import Config
-from ctrlgen.design.designs import design_all
+from ctrlgen.pipeline import design_all, generate_files
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ctrlgen.fixed.linear import loop_model
-from ctrlgen.realization.program import realize
+from ctrlgen.pipeline import realize
 from ctrlgen.sil.batch import LoopRadius
 from ctrlgen.sil.effects import PlantEffects
 from ctrlgen.sil.robust import controller_ss, margins, plant_ss, region, stable_interval

@@ -10,10 +10,10 @@ import pytest
 
 from ctrlgen.cli import main
 from ctrlgen.config import Config
-from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.fixed.bittrue import ramp_value
 from ctrlgen.fixed.plan import make_plan
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, realize_controller
 from ctrlgen.sil.build import build
 from ctrlgen.sil.compiled import run_c, sil_check
 from ctrlgen.sil.scenario import THESIS, random_scenario
@@ -174,9 +174,9 @@ def test_sanitizer_run_is_clean():
 BROKEN = """
 import dataclasses, sys
 from ctrlgen.config import Config
-from ctrlgen.design.designs import design_all
+from ctrlgen.pipeline import design_all
 from ctrlgen.fixed.plan import make_plan
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import realize_controller
 from ctrlgen.fixed.bittrue import ramp_value
 from ctrlgen.sil.build import build
 d = design_all(Config())

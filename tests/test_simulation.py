@@ -3,7 +3,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ctrlgen.config import Config
-from ctrlgen.design.designs import design_all
+from ctrlgen.pipeline import design_all
 from ctrlgen.sil.loop import run_loop
 from ctrlgen.sil.lti import Propagator
 from ctrlgen.sil.metrics import scenario_metrics

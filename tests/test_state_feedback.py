@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from ctrlgen.config import LQGConfig, PFOHConfig, PlantConfig
+from ctrlgen.config_sections import LQGConfig, PFOHConfig, PlantConfig
 from ctrlgen.design.pfoh_lqg import design_pfoh_lqg
 from ctrlgen.design.plant import two_mass_plant
 from ctrlgen.design.zoh_lqg import design_zoh_lqg

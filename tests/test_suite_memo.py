@@ -73,15 +73,15 @@ def test_unpicklable_arguments_and_a_bypass_run_the_stage():
 
 @pytest.mark.skipif(not MEMO_ON, reason="CTRLGEN_TEST_MEMO=0")
 def test_every_holder_of_the_planner_holds_the_memo():
-    import ctrlgen.codegen.generate
     import ctrlgen.fixed.plans
+    import ctrlgen.pipeline
     import ctrlgen.sil.target.vectors
     from ctrlgen.fixed.plan import make_plan
 
     memo = suite_memo.MEMOS["make_plan"]
     assert make_plan is memo and planmod.make_plan is memo
     assert ctrlgen.fixed.plans.make_plan is memo and ctrlgen.sil.target.vectors.make_plan is memo
-    assert ctrlgen.codegen.generate.generate_files is suite_memo.MEMOS["generate_files"]
+    assert ctrlgen.pipeline.generate_files is suite_memo.MEMOS["generate_files"]
 
 
 def test_a_patch_of_the_sil_stage_keeps_the_memo(monkeypatch):

@@ -30,10 +30,8 @@ from ctrlgen.codegen.acsl import ACSL_HEADER
 from ctrlgen.codegen.outdir import sha256_bytes, stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
 from ctrlgen.codegen.render import HELPER_HEADER, ctrlgen_version, render, render_acsl, render_build_files, render_helper
 from ctrlgen.config import Config
-from ctrlgen.design.designs import Design, design_all
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import Plan
-from ctrlgen.fixed.plans import make_plans
 from ctrlgen.jsonio import json_safe
 from ctrlgen.pool import ordered_map
 from ctrlgen.validate import read_json
@@ -78,26 +76,12 @@ def _render_all(plans: dict, keys: list[tuple[str, int]]) -> dict:
         _PLANS.clear()
 
 
-def generate_files(
-    cfg: Config,
-    design: Design | None = None,
-    plans: dict | None = None,
-    progress=None,
-    controllers: Sequence[str] | None = None,
-    words: Sequence[int] | None = None,
-) -> tuple[dict[str, str], dict[tuple[str, int], Plan]]:
-    """All files of the generated tree (relative path -> text) and the plans they came from:
-    every controller at both word lengths, or only ``controllers`` at ``words``.
-    The missing plans come from :func:`ctrlgen.fixed.plans.make_plans` (stored, or made in
-    parallel); ``progress(text)``, if given, hears of each plan that is made."""
-    d = design or design_all(cfg)
-    plans = dict(plans or {})
-    names = list(controllers or d.names)
-    picked = {w: WORD_DIRS[w] for w in (words or WORD_DIRS)}
+def tree_files(cfg: Config, plans: dict[tuple[str, int], Plan], names: Sequence[str], words: Sequence[int]) -> dict[str, str]:
+    """All files of the generated tree (relative path -> text) of the plans of ``names`` at
+    ``words`` (each in ``plans``), with its manifest."""
+    picked = {w: WORD_DIRS[w] for w in words}
     files: dict[str, str] = {}
     entries = {}
-    missing = [(name, word) for word in picked for name in names if (name, word) not in plans]
-    plans |= make_plans(d, missing, progress)
     rendered = _render_all(plans, [(name, word) for word in picked for name in names])
     for word, folder in picked.items():
         files[f"{folder}/{HELPER_HEADER}"] = render_helper()
@@ -128,7 +112,7 @@ def generate_files(
         "files": {p: _sha(t) for p, t in sorted(files.items())},
     }
     files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
-    return files, plans
+    return files
 
 
 def manifest_entry(manifest: dict, controller: str, word: int) -> tuple[str, dict] | None:

@@ -17,7 +17,8 @@ from typing import Any
 
 from ctrlgen.codegen.acsl import ACSL_HEADER, acsl_context, contracts, copy_lemmas
 from ctrlgen.codegen.templates import environment as _templates
-from ctrlgen.config import Config, c_prefix
+from ctrlgen.config import Config
+from ctrlgen.config_sections import c_prefix
 from ctrlgen.design.poles import format_poles
 from ctrlgen.fixed.bumpless import U0, init_plan
 from ctrlgen.fixed.cost import limit_terms, limited_copies

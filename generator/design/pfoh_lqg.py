@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctrlgen.config import LQGConfig, PFOHConfig
+from ctrlgen.config_sections import LQGConfig, PFOHConfig
 from ctrlgen.design.feedforward import ReferenceModel, reference_model
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.poles import eig_poles

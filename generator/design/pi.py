@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctrlgen.config import PIConfig
+from ctrlgen.config_sections import PIConfig
 from ctrlgen.design.discrete_pid import pid_coefficients, sampled_poles
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.poles import peak_gain, poly_poles

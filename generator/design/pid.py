@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ctrlgen.config import PIDConfig
+from ctrlgen.config_sections import PIDConfig
 from ctrlgen.design.discrete_pid import pid_coefficients, sampled_poles
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.poles import peak_gain, poly_poles

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctrlgen.config import PlantConfig
+from ctrlgen.config_sections import PlantConfig
 from ctrlgen.errors import DesignError
 from ctrlgen.exact import charpoly, matrix_power, mm, polyroots
 
@@ -43,8 +43,10 @@ class Plant:
     b: float
     c1: float
     c2: float
-    model: str = "two_mass"
-    """"two_mass" (the ECP 210 above) or "statespace" (any A, B, Bd, C; Kp .. c2 are nan)."""
+    thesis: bool = True
+    """The thesis's ECP 210 above (its designs, its rest model: both positions at r, u = -d,
+    and the thesis scenario's metrics apply); False: a state-space plant (any A, B, Bd, C;
+    Kp .. c2 are nan)."""
     Bd: np.ndarray | None = None
     """Input of the load disturbance (n x 1); None: the control input B."""
     tracked: int = 1
@@ -157,7 +159,7 @@ def statespace_plant(A, B, C, Bd=None, tracked: int | None = None) -> Plant:
         b=nan,
         c1=nan,
         c2=nan,
-        model="statespace",
+        thesis=False,
         Bd=None if Bd is None else np.array(Bd, dtype=float).reshape(-1, 1),
         tracked=C.reshape(-1, A.shape[0]).shape[0] - 1 if tracked is None else int(tracked),
     )

@@ -16,8 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from ctrlgen.config import Config, PIConfig, PIDConfig
-from ctrlgen.design.designs import Design, design_all
+from ctrlgen.config import Config
+from ctrlgen.config_sections import PIConfig, PIDConfig
+from ctrlgen.design.designs import Design, design_models
 from ctrlgen.design.pi import design_pi
 from ctrlgen.design.pid import design_pid, max_stable_gain
 
@@ -149,7 +150,7 @@ _PHI_TYPOS = {(1, 0): "-0.2102", (1, 2): "0.2102"}
 
 def reproduction_table(d: Design | None = None) -> list[Row]:
     """Every printed number of the thesis for the nominal design (with the errata)."""
-    d = d or design_all(Config())
+    d = d or design_models(Config())
     p = d.plant
     rows: list[Row] = []
     add = rows.append

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctrlgen.config import LQGConfig
+from ctrlgen.config_sections import LQGConfig
 from ctrlgen.design.feedforward import ReferenceModel, reference_model
 from ctrlgen.design.plant import Plant
 from ctrlgen.design.poles import eig_poles

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctrlgen.config import SignalsConfig
+from ctrlgen.config_sections import SignalsConfig
 from ctrlgen.fixed.arith import Format
 from ctrlgen.fixed.l1 import l1_gains
 from ctrlgen.fixed.linear import LoopModel, error_inputs

@@ -35,7 +35,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from ctrlgen.config import SignalsConfig
+from ctrlgen.config_sections import SignalsConfig
 from ctrlgen.errors import PlanError, numeric_stage
 from ctrlgen.fixed.arith import Arith, Format, arith_for
 from ctrlgen.fixed.bound import ErrorBound, bound_sources, difference_l1, error_bounds, error_weights, signal_weights
@@ -143,7 +143,7 @@ def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan
             return max([fixed] + [int_bits_for(g, margin, arith) for g in free])
         return int_bits_for(max(rng[x] for x in members), margin, arith)
 
-    rest_model = d.plant.model == "two_mass"
+    rest_model = d.plant.thesis
     residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
     raw = raw_formats(p, arith, label)  # [io]: the converter words' own formats
     effort = _effort_variables(p, groups, limited, set(raw)) if rest_model else set()

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ctrlgen.config import SignalsConfig
+from ctrlgen.config_sections import SignalsConfig
 from ctrlgen.fixed.arith import Arith, Format
 from ctrlgen.fixed.bound import ErrorBound
 from ctrlgen.fixed.scaling import PlannedAssign, quantized_program

@@ -15,10 +15,9 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from ctrlgen import cache
-from ctrlgen.design.designs import Design
 from ctrlgen.fixed.plan import Plan, make_plan
 from ctrlgen.pool import ordered_map
-from ctrlgen.realization.spec import Realized, realize_controller
+from ctrlgen.realization.spec import Realized
 
 PLAN_CODE = ("ctrlgen", "ctrlgen.design", "ctrlgen.realization", "ctrlgen.fixed")
 """The packages whose source a plan depends on (``ctrlgen``: its top-level modules)."""
@@ -60,13 +59,15 @@ def _plan_job(job: tuple[str, int | None]) -> Plan:
     return make_plan(_JOBS["realized"][job[0]], job[1], **_JOBS["options"])
 
 
-def make_plans(
-    d: Design, jobs: Sequence[tuple[str, int | None]], progress: Callable[[str], None] | None = None, **options: Any
+def plan_all(
+    realized: dict[str, Realized],
+    jobs: Sequence[tuple[str, int | None]],
+    progress: Callable[[str], None] | None = None,
+    **options: Any,
 ) -> dict[tuple[str, int | None], Plan]:
-    """The plan of each (controller, word) of ``jobs``, in that order (``options``: those of
-    :func:`cached_plan`): stored ones from the cache, the others made in parallel.
-    ``progress(text)`` hears of each plan that is made."""
-    realized = {name: realize_controller(d, name) for name, _ in jobs}
+    """The plan of each (controller, word) of ``jobs`` from its realized controller, in that
+    order (``options``: those of :func:`cached_plan`): stored ones from the cache, the others
+    made in parallel. ``progress(text)`` hears of each plan that is made."""
     keys = {job: plan_key(realized[job[0]], job[1], **options) for job in jobs}
     plans = {job: cache.load("plan", keys[job]) for job in jobs}
     todo = [job for job in jobs if plans[job] is None]

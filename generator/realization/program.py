@@ -247,7 +247,7 @@ def check_program(p: Program) -> None:
 # ---------------------------------------------------------------------------------------
 
 
-def _pid_program(name: str, c: PIDCoefficients, h: float, limits: tuple[float, float]) -> Program:
+def pid_program(name: str, c: PIDCoefficients, h: float, limits: tuple[float, float]) -> Program:
     """PI/PID (reference.PIDReference) as assignments.
 
     D_next := ad D + bd gamma (r - r_old) - bd (y - y_old)
@@ -322,7 +322,7 @@ def _pid_program(name: str, c: PIDCoefficients, h: float, limits: tuple[float, f
     )
 
 
-def _zoh_lqg_program(d: Design, limits: tuple[float, float], delta: bool = False) -> Program:
+def zoh_lqg_program(name: str, d: Design, limits: tuple[float, float], delta: bool = False) -> Program:
     """ZOH state feedback (reference.ZOHLQGReference) as assignments.
 
     u          := clamp(D_m r + (C_m + L) x^m - L xhat - xihat)
@@ -361,7 +361,7 @@ def _zoh_lqg_program(d: Design, limits: tuple[float, float], delta: bool = False
         m: f"reference model x{i + 1}m" for i, m in enumerate(xm)
     }
     return Program(
-        controller="zoh_lqg",
+        controller=name,
         inputs=("r", "y1", "y2"),
         states=tuple(zs + xm),
         assigns=tuple(assigns),
@@ -397,7 +397,7 @@ def _reference_model_assigns(Phi_m: np.ndarray, Gamma_m: np.ndarray, delta: bool
     return out
 
 
-def _pfoh_lqg_program(d: Design, limits: tuple[float, float], delta: bool = False, split: bool = False) -> Program:
+def pfoh_lqg_program(name: str, d: Design, limits: tuple[float, float], delta: bool = False, split: bool = False) -> Program:
     """PFOH state feedback (reference.PFOHLQGReference) as assignments.
 
     uff        := C_m x^m + D_m r
@@ -503,7 +503,7 @@ def _pfoh_lqg_program(d: Design, limits: tuple[float, float], delta: bool = Fals
         m: f"reference model x{i + 1}m" for i, m in enumerate(xm)
     }
     return Program(
-        controller="pfoh_lqg",
+        controller=name,
         inputs=("r", "y1", "y2"),
         states=tuple(xh + ["xi", "u_k", "ufb"] + xm),
         assigns=tuple(assigns),
@@ -537,42 +537,7 @@ def realizations_for(d: Design, controller: str | None = None) -> tuple[str, ...
     they need the positions in one binary format (not so with [io]'s ADC counts)."""
     if controller is not None and d.config.io_for(controller).enabled:
         return ("direct",)
-    return REALIZATIONS if d.plant.model == "two_mass" else ("direct",)
-
-
-def realize(d: Design, controller: str, realization: str = "direct") -> Program:
-    """The program of ``controller`` (a name of ``d.controllers``: "pi", "pid", "zoh_lqg",
-    "pfoh_lqg" for the thesis) in ``realization`` (the feedback targets of
-    "difference+feedback" are chosen by the plan). The difference realizations need the
-    two-mass plant's rest model (:mod:`ctrlgen.realization.rest`)."""
-    from ctrlgen.kinds import KINDS  # local: the kinds build on this module's programs
-
-    if realization not in REALIZATIONS:
-        raise ValueError(f"unknown realization {realization!r} (known: {', '.join(REALIZATIONS)})")
-    if realization not in realizations_for(d, controller):
-        raise ValueError(
-            f"realization {realization!r} needs the two-mass plant's rest model and binary inputs (here: {', '.join(realizations_for(d, controller))})"
-        )
-    entry = d.entry(controller)
-    p = KINDS[entry.kind].program(d, entry, realization)
-    check_program(p)
-    if realization != "direct":
-        from ctrlgen.realization.rest import rest_vectors
-
-        rest = rest_vectors(p)
-        # the positions (rest value r, independent of the load) share one format, so that
-        # their differences are exact and the rest point is one integer for all of them
-        rho_u = dict(rest[1]) if len(rest) > 1 else {}
-        pos = [v for v, x in (rest[0] if rest else ()) if x == 1 and rho_u.get(v) == 0]
-        pairs = tuple((a, b) for a, b in zip(pos, pos[1:]))
-        p = replace(p, realization=realization, rest=rest, same_format=p.same_format + pairs)
-    io = d.config.io_for(controller)
-    if io.enabled:
-        from ctrlgen.realization.io import with_io
-
-        where = "io" if io is d.config.io else f"controller.{controller}.io"
-        p = with_io(p, io, d.plant.tracked, where)
-    return p
+    return REALIZATIONS if d.plant.thesis else ("direct",)
 
 
 # ---------------------------------------------------------------------------------------

@@ -13,7 +13,7 @@ import copy
 from dataclasses import dataclass
 from typing import Any
 
-from ctrlgen.config import FixedConfig, SignalsConfig
+from ctrlgen.config_sections import FixedConfig, SignalsConfig
 from ctrlgen.design.plant import Plant
 from ctrlgen.realization.program import Program
 
@@ -96,14 +96,3 @@ class Realized:
     @property
     def controller(self) -> str:
         return self.spec.name
-
-
-def realize_controller(d: Any, name: str) -> Realized:
-    """Controller ``name`` of design ``d`` realized in every realization that applies to its
-    plant, with its spec."""
-    from ctrlgen.kinds import controller_spec  # local: the registry builds on this stage
-    from ctrlgen.realization.program import realizations_for, realize
-
-    available = realizations_for(d, name)
-    programs = {n: realize(d, name, n) for n in available if n != "difference+feedback"}
-    return Realized(spec=controller_spec(d, name), realizations=available, programs=programs)

@@ -21,8 +21,8 @@ import time
 from pathlib import Path
 
 from ctrlgen.config import Config
-from ctrlgen.design.designs import CONTROLLERS, design_all
-from ctrlgen.fixed.plans import make_plans
+from ctrlgen.design.designs import CONTROLLERS
+from ctrlgen.pipeline import design_all, make_plans
 from ctrlgen.sil.build import STRICT, build, write_sources
 from ctrlgen.sil.compiled import run_c
 from ctrlgen.sil.scenario import THESIS

@@ -36,7 +36,8 @@ def replay(c: Campaign, run: str, plot: Path | None = None) -> dict:
 
 def plot_run_of(c: Campaign, name: str, word, scen: str, i: int, path: Path) -> None:
     """Trajectories (between samples too) of one run and of the float program on its plant."""
-    from ctrlgen.realization.program import FloatProgram, realize
+    from ctrlgen.pipeline import realize
+    from ctrlgen.realization.program import FloatProgram
     from ctrlgen.sil.effects import CStep, PlantEffects, effects_from_dict, run_effects
     from ctrlgen.sil.plots import plot_run
     from ctrlgen.sil.simulate import loop_spec

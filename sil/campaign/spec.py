@@ -3,7 +3,7 @@ pass/fail criteria of each run.
 
     name = "monte carlo"
     config = "design.toml"            # optional: the design's config (path relative to this file)
-    controllers = ["pi", "pid", "zoh_lqg", "pfoh_lqg"]
+    controllers = ["pi", "zoh_lqg"]       # default: the four thesis controllers
     words = ["float", 32, 16]
     scenarios = ["thesis"]            # library names or .toml/.csv files
     chunk = 100                       # plant variants per task (fixes the batching, so results

@@ -16,11 +16,10 @@ from functools import cache
 import numpy as np
 
 from ctrlgen.config import load_config
-from ctrlgen.design.designs import design_all
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan import make_plan
-from ctrlgen.realization.program import FloatProgram, realize
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, realize, realize_controller
+from ctrlgen.realization.program import FloatProgram
 from ctrlgen.sil.batch import LoopRadius, batch_bittrue, batch_float
 from ctrlgen.sil.campaign.spec import Campaign
 from ctrlgen.sil.effects import CStep, PlantEffects, effects_from_dict, run_effects

@@ -17,10 +17,10 @@ import itertools
 import sys
 
 from ctrlgen.config import load_config
-from ctrlgen.design.designs import CONTROLLERS, design_all
+from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.fixed.plan import make_plan
 from ctrlgen.jsonio import dumps
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, realize_controller
 from ctrlgen.sil.build import build
 from ctrlgen.sil.compiled import bittrue_replay, run_c
 from ctrlgen.sil.scenario import THESIS

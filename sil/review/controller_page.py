@@ -5,35 +5,41 @@ from __future__ import annotations
 import re
 
 from ctrlgen.codegen.render import SIGNAL_UNITS
+from ctrlgen.config_sections import THESIS_CONTROLLERS
 from ctrlgen.fixed.plan_report import sources_text
 from ctrlgen.sil.review.ccode import highlight
 from ctrlgen.sil.review.findings import findings_table
 from ctrlgen.sil.review.html import esc, num, table, verdict
 from ctrlgen.sil.review.interface import interface_section
 
-THESIS_REF = {
-    "pi": (
-        "3.1 PI control",
-        "C(s) = Kc (1 + 1/(s Ti)); Kc and Ti place the closed-loop poles for the damping zeta and speed alpha "
-        "of the reduced model b/(s (s + a)) (the oscillatory mode neglected); setpoint weight beta on r.",
-    ),
-    "pid": (
-        "3.2 PID control",
-        "C(s) = Kc (1 + 1/(s Ti) + s Td/(1 + s Td/N)); Ti = (a Td - N)/(a (a Td (N + 1) - N)), "
-        "1/(a (1 - a Td)) for N = inf, cancels the pole at s = -a; Td = Td_a/a.",
-    ),
-    "zoh_lqg": (
-        "4.3 State feedback, zero-order hold",
-        "u_k = u_ff + L (x^m_k - xhat_k) - xihat_k: LQ gain L of the Van Loan sampled cost (Q1c, Q2c), "
-        "Kalman predictor on the disturbance-augmented model (Phi_z, Gamma_z, K), reference model "
-        "(Phi_m, Gamma_m) and feedforward u_ff = C_m x^m + D_m r.",
-    ),
-    "pfoh_lqg": (
-        "4.4 State feedback, predictive first-order hold",
-        "u_{k+1} = s u_k + s h L (x^m_k - xhat_{k+1}) with the estimator [xhat; xihat]_{k+1} = "
-        "Phi_E [xhat; xihat]_k + Gamma_E [u; y]; the output is the end point of the ramp over the coming period.",
-    ),
-}
+THESIS_REF = dict(
+    zip(
+        THESIS_CONTROLLERS,
+        (
+            (
+                "3.1 PI control",
+                "C(s) = Kc (1 + 1/(s Ti)); Kc and Ti place the closed-loop poles for the damping zeta and speed alpha "
+                "of the reduced model b/(s (s + a)) (the oscillatory mode neglected); setpoint weight beta on r.",
+            ),
+            (
+                "3.2 PID control",
+                "C(s) = Kc (1 + 1/(s Ti) + s Td/(1 + s Td/N)); Ti = (a Td - N)/(a (a Td (N + 1) - N)), "
+                "1/(a (1 - a Td)) for N = inf, cancels the pole at s = -a; Td = Td_a/a.",
+            ),
+            (
+                "4.3 State feedback, zero-order hold",
+                "u_k = u_ff + L (x^m_k - xhat_k) - xihat_k: LQ gain L of the Van Loan sampled cost (Q1c, Q2c), "
+                "Kalman predictor on the disturbance-augmented model (Phi_z, Gamma_z, K), reference model "
+                "(Phi_m, Gamma_m) and feedforward u_ff = C_m x^m + D_m r.",
+            ),
+            (
+                "4.4 State feedback, predictive first-order hold",
+                "u_{k+1} = s u_k + s h L (x^m_k - xhat_{k+1}) with the estimator [xhat; xihat]_{k+1} = "
+                "Phi_E [xhat; xihat]_k + Gamma_E [u; y]; the output is the end point of the ramp over the coming period.",
+            ),
+        ),
+    )
+)
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _INDEX = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])+)")
@@ -239,7 +245,7 @@ def _proofs_section(plan, pictures: str = "") -> str:
             "of the two closed loops from the declared signals. The total against the ideal design is the sum of the two bounds.",
         ),
     ]
-    if plan.controller == "pfoh_lqg":
+    if plan.spec.ramp:
         items.append(
             (
                 "PFOH hold",

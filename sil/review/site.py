@@ -17,15 +17,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ctrlgen.codegen.diff import diff_trees
-from ctrlgen.codegen.generate import generate_files, plan_digest
+from ctrlgen.codegen.generate import plan_digest
 from ctrlgen.codegen.outdir import MANIFEST, check_replaceable, read_nofollow, walk, write_tree
 from ctrlgen.codegen.render import SIGNAL_UNITS, ctrlgen_version, prefix_for
 from ctrlgen.codegen.templates import template_dir
 from ctrlgen.config import Config, load_config
-from ctrlgen.design.designs import CONTROLLERS, design_all, design_to_json
+from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.plan_json import plan_to_json
 from ctrlgen.jsonio import dumps, json_safe
+from ctrlgen.pipeline import design_all, design_to_json, generate_files
 from ctrlgen.sil.drawn import drawn_all, key_of, once, once_all, store_files, stored_files
 from ctrlgen.sil.evidence import evidence
 from ctrlgen.sil.main_job import MainJob

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ctrlgen.config_sections import THESIS_CONTROLLERS
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.design.pi import design_pi
 from ctrlgen.design.pid import design_pid
@@ -173,8 +174,9 @@ def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[
         "|S| (dB)",
     )
     add("3.13", "Sensitivity function with PID, Kc = 1, Td = 0.5/a, N = 10 (continuous)", "fig3_13.svg")
-    zoh, pfoh = runs["zoh_lqg"], runs["pfoh_lqg"]
-    trajectories({"ZOH state feedback float": zoh} | over["zoh_lqg"], out / "fig4_2.svg", "Fig. 4.2: state feedback, ZOH")
+    zoh_name, pfoh_name = THESIS_CONTROLLERS[2:]
+    zoh, pfoh = runs[zoh_name], runs[pfoh_name]
+    trajectories({"ZOH state feedback float": zoh} | over[zoh_name], out / "fig4_2.svg", "Fig. 4.2: state feedback, ZOH")
     add("4.2", "State feedback with ZOH sampling; the generated C dotted", "fig4_2.svg")
     _fig4_3(d, zoh, out / "fig4_3.svg")
     add("4.3", "Positions (full) with the reference model positions (dotted), ZOH", "fig4_3.svg")
@@ -185,7 +187,7 @@ def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[
     }
     for number, (t0, t1, what) in windows.items():
         fname = f"fig{number.replace('.', '_')}.svg"
-        both = {"ZOH": zoh, "PFOH": pfoh} | over["zoh_lqg"] | over["pfoh_lqg"]
+        both = {"ZOH": zoh, "PFOH": pfoh} | over[zoh_name] | over[pfoh_name]
         trajectories(both, out / fname, f"Fig. {number}: {what}, ZOH vs PFOH", (t0, t1))
         add(number, f"{what.capitalize()} with ZOH and PFOH; the generated C dotted", fname)
     three = {"PI": runs["pi"], "PID": runs["pid"], "ZOH state feedback": zoh}

@@ -11,7 +11,7 @@ from pathlib import Path
 from ctrlgen.codegen.render import prefix_for
 from ctrlgen.design.designs import Design
 from ctrlgen.fixed.plan import Plan
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import realize_controller
 from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.target import firmware_avr as avr
 from ctrlgen.sil.target.firmware import TARGET, example, expected_lines, hold_of, run_example
@@ -44,8 +44,9 @@ def _avr_line(d: Design, plan: Plan, source_dir: Path) -> tuple[str, bool]:
 
 def main(argv: list[str] | None = None) -> int:
     from ctrlgen.config import Config
-    from ctrlgen.design.designs import CONTROLLERS, design_all
+    from ctrlgen.design.designs import CONTROLLERS
     from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.pipeline import design_all
     from ctrlgen.sil.build import build
     from ctrlgen.sil.compiled import run_c
     from ctrlgen.sil.target.toolchain import GENERATED

@@ -35,7 +35,7 @@ MEASURED = {"y": 1, "y1": 0, "y2": 1}  # index of each measured input in [y1, y2
 
 def hold_of(plan: Plan) -> str:
     """The hold the example drives: the DAC staircase for the PFOH, else the zero-order hold."""
-    return "staircase" if plan.controller == "pfoh_lqg" else "zoh"
+    return "staircase" if plan.spec.ramp else "zoh"
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ def render_example(ex: Example) -> str:
         h=repr(plan.program.h),
         h_ticks=h_ticks,
         m=ex.m,
-        pfoh=plan.controller == "pfoh_lqg",
+        pfoh=plan.spec.ramp,
         slot_type="uint16_t" if plan.word == 16 else "uint32_t",
         steps=ex.steps,
         phi=[_doubles(row) for row in ex.phi],

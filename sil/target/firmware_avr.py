@@ -103,7 +103,7 @@ def render_avr_example(d: Design, plan: Plan, scenario: Scenario = QUIET_THESIS)
         t2_cs=TIMER2_PRESCALES.index(pre) + 1,
         t2_ticks=t2_ticks,
         t2_cycles=t2_ticks * pre,
-        pfoh=plan.controller == "pfoh_lqg",
+        pfoh=plan.spec.ramp,
         slot_type="uint16_t" if plan.word == 16 else "uint32_t",
         steps=k,
         phi=[_lits(row) for row in ex.phi],

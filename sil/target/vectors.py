@@ -15,11 +15,11 @@ from ctrlgen.codegen.generate import WORD_DIRS
 from ctrlgen.codegen.generate import manifest_problems as check_tree
 from ctrlgen.codegen.render import prefix_for, render_template
 from ctrlgen.config import Config
-from ctrlgen.design.designs import CONTROLLERS, Design, design_all
+from ctrlgen.design.designs import CONTROLLERS, Design
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.bittrue import BitTrue, ramp_value
 from ctrlgen.fixed.plan import Plan, make_plan
-from ctrlgen.realization.spec import realize_controller
+from ctrlgen.pipeline import design_all, realize_controller
 from ctrlgen.sil.target.toolchain import GENERATED
 
 # --------------------------------------------------------------------------- plans, manifest
@@ -131,7 +131,7 @@ def expected_trace(plan: Plan, rows: list[list[int]], dac_updates: int) -> Trace
     out_idx = [bt.names.index(v) for _, v in plan.program.outputs]
     init = bt.state_ints()
     steps = []
-    pfoh = plan.controller == "pfoh_lqg"
+    pfoh = plan.spec.ramp
     for row in rows:
         vals = bt.step_int(list(row))
         rec = {"o": [vals[i] for i in out_idx], "s": bt.state_ints()}
@@ -174,7 +174,7 @@ def render_program(plan: Plan, rows: list[list[int]], dac_updates: int) -> str:
         inputs=list(p.inputs),
         outputs=[f for f, _ in p.outputs],
         states=list(p.states),
-        ramp_slots=ramp_slots(plan, dac_updates) if plan.controller == "pfoh_lqg" else [],
+        ramp_slots=ramp_slots(plan, dac_updates) if plan.spec.ramp else [],
         calibration_loops=[n for n in CALIBRATION_LOOPS if n > 0],
     )
 
