@@ -124,19 +124,20 @@ def _object(v: Any, out, depth: int) -> None:
 
 
 _CODE: dict[tuple[str, ...], str] = {}
+_SOURCE = (".py", ".j2", ".h", ".c")  # modules, C templates, static C files (templates/static)
 
 
 def code_digest(packages: tuple[str | Path, ...]) -> str:
-    """sha256 of the source of ``packages``: the modules (and C templates) in each package's
-    own folder (or in a folder given as a path), not those of its subpackages, which are listed
-    when they count. Computed once per process: the code does not change under a running
+    """sha256 of the source of ``packages``: the modules (and C templates and static C files) in
+    each package's own folder (or in a folder given as a path), not those of its subpackages,
+    which are listed when they count. Computed once per process: the code does not change under a running
     program."""
     if packages not in _CODE:
         h = hashlib.sha256()
         for name in packages:
             folder = name if isinstance(name, Path) else _package_folder(name)
             label = name.name if isinstance(name, Path) else name
-            for path in sorted(p for p in folder.iterdir() if p.suffix in (".py", ".j2") and p.is_file()):
+            for path in sorted(p for p in folder.iterdir() if p.suffix in _SOURCE and p.is_file()):
                 h.update(f"{label}/{path.name}\0".encode())
                 h.update(hashlib.sha256(path.read_bytes()).digest())
         _CODE[packages] = h.hexdigest()

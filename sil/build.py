@@ -23,7 +23,7 @@ from pathlib import Path
 
 from cffi import FFI
 
-from ctrlgen.codegen.render import HELPER_HEADER, Rendered, render, render_harness, render_helper
+from ctrlgen.codegen.render import HELPER_HEADER, Rendered, helper_header, render, render_harness
 from ctrlgen.fixed.plan import Plan
 
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror"]
@@ -83,7 +83,7 @@ def write_sources(plan: Plan, folder: Path, source_dir: Path | None = None) -> R
         for n in names:
             shutil.copyfile(source_dir / n, folder / n)
     else:
-        (folder / HELPER_HEADER).write_text(render_helper())
+        (folder / HELPER_HEADER).write_text(helper_header())
         for n, text in r.files.items():
             (folder / n).write_text(text)
     return r

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ctrlgen import cache
-from ctrlgen.codegen.templates import template_dir
+from ctrlgen.codegen.templates import STATIC, template_dir
 from ctrlgen.fixed.plans import PLAN_CODE
 from ctrlgen.pool import ordered_map
 from ctrlgen.sil.build import Built, build, compilers
@@ -35,7 +35,7 @@ from ctrlgen.sil.sil import run_c, sil_check_run
 from ctrlgen.sil.simulate import plan_evidence, simulate_float
 from ctrlgen.sil.steady import QUIET, steady_state
 
-EVIDENCE_CODE = PLAN_CODE + ("ctrlgen.codegen", "ctrlgen.sil", template_dir())
+EVIDENCE_CODE = PLAN_CODE + ("ctrlgen.codegen", "ctrlgen.sil", template_dir(), template_dir() / STATIC)
 PARTS = ("sil", "behaviour")
 
 STEADY = (15.0, 20.0)

@@ -1,7 +1,7 @@
 """Example firmware on the ATmega328P under simavr: Timer1's compare interrupt calls the
 generated ``step`` every h, for the PFOH Timer2's compare interrupt writes ``ramp(j)`` M times a
 period, against the exact sampled plant run in the main loop with IEEE double arithmetic in
-integers (``templates/firmware/f64.h.j2``: avr-gcc's ``double`` has 32 bits), so the run is the
+integers (``templates/static/f64.h``: avr-gcc's ``double`` has 32 bits), so the run is the
 SIL's bit for bit. Flash (32 KB) and RAM (2 KB) hold no per-sample tables: the scenario goes in
 as the samples where r and the load change (and the load's effect for the periods with a step
 inside), so it must be piecewise constant and free of measurement noise. The default,
@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ctrlgen.codegen.render import prefix_for, render_template
+from ctrlgen.codegen.templates import static_bytes
 from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.plan import Plan
@@ -148,7 +149,7 @@ def run_avr_example(d: Design, plan: Plan, source_dir: Path, scenario: Scenario 
     folder = Path(tempfile.mkdtemp(prefix=f"ctrlgen-firmware-avr-{prefix}-"))
     try:
         obj = compile_controller(TARGET, source_dir, prefix, folder, DEFAULT_OPT)
-        (folder / "f64.h").write_text(render_template("firmware/f64.h.j2"))
+        (folder / "f64.h").write_bytes(static_bytes("f64.h"))
         (folder / "example.c").write_text(render_avr_example(d, plan, scenario))
         flags = [*PROGRAM_FLAGS, *TARGET.cflags]
         run_tool([TARGET.cc, *flags, f"-I{source_dir}", "-c", "example.c", "-o", "example.o"], folder)

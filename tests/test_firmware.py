@@ -9,7 +9,7 @@ import subprocess
 
 import pytest
 
-from ctrlgen.codegen.render import render_template
+from ctrlgen.codegen.templates import static_bytes, static_text
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.sil import firmware_avr as avr
 from ctrlgen.sil.firmware import TARGET, example, expected_lines, hold_of, render_example, run_example
@@ -54,7 +54,7 @@ def _f64_check(tmp_path, header: str, n: int) -> tuple[int, int]:
     if shutil.which("gcc") is None:
         pytest.skip("gcc not available")
     (tmp_path / "f64.h").write_text(header)
-    (tmp_path / "f64_check.c").write_text(render_template("firmware/f64_check.c.j2"))
+    (tmp_path / "f64_check.c").write_bytes(static_bytes("f64_check.c"))
     strict = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-O2"]
     subprocess.run(["gcc", *strict, "f64_check.c", "-o", "f64_check", "-lm"], cwd=tmp_path, check=True)
     res = subprocess.run(["./f64_check", str(n), "12345"], cwd=tmp_path, capture_output=True, text=True)
@@ -67,7 +67,7 @@ def _f64_check(tmp_path, header: str, n: int) -> tuple[int, int]:
 def test_f64_equals_the_host_double(tmp_path):
     """add, mul, int32 conversion and sil_to_q of f64.h against x86-64 doubles, bit for bit:
     random patterns, close exponents, under/overflowing products, ties, every edge pair."""
-    ops, bad = _f64_check(tmp_path, render_template("firmware/f64.h.j2"), 250_000)
+    ops, bad = _f64_check(tmp_path, static_text("f64.h"), 250_000)
     assert ops == 2 * (22 * 22 + 3 * 22) + 3 + 20 * 250_000  # 5,001,103 operations
     assert bad == 0
 
@@ -82,7 +82,7 @@ def test_f64_equals_the_host_double(tmp_path):
     ],
 )
 def test_f64_check_finds_a_wrong_rounding(tmp_path, old, new):
-    header = render_template("firmware/f64.h.j2")
+    header = static_text("f64.h")
     assert old in header
     assert _f64_check(tmp_path, header.replace(old, new), 50_000)[1] > 0
 

@@ -39,15 +39,19 @@ def fresh(tmp_path_factory):
     return venv, purelib, work
 
 
+def _c_files(folder: Path) -> set[str]:
+    """The templates and the static C files below ``folder``."""
+    return {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.suffix in (".j2", ".h", ".c")}
+
+
 @pytest.mark.slow
 @pytest.mark.xdist_group("package-wheel")
 def test_wheel_carries_the_templates_and_one_package(fresh):
     venv, purelib, work = fresh
     assert sorted(p.name for p in purelib.iterdir() if p.is_dir() and not p.name.endswith(".dist-info")) == ["ctrlgen"]
-    shipped = {
-        p.relative_to(purelib / "ctrlgen" / "templates").as_posix() for p in (purelib / "ctrlgen" / "templates").rglob("*.j2")
-    }
-    in_checkout = {p.relative_to(ROOT / "templates").as_posix() for p in (ROOT / "templates").rglob("*.j2")}
+    shipped = _c_files(purelib / "ctrlgen" / "templates")
+    in_checkout = _c_files(ROOT / "templates")
+    assert "static/ctrlgen_fixed.h" in shipped and "static/f64.h" in shipped
     assert shipped == in_checkout
     where = _run(
         venv / "bin" / "python", "-c", "import ctrlgen, ctrlgen.sil; print(ctrlgen.__file__, ctrlgen.sil.__file__)", cwd=work

@@ -3,7 +3,7 @@
 Layout::
 
     DIR/manifest.json            config, per controller its plan digest and bounds, file hashes
-    DIR/int32/ctrlgen_fixed.h    shared helpers
+    DIR/int32/ctrlgen_fixed.h    shared helpers (a copy of the static templates/static/ctrlgen_fixed.h)
     DIR/int32/ctrlgen_acsl.h     the logic functions and axioms of the contracts (Frama-C WP)
     DIR/int32/<prefix>.h, .c     pi32, pid32, zoh_lqg32, pfoh_lqg32 (or the config's [prefix])
     DIR/int32/CMakeLists.txt     the folder's controllers as a CMake library target
@@ -28,7 +28,8 @@ from pathlib import Path
 
 from ctrlgen.codegen.acsl import ACSL_HEADER
 from ctrlgen.codegen.outdir import sha256_bytes, stale_entries, write_tree  # noqa: F401 (write_tree: the public entry point)
-from ctrlgen.codegen.render import HELPER_HEADER, ctrlgen_version, render, render_acsl, render_build_files, render_helper
+from ctrlgen.codegen.render import HELPER_HEADER, ctrlgen_version, helper_header, render, render_acsl, render_build_files
+from ctrlgen.codegen.templates import STATIC, static_sha256
 from ctrlgen.config import Config
 from ctrlgen.design.designs import Design, design_all
 from ctrlgen.errors import ConfigError
@@ -100,7 +101,7 @@ def generate_files(
     plans |= make_plans(d, missing, progress)
     rendered = _render_all(plans, [(name, word) for word in picked for name in names])
     for word, folder in picked.items():
-        files[f"{folder}/{HELPER_HEADER}"] = render_helper()
+        files[f"{folder}/{HELPER_HEADER}"] = helper_header()
         files[f"{folder}/{ACSL_HEADER}"] = render_acsl()
         prefixes = []
         for name in names:
@@ -139,10 +140,43 @@ def manifest_entry(manifest: dict, controller: str, word: int) -> tuple[str, dic
     return None
 
 
+STATIC_COPIES = (HELPER_HEADER,)
+"""The files of a word folder that are copies of a static file of templates/static/."""
+
+
+def static_name(rel: str) -> str | None:
+    """The static file a path of the generated tree copies (``int32/ctrlgen_fixed.h`` ->
+    ``ctrlgen_fixed.h``), or None for a rendered file."""
+    folder, _, name = rel.rpartition("/")
+    return name if folder in WORD_DIRS.values() and name in STATIC_COPIES else None
+
+
+def _not_shipped(rel: str, name: str, digest: str) -> str:
+    shipped = static_sha256(name)
+    return f"{rel}: not the static header ctrlgen ships ({STATIC}/{name}: sha256 {digest[:12]}, shipped {shipped[:12]})"
+
+
+def static_problems(digests: dict) -> list[str]:
+    """Each static copy among ``digests`` (relative path -> sha256, as a manifest's ``files``)
+    whose SHA-256 is not that of the shipped static file."""
+    return [
+        _not_shipped(rel, name, digest)
+        for rel, digest in sorted(digests.items())
+        if (name := static_name(rel)) is not None and digest != static_sha256(name)
+    ]
+
+
 def stale_files(files: dict[str, str], out: Path) -> list[str]:
     """Paths that differ from ``files`` in ``out``, byte for byte (missing, changed or extra,
-    empty folders and symbolic links included)."""
-    return stale_entries(files, out)
+    empty folders and symbolic links included); a changed static copy says so, with the
+    SHA-256 of both."""
+    problems = stale_entries(files, out)
+    for i, p in enumerate(problems):
+        rel = p.removeprefix("changed ")
+        name = static_name(rel) if p.startswith("changed ") else None
+        if name is not None and (out / rel).is_file() and not (out / rel).is_symlink():
+            problems[i] = f"changed {_not_shipped(rel, name, sha256_bytes((out / rel).read_bytes()))}"
+    return problems
 
 
 def read_manifest(folder: Path) -> dict:
@@ -173,9 +207,10 @@ def read_manifest(folder: Path) -> dict:
 
 def manifest_problems(folder: Path, plans=()) -> list[str]:
     """How ``folder`` differs from what ctrlgen wrote: each listed file missing or not the bytes
-    its manifest hashes, and each plan of ``plans`` that the manifest does not hold with the
-    same digest (the tree was generated from another config). The one check of a generated
-    tree's integrity; raises :class:`ConfigError` when there is no readable manifest."""
+    its manifest hashes, each static copy whose listed hash is not the shipped static file's,
+    and each plan of ``plans`` that the manifest does not hold with the same digest (the tree
+    was generated from another config). The one check of a generated tree's integrity; raises
+    :class:`ConfigError` when there is no readable manifest."""
     manifest = read_manifest(folder)
     problems = []
     for rel, digest in sorted(manifest["files"].items()):
@@ -184,7 +219,7 @@ def manifest_problems(folder: Path, plans=()) -> list[str]:
             problems.append(f"{rel}: missing")
         elif sha256_bytes(path.read_bytes()) != digest:
             problems.append(f"{rel}: differs from its manifest (edited)")
-    return problems + plan_problems(manifest, plans)
+    return problems + static_problems(manifest["files"]) + plan_problems(manifest, plans)
 
 
 def plan_problems(manifest: dict, plans) -> list[str]:

@@ -17,6 +17,7 @@ from typing import Any
 
 from ctrlgen.codegen.acsl import ACSL_HEADER, acsl_context, contracts, copy_lemmas
 from ctrlgen.codegen.templates import environment as _templates
+from ctrlgen.codegen.templates import static_text
 from ctrlgen.config import Config, c_prefix
 from ctrlgen.design.poles import format_poles
 from ctrlgen.fixed.bumpless import U0, init_plan
@@ -491,8 +492,10 @@ def render_template(name: str, **ctx: Any) -> str:
     return _environment().get_template(name).render(**ctx)
 
 
-def render_helper() -> str:
-    return _environment().get_template(f"{HELPER_HEADER}.j2").render(version=ctrlgen_version())
+def helper_header() -> str:
+    """ctrlgen_fixed.h: the static header of the fixed-point helpers (templates/static/), as it
+    is copied into each word folder."""
+    return static_text(HELPER_HEADER)
 
 
 def render_acsl() -> str:

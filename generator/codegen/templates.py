@@ -1,13 +1,20 @@
-"""Where the C templates are, and loading them.
+"""Where the C templates and the static C files are, and loading them.
 
 In a checkout they are ``templates/`` beside ``generator/``; an installed wheel carries the same
 folder as ``ctrlgen/templates``. A missing template is a broken installation, not bad input:
 :class:`InstallError` (exit 1, with the path).
+
+``templates/static/`` holds hand-written C that no template renders: the fixed-point helpers
+``ctrlgen_fixed.h`` (copied into every word folder of the generated tree), and the firmware's
+``f64.h`` with its host check ``f64_check.c``. They are copied byte for byte
+(:func:`static_bytes`); a generated tree's copy is checked against the shipped file's SHA-256
+(:func:`static_sha256`, :func:`ctrlgen.codegen.generate.static_problems`).
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 from pathlib import Path
 
 import jinja2
@@ -23,6 +30,34 @@ def template_dir() -> Path:
         if candidate.is_dir():
             return candidate
     raise InstallError(f"internal error: the C templates are missing (looked in {_PACKAGE / 'templates'})")
+
+
+STATIC = "static"
+"""The folder of ``templates/`` holding the static C files."""
+
+
+def static_path(name: str) -> Path:
+    """The shipped static C file ``name`` (e.g. ``ctrlgen_fixed.h``)."""
+    path = template_dir() / STATIC / name
+    if not path.is_file():
+        raise InstallError(f"internal error: the static C file {path} is missing (a broken installation)")
+    return path
+
+
+def static_bytes(name: str) -> bytes:
+    """The bytes of the shipped static C file ``name``, as they are copied (no newline or
+    encoding translation; read each time, as a changed template is reloaded)."""
+    return static_path(name).read_bytes()
+
+
+def static_text(name: str) -> str:
+    """The static C file ``name`` as text (it is ASCII: the same bytes once written)."""
+    return static_bytes(name).decode("utf-8")
+
+
+def static_sha256(name: str) -> str:
+    """SHA-256 of the shipped static C file ``name``: what a copy of it must hash to."""
+    return hashlib.sha256(static_bytes(name)).hexdigest()
 
 
 @functools.cache

@@ -1,5 +1,5 @@
 /*
- * f64.h (templates/firmware/f64.h.j2, copied verbatim): IEEE 754 binary64 arithmetic on
+ * f64.h (templates/static/f64.h, copied verbatim): IEEE 754 binary64 arithmetic on
  * uint64_t, for the ATmega328P example firmware, whose
  * compiler (avr-gcc 5.4) makes `double` a 32-bit float. The plant model of the example must do
  * the SIL harness's double operations bit for bit, so it uses these instead: add, multiply,
