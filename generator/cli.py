@@ -265,7 +265,8 @@ def _design_text(d) -> str:
     """The plant and each controller's design in the words of its C header (the registry's
     lines), with its period and the largest |z| of its closed loop."""
     from ctrlgen.design.poles import format_poles
-    from ctrlgen.kinds import KINDS, closed_loop_poles, number_text, plant_lines
+    from ctrlgen.kinds import KINDS, closed_loop_poles, plant_lines
+    from ctrlgen.numbers import number_text
 
     lines = plant_lines(d)
     for n, e in d.controllers.items():

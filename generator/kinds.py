@@ -22,6 +22,7 @@ from ctrlgen.design.poles import eig_poles, format_poles, sort_poles
 from ctrlgen.design.reference import PFOHLQGReference, PIDReference, ZOHLQGReference, pi_coefficients, pid_coefficients_of
 from ctrlgen.design.sampling import zoh
 from ctrlgen.errors import ConfigError
+from ctrlgen.numbers import number_text
 from ctrlgen.realization.program import Program, _pfoh_lqg_program, _pid_program, _zoh_lqg_program
 from ctrlgen.realization.spec import ControllerSpec
 from ctrlgen.realization.statespace import DiscreteController, StateSpaceReference, statespace_program
@@ -243,11 +244,6 @@ KINDS: dict[str, Kind] = {
 def kind_of(d: Design, name: str) -> Kind:
     """The kind of controller ``name`` of design ``d``."""
     return KINDS[d.entry(name).kind]
-
-
-def number_text(x: float, digits: int = 6) -> str:
-    """A design value in the C header: ``digits`` significant digits, 'inf' for infinity."""
-    return "inf" if math.isinf(x) else f"{x:.{digits}g}"
 
 
 def plant_lines(d: Design) -> list[str]:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ctrlgen.jsonio import dumps
+from ctrlgen.numbers import number_text
 from ctrlgen.sil.campaign_spec import Campaign
 
 METRICS = ("rho", "overshoot", "settling_time", "load_peak", "peak_u", "max_error", "err_u_vs_float")
@@ -223,7 +224,7 @@ def _threshold(c: Campaign, k: str) -> str:
 
 
 def _g(x) -> str:
-    return f"{x:.4g}" if isinstance(x, (int, float)) else str(x)
+    return number_text(x, 4) if isinstance(x, (int, float)) else str(x)
 
 
 def params_text(p: dict, nominal: str = "nominal plant") -> str:

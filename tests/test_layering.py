@@ -23,6 +23,7 @@ SHARED = {
     "ctrlgen.errors",
     "ctrlgen.exact",
     "ctrlgen.jsonio",
+    "ctrlgen.numbers",
     "ctrlgen.cache",
     "ctrlgen.fingerprint",
     "ctrlgen.pool",

@@ -23,6 +23,7 @@ from ctrlgen.design.poles import format_poles
 from ctrlgen.fixed.bumpless import U0, init_plan
 from ctrlgen.fixed.cost import limit_terms, limited_copies
 from ctrlgen.fixed.plan import Plan
+from ctrlgen.numbers import number_text
 
 HELPER_HEADER = "ctrlgen_fixed.h"
 
@@ -59,19 +60,15 @@ def _ideal(x: float, whole: float | None = None) -> str:
     digits = 10
     if whole is not None and x != 0.0 and whole != 0.0:
         digits = max(3, 10 - (math.floor(math.log10(abs(whole))) - math.floor(math.log10(abs(x)))))
-    return _g(x, min(digits, 10))
-
-
-def _g(x: float, digits: int = 6) -> str:
-    return "inf" if math.isinf(x) else f"{x:.{digits}g}"
+    return number_text(x, min(digits, 10))
 
 
 def _up(x: float, digits: int) -> str:
     """A bound as text: ``digits`` significant digits, rounded up (the text is still a bound)."""
     if not math.isfinite(x) or x == 0.0:
-        return _g(x, digits)
+        return number_text(x, digits)
     step = Decimal(1).scaleb(math.floor(math.log10(abs(x))) - digits + 1)
-    return _g(float(Decimal(repr(float(x))).quantize(step, rounding=ROUND_CEILING)), digits)
+    return number_text(float(Decimal(repr(float(x))).quantize(step, rounding=ROUND_CEILING)), digits)
 
 
 def _residue(pa, word: int, operand, prog) -> dict | None:
@@ -121,8 +118,8 @@ def context(plan: Plan) -> dict[str, Any]:
             "frac": f.frac,
             "raw": _raw_text(f, v in prog.inputs),
             "lsb": _r(f.lsb),
-            "max_real": _g(f.max_real),
-            "guaranteed": _g(plan.guaranteed[v]),
+            "max_real": number_text(f.max_real),
+            "guaranteed": number_text(plan.guaranteed[v]),
             "desc": prog.describe.get(v) or prog.describe.get(v.removesuffix("_next"), ""),
         }
 
@@ -135,7 +132,7 @@ def context(plan: Plan) -> dict[str, Any]:
 
     def term(t) -> dict[str, Any]:
         # [io]: the integer also carries the ratio of the converters' scales (counts per unit)
-        ratio = f" x {_g(t.scale, 10)}" if t.scale != 1.0 else ""
+        ratio = f" x {number_text(t.scale, 10)}" if t.scale != 1.0 else ""
         base = t.source.removesuffix(" (fine part)")
         ideal = _ideal(t.ideal, coarse[base] + t.ideal if base != t.source and base in coarse else None)
         power = f"2^-{t.frac}" if t.frac >= 0 else f"2^{-t.frac}"
@@ -176,7 +173,7 @@ def context(plan: Plan) -> dict[str, Any]:
                 )
                 if pa.clamp
                 else "",
-                "acc_bits": _g(math.log2(pa.acc_bound), 4),
+                "acc_bits": number_text(math.log2(pa.acc_bound), 4),
                 "copy_from": operand(pa.copy_of) if pa.copy_of and not pa.residue else None,
                 "residue": _residue(pa, a.word, operand, prog),
             }
@@ -222,7 +219,7 @@ def context(plan: Plan) -> dict[str, Any]:
         "outputs": outputs,
         "assigns": assigns,
         "commits": late,
-        "bounds": {k: _g(v) for k, v in asdict(plan.bounds).items()},
+        "bounds": {k: number_text(v) for k, v in asdict(plan.bounds).items()},
         "linear_guarantee": plan.linear_guarantee,
         "error_u": _up(plan.error_bound["u"], 4),
         "error_u_lsb": _up(plan.error_bound["u"] / u_f.lsb, 4),
@@ -233,7 +230,7 @@ def context(plan: Plan) -> dict[str, Any]:
         "coef_u": _up(plan.coefficient_error_bound["u"], 3),
         "coef_y2": _up(plan.coefficient_error_bound[plan.tracked], 3),
         "tracked_y": plan.tracked,
-        "acc_headroom": _g(plan.acc_headroom_bits(), 3),
+        "acc_headroom": number_text(plan.acc_headroom_bits(), 3),
         "quantized_poles": format_poles(plan.quantized_poles, prog.h),
         "dac_updates": spec.dac_updates,
         "u_clamp": list(u_clamp),
@@ -390,15 +387,15 @@ def _io_context(plan: Plan) -> dict[str, Any] | None:
                     "k": k,
                 }
             )
-            zero = _g(f.zero * 2.0**-f.frac)
+            zero = number_text(f.zero * 2.0**-f.frac)
             lines.append(
-                f"in.{r.var}: ADC counts {r.words[0]}..{r.words[1]}, {_g(r.scale, 10)} counts per m, count {zero} = 0 m (clamped to those counts, then exactly x 2^{k})"
+                f"in.{r.var}: ADC counts {r.words[0]}..{r.words[1]}, {number_text(r.scale, 10)} counts per m, count {zero} = 0 m (clamped to those counts, then exactly x 2^{k})"
             )
         else:
             field = next(fl for fl, v in prog.outputs if v == r.var)
             span = f"DAC codes {r.words[0]}..{r.words[1]}, " if r.words else "DAC codes, "
             lines.append(
-                f"out.{field}: {span}{_g(r.scale, 10)} codes per unit of u, {field} = (code - {_g(f.zero, 10)}) / {_g(r.scale, 10)}"
+                f"out.{field}: {span}{number_text(r.scale, 10)} codes per unit of u, {field} = (code - {number_text(f.zero, 10)}) / {number_text(r.scale, 10)}"
             )
     return {"entry": entry, "lines": lines}
 
@@ -429,8 +426,8 @@ def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
                 "frac": f.frac,
                 "min": cint(lo, w),
                 "max": cint(hi, w),
-                "min_real": _g(f.to_real(lo)),
-                "max_real": _g(f.to_real(hi)),
+                "min_real": number_text(f.to_real(lo)),
+                "max_real": number_text(f.to_real(hi)),
                 "scale": repr(f.scale) if f.raw else repr(math.ldexp(1.0, f.frac)),
                 "zero": (" + " + _r(f.zero)) if f.raw and f.zero else "",
                 "unit": ("counts" if var in prog.inputs else "DAC code" if sig in HELD_U else "DAC codes")
@@ -461,7 +458,7 @@ def _init_at(plan: Plan) -> dict[str, Any]:
                 "shift": ia.shift,
                 "round": ia.round_const + ia.offset,
                 "offset": ia.offset,
-                "acc_bits": _g(math.log2(ia.acc_bound), 4),
+                "acc_bits": number_text(math.log2(ia.acc_bound), 4),
             }
         )
     listed = {r["target"] for r in rows}

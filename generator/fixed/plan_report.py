@@ -5,10 +5,7 @@ from __future__ import annotations
 import math
 
 from ctrlgen.fixed.plan import Plan
-
-
-def _g(x: float | None, spec: str = ".4g") -> str:
-    return "-" if x is None else format(x, spec)
+from ctrlgen.numbers import number_text
 
 
 def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
@@ -26,7 +23,7 @@ def format_plan(plan: Plan, simulated: dict[str, float] | None = None) -> str:
     ]
     for v, f in plan.formats.items():
         g, head = plan.guaranteed[v], plan.headroom_bits(v)
-        out.append(f"  {v:<12} {f.q:<8} {f.lsb:>9.3g} {g:>11.5g} {_g(sim.get(v), '>11.5g'):>11} {head:>7.2f} b")
+        out.append(f"  {v:<12} {f.q:<8} {f.lsb:>9.3g} {g:>11.5g} {number_text(sim.get(v), 5):>11} {head:>7.2f} b")
     out += ["", f"  {'target':<12} {'acc':>4} {'shift':>5}  {'term':<24} {'integer':>12} {'real value':>15} {'rel. error':>10}"]
     for pa in plan.assigns:
         first = True

@@ -6,6 +6,7 @@ import re
 
 from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.fixed.plan_report import sources_text
+from ctrlgen.numbers import number_text
 from ctrlgen.sil.review.ccode import highlight
 from ctrlgen.sil.review.findings import findings_table
 from ctrlgen.sil.review.html import esc, num, table, verdict
@@ -93,7 +94,7 @@ def _design_section(name: str, dj: dict, grids: dict[str, str] | None = None) ->
 
 def _short(v) -> str:
     if isinstance(v, float):
-        return f"{v:.10g}"
+        return number_text(v, 10)
     if isinstance(v, list):
         return "[" + ", ".join(_short(x) for x in v) + "]"
     return str(v)
