@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ctrlgen.errors import ConfigError
-from ctrlgen.validate import MAX_INPUT_BYTES, as_float, choice, flag, integer, read_toml, show
+from ctrlgen.validate import MAX_INPUT_BYTES, as_float, choice, flag, integer, read_toml, refuse, show, unknown_key
 
 
 @dataclass(frozen=True)
@@ -323,10 +323,6 @@ def _strip_none(raw: dict[str, Any]) -> dict[str, Any]:
 # Validation. One rule per key; a rule returns the normalised value or raises.
 
 
-def _number(key: str, value: Any) -> float:
-    return as_float("config", key, value)
-
-
 def _in(lo: float, hi: float, *, zero: bool = False, inf: bool = False, signed: bool = False):
     """A rule: a finite number in [lo, hi]; ``zero`` also accepts 0, ``inf`` +inf, and
     ``signed`` -x for every accepted x. The ranges are where the designs and the fixed-point
@@ -338,10 +334,10 @@ def _in(lo: float, hi: float, *, zero: bool = False, inf: bool = False, signed: 
     span += " or inf" if inf else ""
 
     def rule(key: str, value: Any) -> float:
-        x = _number(key, value)
+        x = as_float("config", key, value)
         ok = lo <= (abs(x) if signed else x) <= hi or (zero and x == 0.0) or (inf and x == math.inf)
         if not ok:
-            raise ConfigError(f"config: {key} = {show(value)}: must be in {span}")
+            raise refuse("config", key, value, f"in {span}")
         return x
 
     return rule
@@ -542,7 +538,7 @@ def io_config(where: str, body: Any, signals: SignalsConfig, outputs: int) -> IO
     for key, value in body.items():
         rule = _IO_RULES.get(key)
         if rule is None:
-            raise ConfigError(f"config: unknown key {where}.{key} (known: {', '.join(_IO_RULES)})")
+            raise unknown_key("config", where, key, _IO_RULES)
         values[key] = rule(f"{where}.{key}", value)
     for key in _IO_REQUIRED:
         if key not in values:
@@ -627,14 +623,15 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
         if name in ("controller", "io"):
             continue
         if name not in _RULES:
-            raise ConfigError(f"config: unknown section [{name}] (known: {', '.join(_RULES)}, io, [[controller]])")
+            known = (*(f"[{s}]" for s in _RULES), "[io]", "[[controller]]")
+            raise unknown_key("config", "", f"[{name}]", known, what="section")
         if not isinstance(body, dict):
             raise ConfigError(f"config: [{name}] must be a table")
         values = {}
         for key, value in body.items():
             rule = _RULES[name].get(key)
             if rule is None:
-                raise ConfigError(f"config: unknown key {name}.{key} (known: {', '.join(_RULES[name])})")
+                raise unknown_key("config", name, key, _RULES[name])
             values[key] = rule(f"{name}.{key}", value)
         sections[name] = _SECTION_TYPES[name]().__class__(**values)
         if name == "plant":

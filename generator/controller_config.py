@@ -24,6 +24,7 @@ from typing import Any
 
 from ctrlgen.config import ControllerConfig, PlantConfig, SignalsConfig, _choice, _in, io_config, matrix, shape_of
 from ctrlgen.errors import ConfigError
+from ctrlgen.validate import unknown_key
 
 THESIS_KINDS = ("thesis_pi", "thesis_pid", "zoh_lqg", "pfoh_lqg")
 KINDS = THESIS_KINDS + ("pid", "statespace")
@@ -82,8 +83,7 @@ def controller_configs(raw: Any, plant: PlantConfig, signals: SignalsConfig | No
                 values[key] = io_config(f"{where}.io", value, signals or SignalsConfig(), plant.outputs)
                 continue
             if key not in rules:
-                known = ", ".join(rules) or "none"
-                raise ConfigError(f"config: unknown key {where}.{key} for kind {kind!r} (known: {known})")
+                raise unknown_key("config", where, key, rules, f" for kind {kind!r}")
             values[key] = rules[key](f"{where}.{key}", value)
         for key in _REQUIRED.get(kind, ()):
             if key not in values:

@@ -3,9 +3,15 @@
 A file is read only if it is a regular file (never a named pipe, a device or a folder; a
 symbolic link counts as what it points to) of at most a stated size, checked before parsing.
 A value is checked by one rule per kind (a finite number in a range, an integer, a choice, a
-table of known keys), and a bad one is a :class:`ConfigError` of one line in one wording:
-``WHERE: FIELD = VALUE: must be ...`` (``WHERE`` names the file: ``scenario s.toml``,
-``campaign c.toml``, ``config``).
+table of known keys), and a bad one is a :class:`ConfigError` of one line in one wording, the
+same from every reader (the config, a scenario file and its ``[effects]``, a campaign):
+
+* a value of the wrong type: ``WHERE: FIELD must be a number, got str 'x'`` (:func:`as_float`);
+* a value out of its range: ``WHERE: FIELD = VALUE: must be in [lo, hi]`` (:func:`refuse`);
+* a key no rule knows: ``WHERE: FIELD.KEY is not a known key (known: ...)`` (:func:`unknown_key`);
+* anything else about a field: ``WHERE: FIELD <what is wrong>`` (:func:`problem`).
+
+``WHERE`` names the file: ``scenario s.toml``, ``campaign c.toml``, ``config``.
 """
 
 from __future__ import annotations
@@ -106,21 +112,40 @@ def read_json(path: str | Path, where: str, limit: int = MAX_INPUT_BYTES) -> Any
 
 
 def _where(where: str, field: str) -> str:
-    return f"{where}: {field}" if where else field
+    if where and field:
+        return f"{where}: {field}"
+    return f"{where}:" if where else field
+
+
+def problem(where: str, field: str, what: str) -> ConfigError:
+    """The error of a field: ``WHERE: FIELD what`` (``what``: "is missing", "must be a table")."""
+    return ConfigError(f"{_where(where, field)} {what}")
+
+
+def refuse(where: str, field: str, value: Any, must: str) -> ConfigError:
+    """The error of a value outside what a field accepts: ``WHERE: FIELD = VALUE: must be MUST``."""
+    return ConfigError(f"{_where(where, field)} = {show(value)}: must be {must}")
+
+
+def unknown_key(where: str, field: str, key: str, known, note: str = "", what: str = "key") -> ConfigError:
+    """The error of a key no rule knows: ``WHERE: FIELD.KEY is not a known key (known: ...)``;
+    ``note`` qualifies it (" for kind 'pid'"), ``what`` names it if not a key ("section")."""
+    name = f"{field}.{key}" if field else key
+    return ConfigError(f"{_where(where, name)} is not a known {what}{note} (known: {', '.join(known) or 'none'})")
 
 
 def number(where: str, field: str, value: Any, lo: float = -math.inf, hi: float = math.inf, *, span: str | None = None) -> float:
     """A finite number in [lo, hi] (``span``: the accepted values in words, if not that)."""
     x = as_float(where, field, value)
     if not (math.isfinite(x) and lo <= x <= hi):
-        raise ConfigError(f"{_where(where, field)} = {show(value)}: must be {span or range_text(lo, hi)}")
+        raise refuse(where, field, value, span or range_text(lo, hi))
     return x
 
 
 def as_float(where: str, field: str, value: Any) -> float:
     """A TOML or JSON number as a float (an integer beyond the float range is +-inf, NaN stays)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{_where(where, field)} must be a number, got {type(value).__name__} {show(value)}")
+        raise problem(where, field, f"must be a number, got {type(value).__name__} {show(value)}")
     try:
         return float(value)
     except OverflowError:  # an integer beyond the float range
@@ -139,48 +164,46 @@ def range_text(lo: float, hi: float) -> str:
 
 def integer(where: str, field: str, value: Any, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{_where(where, field)} must be an integer, got {type(value).__name__} {show(value)}")
+        raise problem(where, field, f"must be an integer, got {type(value).__name__} {show(value)}")
     if not lo <= value <= hi:
-        raise ConfigError(f"{_where(where, field)} = {show(value)}: must be in [{lo}, {hi}]")
+        raise refuse(where, field, value, f"in [{lo}, {hi}]")
     return value
 
 
 def flag(where: str, field: str, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise ConfigError(f"{_where(where, field)} must be true or false, got {show(value)}")
+        raise problem(where, field, f"must be true or false, got {show(value)}")
     return value
 
 
 def choice(where: str, field: str, value: Any, choices: tuple) -> Any:
     if isinstance(value, bool) or not any(type(value) is type(c) and value == c for c in choices):
-        raise ConfigError(f"{_where(where, field)} must be one of {', '.join(map(repr, choices))}, got {show(value)}")
+        raise problem(where, field, f"must be one of {', '.join(map(repr, choices))}, got {show(value)}")
     return value
 
 
 def text(where: str, field: str, value: Any, max_len: int = 200) -> str:
     if not isinstance(value, str) or not value.strip() or len(value) > max_len:
-        raise ConfigError(f"{_where(where, field)} must be a non-empty string of at most {max_len} characters, got {show(value)}")
+        raise problem(where, field, f"must be a non-empty string of at most {max_len} characters, got {show(value)}")
     return value
 
 
 def table(where: str, field: str, value: Any, known: tuple[str, ...] | None = None) -> dict:
     """A table (dict) whose keys are among ``known`` (any if None)."""
     if not isinstance(value, dict):
-        raise ConfigError(f"{_where(where, field)} must be a table, got {type(value).__name__}")
+        raise problem(where, field, f"must be a table, got {type(value).__name__}")
     for k in value:
         if known is not None and k not in known:
-            raise ConfigError(
-                f"{_where(where, f'{field}.{k}' if field else k)} is not a known key (known: {', '.join(known) or 'none'})"
-            )
+            raise unknown_key(where, field, k, known)
     return value
 
 
 def items(where: str, field: str, value: Any, max_len: int) -> list:
     """A list of at most ``max_len`` entries."""
     if not isinstance(value, list):
-        raise ConfigError(f"{_where(where, field)} must be a list, got {type(value).__name__}")
+        raise problem(where, field, f"must be a list, got {type(value).__name__}")
     if len(value) > max_len:
-        raise ConfigError(f"{_where(where, field)} has {len(value)} entries: at most {max_len}")
+        raise problem(where, field, f"has {len(value)} entries: at most {max_len}")
     return value
 
 

@@ -46,6 +46,7 @@ from ctrlgen.validate import (
     integer,
     items,
     number,
+    problem,
     read_bytes,
     read_toml,
     table,
@@ -111,7 +112,7 @@ def variant_count(plants: dict) -> int:
 
 
 def _err(path: Path, field: str, msg: str) -> ConfigError:
-    return ConfigError(f"campaign {path}: {field} {msg}")
+    return problem(f"campaign {path}", field, msg)
 
 
 def _list(path, field, v, allowed) -> tuple:

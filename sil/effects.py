@@ -28,11 +28,10 @@ import numpy as np
 from ctrlgen.config import PlantConfig
 from ctrlgen.design.plant import Plant, two_mass_plant
 from ctrlgen.design.sampling import pfoh
-from ctrlgen.errors import ConfigError
 from ctrlgen.sil.loop import Trace, run_loop
 from ctrlgen.sil.lti import Propagator
 from ctrlgen.sil.scenario import Scenario
-from ctrlgen.validate import choice, items, number, table
+from ctrlgen.validate import choice, items, number, problem, table
 
 PARAMS = ("k", "m1", "m2", "c1", "c2")
 FAULT_KINDS = ("stuck", "dropout", "spike")
@@ -75,49 +74,41 @@ MAX_FAULTS, MAX_SPIKES = 100, 1000
 T_MAX = 1e6  # s: any time of a fault
 
 
-def _num(where: str, v: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
-    return number("", where, v, lo, hi)
-
-
-def _known(where: str, raw: Any, keys: tuple[str, ...]) -> dict:
-    return table("", where, raw, keys)
-
-
 def _fault(where: str, raw: Any) -> SensorFault:
-    _known(where, raw, ("sensor", "kind", "t", "t_stop", "value", "amplitude", "times"))
+    table("", where, raw, ("sensor", "kind", "t", "t_stop", "value", "amplitude", "times"))
     sensor = choice("", f"{where}.sensor", raw.get("sensor"), ("y1", "y2"))
     kind = choice("", f"{where}.kind", raw.get("kind"), FAULT_KINDS)
-    t = _num(f"{where}.t", raw.get("t", 0.0), 0.0, T_MAX)
+    t = number("", f"{where}.t", raw.get("t", 0.0), 0.0, T_MAX)
     t_stop = math.inf
     if "t_stop" in raw:
         t_stop = number("", f"{where}.t_stop", raw["t_stop"], t, T_MAX, span=f"in [t = {t:g}, {T_MAX:g}] (after the start)")
-    value = _num(f"{where}.value", raw["value"], -1e6, 1e6) if "value" in raw else None
-    amp = _num(f"{where}.amplitude", raw.get("amplitude", 0.0), -1e6, 1e6)
+    value = number("", f"{where}.value", raw["value"], -1e6, 1e6) if "value" in raw else None
+    amp = number("", f"{where}.amplitude", raw.get("amplitude", 0.0), -1e6, 1e6)
     times = items("", f"{where}.times", raw.get("times", []), MAX_SPIKES)
-    times = tuple(_num(f"{where}.times[{i}]", x, 0.0, T_MAX) for i, x in enumerate(times))
+    times = tuple(number("", f"{where}.times[{i}]", x, 0.0, T_MAX) for i, x in enumerate(times))
     if kind == "spike" and not times:
-        raise ConfigError(f"{where}.times must list the spike times")
+        raise problem("", f"{where}.times", "must list the spike times")
     return SensorFault(sensor, kind, t, t_stop, value, amp, times)
 
 
 def effects_from_dict(raw: Any, where: str = "effects") -> PlantEffects:
     """Validate ``{mismatch, bumpers, counts_per_m, delay, faults}``."""
-    _known(where, raw, ("mismatch", "bumpers", "counts_per_m", "delay", "faults"))
-    mm = _known(f"{where}.mismatch", raw.get("mismatch", {}), PARAMS)
-    mismatch = tuple((k, _num(f"{where}.mismatch.{k}", mm[k], -0.9, 9.0)) for k in PARAMS if k in mm)
+    table("", where, raw, ("mismatch", "bumpers", "counts_per_m", "delay", "faults"))
+    mm = table("", f"{where}.mismatch", raw.get("mismatch", {}), PARAMS)
+    mismatch = tuple((k, number("", f"{where}.mismatch.{k}", mm[k], -0.9, 9.0)) for k in PARAMS if k in mm)
     bumpers = None
     if "bumpers" in raw:
         b = raw["bumpers"]
         if not (isinstance(b, list) and len(b) == 2 and all(isinstance(p, list) and len(p) == 2 for p in b)):
-            raise ConfigError(f"{where}.bumpers must be [[lo1, hi1], [lo2, hi2]] (m)")
+            raise problem("", f"{where}.bumpers", "must be [[lo1, hi1], [lo2, hi2]] (m)")
         pairs = []
         for i, (lo, hi) in enumerate(b):
-            lo, hi = _num(f"{where}.bumpers[{i}][0]", lo, -1e6, 1e6), _num(f"{where}.bumpers[{i}][1]", hi, -1e6, 1e6)
+            lo, hi = number("", f"{where}.bumpers[{i}][0]", lo, -1e6, 1e6), number("", f"{where}.bumpers[{i}][1]", hi, -1e6, 1e6)
             if not lo < 0.0 < hi:
-                raise ConfigError(f"{where}.bumpers[{i}] must satisfy lo < 0 < hi (the start position), got [{lo!r}, {hi!r}]")
+                raise problem("", f"{where}.bumpers[{i}]", f"must satisfy lo < 0 < hi (the start position), got [{lo!r}, {hi!r}]")
             pairs.append((lo, hi))
         bumpers = (pairs[0], pairs[1])
-    counts = _num(f"{where}.counts_per_m", raw["counts_per_m"], 1.0, 1e12) if "counts_per_m" in raw else None
+    counts = number("", f"{where}.counts_per_m", raw["counts_per_m"], 1.0, 1e12) if "counts_per_m" in raw else None
     delay = number("", f"{where}.delay", raw.get("delay", 0.0), 0.0, 1.0 - 1e-9, span="in [0, 1) (a fraction of h)")
     faults = items("", f"{where}.faults", raw.get("faults", []), MAX_FAULTS)
     return PlantEffects(mismatch, bumpers, counts, delay, tuple(_fault(f"{where}.faults[{i}]", f) for i, f in enumerate(faults)))

@@ -63,7 +63,21 @@ import numpy as np
 
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.scenario import THESIS, Scenario, random_scenario
-from ctrlgen.validate import MAX_CSV_BYTES, choice, integer, items, number, parse_toml, read_text, show, table, text
+from ctrlgen.validate import (
+    MAX_CSV_BYTES,
+    choice,
+    integer,
+    items,
+    number,
+    parse_toml,
+    problem,
+    range_text,
+    read_text,
+    refuse,
+    show,
+    table,
+    text,
+)
 
 KINDS = {"reference": ("step", "ramp"), "load": ("step", "ramp"), "noise": ("sine", "white", "band")}
 _KEYS = {
@@ -215,7 +229,7 @@ def _noise(item: dict, t: np.ndarray, h: float) -> np.ndarray:
 
 
 def _err(path: Path, field: str, msg: str) -> ConfigError:
-    return ConfigError(f"scenario {path}: {field} {msg}")
+    return problem(f"scenario {path}", field, msg)
 
 
 def _num(path: Path, field: str, v: Any, lo: float = -LIMIT, hi: float = LIMIT, span: str | None = None) -> float:
@@ -254,9 +268,7 @@ def _item(path: Path, section: str, i: int, raw: Any, t_end: float) -> dict:
 
 
 def spec_from_dict(raw: dict, path: Path) -> ScenarioSpec:
-    for key in raw:
-        if key not in _TOP:
-            raise _err(path, key, f"is not a scenario key (known: {', '.join(sorted(_TOP))})")
+    table(f"scenario {path}", "", raw, tuple(sorted(_TOP)))
     name = text(f"scenario {path}", "name", raw.get("name", path.stem))
     t_end = _num(path, "t_end", raw.get("t_end", 60.0), 1e-6, 1e5)
     parts = {}
@@ -302,9 +314,9 @@ def _csv_row(path: Path, i: int, row: list[str]) -> list[float]:
         try:
             x = float(cell) if len(cell) <= 100 else math.nan
         except ValueError:
-            raise _err(path, f"line {i} column {col}", f"must be a number, got {show(cell.strip())}") from None
+            x = math.nan
         if not (math.isfinite(x) and abs(x) <= LIMIT):
-            raise _err(path, f"line {i} column {col}", f"= {show(cell.strip())}: must be a number in [-{LIMIT:g}, {LIMIT:g}]")
+            raise refuse(f"scenario {path}", f"line {i} column {col}", cell.strip(), f"a number {range_text(-LIMIT, LIMIT)}")
         vals.append(x)
     return vals
 

@@ -149,7 +149,11 @@ PID = {"name": "m", "kind": "pid", "Kc": 3.0, "Ti": 2.0}
         (PLANT | {"A": [[0.0, math.inf], [0.0, -2.0]]}, PID, "config: plant.A[0][1] = inf: must be in"),
         (PLANT | {"k": 3.0}, PID, 'config: plant.k belongs to plant.model = "two_mass"'),
         ({"A": [[1.0]]}, PID, 'config: plant.A needs plant.model = "statespace"'),
-        (PLANT, PID | {"Kp": 1.0}, "config: unknown key controller.m.Kp for kind 'pid'"),
+        (
+            PLANT,
+            PID | {"Kp": 1.0},
+            "config: controller.m.Kp is not a known key for kind 'pid' (known: Kc, Ti, Td, N, beta, gamma, Tt, h)",
+        ),
         (PLANT, PID | {"name": "Motor"}, "config: controller[0].name must be a C identifier"),
         (
             PLANT,

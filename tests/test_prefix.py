@@ -38,7 +38,7 @@ def test_prefix_names_follow_the_config():
         ({"pid": "ctrlgen_pid"}, "not starting with 'ctrlgen'"),
         ({"pid": "pi"}, "prefix.pid = 'pi' is also the prefix of pi"),
         ({"pi": "Loop", "pfoh_lqg": "loop"}, "prefix.pfoh_lqg = 'loop' is also the prefix of pi"),
-        ({"roll": "x"}, "unknown key prefix.roll"),
+        ({"roll": "x"}, "config: prefix.roll is not a known key (known: pi, pid, zoh_lqg, pfoh_lqg)"),
     ],
 )
 def test_bad_prefix_is_one_line_naming_the_key(prefix, message):
