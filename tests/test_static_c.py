@@ -83,3 +83,12 @@ def test_a_modified_copy_is_detected_by_the_manifest(tmp_path):
         f"int16/ctrlgen_fixed.h: not the static header ctrlgen ships "
         f"(static/ctrlgen_fixed.h: sha256 {digest[:12]}, shipped {static_sha256('ctrlgen_fixed.h')[:12]})"
     ]
+
+
+def test_the_review_report_lists_the_static_files_among_its_inputs():
+    from ctrlgen.sil.review import site
+
+    inputs = site._inputs(None, {}, None)
+    assert inputs["templates/static/ctrlgen_fixed.h"] == static_sha256("ctrlgen_fixed.h")
+    assert inputs["templates/static/f64.h"] == static_sha256("f64.h")
+    assert "templates/pi.h.j2" in inputs

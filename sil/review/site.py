@@ -404,7 +404,7 @@ def _inputs(config, files, target_json) -> dict:
         out["config"] = "defaults (the thesis designs)"
     tdir = template_dir()
     if tdir.is_dir():
-        for t in sorted(tdir.rglob("*.j2")):
+        for t in sorted(p for p in tdir.rglob("*") if p.suffix in (".j2", ".h", ".c")):  # templates, static C
             out[f"templates/{t.relative_to(tdir).as_posix()}"] = _sha_bytes(t.read_bytes())
     for rel, text in sorted(files.items()):
         out[f"generated/{rel}"] = _sha_bytes(text.encode())
