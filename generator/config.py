@@ -31,7 +31,7 @@ from ctrlgen.config_sections import (
 )
 from ctrlgen.controller_config import controller_configs
 from ctrlgen.errors import ConfigError
-from ctrlgen.validate import MAX_INPUT_BYTES, read_toml, show
+from ctrlgen.validate import MAX_INPUT_BYTES, read_toml, show, unknown_key
 
 
 @dataclass(frozen=True)
@@ -324,14 +324,15 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
         if name in ("controller", "io"):
             continue
         if name not in _RULES:
-            raise ConfigError(f"config: unknown section [{name}] (known: {', '.join(_RULES)}, io, [[controller]])")
+            known = (*(f"[{s}]" for s in _RULES), "[io]", "[[controller]]")
+            raise unknown_key("config", "", f"[{name}]", known, what="section")
         if not isinstance(body, dict):
             raise ConfigError(f"config: [{name}] must be a table")
         values = {}
         for key, value in body.items():
             rule = _RULES[name].get(key)
             if rule is None:
-                raise ConfigError(f"config: unknown key {name}.{key} (known: {', '.join(_RULES[name])})")
+                raise unknown_key("config", name, key, _RULES[name])
             values[key] = rule(f"{name}.{key}", value)
         sections[name] = _SECTION_TYPES[name]().__class__(**values)
         if name == "plant":

@@ -9,11 +9,7 @@ from typing import Any
 
 from ctrlgen.config_sections import IOConfig, SignalsConfig
 from ctrlgen.errors import ConfigError
-from ctrlgen.validate import as_float, choice, flag, integer, show
-
-
-def number_rule(key: str, value: Any) -> float:
-    return as_float("config", key, value)
+from ctrlgen.validate import as_float, choice, flag, integer, refuse, unknown_key
 
 
 def in_range(lo: float, hi: float, *, zero: bool = False, inf: bool = False, signed: bool = False):
@@ -27,10 +23,10 @@ def in_range(lo: float, hi: float, *, zero: bool = False, inf: bool = False, sig
     span += " or inf" if inf else ""
 
     def rule(key: str, value: Any) -> float:
-        x = number_rule(key, value)
+        x = as_float("config", key, value)
         ok = lo <= (abs(x) if signed else x) <= hi or (zero and x == 0.0) or (inf and x == math.inf)
         if not ok:
-            raise ConfigError(f"config: {key} = {show(value)}: must be in {span}")
+            raise refuse("config", key, value, f"in {span}")
         return x
 
     return rule
@@ -86,7 +82,7 @@ def io_config(where: str, body: Any, signals: SignalsConfig, outputs: int) -> IO
     for key, value in body.items():
         rule = _IO_RULES.get(key)
         if rule is None:
-            raise ConfigError(f"config: unknown key {where}.{key} (known: {', '.join(_IO_RULES)})")
+            raise unknown_key("config", where, key, _IO_RULES)
         values[key] = rule(f"{where}.{key}", value)
     for key in _IO_REQUIRED:
         if key not in values:

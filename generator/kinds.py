@@ -25,6 +25,7 @@ from ctrlgen.design.reference import PFOHLQGReference, PIDReference, ZOHLQGRefer
 from ctrlgen.design.sampling import zoh
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.linear import loop_model
+from ctrlgen.numbers import number_text
 from ctrlgen.realization.forms import check_realization, finish_program
 from ctrlgen.realization.program import Program, pfoh_lqg_program, pid_program, zoh_lqg_program
 from ctrlgen.realization.spec import ControllerSpec
@@ -243,11 +244,6 @@ KINDS: dict[str, Kind] = {
 def kind_of(d: Design, name: str) -> Kind:
     """The kind of controller ``name`` of design ``d``."""
     return KINDS[d.entry(name).kind]
-
-
-def number_text(x: float, digits: int = 6) -> str:
-    """A design value in the C header: ``digits`` significant digits, 'inf' for infinity."""
-    return "inf" if math.isinf(x) else f"{x:.{digits}g}"
 
 
 def plant_lines(d: Design) -> list[str]:

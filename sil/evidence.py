@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ctrlgen import cache
-from ctrlgen.codegen.templates import template_dir
+from ctrlgen.codegen.templates import STATIC, template_dir
 from ctrlgen.design.designs import Design
 from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plans import PLAN_CODE
@@ -38,7 +38,7 @@ from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, worst_case
 from ctrlgen.sil.simulate import compare_plan, loop_spec, simulate_float
 from ctrlgen.sil.steady import QUIET, steady_state
 
-EVIDENCE_CODE = PLAN_CODE + ("ctrlgen.codegen", "ctrlgen.sil", template_dir())
+EVIDENCE_CODE = PLAN_CODE + ("ctrlgen.codegen", "ctrlgen.sil", template_dir(), template_dir() / STATIC)
 PARTS = ("sil", "behaviour")
 
 STEADY = (15.0, 20.0)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ctrlgen.jsonio import dumps
+from ctrlgen.numbers import number_text
 from ctrlgen.sil.campaign.replay import plot_run_of
 from ctrlgen.sil.campaign.spec import Campaign, params_text
 
@@ -222,7 +223,7 @@ def _threshold(c: Campaign, k: str) -> str:
 
 
 def _g(x) -> str:
-    return f"{x:.4g}" if isinstance(x, (int, float)) else str(x)
+    return number_text(x, 4) if isinstance(x, (int, float)) else str(x)
 
 
 def _records(out: Path) -> list[dict]:
