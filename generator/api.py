@@ -35,8 +35,8 @@ from ctrlgen.design.designs import Design
 from ctrlgen.errors import ConfigError, describe
 from ctrlgen.fixed.arith import WORDS
 from ctrlgen.fixed.linear import program_rows
-from ctrlgen.fixed.plan import Plan, make_plan
-from ctrlgen.pipeline import design_all, generate_files, realize_controller
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.pipeline import design_all, generate_files, plan_controller
 from ctrlgen.validate import show
 
 
@@ -192,7 +192,7 @@ def plan(d: Design, name: str, word: int = 32) -> Plan:
     _check(
         word in WORDS, ValueError, f"word: must be in {WORDS.start}..{WORDS.stop - 1} (C is generated for 16 and 32), got {word}"
     )
-    return make_plan(realize_controller(d, name), word)
+    return plan_controller(d, name, word)
 
 
 def generate(d: Design, out: str | Path) -> list[str]:

@@ -25,8 +25,7 @@ import numpy as np
 from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.linear import program_rows
-from ctrlgen.fixed.plan import make_plan
-from ctrlgen.pipeline import realize, realize_controller
+from ctrlgen.pipeline import plan_controller, realize
 from ctrlgen.realization.program import Program
 from ctrlgen.sil.batch import LoopRadius
 from ctrlgen.sil.effects import PlantEffects
@@ -161,7 +160,7 @@ def stable_interval(
 
 def region(d: Design, name: str, word, n: int = 41, span: float = 0.5) -> dict:
     """Spectral radius on an n x n grid of relative changes of k and m2 in [-span, span]."""
-    p = realize(d, name) if word == "float" else make_plan(realize_controller(d, name), word=word).quantized_program()
+    p = realize(d, name) if word == "float" else plan_controller(d, name, word).quantized_program()
     radius = LoopRadius(p, d.plant)
     axis = np.linspace(-span, span, n)
     rho = np.array([[radius(_plant(d, {"k": float(k), "m2": float(m)})) for k in axis] for m in axis])

@@ -75,12 +75,11 @@ def test_unpicklable_arguments_and_a_bypass_run_the_stage():
 def test_every_holder_of_the_planner_holds_the_memo():
     import ctrlgen.fixed.plans
     import ctrlgen.pipeline
-    import ctrlgen.sil.target.vectors
     from ctrlgen.fixed.plan import make_plan
 
     memo = suite_memo.MEMOS["make_plan"]
     assert make_plan is memo and planmod.make_plan is memo
-    assert ctrlgen.fixed.plans.make_plan is memo and ctrlgen.sil.target.vectors.make_plan is memo
+    assert ctrlgen.fixed.plans.make_plan is memo and ctrlgen.pipeline.make_plan is memo
     assert ctrlgen.pipeline.generate_files is suite_memo.MEMOS["generate_files"]
 
 

@@ -17,8 +17,7 @@ import numpy as np
 
 from ctrlgen.config import load_config
 from ctrlgen.errors import ConfigError
-from ctrlgen.fixed.plan import make_plan
-from ctrlgen.pipeline import design_all, realize, realize_controller
+from ctrlgen.pipeline import design_all, plan_controller, realize
 from ctrlgen.realization.program import FloatProgram
 from ctrlgen.sil.batch import LoopRadius, batch_bittrue, batch_float
 from ctrlgen.sil.campaign.spec import Campaign
@@ -46,7 +45,7 @@ def _design():
 
 @cache
 def _plan(name: str, word: int):
-    return make_plan(realize_controller(_design(), name), word=word)
+    return plan_controller(_design(), name, word)
 
 
 @cache

@@ -18,9 +18,8 @@ import sys
 
 from ctrlgen.config import load_config
 from ctrlgen.design.designs import CONTROLLERS
-from ctrlgen.fixed.plan import make_plan
 from ctrlgen.jsonio import dumps
-from ctrlgen.pipeline import design_all, realize_controller
+from ctrlgen.pipeline import design_all, plan_controller
 from ctrlgen.sil.build import build
 from ctrlgen.sil.compiled import bittrue_replay, run_c
 from ctrlgen.sil.scenario import THESIS
@@ -76,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     ok = True
     for word in (32, 16):
         for name in CONTROLLERS:
-            plan = make_plan(realize_controller(d, name), word)
+            plan = plan_controller(d, name, word)
             b = build(plan, sanitize=True)
             run = run_c(b, THESIS)
             diff, _ = bittrue_replay(plan, run)

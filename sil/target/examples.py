@@ -11,7 +11,7 @@ from pathlib import Path
 from ctrlgen.codegen.render import prefix_for
 from ctrlgen.design.designs import Design
 from ctrlgen.fixed.plan import Plan
-from ctrlgen.pipeline import realize_controller
+from ctrlgen.pipeline import plan_controller
 from ctrlgen.sil.scenario import THESIS
 from ctrlgen.sil.target import firmware_avr as avr
 from ctrlgen.sil.target.firmware import TARGET, example, expected_lines, hold_of, run_example
@@ -45,7 +45,6 @@ def _avr_line(d: Design, plan: Plan, source_dir: Path) -> tuple[str, bool]:
 def main(argv: list[str] | None = None) -> int:
     from ctrlgen.config import Config
     from ctrlgen.design.designs import CONTROLLERS
-    from ctrlgen.fixed.plan import make_plan
     from ctrlgen.pipeline import design_all
     from ctrlgen.sil.build import build
     from ctrlgen.sil.compiled import run_c
@@ -79,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in CONTROLLERS:
             if args and f"{name}{word}" not in args:
                 continue
-            plan = make_plan(realize_controller(d, name), word)
+            plan = plan_controller(d, name, word)
             try:
                 if mcu == "atmega328p":
                     line, same = _avr_line(d, plan, GENERATED / f"int{word}")

@@ -18,8 +18,8 @@ from ctrlgen.config import Config
 from ctrlgen.design.designs import CONTROLLERS, Design
 from ctrlgen.errors import ConfigError
 from ctrlgen.fixed.bittrue import BitTrue, ramp_value
-from ctrlgen.fixed.plan import Plan, make_plan
-from ctrlgen.pipeline import design_all, realize_controller
+from ctrlgen.fixed.plan import Plan
+from ctrlgen.pipeline import design_all, plan_controller
 from ctrlgen.sil.target.toolchain import GENERATED
 
 # --------------------------------------------------------------------------- plans, manifest
@@ -32,7 +32,7 @@ def nominal() -> Design:
 
 @cache
 def plan_for(controller: str, word: int) -> Plan:
-    return make_plan(realize_controller(nominal(), controller), word)
+    return plan_controller(nominal(), controller, word)
 
 
 def manifest_problems(generated: Path = GENERATED) -> list[str]:
