@@ -201,19 +201,18 @@ def _campaign(args: argparse.Namespace) -> int:
         return 0
     out = args.out or Path(f"campaign-{args.file.stem}")
     try:
-        s = run_campaign(c, out, args.jobs, progress=not args.quiet)
+        s, timing = run_campaign(c, out, args.jobs, progress=not args.quiet)
     except KeyboardInterrupt:
         print(f"ctrlgen: interrupted; the finished runs are in {out}/results.jsonl, rerun to resume", file=sys.stderr)
         return 130
-    timing = s.pop("_timing")
     if args.json:
         sys.stdout.write(dumps(s))
     else:
         sys.stdout.write(format_summary(s))
-        if timing["steps"]:
-            rate = timing["steps"] / timing["seconds"] / timing["jobs"]
+        if timing.steps:
+            rate = timing.steps / timing.seconds / timing.jobs
             sys.stdout.write(
-                f"{timing['steps']} closed-loop steps in {timing['seconds']:.1f} s on {timing['jobs']} processes: {rate:.3g} steps/s per process\n"
+                f"{timing.steps} closed-loop steps in {timing.seconds:.1f} s on {timing.jobs} processes: {rate:.3g} steps/s per process\n"
             )
         sys.stdout.write(f"summary, results and plots in {out}\n")
     return 0
@@ -298,8 +297,8 @@ def _sil(design, args: argparse.Namespace) -> int:
                     )
                 from ctrlgen.sil.effects_sil import effects_check, effects_line
 
-                res = effects_check(design, build(plan, source_dir=src), scenario)
-                _sil_plot(args, res.pop("_traces"), name, word, scenario)
+                res, traces = effects_check(design, build(plan, source_dir=src), scenario)
+                _sil_plot(args, traces, name, word, scenario)
                 results[name] = res
                 lines.append(effects_line(res))
                 continue

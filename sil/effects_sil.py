@@ -29,7 +29,9 @@ def active_effects(e) -> list[str]:
     return names
 
 
-def effects_check(d, built, scenario, substeps: int = 8) -> dict:
+def effects_check(d, built, scenario, substeps: int = 8) -> tuple[dict, dict]:
+    """The C on the plant with the scenario's effects beside the float controller: the result
+    (plain values, as ``ctrlgen sil --json`` prints it) and the two runs' traces."""
     e = scenario.effects
     plan = built.plan
     name = plan.controller
@@ -59,8 +61,7 @@ def effects_check(d, built, scenario, substeps: int = 8) -> dict:
         "metrics": scenario_metrics(tc, scenario) if thesis_shaped else {},
         "within_bounds": bits == 0,
     }
-    res["_traces"] = {"fixed": tc, "float": tf}
-    return res
+    return res, {"fixed": tc, "float": tf}
 
 
 def effects_line(res: dict) -> str:

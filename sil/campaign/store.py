@@ -17,6 +17,7 @@ import os
 import signal
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from ctrlgen.codegen.outdir import check_folder, foreign_entries, read_nofollow, refuse_foreign, sha256_bytes
@@ -201,8 +202,17 @@ class Progress:
             self.s.write("\n")
 
 
-def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True) -> dict:
-    """Run what is missing, then summarise. Returns the summary."""
+@dataclass(frozen=True)
+class Timing:
+    """What this call ran: closed-loop steps, wall-clock seconds, worker processes."""
+
+    steps: int
+    seconds: float
+    jobs: int
+
+
+def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True) -> tuple[dict, Timing]:
+    """Run what is missing, then summarise. Returns the summary and what this call ran."""
     check_campaign(c)  # its config, designs and scenarios: bad input fails before the folder is touched
     store = Store(out, c)
     try:
@@ -215,7 +225,7 @@ def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True) -> di
         store.close()
 
 
-def _run(c: Campaign, store: Store, out: Path, jobs: int, progress: bool) -> dict:
+def _run(c: Campaign, store: Store, out: Path, jobs: int, progress: bool) -> tuple[dict, Timing]:
     all_tasks = tasks(c)
     todo = [t for t in all_tasks if not all(i in store.done for i in run_ids(c, t))]
     bar = Progress(c.runs, len(store.done)) if progress else None
@@ -229,8 +239,7 @@ def _run(c: Campaign, store: Store, out: Path, jobs: int, progress: bool) -> dic
     summary = summarise(c, [store.done[i] for t in all_tasks for i in run_ids(c, t)])
     write_summary(c, summary, out, store.claim)
     store.seal()
-    summary["_timing"] = {"steps": steps, "seconds": wall, "jobs": jobs}
-    return summary
+    return summary, Timing(steps, wall, jobs)
 
 
 def _pool_run(c: Campaign, store: Store, todo: list, jobs: int, bar: Progress | None) -> int:
