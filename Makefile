@@ -5,6 +5,7 @@
 # make test-fast -- the unit tests of every stage, without the slow system tests (under a minute)
 # make lint      -- ruff check and ruff format --check
 # make bench     -- throughput and timing benchmarks
+# make docs      -- the measured tables of docs/, recomputed from the committed tree
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -18,7 +19,7 @@ LINTED := generator sil tests
 # pytest keeps its rewritten test modules as bytecode (4 s of every process's start-up otherwise)
 unexport PYTHONDONTWRITEBYTECODE
 
-.PHONY: setup run test test-fast proofs bench bench-campaign lint clean
+.PHONY: setup run test test-fast proofs bench bench-campaign lint clean docs
 
 # constraints.txt: the exact versions the tests ran with
 $(STAMP): pyproject.toml constraints.txt
@@ -47,6 +48,12 @@ proofs: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check $(LINTED)
 	$(BIN)/ruff format --check $(LINTED)
+
+# docs -- rewrite the tables between <!-- table:NAME --> markers in docs/*.md (the instruction
+#         counts need QEMU and arm-none-eabi-gcc, the ATmega328P's cycles avr-gcc and simavr: a
+#         table whose tools are missing is left as it is, and named); the check is tests/test_docs.py
+docs: $(STAMP)
+	$(BIN)/python -m ctrlgen.sil.docs_tables
 
 clean:
 	rm -rf $(VENV) report build *.egg-info
