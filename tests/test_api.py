@@ -98,14 +98,14 @@ def test_bad_objects_are_refused_by_name():
 
 
 @pytest.mark.slow
-def test_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
-    text = (ROOT / "README.md").read_text()
+def test_docs_api_example_runs_as_written(tmp_path, monkeypatch, capsys):
+    text = (ROOT / "docs" / "any-plant.md").read_text()
     code = re.search(r"<!-- api-example -->\n```python\n(.*?)```", text, re.S).group(1)
     assert len(code.strip().splitlines()) <= 16
     (tmp_path / "examples").mkdir()
     shutil.copy(ROOT / "examples" / "short_scenario.toml", tmp_path / "examples")
     monkeypatch.chdir(tmp_path)
-    exec(compile(code, "README.md", "exec"), {})
+    exec(compile(code, "docs/any-plant.md", "exec"), {})
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "16 0 True" and out[1] == "32 0 True"
     assert sorted(p.name for p in (tmp_path / "motor_c" / "int16").iterdir()) == [

@@ -125,7 +125,7 @@ def test_a_false_fact_is_refuted():
     assert len({f.name for f in FACTS}) == len(FACTS)
 
 
-# The goals WP leaves unproven (README, "Proofs: Frama-C WP"), per controller: each timed out
+# The goals WP leaves unproven (docs/proofs.md, "What is not proven"), per controller: each timed out
 # with z3 and cvc4 at 120 s, or was not attempted to its end. A controller with goals never
 # attempted is read from the cache only (offline): a replay would run both provers to their
 # timeout on each of them.
