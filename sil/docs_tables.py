@@ -228,25 +228,28 @@ def avr() -> str:
     return markdown(head, rows, 1)
 
 
+def avr_firmware_row(name: str, word: int) -> str:
+    """One row of :func:`avr_firmware` (a minute of simavr: the tests check the rows one by one)."""
+    r = run_avr_example(nominal(), _plan(name, word), GENERATED / WORD_DIRS[word])
+    cells = (
+        f"{name}{word}", f"{r.text + r.data:,} B", f"{r.data + r.bss} + {r.stack} B", f"{r.step_cycles:,}",
+        f"{r.isr_cycles:,}", f"{r.plant_cycles:,}",
+    )  # fmt: skip
+    return "| " + " | ".join(cells) + " |\n"
+
+
+def avr_firmware_head() -> str:
+    period = round(nominal().h * AVR_HZ)
+    head = ("example", "flash", "RAM + stack", "step", "Timer1 interrupt", f"plant ready (of {period})")
+    return markdown(head, [], 1)
+
+
 def avr_firmware() -> str:
     """The ATmega328P example firmware on the thesis scenario without noise (simavr): flash
     (.text + .data of the whole example), RAM (.data + .bss) and stack (painted), and the worst
     cycles of the step, of the Timer1 interrupt and until the plant model has the next sample
     ready, against the period's cycles."""
-    d = nominal()
-    period = round(d.h * AVR_HZ)
-    head = ("example", "flash", "RAM + stack", "step", "Timer1 interrupt", f"plant ready (of {period})")
-    rows = []
-    for word in (32, 16):
-        for name in _controllers():
-            r = run_avr_example(d, _plan(name, word), GENERATED / WORD_DIRS[word])
-            rows.append(
-                (
-                    f"{name}{word}", f"{r.text + r.data:,} B", f"{r.data + r.bss} + {r.stack} B", f"{r.step_cycles:,}",
-                    f"{r.isr_cycles:,}", f"{r.plant_cycles:,}",
-                )
-            )  # fmt: skip
-    return markdown(head, rows, 1)
+    return avr_firmware_head() + "".join(avr_firmware_row(n, w) for w in (32, 16) for n in _controllers())
 
 
 # --------------------------------------------------------------------------- proofs

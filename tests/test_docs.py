@@ -19,7 +19,8 @@ FENCE = re.compile(r"^```.*?^```", re.S | re.M)
 
 FROM_PLANS = ("realizations", "steady", "accuracy", "wp-unproven")
 SLOW = ("robust",)
-EMULATED = ("cost", "word16", "avr", "avr-firmware")
+EMULATED = ("cost", "word16", "avr")
+FIRMWARE = [(n, w) for w in (32, 16) for n in D.CONTROLLERS]
 
 
 def slug(heading: str) -> str:
@@ -69,7 +70,7 @@ def test_relative_links_resolve(path):
 
 def test_every_table_stands_once_in_docs():
     assert sorted(D.committed()) == sorted(D.TABLES)
-    assert sorted(FROM_PLANS + SLOW + EMULATED) == sorted(D.TABLES)
+    assert sorted((*FROM_PLANS, *SLOW, *EMULATED, "avr-firmware")) == sorted(D.TABLES)
 
 
 def _check(name: str) -> None:
@@ -90,8 +91,7 @@ def test_slow_tables_are_current(name):
     _check(name)
 
 
-# the ARM tables need QEMU and arm-none-eabi-gcc (target), the AVR ones avr-gcc and simavr; the
-# example firmware runs the whole thesis scenario on simavr, eight times
+# the ARM tables need QEMU and arm-none-eabi-gcc (target), the AVR ones avr-gcc and simavr
 EMULATED_CASES = [pytest.param(n, marks=[pytest.mark.target] if n in ("cost", "word16") else []) for n in EMULATED]
 
 
@@ -99,6 +99,21 @@ EMULATED_CASES = [pytest.param(n, marks=[pytest.mark.target] if n in ("cost", "w
 @pytest.mark.parametrize("name", EMULATED_CASES)
 def test_emulated_tables_are_current(name):
     _check(name)
+
+
+def test_firmware_table_has_its_head_and_a_row_each():
+    body = D.committed()["avr-firmware"]
+    assert body.startswith(D.avr_firmware_head()) and body.count("\n") == 2 + len(FIRMWARE)
+
+
+# each row runs the example firmware over the whole thesis scenario on simavr: one test each
+@pytest.mark.slow
+@pytest.mark.parametrize("name, word", FIRMWARE, ids=[f"{n}{w}" for n, w in FIRMWARE])
+def test_firmware_table_rows_are_current(name, word):
+    why = D.missing_tools("avr-firmware")
+    if why:
+        pytest.skip(why)
+    assert D.avr_firmware_row(name, word) in D.committed()["avr-firmware"], "docs: table avr-firmware is stale (make docs)"
 
 
 def test_check_finds_a_stale_table_and_make_docs_rewrites_it(tmp_path, capsys):
