@@ -51,7 +51,9 @@ lint: $(STAMP)
 
 # docs -- rewrite the tables between <!-- table:NAME --> markers in docs/*.md (the instruction
 #         counts need QEMU and arm-none-eabi-gcc, the ATmega328P's cycles avr-gcc and simavr: a
-#         table whose tools are missing is left as it is, and named); the check is tests/test_docs.py
+#         table whose tools are missing is left as it is, and named); most of its time is the
+#         ATmega328P example firmware's eight runs of the thesis scenario on simavr (--only picks
+#         tables: python -m ctrlgen.sil.docs_tables --only cost,word16); the check is tests/test_docs.py
 docs: $(STAMP)
 	$(BIN)/python -m ctrlgen.sil.docs_tables
 
