@@ -1,10 +1,12 @@
 # make run       -- set up (first time) and run the main job
 # make test      -- set up (first time) and run every test, over the cores (pytest-xdist), but
-#                   the Frama-C WP replays of more than 20 s
+#                   the Frama-C WP replays of more than 20 s and the docs tables run on simavr
 # make proofs    -- those WP replays (the larger controllers' contracts, from proofs/wp-cache)
+# make docs-check -- the docs tables that run an emulator for minutes (the example firmware rows)
 # make test-fast -- the unit tests of every stage, without the slow system tests (under a minute)
 # make lint      -- ruff check and ruff format --check
 # make bench     -- throughput and timing benchmarks
+# make docs      -- the measured tables of docs/, recomputed from the committed tree
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -18,7 +20,7 @@ LINTED := generator sil tests
 # pytest keeps its rewritten test modules as bytecode (4 s of every process's start-up otherwise)
 unexport PYTHONDONTWRITEBYTECODE
 
-.PHONY: setup run test test-fast proofs bench bench-campaign lint clean
+.PHONY: setup run test test-fast proofs docs-check bench bench-campaign lint clean docs
 
 # constraints.txt: the exact versions the tests ran with
 $(STAMP): pyproject.toml constraints.txt
@@ -36,7 +38,7 @@ run: $(STAMP)
 # generated/ against the sources: tests/test_codegen.py and tests/test_report.py run
 # `ctrlgen generate --check` on the tree the suite generates once
 test: $(STAMP)
-	$(PYTEST) -m 'not proof'
+	$(PYTEST) -m 'not proof and not docs'
 
 test-fast: $(STAMP)
 	$(PYTEST) -m 'not slow'
@@ -44,9 +46,20 @@ test-fast: $(STAMP)
 proofs: $(STAMP)
 	$(PYTEST) -m proof
 
+docs-check: $(STAMP)
+	$(PYTEST) -m docs
+
 lint: $(STAMP)
 	$(BIN)/ruff check $(LINTED)
 	$(BIN)/ruff format --check $(LINTED)
+
+# docs -- rewrite the tables between <!-- table:NAME --> markers in docs/*.md (the instruction
+#         counts need QEMU and arm-none-eabi-gcc, the ATmega328P's cycles avr-gcc and simavr: a
+#         table whose tools are missing is left as it is, and named); most of its time is the
+#         ATmega328P example firmware's eight runs of the thesis scenario on simavr (--only picks
+#         tables: python -m ctrlgen.sil.docs_tables --only cost,word16); the check is tests/test_docs.py
+docs: $(STAMP)
+	$(BIN)/python -m ctrlgen.sil.docs_tables
 
 clean:
 	rm -rf $(VENV) report build *.egg-info

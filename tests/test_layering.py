@@ -35,7 +35,11 @@ ORDER = [
 ]
 # the rooms of the SIL stage, above its core (sil/*.py): each may use the core and the rooms before it
 SIL_ROOMS = {"target", "checks", "campaign", "review"}
-SIL_TOP = {"ctrlgen.sil.commands", "ctrlgen.sil.api"}  # the commands and the Python API, and sil/bench/
+SIL_TOP = {
+    "ctrlgen.sil.commands",
+    "ctrlgen.sil.api",
+    "ctrlgen.sil.docs_tables",
+}  # the commands, the Python API, the docs tables, sil/bench/
 SHARED = {
     "ctrlgen",
     "ctrlgen.config",
