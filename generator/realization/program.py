@@ -247,6 +247,34 @@ def check_program(p: Program) -> None:
 # ---------------------------------------------------------------------------------------
 
 
+def _pid_d_and_v(c: PIDCoefficients, has_d: bool, d_state: bool) -> list[Assign]:
+    """The derivative part (a state when ad != 0) and the unlimited output v of a PI/PID."""
+    bdg = c.bd * c.gamma
+    if d_state:
+        d_terms = _terms(
+            (c.ad, "D", "ad"),
+            (bdg, "r", "bd*gamma"),
+            (-bdg, "r_old", "-bd*gamma"),
+            (-c.bd, "y", "-bd"),
+            (c.bd, "y_old", "bd"),
+        )
+        v_terms = _terms((c.K * c.beta, "r", "K*beta"), (-c.K, "y", "-K"), (1.0, "I", "1"), (1.0, "D_next", "1"))
+        return [
+            Assign("D_next", d_terms, comment="D = ad D + bd ((gamma r - y) - (gamma r_old - y_old))"),
+            Assign("v", v_terms, comment="v = K (beta r - y) + I + D"),
+        ]
+    # D = bd ((gamma r - y) - (gamma r_old - y_old)) folded into v (one rounding less).
+    v_terms = _terms(
+        (c.K * c.beta + bdg, "r", "K*beta + bd*gamma" if has_d else "K*beta"),
+        (-bdg, "r_old", "-bd*gamma"),
+        (-(c.K + c.bd), "y", "-(K + bd)" if has_d else "-K"),
+        (c.bd, "y_old", "bd"),
+        (1.0, "I", "1"),
+    )
+    comment = "v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old))" if has_d else "v = K (beta r - y) + I"
+    return [Assign("v", v_terms, comment=comment)]
+
+
 def pid_program(name: str, c: PIDCoefficients, h: float, limits: tuple[float, float]) -> Program:
     """PI/PID (reference.PIDReference) as assignments.
 
@@ -260,32 +288,7 @@ def pid_program(name: str, c: PIDCoefficients, h: float, limits: tuple[float, fl
     d_state = has_d and c.ad != 0.0
     has_r_old = has_d and c.gamma != 0.0
     states = ["I"] + (["D"] if d_state else []) + (["y_old"] if has_d else []) + (["r_old"] if has_r_old else [])
-    assigns = []
-    bdg = c.bd * c.gamma
-    d_terms = _terms(
-        (c.ad, "D", "ad"),
-        (bdg, "r", "bd*gamma"),
-        (-bdg, "r_old", "-bd*gamma"),
-        (-c.bd, "y", "-bd"),
-        (c.bd, "y_old", "bd"),
-    )
-    if d_state:
-        assigns.append(Assign("D_next", d_terms, comment="D = ad D + bd ((gamma r - y) - (gamma r_old - y_old))"))
-        v_terms = _terms((c.K * c.beta, "r", "K*beta"), (-c.K, "y", "-K"), (1.0, "I", "1"), (1.0, "D_next", "1"))
-        v_comment = "v = K (beta r - y) + I + D"
-    else:
-        # D = bd ((gamma r - y) - (gamma r_old - y_old)) folded into v (one rounding less).
-        v_terms = _terms(
-            (c.K * c.beta + bdg, "r", "K*beta + bd*gamma" if has_d else "K*beta"),
-            (-bdg, "r_old", "-bd*gamma"),
-            (-(c.K + c.bd), "y", "-(K + bd)" if has_d else "-K"),
-            (c.bd, "y_old", "bd"),
-            (1.0, "I", "1"),
-        )
-        v_comment = (
-            "v = K (beta r - y) + I + D,  D = bd ((gamma r - y) - (gamma r_old - y_old))" if has_d else "v = K (beta r - y) + I"
-        )
-    assigns.append(Assign("v", v_terms, comment=v_comment))
+    assigns = _pid_d_and_v(c, has_d, d_state)
     assigns.append(Assign("u", _terms((1.0, "v", "1")), clamp=limits, comment="u = sat(v, u_min, u_max)"))
     assigns.append(
         Assign(
@@ -397,24 +400,11 @@ def _reference_model_assigns(Phi_m: np.ndarray, Gamma_m: np.ndarray, delta: bool
     return out
 
 
-def pfoh_lqg_program(name: str, d: Design, limits: tuple[float, float], delta: bool = False, split: bool = False) -> Program:
-    """PFOH state feedback (reference.PFOHLQGReference) as assignments.
-
-    uff        := C_m x^m + D_m r
-    zp         := Phi_E zhat + Gamma_E [y1, y2, u, ufb, uff, x^m]     (zp = [xp; xi_next])
-    ufb_next   := s ufb + s h L x^m - s h L xp
-    v          := uff + ufb_next - xi_next
-    u_next     := clamp(v)
-    xhat_next  := xp + Gamma1/h (u_next - v)       (zero unless u_next is limited)
-    ufb_next   is corrected the same way: ufb_c := ufb_next + (u_next - v)
-    du         := (u_next - u) / M                 (ramp increment per DAC update)
-    """
-    pl = d.pfoh_lqg
-    xh = [f"xhat_{i}" for i in range(4)]
-    xm = [f"xm_{i}" for i in range(4)]
+def _pfoh_estimator(pl, xh: list[str], xm: list[str], split: bool) -> list[Assign]:
+    """u_ff, and the estimator [xp; xi_next] = Phi_E [xhat; xi] + Gamma_E [y; u; u_fb; u_ff; x^m]
+    (with ``split`` its small terms in sums of their own)."""
     zs = xh + ["xi"]
-    M = d.config.pfoh.dac_updates
-    Cm, L, s, h = pl.ref.C_m[0], pl.L[0], pl.s, pl.h
+    Cm = pl.ref.C_m[0]
     assigns = [
         Assign(
             "uff",
@@ -444,6 +434,13 @@ def pfoh_lqg_program(name: str, d: Design, limits: tuple[float, float], delta: b
                 target, terms, comment="[xhat; xihat] = Phi_E [xhat; xihat] + Gamma_E [y; u; u_fb; u_ff; x^m]" if i == 0 else ""
             )
         )
+    return assigns
+
+
+def _pfoh_output(pl, xm: list[str], limits: tuple[float, float]) -> list[Assign]:
+    """u_fb, v, the limited u_next, and the corrections of xhat and u_fb by u_next - v."""
+    L, s, h = pl.L[0], pl.s, pl.h
+    assigns = []
     xp = [f"xp_{i}" for i in range(4)]
     assigns.append(
         Assign(
@@ -478,15 +475,10 @@ def pfoh_lqg_program(name: str, d: Design, limits: tuple[float, float], delta: b
             comment="u_fb += u_next - v (limited u_next)",
         )
     )
-    assigns += _reference_model_assigns(pl.ref.Phi_m, pl.ref.Gamma_m, delta)
-    assigns.append(Assign("u_k_next", _terms((1.0, "u_next", "1")), comment="u = u_next (start of the next ramp)"))
-    assigns.append(
-        Assign(
-            "du",
-            _terms((1.0 / M, "u_next", f"1/{M}"), (-1.0 / M, "u_k", f"-1/{M}")),
-            comment=f"du = (u_next - u) / {M}: ramp increment per DAC update",
-        )
-    )
+    return assigns
+
+
+def _pfoh_describe(xh: list[str], xm: list[str], M: int) -> dict[str, str]:
     describe = {
         "r": "reference",
         "y1": "measured y1",
@@ -502,6 +494,36 @@ def pfoh_lqg_program(name: str, d: Design, limits: tuple[float, float], delta: b
     describe |= {x: f"estimate of x{i + 1}" for i, x in enumerate(xh)} | {
         m: f"reference model x{i + 1}m" for i, m in enumerate(xm)
     }
+    return describe
+
+
+def pfoh_lqg_program(name: str, d: Design, limits: tuple[float, float], delta: bool = False, split: bool = False) -> Program:
+    """PFOH state feedback (reference.PFOHLQGReference) as assignments.
+
+    uff        := C_m x^m + D_m r
+    zp         := Phi_E zhat + Gamma_E [y1, y2, u, ufb, uff, x^m]     (zp = [xp; xi_next])
+    ufb_next   := s ufb + s h L x^m - s h L xp
+    v          := uff + ufb_next - xi_next
+    u_next     := clamp(v)
+    xhat_next  := xp + Gamma1/h (u_next - v)       (zero unless u_next is limited)
+    ufb_next   is corrected the same way: ufb_c := ufb_next + (u_next - v)
+    du         := (u_next - u) / M                 (ramp increment per DAC update)
+    """
+    pl = d.pfoh_lqg
+    xh = [f"xhat_{i}" for i in range(4)]
+    xm = [f"xm_{i}" for i in range(4)]
+    M = d.config.pfoh.dac_updates
+    assigns = _pfoh_estimator(pl, xh, xm, split) + _pfoh_output(pl, xm, limits)
+    assigns += _reference_model_assigns(pl.ref.Phi_m, pl.ref.Gamma_m, delta)
+    assigns.append(Assign("u_k_next", _terms((1.0, "u_next", "1")), comment="u = u_next (start of the next ramp)"))
+    assigns.append(
+        Assign(
+            "du",
+            _terms((1.0 / M, "u_next", f"1/{M}"), (-1.0 / M, "u_k", f"-1/{M}")),
+            comment=f"du = (u_next - u) / {M}: ramp increment per DAC update",
+        )
+    )
+    describe = _pfoh_describe(xh, xm, M)
     return Program(
         controller=name,
         inputs=("r", "y1", "y2"),
