@@ -30,7 +30,7 @@ bounds are for the ideal ramp; the DAC staircase of the generated ramp() is meas
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from fractions import Fraction
 
 import numpy as np
@@ -109,128 +109,179 @@ def _plan_program(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> P
     )
 
 
-def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan:
-    controller, word = p.controller, arith.word
-    label = f"{controller} ({word}-bit, {p.realization})"
-    s = bounds = d.signals
-    limit_mag = max(-s.u_min, s.u_max)
-    clamped = {a.target for a in p.assigns if a.clamp is not None}
-    groups = share_groups(p, clamped)
-    limited = {v for v in p.variables if groups[v] in {groups[c] for c in clamped}}
+@dataclass(frozen=True)
+class _Sizing:
+    """What sizes the variables of one program: the format groups, the limited ones and the
+    sources of the limits, the converter words, the effort variables."""
 
-    def gains(A, B, C, D):
+    label: str
+    groups: dict[str, str]
+    clamped: set[str]
+    limited: set[str]
+    sources: set[str]
+    bounded: dict[str, float]
+    raw: dict[str, Format]
+    effort: set[str]
+    residue_vars: set[str]
+    limit_mag: float
+
+    @staticmethod
+    def of(d: ControllerSpec, p: Program, arith: Arith) -> _Sizing:
+        label = f"{p.controller} ({arith.word}-bit, {p.realization})"
+        s = d.signals
+        clamped = {a.target for a in p.assigns if a.clamp is not None}
+        groups = share_groups(p, clamped)
+        limited = {v for v in p.variables if groups[v] in {groups[c] for c in clamped}}
+        raw = raw_formats(p, arith, label)  # [io]: the converter words' own formats
+        return _Sizing(
+            label=label,
+            groups=groups,
+            clamped=clamped,
+            limited=limited,
+            # the unlimited value a limit is applied to (v in u := clamp(v)) shares u's format; it
+            # keeps its own range too, so that the corrections by (u - v) stay exact when u is limited
+            sources={a.terms[0].var for a in p.assigns if a.clamp is not None and len(a.terms) == 1},
+            bounded=dict(p.bounded),
+            raw=raw,
+            effort=_effort_variables(p, groups, limited, set(raw)) if d.plant.thesis else set(),
+            residue_vars=set(p.residues) | {p.next_of(r) for r in p.residues},
+            limit_mag=max(-s.u_min, s.u_max),
+        )
+
+    def gains(self, A, B, C, D) -> np.ndarray:
         try:
             return l1_gains(A, B, C, D)
         except PlanError as exc:
-            raise PlanError(f"plan {label}: {exc}") from None
+            raise PlanError(f"plan {self.label}: {exc}") from None
 
-    ideal = loop_model(p, d.plant)
-    W = signal_weights(ideal, bounds)
-    G_ideal = gains(ideal.A, ideal.B, ideal.C, ideal.D)
-    ideal_range = {v: float(G_ideal[k] @ W) for k, v in enumerate(ideal.outputs)}
-    u_var = dict(p.outputs)["u"]
-
-    bounded = dict(p.bounded)
-    # the unlimited value a limit is applied to (v in u := clamp(v)) shares u's format; it
-    # keeps its own range too, so that the corrections by (u - v) stay exact when u is limited
-    sources = {a.terms[0].var for a in p.assigns if a.clamp is not None and len(a.terms) == 1}
-
-    def need(v: str, rng: dict[str, float]) -> int:
-        members = [x for x in p.variables if groups[x] == groups[v]]
-        if v in limited:
-            fixed = int_bits_for(max([limit_mag] + [bounded[x] for x in members if x in bounded]), 0, arith)
-            free = [rng[x] for x in members if x in sources]
+    def need(self, p: Program, v: str, rng: dict[str, float], margin: int, arith: Arith) -> int:
+        """The integer bits of ``v``'s format group for the ranges ``rng``."""
+        members = [x for x in p.variables if self.groups[x] == self.groups[v]]
+        if v in self.limited:
+            fixed = int_bits_for(max([self.limit_mag] + [self.bounded[x] for x in members if x in self.bounded]), 0, arith)
+            free = [rng[x] for x in members if x in self.sources]
             return max([fixed] + [int_bits_for(g, margin, arith) for g in free])
         return int_bits_for(max(rng[x] for x in members), margin, arith)
 
-    rest_model = d.plant.thesis
-    residue_vars = set(p.residues) | {p.next_of(r) for r in p.residues}
-    raw = raw_formats(p, arith, label)  # [io]: the converter words' own formats
-    effort = _effort_variables(p, groups, limited, set(raw)) if rest_model else set()
-    int_bits = {v: need(v, ideal_range) for v in p.variables} | {v: math.ceil(math.log2(f.max_real)) for v, f in raw.items()}
+
+@dataclass(frozen=True)
+class _Fit:
+    """The formats that hold every proven range, and the quantized loop they were proven on."""
+
+    formats: dict[str, Format]
+    assigns: tuple[PlannedAssign, ...]
+    qmodel: LoopModel
+    Gq: np.ndarray
+    E: np.ndarray
+    guaranteed: dict[str, float]
+    auth: dict[str, float]
+    regime: dict[str, float]
+    linear: bool
+
+
+def _plan_once(d: ControllerSpec, p: Program, arith: Arith, margin: int) -> Plan:
+    z = _Sizing.of(d, p, arith)
+    ideal = loop_model(p, d.plant)
+    W = signal_weights(ideal, d.signals)
+    G_ideal = z.gains(ideal.A, ideal.B, ideal.C, ideal.D)
+    ideal_range = {v: float(G_ideal[k] @ W) for k, v in enumerate(ideal.outputs)}
+    u_var = dict(p.outputs)["u"]
+    f = _fit(d, p, arith, margin, z, ideal_range, W)
+    check_raw_ranges(p, f.formats, f.guaranteed, d.signals, f.assigns, z.label)
+    lost = check_dropped(z.label, f.assigns, f.formats, f.guaranteed, frozenset(p.residues))
+    try:
+        error_bound, coef_bound = error_bounds(f.qmodel, ideal, f.Gq, f.E, W, u_var, plant_outputs(d.plant))
+    except PlanError as exc:
+        raise PlanError(f"plan {z.label}: {exc}") from None
+    tracked = f"y{d.plant.tracked + 1}"
+    return Plan(
+        controller=p.controller,
+        arith=arith,
+        margin_bits=margin,
+        program=p,
+        formats=f.formats,
+        assigns=f.assigns,
+        guaranteed={v: f.guaranteed[v] for v in p.variables + plant_outputs(d.plant)},
+        ideal_range=ideal_range,
+        error_bound=error_bound,
+        coefficient_error_bound=coef_bound,
+        ideal_poles=ideal.poles(p.h),
+        quantized_poles=f.qmodel.poles(p.h),
+        # the unlimited output of the deployed (quantized, rounding) loop inside the limits
+        linear_guarantee=f.linear,
+        bounds=d.signals,
+        u_var=u_var,
+        spec=d,
+        notes=tuple(_notes(d.signals, z, f) + lost),
+        limited_regime=f.regime,
+        offset=_offset_proof(p, f.assigns, f.qmodel) if d.plant.thesis else None,
+        authority=_authority_table(z, f, margin, arith),
+        tracked=tracked,
+        bound_sources=bound_sources(f.qmodel, f.Gq, f.E, tracked),
+    )
+
+
+def _fit(
+    d: ControllerSpec, p: Program, arith: Arith, margin: int, z: _Sizing, ideal_range: dict[str, float], W: np.ndarray
+) -> _Fit:
+    """Formats from the ideal ranges, then one more integer bit for each group whose range,
+    proven on the quantized loop with its roundings, does not fit, until every one fits."""
+    s, raw = d.signals, z.raw
+    int_bits = {v: z.need(p, v, ideal_range, margin, arith) for v in p.variables} | {
+        v: math.ceil(math.log2(f.max_real)) for v, f in raw.items()
+    }
     res_formats: dict[str, Format] = {}
-    floor_ranges(p, int_bits, groups, limited | set(raw), arith)
+    floor_ranges(p, int_bits, z.groups, z.limited | set(raw), arith)
+    fixed_size = z.limited | z.residue_vars | set(raw)
     for _ in range(MAX_ITERATIONS):
         formats = {v: format_for(arith, int_bits[v]) for v in p.variables} | res_formats | raw
-        assigns = raw_limits(p, _plan_assigns(p, formats, arith, res_formats, label))
-        qprog = quantized_program(p, assigns)
-        qmodel = loop_model(qprog, d.plant)
-        _check_stable(p, qmodel, ideal_range, label)
-        Gq = gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
+        assigns = raw_limits(p, _plan_assigns(p, formats, arith, res_formats, z.label))
+        qmodel = loop_model(quantized_program(p, assigns), d.plant)
+        _check_stable(p, qmodel, ideal_range, z.label)
+        Gq = z.gains(qmodel.A, qmodel.B, qmodel.C, qmodel.D)
         E = error_weights(p, qmodel, formats, assigns)
         guaranteed = {v: float(Gq[k] @ (W + E)) for k, v in enumerate(qmodel.outputs)}
-        auth = _authority(qmodel, Gq, W, E, effort, max(limit_mag, s.d_max))
-        linear_now = all(guaranteed[c] <= min(-s.u_min, s.u_max) for c in clamped)
-        regime = {} if linear_now else limited_regime(p, guaranteed, limited, limit_mag)
+        auth = _authority(qmodel, Gq, W, E, z.effort, max(z.limit_mag, s.d_max))
+        linear = all(guaranteed[c] <= min(-s.u_min, s.u_max) for c in z.clamped)
+        regime = {} if linear else limited_regime(p, guaranteed, z.limited, z.limit_mag)
         grown = set()  # one more bit per group and pass
         for v in p.variables:
-            if v in limited or v in residue_vars or v in raw or groups[v] in grown:
+            if v in fixed_size or z.groups[v] in grown:
                 continue
             # (the authority range is for loads at the limits themselves: no margin on top)
             if max(max(guaranteed[v], regime.get(v, 0.0)) * 2.0**margin, auth.get(v, 0.0)) > formats[v].max_real:
                 wider = int_bits[v] + 1
                 for x in p.variables:
-                    if groups[x] == groups[v]:
+                    if z.groups[x] == z.groups[v]:
                         int_bits[x] = wider
-                grown.add(groups[v])
+                grown.add(z.groups[v])
         if not grown:
-            break
-    else:
-        worst = max(
-            (v for v in p.variables if v not in limited | residue_vars | set(raw)),
-            key=lambda v: guaranteed[v] / formats[v].max_real,
-        )
-        raise PlanError(
-            f"plan {label}: {worst} cannot fit its word: its proven range grows with its own rounding "
-            f"({guaranteed[worst]:.4g} at {formats[worst].q})"
-        )
-    check_raw_ranges(p, formats, guaranteed, bounds, assigns, label)
-    # the unlimited output of the deployed (quantized, rounding) loop inside the limits
-    linear_guarantee = linear_now
-    lost = check_dropped(label, assigns, formats, guaranteed, frozenset(p.residues))
-    try:
-        error_bound, coef_bound = error_bounds(qmodel, ideal, Gq, E, W, u_var, plant_outputs(d.plant))
-    except PlanError as exc:
-        raise PlanError(f"plan {label}: {exc}") from None
-    notes = [] if linear_guarantee else [_limits_note(s, max(guaranteed[c] for c in clamped), regime)]
-    notes += [
-        f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped" for a in assigns for t in a.dropped
-    ]
-    notes += lost
-    # (listed where the authority range exceeds the declared one; a variable that only shares
-    # the format of one that does, like r with y, is not)
-    declared = {v: max(guaranteed[v], regime.get(v, 0.0)) for v in effort}
-    authority = {
-        v: (auth[v], max(0, formats[v].int_bits - int_bits_for(declared[v], margin, arith)))
-        for v in sorted(effort)
-        if auth[v] > declared[v]
-    }
-    tracked = f"y{d.plant.tracked + 1}"
-    offset = _offset_proof(p, assigns, qmodel) if rest_model else None
-    return Plan(
-        controller=controller,
-        arith=arith,
-        margin_bits=margin,
-        program=p,
-        formats=formats,
-        assigns=assigns,
-        guaranteed={v: guaranteed[v] for v in p.variables + plant_outputs(d.plant)},
-        ideal_range=ideal_range,
-        error_bound=error_bound,
-        coefficient_error_bound=coef_bound,
-        ideal_poles=ideal.poles(p.h),
-        quantized_poles=qmodel.poles(p.h),
-        linear_guarantee=linear_guarantee,
-        bounds=bounds,
-        u_var=u_var,
-        spec=d,
-        notes=tuple(notes),
-        limited_regime=regime,
-        offset=offset,
-        authority=authority,
-        tracked=tracked,
-        bound_sources=bound_sources(qmodel, Gq, E, tracked),
+            return _Fit(formats, assigns, qmodel, Gq, E, guaranteed, auth, regime, linear)
+    worst = max((v for v in p.variables if v not in fixed_size), key=lambda v: guaranteed[v] / formats[v].max_real)
+    raise PlanError(
+        f"plan {z.label}: {worst} cannot fit its word: its proven range grows with its own rounding "
+        f"({guaranteed[worst]:.4g} at {formats[worst].q})"
     )
+
+
+def _notes(s: SignalsConfig, z: _Sizing, f: _Fit) -> list[str]:
+    """The plan's notes: the limited regime, and the coefficients that round to 0."""
+    notes = [] if f.linear else [_limits_note(s, max(f.guaranteed[c] for c in z.clamped), f.regime)]
+    return notes + [
+        f"{a.target}: coefficient {t.source} = {t.ideal:.3g} rounds to 0 and is dropped" for a in f.assigns for t in a.dropped
+    ]
+
+
+def _authority_table(z: _Sizing, f: _Fit, margin: int, arith: Arith) -> dict[str, tuple[float, int]]:
+    """The effort variables whose authority range exceeds their declared one, with the integer
+    bits that adds (a variable that only shares the format of one that does, like r with y, is
+    not listed)."""
+    declared = {v: max(f.guaranteed[v], f.regime.get(v, 0.0)) for v in z.effort}
+    return {
+        v: (f.auth[v], max(0, f.formats[v].int_bits - int_bits_for(declared[v], margin, arith)))
+        for v in sorted(z.effort)
+        if f.auth[v] > declared[v]
+    }
 
 
 def _effort_variables(p: Program, groups: dict[str, str], limited: set[str], raw: set[str]) -> set[str]:
