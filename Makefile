@@ -28,6 +28,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -c constraints.txt -e '.[test]'
 	$(BIN)/python -m pip install -q -c constraints.txt -e '.[browser]' || echo "playwright not installed: tests/test_report.py skips its browser test"
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[cluster]' || echo "dask.distributed not installed: tests/test_campaign_cluster.py skips"
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -93,6 +93,11 @@ def add_commands(cmd) -> dict:
     camp.add_argument("--out", type=Path, help="results folder (default: campaign-<file stem>)")
     camp.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="parallel processes (default: all cores)")
     camp.add_argument("--replay", metavar="ID", help="re-run one run of the campaign (ids in results.jsonl and the summary)")
+    camp.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the tasks on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786; needs ctrlgen[cluster])",
+    )
     camp.add_argument("--plot", type=Path, metavar="DIR", help="with --replay: plot its trajectories beside the float run")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
     rob = cmd("robust", "margins of the sampled loops and stability regions in (k, m2), float and fixed point")
@@ -201,7 +206,7 @@ def _campaign(args: argparse.Namespace) -> int:
         return 0
     out = args.out or Path(f"campaign-{args.file.stem}")
     try:
-        s, timing = run_campaign(c, out, args.jobs, progress=not args.quiet)
+        s, timing = run_campaign(c, out, args.jobs, progress=not args.quiet, scheduler=args.scheduler)
     except KeyboardInterrupt:
         print(f"ctrlgen: interrupted; the finished runs are in {out}/results.jsonl, rerun to resume", file=sys.stderr)
         return 130

@@ -24,6 +24,7 @@ from ctrlgen.codegen.outdir import check_folder, foreign_entries, read_nofollow,
 from ctrlgen.codegen.render import ctrlgen_version
 from ctrlgen.errors import ConfigError
 from ctrlgen.jsonio import dumps
+from ctrlgen.sil.campaign.cluster import run_on_cluster
 from ctrlgen.sil.campaign.spec import Campaign
 from ctrlgen.sil.campaign.tasks import check_campaign, init_worker, run_ids, run_task, tasks
 
@@ -211,12 +212,13 @@ class Timing:
     jobs: int
 
 
-def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True) -> tuple[dict, Timing]:
-    """Run what is missing, then summarise. Returns the summary and what this call ran."""
+def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True, scheduler: str | None = None) -> tuple[dict, Timing]:
+    """Run what is missing (in ``jobs`` local processes, or on the Dask cluster whose scheduler
+    is at ``scheduler``), then summarise. Returns the summary and what this call ran."""
     check_campaign(c)  # its config, designs and scenarios: bad input fails before the folder is touched
     store = Store(out, c)
     try:
-        return _run(c, store, out, jobs, progress)
+        return _run(c, store, out, jobs, progress, scheduler)
     except BaseException:
         if not store.done:
             store.release()
@@ -225,12 +227,17 @@ def run_campaign(c: Campaign, out: Path, jobs: int, progress: bool = True) -> tu
         store.close()
 
 
-def _run(c: Campaign, store: Store, out: Path, jobs: int, progress: bool) -> tuple[dict, Timing]:
+def _run(c: Campaign, store: Store, out: Path, jobs: int, progress: bool, scheduler: str | None) -> tuple[dict, Timing]:
     all_tasks = tasks(c)
     todo = [t for t in all_tasks if not all(i in store.done for i in run_ids(c, t))]
     bar = Progress(c.runs, len(store.done)) if progress else None
     t0 = time.perf_counter()
-    steps = _pool_run(c, store, todo, jobs, bar) if todo else 0
+    if not todo:
+        steps = 0
+    elif scheduler is not None:
+        steps, jobs = run_on_cluster(scheduler, c, todo, lambda records: _record(store, bar, records))
+    else:
+        steps = _pool_run(c, store, todo, jobs, bar)
     if bar:
         bar.close()
     wall = time.perf_counter() - t0
@@ -240,6 +247,12 @@ def _run(c: Campaign, store: Store, out: Path, jobs: int, progress: bool) -> tup
     write_summary(c, summary, out, store.claim)
     store.seal()
     return summary, Timing(steps, wall, jobs)
+
+
+def _record(store: Store, bar: Progress | None, records: list[dict]) -> None:
+    store.append(records)
+    if bar:
+        bar.update(len(records))
 
 
 def _pool_run(c: Campaign, store: Store, todo: list, jobs: int, bar: Progress | None) -> int:
@@ -263,10 +276,8 @@ def _pool_run(c: Campaign, store: Store, todo: list, jobs: int, bar: Progress | 
     with pool:
         try:
             for records in pool.imap_unordered(run_task, todo):
-                store.append(records)
+                _record(store, bar, records)
                 steps += sum(r["steps"] for r in records)
-                if bar:
-                    bar.update(len(records))
         except KeyboardInterrupt:
             pool.terminate()
             if bar:
