@@ -49,6 +49,7 @@ def test_wheel_carries_the_templates_and_one_package(fresh):
     }
     in_checkout = {p.relative_to(ROOT / "templates").as_posix() for p in (ROOT / "templates").rglob("*.j2")}
     assert shipped == in_checkout
+    assert (purelib / "ctrlgen" / "design" / "thesis_table.toml").is_file()  # the data of `ctrlgen thesis`
     where = _run(
         venv / "bin" / "python", "-c", "import ctrlgen, ctrlgen.sil; print(ctrlgen.__file__, ctrlgen.sil.__file__)", cwd=work
     ).stdout

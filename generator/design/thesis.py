@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import math
 import re
+import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -110,194 +113,89 @@ def _pole(poles: np.ndarray, printed: str) -> complex:
     return complex(min(cand, key=lambda p: abs(p - target)))
 
 
-def _matrix_rows(
-    name: str, printed: list[list[str]], value: np.ndarray, source: str, typos: dict[tuple[int, int], str], scale: str = ""
-) -> list[Row]:
+def _matrix_rows(entry: dict[str, Any], value: np.ndarray, source: str) -> list[Row]:
+    scale, typos = entry.get("scale", ""), entry.get("typos", {})
     rows = []
-    for i, line in enumerate(printed):
+    for i, line in enumerate(entry["matrix"]):
         for j, text in enumerate(line):
             idx = f"({i + 1},{j + 1})" if value.shape[1] > 1 else f"({i + 1})"
-            p = text + scale
-            rows.append(
-                Row(
-                    f"{name}{idx}",
-                    p,
-                    complex(value[i, j]),
-                    corrected=(typos[(i, j)] + scale) if (i, j) in typos else None,
-                    source=source,
-                )
-            )
+            corrected = typos[idx] + scale if idx in typos else None
+            rows.append(Row(f"{entry['quantity']}{idx}", text + scale, complex(value[i, j]), corrected=corrected, source=source))
     return rows
 
 
-_A = [
-    ["0", "7.9198", "0", "0"],
-    ["-7.9198", "-1.1183", "7.9198", "0"],
-    ["0", "0", "0", "8.2939"],
-    ["8.2939", "0", "-8.2939", "-1.4662"],
-]
-_PHI_23 = [
-    ["0.9769", "0.2120", "0.0231", "0.0017"],
-    ["-0.2120", "0.9469", "0.2120", "0.0239"],
-    ["0.0253", "0.0018", "0.9747", "0.2208"],
-    ["0.2191", "0.0239", "-0.2191", "0.9357"],
-]
-_PHI_24 = [r[:] for r in _PHI_23]
-_PHI_24[2][0] = "0.0252"
-_PHI_TYPOS = {(1, 0): "-0.2102", (1, 2): "0.2102"}
+def _slow_pi_pole(d: Design, near: str) -> complex:
+    return _pole(d.pi.closed_loop_poles, near)
+
+
+# The values a row names that are not a field of the design (thesis_table.toml, `value`).
+_COMPUTED: dict[str, Callable[..., Any]] = {
+    "2 zeta_p omega_p": lambda d: 2 * d.plant.zeta_p * d.plant.omega_p,
+    "omega_p^2": lambda d: d.plant.omega_p**2,
+    "pi / (10 omega_p) in ms": lambda d: 1e3 * math.pi / (10 * d.plant.omega_p),
+    "magnitude of a PI pole": lambda d, near: abs(_slow_pi_pole(d, near)),
+    "damping of a PI pole": lambda d, near: -_slow_pi_pole(d, near).real / abs(_slow_pi_pole(d, near)),
+    "Kc_max at Td = Td_a / a": lambda d, Td_a: max_stable_gain(d.plant, Td_a / d.plant.a, math.inf),
+    "Kc_max at Td": lambda d, Td: max_stable_gain(d.plant, Td, math.inf),
+    "a Td": lambda d: d.plant.a * d.pid.Td,
+    "PFOH LQ-optimal fifth pole in z": lambda d: min(np.exp(d.pfoh_lqg.lq_optimal_poles * d.h), key=lambda z: z.real).real,
+}
+
+# The designs a row's `with` redoes with other config fields.
+_REDESIGN: dict[str, Callable[[Design, dict[str, Any]], Any]] = {
+    "pi": lambda d, cfg: design_pi(d.plant, PIConfig(**cfg), d.h),
+    "pid": lambda d, cfg: design_pid(d.plant, PIDConfig(**cfg), d.h),
+}
+
+
+def _value(d: Design, entry: dict[str, Any], redone: dict | None = None) -> Any:
+    """What ctrlgen computes for a row of the table file. ``redone`` keeps the designs of
+    `with` (four rows share each of Table 3.1's)."""
+    name = entry["value"]
+    if name in _COMPUTED:
+        return _COMPUTED[name](d, **entry.get("args", {}))
+    root, *path = name.split(".")
+    if "with" in entry:
+        key = (root, tuple(sorted(entry["with"].items())))
+        redone = {} if redone is None else redone
+        if key not in redone:
+            redone[key] = _REDESIGN[root](d, entry["with"])
+        x = redone[key]
+    else:
+        x = getattr(d, root)
+    for attr in path:
+        x = getattr(x, attr)
+    x = x[tuple(entry["at"])] if "at" in entry else x
+    return 20 * math.log10(x) if entry.get("dB") else x
+
+
+def _holds(d: Design, entry: dict[str, Any]) -> bool:
+    """Whether each path of the row's `when` has its given value."""
+    return all(_value(d, {"value": path}) == want for path, want in entry.get("when", {}).items())
+
+
+def _rows(d: Design, entry: dict[str, Any], source: str, redone: dict) -> list[Row]:
+    """The rows of one entry of the table file: a number, a matrix or a list of poles."""
+    value = _value(d, entry, redone)
+    if "matrix" in entry:
+        return _matrix_rows(entry, value, source)
+    if "poles" in entry:
+        return [Row(entry["quantity"], printed, _pole(value, printed), source=source) for printed in entry["poles"]]
+    extra = {k: entry[k] for k in ("corrected", "note") if k in entry}
+    return [Row(entry["quantity"], entry["printed"], complex(value), source=source, **extra)]
 
 
 def reproduction_table(d: Design | None = None) -> list[Row]:
-    """Every printed number of the thesis for the nominal design (with the errata)."""
+    """Every printed number of the thesis for the nominal design (with the errata), in the
+    order of thesis_table.toml."""
     d = d or design_all(Config())
-    p = d.plant
+    table = tomllib.loads((resources.files("ctrlgen.design") / "thesis_table.toml").read_text(encoding="utf-8"))
     rows: list[Row] = []
-    add = rows.append
-
-    # Chapter 2: plant and sampling.
-    add(
-        Row(
-            "m2 (kg)",
-            "2.54",
-            complex(d.config.plant.m2),
-            source="thesis 2.2",
-            note="rounded: the printed A needs m2 = 2.544 (2.54 gives A(4,1) = 8.3005)",
-        )
-    )
-    rows += _matrix_rows("A", _A, p.A, "thesis 2.2", {})
-    rows += _matrix_rows("B", [["0"], ["0.5987"], ["0"], ["0"]], p.B, "thesis 2.2", {})
-    add(Row("Kp", "326", complex(p.Kp), source="thesis 2.2", note="printed rounded; designs use 326.16"))
-    add(Row("a", "1.28", complex(p.a), source="thesis 2.2"))
-    add(Row("omega_p (rad/s)", "11.5", complex(p.omega_p), source="thesis 2.2"))
-    add(Row("zeta_p", "0.0567", complex(p.zeta_p), source="thesis 2.2"))
-    add(Row("2 zeta_p omega_p", "1.3", complex(2 * p.zeta_p * p.omega_p), source="thesis 2.2"))
-    add(Row("omega_p^2", "131", complex(p.omega_p**2), source="thesis 2.2"))
-    add(
-        Row(
-            "h = pi / (10 omega_p) (ms)",
-            "27.4",
-            complex(1e3 * math.pi / (10 * p.omega_p)),
-            source="thesis 2.3",
-            note="the designs use h = 0.0274 s",
-        )
-    )
-    rows += _matrix_rows("Phi (2.3)", _PHI_23, d.zoh.Phi, "thesis 2.3", _PHI_TYPOS)
-    rows += _matrix_rows("Gamma (2.3)", [["0.1755"], ["1.6029"], ["0.0008"], ["0.0132"]], d.zoh.Gamma, "thesis 2.3", {}, "e-2")
-    rows += _matrix_rows("Phi (2.4)", _PHI_24, d.pfoh.Phi, "thesis 2.4", _PHI_TYPOS | {(2, 0): "0.0253"})
-    rows += _matrix_rows(
-        "Gamma (2.4)", [["0.1755"], ["1.6029"], ["0.0008"], ["0.0131"]], d.pfoh.Gamma, "thesis 2.4", {(3, 0): "0.0132"}, "e-2"
-    )
-    rows += _matrix_rows(
-        "Gamma1 (2.4)", [["0.1609"], ["2.2159"], ["0.0004"], ["0.0090"]], d.pfoh.Gamma1, "thesis 2.4", {(3, 0): "0.0091"}, "e-4"
-    )
-
-    # 3.1 PI.
-    nominal = d.pi
-    add(Row("PI alpha (zeta = 0.5)", "0.6423", complex(nominal.alpha), source="thesis 3.1"))
-    add(Row("PI Kc (zeta = 0.5)", "0.3326", complex(nominal.Kc), source="thesis 3.1"))
-    add(Row("PI Ti (zeta = 0.5)", "3.1140", complex(nominal.Ti), source="thesis 3.1"))
-    for printed in ("-0.6511±11.4119i", "-0.3211±0.5598i", "-0.6402"):
-        add(Row("PI closed-loop pole", printed, _pole(nominal.closed_loop_poles, printed), source="thesis 3.1"))
-    slow = _pole(nominal.closed_loop_poles, "-0.3211±0.5598i")
-    add(Row("PI closed-loop alpha", "0.6453", complex(abs(slow)), source="thesis 3.1"))
-    add(Row("PI closed-loop zeta", "0.4976", complex(-slow.real / abs(slow)), source="thesis 3.1"))
-    table31 = {
-        0.3: ("0.8028", "-0.5018", "0.4157", "2.3"),
-        0.5: ("0.6423", "-0.3211", "0.3326", "1.7"),
-        0.7: ("0.5352", "-0.2230", "0.2771", "1.5"),
-    }
-    for zeta, (alpha, zc, kc, smax) in table31.items():
-        pi = design_pi(p, PIConfig(zeta=zeta), d.h)
-        add(Row(f"Table 3.1 alpha (zeta = {zeta})", alpha, complex(pi.alpha), source="thesis 3.1"))
-        add(Row(f"Table 3.1 z_c (zeta = {zeta})", zc, complex(pi.z_c), source="thesis 3.1"))
-        add(Row(f"Table 3.1 Kc (zeta = {zeta})", kc, complex(pi.Kc), source="thesis 3.1"))
-        add(
-            Row(
-                f"Table 3.2 Smax (zeta = {zeta})",
-                smax,
-                complex(pi.Smax),
-                source="thesis 3.1",
-                note="printed as 'table 3.1' in the text",
-            )
-        )
-
-    # 3.2 PID.
-    for td, kmax in ((0.1, "5.96"), (0.2, "3.19"), (0.3, "2.18"), (0.5, "1.33")):
-        add(
-            Row(
-                f"Table 3.3 Kc_max (Td = {td}/a, N = inf)",
-                kmax,
-                complex(max_stable_gain(p, td / p.a, math.inf)),
-                source="thesis 3.2",
-                note="printed as 'Table 3.2' in the text",
-            )
-        )
-    add(
-        Row(
-            "PID nominal a Td (captions: Td = 0.2/a)",
-            "0.2",
-            complex(p.a * d.pid.Td),
-            source="thesis 3.2",
-            note="the text's 'Td = 0.2' omits the /a",
-        )
-    )
-    add(
-        Row(
-            "Kc_max if Td were 0.2 (not 0.2/a)",
-            "2.52",
-            complex(max_stable_gain(p, 0.2, math.inf)),
-            source="errata",
-            note="below the Kc = 3 of Fig. 3.8, so Td = 0.2/a",
-        )
-    )
-    s13 = design_pid(p, PIDConfig(Kc=1.0, Td_a=0.5, N=10.0), d.h)
-    add(Row("Fig. 3.13 sensitivity peak (dB)", "10.8", complex(20 * math.log10(s13.Smax)), source="thesis 3.2"))
-    add(Row("Fig. 3.13 sensitivity peak (factor)", "3.5", complex(s13.Smax), source="thesis 3.2"))
-    add(
-        Row(
-            "Fig. 3.13 peak frequency (rad/s)",
-            "11.18",
-            complex(s13.w_Smax),
-            source="errata",
-            note="thesis: 'slightly larger than 10 rad/s'",
-        )
-    )
-
-    # 4.3 ZOH state feedback.
-    zl = d.zoh_lqg
-    for printed in ("-0.6974±11.4475i", "-1.4882±1.1367i"):
-        add(Row("ZOH controller pole", printed, _pole(zl.controller_poles, printed), source="thesis 4.3"))
-    for printed in ("-9.6679±18.9098i", "-3.8795±9.0700i", "-20.0756"):
-        add(Row("ZOH observer pole", printed, _pole(zl.observer_poles, printed), source="thesis 4.3"))
-    add(Row("b = Kp / omega_p^2", "2.4807", complex(p.b), source="errata"))
-    add(Row("C_m(1) = -alpha^2 / b", "-1.6125", complex(zl.ref.C_m[0, 0]), source="errata"))
-    add(
-        Row(
-            "C_m(2)",
-            "-5.377",
-            complex(zl.ref.C_m[0, 1]),
-            corrected="-8.670",
-            source="thesis 4.3",
-            note="printed (a - 2 alpha)/(c1 alpha^2); correct (a - 2 alpha)/(c1 b)",
-        )
-    )
-    add(Row("C_m(3)", "0", complex(zl.ref.C_m[0, 2]), source="thesis 4.3"))
-    add(Row("C_m(4)", "0", complex(zl.ref.C_m[0, 3]), source="thesis 4.3"))
-    add(Row("D_m = alpha^2 / b", "1.6125", complex(zl.ref.D_m), source="errata"))
-
-    # 4.4 PFOH state feedback.
-    pl = d.pfoh_lqg
-    add(Row("PFOH l_u", "46.92", complex(pl.l_u), source="errata"))
-    add(Row("PFOH s = 1/(1 + h l_u)", "0.4375", complex(pl.s), source="errata"))
-    for printed in ("-0.6942±11.4476i", "-1.4878±1.1387i", "-28.8820"):
-        add(Row("PFOH controller pole", printed, _pole(pl.controller_poles, printed), source="thesis 4.4"))
-    z5 = min(np.exp(pl.lq_optimal_poles * d.h), key=lambda z: z.real)
-    add(Row("PFOH LQ-optimal fifth pole (z)", "-0.268", complex(z5.real), source="errata", note="not the implemented loop"))
-    if pl.estimator_model == "thesis":
-        for printed in ("-23.9309±36.7502i", "-3.8455±9.0825i", "-36.3741"):
-            add(Row("PFOH observer pole", printed, _pole(pl.observer_poles, printed), source="thesis 4.4"))
-        for printed in ("-25.27±45.44i", "-17.61", "-3.846±9.083i"):
-            add(Row("PFOH estimator error pole", printed, _pole(pl.estimator_error_poles, printed), source="errata"))
+    redone: dict = {}
+    for section in table["section"]:
+        for entry in section["rows"]:
+            if _holds(d, entry):
+                rows += _rows(d, entry, entry.get("source", section["source"]), redone)
     return rows
 
 
