@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from decimal import ROUND_CEILING, Decimal
 from importlib.metadata import PackageNotFoundError, version
@@ -95,36 +96,39 @@ class Rendered:
     context: dict[str, Any] = field(default_factory=dict, compare=False)
 
 
-def context(plan: Plan) -> dict[str, Any]:
-    """Everything the templates print for ``plan``."""
+def _operand(plan: Plan) -> Callable[[str], str]:
+    """The C expression a step reads a variable by: ``in->v``, ``st->v``, or a local (a temp,
+    or an ADC count, clamped and shifted on entry)."""
     prog = plan.program
-    a = plan.arith
-    spec = plan.spec
-    prefix = prefix_for(spec.prefix_base, plan.word)
-    w, acc = a.word, a.acc
     kinds = {v: "input" for v in prog.inputs} | {v: "state" for v in prog.states}
-
-    raw = prog.raw_words
 
     def operand(v: str) -> str:
         k = kinds.get(v, "temp")
-        if k == "input" and v in raw:  # an ADC count, clamped and shifted on entry
+        if k == "input" and v in prog.raw_words:
             return v
         return f"in->{v}" if k == "input" else f"st->{v}" if k == "state" else v
 
-    def fmt(v: str) -> dict[str, Any]:
-        f = plan.formats[v]
-        return {
-            "name": v,
-            "q": f.q,
-            "frac": f.frac,
-            "raw": _raw_text(f, v in prog.inputs),
-            "lsb": _r(f.lsb),
-            "max_real": _g(f.max_real),
-            "guaranteed": _g(plan.guaranteed[v]),
-            "desc": prog.describe.get(v) or prog.describe.get(v.removesuffix("_next"), ""),
-        }
+    return operand
 
+
+def _fmt(plan: Plan, v: str) -> dict[str, Any]:
+    """A variable's format and range, as the header's comments print them."""
+    prog, f = plan.program, plan.formats[v]
+    return {
+        "name": v,
+        "q": f.q,
+        "frac": f.frac,
+        "raw": _raw_text(f, v in prog.inputs),
+        "lsb": _r(f.lsb),
+        "max_real": _g(f.max_real),
+        "guaranteed": _g(plan.guaranteed[v]),
+        "desc": prog.describe.get(v) or prog.describe.get(v.removesuffix("_next"), ""),
+    }
+
+
+def _term(plan: Plan, operand: Callable[[str], str]) -> Callable[[Any], dict[str, Any]]:
+    """A product of a sum: its integer, operand and comment. The fine part of a two-part
+    coefficient prints its ideal with the digits of the whole (coarse + fine) coefficient."""
     coarse = {
         t.source.removesuffix(" (coarse part)"): t.ideal
         for pa in plan.assigns
@@ -144,65 +148,65 @@ def context(plan: Plan) -> dict[str, Any]:
             "comment": f"{t.source} = {_r(t.real)} ({power}{ratio}; ideal {ideal})",
         }
 
-    limits = limited_copies(plan)
-    assigns = []
-    for pa in plan.assigns:
-        tf = plan.formats[pa.target]
-        always, limit = limit_terms(pa, limits)
-        assigns.append(
-            {
-                "target": pa.target,
-                "q": tf.q,
-                "comment": pa.comment,
-                "terms": [term(t) for t in always],
-                "limit": {
-                    "applied": operand(limit[0]),
-                    "unlimited": operand(limit[1]),
-                    "terms": [term(t) for t in limit[2]],
-                }
-                if limit
-                else None,
-                "dropped": [f"{t.source} = {_ideal(t.ideal)} * {t.var} (rounds to 0)" for t in pa.dropped],
-                "shift": pa.shift,
-                "round": pa.round_const + pa.offset,
-                "offset": pa.offset,
-                "acc_frac": pa.acc_frac,
-                "clamp": list(pa.clamp) if pa.clamp else None,
-                "clamp_comment": (
-                    f"the DAC's codes [{pa.clamp[0]}, {pa.clamp[1]}]"
-                    if pa.target in raw
-                    else f"[{_r(plan.bounds.u_min)}, {_r(plan.bounds.u_max)}] in {tf.q}"
-                )
-                if pa.clamp
-                else "",
-                "acc_bits": _g(math.log2(pa.acc_bound), 4),
-                "copy_from": operand(pa.copy_of) if pa.copy_of and not pa.residue else None,
-                "residue": _residue(pa, a.word, operand, prog),
-            }
+    return term
+
+
+def _assign(plan: Plan, pa, limits, term, operand: Callable[[str], str]) -> dict[str, Any]:
+    """One assignment of the step as the templates print it (before the 64-bit forms)."""
+    tf = plan.formats[pa.target]
+    always, limit = limit_terms(pa, limits)
+    limit_ctx = None
+    if limit:
+        limit_ctx = {"applied": operand(limit[0]), "unlimited": operand(limit[1]), "terms": [term(t) for t in limit[2]]}
+    clamp_comment = ""
+    if pa.clamp:
+        clamp_comment = (
+            f"the DAC's codes [{pa.clamp[0]}, {pa.clamp[1]}]"
+            if pa.target in plan.program.raw_words
+            else f"[{_r(plan.bounds.u_min)}, {_r(plan.bounds.u_max)}] in {tf.q}"
         )
-    outputs = [fmt(var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]
+    return {
+        "target": pa.target,
+        "q": tf.q,
+        "comment": pa.comment,
+        "terms": [term(t) for t in always],
+        "limit": limit_ctx,
+        "dropped": [f"{t.source} = {_ideal(t.ideal)} * {t.var} (rounds to 0)" for t in pa.dropped],
+        "shift": pa.shift,
+        "round": pa.round_const + pa.offset,
+        "offset": pa.offset,
+        "acc_frac": pa.acc_frac,
+        "clamp": list(pa.clamp) if pa.clamp else None,
+        "clamp_comment": clamp_comment,
+        "acc_bits": _g(math.log2(pa.acc_bound), 4),
+        "copy_from": operand(pa.copy_of) if pa.copy_of and not pa.residue else None,
+        "residue": _residue(pa, plan.arith.word, operand, plan.program),
+    }
+
+
+def _step(plan: Plan, operand: Callable[[str], str]) -> tuple[list, list, list]:
+    """The step's assignments, the state commits left for its end, and its outputs: in the
+    order and forms the C computes them in (early commits, 64-bit sums)."""
+    prog = plan.program
+    term, limits = _term(plan, operand), limited_copies(plan)
+    assigns = [_assign(plan, pa, limits, term, operand) for pa in plan.assigns]
+    outputs = [_fmt(plan, var) | {"field": f, "var": var, "operand": operand(var)} for f, var in prog.outputs]
     commits = [{"state": s, "next": prog.next_of(s)} for s in prog.states]
     late = _commit_early(assigns, commits, outputs)
     for x in assigns:
         x |= {"start": None, "copy_unlimited": None, "deferred": False}
         if x["limit"]:
             x["limit"]["clamp"] = None
-    if acc == 64:
+    if plan.arith.acc == 64:
         _wide_forms(assigns, plan.assigns)
-    u_f = plan.formats[plan.u_var]
-    u_clamp = plan.assign(plan.u_var).clamp or (a.word_min, a.word_max)
+    return assigns, late, outputs
+
+
+def _arithmetic(plan: Plan) -> dict[str, Any]:
+    """The word, the C types, and the helper functions of ctrlgen_fixed.h the step calls."""
+    a = plan.arith
+    w, acc = a.word, a.acc
     return {
-        "version": ctrlgen_version(),
-        "prefix": prefix,
-        "PREFIX": prefix.upper(),
-        "helper": HELPER_HEADER,
-        "controller": plan.controller,
-        "title": spec.title,
-        "ramp": spec.ramp,
-        "n_plant": spec.plant.n,
-        "p_plant": spec.plant.p,
-        "tracked": spec.plant.tracked,
-        "errors_y": [{"name": f"y{i + 1}", "bound": _up(plan.error_bound[f"y{i + 1}"], 4)} for i in range(spec.plant.p)],
         "word": w,
         "acc": acc,
         "ctype": a.ctype,
@@ -214,37 +218,73 @@ def context(plan: Plan) -> dict[str, Any]:
         "clampf": f"ctrlgen_clamp_i{w}",
         "mul": "CTRLGEN_MUL_I32" if acc == 64 else "",
         "shift_sat": "ctrlgen_shift_sat_i32" if acc == 64 else "",
-        "h": _r(prog.h),
-        "design": list(spec.header),
-        "inputs": [fmt(v) for v in prog.inputs],
-        "states": [fmt(v) for v in prog.states],
-        "outputs": outputs,
-        "assigns": assigns,
-        "commits": late,
-        "bounds": {k: _g(v) for k, v in asdict(plan.bounds).items()},
-        "linear_guarantee": plan.linear_guarantee,
+    }
+
+
+def _error_texts(plan: Plan) -> dict[str, Any]:
+    """The proven bounds as the header prints them, rounded up (the text is still a bound)."""
+    return {
         "error_u": _up(plan.error_bound["u"], 4),
-        "error_u_lsb": _up(plan.error_bound["u"] / u_f.lsb, 4),
+        "error_u_lsb": _up(plan.error_bound["u"] / plan.formats[plan.u_var].lsb, 4),
         "error_y1": _up(plan.error_bound.get("y1", math.nan), 4),
         "error_y2": _up(plan.error_bound.get("y2", math.nan), 4),
         # the coefficient bounds are l1 norms of the difference of two loops' responses, which
         # cancel to 1e-7 of each: three digits are what that computation guarantees
         "coef_u": _up(plan.coefficient_error_bound["u"], 3),
         "coef_y2": _up(plan.coefficient_error_bound[plan.tracked], 3),
-        "tracked_y": plan.tracked,
-        "acc_headroom": _g(plan.acc_headroom_bits(), 3),
-        "quantized_poles": format_poles(plan.quantized_poles, prog.h),
-        "dac_updates": spec.dac_updates,
-        "u_clamp": list(u_clamp),
-        "interface": _interface(plan, u_clamp),
-        "io": _io_context(plan),
-        "init_at": _init_at(plan),
-        "u_q": u_f.q,
-        "notes": list(plan.notes),
-        "realization": plan.realization,
-        "realization_lines": _realization_lines(plan),
-        "acsl": contracts(plan) | {"lemmas": copy_lemmas(plan, prefix)},
     }
+
+
+def context(plan: Plan) -> dict[str, Any]:
+    """Everything the templates print for ``plan``."""
+    prog, spec = plan.program, plan.spec
+    prefix = prefix_for(spec.prefix_base, plan.word)
+    operand = _operand(plan)
+    assigns, late, outputs = _step(plan, operand)
+    u_clamp = plan.assign(plan.u_var).clamp or (plan.arith.word_min, plan.arith.word_max)
+    return (
+        {
+            "version": ctrlgen_version(),
+            "prefix": prefix,
+            "PREFIX": prefix.upper(),
+            "helper": HELPER_HEADER,
+            "controller": plan.controller,
+            "title": spec.title,
+            "ramp": spec.ramp,
+            "n_plant": spec.plant.n,
+            "p_plant": spec.plant.p,
+            "tracked": spec.plant.tracked,
+            "errors_y": [{"name": f"y{i + 1}", "bound": _up(plan.error_bound[f"y{i + 1}"], 4)} for i in range(spec.plant.p)],
+        }
+        | _arithmetic(plan)
+        | {
+            "h": _r(prog.h),
+            "design": list(spec.header),
+            "inputs": [_fmt(plan, v) for v in prog.inputs],
+            "states": [_fmt(plan, v) for v in prog.states],
+            "outputs": outputs,
+            "assigns": assigns,
+            "commits": late,
+            "bounds": {k: _g(v) for k, v in asdict(plan.bounds).items()},
+            "linear_guarantee": plan.linear_guarantee,
+        }
+        | _error_texts(plan)
+        | {
+            "tracked_y": plan.tracked,
+            "acc_headroom": _g(plan.acc_headroom_bits(), 3),
+            "quantized_poles": format_poles(plan.quantized_poles, prog.h),
+            "dac_updates": spec.dac_updates,
+            "u_clamp": list(u_clamp),
+            "interface": _interface(plan, u_clamp),
+            "io": _io_context(plan),
+            "init_at": _init_at(plan),
+            "u_q": plan.formats[plan.u_var].q,
+            "notes": list(plan.notes),
+            "realization": plan.realization,
+            "realization_lines": _realization_lines(plan),
+            "acsl": contracts(plan) | {"lemmas": copy_lemmas(plan, prefix)},
+        }
+    )
 
 
 def _reads(a: dict[str, Any]) -> set[str]:
