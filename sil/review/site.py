@@ -258,120 +258,126 @@ class _Run:
     analyses: Analyses
 
 
-def _pages(out: Path, run: _Run, figs_future) -> dict:
-    d, cfg, config, files, plans, prefixes = run.d, run.cfg, run.config, run.files, run.plans, run.prefixes
-    evidence, fresh, generated, against, phases = run.evidence, run.fresh, run.generated, run.against, run.phases
-    targets, target_problem, target_json, t0 = run.targets, run.target_problem, run.target_json, run.t0
+def _evidence_figures(prefix: str, plan, ev, plots: Path, pics: dict) -> tuple[list, dict]:
+    """The figures of a controller's SIL evidence drawn here (the error band against the proven
+    bound, and the PFOH's DAC staircase) around those of page_figures (``pics``): their drawing
+    calls and their captions -> files, in the page's order."""
+    B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
+    err = plots / f"err_{prefix}.svg"
+    calls = [
+        (
+            err,
+            svg.error_band,
+            (ev.fixed, ev.ideal, B, err, f"{prefix}: generated C minus the ideal float design, thesis scenario"),
+        )
+    ]
+    figs = {
+        "fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band": f"plots/err_{prefix}.svg"
+    } | pics["evidence"]
+    if ev.staircase is not None:
+        dac = plots / f"dac_{prefix}.svg"
+        calls.append(
+            (
+                dac,
+                svg.staircase,
+                (*ev.staircase, dac, f"{prefix}: DAC staircase within each period (first periods after the step)"),
+            )
+        )
+        figs["PFOH DAC staircase: ramp(j) of the generated C within each period"] = f"plots/dac_{prefix}.svg"
+    return calls, figs
+
+
+def _controller(run: _Run, job, dj: dict, plots: Path, shared: set) -> tuple[list, tuple, dict]:
+    """One controller and word: its figures' drawing calls, its page's call and its row of the
+    index (with the sign-off)."""
+    name, word = job
+    plan, prefix, ev = run.plans[job], run.prefixes[job], run.evidence.get(job)
+    pj = plan_to_json(plan, ev.peaks if ev else None)
+    calls, pics = page_figures(prefix, plan, dj, ev, plots, shared)
+    figs = {}
+    if ev is not None:
+        more, figs = _evidence_figures(prefix, plan, ev, plots, pics)
+        calls += more
+    c_texts = {n: _c_text(run.files, run.generated, f"int{word}/{n}") for n in _c_names(job)}
+    stale = (
+        []
+        if job in run.fresh
+        else [
+            f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"
+        ]
+    )
+    trows = [t for t in run.targets if t.get("controller") == prefix]
+    extra = controller_section(run.analyses, prefix, name, word)
+    res = None if ev is None else ev.result | {"steady_error": ev.steady_error, "steady_error_float": ev.steady_error_float}
+    so = sign_off(plan, res, run.analyses, prefix, bool(stale))
+    marks = code_marks(run.analyses, prefix, c_texts)
+    args = (prefix, plan, pj, dj, c_texts, ev, figs, trows, stale, extra, box(so), marks, run.cfg.target.clock_hz, pics)
+    row = _summary_row(job, prefix, plan, ev, trows) | _analysis_row(run.analyses, prefix, name, word) | {"signoff": so.to_json()}
+    return calls, (controller_page, args), row
+
+
+def _controller_pages(out: Path, run: _Run) -> list[dict]:
+    """Every controller's page (and its figures); returns the index's rows."""
     plots = out / "plots"
-    dj_all = design_to_json(d)
-    jobs = sorted(plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0])))
+    dj_all = design_to_json(run.d)
+    jobs = sorted(run.plans, key=lambda j: (-j[1], CONTROLLERS.index(j[0])))
     figures, pages, summary_rows, shared = [], [], [], set()
     for job in jobs:
-        name, word = job
-        plan, prefix, ev = plans[job], prefixes[job], evidence.get(job)
-        pj = plan_to_json(plan, ev.peaks if ev else None)
-        calls, pics = page_figures(prefix, plan, dj_all.get(name, {}), ev, plots, shared)
+        calls, page_call, row = _controller(run, job, dj_all.get(job[0], {}), plots, shared)
         figures += calls
-        figs = {}
-        if ev is not None:
-            B = {z: plan.error_bound[z] + plan.coefficient_error_bound[z] for z in ("u", "y1", "y2")}
-            err = plots / f"err_{prefix}.svg"
-            figures.append(
-                (
-                    err,
-                    svg.error_band,
-                    (ev.fixed, ev.ideal, B, err, f"{prefix}: generated C minus the ideal float design, thesis scenario"),
-                )
-            )
-            figs["fixed minus float (ideal design) with the proven bound (rounding + coefficients) as a band"] = (
-                f"plots/err_{prefix}.svg"
-            )
-            figs |= pics["evidence"]
-            if ev.staircase is not None:
-                dac = plots / f"dac_{prefix}.svg"
-                figures.append(
-                    (
-                        dac,
-                        svg.staircase,
-                        (*ev.staircase, dac, f"{prefix}: DAC staircase within each period (first periods after the step)"),
-                    )
-                )
-                figs["PFOH DAC staircase: ramp(j) of the generated C within each period"] = f"plots/dac_{prefix}.svg"
-        c_texts = {n: _c_text(files, generated, f"int{word}/{n}") for n in _c_names(job)}
-        stale = (
-            []
-            if job in fresh
-            else [
-                f"generated/int{word} does not hold what this config generates for {prefix}: the C shown is rendered from the config"
-            ]
-        )
-        trows = [t for t in targets if t.get("controller") == prefix]
-        extra = controller_section(run.analyses, prefix, name, word)
-        res = None if ev is None else ev.result | {"steady_error": ev.steady_error, "steady_error_float": ev.steady_error_float}
-        so = sign_off(plan, res, run.analyses, prefix, bool(stale))
-        marks = code_marks(run.analyses, prefix, c_texts)
-        pages.append(
-            (
-                controller_page,
-                (
-                    prefix,
-                    plan,
-                    pj,
-                    dj_all.get(name, {}),
-                    c_texts,
-                    ev,
-                    figs,
-                    trows,
-                    stale,
-                    extra,
-                    box(so),
-                    marks,
-                    cfg.target.clock_hz,
-                    pics,
-                ),
-            )
-        )
-        summary_rows.append(
-            _summary_row(job, prefix, plan, ev, trows)
-            | _analysis_row(run.analyses, prefix, name, word)
-            | {"signoff": so.to_json()}
-        )
+        pages.append(page_call)
+        summary_rows.append(row)
     # figures and pages in forked workers (the thesis's figures are drawn in another meanwhile)
     drawn_all(figures)
     for job, (title, body) in zip(jobs, once_all(pages)):
-        _write(out / f"{prefixes[job]}.html", page(title, body, NAV, pygments_css() + SIGNOFF_CSS))
-    phases["controller pages"] = time.perf_counter() - t0
+        _write(out / f"{run.prefixes[job]}.html", page(title, body, NAV, pygments_css() + SIGNOFF_CSS))
+    return summary_rows
+
+
+def _other_pages(out: Path, run: _Run, figs_future) -> tuple[list, object, list]:
+    """The thesis table, the thesis's figures, the diff and the campaign: returns the thesis
+    rows, the diff and the navigation (with the campaign when there is one)."""
     from ctrlgen.design.thesis import reproduction_table
 
-    thesis_rows = once(reproduction_table, d)
+    thesis_rows = once(reproduction_table, run.d)
     _write(out / "thesis.html", page("Thesis reproduction table", _thesis_body(thesis_rows), NAV))
     figs = figs_future.result()
     _write(out / "figures.html", page("The thesis's figures, reproduced", _figures_body(figs), NAV))
-    phases["thesis figures"] = time.perf_counter() - t0
-    other = against or generated
-    pmap = {prefixes[j]: p for j, p in plans.items()}
-    td = diff_trees(files, other, d, pmap, label=str(other))
+    run.phases["thesis figures"] = time.perf_counter() - run.t0
+    other = run.against or run.generated
+    pmap = {run.prefixes[j]: p for j, p in run.plans.items()}
+    td = diff_trees(run.files, other, run.d, pmap, label=str(other))
     _write(out / "diff.html", page(f"Diff: this config's C against {other}", diff_page(td), NAV))
-    inputs = _inputs(config, files, target_json) | {k: _sha_bytes(p.read_bytes()) for k, p in run.analyses.inputs.items()}
     nav = NAV
     if run.analyses.campaign is not None:
         nav = [*NAV, ("campaign", "campaign.html")]
         _write(out / "campaign.html", page("Campaign", campaign_page(run.analyses.campaign, run.analyses.campaign_plots), nav))
+    return thesis_rows, td, nav
+
+
+def _pages(out: Path, run: _Run, figs_future) -> dict:
+    """Every page of the site and report.json; returns the site's facts (report.json's)."""
+    summary_rows = _controller_pages(out, run)
+    run.phases["controller pages"] = time.perf_counter() - run.t0
+    thesis_rows, td, nav = _other_pages(out, run, figs_future)
+    inputs = _inputs(run.config, run.files, run.target_json) | {
+        k: _sha_bytes(p.read_bytes()) for k, p in run.analyses.inputs.items()
+    }
     meta = {
         "generator": f"ctrlgen {ctrlgen_version()}",
         "commit": git_commit(),
-        "config_file": str(config) if config else None,
-        "config": json_safe(cfg.to_dict()),
+        "config_file": str(run.config) if run.config else None,
+        "config": json_safe(run.cfg.to_dict()),
         "inputs": inputs,
-        "plans": {prefixes[j]: plan_digest(p) for j, p in plans.items()},
+        "plans": {run.prefixes[j]: plan_digest(p) for j, p in run.plans.items()},
         "thesis_rows_match": all(r.match for r in thesis_rows),
         "diff_clean": td.clean,
         "rows": summary_rows,
     }
-    notes = "; ".join(filter(None, [target_problem, *run.analyses.notes])) or None
+    notes = "; ".join(filter(None, [run.target_problem, *run.analyses.notes])) or None
     _write(out / "index.html", page("ctrlgen review report", _index_body(meta, notes), nav, SIGNOFF_CSS))
-    meta["seconds"] = round(time.perf_counter() - t0, 2)
-    meta["phases_done_at"] = {k: round(v, 2) for k, v in phases.items()}
+    meta["seconds"] = round(time.perf_counter() - run.t0, 2)
+    meta["phases_done_at"] = {k: round(v, 2) for k, v in run.phases.items()}
     _write(
         out / "report.json",
         dumps(meta | {"rows": [{k: v for k, v in r.items() if not k.endswith("_html")} for r in meta["rows"]]}),
@@ -463,53 +469,55 @@ def _pair(observed, bound) -> str:
     return f"{num(observed, '.3g')} / {num(bound, '.3g')}"
 
 
-def _index_body(meta: dict, target_problem: str | None) -> str:
-    rows = []
-    for r in meta["rows"]:
-        tg = (
-            "<br>".join(
-                f"{esc(t['target'])} {esc(t['opt'] or '')}: {num(t['mean'], '.0f')} instr., {esc(t['text'])} B"
-                for t in r["targets"]
-            )
-            or '<span class="muted">—</span>'
+# The columns of the index's table of controllers (one row per controller and word: _index_row).
+_INDEX_HEAD = [
+    "controller",
+    "verdict",
+    "thesis",
+    "word",
+    "realization",
+    f"|Δu| same coef. ({SIGNAL_UNITS['u']}): observed / bound",
+    f"|Δu| vs ideal ({SIGNAL_UNITS['u']}): observed / bound",
+    f"|Δy2| ({SIGNAL_UNITS['y2']}): observed / bound",
+    f"steady-state |r-y2| ({SIGNAL_UNITS['y2']})",
+    "bit-true",
+    "limits",
+    "targets: instr./step, .text",
+    "static analysis",
+    "campaign",
+]
+
+
+def _index_row(r: dict) -> list[str]:
+    """The cells of one controller and word on the index (a row of report.json)."""
+    tg = (
+        "<br>".join(
+            f"{esc(t['target'])} {esc(t['opt'] or '')}: {num(t['mean'], '.0f')} instr., {esc(t['text'])} B" for t in r["targets"]
         )
-        so = r["signoff"]
-        rows.append(
-            [
-                f'<a href="{esc(r["prefix"])}.html">{esc(r["prefix"])}</a>',
-                f'<a href="{esc(r["prefix"])}.html#signoff" title="{esc(so["reason"])}">'
-                + verdict(so["verdict"] == "pass", "pass", "FAIL")
-                + "</a>",
-                esc(THESIS_REF.get(r["controller"], ("",))[0]),
-                str(r["word"]),
-                esc(r["realization"]),
-                _pair(r.get("max_abs_err_u"), r["error_bound_u"]),
-                _pair(r.get("max_abs_err_u_ideal"), r["bound_u_ideal"]),
-                _pair(r.get("max_abs_err_y2"), r["error_bound_y2"]),
-                num(r.get("steady_error"), ".3g"),
-                verdict(r.get("max_abs_diff_bittrue") == 0 if "max_abs_diff_bittrue" in r else None, "equal", "DIFFERS"),
-                verdict(r["linear_guarantee"], "inactive", "can engage"),
-                tg,
-                r["static_html"],
-                r["campaign_html"],
-            ]
-        )
-    head = [
-        "controller",
-        "verdict",
-        "thesis",
-        "word",
-        "realization",
-        f"|Δu| same coef. ({SIGNAL_UNITS['u']}): observed / bound",
-        f"|Δu| vs ideal ({SIGNAL_UNITS['u']}): observed / bound",
-        f"|Δy2| ({SIGNAL_UNITS['y2']}): observed / bound",
-        f"steady-state |r-y2| ({SIGNAL_UNITS['y2']})",
-        "bit-true",
-        "limits",
-        "targets: instr./step, .text",
-        "static analysis",
-        "campaign",
+        or '<span class="muted">—</span>'
+    )
+    so = r["signoff"]
+    return [
+        f'<a href="{esc(r["prefix"])}.html">{esc(r["prefix"])}</a>',
+        f'<a href="{esc(r["prefix"])}.html#signoff" title="{esc(so["reason"])}">'
+        + verdict(so["verdict"] == "pass", "pass", "FAIL")
+        + "</a>",
+        esc(THESIS_REF.get(r["controller"], ("",))[0]),
+        str(r["word"]),
+        esc(r["realization"]),
+        _pair(r.get("max_abs_err_u"), r["error_bound_u"]),
+        _pair(r.get("max_abs_err_u_ideal"), r["bound_u_ideal"]),
+        _pair(r.get("max_abs_err_y2"), r["error_bound_y2"]),
+        num(r.get("steady_error"), ".3g"),
+        verdict(r.get("max_abs_diff_bittrue") == 0 if "max_abs_diff_bittrue" in r else None, "equal", "DIFFERS"),
+        verdict(r["linear_guarantee"], "inactive", "can engage"),
+        tg,
+        r["static_html"],
+        r["campaign_html"],
     ]
+
+
+def _index_body(meta: dict, target_problem: str | None) -> str:
     inputs = table(["input", "sha256"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["inputs"].items()], left=2)
     plans = table(
         ["plan", "digest (integer content)"], [[esc(k), f"<code>{esc(v)}</code>"] for k, v in meta["plans"].items()], left=2
@@ -522,7 +530,7 @@ def _index_body(meta: dict, target_problem: str | None) -> str:
         f"generated tree: {verdict(meta['diff_clean'], 'up to date', 'differs (see diff)')}.</p>{tp}"
         "<h2>Controllers</h2><p>Errors of the generated C in closed loop with the exact plant on the thesis scenario, "
         "against the float program with the same coefficients and against the ideal design.</p>"
-        + table(head, rows, left=5)
+        + table(_INDEX_HEAD, [_index_row(r) for r in meta["rows"]], left=5)
         + f"<h2>Config</h2><pre>{esc(json.dumps(meta['config'], indent=1, sort_keys=True))}</pre>"
         + "<h2>Inputs (digests; no dates)</h2>"
         + inputs
