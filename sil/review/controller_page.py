@@ -109,7 +109,32 @@ def _why(v: str, f, g: float, margin: int, limited: bool, limits) -> str:
     )
 
 
-def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: dict, pictures: str = "") -> str:
+_VARIABLE_HEAD = [
+    "variable",
+    "kind",
+    "format",
+    "LSB",
+    "proven |x|",
+    "ideal loop |x|",
+    "simulated |x| (thesis, bit-true)",
+    "headroom (bits)",
+    "meaning",
+    "why this format",
+]
+_TERM_HEAD = [
+    "variable",
+    "source (design quantity)",
+    "integer",
+    "frac bits",
+    "real value",
+    "ideal value",
+    "design value",
+    "rel. error",
+]
+
+
+def _variables_table(plan, pj: dict, peaks: dict) -> str:
+    """Every variable: its format, its ranges (proven, ideal, simulated) and why the format."""
     limits = (plan.bounds.u_min, plan.bounds.u_max)
     clamped = {a.target for a in plan.assigns if a.clamp is not None}
     signals = [(i, i) for i in plan.program.inputs] + list(plan.program.outputs)
@@ -119,7 +144,6 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
         v = vj["name"]
         f = plan.formats[v]
         g = vj["guaranteed_max"]
-        limited = v in clamped
         rows.append(
             [
                 esc(v),
@@ -131,78 +155,57 @@ def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: d
                 num(peaks.get(v), ".5g"),
                 num(vj["headroom_bits"], ".2f"),
                 esc(plan.program.describe.get(v, "") + (f" (in {units[v]})" if v in units else "")),
-                esc(_why(v, f, g, plan.margin_bits, limited, limits)),
+                esc(_why(v, f, g, plan.margin_bits, v in clamped, limits)),
             ]
         )
         ids.append(f"v-{v}")
+    return table(_VARIABLE_HEAD, rows, left=3, ids=ids)
+
+
+def _assign_html(aj: dict, a, lines_of: dict, cpage: str, dj: dict) -> str:
+    """One assignment: its sum, accumulator and C lines, and a row per coefficient (the
+    dropped ones too), each linked to its variable and design quantity."""
+    lines = lines_of.get(a.target, [])
+    where = ", ".join(f'<a href="#{cpage}-L{n}">L{n}</a>' for n in lines) or "—"
+    trows, tids = [], []
+    for j, t in enumerate(a.terms):
+        key, dv = design_value(dj, t.source)
+        src = f'<a href="#q-{esc(key)}">{esc(t.source)}</a>' if key else esc(t.source)
+        trows.append(
+            [
+                f'<a href="#v-{esc(t.var)}">{esc(t.var)}</a>',
+                src,
+                str(t.coef),
+                str(t.frac),
+                f"{t.real:.12g}",
+                f"{t.ideal:.12g}",
+                num(dv, ".12g") if dv is not None else "—",
+                f"{t.rel_error:.2g}",
+            ]
+        )
+        tids.append(f"t-{a.target}-{j}")
+    for t in a.dropped:
+        trows.append([esc(t.var), esc(t.source), "dropped", "", "0", f"{t.ideal:.12g}", "—", "1"])
+        tids.append("")
+    clamp = f", clamped to [{a.clamp[0]}, {a.clamp[1]}]" if a.clamp else ""
+    return (
+        f'<h4 id="a-{esc(a.target)}">{esc(a.target)} := round(Σ C·V / 2^{a.shift}){clamp}</h4>'
+        f"<p>{esc(a.comment)} Accumulator at 2^-{a.acc_frac}, headroom {aj['acc_headroom_bits']:.2f} bits "
+        f"for any word values; {'exact (no rounding)' if a.exact else 'one rounding (half an LSB)'}. C lines: {where}</p>"
+        + table(_TERM_HEAD, trows, left=2, ids=tids)
+    )
+
+
+def _plan_section(plan, pj: dict, peaks: dict, lines_of: dict, cpage: str, dj: dict, pictures: str = "") -> str:
     out = [
         '<h2 id="plan">Plan</h2>',
         f"<p>{plan.word}-bit words, int{plan.arith.acc} accumulator, int{plan.arith.coef} coefficients, "
         f"{plan.margin_bits} margin bit(s), h = {plan.program.h:g} s.</p>",
         pictures,
-        table(
-            [
-                "variable",
-                "kind",
-                "format",
-                "LSB",
-                "proven |x|",
-                "ideal loop |x|",
-                "simulated |x| (thesis, bit-true)",
-                "headroom (bits)",
-                "meaning",
-                "why this format",
-            ],
-            rows,
-            left=3,
-            ids=ids,
-        ),
+        _variables_table(plan, pj, peaks),
         "<h3>Assignments and coefficients</h3>",
     ]
-    for aj, a in zip(pj["assigns"], plan.assigns):
-        lines = lines_of.get(a.target, [])
-        where = ", ".join(f'<a href="#{cpage}-L{n}">L{n}</a>' for n in lines) or "—"
-        trows, tids = [], []
-        for j, t in enumerate(a.terms):
-            key, dv = design_value(dj, t.source)
-            src = f'<a href="#q-{esc(key)}">{esc(t.source)}</a>' if key else esc(t.source)
-            trows.append(
-                [
-                    f'<a href="#v-{esc(t.var)}">{esc(t.var)}</a>',
-                    src,
-                    str(t.coef),
-                    str(t.frac),
-                    f"{t.real:.12g}",
-                    f"{t.ideal:.12g}",
-                    num(dv, ".12g") if dv is not None else "—",
-                    f"{t.rel_error:.2g}",
-                ]
-            )
-            tids.append(f"t-{a.target}-{j}")
-        for t in a.dropped:
-            trows.append([esc(t.var), esc(t.source), "dropped", "", "0", f"{t.ideal:.12g}", "—", "1"])
-            tids.append("")
-        clamp = f", clamped to [{a.clamp[0]}, {a.clamp[1]}]" if a.clamp else ""
-        out.append(
-            f'<h4 id="a-{esc(a.target)}">{esc(a.target)} := round(Σ C·V / 2^{a.shift}){clamp}</h4>'
-            f"<p>{esc(a.comment)} Accumulator at 2^-{a.acc_frac}, headroom {aj['acc_headroom_bits']:.2f} bits "
-            f"for any word values; {'exact (no rounding)' if a.exact else 'one rounding (half an LSB)'}. C lines: {where}</p>"
-            + table(
-                [
-                    "variable",
-                    "source (design quantity)",
-                    "integer",
-                    "frac bits",
-                    "real value",
-                    "ideal value",
-                    "design value",
-                    "rel. error",
-                ],
-                trows,
-                left=2,
-                ids=tids,
-            )
-        )
+    out += [_assign_html(aj, a, lines_of, cpage, dj) for aj, a in zip(pj["assigns"], plan.assigns)]
     return "\n".join(out)
 
 
