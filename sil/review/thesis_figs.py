@@ -99,85 +99,97 @@ def float_runs(d, nominal: bool = True) -> dict[str, object]:
     return runs
 
 
-def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[Figure]:
-    """Write every figure into ``out``; ``fixed`` maps a prefix (pi32, ...) to the trace of
-    its generated C on the thesis scenario; ``runs`` is :func:`float_runs` (computed here
-    when absent)."""
-    runs = dict(runs) if runs is not None else float_runs(d)
-    for n in CONTROLLERS:
-        if n not in runs:
-            runs[n] = simulate_with(d, n, float_controller(d, n), THESIS, SUBSTEPS)
-    figs: list[Figure] = []
-    w = np.logspace(-2, 3, 400)
-    P = _plant_frf(d, w)
+class _Drawing:
+    """The figures drawn so far, and what they draw from: the float runs, the generated C's
+    traces (``over``, overlaid dotted on the nominal design's figures) and the frequencies."""
 
-    def add(number, caption, fname, note=""):
-        figs.append(Figure(number, caption, fname, note))
+    def __init__(self, d, fixed: dict, out: Path, runs: dict):
+        self.out, self.runs, self.figs = out, runs, []
+        self.over = {n: _fixed(fixed, n, 32) | _fixed(fixed, n, 16) for n in CONTROLLERS}
+        # each C run's residual against its nominal float design, under every figure that draws it
+        self.ref = {f"{n}{w} C": runs[n] for n in CONTROLLERS for w in (32, 16)}
+        self.w = np.logspace(-2, 3, 400)
+        self.P = _plant_frf(d, self.w)
 
-    def pick(keys):
+    def add(self, number, caption, fname, note=""):
+        self.figs.append(Figure(number, caption, fname, note))
+
+    def pick(self, keys):
+        """The runs of (label, key) that were made, and why the others were refused."""
+        runs = self.runs
         return {label: runs[k] for label, k in keys if not isinstance(runs[k], str)}, [
             runs[k] for _, k in keys if isinstance(runs[k], str)
         ]
 
-    over = {n: _fixed(fixed, n, 32) | _fixed(fixed, n, 16) for n in CONTROLLERS}
-    # each C run's residual against its nominal float design, under every figure that draws it
-    ref = {f"{n}{w} C": runs[n] for n in CONTROLLERS for w in (32, 16)}
+    def trajectories(self, drawn, fname, title, window=None):
+        svg.trajectories(drawn, self.out / fname, title, window, reference=self.ref)
 
-    def trajectories(drawn, path, title, window=None):
-        svg.trajectories(drawn, path, title, window, reference=ref)
 
-    trajectories({"PI float": runs["pi"]} | over["pi"], out / "fig3_1.svg", "Fig. 3.1: PI, zeta = 0.5")
-    add("3.1", "Simulation with zeta = 0.5 (PI); the generated C dotted", "fig3_1.svg")
+def _pi_figures(d, f: _Drawing) -> None:
+    """Chapter 3.1: the PI design, its damping, sensitivity and setpoint weight."""
+    runs, over = f.runs, f.over
+    f.trajectories({"PI float": runs["pi"]} | over["pi"], "fig3_1.svg", "Fig. 3.1: PI, zeta = 0.5")
+    f.add("3.1", "Simulation with zeta = 0.5 (PI); the generated C dotted", "fig3_1.svg")
     curves = {}
     for z in PI_ZETA:
         p = design_pi(d.plant, replace(d.config.pi, zeta=z), d.h)
-        curves[f"zeta {z}"] = (w, 1 / (1 + P * _pid_frf(p.Kc, p.Ti, 0.0, np.inf, w)))
-    drawn, _ = pick([(f"zeta {z}", f"pi zeta {z}") for z in PI_ZETA])
-    trajectories(drawn | over["pi"], out / "fig3_2.svg", "Fig. 3.2: PI, zeta = 0.3, 0.5, 0.7")
-    add("3.2", "PI with zeta = 0.3, 0.5, 0.7; the generated C (nominal design) dotted", "fig3_2.svg")
-    svg.bode(curves, out / "fig3_3.svg", "Fig. 3.3: sensitivity |S(iw)|, PI", "|S| (dB)")
-    add("3.3", "Sensitivity function of the PI loop for zeta = 0.3, 0.5, 0.7 (continuous)", "fig3_3.svg")
-    drawn, _ = pick([(f"beta {b}", f"pi beta {b}") for b in PI_BETA])
-    trajectories(drawn, out / "fig3_4.svg", "Fig. 3.4: PI, setpoint weight beta = 0, 0.5, 1; zeta = 0.3")
-    add("3.4", "PI setpoint weight beta = 0, 0.5, 1 with zeta = 0.3 (not the nominal design: no C)", "fig3_4.svg")
-    trajectories({"PID float": runs["pid"]} | over["pid"], out / "fig3_7.svg", "Fig. 3.7: PID, Kc = 2.4, Td = 0.2/a")
-    add("3.7", "PID, Kc = 2.4, Td = 0.2/a; the generated C dotted", "fig3_7.svg")
+        curves[f"zeta {z}"] = (f.w, 1 / (1 + f.P * _pid_frf(p.Kc, p.Ti, 0.0, np.inf, f.w)))
+    drawn, _ = f.pick([(f"zeta {z}", f"pi zeta {z}") for z in PI_ZETA])
+    f.trajectories(drawn | over["pi"], "fig3_2.svg", "Fig. 3.2: PI, zeta = 0.3, 0.5, 0.7")
+    f.add("3.2", "PI with zeta = 0.3, 0.5, 0.7; the generated C (nominal design) dotted", "fig3_2.svg")
+    svg.bode(curves, f.out / "fig3_3.svg", "Fig. 3.3: sensitivity |S(iw)|, PI", "|S| (dB)")
+    f.add("3.3", "Sensitivity function of the PI loop for zeta = 0.3, 0.5, 0.7 (continuous)", "fig3_3.svg")
+    drawn, _ = f.pick([(f"beta {b}", f"pi beta {b}") for b in PI_BETA])
+    f.trajectories(drawn, "fig3_4.svg", "Fig. 3.4: PI, setpoint weight beta = 0, 0.5, 1; zeta = 0.3")
+    f.add("3.4", "PI setpoint weight beta = 0, 0.5, 1 with zeta = 0.3 (not the nominal design: no C)", "fig3_4.svg")
+
+
+def _pid_figures(d, f: _Drawing) -> None:
+    """Chapter 3.2: the PID design, its gains, Ti, and the derivative gain limit N."""
+    runs, over = f.runs, f.over
+    f.trajectories({"PID float": runs["pid"]} | over["pid"], "fig3_7.svg", "Fig. 3.7: PID, Kc = 2.4, Td = 0.2/a")
+    f.add("3.7", "PID, Kc = 2.4, Td = 0.2/a; the generated C dotted", "fig3_7.svg")
     for number, (caption, cases) in PID_CASES.items():
-        drawn, refused = pick([(label, f"{number} {label}") for label, _ in cases])
+        drawn, refused = f.pick([(label, f"{number} {label}") for label, _ in cases])
         fname = f"fig{number.replace('.', '_')}.svg"
-        trajectories(drawn | (over["pid"] if number == "3.8" else {}), out / fname, f"Fig. {number}: {caption}")
-        add(number, caption + ("; the generated C (nominal) dotted" if number == "3.8" else ""), fname, "; ".join(refused))
-    drawn, _ = pick([("Ti -10 %", "Ti x 0.9"), ("Ti +10 %", "Ti x 1.1")])
-    trajectories(drawn | over["pid"], out / "fig3_10.svg", "Fig. 3.10: PID with Ti -10 % and +10 %; Kc = 2.4, Td = 0.2/a")
-    add("3.10", "PID with Ti 10 % down and up; the generated C (nominal Ti) dotted", "fig3_10.svg")
+        f.trajectories(drawn | (over["pid"] if number == "3.8" else {}), fname, f"Fig. {number}: {caption}")
+        f.add(number, caption + ("; the generated C (nominal) dotted" if number == "3.8" else ""), fname, "; ".join(refused))
+    drawn, _ = f.pick([("Ti -10 %", "Ti x 0.9"), ("Ti +10 %", "Ti x 1.1")])
+    f.trajectories(drawn | over["pid"], "fig3_10.svg", "Fig. 3.10: PID with Ti -10 % and +10 %; Kc = 2.4, Td = 0.2/a")
+    f.add("3.10", "PID with Ti 10 % down and up; the generated C (nominal Ti) dotted", "fig3_10.svg")
     cs, sens = {}, {}
     for N in (10.0, 1000.0):
         try:
             p = _pid_design(d, Kc=1.0, Td_a=0.5, N=N)
         except DesignError:
             continue
-        C = _pid_frf(p.Kc, p.Ti, p.Td, p.N, w)
-        cs[f"N {N:g}"] = (w, C / (1 + P * C))
-        sens[f"N {N:g}"] = (w, 1 / (1 + P * C))
+        C = _pid_frf(p.Kc, p.Ti, p.Td, p.N, f.w)
+        cs[f"N {N:g}"] = (f.w, C / (1 + f.P * C))
+        sens[f"N {N:g}"] = (f.w, 1 / (1 + f.P * C))
     svg.bode(
         cs,
-        out / "fig3_12.svg",
+        f.out / "fig3_12.svg",
         "Fig. 3.12: control signal sensitivity |C S| to measurement noise; Kc = 1, Td = 0.5/a",
         "|CS| (dB)",
     )
-    add("3.12", "Control-signal sensitivity to measurement noise, N = 10 and 1000 (continuous)", "fig3_12.svg")
+    f.add("3.12", "Control-signal sensitivity to measurement noise, N = 10 and 1000 (continuous)", "fig3_12.svg")
     svg.bode(
         {k: v for k, v in sens.items() if k == "N 10"},
-        out / "fig3_13.svg",
+        f.out / "fig3_13.svg",
         "Fig. 3.13: sensitivity |S|, PID Kc = 1, Td = 0.5/a, N = 10",
         "|S| (dB)",
     )
-    add("3.13", "Sensitivity function with PID, Kc = 1, Td = 0.5/a, N = 10 (continuous)", "fig3_13.svg")
+    f.add("3.13", "Sensitivity function with PID, Kc = 1, Td = 0.5/a, N = 10 (continuous)", "fig3_13.svg")
+
+
+def _state_feedback_figures(d, f: _Drawing) -> None:
+    """Chapters 4 and 5: ZOH and PFOH state feedback, and the three designs compared."""
+    runs, over = f.runs, f.over
     zoh, pfoh = runs["zoh_lqg"], runs["pfoh_lqg"]
-    trajectories({"ZOH state feedback float": zoh} | over["zoh_lqg"], out / "fig4_2.svg", "Fig. 4.2: state feedback, ZOH")
-    add("4.2", "State feedback with ZOH sampling; the generated C dotted", "fig4_2.svg")
-    _fig4_3(d, zoh, out / "fig4_3.svg")
-    add("4.3", "Positions (full) with the reference model positions (dotted), ZOH", "fig4_3.svg")
+    f.trajectories({"ZOH state feedback float": zoh} | over["zoh_lqg"], "fig4_2.svg", "Fig. 4.2: state feedback, ZOH")
+    f.add("4.2", "State feedback with ZOH sampling; the generated C dotted", "fig4_2.svg")
+    _fig4_3(d, zoh, f.out / "fig4_3.svg")
+    f.add("4.3", "Positions (full) with the reference model positions (dotted), ZOH", "fig4_3.svg")
     windows = {
         "4.4": (0.0, 5.0, "reference step"),
         "4.5": (19.8, 23.0, "load disturbance"),
@@ -186,12 +198,26 @@ def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[
     for number, (t0, t1, what) in windows.items():
         fname = f"fig{number.replace('.', '_')}.svg"
         both = {"ZOH": zoh, "PFOH": pfoh} | over["zoh_lqg"] | over["pfoh_lqg"]
-        trajectories(both, out / fname, f"Fig. {number}: {what}, ZOH vs PFOH", (t0, t1))
-        add(number, f"{what.capitalize()} with ZOH and PFOH; the generated C dotted", fname)
+        f.trajectories(both, fname, f"Fig. {number}: {what}, ZOH vs PFOH", (t0, t1))
+        f.add(number, f"{what.capitalize()} with ZOH and PFOH; the generated C dotted", fname)
     three = {"PI": runs["pi"], "PID": runs["pid"], "ZOH state feedback": zoh}
-    trajectories(three, out / "fig5_1.svg", "Fig. 5.1: load disturbance, PI, PID, ZOH state feedback", (19.5, 30.0))
-    add("5.1", "Load disturbance response of PI, PID and ZOH state feedback", "fig5_1.svg")
-    return figs
+    f.trajectories(three, "fig5_1.svg", "Fig. 5.1: load disturbance, PI, PID, ZOH state feedback", (19.5, 30.0))
+    f.add("5.1", "Load disturbance response of PI, PID and ZOH state feedback", "fig5_1.svg")
+
+
+def thesis_figures(d, fixed: dict, out: Path, runs: dict | None = None) -> list[Figure]:
+    """Write every figure into ``out``; ``fixed`` maps a prefix (pi32, ...) to the trace of
+    its generated C on the thesis scenario; ``runs`` is :func:`float_runs` (computed here
+    when absent)."""
+    runs = dict(runs) if runs is not None else float_runs(d)
+    for n in CONTROLLERS:
+        if n not in runs:
+            runs[n] = simulate_with(d, n, float_controller(d, n), THESIS, SUBSTEPS)
+    f = _Drawing(d, fixed, out, runs)
+    _pi_figures(d, f)
+    _pid_figures(d, f)
+    _state_feedback_figures(d, f)
+    return f.figs
 
 
 def _fig4_3(d, zoh, path: Path) -> None:
