@@ -190,8 +190,9 @@ def _assumptions(plan, r: dict | None) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _risks(plan, r: dict | None, crit: list[Criterion], stale: bool) -> tuple[Risk, ...]:
-    """The risks, largest first; a campaign's from its failed criteria in ``crit``."""
+def _evidence_risks(plan, crit: list[Criterion], stale: bool) -> list[Risk]:
+    """What the evidence does not show: C that is not the config's, an accuracy asked and not
+    met, a campaign's failed criteria, output limits that can engage."""
     out = []
     if stale:
         out.append(Risk(100.0, "generated/ does not hold this config's C: the evidence is about the C rendered here", "code"))
@@ -215,6 +216,12 @@ def _risks(plan, r: dict | None, crit: list[Criterion], stale: bool) -> tuple[Ri
             )
     if not plan.linear_guarantee:
         out.append(Risk(30.0, "the output limits can engage for the declared signals: the bounds assume they do not", "proofs"))
+    return out
+
+
+def _format_risks(plan) -> list[Risk]:
+    """The plan's notes of lost or dropped precision, and variables with little headroom."""
+    out = []
     for note in plan.notes:
         if "lost" in note:
             out.append(Risk(25.0, note, "plan"))
@@ -226,29 +233,43 @@ def _risks(plan, r: dict | None, crit: list[Criterion], stale: bool) -> tuple[Ri
         h = plan.headroom_bits(v)
         if h < HEADROOM_RISK:
             out.append(Risk(10.0 + HEADROOM_RISK - h, f"{v}: {h:.2f} bits of headroom above its proven range", f"v-{v}"))
-    for asg in plan.assigns:
-        h = plan.acc_headroom_bits(asg)
-        if h < HEADROOM_RISK:
+    return out
+
+
+def _assign_risks(plan, asg) -> list[Risk]:
+    """An assignment's accumulator with little headroom, and its coefficients far from ideal."""
+    out = []
+    h = plan.acc_headroom_bits(asg)
+    if h < HEADROOM_RISK:
+        out.append(
+            Risk(
+                3.0 + HEADROOM_RISK - h,
+                f"{asg.target}: accumulator headroom {h:.2f} bits (proven for any word values)",
+                f"a-{asg.target}",
+            )
+        )
+    fine = asg.target in {f for f, _ in plan.program.fine}
+    for j, t in enumerate(asg.terms):
+        # a two-part coefficient's low word, or a residue's feedback, is a correction of a
+        # correction: its own relative error says nothing of the sum's
+        part = fine or "low word" in t.source or t.var in plan.program.residues
+        if t.rel_error > COEF_RISK and not part:
             out.append(
                 Risk(
-                    3.0 + HEADROOM_RISK - h,
-                    f"{asg.target}: accumulator headroom {h:.2f} bits (proven for any word values)",
-                    f"a-{asg.target}",
+                    5.0 + t.rel_error,
+                    f"{asg.target}: coefficient {t.source} of {t.var} off by {100 * t.rel_error:.3g} %",
+                    f"t-{asg.target}-{j}",
                 )
             )
-        fine = asg.target in {f for f, _ in plan.program.fine}
-        for j, t in enumerate(asg.terms):
-            # a two-part coefficient's low word, or a residue's feedback, is a correction of a
-            # correction: its own relative error says nothing of the sum's
-            part = fine or "low word" in t.source or t.var in plan.program.residues
-            if t.rel_error > COEF_RISK and not part:
-                out.append(
-                    Risk(
-                        5.0 + t.rel_error,
-                        f"{asg.target}: coefficient {t.source} of {t.var} off by {100 * t.rel_error:.3g} %",
-                        f"t-{asg.target}-{j}",
-                    )
-                )
+    return out
+
+
+def _risks(plan, r: dict | None, crit: list[Criterion], stale: bool) -> tuple[Risk, ...]:
+    """The risks, largest first (equal weights in the order found); a campaign's from its
+    failed criteria in ``crit``."""
+    out = _evidence_risks(plan, crit, stale) + _format_risks(plan)
+    for asg in plan.assigns:
+        out += _assign_risks(plan, asg)
     if r is not None and r.get("steady_error") is not None:
         e, ef = r["steady_error"], r.get("steady_error_float", 0.0)
         if e > STEADY_RISK * ef and e > 0:
