@@ -32,17 +32,12 @@ def max_error_y(text: str) -> float:
         raise argparse.ArgumentTypeError(str(exc).removeprefix("config: ")) from None
 
 
-def add_commands(cmd) -> dict:
-    """Add this stage's commands (``cmd(name, help, config=True)`` makes a subparser); returns
-    a handler ``(args, state) -> exit status`` per command."""
-    sim = cmd("simulate", "float closed-loop simulation of the thesis scenario")
-    sim.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots into DIR")
+_CONTROLLER_HELP = "one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)"
+
+
+def _plan_command(cmd) -> None:
     plan = cmd("plan", "fixed-point plan: formats, integer coefficients, proven ranges and error bounds")
-    plan.add_argument(
-        "--controller",
-        metavar="NAME",
-        help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)",
-    )
+    plan.add_argument("--controller", metavar="NAME", help=_CONTROLLER_HELP)
     plan.add_argument(
         "--word",
         type=plan_word,
@@ -66,12 +61,11 @@ def add_commands(cmd) -> dict:
         metavar="X",
         help="report which word length keeps the error on u (rounding plus coefficients) below X",
     )
+
+
+def _sil_command(cmd) -> None:
     sil = cmd("sil", "software in the loop: compile the C, run it against the exact sampled plant")
-    sil.add_argument(
-        "--controller",
-        metavar="NAME",
-        help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)",
-    )
+    sil.add_argument("--controller", metavar="NAME", help=_CONTROLLER_HELP)
     sil.add_argument("--word", type=int, choices=(16, 32), help="word length (default: the config's fixed.word)")
     sil.add_argument(
         "--scenario",
@@ -86,6 +80,9 @@ def add_commands(cmd) -> dict:
         help="use the C in DIR (written by ctrlgen generate) instead of rendering it",
     )
     sil.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots (float vs fixed point) into DIR")
+
+
+def _campaign_and_robust_commands(cmd) -> None:
     camp = cmd(
         "campaign", "run a campaign: controllers x words x scenarios x plant variants, with pass/fail criteria", config=False
     )
@@ -96,13 +93,12 @@ def add_commands(cmd) -> dict:
     camp.add_argument("--plot", type=Path, metavar="DIR", help="with --replay: plot its trajectories beside the float run")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
     rob = cmd("robust", "margins of the sampled loops and stability regions in (k, m2), float and fixed point")
-    rob.add_argument(
-        "--controller",
-        metavar="NAME",
-        help="one controller (default: all of the config: the four thesis ones, or its [[controller]] tables)",
-    )
+    rob.add_argument("--controller", metavar="NAME", help=_CONTROLLER_HELP)
     rob.add_argument("--grid", type=positive_int, default=41, help="grid points per axis of the (k, m2) region (default 41)")
     rob.add_argument("--plot", type=Path, metavar="DIR", help="write the rho = 1 contours into DIR")
+
+
+def _run_and_report_commands(cmd) -> None:
     run = cmd("run", "the main job: design, plan, generate, compile and SIL for every controller at 32 and 16 bits")
     run.add_argument("--out", type=Path, help="also write the generated C into this folder (default: a temporary one)")
     run.add_argument("--report", type=Path, default=Path("report"), help="summary, plots and the review site (default: report)")
@@ -119,6 +115,17 @@ def add_commands(cmd) -> dict:
     )
     rep.add_argument("--wp-json", type=Path, metavar="FILE", help="the results of python -m ctrlgen.sil.checks.wp --json FILE")
     rep.add_argument("--campaign", type=Path, metavar="DIR", help="a campaign folder (ctrlgen campaign FILE --out DIR)")
+
+
+def add_commands(cmd) -> dict:
+    """Add this stage's commands (``cmd(name, help, config=True)`` makes a subparser), in the
+    order of ``ctrlgen --help``; returns a handler ``(args, state) -> exit status`` per command."""
+    sim = cmd("simulate", "float closed-loop simulation of the thesis scenario")
+    sim.add_argument("--plot", type=Path, metavar="DIR", help="write PNG plots into DIR")
+    _plan_command(cmd)
+    _sil_command(cmd)
+    _campaign_and_robust_commands(cmd)
+    _run_and_report_commands(cmd)
     return {
         "campaign": lambda args, state: _campaign(args),
         "report": _report_command,
@@ -249,13 +256,79 @@ def _scenario(text: str, h: float, signals):
     return resolve_scenario(text, h, signals)
 
 
-def _sil(design, args: argparse.Namespace) -> int:
-    from ctrlgen.codegen.generate import WORD_DIRS, config_problem, manifest_problems, plan_problems, read_manifest
-    from ctrlgen.fixed.plans import cached_plan
-    from ctrlgen.realization.spec import realize_controller
+def _sil_manifest(design, args: argparse.Namespace):
+    """``--from DIR``: its manifest, once every file's bytes and the config are checked (None
+    without --from)."""
+    from ctrlgen.codegen.generate import config_problem, manifest_problems, read_manifest
+
+    if args.source is None:
+        return None
+    problems = manifest_problems(args.source)  # every file's bytes, once
+    if problems:
+        raise ConfigError(f"--from {args.source}: {problems[0]}")
+    manifest = read_manifest(args.source)
+    other = config_problem(manifest, design.config)
+    if other:
+        raise ConfigError(f"--from {args.source}: {other}; pass the --config it was generated from")
+    return manifest
+
+
+def _sil_source(args: argparse.Namespace, manifest, plan, word: int) -> Path | None:
+    """The folder of ``--from`` that holds ``plan``'s C (None: render it)."""
+    from ctrlgen.codegen.generate import WORD_DIRS, plan_problems
+
+    if manifest is None:
+        return None
+    problems = plan_problems(manifest, [plan])
+    if problems and problems[0].startswith("holds no"):
+        raise ConfigError(
+            f"--from {args.source}: {problems[0]} (generated with --controller/--word); pass --controller and --word"
+        )
+    if problems:
+        raise ConfigError(f"--from {args.source}: {problems[0]}; pass the --config it was generated from")
+    return args.source / WORD_DIRS[word]
+
+
+def _sil_line(name: str, word: int, scenario, res: dict, tracked: str) -> str:
+    return (
+        f"{name}{word} {scenario.name}: {res['steps']} steps, bit-true diff {res['max_abs_diff_bittrue']}, "
+        f"|du| {res['max_abs_err_u']:.3g} <= {res['error_bound_u']:.3g}, |d{tracked}| {res[f'max_abs_err_{tracked}']:.3g} <= {res[f'error_bound_{tracked}']:.3g}, "
+        f"saturations {res['saturations']}: {'ok' if res['within_bounds'] else 'FAILED'}"
+        + ("" if res["declared_signals"] else " (the scenario exceeds the declared [signals]: the bounds are not promised)")
+        + (f"; {res['inputs_clipped']} inputs clipped to the word" if res["inputs_clipped"] else "")
+    )
+
+
+def _sil_one(design, args: argparse.Namespace, plan, name: str, word: int, src: Path | None, scenario) -> tuple[dict, str | None]:
+    """One controller's SIL check (with the scenario's [effects], if any): its result and its
+    line of the text output (None when the C failed: the other controllers still run)."""
     from ctrlgen.sil.build import build
     from ctrlgen.sil.child import SILError
     from ctrlgen.sil.compiled import sil_check
+
+    try:
+        if scenario.effects is not None and not scenario.effects.nominal:
+            if design.plant.model != "two_mass":
+                raise ConfigError(
+                    f"--scenario {args.scenario}: [effects] model the two-mass plant (bumpers, encoder, mismatch of k, m1, m2)"
+                )
+            from ctrlgen.sil.effects_sil import effects_check, effects_line
+
+            res = effects_check(design, build(plan, source_dir=src), scenario)
+            _sil_plot(args, res.pop("_traces"), name, word, scenario)
+            return res, effects_line(res)
+        res = sil_check(build(plan, source_dir=src), scenario)
+    except SILError as exc:  # the C crashed, hung, exited or printed
+        print(f"ctrlgen: error: {exc}", file=sys.stderr)
+        return {"controller": name, "word": word, "scenario": scenario.name, "error": str(exc), "within_bounds": False}, None
+    _sil_plot(args, res.traces, name, word, scenario)
+    res = res.to_json()
+    return res, _sil_line(name, word, scenario, res, plan.tracked)
+
+
+def _sil(design, args: argparse.Namespace) -> int:
+    from ctrlgen.fixed.plans import cached_plan
+    from ctrlgen.realization.spec import realize_controller
 
     names = controller_names(design, args)
     word = args.word or design.config.fixed.word
@@ -263,26 +336,10 @@ def _sil(design, args: argparse.Namespace) -> int:
     # --scenario is refused before any work
     scenarios = {design.h: _scenario(args.scenario, design.h, design.config.signals)}
     results, lines = {}, []
-    if args.source is not None:
-        problems = manifest_problems(args.source)  # every file's bytes, once
-        if problems:
-            raise ConfigError(f"--from {args.source}: {problems[0]}")
-        manifest = read_manifest(args.source)
-        other = config_problem(manifest, design.config)
-        if other:
-            raise ConfigError(f"--from {args.source}: {other}; pass the --config it was generated from")
+    manifest = _sil_manifest(design, args)
     for name in names:
         plan = cached_plan(realize_controller(design, name), word)
-        src = None
-        if args.source is not None:
-            problems = plan_problems(manifest, [plan])
-            if problems and problems[0].startswith("holds no"):
-                raise ConfigError(
-                    f"--from {args.source}: {problems[0]} (generated with --controller/--word); pass --controller and --word"
-                )
-            if problems:
-                raise ConfigError(f"--from {args.source}: {problems[0]}; pass the --config it was generated from")
-            src = args.source / WORD_DIRS[word]
+        src = _sil_source(args, manifest, plan, word)
         h = plan.program.h
         if h not in scenarios:
             scenarios[h] = _scenario(args.scenario, h, design.config.signals)
@@ -290,39 +347,9 @@ def _sil(design, args: argparse.Namespace) -> int:
         progress(
             f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check"
         )
-        try:
-            if scenario.effects is not None and not scenario.effects.nominal:
-                if design.plant.model != "two_mass":
-                    raise ConfigError(
-                        f"--scenario {args.scenario}: [effects] model the two-mass plant (bumpers, encoder, mismatch of k, m1, m2)"
-                    )
-                from ctrlgen.sil.effects_sil import effects_check, effects_line
-
-                res = effects_check(design, build(plan, source_dir=src), scenario)
-                _sil_plot(args, res.pop("_traces"), name, word, scenario)
-                results[name] = res
-                lines.append(effects_line(res))
-                continue
-            res = sil_check(build(plan, source_dir=src), scenario)
-        except SILError as exc:  # the C crashed, hung, exited or printed: the other controllers still run
-            print(f"ctrlgen: error: {exc}", file=sys.stderr)
-            results[name] = {
-                "controller": name,
-                "word": word,
-                "scenario": scenario.name,
-                "error": str(exc),
-                "within_bounds": False,
-            }
-            continue
-        _sil_plot(args, res.traces, name, word, scenario)
-        res = results[name] = res.to_json()
-        lines.append(
-            f"{name}{word} {scenario.name}: {res['steps']} steps, bit-true diff {res['max_abs_diff_bittrue']}, "
-            f"|du| {res['max_abs_err_u']:.3g} <= {res['error_bound_u']:.3g}, |d{plan.tracked}| {res[f'max_abs_err_{plan.tracked}']:.3g} <= {res[f'error_bound_{plan.tracked}']:.3g}, "
-            f"saturations {res['saturations']}: {'ok' if res['within_bounds'] else 'FAILED'}"
-            + ("" if res["declared_signals"] else " (the scenario exceeds the declared [signals]: the bounds are not promised)")
-            + (f"; {res['inputs_clipped']} inputs clipped to the word" if res["inputs_clipped"] else "")
-        )
+        results[name], line = _sil_one(design, args, plan, name, word, src, scenario)
+        if line is not None:
+            lines.append(line)
     sys.stdout.write(dumps(results) if args.json else "".join(f"{x}\n" for x in lines))
     return 0 if all(r["within_bounds"] for r in results.values()) else 1
 
