@@ -116,15 +116,22 @@ def run_loop(
     """
     if hold not in HOLDS:
         raise ValueError(f"hold must be one of {HOLDS}")
-    path = path or FreePlant(plant)
+    grid = [j * h / substeps for j in range(1, substeps)]
+    if hold == "staircase":
+        grid = sorted(set(grid) | {j * h / dac_updates for j in range(1, dac_updates)})
+    opts = {"measure_both": measure_both, "hold": hold, "dac_updates": dac_updates, "resync": resync, "sensors": sensors}
+    return _closed_loop(plant, controller, scenario, h, path or FreePlant(plant), grid, delay=delay, **opts)
+
+
+def _closed_loop(plant, controller, scenario, h, path, grid, *, measure_both, hold, dac_updates, resync, sensors, delay) -> Trace:
+    """The loop of :func:`run_loop`, one period per pass, its state in locals: the loop is the
+    hot path of every simulation, so it calls nothing per step beyond the controller, the
+    hold's pieces and the plant."""
     K = int(round(scenario.t_end / h)) + 1
     t = np.arange(K) * h
     r = scenario.r(t)
     noise = output_noise(scenario, t, np.arange(K), plant.p)
     events = scenario.events()
-    grid = [j * h / substeps for j in range(1, substeps)]
-    if hold == "staircase":
-        grid = sorted(set(grid) | {j * h / dac_updates for j in range(1, dac_updates)})
     y = np.zeros((K, plant.p))
     y_meas = np.zeros((K, plant.p))
     u_out = np.zeros(K)
