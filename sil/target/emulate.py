@@ -189,6 +189,45 @@ def traced_steps(target: Target, elf: Path, prefix: str, timeout: float = 300.0)
     return StepTrace(counts=counts, by_function=dict(by_function.most_common()), entries=entries)
 
 
+def _build_and_emulate(
+    target: Target, plan: Plan, rows, dac: int, source_dir: Path, opt: str, link_extra, trace: bool, keep: bool
+):
+    """Build the test program in a folder of its own (removed unless ``keep``) and run it:
+    the ELF's .text, the sizes, stack and library calls of its functions, what it printed,
+    and its single-stepped run (``trace``, Cortex-M)."""
+    prefix = prefix_for(plan.controller, plan.word)
+    folder = Path(tempfile.mkdtemp(prefix=f"ctrlgen-{target.name}-{prefix}-"))
+    traced = None
+    try:
+        elf, obj = build_program(target, plan, rows, dac, source_dir, folder, opt, link_extra)
+        elf_text = object_size(target, elf)[0]
+        sizes = (function_sizes(target, obj), stack_usage(obj), library_calls(target, obj))
+        printed = emulate(target, elf)
+        if trace and target.cortex_m:
+            traced = traced_steps(target, elf, prefix)
+    finally:
+        if not keep:
+            shutil.rmtree(folder, ignore_errors=True)
+    return elf_text, sizes, printed, traced
+
+
+def _timing(target: Target, out, prefix: str) -> tuple:
+    """(worst, best, mean cycles, instruction counts) of the steps: counted instructions on a
+    Cortex-M, the timer's cycles on the AVR."""
+    ticks = [s["c"][0] for s in out.steps if "c" in s]
+    worst = best = mean = None
+    instructions = []
+    if target.cortex_m:
+        try:
+            instructions = instruction_counts(out.calibration, ticks)
+        except ValueError as e:
+            raise TargetError(f"{prefix} on {target.name}: {e}") from e
+    elif ticks:
+        cycles = [t * AVR_TIMER_PRESCALE for t in ticks]  # 0xffff (overflow) shows as an implausible worst
+        worst, best, mean = max(cycles), min(cycles), sum(cycles) / len(cycles)
+    return worst, best, mean, instructions
+
+
 def run_emulated(
     target: Target,
     d: Design,
@@ -209,36 +248,17 @@ def run_emulated(
     dac = d.config.pfoh.dac_updates
     want = expected_trace(plan, inputs.rows, dac)
     prefix = prefix_for(plan.controller, plan.word)
-    folder = Path(tempfile.mkdtemp(prefix=f"ctrlgen-{target.name}-{prefix}-"))
-    traced = None
-    try:
-        elf, obj = build_program(target, plan, inputs.rows, dac, source_dir, folder, opt, link_extra)
-        elf_text = object_size(target, elf)[0]
-        text, stack, calls = function_sizes(target, obj), stack_usage(obj), library_calls(target, obj)
-        printed = emulate(target, elf)
-        if trace and target.cortex_m:
-            traced = traced_steps(target, elf, prefix)
-    finally:
-        if not keep:
-            shutil.rmtree(folder, ignore_errors=True)
+    elf_text, (text, stack, calls), printed, traced = _build_and_emulate(
+        target, plan, inputs.rows, dac, source_dir, opt, link_extra, trace, keep
+    )
     out = parse_output(printed, plan.word)
     if "FAULT" in printed:
         raise TargetError(f"{prefix} on {target.name}: the program faulted after {len(out.steps)} steps")
     if not out.end:
         raise TargetError(f"{prefix} on {target.name}: no END in the output after {len(out.steps)} steps:\n{printed[-2000:]}")
     matched, bad, first = compare(plan, want, out.init, out.steps)
-    ticks = [s["c"][0] for s in out.steps if "c" in s]
-    worst = best = mean = None
-    instructions = []
-    if target.cortex_m:
-        try:
-            instructions = instruction_counts(out.calibration, ticks)
-        except ValueError as e:
-            raise TargetError(f"{prefix} on {target.name}: {e}") from e
-    elif ticks:
-        cycles = [t * AVR_TIMER_PRESCALE for t in ticks]  # 0xffff (overflow) shows as an implausible worst
-        worst, best, mean = max(cycles), min(cycles), sum(cycles) / len(cycles)
-    run = EmulatedRun(
+    worst, best, mean, instructions = _timing(target, out, prefix)
+    return EmulatedRun(
         target=target.name,
         prefix=prefix,
         opt=opt,
@@ -259,4 +279,3 @@ def run_emulated(
         calls=calls,
         traced=traced,
     )
-    return run
