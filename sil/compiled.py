@@ -85,6 +85,26 @@ def disturbance_effect(plant: Plant, h: float, scenario: Scenario, K: int) -> np
     return w
 
 
+def _plant_arrays(plant: Plant, h: float, hold: str, dac: int, scenario: Scenario, K: int) -> list:
+    """The harness's arguments that describe the plant and the scenario, as contiguous float
+    arrays: Phi, C, the hold's input terms, the reference, the disturbance's effect, the noise."""
+    t = np.arange(K) * h
+    g_s, g_e, g_slot = hold_terms(plant, h, hold, dac)
+    s = pfoh(plant.A, plant.B, h)
+    slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, plant.n))).ravel()
+    return [
+        np.ascontiguousarray(s.Phi, dtype=float).ravel(),
+        np.ascontiguousarray(plant.C, dtype=float).ravel(),
+        np.ascontiguousarray(g_s, dtype=float),
+        np.ascontiguousarray(g_e, dtype=float),
+        len(g_slot),
+        slot_arr,
+        np.ascontiguousarray(scenario.r(t), dtype=float),
+        np.ascontiguousarray(disturbance_effect(plant, h, scenario, K), dtype=float).ravel(),
+        np.ascontiguousarray(output_noise(scenario, t, np.arange(K), plant.p), dtype=float).ravel(),
+    ]
+
+
 def run_c(
     built: Built, scenario: Scenario, hold: str | None = None, dac_updates: int | None = None, plant: Plant | None = None
 ) -> CRun:
@@ -94,22 +114,11 @@ def run_c(
     spec = plan.spec
     plant = plant or spec.plant
     hold = hold or spec.hold
-    dac = dac_updates or spec.dac_updates
     h = spec.h
     K = int(round(scenario.t_end / h)) + 1
-    t = np.arange(K) * h
-    g_s, g_e, g_slot = hold_terms(plant, h, hold, dac)
-    s = pfoh(plant.A, plant.B, h)
-    Phi = np.ascontiguousarray(s.Phi, dtype=float).ravel()
-    Cy = np.ascontiguousarray(plant.C, dtype=float).ravel()
-    r = np.ascontiguousarray(scenario.r(t), dtype=float)
-    w = np.ascontiguousarray(disturbance_effect(plant, h, scenario, K), dtype=float).ravel()
-    noise = np.ascontiguousarray(output_noise(scenario, t, np.arange(K), plant.p), dtype=float).ravel()
     p = plan.program
     itype = np.int32 if plan.word == 32 else np.int16
-    run = f"{built.prefix}_sil_run"
     n_x = plant.n
-    slot_arr = np.ascontiguousarray(g_slot if len(g_slot) else np.zeros((1, n_x))).ravel()
     # the harness runs in a child process (ctrlgen.sil.child); xs row k is written when step k starts,
     # so the rows written tell the step reached after a failure
     outputs = [
@@ -120,20 +129,8 @@ def run_c(
     ]
     n, seconds, (ins, outs, states, xs) = call_isolated(
         built,
-        run,
-        [
-            K,
-            Phi,
-            Cy,
-            np.ascontiguousarray(g_s, dtype=float),
-            np.ascontiguousarray(g_e, dtype=float),
-            len(g_slot),
-            slot_arr,
-            r,
-            w,
-            noise,
-            *outputs,
-        ],
+        f"{built.prefix}_sil_run",
+        [K, *_plant_arrays(plant, h, hold, dac_updates or spec.dac_updates, scenario, K), *outputs],
         steps=K,
         h=h,
         reached=lambda o: int(np.count_nonzero(~np.isnan(o[3][0::n_x]))),
@@ -141,7 +138,6 @@ def run_c(
     if n != K:
         raise ValueError(f"{built.prefix}: the harness refused hold {hold!r}")
     outs = outs.reshape(K, -1)
-    u_frac = plan.formats[plan.u_var].frac
     u_col = [f for f, _ in p.outputs].index("u")
     xs = xs.reshape(K, n_x)
     return CRun(
@@ -149,7 +145,7 @@ def run_c(
         outs=outs,
         states=states.reshape(K, -1),
         xs=xs,
-        u=_u_real(plan, outs[:, u_col], u_frac),
+        u=_u_real(plan, outs[:, u_col], plan.formats[plan.u_var].frac),
         y=xs @ plant.C.T,
         seconds=seconds,
     )
