@@ -181,8 +181,8 @@ KINDS: dict[str, Kind] = {
             "pi",
             "zoh",
             False,
-            lambda d, e, r: pid_program(e.name, pi_coefficients(d.pi), d.pi.h, _limits(d)),
-            lambda d, e: PIDReference(pi_coefficients(d.pi), *_limits(d)),
+            lambda d, e, r: pid_program(e.name, pi_coefficients(e.params), e.h, _limits(d)),
+            lambda d, e: PIDReference(pi_coefficients(e.params), *_limits(d)),
             _pi_lines,
         ),
         Kind(
@@ -191,8 +191,8 @@ KINDS: dict[str, Kind] = {
             "pid",
             "zoh",
             False,
-            lambda d, e, r: pid_program(e.name, pid_coefficients_of(d.pid), d.pid.h, _limits(d)),
-            lambda d, e: PIDReference(pid_coefficients_of(d.pid), *_limits(d)),
+            lambda d, e, r: pid_program(e.name, pid_coefficients_of(e.params), e.h, _limits(d)),
+            lambda d, e: PIDReference(pid_coefficients_of(e.params), *_limits(d)),
             _pid_lines,
         ),
         Kind(
@@ -304,8 +304,10 @@ def realize(d: Design, controller: str, realization: str = "direct") -> Program:
     return finish_program(d, controller, KINDS[entry.kind].program(d, entry, realization), realization)
 
 
-def _thesis_period(d: Design, kind: str) -> float:
-    return {"thesis_pi": lambda: d.pi.h, "thesis_pid": lambda: d.pid.h}.get(kind, lambda: d.h)()
+def _thesis_design(d: Design, kind: str) -> tuple[float, Any]:
+    """(period, design) of a thesis kind: the float design of the config's [pi], [pid], [lqg]."""
+    design = {"thesis_pi": d.pi, "thesis_pid": d.pid, "zoh_lqg": d.zoh_lqg, "pfoh_lqg": d.pfoh_lqg}[kind]
+    return (design.h, design)
 
 
 def design_entries(d: Design) -> Design:
@@ -322,7 +324,7 @@ def design_entries(d: Design) -> Design:
     for name, kind, table in pairs:
         k = KINDS[kind]
         if k.design is None or table is None:
-            entries[name] = ControllerEntry(name, kind, _thesis_period(d, kind))
+            entries[name] = ControllerEntry(name, kind, *_thesis_design(d, kind))
         else:
             h, params = k.design(d, table)
             entries[name] = ControllerEntry(name, kind, h, params)

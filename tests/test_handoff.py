@@ -26,18 +26,16 @@ def _without_earlier_stages(monkeypatch) -> None:
     import ctrlgen.config
     import ctrlgen.design.designs
     import ctrlgen.kinds
-    import ctrlgen.realization.program
-    import ctrlgen.realization.spec
+    import ctrlgen.pipeline
     import ctrlgen.sil.simulate
 
     monkeypatch.setattr(ctrlgen.kinds, "KINDS", {})
     for module, names in (
-        (ctrlgen.kinds, ("kind_of", "controller_spec", "header_lines")),
+        (ctrlgen.kinds, ("kind_of", "controller_spec", "header_lines", "realize", "design_entries")),
         (ctrlgen.sil.simulate, ("kind_of", "controller_spec", "loop_spec", "float_controller")),
-        (ctrlgen.design.designs, ("design_all",)),
+        (ctrlgen.design.designs, ("design_models",)),
         (ctrlgen.config, ("load_config",)),
-        (ctrlgen.realization.program, ("realize",)),
-        (ctrlgen.realization.spec, ("realize_controller",)),
+        (ctrlgen.pipeline, ("design_all", "realize", "realize_controller", "plan_controller", "make_plans")),
     ):
         for name in names:
             monkeypatch.setattr(module, name, _refuse)

@@ -25,8 +25,9 @@ CONTROLLERS = THESIS_CONTROLLERS
 @dataclass(frozen=True)
 class ControllerEntry:
     """One controller of a design: its name (the C prefix without the word length), its kind
-    (a key of :data:`ctrlgen.kinds.KINDS`), its period and the kind's design (None for the
-    thesis kinds, whose designs are the fields of :class:`Design`)."""
+    (a key of :data:`ctrlgen.kinds.KINDS`), its period and its float design (for a thesis kind
+    the design of the config's section, also a field of :class:`Design`): every controller of a
+    design is in one map, :attr:`Design.controllers`."""
 
     name: str
     kind: str
