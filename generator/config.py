@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from ctrlgen.config_rules import in_range, integer_rule, io_config, matrix, one_of, shape_of
+from ctrlgen.config_rules import in_range, integer_rule, io_config, matrix, one_of, shape_of, signal, signals
 from ctrlgen.config_sections import (
     PREFIX_KEYS,
     ControllerConfig,
@@ -70,10 +70,12 @@ class Config:
         if self.target.clock_hz is None:  # absent: the configs (and their digests) of before
             del out["target"]
         matrices = ("A", "B", "Bd", "C", "tracked")
+        named = {k: _signal_dict(getattr(self.plant, k)) for k in ("u", "load", "outputs") if getattr(self.plant, k) is not None}
         if self.plant.model == "two_mass":
-            out["plant"] = {k: v for k, v in out["plant"].items() if k not in matrices + ("model",)}
+            out["plant"] = {k: v for k, v in out["plant"].items() if k not in matrices + ("model", "u", "load", "outputs")}
         else:
             out["plant"] = {"model": "statespace"} | {k: _lists(out["plant"][k]) for k in matrices}
+        out["plant"] |= named
         if self.controllers:
             out["controller"] = [
                 {"name": c.name, "kind": c.kind} | {k: _io_dict(v) if k == "io" else _lists(v) for k, v in c.values}
@@ -94,6 +96,13 @@ def _io_dict(io: IOConfig) -> dict[str, Any]:
     if not io.enabled:
         return {}
     return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(io).items()}
+
+
+def _signal_dict(v: Any) -> Any:
+    """A (name, unit) as its table, a tuple of them as a list of tables (as the TOML gives them)."""
+    if isinstance(v[0], str):
+        return {"name": v[0], "unit": v[1]}
+    return [_signal_dict(x) for x in v]
 
 
 def _lists(v: Any) -> Any:
@@ -235,6 +244,9 @@ _RULES: dict[str, dict[str, Any]] = {
         "Bd": lambda k, v: matrix(k, v, column=True),
         "C": lambda k, v: matrix(k, v),
         "tracked": lambda k, v: integer_rule(k, v, 0, 1000),
+        "u": signal,
+        "load": signal,
+        "outputs": signals,
     },
     "sampling": {"h": _PERIOD},
     "pi": {"zeta": in_range(1e-3, 1e3), "beta": _SETPOINT, "Tt": _TIME, "h": _PERIOD},
@@ -286,6 +298,7 @@ def _check_plant(p: PlantConfig, given: set[str]) -> None:
         extra = sorted(given & set(_STATESPACE_KEYS))
         if extra:
             raise ConfigError(f'config: plant.{extra[0]} needs plant.model = "statespace"')
+        _check_outputs(p)
         return
     extra = sorted(given & set(_TWO_MASS_KEYS))
     if extra:
@@ -307,6 +320,19 @@ def _check_plant(p: PlantConfig, given: set[str]) -> None:
         raise ConfigError(f"config: plant.C must have {n} columns (A is {n}x{n}), got {rows}x{cols}")
     if p.tracked is not None and p.tracked >= rows:
         raise ConfigError(f"config: plant.tracked = {p.tracked}: C has {rows} row(s) (0-based, at most {rows - 1})")
+    _check_outputs(p)
+
+
+def _check_outputs(p: PlantConfig) -> None:
+    """One name per measured output, each its own."""
+    if p.outputs is None:
+        return
+    if len(p.outputs) != p.n_outputs:
+        raise ConfigError(f"config: plant.outputs names {len(p.outputs)} output(s): the plant has {p.n_outputs}")
+    names = [n for n, _ in p.outputs]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"config: plant.outputs: the name {twice[0]!r} is given twice")
 
 
 def config_from_dict(raw: dict[str, Any]) -> Config:
@@ -342,7 +368,7 @@ def config_from_dict(raw: dict[str, Any]) -> Config:
         raise ConfigError(f"config: signals.u_min ({s.u_min!r}) must be < signals.u_max ({s.u_max!r})")
     if not s.u_min < 0.0 < s.u_max:
         raise ConfigError("config: signals.u_min must be < 0 < signals.u_max (u = 0 must be reachable)")
-    outputs = sections.get("plant", PlantConfig()).outputs
+    outputs = sections.get("plant", PlantConfig()).n_outputs
     if "io" in raw and raw["io"] != {}:
         sections["io"] = io_config("io", raw["io"], s, outputs)
     if "controller" in raw:

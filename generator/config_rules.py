@@ -5,11 +5,12 @@ matrices and the converter words of an [io] table. Each returns the normalised v
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 from ctrlgen.config_sections import IOConfig, SignalsConfig
 from ctrlgen.errors import ConfigError
-from ctrlgen.validate import as_float, choice, flag, integer, refuse, unknown_key
+from ctrlgen.validate import as_float, choice, flag, integer, items, problem, refuse, table, unknown_key
 
 
 def in_range(lo: float, hi: float, *, zero: bool = False, inf: bool = False, signed: bool = False):
@@ -119,3 +120,27 @@ def matrix(key: str, value: Any, *, column: bool = False) -> tuple[tuple[float, 
 
 def shape_of(m: tuple[tuple[float, ...], ...] | None) -> tuple[int, int]:
     return (len(m), len(m[0])) if m else (0, 0)
+
+
+_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,31}")
+_UNIT = re.compile(r"[A-Za-z0-9 ()^./*%+-]{0,24}")
+
+
+def signal(key: str, value: Any) -> tuple[str, str]:
+    """A signal's ``{name = "...", unit = "..."}``: a name of a letter and up to 31 letters,
+    digits or ``_.-``; a unit of up to 24 ASCII letters, digits, spaces and ``()^./*%+-``, not
+    opening or closing a C comment (both are printed into the C header)."""
+    body = table("config", key, value, ("name", "unit"))
+    if "name" not in body:
+        raise problem("config", key, "needs a name (and may give a unit): {name = \"...\", unit = \"...\"}")
+    name, unit = body["name"], body.get("unit", "")
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise refuse("config", f"{key}.name", name, "a letter, then up to 31 letters, digits or _.-")
+    if not isinstance(unit, str) or not _UNIT.fullmatch(unit) or "/*" in unit or "*/" in unit:
+        raise refuse("config", f"{key}.unit", unit, "up to 24 ASCII letters, digits, spaces or ()^./*%+- (no /* or */)")
+    return (name, unit)
+
+
+def signals(key: str, value: Any) -> tuple[tuple[str, str], ...]:
+    """A list of signals (one per measured output)."""
+    return tuple(signal(f"{key}[{i}]", v) for i, v in enumerate(items("config", key, value, 64)))

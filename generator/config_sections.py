@@ -26,9 +26,16 @@ class PlantConfig:
     Bd: tuple[tuple[float, ...], ...] | None = None
     C: tuple[tuple[float, ...], ...] | None = None
     tracked: int | None = None
+    u: tuple[str, str] | None = None
+    """The control input's (name, unit); None: the model's (the thesis's u in sqrt(N m), or an
+    unnamed input of a state-space plant)."""
+    load: tuple[str, str] | None = None
+    """The load disturbance's (name, unit), as ``u``."""
+    outputs: tuple[tuple[str, str], ...] | None = None
+    """Each measured output's (name, unit), in the order of the rows of C, as ``u``."""
 
     @property
-    def outputs(self) -> int:
+    def n_outputs(self) -> int:
         return 2 if self.C is None else len(self.C)
 
     @property

@@ -81,7 +81,7 @@ def controller_configs(raw: Any, plant: PlantConfig, signals: SignalsConfig | No
             if key in ("name", "kind"):
                 continue
             if key == "io":  # the converter words of this loop (as [io])
-                values[key] = io_config(f"{where}.io", value, signals or SignalsConfig(), plant.outputs)
+                values[key] = io_config(f"{where}.io", value, signals or SignalsConfig(), plant.n_outputs)
                 continue
             if key not in rules:
                 raise unknown_key("config", where, key, rules, f" for kind {kind!r}")
@@ -90,7 +90,7 @@ def controller_configs(raw: Any, plant: PlantConfig, signals: SignalsConfig | No
             if key not in values:
                 raise ConfigError(f"config: {where}.{key} is required for kind {kind!r}")
         if kind == "statespace":
-            check_statespace_shapes(where, values["A"], values["B"], values["C"], values["D"], plant.outputs)
+            check_statespace_shapes(where, values["A"], values["B"], values["C"], values["D"], plant.n_outputs)
             if not any(x != 0.0 for x in values["C"][0]):
                 raise ConfigError(
                     f"config: {where}.C is zero: u = D w does not depend on the state, so init_at cannot start it bumplessly;"

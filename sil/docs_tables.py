@@ -90,7 +90,7 @@ def realizations() -> str:
                     cells[c["realization"]] = "refused"
                     continue
                 offset = ", offset" if c["offset_free"] is False else ""
-                cells[c["realization"]] = f"{_e(c['bound_y2'])} ({c['cost']}{offset})"
+                cells[c["realization"]] = f"{_e(c['bound_tracked'])} ({c['cost']}{offset})"
             rows.append((TITLES[name], str(word), plan.realization, *(cells.get(r, "-") for r in head[3:])))
     return markdown(head, rows, 3)
 

@@ -78,7 +78,7 @@ def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
         c = compare_plan(d, plan, sc)
         fixed = c.pop("traces")[0]
         c["peak_u"] = float(abs(fixed.u).max())
-        c["peak_y2"] = float(abs(fixed.y[:, d.plant.tracked]).max())
+        c["peak_tracked"] = float(abs(fixed.y[:, d.plant.tracked]).max())
         out.append(c)
     return out
 

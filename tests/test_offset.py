@@ -74,7 +74,7 @@ def test_candidates_side_by_side_and_forced(nominal, pf16):
     assert pf16.realization == "difference+feedback"
     assert not rows["direct"]["offset_free"] and rows["difference"]["offset_free"]
     # feedback lowers the rounding's bound on y2 several times
-    assert rows["difference+feedback"]["rounding_bound_y2"] < 0.3 * rows["difference"]["rounding_bound_y2"]
+    assert rows["difference+feedback"]["rounding_bound_tracked"] < 0.3 * rows["difference"]["rounding_bound_tracked"]
     forced = make_plan(realize_controller(nominal, "pfoh_lqg"), 16, realization="difference")
     assert forced.realization == "difference" and len(forced.candidates) == 1
     assert forced.state_words == rows["difference"]["state_words"] < rows["difference+feedback"]["state_words"]

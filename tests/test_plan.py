@@ -308,17 +308,17 @@ def test_max_error_y_picks_the_cheapest_candidate_that_meets_it(nominal, plans):
 
     shipped = plans[("pid", 32)]
     rows = _offset_free_rows(shipped)
-    cheap = min(rows, key=lambda r: (r["cost"], r["state_words"], r["bound_y2"]))
-    accurate = min(rows, key=lambda r: r["bound_y2"])
+    cheap = min(rows, key=lambda r: (r["cost"], r["state_words"], r["bound_tracked"]))
+    accurate = min(rows, key=lambda r: r["bound_tracked"])
     # a real trade-off: the accurate candidate costs more instructions
     assert cheap["realization"] != accurate["realization"] and cheap["cost"] < accurate["cost"]
-    assert accurate["bound_y2"] < cheap["bound_y2"] <= shipped.spec.max_error_y
+    assert accurate["bound_tracked"] < cheap["bound_tracked"] <= shipped.spec.max_error_y
     assert shipped.realization == cheap["realization"] and shipped.selection.rule == "cheapest"
     assert candidate_row(shipped) == cheap and cheap["cost"] == mac_bound(shipped)
-    tight = (cheap["bound_y2"] + accurate["bound_y2"]) / 2
+    tight = (cheap["bound_tracked"] + accurate["bound_tracked"]) / 2
     plan = make_plan(realize_controller(nominal, "pid"), 32, max_error_y=tight)
     row = candidate_row(plan)
-    assert plan.realization == accurate["realization"] and row["bound_y2"] <= tight < cheap["bound_y2"]
+    assert plan.realization == accurate["realization"] and row["bound_tracked"] <= tight < cheap["bound_tracked"]
     assert plan.selection.rule == "cheapest" and not plan.selection.fallback
     # the plan is made with the accuracy asked, for the choice and for what more arithmetic buys
     assert plan.spec.max_error_y == tight
@@ -331,7 +331,7 @@ def test_a_cheaper_candidate_with_an_offset_is_not_picked(plans):
     plan = plans[("pfoh_lqg", 32)]
     rows = {c["realization"]: c for c in plan.candidates}
     direct = rows["direct"]
-    assert direct["offset_free"] is False and direct["bound_y2"] <= plan.spec.max_error_y
+    assert direct["offset_free"] is False and direct["bound_tracked"] <= plan.spec.max_error_y
     assert all(direct["cost"] < r["cost"] for r in _offset_free_rows(plan))
     assert plan.realization == min(_offset_free_rows(plan), key=lambda r: r["cost"])["realization"] != "direct"
 
@@ -345,8 +345,8 @@ def test_no_candidate_meets_the_requirement_the_most_accurate_and_a_fact_line(pl
     plan = plans[("pid", 16)]
     rows = [c for c in plan.candidates if "error" not in c]
     req = plan.spec.max_error_y
-    assert min(r["bound_y2"] for r in rows) > req
-    best = min(_offset_free_rows(plan), key=lambda r: r["bound_y2"])
+    assert min(r["bound_tracked"] for r in rows) > req
+    best = min(_offset_free_rows(plan), key=lambda r: r["bound_tracked"])
     assert plan.realization == best["realization"] and plan.selection.fallback
     line = f"realization choice: no offset-free candidate's bound on y2 meets fixed.max_error_y = {req:.3g}"
     assert sum(f.startswith(line) for f in plan.facts()) == 1

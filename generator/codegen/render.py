@@ -29,9 +29,6 @@ from ctrlgen.numbers import number_text
 
 HELPER_HEADER = "ctrlgen_fixed.h"
 
-# Units of the signals of the in/out structs: positions in m, and the thesis's plant input
-# u = F / sqrt(k) (F in N, k in N/m; see the errata on B), so sqrt(N m).
-SIGNAL_UNITS = {"r": "m", "y": "m", "y1": "m", "y2": "m", "u": "sqrt(N m)", "u_start": "sqrt(N m)", "du": "sqrt(N m)"}
 HELD_U = ("u", "u_start")  # outputs that are values of u, limited to [u_min, u_max]
 
 
@@ -250,6 +247,8 @@ def context(plan: Plan) -> dict[str, Any]:
             "controller": plan.controller,
             "title": spec.title,
             "ramp": spec.ramp,
+            # where the units come from: the thesis's u is not a physical unit of its own
+            "unit_note": "u is the thesis's plant input F / sqrt(k)" if spec.plant.thesis else "as [plant] declares them",
             "n_plant": spec.plant.n,
             "p_plant": spec.plant.p,
             "tracked": spec.plant.tracked,
@@ -473,7 +472,7 @@ def _interface(plan: Plan, u_clamp: tuple[int, int]) -> dict[str, Any]:
                 "zero": (" + " + _r(f.zero)) if f.raw and f.zero else "",
                 "unit": ("counts" if var in prog.inputs else "DAC code" if sig in HELD_U else "DAC codes")
                 if f.raw
-                else SIGNAL_UNITS[sig],
+                else plan.spec.plant.unit(sig),
                 "raw": f.raw,
             }
         )

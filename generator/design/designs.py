@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -12,7 +12,7 @@ from ctrlgen.config_sections import THESIS_CONTROLLERS
 from ctrlgen.design.pfoh_lqg import PFOHLQGDesign, design_pfoh_lqg
 from ctrlgen.design.pi import PIDesign, design_pi
 from ctrlgen.design.pid import PIDDesign, design_pid
-from ctrlgen.design.plant import Plant, statespace_plant, two_mass_plant
+from ctrlgen.design.plant import Plant, Signals, statespace_plant, two_mass_plant
 from ctrlgen.design.poles import as_pairs
 from ctrlgen.design.reference import pi_coefficients, pid_coefficients_of
 from ctrlgen.design.sampling import PFOH, ZOH, pfoh, zoh
@@ -64,9 +64,11 @@ class Design:
 
 def plant_of(cfg: Config) -> Plant:
     p = cfg.plant
+    base = Signals() if p.two_mass else Signals.unnamed(p.n_outputs)
+    signals = Signals(p.u or base.u, p.load or base.load, p.outputs or base.outputs)
     if p.two_mass:
-        return two_mass_plant(p)
-    return statespace_plant(p.A, p.B, p.C, p.Bd, p.tracked)
+        return replace(two_mass_plant(p), signals=signals)
+    return statespace_plant(p.A, p.B, p.C, p.Bd, p.tracked, signals)
 
 
 def design_models(cfg: Config) -> Design:

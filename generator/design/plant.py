@@ -16,6 +16,33 @@ from ctrlgen.config_sections import PlantConfig
 from ctrlgen.errors import DesignError
 from ctrlgen.exact import charpoly, matrix_power, mm, polyroots
 
+THESIS_U_UNIT = "sqrt(N m)"
+"""The thesis's plant input u = F / sqrt(k) (F in N, k in N/m; see the errata on B)."""
+
+
+@dataclass(frozen=True)
+class Signals:
+    """The names and units of a plant's control input, load disturbance and measured outputs
+    (the C's struct fields stay u, y1 .. yp: these are what the headers, tables and plots say)."""
+
+    u: tuple[str, str] = ("u", THESIS_U_UNIT)
+    load: tuple[str, str] = ("d", THESIS_U_UNIT)  # on the plant input, in u's unit
+    outputs: tuple[tuple[str, str], ...] = (("y1", "m"), ("y2", "m"))
+
+    @staticmethod
+    def unnamed(outputs: int) -> Signals:
+        """A state-space plant's signals when the config names none: no units."""
+        return Signals(("u", ""), ("d", ""), tuple((f"y{i + 1}", "") for i in range(outputs)))
+
+    def unit(self, sig: str, tracked: int) -> str:
+        """The unit of a signal of the controller's structs: u, u_start, du in u's; r and y (the
+        tracked output) in the tracked output's; y1 .. yp in their own."""
+        if sig in ("u", "u_start", "du"):
+            return self.u[1]
+        if sig in ("r", "y"):
+            return self.outputs[tracked][1]
+        return self.outputs[int(sig.removeprefix("y")) - 1][1]
+
 
 @dataclass(frozen=True)
 class Plant:
@@ -51,6 +78,17 @@ class Plant:
     """Input of the load disturbance (n x 1); None: the control input B."""
     tracked: int = 1
     """Row of C that follows the reference r (y2 for the ECP 210)."""
+    signals: Signals = Signals()
+    """Names and units of u, the load and the outputs."""
+
+    def unit(self, sig: str) -> str:
+        """The unit of a signal of the controller's structs (:meth:`Signals.unit`)."""
+        return self.signals.unit(sig, self.tracked)
+
+    @property
+    def tracked_name(self) -> str:
+        """The tracked output's name (y2 on the ECP 210)."""
+        return self.signals.outputs[self.tracked][0]
 
     @property
     def n(self) -> int:
@@ -142,7 +180,7 @@ def _split_poles(roots: np.ndarray) -> tuple[float, float, float]:
     return float(-r[0]), omega, float(-(r[1] + r[2]) / (2.0 * omega))
 
 
-def statespace_plant(A, B, C, Bd=None, tracked: int | None = None) -> Plant:
+def statespace_plant(A, B, C, Bd=None, tracked: int | None = None, signals: Signals | None = None) -> Plant:
     """A continuous plant x' = A x + B u + Bd d, y = C x (any n >= 1 states, p >= 1 outputs);
     ``tracked`` (default the last row of C) is the output that follows r. The shapes are
     checked by the config (and :mod:`ctrlgen.api`); here they are only converted."""
@@ -162,4 +200,5 @@ def statespace_plant(A, B, C, Bd=None, tracked: int | None = None) -> Plant:
         thesis=False,
         Bd=None if Bd is None else np.array(Bd, dtype=float).reshape(-1, 1),
         tracked=C.reshape(-1, A.shape[0]).shape[0] - 1 if tracked is None else int(tracked),
+        signals=signals or Signals.unnamed(C.reshape(-1, A.shape[0]).shape[0]),
     )

@@ -23,9 +23,9 @@ def candidate_row(plan: Plan) -> dict[str, Any]:
         "realization": plan.realization,
         "offset_free": None if plan.offset is None else bool(plan.offset.offset_free),
         "bound_u": eb["u"] + cb["u"],
-        "bound_y2": bound_tracked(plan),
-        "rounding_bound_y2": eb[y],
-        "coefficient_bound_y2": cb[y],
+        "bound_tracked": bound_tracked(plan),
+        "rounding_bound_tracked": eb[y],
+        "coefficient_bound_tracked": cb[y],
         "coefficient_bound_u": cb["u"],
         "multiplies": plan.multiplies,
         "cost": mac_bound(plan),
@@ -37,13 +37,13 @@ def candidate_row(plan: Plan) -> dict[str, Any]:
 def _most_accurate(row: dict[str, Any]) -> tuple:
     """Offset-free first, then the smaller bound on y2 (against the ideal design), then on u,
     then fewer multiplies."""
-    return (not row["offset_free"], row["bound_y2"], row["bound_u"], row["multiplies"])
+    return (not row["offset_free"], row["bound_tracked"], row["bound_u"], row["multiplies"])
 
 
 def _cheapest(row: dict[str, Any]) -> tuple:
     """The smaller cost (instructions at the multiply-accumulate bound), then fewer state
     words, then the smaller bound on y2."""
-    return (row["cost"], row["state_words"], row["bound_y2"])
+    return (row["cost"], row["state_words"], row["bound_tracked"])
 
 
 def select(
@@ -55,10 +55,10 @@ def select(
     not ask for is not paid for in instructions. Otherwise the most accurate
     (:func:`_most_accurate`)."""
     if forced or len(rows) == 1:
-        return rows[0], Selection("forced" if forced else "only", max_error_y, tracked, rows[0]["bound_y2"])
-    meeting = [r for r in rows if r["offset_free"] is not False and r["bound_y2"] <= max_error_y]
+        return rows[0], Selection("forced" if forced else "only", max_error_y, tracked, rows[0]["bound_tracked"])
+    meeting = [r for r in rows if r["offset_free"] is not False and r["bound_tracked"] <= max_error_y]
     if max_error_y > 0 and meeting:
         best = min(meeting, key=_cheapest)
-        return best, Selection("cheapest", max_error_y, tracked, best["bound_y2"])
+        return best, Selection("cheapest", max_error_y, tracked, best["bound_tracked"])
     best = min(rows, key=_most_accurate)
-    return best, Selection("most accurate", max_error_y, tracked, best["bound_y2"], fallback=max_error_y > 0)
+    return best, Selection("most accurate", max_error_y, tracked, best["bound_tracked"], fallback=max_error_y > 0)

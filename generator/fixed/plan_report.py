@@ -79,11 +79,12 @@ def _sources_line(plan: Plan) -> str:
 def _realization_lines(plan: Plan) -> list[str]:
     """The candidates side by side, the chosen one, the offset proof and the authority sizing."""
     picked = f" ({plan.selection.text()})" if plan.selection and not plan.selection.fallback else ""
+    y = plan.spec.plant.tracked_name[:10]
     out = ["", f"realization: {plan.realization}{picked}"]
     out += list(plan.facts())
     out += [
         "candidates (bounds against the ideal design; cost: M4 instructions per step at the multiply-accumulate bound):",
-        f"  {'realization':<20} {'offset-free':>11} {'bound u':>10} {'bound y2':>10} {'coef y2':>10} {'multiplies':>10} {'cost':>6} {'state words':>11}",
+        f"  {'realization':<20} {'offset-free':>11} {'bound u':>10} {'bound ' + y:>10} {'coef ' + y:>10} {'multiplies':>10} {'cost':>6} {'state words':>11}",
     ]
     for c in plan.candidates:
         mark = "*" if c["realization"] == plan.realization else " "
@@ -91,8 +92,8 @@ def _realization_lines(plan: Plan) -> list[str]:
             out.append(f" {mark}{c['realization']:<20} {c['error']}")
             continue
         out.append(
-            f" {mark}{c['realization']:<20} {'-' if c['offset_free'] is None else 'yes' if c['offset_free'] else 'NO':>11} {c['bound_u']:>10.3g} {c['bound_y2']:>10.3g} "
-            f"{c['coefficient_bound_y2']:>10.3g} {c['multiplies']:>10d} {c['cost']:>6d} {c['state_words']:>11d}"
+            f" {mark}{c['realization']:<20} {'-' if c['offset_free'] is None else 'yes' if c['offset_free'] else 'NO':>11} {c['bound_u']:>10.3g} {c['bound_tracked']:>10.3g} "
+            f"{c['coefficient_bound_tracked']:>10.3g} {c['multiplies']:>10d} {c['cost']:>6d} {c['state_words']:>11d}"
         )
     if plan.word not in (16, 32):
         out.append(f"({plan.word}-bit words: an analysis result; the generated C is int16 or int32)")

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ctrlgen.design.designs import Design
+from ctrlgen.design.plant import Plant
 from ctrlgen.realization.io import with_io
 from ctrlgen.realization.program import REALIZATIONS, Program, check_program, realizations_for
 from ctrlgen.realization.rest import rest_vectors
@@ -26,6 +27,8 @@ def finish_program(d: Design, controller: str, p: Program, realization: str) -> 
     """The kind's program ``p`` of ``controller`` checked and made ``realization``: the rest
     point of the difference forms, and the converter words of [io]."""
     check_program(p)
+    if not d.plant.thesis:
+        p = replace(p, describe=p.describe | _signal_words(p, d.plant))
     if realization != "direct":
         rest = rest_vectors(p)
         # the positions (rest value r, independent of the load) share one format, so that
@@ -39,3 +42,15 @@ def finish_program(d: Design, controller: str, p: Program, realization: str) -> 
         where = "io" if io is d.config.io else f"controller.{controller}.io"
         p = with_io(p, io, d.plant.tracked, where)
     return p
+
+
+def _signal_words(p: Program, plant: Plant) -> dict[str, str]:
+    """What the header says of r, y, y1 .. yp and u on a plant of one's own: the names [plant]
+    gives them (the struct fields keep their names)."""
+    names = [n for n, _ in plant.signals.outputs]
+    out = {"r": f"reference for {plant.tracked_name}", "y": f"measured {plant.tracked_name}"}
+    out |= {f"y{i + 1}": f"measured {n}" for i, n in enumerate(names)}
+    u = plant.signals.u[0]
+    if u != "u":
+        out["u"] = f"control signal {u} (held over the period)"
+    return {k: v for k, v in out.items() if k in p.variables}

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.design.poles import format_poles
 from ctrlgen.sil.review import matrices, pictures
-from ctrlgen.sil.review.html import esc
+from ctrlgen.sil.review.html import SIGNAL_UNITS, esc
 
 
 def figure(src: str, alt: str, caption: str) -> str:

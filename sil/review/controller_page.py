@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import re
 
-from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.config_sections import THESIS_CONTROLLERS
 from ctrlgen.fixed.plan_report import sources_text
 from ctrlgen.numbers import number_text
 from ctrlgen.sil.review.ccode import highlight
 from ctrlgen.sil.review.findings import findings_table
-from ctrlgen.sil.review.html import esc, num, table, verdict
+from ctrlgen.sil.review.html import SIGNAL_UNITS, esc, num, table, verdict
 from ctrlgen.sil.review.interface import interface_section
 
 THESIS_REF = dict(

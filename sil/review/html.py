@@ -5,6 +5,8 @@ from __future__ import annotations
 import html
 import math
 
+from ctrlgen.design.plant import Signals
+
 CSS = """
 body{font:14px/1.4 system-ui,sans-serif;margin:0 auto;max-width:1200px;padding:0 16px 40px;color:#222}
 nav{padding:8px 0;border-bottom:1px solid #ccc;margin-bottom:12px}nav a{margin-right:14px}
@@ -22,6 +24,10 @@ figure{margin:8px 0 16px}figcaption{color:#555;max-width:900px}details>summary{c
 .grids{display:flex;flex-wrap:wrap;gap:6px 14px;align-items:flex-start}.grids figure{margin:0;max-width:560px}
 .diff .add{color:#060}.diff .del{color:#b00}
 """
+
+# the units of the controller's signals on the thesis plant, which the review is made for
+# (a plan's own are plan.spec.plant.unit(sig))
+SIGNAL_UNITS = {s: Signals().unit(s, 1) for s in ("r", "y", "y1", "y2", "u", "u_start", "du")}
 
 
 def esc(x) -> str:

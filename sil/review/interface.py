@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import re
 
-from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.sil.checks.eva import struct_fields
-from ctrlgen.sil.review.html import esc, num, table
+from ctrlgen.sil.review.html import SIGNAL_UNITS, esc, num, table
 from ctrlgen.sil.target.toolchain import TARGETS
 
 

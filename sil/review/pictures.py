@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ctrlgen.codegen.render import SIGNAL_UNITS
+from ctrlgen.sil.review.html import SIGNAL_UNITS
 from ctrlgen.sil.review.svg import differences, plt, save
 
 EXACT_FLOOR = 1e-12  # where an exact coefficient's bar ends on the log axis when every one is exact

@@ -19,7 +19,7 @@ from pathlib import Path
 from ctrlgen.codegen.diff import diff_trees
 from ctrlgen.codegen.generate import plan_digest
 from ctrlgen.codegen.outdir import MANIFEST, check_replaceable, read_nofollow, walk, write_tree
-from ctrlgen.codegen.render import SIGNAL_UNITS, ctrlgen_version, prefix_for
+from ctrlgen.codegen.render import ctrlgen_version, prefix_for
 from ctrlgen.codegen.templates import template_dir
 from ctrlgen.config import Config, load_config
 from ctrlgen.design.designs import CONTROLLERS
@@ -45,7 +45,7 @@ from ctrlgen.sil.review.controller_figs import page_figures
 from ctrlgen.sil.review.controller_page import THESIS_REF, controller_page
 from ctrlgen.sil.review.diff_page import diff_page
 from ctrlgen.sil.review.findings import code_marks
-from ctrlgen.sil.review.html import esc, num, page, table, verdict
+from ctrlgen.sil.review.html import SIGNAL_UNITS, esc, num, page, table, verdict
 from ctrlgen.sil.review.signoff import CSS as SIGNOFF_CSS
 from ctrlgen.sil.review.signoff import box, sign_off, site_box
 from ctrlgen.sil.review.thesis_figs import float_runs, thesis_figures

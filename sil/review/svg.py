@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ctrlgen.codegen.render import SIGNAL_UNITS  # noqa: E402
+from ctrlgen.sil.review.html import SIGNAL_UNITS  # noqa: E402
 
 plt.rcParams.update({"svg.hashsalt": "ctrlgen", "svg.fonttype": "none", "font.size": 8, "axes.grid": True, "grid.alpha": 0.3})
 
