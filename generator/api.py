@@ -195,16 +195,26 @@ def plan(d: Design, name: str, word: int = 32) -> Plan:
     return plan_controller(d, name, word)
 
 
-def generate(d: Design, out: str | Path) -> list[str]:
-    """Write the C of every controller at 16 and 32 bits (and the manifest) into ``out``, all
-    or nothing (a folder ctrlgen did not write is refused). Returns the relative paths."""
+def generate(d: Design, out: str | Path, word: int | None = None, controller: str | None = None) -> list[str]:
+    """Write the C (and the manifest) into ``out``, all or nothing (a folder ctrlgen did not
+    write is refused): every controller, or ``controller``, at 16 and 32 bits, or at ``word``
+    (a controller that fits only one word length is generated at that one). Returns the
+    relative paths."""
     _design_arg(d)
     _check(
         isinstance(out, (str, os.PathLike)) and str(out) != "",
         TypeError,
         f"out: must be a folder path (str or os.PathLike), got {type(out).__name__} {show(out)}",
     )
-    files, _ = generate_files(d.config, d)
+    _check(word in (None, 16, 32), ValueError, f"word: must be 16 or 32 (or None: both), got {show(word)}")
+    _check(
+        controller is None or controller in d.controllers,
+        ValueError,
+        f"controller: must be one of {', '.join(d.controllers)} (or None: all), got {show(controller)}",
+    )
+    files, _ = generate_files(
+        d.config, d, controllers=None if controller is None else [controller], words=None if word is None else [word]
+    )
     write_tree(files, Path(out))
     return sorted(files)
 

@@ -132,7 +132,7 @@ def signal(key: str, value: Any) -> tuple[str, str]:
     opening or closing a C comment (both are printed into the C header)."""
     body = table("config", key, value, ("name", "unit"))
     if "name" not in body:
-        raise problem("config", key, "needs a name (and may give a unit): {name = \"...\", unit = \"...\"}")
+        raise problem("config", key, 'needs a name (and may give a unit): {name = "...", unit = "..."}')
     name, unit = body["name"], body.get("unit", "")
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise refuse("config", f"{key}.name", name, "a letter, then up to 31 letters, digits or _.-")

@@ -116,3 +116,17 @@ def test_docs_api_example_runs_as_written(tmp_path, monkeypatch, capsys):
         "motor16.c",
         "motor16.h",
     ]
+
+
+def test_generate_takes_a_word_and_a_controller(tmp_path):
+    plant, ctl, kw = CASES["maglev"]
+    d = api.design(api.config_from(plant, {"maglev": ctl}, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0), **kw))
+    name = "maglev"
+    files = api.generate(d, tmp_path / "one", word=16, controller=name)
+    assert [f for f in files if f.endswith((".c", ".h")) and name in f] == [f"int16/{name}16.c", f"int16/{name}16.h"]
+    assert not any(f.startswith("int32/") for f in files)
+    with pytest.raises(ValueError, match=r"^word: must be 16 or 32 \(or None: both\), got 24$"):
+        api.generate(d, tmp_path / "two", word=24)
+    with pytest.raises(ValueError, match=r"^controller: must be one of .*, got 'nope'$"):
+        api.generate(d, tmp_path / "two", controller="nope")
+    assert not (tmp_path / "two").exists()

@@ -14,7 +14,7 @@ from ctrlgen.pipeline import design_all, generate_files
 ROOT = Path(__file__).resolve().parent.parent
 MOTOR = (ROOT / "examples" / "dc_motor_pid.toml").read_text()
 NAMED = MOTOR.replace(
-    'C = [[1.0, 0.0]]\n',
+    "C = [[1.0, 0.0]]\n",
     'C = [[1.0, 0.0]]\nu = {name = "voltage", unit = "V"}\nload = {name = "torque", unit = "N m"}\n'
     'outputs = [{name = "angle", unit = "rad"}]\n',
 )
@@ -58,7 +58,7 @@ def test_no_thesis_unit_or_name_in_a_user_plants_c(tmp_path):
 )
 def test_bad_names_are_one_line_naming_the_field(tmp_path, line, message):
     f = tmp_path / "c.toml"
-    f.write_text(MOTOR.replace('C = [[1.0, 0.0]]\n', f"C = [[1.0, 0.0]]\n{line}\n"))
+    f.write_text(MOTOR.replace("C = [[1.0, 0.0]]\n", f"C = [[1.0, 0.0]]\n{line}\n"))
     with pytest.raises(ConfigError) as e:
         load_config(f)
     assert str(e.value).startswith(message), str(e.value)
