@@ -219,3 +219,16 @@ def test_ctrl_c_stops_at_once_keeps_the_finished_runs_and_resumes(tmp_path):
         assert proc.returncode == 130 and "rerun to resume" in err and err.count("\n") == 1
     assert main(["campaign", str(f), "--out", str(out), "--quiet", "--json"]) == 0
     assert res.read_text().count("\n") == 40
+
+
+def test_a_campaign_names_the_controllers_of_its_config(tmp_path, capsys):
+    config = ROOT / "examples" / "dc_motor_pid.toml"
+    f = tmp_path / "c.toml"
+    f.write_text(f'config = "{config}"\ncontrollers = ["pi"]\n[plants]\ncount = 0\n')
+    assert main(["campaign", str(f), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert "controllers[0] must be one of 'motor_pid', got 'pi'" in capsys.readouterr().err
+    f.write_text(f'config = "{config}"\n[plants]\ncount = 0\n')  # default: the config's controllers
+    assert main(["campaign", str(f), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("a state-space plant's campaign is not supported") and "\n" not in err
+    assert not (tmp_path / "o").exists()

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ctrlgen.config import load_config
 from ctrlgen.design.designs import CONTROLLERS
 from ctrlgen.errors import ConfigError
 from ctrlgen.sil.effects import PARAMS, effects_from_dict
@@ -115,6 +116,15 @@ def _err(path: Path, field: str, msg: str) -> ConfigError:
     return problem(f"campaign {path}", field, msg)
 
 
+def _controllers_of(path: Path, config: Path | None) -> tuple[str, ...]:
+    """The controllers of the campaign's config (its [[controller]] tables, or the thesis's four)."""
+    try:
+        cfg = load_config(config)
+    except ConfigError as exc:
+        raise ConfigError(f"campaign {path}: config: {exc}") from None
+    return tuple(c.name for c in cfg.controllers) or CONTROLLERS
+
+
 def _list(path, field, v, allowed) -> tuple:
     if not isinstance(v, list) or not v:
         raise _err(path, field, "must be a non-empty list")
@@ -190,10 +200,11 @@ def load_campaign(path: str | Path) -> Campaign:
         raise ConfigError(f"campaign {p}: {exc}") from None
     if "mismatch" in effects:
         raise _err(p, "effects.mismatch", "is set by the plant variants ([plants]), not here")
+    names = _controllers_of(p, (p.parent / cfg) if cfg else None)
     c = Campaign(
         name=name,
         config_path=(p.parent / cfg) if cfg else None,
-        controllers=_list(p, "controllers", raw.get("controllers", list(CONTROLLERS)), CONTROLLERS),
+        controllers=_list(p, "controllers", raw.get("controllers", list(names)), names),
         words=_list(p, "words", raw.get("words", list(WORDS)), WORDS),
         scenarios=tuple(scen),
         chunk=chunk,

@@ -73,6 +73,11 @@ def check_campaign(c: Campaign) -> None:
     the campaign's controllers, and every scenario at each controller's period."""
     init_worker(c)
     d = _design()
+    if not d.plant.thesis:
+        raise ConfigError(
+            "campaign: config: its plant variants are relative changes of the two-mass plant's k, m1, m2, c1, c2; "
+            "a state-space plant's campaign is not supported"
+        )
     for name in c.controllers:
         if name not in d.controllers:
             raise ConfigError(f"campaign: controllers: {name} is not a controller of its config (known: {', '.join(d.names)})")
