@@ -439,7 +439,7 @@ def _word(key: str, value: Any) -> int:
 # (matrix exponentials, Riccati equations, l1 norms) lose their meaning before they fail.
 _WEIGHT = _in(1e-6, 1e6, zero=True)
 _WEIGHT_ENTRY = _in(1e-6, 1e6, zero=True, signed=True)
-_PERIOD = _in(1e-3, 10.0)
+_PERIOD = _in(1e-5, 10.0)
 _TIME = _in(1e-6, 1e6)
 _GAIN = _in(1e-6, 1e6)
 _SETPOINT = _in(1e-6, 1e3, zero=True)

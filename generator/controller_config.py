@@ -22,7 +22,7 @@ import math
 import re
 from typing import Any
 
-from ctrlgen.config import ControllerConfig, PlantConfig, SignalsConfig, _choice, _in, io_config, matrix, shape_of
+from ctrlgen.config import _PERIOD, ControllerConfig, PlantConfig, SignalsConfig, _choice, _in, io_config, matrix, shape_of
 from ctrlgen.errors import ConfigError
 
 THESIS_KINDS = ("thesis_pi", "thesis_pid", "zoh_lqg", "pfoh_lqg")
@@ -32,7 +32,6 @@ MAX_CONTROLLERS = 64
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,23}\Z")
 _GAIN = _in(1e-6, 1e6, signed=True)
 _TIME = _in(1e-6, 1e6)
-_PERIOD = _in(1e-3, 10.0)
 _SETPOINT = _in(1e-6, 1e3, zero=True)
 
 _RULES: dict[str, dict[str, Any]] = {

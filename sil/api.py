@@ -6,13 +6,15 @@ from __future__ import annotations
 from ctrlgen.design.designs import Design
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.build import build
+from ctrlgen.sil.scenario import scenario_for
 from ctrlgen.sil.scenario_file import resolve_scenario
 from ctrlgen.sil.sil import SILResult, sil_check
 
 
-def sil(d: Design, p: Plan, scenario: str = "thesis") -> SILResult:
+def sil(d: Design, p: Plan, scenario: str | None = None) -> SILResult:
     """SIL of plan ``p`` on ``scenario`` (the names of ``ctrlgen sil --scenario``; ``d`` gives
-    the signal bounds of a random scenario): C == bit-true (``max_abs_diff_bittrue`` 0),
+    the signal bounds of a random scenario; None: the plan's default, the thesis scenario on the
+    two-mass plant, else the thesis's shape on the loop's own settling time): C == bit-true (``max_abs_diff_bittrue`` 0),
     |C - float| against the plan's bounds (``within_bounds``), and the traces (``traces``);
     ``to_json()`` gives what ``ctrlgen sil --json`` prints."""
     import os
@@ -21,6 +23,8 @@ def sil(d: Design, p: Plan, scenario: str = "thesis") -> SILResult:
         raise TypeError(f"d: must be a Design (from ctrlgen.api.design), got {type(d).__name__}")
     if not isinstance(p, Plan):
         raise TypeError(f"p: must be a Plan (from ctrlgen.api.plan), got {type(p).__name__}")
+    if scenario is None:
+        return sil_check(build(p), scenario_for(p))
     if not isinstance(scenario, (str, os.PathLike)):
         raise TypeError(f"scenario: must be a scenario name or a .toml/.csv path, got {type(scenario).__name__}")
     sc = resolve_scenario(os.fspath(scenario), p.program.h, d.config.signals)

@@ -75,8 +75,9 @@ def add_commands(cmd) -> dict:
     sil.add_argument("--word", type=int, choices=(16, 32), help="word length (default: the config's fixed.word)")
     sil.add_argument(
         "--scenario",
-        default="thesis",
-        help="thesis (default), random:SEED, large_load, saturating_step, white_noise, or a .toml/.csv file",
+        default=None,
+        help="thesis, random:SEED, large_load, saturating_step, white_noise, or a .toml/.csv file (default: thesis on"
+        " the two-mass plant, else the thesis's shape on the loop's own settling time)",
     )
     sil.add_argument(
         "--from",
@@ -241,10 +242,10 @@ def _report(cfg, args: argparse.Namespace) -> int:
     return 0 if all(r.get("within_bounds", False) for r in meta["rows"]) and meta["thesis_rows_match"] else 1
 
 
-def _scenario(text: str, h: float, signals):
+def _scenario(text: str | None, h: float, signals):
     from ctrlgen.sil.scenario_file import resolve_scenario
 
-    return resolve_scenario(text, h, signals)
+    return None if text is None else resolve_scenario(text, h, signals)
 
 
 def _sil(design, args: argparse.Namespace) -> int:
@@ -253,6 +254,7 @@ def _sil(design, args: argparse.Namespace) -> int:
     from ctrlgen.realization.spec import realize_controller
     from ctrlgen.sil.build import build
     from ctrlgen.sil.child import SILError
+    from ctrlgen.sil.scenario import scenario_for
     from ctrlgen.sil.sil import sil_check
 
     names = controller_names(design, args)
@@ -284,7 +286,7 @@ def _sil(design, args: argparse.Namespace) -> int:
         h = plan.program.h
         if h not in scenarios:
             scenarios[h] = _scenario(args.scenario, h, design.config.signals)
-        scenario = scenarios[h]
+        scenario = scenarios[h] or scenario_for(plan)
         progress(
             f"sil: {name}{word} ({len(results) + 1}/{len(names)}): compile, run {int(round(scenario.t_end / plan.program.h)) + 1} steps, check"
         )

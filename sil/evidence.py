@@ -30,7 +30,7 @@ from ctrlgen.fixed.plans import PLAN_CODE
 from ctrlgen.pool import ordered_map
 from ctrlgen.sil.build import Built, build, compilers
 from ctrlgen.sil.metrics import scenario_metrics
-from ctrlgen.sil.scenario import LARGE_LOADS, THESIS
+from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, scenario_for
 from ctrlgen.sil.sil import run_c, sil_check_run
 from ctrlgen.sil.simulate import plan_evidence, simulate_float
 from ctrlgen.sil.steady import QUIET, steady_state
@@ -93,7 +93,7 @@ def _staircase(built: Built, run, slots: int, periods: int = 10):
 def thesis_evidence(built: Built, dac_updates: int) -> Evidence:
     """The SIL checks of ``built`` on the thesis scenario, with the peaks of the bit-true replay
     of the same run and the DAC staircase of its first periods."""
-    check, run, bt = sil_check_run(built, THESIS)
+    check, run, bt = sil_check_run(built, scenario_for(built.plan))
     fixed, ideal = check.traces["fixed"], check.traces["float"]
     return Evidence(
         result=check.to_json(),

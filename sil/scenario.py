@@ -11,6 +11,7 @@ scenarios, a table of values per sample.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -155,3 +156,46 @@ def large_load(d: float) -> Scenario:
 
 LARGE_LOADS = (large_load(-2.0), large_load(5.0))
 """Loads the actuator (limits +-10) can reject: named large-load scenarios."""
+
+
+LOOP_WINDOW_STEPS = (200, 20_000)
+"""The loop scenario's window (reference step, load step, noise) in periods: at least 200, and
+at most 20,000 however slow the loop is against its period (the run stays a few seconds)."""
+
+
+def loop_window(plan) -> float:
+    """The time the ideal loop of ``plan`` takes to decay by 1e-4 (ln 1e4 over the slowest
+    closed-loop decay rate), within :data:`LOOP_WINDOW_STEPS` periods."""
+    from ctrlgen.fixed.linear import loop_model
+
+    h = plan.program.h
+    z = np.abs(np.linalg.eigvals(loop_model(plan.program, plan.spec.plant).A))
+    z = z[z > 0.0]
+    rate = float(-np.log(z.max())) / h if z.size and z.max() < 1.0 else 0.0
+    lo, hi = LOOP_WINDOW_STEPS
+    steps = hi if rate <= 0.0 else min(hi, max(lo, math.ceil(math.log(1e4) / (rate * h))))
+    return steps * h
+
+
+def loop_scenario(plan) -> Scenario:
+    """The thesis scenario's shape on the loop's own time scale, at the declared signals: the
+    reference steps to r_max at 0, the load to -d_max after one window (:func:`loop_window`),
+    noise n_max sin(w (t - 2 window)) on every output from two windows, to three; w is the
+    thesis's 20 rad/s over its 20 s window scaled to this window (below the Nyquist rate, as
+    the window is at least 200 periods)."""
+    w, s = loop_window(plan), plan.bounds
+    return Scenario(
+        t_end=3.0 * w,
+        r_steps=((0.0, s.r_max),),
+        d_steps=((w, -s.d_max),) if s.d_max > 0.0 else (),
+        noise_amp=s.n_max,
+        noise_freq=400.0 / w,
+        noise_start=2.0 * w,
+        name="loop",
+    )
+
+
+def scenario_for(plan) -> Scenario:
+    """The default scenario of a plan: the thesis one on the two-mass plant, else
+    :func:`loop_scenario` (a fast loop would run the thesis's 60 s in millions of periods)."""
+    return THESIS if plan.spec.plant.model == "two_mass" else loop_scenario(plan)

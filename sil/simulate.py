@@ -117,13 +117,13 @@ def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
     the measurements aligned: how far the rounding bound is reached, ctrlgen.sil.aligned)."""
     from ctrlgen.fixed.linear import loop_model
     from ctrlgen.sil.aligned import aligned_quantization
-    from ctrlgen.sil.scenario import worst_case
+    from ctrlgen.sil.scenario import scenario_for, worst_case
 
     model = loop_model(plan.quantized_program(), d.plant)
     spec = loop_spec(d, plan.controller)
     outs = ((plan.u_var, "u"), (f"plant_{plan.tracked}", plan.tracked))
     scenarios = (
-        [THESIS]
+        [scenario_for(plan)]
         + [worst_case(model, out, steps, spec.h, plan.bounds, name=f"worst-{label}") for out, label in outs]
         + [aligned_quantization(d, plan, steps, out, name=f"aligned-q-{label}") for out, label in outs]
     )
