@@ -22,6 +22,7 @@ import numpy as np
 from scipy.linalg import cholesky, solve_discrete_lyapunov
 
 from ctrlgen.errors import PlanError
+from ctrlgen.fixed.l1_fast import DENSE_STEPS, MAX_LEVEL, sum_on
 
 SAFETY = 1.0 + 1e-9
 SAFETY_ABS = 1e-11
@@ -54,12 +55,13 @@ def contraction(A: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def l1_gains(
-    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, rel_tol: float = 1e-7, max_steps: int = 4_000_000
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, rel_tol: float = 1e-7
 ) -> np.ndarray:
     """Upper bounds of sum_m |h_m[i, j]| for every output i and input j.
 
     The sum is extended until the proven tail is below ``rel_tol`` times the sum (or 1e-15
-    absolutely), then the tail bound is added.
+    absolutely), then the tail bound is added: sample by sample over the first
+    ``l1_fast.DENSE_STEPS``, then in doubling blocks (:mod:`ctrlgen.fixed.l1_fast`).
     """
     n = A.shape[0]
     G = np.abs(D).astype(float)
@@ -79,7 +81,7 @@ def l1_gains(
     AK = np.linalg.matrix_power(A, K)
     X = B.astype(float).copy()  # A^m B
     m = 0
-    while m < max_steps:
+    while m < DENSE_STEPS:
         G += np.abs(Cpow @ X).reshape(K, C.shape[0], -1).sum(axis=0)
         X = AK @ X
         m += K
@@ -87,9 +89,12 @@ def l1_gains(
         tail = np.outer(cnorm, xnorm) / (1.0 - rho)
         if np.all(tail <= np.maximum(rel_tol * G, 1e-15)):
             return _with_rounding(G + tail)
-    raise PlanError(
-        f"l1 norm did not converge in {max_steps} samples (closed loop too slow: spectral radius {max(abs(np.linalg.eigvals(A))):.9f})"
-    )
+    done = sum_on(A, C, Lc, cnorm, rho, X, G, m, rel_tol)
+    if done is None:
+        raise PlanError(
+            f"l1 norm did not converge in 2^{MAX_LEVEL + 1} samples (closed loop too slow: spectral radius {max(abs(np.linalg.eigvals(A))):.12f})"
+        )
+    return _with_rounding(done)
 
 
 def _with_rounding(G: np.ndarray) -> np.ndarray:
