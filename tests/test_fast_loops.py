@@ -3,9 +3,19 @@ settle, loops sampled at 20 kHz through plan, generate and sil."""
 
 from __future__ import annotations
 
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import control
 import numpy as np
 import pytest
 
+from ctrlgen.cli import main
+from ctrlgen.config import config_from_dict as load_config_dict
+from ctrlgen.design.discrete_pid import pid_coefficients
+from ctrlgen.errors import ConfigError
 from ctrlgen.fixed import l1_fast
 from ctrlgen.fixed.l1 import l1_gains
 
@@ -41,3 +51,74 @@ def test_l1_of_a_slow_response_in_doubling_blocks():
     assert np.all(got <= exact * (1.0 + 1e-7))
     assert exact[0, 0] > 1e5  # it takes far more than the DENSE_STEPS summed one by one
     assert l1_fast.DENSE_STEPS < 1e5
+
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+LOOPS = {"buck_voltage_pid.toml": "buck_pid", "motor_current_pi.toml": "motor_pi"}
+
+
+def test_periods_from_10_us_and_not_below():
+    raw = tomllib.loads((EXAMPLES / "buck_voltage_pid.toml").read_text())
+    assert load_config_dict(raw).sampling.h == 5e-05
+    raw["sampling"]["h"] = 1e-5
+    assert load_config_dict(raw).sampling.h == 1e-5
+    raw["sampling"]["h"] = 9e-6
+    with pytest.raises(ConfigError, match=r"^config: sampling\.h = 9e-06: must be in \[1e-05, 10\]$"):
+        load_config_dict(raw)
+    raw["sampling"]["h"] = 5e-5
+    raw["controller"][0]["h"] = 5e-6
+    with pytest.raises(ConfigError, match=r"^config: controller\.buck_pid\.h = 5e-06: must be in \[1e-05, 10\]$"):
+        load_config_dict(raw)
+
+
+def _window_steps(example: str) -> int:
+    """The loop scenario's window in periods, from python-control's closed loop of the ZOH-sampled
+    plant and the PID's difference equations (u = -(K + bi / (z - 1) + bd (z - 1) / (z - ad)) y)."""
+    raw = tomllib.loads((EXAMPLES / example).read_text())
+    g, pl, h = raw["controller"][0], raw["plant"], raw["sampling"]["h"]
+    Td, N = g.get("Td", 0.0), g.get("N", math.inf)
+    c = pid_coefficients(g["Kc"], g["Ti"], Td, N, g["beta"], 0.0, h, math.sqrt(g["Ti"] * Td) or g["Ti"])
+    z = control.tf([1.0, 0.0], [1.0], h)
+    fb = c.K + c.bi / (z - 1) + (c.bd * (z - 1) / (z - c.ad) if Td else 0.0)
+    plant = control.ss(pl["A"], pl["B"], pl["C"], 0.0)
+    poles = control.feedback(control.c2d(plant, h, "zoh"), control.ss(fb), sign=-1).poles()
+    slowest = max(abs(poles))
+    assert slowest < 1.0
+    return min(20_000, max(200, math.ceil(math.log(1e4) / -math.log(slowest))))
+
+
+@pytest.mark.parametrize("example", sorted(LOOPS))
+def test_a_20_khz_loop_plans_in_its_own_time_scale(example, capsys):
+    name = LOOPS[example]
+    for word in (16, 32):
+        capsys.readouterr()
+        assert main(["plan", "--config", str(EXAMPLES / example), "--word", str(word), "--json"]) == 0
+        p = json.loads(capsys.readouterr().out)[name]
+        assert p["h"] == 5e-05
+        loop = p["evidence"][0]
+        assert loop["scenario"] == "loop"
+        assert loop["steps"] == 3 * _window_steps(example) + 1
+        for run in p["evidence"]:
+            assert 0.0 < run["fixed_vs_quantized"]["u"] <= p["error_bound_u"]
+            assert 0.0 < run["fixed_vs_quantized"]["y1"] <= p["error_bound_y1"]
+            assert not any(run["saturations"].values())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("example", sorted(LOOPS))
+def test_a_20_khz_loop_through_generate_and_sil(example, tmp_path, capsys):
+    cfg, name, out = str(EXAMPLES / example), LOOPS[example], tmp_path / "gen"
+    assert main(["generate", "--config", cfg, "--out", str(out)]) == 0
+    for word in (16, 32):
+        capsys.readouterr()
+        status = main(["sil", "--config", cfg, "--word", str(word), "--from", str(out), "--json"])
+        captured = capsys.readouterr()
+        assert status == 0, captured.err
+        res = json.loads(captured.out)[name]
+        assert res["scenario"] == "loop"
+        assert res["steps"] == 3 * _window_steps(example) + 1
+        assert res["max_abs_diff_bittrue"] == 0
+        assert res["within_bounds"] is True and res["declared_signals"] is True
+        assert res["saturations"] == 0
+        assert 0.0 < res["max_abs_err_u"] <= res["error_bound_u"]
+        assert 0.0 < res["max_abs_err_y1"] <= res["error_bound_y1"]

@@ -54,9 +54,7 @@ def contraction(A: np.ndarray) -> tuple[np.ndarray, float]:
     return P, float(rho)
 
 
-def l1_gains(
-    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, rel_tol: float = 1e-7
-) -> np.ndarray:
+def l1_gains(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, rel_tol: float = 1e-7) -> np.ndarray:
     """Upper bounds of sum_m |h_m[i, j]| for every output i and input j.
 
     The sum is extended until the proven tail is below ``rel_tol`` times the sum (or 1e-15
