@@ -7,6 +7,7 @@
   wall and CPU time and peak memory, against a baseline commit (``--against``, default the
   previous commit) checked out beside this tree, cold (an empty cache) and warm
   (:mod:`ctrlgen.sil.bench_jobs`).
+* ``ctrlgen plan`` of one continuous loop at 1, 10 and 50 kHz (:mod:`ctrlgen.sil.bench_rates`).
 * Per controller: bytes of state and of code (.text, host gcc -O2), and the bytes of state the
   float reference keeps (8 per double).
 """
@@ -90,12 +91,21 @@ def main(argv: list[str] | None = None) -> int:
         "--against", default="HEAD~1", metavar="REV", help="the baseline commit of the command timings (default HEAD~1)"
     )
     ap.add_argument("--rounds", type=int, default=3, help="alternating rounds of the command timings (default 3)")
-    ap.add_argument("--only", choices=("sil", "commands"), help="only the SIL throughput and memory, or only the command timings")
+    ap.add_argument(
+        "--only",
+        choices=("sil", "commands", "rates"),
+        help="only the SIL throughput and memory, the command timings or plan's rates",
+    )
     args = ap.parse_args(argv)
-    if args.only != "commands":
+    if args.only in (None, "sil"):
         sil_throughput(args.repeats)
         print()
-    if args.only != "sil":
+    if args.only in (None, "rates"):
+        from ctrlgen.sil.bench_rates import plan_rates
+
+        print("\n".join(plan_rates(args.rounds)))
+        print()
+    if args.only in (None, "commands"):
         from ctrlgen.sil.bench_jobs import measure, report
 
         print("\n".join(report(measure(args.against, args.rounds), args.against)))

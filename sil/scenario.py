@@ -158,9 +158,10 @@ LARGE_LOADS = (large_load(-2.0), large_load(5.0))
 """Loads the actuator (limits +-10) can reject: named large-load scenarios."""
 
 
-LOOP_WINDOW_STEPS = (200, 20_000)
+LOOP_WINDOW_STEPS = (200, 5000)
 """The loop scenario's window (reference step, load step, noise) in periods: at least 200, and
-at most 20,000 however slow the loop is against its period (the run stays a few seconds)."""
+at most 5,000 however slow the loop is against its period (the runs of plan stay a few
+seconds: the cost of plan does not grow with the sampling rate)."""
 
 
 def loop_window(plan) -> float:
@@ -193,6 +194,14 @@ def loop_scenario(plan) -> Scenario:
         noise_start=2.0 * w,
         name="loop",
     )
+
+
+def evidence_steps(plan, steps: int) -> int:
+    """The periods of the worst-case and aligned runs of plan's evidence: ``steps`` on the
+    two-mass plant, else at least the loop scenario's window."""
+    if plan.spec.plant.model == "two_mass":
+        return steps
+    return max(steps, round(loop_window(plan) / plan.program.h))
 
 
 def scenario_for(plan) -> Scenario:

@@ -117,9 +117,10 @@ def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
     the measurements aligned: how far the rounding bound is reached, ctrlgen.sil.aligned)."""
     from ctrlgen.fixed.linear import loop_model
     from ctrlgen.sil.aligned import aligned_quantization
-    from ctrlgen.sil.scenario import scenario_for, worst_case
+    from ctrlgen.sil.scenario import evidence_steps, scenario_for, worst_case
 
     model = loop_model(plan.quantized_program(), d.plant)
+    steps = evidence_steps(plan, steps)
     spec = loop_spec(d, plan.controller)
     outs = ((plan.u_var, "u"), (f"plant_{plan.tracked}", plan.tracked))
     scenarios = (
