@@ -9,15 +9,19 @@ import tomllib
 from pathlib import Path
 
 import control
+import lti_examples as ex
 import numpy as np
 import pytest
 
+from ctrlgen import api
 from ctrlgen.cli import main
 from ctrlgen.config import config_from_dict as load_config_dict
 from ctrlgen.design.discrete_pid import pid_coefficients
-from ctrlgen.errors import ConfigError
-from ctrlgen.fixed import l1_fast
+from ctrlgen.errors import ConfigError, PlanError
+from ctrlgen.fixed import l1, l1_fast
 from ctrlgen.fixed.l1 import l1_gains
+from ctrlgen.fixed.linear import loop_model
+from ctrlgen.kinds import closed_loop_poles
 
 
 def _slow_modes() -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]:
@@ -122,3 +126,42 @@ def test_a_20_khz_loop_through_generate_and_sil(example, tmp_path, capsys):
         assert res["saturations"] == 0
         assert 0.0 < res["max_abs_err_u"] <= res["error_bound_u"]
         assert 0.0 < res["max_abs_err_y1"] <= res["error_bound_y1"]
+
+
+def _scaled_lqg(scale: float):
+    """Two lags in series (1 s and 20 s) with an LQ + Kalman predictor + integral designed in
+    python-control, then both realized with the second state in units ``scale`` times smaller
+    (x = T x', T = diag(1, scale); the controller's estimate and integral likewise): the same
+    loop (spectral radius 0.99864) in a basis whose states differ by ``scale``."""
+    A = np.array([[-1.0, 0.0], [0.05, -0.05]])
+    plant = control.ss(A, [[1.0], [0.0]], [[0.0, 1.0]], 0.0)
+    k = ex.observer_lq(plant, 0.01, tracked=0, q_int=1.0, r_u=1.0, w_proc=1.0)
+    T, Tk = np.diag([1.0, scale]), np.diag([1.0, scale, 1.0])
+    plant = control.similarity_transform(plant, np.linalg.inv(T))
+    k = control.similarity_transform(k, np.linalg.inv(Tk))
+    return api.design(api.config_from(plant, {"slow": k}, h=0.01, signals=dict(ex.SIGNALS, u_min=-10.0, u_max=10.0)))
+
+
+def test_a_badly_scaled_lqg_plans_in_a_balanced_basis(monkeypatch):
+    well, bad = _scaled_lqg(1.0), _scaled_lqg(1e4)
+    assert max(abs(closed_loop_poles(bad, "slow"))) == pytest.approx(max(abs(closed_loop_poles(well, "slow"))), abs=1e-9)
+    p_well, p_bad = api.plan(well, "slow", 32), api.plan(bad, "slow", 32)
+    # the same loop: its bounds within 10 % of the well-scaled realization's
+    assert p_bad.error_bound.u == pytest.approx(p_well.error_bound.u, rel=0.1)
+    assert p_bad.error_bound.y[0] == pytest.approx(p_well.error_bound.y[0], rel=0.1)
+    # in its own basis the contraction bound fails on the conditioning, and says so
+    monkeypatch.setattr(l1, "balanced", lambda A, B, C: None)
+    with pytest.raises(PlanError, match=r"condition number [0-9.e+]+ of its Lyapunov matrix.*better-conditioned state basis"):
+        api.plan(bad, "slow", 32)
+
+
+def test_balancing_keeps_the_l1_gains():
+    """Where both bases give a bound, they agree to the rounding allowance: the balancing's
+    powers of 2 change no impulse response."""
+    d = _scaled_lqg(30.0)
+    p = api.plan(d, "slow", 32)
+    m = loop_model(p.program, d.plant)
+    Ab, Bb, Cb = l1.balanced(m.A, m.B, m.C)
+    assert not np.array_equal(Ab, m.A)
+    assert np.array_equal(l1.impulse_response(Ab, Bb, Cb, m.D, 50), l1.impulse_response(m.A, m.B, m.C, m.D, 50))
+    np.testing.assert_allclose(l1.l1_gains(Ab, Bb, Cb, m.D), l1.l1_gains(m.A, m.B, m.C, m.D), rtol=2e-7, atol=1e-12)

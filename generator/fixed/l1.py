@@ -13,13 +13,17 @@ is used; rho < 1 and ||A x||_P <= rho ||x||_P. Then for m >= M
 and the tail sum_{m>=M} |c' A^m b| <= ||P^-1/2 c||_2 ||A^M b||_P / (1 - rho). The returned
 value is the truncated sum plus this tail bound, times (1 + 1e-9), plus 1e-11 times the row's
 largest gain, for the floating-point rounding of the computation itself; so it is an upper
-bound of the infinite sum.
+bound of the infinite sum. A loop whose contraction bound fails in its own state basis is
+taken in a diagonally balanced one (:func:`balanced`: the same impulse responses).
 """
 
 from __future__ import annotations
 
+import math
+import warnings
+
 import numpy as np
-from scipy.linalg import cholesky, solve_discrete_lyapunov
+from scipy.linalg import LinAlgWarning, cholesky, matrix_balance, solve_discrete_lyapunov
 
 from ctrlgen.errors import PlanError
 from ctrlgen.fixed.l1_fast import DENSE_STEPS, MAX_LEVEL, sum_on
@@ -32,10 +36,15 @@ def contraction(A: np.ndarray) -> tuple[np.ndarray, float]:
     """A positive definite P and rho < 1 with A' P A <= rho^2 P."""
     sr = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
     if sr >= 1.0 - 1e-10:
-        raise PlanError(f"closed loop not (robustly) stable: spectral radius {sr:.12f}")
+        raise PlanError(
+            f"closed loop not (robustly) stable: spectral radius {sr:.12f} (margin below 1: {1.0 - sr:.3g}, at least 1e-10"
+            " is needed); a faster slowest closed-loop pole or a longer period would help"
+        )
     rho0 = sr + 0.5 * (1.0 - sr)
     At = A / rho0
-    P = solve_discrete_lyapunov(At.T, np.eye(A.shape[0]))
+    with warnings.catch_warnings():  # an ill-conditioned P is reported below, with its cause
+        warnings.simplefilter("ignore", LinAlgWarning)
+        P = solve_discrete_lyapunov(At.T, np.eye(A.shape[0]))
     P = 0.5 * (P + P.T)
     # The smallest rho with A' P A <= rho^2 P: the largest generalised eigenvalue of
     # (A' P A, P), computed as an ordinary symmetric one (P = Lc Lc'). It is at most
@@ -43,15 +52,45 @@ def contraction(A: np.ndarray) -> tuple[np.ndarray, float]:
     try:
         Lc = cholesky(P, lower=True)
     except np.linalg.LinAlgError:
-        raise PlanError(f"closed loop too close to instability for a contraction bound (spectral radius {sr:.12f})") from None
+        raise PlanError(_no_contraction(P, sr, math.inf)) from None
     Li = np.linalg.inv(Lc)
     M = Li @ A.T @ P @ A @ Li.T
     # slack for the rounding in forming M, which grows like eps cond(P)
     slack = 1e-12 * float(np.linalg.cond(P))
     rho = float(np.sqrt(max(0.0, np.linalg.eigvalsh(0.5 * (M + M.T)).max()))) * (1.0 + slack) + 1e-15
     if rho >= 1.0:
-        raise PlanError(f"closed loop too close to instability for a contraction bound (rho {rho:.12f})")
+        raise PlanError(_no_contraction(P, sr, rho))
     return P, float(rho)
+
+
+def _no_contraction(P: np.ndarray, sr: float, rho: float) -> str:
+    """Why no contraction bound was made: the conditioning of the Lyapunov matrix (the states'
+    scales) against the spectral radius's margin below 1, and what would help."""
+    with np.errstate(all="ignore"):
+        cond = float(np.linalg.cond(P)) if np.all(np.isfinite(P)) else math.inf
+    why = (
+        "its Lyapunov matrix is not positive definite in double precision"
+        if math.isinf(rho)
+        else f"the rounding allowance of the bound, 1e-12 times the condition number {cond:.3g} of its Lyapunov matrix,"
+        f" is not well below the spectral radius's margin 1 - {sr:.12f} = {1.0 - sr:.3g} (rho {rho:.9f})"
+    )
+    return (
+        f"no contraction bound for the closed loop: {why}; a better-conditioned state basis (states of comparable"
+        " scales in the plant's and the controller's realizations, e.g. balanced; a diagonal balancing was tried)"
+        " or a larger margin (a faster slowest closed-loop pole, a longer period) would help"
+    )
+
+
+def balanced(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The loop in the state basis x = T x' with T diagonal, of powers of 2 (exact in floating
+    point: the impulse responses are the same numbers), that balances the rows and columns of A
+    (LAPACK's gebal); None where it is the basis given. A realization whose states differ by
+    orders of magnitude in scale gets a contraction bound in this basis that it has not in its
+    own (the Lyapunov P inherits the realization's conditioning)."""
+    _, (scale, _) = matrix_balance(A, permute=False, separate=True)
+    if np.all(scale == 1.0):
+        return None
+    return A * (1.0 / scale)[:, None] * scale[None, :], B / scale[:, None], C * scale[None, :]
 
 
 def l1_gains(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, rel_tol: float = 1e-7) -> np.ndarray:
@@ -65,7 +104,13 @@ def l1_gains(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, rel_tol
     G = np.abs(D).astype(float)
     if n == 0:
         return _with_rounding(G)
-    P, rho = contraction(A)
+    try:
+        P, rho = contraction(A)
+    except PlanError:
+        scaled = balanced(A, B, C)
+        if scaled is None:
+            raise
+        return l1_gains(*scaled, D, rel_tol)
     Lc = cholesky(P, lower=True)  # P = Lc Lc'
     # ||P^-1/2 c|| = ||Lc^-1 c||, ||x||_P = ||Lc' x||
     cnorm = np.linalg.norm(np.linalg.solve(Lc, C.T), axis=0)  # per output
