@@ -22,6 +22,7 @@ or a start perturbed by 1e-11, gives the same bytes.
 from __future__ import annotations
 
 import functools
+import math
 from fractions import Fraction
 
 import mpmath
@@ -181,7 +182,11 @@ def dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, S: np.ndarr
     residual of the equation computed at PREC bits and each correction dX from the Stein
     equation of the current closed loop, Ac' dX Ac - dX + res = 0, in double precision: the
     iteration is a contraction whose fixed point is the PREC-bit solution, whatever errors the
-    double-precision kernels make on the way; the result is rounded once.
+    double-precision kernels make on the way; the result is rounded once. It stops when dX is
+    below 2^(10 - PREC) of X, or, where it stalls (shrinks by less than 2^10 in a step), below
+    that times the Stein equation's conditioning 1 / (1 - rho(Ac)^2): a loop sampled fast
+    against its time constants (rho(Ac) = 0.99993 for the thesis plant at 0.1 ms) resolves X
+    to no more than that at PREC bits.
 
     References
     ----------
@@ -194,7 +199,7 @@ def dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, S: np.ndarr
     X0 = (X0 + X0.T) / 2  # X is symmetric; the iteration corrects only its symmetric part
     with mpmath.workprec(PREC):
         a, b, q, r, s, X = _mp(A), _mp(B), _mp(Q), _mp(R), _mp(S), _mp(X0)
-        tol = 2.0 ** (10 - PREC)
+        tol, prev = 2.0 ** (10 - PREC), math.inf
         for _ in range(_MAX_NEWTON):
             K = _mp_solve(r + b.T * X * b, b.T * X * a + s.T)
             res = a.T * X * a - (a.T * X * b + s) * K + q - X
@@ -202,8 +207,12 @@ def dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, S: np.ndarr
             dX = scipy.linalg.solve_discrete_lyapunov(Ac.T, _np((res + res.T) / 2, Q.shape))
             X = X + _mp((dX + dX.T) / 2)
             Xf = _np(X, Q.shape)
-            if np.max(np.abs(dX)) <= tol * np.max(np.abs(Xf)):
+            step = np.max(np.abs(dX)) / np.max(np.abs(Xf))
+            if step <= tol:
                 return Xf
+            if step > prev * 2.0**-10 and step <= tol / (1.0 - np.max(np.abs(np.linalg.eigvals(Ac))) ** 2):
+                return Xf
+            prev = step
     raise np.linalg.LinAlgError("the Riccati iteration did not converge")
 
 

@@ -30,7 +30,7 @@ from ctrlgen.fixed.plans import PLAN_CODE
 from ctrlgen.pool import ordered_map
 from ctrlgen.sil.build import Built, build, compilers
 from ctrlgen.sil.metrics import scenario_metrics
-from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, scenario_for
+from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, scenario_for, thesis_scale
 from ctrlgen.sil.sil import run_c, sil_check_run
 from ctrlgen.sil.simulate import plan_evidence, simulate_float
 from ctrlgen.sil.steady import QUIET, steady_state
@@ -167,7 +167,7 @@ def _compute(item: tuple[Job, tuple[str, ...]]) -> dict[str, object]:
     out: dict[str, object] = {}
     if "plan" in parts:
         ev = plan_evidence(d, plan)
-        out["plan"] = (ev, steady_state(d, plan) if d.plant.model == "two_mass" else None)
+        out["plan"] = (ev, steady_state(d, plan) if thesis_scale(plan) else None)
     if "sil" in parts or "behaviour" in parts:
         b = build(plan, source_dir=sources.get(job))
         if "sil" in parts:

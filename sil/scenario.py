@@ -196,15 +196,27 @@ def loop_scenario(plan) -> Scenario:
     )
 
 
+THESIS_MAX_STEPS = 60_001
+"""The thesis scenario is a two-mass plan's default where it lasts at most this many periods
+(h >= 1 ms, every period the config took before 10 us was)."""
+
+
+def thesis_scale(plan) -> bool:
+    """Whether ``plan``'s evidence is on the thesis's time scale: the two-mass plant at h >= 1 ms."""
+    h = plan.program.h
+    return plan.spec.plant.model == "two_mass" and round(THESIS.t_end / h) + 1 <= THESIS_MAX_STEPS
+
+
 def evidence_steps(plan, steps: int) -> int:
     """The periods of the worst-case and aligned runs of plan's evidence: ``steps`` on the
-    two-mass plant, else at least the loop scenario's window."""
-    if plan.spec.plant.model == "two_mass":
+    thesis's time scale (:func:`thesis_scale`), else at least the loop scenario's window."""
+    if thesis_scale(plan):
         return steps
     return max(steps, round(loop_window(plan) / plan.program.h))
 
 
 def scenario_for(plan) -> Scenario:
-    """The default scenario of a plan: the thesis one on the two-mass plant, else
-    :func:`loop_scenario` (a fast loop would run the thesis's 60 s in millions of periods)."""
-    return THESIS if plan.spec.plant.model == "two_mass" else loop_scenario(plan)
+    """The default scenario of a plan: the thesis one on the thesis's time scale
+    (:func:`thesis_scale`), else :func:`loop_scenario` (a fast loop would run the thesis's 60 s
+    in millions of periods)."""
+    return THESIS if thesis_scale(plan) else loop_scenario(plan)

@@ -12,6 +12,7 @@ import control
 import lti_examples as ex
 import numpy as np
 import pytest
+import scipy.linalg
 
 from ctrlgen import api
 from ctrlgen.cli import main
@@ -149,10 +150,18 @@ def test_a_badly_scaled_lqg_plans_in_a_balanced_basis(monkeypatch):
     # the same loop: its bounds within 10 % of the well-scaled realization's
     assert p_bad.error_bound.u == pytest.approx(p_well.error_bound.u, rel=0.1)
     assert p_bad.error_bound.y[0] == pytest.approx(p_well.error_bound.y[0], rel=0.1)
-    # in its own basis the contraction bound fails on the conditioning, and says so
-    monkeypatch.setattr(l1, "balanced", lambda A, B, C: None)
-    with pytest.raises(PlanError, match=r"condition number [0-9.e+]+ of its Lyapunov matrix.*better-conditioned state basis"):
-        api.plan(bad, "slow", 32)
+    # each of the two ways to a contraction bound alone gives the same bounds: the balanced
+    # basis, and the contraction rate proven at 128 bits in the loop's own basis
+    with monkeypatch.context() as m:
+        m.setattr(l1, "_verified_rho", lambda A, P, est: 1.0)
+        assert api.plan(bad, "slow", 32).error_bound.u == pytest.approx(p_bad.error_bound.u, rel=1e-6)
+    with monkeypatch.context() as m:
+        m.setattr(l1, "balanced", lambda A, B, C: None)
+        assert api.plan(bad, "slow", 32).error_bound.u == pytest.approx(p_bad.error_bound.u, rel=1e-6)
+        # with neither, the double-precision allowance fails on the conditioning, and says so
+        m.setattr(l1, "_verified_rho", lambda A, P, est: 1.0)
+        with pytest.raises(PlanError, match=r"condition number [0-9.e+]+ of its Lyapunov matrix.*better-conditioned state basis"):
+            api.plan(bad, "slow", 32)
 
 
 def test_balancing_keeps_the_l1_gains():
@@ -165,3 +174,19 @@ def test_balancing_keeps_the_l1_gains():
     assert not np.array_equal(Ab, m.A)
     assert np.array_equal(l1.impulse_response(Ab, Bb, Cb, m.D, 50), l1.impulse_response(m.A, m.B, m.C, m.D, 50))
     np.testing.assert_allclose(l1.l1_gains(Ab, Bb, Cb, m.D), l1.l1_gains(m.A, m.B, m.C, m.D), rtol=2e-7, atol=1e-12)
+
+
+@pytest.mark.parametrize("h", [1e-4, 1e-5])
+def test_thesis_lq_at_short_periods_tends_to_the_continuous_lq(h, tmp_path, capsys):
+    """The Riccati iteration at 0.1 ms and 10 us (the closed loop's |z| within 7e-5 and 7e-6 of 1):
+    the sampled LQ's poles, as s = ln(z) / h, are the continuous LQ's (scipy's CARE with the same
+    Q1c = I, Q2c = 1) to O(h^2)."""
+    cfg = tmp_path / "h.toml"
+    cfg.write_text(f"[sampling]\nh = {h!r}\n")
+    assert main(["design", "--config", str(cfg), "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    A, B = np.array(j["plant"]["A"]), np.array(j["plant"]["B"])
+    S = scipy.linalg.solve_continuous_are(A, B, np.eye(4), np.eye(1))
+    ref = np.sort_complex(np.linalg.eigvals(A - B @ B.T @ S))
+    ours = np.sort_complex(np.array([complex(a, b) for a, b in j["zoh_lqg"]["controller_poles"]]))
+    assert np.max(np.abs(ours - ref)) < 0.1 * h**2 * np.max(np.abs(ref))  # 0.044 h^2, 0.058 h^2

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import warnings
 
+import mpmath
 import numpy as np
 from scipy.linalg import LinAlgWarning, cholesky, matrix_balance, solve_discrete_lyapunov
 
@@ -57,10 +58,34 @@ def contraction(A: np.ndarray) -> tuple[np.ndarray, float]:
     M = Li @ A.T @ P @ A @ Li.T
     # slack for the rounding in forming M, which grows like eps cond(P)
     slack = 1e-12 * float(np.linalg.cond(P))
-    rho = float(np.sqrt(max(0.0, np.linalg.eigvalsh(0.5 * (M + M.T)).max()))) * (1.0 + slack) + 1e-15
+    est = float(np.sqrt(max(0.0, np.linalg.eigvalsh(0.5 * (M + M.T)).max())))
+    rho = est * (1.0 + slack) + 1e-15
     if rho >= 1.0:
-        raise PlanError(_no_contraction(P, sr, rho))
+        rho = _verified_rho(A, P, est)
+    if rho >= 1.0:
+        raise PlanError(_no_contraction(P, sr, est * (1.0 + slack) + 1e-15))
     return P, float(rho)
+
+
+def _verified_rho(A: np.ndarray, P: np.ndarray, est: float) -> float:
+    """A rho < 1 with rho^2 P - A' P A positive definite, proven by its Cholesky factorization
+    at 128 bits from the doubles A and P (whose rounding is far below the margin): for a loop
+    whose rounding allowance eps cond(P) is not below its margin (a fast-sampled loop, its
+    spectral radius within 1e-4 of 1). 1.0 where none of est + (1 - est) {1e-6, 1e-3, 0.1, 0.5}
+    is proven."""
+    if est >= 1.0:
+        return 1.0
+    with mpmath.workprec(128):
+        a, p = mpmath.matrix(A.tolist()), mpmath.matrix(P.tolist())
+        apa = a.T * p * a
+        for frac in (1e-6, 1e-3, 0.1, 0.5):
+            rho = est + frac * (1.0 - est)
+            try:
+                mpmath.cholesky(mpmath.mpf(rho) ** 2 * p - apa)
+            except ValueError:
+                continue
+            return rho
+    return 1.0
 
 
 def _no_contraction(P: np.ndarray, sr: float, rho: float) -> str:
