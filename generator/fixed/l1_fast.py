@@ -31,6 +31,8 @@ DENSE_LEVEL = 8
 """Blocks of 2^8 samples are summed sample by sample."""
 MAX_LEVEL = 40
 """The last block ends before 2^41 samples (beyond: not converged)."""
+MAX_OPEN = 256
+"""Blocks whose sign is not proven, at most, before the rest is summed sample by sample."""
 EPS = np.finfo(float).eps
 
 
@@ -81,7 +83,9 @@ def block_sums(pw: Powers, Lt_AmI: np.ndarray, cnorm: np.ndarray, Y: np.ndarray,
     p, m = pw.C.shape[0], Y.shape[1]
     total = np.zeros((p, m))
     Ys, need = Y[None], np.ones((1, p, m), dtype=bool)
-    while Ys.shape[0] and q > DENSE_LEVEL:
+    # halve while at most MAX_OPEN blocks are left (a response oscillating over many samples
+    # needs blocks too short for the sign proof: those are summed sample by sample at once)
+    while Ys.shape[0] and q > DENSE_LEVEL and Ys.shape[0] <= MAX_OPEN:
         _, S, M = pw.level(q)
         H0 = pw.C @ Ys
         err = 8.0 * (q + pw.n) * EPS * ((np.abs(pw.C) @ M) @ np.abs(Ys))
@@ -99,7 +103,23 @@ def block_sums(pw: Powers, Lt_AmI: np.ndarray, cnorm: np.ndarray, Y: np.ndarray,
         q -= 1
         Ys = np.concatenate([Ys, pw.level(q)[0] @ Ys])
         need = np.concatenate([need, need])
-    for lo in range(0, Ys.shape[0], 64):  # the dense blocks, 64 at a time
+    return total + _dense_sums(pw, Ys, need, q)
+
+
+def _dense_sums(pw: Powers, Ys: np.ndarray, need: np.ndarray, q: int) -> np.ndarray:
+    """sum_{j<2^q} |C A^j y| of the entries ``need`` of the blocks from the states ``Ys``,
+    sample by sample: each block as 2^(q-8) blocks of 2^8 samples, 64 of them at a time."""
+    p, m = pw.C.shape[0], Ys.shape[2]
+    total = np.zeros((p, m))
+    if not Ys.shape[0]:
+        return total
+    step = pw.level(DENSE_LEVEL)[0]
+    starts = [Ys]
+    for _ in range(2 ** max(0, q - DENSE_LEVEL) - 1):
+        starts.append(step @ starts[-1])
+    Ys = np.concatenate(starts)
+    need = np.concatenate([need] * len(starts))
+    for lo in range(0, Ys.shape[0], 64):
         H = np.abs(pw.dense @ Ys[lo : lo + 64]).reshape(-1, 2**DENSE_LEVEL, p, m).sum(axis=1)
         total += (H * need[lo : lo + 64]).sum(axis=0)
     return total
