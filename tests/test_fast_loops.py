@@ -23,6 +23,7 @@ from ctrlgen.fixed import l1, l1_fast
 from ctrlgen.fixed.l1 import l1_gains
 from ctrlgen.fixed.linear import loop_model
 from ctrlgen.kinds import closed_loop_poles
+from ctrlgen.realization.program import FloatProgram
 
 
 def _slow_modes() -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]:
@@ -190,3 +191,55 @@ def test_thesis_lq_at_short_periods_tends_to_the_continuous_lq(h, tmp_path, caps
     ref = np.sort_complex(np.linalg.eigvals(A - B @ B.T @ S))
     ours = np.sort_complex(np.array([complex(a, b) for a, b in j["zoh_lqg"]["controller_poles"]]))
     assert np.max(np.abs(ours - ref)) < 0.1 * h**2 * np.max(np.abs(ref))  # 0.044 h^2, 0.058 h^2
+
+
+def _companion_pi():
+    """The 20 kHz current loop's plant (R 0.5 ohm, L 1 mH) at 50 kHz with a PI (Kc 0.628, Ti 2 ms)
+    behind a third-order 1 kHz low-pass, by Tustin, in the controllable canonical (companion)
+    form: its A's last row holds the characteristic polynomial's coefficients (-3.645, 4.978,
+    -3.018, 0.686), whose roots (1 and three at 0.882) move far more than their rounding."""
+    h, s = 2e-5, control.tf("s")
+    k = control.c2d(0.628 * (1 + 1 / (2e-3 * s)) / (1 + s / (2 * np.pi * 1e3)) ** 3, h, "tustin")
+    num, den = (np.squeeze(v) for v in control.tfdata(k))
+    num, den = num / den[0], den / den[0]
+    n = len(den) - 1
+    A = np.zeros((n, n))
+    A[0], A[1:, :-1] = -den[1:], np.eye(n - 1)
+    B = np.eye(n, 1)
+    C = (num[1:] - num[0] * den[1:]).reshape(1, n)
+    plant = control.ss([[-500.0]], [[1000.0]], [[1.0]], 0.0)
+    signals = {"r_max": 1.0, "d_max": 1.0, "n_max": 0.01, "u_min": -24.0, "u_max": 24.0}
+    return api.design(api.config_from(plant, {"cc": control.ss(A, B, C, num[0], h)}, h=h, signals=signals))
+
+
+def test_a_companion_form_controller_is_planned_in_its_schur_basis():
+    from ctrlgen.fixed.plan import make_plan, plan_realizations
+    from ctrlgen.realization.spec import realize_controller
+
+    d = _companion_pi()
+    given = realize_controller(d, "cc")
+    with pytest.raises(PlanError, match=r"the quantized closed loop is unstable"):
+        plan_realizations(given, 16)
+    g32 = plan_realizations(given, 32)
+    p16, p32 = make_plan(given, 16), make_plan(given, 32)
+    assert "the plan failed: plan cc (16-bit, direct): the quantized closed loop is unstable" in p16.notes[-1]
+    assert "state basis: the real Schur form of A" in p32.notes[-1]
+    g, b16, b32 = (p.error_bound["y1"] + p.coefficient_error_bound["y1"] for p in (g32, p16, p32))
+    assert g > 1e-4 and b32 < 1e-6  # 1.2e-4 in the companion form, 3.6e-7 in Schur's
+    assert b16 < 0.05  # 0.0235
+    # the same controller: the programs in float64 give the same u for the same inputs
+    rng = np.random.default_rng(1)
+    ours, theirs = FloatProgram(p32.program), FloatProgram(given.programs["direct"])
+    u = np.array([[ours.step(r, y), theirs.step(r, y)] for r, y in rng.uniform(-1, 1, (500, 2))])
+    assert np.max(np.abs(u[:, 0] - u[:, 1])) < 1e-9 * np.max(np.abs(u))
+
+
+@pytest.mark.slow
+def test_the_schur_basis_plan_runs_bit_exactly_within_its_bounds():
+    import ctrlgen.sil.api
+
+    d = _companion_pi()
+    for word in (16, 32):
+        res = ctrlgen.sil.api.sil(d, api.plan(d, "cc", word))
+        assert res.max_abs_diff_bittrue == 0 and res.within_bounds
+        assert res.to_json()["scenario"] == "loop" and res.to_json()["saturations"] == 0

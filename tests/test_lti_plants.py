@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -113,10 +114,10 @@ def test_pid_by_gains_eigenvalues_match_python_control():
     assert max(abs(ours)) < 1.0
 
 
-def test_three_stiff_masses_are_refused_at_16_bits_with_the_reason():
+def test_three_stiff_masses_are_refused_at_16_bits_with_the_reason_then_planned_in_the_schur_basis():
     from ctrlgen import api
     from ctrlgen.errors import PlanError
-    from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.fixed.plan import make_plan, plan_realizations
     from ctrlgen.realization.spec import realize_controller
 
     plant = ex.three_mass(k=50.0)
@@ -128,8 +129,17 @@ def test_three_stiff_masses_are_refused_at_16_bits_with_the_reason():
         signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0),
     )
     d = design_all(cfg)
-    with pytest.raises(PlanError, match=r"plan m \(16-bit, direct\): x_1_next: the term A\[1\]\[5\] \* x_5 .* rounds to 0"):
-        make_plan(realize_controller(d, "m"), 16)
+    reason = r"plan m \(16-bit, direct\): x_1_next: the term A\[1\]\[5\] \* x_5 .* rounds to 0"
+    with pytest.raises(PlanError, match=reason):
+        plan_realizations(realize_controller(d, "m"), 16)
+    # the plan takes the real Schur basis of the controller's A, where its terms fit, and says why
+    p16 = make_plan(realize_controller(d, "m"), 16)
+    assert re.search(r"state basis: the real Schur form of A .*the plan failed: " + reason, p16.notes[-1])
+    assert p16.error_bound["y2"] + p16.coefficient_error_bound["y2"] < 0.01  # 0.0093
+    # quasi upper triangular: x_i_next reads no x_j with j < i - 1
+    targets = [a for a in p16.program.assigns if a.target.startswith("x_")]
+    reads = [(int(a.target[2:-5]), int(t.var[2:])) for a in targets for t in a.terms if t.var.startswith("x_")]
+    assert len(targets) == 7 and len(reads) > 20 and all(j >= i - 1 for i, j in reads)
     assert make_plan(realize_controller(d, "m"), 32).error_bound["y2"] < 1e-6
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from ctrlgen.realization.program import Assign, Program, _terms
 
@@ -34,6 +35,15 @@ class DiscreteController:
     @property
     def u_feedback(self) -> bool:
         return self.B.shape[1] == self.D.shape[1] + 1
+
+
+def schur_basis(c: DiscreteController) -> DiscreteController:
+    """The same controller in the real Schur basis of its A (x = Q x', Q orthogonal): A' = Q' A Q
+    is quasi upper triangular with the poles on its diagonal, so each coefficient near 1 is a pole
+    of its own and not a sum that cancels (a companion form's coefficients are the polynomial's,
+    whose roots move by much more than their rounding)."""
+    T, Q = scipy.linalg.schur(c.A, output="real")
+    return DiscreteController(T, Q.T @ c.B, c.C @ Q, c.D, c.h)
 
 
 def measured_names(p: int) -> tuple[str, ...]:
