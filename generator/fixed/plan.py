@@ -675,10 +675,13 @@ def _in_schur_basis(realized: Realized, realization: str | None) -> Realized | N
     spec = realized.spec
     if spec.kind != "statespace" or realization not in (None, "direct") or tuple(realized.programs) != ("direct",):
         return None
-    given, c = realized.programs["direct"], schur_basis(spec.reference.c)
+    given = realized.programs["direct"]
+    if given.raw:
+        return None  # [io]'s converters at its boundary
+    c = schur_basis(spec.reference.c)
+    if np.array_equal(c.A, spec.reference.c.A):
+        return None  # already in that basis
     prog = statespace_program(given.controller, c, spec.limits)
-    if np.array_equal(c.A, spec.reference.c.A) or prog.inputs != given.inputs or prog.measures != given.measures:
-        return None  # already triangular, or with [io]'s converters at its inputs
     return replace(realized, programs={"direct": prog})
 
 
