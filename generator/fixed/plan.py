@@ -39,6 +39,7 @@ import numpy as np
 from ctrlgen.config import SignalsConfig
 from ctrlgen.errors import PlanError, numeric_stage
 from ctrlgen.fixed.arith import Arith, Format, arith_for
+from ctrlgen.fixed.basis import in_best_basis
 from ctrlgen.fixed.bound import ErrorBound, bound_sources, difference_l1, error_bounds, error_weights, signal_weights
 from ctrlgen.fixed.choice import Selection, bound_tracked, candidate_row, select
 from ctrlgen.fixed.converters import check_raw_ranges, raw_formats, raw_limits
@@ -60,7 +61,6 @@ from ctrlgen.fixed.scaling import (
 from ctrlgen.realization.program import Program
 from ctrlgen.realization.rest import OffsetProof, prove_offset_free, rest_vectors
 from ctrlgen.realization.spec import ControllerSpec, Realized
-from ctrlgen.realization.statespace import schur_basis, statespace_program
 
 __all__ = ["Plan", "make_plan"]
 
@@ -668,26 +668,6 @@ def _with_feedback(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> 
     return whole if bound_tracked(whole) <= DOUBLE_WORD_TOLERANCE * bound_tracked(single) else single
 
 
-def _in_schur_basis(realized: Realized, realization: str | None) -> Realized | None:
-    """A state-space controller whose plan fails in its given basis, realized in the real Schur
-    basis of its A (:func:`ctrlgen.realization.statespace.schur_basis`), with a note saying so;
-    None for other controllers, with [io], or already in that basis."""
-    spec = realized.spec
-    if spec.kind != "statespace" or realization not in (None, "direct") or tuple(realized.programs) != ("direct",):
-        return None
-    given = realized.programs["direct"]
-    if given.raw:
-        return None  # [io]'s converters at its boundary
-    c = schur_basis(spec.reference.c)
-    if np.array_equal(c.A, spec.reference.c.A):
-        return None  # already in that basis
-    prog = statespace_program(given.controller, c, spec.limits)
-    return replace(realized, programs={"direct": prog})
-
-
-SCHUR_NOTE = "state basis: the real Schur form of A (x = Q x', Q orthogonal; in the given basis {})"
-
-
 @numeric_stage("plan", PlanError)
 def make_plan(
     realized: Realized,
@@ -697,33 +677,14 @@ def make_plan(
     max_error_y: float | None = None,
 ) -> Plan:
     """Plan the controller of ``realized`` (word, margin and the accuracy asked default to the
-    config's [fixed], which its spec carries): :func:`plan_realizations`. A state-space
-    controller whose plan fails in its given state basis, or whose bound on the tracked output
-    there does not meet the accuracy asked, is planned in the real Schur basis of its A too, and
-    that plan ships (with a note) if it is more accurate; the given basis's error if both fail.
-    """
-    other = _in_schur_basis(realized, realization)
-    try:
-        plan = plan_realizations(realized, word, margin_bits, realization, max_error_y)
-    except PlanError as exc:
-        if other is None:
-            raise
-        try:
-            alt = plan_realizations(other, word, margin_bits, realization, max_error_y)
-        except PlanError:
-            raise exc from None
-        return replace(alt, notes=alt.notes + (SCHUR_NOTE.format(f"the plan failed: {exc}"),))
-    asked = realized.spec.max_error_y if max_error_y is None else max_error_y
-    if other is None or bound_tracked(plan) <= asked:
-        return plan
-    try:
-        alt = plan_realizations(other, word, margin_bits, realization, max_error_y)
-    except PlanError:
-        return plan
-    if bound_tracked(alt) >= bound_tracked(plan):
-        return plan
-    why = f"the bound on {plan.tracked} is {bound_tracked(plan):.3g}, here {bound_tracked(alt):.3g}"
-    return replace(alt, notes=alt.notes + (SCHUR_NOTE.format(why),))
+    config's [fixed], which its spec carries): :func:`plan_realizations`, in the state basis
+    :func:`ctrlgen.fixed.basis.in_best_basis` chooses (a state-space controller's given one or
+    the real Schur basis of its A)."""
+
+    def plan_in(r: Realized) -> Plan:
+        return plan_realizations(r, word, margin_bits, realization, max_error_y)
+
+    return in_best_basis(plan_in, realized, realization, max_error_y)
 
 
 def plan_realizations(
