@@ -243,3 +243,17 @@ def test_the_schur_basis_plan_runs_bit_exactly_within_its_bounds():
         res = ctrlgen.sil.api.sil(d, api.plan(d, "cc", word))
         assert res.max_abs_diff_bittrue == 0 and res.within_bounds
         assert res.to_json()["scenario"] == "loop" and res.to_json()["saturations"] == 0
+
+
+def test_the_two_mass_plant_keeps_the_thesis_scenario_down_to_1_ms():
+    from types import SimpleNamespace
+
+    from ctrlgen.sil.scenario import THESIS, evidence_steps, thesis_scale
+
+    def plan(h: float, model: str = "two_mass"):
+        return SimpleNamespace(program=SimpleNamespace(h=h), spec=SimpleNamespace(plant=SimpleNamespace(model=model)))
+
+    assert thesis_scale(plan(0.0274)) and thesis_scale(plan(1e-3))  # 2191 and 60,001 periods
+    assert not thesis_scale(plan(9.9e-4)) and not thesis_scale(plan(0.0274, "statespace"))
+    assert evidence_steps(plan(1e-3), 1500) == 1500
+    assert THESIS.t_end == 60.0
