@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from ctrlgen.config_rules import in_range, integer_rule, io_config, matrix, one_of, shape_of, signal, signals
+from ctrlgen.config_rules import PERIOD, in_range, integer_rule, io_config, matrix, one_of, shape_of, signal, signals
 from ctrlgen.config_sections import (
     PREFIX_KEYS,
     ControllerConfig,
@@ -223,7 +223,7 @@ def _word(key: str, value: Any) -> int:
 # (matrix exponentials, Riccati equations, l1 norms) lose their meaning before they fail.
 _WEIGHT = in_range(1e-6, 1e6, zero=True)
 _WEIGHT_ENTRY = in_range(1e-6, 1e6, zero=True, signed=True)
-_PERIOD = in_range(1e-3, 10.0)
+_PERIOD = PERIOD
 _TIME = in_range(1e-6, 1e6)
 _GAIN = in_range(1e-6, 1e6)
 _SETPOINT = in_range(1e-6, 1e3, zero=True)

@@ -33,6 +33,10 @@ def in_range(lo: float, hi: float, *, zero: bool = False, inf: bool = False, sig
     return rule
 
 
+PERIOD = in_range(1e-5, 10.0)
+"""A sampling period (s): 10 us (a 100 kHz loop) to 10 s."""
+
+
 def integer_rule(key: str, value: Any, lo: int, hi: int) -> int:
     return integer("config", key, value, lo, hi)
 

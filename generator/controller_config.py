@@ -22,7 +22,7 @@ import math
 import re
 from typing import Any
 
-from ctrlgen.config_rules import in_range, io_config, matrix, one_of, shape_of
+from ctrlgen.config_rules import PERIOD, in_range, io_config, matrix, one_of, shape_of
 from ctrlgen.config_sections import ControllerConfig, PlantConfig, SignalsConfig
 from ctrlgen.errors import ConfigError
 from ctrlgen.validate import unknown_key
@@ -34,7 +34,7 @@ MAX_CONTROLLERS = 64
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,23}\Z")
 _GAIN = in_range(1e-6, 1e6, signed=True)
 _TIME = in_range(1e-6, 1e6)
-_PERIOD = in_range(1e-3, 10.0)
+_PERIOD = PERIOD
 _SETPOINT = in_range(1e-6, 1e3, zero=True)
 
 _RULES: dict[str, dict[str, Any]] = {

@@ -34,7 +34,7 @@ from ctrlgen.sil.aligned import aligned_quantization
 from ctrlgen.sil.build import Built, build, compilers
 from ctrlgen.sil.compiled import run_c, sil_check_run
 from ctrlgen.sil.metrics import scenario_metrics
-from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, worst_case
+from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, evidence_steps, scenario_for, thesis_scale, worst_case
 from ctrlgen.sil.simulate import compare_plan, loop_spec, simulate_float
 from ctrlgen.sil.steady import QUIET, steady_state
 
@@ -62,14 +62,15 @@ class Evidence:
 
 
 def plan_evidence(d: Design, plan, steps: int = 1500) -> list[dict]:
-    """compare_plan on the thesis scenario, on the worst-case sequences for u and y2 (the
+    """compare_plan on the plan's scenario (the thesis's on the two-mass plant), on the worst-case sequences for u and y2 (the
     signals aligned) and on the aligned input quantization for u and y2 (the roundings of r and
     the measurements aligned: how far the rounding bound is reached, ctrlgen.sil.aligned)."""
     model = loop_model(plan.quantized_program(), d.plant)
+    steps = evidence_steps(plan, steps)
     spec = loop_spec(d, plan.controller)
     outs = ((plan.u_var, "u"), (f"plant_{plan.tracked}", plan.tracked))
     scenarios = (
-        [THESIS]
+        [scenario_for(plan)]
         + [worst_case(model, out, steps, spec.h, plan.bounds, name=f"worst-{label}") for out, label in outs]
         + [aligned_quantization(d, plan, steps, out, name=f"aligned-q-{label}") for out, label in outs]
     )
@@ -118,7 +119,7 @@ def _staircase(built: Built, run, slots: int, periods: int = 10):
 def thesis_evidence(built: Built, dac_updates: int) -> Evidence:
     """The SIL checks of ``built`` on the thesis scenario, with the peaks of the bit-true replay
     of the same run and the DAC staircase of its first periods."""
-    check, run, bt = sil_check_run(built, THESIS)
+    check, run, bt = sil_check_run(built, scenario_for(built.plan))
     fixed, ideal = check.traces["fixed"], check.traces["float"]
     return Evidence(
         result=check.to_json(),
@@ -192,7 +193,7 @@ def _compute(item: tuple[Job, tuple[str, ...]]) -> dict[str, object]:
     out: dict[str, object] = {}
     if "plan" in parts:
         ev = plan_evidence(d, plan)
-        out["plan"] = (ev, steady_state(d, plan) if d.plant.thesis else None)
+        out["plan"] = (ev, steady_state(d, plan) if thesis_scale(plan) else None)
     if "sil" in parts or "behaviour" in parts:
         b = build(plan, source_dir=sources.get(job))
         if "sil" in parts:

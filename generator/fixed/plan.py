@@ -38,6 +38,7 @@ import numpy as np
 from ctrlgen.config_sections import SignalsConfig
 from ctrlgen.errors import PlanError, numeric_stage
 from ctrlgen.fixed.arith import Arith, Format, arith_for
+from ctrlgen.fixed.basis import in_best_basis
 from ctrlgen.fixed.bound import ErrorBound, bound_sources, difference_l1, error_bounds, error_weights, signal_weights
 from ctrlgen.fixed.choice import bound_tracked, candidate_row, select
 from ctrlgen.fixed.converters import check_raw_ranges, raw_formats, raw_limits
@@ -548,6 +549,24 @@ def _with_feedback(d: ControllerSpec, base: Plan, arith: Arith, margin: int) -> 
 
 @numeric_stage("plan", PlanError)
 def make_plan(
+    realized: Realized,
+    word: int | None = None,
+    margin_bits: int | None = None,
+    realization: str | None = None,
+    max_error_y: float | None = None,
+) -> Plan:
+    """Plan the controller of ``realized`` (word, margin and the accuracy asked default to the
+    config's [fixed], which its spec carries): :func:`plan_realizations`, in the state basis
+    :func:`ctrlgen.fixed.basis.in_best_basis` chooses (a state-space controller's given one or
+    the real Schur basis of its A)."""
+
+    def plan_in(r: Realized) -> Plan:
+        return plan_realizations(r, word, margin_bits, realization, max_error_y)
+
+    return in_best_basis(plan_in, realized, realization, max_error_y)
+
+
+def plan_realizations(
     realized: Realized,
     word: int | None = None,
     margin_bits: int | None = None,
