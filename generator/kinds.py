@@ -232,7 +232,7 @@ KINDS: dict[str, Kind] = {
             "statespace",
             "zoh",
             True,
-            lambda d, e, r: statespace_program(e.name, e.params, _limits(d)),
+            lambda d, e, r: statespace_program(e.name, e.params, _limits(d), delta=r == "delta"),
             lambda d, e: StateSpaceReference(e.params, *_limits(d)),
             _statespace_lines,
             _design_statespace,

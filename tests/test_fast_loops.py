@@ -257,3 +257,46 @@ def test_the_two_mass_plant_keeps_the_thesis_scenario_down_to_1_ms():
     assert not thesis_scale(plan(9.9e-4)) and not thesis_scale(plan(0.0274, thesis=False))
     assert evidence_steps(plan(1e-3), 1500) == 1500
     assert THESIS.t_end == 60.0
+
+
+def _modal_pi():
+    """A PI (Kc 0.628, Ti 2 ms) behind a 1 kHz low-pass on the 20 kHz current loop's plant,
+    sampled (ZOH) at 50 kHz in its modal form: A = diag(1, 0.8819), both entries near 1."""
+    import scipy.linalg
+
+    h, s = 2e-5, control.tf("s")
+    k = control.c2d(control.ss(0.628 * (1 + 1 / (2e-3 * s)) / (1 + s / (2 * np.pi * 1e3))), h, "zoh")
+    T, Q = scipy.linalg.schur(np.asarray(k.A), output="real")
+    clean = lambda M: np.where(abs(M) < 1e-11 * abs(M).max(), 0.0, M)  # noqa: E731 (Schur's round-off)
+    kk = control.ss(clean(T), clean(Q.T @ np.asarray(k.B)), clean(np.asarray(k.C) @ Q), np.asarray(k.D), h)
+    plant = control.ss([[-500.0]], [[1000.0]], [[1.0]], 0.0)
+    signals = {"r_max": 1.0, "d_max": 1.0, "n_max": 0.01, "u_min": -24.0, "u_max": 24.0}
+    return api.design(api.config_from(plant, {"cc": kk}, h=h, signals=signals))
+
+
+def test_the_delta_form_is_a_ranked_candidate_and_wins_where_a_is_near_one():
+    from ctrlgen.fixed.plan import make_plan, plan_realizations
+    from ctrlgen.pipeline import realize_controller
+
+    r = realize_controller(_modal_pi(), "cc")
+    assert r.realizations == ("direct", "delta")
+    dx = [a for a in r.programs["delta"].assigns if a.target == "dx_0"][0]
+    assert all(abs(t.coef) < 1e-12 for t in dx.terms if t.var == "x_0")  # the integrator: A[0][0] - 1 = 0
+    direct, delta = (plan_realizations(r, 16, realization=n) for n in ("direct", "delta"))
+    cb = lambda p: p.coefficient_error_bound["y1"]  # noqa: E731
+    assert cb(delta) < cb(direct) / 50  # 6.0e-5 against 5.7e-3: A - I keeps the bits A loses
+    p16, p32 = make_plan(r, 16), make_plan(r, 32)
+    assert p16.realization == "delta" and {c["realization"] for c in p16.candidates} == {"direct", "delta"}
+    # at 32 bits both meet max_error_y = 1e-6, and the direct form is the cheaper
+    assert p32.realization == "direct" and p32.selection.rule == "cheapest"
+
+
+@pytest.mark.slow
+def test_the_delta_form_runs_bit_exactly_within_its_bounds():
+    import ctrlgen.sil.api
+
+    d = _modal_pi()
+    p = api.plan(d, "cc", 16)
+    assert p.realization == "delta"
+    res = ctrlgen.sil.api.sil(d, p)
+    assert res.max_abs_diff_bittrue == 0 and res.within_bounds and res.to_json()["saturations"] == 0

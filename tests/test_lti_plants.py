@@ -133,8 +133,12 @@ def test_three_stiff_masses_are_refused_at_16_bits_with_the_reason_then_planned_
     with pytest.raises(PlanError, match=reason):
         plan_realizations(realize_controller(d, "m"), 16)
     # the plan takes the real Schur basis of the controller's A, where its terms fit, and says why
-    p16 = make_plan(realize_controller(d, "m"), 16)
+    p16 = make_plan(realize_controller(d, "m"), 16, realization="direct")
     assert re.search(r"state basis: the real Schur form of A .*the plan failed: " + reason, p16.notes[-1])
+    best = make_plan(realize_controller(d, "m"), 16)  # direct or delta: the more accurate
+    assert (
+        best.error_bound["y2"] + best.coefficient_error_bound["y2"] <= p16.error_bound["y2"] + p16.coefficient_error_bound["y2"]
+    )
     assert p16.error_bound["y2"] + p16.coefficient_error_bound["y2"] < 0.01  # 0.0093
     # quasi upper triangular: x_i_next reads no x_j with j < i - 1
     targets = [a for a in p16.program.assigns if a.target.startswith("x_")]
@@ -238,7 +242,10 @@ def test_a_state_of_nothing_compiles_to_zero():
         plant, {"m": control.ss(A, B, C, np.zeros((1, 3)), k.dt)}, Bd=Bd, signals=dict(ex.SIGNALS, u_min=-100.0, u_max=100.0)
     )
     d = api.design(cfg)
-    p = api.plan(d, "m", 16)
+    from ctrlgen.fixed.plan import make_plan
+    from ctrlgen.pipeline import realize_controller
+
+    p = make_plan(realize_controller(d, "m"), 16, realization="direct")
     assert p.assign("x_3_next").terms == ()
     res = sil(d, p, str(SHORT))
     assert res.max_abs_diff_bittrue == 0 and res.within_bounds is True

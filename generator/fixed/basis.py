@@ -29,9 +29,9 @@ SCHUR_NOTE = "state basis: the real Schur form of A (x = Q x', Q orthogonal; in 
 def _in_schur_basis(realized: Realized, realization: str | None) -> Realized | None:
     """A state-space controller realized in the real Schur basis of its A
     (:func:`ctrlgen.realization.statespace.schur_basis`); None for other controllers, for a
-    forced realization other than direct, with [io], or already in that basis."""
+    forced realization other than direct or delta, with [io], or already in that basis."""
     spec = realized.spec
-    if spec.kind != "statespace" or realization not in (None, "direct") or tuple(realized.programs) != ("direct",):
+    if spec.kind != "statespace" or realization not in (None, "direct", "delta"):
         return None
     given = realized.programs["direct"]
     if given.raw:
@@ -39,8 +39,8 @@ def _in_schur_basis(realized: Realized, realization: str | None) -> Realized | N
     c = schur_basis(spec.reference.c)
     if np.array_equal(c.A, spec.reference.c.A):
         return None  # already in that basis
-    prog = statespace_program(given.controller, c, spec.limits)
-    return replace(realized, programs={"direct": prog})
+    progs = {n: statespace_program(given.controller, c, spec.limits, delta=n == "delta") for n in realized.programs}
+    return replace(realized, programs=progs)
 
 
 def in_best_basis(

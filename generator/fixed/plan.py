@@ -58,7 +58,7 @@ from ctrlgen.fixed.scaling import (
     quantized_program,
     share_groups,
 )
-from ctrlgen.realization.program import Program
+from ctrlgen.realization.program import WHICH_APPLY, Program
 from ctrlgen.realization.rest import OffsetProof, prove_offset_free, rest_vectors
 from ctrlgen.realization.spec import ControllerSpec, Realized
 
@@ -599,7 +599,7 @@ def plan_realizations(
     available = realized.realizations
     if realization is not None and realization not in available:
         raise PlanError(
-            f"plan {controller}: realization {realization!r} needs the two-mass plant's rest model (available: {', '.join(available)})"
+            f"plan {controller}: realization {realization!r} does not apply (available: {', '.join(available)}; {WHICH_APPLY})"
         )
     names = available if realization is None else (realization,)
     plans: dict[str, Plan] = {}

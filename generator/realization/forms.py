@@ -9,7 +9,7 @@ from dataclasses import replace
 from ctrlgen.design.designs import Design
 from ctrlgen.design.plant import Plant
 from ctrlgen.realization.io import with_io
-from ctrlgen.realization.program import REALIZATIONS, Program, check_program, realizations_for
+from ctrlgen.realization.program import REALIZATIONS, WHICH_APPLY, Program, check_program, realizations_for
 from ctrlgen.realization.rest import rest_vectors
 
 
@@ -19,7 +19,7 @@ def check_realization(d: Design, controller: str, realization: str) -> None:
         raise ValueError(f"unknown realization {realization!r} (known: {', '.join(REALIZATIONS)})")
     if realization not in realizations_for(d, controller):
         raise ValueError(
-            f"realization {realization!r} needs the two-mass plant's rest model and binary inputs (here: {', '.join(realizations_for(d, controller))})"
+            f"realization {realization!r} does not apply to {controller} (here: {', '.join(realizations_for(d, controller))}; {WHICH_APPLY})"
         )
 
 
@@ -29,7 +29,7 @@ def finish_program(d: Design, controller: str, p: Program, realization: str) -> 
     check_program(p)
     if not d.plant.thesis:
         p = replace(p, describe=p.describe | _signal_words(p, d.plant))
-    if realization != "direct":
+    if realization == "difference":
         rest = rest_vectors(p)
         # the positions (rest value r, independent of the load) share one format, so that
         # their differences are exact and the rest point is one integer for all of them

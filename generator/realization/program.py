@@ -543,14 +543,23 @@ def pfoh_lqg_program(name: str, d: Design, limits: tuple[float, float], delta: b
     )
 
 
-REALIZATIONS = ("direct", "difference", "difference+feedback")
+REALIZATIONS = ("direct", "difference", "difference+feedback", "delta")
 """direct: each coefficient rounded on its own. difference: every assignment rounded so that
 the rest point is exact (each term nonzero at rest enters as an exact difference, such as
 c (y1 - xhat_0): the integers of the terms that carry r, and of those that carry the load,
 sum exactly to the rest relation). difference+feedback: the same, plus rounding-error feedback
 on the assignments where it lowers the error bounds, and two-part coefficients
 (:meth:`Program.with_fine_parts`) on those whose coefficient error dominates the bound on the
-tracked output (both chosen by the plan)."""
+tracked output (both chosen by the plan). delta: a discrete state-space controller's states
+in the delta operator's increment form, x_next = x + dx with dx = (A - I) x + B w, for fast
+sampling: A's entries near 1 lose their bits in the direct form, A - I keeps them (dx has a
+format of its own, and the add of x is exact)."""
+
+WHICH_APPLY = "the difference forms need the two-mass plant's rest model and binary inputs, delta a state-space controller"
+
+THESIS_REALIZATIONS = REALIZATIONS[:3]
+"""The realizations of the thesis kinds on the two-mass plant (the difference forms need its
+rest model)."""
 
 
 def realizations_for(d: Design, controller: str | None = None) -> tuple[str, ...]:
@@ -559,7 +568,11 @@ def realizations_for(d: Design, controller: str | None = None) -> tuple[str, ...
     they need the positions in one binary format (not so with [io]'s ADC counts)."""
     if controller is not None and d.config.io_for(controller).enabled:
         return ("direct",)
-    return REALIZATIONS if d.plant.thesis else ("direct",)
+    if d.plant.thesis:
+        return THESIS_REALIZATIONS
+    if controller is not None and d.entry(controller).kind == "statespace":
+        return ("direct", "delta")
+    return ("direct",)
 
 
 # ---------------------------------------------------------------------------------------

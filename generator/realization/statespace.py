@@ -46,11 +46,33 @@ def schur_basis(c: DiscreteController) -> DiscreteController:
     return DiscreteController(T, Q.T @ c.B, c.C @ Q, c.D, c.h)
 
 
+def _state_assigns(c: DiscreteController, xs: list[str], w: tuple[str, ...], delta: bool) -> list[Assign]:
+    """x_next = A x + B w (direct), or dx = (A - I) x + B w and x_next = x + dx (delta)."""
+    m, p = c.A.shape[0], c.outputs
+    out = []
+    for i in range(m):
+        a = c.A[i] - (np.eye(m)[i] if delta else 0.0)
+        terms = _terms(
+            *[(a[j], xs[j], f"A[{i}][{j}]" + (" - 1" if delta and i == j else "")) for j in range(m)],
+            *[(c.B[i, j], w[j], f"B[{i}][{j}]") for j in range(p + 1)],
+            *([(c.B[i, p + 1], "u", f"B[{i}][{p + 1}] (applied u)")] if c.u_feedback else []),
+        )
+        bw = "B [w; u]" if c.u_feedback else "B w"
+        if not delta:
+            out.append(Assign(f"{xs[i]}_next", terms, comment=f"x = A x + {bw}" if i == 0 else ""))
+            continue
+        out.append(Assign(f"d{xs[i]}", terms, comment=f"dx = (A - I) x + {bw}: the delta operator's increment" if i == 0 else ""))
+        out.append(
+            Assign(f"{xs[i]}_next", _terms((1.0, xs[i], "1"), (1.0, f"d{xs[i]}", "1")), comment="x = x + dx" if i == 0 else "")
+        )
+    return out
+
+
 def measured_names(p: int) -> tuple[str, ...]:
     return tuple(f"y{i + 1}" for i in range(p))
 
 
-def statespace_program(name: str, c: DiscreteController, limits: tuple[float, float]) -> Program:
+def statespace_program(name: str, c: DiscreteController, limits: tuple[float, float], delta: bool = False) -> Program:
     m, p = c.A.shape[0], c.outputs
     xs = [f"x_{i}" for i in range(m)]
     w = ("r",) + measured_names(p)
@@ -59,18 +81,12 @@ def statespace_program(name: str, c: DiscreteController, limits: tuple[float, fl
         *[(c.C[0, j], xs[j], f"C[{j}]") for j in range(m)],
     )
     assigns = [Assign("u", u_terms, clamp=limits, comment="u = sat(C x + D w, u_min, u_max),  w = [r, y]")]
-    for i in range(m):
-        terms = _terms(
-            *[(c.A[i, j], xs[j], f"A[{i}][{j}]") for j in range(m)],
-            *[(c.B[i, j], w[j], f"B[{i}][{j}]") for j in range(p + 1)],
-            *([(c.B[i, p + 1], "u", f"B[{i}][{p + 1}] (applied u)")] if c.u_feedback else []),
-        )
-        comment = "x = A x + B [w; u]" if c.u_feedback else "x = A x + B w"
-        assigns.append(Assign(f"{xs[i]}_next", terms, comment=comment if i == 0 else ""))
+    assigns += _state_assigns(c, xs, w, delta)
     describe = {"r": "reference for the tracked output", "u": "control signal (held over the period)"}
     describe |= {y: f"measured {y}" for y in measured_names(p)} | {x: f"controller state {x}" for x in xs}
     return Program(
         controller=name,
+        realization="delta" if delta else "direct",
         inputs=w,
         states=tuple(xs),
         assigns=tuple(assigns),
