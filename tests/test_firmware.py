@@ -129,3 +129,30 @@ def test_firmware_command_refuses_bad_input(capsys):
     assert err[0].startswith("firmware: --mcu 'atmega8': must be one of cortex-m4, atmega328p")
     assert err[1].startswith("firmware: 'pi64': not a controller (pfoh_lqg16, pfoh_lqg32, pi16")
     assert len(err) == 2  # one line each, no traceback
+
+
+@pytest.mark.slow
+@pytest.mark.target
+@pytest.mark.parametrize("example_file, name", [("dc_motor_pid.toml", "motor_pid"), ("maglev_observer.toml", "maglev_obs")])
+def test_a_plant_of_ones_own_runs_on_the_m4_as_in_the_sil(example_file, name, tmp_path):
+    """The example firmware of a plant of one's own: its states and outputs compiled in, its
+    default scenario (the loop's own), bit for bit the SIL run."""
+    from ctrlgen.config import load_config
+    from ctrlgen.pipeline import design_all, generate_files, plan_controller
+    from ctrlgen.sil.build import build
+    from ctrlgen.sil.scenario import scenario_for
+
+    reason = TARGET.skip_reason(emulate=True)
+    if reason:
+        pytest.skip(reason)
+    d = design_all(load_config(GENERATED.parent / "examples" / example_file))
+    files, _ = generate_files(d.config, d, controllers=[name], words=[16])
+    for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    plan = plan_controller(d, name, 16)
+    ex = example(d, plan)
+    source = render_example(ex)
+    assert f"#define N_X {d.plant.n}u" in source and f"#define N_Y {d.plant.p}u" in source
+    run = run_c(build(plan, source_dir=tmp_path / "int16"), scenario_for(plan), hold=hold_of(plan))
+    assert run_example(ex, tmp_path / "int16") == expected_lines(run) and len(run.ins) == ex.steps > 200

@@ -25,12 +25,18 @@ from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.compiled import CRun, disturbance_effect, hold_terms
-from ctrlgen.sil.scenario import THESIS, Scenario
+from ctrlgen.sil.loop import output_noise
+from ctrlgen.sil.scenario import Scenario, scenario_for
 from ctrlgen.sil.target.toolchain import PROGRAM_FLAGS, TARGETS, TargetError, compile_controller, run_tool
 
 TARGET = TARGETS["cortex-m4"]
 CLOCK_HZ = TARGET.clock_hz  # mps2-an386's core clock
-MEASURED = {"y": 1, "y1": 0, "y2": 1}  # index of each measured input in [y1, y2]
+
+
+def measured(plan: Plan, v: str) -> int:
+    """The row of the plant's C an input of the controller reads: y the tracked output, y1 ..
+    yp their own."""
+    return plan.spec.plant.tracked if v == "y" else int(v.removeprefix("y")) - 1
 
 
 def hold_of(plan: Plan) -> str:
@@ -54,8 +60,10 @@ class Example:
     noise: np.ndarray
 
 
-def example(d: Design, plan: Plan, scenario: Scenario = THESIS) -> Example:
-    """The example's data for ``plan``: the arrays ``ctrlgen.sil.compiled.run_c`` gives the SIL harness."""
+def example(d: Design, plan: Plan, scenario: Scenario | None = None) -> Example:
+    """The example's data for ``plan``: the arrays ``ctrlgen.sil.compiled.run_c`` gives the SIL
+    harness, on ``scenario`` (default: the plan's, the thesis's on the two-mass plant)."""
+    scenario = scenario or scenario_for(plan)
     h, m = plan.program.h, d.config.pfoh.dac_updates
     k = int(round(scenario.t_end / h)) + 1
     t = np.arange(k) * h
@@ -72,7 +80,7 @@ def example(d: Design, plan: Plan, scenario: Scenario = THESIS) -> Example:
         g_slot=g_slot,
         r=np.asarray(scenario.r(t), dtype=float),
         w=disturbance_effect(d.plant, h, scenario, k),
-        noise=scenario.noise(t, np.arange(k)),
+        noise=output_noise(scenario, t, np.arange(k), d.plant.p),
     )
 
 
@@ -114,7 +122,7 @@ def render_example(ex: Example) -> str:
         noise=[_doubles(row) for row in ex.noise],
         inputs=list(plan.program.inputs),
         outputs=[f for f, _ in plan.program.outputs],
-        measures=[{"name": v, "index": MEASURED[v], "scale": fr[v]} for v in plan.program.inputs[1:]],
+        measures=[{"name": v, "index": measured(plan, v), "scale": fr[v]} for v in plan.program.inputs[1:]],
         scale={"r": fr["r"]},
         u_lsb=repr(2.0 ** -plan.formats[plan.u_var].frac),
     )

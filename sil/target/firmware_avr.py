@@ -27,7 +27,7 @@ from ctrlgen.design.sampling import pfoh
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.scenario import Scenario
 from ctrlgen.sil.target.emulate import AVR_HZ, emulate
-from ctrlgen.sil.target.firmware import MEASURED, example
+from ctrlgen.sil.target.firmware import example, measured
 from ctrlgen.sil.target.toolchain import (
     DEFAULT_OPT,
     PROGRAM_FLAGS,
@@ -120,7 +120,7 @@ def render_avr_example(d: Design, plan: Plan, scenario: Scenario = QUIET_THESIS)
         frac=fr,
         inputs=list(plan.program.inputs),
         outputs=[f for f, _ in plan.program.outputs],
-        measures=[{"name": v, "index": MEASURED[v], "frac": fr[v]} for v in plan.program.inputs[1:]],
+        measures=[{"name": v, "index": measured(plan, v), "frac": fr[v]} for v in plan.program.inputs[1:]],
     )
 
 
