@@ -16,7 +16,7 @@ from ctrlgen.fixed.linear import loop_model
 from ctrlgen.fixed.plan import _offset_proof, make_plan
 from ctrlgen.fixed.scaling import PlannedTerm
 from ctrlgen.pipeline import design_all, realize, realize_controller
-from ctrlgen.realization.program import REALIZATIONS, run_float
+from ctrlgen.realization.program import THESIS_REALIZATIONS, run_float
 from ctrlgen.sil.scenario import LARGE_LOADS, THESIS, Scenario
 from ctrlgen.sil.simulate import simulate_float, simulate_plan, simulate_program
 
@@ -70,7 +70,7 @@ def test_direct_pfoh_16_is_not_offset_free_and_its_dc_gain_predicts_the_offset(n
 
 def test_candidates_side_by_side_and_forced(nominal, pf16):
     rows = {c["realization"]: c for c in pf16.candidates}
-    assert set(rows) == set(REALIZATIONS)
+    assert set(rows) == set(THESIS_REALIZATIONS)  # delta is for state-space controllers
     assert pf16.realization == "difference+feedback"
     assert not rows["direct"]["offset_free"] and rows["difference"]["offset_free"]
     # feedback lowers the rounding's bound on y2 several times
