@@ -10,7 +10,7 @@ from typing import Any
 
 from ctrlgen.config_sections import IOConfig, SignalsConfig
 from ctrlgen.errors import ConfigError
-from ctrlgen.validate import as_float, choice, flag, integer, items, problem, refuse, table, unknown_key
+from ctrlgen.validate import as_float, choice, flag, integer, items, number, problem, refuse, table, unknown_key
 
 
 def in_range(lo: float, hi: float, *, zero: bool = False, inf: bool = False, signed: bool = False):
@@ -105,11 +105,17 @@ def io_config(where: str, body: Any, signals: SignalsConfig, outputs: int) -> IO
     return io
 
 
-_MATRIX_ENTRY = in_range(1e-12, 1e9, zero=True, signed=True)
+def _matrix_entry(key: str, value: Any) -> float:
+    """A finite number of magnitude at most 1e9 (one far below its matrix's largest is rounding
+    noise: the design takes it as 0 and says so, :func:`ctrlgen.design.plant.round_off`)."""
+    return number("config", key, value, -1e9, 1e9)
+
+
+_MATRIX_ENTRY = _matrix_entry
 
 
 def matrix(key: str, value: Any, *, column: bool = False) -> tuple[tuple[float, ...], ...]:
-    """A real matrix: a list of equally long rows of finite numbers (|x| in [1e-12, 1e9] or 0).
+    """A real matrix: a list of equally long rows of finite numbers (|x| <= 1e9).
     A flat list is one row, or with ``column`` one column."""
     if not isinstance(value, list) or not value:
         raise ConfigError(f"config: {key} must be a non-empty list of rows (a matrix)")

@@ -20,6 +20,7 @@ import numpy as np
 from ctrlgen.config_sections import ControllerConfig
 from ctrlgen.design.designs import CONTROLLERS, ControllerEntry, Design
 from ctrlgen.design.discrete_pid import PIDCoefficients, pid_coefficients
+from ctrlgen.design.plant import round_off
 from ctrlgen.design.poles import eig_poles, format_poles, sort_poles
 from ctrlgen.design.reference import PFOHLQGReference, PIDReference, ZOHLQGReference, pi_coefficients, pid_coefficients_of
 from ctrlgen.design.sampling import zoh
@@ -157,8 +158,8 @@ def _user_pid_lines(d, e, g, poles):
 
 def _design_statespace(d: Design, c: ControllerConfig) -> tuple[float, DiscreteController]:
     h = c.get("h", None) or d.config.sampling.h
-    A, B, C, D = (np.array(c.get(k), dtype=float) for k in ("A", "B", "C", "D"))
-    return h, DiscreteController(A=A, B=B, C=C, D=D, h=h)
+    (A, na), (B, nb), (C, nc), (D, nd) = (round_off(c.get(k), f"controller.{c.name}.{k}") for k in ("A", "B", "C", "D"))
+    return h, DiscreteController(A=A, B=B, C=C, D=D, h=h, notes=na + nb + nc + nd)
 
 
 def _statespace_lines(d, e, g, poles):
@@ -169,7 +170,7 @@ def _statespace_lines(d, e, g, poles):
         + (" and the applied u" if c.u_feedback else "")
         + f", h = {g(c.h)} s",
         f"controller poles: {poles(eig_poles(c.A, c.h), c.h)}",
-    ]
+    ] + list(c.notes)
 
 
 KINDS: dict[str, Kind] = {
@@ -254,7 +255,7 @@ def plant_lines(d: Design) -> list[str]:
         return [
             f"plant: state space, {p.n} state(s), {p.p} output(s), y{p.tracked + 1} follows r; load disturbance on {load}",
             f"       open-loop poles: {format_poles(sort_poles(np.linalg.eigvals(p.A)))}",
-        ]
+        ] + list(p.notes)
     c = d.config.plant
     return [
         f"plant: ECP 210, k = {g(c.k)} N/m, m1 = {g(c.m1)} kg, m2 = {g(c.m2)} kg, c1 = {g(c.c1)}, c2 = {g(c.c2)} N s/m",

@@ -289,3 +289,31 @@ def test_thesis_only_commands_refuse_other_configs(command, capsys):
     err = capsys.readouterr().err
     assert err.startswith(f"ctrlgen: error: {command}: ") and "made for the four thesis controllers" in err
     assert err.count("\n") == 1
+
+
+def test_round_off_entries_are_taken_as_zero_with_a_note(tmp_path):
+    """An entry 1e-12 below its matrix's largest is a basis change's rounding noise: taken as 0
+    and named in the header; a small entry of a matrix of small entries is kept."""
+    from ctrlgen.codegen.render import render
+    from ctrlgen.pipeline import plan_controller
+
+    text = (Path(__file__).resolve().parent.parent / "examples" / "maglev_observer.toml").read_text()
+    noisy = text.replace(
+        "A = [[0.33092669676829267, 0.010066800127054699, 0.0]", "A = [[0.33092669676829267, 0.010066800127054699, 2.3e-15]"
+    )
+    assert noisy != text
+    f = tmp_path / "c.toml"
+    f.write_text(noisy.replace("A = [[0.0, 1.0], [400.0, 0.0]]", "A = [[0.0, 1.0], [400.0, 4e-13]]"))
+    d = design_all(load_config(f))
+    assert d.controllers["maglev_obs"].params.A[0, 2] == 0.0 and d.plant.A[1, 1] == 0.0
+    header = render(plan_controller(d, "maglev_obs", 16)).files["maglev_obs16.h"]
+    assert "controller.maglev_obs.A[0][2] = 2.3e-15: below 1e-12 of the matrix's largest entry, taken as 0" in header
+    assert "plant.A[1][1] = 4e-13: below 1e-12 of the matrix's largest entry, taken as 0" in header
+    assert load_config(f).plant.A[1][1] == 4e-13  # the config keeps what was written
+    # a small entry of a matrix of small entries is kept
+    from ctrlgen.design.plant import round_off
+
+    kept, notes = round_off([[0.0, 3e-13], [2e-13, -1e-25]], "B")
+    assert kept.tolist() == [[0.0, 3e-13], [2e-13, 0.0]] and notes == (
+        "B[1][1] = -1e-25: below 1e-12 of the matrix's largest entry, taken as 0 (rounding noise)",
+    )

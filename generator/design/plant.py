@@ -16,6 +16,23 @@ from ctrlgen.config_sections import PlantConfig
 from ctrlgen.errors import DesignError
 from ctrlgen.exact import charpoly, matrix_power, mm, polyroots
 
+ROUND_OFF = 1e-12
+"""An entry below this fraction of its matrix's largest is rounding noise (of the computation
+that made the matrix, such as a basis change), not a design value: it is taken as 0."""
+
+
+def round_off(M: np.ndarray, name: str) -> tuple[np.ndarray, tuple[str, ...]]:
+    """``M`` with its rounding-noise entries (:data:`ROUND_OFF`) set to 0, and a note for each."""
+    M = np.array(M, dtype=float)
+    tiny = (M != 0.0) & (np.abs(M) < ROUND_OFF * float(np.abs(M).max(initial=0.0)))
+    notes = tuple(
+        f"{name}[{i}][{j}] = {M[i, j]:.3g}: below {ROUND_OFF:g} of the matrix's largest entry, taken as 0 (rounding noise)"
+        for i, j in zip(*np.nonzero(tiny))
+    )
+    M[tiny] = 0.0
+    return M, notes
+
+
 THESIS_U_UNIT = "sqrt(N m)"
 """The thesis's plant input u = F / sqrt(k) (F in N, k in N/m; see the errata on B)."""
 
@@ -80,6 +97,8 @@ class Plant:
     """Row of C that follows the reference r (y2 for the ECP 210)."""
     signals: Signals = Signals()
     """Names and units of u, the load and the outputs."""
+    notes: tuple[str, ...] = ()
+    """Entries of the given matrices taken as 0 (:func:`round_off`)."""
 
     def unit(self, sig: str) -> str:
         """The unit of a signal of the controller's structs (:meth:`Signals.unit`)."""
@@ -184,7 +203,8 @@ def statespace_plant(A, B, C, Bd=None, tracked: int | None = None, signals: Sign
     """A continuous plant x' = A x + B u + Bd d, y = C x (any n >= 1 states, p >= 1 outputs);
     ``tracked`` (default the last row of C) is the output that follows r. The shapes are
     checked by the config (and :mod:`ctrlgen.api`); here they are only converted."""
-    A, B, C = (np.array(m, dtype=float) for m in (A, B, C))
+    (A, na), (B, nb), (C, nc) = (round_off(m, k) for m, k in ((A, "plant.A"), (B, "plant.B"), (C, "plant.C")))
+    Bd, nd = round_off(Bd, "plant.Bd") if Bd is not None else (None, ())
     nan = float("nan")
     return Plant(
         A=A,
@@ -201,4 +221,5 @@ def statespace_plant(A, B, C, Bd=None, tracked: int | None = None, signals: Sign
         Bd=None if Bd is None else np.array(Bd, dtype=float).reshape(-1, 1),
         tracked=C.reshape(-1, A.shape[0]).shape[0] - 1 if tracked is None else int(tracked),
         signals=signals or Signals.unnamed(C.reshape(-1, A.shape[0]).shape[0]),
+        notes=na + nb + nc + nd,
     )

@@ -26,6 +26,8 @@ class DiscreteController:
     C: np.ndarray
     D: np.ndarray
     h: float
+    notes: tuple[str, ...] = ()
+    """Entries of the given matrices taken as 0 (:func:`ctrlgen.design.plant.round_off`)."""
 
     @property
     def outputs(self) -> int:
