@@ -93,7 +93,7 @@ def coefficient_chart(rows, path: Path, title: str) -> Path:
     ax.set_yticks(y, [r[0] for r in rows], fontsize=5)
     ax.set_ylim(len(rows) - 0.5, -0.5)
     ax.set_xlabel("relative error |real − ideal| / |ideal| (1)")
-    ax.set_title(title)
+    ax.set_title(title, y=1.0)  # (y given: no search for what the title might overlap)
     fig.tight_layout()
     return save(fig, path)
 

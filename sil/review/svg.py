@@ -23,8 +23,12 @@ def save(fig, path: Path) -> Path:
     """Write to a temporary name, then rename: never a partial file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    # the tight box: every label inside the view box, whatever the figure's margins
-    fig.savefig(tmp, format="svg", metadata={"Date": None, "Creator": None}, bbox_inches="tight", pad_inches=0.05)
+    # the tight box: every label inside the view box, whatever the figure's margins; measured
+    # on the canvas's renderer (its text extents already known from the layout), not by a
+    # second drawing of the whole figure as bbox_inches="tight" would
+    box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.05)
+    fig.set_layout_engine(None)  # (a done tight_layout would have savefig draw the figure again)
+    fig.savefig(tmp, format="svg", metadata={"Date": None, "Creator": None}, bbox_inches=box)
     plt.close(fig)
     os.replace(tmp, path)
     return path
