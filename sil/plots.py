@@ -26,6 +26,7 @@ TITLES = dict(
 
 def _save(fig, path: Path) -> None:
     tmp = path.with_suffix(".tmp.png")
+    fig.set_layout_engine(None)  # (a done tight_layout would have savefig draw the figure twice)
     fig.savefig(tmp, dpi=110, metadata={"Software": None})
     plt.close(fig)
     os.replace(tmp, path)
