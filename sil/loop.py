@@ -63,10 +63,13 @@ class FreePlant:
 
     def advance(self, t0: float, tau: float, ua: float, ub: float, d: float) -> None:
         """Integrate over [t0, t0 + tau] with u linear from ua to ub and the load d."""
-        if self.plant.Bd is None:
-            self.x = self.prop.step(self.x, tau, np.array([ua + d]), np.array([ub + d]))
+        u0 = np.array([ua + d]) if self.plant.Bd is None else np.array([ua, d])
+        if ub == ua:  # (held: the same input at both ends)
+            self.x = self.prop.step(self.x, tau, u0, u0)
+        elif self.plant.Bd is None:
+            self.x = self.prop.step(self.x, tau, u0, np.array([ub + d]))
         else:
-            self.x = self.prop.step(self.x, tau, np.array([ua, d]), np.array([ub, d]))
+            self.x = self.prop.step(self.x, tau, u0, np.array([ub, d]))
 
 
 class PlantPath(Protocol):
@@ -121,10 +124,7 @@ def run_loop(
     t = np.arange(K) * h
     r = scenario.r(t)
     noise = output_noise(scenario, t, np.arange(K), plant.p)
-    events = scenario.events()
-    grid = [j * h / substeps for j in range(1, substeps)]
-    if hold == "staircase":
-        grid = sorted(set(grid) | {j * h / dac_updates for j in range(1, dac_updates)})
+    periods = _Periods(hold, h, delay, substeps, dac_updates, scenario.events())
     y = np.zeros((K, plant.p))
     y_meas = np.zeros((K, plant.p))
     u_out = np.zeros(K)
@@ -145,13 +145,13 @@ def run_loop(
             y_f.append(y[k])
             u_f.append(input_pieces(hold, h, delay, seq, [], dac_updates)[0][2])
             break
-        inner = [e - tk for e in events if tk + 1e-12 < e < tk + h - 1e-12]
-        for a, b, ua, ub in input_pieces(hold, h, delay, seq, grid + inner, dac_updates):
-            if a == 0.0 or a in grid:
-                t_f.append(tk + a)
+        lay = periods.layout(tk)
+        for piece, (ua, ub), d in zip(lay.pieces, lay.inputs(seq), scenario.d(tk + lay.starts)):
+            if piece.sample:
+                t_f.append(tk + piece.a)
                 y_f.append(plant.C @ path.x)
                 u_f.append(ua)
-            path.advance(tk + a, b - a, ua, ub, float(scenario.d(tk + a)))
+            path.advance(tk + piece.a, piece.tau, ua, ub, float(d))
         outs = seq[1:]
     return Trace(
         t=t,
@@ -173,39 +173,89 @@ def output_noise(scenario: Scenario, t: np.ndarray, k: np.ndarray, p: int) -> np
     return n if n.shape[1] == p else np.repeat(n[:, -1:], p, axis=1)
 
 
-def _hold_at(hold: str, s: float, h: float, u0: float, u1: float, m: int) -> float:
-    """Hold output at time s in [0, h] of an interval whose hold runs from u0 to u1."""
-    if hold == "zoh":
-        return u1
-    if hold == "foh":
-        return u0 + (u1 - u0) * s / h
-    j = min(int(s / (h / m)), m - 1)
-    du = (u1 - u0) / m
-    return u0 + (j + 0.5) * du
-
-
 def input_pieces(hold: str, h: float, tau: float, outs: tuple[float, float, float], cuts: list[float], m: int):
     """Pieces (a, b, u_a, u_b) of [0, h] on which the applied input is affine.
 
     ``outs`` = (out_{k-2}, out_{k-1}, out_k); the output computed at kh acts from kh + tau, so on
     [0, tau) the previous interval's hold continues.
     """
-    bounds = {0.0, h} | {c for c in cuts if 0.0 < c < h}
-    if tau > 0.0:
-        bounds.add(tau)
-    if hold == "staircase":
-        bounds |= {tau + j * h / m for j in range(1, m) if tau + j * h / m < h}
-        bounds |= {tau + j * h / m - h for j in range(1, m) if tau + j * h / m > h}
-    pts = sorted(bounds)
-    pieces = []
-    for a, b in zip(pts, pts[1:]):
-        mid = 0.5 * (a + b)
-        if mid < tau:  # the previous interval's hold, at time s + h - tau of it
-            f = lambda s: _hold_at(hold, s + h - tau, h, outs[0], outs[1], m)  # noqa: E731
-        else:
-            f = lambda s: _hold_at(hold, s - tau, h, outs[1], outs[2], m)  # noqa: E731
+    lay = _Layout(hold, h, tau, cuts, m, [])
+    return [(p.a, p.b, ua, ub) for p, (ua, ub) in zip(lay.pieces, lay.inputs(outs))]
+
+
+class _Periods:
+    """The pieces of each period: the intersample grid, the DAC slots and the events in it."""
+
+    def __init__(self, hold: str, h: float, delay: float, substeps: int, dac_updates: int, events: list[float]):
+        self.hold, self.h, self.delay, self.m, self.events = hold, h, delay, dac_updates, events
+        self.grid = [j * h / substeps for j in range(1, substeps)]
         if hold == "staircase":
-            pieces.append((a, b, f(mid), f(mid)))
-        else:
-            pieces.append((a, b, f(a) if hold == "foh" else f(mid), f(b) if hold == "foh" else f(mid)))
-    return pieces
+            self.grid = sorted(set(self.grid) | {j * h / dac_updates for j in range(1, dac_updates)})
+        self._made: dict[tuple[float, ...], _Layout] = {}  # by the period's inner events
+
+    def layout(self, tk: float) -> _Layout:
+        h = self.h
+        inner = tuple(e - tk for e in self.events if tk + 1e-12 < e < tk + h - 1e-12)
+        lay = self._made.get(inner)
+        if lay is None:
+            lay = self._made[inner] = _Layout(self.hold, h, self.delay, self.grid + list(inner), self.m, self.grid)
+        return lay
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """One piece [a, b] of a period: ``prev`` if the previous interval's hold still acts on it;
+    ``s`` the times into that hold where the input is taken (a and b for a ramp, the middle for
+    a constant), ``j`` the staircase slot."""
+
+    a: float
+    b: float
+    tau: float
+    prev: bool
+    s: tuple[float, float]
+    j: int
+    sample: bool
+
+
+class _Layout:
+    """The pieces of a period with its cuts, made once: each period with the same cuts only
+    evaluates its hold's values (the module's holds: u_k, the ramp, the midpoint staircase)."""
+
+    def __init__(self, hold: str, h: float, tau: float, cuts: list[float], m: int, grid: list[float]):
+        self.hold, self.h, self.m = hold, h, m
+        bounds = {0.0, h} | {c for c in cuts if 0.0 < c < h}
+        if tau > 0.0:
+            bounds.add(tau)
+        if hold == "staircase":
+            bounds |= {tau + j * h / m for j in range(1, m) if tau + j * h / m < h}
+            bounds |= {tau + j * h / m - h for j in range(1, m) if tau + j * h / m > h}
+        pts = sorted(bounds)
+        self.pieces = [self._piece(a, b, tau, a == 0.0 or a in grid) for a, b in zip(pts, pts[1:])]
+        self.starts = np.array([p.a for p in self.pieces])
+
+    def _piece(self, a: float, b: float, tau: float, sample: bool) -> _Piece:
+        h, m = self.h, self.m
+        mid = 0.5 * (a + b)
+        prev = mid < tau
+
+        def at(x: float) -> float:  # the time into the hold that acts
+            return x + h - tau if prev else x - tau
+
+        s = (at(a), at(b)) if self.hold == "foh" else (at(mid), at(mid))
+        j = min(int(s[0] / (h / m)), m - 1) if self.hold == "staircase" else 0
+        return _Piece(a, b, b - a, prev, s, j, sample)
+
+    def inputs(self, outs: tuple[float, float, float]) -> list[tuple[float, float]]:
+        """(u_a, u_b) of each piece for the outputs ``outs`` (out_{k-2}, out_{k-1}, out_k)."""
+        hold, h, m = self.hold, self.h, self.m
+        out = []
+        for p in self.pieces:
+            u0, u1 = (outs[0], outs[1]) if p.prev else (outs[1], outs[2])
+            if hold == "zoh":
+                out.append((u1, u1))
+            elif hold == "foh":
+                out.append((u0 + (u1 - u0) * p.s[0] / h, u0 + (u1 - u0) * p.s[1] / h))
+            else:
+                v = u0 + (p.j + 0.5) * ((u1 - u0) / m)
+                out.append((v, v))
+        return out

@@ -36,4 +36,6 @@ class Propagator:
     def step(self, x: np.ndarray, tau: float, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
         """State after ``tau`` with the input linear from ``u0`` to ``u1``."""
         Phi, Gam, G1 = self.matrices(tau)
+        if u1 is u0:  # a held input: the ramp's term is 0
+            return Phi @ x + Gam @ u0
         return Phi @ x + Gam @ u0 + G1 @ (u1 - u0)
