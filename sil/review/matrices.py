@@ -63,7 +63,7 @@ def heatmap(a: np.ndarray, path: Path, title: str) -> Path:
     ax.grid(False)
     ax.set_xlabel("column", fontsize=6)
     ax.set_ylabel("row", fontsize=6)
-    ax.set_title(title, fontsize=7)
+    ax.set_title(title, fontsize=7, y=1.0)  # (placed: nothing above the grid to avoid)
     cb = fig.colorbar(mesh, ax=ax, fraction=0.06 if cols > 2 else 0.15, pad=0.03)
     cb.ax.tick_params(labelsize=5)
     return save(fig, path)

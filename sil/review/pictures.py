@@ -1,7 +1,10 @@
 """The plan's pictures on a controller page: headroom per variable and accumulator, the
 coefficients' relative errors, the rounding bound's parts, the z-plane of the float and the
 quantized closed loops. Each chart is drawn from a data function of the plan (tested on its
-own), so the bars are the plan's numbers."""
+own), so the bars are the plan's numbers.
+
+The axes' titles are placed at y = 1 (none of these axes has ticks or an offset above it), which
+spares matplotlib its search, at every layout and drawing, for what a title might overlap."""
 
 from __future__ import annotations
 
@@ -11,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ctrlgen.codegen.render import SIGNAL_UNITS
-from ctrlgen.sil.review.svg import differences, plt, save
+from ctrlgen.sil.review.svg import differences, log_labels, plt, save
 
 EXACT_FLOOR = 1e-12  # where an exact coefficient's bar ends on the log axis when every one is exact
 
@@ -69,7 +72,7 @@ def headroom_chart(variables, accumulators, margin: int, path: Path, title: str)
         ax.set_ylim(len(rows) - 0.5, -0.5)
         ax.set_xlim(0, max(bits + [margin]) * 1.18 + 0.5)
         ax.set_xlabel("headroom (bits)")
-        ax.set_title(f"{what}", fontsize=7)
+        ax.set_title(f"{what}", fontsize=7, y=1.0)
         ax.legend(fontsize=6, loc="upper right")  # (the smallest bars are on top)
     fig.suptitle(title, fontsize=8)
     fig.tight_layout()
@@ -89,11 +92,12 @@ def coefficient_chart(rows, path: Path, title: str) -> Path:
     for k, (_, e) in enumerate(rows):
         ax.text(vals[k], k, f" {e:.2g}" if e > 0 else " exact", va="center", fontsize=5)
     ax.set_xscale("log")
+    log_labels(ax.xaxis)
     ax.set_xlim(floor / 2, max(vals + [floor * 10]) * 40)
     ax.set_yticks(y, [r[0] for r in rows], fontsize=5)
     ax.set_ylim(len(rows) - 0.5, -0.5)
     ax.set_xlabel("relative error |real − ideal| / |ideal| (1)")
-    ax.set_title(title, y=1.0)  # (y given: no search for what the title might overlap)
+    ax.set_title(title, y=1.0)
     fig.tight_layout()
     return save(fig, path)
 
@@ -121,7 +125,7 @@ def bound_chart(tracked: str, total: float, parts, path: Path, title: str) -> Pa
     ax.set_ylim(len(parts) - 0.5, -0.5)
     ax.set_xlim(0, max([v for _, v in parts] + [0]) * 1.3 or 1)
     ax.set_xlabel(f"part of the bound on {tracked} ({unit})")
-    top.set_title(title)
+    top.set_title(title, y=1.0)
     fig.tight_layout()
     return save(fig, path)
 
@@ -140,7 +144,7 @@ def zplane_chart(ideal, quantized, path: Path, title: str) -> Path:
         ax.set_aspect("equal", adjustable="box")
     axes[0].set_xlim(-1.1, 1.1)
     axes[0].set_ylim(-1.1, 1.1)
-    axes[0].set_title(f"z-plane ({near0} quantized pole(s) at |z| < 1e-6)", fontsize=7)
+    axes[0].set_title(f"z-plane ({near0} quantized pole(s) at |z| < 1e-6)", fontsize=7, y=1.0)
     # the zoom: the slow poles near z = 1 (where the period's dynamics are), else the largest |z|
     allz = np.concatenate([ideal, quantized])
     near1 = allz[(np.abs(allz) > 0.85) & (np.abs(np.angle(allz)) < 0.15)]
@@ -151,7 +155,7 @@ def zplane_chart(ideal, quantized, path: Path, title: str) -> Path:
     axes[1].set_xlim(c.real - r, c.real + r)
     axes[1].set_ylim(-r, r)
     axes[1].set_title(
-        f"near z = 1: max |z| float {np.max(np.abs(ideal)):.6f}, quantized {np.max(np.abs(quantized)):.6f}", fontsize=7
+        f"near z = 1: max |z| float {np.max(np.abs(ideal)):.6f}, quantized {np.max(np.abs(quantized)):.6f}", fontsize=7, y=1.0
     )
     axes[0].legend(fontsize=6, loc="lower left")
     fig.suptitle(title, fontsize=8)
@@ -186,9 +190,10 @@ def error_log(fixed, ideal, bound: dict[str, float], path: Path, title: str) -> 
         )
         ax.axhline(B, color="tab:green", lw=1.0, label=f"proven bound {B:.3g} {unit}")
         ax.set_ylim(floor, B * 10)
+        log_labels(ax.yaxis)
         ax.set_ylabel(f"|Δ{name}| ({unit})")
         ax.legend(fontsize=7, loc="lower right")
-    axes[0].set_title(title)
+    axes[0].set_title(title, y=1.0)
     axes[-1].set_xlabel("t (s)")
     fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.15)
     return save(fig, path)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -10,10 +11,27 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 from ctrlgen.codegen.render import SIGNAL_UNITS  # noqa: E402
 
 plt.rcParams.update({"svg.hashsalt": "ctrlgen", "svg.fonttype": "none", "font.size": 8, "axes.grid": True, "grid.alpha": 0.3})
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def _decade(x: float, pos=None) -> str:
+    """10 to the power of a decade's exponent in plain text (10⁻⁵), nothing between decades:
+    matplotlib's log labels are mathtext, parsed and laid out at every drawing of a figure."""
+    if x <= 0 or abs(math.log10(x) - round(math.log10(x))) > 1e-9:
+        return ""
+    return "10" + str(round(math.log10(x))).translate(_SUPERSCRIPT)
+
+
+def log_labels(axis) -> None:
+    """Plain-text decade labels on a log ``axis`` (ax.xaxis or ax.yaxis)."""
+    axis.set_major_formatter(FuncFormatter(_decade))
 
 
 MAX_POINTS = 2000  # per drawn line: about two points per pixel of the figure; the SVG stays light
@@ -137,6 +155,7 @@ def bode(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, title: st
     fig, ax = plt.subplots(figsize=(8, 4))
     for label, (w, mag) in curves.items():
         ax.semilogx(w, 20 * np.log10(np.abs(mag)), lw=1.0, label=label)
+    log_labels(ax.xaxis)
     ax.set_xlabel("frequency (rad/s)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
