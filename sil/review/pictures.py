@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.transforms import ScaledTranslation
 
 from ctrlgen.codegen.render import SIGNAL_UNITS
 from ctrlgen.sil.review.svg import differences, log_labels, plt, save
@@ -57,6 +58,15 @@ def _height(n: int) -> float:
     return 0.9 + 0.13 * n
 
 
+def _row_names(ax, names: list[str]) -> None:
+    """Each bar's name left of the axes, as a text in the bar's row: a tick per row would be
+    five artists (two marks, a grid line, two labels), measured at every layout and drawing."""
+    ax.set_yticks([])
+    left = ax.get_yaxis_transform() + ScaledTranslation(-3 / 72, 0, ax.get_figure().dpi_scale_trans)
+    for k, name in enumerate(names):
+        ax.text(0, k, name, transform=left, ha="right", va="center", fontsize=5, clip_on=False)
+
+
 def headroom_chart(variables, accumulators, margin: int, path: Path, title: str) -> Path:
     """Horizontal bars, smallest headroom on top, the plan's margin as a line."""
     n = max(len(variables), len(accumulators), 1)
@@ -68,7 +78,7 @@ def headroom_chart(variables, accumulators, margin: int, path: Path, title: str)
         ax.axvline(margin, color="k", ls="--", lw=0.8, label=f"plan margin {margin} bit(s)")
         for k, b in enumerate(bits):
             ax.text(b, k, f" {b:.2f}", va="center", fontsize=5)
-        ax.set_yticks(y, names, fontsize=5)
+        _row_names(ax, names)
         ax.set_ylim(len(rows) - 0.5, -0.5)
         ax.set_xlim(0, max(bits + [margin]) * 1.18 + 0.5)
         ax.set_xlabel("headroom (bits)")
@@ -94,7 +104,7 @@ def coefficient_chart(rows, path: Path, title: str) -> Path:
     ax.set_xscale("log")
     log_labels(ax.xaxis)
     ax.set_xlim(floor / 2, max(vals + [floor * 10]) * 40)
-    ax.set_yticks(y, [r[0] for r in rows], fontsize=5)
+    _row_names(ax, [r[0] for r in rows])
     ax.set_ylim(len(rows) - 0.5, -0.5)
     ax.set_xlabel("relative error |real − ideal| / |ideal| (1)")
     ax.set_title(title, y=1.0)
@@ -121,7 +131,7 @@ def bound_chart(tracked: str, total: float, parts, path: Path, title: str) -> Pa
     ax.barh(y, [v for _, v in parts], color=[f"C{k % 10}" for k in range(len(parts))], height=0.7)
     for k, (_, v) in enumerate(parts):
         ax.text(v, k, f" {v:.3g} ({v / total:.0%})", va="center", fontsize=5)
-    ax.set_yticks(y, [p[0] for p in parts], fontsize=5)
+    _row_names(ax, [p[0] for p in parts])
     ax.set_ylim(len(parts) - 0.5, -0.5)
     ax.set_xlim(0, max([v for _, v in parts] + [0]) * 1.3 or 1)
     ax.set_xlabel(f"part of the bound on {tracked} ({unit})")
