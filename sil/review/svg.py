@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import math
 import os
+import re
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.artist import Artist  # noqa: E402
 from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 from ctrlgen.codegen.render import SIGNAL_UNITS  # noqa: E402
@@ -37,17 +40,40 @@ def log_labels(axis) -> None:
 MAX_POINTS = 2000  # per drawn line: about two points per pixel of the figure; the SVG stays light
 
 
-def save(fig, path: Path) -> Path:
-    """Write to a temporary name, then rename: never a partial file."""
+class _TightBox(Artist):
+    """The figure's tight box, measured as the figure's last artist while it is drawn, with the
+    renderer that draws it: every text's extent is then known, not measured again."""
+
+    def __init__(self):
+        super().__init__()
+        self.set_in_layout(False)
+        self.set_zorder(math.inf)
+        self.box = None
+
+    def draw(self, renderer) -> None:
+        self.box = self.get_figure().get_tightbbox(renderer)
+
+
+_SIZE = re.compile(rb'width="[\d.]+pt" height="([\d.]+)pt" viewBox="0 0 [\d.]+ [\d.]+"')
+
+
+def save(fig, path: Path, pad: float = 0.05) -> Path:
+    """Write to a temporary name, then rename: never a partial file. The view box is the tight
+    box (every label inside it, whatever the figure's margins) with ``pad`` inches around."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    # the tight box: every label inside the view box, whatever the figure's margins; measured
-    # on the canvas's renderer (its text extents already known from the layout), not by a
-    # second drawing of the whole figure as bbox_inches="tight" would
-    box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.05)
     fig.set_layout_engine(None)  # (a done tight_layout would have savefig draw the figure again)
-    fig.savefig(tmp, format="svg", metadata={"Date": None, "Creator": None}, bbox_inches=box)
+    box = fig.add_artist(_TightBox())
+    buf = io.BytesIO()
+    fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
     plt.close(fig)
+    b = box.box.padded(pad)
+    svg = buf.getvalue()
+    height = float(_SIZE.search(svg).group(1))  # (points: the SVG is drawn at 72 dpi, y down)
+    x0, y0, w, h = (f"{v * 72:g}" for v in (b.x0, 0, b.width, b.height))
+    y0 = f"{height - b.y1 * 72:g}"
+    svg = _SIZE.sub(f'width="{w}pt" height="{h}pt" viewBox="{x0} {y0} {w} {h}"'.encode(), svg, count=1)
+    tmp.write_bytes(svg)
     os.replace(tmp, path)
     return path
 
