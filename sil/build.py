@@ -178,7 +178,9 @@ def _build_in(folder: Path, plan: Plan, source_dir: Path | None, sanitize: bool)
     ffi.set_source(module, f'#include "{prefix}.h"', compiler_verbose=False)
     ffi.emit_c_code(str(folder / f"{module}.c"))
     include = sysconfig.get_paths()["include"]
-    _run(["gcc", "-O2", "-fPIC", f"-I{include}", "-I.", *extra, "-c", f"{module}.c", "-o", f"{module}.o"], folder)
+    # the glue between Python and the C (cffi): compiled without optimization, as it only converts
+    # arguments; the controller and the harness are compiled with -O2 above
+    _run(["gcc", "-O0", "-fPIC", f"-I{include}", "-I.", *extra, "-c", f"{module}.c", "-o", f"{module}.o"], folder)
     so = folder / f"{module}{sysconfig.get_config_var('EXT_SUFFIX')}"
     _run(["gcc", "-shared", *extra, f"{module}.o", f"{prefix}.gcc.o", "sil_harness.o", "-lm", "-o", so.name], folder)
     spec = importlib.util.spec_from_file_location(module, so, loader=importlib.machinery.ExtensionFileLoader(module, str(so)))
