@@ -58,6 +58,28 @@ def _height(n: int) -> float:
     return 0.9 + 0.13 * n
 
 
+def _names_width(names: list[str]) -> float:
+    """Inches a column of names at 5 pt takes left of its axes (at most 0.6 em a character)."""
+    return max([len(n) for n in names] + [1]) * 0.6 * 5 / 72 + 0.1
+
+
+def _margins(fig, widths: list[float], top: float = 0.3, bottom: float = 0.42) -> None:
+    """Place the axes of one row left to right, each ``widths[i]`` inches of names to its left,
+    ``top`` and ``bottom`` inches for the titles and the x axis: the layout a tight_layout
+    would find, without measuring every text once more (the view box, measured at drawing,
+    holds every text whatever these margins are)."""
+    W, H = fig.get_size_inches()
+    right = 0.15
+    ax_w = (W - sum(widths) - right) / len(widths)
+    fig.subplots_adjust(
+        left=widths[0] / W,
+        right=1 - right / W,
+        top=1 - top / H,
+        bottom=bottom / H,
+        wspace=(sum(widths[1:]) / max(len(widths) - 1, 1)) / ax_w,
+    )
+
+
 def _row_names(ax, names: list[str]) -> None:
     """Each bar's name left of the axes, as a text in the bar's row: a tick per row would be
     five artists (two marks, a grid line, two labels), measured at every layout and drawing."""
@@ -85,7 +107,7 @@ def headroom_chart(variables, accumulators, margin: int, path: Path, title: str)
         ax.set_title(f"{what}", fontsize=7, y=1.0)
         ax.legend(fontsize=6, loc="upper right")  # (the smallest bars are on top)
     fig.suptitle(title, fontsize=8)
-    fig.tight_layout()
+    _margins(fig, [_names_width([r[0] for r in variables]), _names_width([r[0] for r in accumulators]) + 0.2], top=0.5)
     return save(fig, path)
 
 
@@ -108,7 +130,7 @@ def coefficient_chart(rows, path: Path, title: str) -> Path:
     ax.set_ylim(len(rows) - 0.5, -0.5)
     ax.set_xlabel("relative error |real − ideal| / |ideal| (1)")
     ax.set_title(title, y=1.0)
-    fig.tight_layout()
+    _margins(fig, [_names_width([r[0] for r in rows])])
     return save(fig, path)
 
 
