@@ -158,7 +158,9 @@ def bound_chart(tracked: str, total: float, parts, path: Path, title: str) -> Pa
     ax.set_xlim(0, max([v for _, v in parts] + [0]) * 1.3 or 1)
     ax.set_xlabel(f"part of the bound on {tracked} ({unit})")
     top.set_title(title, y=1.0)
-    fig.tight_layout()
+    H, gap = fig.get_size_inches()[1], 0.55  # (the stacked bar's x axis between the two)
+    _margins(fig, [_names_width([p[0] for p in parts])])
+    fig.subplots_adjust(hspace=gap / ((H - 0.3 - 0.42 - gap) / 2))
     return save(fig, path)
 
 
@@ -191,7 +193,7 @@ def zplane_chart(ideal, quantized, path: Path, title: str) -> Path:
     )
     axes[0].legend(fontsize=6, loc="lower left")
     fig.suptitle(title, fontsize=8)
-    fig.tight_layout()
+    _margins(fig, [0.6, 0.75], top=0.6, bottom=0.45)  # (y ticks and label left of each)
     return save(fig, path)
 
 
