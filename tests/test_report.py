@@ -341,6 +341,24 @@ def test_every_figure_keeps_its_text_inside_and_every_page_stays_light(site):
         assert p.stat().st_size < 300_000, (p.name, p.stat().st_size)
 
 
+def test_log_axes_label_their_decades_in_plain_text():
+    from ctrlgen.sil.review.svg import _decade
+
+    assert [_decade(x) for x in (1e-12, 1e-5, 1.0, 10.0, 1e3)] == ["10⁻¹²", "10⁻⁵", "10⁰", "10¹", "10³"]
+    assert _decade(3e-5) == "" and _decade(0.0) == ""
+
+
+def test_the_view_box_holds_names_left_of_the_axes(tmp_path):
+    """A chart's long names drawn left of its axes as texts: every text inside the view box
+    (measured while drawing), every name once, in the rows' order."""
+    from ctrlgen.sil.review.pictures import coefficient_chart
+
+    rows = [(f"a_very_long_target_name_{k}: Phi_m[{k}][{k}] - (K C_z)[{k}][{k}] (low word)", 10.0**-k) for k in range(6)]
+    svg = coefficient_chart(rows, tmp_path / "c.svg", "names wider than the margin").read_text()
+    assert not svg_text_outside(svg)
+    assert [t for t in svg_texts(svg) if ": " in t] == [name for name, _ in rows]
+
+
 def test_the_envelope_keeps_every_peak_in_time_order():
     from ctrlgen.sil.review.svg import envelope
 

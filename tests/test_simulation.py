@@ -24,6 +24,37 @@ def test_propagator_is_exact_for_a_ramp(nominal):
     assert np.allclose(prop.step(x0, tau, np.array([u0]), np.array([u1])), ref, atol=1e-12)
 
 
+def test_input_pieces_of_each_hold_with_a_delay_and_an_event():
+    """The affine pieces of one period: the previous hold until the delay, then this one; the
+    ramp's ends, the staircase's midpoint slots, an event and the grid as cuts."""
+    from ctrlgen.sil.loop import input_pieces
+
+    h, tau, outs = 0.04, 0.01, (1.0, 2.0, 4.0)
+    zoh = input_pieces("zoh", h, tau, outs, [0.02, 0.03], 4)
+    assert zoh == [(0.0, 0.01, 2.0, 2.0), (0.01, 0.02, 4.0, 4.0), (0.02, 0.03, 4.0, 4.0), (0.03, 0.04, 4.0, 4.0)]
+    foh = input_pieces("foh", h, tau, outs, [0.02], 4)
+    # before the delay the ramp from 1 to 2 ends (s = 0.03 .. 0.04 of it); then 2 to 4 starts,
+    # at 3.5 at the period's end (s = 0.03)
+    assert [(a, b) for a, b, _, _ in foh] == [(0.0, 0.01), (0.01, 0.02), (0.02, 0.04)]
+    assert [u for _, _, ua, ub in foh for u in (ua, ub)] == pytest.approx([1.75, 2.0, 2.0, 2.5, 2.5, 3.5])
+    stairs = input_pieces("staircase", h, 0.0, outs, [], 4)
+    assert [x for a, b, _, _ in stairs for x in (a, b)] == pytest.approx([0.0, 0.01, 0.01, 0.02, 0.02, 0.03, 0.03, 0.04])
+    assert [ua for _, _, ua, _ in stairs] == [2.25, 2.75, 3.25, 3.75]  # 2 + (j + 1/2) (4 - 2) / 4
+    assert all(ua == ub for _, _, ua, ub in stairs)
+
+
+def test_loop_layouts_periods_with_and_without_events_alike(nominal):
+    """A load step inside one period cuts only that period: the other periods' pieces, made
+    once, give the same intersample grid as a period laid out on its own."""
+    p, h = nominal.plant, nominal.h
+    sc = Scenario(t_end=6 * h, r_steps=(), d_steps=((2.5 * h, -0.1),), noise_amp=0.0)
+    u = np.linspace(0.3, -0.2, 7)
+    tr = run_loop(p, Replay(u), sc, h, measure_both=True, hold="zoh", substeps=4)
+    assert np.allclose(np.diff(tr.t_fine), h / 4, rtol=1e-9)  # (the event's cut adds no grid point)
+    assert len(tr.t_fine) == 6 * 4 + 1
+    assert list(tr.u_fine[:-1]) == [v for v in u[:-1] for _ in range(4)]
+
+
 class Replay:
     """Open-loop controller returning a fixed sequence (to compare the loop with an ODE solver)."""
 
