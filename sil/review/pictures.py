@@ -1,7 +1,10 @@
 """The plan's pictures on a controller page: headroom per variable and accumulator, the
 coefficients' relative errors, the rounding bound's parts, the z-plane of the float and the
 quantized closed loops. Each chart is drawn from a data function of the plan (tested on its
-own), so the bars are the plan's numbers."""
+own), so the bars are the plan's numbers.
+
+The axes' titles are placed at y = 1 (none of these axes has ticks or an offset above it), which
+spares matplotlib its search, at every layout and drawing, for what a title might overlap."""
 
 from __future__ import annotations
 
@@ -9,9 +12,10 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.transforms import ScaledTranslation
 
 from ctrlgen.sil.review.html import SIGNAL_UNITS
-from ctrlgen.sil.review.svg import differences, plt, save
+from ctrlgen.sil.review.svg import differences, log_labels, plt, save
 
 EXACT_FLOOR = 1e-12  # where an exact coefficient's bar ends on the log axis when every one is exact
 
@@ -54,6 +58,37 @@ def _height(n: int) -> float:
     return 0.9 + 0.13 * n
 
 
+def _names_width(names: list[str]) -> float:
+    """Inches a column of names at 5 pt takes left of its axes (at most 0.6 em a character)."""
+    return max([len(n) for n in names] + [1]) * 0.6 * 5 / 72 + 0.1
+
+
+def _margins(fig, widths: list[float], top: float = 0.3, bottom: float = 0.42) -> None:
+    """Place the axes of one row left to right, each ``widths[i]`` inches of names to its left,
+    ``top`` and ``bottom`` inches for the titles and the x axis: the layout a tight_layout
+    would find, without measuring every text once more (the view box, measured at drawing,
+    holds every text whatever these margins are)."""
+    W, H = fig.get_size_inches()
+    right = 0.15
+    ax_w = (W - sum(widths) - right) / len(widths)
+    fig.subplots_adjust(
+        left=widths[0] / W,
+        right=1 - right / W,
+        top=1 - top / H,
+        bottom=bottom / H,
+        wspace=(sum(widths[1:]) / max(len(widths) - 1, 1)) / ax_w,
+    )
+
+
+def _row_names(ax, names: list[str]) -> None:
+    """Each bar's name left of the axes, as a text in the bar's row: a tick per row would be
+    five artists (two marks, a grid line, two labels), measured at every layout and drawing."""
+    ax.set_yticks([])
+    left = ax.get_yaxis_transform() + ScaledTranslation(-3 / 72, 0, ax.get_figure().dpi_scale_trans)
+    for k, name in enumerate(names):
+        ax.text(0, k, name, transform=left, ha="right", va="center", fontsize=5, clip_on=False)
+
+
 def headroom_chart(variables, accumulators, margin: int, path: Path, title: str) -> Path:
     """Horizontal bars, smallest headroom on top, the plan's margin as a line."""
     n = max(len(variables), len(accumulators), 1)
@@ -65,14 +100,14 @@ def headroom_chart(variables, accumulators, margin: int, path: Path, title: str)
         ax.axvline(margin, color="k", ls="--", lw=0.8, label=f"plan margin {margin} bit(s)")
         for k, b in enumerate(bits):
             ax.text(b, k, f" {b:.2f}", va="center", fontsize=5)
-        ax.set_yticks(y, names, fontsize=5)
+        _row_names(ax, names)
         ax.set_ylim(len(rows) - 0.5, -0.5)
         ax.set_xlim(0, max(bits + [margin]) * 1.18 + 0.5)
         ax.set_xlabel("headroom (bits)")
-        ax.set_title(f"{what}", fontsize=7)
+        ax.set_title(f"{what}", fontsize=7, y=1.0)
         ax.legend(fontsize=6, loc="upper right")  # (the smallest bars are on top)
     fig.suptitle(title, fontsize=8)
-    fig.tight_layout()
+    _margins(fig, [_names_width([r[0] for r in variables]), _names_width([r[0] for r in accumulators]) + 0.2], top=0.5)
     return save(fig, path)
 
 
@@ -89,12 +124,13 @@ def coefficient_chart(rows, path: Path, title: str) -> Path:
     for k, (_, e) in enumerate(rows):
         ax.text(vals[k], k, f" {e:.2g}" if e > 0 else " exact", va="center", fontsize=5)
     ax.set_xscale("log")
+    log_labels(ax.xaxis)
     ax.set_xlim(floor / 2, max(vals + [floor * 10]) * 40)
-    ax.set_yticks(y, [r[0] for r in rows], fontsize=5)
+    _row_names(ax, [r[0] for r in rows])
     ax.set_ylim(len(rows) - 0.5, -0.5)
     ax.set_xlabel("relative error |real − ideal| / |ideal| (1)")
-    ax.set_title(title)
-    fig.tight_layout()
+    ax.set_title(title, y=1.0)
+    _margins(fig, [_names_width([r[0] for r in rows])])
     return save(fig, path)
 
 
@@ -117,12 +153,14 @@ def bound_chart(tracked: str, total: float, parts, path: Path, title: str) -> Pa
     ax.barh(y, [v for _, v in parts], color=[f"C{k % 10}" for k in range(len(parts))], height=0.7)
     for k, (_, v) in enumerate(parts):
         ax.text(v, k, f" {v:.3g} ({v / total:.0%})", va="center", fontsize=5)
-    ax.set_yticks(y, [p[0] for p in parts], fontsize=5)
+    _row_names(ax, [p[0] for p in parts])
     ax.set_ylim(len(parts) - 0.5, -0.5)
     ax.set_xlim(0, max([v for _, v in parts] + [0]) * 1.3 or 1)
     ax.set_xlabel(f"part of the bound on {tracked} ({unit})")
-    top.set_title(title)
-    fig.tight_layout()
+    top.set_title(title, y=1.0)
+    H, gap = fig.get_size_inches()[1], 0.55  # (the stacked bar's x axis between the two)
+    _margins(fig, [_names_width([p[0] for p in parts])])
+    fig.subplots_adjust(hspace=gap / ((H - 0.3 - 0.42 - gap) / 2))
     return save(fig, path)
 
 
@@ -140,7 +178,7 @@ def zplane_chart(ideal, quantized, path: Path, title: str) -> Path:
         ax.set_aspect("equal", adjustable="box")
     axes[0].set_xlim(-1.1, 1.1)
     axes[0].set_ylim(-1.1, 1.1)
-    axes[0].set_title(f"z-plane ({near0} quantized pole(s) at |z| < 1e-6)", fontsize=7)
+    axes[0].set_title(f"z-plane ({near0} quantized pole(s) at |z| < 1e-6)", fontsize=7, y=1.0)
     # the zoom: the slow poles near z = 1 (where the period's dynamics are), else the largest |z|
     allz = np.concatenate([ideal, quantized])
     near1 = allz[(np.abs(allz) > 0.85) & (np.abs(np.angle(allz)) < 0.15)]
@@ -151,11 +189,11 @@ def zplane_chart(ideal, quantized, path: Path, title: str) -> Path:
     axes[1].set_xlim(c.real - r, c.real + r)
     axes[1].set_ylim(-r, r)
     axes[1].set_title(
-        f"near z = 1: max |z| float {np.max(np.abs(ideal)):.6f}, quantized {np.max(np.abs(quantized)):.6f}", fontsize=7
+        f"near z = 1: max |z| float {np.max(np.abs(ideal)):.6f}, quantized {np.max(np.abs(quantized)):.6f}", fontsize=7, y=1.0
     )
     axes[0].legend(fontsize=6, loc="lower left")
     fig.suptitle(title, fontsize=8)
-    fig.tight_layout()
+    _margins(fig, [0.6, 0.75], top=0.6, bottom=0.45)  # (y ticks and label left of each)
     return save(fig, path)
 
 
@@ -186,9 +224,10 @@ def error_log(fixed, ideal, bound: dict[str, float], path: Path, title: str) -> 
         )
         ax.axhline(B, color="tab:green", lw=1.0, label=f"proven bound {B:.3g} {unit}")
         ax.set_ylim(floor, B * 10)
+        log_labels(ax.yaxis)
         ax.set_ylabel(f"|Δ{name}| ({unit})")
         ax.legend(fontsize=7, loc="lower right")
-    axes[0].set_title(title)
+    axes[0].set_title(title, y=1.0)
     axes[-1].set_xlabel("t (s)")
     fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.15)
     return save(fig, path)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import io
+import math
 import os
+import re
 from pathlib import Path
 
 import matplotlib
@@ -10,22 +13,67 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.artist import Artist  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 from ctrlgen.sil.review.html import SIGNAL_UNITS  # noqa: E402
 
 plt.rcParams.update({"svg.hashsalt": "ctrlgen", "svg.fonttype": "none", "font.size": 8, "axes.grid": True, "grid.alpha": 0.3})
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def _decade(x: float, pos=None) -> str:
+    """10 to the power of a decade's exponent in plain text (10⁻⁵), nothing between decades:
+    matplotlib's log labels are mathtext, parsed and laid out at every drawing of a figure."""
+    if x <= 0 or abs(math.log10(x) - round(math.log10(x))) > 1e-9:
+        return ""
+    return "10" + str(round(math.log10(x))).translate(_SUPERSCRIPT)
+
+
+def log_labels(axis) -> None:
+    """Plain-text decade labels on a log ``axis`` (ax.xaxis or ax.yaxis)."""
+    axis.set_major_formatter(FuncFormatter(_decade))
+
+
 MAX_POINTS = 2000  # per drawn line: about two points per pixel of the figure; the SVG stays light
 
 
-def save(fig, path: Path) -> Path:
-    """Write to a temporary name, then rename: never a partial file."""
+class _TightBox(Artist):
+    """The figure's tight box, measured as the figure's last artist while it is drawn, with the
+    renderer that draws it: every text's extent is then known, not measured again."""
+
+    def __init__(self):
+        super().__init__()
+        self.set_in_layout(False)
+        self.set_zorder(math.inf)
+        self.box = None
+
+    def draw(self, renderer) -> None:
+        self.box = self.get_figure().get_tightbbox(renderer)
+
+
+_SIZE = re.compile(rb'width="[\d.]+pt" height="([\d.]+)pt" viewBox="0 0 [\d.]+ [\d.]+"')
+
+
+def save(fig, path: Path, pad: float = 0.05) -> Path:
+    """Write to a temporary name, then rename: never a partial file. The view box is the tight
+    box (every label inside it, whatever the figure's margins) with ``pad`` inches around."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    # the tight box: every label inside the view box, whatever the figure's margins
-    fig.savefig(tmp, format="svg", metadata={"Date": None, "Creator": None}, bbox_inches="tight", pad_inches=0.05)
+    fig.set_layout_engine(None)  # (a done tight_layout would have savefig draw the figure again)
+    box = fig.add_artist(_TightBox())
+    buf = io.BytesIO()
+    fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
     plt.close(fig)
+    b = box.box.padded(pad)
+    svg = buf.getvalue()
+    height = float(_SIZE.search(svg).group(1))  # (points: the SVG is drawn at 72 dpi, y down)
+    x0, y0, w, h = (f"{v * 72:g}" for v in (b.x0, 0, b.width, b.height))
+    y0 = f"{height - b.y1 * 72:g}"
+    svg = _SIZE.sub(f'width="{w}pt" height="{h}pt" viewBox="{x0} {y0} {w} {h}"'.encode(), svg, count=1)
+    tmp.write_bytes(svg)
     os.replace(tmp, path)
     return path
 
@@ -133,6 +181,7 @@ def bode(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, title: st
     fig, ax = plt.subplots(figsize=(8, 4))
     for label, (w, mag) in curves.items():
         ax.semilogx(w, 20 * np.log10(np.abs(mag)), lw=1.0, label=label)
+    log_labels(ax.xaxis)
     ax.set_xlabel("frequency (rad/s)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
