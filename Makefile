@@ -1,8 +1,8 @@
 # make run       -- set up (first time) and run the main job
 # make test      -- set up (first time) and run every test, over the cores (pytest-xdist), but
-#                   the Frama-C WP replays of more than 20 s and the docs tables run on simavr
+#                   the Frama-C WP replays of more than 20 s and the docs tables of make docs-check
 # make proofs    -- those WP replays (the larger controllers' contracts, from proofs/wp-cache)
-# make docs-check -- the docs tables that run an emulator for minutes (the example firmware rows)
+# make docs-check -- the docs tables recomputed by emulators or long runs (cost, 16 vs 32 bits, AVR, robustness)
 # make test-fast -- the unit tests of every stage, without the slow system tests (under a minute)
 # make lint      -- ruff check and ruff format --check
 # make bench     -- throughput and timing benchmarks

@@ -86,6 +86,7 @@ def test_tables_from_the_plans_are_current(name):
 
 
 @pytest.mark.slow
+@pytest.mark.docs
 @pytest.mark.parametrize("name", SLOW)
 def test_slow_tables_are_current(name):
     _check(name)
@@ -96,6 +97,7 @@ EMULATED_CASES = [pytest.param(n, marks=[pytest.mark.target] if n in ("cost", "w
 
 
 @pytest.mark.slow
+@pytest.mark.docs
 @pytest.mark.parametrize("name", EMULATED_CASES)
 def test_emulated_tables_are_current(name):
     _check(name)
