@@ -223,7 +223,6 @@ def _word(key: str, value: Any) -> int:
 # (matrix exponentials, Riccati equations, l1 norms) lose their meaning before they fail.
 _WEIGHT = in_range(1e-6, 1e6, zero=True)
 _WEIGHT_ENTRY = in_range(1e-6, 1e6, zero=True, signed=True)
-_PERIOD = PERIOD
 _TIME = in_range(1e-6, 1e6)
 _GAIN = in_range(1e-6, 1e6)
 _SETPOINT = in_range(1e-6, 1e3, zero=True)
@@ -248,8 +247,8 @@ _RULES: dict[str, dict[str, Any]] = {
         "load": signal,
         "outputs": signals,
     },
-    "sampling": {"h": _PERIOD},
-    "pi": {"zeta": in_range(1e-3, 1e3), "beta": _SETPOINT, "Tt": _TIME, "h": _PERIOD},
+    "sampling": {"h": PERIOD},
+    "pi": {"zeta": in_range(1e-3, 1e3), "beta": _SETPOINT, "Tt": _TIME, "h": PERIOD},
     "pid": {
         "Kc": _GAIN,
         "Td_a": in_range(1e-6, 1e3),
@@ -257,7 +256,7 @@ _RULES: dict[str, dict[str, Any]] = {
         "beta": _SETPOINT,
         "gamma": _SETPOINT,
         "Tt": _TIME,
-        "h": _PERIOD,
+        "h": PERIOD,
     },
     "lqg": {
         "Q1c": _q1c,

@@ -34,7 +34,6 @@ MAX_CONTROLLERS = 64
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,23}\Z")
 _GAIN = in_range(1e-6, 1e6, signed=True)
 _TIME = in_range(1e-6, 1e6)
-_PERIOD = PERIOD
 _SETPOINT = in_range(1e-6, 1e3, zero=True)
 
 _RULES: dict[str, dict[str, Any]] = {
@@ -46,9 +45,9 @@ _RULES: dict[str, dict[str, Any]] = {
         "beta": _SETPOINT,
         "gamma": _SETPOINT,
         "Tt": _TIME,
-        "h": _PERIOD,
+        "h": PERIOD,
     },
-    "statespace": {"A": matrix, "B": matrix, "C": matrix, "D": matrix, "h": _PERIOD},
+    "statespace": {"A": matrix, "B": matrix, "C": matrix, "D": matrix, "h": PERIOD},
 } | {k: {} for k in THESIS_KINDS}
 
 _REQUIRED = {"pid": ("Kc", "Ti"), "statespace": ("A", "B", "C", "D")}

@@ -2,6 +2,7 @@
 the same way, and loadable by pandas in one line."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -10,27 +11,18 @@ from ctrlgen.cli import main
 distributed = pytest.importorskip("distributed", reason="dask.distributed not installed (pip install 'ctrlgen[cluster]')")
 pd = pytest.importorskip("pandas", reason="pandas not installed (pip install 'ctrlgen[cluster]')")
 
-SHORT = """
-t_end = 8.0
-[[reference]]
-kind = "step"
-value = 1.0
-[[load]]
-kind = "step"
-t = 4.0
-value = -0.1
-"""
+SHORT = Path(__file__).resolve().parent.parent / "examples" / "short_scenario.toml"  # 8 s, any plant
 
-CAMPAIGN = """
+CAMPAIGN = f"""
 name = "cluster"
 controllers = ["pi", "zoh_lqg"]
 words = ["float", 16]
-scenarios = ["short.toml"]
+scenarios = ["{SHORT}"]
 chunk = 3
 [plants]
 count = 6
 seed = 11
-spread = {k = 0.25, m2 = 0.2}
+spread = {{k = 0.25, m2 = 0.2}}
 """
 
 
@@ -49,7 +41,6 @@ def cluster():
 def test_a_cluster_gives_the_local_pools_results(tmp_path, cluster, capsys):
     f = tmp_path / "c.toml"
     f.write_text(CAMPAIGN)
-    (tmp_path / "short.toml").write_text(SHORT)
     local, remote = tmp_path / "local", tmp_path / "remote"
     assert main(["campaign", str(f), "--out", str(local), "--jobs", "2", "--quiet"]) == 0
     assert main(["campaign", str(f), "--out", str(remote), "--scheduler", cluster, "--quiet"]) == 0
@@ -73,7 +64,6 @@ def test_a_cluster_gives_the_local_pools_results(tmp_path, cluster, capsys):
 def test_a_scheduler_that_is_not_there_is_one_line(tmp_path, capsys):
     f = tmp_path / "c.toml"
     f.write_text(CAMPAIGN)
-    (tmp_path / "short.toml").write_text(SHORT)
     assert main(["campaign", str(f), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("ctrlgen: error: --scheduler tcp://127.0.0.1:9: no Dask scheduler there") and "\n" not in err

@@ -137,6 +137,7 @@ def test_firmware_command_refuses_bad_input(capsys):
 def test_a_plant_of_ones_own_runs_on_the_m4_as_in_the_sil(example_file, name, tmp_path):
     """The example firmware of a plant of one's own: its states and outputs compiled in, its
     default scenario (the loop's own), bit for bit the SIL run."""
+    from ctrlgen.codegen.generate import write_tree
     from ctrlgen.config import load_config
     from ctrlgen.pipeline import design_all, generate_files, plan_controller
     from ctrlgen.sil.build import build
@@ -146,13 +147,10 @@ def test_a_plant_of_ones_own_runs_on_the_m4_as_in_the_sil(example_file, name, tm
     if reason:
         pytest.skip(reason)
     d = design_all(load_config(GENERATED.parent / "examples" / example_file))
-    files, _ = generate_files(d.config, d, controllers=[name], words=[16])
-    for rel, text in files.items():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text(text)
+    write_tree(generate_files(d.config, d, controllers=[name], words=[16])[0], tmp_path / "gen")
     plan = plan_controller(d, name, 16)
     ex = example(d, plan)
     source = render_example(ex)
     assert f"#define N_X {d.plant.n}u" in source and f"#define N_Y {d.plant.p}u" in source
-    run = run_c(build(plan, source_dir=tmp_path / "int16"), scenario_for(plan), hold=hold_of(plan))
-    assert run_example(ex, tmp_path / "int16") == expected_lines(run) and len(run.ins) == ex.steps > 200
+    run = run_c(build(plan, source_dir=tmp_path / "gen" / "int16"), scenario_for(plan), hold=hold_of(plan))
+    assert run_example(ex, tmp_path / "gen" / "int16") == expected_lines(run) and len(run.ins) == ex.steps > 200

@@ -33,6 +33,12 @@ def round_off(M: np.ndarray, name: str) -> tuple[np.ndarray, tuple[str, ...]]:
     return M, notes
 
 
+def output_row(name: str, tracked: int) -> int:
+    """The row of the plant's C a controller signal refers to: ``r`` and ``y`` the tracked
+    output's, ``y<i>`` row i - 1."""
+    return tracked if name in ("r", "y") else int(name[1:]) - 1
+
+
 THESIS_U_UNIT = "sqrt(N m)"
 """The thesis's plant input u = F / sqrt(k) (F in N, k in N/m; see the errata on B)."""
 
@@ -56,9 +62,7 @@ class Signals:
         tracked output) in the tracked output's; y1 .. yp in their own."""
         if sig in ("u", "u_start", "du"):
             return self.u[1]
-        if sig in ("r", "y"):
-            return self.outputs[tracked][1]
-        return self.outputs[int(sig.removeprefix("y")) - 1][1]
+        return self.outputs[output_row(sig, tracked)][1]
 
 
 @dataclass(frozen=True)

@@ -21,14 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctrlgen.design.plant import Plant
+from ctrlgen.design.plant import Plant, output_row
 from ctrlgen.design.sampling import pfoh
 from ctrlgen.realization.program import Program
 
 
 def measured_row(plant: Plant, name: str) -> int:
     """Row of the plant's C a program input reads: ``y`` the tracked output, ``y<i>`` row i - 1."""
-    return plant.tracked if name == "y" else int(name[1:]) - 1
+    return output_row(name, plant.tracked)
 
 
 def plant_outputs(plant: Plant) -> tuple[str, ...]:

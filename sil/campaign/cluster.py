@@ -55,13 +55,11 @@ def cluster_records(client, c: Campaign, todo: list) -> Iterator[list[dict]]:
         client.cancel(futures)
 
 
-def run_on_cluster(address: str, c: Campaign, todo: list, record: Callable[[list[dict]], None]) -> tuple[int, int]:
-    """Run ``todo`` on the cluster at ``address``, handing each task's records to ``record``;
-    returns the closed-loop steps run and the cluster's worker threads."""
-    steps = 0
+def run_on_cluster(address: str, c: Campaign, todo: list, record: Callable[[list[dict]], int]) -> tuple[int, int]:
+    """Run ``todo`` on the cluster at ``address``, handing each task's records to ``record``
+    (which returns the closed-loop steps they ran); returns the steps run and the cluster's
+    worker threads."""
     with client_for(address) as client:
         threads = sum(client.nthreads().values())
-        for records in cluster_records(client, c, todo):
-            record(records)
-            steps += sum(r["steps"] for r in records)
+        steps = sum(record(records) for records in cluster_records(client, c, todo))
     return steps, threads

@@ -249,10 +249,12 @@ def _run(c: Campaign, store: Store, out: Path, jobs: int, progress: bool, schedu
     return summary, Timing(steps, wall, jobs)
 
 
-def _record(store: Store, bar: Progress | None, records: list[dict]) -> None:
+def _record(store: Store, bar: Progress | None, records: list[dict]) -> int:
+    """Store one task's records; returns the closed-loop steps they ran."""
     store.append(records)
     if bar:
         bar.update(len(records))
+    return sum(r["steps"] for r in records)
 
 
 def _pool_run(c: Campaign, store: Store, todo: list, jobs: int, bar: Progress | None) -> int:
@@ -276,8 +278,7 @@ def _pool_run(c: Campaign, store: Store, todo: list, jobs: int, bar: Progress | 
     with pool:
         try:
             for records in pool.imap_unordered(run_task, todo):
-                _record(store, bar, records)
-                steps += sum(r["steps"] for r in records)
+                steps += _record(store, bar, records)
         except KeyboardInterrupt:
             pool.terminate()
             if bar:

@@ -23,6 +23,7 @@ import numpy as np
 from ctrlgen.codegen.render import prefix_for, render_template
 from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
+from ctrlgen.fixed.linear import measured_row
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.compiled import CRun, disturbance_effect, hold_terms
 from ctrlgen.sil.loop import output_noise
@@ -31,12 +32,6 @@ from ctrlgen.sil.target.toolchain import PROGRAM_FLAGS, TARGETS, TargetError, co
 
 TARGET = TARGETS["cortex-m4"]
 CLOCK_HZ = TARGET.clock_hz  # mps2-an386's core clock
-
-
-def measured(plan: Plan, v: str) -> int:
-    """The row of the plant's C an input of the controller reads: y the tracked output, y1 ..
-    yp their own."""
-    return plan.spec.plant.tracked if v == "y" else int(v.removeprefix("y")) - 1
 
 
 def hold_of(plan: Plan) -> str:
@@ -122,7 +117,7 @@ def render_example(ex: Example) -> str:
         noise=[_doubles(row) for row in ex.noise],
         inputs=list(plan.program.inputs),
         outputs=[f for f, _ in plan.program.outputs],
-        measures=[{"name": v, "index": measured(plan, v), "scale": fr[v]} for v in plan.program.inputs[1:]],
+        measures=[{"name": v, "index": measured_row(plan.spec.plant, v), "scale": fr[v]} for v in plan.program.inputs[1:]],
         scale={"r": fr["r"]},
         u_lsb=repr(2.0 ** -plan.formats[plan.u_var].frac),
     )

@@ -24,10 +24,11 @@ from ctrlgen.codegen.render import prefix_for, render_template
 from ctrlgen.codegen.templates import static_bytes
 from ctrlgen.design.designs import Design
 from ctrlgen.design.sampling import pfoh
+from ctrlgen.fixed.linear import measured_row
 from ctrlgen.fixed.plan import Plan
 from ctrlgen.sil.scenario import Scenario
 from ctrlgen.sil.target.emulate import AVR_HZ, emulate
-from ctrlgen.sil.target.firmware import example, measured
+from ctrlgen.sil.target.firmware import example
 from ctrlgen.sil.target.toolchain import (
     DEFAULT_OPT,
     PROGRAM_FLAGS,
@@ -120,7 +121,7 @@ def render_avr_example(d: Design, plan: Plan, scenario: Scenario = QUIET_THESIS)
         frac=fr,
         inputs=list(plan.program.inputs),
         outputs=[f for f, _ in plan.program.outputs],
-        measures=[{"name": v, "index": measured(plan, v), "frac": fr[v]} for v in plan.program.inputs[1:]],
+        measures=[{"name": v, "index": measured_row(plan.spec.plant, v), "frac": fr[v]} for v in plan.program.inputs[1:]],
     )
 
 
